@@ -1,0 +1,158 @@
+"""Zero-order-hold discretization and the discrete model.
+
+The ZOH step is taken on the balanced, time-scaled state space of
+:class:`~ffcore.model.ContinuousModel` with one matrix exponential of the
+augmented matrix ``[[A, B], [0, 0]] * w0 * dt``. Discrete zeros are the
+transmission zeros of the result (generalized eigenvalues of its Rosenbrock
+pencil), never roots of an expanded polynomial. Filtering uses second-order
+sections plus an explicit integer delay for the relative degree, so it is O(N)
+and well conditioned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import ModelError
+from .filters import DigitalFilter
+from .model import ContinuousModel, transmission_zeros
+
+__all__ = ["DiscreteModel", "zoh", "DEFAULT_SAMPLE_RATE_HZ"]
+
+DEFAULT_SAMPLE_RATE_HZ = 100_000.0
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteModel:
+    """SISO discrete model G_d(z) = K prod(z - z_i) / prod(z - p_i).
+
+    Attributes
+    ----------
+    dt : float
+        Sample period [s].
+    Ad, Bd, Cd, Dd : ndarray
+        Discrete state space (state in the continuous model's balanced coordinates).
+    poles, zeros : ndarray of complex
+        In the z plane.
+    gain : float
+        K, fixed so that G_d(1) equals the state space's DC gain.
+    continuous : ContinuousModel or None
+        The model this was discretized from.
+    """
+
+    dt: float
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Cd: np.ndarray
+    Dd: float
+    poles: np.ndarray
+    zeros: np.ndarray
+    gain: float
+    continuous: ContinuousModel | None = None
+
+    @property
+    def sample_rate_hz(self) -> float:
+        return 1.0 / self.dt
+
+    @property
+    def order(self) -> int:
+        return self.poles.size
+
+    @property
+    def delay(self) -> int:
+        """Relative degree in samples (pure delay of G_d)."""
+        return self.poles.size - self.zeros.size
+
+    @property
+    def dc_gain(self) -> float:
+        """G_d(1) from the state space."""
+        n = self.order
+        return float(self.Cd @ np.linalg.solve(np.eye(n) - self.Ad, self.Bd) + self.Dd)
+
+    def stable_zeros(self, radius: float = 1.0) -> np.ndarray:
+        """Zeros strictly inside the circle of `radius` (default: the unit circle)."""
+        return self.zeros[np.abs(self.zeros) < radius]
+
+    def unstable_zeros(self, radius: float = 1.0) -> np.ndarray:
+        """Zeros on or outside the circle of `radius`: not invertible causally."""
+        return self.zeros[np.abs(self.zeros) >= radius]
+
+    def freqresp(self, f_hz) -> np.ndarray:
+        """G_d(exp(j 2 pi f dt)) at `f_hz` [Hz], evaluated factor by factor."""
+        z = np.exp(2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) * self.dt)
+        num = np.prod(z[:, None] - self.zeros[None, :], axis=1) if self.zeros.size else np.ones_like(z)
+        return self.gain * num / np.prod(z[:, None] - self.poles[None, :], axis=1)
+
+    def as_filter(self) -> DigitalFilter:
+        """The model as a causal SOS filter with its delay (for O(N) simulation)."""
+        return DigitalFilter.from_zpk(self.zeros, self.poles, self.gain)
+
+    def simulate(self, u: np.ndarray) -> np.ndarray:
+        """Output for input `u` (system at rest before sample 0), O(N) via SOS."""
+        return self.as_filter().apply(u).output
+
+    def simulate_ss(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """Output by the state-space recursion (reference implementation, O(N n^2))."""
+        u = np.asarray(u, dtype=float)
+        x = np.zeros(self.order) if x0 is None else np.array(x0, dtype=float)
+        y = np.empty(u.size)
+        for k, uk in enumerate(u):
+            y[k] = self.Cd @ x + self.Dd * uk
+            x = self.Ad @ x + self.Bd * uk
+        return y
+
+    def markov(self, n: int) -> np.ndarray:
+        """First `n` impulse-response samples h[0..n-1] (h[0] = D)."""
+        h = np.empty(n)
+        h[0] = self.Dd
+        v = self.Bd.copy()
+        for k in range(1, n):
+            h[k] = self.Cd @ v
+            v = self.Ad @ v
+        return h
+
+    def hinf_norm(self, n_grid: int = 20000) -> float:
+        """Peak gain max_w |G_d(e^jw)| on a dense grid refined near the poles."""
+        f = np.linspace(0.0, 0.5 / self.dt, n_grid)
+        pf = np.abs(np.angle(self.poles)) / (2 * np.pi * self.dt)
+        f = np.unique(np.concatenate([f, pf]))
+        return float(np.max(np.abs(self.freqresp(f))))
+
+
+def zoh(model: ContinuousModel, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> DiscreteModel:
+    """Zero-order-hold discretization of `model` at `sample_rate_hz`.
+
+    Parameters
+    ----------
+    model : ContinuousModel
+    sample_rate_hz : float
+        Sample rate [Hz], e.g. 100e3 (the default) or 200e3 (the paper's DAQ).
+
+    Returns
+    -------
+    DiscreteModel
+        With poles exp(p dt), transmission zeros and the gain matching the DC gain.
+    """
+    if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise ModelError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
+    dt = 1.0 / float(sample_rate_hz)
+    h = model.time_scale * dt
+    n = model.order
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = model.A * h
+    M[:n, n] = model.B * h
+    E = sla.expm(M)
+    Ad, Bd = E[:n, :n], E[:n, n].copy()
+    Cd, Dd = model.C.copy(), float(model.D)
+    poles = np.exp(model.poles * dt)
+    zeros = transmission_zeros(Ad, Bd, Cd, Dd)
+    dc = float(Cd @ np.linalg.solve(np.eye(n) - Ad, Bd) + Dd)
+    ratio = np.prod(1.0 - zeros) / np.prod(1.0 - poles)
+    if abs(ratio) == 0.0:
+        raise ModelError("the discrete model has a zero at z = 1; its gain cannot be fixed by the DC gain")
+    gain = float((dc / ratio).real)
+    return DiscreteModel(dt=dt, Ad=Ad, Bd=Bd, Cd=Cd, Dd=Dd, poles=poles, zeros=zeros,
+                         gain=gain, continuous=model)

@@ -1,0 +1,49 @@
+"""Exception hierarchy of ffcore.
+
+Every exception derives from :class:`FFCoreError` and from the builtin that
+describes it best, so callers can catch either (``except ValueError`` keeps
+working). Messages name the argument, the value received and what was expected.
+"""
+
+__all__ = [
+    "FFCoreError",
+    "ModelFileError",
+    "ModelError",
+    "ProfileError",
+    "DesignError",
+    "SimulationError",
+    "LearningError",
+    "HorizonWarning",
+]
+
+
+class FFCoreError(Exception):
+    """Root of all ffcore errors."""
+
+
+class ModelFileError(FFCoreError, ValueError):
+    """A model file is malformed: missing or mistyped keys, bad numbers, unstable poles."""
+
+
+class ModelError(FFCoreError, ValueError):
+    """A model object cannot be built or used as asked (e.g. an unstable model)."""
+
+
+class ProfileError(FFCoreError, ValueError):
+    """A motion profile cannot meet its limits, or a trajectory violates them."""
+
+
+class DesignError(FFCoreError, ValueError):
+    """A feedforward design cannot be computed with the given options."""
+
+
+class SimulationError(FFCoreError, ArithmeticError):
+    """A simulation produced non-finite values or left its valid range."""
+
+
+class LearningError(FFCoreError, ValueError):
+    """Iterative learning was asked for something it cannot do (bad step size, horizon)."""
+
+
+class HorizonWarning(UserWarning):
+    """The simulated horizon is too short for the slowest mode to decay below epsilon."""

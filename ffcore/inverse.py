@@ -1,0 +1,81 @@
+"""Inverse-dynamics feedforward filters for a non-minimum-phase discrete model.
+
+Write the ZOH model as (Section II-B, eq. (2))
+
+    G_d = K z^-d N_s(z^-1) N_u(z^-1) / D(z^-1),
+
+N_s the factors of the zeros inside the unit circle, N_u those on or outside
+it, d the relative degree. Three of the paper's four designs follow from this
+split (the fourth, model matching, is :mod:`ffcore.hinf`):
+
+``noncausal``  stable inversion: F = G_d^-1 with the unstable zeros realised
+               as an anticausal filter (backward in time); pre-actuation.
+``zpetc``      eq. (3): G_d F = N_u(z^-1) N_u(z) / N_u(1)^2, zero phase,
+               non-unity gain, an FIR preview of d + n_u samples.
+``aci``        eq. (5): G_d F = z^-1 prod (z^-1 - a_i)/(1 - a_i z^-1), a_i = 1/z_u,i:
+               unity gain, phase lag, causal.
+
+All filters are :class:`~ffcore.filters.DigitalFilter` cascades (O(N)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .discretize import DiscreteModel
+from .errors import DesignError
+from .filters import DigitalFilter
+
+__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros"]
+
+
+def split_zeros(model: DiscreteModel, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(stable, unstable) zeros of `model`, split at |z| = `radius`."""
+    if not (0 < radius <= 1.0 + 1e-12):
+        raise DesignError(f"radius must be in (0, 1], got {radius!r}")
+    return model.stable_zeros(radius), model.unstable_zeros(radius)
+
+
+def noncausal_filter(model: DiscreteModel, *, radius: float = 1.0) -> DigitalFilter:
+    """Exact stable inverse G_d^-1, noncausal.
+
+    1 / (1 - z_u z^-1) = -a z / (1 - a z) with a = 1/z_u: the unstable zeros
+    become anticausal poles at 1/a (applied backward in time), and each brings
+    one sample of advance; the relative degree brings d more.
+    """
+    zs, zu = split_zeros(model, radius)
+    a = 1.0 / zu
+    gain = float(np.real(np.prod(-a))) / model.gain
+    return DigitalFilter.from_factors(zeros=model.poles, poles=zs, anti_poles=a, gain=gain,
+                                      shift=-(model.delay + zu.size))
+
+
+def zpetc_filter(model: DiscreteModel, *, radius: float = 1.0) -> DigitalFilter:
+    """Zero phase error tracking controller, eq. (3) (Tomizuka 1987).
+
+    F = z^d D(z^-1) / (K N_s(z^-1)) * N_u(z) / N_u(1)^2, so that
+    G_d F = N_u(z^-1) N_u(z) / N_u(1)^2 (eq. (4)): zero phase, DC gain 1.
+    """
+    zs, zu = split_zeros(model, radius)
+    nu1 = float(np.real(np.prod(1.0 - zu)))
+    if nu1 == 0.0:
+        raise DesignError("an unstable zero lies at z = 1: ZPETC's gain N_u(1) is zero")
+    return DigitalFilter.from_factors(zeros=model.poles, poles=zs, anti_zeros=zu,
+                                      gain=1.0 / (model.gain * nu1**2), shift=-model.delay)
+
+
+def aci_filter(model: DiscreteModel, *, radius: float = 1.0, literal_delay: bool = False) -> DigitalFilter:
+    """Approximate causal inverse, eq. (5): unity gain, phase lag.
+
+    F = D(z^-1) / (N_s(z^-1) N_u(z)). Written as printed, 1/N_u(z) carries a
+    delay of n_u samples that is not needed for causality; by default it is
+    removed (G_d F = z^-d times an all-pass). ``literal_delay=True`` keeps it
+    (G_d F = z^-(d + n_u) times the all-pass).
+    The gain is fixed so that G_d F(1) = 1.
+    """
+    zs, zu = split_zeros(model, radius)
+    mirrored = 1.0 / zu
+    gain = 1.0 / (model.gain * float(np.real(np.prod(-zu))))
+    shift = zu.size if literal_delay else 0
+    return DigitalFilter.from_factors(zeros=model.poles, poles=np.concatenate([zs, mirrored]),
+                                      gain=gain, shift=shift)

@@ -1,0 +1,144 @@
+"""Settling time and tracking metrics, as the paper defines them.
+
+Settling time T (the paper's problem statement): the first instant after which
+|y(t) - y_d| < epsilon holds for every later sample of the horizon. A record
+whose last sample is outside the band has not settled: that is reported as
+``settled=False`` with ``time_s=None``, never as a large number.
+
+The horizon has to be long enough for the lightly damped modes to decay (the
+11.46 kHz mode of the paper's stage has a 4 ms envelope time constant):
+:func:`required_tail_samples` gives the samples needed after the input comes
+to rest, from the slowest pole of the chain, and :func:`settling` says when
+the record is shorter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SimulationError
+
+__all__ = [
+    "SettlingResult",
+    "TrackingMetrics",
+    "settling",
+    "tracking",
+    "peak_rates",
+    "required_tail_samples",
+]
+
+
+@dataclass(frozen=True)
+class SettlingResult:
+    """Settling of a record.
+
+    Attributes
+    ----------
+    time_s : float or None
+        Settling time from the first sample of the record [s]; None when not settled.
+    index : int or None
+        First sample from which the output stays in the band.
+    settled : bool
+    horizon_ok : bool
+        False when the record is shorter than the decay of the slowest mode
+        requires (the band could still be left after the record ends).
+    final_error_m : float
+        |y[-1] - target| [m].
+    """
+
+    time_s: float | None
+    index: int | None
+    settled: bool
+    horizon_ok: bool
+    final_error_m: float
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Max and RMS of y - reference over a record [m]."""
+
+    max_abs_error_m: float
+    rms_error_m: float
+
+
+def _check_finite(name: str, y: np.ndarray) -> None:
+    if not np.all(np.isfinite(y)):
+        k = int(np.flatnonzero(~np.isfinite(y))[0])
+        raise SimulationError(f"{name} has a non-finite value {float(y[k])!r} at sample {k}")
+
+
+def settling(y, target: float, epsilon: float, dt: float, *, rest_index: int | None = None,
+             slowest_pole_radius: float | None = None) -> SettlingResult:
+    """Settling of `y` into |y - target| < epsilon.
+
+    Parameters
+    ----------
+    y : array_like
+        Output record; sample 0 is the first sample of the applied command.
+    target : float
+        Desired final position y_d [m].
+    epsilon : float
+        Band half-width [m].
+    dt : float
+        Sample period [s].
+    rest_index : int, optional
+        Sample from which the input is constant; with `slowest_pole_radius`
+        it decides `horizon_ok`.
+    slowest_pole_radius : float, optional
+        Largest |pole| of everything between the constant input and y.
+    """
+    y = np.asarray(y, dtype=float)
+    _check_finite("output", y)
+    if not epsilon > 0:
+        raise SimulationError(f"epsilon must be positive, got {epsilon!r}")
+    outside = np.flatnonzero(np.abs(y - target) >= epsilon)
+    horizon_ok = True
+    if rest_index is not None and slowest_pole_radius is not None:
+        need = required_tail_samples(slowest_pole_radius, abs(target), epsilon)
+        horizon_ok = y.size - rest_index >= need
+    final = float(abs(y[-1] - target))
+    if outside.size == 0:
+        return SettlingResult(0.0, 0, True, horizon_ok, final)
+    last = int(outside[-1])
+    if last == y.size - 1:
+        return SettlingResult(None, None, False, horizon_ok, final)
+    return SettlingResult((last + 1) * dt, last + 1, True, horizon_ok, final)
+
+
+def required_tail_samples(pole_radius: float, amplitude: float, epsilon: float, *, margin: float = 100.0) -> int:
+    """Samples for a mode of radius `pole_radius` to decay from `amplitude` to epsilon/margin.
+
+    The worst case: a transient as large as the move itself in the slowest mode.
+    """
+    if pole_radius <= 0.0 or amplitude <= 0.0:
+        return 1
+    if pole_radius >= 1.0:
+        raise SimulationError(f"pole radius {pole_radius!r} >= 1: the chain is not stable, nothing settles")
+    ratio = max(amplitude * margin / epsilon, 1.0)
+    return int(math.ceil(math.log(ratio) / -math.log(pole_radius)))
+
+
+def tracking(y, reference) -> TrackingMetrics:
+    """Max and RMS tracking error of `y` against `reference` (same grid)."""
+    y = np.asarray(y, dtype=float)
+    r = np.asarray(reference, dtype=float)
+    if y.shape != r.shape:
+        raise SimulationError(f"output has shape {y.shape} but reference {r.shape}; expected equal shapes")
+    _check_finite("output", y)
+    e = y - r
+    return TrackingMetrics(float(np.max(np.abs(e))), float(np.sqrt(np.mean(e * e))))
+
+
+def peak_rates(y, dt: float) -> tuple[float, float]:
+    """Peak |velocity| and |acceleration| of `y` by finite differences on the sample grid.
+
+    Velocity (y[k+1] - y[k]) / dt, acceleration (y[k+1] - 2 y[k] + y[k-1]) / dt^2,
+    the record preceded by rest.
+    """
+    y = np.concatenate([[0.0, 0.0], np.asarray(y, dtype=float)])
+    v = np.diff(y) / dt
+    a = np.diff(y, 2) / dt**2
+    return float(np.max(np.abs(v))), float(np.max(np.abs(a)))

@@ -1,0 +1,266 @@
+"""Continuous-time stage model built from poles, zeros and gain.
+
+The paper's model (Table I) has poles up to 7.2e4 rad/s: expanded into
+polynomial coefficients in rad/s its denominator spans about 1e48, and
+``tf``/``np.roots`` then return wrong zeros. This module never forms those
+polynomials. It scales time (s' = s / w0, w0 a power of ten near the poles'
+geometric mean) and realises the model as a cascade of first- and second-order
+sections, each built from one pole pair and at most one zero pair, then
+diagonally balanced. Frequency responses are products of factors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import ModelError
+from .modelfile import ModelData
+
+__all__ = ["ContinuousModel", "transmission_zeros", "pair_roots", "clean_conjugates"]
+
+
+@dataclass(frozen=True, eq=False)
+class ContinuousModel:
+    """Stable SISO continuous model G(s) = k prod(s - z_i) / prod(s - p_i).
+
+    Attributes
+    ----------
+    poles, zeros : ndarray of complex
+        [rad/s].
+    gain : float
+        k, with s in rad/s.
+    time_scale : float
+        w0 [rad/s]; the state space below is in scaled time t' = w0 t.
+    A, B, C, D : ndarray
+        Balanced scaled realisation: dx/dt' = A x + B u, y = C x + D u.
+    name : str
+    """
+
+    poles: np.ndarray
+    zeros: np.ndarray
+    gain: float
+    time_scale: float
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: float
+    name: str = ""
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_data(cls, data: ModelData) -> "ContinuousModel":
+        """Build from a validated model file."""
+        return cls.from_zpk(data.poles, data.zeros, data.gain, name=data.name)
+
+    @classmethod
+    def from_zpk(cls, poles, zeros, gain: float, *, name: str = "") -> "ContinuousModel":
+        """Build from poles and zeros [rad/s] and the gain k (s in rad/s).
+
+        Raises
+        ------
+        ModelError
+            A pole is not in the open left half plane, the model is improper,
+            or a value is not finite.
+        """
+        poles = np.asarray(poles, dtype=complex).ravel()
+        zeros = np.asarray(zeros, dtype=complex).ravel()
+        if poles.size == 0:
+            raise ModelError("poles: at least one pole is required, got none")
+        if zeros.size > poles.size:
+            raise ModelError(f"zeros: {zeros.size} zeros for {poles.size} poles; the model must be proper")
+        if not (np.all(np.isfinite(poles)) and np.all(np.isfinite(zeros)) and np.isfinite(gain)):
+            raise ModelError("poles, zeros and gain must all be finite")
+        bad = poles[poles.real >= 0]
+        if bad.size:
+            raise ModelError(f"pole {bad[0]!r} rad/s is not in the open left half plane: the model is unstable")
+        w0 = 10.0 ** np.round(np.log10(np.exp(np.mean(np.log(np.abs(poles))))))
+        k_scaled = float(gain) * w0 ** (zeros.size - poles.size)
+        A, B, C, D = _cascade_ss(poles / w0, zeros / w0, k_scaled)
+        return cls(poles=poles, zeros=zeros, gain=float(gain), time_scale=float(w0),
+                   A=A, B=B, C=C, D=D, name=name)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def order(self) -> int:
+        return self.poles.size
+
+    @property
+    def relative_degree(self) -> int:
+        return self.poles.size - self.zeros.size
+
+    @property
+    def dc_gain(self) -> float:
+        """G(0) [output/input]."""
+        return float(self.freqresp(np.array([0.0]))[0].real)
+
+    def unstable_zeros(self) -> np.ndarray:
+        """Zeros in the closed right half plane [rad/s]."""
+        return self.zeros[self.zeros.real >= 0]
+
+    # ------------------------------------------------------------------ responses
+    def freqresp(self, f_hz) -> np.ndarray:
+        """Complex frequency response G(j 2 pi f) at frequencies `f_hz` [Hz]."""
+        s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) / self.time_scale
+        zs, ps = self.zeros / self.time_scale, self.poles / self.time_scale
+        k = self.gain * self.time_scale ** (self.zeros.size - self.poles.size)
+        num = np.prod(s[:, None] - zs[None, :], axis=1) if zs.size else np.ones_like(s)
+        return k * num / np.prod(s[:, None] - ps[None, :], axis=1)
+
+    def step(self, t_s, amplitude: float = 1.0) -> np.ndarray:
+        """Exact step response y(t) for t >= 0 [s] (matrix exponential per instant)."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        n = self.order
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = self.A
+        M[:n, n] = self.B
+        out = np.empty(t.size)
+        for i, ti in enumerate(t):
+            E = sla.expm(M * (ti * self.time_scale))
+            out[i] = self.C @ E[:n, n] + self.D
+        return amplitude * out
+
+
+def pair_roots(roots: np.ndarray) -> list[np.ndarray]:
+    """Group roots into conjugate pairs and single real roots (pairs first, by frequency)."""
+    roots = np.asarray(roots, dtype=complex)
+    tol = 1e-9
+    upper = sorted([r for r in roots if r.imag > tol * max(1.0, abs(r))], key=abs)
+    real = sorted([r.real for r in roots if abs(r.imag) <= tol * max(1.0, abs(r))], key=abs)
+    groups = [np.array([r, r.conjugate()]) for r in upper]
+    n_lower = sum(1 for r in roots if r.imag < -tol * max(1.0, abs(r)))
+    if n_lower != len(upper):
+        raise ModelError(f"roots are not closed under conjugation: {roots!r}")
+    i = 0
+    while i + 1 < len(real):
+        groups.append(np.array([real[i], real[i + 1]], dtype=complex))
+        i += 2
+    if i < len(real):
+        groups.append(np.array([real[i]], dtype=complex))
+    return groups
+
+
+def _cascade_ss(poles: np.ndarray, zeros: np.ndarray, k: float):
+    """Balanced real state space of k prod(s - z)/prod(s - p), built section by section."""
+    pgroups = pair_roots(poles)
+    zgroups = pair_roots(zeros) if zeros.size else []
+    # assign each zero group to the pole group nearest in frequency that can take it
+    capacity = [len(g) for g in pgroups]
+    assigned: list[list[complex]] = [[] for _ in pgroups]
+    for zg in sorted(zgroups, key=lambda g: -len(g)):
+        order = np.argsort([abs(abs(pg[0]) - abs(zg[0])) for pg in pgroups])
+        for j in order:
+            if capacity[j] - len(assigned[j]) >= len(zg):
+                assigned[j].extend(zg)
+                break
+        else:  # split a pair across two sections (only when no section has room)
+            for z in zg:
+                j = next(j for j in order if capacity[j] - len(assigned[j]) >= 1)
+                assigned[j].append(z)
+    blocks = []
+    for pg, zg in zip(pgroups, assigned):
+        den = np.real(np.poly(pg))
+        num = np.real(np.poly(np.array(zg, dtype=complex))) if zg else np.array([1.0])
+        num = num * (den[-1] / num[-1]) if abs(num[-1]) > 1e-12 else num
+        blocks.append(_section_ss(num, den))
+    # overall gain: the cascade of unit-DC sections times the leftover constant
+    A, B, C, D = blocks[0]
+    for Ai, Bi, Ci, Di in blocks[1:]:
+        A, B, C, D = _series(A, B, C, D, Ai, Bi, Ci, Di)
+    sect_gain = _cascade_gain(pgroups, assigned)
+    C = C * (k / sect_gain)
+    D = D * (k / sect_gain)
+    return _balance(A, B, C, D)
+
+
+def _section_ss(num: np.ndarray, den: np.ndarray):
+    """Controllable canonical form of num/den (deg den in 1..2, deg num <= deg den)."""
+    n = den.size - 1
+    num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
+    den = den / den[0]
+    d = num[0]
+    r = num[1:] - d * den[1:]
+    A = np.zeros((n, n))
+    A[0, :] = -den[1:]
+    if n > 1:
+        A[1:, :-1] = np.eye(n - 1)
+    B = np.zeros(n)
+    B[0] = 1.0
+    return A, B, r.copy(), float(d)
+
+
+def _series(A1, B1, C1, D1, A2, B2, C2, D2):
+    """u -> (A1,B1,C1,D1) -> (A2,B2,C2,D2) -> y."""
+    n1, n2 = A1.shape[0], A2.shape[0]
+    A = np.zeros((n1 + n2, n1 + n2))
+    A[:n1, :n1] = A1
+    A[n1:, :n1] = np.outer(B2, C1)
+    A[n1:, n1:] = A2
+    B = np.concatenate([B1, B2 * D1])
+    C = np.concatenate([D2 * C1, C2])
+    return A, B, C, D1 * D2
+
+
+def _cascade_gain(pgroups, assigned) -> float:
+    """The leading coefficient product of the unit-DC sections (so k can be applied)."""
+    g = 1.0
+    for pg, zg in zip(pgroups, assigned):
+        den = np.real(np.poly(pg))
+        if zg:
+            num = np.real(np.poly(np.array(zg, dtype=complex)))
+            g *= den[-1] / num[-1] if abs(num[-1]) > 1e-12 else 1.0
+    return g
+
+
+def _balance(A, B, C, D):
+    _, (scale, _perm) = sla.matrix_balance(A, permute=False, separate=True)
+    Ab = A * (1.0 / scale)[:, None] * scale[None, :]
+    return Ab, B / scale, C * scale, float(D)
+
+
+def transmission_zeros(A, B, C, D) -> np.ndarray:
+    """Finite transmission zeros of a SISO state space.
+
+    The generalized eigenvalues of the Rosenbrock pencil
+    ([[A, B], [C, D]], [[I, 0], [0, 0]]); infinite eigenvalues are dropped.
+    """
+    A = np.atleast_2d(A)
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A
+    M[:n, n] = np.ravel(B)
+    M[n, :n] = np.ravel(C)
+    M[n, n] = float(D)
+    N = np.zeros_like(M)
+    N[:n, :n] = np.eye(n)
+    alpha, beta = sla.eig(M, N, right=False, homogeneous_eigvals=True)
+    scale = max(1.0, np.max(np.abs(A)))
+    finite = np.abs(beta) > 1e-9 * np.abs(alpha) / scale
+    z = alpha[finite] / beta[finite]
+    z = z[np.abs(z) < 1e8 * scale]
+    return clean_conjugates(z)
+
+
+def clean_conjugates(z: np.ndarray) -> np.ndarray:
+    """Snap numerically real values to the real axis and make pairs exact conjugates."""
+    out = []
+    used = np.zeros(z.size, dtype=bool)
+    for i, v in enumerate(z):
+        if used[i]:
+            continue
+        used[i] = True
+        if abs(v.imag) <= 1e-10 * max(1.0, abs(v)):
+            out.append(complex(v.real, 0.0))
+            continue
+        cand = [j for j in range(z.size) if not used[j]]
+        j = min(cand, key=lambda j: abs(z[j] - v.conjugate())) if cand else None
+        if j is None:
+            out.append(complex(v.real, 0.0))
+            continue
+        used[j] = True
+        m = 0.5 * (v + z[j].conjugate())
+        up = complex(m.real, abs(m.imag))
+        out.extend([up, up.conjugate()])
+    return np.array(out, dtype=complex)

@@ -1,0 +1,1 @@
+"""Model data shipped with ffcore (installed as the package ``ffcore.models``)."""

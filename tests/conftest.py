@@ -1,0 +1,42 @@
+"""Shared fixtures. SLICOT under several OpenBLAS threads on 2 cores is slow: pin one."""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
+
+# Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
+# exponent restored; see shared/DESIGN.md). Tests use these literals as their
+# independent reference, not the model file.
+TABLE_I_POLES = [(-1.1840, 0.8844), (-0.3235, 1.6269), (-0.0794, 4.3621), (-1.4372, 5.0167), (-0.0254, 7.1992)]
+TABLE_I_ZEROS = [(0.1249, 3.1757), (0.0065, 4.2147), (3.2706, 5.4823), (-0.0032, 7.1750)]
+TABLE_I_REAL_ZERO = 9.0389
+TABLE_I_DC = 0.9665
+A_300G = 300 * 9.80665
+
+
+def table_i_roots():
+    p = [complex(r, i) * 1e4 for r, i in TABLE_I_POLES]
+    z = [complex(r, i) * 1e4 for r, i in TABLE_I_ZEROS]
+    poles = np.array(p + [c.conjugate() for c in p])
+    zeros = np.array(z + [c.conjugate() for c in z] + [TABLE_I_REAL_ZERO * 1e4])
+    return poles, zeros
+
+
+@pytest.fixture(scope="session")
+def paper_model():
+    return ContinuousModel.from_data(load_model())
+
+
+@pytest.fixture(scope="session")
+def d100(paper_model):
+    return zoh(paper_model, 100e3)
+
+
+@pytest.fixture(scope="session")
+def d200(paper_model):
+    return zoh(paper_model, 200e3)

@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from ffcore import design, evaluate, make_profile
+from ffcore.hinf import model_matching
+from ffcore.inverse import aci_filter, noncausal_filter, zpetc_filter
+
+from conftest import A_300G, table_i_roots
+
+F_GRID = np.linspace(0.0, 49e3, 2000)
+
+
+def test_aci_is_unity_gain_allpass(d100):
+    GF = d100.as_filter().then(aci_filter(d100))
+    h = GF.freqresp(F_GRID, d100.dt)
+    np.testing.assert_allclose(np.abs(h), 1.0, atol=1e-9)
+    assert GF.dc_gain() == pytest.approx(1.0, abs=1e-12)
+    assert aci_filter(d100).is_causal
+
+
+def test_zpetc_is_zero_phase(d100):
+    GF = d100.as_filter().then(zpetc_filter(d100))
+    h = GF.freqresp(F_GRID, d100.dt)
+    assert np.max(np.abs(h.imag)) < 1e-6 * np.max(np.abs(h.real))
+    assert GF.dc_gain() == pytest.approx(1.0, abs=1e-12)
+
+
+def test_noncausal_inverse_is_exact_with_full_preview(d100):
+    p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
+    yd = p.sample(d100.dt, 3000).position
+    F = noncausal_filter(d100)
+    out = F.apply(yd)
+    y = d100.simulate(out.output)
+    np.testing.assert_allclose(y[out.start:], yd, atol=1e-14)
+    assert np.max(np.abs(y[: out.start])) < 1e-14
+
+
+def test_model_matching_respects_its_bound(d100):
+    mm = model_matching(d100)
+    # (G F - W)(z_i) = -W(z_i): no stable F beats max |W(z_i)|. For the continuous
+    # W of eq. (7) at the Table I zeros it is |W(z)| at the 5.06 kHz pair: 0.401
+    # (DESIGN.md rounds it to "about 0.43") ...
+    _, zeros = table_i_roots()
+    wc = 2 * np.pi * 7000
+    continuous_bound = np.max(np.abs((wc / (zeros[zeros.real > 0] + wc)) ** 4))
+    assert continuous_bound == pytest.approx(0.401, abs=0.001)
+    # ... and for the discrete problem (W_d at the discrete unstable zeros) close to it
+    assert mm.bound == pytest.approx(continuous_bound, rel=0.1)
+    assert mm.gamma_opt >= mm.bound * (1 - 1e-3)
+    assert mm.gamma == pytest.approx(1.1 * mm.gamma_opt, rel=1e-6)
+    assert d100.as_filter().then(mm.filter).dc_gain() == pytest.approx(1.0, abs=1e-9)
+    assert mm.filter.pole_radius < 1.0
+    assert abs(mm.dc_before_correction) < 0.9  # the plain optimum is far from unity DC gain
+
+
+def test_paper_settling_times(d100):
+    # Section II-C: the approximate causal inverse settles at 0.86 ms (paper); one
+    # sample later here (0.87 ms): the profile ends at 0.8245 ms at 300 g.
+    p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
+    ev = evaluate(design("aci", d100, p, epsilon=1e-6), d100, epsilon=1e-6)
+    assert ev.settling.settled and 0.85e-3 <= ev.settling.time_s <= 0.88e-3
+    for method in ("noncausal", "zpetc", "hinf"):
+        ff = design(method, d100, p, epsilon=1e-6)
+        ev = evaluate(ff, d100, epsilon=1e-6)
+        assert ev.settling.settled and ev.settling.final_error_m < 1e-9
+        # no design settles before the kinematic optimum's band entry
+        assert ev.settling.time_s >= 0.79e-3

@@ -1,0 +1,37 @@
+import numpy as np
+import pytest
+
+from ffcore import ContinuousModel, ModelError
+from ffcore.model import transmission_zeros
+
+from conftest import TABLE_I_DC, table_i_roots
+
+
+def test_realisation_keeps_zeros_and_dc(paper_model):
+    _, zeros = table_i_roots()
+    m = paper_model
+    z = transmission_zeros(m.A, m.B, m.C, m.D) * m.time_scale
+    np.testing.assert_allclose(np.sort_complex(z), np.sort_complex(zeros), rtol=1e-9)
+    assert m.dc_gain == pytest.approx(TABLE_I_DC, rel=1e-12)
+    # well conditioned: the scaled state matrix has entries of order one
+    assert np.max(np.abs(m.A)) < 10
+
+
+def test_frequency_response_factor_form_matches_state_space(paper_model):
+    m = paper_model
+    poles, zeros = table_i_roots()
+    f = np.array([0.0, 100.0, 2352.0, 6944.0, 11458.0, 20e3])
+    s = 2j * np.pi * f
+    # independent: products of factors, each scaled by 1e4 to avoid overflow
+    k = m.gain
+    direct = k * 1e4 ** (9 - 10) * np.prod((s[:, None] - zeros) / 1e4, axis=1) / np.prod((s[:, None] - poles) / 1e4, axis=1)
+    np.testing.assert_allclose(m.freqresp(f), direct, rtol=1e-12)
+    ss = [m.C @ np.linalg.solve(x * np.eye(m.order) - m.A, m.B) + m.D for x in s / m.time_scale]
+    np.testing.assert_allclose(ss, direct, rtol=1e-9)
+
+
+def test_unstable_model_rejected():
+    with pytest.raises(ModelError, match="unstable"):
+        ContinuousModel.from_zpk([-1.0, 2.0], [], 1.0)
+    with pytest.raises(ModelError, match="proper"):
+        ContinuousModel.from_zpk([-1.0], [1.0, 2.0], 1.0)
