@@ -1,0 +1,55 @@
+"""``ffc``: the command line.
+
+Each subcommand lives in :mod:`ffc.commands` and exposes ``register(subparsers)``,
+which adds its parser and sets ``func``. Errors from ffcore (and bad files or
+folders) end the run with one line on stderr and exit status 2; nothing half
+written is left behind (see :mod:`ffc.outdir`).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # SLICOT on several OpenBLAS threads is slow
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+
+from ffcore.errors import FFCoreError  # noqa: E402
+
+from .commands import COMMANDS  # noqa: E402
+
+__all__ = ["main", "build_parser"]
+
+EXIT_ERROR = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ffc",
+        description="Feedforward and iterative learning control for servo stages (Wen & Potsaid).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (FFCoreError, argparse.ArgumentTypeError) as exc:
+        print(f"ffc {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print(f"ffc {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,5 @@
+"""Subcommands of ``ffc``; each module has ``register(subparsers)``."""
+
+from . import design, reproduce
+
+COMMANDS = (reproduce, design)

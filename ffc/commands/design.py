@@ -1,0 +1,80 @@
+"""``ffc design``: one profile, one method, any model file."""
+
+from __future__ import annotations
+
+import json
+
+from ffcore import METHODS, design, evaluate
+
+from ..common import add_model_options, add_profile_options, add_spec_options, load_discrete, positive_float, spec_from_args
+from ..csvio import write_columns
+from ..section2 import design_note
+
+
+def register(sub) -> None:
+    p = sub.add_parser("design", help="design one feedforward command and print its metrics",
+                       description="Design the command input of one method for one profile and print the "
+                                   "settling time and peak rates on the model.")
+    add_model_options(p)
+    add_spec_options(p)
+    add_profile_options(p)
+    p.add_argument("--method", choices=METHODS, default="aci", help="feedforward design (default aci)")
+    p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
+                   help="time simulated after the move [s] (default: long enough for the slowest mode)")
+    p.add_argument("--radius", type=positive_float, default=None,
+                   help="zeros with |z| >= RADIUS count as unstable (default 1)")
+    p.add_argument("--rho", type=positive_float, default=None, help="hinf: penalty on the command (default 1e-3)")
+    p.add_argument("--suboptimality", type=positive_float, default=None,
+                   help="hinf: gamma used / optimal gamma (default 1.1)")
+    p.add_argument("--variant", choices=("F", "F/W"), default=None, help="hinf: F or F W^-1 (default F)")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON (results.json keys)")
+    p.add_argument("--out", metavar="FILE.csv", default=None,
+                   help="write the command as CSV time_s,command_m (time 0 = first applied sample)")
+    p.set_defaults(func=run)
+
+
+def method_options(args) -> dict:
+    opts = {}
+    if args.radius is not None:
+        opts["radius"] = args.radius
+    for name in ("rho", "suboptimality", "variant"):
+        if getattr(args, name) is not None:
+            opts[name] = getattr(args, name)
+    return opts
+
+
+def run(args) -> int:
+    spec = spec_from_args(args)
+    _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+    profile = spec.profile(args.profile, j_max=args.j_max)
+    ff = design(args.method, dmodel, profile, epsilon=spec.epsilon_m, horizon_s=args.horizon,
+                options=method_options(args))
+    ev = evaluate(ff, dmodel, epsilon=spec.epsilon_m)
+    entry = {
+        "settle_s": ev.settling.time_s,
+        "preview_s": ff.preview_s,
+        "max_abs_command_m": ev.max_abs_command_m,
+        "peak_velocity_m_s": ev.peak_velocity_m_s,
+        "peak_accel_m_s2": ev.peak_accel_m_s2,
+        "note": design_note(args.method, ff, ev, spec, dmodel),
+    }
+    if args.out:
+        write_columns(args.out, ["time_s", "command_m"], [(ff.time - ff.time[0]), ff.command])
+    if args.json:
+        print(json.dumps({"spec": spec.to_json(), "profile": {"kind": profile.kind, "duration_s": profile.duration_s},
+                          "feedforward": {args.method: entry}}, indent=2))
+    else:
+        st = ev.settling
+        print(f"model        {args.model or 'paper (Table I)'} at {spec.sample_rate_hz / 1e3:g} kHz")
+        print(f"profile      {profile.kind}, {spec.length_m * 1e6:g} um in {profile.duration_s * 1e3:.4f} ms")
+        print(f"method       {args.method}")
+        print(f"settling     {'not settled' if st.time_s is None else f'{st.time_s * 1e3:.3f} ms'} "
+              f"(band +-{spec.epsilon_m * 1e6:g} um, from the first applied sample)")
+        print(f"preview      {ff.preview_s * 1e6:.1f} us")
+        print(f"max |u|      {ev.max_abs_command_m * 1e6:.4g} um")
+        print(f"peak vel.    {ev.peak_velocity_m_s:.4g} m/s (limit {spec.v_max_m_s:g})")
+        print(f"peak accel.  {ev.peak_accel_m_s2:.4g} m/s^2 (limit {spec.a_max_m_s2:g})")
+        print(f"note         {entry['note']}")
+        if args.out:
+            print(f"command      {args.out}")
+    return 0

@@ -1,0 +1,71 @@
+"""``ffc reproduce``: the paper's study on the built-in default, as a report.
+
+Writes ``DIR/report.md``, ``DIR/figures/*.png`` and ``DIR/results.json``.
+Everything is computed before anything is written; the files then land
+together (see :mod:`ffc.outdir`).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from dataclasses import replace
+
+from ffcore.atomic import write_text_atomic
+
+from .. import report, section2
+from ..common import PAPER_A_MAX, DEFAULT_A_MAX, add_model_options, add_spec_options, load_discrete, spec_from_args
+from ..outdir import StagedOutput, check_writable
+from ..progress import Progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="reproduce the paper's results on a model (default: the paper's stage)",
+                       description="Run Sections II and III of Wen & Potsaid on the model and write report.md, "
+                                   "figures/*.png and results.json into --out.")
+    add_model_options(p)
+    add_spec_options(p)
+    p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    progress = Progress(quiet=args.quiet)
+    spec = spec_from_args(args)
+    check_writable(args.out)  # fail before computing, not after
+    progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
+    data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+
+    s2 = section2.run(spec, cont, dmodel, progress=progress)
+    alt_a = PAPER_A_MAX if abs(spec.a_max_m_s2 - PAPER_A_MAX) > 1e-9 else DEFAULT_A_MAX
+    progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
+    s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
+                          methods=("noncausal", "zpetc", "aci", "hinf"))
+
+    results = {
+        "spec": spec.to_json(),
+        "kinematic": s2.kinematic_json(),
+        "feedforward": s2.feedforward_json(),
+        "comparison_a_max": {
+            "a_max_m_s2": alt_a,
+            "kinematic": s2_alt.kinematic_json(),
+            "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
+        },
+        "model": {"name": data.name, "file": args.model, "dc_gain": data.dc_gain,
+                  "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
+        "details": {"hinf": s2.designs["hinf"].info,
+                    "hinf_fw_settle_s": s2.extra["hinf_fw"].settling.time_s,
+                    "hinf_fw_preview_s": s2.designs["hinf_fw"].preview_s},
+    }
+
+    with StagedOutput(args.out) as stage:
+        progress("drawing figures")
+        figs = section2.figures(s2, stage)
+        results["details"]["hinf_shift_s"] = s2.extra.get("hinf_shift_s")
+        results["run"] = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                          "elapsed_s": round(progress.elapsed, 2)}
+        write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
+        write_text_atomic(stage.file("report.md"), report.render(results, s2, s2_alt, figs))
+    progress(f"wrote {args.out}/report.md, results.json and {len(figs)} figures in {progress.elapsed:.1f} s")
+    return 0

@@ -1,0 +1,107 @@
+"""Options shared by the subcommands: the model, the specification, the profile.
+
+One table (:data:`SPEC_OPTIONS`) drives both the argparse flags and the
+``spec`` block of ``results.json``, so names and units cannot drift apart.
+SI units everywhere on the command line (m, m/s, m/s^2, Hz, s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+from ffcore import (
+    DEFAULT_SAMPLE_RATE_HZ,
+    STANDARD_GRAVITY,
+    ContinuousModel,
+    DiscreteModel,
+    ModelData,
+    Profile,
+    load_model,
+    make_profile,
+    zoh,
+)
+from ffcore.trajectory import PROFILE_KINDS
+
+__all__ = ["Spec", "add_model_options", "add_spec_options", "spec_from_args", "load_discrete", "PAPER_A_MAX"]
+
+#: the paper's printed a_max, "300 g = 3.43e9 um/s^2" (3.43e9 um/s^2 is 350 g)
+PAPER_A_MAX = 3430.0
+DEFAULT_A_MAX = 300 * STANDARD_GRAVITY
+
+# flag, attribute, default, metavar, help
+SPEC_OPTIONS = (
+    ("--length", "length_m", 500e-6, "M", "move length [m] (default 500e-6)"),
+    ("--epsilon", "epsilon_m", 1e-6, "M", "settling band half-width [m] (default 1e-6)"),
+    ("--v-max", "v_max_m_s", 2.0, "M_PER_S", "velocity limit [m/s] (default 2)"),
+    ("--a-max", "a_max_m_s2", DEFAULT_A_MAX, "M_PER_S2",
+     "acceleration limit [m/s^2] (default 300 g = 2941.995; the paper prints 3.43e9 um/s^2 = 3430)"),
+    ("--sample-rate", "sample_rate_hz", DEFAULT_SAMPLE_RATE_HZ, "HZ", "controller sample rate [Hz] (default 100e3)"),
+)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """The move specification, SI units."""
+
+    length_m: float
+    epsilon_m: float
+    v_max_m_s: float
+    a_max_m_s2: float
+    sample_rate_hz: float
+
+    def to_json(self) -> dict:
+        return {"length_m": self.length_m, "epsilon_m": self.epsilon_m, "v_max_m_s": self.v_max_m_s,
+                "a_max_m_s2": self.a_max_m_s2, "sample_rate_hz": self.sample_rate_hz}
+
+    def profile(self, kind: str = "trapezoid", *, j_max: float | None = None) -> Profile:
+        return make_profile(kind, self.length_m, self.v_max_m_s, self.a_max_m_s2, j_max=j_max)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    return value
+
+
+def add_model_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", metavar="FILE", default=None,
+                        help="model file (ffcore.model/1 JSON); default: the paper's stage, Table I")
+
+
+def add_spec_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("specification (SI units)")
+    for flag, dest, default, metavar, help_ in SPEC_OPTIONS:
+        group.add_argument(flag, dest=dest, type=positive_float if dest != "length_m" else _finite_float,
+                           default=default, metavar=metavar, help=help_)
+
+
+def add_profile_options(parser: argparse.ArgumentParser, default: str = "trapezoid") -> None:
+    parser.add_argument("--profile", choices=PROFILE_KINDS[:3], default=default,
+                        help=f"motion profile (default {default})")
+    parser.add_argument("--j-max", dest="j_max", type=positive_float, default=1e8, metavar="M_PER_S3",
+                        help="jerk limit for --profile scurve [m/s^3] (default 1e8)")
+
+
+def spec_from_args(args: argparse.Namespace) -> Spec:
+    if args.length_m == 0.0:
+        raise argparse.ArgumentTypeError("--length must be non-zero")
+    return Spec(args.length_m, args.epsilon_m, args.v_max_m_s, args.a_max_m_s2, args.sample_rate_hz)
+
+
+def load_discrete(path: str | None, sample_rate_hz: float) -> tuple[ModelData, ContinuousModel, DiscreteModel]:
+    data = load_model(path)
+    cont = ContinuousModel.from_data(data)
+    return data, cont, zoh(cont, sample_rate_hz)

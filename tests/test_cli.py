@@ -1,0 +1,64 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ffc.cli import main
+
+
+def run_ffc(*args):
+    """Run the CLI in a subprocess (its real exit status and streams)."""
+    return subprocess.run([sys.executable, "-m", "ffc", *args], capture_output=True, text=True)
+
+
+def test_design_json_and_csv(tmp_path, capsys):
+    out = tmp_path / "u.csv"
+    assert main(["design", "--method", "aci", "--json", "--out", str(out)]) == 0
+    res = json.loads(capsys.readouterr().out)
+    entry = res["feedforward"]["aci"]
+    assert set(entry) == {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
+    assert 0.85e-3 <= entry["settle_s"] <= 0.88e-3
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert out.read_text().splitlines()[0] == "time_s,command_m"
+    assert data[0, 0] == 0.0 and data[-1, 1] == pytest.approx(500e-6 / 0.9665, rel=1e-6)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["design", "--method", "magic"], "invalid choice: 'magic'"),
+    (["design", "--a-max", "-3"], "'-3' must be positive"),
+    (["design", "--length", "0"], "--length must be non-zero"),
+    (["design", "--v-max", "nan"], "not a finite number"),
+])
+def test_bad_input_exits_nonzero_with_one_clear_line(args, message):
+    r = run_ffc(*args)
+    assert r.returncode != 0
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_bad_model_file(tmp_path):
+    bad = tmp_path / "m.json"
+    bad.write_text('{"schema": "ffcore.model/1", "name": "x", "poles_rad_s": [1.0], "zeros_rad_s": [], "dc_gain": 1}')
+    r = run_ffc("design", "--model", str(bad))
+    assert r.returncode == 2
+    assert "poles_rad_s'[0] = 1.0 is not in the open left half plane" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_unwritable_output_leaves_nothing(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = run_ffc("reproduce", "--out", str(blocker / "sub"), "--quiet")
+    assert r.returncode == 2 and "cannot be written" in r.stderr
+    assert blocker.read_text() == "x"
+
+
+def test_failed_reproduce_writes_nothing(tmp_path):
+    bad = tmp_path / "m.json"
+    bad.write_text("{}")
+    out = tmp_path / "rep"
+    r = run_ffc("reproduce", "--model", str(bad), "--out", str(out), "--quiet")
+    assert r.returncode == 2
+    assert not any(p.name in ("results.json", "report.md") for p in out.rglob("*"))
