@@ -22,9 +22,11 @@ from ffcore import (
     make_profile,
     zoh,
 )
+from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
 from ffcore.trajectory import PROFILE_KINDS
 
-__all__ = ["Spec", "add_model_options", "add_spec_options", "spec_from_args", "load_discrete", "PAPER_A_MAX"]
+__all__ = ["Spec", "add_model_options", "add_spec_options", "spec_from_args", "load_discrete", "PAPER_A_MAX",
+           "add_plant_options", "plant_params_from_args", "parse_assignments"]
 
 #: the paper's printed a_max, "300 g = 3.43e9 um/s^2" (3.43e9 um/s^2 is 350 g)
 PAPER_A_MAX = 3430.0
@@ -105,3 +107,37 @@ def load_discrete(path: str | None, sample_rate_hz: float) -> tuple[ModelData, C
     data = load_model(path)
     cont = ContinuousModel.from_data(data)
     return data, cont, zoh(cont, sample_rate_hz)
+
+
+def parse_assignments(items: list[str] | None, what: str) -> dict[str, str]:
+    """``NAME=VALUE`` strings -> dict (values still text)."""
+    out = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise argparse.ArgumentTypeError(f"{what} {item!r} must look like NAME=VALUE")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def add_plant_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("built-in physical stage")
+    group.add_argument("--linear", action="store_true",
+                       help="no friction, no mismatch: the plant is the identified model itself")
+    group.add_argument("--plant-param", action="append", metavar="NAME=VALUE", default=[],
+                       help=f"set a plant parameter (SI units; repeatable). Names: {', '.join(PlantParams.names())}")
+
+
+def plant_params_from_args(args: argparse.Namespace) -> PlantParams:
+    base = LINEAR if args.linear else HARDWARE_LIKE
+    values = {}
+    kinds = {name: type(getattr(base, name)) for name in PlantParams.names()}
+    for name, text in parse_assignments(args.plant_param, "--plant-param").items():
+        if name not in kinds:
+            raise argparse.ArgumentTypeError(
+                f"--plant-param {name!r} is unknown; valid names: {', '.join(PlantParams.names())}")
+        try:
+            values[name] = kinds[name](float(text)) if kinds[name] is not bool else text.lower() in ("1", "true", "yes")
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--plant-param {name}={text!r}: not a number") from None
+    return base.with_values(**values)

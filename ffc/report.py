@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .section2 import METHOD_TITLES
+from .section3 import first_within
 
 __all__ = ["render", "ms"]
 
@@ -19,7 +20,7 @@ def ms(t) -> str:
     return "not settled" if t is None else f"{t * 1e3:.3f} ms"
 
 
-def render(results: dict, s2, s2_alt, figures: list[str]) -> str:
+def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
     spec = results["spec"]
     alt = results["comparison_a_max"]
     a, a_alt = spec["a_max_m_s2"], alt["a_max_m_s2"]
@@ -82,6 +83,9 @@ def render(results: dict, s2, s2_alt, figures: list[str]) -> str:
         "command's start by the same amount: counted from the first applied sample, the settling time is "
         "unchanged.",
         "",
+    ]
+    lines += _section3(results, runs)
+    lines += [
         "## Figures",
         "",
     ]
@@ -94,3 +98,61 @@ def render(results: dict, s2, s2_alt, figures: list[str]) -> str:
 
 def _length(x: float) -> str:
     return f"{x * 1e6:.4g} um" if abs(x) < 0.1 else f"{x:.3g} m"
+
+
+def _section3(results: dict, runs: dict) -> list[str]:
+    spec = results["spec"]
+    eps = spec["epsilon_m"]
+    a, b = runs["from_inverse"], runs["zero_init_halfsine"]
+    ia = a.result.iterations
+    ib = b.result.iterations
+    ka, kb = first_within(a, eps), first_within(b, eps)
+    tail_a = ia[7:] if len(ia) > 7 else ia[-1:]
+    p = results["plant"]
+    lines = [
+        "## Section III: iterative learning on the physical stage",
+        "",
+        "The hardware is replaced by ffcore's built-in stage: the identified model plus Coulomb "
+        f"{p['coulomb_n']:g} N and Stribeck {p['stribeck_n']:g} N friction on a servo path of stiffness "
+        f"{p['servo_stiffness_n_m']:.3g} N/m at {p['servo_bandwidth_hz']:g} Hz, the 6.9 kHz mode moved by "
+        f"{p['mode_frequency_shift'] * 100:+g} % with damping x{p['mode_damping_scale']:g}, DC gain error "
+        f"{p['dc_gain_error'] * 100:+g} % and a {p['input_delay_s'] * 1e6:g} us input delay (all in `results.json` "
+        f"under `plant`). Step size alpha = {results['ilc']['from_inverse']['alpha']:.3f} "
+        "(2 / (G(1)^2 + ||G||inf^2), inside the monotone range).",
+        "",
+        "| run | paper | ffcore |",
+        "|---|---|---|",
+        f"| approximate causal inverse on the stage (trial 0) | lags near the end; worse than the model's 0.86 ms | "
+        f"{ms(ia[0].settle_s)} (model {ms(results['feedforward'].get('aci', {}).get('settle_s'))}), max abs(y - y*) "
+        f"{ia[0].max_abs_error_m * 1e6:.2f} um |",
+        f"| ILC from the inverse, y* = G u* | within 1 um, 0.86 ms after 7 iterations | within 1 um from iteration "
+        f"{ka if ka is not None else 'never'}; after 7: {ms(ia[min(7, len(ia) - 1)].settle_s)}, max abs(y - y*) "
+        f"{ia[min(7, len(ia) - 1)].max_abs_error_m * 1e6:.3f} um; iterations 7..{ia[-1].iteration}: max abs(y - y*) at most "
+        f"{max(i.max_abs_error_m for i in tail_a) * 1e6:.3f} um (no drift) |",
+        f"| ILC from zero input, half-sine profile | tracked almost exactly after 7 iterations, settling about 0.95 ms | "
+        f"within 1 um of y* over the whole trial from iteration {kb if kb is not None else 'never'}; after 7: "
+        f"{ms(ib[min(7, len(ib) - 1)].settle_s)} against the profile's {b.profile_duration_s * 1e3:.3f} ms "
+        f"(reference shifted by {b.reference_shift * b.dt * 1e6:.0f} us) |",
+        "",
+        "Per iteration (max abs(y - y*) [um] / settling [ms]):",
+        "",
+        "| iteration | " + " | ".join(str(i.iteration) for i in ia) + " |",
+        "|---|" + "---|" * len(ia),
+        "| from inverse | " + " | ".join(f"{i.max_abs_error_m * 1e6:.3f} / {_ms_short(i.settle_s)}" for i in ia) + " |",
+        "| zero init, half-sine | " + " | ".join(f"{i.max_abs_error_m * 1e6:.3f} / {_ms_short(i.settle_s)}" for i in ib)
+        + " |",
+        "",
+        f"Stopped: from inverse: {a.result.stopped}; zero init: {b.result.stopped}.",
+        "",
+        "- *Reference for zero initial input.* y_des itself cannot be followed from its first samples by a "
+        "non-minimum-phase model without pre-actuation; y* is y_des delayed by the model's low-frequency group "
+        f"delay ({b.reference_shift} samples), the delay every causal unity-gain inverse adds. The paper's "
+        "0.95 ms is below the half-sine's own duration at 300 g (1.033 ms) and matches its duration at 3.43e9 um/s^2 "
+        "(0.957 ms): the paper's half-sine used the larger a_max.",
+        "",
+    ]
+    return lines
+
+
+def _ms_short(t) -> str:
+    return "-" if t is None else f"{t * 1e3:.2f}"

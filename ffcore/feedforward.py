@@ -224,3 +224,4 @@ def _best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, ta
     if not math.isfinite(best_v):
         return full_pre
     return best_P
+

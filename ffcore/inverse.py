@@ -26,7 +26,7 @@ from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
 
-__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros"]
+__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay"]
 
 
 def split_zeros(model: DiscreteModel, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -79,3 +79,17 @@ def aci_filter(model: DiscreteModel, *, radius: float = 1.0, literal_delay: bool
     shift = zu.size if literal_delay else 0
     return DigitalFilter.from_factors(zeros=model.poles, poles=np.concatenate([zs, mirrored]),
                                       gain=gain, shift=shift)
+
+
+def inverse_group_delay(model: DiscreteModel, *, radius: float = 1.0) -> float:
+    """Low-frequency group delay of G_d F for the approximate causal inverse [samples].
+
+    G_d F = z^-d times an all-pass of the unstable zeros: every causal
+    unity-gain inverse delays the output by at least this much at low
+    frequency (68 us, 6.8 samples, for the paper's model at 100 kHz). It is
+    the natural shift of y_des for a learning reference.
+    """
+    GF = model.as_filter().then(aci_filter(model, radius=radius))
+    f = 1e-4 / model.dt  # far below every pole and zero
+    phase = np.unwrap(np.angle(GF.freqresp(np.array([0.0, f]), model.dt)))
+    return float(-(phase[1] - phase[0]) / (2 * np.pi * f) / model.dt)

@@ -1,5 +1,5 @@
 """Subcommands of ``ffc``; each module has ``register(subparsers)``."""
 
-from . import design, reproduce
+from . import design, learn, reproduce
 
-COMMANDS = (reproduce, design)
+COMMANDS = (reproduce, design, learn)

@@ -13,8 +13,20 @@ from dataclasses import replace
 
 from ffcore.atomic import write_text_atomic
 
-from .. import report, section2
-from ..common import PAPER_A_MAX, DEFAULT_A_MAX, add_model_options, add_spec_options, load_discrete, spec_from_args
+from ffcore.ilc import safe_step
+from ffcore.plant import PhysicalPlant
+
+from .. import report, section2, section3
+from ..common import (
+    DEFAULT_A_MAX,
+    PAPER_A_MAX,
+    add_model_options,
+    add_plant_options,
+    add_spec_options,
+    load_discrete,
+    plant_params_from_args,
+    spec_from_args,
+)
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -25,6 +37,8 @@ def register(sub) -> None:
                                    "figures/*.png and results.json into --out.")
     add_model_options(p)
     add_spec_options(p)
+    add_plant_options(p)
+    p.add_argument("--iterations", type=int, default=10, help="ILC iterations per Section III run (default 10)")
     p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
@@ -33,6 +47,7 @@ def register(sub) -> None:
 def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
+    params = plant_params_from_args(args)
     check_writable(args.out)  # fail before computing, not after
     progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
@@ -43,6 +58,9 @@ def run(args) -> int:
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=("noncausal", "zpetc", "aci", "hinf"))
 
+    plant = PhysicalPlant(cont, params)
+    runs = section3.run(spec, dmodel, plant, iterations=args.iterations, progress=progress)
+
     results = {
         "spec": spec.to_json(),
         "kinematic": s2.kinematic_json(),
@@ -52,6 +70,8 @@ def run(args) -> int:
             "kinematic": s2_alt.kinematic_json(),
             "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
         },
+        "plant": params.to_json(),
+        "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": args.model, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
         "details": {"hinf": s2.designs["hinf"].info,
@@ -61,11 +81,11 @@ def run(args) -> int:
 
     with StagedOutput(args.out) as stage:
         progress("drawing figures")
-        figs = section2.figures(s2, stage)
+        figs = section2.figures(s2, stage) + section3.figures(runs, spec, stage)
         results["details"]["hinf_shift_s"] = s2.extra.get("hinf_shift_s")
         results["run"] = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                           "elapsed_s": round(progress.elapsed, 2)}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
-        write_text_atomic(stage.file("report.md"), report.render(results, s2, s2_alt, figs))
+        write_text_atomic(stage.file("report.md"), report.render(results, s2, s2_alt, runs, figs))
     progress(f"wrote {args.out}/report.md, results.json and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0

@@ -1,0 +1,80 @@
+"""``ffc learn``: gradient ILC (Algorithm 1) on the built-in physical stage."""
+
+from __future__ import annotations
+
+from ffcore import METHODS
+from ffcore.ilc import ILCOptions
+
+from .. import section3
+from ..common import (
+    add_model_options,
+    add_plant_options,
+    add_profile_options,
+    add_spec_options,
+    load_discrete,
+    plant_params_from_args,
+    positive_float,
+    spec_from_args,
+)
+from ..csvio import write_columns
+from ..outdir import StagedOutput, check_writable
+from ..progress import Progress
+from ffcore.plant import PhysicalPlant
+
+
+def register(sub) -> None:
+    p = sub.add_parser("learn", help="iterative learning control on the built-in physical stage",
+                       description="Run Algorithm 1 (du = -alpha G*(y - y*)) on the built-in stage with any "
+                                   "model file, profile, initial design and plant parameters.")
+    add_model_options(p)
+    add_spec_options(p)
+    add_profile_options(p)
+    add_plant_options(p)
+    p.add_argument("--initial", choices=(*METHODS, "zero"), default="aci",
+                   help="initial command: a feedforward design or zero (default aci)")
+    p.add_argument("--reference", choices=("model", "shifted"), default=None,
+                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    p.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
+                   help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
+    p.add_argument("--alpha", type=positive_float, default=None,
+                   help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
+    p.add_argument("--iterations", type=int, default=10, help="learning trials after the initial one (default 10)")
+    p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
+                   help="stop when max |y - y*| is below this [m]")
+    p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    progress = Progress(quiet=args.quiet)
+    spec = spec_from_args(args)
+    params = plant_params_from_args(args)
+    if args.out:
+        check_writable(args.out)
+    _, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+    reference = args.reference or ("shifted" if args.initial == "zero" else "model")
+    opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
+                      tol_error=args.tol_error or 0.0)
+    r = section3.run_learning("learn", spec, dmodel, PhysicalPlant(cont, params), profile_kind=args.profile,
+                              initial=args.initial, reference=reference, options=opts,
+                              reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
+    its = r.result.iterations
+    best = r.result.best_iteration
+    progress(f"stopped: {r.result.stopped}")
+    progress(f"best iteration {best.iteration}: max |y - y*| {best.max_abs_error_m * 1e6:.3f} um, settle "
+             f"{'not settled' if best.settle_s is None else f'{best.settle_s * 1e3:.3f} ms'}")
+    if args.out:
+        with StagedOutput(args.out) as stage:
+            nan = float("nan")
+            write_columns(stage.file("iterations.csv"),
+                          ["iteration", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha", "update_max_m"],
+                          [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
+                           [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
+                           [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
+            t = [k * r.dt for k in range(best.command.size)]
+            write_columns(stage.file("command.csv"), ["time_s", "command_m"], [t, best.command])
+            section3.learning_figures(r, spec, stage)
+        progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
+    return 0

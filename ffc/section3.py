@@ -1,0 +1,211 @@
+"""Section III of the paper: gradient ILC on the built-in physical stage.
+
+Two runs, as the paper's:
+
+``from_inverse``
+    u* from the approximate causal inverse for the trapezoid, y* = G u*.
+``zero_init_halfsine``
+    u = 0 initially, y* the half-sine acceleration profile shifted by the
+    model's low-frequency group delay (see :func:`ffcore.inverse.inverse_group_delay`):
+    a non-minimum-phase model cannot follow an unshifted y_des from its very
+    first samples, and this is the delay every causal unity-gain inverse adds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ffcore import DiscreteModel, LearningError, design
+from ffcore.ilc import ILCOptions, ILCResult, learn
+from ffcore.inverse import inverse_group_delay
+from ffcore.plant import PhysicalPlant, PlantParams
+
+from . import plots
+from .common import Spec
+
+__all__ = ["LearningRun", "run_learning", "run", "figures", "run_json", "HOLD_AFTER_REST_S", "TRIAL_TAIL_S"]
+
+#: the correction is free during the move and this long after it, then held
+HOLD_AFTER_REST_S = 3e-3
+#: a trial lasts the move plus this long
+TRIAL_TAIL_S = 10e-3
+
+
+@dataclass
+class LearningRun:
+    name: str
+    initial: str
+    profile_kind: str
+    profile_duration_s: float
+    reference_shift: int
+    result: ILCResult
+    model_output: np.ndarray   # G u0 on the model
+    dt: float
+
+    def json(self, alpha: float | None) -> dict:
+        return {
+            "initial": self.initial,
+            "alpha": alpha,
+            "profile": self.profile_kind,
+            "profile_duration_s": self.profile_duration_s,
+            "reference_shift_s": self.reference_shift * self.dt,
+            "stopped": self.result.stopped,
+            "iterations": [{"iteration": it.iteration, "settle_s": it.settle_s,
+                            "max_abs_error_m": it.max_abs_error_m, "rms_error_m": it.rms_error_m}
+                           for it in self.result.iterations],
+        }
+
+
+def run_learning(name: str, spec: Spec, dmodel: DiscreteModel, plant: PhysicalPlant, *, profile_kind: str,
+                 initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
+                 j_max: float | None = None, progress=print) -> LearningRun:
+    """One learning run on the plant.
+
+    `initial` is a design method ("aci", ...) or "zero"; `reference` is
+    "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
+    samples, default the model's group delay).
+    """
+    profile = spec.profile(profile_kind, j_max=j_max)
+    dt = dmodel.dt
+    n = profile.samples_to_rest(dt) + 1 + int(math.ceil(TRIAL_TAIL_S / dt))
+    if initial == "zero":
+        u0 = np.zeros(n)
+    else:
+        ff = design(initial, dmodel, profile, epsilon=spec.epsilon_m, horizon_s=TRIAL_TAIL_S)
+        u0 = ff.command
+        n = u0.size
+    shift = 0
+    if reference == "model":
+        if initial == "zero":
+            raise LearningError("reference 'model' (y* = G u*) needs an initial design, not 'zero'")
+        ref = dmodel.simulate(u0)
+    else:
+        shift = round(inverse_group_delay(dmodel)) if reference_shift is None else int(reference_shift)
+        ref = np.concatenate([np.zeros(shift), profile.sample(dt, n).position])[:n]
+    rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * spec.epsilon_m)[-1]) + 1
+    hold = rest + int(math.ceil(HOLD_AFTER_REST_S / dt))
+    opts = options if options.hold_from is not None else _with_hold(options, hold if hold < n else None)
+
+    def trial(u, k):
+        return plant.simulate(u, dt, trial=k).position
+
+    def report(it):
+        st = "not settled" if it.settle_s is None else f"{it.settle_s * 1e3:.3f} ms"
+        progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
+                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
+
+    res = learn(trial, dmodel, u0, ref, target=spec.length_m, epsilon=spec.epsilon_m, options=opts, progress=report)
+    return LearningRun(name=name, initial=initial, profile_kind=profile_kind, profile_duration_s=profile.duration_s,
+                       reference_shift=shift, result=res, model_output=dmodel.simulate(u0), dt=dt)
+
+
+def _with_hold(options: ILCOptions, hold: int | None) -> ILCOptions:
+    return replace(options, hold_from=hold)
+
+
+def run(spec: Spec, dmodel: DiscreteModel, plant: PhysicalPlant, *, iterations: int = 10,
+        progress=print) -> dict[str, LearningRun]:
+    opts = ILCOptions(max_iterations=iterations)
+    progress("section III: ILC from the approximate causal inverse (y* = G u*)")
+    a = run_learning("from_inverse", spec, dmodel, plant, profile_kind="trapezoid", initial="aci",
+                     reference="model", options=opts, progress=progress)
+    progress("section III: ILC from zero input, half-sine profile (y* = shifted y_des)")
+    b = run_learning("zero_init_halfsine", spec, dmodel, plant, profile_kind="halfsine", initial="zero",
+                     reference="shifted", options=opts, progress=progress)
+    return {"from_inverse": a, "zero_init_halfsine": b}
+
+
+def run_json(runs: dict[str, LearningRun], alpha: float) -> dict:
+    return {name: r.json(alpha) for name, r in runs.items()}
+
+
+def first_within(run: LearningRun, epsilon: float) -> int | None:
+    """First iteration whose max tracking error is below epsilon and that settles."""
+    for it in run.result.iterations:
+        if it.max_abs_error_m < epsilon and it.settle_s is not None:
+            return it.iteration
+    return None
+
+
+def figures(runs: dict[str, LearningRun], spec: Spec, stage, *, shown: int = 7) -> list[str]:
+    out = []
+    um, ms = 1e6, 1e3
+    a, b = runs["from_inverse"], runs["zero_init_halfsine"]
+
+    def t(r):
+        return np.arange(r.result.reference.size) * r.dt * ms
+
+    def window(r):
+        return (0, max(1.6 * r.profile_duration_s, 1.2e-3) * ms)
+
+    it0 = a.result.iterations[0]
+    out.append(plots.time_series(
+        stage.file("figures/fig11_model_vs_plant.png"),
+        [[plots.Line(t(a), a.model_output * um, "model G u*"), plots.Line(t(a), it0.output * um, "plant", "--")],
+         [plots.Line(t(a), (a.model_output - spec.length_m) * um, "model - target"),
+          plots.Line(t(a), (it0.output - spec.length_m) * um, "plant - target", "--")]],
+        title="Fig. 11: approximate causal inverse, model against the physical stage",
+        ylabels=["position [um]", "error [um]"], xlim=window(a)))
+    for r, fig_out, fig_in, tag in ((a, "fig12_ilc_output.png", "fig13_ilc_input.png", "from the inverse"),
+                                    (b, "fig14_zero_init_output.png", "fig15_zero_init_input.png",
+                                     "from zero input, half-sine")):
+        k = min(shown, len(r.result.iterations) - 1)
+        itk = r.result.iterations[k]
+        out.append(plots.time_series(
+            stage.file(f"figures/{fig_out}"),
+            [[plots.Line(t(r), r.result.reference * um, "reference y*", "--"),
+              plots.Line(t(r), r.result.iterations[0].output * um, "trial 0", ":"),
+              plots.Line(t(r), itk.output * um, f"after {k} iterations")],
+             [plots.Line(t(r), (itk.output - r.result.reference) * um, f"y - y* after {k} iterations")]],
+            title=f"ILC {tag}: output", ylabels=["position [um]", "error [um]"], xlim=window(r)))
+        out.append(plots.time_series(
+            stage.file(f"figures/{fig_in}"),
+            [[plots.Line(t(r), r.result.iterations[0].command * um, "initial input", "--"),
+              plots.Line(t(r), itk.command * um, f"after {k} iterations")]],
+            title=f"ILC {tag}: input", ylabels=["command [um]"], xlim=window(r)))
+    panels = [[], []]
+    for r in (a, b):
+        its = r.result.iterations
+        x = [i.iteration for i in its]
+        panels[0].append(plots.Line(x, [i.max_abs_error_m * um for i in its], f"{r.name}: max |y - y*|", "o-"))
+        panels[0].append(plots.Line(x, [i.rms_error_m * um for i in its], f"{r.name}: rms", "s--"))
+        panels[1].append(plots.Line(x, [np.nan if i.settle_s is None else i.settle_s * ms for i in its],
+                                    f"{r.name}", "o-"))
+    out.append(plots.semilogy_series(stage.file("figures/ilc_convergence.png"), panels,
+                                     title="ILC on the physical stage: error and settling time per iteration",
+                                     ylabels=["error [um]", "settling [ms]"], xlabel="iteration",
+                                     logy=[True, False], hlines=[spec.epsilon_m * um, None]))
+    return [str(p.relative_to(stage.path)) for p in out]
+
+
+def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = None) -> list[str]:
+    """Output, input and convergence figures of one learning run (``ffc learn``)."""
+    um, ms = 1e6, 1e3
+    its = r.result.iterations
+    k = len(its) - 1 if shown is None else min(shown, len(its) - 1)
+    t = np.arange(r.result.reference.size) * r.dt * ms
+    win = (0, max(1.6 * r.profile_duration_s, 1.2e-3) * ms)
+    itk = its[k]
+    paths = [
+        plots.time_series(stage.file("figures/output.png"),
+                          [[plots.Line(t, r.result.reference * um, "reference y*", "--"),
+                            plots.Line(t, its[0].output * um, "trial 0", ":"),
+                            plots.Line(t, itk.output * um, f"trial {k}")],
+                           [plots.Line(t, (itk.output - r.result.reference) * um, f"y - y*, trial {k}")]],
+                          title="ILC: output", ylabels=["position [um]", "error [um]"], xlim=win),
+        plots.time_series(stage.file("figures/input.png"),
+                          [[plots.Line(t, its[0].command * um, "initial input", "--"),
+                            plots.Line(t, itk.command * um, f"trial {k}")]],
+                          title="ILC: input", ylabels=["command [um]"], xlim=win),
+        plots.semilogy_series(stage.file("figures/convergence.png"),
+                              [[plots.Line([i.iteration for i in its], [i.max_abs_error_m * um for i in its], "max", "o-"),
+                                plots.Line([i.iteration for i in its], [i.rms_error_m * um for i in its], "rms", "s--")],
+                               [plots.Line([i.iteration for i in its],
+                                           [np.nan if i.settle_s is None else i.settle_s * ms for i in its], "", "o-")]],
+                              title="ILC convergence", ylabels=["error [um]", "settling [ms]"], xlabel="iteration",
+                              logy=[True, False], hlines=[spec.epsilon_m * um, None]),
+    ]
+    return [str(p.relative_to(stage.path)) for p in paths]

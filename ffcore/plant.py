@@ -1,0 +1,408 @@
+"""The built-in "physical" stage: the identified model plus friction and mismatch.
+
+The paper's hardware lags its model near the end of the move, where the
+velocity is small, and the paper blames Coulomb friction (Section II-E). This
+plant stands in for that hardware:
+
+    y(t) = G_p u(t - tau)  +  x_f(t)
+    m x_f'' + c x_f' + k x_f = -F_fric(v),    v = y'
+
+* **G_p** is the identified model with mismatch: the 6.9 kHz pole pair moved
+  by ``mode_frequency_shift`` (relative) and its damping scaled by
+  ``mode_damping_scale``, the gain corrected so that the DC gain is the
+  model's times ``1 + dc_gain_error``, and an input delay ``input_delay_s``.
+* **Where friction enters, and why.** The identified G is the closed loop from
+  position command to encoder position; friction is a force on the moving
+  mass inside that loop. The servo loop rejects it through its process
+  sensitivity, modelled here as a mass ``m`` under the loop's stiffness ``k``
+  and damping ``c`` (``servo_stiffness_n_m``, ``servo_bandwidth_hz``,
+  ``servo_damping``; m = k / w_n^2). At low velocity the friction force is a
+  sizeable fraction of the net force, so the stage lags by about F_c / k and
+  can stick short of the target: Fig. 11's lag near 490 um.
+* **Friction law**: F = (F_c + F_s exp(-(v / v_s)^2)) tanh(v / v_c) + b v:
+  Coulomb ``coulomb_n``; stiction as a static excess ``stribeck_n`` at zero
+  velocity decaying over ``stribeck_velocity_m_s`` (breakaway F_c + F_s);
+  viscous ``viscous_n_s_m``; the sign regularised over ``stick_velocity_m_s``,
+  inside which friction acts as a stiff damper that all but stops the stage.
+  Not a hard (Karnopp) stick state: the identified model has relative degree
+  one, its velocity jumps at every sample, and holding the stage exactly at
+  rest would inject velocity impulses into the friction path.
+* **Measurement**: encoder quantization ``quantization_m`` and seeded white
+  noise ``noise_std_m`` (both off by default; the noise of trial t is drawn
+  from ``numpy.random.default_rng([noise_seed, t])``, deterministic).
+
+Integration: the linear part is advanced exactly (complex modal coordinates,
+exp(lambda tau) for any step tau); the friction path is advanced exactly with
+the friction force held over fixed sub-steps of ``substep_s`` on an absolute
+time grid (t = j * substep_s). A caller may split time arbitrarily (a
+co-simulation master's steps): the result does not change, for the same
+input signal.
+
+Units: SI throughout (m, s, N, kg).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import ModelError, SimulationError
+from .model import ContinuousModel
+
+__all__ = ["PlantParams", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState"]
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Parameters of :class:`PhysicalPlant` (SI units).
+
+    Attributes
+    ----------
+    coulomb_n : float
+        Coulomb friction force F_c [N], >= 0.
+    stribeck_n : float
+        Extra static friction at zero velocity F_s [N], >= 0 (breakaway F_c + F_s).
+    stribeck_velocity_m_s : float
+        Stribeck velocity v_s [m/s], > 0.
+    viscous_n_s_m : float
+        Viscous coefficient b [N s/m], >= 0.
+    stick_velocity_m_s : float
+        Velocity band of the regularised sign v_c [m/s], > 0.
+    servo_stiffness_n_m : float
+        Position-loop stiffness k seen by a force on the stage [N/m], > 0.
+    servo_bandwidth_hz : float
+        Natural frequency of the force-to-position path [Hz], > 0.
+    servo_damping : float
+        Damping ratio of that path, > 0.
+    mode_frequency_shift : float
+        Relative shift of the 6.9 kHz mode's natural frequency (0.02 = +2 %), > -1.
+    mode_damping_scale : float
+        Factor on that mode's damping ratio, > 0.
+    dc_gain_error : float
+        Relative DC gain error (0.001 = +0.1 %), > -1.
+    input_delay_s : float
+        Input delay [s], >= 0.
+    quantization_m : float
+        Encoder resolution [m], 0 = off.
+    noise_std_m : float
+        Measurement noise standard deviation [m], 0 = off.
+    noise_seed : int
+        Seed of the measurement noise.
+    substep_s : float
+        Friction sub-step [s], > 0.
+    """
+
+    coulomb_n: float = 0.0
+    stribeck_n: float = 0.0
+    stribeck_velocity_m_s: float = 2e-3
+    viscous_n_s_m: float = 0.0
+    stick_velocity_m_s: float = 1e-4
+    servo_stiffness_n_m: float = 2.0e6
+    servo_bandwidth_hz: float = 300.0
+    servo_damping: float = 0.7
+    mode_frequency_shift: float = 0.0
+    mode_damping_scale: float = 1.0
+    dc_gain_error: float = 0.0
+    input_delay_s: float = 0.0
+    quantization_m: float = 0.0
+    noise_std_m: float = 0.0
+    noise_seed: int = 0
+    substep_s: float = 1.25e-6
+
+    def __post_init__(self):
+        checks = {
+            "coulomb_n": (self.coulomb_n, ">= 0", self.coulomb_n >= 0),
+            "stribeck_n": (self.stribeck_n, ">= 0", self.stribeck_n >= 0),
+            "stribeck_velocity_m_s": (self.stribeck_velocity_m_s, "> 0", self.stribeck_velocity_m_s > 0),
+            "viscous_n_s_m": (self.viscous_n_s_m, ">= 0", self.viscous_n_s_m >= 0),
+            "stick_velocity_m_s": (self.stick_velocity_m_s, "> 0", self.stick_velocity_m_s > 0),
+            "servo_stiffness_n_m": (self.servo_stiffness_n_m, "> 0", self.servo_stiffness_n_m > 0),
+            "servo_bandwidth_hz": (self.servo_bandwidth_hz, "> 0", self.servo_bandwidth_hz > 0),
+            "servo_damping": (self.servo_damping, "> 0", self.servo_damping > 0),
+            "mode_frequency_shift": (self.mode_frequency_shift, "> -1", self.mode_frequency_shift > -1),
+            "mode_damping_scale": (self.mode_damping_scale, "> 0", self.mode_damping_scale > 0),
+            "dc_gain_error": (self.dc_gain_error, "> -1", self.dc_gain_error > -1),
+            "input_delay_s": (self.input_delay_s, ">= 0", self.input_delay_s >= 0),
+            "quantization_m": (self.quantization_m, ">= 0", self.quantization_m >= 0),
+            "noise_std_m": (self.noise_std_m, ">= 0", self.noise_std_m >= 0),
+            "substep_s": (self.substep_s, "> 0", self.substep_s > 0),
+        }
+        for name, (value, expected, ok) in checks.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok:
+                raise ModelError(f"plant parameter {name} = {value!r} is invalid; expected a finite number {expected}")
+        if not isinstance(self.noise_seed, int) or isinstance(self.noise_seed, bool) or self.noise_seed < 0:
+            raise ModelError(f"plant parameter noise_seed = {self.noise_seed!r} is invalid; expected an integer >= 0")
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    def with_values(self, **values) -> "PlantParams":
+        """A copy with some parameters changed (unknown names are refused)."""
+        unknown = sorted(set(values) - set(self.names()))
+        if unknown:
+            raise ModelError(f"unknown plant parameter(s) {unknown}; valid names: {list(self.names())}")
+        return replace(self, **values)
+
+
+#: the linear identified model: no friction, no mismatch, no noise
+LINEAR = PlantParams()
+
+#: hardware-like defaults (see the module docstring and docs/plant.md)
+HARDWARE_LIKE = PlantParams(
+    coulomb_n=6.0,
+    stribeck_n=2.0,
+    stribeck_velocity_m_s=2e-3,
+    viscous_n_s_m=0.0,
+    stick_velocity_m_s=1e-4,
+    servo_stiffness_n_m=2.0e6,
+    servo_bandwidth_hz=300.0,
+    servo_damping=0.7,
+    mode_frequency_shift=0.02,
+    mode_damping_scale=1.5,
+    dc_gain_error=0.001,
+    input_delay_s=2e-6,
+)
+
+
+class PhysicalPlant:
+    """The stand-in stage. Build once, simulate many trials.
+
+    Parameters
+    ----------
+    model : ContinuousModel
+        The identified model (the nominal linear part).
+    params : PlantParams
+    mode_hz : float
+        Natural frequency of the mode that ``mode_frequency_shift`` moves
+        (the pole pair nearest to it is chosen; default 6.944 kHz, the paper's
+        weakly damped 7 kHz mode).
+    """
+
+    def __init__(self, model: ContinuousModel, params: PlantParams = HARDWARE_LIKE, *, mode_hz: float = 6944.0):
+        self.model = model
+        self.params = params
+        self.mismatched = _mismatched_model(model, params, mode_hz)
+        A, B, C = self.mismatched.A, self.mismatched.B, self.mismatched.C
+        w0 = self.mismatched.time_scale
+        lam, V = np.linalg.eig(A)
+        self._lam = lam * w0                     # modal poles [1/s]
+        self._b = w0 * np.linalg.solve(V, B.astype(complex))  # dz/dt = lam z + b u in seconds
+        self._c = C @ V
+        self._d = float(self.mismatched.D)
+        p = params
+        wn = 2 * math.pi * p.servo_bandwidth_hz
+        self.mass_kg = p.servo_stiffness_n_m / wn**2
+        self._Af = np.array([[0.0, 1.0], [-wn**2, -2 * p.servo_damping * wn]])
+        self._Bf = np.array([0.0, -1.0 / self.mass_kg])  # input: friction force F
+        # the force is held over a sub-step: explicit in the friction slope dF/dv
+        slope = (p.coulomb_n + p.stribeck_n) / p.stick_velocity_m_s + p.viscous_n_s_m
+        if slope * p.substep_s / self.mass_kg > 1.0:
+            raise ModelError(
+                f"substep_s = {p.substep_s!r} s is too long for the friction slope {slope:.3g} N s/m on a "
+                f"{self.mass_kg:.3g} kg stage (needs substep_s * slope / mass <= 1, here "
+                f"{slope * p.substep_s / self.mass_kg:.3g}); shorten substep_s or widen stick_velocity_m_s")
+        self._cache: dict[float, tuple] = {}
+
+    @property
+    def dc_gain(self) -> float:
+        return self.mismatched.dc_gain
+
+    @property
+    def has_friction(self) -> bool:
+        p = self.params
+        return p.coulomb_n > 0 or p.stribeck_n > 0 or p.viscous_n_s_m > 0
+
+    def start(self) -> "PlantState":
+        """A state at rest at t = 0."""
+        return PlantState(self)
+
+    def simulate(self, u, dt: float, *, trial: int = 0) -> "PlantRecord":
+        """Apply the sampled command `u` (held over each period `dt`) from rest.
+
+        Returns the measured position at the sampling instants t_k = k dt
+        (before the command u[k] acts), the true position and the velocity.
+        """
+        u = np.asarray(u, dtype=float)
+        if u.ndim != 1:
+            raise SimulationError(f"command must be 1-D, got shape {u.shape}")
+        if not np.all(np.isfinite(u)):
+            k = int(np.flatnonzero(~np.isfinite(u))[0])
+            raise SimulationError(f"command has a non-finite value {float(u[k])!r} at sample {k}")
+        st = self.start()
+        y = np.empty(u.size)
+        v = np.empty(u.size)
+        for k in range(u.size):
+            y[k], v[k] = st.position, st.velocity
+            st.advance(u[k], dt)
+        return PlantRecord(position=self.measure(y, trial), true_position=y, velocity=v)
+
+    def measure(self, y: np.ndarray, trial: int = 0) -> np.ndarray:
+        """Encoder reading of true positions `y`: noise, then quantization."""
+        p = self.params
+        out = np.array(y, dtype=float, copy=True)
+        if p.noise_std_m > 0:
+            out += np.random.default_rng([p.noise_seed, int(trial)]).normal(0.0, p.noise_std_m, out.size)
+        if p.quantization_m > 0:
+            out = p.quantization_m * np.round(out / p.quantization_m)
+        return out
+
+    # ---------------------------------------------------------------- exact steps
+    def _step(self, tau: float):
+        """Cached exact transition over `tau` seconds: modal (phi, gamma), friction (Phi, Gamma)."""
+        key = round(tau * 1e15)
+        hit = self._cache.get(key)
+        if hit is None:
+            e = np.exp(self._lam * tau)
+            gamma = (e - 1.0) / self._lam * self._b
+            M = np.zeros((3, 3))
+            M[:2, :2] = self._Af * tau
+            M[:2, 2] = self._Bf * tau
+            E = sla.expm(M)
+            hit = (e, gamma, E[:2, :2].copy(), E[:2, 2].copy())
+            if len(self._cache) < 4096:
+                self._cache[key] = hit
+        return hit
+
+
+@dataclass(frozen=True)
+class PlantRecord:
+    """One trial on the plant, sampled at t_k = k dt [m], [m/s]."""
+
+    position: np.ndarray
+    true_position: np.ndarray
+    velocity: np.ndarray
+
+
+class PlantState:
+    """The plant's complete state, advanced by :meth:`advance` over any durations.
+
+    The state is plain data (:meth:`snapshot` / :meth:`restore`), so an FMU
+    can save and restore it whole.
+    """
+
+    def __init__(self, plant: PhysicalPlant):
+        self.plant = plant
+        self.t = 0.0
+        self.j = 0                    # index of the current friction sub-step
+        self.z = np.zeros(plant._lam.size, dtype=complex)   # modal state of G_p
+        self.xf = np.zeros(2)          # friction path: displacement [m], velocity [m/s]
+        self.u_now = 0.0               # command at the plant's input after the delay
+        self.pending: list[tuple[float, float]] = []   # (time the delayed value arrives, value)
+        self.force = 0.0
+        self.update_due = True       # the friction force at t = 0 is not yet decided
+        self._last_u: float | None = None
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def position(self) -> float:
+        """True position y = G_p u + x_f [m]."""
+        return float((self.plant._c @ self.z).real + self.plant._d * self.u_now + self.xf[0])
+
+    @property
+    def velocity(self) -> float:
+        """dy/dt [m/s] (the linear part's derivative plus the friction path's)."""
+        return self._lin_rate(self.u_now)[0] + float(self.xf[1])
+
+    def _lin_rate(self, u: float) -> tuple[float, float]:
+        """First and second time derivatives of the linear part's output at constant input u."""
+        pl = self.plant
+        zdot = pl._lam * self.z + pl._b * u
+        return float((pl._c @ zdot).real), float((pl._c @ (pl._lam * zdot)).real)
+
+    # ------------------------------------------------------------------ dynamics
+    def advance(self, u: float, duration: float) -> None:
+        """Hold command `u` for `duration` seconds (any positive duration)."""
+        if not (duration > 0 and math.isfinite(duration)):
+            raise SimulationError(f"duration must be a positive finite number [s], got {duration!r}")
+        if not math.isfinite(u):
+            raise SimulationError(f"command must be finite, got {u!r}")
+        pl, p = self.plant, self.plant.params
+        if self._last_u is None or u != self._last_u:
+            if p.input_delay_s > 0:
+                self.pending.append((self.t + p.input_delay_s, float(u)))
+            else:
+                self.u_now = float(u)
+            self._last_u = float(u)
+        t_end = self.t + duration
+        h = p.substep_s
+        tol = 1e-9 * h  # times closer than this are the same instant
+        friction = pl.has_friction
+        while True:
+            while self.pending and self.pending[0][0] <= self.t + tol:
+                self.u_now = self.pending.pop(0)[1]
+            if friction and self.update_due:
+                # at a grid instant, with the input in force just after it
+                self._friction_update()
+                self.update_due = False
+            grid = (self.j + 1) * h if friction else math.inf
+            t_next = t_end if t_end < grid - tol else grid
+            if self.pending and self.pending[0][0] < t_next - tol:
+                t_next = self.pending[0][0]
+            tau = t_next - self.t
+            if tau > tol:
+                e, gamma, Phi, Gam = pl._step(tau)
+                self.z = e * self.z + gamma * self.u_now
+                if friction:
+                    self.xf = Phi @ self.xf + Gam * self.force
+            self.t = t_next
+            if friction and t_next == grid:
+                self.j += 1
+                self.update_due = True
+            if self.t >= t_end - tol:
+                self.t = max(self.t, t_end)
+                break
+        if not (np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.xf))):
+            raise SimulationError(f"the plant state became non-finite at t = {self.t!r} s")
+
+    def _friction_update(self) -> None:
+        """Friction force for the next sub-step, from the stage velocity now."""
+        p = self.plant.params
+        v = self._lin_rate(self.u_now)[0] + float(self.xf[1])
+        level = p.coulomb_n + p.stribeck_n * math.exp(-((v / p.stribeck_velocity_m_s) ** 2))
+        self.force = level * math.tanh(v / p.stick_velocity_m_s) + p.viscous_n_s_m * v
+
+    # ------------------------------------------------------------------ state
+    def snapshot(self) -> dict:
+        """Everything that determines the future, as plain Python data."""
+        return {
+            "t": self.t, "j": self.j, "z_re": self.z.real.tolist(), "z_im": self.z.imag.tolist(),
+            "xf": self.xf.tolist(), "u_now": self.u_now, "pending": [list(x) for x in self.pending],
+            "force": self.force,
+            "last_u": self._last_u, "update_due": self.update_due,
+        }
+
+    def restore(self, snap: dict) -> None:
+        self.t, self.j = float(snap["t"]), int(snap["j"])
+        self.z = np.array(snap["z_re"]) + 1j * np.array(snap["z_im"])
+        self.xf = np.array(snap["xf"], dtype=float)
+        self.u_now = float(snap["u_now"])
+        self.pending = [(float(a), float(b)) for a, b in snap["pending"]]
+        self.force = float(snap["force"])
+        self._last_u = snap["last_u"]
+        self.update_due = bool(snap["update_due"])
+
+
+def _mismatched_model(model: ContinuousModel, p: PlantParams, mode_hz: float) -> ContinuousModel:
+    """The identified model with the chosen mode moved and the DC gain error applied."""
+    poles = model.poles.copy()
+    if p.mode_frequency_shift != 0.0 or p.mode_damping_scale != 1.0:
+        upper = np.flatnonzero(poles.imag > 0)
+        i = upper[np.argmin(np.abs(np.abs(poles[upper]) / (2 * np.pi) - mode_hz))]
+        wn = abs(poles[i]) * (1 + p.mode_frequency_shift)
+        zeta = -poles[i].real / abs(poles[i]) * p.mode_damping_scale
+        if zeta >= 1.0:
+            raise ModelError(f"mode_damping_scale = {p.mode_damping_scale!r} makes the mode's damping ratio "
+                             f"{zeta:.3g} >= 1; expected an underdamped mode")
+        new = complex(-zeta * wn, wn * math.sqrt(1 - zeta**2))
+        j = np.flatnonzero(np.isclose(poles, poles[i].conjugate()))[0]
+        poles[i], poles[j] = new, new.conjugate()
+    shifted = ContinuousModel.from_zpk(poles, model.zeros, 1.0, name=model.name)
+    gain = model.dc_gain * (1 + p.dc_gain_error) / shifted.dc_gain
+    return ContinuousModel.from_zpk(poles, model.zeros, gain, name=model.name + " (plant)")
