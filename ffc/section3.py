@@ -13,15 +13,14 @@ Two runs, as the paper's:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ffcore import DiscreteModel, LearningError, design
+from ffcore import ModelData
 from ffcore.ilc import ILCOptions, ILCResult, learn
-from ffcore.inverse import inverse_group_delay
-from ffcore.plant import PhysicalPlant, PlantParams
+from ffcore.plant import PhysicalPlant
+from ffcore.session import LearningSession, SessionConfig
 
 from . import plots
 from .common import Spec
@@ -59,35 +58,20 @@ class LearningRun:
         }
 
 
-def run_learning(name: str, spec: Spec, dmodel: DiscreteModel, plant: PhysicalPlant, *, profile_kind: str,
+def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
                  j_max: float | None = None, progress=print) -> LearningRun:
-    """One learning run on the plant.
+    """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
     "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
     samples, default the model's group delay).
     """
-    profile = spec.profile(profile_kind, j_max=j_max)
-    dt = dmodel.dt
-    n = profile.samples_to_rest(dt) + 1 + int(math.ceil(TRIAL_TAIL_S / dt))
-    if initial == "zero":
-        u0 = np.zeros(n)
-    else:
-        ff = design(initial, dmodel, profile, epsilon=spec.epsilon_m, horizon_s=TRIAL_TAIL_S)
-        u0 = ff.command
-        n = u0.size
-    shift = 0
-    if reference == "model":
-        if initial == "zero":
-            raise LearningError("reference 'model' (y* = G u*) needs an initial design, not 'zero'")
-        ref = dmodel.simulate(u0)
-    else:
-        shift = round(inverse_group_delay(dmodel)) if reference_shift is None else int(reference_shift)
-        ref = np.concatenate([np.zeros(shift), profile.sample(dt, n).position])[:n]
-    rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * spec.epsilon_m)[-1]) + 1
-    hold = rest + int(math.ceil(HOLD_AFTER_REST_S / dt))
-    opts = options if options.hold_from is not None else _with_hold(options, hold if hold < n else None)
+    session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
+                                             reference=reference, reference_shift=reference_shift,
+                                             alpha=options.alpha, j_max=j_max))
+    dt = session.dt
+    opts = options if options.hold_from is not None else replace(options, hold_from=session.hold_from)
 
     def trial(u, k):
         return plant.simulate(u, dt, trial=k).position
@@ -97,23 +81,32 @@ def run_learning(name: str, spec: Spec, dmodel: DiscreteModel, plant: PhysicalPl
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
                  f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
 
-    res = learn(trial, dmodel, u0, ref, target=spec.length_m, epsilon=spec.epsilon_m, options=opts, progress=report)
-    return LearningRun(name=name, initial=initial, profile_kind=profile_kind, profile_duration_s=profile.duration_s,
-                       reference_shift=shift, result=res, model_output=dmodel.simulate(u0), dt=dt)
+    res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
+                epsilon=spec.epsilon_m, options=opts, progress=report)
+    return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
+                       profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
+                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt)
 
 
-def _with_hold(options: ILCOptions, hold: int | None) -> ILCOptions:
-    return replace(options, hold_from=hold)
+def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,
+                   reference_shift: int | None = None, alpha: float | None = None,
+                   j_max: float | None = None) -> SessionConfig:
+    """The learning session of a run: the same trial grid, reference and hold as the controller FMU."""
+    return SessionConfig(model=data, profile_kind=profile_kind, length_m=spec.length_m, v_max_m_s=spec.v_max_m_s,
+                         a_max_m_s2=spec.a_max_m_s2, j_max_m_s3=j_max if profile_kind == "scurve" else None,
+                         epsilon_m=spec.epsilon_m, initial=initial, reference=reference,
+                         reference_shift=reference_shift, alpha=alpha, sample_rate_hz=spec.sample_rate_hz,
+                         tail_s=TRIAL_TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S)
 
 
-def run(spec: Spec, dmodel: DiscreteModel, plant: PhysicalPlant, *, iterations: int = 10,
+def run(spec: Spec, data: ModelData, plant: PhysicalPlant, *, iterations: int = 10,
         progress=print) -> dict[str, LearningRun]:
     opts = ILCOptions(max_iterations=iterations)
     progress("section III: ILC from the approximate causal inverse (y* = G u*)")
-    a = run_learning("from_inverse", spec, dmodel, plant, profile_kind="trapezoid", initial="aci",
+    a = run_learning("from_inverse", spec, data, plant, profile_kind="trapezoid", initial="aci",
                      reference="model", options=opts, progress=progress)
     progress("section III: ILC from zero input, half-sine profile (y* = shifted y_des)")
-    b = run_learning("zero_init_halfsine", spec, dmodel, plant, profile_kind="halfsine", initial="zero",
+    b = run_learning("zero_init_halfsine", spec, data, plant, profile_kind="halfsine", initial="zero",
                      reference="shifted", options=opts, progress=progress)
     return {"from_inverse": a, "zero_init_halfsine": b}
 

@@ -5,6 +5,7 @@ import pytest
 
 from ffc.common import Spec
 from ffc.section3 import first_within, run
+from ffcore import load_model
 from ffcore.metrics import settling
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 
@@ -12,9 +13,9 @@ from conftest import A_300G
 
 
 @pytest.fixture(scope="module")
-def runs(paper_model, d100):
+def runs(paper_model):
     spec = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
-    return run(spec, d100, PhysicalPlant(paper_model, HARDWARE_LIKE), iterations=10, progress=lambda _m: None)
+    return run(spec, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), iterations=10, progress=lambda _m: None)
 
 
 def test_from_inverse_reaches_the_models_settling_time(runs):

@@ -53,11 +53,11 @@ def run(args) -> int:
     params = plant_params_from_args(args)
     if args.out:
         check_writable(args.out)
-    _, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+    data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     reference = args.reference or ("shifted" if args.initial == "zero" else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
                       tol_error=args.tol_error or 0.0)
-    r = section3.run_learning("learn", spec, dmodel, PhysicalPlant(cont, params), profile_kind=args.profile,
+    r = section3.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
                               initial=args.initial, reference=reference, options=opts,
                               reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
     its = r.result.iterations

@@ -59,7 +59,7 @@ def run(args) -> int:
                           methods=("noncausal", "zpetc", "aci", "hinf"))
 
     plant = PhysicalPlant(cont, params)
-    runs = section3.run(spec, dmodel, plant, iterations=args.iterations, progress=progress)
+    runs = section3.run(spec, data, plant, iterations=args.iterations, progress=progress)
 
     results = {
         "spec": spec.to_json(),

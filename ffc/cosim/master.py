@@ -1,0 +1,126 @@
+"""The co-simulation master: a plant FMU and the controller FMU, one trial per run.
+
+Per step k (t_k = k h from an integer counter, never accumulated):
+
+1. y_k = plant output (position at t_k),
+2. controller input <- y_k, u_k = controller output (its command for sample k),
+3. plant input <- u_k,
+4. doStep(t_k, h) on both.
+
+The controller FMU updates its command at the end of the trial and writes its
+learning-state file; the next run continues from it. All instances are
+terminated and freed in ``finally`` (:class:`~ffc.cosim.fmu.Slave`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ffcore.metrics import settling
+
+from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
+
+__all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "CONTROLLER_IO"]
+
+CONTROLLER_IO = {"input": "position_m", "output": "command_m"}
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """All exchanged signals of one trial (sample k at t_k = k h)."""
+
+    trial: int
+    time: np.ndarray
+    command: np.ndarray
+    position: np.ndarray
+    tracking_error: np.ndarray
+    settle_s: float | None
+    max_abs_error_m: float
+    rms_error_m: float
+
+
+@dataclass
+class CosimSetup:
+    """The two FMUs and how to wire and parameterise them."""
+
+    plant: FMUInfo
+    controller: FMUInfo
+    plant_input: str = "command_m"
+    plant_output: str = "position_m"
+    plant_params: dict | None = None
+    controller_params: dict | None = None
+    step: float | None = None
+    stop: float | None = None
+
+    @classmethod
+    def load(cls, plant: str | Path, controller: str | Path, *, plant_input="command_m", plant_output="position_m",
+             plant_params=None, controller_params=None, step=None, stop=None) -> "CosimSetup":
+        pp, cp = dict(plant_params or {}), dict(controller_params or {})
+        p = inspect_fmu(plant, role="plant", inputs=[plant_input], outputs=[plant_output], parameters=list(pp))
+        c = inspect_fmu(controller, role="controller", inputs=[CONTROLLER_IO["input"]],
+                        outputs=[CONTROLLER_IO["output"], "tracking_error_m"], parameters=list(cp),
+                        other_outputs=["trial", "trial_samples"])
+        return cls(p, c, plant_input, plant_output, pp, cp, step, stop)
+
+
+def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
+    """One co-simulation run (one trial)."""
+    cparams = dict(setup.controller_params or {})
+    if setup.step is not None:
+        cparams["sample_period_s"] = setup.step
+    with Slave(setup.controller, "controller", start_values=cparams) as ctl:
+        h = float(cparams.get("sample_period_s", ctl.start_value("sample_period_s")))
+        if not (h > 0 and math.isfinite(h)):
+            raise FMUError(f"{setup.controller.name}: sample_period_s = {h!r} must be a positive number of seconds")
+        n_trial = int(ctl.get("trial_samples"))
+        n = n_trial if setup.stop is None else int(round(setup.stop / h))
+        if n <= 0:
+            raise FMUError(f"stop time {setup.stop!r} s gives no step at the step size {h!r} s")
+        trial = int(ctl.get("trial"))
+        target = float(cparams.get("length_m", ctl.start_value("length_m")))
+        eps = float(cparams.get("epsilon_m", ctl.start_value("epsilon_m")))
+        with Slave(setup.plant, "plant", start_values=dict(setup.plant_params or {}), stop_time=n * h) as plant:
+            y_vr, u_vr = plant.vr(setup.plant_output), plant.vr(setup.plant_input)
+            cy, cu, ce = ctl.vr("position_m"), ctl.vr("command_m"), ctl.vr("tracking_error_m")
+            t = np.arange(n) * h
+            u = np.empty(n)
+            y = np.empty(n)
+            e = np.empty(n)
+            for k in range(n):
+                tk = k * h
+                y[k] = plant.get_real([y_vr])[0]
+                ctl.set_real([cy], [y[k]])
+                u[k] = ctl.get_real([cu])[0]
+                plant.set_real([u_vr], [u[k]])
+                plant.do_step(tk, h)
+                ctl.do_step(tk, h)
+                e[k] = ctl.get_real([ce])[0]  # the error the controller recorded for sample k
+                if not math.isfinite(y[k]):
+                    raise FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {y[k]!r} at t = {tk!r} s")
+            if n < n_trial:
+                ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
+    st = settling(y, target, eps, h)
+    return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
+                       max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))))
+
+
+def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None) -> list[TrialRecord]:
+    """`trials` runs in a row, each continuing from the controller's learning-state file."""
+    if trials < 1:
+        raise FMUError(f"trials must be at least 1, got {trials!r}")
+    if not (setup.controller_params or {}).get("learning_state_file"):
+        raise FMUError("the controller needs a learning_state_file to carry learning from one trial to the next")
+    records = []
+    for i in range(trials):
+        rec = run_trial(setup)
+        records.append(rec)
+        if on_trial is not None:
+            on_trial(rec)
+        st = "not settled" if rec.settle_s is None else f"{rec.settle_s * 1e3:.3f} ms"
+        progress(f"trial {rec.trial} ({i + 1}/{trials}): max |y - y*| {rec.max_abs_error_m * 1e6:.3f} um, "
+                 f"rms {rec.rms_error_m * 1e6:.3f} um, settle {st}")
+    return records

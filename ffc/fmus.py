@@ -1,0 +1,126 @@
+"""Build the FMUs ffcore ships (pythonfmu, FMI 2.0 co-simulation).
+
+* ``StagePlant.fmu`` from ``fmu_src/ffcore_stage_plant.py``
+* ``ILCController.fmu`` from ``fmu_src/ffcore_ilc_controller.py``
+
+Each carries its slave script, the shared base ``ffcore_fmu_base.py``,
+pythonfmu, the ``ffcore`` package and the model files in ``resources/``.
+Slave scripts have unique module names (all pythonfmu FMUs of a process share
+``sys.modules``). Beside every FMU, ``<Model>_in.csv``, ``<Model>_ref.csv``
+and ``<Model>_ref.opt`` hold a reference input and result computed in-process
+by ffcore (the FMI cross-check layout), against which CI checks a fresh
+simulation of the FMU.
+"""
+
+from __future__ import annotations
+
+import io
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ffcore import ContinuousModel, design, load_model, make_profile, zoh
+from ffcore.atomic import write_bytes_atomic, write_text_atomic
+from ffcore.modelfile import models_dir
+from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+from ffcore.session import LearningSession, SessionConfig
+
+from .csvio import write_columns
+
+__all__ = ["FMU_SOURCES", "REPO", "build_all", "build_fmu", "write_reference", "FmuSpec"]
+
+REPO = Path(__file__).resolve().parent.parent
+SRC = REPO / "fmu_src"
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    name: str        # model name / modelIdentifier / file stem
+    script: str      # slave script in fmu_src (its stem is the module name)
+
+
+FMU_SOURCES = (
+    FmuSpec("StagePlant", "ffcore_stage_plant.py"),
+    FmuSpec("ILCController", "ffcore_ilc_controller.py"),
+)
+
+
+def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one FMU into `out_dir` (written atomically)."""
+    from pythonfmu.builder import FmuBuilder  # the build tool, needed only here
+
+    out_dir = Path(out_dir)
+    with tempfile.TemporaryDirectory(prefix="ffc-fmu-") as tmp:
+        tmp = Path(tmp)
+        pkg = tmp / "ffcore"
+        shutil.copytree(REPO / "ffcore", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        mdir = tmp / "models"
+        mdir.mkdir()
+        for f in models_dir().glob("*.json"):
+            shutil.copy2(f, mdir / f.name)
+        built = FmuBuilder.build_FMU(SRC / spec.script, dest=tmp / "out",
+                                     project_files=[pkg, mdir, SRC / "ffcore_fmu_base.py"],
+                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        data = _normalise_zip(Path(built))
+    return write_bytes_atomic(out_dir / f"{spec.name}.fmu", data)
+
+
+def _normalise_zip(path: Path) -> bytes:
+    """Re-pack with sorted entries and fixed timestamps: the same sources give the same bytes."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as dst:
+        for name in sorted(src.namelist()):
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            dst.writestr(info, src.read(name))
+    return buf.getvalue()
+
+
+def write_reference(name: str, out_dir: Path) -> list[Path]:
+    """Reference input, result and options for `name`, computed in-process by ffcore."""
+    out_dir = Path(out_dir)
+    data = load_model()
+    cont = ContinuousModel.from_data(data)
+    dt = 1e-5
+    if name == "StagePlant":
+        d = zoh(cont, 1 / dt)
+        u = design("aci", d, make_profile("trapezoid", 500e-6, 2.0, 300 * 9.80665), epsilon=1e-6,
+                   horizon_s=2e-3).command
+        rec = PhysicalPlant(cont, HARDWARE_LIKE).simulate(u, dt)
+        t = np.arange(u.size) * dt
+        inputs = (["time", "command_m"], [t, u])
+        outputs = (["time", "position_m", "velocity_m_s"], [t, rec.position, rec.velocity])
+        stop = (u.size - 1) * dt
+    elif name == "ILCController":
+        session = LearningSession(SessionConfig(model=data))  # the FMU's default parameters
+        plant_y = PhysicalPlant(cont, HARDWARE_LIKE).simulate(session.command, dt).position
+        n = session.samples
+        t = np.arange(n) * dt
+        err = plant_y - session.reference
+        inputs = (["time", "position_m"], [t, plant_y])
+        # outputs at t_k: the command for sample k, the error recorded up to the previous sample
+        rec_err = np.concatenate([[0.0], err[:-1]])
+        outputs = (["time", "command_m", "tracking_error_m", "max_abs_error_m"],
+                   [t, session.command, rec_err, np.maximum.accumulate(np.abs(rec_err))])
+        stop = (n - 1) * dt
+    else:
+        raise ValueError(f"no reference defined for {name!r}")
+    paths = [write_columns(out_dir / f"{name}_in.csv", *inputs),
+             write_columns(out_dir / f"{name}_ref.csv", *outputs),
+             write_text_atomic(out_dir / f"{name}_ref.opt",
+                               f"StartTime, 0.0\nStopTime, {stop!r}\nStepSize, {dt!r}\nRelTol, 1e-06\n")]
+    return paths
+
+
+def build_all(out_dir: Path, *, progress=print) -> list[Path]:
+    out = []
+    for spec in FMU_SOURCES:
+        progress(f"building {spec.name}.fmu")
+        out.append(build_fmu(spec, out_dir))
+        out += write_reference(spec.name, out_dir)
+    return out

@@ -1,0 +1,234 @@
+"""A learning session: Algorithm 1 one trial at a time, with its state on disk.
+
+The controller FMU plays one trial per co-simulation run; between runs its
+state (trial number, current command, history) lives in a learning-state file.
+:class:`LearningSession` holds that logic so that the FMU, the in-process
+runs and the co-simulation master compute exactly the same thing:
+
+* :class:`SessionConfig` fixes everything a trial depends on; its
+  :meth:`~SessionConfig.fingerprint` is stored in the file, and a file with
+  another fingerprint (another model, profile, design, step...) is refused.
+* :meth:`LearningSession.finish_trial` takes the measured output of the trial
+  just played, records its metrics and computes the next command by eq. (8).
+* :meth:`LearningSession.save` writes the file atomically (whole or not at all).
+
+File format ``ffcore.learning/1`` (JSON): ``schema``, ``fingerprint``,
+``trial`` (the trial to be played next), ``command_m`` (its command),
+``history`` (one summary per finished trial).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import write_text_atomic
+from .discretize import zoh
+from .errors import FFCoreError, LearningError
+from .feedforward import METHODS, design
+from .ilc import gradient_update, safe_step
+from .inverse import inverse_group_delay
+from .metrics import settling, tracking
+from .model import ContinuousModel
+from .modelfile import ModelData
+from .trajectory import make_profile
+
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA"]
+
+SCHEMA = "ffcore.learning/1"
+
+
+class LearningStateError(FFCoreError, ValueError):
+    """The learning-state file is corrupt or belongs to another session."""
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Everything a learning trial depends on (SI units).
+
+    Attributes
+    ----------
+    model : ModelData
+    profile_kind, length_m, v_max_m_s, a_max_m_s2, j_max_m_s3, epsilon_m
+        The move.
+    initial : str
+        Initial design (one of :data:`ffcore.feedforward.METHODS`) or "zero".
+    reference : {"model", "shifted"}
+        y* = G u*, or y_des delayed by `reference_shift` samples.
+    reference_shift : int or None
+        None: the model's low-frequency group delay (rounded).
+    alpha : float or None
+        None: :func:`ffcore.ilc.safe_step`.
+    sample_rate_hz : float
+    tail_s : float
+        A trial lasts the move plus this long.
+    hold_after_rest_s : float
+        The correction is held constant from this long after the reference
+        comes to rest (see :class:`ffcore.ilc.ILCOptions`).
+    """
+
+    model: ModelData
+    profile_kind: str = "trapezoid"
+    length_m: float = 500e-6
+    v_max_m_s: float = 2.0
+    a_max_m_s2: float = 300 * 9.80665
+    j_max_m_s3: float | None = None
+    epsilon_m: float = 1e-6
+    initial: str = "aci"
+    reference: str = "model"
+    reference_shift: int | None = None
+    alpha: float | None = None
+    sample_rate_hz: float = 100e3
+    tail_s: float = 10e-3
+    hold_after_rest_s: float = 3e-3
+
+    def __post_init__(self):
+        if self.initial not in (*METHODS, "zero"):
+            raise LearningError(f"initial design {self.initial!r} is unknown; expected one of {(*METHODS, 'zero')}")
+        if self.reference not in ("model", "shifted"):
+            raise LearningError(f"reference {self.reference!r} is unknown; expected 'model' or 'shifted'")
+        if self.reference == "model" and self.initial == "zero":
+            raise LearningError("reference 'model' (y* = G u*) needs an initial design, not 'zero'")
+        for name in ("tail_s", "hold_after_rest_s", "sample_rate_hz", "epsilon_m"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise LearningError(f"{name} must be a positive finite number, got {v!r}")
+        if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
+            raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
+
+    def fingerprint(self) -> dict:
+        """What identifies the session: a hash of the model and the settings."""
+        model_text = json.dumps({k: v for k, v in self.model.to_json().items()
+                                 if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")}, sort_keys=True)
+        d = asdict(self)
+        d["model"] = hashlib.sha256(model_text.encode()).hexdigest()[:16]
+        d["model_name"] = self.model.name
+        return d
+
+
+@dataclass(frozen=True)
+class TrialSummary:
+    trial: int
+    settle_s: float | None
+    max_abs_error_m: float
+    rms_error_m: float
+    error_norm_m: float
+    update_max_m: float
+
+
+class LearningSession:
+    """Algorithm 1, one trial at a time.
+
+    Attributes
+    ----------
+    config : SessionConfig
+    dmodel : DiscreteModel
+    reference : ndarray
+        y* on the trial grid.
+    initial_command : ndarray
+    hold_from : int or None
+    alpha : float
+    trial : int
+        The trial to be played next (0 = the initial command).
+    command : ndarray
+        Its command.
+    history : list of TrialSummary
+    """
+
+    def __init__(self, config: SessionConfig):
+        self.config = c = config
+        self.dmodel = zoh(ContinuousModel.from_data(c.model), c.sample_rate_hz)
+        dt = self.dmodel.dt
+        profile = make_profile(c.profile_kind, c.length_m, c.v_max_m_s, c.a_max_m_s2, j_max=c.j_max_m_s3)
+        self.profile = profile
+        n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
+        if c.initial == "zero":
+            u0 = np.zeros(n)
+        else:
+            u0 = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s).command
+            n = u0.size
+        if c.reference == "model":
+            ref, self.reference_shift = self.dmodel.simulate(u0), 0
+        else:
+            shift = round(inverse_group_delay(self.dmodel)) if c.reference_shift is None else int(c.reference_shift)
+            if not 0 <= shift < n:
+                raise LearningError(f"reference_shift = {shift} samples must be in 0..{n - 1}")
+            ref = np.concatenate([np.zeros(shift), profile.sample(dt, n).position])[:n]
+            self.reference_shift = shift
+        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * c.epsilon_m)[-1]) + 1
+        hold = rest + int(math.ceil(c.hold_after_rest_s / dt))
+        self.hold_from = hold if hold < n else None
+        self.reference = ref
+        self.initial_command = u0
+        self.alpha = safe_step(self.dmodel) if c.alpha is None else float(c.alpha)
+        self.trial = 0
+        self.command = u0.copy()
+        self.history: list[TrialSummary] = []
+
+    @property
+    def samples(self) -> int:
+        return self.reference.size
+
+    @property
+    def dt(self) -> float:
+        return self.dmodel.dt
+
+    def finish_trial(self, output) -> TrialSummary:
+        """Record the trial just played (its measured output) and prepare the next command."""
+        y = np.asarray(output, dtype=float)
+        if y.shape != self.reference.shape:
+            raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
+        tr = tracking(y, self.reference)
+        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
+        du, _ = gradient_update(self.dmodel, y - self.reference, self.alpha, hold_from=self.hold_from)
+        summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
+                               float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
+        self.history.append(summary)
+        self.command = self.command + du
+        self.trial += 1
+        return summary
+
+    # ------------------------------------------------------------------ persistence
+    def to_json(self) -> dict:
+        return {"schema": SCHEMA, "fingerprint": self.config.fingerprint(), "trial": self.trial,
+                "command_m": self.command.tolist(), "history": [asdict(h) for h in self.history]}
+
+    def save(self, path) -> Path:
+        return write_text_atomic(path, json.dumps(self.to_json()) + "\n")
+
+    @classmethod
+    def open(cls, config: SessionConfig, path) -> "LearningSession":
+        """The session stored at `path`, or a new one when the file does not exist."""
+        session = cls(config)
+        path = Path(path)
+        if not path.exists():
+            return session
+        try:
+            raw = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise LearningStateError(f"learning-state file {str(path)!r} is corrupt: {exc}") from None
+        if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
+            raise LearningStateError(f"learning-state file {str(path)!r} is not a {SCHEMA} file")
+        mine, theirs = config.fingerprint(), raw.get("fingerprint", {})
+        diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+        if diff:
+            k = diff[0]
+            raise LearningStateError(
+                f"learning-state file {str(path)!r} belongs to another session: {k} is {theirs.get(k)!r} "
+                f"there but {mine.get(k)!r} here (differences: {diff})")
+        try:
+            command = np.asarray(raw["command_m"], dtype=float)
+            trial = int(raw["trial"])
+            history = [TrialSummary(**h) for h in raw["history"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise LearningStateError(f"learning-state file {str(path)!r} is corrupt: {exc}") from None
+        if command.shape != session.command.shape or not np.all(np.isfinite(command)):
+            raise LearningStateError(f"learning-state file {str(path)!r} is corrupt: command has shape "
+                                     f"{command.shape}, expected {session.command.shape} finite values")
+        session.command, session.trial, session.history = command, trial, history
+        return session

@@ -1,0 +1,164 @@
+"""ILCController: ffcore's feedforward + iterative learning controller as an FMI 2.0 co-simulation FMU.
+
+One co-simulation run is one trial. The controller plays its current command
+(``command_m``), records the measured position (``position_m``) at every
+sample, and when the trial's last sample is recorded it updates the command by
+Algorithm 1 (ffcore.session.LearningSession) and writes the learning-state
+file atomically. The next run continues from that file.
+
+Step the FMU at its sample period ``sample_period_s``, starting at t = 0.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from pythonfmu.enums import Fmi2Status
+
+from ffcore_fmu_base import DeterministicSlave
+
+import numpy as np
+
+from ffcore import load_model
+from ffcore.errors import FFCoreError
+from ffcore.session import LearningSession, SessionConfig, TrialSummary
+
+
+class ILCController(DeterministicSlave):
+    description = "ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1)"
+    author = "ffcore"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.position_m = 0.0
+        self.command_m = 0.0
+        self.trial = 0
+        self.trial_samples = 0
+        self.tracking_error_m = 0.0
+        self.max_abs_error_m = 0.0
+        self.model_file = ""
+        self.profile_kind = "trapezoid"
+        self.length_m = 500e-6
+        self.v_max_m_s = 2.0
+        self.a_max_m_s2 = 300 * 9.80665
+        self.j_max_m_s3 = 0.0
+        self.epsilon_m = 1e-6
+        self.design = "aci"
+        self.reference = "model"
+        self.reference_shift = -1
+        self.ilc_alpha = 0.0
+        self.sample_period_s = 1e-5
+        self.tail_s = 10e-3
+        self.hold_after_rest_s = 3e-3
+        self.learning_state_file = ""
+        self.declare("position_m", "Real", "input", "Measured stage position [m]")
+        self.declare("command_m", "Real", "output", "Position command to the stage [m]")
+        self.declare("trial", "Integer", "output", "Number of the trial being played (0 = initial command) [1]")
+        self.declare("trial_samples", "Integer", "output", "Samples in one trial (stop time = trial_samples * sample_period_s) [1]")
+        self.declare("tracking_error_m", "Real", "output", "Tracking error y - y* at the last recorded sample [m]")
+        self.declare("max_abs_error_m", "Real", "output", "Largest |y - y*| so far in this trial [m]")
+        self.declare("model_file", "String", "parameter",
+                     "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources")
+        self.declare("profile_kind", "String", "parameter", "Motion profile: trapezoid, halfsine or scurve")
+        self.declare("length_m", "Real", "parameter", "Move length [m]")
+        self.declare("v_max_m_s", "Real", "parameter", "Velocity limit [m/s]")
+        self.declare("a_max_m_s2", "Real", "parameter", "Acceleration limit [m/s2]")
+        self.declare("j_max_m_s3", "Real", "parameter", "Jerk limit for scurve, 0 = none [m/s3]")
+        self.declare("epsilon_m", "Real", "parameter", "Settling band half-width [m]")
+        self.declare("design", "String", "parameter", "Initial command: noncausal, zpetc, aci, hinf or zero")
+        self.declare("reference", "String", "parameter", "Learning reference: model (y* = G u*) or shifted (y_des delayed)")
+        self.declare("reference_shift", "Integer", "parameter", "Delay of y_des for reference=shifted, -1 = the model's group delay [samples]")
+        self.declare("ilc_alpha", "Real", "parameter", "ILC step size, 0 = the safe default 2/(G(1)^2 + ||G||inf^2) [1]")
+        self.declare("sample_period_s", "Real", "parameter", "Controller sample period [s]")
+        self.declare("tail_s", "Real", "parameter", "Trial length after the move [s]")
+        self.declare("hold_after_rest_s", "Real", "parameter", "Correction held constant from this long after the reference rests [s]")
+        self.declare("learning_state_file", "String", "parameter",
+                     "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none")
+        self._session = None
+        self._k = 0
+        self._y = None
+        self._done = False
+
+    def exit_initialization_mode(self):
+        try:
+            path = self.model_file or os.path.join(self.resources, "models", "wen_potsaid_2004.json")
+            if not (self.sample_period_s > 0 and math.isfinite(self.sample_period_s)):
+                self.fail(f"ILCController: sample_period_s = {self.sample_period_s!r} must be a positive number [s]")
+            config = SessionConfig(
+                model=load_model(path), profile_kind=self.profile_kind, length_m=float(self.length_m),
+                v_max_m_s=float(self.v_max_m_s), a_max_m_s2=float(self.a_max_m_s2),
+                j_max_m_s3=float(self.j_max_m_s3) or None, epsilon_m=float(self.epsilon_m), initial=self.design,
+                reference=self.reference, reference_shift=None if self.reference_shift < 0 else int(self.reference_shift),
+                alpha=float(self.ilc_alpha) or None, sample_rate_hz=1.0 / float(self.sample_period_s),
+                tail_s=float(self.tail_s), hold_after_rest_s=float(self.hold_after_rest_s))
+            if self.learning_state_file:
+                self._session = LearningSession.open(config, self.learning_state_file)
+            else:
+                self._session = LearningSession(config)
+        except FFCoreError as exc:
+            self.fail(f"ILCController: {exc}")
+        self._k = 0
+        self._y = [0.0] * self._session.samples
+        self._done = False
+        self.trial = self._session.trial
+        self.trial_samples = self._session.samples
+        self.command_m = float(self._session.command[0])
+        self.tracking_error_m = 0.0
+        self.max_abs_error_m = 0.0
+
+    def do_step(self, current_time, step_size):
+        s = self._session
+        T = float(self.sample_period_s)
+        if abs(step_size - T) > 1e-9 * T or abs(current_time - self._k * T) > 1e-6 * T:
+            self.log(f"ILCController: stepped at t = {current_time!r} s by {step_size!r} s; expected sample "
+                     f"{self._k} at t = {self._k * T!r} s by the sample period {T!r} s", Fmi2Status.error)
+            return False
+        k = self._k
+        if k < s.samples:
+            y = float(self.position_m)
+            self._y[k] = y
+            self.tracking_error_m = y - float(s.reference[k])
+            self.max_abs_error_m = max(self.max_abs_error_m, abs(self.tracking_error_m))
+        self._k += 1
+        self.command_m = float(s.command[min(self._k, s.samples - 1)])
+        if self._k == s.samples and not self._done:
+            self._done = True
+            try:
+                summary = s.finish_trial(self._y)
+                if self.learning_state_file:
+                    s.save(self.learning_state_file)
+            except (FFCoreError, OSError) as exc:
+                self.log(f"ILCController: trial {s.trial} could not be completed: {exc}", Fmi2Status.error)
+                return False
+            settle = "not settled" if summary.settle_s is None else f"{summary.settle_s * 1e3:.3f} ms"
+            self.log(f"ILCController: trial {summary.trial} done: max |y - y*| {summary.max_abs_error_m:.3g} m, "
+                     f"settling {settle}", Fmi2Status.ok)
+        return True
+
+    def terminate(self):
+        if self._session is not None and not self._done:
+            self.log(f"ILCController: terminated after {self._k} of {self._session.samples} samples; "
+                     "the trial is incomplete and the command was not updated", Fmi2Status.warning)
+
+    # the FMU state: the session's command and the trial record
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        s = self._session
+        state["_ctl"] = None if s is None else {
+            "k": self._k, "y": list(self._y), "done": self._done, "trial": s.trial,
+            "command": s.command.tolist(), "history": [h.__dict__ for h in s.history]}
+        return state
+
+    def _set_fmu_state(self, state):
+        state = dict(state)
+        ctl = state.pop("_ctl", None)
+        super()._set_fmu_state(state)
+        if ctl is not None:
+            if self._session is None:
+                self.exit_initialization_mode()
+            self._k, self._y, self._done = int(ctl["k"]), list(ctl["y"]), bool(ctl["done"])
+            self._session.trial = int(ctl["trial"])
+            self._session.command = np.asarray(ctl["command"], dtype=float)
+            self._session.history = [TrialSummary(**h) for h in ctl["history"]]

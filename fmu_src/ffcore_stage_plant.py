@@ -1,0 +1,123 @@
+"""StagePlant: the built-in physical stage of ffcore as an FMI 2.0 co-simulation FMU.
+
+Thin slave: every computation is ffcore.plant. Input ``command_m``; outputs
+``position_m`` (measured) and ``velocity_m_s``; parameters: the model file
+(the paper's stage, shipped in resources, by default) and every parameter of
+ffcore.plant.PlantParams under its own name. Exact for any communication step
+(the plant is). Get/set FMU state covers the whole internal state.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from pythonfmu.enums import Fmi2Status
+
+from ffcore_fmu_base import DeterministicSlave
+
+from ffcore import ContinuousModel, load_model
+from ffcore.errors import FFCoreError
+from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
+
+_UNITS = {"_n": "N", "_m_s": "m/s", "_n_s_m": "N.s/m", "_n_m": "N/m", "_hz": "Hz", "_s": "s", "_m": "m"}
+
+PARAM_DOC = {
+    "coulomb_n": "Coulomb friction force [N]",
+    "stribeck_n": "Static friction excess at zero velocity (stiction) [N]",
+    "stribeck_velocity_m_s": "Stribeck velocity [m/s]",
+    "viscous_n_s_m": "Viscous friction coefficient [N.s/m]",
+    "stick_velocity_m_s": "Velocity band of the regularised friction sign [m/s]",
+    "servo_stiffness_n_m": "Servo loop stiffness seen by a force on the stage [N/m]",
+    "servo_bandwidth_hz": "Natural frequency of the force-to-position path [Hz]",
+    "servo_damping": "Damping ratio of the force-to-position path [1]",
+    "mode_frequency_shift": "Relative shift of the 6.9 kHz mode's frequency [1]",
+    "mode_damping_scale": "Factor on the 6.9 kHz mode's damping ratio [1]",
+    "dc_gain_error": "Relative DC gain error [1]",
+    "input_delay_s": "Input delay [s]",
+    "quantization_m": "Encoder resolution, 0 = off [m]",
+    "noise_std_m": "Measurement noise standard deviation, 0 = off [m]",
+    "noise_seed": "Seed of the measurement noise [1]",
+    "substep_s": "Friction sub-step [s]",
+}
+
+
+class StagePlant(DeterministicSlave):
+    description = "ffcore built-in servo stage: identified model (Wen & Potsaid, Table I) plus friction and mismatch"
+    author = "ffcore"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.command_m = 0.0
+        self.position_m = 0.0
+        self.velocity_m_s = 0.0
+        self.model_file = ""
+        self.trial = 0
+        for name in PlantParams.names():
+            setattr(self, name, getattr(HARDWARE_LIKE, name))
+        self.declare("command_m", "Real", "input", "Position command [m]")
+        self.declare("position_m", "Real", "output", "Measured stage position [m]")
+        self.declare("velocity_m_s", "Real", "output", "Stage velocity [m/s]")
+        self.declare("model_file", "String", "parameter",
+                     "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources")
+        self.declare("trial", "Integer", "parameter", "Trial number (selects the measurement noise draw) [1]")
+        for name in PlantParams.names():
+            kind = "Integer" if name == "noise_seed" else "Real"
+            self.declare(name, kind, "parameter", PARAM_DOC[name])
+        self._state = None
+        self._plant = None
+        self._rng = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def exit_initialization_mode(self):
+        try:
+            values = {n: getattr(self, n) for n in PlantParams.names()}
+            values["noise_seed"] = int(values["noise_seed"])
+            params = PlantParams(**values)
+            path = self.model_file or os.path.join(self.resources, "models", "wen_potsaid_2004.json")
+            if self.model_file and not os.path.isabs(path):
+                path = os.path.join(self.resources, path) if not os.path.exists(path) else path
+            self._plant = PhysicalPlant(ContinuousModel.from_data(load_model(path)), params)
+        except FFCoreError as exc:
+            self.fail(f"StagePlant: {exc}")
+        self._state = self._plant.start()
+        self._rng = np.random.default_rng([params.noise_seed, int(self.trial)])
+        self._publish()
+
+    def do_step(self, current_time, step_size):
+        try:
+            self._state.advance(float(self.command_m), float(step_size))
+        except FFCoreError as exc:
+            self.log(f"StagePlant at t = {current_time!r} s: {exc}", Fmi2Status.error)
+            return False
+        self._publish()
+        return True
+
+    def _publish(self):
+        p = self._plant.params
+        y = self._state.position
+        if p.noise_std_m > 0:
+            y += float(self._rng.normal(0.0, p.noise_std_m))
+        if p.quantization_m > 0:
+            y = p.quantization_m * round(y / p.quantization_m)
+        self.position_m = y
+        self.velocity_m_s = self._state.velocity
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        state["_plant_state"] = None if self._state is None else self._state.snapshot()
+        state["_rng"] = None if self._rng is None else self._rng.bit_generator.state
+        return state
+
+    def _set_fmu_state(self, state):
+        state = dict(state)
+        snap, rng = state.pop("_plant_state", None), state.pop("_rng", None)
+        super()._set_fmu_state(state)
+        if snap is not None:
+            if self._plant is None:
+                self.exit_initialization_mode()
+            self._state.restore(snap)
+        if rng is not None:
+            self._rng.bit_generator.state = rng
