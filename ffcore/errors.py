@@ -13,6 +13,7 @@ __all__ = [
     "DesignError",
     "SimulationError",
     "LearningError",
+    "IdentificationError",
     "HorizonWarning",
 ]
 
@@ -43,6 +44,12 @@ class SimulationError(FFCoreError, ArithmeticError):
 
 class LearningError(FFCoreError, ValueError):
     """Iterative learning was asked for something it cannot do (bad step size, horizon)."""
+
+
+class IdentificationError(FFCoreError, ValueError):
+    """Identification cannot proceed: an excitation band above Nyquist, records with
+    non-finite samples, too few samples for the requested order, or a realization
+    with no stable continuous-time equivalent."""
 
 
 class HorizonWarning(UserWarning):
