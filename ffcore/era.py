@@ -1,0 +1,883 @@
+"""Eigensystem realization (ERA): impulse response -> Hankel -> SVD -> pole/zero model.
+
+The paper's route (Section I): a sine sweep gives the frequency response, an
+inverse FFT gives the impulse response, and ERA (Juang, *Applied System
+Identification*, 1994, Sec. 5.3; Juang and Pappa, J. Guidance 8(5), 1985)
+realizes a discrete state space from it:
+
+    H(0) = [h[i + j + 1]],  H(1) = [h[i + j + 2]],  i < rows, j < cols
+    H(0) = U S V^T,   keep r singular values
+    A = S_r^-1/2 U_r^T H(1) V_r S_r^-1/2,  B = S_r^1/2 V_r^T e_1,
+    C = e_1^T U_r S_r^1/2,                 D = h[0]
+
+The realization is balanced (its Gramians on the Hankel window are both
+S_r), so its entries are of order one. The Hankel singular values are
+returned for the user to choose the order; :func:`suggest_order` proposes the
+largest gap.
+
+Continuous model. The records come from a zero-order-hold input and
+synchronous sampling, so the discrete model is the exact ZOH image of a
+continuous one. It is inverted by the matrix logarithm of the augmented
+matrix (the inverse of the ZOH step in :func:`ffcore.discretize.zoh`):
+
+    [[A, B], [0, 0]] dt = logm([[A_d, B_d], [0, 1]]),   C = C_d,  D = D_d
+
+computed in per-sample time t' = t / dt, where the scaled matrix A dt has
+eigenvalues of modulus below pi: no 1e48 polynomial coefficients appear
+anywhere (DESIGN.md). Continuous poles are eig(A dt) / dt (= log(z) / dt);
+continuous zeros are the transmission zeros of (A dt, B dt, C, D) / dt. They
+are *not* log(discrete zeros) / dt: the ZOH moves zeros and adds sampling
+zeros, and the matrix logarithm undoes exactly that.
+
+Relative degree. A strictly proper plant (the paper's stage: 10 poles,
+9 zeros) has D = 0; an estimated D_d = h[0] is noise. With
+``relative_degree = r >= 1``, D is set to 0 (the pencil then has n - 1
+finite zeros when C B != 0) and, for r >= 2, the largest zeros (whole
+conjugate pairs) are dropped until at most n - r remain; they are reported
+in :attr:`ContinuousRealization.dropped_zeros`. The gain k of
+G(s) = k prod(s - z_i) / prod(s - p_i) is fixed from the realization's DC
+gain, factor by factor in scaled units. ``relative_degree = 0`` keeps D_d.
+
+Why not python-control's ``eigensys_realization``: it is the same algorithm
+(a square Hankel, full SVD, one order per call), and it is tested against
+here. It is not called because (1) ``import control`` pulls in matplotlib,
+which ``import ffcore`` must not; (2) one SVD here serves every order: the
+order sweep and the bootstrap of the zeros reuse the projection
+U^T H(1) V instead of refactoring; (3) rectangular Hankel shapes; (4) with
+``dt=<float>`` it scales B by dt but not D, so gain and zeros come out wrong
+unless the caller undoes it.
+
+How sure the zeros are. Poles come out of ERA robustly; zeros (which every
+inverse filter depends on) move with noise and spurious ones appear. For
+each identified zero :class:`ZeroConfidence` reports the bootstrap spread
+over the FRF's averaged segments (segments drawn with replacement, the
+identification repeated), the fraction of replicates in which the zero
+stays in its half plane (what an inverse needs), and how far it moves when
+the order is raised by 2 and 4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft as sp_fft
+import scipy.linalg as sla
+import scipy.signal as sig
+
+from .errors import IdentificationError
+from .excitation import check_band
+from .frf import FrequencyResponse, _records
+from .model import clean_conjugates, transmission_zeros
+from .modelfile import ModelData, parse_model, SCHEMA
+
+__all__ = [
+    "ImpulseResponse", "HankelSVD", "DiscreteRealization", "ContinuousRealization",
+    "ZeroConfidence", "IdentificationResult",
+    "impulse_from_frf", "impulse_from_records", "hankel_svd", "suggest_order", "realize",
+    "to_continuous", "identify", "identify_impulse",
+    "DEFAULT_HANKEL_SIZE", "ZERO_GATE_RTOL", "ZERO_SPREAD_RTOL",
+]
+
+#: default rows (and columns) of the Hankel matrix, capped by the data length
+DEFAULT_HANKEL_SIZE = 400
+#: a replicate's zero matches a nominal zero when closer than this fraction of |z|
+ZERO_GATE_RTOL = 0.1
+#: a zero is "confident" when its spread is below this fraction of |z| (and see ZeroConfidence)
+ZERO_SPREAD_RTOL = 0.01
+#: extra orders realized to see how the zeros move when the model is over-sized
+ORDER_STEPS = (2, 4)
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True, eq=False)
+class ImpulseResponse:
+    """Markov parameters h[k]: the output at sample k to a unit pulse at sample 0.
+
+    Attributes
+    ----------
+    markov : ndarray, shape (M,)
+        h[0..M-1] [output unit / input unit]; h[0] is the feedthrough D.
+    sample_rate_hz : float
+        [Hz]
+    source : str
+        ``"frf-ifft"`` or ``"records"``.
+    dc_extrapolated : bool
+        The FRF had no DC bin; H(0) was extrapolated from the two lowest bins.
+    tail_ratio : float
+        RMS of the last tenth of h over max |h|: a large value means the
+        response had not decayed within the record (time aliasing) or noise.
+    residual : float
+        ``"records"`` only: ||y - h * u|| / ||y|| over the record; NaN otherwise.
+    """
+
+    markov: np.ndarray
+    sample_rate_hz: float
+    source: str
+    dc_extrapolated: bool
+    tail_ratio: float
+    residual: float = math.nan
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+
+@dataclass(frozen=True, eq=False)
+class HankelSVD:
+    """The factorization ERA needs, enough to realize any order up to `max_order`.
+
+    Attributes
+    ----------
+    singular_values : ndarray
+        All singular values of H(0), descending.
+    rows, cols : int
+        Hankel shape.
+    max_order : int
+        Largest order :func:`realize` can build from this factorization.
+    u_first_row : ndarray, shape (max_order,)
+        First row of U.
+    v_first_col : ndarray, shape (max_order,)
+        First column of V^T.
+    shifted : ndarray, shape (max_order, max_order)
+        U^T H(1) V, the shifted Hankel projected on the leading singular vectors.
+    feedthrough : float
+        h[0].
+    sample_rate_hz : float
+        [Hz]
+    """
+
+    singular_values: np.ndarray
+    rows: int
+    cols: int
+    max_order: int
+    u_first_row: np.ndarray
+    v_first_col: np.ndarray
+    shifted: np.ndarray
+    feedthrough: float
+    sample_rate_hz: float
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteRealization:
+    """x[k+1] = A x[k] + B u[k],  y[k] = C x[k] + D u[k]  (balanced ERA coordinates).
+
+    Attributes
+    ----------
+    A, B, C : ndarray
+    D : float
+    dt : float
+        Sample period [s].
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: float
+    dt: float
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of A (z plane)."""
+        return clean_conjugates(np.linalg.eigvals(self.A))
+
+    def freqresp(self, f_hz) -> np.ndarray:
+        """C (zI - A)^-1 B + D at z = exp(j 2 pi f dt) [output/input]."""
+        z = np.exp(2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) * self.dt)
+        return _ss_response(self.A, self.B, self.C, self.D, z)
+
+    def markov(self, n: int) -> np.ndarray:
+        """h[0..n-1] of the realization."""
+        h = np.empty(n)
+        h[0] = self.D
+        v = self.B.copy()
+        for k in range(1, n):
+            h[k] = self.C @ v
+            v = self.A @ v
+        return h
+
+
+@dataclass(frozen=True, eq=False)
+class ContinuousRealization:
+    """The continuous model whose ZOH image is a discrete realization.
+
+    Attributes
+    ----------
+    A, B, C : ndarray
+        Scaled state space in per-sample time t' = t * time_scale:
+        dx/dt' = A x + B u, y = C x + D u.
+    D : float
+    time_scale : float
+        [1/s], equal to the sample rate.
+    poles, zeros : ndarray of complex
+        [rad/s]
+    dropped_zeros : ndarray of complex
+        Zeros removed to reach the requested relative degree [rad/s].
+    gain : float
+        k of G(s) = k prod(s - z_i) / prod(s - p_i), s in rad/s.
+    dc_gain : float
+        G(0) = D - C A^-1 B [output/input].
+    relative_degree : int
+        Requested relative degree.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: float
+    time_scale: float
+    poles: np.ndarray
+    zeros: np.ndarray
+    dropped_zeros: np.ndarray
+    gain: float
+    dc_gain: float
+    relative_degree: int
+
+    def freqresp(self, f_hz) -> np.ndarray:
+        """G(j 2 pi f) of the state space [output/input]."""
+        s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) / self.time_scale
+        return _ss_response(self.A, self.B, self.C, self.D, s)
+
+    def zpk_freqresp(self, f_hz) -> np.ndarray:
+        """G(j 2 pi f) of the pole/zero/gain form (what the model file holds)."""
+        s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) / self.time_scale
+        w0 = self.time_scale
+        num = np.prod(s[:, None] - self.zeros[None, :] / w0, axis=1)
+        den = np.prod(s[:, None] - self.poles[None, :] / w0, axis=1)
+        return self.gain * w0 ** (self.zeros.size - self.poles.size) * num / den
+
+
+@dataclass(frozen=True)
+class ZeroConfidence:
+    """How sure one identified zero (or conjugate pair, listed once) is.
+
+    Attributes
+    ----------
+    zero : complex
+        Identified zero [rad/s] (the member with imag >= 0).
+    frequency_hz : float
+        |z| / 2 pi [Hz].
+    damping : float
+        -Re(z) / |z| (negative: right half plane).
+    std_real_rad_s, std_imag_rad_s : float
+        Bootstrap standard deviation of the matched replicate zeros [rad/s];
+        NaN without averages to resample.
+    match_fraction : float
+        Replicates with a zero within :data:`ZERO_GATE_RTOL` |z| (NaN without bootstrap).
+    same_side_fraction : float
+        Matched replicates whose zero lies in the same half plane (NaN without bootstrap).
+    order_shift_rad_s : float
+        Largest distance to the nearest zero when the order is raised by
+        :data:`ORDER_STEPS` (NaN when none of those orders could be converted).
+    confident : bool
+        match_fraction >= 0.9, same_side_fraction >= 0.95 and both spreads
+        (bootstrap radius, order shift) below :data:`ZERO_SPREAD_RTOL` |z|,
+        each where available; False when neither is available.
+    """
+
+    zero: complex
+    frequency_hz: float
+    damping: float
+    std_real_rad_s: float
+    std_imag_rad_s: float
+    match_fraction: float
+    same_side_fraction: float
+    order_shift_rad_s: float
+    confident: bool
+
+    def to_json(self) -> dict:
+        return {k: _json_number(v) for k, v in (
+            ("re", self.zero.real), ("im", self.zero.imag), ("frequency_hz", self.frequency_hz),
+            ("damping", self.damping), ("std_real_rad_s", self.std_real_rad_s),
+            ("std_imag_rad_s", self.std_imag_rad_s), ("match_fraction", self.match_fraction),
+            ("same_side_fraction", self.same_side_fraction),
+            ("order_shift_rad_s", self.order_shift_rad_s))} | {"confident": bool(self.confident)}
+
+
+@dataclass(frozen=True, eq=False)
+class IdentificationResult:
+    """Everything ERA found, and the model file to write.
+
+    Attributes
+    ----------
+    model : ModelData
+        Validated ``ffcore.model/1`` data; write it with
+        :func:`ffcore.modelfile.save_model`. Its ``identification`` dict records
+        method, order, sample rate, Hankel shape and singular values, band,
+        fit errors and the zero confidence.
+    order, suggested_order : int
+        Order used, and the order :func:`suggest_order` proposes.
+    singular_values : ndarray
+        Hankel singular values (all), for the user to judge the order.
+    hankel_shape : (int, int)
+    impulse : ImpulseResponse
+    discrete : DiscreteRealization
+    continuous : ContinuousRealization
+    zero_confidence : tuple of ZeroConfidence
+        One per real zero or conjugate pair, by frequency.
+    fit_error : float
+        max |G_d,model - H1| / |H1| over the trusted frequencies (coherence
+        >= min_coherence, in the band); NaN without an FRF.
+    fit_error_rms : float
+        RMS of the same relative error.
+    markov_fit : float
+        ||h - h_model|| / ||h|| over the samples the Hankel matrix used.
+    n_bootstrap : int
+        Replicates that produced a model.
+    bootstrap_failures : int
+        Replicates whose realization had no stable continuous equivalent.
+    """
+
+    model: ModelData
+    order: int
+    suggested_order: int
+    singular_values: np.ndarray
+    hankel_shape: tuple[int, int]
+    impulse: ImpulseResponse
+    discrete: DiscreteRealization
+    continuous: ContinuousRealization
+    zero_confidence: tuple[ZeroConfidence, ...]
+    fit_error: float
+    fit_error_rms: float
+    markov_fit: float
+    n_bootstrap: int
+    bootstrap_failures: int
+
+    def summary(self) -> str:
+        """Plain-text report: singular values, poles, zeros with their confidence."""
+        s = self.singular_values
+        n_show = min(s.size, max(2 * self.order, self.suggested_order + 6))
+        lines = [
+            f"ERA order {self.order} (largest singular-value gap suggests {self.suggested_order}), "
+            f"Hankel {self.hankel_shape[0]} x {self.hankel_shape[1]}, fs = {self.impulse.sample_rate_hz:g} Hz",
+            "Hankel singular values / first: " + " ".join(f"{v / s[0]:.3g}" for v in s[:n_show]),
+            f"DC gain {self.model.dc_gain:.6g}, gain k = {self.model.gain:.6g} (s in rad/s); "
+            + (f"fit to FRF (trusted bins): max {100 * self.fit_error:.2f} %, rms {100 * self.fit_error_rms:.2f} %"
+               if math.isfinite(self.fit_error) else "no FRF to compare with")
+            + f"; Markov fit {self.markov_fit:.3g}",
+            "poles: f_n [Hz]   zeta [%]",
+        ]
+        for p in _upper(self.continuous.poles):
+            lines.append(f"  {abs(p) / (2 * np.pi):10.1f}  {-100 * p.real / abs(p):8.3f}")
+        lines.append("zeros: f_n [Hz]   zeta [%]   std(re, im) [rad/s]   same side   order shift [rad/s]   confident")
+        for c in self.zero_confidence:
+            lines.append(f"  {c.frequency_hz:10.1f}  {100 * c.damping:8.3f}   ({c.std_real_rad_s:.3g}, "
+                         f"{c.std_imag_rad_s:.3g})   {c.same_side_fraction:.2f}   {c.order_shift_rad_s:.3g}   "
+                         f"{'yes' if c.confident else 'NO'}")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- impulse responses
+
+
+def impulse_from_frf(frf: FrequencyResponse) -> ImpulseResponse:
+    """Impulse response by inverse FFT of a frequency response on the full DFT grid.
+
+    The FRF must be given at every bin k fs / P, k = 0..P // 2 (what
+    :func:`ffcore.frf.h1` and :func:`ffcore.frf.from_excitation` return for a
+    full-band multisine or sweep). A missing DC bin (a multisine has no DC line)
+    is extrapolated from the two lowest bins, Re H(0) = (4 Re H(df) - Re H(2 df)) / 3
+    (Re H is even in f), which is exact to O(df^4) when df is far below the
+    lowest pole. The result is the P-periodic impulse response: choose P long
+    enough for h to decay (see ``tail_ratio``).
+
+    Raises
+    ------
+    IdentificationError
+        The grid is not a DFT grid (e.g. a stepped-sine FRF), or bins other
+        than DC have no estimate; the message names the first missing frequencies.
+    """
+    f, H, fs = frf.f_hz, frf.response.copy(), frf.sample_rate_hz
+    if f.size < 3:
+        raise IdentificationError(f"the frequency response has {f.size} frequencies; an inverse FFT needs >= 3")
+    P = int(round(fs / (f[1] - f[0]))) if f[1] > f[0] else 0
+    if P < 4 or f.size != P // 2 + 1 or not np.allclose(f, np.arange(f.size) * fs / P, rtol=0, atol=1e-9 * fs):
+        raise IdentificationError(
+            f"the frequency response ({frf.method}, {f.size} frequencies from {f[0]!r} to {f[-1]!r} Hz) "
+            "is not on the DFT grid k * fs / P, k = 0..P // 2 that an inverse FFT needs; stepped-sine "
+            "responses cannot feed ERA directly: use a multisine or sweep over (0, fs / 2)")
+    missing = np.flatnonzero(~np.isfinite(H[1:])) + 1
+    if missing.size:
+        shown = ", ".join(f"{f[i]:.6g}" for i in missing[:5])
+        raise IdentificationError(
+            f"the frequency response has no estimate at {missing.size} of {f.size - 1} bins above DC "
+            f"(first: {shown} Hz): the input did not excite them. ERA by inverse FFT needs the full "
+            f"band up to fs / 2 = {fs / 2:g} Hz: use multisine((0, fs / 2), ...)")
+    extrapolated = not np.isfinite(H[0])
+    if extrapolated:
+        H[0] = (4.0 * H[1].real - H[2].real) / 3.0
+    h = np.fft.irfft(H, n=P)
+    return ImpulseResponse(markov=h, sample_rate_hz=float(fs), source="frf-ifft",
+                           dc_extrapolated=bool(extrapolated), tail_ratio=_tail_ratio(h))
+
+
+def impulse_from_records(u, y, sample_rate_hz: float, *, n_markov: int) -> ImpulseResponse:
+    """The first `n_markov` Markov parameters from time-domain records by least squares.
+
+    Solves the Wiener-Hopf normal equations R_uu h = r_uy (correlations by
+    FFT, the Toeplitz system by Levinson recursion, ``scipy.linalg.solve_toeplitz``).
+    Exact when the plant starts at rest, h has decayed within `n_markov`
+    samples and the input is zero for the last `n_markov` samples (a pulse
+    test, or any input followed by a ring-out); otherwise the record edges
+    bias it slightly, which ``residual`` shows.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,)
+        Input and output records, N >= 2 n_markov.
+    sample_rate_hz : float
+        [Hz]
+    n_markov : int
+        Markov parameters to estimate (>= 3).
+
+    Raises
+    ------
+    IdentificationError
+        Non-finite samples, too few samples, or an input without energy in
+        part of the band (the normal equations are then singular).
+    """
+    fs = float(sample_rate_hz)
+    if not (math.isfinite(fs) and fs > 0):
+        raise IdentificationError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
+    u, y = _records(u, y)
+    if isinstance(n_markov, bool) or not isinstance(n_markov, (int, np.integer)) or n_markov < 3:
+        raise IdentificationError(f"n_markov must be an integer >= 3, got {n_markov!r}")
+    n = int(n_markov)
+    N = u.size
+    if N < 2 * n:
+        raise IdentificationError(f"the records have {N} samples; n_markov = {n} needs at least {2 * n}")
+    nfft = sp_fft.next_fast_len(N + n)
+    Uf = np.fft.rfft(u, nfft)
+    r_uu = np.fft.irfft(np.abs(Uf) ** 2, nfft)[:n]
+    r_uy = np.fft.irfft(np.fft.rfft(y, nfft) * Uf.conj(), nfft)[:n]
+    # the eigenvalues of R_uu lie between the extremes of the input spectrum at resolution fs / n
+    # (Blackman-Tukey estimate with a triangular lag window, which keeps it non-negative)
+    rw = r_uu * (1.0 - np.arange(n) / n)
+    spec = 2.0 * np.fft.rfft(rw, 2 * n).real - rw[0]
+    f_spec = np.fft.rfftfreq(2 * n, 1.0 / fs)
+    weak = spec < 1e-9 * np.max(spec)
+    if r_uu[0] <= 0 or np.any(weak):
+        fw = f_spec[weak] if np.any(weak) else f_spec
+        raise IdentificationError(
+            f"the input u has (almost) no energy near {fw[0]:.6g} Hz (and {max(0, fw.size - 1)} more of "
+            f"{f_spec.size} frequencies): the Markov parameters cannot be estimated; excite the full band")
+    try:
+        h = sla.solve_toeplitz(r_uu, r_uy)
+    except np.linalg.LinAlgError as exc:
+        raise IdentificationError(f"the input's autocorrelation matrix is singular ({exc}); excite the full band") from None
+    yhat = sig.fftconvolve(u, h)[:N]
+    residual = float(np.linalg.norm(y - yhat) / max(np.linalg.norm(y), np.finfo(float).tiny))
+    return ImpulseResponse(markov=h, sample_rate_hz=fs, source="records", dc_extrapolated=False,
+                           tail_ratio=_tail_ratio(h), residual=residual)
+
+
+# --------------------------------------------------------------------------- ERA
+
+
+def hankel_svd(markov, *, rows: int, cols: int, sample_rate_hz: float, max_order: int | None = None) -> HankelSVD:
+    """SVD of the rows x cols Hankel matrix H(0) of h[1..rows+cols-1].
+
+    Parameters
+    ----------
+    markov : array_like, shape (M,)
+        h[0..M-1], M >= rows + cols + 1 (H(1) reaches h[rows + cols]).
+    rows, cols : int
+        Hankel shape (>= 1 each).
+    sample_rate_hz : float
+        [Hz]
+    max_order : int, optional
+        Largest order to prepare for; default min(rows, cols, 100).
+
+    Raises
+    ------
+    IdentificationError
+        Too few samples for the shape, or non-finite samples.
+    """
+    h = np.asarray(markov, dtype=float).ravel()
+    for name, v in (("rows", rows), ("cols", cols)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise IdentificationError(f"hankel {name} must be an integer >= 1, got {v!r}")
+    bad = np.flatnonzero(~np.isfinite(h))
+    if bad.size:
+        raise IdentificationError(f"the impulse response has a non-finite sample {float(h[bad[0]])!r} at index {bad[0]}")
+    need = rows + cols + 1
+    if h.size < need:
+        raise IdentificationError(
+            f"a {rows} x {cols} Hankel matrix needs {need} impulse-response samples h[0..{need - 1}], "
+            f"got {h.size}")
+    kmax = min(rows, cols, 100) if max_order is None else min(int(max_order), rows, cols)
+    H0 = sla.hankel(h[1:rows + 1], h[rows:rows + cols])
+    H1 = sla.hankel(h[2:rows + 2], h[rows + 1:rows + cols + 1])
+    U, S, Vh = np.linalg.svd(H0, full_matrices=False)
+    W = U[:, :kmax].T @ H1 @ Vh[:kmax].T
+    return HankelSVD(singular_values=S, rows=int(rows), cols=int(cols), max_order=int(kmax),
+                     u_first_row=U[0, :kmax].copy(), v_first_col=Vh[:kmax, 0].copy(), shifted=W,
+                     feedthrough=float(h[0]), sample_rate_hz=float(sample_rate_hz))
+
+
+def suggest_order(singular_values, *, max_order: int = 30) -> int:
+    """The order r <= `max_order` with the largest ratio s[r-1] / s[r] of Hankel singular values.
+
+    A heuristic, not a verdict: show the singular values to the user. For
+    noise-free data of an order-n system the gap at n is near machine
+    precision; with noise it is the step down to the noise floor.
+    """
+    s = np.asarray(singular_values, dtype=float)
+    if s.size < 2:
+        raise IdentificationError(f"need at least 2 singular values to choose an order, got {s.size}")
+    kmax = min(int(max_order), s.size - 1)
+    if kmax < 1:
+        raise IdentificationError(f"max_order must be >= 1, got {max_order!r}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gaps = s[:kmax] / s[1:kmax + 1]
+    gaps = np.where(np.isfinite(gaps), gaps, np.inf)
+    return int(np.argmax(gaps)) + 1
+
+
+def realize(factors: HankelSVD, order: int) -> DiscreteRealization:
+    """The balanced ERA realization of `order` from a Hankel factorization."""
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
+        raise IdentificationError(f"order must be an integer >= 1, got {order!r}")
+    if order > factors.max_order:
+        raise IdentificationError(
+            f"order {order} needs a Hankel matrix with at least {order} rows and columns (prepared for "
+            f"order <= {factors.max_order}, Hankel {factors.rows} x {factors.cols})")
+    s = factors.singular_values[:order]
+    if s[-1] <= 0.0:
+        raise IdentificationError(f"order {order} exceeds the rank of the Hankel matrix")
+    r = np.sqrt(s)
+    A = factors.shifted[:order, :order] / r[:, None] / r[None, :]
+    B = r * factors.v_first_col[:order]
+    C = factors.u_first_row[:order] * r
+    return DiscreteRealization(A=A, B=B, C=C, D=factors.feedthrough, dt=1.0 / factors.sample_rate_hz)
+
+
+def to_continuous(discrete: DiscreteRealization, *, relative_degree: int = 1) -> ContinuousRealization:
+    """The continuous model whose ZOH discretization is `discrete` (inverse ZOH by matrix log).
+
+    Parameters
+    ----------
+    discrete : DiscreteRealization
+    relative_degree : int
+        0 keeps D; r >= 1 sets D = 0 and keeps at most n - r zeros (the
+        smallest; whole conjugate pairs are dropped). See the module docstring.
+
+    Raises
+    ------
+    IdentificationError
+        A discrete pole on the closed negative real axis (no real matrix
+        logarithm: a mode at the Nyquist frequency, usually noise), or a model
+        whose DC gain cannot fix the gain (a zero at s = 0).
+    """
+    if isinstance(relative_degree, bool) or not isinstance(relative_degree, (int, np.integer)) or relative_degree < 0:
+        raise IdentificationError(f"relative_degree must be an integer >= 0, got {relative_degree!r}")
+    n, dt = discrete.order, discrete.dt
+    if relative_degree > n:
+        raise IdentificationError(f"relative_degree {relative_degree} exceeds the order {n}")
+    zd = np.linalg.eigvals(discrete.A)
+    bad = zd[(np.abs(zd.imag) <= 1e-9 * np.maximum(1.0, np.abs(zd))) & (zd.real <= 0.0)]
+    if bad.size:
+        raise IdentificationError(
+            f"discrete pole z = {bad[0].real:.6g} lies on the negative real axis: it has no continuous-time "
+            "ZOH equivalent (a mode at the Nyquist frequency, usually fitted noise); choose a lower order")
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = discrete.A
+    M[:n, n] = discrete.B
+    M[n, n] = 1.0
+    L = sla.logm(M)
+    if np.iscomplexobj(L):
+        if np.max(np.abs(L.imag)) > 1e-8 * max(1.0, np.max(np.abs(L.real))):
+            raise IdentificationError("the matrix logarithm of the discrete model is not real; "
+                                      "choose a lower order")
+        L = L.real
+    A, B, C = L[:n, :n], L[:n, n].copy(), discrete.C.copy()
+    D = float(discrete.D) if relative_degree == 0 else 0.0
+    w0 = 1.0 / dt
+    poles = clean_conjugates(np.linalg.eigvals(A)) * w0
+    zeros = transmission_zeros(A, B, C, D) * w0
+    dropped = np.zeros(0, dtype=complex)
+    keep = n - relative_degree
+    if relative_degree >= 1 and zeros.size > keep:
+        groups = sorted(_groups(zeros), key=lambda g: abs(g[0]))
+        while sum(len(g) for g in groups) > keep:
+            dropped = np.concatenate([dropped, groups.pop()])
+        zeros = np.concatenate(groups) if groups else np.zeros(0, dtype=complex)
+    try:
+        dc = float(D - C @ np.linalg.solve(A, B))
+    except np.linalg.LinAlgError:
+        raise IdentificationError("the continuous model has a pole at s = 0; its DC gain is undefined") from None
+    ratio = np.prod(-zeros / w0) / np.prod(-poles / w0)
+    ratio = float(ratio.real) * w0 ** (zeros.size - poles.size)
+    if ratio == 0.0 or not math.isfinite(ratio):
+        raise IdentificationError("the identified model has a zero at s = 0: the gain cannot be fixed by the DC gain")
+    return ContinuousRealization(A=A, B=B, C=C, D=D, time_scale=w0, poles=poles, zeros=zeros,
+                                 dropped_zeros=dropped, gain=dc / ratio, dc_gain=dc,
+                                 relative_degree=int(relative_degree))
+
+
+# --------------------------------------------------------------------------- identification
+
+
+def identify(frf: FrequencyResponse, *, order: int | None = None, max_order: int = 30,
+             relative_degree: int = 1, hankel_rows: int | None = None, hankel_cols: int | None = None,
+             min_coherence: float = 0.9, band_hz=None, n_bootstrap: int = 20, seed: int = 0,
+             name: str = "identified-stage") -> IdentificationResult:
+    """ERA from a measured frequency response, the paper's route, with zero confidence.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+        On the full DFT grid up to fs / 2 (see :func:`impulse_from_frf`),
+        e.g. ``from_excitation(multisine((0, fs / 2), ...), y)``.
+    order : int, optional
+        Model order; default :func:`suggest_order` (the paper's stage: 10).
+    max_order : int
+        Largest order the suggestion considers.
+    relative_degree : int
+        Poles minus zeros of the continuous model (the paper: 1, i.e. 9 zeros).
+    hankel_rows, hankel_cols : int, optional
+        Hankel shape; default min(:data:`DEFAULT_HANKEL_SIZE`, (P - 1) // 2)
+        each. Larger averages more noise at O(rows cols min(rows, cols)) cost
+        (docs/benchmarks_sysid.md).
+    min_coherence : float
+        Frequencies with coherence below this are left out of the fit report.
+    band_hz : (float, float), optional
+        Band for the fit report; default all excited frequencies.
+    n_bootstrap : int
+        Bootstrap replicates over the FRF's segments for the zero confidence
+        (0 to skip; needs at least 2 averages).
+    seed : int
+        Seed of the bootstrap.
+    name : str
+        Name written into the model file.
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    IdentificationError
+        Missing bins (band not full), too few samples for the order, or an
+        identified pole outside the open left half plane (the message names it).
+    """
+    impulse = impulse_from_frf(frf)
+    return _identify(impulse, frf, order=order, max_order=max_order, relative_degree=relative_degree,
+                     hankel_rows=hankel_rows, hankel_cols=hankel_cols, min_coherence=min_coherence,
+                     band_hz=band_hz, n_bootstrap=n_bootstrap, seed=seed, name=name)
+
+
+def identify_impulse(impulse: ImpulseResponse, *, order: int | None = None, max_order: int = 30,
+                     relative_degree: int = 1, hankel_rows: int | None = None,
+                     hankel_cols: int | None = None, name: str = "identified-stage") -> IdentificationResult:
+    """ERA from an impulse response (time-domain data, e.g. :func:`impulse_from_records`).
+
+    Same as :func:`identify` without an FRF: no bootstrap (the zero confidence
+    rests on the order shift alone) and no FRF fit (``fit_error`` is NaN).
+    """
+    return _identify(impulse, None, order=order, max_order=max_order, relative_degree=relative_degree,
+                     hankel_rows=hankel_rows, hankel_cols=hankel_cols, min_coherence=0.9,
+                     band_hz=None, n_bootstrap=0, seed=0, name=name)
+
+
+def _identify(impulse, frf, *, order, max_order, relative_degree, hankel_rows, hankel_cols,
+              min_coherence, band_hz, n_bootstrap, seed, name) -> IdentificationResult:
+    h, fs = impulse.markov, impulse.sample_rate_hz
+    M = h.size
+    rows = min(DEFAULT_HANKEL_SIZE, (M - 1) // 2) if hankel_rows is None else hankel_rows
+    cols = min(DEFAULT_HANKEL_SIZE, (M - 1) // 2) if hankel_cols is None else hankel_cols
+    if order is not None:
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
+            raise IdentificationError(f"order must be an integer >= 1, got {order!r}")
+        if M < 2 * order + 1 or min(rows, cols) < order:
+            raise IdentificationError(
+                f"order {order} needs a Hankel matrix with at least {order} rows and columns, i.e. at least "
+                f"{2 * order + 1} impulse-response samples; got {M} samples and a {rows} x {cols} Hankel matrix")
+    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
+        raise IdentificationError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    need_order = max(max_order, (order or 0)) + max(ORDER_STEPS)
+    factors = hankel_svd(h, rows=rows, cols=cols, sample_rate_hz=fs, max_order=need_order)
+    suggested = suggest_order(factors.singular_values, max_order=min(max_order, factors.max_order))
+    order = suggested if order is None else int(order)
+    discrete = realize(factors, order)
+    continuous = to_continuous(discrete, relative_degree=relative_degree)
+    unstable = continuous.poles[continuous.poles.real >= 0.0]
+    if unstable.size:
+        p = unstable[0]
+        raise IdentificationError(
+            f"the order-{order} model has a pole {p.real:.6g}{p.imag:+.6g}j rad/s "
+            f"({abs(p) / (2 * np.pi):.6g} Hz) not in the open left half plane; the model file needs a "
+            "stable model: choose another order (see the Hankel singular values) or average more")
+
+    # how the zeros move: over-sized orders from the same factorization, then the bootstrap
+    shifted_zeros, orders_checked = [], []
+    for step in ORDER_STEPS:
+        k = order + step
+        if k <= factors.max_order:
+            try:
+                shifted_zeros.append(to_continuous(realize(factors, k), relative_degree=relative_degree).zeros)
+                orders_checked.append(k)
+            except IdentificationError:
+                pass
+    replicates, failures = [], 0
+    if frf is not None and n_bootstrap > 0 and frf.n_averages >= 2:
+        rng = np.random.default_rng(seed)
+        for _ in range(n_bootstrap):
+            try:
+                rep = hankel_svd(impulse_from_frf(frf.resampled(rng)).markov, rows=rows, cols=cols,
+                                 sample_rate_hz=fs, max_order=order)
+                replicates.append(to_continuous(realize(rep, order), relative_degree=relative_degree).zeros)
+            except IdentificationError:
+                failures += 1
+    confidence = tuple(_zero_confidence(z, replicates, shifted_zeros) for z in _upper(continuous.zeros))
+
+    # how well the model reproduces the data
+    n_used = rows + cols + 1
+    h_model = discrete.markov(n_used)
+    h_model[0] = continuous.D  # the model's feedthrough (0 for relative degree >= 1), not the data's h[0]
+    markov_fit = float(np.linalg.norm(h[:n_used] - h_model) / max(np.linalg.norm(h[:n_used]), np.finfo(float).tiny))
+    fit_max = fit_rms = math.nan
+    trusted_fraction = math.nan
+    band = None
+    if frf is not None:
+        mask = frf.trusted(min_coherence, band_hz)
+        ok = frf.excited
+        band = (float(frf.f_hz[ok].min()), float(frf.f_hz[ok].max())) if band_hz is None else check_band(band_hz, fs)
+        trusted_fraction = float(mask.sum() / max(1, ok.sum()))
+        if mask.any():
+            model_d = DiscreteRealization(A=discrete.A, B=discrete.B, C=discrete.C, D=continuous.D, dt=discrete.dt)
+            err = np.abs(model_d.freqresp(frf.f_hz[mask]) - frf.response[mask]) / np.abs(frf.response[mask])
+            fit_max, fit_rms = float(np.max(err)), float(np.sqrt(np.mean(err ** 2)))
+
+    record = {
+        "method": "era",
+        "impulse_response": ("inverse FFT of the H1 frequency response" if impulse.source == "frf-ifft"
+                             else "least squares on time-domain records"),
+        "frf_method": frf.method if frf is not None else None,
+        "n_averages": frf.n_averages if frf is not None else None,
+        "sample_rate_hz": fs,
+        "order": order,
+        "suggested_order": suggested,
+        "relative_degree": int(relative_degree),
+        "hankel_rows": int(rows),
+        "hankel_cols": int(cols),
+        "hankel_singular_values": [float(v) for v in factors.singular_values[:max(2 * order, need_order)]],
+        "band_hz": list(band) if band is not None else None,
+        "min_coherence": float(min_coherence) if frf is not None else None,
+        "trusted_fraction": _json_number(trusted_fraction),
+        "fit_error_max": _json_number(fit_max),
+        "fit_error_rms": _json_number(fit_rms),
+        "markov_fit": _json_number(markov_fit),
+        "dc_extrapolated": bool(impulse.dc_extrapolated),
+        "impulse_tail_ratio": _json_number(impulse.tail_ratio),
+        "zpk_vs_state_space_dc": _json_number(_zpk_consistency(continuous)),
+        "dropped_zeros_rad_s": [_encode(z) for z in continuous.dropped_zeros],
+        "orders_checked": orders_checked,
+        "bootstrap": {"replicates": len(replicates), "failed": failures, "seed": int(seed)},
+        "zero_confidence": [c.to_json() for c in confidence],
+    }
+    raw = {
+        "schema": SCHEMA, "name": name,
+        "description": f"Identified by ERA (order {order}, {continuous.zeros.size} zeros) at {fs:g} Hz.",
+        "poles_rad_s": [_encode(p) for p in continuous.poles],
+        "zeros_rad_s": [_encode(z) for z in continuous.zeros],
+        "dc_gain": continuous.dc_gain, "gain_rad_s": continuous.gain,
+        "identification": record,
+    }
+    model = parse_model(raw)
+    return IdentificationResult(
+        model=model, order=order, suggested_order=suggested, singular_values=factors.singular_values,
+        hankel_shape=(int(rows), int(cols)), impulse=impulse, discrete=discrete, continuous=continuous,
+        zero_confidence=confidence, fit_error=fit_max, fit_error_rms=fit_rms, markov_fit=markov_fit,
+        n_bootstrap=len(replicates), bootstrap_failures=failures)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _zero_confidence(z0: complex, replicates, shifted) -> ZeroConfidence:
+    scale = abs(z0)
+    std_re = std_im = match = side = math.nan
+    radius = math.nan
+    if replicates:
+        near = []
+        for zs in replicates:
+            if zs.size:
+                zb = zs[np.argmin(np.abs(zs - z0))]
+                if abs(zb - z0) <= ZERO_GATE_RTOL * scale:
+                    near.append(complex(zb.real, abs(zb.imag)) if z0.imag > 0 else zb)
+        match = len(near) / len(replicates)
+        if near:
+            near = np.array(near)
+            std_re, std_im = float(np.std(near.real)), float(np.std(near.imag))
+            radius = math.hypot(std_re, std_im)
+            side = float(np.mean(np.sign(near.real) == np.sign(z0.real)))
+    shift = math.nan
+    if shifted:
+        shift = max(float(np.min(np.abs(zs - z0))) if zs.size else math.inf for zs in shifted)
+    evidence = [v for v in (radius, shift) if math.isfinite(v)] if (replicates or shifted) else []
+    confident = bool(evidence) and all(v <= ZERO_SPREAD_RTOL * scale for v in evidence)
+    if replicates:
+        confident = confident and match >= 0.9 and (math.isfinite(side) and side >= 0.95)
+    damping = -z0.real / scale if scale > 0 else math.nan
+    return ZeroConfidence(zero=complex(z0), frequency_hz=scale / (2 * np.pi), damping=float(damping),
+                          std_real_rad_s=std_re, std_imag_rad_s=std_im, match_fraction=match,
+                          same_side_fraction=side, order_shift_rad_s=shift, confident=confident)
+
+
+def _ss_response(A, B, C, D, x) -> np.ndarray:
+    """C (x I - A)^-1 B + D through the eigendecomposition of A (diagonalizable A)."""
+    lam, V = np.linalg.eig(A)
+    residues = (C @ V) * np.linalg.solve(V, B)
+    return (1.0 / (x[:, None] - lam[None, :])) @ residues + D
+
+
+def _zpk_consistency(c: ContinuousRealization) -> float:
+    """|G_zpk - G_ss| / |G_ss| at a few frequencies below the sample rate (a self-check)."""
+    f = np.array([0.0, 0.01, 0.05, 0.1]) * c.time_scale
+    g_ss, g_zpk = c.freqresp(f), c.zpk_freqresp(f)
+    return float(np.max(np.abs(g_zpk - g_ss) / np.abs(g_ss)))
+
+
+def _groups(z: np.ndarray) -> list[np.ndarray]:
+    out, used = [], np.zeros(z.size, bool)
+    for i, v in enumerate(z):
+        if used[i]:
+            continue
+        used[i] = True
+        if v.imag != 0.0:
+            j = next((j for j in range(z.size) if not used[j] and z[j] == v.conjugate()), None)
+            if j is not None:
+                used[j] = True
+                out.append(np.array([v, z[j]]))
+                continue
+        out.append(np.array([v]))
+    return out
+
+
+def _upper(roots: np.ndarray) -> list[complex]:
+    """One member (imag >= 0) of each pair and every real root, by frequency."""
+    return sorted((complex(r) for r in roots if r.imag >= 0.0), key=abs)
+
+
+def _tail_ratio(h: np.ndarray) -> float:
+    peak = np.max(np.abs(h))
+    tail = h[-max(1, h.size // 10):]
+    return float(np.sqrt(np.mean(tail ** 2)) / peak) if peak > 0 else math.nan
+
+
+def _encode(v: complex):
+    v = complex(v)
+    return float(v.real) if v.imag == 0.0 else {"re": float(v.real), "im": float(v.imag)}
+
+
+def _json_number(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
