@@ -77,7 +77,7 @@ __all__ = [
     "ZeroConfidence", "IdentificationResult",
     "impulse_from_frf", "impulse_from_records", "hankel_svd", "suggest_order", "realize",
     "to_continuous", "identify", "identify_impulse",
-    "DEFAULT_HANKEL_SIZE", "ZERO_GATE_RTOL", "ZERO_SPREAD_RTOL",
+    "DEFAULT_HANKEL_SIZE", "ZERO_GATE_RTOL", "ZERO_SPREAD_RTOL", "DELAY_POLE_RADIUS",
 ]
 
 #: default rows (and columns) of the Hankel matrix, capped by the data length
@@ -88,6 +88,8 @@ ZERO_GATE_RTOL = 0.1
 ZERO_SPREAD_RTOL = 0.01
 #: extra orders realized to see how the zeros move when the model is over-sized
 ORDER_STEPS = (2, 4)
+#: discrete poles with |z| below exp(-2 pi) (continuous |s| above 2 pi fs) are taken for a sample delay
+DELAY_POLE_RADIUS = math.exp(-2.0 * math.pi)
 
 
 # --------------------------------------------------------------------------- results
@@ -572,9 +574,11 @@ def to_continuous(discrete: DiscreteRealization, *, relative_degree: int = 1) ->
     Raises
     ------
     IdentificationError
-        A discrete pole on the closed negative real axis (no real matrix
-        logarithm: a mode at the Nyquist frequency, usually noise), or a model
-        whose DC gain cannot fix the gain (a zero at s = 0).
+        A discrete pole with |z| < :data:`DELAY_POLE_RADIUS` (a sample delay in
+        the records: its continuous "equivalent" would be a pole beyond 2 pi fs
+        that silently distorts the zeros), a pole on the negative real axis (no
+        real matrix logarithm: a mode at the Nyquist frequency, usually noise),
+        or a model whose DC gain cannot fix the gain (a zero at s = 0).
     """
     if isinstance(relative_degree, bool) or not isinstance(relative_degree, (int, np.integer)) or relative_degree < 0:
         raise IdentificationError(f"relative_degree must be an integer >= 0, got {relative_degree!r}")
@@ -582,6 +586,14 @@ def to_continuous(discrete: DiscreteRealization, *, relative_degree: int = 1) ->
     if relative_degree > n:
         raise IdentificationError(f"relative_degree {relative_degree} exceeds the order {n}")
     zd = np.linalg.eigvals(discrete.A)
+    fast = zd[np.abs(zd) < DELAY_POLE_RADIUS]
+    if fast.size:
+        z0 = fast[np.argmin(np.abs(fast))]
+        raise IdentificationError(
+            f"discrete pole z = {z0.real:.3g}{z0.imag:+.3g}j is at the origin (|z| < {DELAY_POLE_RADIUS:.3g}): "
+            "a pure delay of whole samples, or a mode faster than the sample rate, neither of which has a "
+            "continuous ZOH equivalent; align the records (y[k] sampled at k dt, u[k] held over "
+            "[k dt, (k + 1) dt)) and remove known delays before identifying, or choose a lower order")
     bad = zd[(np.abs(zd.imag) <= 1e-9 * np.maximum(1.0, np.abs(zd))) & (zd.real <= 0.0)]
     if bad.size:
         raise IdentificationError(

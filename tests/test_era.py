@@ -237,3 +237,15 @@ def test_sysid_modules_stay_pure():
             "print(sorted(m for m in ('fmpy', 'pythonfmu', 'matplotlib', 'control') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_delayed_record_is_refused_with_the_reason(d100):
+    # one extra sample of delay (records misaligned by one step): ERA needs an 11th pole at z = 0,
+    # whose log would be a fake 390 kHz pole that moves the continuous zeros; refuse it
+    exc = multisine((0.0, FS / 2), amplitude=1e-6, sample_rate_hz=FS, period_samples=8192, n_periods=2)
+    y = np.concatenate([[0.0], d100.simulate(exc.u)[:-1]])
+    frf = from_excitation(exc, y)
+    with pytest.raises(IdentificationError, match=r"at the origin \(\|z\| < 0.00187\): a pure delay"):
+        identify(frf, n_bootstrap=0)  # the suggested order is 11
+    # forcing order 10 gives a model, but its fit to the FRF says it is wrong
+    assert identify(frf, order=10, n_bootstrap=0).fit_error > 1.0
