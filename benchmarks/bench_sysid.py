@@ -30,9 +30,10 @@ import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
-from ffcore.era import hankel_svd, identify, impulse_from_frf, realize, to_continuous  # noqa: E402
+from ffcore.era import hankel_svd, impulse_from_frf, realize, to_continuous  # noqa: E402
 from ffcore.excitation import multisine  # noqa: E402
 from ffcore.frf import from_excitation  # noqa: E402
+from ffcore.sysid import identify  # noqa: E402
 
 FS = 100e3
 P = 8192
