@@ -24,7 +24,7 @@ from ffcore.metrics import settling
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
 
-__all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "CONTROLLER_IO"]
+__all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "CONTROLLER_IO"]
 
 CONTROLLER_IO = {"input": "position_m", "output": "command_m"}
 
@@ -124,3 +124,32 @@ def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None)
         progress(f"trial {rec.trial} ({i + 1}/{trials}): max |y - y*| {rec.max_abs_error_m * 1e6:.3f} um, "
                  f"rms {rec.rms_error_m * 1e6:.3f} um, settle {st}")
     return records
+
+
+def drive(plant: FMUInfo, u: np.ndarray, step: float, *, plant_input: str, plant_output: str,
+          plant_params: dict | None = None, progress=None, chunk: int = 100_000, on_chunk=None) -> np.ndarray:
+    """Open-loop experiment: apply the sampled command `u` (held over each `step`) and record the output.
+
+    y[k] is the output at t_k = k * step, before u[k] acts (the same convention as
+    :meth:`ffcore.plant.PhysicalPlant.simulate`). `on_chunk(k, y[:k])` is called every
+    `chunk` samples so a long experiment can keep its partial data on disk.
+    """
+    u = np.asarray(u, dtype=float)
+    if not (step > 0 and math.isfinite(step)):
+        raise FMUError(f"step must be a positive number of seconds, got {step!r}")
+    y = np.empty(u.size)
+    with Slave(plant, "plant", start_values=dict(plant_params or {}), stop_time=u.size * step) as fmu:
+        y_vr, u_vr = fmu.vr(plant_output), fmu.vr(plant_input)
+        for k in range(u.size):
+            y[k] = fmu.get_real([y_vr])[0]
+            if not math.isfinite(y[k]):
+                raise FMUError(f"{plant.name}: output {plant_output!r} is {y[k]!r} at t = {k * step!r} s "
+                               f"(the plant diverged under the experiment)")
+            fmu.set_real([u_vr], [float(u[k])])
+            fmu.do_step(k * step, step)
+            if (k + 1) % chunk == 0:
+                if on_chunk is not None:
+                    on_chunk(k + 1, y[: k + 1])
+                if progress is not None:
+                    progress(f"{k + 1}/{u.size} samples ({100 * (k + 1) / u.size:.0f} %)")
+    return y
