@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pythonfmu.builder import FmuBuilder
 
 from ffcore import ContinuousModel, design, load_model, make_profile, zoh
 from ffcore.atomic import write_bytes_atomic, write_text_atomic
@@ -31,7 +32,7 @@ from ffcore.session import LearningSession, SessionConfig
 
 from .csvio import write_columns
 
-__all__ = ["FMU_SOURCES", "REPO", "build_all", "build_fmu", "write_reference", "FmuSpec"]
+__all__ = ["FMU_SOURCES", "REPO", "build_all", "build_fmu", "build_script", "write_reference", "FmuSpec"]
 
 REPO = Path(__file__).resolve().parent.parent
 SRC = REPO / "fmu_src"
@@ -49,10 +50,18 @@ FMU_SOURCES = (
 )
 
 
-def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one FMU into `out_dir` (written atomically)."""
-    from pythonfmu.builder import FmuBuilder  # the build tool, needed only here
+def build_script(script: Path, out_dir: Path, *, project_files=(), name: str | None = None, **options) -> Path:
+    """Build any pythonfmu slave script into `out_dir` (reproducible zip, written atomically)."""
+    out_dir = Path(out_dir)
+    with tempfile.TemporaryDirectory(prefix="ffc-fmu-") as tmp:
+        built = FmuBuilder.build_FMU(Path(script), dest=Path(tmp), project_files=list(project_files), **options)
+        data = _normalise_zip(Path(built))
+        stem = name or Path(built).stem
+    return write_bytes_atomic(out_dir / f"{stem}.fmu", data)
 
+
+def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one of ffcore's FMUs into `out_dir` (written atomically)."""
     out_dir = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="ffc-fmu-") as tmp:
         tmp = Path(tmp)

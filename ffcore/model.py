@@ -204,13 +204,13 @@ def _series(A1, B1, C1, D1, A2, B2, C2, D2):
 
 
 def _cascade_gain(pgroups, assigned) -> float:
-    """The leading coefficient product of the unit-DC sections (so k can be applied)."""
+    """Product of the factors den(0)/num(0) by which the sections were normalised to unit DC gain."""
     g = 1.0
     for pg, zg in zip(pgroups, assigned):
         den = np.real(np.poly(pg))
-        if zg:
-            num = np.real(np.poly(np.array(zg, dtype=complex)))
-            g *= den[-1] / num[-1] if abs(num[-1]) > 1e-12 else 1.0
+        num = np.real(np.poly(np.array(zg, dtype=complex))) if zg else np.array([1.0])
+        if abs(num[-1]) > 1e-12:
+            g *= den[-1] / num[-1]
     return g
 
 

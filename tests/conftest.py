@@ -7,7 +7,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+import pathlib  # noqa: E402
+
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
+
+VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
 
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
 # exponent restored; see shared/DESIGN.md). Tests use these literals as their
@@ -40,3 +44,14 @@ def d100(paper_model):
 @pytest.fixture(scope="session")
 def d200(paper_model):
     return zoh(paper_model, 200e3)
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """Every FMU the project ships (build_fmus.py's set) plus the test vendor servo, built once."""
+    from ffc.fmus import build_all, build_script
+
+    out = tmp_path_factory.mktemp("fmus")
+    build_all(out, progress=lambda _m: None)
+    build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
+    return out

@@ -35,3 +35,19 @@ def test_unstable_model_rejected():
         ContinuousModel.from_zpk([-1.0, 2.0], [], 1.0)
     with pytest.raises(ModelError, match="proper"):
         ContinuousModel.from_zpk([-1.0], [1.0, 2.0], 1.0)
+
+
+@pytest.mark.parametrize("poles, zeros", [
+    ([-1319.5 + 1346.1j, -1319.5 - 1346.1j], []),                    # no zeros at all
+    ([-100.0, -2000.0 + 5000j, -2000.0 - 5000j], [-300.0]),          # a pole pair without a zero
+    ([-50.0, -70.0, -9000.0], [4000.0, -20.0]),                       # real poles and zeros only
+])
+def test_gain_and_response_of_other_models(poles, zeros):
+    k = 7.3
+    m = ContinuousModel.from_zpk(poles, zeros, k)
+    f = np.array([0.0, 3.0, 200.0, 1500.0])
+    s = 2j * np.pi * f
+    direct = k * np.prod(s[:, None] - np.array(zeros, dtype=complex), axis=1) / np.prod(s[:, None] - np.array(poles), axis=1)
+    ss = [m.C @ np.linalg.solve(x * np.eye(m.order) - m.A, m.B) + m.D for x in s / m.time_scale]
+    np.testing.assert_allclose(ss, direct, rtol=1e-10)
+    np.testing.assert_allclose(m.freqresp(f), direct, rtol=1e-12)
