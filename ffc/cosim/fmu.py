@@ -203,7 +203,9 @@ class Slave:
         except FFCoreError:
             raise
         except Exception as exc:
-            last = next((m for s, _c, m in reversed(self.messages) if s >= 2), None)
+            # the FMU's own error lines first; wrappers (pythonfmu) add a generic fatal line after them
+            errors = [m for s, _c, m in self.messages if s == 3]
+            last = errors[-1] if errors else next((m for s, _c, m in reversed(self.messages) if s >= 2), None)
             reason = f"; the FMU logged: {last}" if last else ""
             raise FMUError(f"{self.info.name}: {what} failed ({exc}){reason}") from None
 

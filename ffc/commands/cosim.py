@@ -1,0 +1,100 @@
+"""``ffc cosim``: learning trials by co-simulation of a plant FMU and the controller FMU."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import plots
+from ..common import parse_assignments, positive_float
+from ..cosim import CosimSetup, run_trials
+from ..csvio import write_columns
+from ..outdir import StagedOutput, check_writable
+from ..progress import Progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser("cosim", help="learning trials: a plant FMU against the ILC controller FMU",
+                       description="Co-simulate a plant FMU (ffcore's StagePlant, its native build, or any vendor "
+                                   "servo FMU with one real input and one real output, FMI 2.0 or 3.0) with the "
+                                   "ILCController FMU, one trial per run, learning from trial to trial.")
+    p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
+    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu", help="ILCController FMU (build_fmus.py)")
+    p.add_argument("--trials", type=int, default=8, help="number of trials to run (default 8)")
+    p.add_argument("--step", type=positive_float, default=None, metavar="S",
+                   help="communication step = the controller's sample period [s] (default: the controller's "
+                        "sample_period_s, 1e-5)")
+    p.add_argument("--stop", type=positive_float, default=None, metavar="T",
+                   help="stop time of each run [s] (default: one whole trial, as the controller reports)")
+    p.add_argument("--plant-input", default="command_m", metavar="NAME", help="plant input (default command_m)")
+    p.add_argument("--plant-output", default="position_m", metavar="NAME", help="plant output (default position_m)")
+    p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a plant FMU parameter (repeatable)")
+    p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a controller FMU parameter (repeatable): model_file, length_m, design, ...")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    progress = Progress(quiet=args.quiet)
+    out = check_writable(args.out)
+    cparams = parse_assignments(args.controller_param, "--controller-param")
+    cparams.setdefault("learning_state_file", str(Path(out) / "learning_state.json"))
+    setup = CosimSetup.load(args.plant, args.controller, plant_input=args.plant_input, plant_output=args.plant_output,
+                            plant_params=parse_assignments(args.plant_param, "--plant-param"),
+                            controller_params=cparams, step=args.step, stop=args.stop)
+    progress(f"plant {setup.plant.path.name} (FMI {setup.plant.md.fmiVersion}), controller "
+             f"{setup.controller.path.name}; learning state {cparams['learning_state_file']}")
+
+    def save_trial(rec):
+        write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", "command_m", "position_m", "tracking_error_m"],
+                      [rec.time, rec.command, rec.position, rec.tracking_error])
+
+    records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial)
+    with StagedOutput(out) as stage:
+        nan = float("nan")
+        write_columns(stage.file("summary.csv"), ["trial", "settle_s", "max_abs_error_m", "rms_error_m"],
+                      [[r.trial for r in records], [nan if r.settle_s is None else r.settle_s for r in records],
+                       [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
+        trial_figures(records, stage)
+    progress(f"wrote {len(records)} trials, summary.csv and figures to {out}")
+    return 0
+
+
+def trial_figures(records, stage) -> list[str]:
+    um, ms = 1e6, 1e3
+    last = records[-1]
+    t = last.time * ms
+    end = t[-1]
+    shown = [r for r in records if r is records[0] or r is last or r.trial % max(1, math.ceil(len(records) / 4)) == 0]
+    paths = [
+        plots.time_series(stage.file("figures/trials_output.png"),
+                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}") for r in shown],
+                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}") for r in shown]],
+                          title="Co-simulation: plant output per trial", ylabels=["position [um]", "y - y* [um]"],
+                          xlim=(0, min(end, 3 * _move_end(last) * ms))),
+        plots.time_series(stage.file("figures/trials_command.png"),
+                          [[plots.Line(r.time * ms, r.command * um, f"trial {r.trial}") for r in shown]],
+                          title="Co-simulation: command per trial", ylabels=["command [um]"],
+                          xlim=(0, min(end, 3 * _move_end(last) * ms))),
+        plots.semilogy_series(stage.file("figures/convergence.png"),
+                              [[plots.Line([r.trial for r in records], [r.max_abs_error_m * um for r in records], "max", "o-"),
+                                plots.Line([r.trial for r in records], [r.rms_error_m * um for r in records], "rms", "s--")],
+                               [plots.Line([r.trial for r in records],
+                                           [np.nan if r.settle_s is None else r.settle_s * ms for r in records], "", "o-")]],
+                              title="Co-simulation: error and settling time per trial",
+                              ylabels=["y - y* [um]", "settling [ms]"], xlabel="trial", logy=[True, False]),
+    ]
+    return [str(p.relative_to(stage.path)) for p in paths]
+
+
+def _move_end(rec) -> float:
+    """Time after which the command no longer changes much (for the plot window) [s]."""
+    du = np.abs(np.diff(rec.command))
+    idx = np.flatnonzero(du > 1e-3 * max(du.max(), 1e-300))
+    return float(rec.time[idx[-1]]) if idx.size else float(rec.time[-1])

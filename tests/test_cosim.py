@@ -1,0 +1,102 @@
+"""The co-simulation master (issue 4, parts 3-5)."""
+
+import re
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from ffc.common import Spec
+from ffc.cosim import CosimSetup, FMUError, inspect_fmu, run_trials
+from ffc.section3 import run_learning
+from ffcore import load_model
+from ffcore.ilc import ILCOptions
+from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+
+from conftest import A_300G, VENDOR
+
+
+def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_model):
+    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m."""
+    setup = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json")})
+    trials = run_trials(setup, 8, progress=lambda _m: None)
+    spec = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
+    ref = run_learning("x", spec, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="trapezoid",
+                       initial="aci", reference="model", options=ILCOptions(max_iterations=7), progress=lambda _m: None)
+    assert [t.trial for t in trials] == list(range(8))
+    for k, rec in enumerate(trials):
+        assert np.max(np.abs(rec.position - ref.result.iterations[k].output)) <= 1e-9
+    assert trials[-1].settle_s <= 0.87e-3 + 1e-12 and trials[-1].max_abs_error_m < 1e-6
+
+
+def test_vendor_servo_learns_to_settle(fmu_dir, tmp_path):
+    """Issue 4 part 5: a servo not built from ffcore (tests/vendor), its own names and 20 kHz loop.
+
+    Given its nominal linear model (no friction, no sampling delay), the controller learns a
+    200 um move in 2 ms to settle within 1 um from trial 2 on (documented in the README)."""
+    setup = CosimSetup.load(fmu_dir / "AcmeServo.fmu", fmu_dir / "ILCController.fmu",
+                            plant_input="pos_ref", plant_output="pos_enc",
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json"),
+                                               "model_file": str(VENDOR / "acme_servo_model.json"),
+                                               "length_m": 200e-6, "a_max_m_s2": 200.0, "tail_s": 5e-3})
+    trials = run_trials(setup, 4, progress=lambda _m: None)
+    assert trials[0].settle_s is None or trials[0].settle_s > 3e-3   # the nominal inverse alone is not enough
+    for rec in trials[2:]:
+        assert rec.settle_s is not None and rec.settle_s < 2.0e-3
+    rms = [t.rms_error_m for t in trials]
+    assert all(b < a for a, b in zip(rms, rms[1:]))
+
+
+def _tampered(src, dst, *, drop=(), add=(), replace=None):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            if any(item.filename.startswith(d) for d in drop):
+                continue
+            data = zin.read(item.filename)
+            if replace and item.filename == "modelDescription.xml":
+                data = replace(data.decode()).encode()
+            zout.writestr(item, data)
+        for name, data in add:
+            zout.writestr(name, data)
+    return dst
+
+
+def test_bad_vendor_fmus_are_refused_before_they_run(fmu_dir, tmp_path):
+    plant = fmu_dir / "StagePlant.fmu"
+    with pytest.raises(FMUError, match="has no variable 'pos_ref'"):
+        inspect_fmu(plant, role="plant", inputs=["pos_ref"], outputs=["position_m"])
+    with pytest.raises(FMUError, match="'position_m' must be a Real input; it is a Real output"):
+        inspect_fmu(plant, role="plant", inputs=["position_m"], outputs=["position_m"])
+    me = _tampered(plant, tmp_path / "me.fmu",
+                   replace=lambda x: re.sub(r"<CoSimulation[^>]*/>", '<ModelExchange modelIdentifier="StagePlant"/>', x))
+    with pytest.raises(FMUError, match="does not support co-simulation"):
+        inspect_fmu(me, role="plant")
+    nobin = _tampered(plant, tmp_path / "nobin.fmu", drop=["binaries/linux64"])
+    with pytest.raises(FMUError, match="no binary for this platform: 'binaries/linux64/StagePlant.so'"):
+        inspect_fmu(nobin, role="plant")
+    slip = _tampered(plant, tmp_path / "slip.fmu", add=[("../evil.txt", b"x")])
+    with pytest.raises(FMUError, match=r"path '../evil.txt' outside the FMU's folder"):
+        inspect_fmu(slip, role="plant")
+    notzip = tmp_path / "not.fmu"
+    notzip.write_text("hello")
+    with pytest.raises(FMUError, match="not a zip archive"):
+        inspect_fmu(notzip, role="plant")
+
+
+def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "StagePlant.fmu"),
+                        "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "2", "--out", str(out),
+                        "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.glob("trial_*.csv")) == ["trial_000.csv", "trial_001.csv"]
+    assert (out / "summary.csv").exists() and (out / "figures" / "convergence.png").exists()
+    summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
+    assert summary.shape == (2, 4) and summary[1, 0] == 1
+    bad = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "AcmeServo.fmu"),
+                          "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "has no variable 'command_m'" in bad.stderr and "Traceback" not in bad.stderr

@@ -1,0 +1,192 @@
+"""Conformance of every FMU build_fmus.py produces (issue 4, part 6)."""
+
+import json
+import subprocess
+import sys
+import zipfile
+from xml.etree import ElementTree
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from ffc.cosim import FMUError, Slave, inspect_fmu
+from ffc.fmus import FMU_SOURCES, build_fmu
+
+SHIPPED = [s.name for s in FMU_SOURCES]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_fmpy_validate_and_xsd(fmu_dir, name):
+    path = fmu_dir / f"{name}.fmu"
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path), validate=True)  # FMI 2.0 XSD
+    assert md.coSimulation is not None and md.fmiVersion == "2.0"
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_variable_has_a_description_with_its_unit_and_outputs_are_exact(fmu_dir, name):
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    for v in md.modelVariables:
+        assert v.description and v.description.rstrip().endswith("]") or v.type == "String", v.name
+        if v.causality == "output":
+            assert v.initial == "exact", v.name
+            if v.type == "Integer":
+                assert v.variability == "discrete"
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_fresh_process_simulation_matches_the_reference(fmu_dir, name):
+    """simulate_fmu in a new interpreter against <Model>_in.csv / _ref.csv / _ref.opt."""
+    code = f"""
+import numpy as np, sys
+from fmpy import simulate_fmu, read_csv
+d = {str(fmu_dir)!r}
+opt = dict(l.split(',') for l in open(d + '/{name}_ref.opt').read().splitlines())
+ref = read_csv(d + '/{name}_ref.csv')
+res = simulate_fmu(d + '/{name}.fmu', input=read_csv(d + '/{name}_in.csv'), start_time=float(opt['StartTime']),
+                   stop_time=float(opt['StopTime']), step_size=float(opt['StepSize']),
+                   output_interval=float(opt['StepSize']), output=list(ref.dtype.names[1:]))
+worst = 0.0
+for n in ref.dtype.names[1:]:
+    scale = max(np.max(np.abs(ref[n])), 1e-300)
+    worst = max(worst, float(np.max(np.abs(res[n][:len(ref)] - ref[n]))) / scale)
+print(len(res), len(ref), worst, float(opt['RelTol']))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    n_res, n_ref, worst, rtol = out.stdout.split()
+    assert int(n_res) >= int(n_ref)
+    assert float(worst) <= float(rtol)
+
+
+def test_model_description_is_reproducible_and_module_names_are_unique(fmu_dir, tmp_path):
+    for spec in FMU_SOURCES:
+        again = build_fmu(spec, tmp_path)
+        with zipfile.ZipFile(fmu_dir / f"{spec.name}.fmu") as a, zipfile.ZipFile(again) as b:
+            assert a.read("modelDescription.xml") == b.read("modelDescription.xml")
+    modules = set()
+    for spec in FMU_SOURCES:
+        with zipfile.ZipFile(fmu_dir / f"{spec.name}.fmu") as z:
+            modules.add(z.read("resources/slavemodule.txt").decode().strip())
+    assert len(modules) == len(FMU_SOURCES)
+
+
+def _plant(fmu_dir, **params):
+    return Slave(inspect_fmu(fmu_dir / "StagePlant.fmu", role="plant", inputs=["command_m"], outputs=["position_m"]),
+                 "plant", start_values=params)
+
+
+def _run(slave, u, h=1e-5):
+    vr_u, vr_y = slave.vr("command_m"), slave.vr("position_m")
+    y = []
+    for k, uk in enumerate(u):
+        y.append(slave.get_real([vr_y])[0])
+        slave.set_real([vr_u], [uk])
+        slave.do_step(k * h, h)
+    return np.array(y)
+
+
+U = np.concatenate([np.linspace(0, 100e-6, 60), np.full(140, 100e-6)])
+
+
+def test_several_instances_do_not_interfere(fmu_dir):
+    with _plant(fmu_dir) as a:
+        ya = _run(a, U)
+    with _plant(fmu_dir, coulomb_n=0.0, stribeck_n=0.0) as b:
+        yb = _run(b, U)
+    assert np.max(np.abs(ya - yb)) > 1e-8  # the two configurations really differ
+    with _plant(fmu_dir) as a, _plant(fmu_dir, coulomb_n=0.0, stribeck_n=0.0) as b:
+        va, vb = a.vr("command_m"), b.vr("command_m")
+        ra, rb = a.vr("position_m"), b.vr("position_m")
+        ia, ib = [], []
+        for k, uk in enumerate(U):  # interleaved, one step each
+            ia.append(a.get_real([ra])[0]); ib.append(b.get_real([rb])[0])
+            a.set_real([va], [uk]); b.set_real([vb], [uk])
+            a.do_step(k * 1e-5, 1e-5); b.do_step(k * 1e-5, 1e-5)
+    assert np.array_equal(ia, ya) and np.array_equal(ib, yb)
+
+
+def test_instantiate_terminate_free_cycles(fmu_dir):
+    first = None
+    for _ in range(8):
+        with _plant(fmu_dir) as p:
+            y = _run(p, U[:40])
+        first = y if first is None else first
+        assert np.array_equal(y, first)
+
+
+def test_exact_for_any_communication_step(fmu_dir):
+    with _plant(fmu_dir) as p:
+        y10 = _run(p, U)
+    with _plant(fmu_dir) as p:  # four steps of 2.5 us per command sample
+        vr_u, vr_y = p.vr("command_m"), p.vr("position_m")
+        y = []
+        for k, uk in enumerate(U):
+            y.append(p.get_real([vr_y])[0])
+            p.set_real([vr_u], [uk])
+            for j in range(4):
+                p.do_step(k * 1e-5 + j * 2.5e-6, 2.5e-6)
+    np.testing.assert_allclose(y, y10, atol=1e-12)
+
+
+def test_get_and_set_fmu_state_restore_everything(fmu_dir):
+    with _plant(fmu_dir) as p:
+        _run(p, U[:50])
+        state = p.fmu.getFMUstate()
+        vr_u, vr_y = p.vr("command_m"), p.vr("position_m")
+
+        def cont():
+            out = []
+            for k, uk in enumerate(U[50:120]):
+                p.set_real([vr_u], [uk]); p.do_step((50 + k) * 1e-5, 1e-5); out.append(p.get_real([vr_y])[0])
+            return out
+
+        a = cont()
+        p.fmu.setFMUstate(state)
+        b = cont()
+        p.fmu.freeFMUstate(state)
+    assert a == b
+
+
+@pytest.mark.parametrize("fmu, params, reason", [
+    ("StagePlant", {"coulomb_n": -1.0}, "coulomb_n = -1.0 is invalid"),
+    ("StagePlant", {"substep_s": 1e-3}, "substep_s"),
+    ("ILCController", {"design": "magic"}, "initial design 'magic' is unknown"),
+    ("ILCController", {"sample_period_s": -1.0}, "sample_period_s"),
+])
+def test_bad_parameters_are_refused_at_initialization(fmu_dir, fmu, params, reason):
+    info = inspect_fmu(fmu_dir / f"{fmu}.fmu", role="plant")
+    s = Slave(info, "x", start_values=params)
+    with pytest.raises(FMUError) as exc:
+        s.__enter__()
+    msg = str(exc.value)
+    assert "ExitInitializationMode failed" in msg and reason in msg
+    assert "Traceback" not in msg
+    # the reason was logged with fmi2Error (pythonfmu then ends the call with fmi2Fatal)
+    assert any(status == 3 and reason in text for status, _c, text in s.messages)
+
+
+def test_controller_learning_state_file(fmu_dir, tmp_path):
+    from ffc.cosim import CosimSetup, run_trial
+
+    state = tmp_path / "ls.json"
+    setup = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
+                            controller_params={"learning_state_file": str(state)})
+    r0 = run_trial(setup)
+    saved = json.loads(state.read_text())
+    assert saved["schema"] == "ffcore.learning/1" and saved["trial"] == 1 and len(saved["history"]) == 1
+    assert run_trial(setup).trial == 1
+    # corrupt -> clear error at initialization
+    state.write_text("{ not json")
+    with pytest.raises(FMUError, match="is corrupt"):
+        run_trial(setup)
+    # another profile -> refused, naming what differs
+    state.unlink()
+    run_trial(setup)
+    other = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
+                            controller_params={"learning_state_file": str(state), "length_m": 300e-6})
+    with pytest.raises(FMUError, match="belongs to another session: length_m"):
+        run_trial(other)
+    assert r0.trial == 0
