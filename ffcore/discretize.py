@@ -12,6 +12,7 @@ and well conditioned.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
@@ -86,9 +87,14 @@ class DiscreteModel:
         num = np.prod(z[:, None] - self.zeros[None, :], axis=1) if self.zeros.size else np.ones_like(z)
         return self.gain * num / np.prod(z[:, None] - self.poles[None, :], axis=1)
 
+    @cached_property
+    def filter(self) -> DigitalFilter:
+        """The model as a causal SOS filter with its delay (built once)."""
+        return DigitalFilter.from_zpk(self.zeros, self.poles, self.gain)
+
     def as_filter(self) -> DigitalFilter:
         """The model as a causal SOS filter with its delay (for O(N) simulation)."""
-        return DigitalFilter.from_zpk(self.zeros, self.poles, self.gain)
+        return self.filter
 
     def simulate(self, u: np.ndarray) -> np.ndarray:
         """Output for input `u` (system at rest before sample 0), O(N) via SOS."""

@@ -199,6 +199,8 @@ class PhysicalPlant:
         p = params
         wn = 2 * math.pi * p.servo_bandwidth_hz
         self.mass_kg = p.servo_stiffness_n_m / wn**2
+        self._cl = self._c * self._lam            # d/dt of the output: c lam z + (c b) u
+        self._cb = float((self._c @ self._b).real)
         self._Af = np.array([[0.0, 1.0], [-wn**2, -2 * p.servo_damping * wn]])
         self._Bf = np.array([0.0, -1.0 / self.mass_kg])  # input: friction force F
         # the force is held over a sub-step: explicit in the friction slope dF/dv
@@ -265,7 +267,9 @@ class PhysicalPlant:
             M[:2, :2] = self._Af * tau
             M[:2, 2] = self._Bf * tau
             E = sla.expm(M)
-            hit = (e, gamma, E[:2, :2].copy(), E[:2, 2].copy())
+            Phi, Gam = E[:2, :2], E[:2, 2]
+            hit = (e, gamma, (float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1])),
+                   (float(Gam[0]), float(Gam[1])))
             if len(self._cache) < 4096:
                 self._cache[key] = hit
         return hit
@@ -292,7 +296,7 @@ class PlantState:
         self.t = 0.0
         self.j = 0                    # index of the current friction sub-step
         self.z = np.zeros(plant._lam.size, dtype=complex)   # modal state of G_p
-        self.xf = np.zeros(2)          # friction path: displacement [m], velocity [m/s]
+        self.xf = (0.0, 0.0)           # friction path: displacement [m], velocity [m/s]
         self.u_now = 0.0               # command at the plant's input after the delay
         self.pending: list[tuple[float, float]] = []   # (time the delayed value arrives, value)
         self.force = 0.0
@@ -308,13 +312,12 @@ class PlantState:
     @property
     def velocity(self) -> float:
         """dy/dt [m/s] (the linear part's derivative plus the friction path's)."""
-        return self._lin_rate(self.u_now)[0] + float(self.xf[1])
+        return self._lin_velocity(self.u_now) + self.xf[1]
 
-    def _lin_rate(self, u: float) -> tuple[float, float]:
-        """First and second time derivatives of the linear part's output at constant input u."""
+    def _lin_velocity(self, u: float) -> float:
+        """Time derivative of the linear part's output at constant input u [m/s]."""
         pl = self.plant
-        zdot = pl._lam * self.z + pl._b * u
-        return float((pl._c @ zdot).real), float((pl._c @ (pl._lam * zdot)).real)
+        return float((pl._cl @ self.z).real) + pl._cb * u
 
     # ------------------------------------------------------------------ dynamics
     def advance(self, u: float, duration: float) -> None:
@@ -350,7 +353,9 @@ class PlantState:
                 e, gamma, Phi, Gam = pl._step(tau)
                 self.z = e * self.z + gamma * self.u_now
                 if friction:
-                    self.xf = Phi @ self.xf + Gam * self.force
+                    x0, x1 = self.xf
+                    f = self.force
+                    self.xf = (Phi[0] * x0 + Phi[1] * x1 + Gam[0] * f, Phi[2] * x0 + Phi[3] * x1 + Gam[1] * f)
             self.t = t_next
             if friction and t_next == grid:
                 self.j += 1
@@ -358,13 +363,13 @@ class PlantState:
             if self.t >= t_end - tol:
                 self.t = max(self.t, t_end)
                 break
-        if not (np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.xf))):
+        if not (np.all(np.isfinite(self.z)) and math.isfinite(self.xf[0]) and math.isfinite(self.xf[1])):
             raise SimulationError(f"the plant state became non-finite at t = {self.t!r} s")
 
     def _friction_update(self) -> None:
         """Friction force for the next sub-step, from the stage velocity now."""
         p = self.plant.params
-        v = self._lin_rate(self.u_now)[0] + float(self.xf[1])
+        v = self._lin_velocity(self.u_now) + self.xf[1]
         level = p.coulomb_n + p.stribeck_n * math.exp(-((v / p.stribeck_velocity_m_s) ** 2))
         self.force = level * math.tanh(v / p.stick_velocity_m_s) + p.viscous_n_s_m * v
 
@@ -373,7 +378,7 @@ class PlantState:
         """Everything that determines the future, as plain Python data."""
         return {
             "t": self.t, "j": self.j, "z_re": self.z.real.tolist(), "z_im": self.z.imag.tolist(),
-            "xf": self.xf.tolist(), "u_now": self.u_now, "pending": [list(x) for x in self.pending],
+            "xf": list(self.xf), "u_now": self.u_now, "pending": [list(x) for x in self.pending],
             "force": self.force,
             "last_u": self._last_u, "update_due": self.update_due,
         }
@@ -381,7 +386,7 @@ class PlantState:
     def restore(self, snap: dict) -> None:
         self.t, self.j = float(snap["t"]), int(snap["j"])
         self.z = np.array(snap["z_re"]) + 1j * np.array(snap["z_im"])
-        self.xf = np.array(snap["xf"], dtype=float)
+        self.xf = (float(snap["xf"][0]), float(snap["xf"][1]))
         self.u_now = float(snap["u_now"])
         self.pending = [(float(a), float(b)) for a, b in snap["pending"]]
         self.force = float(snap["force"])

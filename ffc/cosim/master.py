@@ -15,6 +15,7 @@ terminated and freed in ``finally`` (:class:`~ffc.cosim.fmu.Slave`).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +42,7 @@ class TrialRecord:
     settle_s: float | None
     max_abs_error_m: float
     rms_error_m: float
+    loop_seconds: float = float("nan")   # wall time of the stepping loop alone [s]
 
 
 @dataclass
@@ -90,6 +92,7 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             u = np.empty(n)
             y = np.empty(n)
             e = np.empty(n)
+            t_loop = time.perf_counter()
             for k in range(n):
                 tk = k * h
                 y[k] = plant.get_real([y_vr])[0]
@@ -101,11 +104,13 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
                 e[k] = ctl.get_real([ce])[0]  # the error the controller recorded for sample k
                 if not math.isfinite(y[k]):
                     raise FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {y[k]!r} at t = {tk!r} s")
+            t_loop = time.perf_counter() - t_loop
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
     st = settling(y, target, eps, h)
     return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
-                       max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))))
+                       max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))),
+                       loop_seconds=t_loop)
 
 
 def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None) -> list[TrialRecord]:
