@@ -178,7 +178,11 @@ class Slave:
 
     def close(self) -> None:
         try:
-            if getattr(self, "_instantiated", False):
+            if getattr(self, "_fatal", False):
+                # FMI: after fmi2Fatal no function of the FMU may be called again, not even
+                # fmi2FreeInstance; the instance is abandoned (pythonfmu would free it twice)
+                self._instantiated = False
+            elif getattr(self, "_instantiated", False):
                 try:
                     if self._initialized:
                         self.fmu.terminate()
@@ -203,6 +207,8 @@ class Slave:
         except FFCoreError:
             raise
         except Exception as exc:
+            if getattr(exc, "status", None) == 4:  # fmi2Fatal / fmi3Fatal
+                self._fatal = True
             # the FMU's own error lines first; wrappers (pythonfmu) add a generic fatal line after them
             errors = [m for s, _c, m in self.messages if s == 3]
             last = errors[-1] if errors else next((m for s, _c, m in reversed(self.messages) if s >= 2), None)
