@@ -1,0 +1,510 @@
+"""Minimum-settling-time feedforward by linear programming.
+
+The paper's problem statement (Section I, eq. (1)), on the sample grid of a
+discrete model: find the command u that minimises the settling index K such
+that |y_k - y_d| < epsilon for every k >= K, subject to
+
+    |y_k - y_{k-1}| / dt               <= v_max     (output velocity)
+    |y_k - 2 y_{k-1} + y_{k-2}| / dt^2 <= a_max     (output acceleration)
+
+(finite differences, the record preceded by rest, as
+:func:`ffcore.metrics.peak_rates` measures them), and optionally
+|u_k| <= u_max and |u_k - u_{k-1}| / dt <= du_max (from u_{-1} = 0).
+
+**The LP.** For a fixed K and a horizon of N samples the feasible commands
+form a polyhedron: states, commands and outputs are variables, the dynamics
+are sparse equalities, and the terminal condition (Ad - I) x_N + Bd u_N = 0
+puts the state at the horizon at the equilibrium of the held command, so the
+output stays where it is for ever after. O(N) non-zeros; see
+:mod:`ffcore._settling_lp`.
+
+**The search.** Feasibility is monotone in K (a command that settles at K
+settles at K + 1) and in N (a command for N extends to N + 1 by holding it).
+A lower bound comes from kinematics alone: the LP on the output only (rate
+limits and band, no model, no terminal condition) relaxes every model's LP
+for every horizon, so K below its optimum is infeasible for the model. From
+there a galloping search (K_kin, K_kin + 1, K_kin + 3, K_kin + 7, ...) and a
+bisection find the smallest feasible K, first on a short horizon
+(K_kin + 1 ms, or N if shorter), which is cheap; the answer holds on the full
+horizon N by monotonicity, and is certified there (the search is repeated on
+N if the short horizon was not enough).
+
+**Rigour at the boundary.** The search solves each LP with the band and every
+limit tightened by the relative `margin`, so the command it returns satisfies
+the strict ``|y - y_d| < epsilon`` of :func:`ffcore.metrics.settling` with room
+for solver tolerances. Then:
+
+* the command is simulated with :meth:`DiscreteModel.simulate` (the SOS
+  cascade, not the LP's state space) and must settle exactly at K, within the
+  rate limits;
+* K - 1 is solved with the band and the limits *relaxed* by `margin`, and
+  HiGHS must report it infeasible (scipy status 2). First without the
+  terminal condition (band and limits on the short horizon only): a
+  relaxation of the infinite-horizon problem, so if it is infeasible no
+  command of any length settles at K - 1. If it is feasible, with the
+  terminal condition on the full horizon: then no command settles at K - 1
+  with the state at rest by N;
+* the smallest band half-width with which the certificate's LP would be
+  feasible (an LP that is always feasible, solved to optimality) must exceed
+  epsilon (1 + margin): an independent check of the infeasibility verdict.
+
+**Objective.** The search solves feasibility problems (objective 0). The
+command returned is re-solved at the optimal K with the objective
+sum_k |u_k - u_{k-1}| (its total variation [m]), which removes the arbitrary
+chatter a feasible point may carry without changing K.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._settling_lp import Certificate, Layout, OptimalSolverError, Plant, Solver, Spec
+from .discretize import DEFAULT_SAMPLE_RATE_HZ, DiscreteModel
+from .errors import DesignError
+from .metrics import peak_rates, settling
+from .trajectory import make_profile
+
+__all__ = [
+    "OptimalResult",
+    "Certificate",
+    "OptimalSolverError",
+    "minimum_settling",
+    "double_integrator",
+    "DEFAULT_TAILS_S",
+    "DEFAULT_MARGIN",
+]
+
+#: Horizons tried when none is given: the rest-to-rest kinematic time plus each tail [s].
+DEFAULT_TAILS_S = (2e-3, 10e-3)
+#: Relative tightening (search) and relaxation (certificates) of the band and the limits.
+DEFAULT_MARGIN = 1e-6
+#: The search runs first on a horizon this much longer than the kinematic bound [s].
+_SEARCH_TAIL_S = 1e-3
+#: Held-command time appended to the returned command for the verification [s].
+_VERIFY_TAIL_S = 5e-3
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalResult:
+    """Minimum-settling-time command on a discrete model.
+
+    Attributes
+    ----------
+    feasible : bool
+        False when no command settles within the horizon (see `message`).
+    message : str
+        What was found, or why nothing was.
+    settle_s : float or None
+        Settling time settle_index * dt [s], counted from the first command
+        sample (rest before it), as :func:`ffcore.metrics.settling` does.
+    settle_index : int or None
+        K: y_k is inside the band for every k >= K (verified by simulation).
+    infeasible_below_s : float or None
+        (K - 1) * dt [s]: the settling time one sample earlier, certified
+        infeasible by `certificate`. For an infeasible result N * dt: nothing
+        settles within the horizon.
+    certificate : Certificate or None
+        HiGHS's verdict on K - 1 with relaxed limits, ``infeasible`` checked
+        True. ``certificate.terminal`` False: the LP without the terminal
+        condition, so no command of any length settles at K - 1
+        (:attr:`certified_any_input`); True: the LP with the terminal condition
+        on the full horizon (tried when the first is feasible), so none does
+        within this horizon. For an infeasible result, the verdict on K = N.
+        None when K = 0.
+    min_epsilon_below_m : float or None
+        Smallest band half-width [m] with which the certificate's LP would be
+        feasible (always > epsilon (1 + margin); checked): how far K - 1 is.
+    command : ndarray or None
+        u [model input units; m for the stage], time-major, starting at
+        sample 0; constant from `active_samples` on, with at least 5 ms of the
+        held value after the horizon.
+    output : ndarray or None
+        model.simulate(command) [m].
+    horizon_samples : int
+        N of the (last) horizon tried; the certificates hold within it.
+    horizon_s : float
+        N * dt [s].
+    active_samples : int or None
+        Samples of the command before it is held (the search horizon, <= N).
+    dt : float
+        Sample period [s].
+    kinematic_lower_index : int or None
+        Smallest K feasible for the output's kinematics alone (relaxed limits).
+    solve_time_s : float
+        Wall time of the whole search: LP builds, solves, verification [s].
+    n_lp_solves : int
+        LPs solved (kinematic, search, final and certificates).
+    peak_velocity_m_s, peak_accel_m_s2 : float or None
+        Of `output`, by finite differences [m/s], [m/s^2].
+    max_abs_command_m : float or None
+        max |command| [m].
+    terminal_command_m : float or None
+        The held command [m].
+    """
+
+    feasible: bool
+    message: str
+    settle_s: float | None
+    settle_index: int | None
+    infeasible_below_s: float | None
+    certificate: Certificate | None
+    min_epsilon_below_m: float | None
+    command: np.ndarray | None
+    output: np.ndarray | None
+    horizon_samples: int
+    horizon_s: float
+    active_samples: int | None
+    dt: float
+    kinematic_lower_index: int | None
+    solve_time_s: float
+    n_lp_solves: int
+    peak_velocity_m_s: float | None
+    peak_accel_m_s2: float | None
+    max_abs_command_m: float | None
+    terminal_command_m: float | None
+
+    @property
+    def certified_any_input(self) -> bool:
+        """True when no command of any length settles at K - 1 (not only within the horizon)."""
+        c = self.certificate
+        return bool(self.feasible and c is not None and c.infeasible and not c.terminal)
+
+
+def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> DiscreteModel:
+    """ZOH double integrator y'' = a: the kinematic reference for :func:`minimum_settling`.
+
+    ``ContinuousModel`` requires strictly stable poles, so the discrete fields
+    are written directly. State (position [m], velocity * dt [m]); input
+    a * dt^2 [m] (acceleration held over each sample, scaled so that the
+    matrices are of order one): Ad = [[1, 1], [0, 1]], Bd = [1/2, 1],
+    Cd = [1, 0], G_d(z) = (z + 1) / (2 (z - 1)^2).
+
+    Parameters
+    ----------
+    sample_rate_hz : float
+        [Hz].
+
+    Returns
+    -------
+    DiscreteModel
+        With a double pole at 1: it has no DC gain (do not call ``dc_gain``),
+        and its ``simulate`` (SOS, stable poles only) refuses it;
+        ``simulate_ss`` works.
+
+    Examples
+    --------
+    >>> r = minimum_settling(double_integrator(100e3), 500e-6, epsilon=1e-6,
+    ...                      v_max=2.0, a_max=300 * 9.80665)
+    >>> round(r.settle_s * 1e3, 2)
+    0.79
+    """
+    if not (_is_number(sample_rate_hz) and sample_rate_hz > 0):
+        raise DesignError(f"sample_rate_hz must be a positive finite number [Hz], got {sample_rate_hz!r}")
+    return DiscreteModel(dt=1.0 / float(sample_rate_hz), Ad=np.array([[1.0, 1.0], [0.0, 1.0]]),
+                         Bd=np.array([0.5, 1.0]), Cd=np.array([1.0, 0.0]), Dd=0.0,
+                         poles=np.array([1.0, 1.0], dtype=complex), zeros=np.array([-1.0], dtype=complex),
+                         gain=0.5, continuous=None)
+
+
+def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
+                     horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
+                     margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0) -> OptimalResult:
+    """Command with the smallest settling time on `model`, by a sparse LP search.
+
+    Implements the paper's problem (eq. (1)) exactly on the sample grid; the
+    module docstring gives the formulation, the search and the certificates.
+
+    Parameters
+    ----------
+    model : DiscreteModel
+        SISO discrete model at rest before sample 0: stable, or with poles on
+        the unit circle at 1 (such as :func:`double_integrator`).
+    length_m : float
+        Move length y_d [m], non-zero (negative moves backwards).
+    epsilon : float
+        Settling band half-width [m].
+    v_max, a_max : float
+        Output velocity [m/s] and acceleration [m/s^2] limits (finite differences).
+    horizon_s : float, optional
+        Horizon N * dt [s] by which the command must bring the state to the
+        equilibrium of its held value. Default: the rest-to-rest kinematic
+        time (trapezoid under v_max, a_max) plus 2 ms, and, if nothing settles
+        within that, plus 10 ms (:data:`DEFAULT_TAILS_S`). The optimum stops
+        depending on it a few samples after K (8 samples on the paper's model
+        at 100 kHz).
+    u_max : float, optional
+        Bound on |u| [input units; m].
+    du_max : float, optional
+        Bound on |u_k - u_{k-1}| / dt [input units / s], from rest.
+    margin : float
+        Relative tightening of band and limits in the search, relaxation in
+        the certificates (default 1e-6).
+    time_limit_s : float
+        HiGHS time limit per LP [s].
+
+    Returns
+    -------
+    OptimalResult
+        ``feasible=False``, with a message naming the horizon, when no command
+        settles within it (the limits cannot cover the distance, or u_max,
+        du_max forbid it): an infeasible request is a result, not an exception.
+
+    Raises
+    ------
+    DesignError
+        Invalid arguments (non-positive limits, zero length, bad horizon,
+        unstable model).
+    OptimalSolverError
+        HiGHS stopped without a verdict (time limit, numerical difficulty),
+        its verdicts contradict each other, or the command failed its
+        verification by simulation.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> g = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> r = minimum_settling(g, 500e-6, epsilon=1e-6, v_max=2.0, a_max=300 * 9.80665)
+    >>> r.settle_index, r.certificate.infeasible
+    (84, True)
+    """
+    t0 = time.perf_counter()
+    _check_model(model)
+    if not (_is_number(length_m) and length_m != 0.0):
+        raise DesignError(f"length_m must be a finite non-zero number [m], got {length_m!r}")
+    for name, value in (("epsilon", epsilon), ("v_max", v_max), ("a_max", a_max), ("time_limit_s", time_limit_s)):
+        _check_positive(name, value)
+    for name, value in (("u_max", u_max), ("du_max", du_max), ("horizon_s", horizon_s)):
+        if value is not None:
+            _check_positive(name, value)
+    if not (_is_number(margin) and 0.0 < margin < 1e-2):
+        raise DesignError(f"margin must be a number in (0, 0.01), got {margin!r}")
+
+    dt = model.dt
+    if horizon_s is None:
+        t_kin = make_profile("trapezoid", abs(float(length_m)), float(v_max), float(a_max)).duration_s
+        horizons = [int(math.ceil((t_kin + tail) / dt - 1e-9)) for tail in DEFAULT_TAILS_S]
+    else:
+        horizons = [int(math.ceil(horizon_s / dt - 1e-9))]
+        if horizons[0] < 2:
+            raise DesignError(f"horizon_s = {horizon_s!r} s is shorter than 2 samples of {dt!r} s; "
+                              "expected at least 2 * dt")
+
+    spec = Spec(target=float(length_m) / epsilon, w=v_max * dt / epsilon, s=a_max * dt * dt / epsilon,
+                 u=math.inf if u_max is None else u_max / epsilon,
+                 du=math.inf if du_max is None else du_max * dt / epsilon)
+    solver = Solver(spec, float(time_limit_s), float(margin))
+    plant = Plant.of(model)
+    failure = None
+    for N in horizons:
+        found = _search(plant, N, solver, dt)
+        if found.feasible:
+            return _finish(model, plant, found, solver, float(epsilon), float(length_m), float(v_max),
+                           float(a_max), t0)
+        failure = found
+    N = failure.N
+    return OptimalResult(
+        feasible=False, message=failure.message, settle_s=None, settle_index=None,
+        infeasible_below_s=N * dt, certificate=failure.certificate,
+        min_epsilon_below_m=None, command=None, output=None, horizon_samples=N, horizon_s=N * dt,
+        active_samples=None, dt=dt, kinematic_lower_index=failure.k_kin,
+        solve_time_s=time.perf_counter() - t0, n_lp_solves=solver.n, peak_velocity_m_s=None,
+        peak_accel_m_s2=None, max_abs_command_m=None, terminal_command_m=None)
+
+
+# --------------------------------------------------------------------------- search
+
+
+@dataclass(frozen=True)
+class _Found:
+    feasible: bool
+    N: int                 # full horizon
+    K: int | None
+    N_used: int | None     # horizon of the LP that found K
+    k_kin: int | None
+    certificate: Certificate | None
+    message: str = ""
+
+
+def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
+    """Smallest K feasible (tightened limits) within horizon N, or why there is none."""
+    cert = solver.verdict(Layout.build(None, N, terminal=True), N, relaxed=True, kinematic=True)
+    if cert.infeasible:
+        return _Found(False, N, None, None, None, cert,
+                      f"infeasible within the horizon of {N * dt * 1e3:.6g} ms ({N} samples): the output "
+                      f"cannot cover {abs(solver.spec.target):.6g} epsilon under the velocity and acceleration "
+                      f"limits (kinematics alone); a longer horizon_s or looser limits are needed")
+    k_kin = _kinematic_bound(N, solver, dt)
+    full = Layout.build(plant, N, terminal=True)
+    n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
+    K, N_used, cert = None, N, None
+    if n1 < N:
+        K = _smallest(Layout.build(plant, n1, terminal=True), k_kin, None, solver)
+        if K is not None:
+            N_used = n1
+            if K > 0:
+                cert = _certify(plant, K, n1, N, solver)
+                if not cert.infeasible:  # the short horizon was not enough: search the full one
+                    K, N_used, cert = _smallest(full, k_kin, K, solver), N, None
+    if K is None and (n1 == N or not solver.verdict(full, N, relaxed=False).infeasible):
+        K = _smallest(full, k_kin, None, solver)
+    if K is None:  # not even K = N is feasible (feasibility is monotone in K)
+        cert = solver.verdict(full, N, relaxed=True)
+        boundary = "" if cert.infeasible else (" (with the limits relaxed by the margin it is feasible: the "
+                                               "request is on the boundary)")
+        limits = ("limits" if math.isinf(solver.spec.u) and math.isinf(solver.spec.du)
+                  else "limits and the command limits")
+        return _Found(False, N, None, None, k_kin, cert,
+                      f"infeasible within the horizon of {N * dt * 1e3:.6g} ms ({N} samples): no command brings "
+                      f"the output into the band and the state to rest under the velocity and acceleration "
+                      f"{limits}{boundary}; a longer horizon_s or looser limits may help")
+    return _Found(True, N, K, N_used, k_kin, cert)
+
+
+def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
+    """K below which the output's kinematics alone (relaxed limits) cannot settle.
+
+    The LP on y alone without the terminal condition, on a horizon
+    N_k = min(N, K_up + 1 ms) with K_up the sampled exact-stop trapezoid's
+    end: every command of every model that settles at K satisfies it, so
+    its infeasible K are infeasible for the model on every horizon.
+    """
+    spec = solver.spec
+    t_up = make_profile("trapezoid", abs(spec.target), spec.w, spec.s).duration_s  # in samples
+    k_up = min(N, int(math.ceil(t_up)) + 1)
+    kin = Layout.build(None, min(N, k_up + int(math.ceil(_SEARCH_TAIL_S / dt))), terminal=False)
+    lo, hi = -1, min(k_up, kin.N)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if solver.verdict(kin, mid, relaxed=True, kinematic=True).infeasible:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _certify(plant: Plant, K: int, n1: int, N: int, solver: Solver) -> Certificate:
+    """Verdict on K - 1 (relaxed): without the terminal condition on n1 samples, else with it on N."""
+    cert = solver.verdict(Layout.build(plant, n1, terminal=False), K - 1, relaxed=True)
+    if cert.infeasible:
+        return cert
+    return solver.verdict(Layout.build(plant, N, terminal=True), K - 1, relaxed=True)
+
+
+def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver) -> int | None:
+    """Smallest K in [k_min, N] feasible for `lp` (tightened), given K < k_min is infeasible.
+
+    `k_feasible`, when given, is known feasible. Galloping then bisection;
+    None when even K = N is infeasible.
+    """
+    lo, hi = k_min - 1, k_feasible
+    if hi is None:
+        cand, step = k_min, 1
+        while True:
+            if not solver.verdict(lp, cand, relaxed=False).infeasible:
+                hi = cand
+                break
+            lo = cand
+            if cand == lp.N:
+                return None
+            cand = min(lo + step, lp.N)
+            step *= 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if solver.verdict(lp, mid, relaxed=False).infeasible:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, epsilon: float,
+            length_m: float, v_max: float, a_max: float, t0: float) -> OptimalResult:
+    """Polish the command at the optimal K, certify K - 1, verify by simulation."""
+    dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
+    cert, x = solver.solve(Layout.build(plant, n1, terminal=True), K, relaxed=False, objective=True)
+    if cert.infeasible:
+        raise OptimalSolverError(f"the LP at K = {K} was feasible in the search but HiGHS finds it infeasible "
+                                 f"with the total-variation objective: {cert.message}")
+    certificate, min_eps = found.certificate, None
+    if K > 0:
+        if certificate is None:
+            certificate = _certify(plant, K, n1, N, solver)
+        if certificate.infeasible:
+            lp = Layout.build(plant, certificate.horizon_samples, terminal=certificate.terminal)
+            min_eps = solver.min_band(lp, K - 1) * epsilon
+            if min_eps <= epsilon * (1.0 + solver.margin):
+                raise OptimalSolverError(f"HiGHS reports K - 1 = {K - 1} infeasible but finds it feasible with "
+                                         f"a band of {min_eps!r} m <= epsilon = {epsilon!r} m: contradictory "
+                                         "verdicts")
+
+    lay = Layout.build(plant, n1, terminal=True)
+    u = x[lay.ou:lay.ou + n1 + 1] * epsilon
+    tail = (N - n1) + int(math.ceil(_VERIFY_TAIL_S / dt))
+    command = np.concatenate([u[:n1], np.full(tail, u[n1])])
+    output = _simulate(model, command)
+    st = settling(output, length_m, epsilon, dt)
+    vpk, apk = peak_rates(output, dt)
+    if st.index != K:
+        raise OptimalSolverError(f"the LP's command settles at sample {st.index} on simulation; expected the "
+                                 f"LP's K = {K} (is the margin {solver.margin!r} below the solver tolerance?)")
+    if vpk > v_max or apk > a_max:
+        raise OptimalSolverError(f"the LP's command gives peak |v| = {vpk!r} m/s, |a| = {apk!r} m/s^2 on "
+                                 f"simulation; expected at most v_max = {v_max!r}, a_max = {a_max!r}")
+    head = f"settles at sample {K} ({K * dt * 1e3:.6g} ms)"
+    if certificate is None:
+        message = f"{head}: the target is within the band of the start"
+    elif certificate.infeasible:
+        scope = ("for any command of any length (LP without the terminal condition)"
+                 if not certificate.terminal else
+                 f"within the horizon of {N * dt * 1e3:.6g} ms with the state at rest at its end (without "
+                 "that terminal condition the LP is feasible up to the horizon)")
+        message = (f"{head}; sample {K - 1} is infeasible {scope}: HiGHS "
+                   f"'{certificate.message.split(' (')[0].rstrip('. ')}', and it would need epsilon >= "
+                   f"{min_eps * 1e6:.6g} um")
+    else:
+        message = (f"{head}, but with the limits relaxed by {solver.margin!r} sample {K - 1} is feasible: "
+                   f"the optimum lies within the margin of the boundary")
+    return OptimalResult(
+        feasible=True, message=message, settle_s=K * dt, settle_index=K,
+        infeasible_below_s=(K - 1) * dt if K > 0 else None, certificate=certificate,
+        min_epsilon_below_m=min_eps, command=command, output=output,
+        horizon_samples=N, horizon_s=N * dt, active_samples=n1, dt=dt, kinematic_lower_index=found.k_kin,
+        solve_time_s=time.perf_counter() - t0, n_lp_solves=solver.n, peak_velocity_m_s=vpk,
+        peak_accel_m_s2=apk, max_abs_command_m=float(np.max(np.abs(command))),
+        terminal_command_m=float(u[n1]))
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _simulate(model: DiscreteModel, u: np.ndarray) -> np.ndarray:
+    """model.simulate (O(N) SOS) for stable models; the state recursion otherwise."""
+    if np.max(np.abs(model.poles)) < 1.0:
+        return model.simulate(u)
+    return model.simulate_ss(u)
+
+
+def _check_model(model) -> None:
+    if not isinstance(model, DiscreteModel):
+        raise DesignError(f"model must be a DiscreteModel, got {type(model).__name__}")
+    n = model.order
+    if model.Ad.shape != (n, n) or model.Bd.shape != (n,) or model.Cd.shape != (n,):
+        raise DesignError(f"model state space has shapes Ad {model.Ad.shape}, Bd {model.Bd.shape}, "
+                          f"Cd {model.Cd.shape}; expected ({n}, {n}), ({n},), ({n},)")
+    if np.max(np.abs(model.poles)) > 1.0 + 1e-12:
+        raise DesignError(f"model has a pole of modulus {np.max(np.abs(model.poles))!r} > 1: an unstable model "
+                          "has no equilibrium to settle at")
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+def _check_positive(name: str, value) -> None:
+    if not (_is_number(value) and value > 0):
+        raise DesignError(f"{name} must be a positive finite number, got {value!r}")

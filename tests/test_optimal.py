@@ -1,0 +1,224 @@
+"""Minimum-settling-time LP (ffcore.optimal).
+
+References: the paper's 0.86 ms for the approximate causal inverse (Section
+II-C) and the design notes' kinematic bounds (shared/DESIGN.md: 0.8245 ms for
+the triangle that stops at 500 um at 300 g, about 0.79 ms with the band),
+recomputed below in closed form; the LP's formulation is checked against an
+independent dense Markov-parameter LP (the lifted matrix, a test oracle only).
+"""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from scipy.optimize import linprog
+
+from ffcore import DesignError, FFCoreError, design, evaluate, make_profile, peak_rates, settling
+from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
+
+from conftest import A_300G
+
+L, EPS, V = 500e-6, 1e-6, 2.0
+
+
+def triangle_time(length, a):
+    """Rest-to-rest bang-bang time 2 sqrt(L / a) (v_max not reached)."""
+    return 2.0 * math.sqrt(length / a)
+
+
+def band_time(length, eps, a):
+    """Continuous kinematic bound with band use: reach L - eps at speed v_e and brake within 2 eps.
+
+    v_e^2 / (2 a) = 2 eps; v_p^2 / (2 a) + (v_p^2 - v_e^2) / (2 a) = L - eps; T = (2 v_p - v_e) / a.
+    """
+    ve = math.sqrt(2.0 * a * 2.0 * eps)
+    vp = math.sqrt(a * (length - eps) + ve * ve / 2.0)
+    return (2.0 * vp - ve) / a
+
+
+@pytest.fixture(scope="module")
+def opt100(d100):
+    return minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G)
+
+
+def test_closed_form_references_match_the_design_notes():
+    assert triangle_time(L, A_300G) == pytest.approx(0.8245e-3, abs=5e-8)
+    assert band_time(L, EPS, A_300G) == pytest.approx(0.79e-3, abs=3e-6)
+
+
+def test_paper_model_optimum_is_at_or_below_the_aci(opt100, d100):
+    p = make_profile("trapezoid", L, V, A_300G)
+    aci = evaluate(design("aci", d100, p, epsilon=EPS), d100, epsilon=EPS)
+    assert isinstance(opt100, OptimalResult) and opt100.feasible
+    assert opt100.settle_s <= aci.settling.time_s
+    assert opt100.settle_s <= 0.86e-3 + 1e-12  # the paper's ACI figure
+    assert opt100.settle_s == pytest.approx(opt100.settle_index * d100.dt)
+    # no command beats the kinematics of the output itself
+    assert opt100.settle_s >= band_time(L, EPS, A_300G) - d100.dt
+
+
+def test_one_sample_earlier_is_certified_infeasible(opt100, d100):
+    c = opt100.certificate
+    assert c.infeasible and c.status == 2 and "infeasible" in c.message.lower()
+    assert "time limit" not in c.message.lower()
+    assert c.settle_index == opt100.settle_index - 1 and c.relaxed_by > 0
+    assert opt100.infeasible_below_s == pytest.approx(opt100.settle_s - d100.dt)
+    # independent check of the verdict: the band K - 1 would need is wider than epsilon
+    assert opt100.min_epsilon_below_m > EPS * (1 + c.relaxed_by)
+    assert opt100.certified_any_input  # the paper's model: no command of any length settles earlier
+
+
+def test_command_settles_exactly_at_k_within_the_limits(opt100, d100):
+    u = opt100.command
+    y = d100.simulate(u)
+    st = settling(y, L, EPS, d100.dt)
+    assert st.settled and st.index == opt100.settle_index
+    v, a = peak_rates(y, d100.dt)
+    assert v <= V * (1 + 1e-9) and a <= A_300G * (1 + 1e-9)
+    assert (v, a) == pytest.approx((opt100.peak_velocity_m_s, opt100.peak_accel_m_s2))
+    np.testing.assert_allclose(d100.simulate_ss(u), y, rtol=0, atol=1e-12)  # independent of the SOS path
+    assert np.all(u[opt100.active_samples:] == opt100.terminal_command_m)  # held after the horizon
+    assert opt100.max_abs_command_m == pytest.approx(np.max(np.abs(u)))
+    assert opt100.n_lp_solves > 0 and opt100.solve_time_s > 0
+
+
+def test_negative_move_mirrors(d100):
+    r = minimum_settling(d100, -L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3)
+    f = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3)
+    assert r.settle_index == f.settle_index
+    assert settling(d100.simulate(r.command), -L, EPS, d100.dt).index == r.settle_index
+
+
+# --------------------------------------------------------------------------- dense oracle
+
+
+def dense_lp(model, N, K, factor, *, eps=EPS, length=L, v=V, a=A_300G):
+    """The same problem with the lifted Markov matrix: y = H u, inequality rows. Test oracle only."""
+    n, dt = model.order, model.dt
+    h = model.markov(N)
+    H = sla.toeplitz(h, np.zeros(N))                     # y_k = sum_j h[k - j] u_j, k < N
+    P = np.column_stack([np.linalg.matrix_power(model.Ad, N - 1 - j) @ model.Bd for j in range(N)])  # x_N
+    Z = np.zeros((N + 1, N + 1))                         # variables u_0..u_{N-1}, u_N (held)
+    Z[:N, :N] = H
+    Z[N, :N] = model.Cd @ P
+    Z[N, N] = model.Dd                                   # y_N = Cd x_N + Dd u_N, held for ever
+    E = np.hstack([(model.Ad - np.eye(n)) @ P, model.Bd[:, None]])  # (Ad - I) x_N + Bd u_N = 0
+    D1 = np.eye(N + 1) - np.eye(N + 1, k=-1)             # y_k - y_{k-1}, y_{-1} = 0
+    W = D1 @ Z                                           # first differences, k = 0..N
+    S = np.vstack([D1 @ W, -W[-1:]])                     # second, k = 0..N+1 (y held after N)
+    band = Z[K:]
+    A_ub = np.vstack([W, -W, S, -S, band, -band])
+    tgt = length / eps
+    b_ub = np.concatenate([np.full(2 * (N + 1), v * dt / eps * factor),
+                           np.full(2 * (N + 2), a * dt * dt / eps * factor),
+                           np.full(N + 1 - K, tgt + factor), np.full(N + 1 - K, -tgt + factor)])
+    res = linprog(np.zeros(N + 1), A_ub=A_ub, b_ub=b_ub, A_eq=E, b_eq=np.zeros(n), bounds=(None, None),
+                  method="highs-ipm")
+    assert res.status in (0, 2), res.message
+    return res.status == 0, Z
+
+
+def test_sparse_formulation_agrees_with_dense_markov_oracle(d100):
+    N = 100  # 1 ms
+    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=N * d100.dt)
+    K = r.settle_index
+    assert r.horizon_samples == N and r.active_samples == N
+    ok, Z = dense_lp(d100, N, K, 1 - 1e-6)
+    assert ok
+    assert not dense_lp(d100, N, K - 1, 1 + 1e-6)[0]
+    # the sparse LP's command, pushed through the lifted matrix, is the simulated output
+    z = np.concatenate([r.command[:N], [r.terminal_command_m]])
+    np.testing.assert_allclose(Z @ z, r.output[:N + 1], rtol=0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- kinematic bounds
+
+
+def test_double_integrator_gives_the_band_bound():
+    di = double_integrator(100e3)
+    r = minimum_settling(di, L, epsilon=EPS, v_max=V, a_max=A_300G)
+    assert r.feasible and r.certificate.infeasible
+    assert abs(r.settle_s - band_time(L, EPS, A_300G)) <= 1.5 * di.dt  # about 0.79 ms
+    assert r.settle_s < triangle_time(L, A_300G)  # below the exact-stop 0.8245 ms
+    y = di.simulate_ss(r.command)
+    assert settling(y, L, EPS, di.dt).index == r.settle_index
+    v, a = peak_rates(y, di.dt)
+    assert a <= A_300G * (1 + 1e-9) and v <= V * (1 + 1e-9)
+
+
+def test_exact_stop_double_integrator_near_the_triangle():
+    # a band of 1 nm: close to stopping exactly; the finite-difference limits are weaker
+    # than the continuous ones, so the sampled optimum may be up to a few samples shorter
+    di = double_integrator(100e3)
+    r = minimum_settling(di, L, epsilon=1e-9, v_max=V, a_max=A_300G)
+    t = triangle_time(L, A_300G)
+    assert t - 3 * di.dt <= r.settle_s <= t + di.dt
+
+
+def test_non_minimum_phase_zeros_cost_time(opt100):
+    di = minimum_settling(double_integrator(100e3), L, epsilon=EPS, v_max=V, a_max=A_300G)
+    assert opt100.settle_index > di.settle_index
+
+
+# --------------------------------------------------------------------------- horizon and infeasible requests
+
+
+def test_horizon_effect_is_monotone(d100, opt100):
+    ks = []
+    for h in (0.88e-3, 0.92e-3, 1.0e-3):
+        r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=h)
+        assert r.feasible
+        ks.append(r.settle_index)
+    ks.append(opt100.settle_index)  # default horizon: kinematic time + 2 ms
+    assert ks == sorted(ks, reverse=True)
+    assert ks[-2] == ks[-1]  # 1 ms is already long enough
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"horizon_s": 0.5e-3},                    # shorter than the kinematics
+    {"horizon_s": 0.85e-3},                   # kinematics fit, the state cannot come to rest
+    {"horizon_s": 5e-3, "a_max": 1.0},        # tiny acceleration
+])
+def test_impossible_request_is_a_clear_result(d100, kwargs):
+    args = {"epsilon": EPS, "v_max": V, "a_max": A_300G, **kwargs}
+    r = minimum_settling(d100, L, **args)
+    assert not r.feasible
+    assert "infeasible within the horizon" in r.message
+    assert r.horizon_s == pytest.approx(kwargs["horizon_s"], abs=d100.dt)
+    assert r.settle_s is None and r.command is None
+    assert r.certificate.infeasible
+
+
+def test_unreachable_command_bound_reports_the_largest_horizon(d100):
+    # |u| <= 400 um cannot hold 500 um at DC gain 0.9665, whatever the horizon
+    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, u_max=400e-6)
+    assert not r.feasible and "infeasible within the horizon" in r.message and "command limits" in r.message
+    assert r.horizon_s > 10e-3  # kinematic time + 10 ms: the second default horizon
+
+
+def test_command_bound_is_respected(d100, opt100):
+    cap = 0.99 * opt100.max_abs_command_m
+    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, u_max=cap, horizon_s=1e-3)
+    assert r.feasible and r.max_abs_command_m <= cap * (1 + 1e-9)
+    assert r.settle_index >= opt100.settle_index
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"epsilon": 0.0}, "epsilon"), ({"a_max": -1.0}, "a_max"), ({"v_max": float("nan")}, "v_max"),
+    ({"horizon_s": 1e-6}, "horizon_s"), ({"margin": 0.5}, "margin"), ({"u_max": 0.0}, "u_max"),
+])
+def test_bad_arguments_raise_design_error(d100, kwargs, word):
+    args = {"epsilon": EPS, "v_max": V, "a_max": A_300G, **kwargs}
+    with pytest.raises(DesignError, match=word) as info:
+        minimum_settling(d100, L, **args)
+    assert isinstance(info.value, ValueError) and isinstance(info.value, FFCoreError)
+
+
+def test_optimal_module_is_pure():
+    code = ("import sys, ffcore.optimal; "
+            "print(sorted(m for m in ('fmpy', 'pythonfmu', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
