@@ -16,7 +16,8 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import linprog
 
-from ffcore import DesignError, FFCoreError, design, evaluate, make_profile, peak_rates, settling
+from ffcore import (ContinuousModel, DesignError, FFCoreError, design, evaluate, make_profile, peak_rates,
+                    settling, zoh)
 from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
 
 from conftest import A_300G
@@ -42,6 +43,12 @@ def band_time(length, eps, a):
 @pytest.fixture(scope="module")
 def opt100(d100):
     return minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G)
+
+
+@pytest.fixture(scope="module")
+def short100(d100):
+    """The same on a 1 ms horizon (100 samples): small enough for the dense oracle."""
+    return minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3)
 
 
 def test_closed_form_references_match_the_design_notes():
@@ -85,10 +92,9 @@ def test_command_settles_exactly_at_k_within_the_limits(opt100, d100):
     assert opt100.n_lp_solves > 0 and opt100.solve_time_s > 0
 
 
-def test_negative_move_mirrors(d100):
+def test_negative_move_mirrors(d100, short100):
     r = minimum_settling(d100, -L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3)
-    f = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3)
-    assert r.settle_index == f.settle_index
+    assert r.settle_index == short100.settle_index
     assert settling(d100.simulate(r.command), -L, EPS, d100.dt).index == r.settle_index
 
 
@@ -121,9 +127,8 @@ def dense_lp(model, N, K, factor, *, eps=EPS, length=L, v=V, a=A_300G):
     return res.status == 0, Z
 
 
-def test_sparse_formulation_agrees_with_dense_markov_oracle(d100):
-    N = 100  # 1 ms
-    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=N * d100.dt)
+def test_sparse_formulation_agrees_with_dense_markov_oracle(d100, short100):
+    N, r = 100, short100
     K = r.settle_index
     assert r.horizon_samples == N and r.active_samples == N
     ok, Z = dense_lp(d100, N, K, 1 - 1e-6)
@@ -161,18 +166,22 @@ def test_exact_stop_double_integrator_near_the_triangle():
 def test_non_minimum_phase_zeros_cost_time(opt100):
     di = minimum_settling(double_integrator(100e3), L, epsilon=EPS, v_max=V, a_max=A_300G)
     assert opt100.settle_index > di.settle_index
+    # a minimum-phase lag (strictly proper like the stage, one real pole) meets the kinematic bound
+    lag = zoh(ContinuousModel.from_zpk([-2e4], [], 2e4), 100e3)
+    r = minimum_settling(lag, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3)
+    assert r.settle_index == di.settle_index
 
 
 # --------------------------------------------------------------------------- horizon and infeasible requests
 
 
-def test_horizon_effect_is_monotone(d100, opt100):
+def test_horizon_effect_is_monotone(d100, short100, opt100):
     ks = []
-    for h in (0.88e-3, 0.92e-3, 1.0e-3):
+    for h in (0.88e-3, 0.92e-3):
         r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=h)
         assert r.feasible
         ks.append(r.settle_index)
-    ks.append(opt100.settle_index)  # default horizon: kinematic time + 2 ms
+    ks += [short100.settle_index, opt100.settle_index]  # 1 ms; default: kinematic time + 2 ms
     assert ks == sorted(ks, reverse=True)
     assert ks[-2] == ks[-1]  # 1 ms is already long enough
 
