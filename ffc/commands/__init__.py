@@ -1,5 +1,5 @@
 """Subcommands of ``ffc``; each module has ``register(subparsers)``."""
 
-from . import cosim, design, learn, reproduce
+from . import cosim, design, learn, optimal, reproduce
 
-COMMANDS = (reproduce, design, learn, cosim)
+COMMANDS = (reproduce, design, optimal, learn, cosim)

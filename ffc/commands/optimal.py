@@ -1,0 +1,76 @@
+"""``ffc optimal``: the provably minimum settling time of the paper's problem on a model."""
+
+from __future__ import annotations
+
+import json
+
+from ffcore.optimal import double_integrator, minimum_settling
+
+from ..common import add_model_options, add_spec_options, load_discrete, positive_float, spec_from_args
+from ..csvio import write_columns
+
+
+def register(sub) -> None:
+    p = sub.add_parser("optimal", help="minimum settling time by LP, with the certificate one sample earlier",
+                       description="Solve the paper's problem as posed: the command that settles fastest into "
+                                   "+-epsilon under the output's velocity and acceleration limits (sparse LP, "
+                                   "HiGHS), and the certificate that one sample earlier is infeasible.")
+    add_model_options(p)
+    add_spec_options(p)
+    p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
+                   help="horizon by which the state must reach rest [s] (default: kinematic time + 2 ms)")
+    p.add_argument("--u-max", type=positive_float, default=None, metavar="M", help="bound on |command| [m]")
+    p.add_argument("--du-max", type=positive_float, default=None, metavar="M_PER_S",
+                   help="bound on the command's rate [m/s]")
+    p.add_argument("--json", action="store_true", help="print the results.json 'optimal' entry")
+    p.add_argument("--out", metavar="FILE.csv", default=None, help="write the command as CSV time_s,command_m")
+    p.set_defaults(func=run)
+
+
+def optimal_entry(r) -> dict:
+    """The results.json "optimal" block."""
+    return {"settle_s": r.settle_s, "infeasible_below_s": r.infeasible_below_s, "solve_time_s": r.solve_time_s,
+            "peak_velocity_m_s": r.peak_velocity_m_s, "peak_accel_m_s2": r.peak_accel_m_s2,
+            "max_abs_command_m": r.max_abs_command_m}
+
+
+def bounds(spec) -> dict:
+    """The kinematic references: exact stop (the triangle) and band use (double integrator, same LP)."""
+    di = minimum_settling(double_integrator(spec.sample_rate_hz), spec.length_m, epsilon=spec.epsilon_m,
+                          v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2)
+    return {"exact_stop_s": spec.profile("trapezoid").duration_s, "band_double_integrator_s": di.settle_s}
+
+
+def run(args) -> int:
+    spec = spec_from_args(args)
+    _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+    r = minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2,
+                         horizon_s=args.horizon, u_max=args.u_max, du_max=args.du_max)
+    if not r.feasible:
+        if args.json:
+            print(json.dumps({"spec": spec.to_json(), "optimal": optimal_entry(r), "message": r.message}, indent=2))
+        else:
+            print(f"infeasible  {r.message}")
+        return 1
+    b = bounds(spec)
+    if args.out:
+        write_columns(args.out, ["time_s", "command_m"], [[k * r.dt for k in range(r.command.size)], r.command])
+    if args.json:
+        print(json.dumps({"spec": spec.to_json(), "optimal": optimal_entry(r), "bounds": b,
+                          "certified_any_input": r.certified_any_input, "message": r.message}, indent=2))
+        return 0
+    ms = 1e3
+    kind = ("for any command length" if r.certified_any_input
+            else f"within the {r.horizon_s * ms:.2f} ms horizon")
+    print(f"model          {args.model or 'paper (Table I)'} at {spec.sample_rate_hz / 1e3:g} kHz")
+    print(f"settling       {r.settle_s * ms:.3f} ms (sample {r.settle_index}), minimum: "
+          f"{r.infeasible_below_s * ms:.3f} ms is infeasible {kind} (HiGHS: {r.certificate.message})")
+    print(f"bounds         {b['exact_stop_s'] * ms:.4f} ms kinematic exact stop, "
+          f"{b['band_double_integrator_s'] * ms:.3f} ms double integrator using the band; the model's "
+          f"zeros cost {(r.settle_s - b['band_double_integrator_s']) * 1e6:.0f} us over the latter")
+    print(f"peaks          velocity {r.peak_velocity_m_s:.4g} m/s, acceleration {r.peak_accel_m_s2:.4g} m/s^2, "
+          f"max |u| {r.max_abs_command_m * 1e6:.4g} um")
+    print(f"search         {r.n_lp_solves} LPs in {r.solve_time_s:.2f} s")
+    if args.out:
+        print(f"command        {args.out}")
+    return 0
