@@ -52,7 +52,7 @@ import scipy.linalg as sla
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
 
-__all__ = ["PlantParams", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState"]
+__all__ = ["PlantParams", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm"]
 
 
 @dataclass(frozen=True)
@@ -215,6 +215,15 @@ class PhysicalPlant:
         return self.mismatched.dc_gain
 
     @property
+    def modal_form(self) -> "ModalForm":
+        """The linear part exactly as :class:`PlantState` integrates it (copies).
+
+        Code generators (the native FMU) bake these numbers so that another
+        implementation of :meth:`PlantState.advance` agrees to rounding.
+        """
+        return ModalForm(lam=self._lam.copy(), b=self._b.copy(), c=self._c.copy(), d=self._d)
+
+    @property
     def has_friction(self) -> bool:
         p = self.params
         return p.coulomb_n > 0 or p.stribeck_n > 0 or p.viscous_n_s_m > 0
@@ -269,6 +278,29 @@ class PhysicalPlant:
             if len(self._cache) < 4096:
                 self._cache[key] = hit
         return hit
+
+
+@dataclass(frozen=True, eq=False)
+class ModalForm:
+    """G_p in complex modal coordinates, time in seconds.
+
+    dz/dt = lam z + b u,  y_lin = Re(c . z) + d u. The exact step over tau is
+    z <- exp(lam tau) z + (exp(lam tau) - 1) / lam * b u.
+
+    Attributes
+    ----------
+    lam : ndarray of complex
+        Modal poles [1/s].
+    b, c : ndarray of complex
+        Input and output vectors (b [1/s per input unit]).
+    d : float
+        Direct feedthrough [output/input].
+    """
+
+    lam: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: float
 
 
 @dataclass(frozen=True)
