@@ -1,0 +1,807 @@
+/*
+ * stage_fmi2.c -- the FMI 2.0 co-simulation interface of the native stage plant.
+ *
+ * One instance is one Instance struct allocated through the host's
+ * allocateMemory; nothing here is global and mutable, so instances in one
+ * process are independent. The life cycle follows the FMI 2.0 state machine
+ * (instantiated -> initialization mode -> step mode -> terminated; any
+ * fmi2Error from the plant puts the instance in the error state, from which
+ * fmi2Reset, fmi2SetFMUstate, fmi2Get* and fmi2FreeInstance are allowed).
+ * Calls made in the wrong state, or naming unknown variables, are refused
+ * with fmi2Error and a logged reason and change nothing.
+ *
+ * Errors and warnings are always sent to the logger; category "logAll"
+ * (informational messages) only after fmi2SetDebugLogging turns it on.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ffc_fmi2.h"
+#include "stage_plant.h"
+
+typedef enum {
+    PHASE_INSTANTIATED = 0,
+    PHASE_INITIALIZATION,
+    PHASE_STEP,
+    PHASE_TERMINATED,
+    PHASE_ERROR
+} Phase;
+
+static const char *const PHASE_NAME[] = {"the instantiated state", "initialization mode", "step mode",
+                                         "the terminated state", "the error state"};
+#define IN(p) (1u << (p))
+#define ANY_PHASE (IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | IN(PHASE_ERROR))
+
+static const char *const CATEGORY[] = {"logStatusError", "logStatusWarning", "logAll"};
+enum { CAT_ERROR = 0, CAT_WARNING = 1, CAT_ALL = 2, N_CATEGORIES = 3 };
+
+#define SNAPSHOT_MAGIC 0x46464353u /* "FFCS" */
+static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'S', 'T', 'A', 'T', '1'};
+
+typedef struct {
+    unsigned magic;
+    Phase phase;
+    double start_time;
+    double real[MD_N_REAL];
+    int integer[MD_N_INTEGER];
+    int configured;
+    PlantConfig cfg;
+    PlantState st;
+} Snapshot;
+
+typedef struct {
+    fmi2CallbackFunctions cb;
+    PlantAllocator alloc;
+    char *name;
+    int log_on[N_CATEGORIES];
+    Snapshot s; /* everything an fmi2FMUstate saves */
+    PlantStepCache cache;
+} Instance;
+
+/* ------------------------------------------------------------------ logging */
+static void log_message(const Instance *in, fmi2Status status, int category, const char *fmt, ...)
+{
+    char buf[1024];
+    va_list ap;
+    char *p;
+    if (in->cb.logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
+        return;
+    }
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    for (p = buf; *p; p++) { /* the logger reads a printf format: pass no directives */
+        if (*p == '%') {
+            *p = '?';
+        }
+    }
+    in->cb.logger(in->cb.componentEnvironment, in->name, status, CATEGORY[category], buf);
+}
+
+#define LOG_ERROR(in, ...) log_message((in), fmi2Error, CAT_ERROR, __VA_ARGS__)
+
+static int allowed(const Instance *in, const char *function, unsigned phases)
+{
+    if (phases & IN(in->s.phase)) {
+        return 1;
+    }
+    LOG_ERROR(in, "%s is not allowed in %s", function, PHASE_NAME[in->s.phase]);
+    return 0;
+}
+
+#define CHECK(c, function, phases)                         \
+    Instance *in = (Instance *)(c);                        \
+    if (in == NULL) {                                      \
+        return fmi2Error;                                  \
+    }                                                      \
+    if (!allowed(in, function, phases)) {                  \
+        return fmi2Error;                                  \
+    }
+
+/* ------------------------------------------------------------------ values */
+static void load_start_values(Snapshot *s)
+{
+    int i;
+    for (i = 0; i < MD_N_REAL; i++) {
+        s->real[i] = MD_REAL[i].start;
+    }
+    for (i = 0; i < MD_N_INTEGER; i++) {
+        s->integer[i] = MD_INTEGER[i].start;
+    }
+}
+
+static void start_over(Instance *in)
+{
+    plant_release(&in->s.st, &in->alloc);
+    memset(&in->s, 0, sizeof in->s);
+    in->s.magic = SNAPSHOT_MAGIC;
+    in->s.phase = PHASE_INSTANTIATED;
+    load_start_values(&in->s);
+    plant_start(&in->s.st);
+    plant_cache_clear(&in->cache);
+}
+
+static double real_value(const Instance *in, unsigned vr)
+{
+    int live = in->s.configured && in->s.phase != PHASE_INSTANTIATED && in->s.phase != PHASE_INITIALIZATION;
+    if (vr == MD_VR_position_m) {
+        return live ? plant_measured(&in->s.st, &in->s.cfg) : MD_REAL[vr].start;
+    }
+    if (vr == MD_VR_velocity_m_s) {
+        return live ? plant_velocity(&in->s.st) : MD_REAL[vr].start;
+    }
+    return in->s.real[vr];
+}
+
+/* All parameter problems are logged (not only the first); 0 when there are none. */
+static int check_parameters(const Instance *in)
+{
+    int i, bad = 0;
+    for (i = 0; i < MD_N_REAL; i++) {
+        const MDReal *v = &MD_REAL[i];
+        double x = in->s.real[i];
+        char xs[PLANT_NUM_LEN], ls[PLANT_NUM_LEN];
+        int ok;
+        if (v->causality != MD_PARAMETER) {
+            continue;
+        }
+        ok = isfinite(x) && (!v->has_lower || (v->lower_strict ? x > v->lower : x >= v->lower));
+        plant_format_double(x, xs);
+        if (!ok) {
+            plant_format_double(v->lower, ls);
+            LOG_ERROR(in, "plant parameter %s = %s is invalid; expected a finite number %s %s", v->name, xs,
+                      v->lower_strict ? ">" : ">=", ls);
+            bad = 1;
+        } else if (v->baked && x != v->start) {
+            plant_format_double(v->start, ls);
+            LOG_ERROR(in,
+                      "plant parameter %s = %s differs from %s, the value baked into this FMU's linear "
+                      "model; regenerate the FMU with: ffc export-fmu MODEL.json --plant-param %s=%s",
+                      v->name, xs, ls, v->name, xs);
+            bad = 1;
+        }
+    }
+    for (i = 0; i < MD_N_INTEGER; i++) {
+        const MDInteger *v = &MD_INTEGER[i];
+        if (in->s.integer[i] < v->lower) {
+            LOG_ERROR(in, "plant parameter %s = %d is invalid; expected an integer >= %d", v->name,
+                      in->s.integer[i], v->lower);
+            bad = 1;
+        }
+    }
+    return bad;
+}
+
+static void collect_parameters(const Instance *in, PlantParameters *p)
+{
+    const double *r = in->s.real;
+    const int *k = in->s.integer;
+    p->coulomb_n = r[MD_VR_coulomb_n];
+    p->stribeck_n = r[MD_VR_stribeck_n];
+    p->stribeck_velocity_m_s = r[MD_VR_stribeck_velocity_m_s];
+    p->viscous_n_s_m = r[MD_VR_viscous_n_s_m];
+    p->stick_velocity_m_s = r[MD_VR_stick_velocity_m_s];
+    p->servo_stiffness_n_m = r[MD_VR_servo_stiffness_n_m];
+    p->servo_bandwidth_hz = r[MD_VR_servo_bandwidth_hz];
+    p->servo_damping = r[MD_VR_servo_damping];
+    p->input_delay_s = r[MD_VR_input_delay_s];
+    p->quantization_m = r[MD_VR_quantization_m];
+    p->noise_std_m = r[MD_VR_noise_std_m];
+    p->substep_s = r[MD_VR_substep_s];
+    p->noise_seed = (unsigned long long)k[MD_VR_noise_seed - MD_N_REAL];
+    p->trial = (unsigned long long)k[MD_VR_trial - MD_N_REAL];
+}
+
+/* ------------------------------------------------------------------ inquiry */
+const char *fmi2GetTypesPlatform(void)
+{
+    return FFC_FMI2_TYPES_PLATFORM;
+}
+
+const char *fmi2GetVersion(void)
+{
+    return FFC_FMI2_VERSION;
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    size_t i;
+    int k;
+    CHECK(c, "fmi2SetDebugLogging", ANY_PHASE)
+    if (nCategories == 0) {
+        for (k = 0; k < N_CATEGORIES; k++) {
+            in->log_on[k] = loggingOn != fmi2False;
+        }
+        return fmi2OK;
+    }
+    for (i = 0; i < nCategories; i++) {
+        int found = 0;
+        for (k = 0; k < N_CATEGORIES; k++) {
+            if (categories[i] != NULL && strcmp(categories[i], CATEGORY[k]) == 0) {
+                in->log_on[k] = loggingOn != fmi2False;
+                found = 1;
+            }
+        }
+        if (!found) {
+            LOG_ERROR(in, "fmi2SetDebugLogging: unknown log category '%s'; expected one of logStatusError, "
+                          "logStatusWarning, logAll", categories[i] ? categories[i] : "(null)");
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ life cycle */
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    Instance *in;
+    const char *name = (instanceName != NULL && instanceName[0] != '\0') ? instanceName : MD_MODEL_IDENTIFIER;
+    size_t len;
+    int k;
+    (void)fmuResourceLocation; /* the model is compiled in: no resources are read */
+    (void)visible;
+    if (functions == NULL) {
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        if (functions->logger) {
+            functions->logger(functions->componentEnvironment, name, fmi2Error, CATEGORY[CAT_ERROR],
+                              "fmi2Instantiate: " MD_MODEL_IDENTIFIER " is a co-simulation FMU only");
+        }
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, MD_GUID) != 0) {
+        if (functions->logger) {
+            functions->logger(functions->componentEnvironment, name, fmi2Error, CATEGORY[CAT_ERROR],
+                              "fmi2Instantiate: the GUID does not match this binary's (" MD_GUID
+                              "); the binary and modelDescription.xml come from different builds");
+        }
+        return NULL;
+    }
+    in = functions->allocateMemory ? (Instance *)functions->allocateMemory(1, sizeof(Instance))
+                                   : (Instance *)calloc(1, sizeof(Instance));
+    if (in == NULL) {
+        return NULL;
+    }
+    in->cb = *functions;
+    in->alloc.allocate = functions->allocateMemory ? functions->allocateMemory : calloc;
+    in->alloc.release = functions->freeMemory ? functions->freeMemory : free;
+    len = strlen(name);
+    in->name = (char *)in->alloc.allocate(len + 1, 1);
+    if (in->name == NULL) {
+        in->alloc.release(in);
+        return NULL;
+    }
+    memcpy(in->name, name, len + 1);
+    for (k = 0; k < N_CATEGORIES; k++) {
+        in->log_on[k] = loggingOn != fmi2False;
+    }
+    plant_start(&in->s.st);
+    start_over(in);
+    return in;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *in = (Instance *)c;
+    void (*release)(void *);
+    if (in == NULL) {
+        return;
+    }
+    release = in->alloc.release;
+    plant_release(&in->s.st, &in->alloc);
+    release(in->name);
+    release(in);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    CHECK(c, "fmi2SetupExperiment", IN(PHASE_INSTANTIATED))
+    (void)toleranceDefined; /* the plant is integrated exactly: no tolerance to use */
+    (void)tolerance;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    if (!isfinite(startTime)) {
+        LOG_ERROR(in, "fmi2SetupExperiment: startTime is not finite");
+        return fmi2Error;
+    }
+    in->s.start_time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    CHECK(c, "fmi2EnterInitializationMode", IN(PHASE_INSTANTIATED))
+    in->s.phase = PHASE_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    PlantParameters p;
+    char msg[512];
+    CHECK(c, "fmi2ExitInitializationMode", IN(PHASE_INITIALIZATION))
+    if (check_parameters(in)) {
+        in->s.phase = PHASE_ERROR;
+        return fmi2Error;
+    }
+    collect_parameters(in, &p);
+    if (plant_configure(&in->s.cfg, &p, msg, sizeof msg) != 0) {
+        LOG_ERROR(in, "%s", msg);
+        in->s.phase = PHASE_ERROR;
+        return fmi2Error;
+    }
+    plant_release(&in->s.st, &in->alloc);
+    plant_start(&in->s.st);
+    plant_cache_clear(&in->cache); /* a fresh run computes its steps as a fresh ffcore plant does */
+    plant_cache_adopt(&in->cache, &in->s.cfg);
+    in->s.configured = 1;
+    in->s.phase = PHASE_STEP;
+    log_message(in, fmi2OK, CAT_ALL, "initialized at t = %.6g s: friction %s, stage mass %.6g kg, input delay %.6g s",
+                in->s.start_time, in->s.cfg.friction ? "on" : "off", in->s.cfg.mass_kg, p.input_delay_s);
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    CHECK(c, "fmi2Terminate", IN(PHASE_STEP) | IN(PHASE_ERROR))
+    in->s.phase = PHASE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    CHECK(c, "fmi2Reset", ANY_PHASE)
+    start_over(in);
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ get and set */
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    size_t i;
+    CHECK(c, "fmi2GetReal", ANY_PHASE)
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= MD_N_REAL) {
+            LOG_ERROR(in, "fmi2GetReal: no Real variable has value reference %u", vr[i]);
+            return fmi2Error;
+        }
+        value[i] = real_value(in, vr[i]);
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    size_t i;
+    CHECK(c, "fmi2SetReal", IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) | IN(PHASE_STEP))
+    for (i = 0; i < nvr; i++) {
+        const MDReal *v;
+        if (vr[i] >= MD_N_REAL) {
+            LOG_ERROR(in, "fmi2SetReal: no Real variable has value reference %u", vr[i]);
+            return fmi2Error;
+        }
+        v = &MD_REAL[vr[i]];
+        if (v->causality == MD_OUTPUT) {
+            LOG_ERROR(in, "fmi2SetReal: %s is an output; it cannot be set", v->name);
+            return fmi2Error;
+        }
+        if (v->causality == MD_PARAMETER && in->s.phase == PHASE_STEP) {
+            LOG_ERROR(in, "fmi2SetReal: %s is a fixed parameter; set it before fmi2ExitInitializationMode",
+                      v->name);
+            return fmi2Error;
+        }
+        if (v->causality == MD_INPUT && !isfinite(value[i])) {
+            char xs[PLANT_NUM_LEN];
+            plant_format_double(value[i], xs);
+            LOG_ERROR(in, "fmi2SetReal: %s = %s is not finite", v->name, xs);
+            return fmi2Error;
+        }
+        in->s.real[vr[i]] = value[i];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    size_t i;
+    CHECK(c, "fmi2GetInteger", ANY_PHASE)
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] < MD_N_REAL || vr[i] >= MD_N_REAL + MD_N_INTEGER) {
+            LOG_ERROR(in, "fmi2GetInteger: no Integer variable has value reference %u", vr[i]);
+            return fmi2Error;
+        }
+        value[i] = in->s.integer[vr[i] - MD_N_REAL];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    size_t i;
+    CHECK(c, "fmi2SetInteger", IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) | IN(PHASE_STEP))
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] < MD_N_REAL || vr[i] >= MD_N_REAL + MD_N_INTEGER) {
+            LOG_ERROR(in, "fmi2SetInteger: no Integer variable has value reference %u", vr[i]);
+            return fmi2Error;
+        }
+        if (in->s.phase == PHASE_STEP) { /* every Integer is a fixed parameter */
+            LOG_ERROR(in, "fmi2SetInteger: %s is a fixed parameter; set it before fmi2ExitInitializationMode",
+                      MD_INTEGER[vr[i] - MD_N_REAL].name);
+            return fmi2Error;
+        }
+        in->s.integer[vr[i] - MD_N_REAL] = value[i];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    CHECK(c, "fmi2GetBoolean", ANY_PHASE)
+    (void)value;
+    if (nvr > 0) {
+        LOG_ERROR(in, "fmi2GetBoolean: this FMU has no Boolean variables (value reference %u)", vr[0]);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    CHECK(c, "fmi2SetBoolean", ANY_PHASE)
+    (void)value;
+    if (nvr > 0) {
+        LOG_ERROR(in, "fmi2SetBoolean: this FMU has no Boolean variables (value reference %u)", vr[0]);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    CHECK(c, "fmi2GetString", ANY_PHASE)
+    (void)value;
+    if (nvr > 0) {
+        LOG_ERROR(in, "fmi2GetString: this FMU has no String variables (value reference %u)", vr[0]);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    CHECK(c, "fmi2SetString", ANY_PHASE)
+    (void)value;
+    if (nvr > 0) {
+        LOG_ERROR(in, "fmi2SetString: this FMU has no String variables (value reference %u)", vr[0]);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ FMU state */
+static Snapshot *snapshot_new(const Instance *in)
+{
+    Snapshot *snap = (Snapshot *)in->alloc.allocate(1, sizeof(Snapshot));
+    if (snap != NULL) {
+        plant_start(&snap->st);
+        snap->magic = SNAPSHOT_MAGIC;
+    }
+    return snap;
+}
+
+/* deep copy of src into dst (dst's own pending FIFO is released); 0 on success */
+static int snapshot_copy(const Instance *in, Snapshot *dst, const Snapshot *src)
+{
+    PlantState st;
+    plant_start(&st);
+    if (plant_copy(&st, &src->st, &in->alloc) != 0) {
+        return -1;
+    }
+    plant_release(&dst->st, &in->alloc);
+    *dst = *src;
+    dst->st = st;
+    return 0;
+}
+
+static void snapshot_free(const Instance *in, Snapshot *snap)
+{
+    plant_release(&snap->st, &in->alloc);
+    in->alloc.release(snap);
+}
+
+static Snapshot *snapshot_checked(const Instance *in, const char *function, fmi2FMUstate state)
+{
+    Snapshot *snap = (Snapshot *)state;
+    if (snap == NULL || snap->magic != SNAPSHOT_MAGIC) {
+        LOG_ERROR(in, "%s: the FMU state is not one of this FMU's (null or overwritten)", function);
+        return NULL;
+    }
+    return snap;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    Snapshot *snap;
+    CHECK(c, "fmi2GetFMUstate", ANY_PHASE)
+    if (state == NULL) {
+        LOG_ERROR(in, "fmi2GetFMUstate: state is a null pointer");
+        return fmi2Error;
+    }
+    snap = (Snapshot *)*state;
+    if (snap == NULL) {
+        snap = snapshot_new(in);
+    } else if (snapshot_checked(in, "fmi2GetFMUstate", snap) == NULL) {
+        return fmi2Error;
+    }
+    if (snap == NULL || snapshot_copy(in, snap, &in->s) != 0) {
+        LOG_ERROR(in, "fmi2GetFMUstate: out of memory");
+        if (snap != NULL && *state == NULL) {
+            snapshot_free(in, snap);
+        }
+        return fmi2Error;
+    }
+    *state = snap;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    const Snapshot *snap;
+    CHECK(c, "fmi2SetFMUstate", ANY_PHASE)
+    snap = snapshot_checked(in, "fmi2SetFMUstate", state);
+    if (snap == NULL) {
+        return fmi2Error;
+    }
+    if (snapshot_copy(in, &in->s, snap) != 0) {
+        LOG_ERROR(in, "fmi2SetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    if (in->s.configured) {
+        /* kept when the friction path is the same: the future is then bit for bit the one saved */
+        plant_cache_adopt(&in->cache, &in->s.cfg);
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    Snapshot *snap;
+    CHECK(c, "fmi2FreeFMUstate", ANY_PHASE)
+    if (state == NULL || *state == NULL) {
+        return fmi2OK;
+    }
+    snap = snapshot_checked(in, "fmi2FreeFMUstate", *state);
+    if (snap == NULL) {
+        return fmi2Error;
+    }
+    snap->magic = 0;
+    snapshot_free(in, snap);
+    *state = NULL;
+    return fmi2OK;
+}
+
+/* Serialized layout (same FMU build and platform only): tag, GUID, sizeof(Snapshot), the
+ * Snapshot's bytes, then the pending FIFO entries. */
+static size_t serialized_size(const Snapshot *snap)
+{
+    return sizeof SERIAL_TAG + sizeof MD_GUID + sizeof(size_t) + sizeof(Snapshot) +
+           snap->st.n_pending * sizeof(PlantPending);
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+{
+    const Snapshot *snap;
+    CHECK(c, "fmi2SerializedFMUstateSize", ANY_PHASE)
+    snap = snapshot_checked(in, "fmi2SerializedFMUstateSize", state);
+    if (snap == NULL || size == NULL) {
+        return fmi2Error;
+    }
+    *size = serialized_size(snap);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[], size_t size)
+{
+    const Snapshot *snap;
+    size_t off = 0, n = sizeof(Snapshot);
+    CHECK(c, "fmi2SerializeFMUstate", ANY_PHASE)
+    snap = snapshot_checked(in, "fmi2SerializeFMUstate", state);
+    if (snap == NULL) {
+        return fmi2Error;
+    }
+    if (size < serialized_size(snap)) {
+        LOG_ERROR(in, "fmi2SerializeFMUstate: buffer of %lu bytes; %lu needed", (unsigned long)size,
+                  (unsigned long)serialized_size(snap));
+        return fmi2Error;
+    }
+    memcpy(serializedState + off, SERIAL_TAG, sizeof SERIAL_TAG);
+    off += sizeof SERIAL_TAG;
+    memcpy(serializedState + off, MD_GUID, sizeof MD_GUID);
+    off += sizeof MD_GUID;
+    memcpy(serializedState + off, &n, sizeof n);
+    off += sizeof n;
+    memcpy(serializedState + off, snap, sizeof(Snapshot));
+    off += sizeof(Snapshot);
+    if (snap->st.n_pending > 0) {
+        memcpy(serializedState + off, snap->st.pending, snap->st.n_pending * sizeof(PlantPending));
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *state)
+{
+    Snapshot tmp, *snap;
+    PlantPending *fifo = NULL;
+    size_t off, n = 0, head = sizeof SERIAL_TAG + sizeof MD_GUID + sizeof(size_t) + sizeof(Snapshot);
+    CHECK(c, "fmi2DeSerializeFMUstate", ANY_PHASE)
+    if (state == NULL || serializedState == NULL || size < head ||
+        memcmp(serializedState, SERIAL_TAG, sizeof SERIAL_TAG) != 0 ||
+        memcmp(serializedState + sizeof SERIAL_TAG, MD_GUID, sizeof MD_GUID) != 0) {
+        LOG_ERROR(in, "fmi2DeSerializeFMUstate: the bytes are not a state serialized by this FMU build");
+        return fmi2Error;
+    }
+    off = sizeof SERIAL_TAG + sizeof MD_GUID;
+    memcpy(&n, serializedState + off, sizeof n);
+    off += sizeof n;
+    if (n != sizeof(Snapshot)) {
+        LOG_ERROR(in, "fmi2DeSerializeFMUstate: the state was serialized on another platform");
+        return fmi2Error;
+    }
+    memcpy(&tmp, serializedState + off, sizeof tmp);
+    off += sizeof tmp;
+    if (tmp.magic != SNAPSHOT_MAGIC || size != head + tmp.st.n_pending * sizeof(PlantPending)) {
+        LOG_ERROR(in, "fmi2DeSerializeFMUstate: %lu bytes do not hold a complete state", (unsigned long)size);
+        return fmi2Error;
+    }
+    if (*state != NULL && snapshot_checked(in, "fmi2DeSerializeFMUstate", *state) == NULL) {
+        return fmi2Error;
+    }
+    if (tmp.st.n_pending > 0) {
+        fifo = (PlantPending *)in->alloc.allocate(tmp.st.n_pending, sizeof(PlantPending));
+    }
+    snap = (*state != NULL) ? (Snapshot *)*state : snapshot_new(in);
+    if (snap == NULL || (tmp.st.n_pending > 0 && fifo == NULL)) {
+        LOG_ERROR(in, "fmi2DeSerializeFMUstate: out of memory");
+        if (fifo != NULL) {
+            in->alloc.release(fifo);
+        }
+        if (snap != NULL && *state == NULL) {
+            snapshot_free(in, snap);
+        }
+        return fmi2Error;
+    }
+    if (fifo != NULL) {
+        memcpy(fifo, serializedState + off, tmp.st.n_pending * sizeof(PlantPending));
+    }
+    plant_release(&snap->st, &in->alloc);
+    tmp.st.pending = fifo;
+    tmp.st.cap_pending = tmp.st.n_pending;
+    *snap = tmp;
+    *state = snap;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    CHECK(c, "fmi2GetDirectionalDerivative", ANY_PHASE)
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    LOG_ERROR(in, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ co-simulation */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    CHECK(c, "fmi2SetRealInputDerivatives", ANY_PHASE)
+    (void)vr, (void)order, (void)value;
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    LOG_ERROR(in, "fmi2SetRealInputDerivatives: the command is held over each step (canInterpolateInputs=false)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    CHECK(c, "fmi2GetRealOutputDerivatives", ANY_PHASE)
+    (void)vr, (void)order, (void)value;
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    LOG_ERROR(in, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder=0)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    char msg[512], a[PLANT_NUM_LEN], b[PLANT_NUM_LEN];
+    double now, tol;
+    CHECK(c, "fmi2DoStep", IN(PHASE_STEP))
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!(communicationStepSize > 0) || !isfinite(communicationStepSize)) {
+        plant_format_double(communicationStepSize, a);
+        LOG_ERROR(in, "fmi2DoStep: communicationStepSize = %s s; expected a positive finite number", a);
+        return fmi2Error;
+    }
+    now = in->s.start_time + in->s.st.t;
+    tol = 1e-6 * communicationStepSize + 1e-9 * fabs(now);
+    if (!(fabs(currentCommunicationPoint - now) <= tol)) {
+        plant_format_double(currentCommunicationPoint, a);
+        plant_format_double(now, b);
+        LOG_ERROR(in, "fmi2DoStep: currentCommunicationPoint = %s s, but this instance is at t = %s s; it "
+                      "steps on from its current time only (restore an earlier state with fmi2SetFMUstate)",
+                  a, b);
+        return fmi2Error;
+    }
+    if (plant_advance(&in->s.st, &in->s.cfg, &in->cache, &in->alloc, in->s.real[MD_VR_command_m],
+                      communicationStepSize, msg, sizeof msg) != 0) {
+        plant_format_double(currentCommunicationPoint, a);
+        LOG_ERROR(in, "fmi2DoStep at t = %s s: %s", a, msg);
+        in->s.phase = PHASE_ERROR;
+        return fmi2Error;
+    }
+    in->s.st.sample++;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    CHECK(c, "fmi2CancelStep", ANY_PHASE)
+    LOG_ERROR(in, "fmi2CancelStep: fmi2DoStep always completes before it returns; there is nothing to cancel");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    CHECK(c, "fmi2GetStatus", ANY_PHASE)
+    (void)s, (void)value;
+    return fmi2Discard; /* only meaningful after fmi2Pending, which this FMU never returns */
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    CHECK(c, "fmi2GetRealStatus", ANY_PHASE)
+    if (s == fmi2LastSuccessfulTime && value != NULL) {
+        *value = in->s.start_time + in->s.st.t;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    CHECK(c, "fmi2GetIntegerStatus", ANY_PHASE)
+    (void)s, (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    CHECK(c, "fmi2GetBooleanStatus", ANY_PHASE)
+    if (s == fmi2Terminated && value != NULL) {
+        *value = fmi2False; /* the plant never asks to stop */
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    CHECK(c, "fmi2GetStringStatus", ANY_PHASE)
+    (void)s, (void)value;
+    return fmi2Discard;
+}
