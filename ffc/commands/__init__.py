@@ -1,5 +1,5 @@
 """Subcommands of ``ffc``; each module has ``register(subparsers)``."""
 
-from . import design, learn, reproduce
+from . import design, export_fmu, learn, reproduce
 
-COMMANDS = (reproduce, design, learn)
+COMMANDS = (reproduce, design, learn, export_fmu)
