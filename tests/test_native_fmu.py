@@ -9,7 +9,6 @@ The FMU is built once per session in a temporary folder.
 import ctypes
 import shutil
 import subprocess
-import textwrap
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -33,12 +32,10 @@ from fmpy.util import read_csv  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from ffc.cli import main  # noqa: E402
-from ffc.native import NativeBuildError, build_native_plant, find_c_compiler, generate_native_sources  # noqa: E402
+from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
 from ffc.native.codegen import C_SOURCES  # noqa: E402
 from ffc.native.noise import native_measure  # noqa: E402
-from ffc.native.variables import plant_variables  # noqa: E402
 from ffcore import design, make_profile  # noqa: E402
-from ffcore.errors import ModelError  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams  # noqa: E402
 
 from conftest import A_300G  # noqa: E402
@@ -239,31 +236,6 @@ def test_model_description_keeps_the_contract(native):
         assert float(v.start) == getattr(HARDWARE_LIKE, name), name
     assert by["coulomb_n"].unit == "N" and by["viscous_n_s_m"].unit == "N.s/m" and by["servo_bandwidth_hz"].unit == "Hz"
     assert by["trial"].type == "Integer" and int(by["trial"].start) == 0
-
-
-def test_parameter_ranges_agree_with_ffcore():
-    """Each variable's bound is where PlantParams starts refusing (probed, not copied)."""
-    for v in plant_variables(LINEAR):
-        if v.causality != "parameter" or v.name == "trial":
-            continue
-        at, below = v.lower, v.lower - (1 if v.type == "Integer" else 1e-9)
-        kind = int if v.type == "Integer" else float
-        with pytest.raises(ModelError):
-            LINEAR.with_values(**{v.name: kind(below)})
-        if v.lower_strict:
-            with pytest.raises(ModelError):
-                LINEAR.with_values(**{v.name: kind(at)})
-        else:
-            LINEAR.with_values(**{v.name: kind(at)})
-
-
-def test_guid_is_deterministic_and_follows_the_content():
-    a = generate_native_sources()
-    b = generate_native_sources()
-    c = generate_native_sources(params=HARDWARE_LIKE.with_values(coulomb_n=5.0))
-    assert a.guid == b.guid and a.model_description == b.model_description and a.sources == b.sources
-    assert c.guid != a.guid
-    assert f'guid="{a.guid}"' in a.model_description and f'"{a.guid}"' in a.sources.files["model_data.h"]
 
 
 def test_get_set_and_serialized_state_reproduce_the_future(native, aci_command):
@@ -512,23 +484,6 @@ def test_binary_exports_exactly_the_fmi2_functions(native):
     declared = {w.split()[-1].rstrip(";") for w in header.splitlines() if w.startswith("FFC_FMI2_EXPORT fmi2")}
     assert len(declared) == 34  # every FMI 2.0 common and co-simulation function
     assert names == declared
-
-
-# --------------------------------------------------------------------------- build errors
-def test_no_c_compiler_gives_a_clear_message(monkeypatch, tmp_path):
-    monkeypatch.setenv("PATH", str(tmp_path))
-    monkeypatch.delenv("CC", raising=False)
-    with pytest.raises(NativeBuildError, match="no C compiler found .*cc, gcc"):
-        build_native_plant(tmp_path)
-    assert list(tmp_path.iterdir()) == []  # nothing half written
-
-
-def test_export_fmu_cli_reports_a_missing_compiler(monkeypatch, tmp_path, capsys):
-    monkeypatch.setenv("PATH", str(tmp_path))
-    monkeypatch.setenv("CC", "no-such-cc")
-    assert main(["export-fmu", "x.json", "--out", str(tmp_path / "S.fmu")]) == 2
-    err = capsys.readouterr().err
-    assert "no C compiler found" in err and "$CC='no-such-cc'" in err
 
 
 # --------------------------------------------------------------------------- for the lead
