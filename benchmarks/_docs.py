@@ -20,12 +20,13 @@ def machine() -> str:
             f"{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}")
 
 
-def update_section(name: str, markdown: str) -> pathlib.Path:
-    text = DOC.read_text() if DOC.exists() else HEADER
+def update_section(name: str, markdown: str, doc: pathlib.Path = DOC) -> pathlib.Path:
+    """Replace (or append) the section `name` of `doc` (default docs/benchmarks.md)."""
+    text = doc.read_text() if doc.exists() else HEADER
     begin, end = f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
     block = f"{begin}\n{markdown.rstrip()}\n{end}"
     pattern = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.S)
     text = pattern.sub(lambda _m: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
-    DOC.parent.mkdir(parents=True, exist_ok=True)
-    DOC.write_text(text)
-    return DOC
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    doc.write_text(text)
+    return doc
