@@ -426,6 +426,10 @@ def _mismatched_model(model: ContinuousModel, p: PlantParams, mode_hz: float) ->
     poles = model.poles.copy()
     if p.mode_frequency_shift != 0.0 or p.mode_damping_scale != 1.0:
         upper = np.flatnonzero(poles.imag > 0)
+        if upper.size == 0:
+            raise ModelError(f"mode_frequency_shift = {p.mode_frequency_shift!r} and mode_damping_scale = "
+                             f"{p.mode_damping_scale!r} act on a complex pole pair, but the model has none; "
+                             "set them to 0 and 1")
         i = upper[np.argmin(np.abs(np.abs(poles[upper]) / (2 * np.pi) - mode_hz))]
         wn = abs(poles[i]) * (1 + p.mode_frequency_shift)
         zeta = -poles[i].real / abs(poles[i]) * p.mode_damping_scale

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from ffcore import ModelError, SimulationError, design, make_profile
+from ffcore import ContinuousModel, ModelError, SimulationError, design, make_profile
 from ffcore.metrics import settling
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams
 
@@ -107,3 +107,10 @@ def test_substep_too_long_for_friction_is_refused(paper_model):
 def test_nan_command_is_refused(paper_model):
     with pytest.raises(SimulationError, match="non-finite value nan at sample 2"):
         PhysicalPlant(paper_model, LINEAR).simulate(np.array([0.0, 1.0, np.nan]), 1e-5)
+
+
+def test_mode_mismatch_on_a_model_without_a_pole_pair_is_refused():
+    real_only = ContinuousModel.from_zpk([-1000.0, -5000.0], [], 5e6)
+    with pytest.raises(ModelError, match="has none; set them to 0 and 1"):
+        PhysicalPlant(real_only, HARDWARE_LIKE)
+    PhysicalPlant(real_only, LINEAR.with_values(coulomb_n=1.0))  # friction alone is fine
