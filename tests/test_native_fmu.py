@@ -7,6 +7,7 @@ The FMU is built once per session in a temporary folder.
 """
 
 import ctypes
+import json
 import shutil
 import subprocess
 import zipfile
@@ -35,7 +36,8 @@ from ffc.cli import main  # noqa: E402
 from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
 from ffc.native.codegen import C_SOURCES  # noqa: E402
 from ffc.native.noise import native_measure  # noqa: E402
-from ffcore import design, make_profile  # noqa: E402
+from ffcore import ContinuousModel, design, load_model, make_profile  # noqa: E402
+from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams  # noqa: E402
 
 from conftest import A_300G  # noqa: E402
@@ -64,8 +66,6 @@ def native(native_fmu, tmp_path_factory):
 @pytest.fixture(scope="session")
 def linear_fmu(tmp_path_factory):
     """Built through the CLI: ffc export-fmu MODEL.json --linear."""
-    from ffcore.modelfile import default_model_path
-
     out = tmp_path_factory.mktemp("native_linear") / "Linear.fmu"
     assert main(["export-fmu", str(default_model_path()), "--out", str(out), "--linear", "--quiet"]) == 0
     return out
@@ -172,6 +172,25 @@ def test_linear_fmu_is_the_model(linear_fmu, tmp_path, d100, paper_model, aci_co
     assert np.max(np.abs(y - d100.simulate(aci_command))) < TOL_M  # the ZOH model itself
     start = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
     assert float(start["coulomb_n"]) == 0.0 and float(start["mode_frequency_shift"]) == 0.0
+
+
+def test_any_model_file_through_the_cli(tmp_path, aci_command):
+    """Another model (3 poles, one real; a zero): ffc export-fmu with friction set on the command line."""
+    model = {"schema": "ffcore.model/1", "name": "small-stage", "poles_rad_s": [{"re": -3000.0, "im": 20000.0},
+             {"re": -3000.0, "im": -20000.0}, -15000.0], "zeros_rad_s": [40000.0], "dc_gain": 1.0}
+    (tmp_path / "small.json").write_text(json.dumps(model))
+    out = tmp_path / "Small.fmu"
+    assert main(["export-fmu", str(tmp_path / "small.json"), "--out", str(out), "--linear", "--name", "SmallStage",
+                 "--plant-param", "coulomb_n=4", "--plant-param", "input_delay_s=3e-6", "--quiet"]) == 0
+    md = read_model_description(str(out))
+    assert md.coSimulation.modelIdentifier == "SmallStage" and validate_fmu(str(out)) == []
+    nat = (extract(str(out), str(tmp_path / "x")), md, {v.name: v.valueReference for v in md.modelVariables})
+    params = LINEAR.with_values(coulomb_n=4.0, input_delay_s=3e-6)
+    ref = PhysicalPlant(ContinuousModel.from_data(load_model(tmp_path / "small.json")), params)
+    with plant_fmu(nat) as s:
+        y, _ = run(s, nat[2], aci_command[:200])
+    assert np.max(np.abs(y - ref.simulate(aci_command[:200], DT).position)) < TOL_M
+    assert (tmp_path / "Small_ref.csv").exists()
 
 
 def test_irregular_steps_give_the_same_result(native, paper_model, aci_command):
