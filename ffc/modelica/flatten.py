@@ -1,0 +1,796 @@
+"""Instantiate a class: resolve names, apply modifications, collect equations.
+
+:func:`flatten` turns one class of a parsed file into a :class:`FlatModel`:
+its variables (every array element numbered), its parameters (evaluated on
+demand, cached, cycles detected; every parameter of the user's classes must
+have a value), and its equations, each with the instance scope its names are
+looked up in. Components may be of classes in the same file (with
+modifications, ``extends`` with modifications, imports) or of the MSL blocks
+in :mod:`ffc.modelica.msl`.
+
+What is not translated raises :class:`UnsupportedConstructError` with its
+line: ``when``, ``algorithm`` and ``external`` sections, ``redeclare``,
+``inner``/``outer``, arrays of components, connectors with several variables,
+user-defined functions. ``initial equation`` sections and ``start`` values
+are recorded in :attr:`FlatModel.notes` and not used: an imported model is
+taken from rest.
+
+How the equations are read is up to the evaluator (:mod:`ffc.modelica.evaluate`
+for linear ones, :mod:`ffc.modelica.simulate` for explicit ones): it installs
+:class:`Hooks` on the model, which say what a variable, ``der()``,
+``delay()`` and ``time`` evaluate to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import algebra as L
+from . import syntax as S
+from .errors import (
+    ClassNotFoundError,
+    MissingValueError,
+    ModelicaError,
+    StructureError,
+    UnsupportedConstructError,
+    where,
+)
+from .expr import Scope, as_bool, as_int, evaluate, render
+from .msl import INIT_PARAMETERS, PYTHON_BLOCKS, REAL_TYPE_PACKAGES, msl_root
+from .realize import tf_to_ss
+
+__all__ = ["FlatModel", "FlatVar", "FlatEquation", "Hooks", "flatten", "find_class", "candidate_classes",
+           "expand_equations", "MSL_FILENAME"]
+
+MSL_FILENAME = "<MSL stub>"
+
+#: attributes of Real/Integer/Boolean declarations (modifiable, no effect on the equations)
+ATTRIBUTES = frozenset({"start", "fixed", "unit", "displayUnit", "quantity", "min", "max", "nominal",
+                        "stateSelect", "unbounded"})
+
+_BUILTIN_TYPES = {"Real", "Integer", "Boolean", "String"}
+
+
+@dataclass(frozen=True)
+class Leaf:
+    """A built-in type: Real (also every SI unit type), Integer, Boolean, String."""
+
+    kind: str
+    prefixes: frozenset = frozenset()
+    subscripts: tuple = ()
+    mods: dict | None = None  # from short class definitions, lower priority than the declaration
+
+
+@dataclass
+class FlatVar:
+    """A (possibly array) variable of the flattened model; ``ids`` numbers its elements."""
+
+    path: str
+    shape: tuple[int, ...]
+    ids: np.ndarray
+    prefixes: frozenset
+    unit: str
+    description: str
+    pos: S.Pos
+    filename: str
+    top: bool
+
+
+@dataclass
+class FlatEquation:
+    """One equation of the model.
+
+    Exactly one form is set: ``eq`` (a parsed equation, names resolved in
+    ``scope``), ``target``/``value`` (a declaration equation ``Real x = value``),
+    or ``rows`` (direct linear rows of a built-in block: (coefficients, constant)).
+    """
+
+    pos: S.Pos
+    filename: str
+    scope: "InstanceScope | None" = None
+    eq: S.Equation | None = None
+    target: FlatVar | None = None
+    value: S.Expr | None = None
+    rows: list | None = None
+    origin: str = ""
+
+
+@dataclass
+class Hooks:
+    """What variables, der(), delay() and time mean for the current evaluator."""
+
+    variable: object = None  # (FlatVar, key, Ref, scope) -> value
+    der: object = None       # (arg Expr, value, scope) -> value
+    delay: object = None     # (Call, scope) -> value
+    time: object = None      # (Pos, scope) -> value
+
+
+@dataclass
+class FlatModel:
+    name: str
+    cls: S.ClassDef
+    filename: str
+    variables: list[FlatVar] = field(default_factory=list)
+    equations: list[FlatEquation] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    root: "Instance | None" = None
+    n_scalars: int = 0
+    hooks: Hooks | None = None
+    packages: dict = field(default_factory=dict)
+
+    def new_ids(self, shape: tuple[int, ...]) -> np.ndarray:
+        n = int(np.prod(shape, dtype=int)) if shape else 1
+        ids = np.arange(self.n_scalars, self.n_scalars + n).reshape(shape)
+        self.n_scalars += n
+        return ids
+
+    def scalar_names(self) -> list[str]:
+        names = [""] * self.n_scalars
+        for v in self.variables:
+            for pos, k in np.ndenumerate(v.ids):
+                names[int(k)] = v.path + ("[" + ",".join(str(i + 1) for i in pos) + "]" if v.shape else "")
+        return names
+
+    def inputs(self) -> list[FlatVar]:
+        return [v for v in self.variables if v.top and "input" in v.prefixes]
+
+    def outputs(self) -> list[FlatVar]:
+        return [v for v in self.variables if v.top and "output" in v.prefixes]
+
+
+# ------------------------------------------------------------------ modifications
+
+
+@dataclass
+class ModEntry:
+    """A modification of one element: value (evaluated in `env`) and nested modifications."""
+
+    pos: S.Pos
+    filename: str
+    env: "Instance"
+    lexical: S.ClassDef | None
+    value: S.Expr | None = None
+    sub: dict = field(default_factory=dict)
+    each: bool = False
+
+
+def _modmap(mod: S.Modification | None, env: "Instance", lexical, filename: str) -> dict[str, ModEntry]:
+    out: dict[str, ModEntry] = {}
+    if mod is None:
+        return out
+    for em in mod.args:
+        if em.redeclare:
+            raise UnsupportedConstructError(f"{where(filename, em.pos.line, em.pos.col)}a 'redeclare' or "
+                                            "'replaceable' modification is not supported")
+        entry = ModEntry(em.pos, filename, env, lexical, each=em.each)
+        if em.mod is not None:
+            entry.value = em.mod.value
+            entry.sub = _modmap(em.mod, env, lexical, filename)
+        for name in reversed(em.name[1:]):  # a.b.c = v  ->  a(b(c = v))
+            entry = ModEntry(em.pos, filename, env, lexical, sub={name: entry})
+        key = em.name[0]
+        out[key] = _merge(entry, out[key]) if key in out else entry
+    return out
+
+
+def _merge(outer: ModEntry | None, inner: ModEntry | None) -> ModEntry | None:
+    """`outer` overrides `inner` (value by value; nested entries merged)."""
+    if outer is None:
+        return inner
+    if inner is None:
+        return outer
+    merged = ModEntry(outer.pos, outer.filename, outer.env, outer.lexical, outer.value, dict(inner.sub), outer.each)
+    if outer.value is None:
+        merged.value, merged.env, merged.lexical = inner.value, inner.env, inner.lexical
+        merged.pos, merged.filename, merged.each = inner.pos, inner.filename, inner.each
+    for k, v in outer.sub.items():
+        merged.sub[k] = _merge(v, inner.sub.get(k))
+    return merged
+
+
+def _merge_maps(outer: dict, inner: dict) -> dict:
+    out = dict(inner)
+    for k, v in outer.items():
+        out[k] = _merge(v, inner.get(k))
+    return out
+
+
+# ------------------------------------------------------------------ class lookup
+
+
+class _Resolver:
+    """Lexical class lookup in the file, then the MSL stub."""
+
+    def __init__(self, tree: S.StoredDefinition):
+        self.tree = tree
+        self.msl = msl_root()
+
+    def filename_of(self, cls: S.ClassDef) -> str:
+        c = cls
+        while c.parent is not None:
+            c = c.parent
+        return MSL_FILENAME if c is self.msl else self.tree.filename
+
+    def resolve(self, name: str, scope: S.ClassDef | None, pos: S.Pos, filename: str):
+        """The class (ClassDef) or built-in type (Leaf) that `name` denotes in `scope`."""
+        parts = name.lstrip(".").split(".")
+        found = None if name.startswith(".") else self.lexical(parts[0], scope)
+        if found is None:
+            found = self._global(parts[0])
+        if found is None:
+            raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r} is not defined "
+                                     "(in this file or in the supported part of the Modelica library)")
+        if isinstance(found, str):  # through an import: resolve the target from the top
+            return self.resolve(".".join([found] + parts[1:]), None, pos, filename)
+        return self._descend(found, parts[1:], name, pos, filename)
+
+    def lexical(self, first: str, scope: S.ClassDef | None):
+        """ClassDef, or the qualified name an import maps `first` to, or None."""
+        c = scope
+        while c is not None:
+            if c.name == first and c.parent is None:
+                return c
+            for el in c.elements:
+                if isinstance(el, S.ClassDef) and el.name == first:
+                    return el
+                if isinstance(el, S.Import):
+                    if el.alias == first:
+                        return el.name
+                    if first in el.names:
+                        return el.name + "." + first
+                    if not (el.alias or el.names or el.wildcard) and el.name.split(".")[-1] == first:
+                        return el.name
+            for el in c.elements:
+                if isinstance(el, S.Import) and el.wildcard and self._exists(el.name + "." + first):
+                    return el.name + "." + first
+            c = c.parent
+        return None
+
+    def _exists(self, name: str) -> bool:
+        try:
+            self.resolve(name, None, S.Pos(0, 0), "")
+            return True
+        except ModelicaError:
+            return False
+
+    def _global(self, first: str):
+        if first in _BUILTIN_TYPES:
+            return Leaf(first)
+        for c in self.tree.classes:
+            if c.name == first:
+                return c
+        return self.msl if first == "Modelica" else None
+
+    def _descend(self, found, rest: list[str], name: str, pos: S.Pos, filename: str):
+        cur = found
+        for i, part in enumerate(rest):
+            if isinstance(cur, Leaf):
+                raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r}: {rest[i - 1]!r} "
+                                         "is a built-in type")
+            full = ".".join([cur.full_name] + rest[i:])
+            if any(full.startswith(p) for p in REAL_TYPE_PACKAGES):
+                return Leaf("Real")
+            sub = next((c for c in cur.classes() if c.name == part), None)
+            if sub is None:
+                raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r} is not defined: "
+                                         f"{cur.full_name} has no class {part!r}")
+            cur = sub
+        return cur
+
+
+def find_class(tree: S.StoredDefinition, name: str | None) -> S.ClassDef:
+    """The class `name` (dotted from the top of the file, or relative to a top package) or the only candidate."""
+    if name is None:
+        cands = candidate_classes(tree)
+        if len(cands) == 1:
+            return cands[0]
+        if not cands:
+            raise ClassNotFoundError(f"{tree.filename}: defines no model or block to import")
+        raise ClassNotFoundError(f"{tree.filename}: defines several models or blocks "
+                                 f"({', '.join(c.full_name for c in cands)}); choose one with --class")
+    matches = [c for c in tree.all_classes() if c.full_name == name]
+    if not matches:
+        matches = [c for c in tree.all_classes() if c.full_name.endswith("." + name)]
+    if len(matches) != 1:
+        known = ", ".join(c.full_name for c in candidate_classes(tree)) or "none"
+        what = "is ambiguous" if matches else "does not exist"
+        raise ClassNotFoundError(f"{tree.filename}: class {name!r} {what} (models and blocks in the file: {known})")
+    return matches[0]
+
+
+def candidate_classes(tree: S.StoredDefinition) -> list[S.ClassDef]:
+    """Non-partial models and blocks that no other class of the file uses as a component or base."""
+    used = set()
+    for c in tree.all_classes():
+        for el in c.elements:
+            if isinstance(el, S.Component):
+                used.add(el.type_name.split(".")[-1])
+            elif isinstance(el, S.Extends):
+                used.add(el.name.split(".")[-1])
+    return [c for c in tree.all_classes() if c.kind in ("model", "block", "class") and not c.partial
+            and c.short_base is None and c.name not in used]
+
+
+# ------------------------------------------------------------------ instances
+
+
+@dataclass
+class ParamMember:
+    comp: S.Component
+    lexical: S.ClassDef
+    entry: ModEntry | None
+    leaf: Leaf
+    path: str
+    filename: str
+    value: object = None
+    state: int = 0  # 0 not evaluated, 1 being evaluated, 2 done
+
+
+class Instance:
+    """One component instance (or, with ``package=True``, a package holding constants)."""
+
+    def __init__(self, flat: FlatModel, resolver: _Resolver, cls: S.ClassDef, path: str,
+                 mods: dict[str, ModEntry], *, top: bool = False, package: bool = False):
+        self.flat, self.resolver, self.cls, self.path = flat, resolver, cls, path
+        self.top, self.package = top, package
+        self.members: dict[str, object] = {}
+        self._build(mods)
+
+    @property
+    def from_msl(self) -> bool:
+        return self.resolver.filename_of(self.cls) == MSL_FILENAME
+
+    def _build(self, mods: dict[str, ModEntry]) -> None:
+        elements: list[tuple[S.Component, S.ClassDef, dict]] = []
+        equations: list[tuple[S.Equation, S.ClassDef]] = []
+        self._collect(self.cls, mods, elements, equations, depth=0)
+        declared = {c.name for c, _, _ in elements}
+        for key, entry in mods.items():
+            if key not in declared:
+                raise ModelicaError(f"{where(entry.filename, entry.pos.line, entry.pos.col)}modification of "
+                                    f"{key!r}: {self.cls.full_name} has no element {key!r}")
+        for comp, lexical, level_mods in elements:
+            self._add_component(comp, lexical, level_mods.get(comp.name))
+        if self.package:
+            return
+        for eq, lexical in equations:
+            fname = self.resolver.filename_of(lexical)
+            self.flat.equations.append(FlatEquation(eq.pos, fname, InstanceScope(self, lexical, fname), eq=eq,
+                                                    origin=self.path))
+        if self.cls.full_name in PYTHON_BLOCKS:
+            self._transfer_function()
+
+    def _collect(self, cls: S.ClassDef, mods, elements, equations, depth: int) -> None:
+        fname = self.resolver.filename_of(cls)
+        if depth > 32:
+            raise StructureError(f"{where(fname, cls.pos.line, cls.pos.col)}'extends' nested too deeply "
+                                 f"(a cycle?) in {cls.full_name}")
+        if not self.package:
+            for pos, what in cls.unsupported:
+                raise UnsupportedConstructError(f"{where(fname, pos.line, pos.col)}{what} (in {cls.full_name}) "
+                                                "is not supported by the importer")
+        for el in cls.elements:
+            if isinstance(el, S.Extends):
+                base = self.resolver.resolve(el.name, cls, el.pos, fname)
+                if isinstance(base, Leaf) or base.short_base is not None:
+                    raise UnsupportedConstructError(f"{where(fname, el.pos.line, el.pos.col)}'extends {el.name}' "
+                                                    "of a type or short class is not supported")
+                ext = _modmap(el.modification, self, cls, fname)
+                self._collect(base, _merge_maps(mods, ext), elements, equations, depth + 1)
+            elif isinstance(el, S.Component):
+                elements.append((el, cls, mods))
+        if not self.package:
+            equations.extend((eq, cls) for eq in cls.equations)
+            if cls.initial_equations:
+                p = cls.initial_equations[0].pos
+                self.flat.notes.append(f"{where(fname, p.line, p.col)}the initial equations of {cls.full_name} "
+                                       "are not used (the model is taken from rest)")
+
+    def _add_component(self, comp: S.Component, lexical: S.ClassDef, outer: ModEntry | None) -> None:
+        fname = self.resolver.filename_of(lexical)
+        at = where(fname, comp.pos.line, comp.pos.col)
+        is_param = bool({"parameter", "constant"} & comp.prefixes)
+        if self.package and not is_param:
+            return
+        if comp.name in self.members:
+            raise ModelicaError(f"{at}{comp.name!r} is declared twice in {self.cls.full_name}")
+        entry = _merge(outer, self._decl_entry(comp, lexical, fname))
+        if comp.condition is not None:
+            on = evaluate(comp.condition, InstanceScope(self, lexical, fname, params_only=True))
+            try:
+                keep = as_bool(on)
+            except ValueError:
+                raise ModelicaError(f"{at}the condition of {comp.name!r} is not a Boolean") from None
+            if not keep:
+                return
+        t = self.resolver.resolve(comp.type_name, lexical, comp.pos, fname)
+        leaf = self._leaf(t, fname)
+        path = f"{self.path}.{comp.name}" if self.path else comp.name
+        if leaf is None:
+            self._add_instance(comp, t, entry, path, at)
+            return
+        if leaf.mods:
+            entry = _merge(entry, ModEntry(comp.pos, fname, self, lexical, sub=leaf.mods))
+        prefixes = comp.prefixes | leaf.prefixes
+        if is_param or {"parameter", "constant"} & prefixes:
+            self.members[comp.name] = ParamMember(comp, lexical, entry, leaf, path, fname)
+            return
+        self._check_attributes(entry, path)
+        if leaf.kind != "Real":
+            raise UnsupportedConstructError(f"{at}the {leaf.kind} variable {path!r} is not supported "
+                                            "(only Real variables; parameters may be of any type)")
+        scope = InstanceScope(self, lexical, fname, params_only=True)
+        shape = tuple(self._dim(s, scope, path) for s in leaf.subscripts + comp.subscripts)
+        unit = ""
+        if entry is not None and entry.sub.get("unit") is not None and entry.sub["unit"].value is not None:
+            u = entry.sub["unit"]
+            val = evaluate(u.value, InstanceScope(u.env, u.lexical, u.filename, params_only=True))
+            unit = val if isinstance(val, str) else ""
+        var = FlatVar(path, shape, self.flat.new_ids(shape), prefixes, unit, comp.description, comp.pos, fname,
+                      top=self.top)
+        self.flat.variables.append(var)
+        self.members[comp.name] = var
+        if entry is not None and entry.value is not None:  # declaration equation: Real x = expr
+            self.flat.equations.append(FlatEquation(
+                entry.pos, entry.filename, InstanceScope(entry.env, entry.lexical, entry.filename),
+                target=var, value=entry.value, origin=self.path))
+
+    def _add_instance(self, comp: S.Component, t: S.ClassDef, entry: ModEntry | None, path: str, at: str) -> None:
+        if comp.subscripts:
+            raise UnsupportedConstructError(f"{at}the array of components {path!r} is not supported")
+        if t.kind == "connector":
+            raise UnsupportedConstructError(f"{at}the connector {path!r} of class {t.full_name} is not supported "
+                                            "(only Real signal connectors such as RealInput and RealOutput)")
+        if t.kind in ("package", "function", "record", "operator"):
+            raise UnsupportedConstructError(f"{at}the {t.kind} component {path!r} is not supported")
+        if t.partial:
+            raise ModelicaError(f"{at}{path!r} is of the partial class {t.full_name}")
+        if entry is not None and entry.value is not None:
+            raise UnsupportedConstructError(f"{at}a binding '= ...' of the component {path!r} is not supported")
+        self.members[comp.name] = Instance(self.flat, self.resolver, t, path, entry.sub if entry else {})
+
+    def _decl_entry(self, comp: S.Component, lexical, fname) -> ModEntry | None:
+        if comp.modification is None:
+            return None
+        return ModEntry(comp.modification.pos, fname, self, lexical, comp.modification.value,
+                        _modmap(comp.modification, self, lexical, fname))
+
+    def _leaf(self, t, fname: str) -> Leaf | None:
+        """Follow short class definitions down to a built-in type (None for a structured class)."""
+        prefixes: frozenset = frozenset()
+        subs: tuple = ()
+        mods: dict = {}
+        for _ in range(32):
+            if isinstance(t, Leaf):
+                return Leaf(t.kind, prefixes | t.prefixes, subs + t.subscripts, mods or None)
+            if t.short_base is None:
+                return None
+            if t.short_base == "enumeration":
+                return Leaf("String", prefixes, subs, mods or None)
+            prefixes |= t.short_prefixes
+            subs = subs + t.short_subscripts
+            if t.short_modification is not None:
+                mods = _merge_maps(mods, _modmap(t.short_modification, self, t.parent,
+                                                 self.resolver.filename_of(t)))
+            t = self.resolver.resolve(t.short_base, t.parent, t.pos, self.resolver.filename_of(t))
+        raise StructureError(f"{fname}: a short class definition refers to itself")
+
+    def _check_attributes(self, entry: ModEntry | None, path: str) -> None:
+        if entry is None:
+            return
+        for key, sub in entry.sub.items():
+            if key not in ATTRIBUTES:
+                raise ModelicaError(f"{where(sub.filename, sub.pos.line, sub.pos.col)}modification {key!r} of "
+                                    f"the variable {path!r}: a Real has no attribute {key!r}")
+        start = entry.sub.get("start")
+        if start is not None and start.value is not None and self.resolver.filename_of(self.cls) != MSL_FILENAME:
+            self.flat.notes.append(f"{where(start.filename, start.pos.line, start.pos.col)}the start value of "
+                                   f"{path} is not used (the model is taken from rest)")
+
+    def _dim(self, sub: S.Expr, scope: Scope, path: str) -> int:
+        if isinstance(sub, S.Colon):
+            raise UnsupportedConstructError(f"{scope.at(sub.pos)}the variable {path!r} has an unknown size ':'")
+        try:
+            n = as_int(evaluate(sub, scope))
+        except ValueError as exc:
+            raise ModelicaError(f"{scope.at(sub.pos)}size of {path!r}: {exc}") from None
+        if n < 0:
+            raise ModelicaError(f"{scope.at(sub.pos)}size of {path!r} is negative ({n})")
+        return n
+
+    def _transfer_function(self) -> None:
+        """Modelica.Blocks.Continuous.TransferFunction: the scaled, balanced companion form (realize.tf_to_ss)."""
+        b, a = (self.param_value(self.members[n]) for n in ("b", "a"))
+        comp = self.members["a"].comp
+        try:
+            A, B, C, D = tf_to_ss(b, a)
+        except ValueError as exc:
+            raise ModelicaError(f"{self.members['a'].filename}: TransferFunction {self.path}: {exc}") from None
+        n = A.shape[0]
+        x = FlatVar(self.path + ".x", (n,), self.flat.new_ids((n,)), frozenset(), "", "state (scaled companion)",
+                    comp.pos, MSL_FILENAME, top=False)
+        self.flat.variables.append(x)
+        u, y = int(self.members["u"].ids), int(self.members["y"].ids)
+        rows = []
+        for i in range(n):  # der(x_i) - A x - B u = 0
+            coef = {L.der_id(int(x.ids[i])): 1.0}
+            for j in range(n):
+                if A[i, j] != 0.0:
+                    coef[int(x.ids[j])] = -A[i, j]
+            if B[i, 0] != 0.0:
+                coef[u] = coef.get(u, 0.0) - B[i, 0]
+            rows.append((coef, 0.0))
+        coef = {y: 1.0}
+        for j in range(n):
+            if C[0, j] != 0.0:
+                coef[int(x.ids[j])] = -C[0, j]
+        if D[0, 0] != 0.0:
+            coef[u] = coef.get(u, 0.0) - D[0, 0]
+        rows.append((coef, 0.0))
+        self.flat.equations.append(FlatEquation(comp.pos, MSL_FILENAME, rows=rows, origin=self.path))
+
+    # -- parameters
+    def param_value(self, m: ParamMember):
+        if m.state == 2:
+            return m.value
+        at = where(m.filename, m.comp.pos.line, m.comp.pos.col)
+        if m.state == 1:
+            raise StructureError(f"{at}the value of parameter {m.path!r} depends on itself")
+        entry = m.entry
+        if entry is None or entry.value is None:
+            start = entry.sub.get("start") if entry is not None else None
+            hint = f" (only a start value, {render(start.value)})" if start is not None and start.value else ""
+            raise MissingValueError(f"{at}parameter {m.path!r} has no value{hint}; give it one with "
+                                    "'= ...' or a modification")
+        m.state = 1
+        try:
+            value = evaluate(entry.value, InstanceScope(entry.env, entry.lexical, entry.filename, params_only=True))
+        finally:
+            m.state = 0
+        if m.leaf.kind in ("Real", "Integer"):
+            if isinstance(value, str):
+                raise ModelicaError(f"{at}parameter {m.path!r} is a {m.leaf.kind} but its value is a String")
+            value = np.asarray(value, dtype=float)
+            if not np.all(np.isfinite(value)):
+                raise ModelicaError(f"{at}parameter {m.path!r} has a non-finite value")
+        m.value, m.state = value, 2
+        dims = m.leaf.subscripts + m.comp.subscripts  # may refer to the value itself: A[:, size(A, 1)]
+        if dims and not isinstance(value, (str, bool)):
+            scope = InstanceScope(self, m.lexical, m.filename, params_only=True)
+            if entry.each and np.ndim(value) == 0:
+                m.value = value = np.full(tuple(self._dim(d, scope, m.path) for d in dims), float(value))
+            if np.ndim(value) != len(dims):
+                raise ModelicaError(f"{at}parameter {m.path!r} is declared with {len(dims)} dimension(s) but its "
+                                    f"value has shape {np.shape(value)}")
+            for i, d in enumerate(dims):
+                if not isinstance(d, S.Colon) and self._dim(d, scope, m.path) != np.shape(value)[i]:
+                    raise ModelicaError(f"{at}parameter {m.path!r}: dimension {i + 1} is declared "
+                                        f"{self._dim(d, scope, m.path)} but its value has shape {np.shape(value)}")
+        return m.value
+
+    def all_parameters(self):
+        """(instance, member) for every parameter here and in sub-instances."""
+        for m in list(self.members.values()):
+            if isinstance(m, ParamMember):
+                yield self, m
+            elif isinstance(m, Instance):
+                yield from m.all_parameters()
+
+    def package_instance(self, cls: S.ClassDef) -> "Instance":
+        pkg = self.flat.packages.get(id(cls))
+        if pkg is None:
+            pkg = Instance(self.flat, self.resolver, cls, cls.full_name, {}, package=True)
+            self.flat.packages[id(cls)] = pkg
+        return pkg
+
+
+class InstanceScope(Scope):
+    """Names inside an instance: loop variables, its members, then constants of enclosing classes."""
+
+    def __init__(self, inst: Instance, lexical: S.ClassDef | None, filename: str, loop: dict | None = None,
+                 *, params_only: bool = False):
+        self.inst, self.lexical, self.filename = inst, lexical, filename
+        self.loop = loop or {}
+        self.params_only = params_only
+
+    @property
+    def hooks(self) -> Hooks | None:
+        return None if self.params_only else self.inst.flat.hooks
+
+    def bind(self, name: str, value) -> "InstanceScope":
+        return InstanceScope(self.inst, self.lexical, self.filename, {**self.loop, name: value},
+                             params_only=self.params_only)
+
+    def ref(self, ref: S.Ref):
+        first, subs = ref.parts[0]
+        if first in self.loop and len(ref.parts) == 1:
+            return self._subscript(self.loop[first], subs, ref)
+        cur: object = self.inst
+        for i, (name, subs) in enumerate(ref.parts):
+            member = cur.members.get(name)
+            if member is None:
+                if i == 0:
+                    return self._lexical_constant(ref)
+                raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': {cur.path or cur.cls.name} has no "
+                                    f"element {name!r}")
+            last = i == len(ref.parts) - 1
+            if isinstance(member, ParamMember):
+                if not last:
+                    raise UnsupportedConstructError(f"{self.at(ref.pos)}'{render(ref)}': access to an element of "
+                                                    "a parameter (a record) is not supported")
+                return self._subscript(cur.param_value(member), subs, ref)
+            if isinstance(member, FlatVar):
+                if not last:
+                    raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': {member.path} is a variable")
+                key = self._key(subs, member.shape, ref)
+                h = self.hooks
+                if h is None or h.variable is None:
+                    raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}' is a variable: a parameter value, an "
+                                        "array size or a condition cannot depend on it")
+                return h.variable(member, key, ref, self)
+            if subs:
+                raise UnsupportedConstructError(f"{self.at(ref.pos)}'{render(ref)}': a subscripted component")
+            if last:
+                raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}' names a component, not a value")
+            cur = member
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def der(self, arg: S.Expr, value):
+        h = self.hooks
+        if h is None or h.der is None:
+            raise ModelicaError(f"{self.at(arg.pos)}der() is not allowed here")
+        return h.der(arg, value, self)
+
+    def delay(self, call: S.Call):
+        h = self.hooks
+        if h is None or h.delay is None:
+            return super().delay(call)
+        return h.delay(call, self)
+
+    def time(self, pos: S.Pos):
+        h = self.hooks
+        if h is None or h.time is None:
+            return super().time(pos)
+        return h.time(pos, self)
+
+    def key(self, subs, shape, ref) -> tuple:
+        return self._key(subs, shape, ref)
+
+    def _key(self, subs, shape, ref) -> tuple:
+        if len(subs) > len(shape):
+            raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of "
+                                f"rank {len(shape)}")
+        key = []
+        for d, s in enumerate(subs):
+            if isinstance(s, S.Colon):
+                key.append(slice(None))
+                continue
+            scope = InstanceScope(self.inst, self.lexical, self.filename,
+                                  {**self.loop, "end": np.asarray(float(shape[d]))}, params_only=True)
+            v = evaluate(S.Ref(s.pos, (("end", ()),)) if isinstance(s, S.EndIndex) else s, scope)
+            arr = np.asarray(v, dtype=float)
+            idx = np.round(arr).astype(int) - 1
+            if np.any(arr != np.round(arr)) or np.any(idx < 0) or np.any(idx >= shape[d]):
+                raise ModelicaError(f"{self.at(s.pos)}'{render(ref)}': subscript {render(s)} = "
+                                    f"{arr.tolist()} is out of the range 1..{shape[d]}")
+            key.append(int(idx) if idx.ndim == 0 else idx)
+        return tuple(key)
+
+    def _subscript(self, value, subs, ref):
+        if not subs:
+            return value
+        if isinstance(value, (str, bool)):
+            raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': a subscript of a non-array")
+        return L.index(value, self._key(subs, np.shape(value.const if L.is_lin(value) else value), ref))
+
+    def _lexical_constant(self, ref: S.Ref):
+        """Constants of enclosing classes, imported constants, Package.constant, enumeration literals."""
+        names = [n for n, _ in ref.parts]
+        res = self.inst.resolver
+        if len(names) == 1:
+            c = self.lexical
+            while c is not None:
+                val = self._constant_in(c, names[0])
+                if val is not None:
+                    return self._subscript(val, ref.parts[0][1], ref)
+                c = c.parent
+            target = res.lexical(names[0], self.lexical)  # import Modelica.Constants.pi
+            if isinstance(target, str) and "." in target:
+                names = target.split(".")
+        for k in range(len(names) - 1, 0, -1):
+            try:
+                cls = res.resolve(".".join(names[:k]), self.lexical, ref.pos, self.filename)
+            except ModelicaError:
+                continue
+            if isinstance(cls, S.ClassDef) and k == len(names) - 1:
+                if cls.short_base == "enumeration":
+                    return f"{cls.name}.{names[k]}"
+                val = self._constant_in(cls, names[k])
+                if val is not None:
+                    return self._subscript(val, ref.parts[-1][1], ref)
+            break
+        raise ModelicaError(f"{self.at(ref.pos)}unknown name '{render(ref)}' (not an element of "
+                            f"{self.inst.cls.full_name} nor a constant of an enclosing or named package)")
+
+    def _constant_in(self, cls: S.ClassDef, name: str):
+        comp = next((e for e in cls.elements if isinstance(e, S.Component) and e.name == name), None)
+        if comp is None or not ({"constant", "parameter"} & comp.prefixes):
+            return None
+        pkg = self.inst.package_instance(cls)
+        m = pkg.members.get(name)
+        return pkg.param_value(m) if isinstance(m, ParamMember) else None
+
+
+# ------------------------------------------------------------------ equations
+
+
+def expand_equations(flat: FlatModel):
+    """Yield the model's equations as ('residual', lhs, rhs, scope, pos, filename), ('bind', var, value, scope,
+    pos, filename) or ('rows', rows, None, None, pos, filename), with for-loops unrolled and if-equations on
+    parameters resolved. Connect equations become ('residual', a, b, ...)."""
+    for fe in flat.equations:
+        if fe.rows is not None:
+            yield ("rows", fe.rows, None, None, fe.pos, fe.filename)
+        elif fe.target is not None:
+            yield ("bind", fe.target, fe.value, fe.scope, fe.pos, fe.filename)
+        else:
+            yield from _expand(fe.eq, fe.scope)
+
+
+def _expand(eq: S.Equation, scope: InstanceScope):
+    at = scope.at(eq.pos)
+    if isinstance(eq, S.EqSimple):
+        yield ("residual", eq.lhs, eq.rhs, scope, eq.pos, scope.filename)
+    elif isinstance(eq, S.EqConnect):
+        yield ("connect", eq.a, eq.b, scope, eq.pos, scope.filename)
+    elif isinstance(eq, S.EqFor):
+        yield from _expand_for(eq, list(eq.indices), scope)
+    elif isinstance(eq, S.EqIf):
+        pscope = InstanceScope(scope.inst, scope.lexical, scope.filename, scope.loop, params_only=True)
+        for cond, body in eq.branches:
+            try:
+                c = as_bool(evaluate(cond, pscope))
+            except ModelicaError as exc:
+                raise UnsupportedConstructError(f"{at}an if-equation whose condition is not a parameter "
+                                                f"expression is not supported ({exc})") from None
+            except ValueError as exc:
+                raise ModelicaError(f"{at}the condition of an if-equation: {exc}") from None
+            if c:
+                for sub in body:
+                    yield from _expand(sub, scope)
+                return
+        for sub in eq.otherwise:
+            yield from _expand(sub, scope)
+    else:
+        raise UnsupportedConstructError(f"{at}{eq.kind} is not supported by the importer")
+
+
+def _expand_for(eq: S.EqFor, indices: list, scope: InstanceScope):
+    if not indices:
+        for sub in eq.body:
+            yield from _expand(sub, scope)
+        return
+    (name, rng), rest = indices[0], indices[1:]
+    if rng is None:
+        raise UnsupportedConstructError(f"{scope.at(eq.pos)}a for-equation with an implicit range is not supported")
+    values = evaluate(rng, InstanceScope(scope.inst, scope.lexical, scope.filename, scope.loop, params_only=True))
+    for v in np.atleast_1d(np.asarray(values, dtype=float)):
+        yield from _expand_for(eq, rest, scope.bind(name, np.asarray(v)))
+
+
+def flatten(tree: S.StoredDefinition, cls: S.ClassDef) -> FlatModel:
+    """Instantiate `cls` (a class of `tree`) with all its components."""
+    at = where(tree.filename, cls.pos.line, cls.pos.col)
+    if cls.kind not in ("model", "block", "class"):
+        raise ModelicaError(f"{at}{cls.full_name} is a {cls.kind}, not a model or block")
+    if cls.partial:
+        raise ModelicaError(f"{at}{cls.full_name} is partial (incomplete); choose a class that completes it")
+    flat = FlatModel(cls.full_name, cls, tree.filename)
+    flat.root = Instance(flat, _Resolver(tree), cls, "", {}, top=True)
+    # every parameter of the user's classes must have a value, used or not (MSL ones when used)
+    for inst, m in flat.root.all_parameters():
+        if not inst.from_msl or (m.comp.name not in INIT_PARAMETERS and m.entry is not None):
+            inst.param_value(m)
+    return flat
