@@ -485,9 +485,16 @@ class Instance:
                 raise ModelicaError(f"{where(sub.filename, sub.pos.line, sub.pos.col)}modification {key!r} of "
                                     f"the variable {path!r}: a Real has no attribute {key!r}")
         start = entry.sub.get("start")
-        if start is not None and start.value is not None and self.resolver.filename_of(self.cls) != MSL_FILENAME:
-            self.flat.notes.append(f"{where(start.filename, start.pos.line, start.pos.col)}the start value of "
-                                   f"{path} is not used (the model is taken from rest)")
+        if start is None or start.value is None:
+            return
+        try:
+            value = evaluate(start.value, InstanceScope(start.env, start.lexical, start.filename, params_only=True))
+            at_rest = not isinstance(value, (str, bool)) and not np.any(np.asarray(value, dtype=float))
+        except ModelicaError:
+            at_rest = False
+        if not at_rest:  # a zero start value agrees with starting from rest
+            self.flat.notes.append(f"{where(start.filename, start.pos.line, start.pos.col)}the start value "
+                                   f"'{render(start.value)}' of {path} is not used (the model is taken from rest)")
 
     def _dim(self, sub: S.Expr, scope: Scope, path: str) -> int:
         if isinstance(sub, S.Colon):

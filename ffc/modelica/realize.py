@@ -27,7 +27,7 @@ import scipy.linalg as sla
 
 from ffcore.model import clean_conjugates, transmission_zeros
 
-__all__ = ["tf_to_ss", "zpk_from_ss", "ZPK", "balance", "GAIN_CONSISTENCY"]
+__all__ = ["tf_to_ss", "zpk_from_ss", "step_response", "ZPK", "balance", "GAIN_CONSISTENCY"]
 
 #: largest relative spread of the gain fitted at different points before the zeros are called unreliable
 GAIN_CONSISTENCY = 1e-6
@@ -143,3 +143,25 @@ def zpk_from_ss(A, B, C, D) -> ZPK:
                          "numerically ill-conditioned or have zeros at infinity that were cut")
     gain = k.real * w0 ** (poles.size - zeros.size)
     return ZPK(poles * w0, zeros * w0, float(gain), w0, spread)
+
+
+def step_response(A, B, C, D, t_s) -> np.ndarray:
+    """Exact unit-step response of a state space in seconds at times `t_s` (matrix exponential per instant).
+
+    Time is scaled by a power of ten near the largest eigenvalue magnitude so that
+    the exponentials are taken of well-scaled matrices.
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.asarray(B, dtype=float).reshape(-1, 1)
+    C = np.asarray(C, dtype=float).reshape(1, -1)
+    D = float(np.asarray(D, dtype=float).reshape(()))
+    n = A.shape[0]
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    if n == 0:
+        return np.full(t.shape, D)
+    Ab, Bb, Cb = balance(A, B, C)
+    w = float(10.0 ** np.round(np.log10(max(float(np.max(np.abs(np.linalg.eigvals(Ab)))), 1e-300))))
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = Ab / w
+    M[:n, n] = Bb[:, 0] / w
+    return np.array([float(Cb[0] @ sla.expm(M * (ti * w))[:n, n]) + D for ti in t])

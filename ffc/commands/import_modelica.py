@@ -1,0 +1,42 @@
+"""``ffc import-modelica``: a linear SISO servo model from Modelica source to ffcore.model/1 JSON."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ffcore.modelfile import save_model
+
+from ..modelica import import_model
+from ..outdir import check_writable
+from ..progress import Progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "import-modelica", help="read a linear SISO servo model from a Modelica file into a model file",
+        description="Read a linear SISO model from Modelica source: what export-modelica writes, "
+                    "Modelica.Blocks.Continuous.TransferFunction (b, a) or StateSpace (A, B, C, D), block "
+                    "diagrams of first/second-order blocks, or plain der(x) = ... equations with parameters. "
+                    "Writes poles, zeros and gain (ffcore.model/1).")
+    p.add_argument("file", metavar="FILE.mo", help="the Modelica file")
+    p.add_argument("--class", dest="class_name", metavar="NAME", default=None,
+                   help="the class to import, e.g. Pkg.Stage (default: the file's only linear SISO model)")
+    p.add_argument("--out", metavar="MODEL.json", required=True, help="the model file to write")
+    p.add_argument("--name", default=None, help="model name in the JSON (default: from the file)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    progress = Progress(quiet=args.quiet)
+    out = Path(args.out)
+    check_writable(out.parent if str(out.parent) else ".")
+    result = import_model(args.file, class_name=args.class_name, name=args.name)
+    for note in result.notes:
+        progress(f"note: {note}")
+    save_model(result.model, out)
+    m = result.model
+    n_rhp = int((m.zeros.real > 0).sum())
+    progress(f"wrote {out}: {result.class_name} -> {m.poles.size} poles, {m.zeros.size} zeros "
+             f"({n_rhp} in the right half plane), DC gain {m.dc_gain:.6g}")
+    return 0
