@@ -17,6 +17,7 @@ from ffcore.ilc import safe_step
 from ffcore.plant import PhysicalPlant
 
 from .. import report, section2, section3
+from ..modelica import export_package
 from ..common import (
     DEFAULT_A_MAX,
     PAPER_A_MAX,
@@ -87,5 +88,6 @@ def run(args) -> int:
                           "elapsed_s": round(progress.elapsed, 2)}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
         write_text_atomic(stage.file("report.md"), report.render(results, s2, s2_alt, runs, figs))
-    progress(f"wrote {args.out}/report.md, results.json and {len(figs)} figures in {progress.elapsed:.1f} s")
+        write_text_atomic(stage.file("Stage.mo"), export_package(data, params, source_file=args.model))
+    progress(f"wrote {args.out}/report.md, results.json, Stage.mo and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0
