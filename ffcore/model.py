@@ -208,9 +208,9 @@ def _cascade_gain(pgroups, assigned) -> float:
     g = 1.0
     for pg, zg in zip(pgroups, assigned):
         den = np.real(np.poly(pg))
-        if zg:
-            num = np.real(np.poly(np.array(zg, dtype=complex)))
-            g *= den[-1] / num[-1] if abs(num[-1]) > 1e-12 else 1.0
+        # the same normalisation as _cascade_ss, sections without zeros included (num = 1)
+        num = np.real(np.poly(np.array(zg, dtype=complex))) if zg else np.array([1.0])
+        g *= den[-1] / num[-1] if abs(num[-1]) > 1e-12 else 1.0
     return g
 
 

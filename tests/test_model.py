@@ -35,3 +35,12 @@ def test_unstable_model_rejected():
         ContinuousModel.from_zpk([-1.0, 2.0], [], 1.0)
     with pytest.raises(ModelError, match="proper"):
         ContinuousModel.from_zpk([-1.0], [1.0, 2.0], 1.0)
+
+
+def test_realisation_gain_with_sections_without_zeros():
+    # relative degree 2: one section has no zero (found through the Modelica exchange). Closed form:
+    # G(s) = 3 (s - 5e4) / ((s + 100)(s^2 + 4000 s + 1.3e7)), G(0) = 3 * (-5e4) / (100 * 1.3e7)
+    m = ContinuousModel.from_zpk([-100.0, -2000 + 3000j, -2000 - 3000j], [5e4], 3.0)
+    ss_dc = float(-m.C @ np.linalg.solve(m.A, m.B) + m.D)
+    assert ss_dc == pytest.approx(3 * -5e4 / (100 * 1.3e7), rel=1e-12)
+    assert m.step([0.3])[0] == pytest.approx(ss_dc, rel=1e-9)  # settled: 30 time constants of the slow pole
