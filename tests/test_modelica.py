@@ -28,8 +28,9 @@ from ffc.modelica import (
 )
 from ffc.modelica.evaluate import linear_system
 from ffc.modelica.flatten import find_class, flatten
+from ffc.modelica.realize import step_response
 from ffc.modelica.simulate import ExplicitModel
-from ffcore import ContinuousModel, load_model, make_profile
+from ffcore import ContinuousModel, ModelData, load_model, make_profile
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams
 
 from conftest import TABLE_I_DC, table_i_roots
@@ -294,3 +295,23 @@ def test_reproduce_writes_the_stage_as_modelica(tmp_path, paper):
     r = import_model(out / "Stage.mo", class_name="Stage")
     assert nearest_rel_error(r.model.poles, paper.poles) < 1e-9
     assert (out / "report.md").exists()
+
+
+@pytest.mark.parametrize("poles, zeros", [
+    ([-100.0, complex(-2000, 3000), complex(-2000, -3000)], [5e4]),          # odd order: a first-order section
+    ([-1000.0, -3000.0], [-2000.0, 4000.0]),                                  # biproper: feedthrough
+    ([-10.0, -20.0, -30.0, -40.0, -5e5], [complex(10, 700), complex(10, -700)]),  # real pole pairs, spread scales
+])
+def test_other_model_shapes_round_trip(poles, zeros):
+    cont = ContinuousModel.from_zpk(poles, zeros, 3.0)
+    model = ModelData(name="shape", poles=cont.poles, zeros=cont.zeros, dc_gain=cont.dc_gain, gain=3.0)
+    text = export_package(model, LINEAR)
+    back = import_model(text=text, class_name="Stage").model
+    assert nearest_rel_error(back.poles, poles) < 1e-12
+    if zeros:
+        assert nearest_rel_error(back.zeros, zeros) < 1e-12
+    assert back.gain == pytest.approx(3.0, rel=1e-12)
+    ls = linear_of(text, "Stage")
+    t = np.linspace(0, 2e-3, 9)
+    ref = cont.step(t)
+    assert np.max(np.abs(step_response(ls.A, ls.B, ls.C, ls.D, t) - ref)) < 1e-9 * max(1.0, np.max(np.abs(ref)))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from ffcore import load_model
@@ -45,13 +44,9 @@ def run(args) -> int:
         args.linear = True
     params = plant_params_from_args(args)
     out = Path(args.out)
-    check_writable(out.parent if str(out.parent) else ".")
     data = load_model(args.model)
-    try:
-        text = export_package(data, params, package=args.package, mode_hz=args.mode_hz,
-                              source_file=Path(args.model).name if args.model else None)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    text = export_package(data, params, package=args.package, mode_hz=args.mode_hz,
+                          source_file=Path(args.model).name if args.model else None)
     check = check_export(text, data)
     worst = max(check.pole_rel_error, check.zero_rel_error, check.gain_rel_error)
     if not (worst <= CHECK_RTOL and check.step_max_error <= CHECK_RTOL * max(1.0, abs(data.dc_gain))):
@@ -59,7 +54,11 @@ def run(args) -> int:
             f"the exported source does not reproduce the model (poles {check.pole_rel_error:.3g}, zeros "
             f"{check.zero_rel_error:.3g}, gain {check.gain_rel_error:.3g} relative; step {check.step_max_error:.3g}); "
             f"nothing written to {str(out)!r}")
+    check_writable(out.parent)
     write_text_atomic(out, text)
+    unused = [n for n in ("quantization_m", "noise_std_m") if getattr(params, n)]
+    if unused:
+        progress(f"note: {', '.join(unused)} not written: encoder quantization and noise are not part of the block")
     progress(f"wrote {out}: Stage and StageWithFriction (Modelica Standard Library {MSL_VERSION})")
     progress(f"read back: poles {check.pole_rel_error:.2g}, zeros {check.zero_rel_error:.2g}, gain "
              f"{check.gain_rel_error:.2g} relative; step response {check.step_max_error:.2g} over "

@@ -30,10 +30,10 @@ def register(sub) -> None:
 def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     out = Path(args.out)
-    check_writable(out.parent if str(out.parent) else ".")
     result = import_model(args.file, class_name=args.class_name, name=args.name)
     for note in result.notes:
         progress(f"note: {note}")
+    check_writable(out.parent)
     save_model(result.model, out)
     m = result.model
     n_rhp = int((m.zeros.real > 0).sum())

@@ -215,11 +215,9 @@ def _solve(flat: FlatModel, rows, u_var: FlatVar, y_var: FlatVar) -> LinearSyste
         Mr = M * rs[:, None]
         cs = 2.0 ** -np.round(np.log2(np.maximum(np.max(np.abs(Mr), axis=0), 1e-300)))
         Ms = Mr * cs[None, :]
-        lu = sla.lu_factor(Ms, check_finite=True)
-        rcond = 1.0 / np.linalg.cond(Ms, 1) if np.all(np.isfinite(Ms)) else 0.0
-        if not rcond > RCOND_MIN:
+        if not np.all(np.isfinite(Ms)) or not 1.0 / np.linalg.cond(Ms) > RCOND_MIN:
             raise StructureError(_singular_message(flat, Ms, unknowns, names))
-        X = -cs[:, None] * sla.lu_solve(lu, F * rs[:, None])
+        X = -cs[:, None] * sla.solve(Ms, F * rs[:, None])
     else:
         X = np.zeros((0, ns + 1))
     A = X[:ns, :ns]

@@ -36,6 +36,7 @@ from ffcore.model import ContinuousModel, pair_roots
 from ffcore.modelfile import ModelData
 from ffcore.plant import PhysicalPlant, PlantParams
 
+from .errors import ModelicaError
 from .msl import MSL_VERSION
 
 __all__ = ["Section", "sections", "export_package", "package_name"]
@@ -245,8 +246,11 @@ def _stage_block(data: ModelData, source_html: str) -> str:
 
 def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source_html: str) -> str:
     model = ContinuousModel.from_data(data)
-    plant = PhysicalPlant(model, params, mode_hz=mode_hz)
-    mm = plant.mismatched
+    try:
+        mm = PhysicalPlant(model, params, mode_hz=mode_hz).mismatched
+    except ZeroDivisionError:
+        raise ModelicaError("StageWithFriction cannot be built for a model with zero DC gain (ffcore.plant scales "
+                         "the mismatched model to the DC gain)") from None
     n = mm.order
     p = params
     ind = " " * 6
@@ -329,7 +333,7 @@ def export_package(data: ModelData, params: PlantParams, *, package: str | None 
     """
     name = package or package_name(data.name)
     if not (name.isidentifier() and name.isascii()):
-        raise ValueError(f"package name {name!r} is not a Modelica identifier")
+        raise ModelicaError(f"package name {name!r} is not a Modelica identifier")
     src = _source_html(data, source_file)
     info = ("<html><p>Servo stage model exported by ffcore (Wen &amp; Potsaid, \"An Experimental Study of a High "
             "Performance Motion Control System\"): <code>Stage</code> is the identified linear model, "

@@ -54,10 +54,6 @@ class Scope:
         raise NotImplementedError  # pragma: no cover
 
 
-def _unary(f):
-    return lambda x: np.vectorize(f, otypes=[float])(np.asarray(x, dtype=float)) if np.ndim(x) else float(f(float(x)))
-
-
 def _size(a, dim=None):
     shape = np.shape(a.const if L.is_lin(a) else a)
     if dim is None:
@@ -127,7 +123,7 @@ def evaluate(expr: S.Expr, scope: Scope):
     """Value of `expr`: a float ndarray, a Lin, a bool or a str."""
     try:
         return _eval(expr, scope)
-    except (L.NonlinearTerm,) as exc:  # not caught below (no position): name the whole expression
+    except L.NonlinearTerm as exc:  # not caught below (no position): name the whole expression
         raise NonlinearModelError(f"{scope.at(expr.pos)}not linear: {exc} in '{render(expr)}'") from None
 
 
@@ -251,7 +247,7 @@ def _binary(e: S.Binary, scope: Scope):
 
 def _call(e: S.Call, scope: Scope):
     name = e.func[len("Modelica.Math."):] if e.func.startswith("Modelica.Math.") else e.func
-    name = {"Matrices.transpose": "transpose", "Vectors.norm": "norm"}.get(name, name)
+    name = {"Matrices.transpose": "transpose"}.get(name, name)
     if name == "der":
         if len(e.args) != 1:
             raise ModelicaError(f"{scope.at(e.pos)}der() takes one argument, got {len(e.args)}")

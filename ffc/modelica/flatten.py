@@ -273,6 +273,12 @@ class _Resolver:
             if any(full.startswith(p) for p in REAL_TYPE_PACKAGES):
                 return Leaf("Real")
             sub = next((c for c in cur.classes() if c.name == part), None)
+            if sub is None and self.filename_of(cur) == MSL_FILENAME:
+                raise ClassNotFoundError(
+                    f"{where(filename, pos.line, pos.col)}{name} is not among the Modelica Standard Library classes "
+                    "the importer supports (Blocks.Continuous: TransferFunction, StateSpace, FirstOrder, SecondOrder, "
+                    "Integrator, Derivative; Blocks.Math: Gain, Add, Add3, Feedback; Blocks.Interfaces; Constants; "
+                    "Units.SI types)")
             if sub is None:
                 raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r} is not defined: "
                                          f"{cur.full_name} has no class {part!r}")
