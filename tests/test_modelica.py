@@ -315,3 +315,11 @@ def test_other_model_shapes_round_trip(poles, zeros):
     t = np.linspace(0, 2e-3, 9)
     ref = cont.step(t)
     assert np.max(np.abs(step_response(ls.A, ls.B, ls.C, ls.D, t) - ref)) < 1e-9 * max(1.0, np.max(np.abs(ref)))
+
+
+def test_exported_package_parses_with_a_second_independent_grammar(exported):
+    # pymoca's own ANTLR grammar (Modelica 3.x): a check that does not share our parser's quirks
+    pymoca_parser = pytest.importorskip("pymoca.parser")
+    tree = pymoca_parser.parse(exported)
+    pkg = tree.classes["WenPotsaid2004Stage"]
+    assert {"Stage", "StageWithFriction", "SecondOrderSection"} <= set(pkg.classes)
