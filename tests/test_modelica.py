@@ -7,6 +7,7 @@ equations, never through the exporter's own numbers.
 """
 
 import json
+import re
 from pathlib import Path
 from fractions import Fraction
 
@@ -323,3 +324,11 @@ def test_exported_package_parses_with_a_second_independent_grammar(exported):
     tree = pymoca_parser.parse(exported)
     pkg = tree.classes["WenPotsaid2004Stage"]
     assert {"Stage", "StageWithFriction", "SecondOrderSection"} <= set(pkg.classes)
+
+
+def test_exported_si_types_exist_in_msl4(exported):
+    # the importer accepts any Modelica.Units.SI name as Real, so check the export's names against MSL 4.0.0
+    msl4 = {"AngularFrequency", "Force", "Frequency", "Mass", "Position", "Time", "TranslationalDampingConstant",
+            "TranslationalSpringConstant", "Velocity", "Length", "Acceleration"}
+    used = set(re.findall(r"Modelica\.Units\.SI\.(\w+)", exported))
+    assert used and used <= msl4
