@@ -51,3 +51,12 @@ def test_gain_and_response_of_other_models(poles, zeros):
     ss = [m.C @ np.linalg.solve(x * np.eye(m.order) - m.A, m.B) + m.D for x in s / m.time_scale]
     np.testing.assert_allclose(ss, direct, rtol=1e-10)
     np.testing.assert_allclose(m.freqresp(f), direct, rtol=1e-12)
+
+
+def test_realisation_gain_with_sections_without_zeros():
+    # relative degree 2: one section has no zero (found through the Modelica exchange). Closed form:
+    # G(s) = 3 (s - 5e4) / ((s + 100)(s^2 + 4000 s + 1.3e7)), G(0) = 3 * (-5e4) / (100 * 1.3e7)
+    m = ContinuousModel.from_zpk([-100.0, -2000 + 3000j, -2000 - 3000j], [5e4], 3.0)
+    ss_dc = float(-m.C @ np.linalg.solve(m.A, m.B) + m.D)
+    assert ss_dc == pytest.approx(3 * -5e4 / (100 * 1.3e7), rel=1e-12)
+    assert m.step([0.3])[0] == pytest.approx(ss_dc, rel=1e-9)  # settled: 30 time constants of the slow pole

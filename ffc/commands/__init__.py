@@ -1,5 +1,5 @@
 """Subcommands of ``ffc``; each module has ``register(subparsers)``."""
 
-from . import cosim, design, export_fmu, learn, optimal, reproduce
+from . import cosim, design, export_fmu, export_modelica, import_modelica, learn, optimal, reproduce
 
-COMMANDS = (reproduce, design, optimal, learn, cosim, export_fmu)
+COMMANDS = (reproduce, design, optimal, learn, cosim, export_fmu, export_modelica, import_modelica)
