@@ -6,6 +6,9 @@
 * ``<InitialUnknowns>``: pythonfmu 0.7 writes none, and ``fmpy validate``
   then complains; every output is declared ``initial="exact"`` instead, which
   makes the description valid without them.
+* Units: :meth:`declare` takes the SI unit of a Real variable; the model
+  description gets ``unit`` attributes and the matching ``<UnitDefinitions>``
+  (pythonfmu 0.7 has no unit support).
 * Errors: :meth:`fail` logs one clear line with fmi2Error and raises a short
   exception, so the host sees an FMI error status and a reason.
 """
@@ -13,10 +16,13 @@
 from __future__ import annotations
 
 import uuid
+from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean
+
+from ffcore.units import BASE_UNITS
 
 _NAMESPACE = uuid.UUID("5b0e8a0a-6e0b-4a44-9d59-7d7f5f0f0c11")
 
@@ -33,7 +39,11 @@ class DeterministicSlave(Fmi2Slave):
         raise SlaveError(message)
 
     def declare(self, name: str, kind: str, causality: str, description: str, *, variability: str | None = None,
-                initial: str | None = None):
+                initial: str | None = None, unit: str | None = None):
+        if unit is not None:
+            if unit not in BASE_UNITS:
+                raise ValueError(f"unit {unit!r} of {name!r} is not in ffcore.units.BASE_UNITS")
+            self.__dict__.setdefault("_units", {})[name] = unit
         cls = {"Real": Real, "Integer": Integer, "String": String, "Boolean": Boolean}[kind]
         caus = getattr(Fmi2Causality, causality)
         if variability is None:
@@ -51,4 +61,18 @@ class DeterministicSlave(Fmi2Slave):
         self.guid = uuid.uuid5(_NAMESPACE, signature)
         root = super().to_xml(model_options)
         root.attrib.pop("generationDateAndTime", None)
+        units = self.__dict__.get("_units", {})
+        if units:
+            defs = Element("UnitDefinitions")
+            for u in sorted(set(units.values())):
+                unit = SubElement(defs, "Unit", name=u)
+                if BASE_UNITS[u]:
+                    SubElement(unit, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[u].items()})
+            children = list(root)
+            at = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
+            root.insert(at, defs)
+            for sv in root.iter("ScalarVariable"):
+                u = units.get(sv.get("name"))
+                if u is not None:
+                    sv.find("Real").set("unit", u)
         return root

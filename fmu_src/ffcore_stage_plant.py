@@ -18,29 +18,7 @@ from ffcore_fmu_base import DeterministicSlave
 
 from ffcore import ContinuousModel, load_model
 from ffcore.errors import FFCoreError
-from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
-
-_UNITS = {"_n": "N", "_m_s": "m/s", "_n_s_m": "N.s/m", "_n_m": "N/m", "_hz": "Hz", "_s": "s", "_m": "m"}
-
-PARAM_DOC = {
-    "coulomb_n": "Coulomb friction force [N]",
-    "stribeck_n": "Static friction excess at zero velocity (stiction) [N]",
-    "stribeck_velocity_m_s": "Stribeck velocity [m/s]",
-    "viscous_n_s_m": "Viscous friction coefficient [N.s/m]",
-    "stick_velocity_m_s": "Velocity band of the regularised friction sign [m/s]",
-    "servo_stiffness_n_m": "Servo loop stiffness seen by a force on the stage [N/m]",
-    "servo_bandwidth_hz": "Natural frequency of the force-to-position path [Hz]",
-    "servo_damping": "Damping ratio of the force-to-position path [1]",
-    "mode_frequency_shift": "Relative shift of the 6.9 kHz mode's frequency [1]",
-    "mode_damping_scale": "Factor on the 6.9 kHz mode's damping ratio [1]",
-    "dc_gain_error": "Relative DC gain error [1]",
-    "input_delay_s": "Input delay [s]",
-    "quantization_m": "Encoder resolution, 0 = off [m]",
-    "noise_std_m": "Measurement noise standard deviation, 0 = off [m]",
-    "noise_seed": "Seed of the measurement noise [1]",
-    "substep_s": "Friction sub-step [s]",
-}
-
+from ffcore.plant import HARDWARE_LIKE, PARAM_INFO, PhysicalPlant, PlantParams
 
 class StagePlant(DeterministicSlave):
     description = "ffcore built-in servo stage: identified model (Wen & Potsaid, Table I) plus friction and mismatch"
@@ -56,15 +34,15 @@ class StagePlant(DeterministicSlave):
         self.trial = 0
         for name in PlantParams.names():
             setattr(self, name, getattr(HARDWARE_LIKE, name))
-        self.declare("command_m", "Real", "input", "Position command [m]")
-        self.declare("position_m", "Real", "output", "Measured stage position [m]")
-        self.declare("velocity_m_s", "Real", "output", "Stage velocity [m/s]")
+        self.declare("command_m", "Real", "input", "Position command [m]", unit="m")
+        self.declare("position_m", "Real", "output", "Measured stage position [m]", unit="m")
+        self.declare("velocity_m_s", "Real", "output", "Stage velocity [m/s]", unit="m/s")
         self.declare("model_file", "String", "parameter",
                      "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources")
         self.declare("trial", "Integer", "parameter", "Trial number (selects the measurement noise draw) [1]")
         for name in PlantParams.names():
-            kind = "Integer" if name == "noise_seed" else "Real"
-            self.declare(name, kind, "parameter", PARAM_DOC[name])
+            unit, doc = PARAM_INFO[name]
+            self.declare(name, "Integer" if unit is None else "Real", "parameter", doc, unit=unit)
         self._state = None
         self._plant = None
         self._rng = None

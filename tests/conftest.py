@@ -54,4 +54,19 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
+    if native_available():  # build_fmus.py --native
+        from ffc.native import build_native_plant
+
+        build_native_plant(out)
     return out
+
+
+def native_available() -> bool:
+    from ffc.native import find_c_compiler
+    from ffc.native.errors import NativeBuildError
+
+    try:
+        find_c_compiler()
+        return True
+    except NativeBuildError:
+        return False

@@ -14,7 +14,10 @@ from fmpy.validation import validate_fmu
 from ffc.cosim import FMUError, Slave, inspect_fmu
 from ffc.fmus import FMU_SOURCES, build_fmu
 
-SHIPPED = [s.name for s in FMU_SOURCES]
+from conftest import native_available
+
+SHIPPED = [s.name for s in FMU_SOURCES] + [
+    pytest.param("StagePlantNative", marks=pytest.mark.skipif(not native_available(), reason="no C compiler"))]
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -62,9 +65,13 @@ print(len(res), len(ref), worst, float(opt['RelTol']))
 
 
 def test_model_description_is_reproducible_and_module_names_are_unique(fmu_dir, tmp_path):
-    for spec in FMU_SOURCES:
-        again = build_fmu(spec, tmp_path)
-        with zipfile.ZipFile(fmu_dir / f"{spec.name}.fmu") as a, zipfile.ZipFile(again) as b:
+    rebuilt = [build_fmu(spec, tmp_path) for spec in FMU_SOURCES]
+    if native_available():
+        from ffc.native import build_native_plant
+
+        rebuilt.append(build_native_plant(tmp_path))
+    for again in rebuilt:
+        with zipfile.ZipFile(fmu_dir / again.name) as a, zipfile.ZipFile(again) as b:
             assert a.read("modelDescription.xml") == b.read("modelDescription.xml")
     modules = set()
     for spec in FMU_SOURCES:
@@ -155,6 +162,8 @@ def test_get_and_set_fmu_state_restore_everything(fmu_dir):
     ("StagePlant", {"substep_s": 1e-3}, "substep_s"),
     ("ILCController", {"design": "magic"}, "initial design 'magic' is unknown"),
     ("ILCController", {"sample_period_s": -1.0}, "sample_period_s"),
+    pytest.param("StagePlantNative", {"coulomb_n": -1.0}, "coulomb_n",
+                 marks=pytest.mark.skipif(not native_available(), reason="no C compiler")),
 ])
 def test_bad_parameters_are_refused_at_initialization(fmu_dir, fmu, params, reason):
     info = inspect_fmu(fmu_dir / f"{fmu}.fmu", role="plant")
@@ -164,8 +173,11 @@ def test_bad_parameters_are_refused_at_initialization(fmu_dir, fmu, params, reas
     msg = str(exc.value)
     assert "ExitInitializationMode failed" in msg and reason in msg
     assert "Traceback" not in msg
-    # the reason was logged with fmi2Error (pythonfmu then ends the call with fmi2Fatal)
+    # the reason was logged with fmi2Error (pythonfmu then ends the call with fmi2Fatal; the native
+    # FMU returns fmi2Error itself)
     assert any(status == 3 and reason in text for status, _c, text in s.messages)
+    if fmu == "StagePlantNative":
+        assert "status 3 (error)" in msg
 
 
 def test_controller_learning_state_file(fmu_dir, tmp_path):

@@ -41,6 +41,8 @@ from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams  # noqa: E402
 
 from conftest import A_300G  # noqa: E402
+from ffc.cosim import CosimSetup, inspect_fmu, run_trials  # noqa: E402
+from ffc.cosim import drive as ffc_drive  # noqa: E402
 
 HEADER_DIR = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
 DT = 1e-5
@@ -505,14 +507,40 @@ def test_binary_exports_exactly_the_fmi2_functions(native):
     assert names == declared
 
 
-# --------------------------------------------------------------------------- for the lead
-@pytest.mark.skip(reason="TODO(lead): needs the pythonfmu StagePlant FMU (build_fmus.py); compare both FMUs "
-                         "on the same command sequence to 1e-9 m, friction on and off")
-def test_native_matches_the_pythonfmu_plant_fmu():
-    pass
+# --------------------------------------------------------------------------- against the pythonfmu plant
+def _drive(path, u, params):
+    info = inspect_fmu(path, role="plant", inputs=["command_m"], outputs=["position_m"])
+    return ffc_drive(info, u, DT, plant_input="command_m", plant_output="position_m", plant_params=params)
 
 
-@pytest.mark.skip(reason="TODO(lead): needs the controller FMU and ffc cosim; the ILC run on StagePlantNative "
-                         "must equal the run on StagePlant (same iterations, errors to 1e-9 m)")
-def test_controller_learns_on_the_native_plant_through_cosim():
-    pass
+@pytest.mark.parametrize("params", [{}, {"coulomb_n": 0.0, "stribeck_n": 0.0}], ids=["friction", "no-friction"])
+def test_native_matches_the_pythonfmu_plant_fmu(native_fmu, fmu_dir, aci_command, params):
+    y_native = _drive(native_fmu, aci_command, params)
+    y_python = _drive(fmu_dir / "StagePlant.fmu", aci_command, params)
+    assert np.max(np.abs(y_native - y_python)) <= TOL_M
+
+
+def test_variables_match_the_pythonfmu_plant_fmu(native_fmu, fmu_dir):
+    """Names, causality, variability, units and descriptions: one contract for both plant FMUs."""
+    def table(path):
+        md = read_model_description(str(path))
+        units = {v.name: v.unit for v in md.modelVariables}
+        return {v.name: (v.type, v.causality, v.variability, units[v.name] if v.type == "Real" else None, v.description)
+                for v in md.modelVariables if v.name != "model_file"}
+    assert table(native_fmu) == table(fmu_dir / "StagePlant.fmu")
+
+
+def test_controller_learns_on_the_native_plant_through_cosim(native_fmu, fmu_dir, tmp_path):
+    def learn(plant, folder):
+        setup = CosimSetup.load(plant, fmu_dir / "ILCController.fmu",
+                                controller_params={"learning_state_file": str(folder / "ls.json")})
+        return run_trials(setup, 4, progress=lambda _m: None)
+    (tmp_path / "n").mkdir()
+    (tmp_path / "p").mkdir()
+    native_trials = learn(native_fmu, tmp_path / "n")
+    python_trials = learn(fmu_dir / "StagePlant.fmu", tmp_path / "p")
+    for a, b in zip(native_trials, python_trials):
+        assert a.trial == b.trial
+        assert np.max(np.abs(a.position - b.position)) <= TOL_M
+        assert abs(a.max_abs_error_m - b.max_abs_error_m) <= TOL_M
+    assert native_trials[-1].settle_s <= 0.87e-3 + 1e-12

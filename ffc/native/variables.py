@@ -15,44 +15,37 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ffcore.plant import PlantParams
+from ffcore.plant import PARAM_INFO, PlantParams
+from ffcore.units import BASE_UNITS
 
 __all__ = ["Variable", "UNITS", "BAKED", "plant_variables"]
 
 #: base-unit exponents of every unit used (FMI 2.0 UnitDefinitions)
-UNITS = {
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "s": {"s": 1},
-    "Hz": {"s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N/m": {"kg": 1, "s": -2},
-    "N.s/m": {"kg": 1, "s": -1},
-    "1": {},
-}
+UNITS = BASE_UNITS
 
 #: parameters that change the linear part: fixed when the C source is generated
 BAKED = ("mode_frequency_shift", "mode_damping_scale", "dc_gain_error")
 
-# name: unit, description, lower bound, bound is strict (>) rather than >=
-_PARAMETERS = {
-    "coulomb_n": ("N", "Coulomb friction force [N]", 0.0, False),
-    "stribeck_n": ("N", "Static friction excess at zero velocity (stiction) [N]", 0.0, False),
-    "stribeck_velocity_m_s": ("m/s", "Stribeck velocity [m/s]", 0.0, True),
-    "viscous_n_s_m": ("N.s/m", "Viscous friction coefficient [N.s/m]", 0.0, False),
-    "stick_velocity_m_s": ("m/s", "Velocity band of the regularised friction sign [m/s]", 0.0, True),
-    "servo_stiffness_n_m": ("N/m", "Servo loop stiffness seen by a force on the stage [N/m]", 0.0, True),
-    "servo_bandwidth_hz": ("Hz", "Natural frequency of the force-to-position path [Hz]", 0.0, True),
-    "servo_damping": ("1", "Damping ratio of the force-to-position path [1]", 0.0, True),
-    "mode_frequency_shift": ("1", "Relative shift of the 6.9 kHz mode's frequency [1]", -1.0, True),
-    "mode_damping_scale": ("1", "Factor on the 6.9 kHz mode's damping ratio [1]", 0.0, True),
-    "dc_gain_error": ("1", "Relative DC gain error [1]", -1.0, True),
-    "input_delay_s": ("s", "Input delay [s]", 0.0, False),
-    "quantization_m": ("m", "Encoder resolution, 0 = off [m]", 0.0, False),
-    "noise_std_m": ("m", "Measurement noise standard deviation, 0 = off [m]", 0.0, False),
-    "noise_seed": (None, "Seed of the measurement noise [1]", 0, False),
-    "substep_s": ("s", "Friction sub-step [s]", 0.0, True),
+# name: lower bound, bound is strict (>) rather than >= (units and descriptions: ffcore.plant.PARAM_INFO)
+_BOUNDS = {
+    "coulomb_n": (0.0, False),
+    "stribeck_n": (0.0, False),
+    "stribeck_velocity_m_s": (0.0, True),
+    "viscous_n_s_m": (0.0, False),
+    "stick_velocity_m_s": (0.0, True),
+    "servo_stiffness_n_m": (0.0, True),
+    "servo_bandwidth_hz": (0.0, True),
+    "servo_damping": (0.0, True),
+    "mode_frequency_shift": (-1.0, True),
+    "mode_damping_scale": (0.0, True),
+    "dc_gain_error": (-1.0, True),
+    "input_delay_s": (0.0, False),
+    "quantization_m": (0.0, False),
+    "noise_std_m": (0.0, False),
+    "noise_seed": (0, False),
+    "substep_s": (0.0, True),
 }
+_PARAMETERS = {name: (PARAM_INFO[name][0], PARAM_INFO[name][1], *_BOUNDS[name]) for name in _BOUNDS}
 _TRIAL = ("trial", "Trial number (selects the measurement noise draw) [1]")
 
 
