@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from .section2 import METHOD_TITLES
 from .section3 import first_within
+from .section_optimal import report_lines as optimal_lines
 
 __all__ = ["render", "ms"]
 
@@ -84,6 +85,7 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
         "unchanged.",
         "",
     ]
+    lines += optimal_lines(results)
     lines += _section3(results, runs)
     lines += [
         "## Figures",

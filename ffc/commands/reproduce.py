@@ -16,7 +16,7 @@ from ffcore.atomic import write_text_atomic
 from ffcore.ilc import safe_step
 from ffcore.plant import PhysicalPlant
 
-from .. import report, section2, section3
+from .. import report, section2, section3, section_optimal
 from ..modelica import export_package
 from ..common import (
     DEFAULT_A_MAX,
@@ -59,6 +59,7 @@ def run(args) -> int:
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=("noncausal", "zpetc", "aci", "hinf"))
 
+    opt = section_optimal.run(spec, cont, progress=progress)
     plant = PhysicalPlant(cont, params)
     runs = section3.run(spec, data, plant, iterations=args.iterations, progress=progress)
 
@@ -71,18 +72,19 @@ def run(args) -> int:
             "kinematic": s2_alt.kinematic_json(),
             "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
         },
+        "optimal": opt.entry(),
         "plant": params.to_json(),
         "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": args.model, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
-        "details": {"hinf": s2.designs["hinf"].info,
+        "details": {"optimal": opt.details(), "hinf": s2.designs["hinf"].info,
                     "hinf_fw_settle_s": s2.extra["hinf_fw"].settling.time_s,
                     "hinf_fw_preview_s": s2.designs["hinf_fw"].preview_s},
     }
 
     with StagedOutput(args.out) as stage:
         progress("drawing figures")
-        figs = section2.figures(s2, stage) + section3.figures(runs, spec, stage)
+        figs = section2.figures(s2, stage) + section_optimal.figures(opt, s2, stage) + section3.figures(runs, spec, stage)
         results["details"]["hinf_shift_s"] = s2.extra.get("hinf_shift_s")
         results["run"] = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                           "elapsed_s": round(progress.elapsed, 2)}

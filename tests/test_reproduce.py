@@ -1,0 +1,54 @@
+"""ffc reproduce: its files and the results.json keys other tools read (issues 2, 3, 7)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ffcore.plant import PlantParams
+
+FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    r = subprocess.run([sys.executable, "-m", "ffc", "reproduce", "--out", str(out), "--iterations", "2"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "[" in r.stderr and " s]" in r.stderr  # progress lines with the elapsed time
+    return out
+
+
+def test_files(report):
+    assert (report / "report.md").exists() and (report / "Stage.mo").exists()
+    figs = {p.name for p in (report / "figures").glob("*.png")}
+    for name in ("fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
+                 "fig07_aci_output.png", "fig08_hinf_bode.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
+                 "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
+                 "ilc_convergence.png", "optimal_command_output.png"):
+        assert name in figs
+    assert not list(report.glob(".staging-*"))
+
+
+def test_results_json_contract(report):
+    r = json.loads((report / "results.json").read_text())
+    assert set(r["spec"]) == {"length_m", "epsilon_m", "v_max_m_s", "a_max_m_s2", "sample_rate_hz"}
+    assert r["spec"]["a_max_m_s2"] == pytest.approx(300 * 9.80665)
+    assert r["kinematic"]["settle_s"] == pytest.approx(0.8245e-3, abs=1e-7)
+    assert set(r["feedforward"]) == {"noncausal", "zpetc", "aci", "hinf"}
+    for entry in r["feedforward"].values():
+        assert set(entry) == FF_KEYS and isinstance(entry["note"], str) and entry["note"]
+    assert 0.85e-3 <= r["feedforward"]["aci"]["settle_s"] <= 0.88e-3
+    assert set(r["optimal"]) == {"settle_s", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
+                                 "peak_accel_m_s2", "max_abs_command_m"}
+    assert r["optimal"]["settle_s"] <= r["feedforward"]["aci"]["settle_s"]
+    assert set(r["plant"]) == set(PlantParams.names())
+    for run in ("from_inverse", "zero_init_halfsine"):
+        block = r["ilc"][run]
+        assert {"initial", "alpha", "iterations"} <= set(block)
+        assert [it["iteration"] for it in block["iterations"]] == [0, 1, 2]
+        for it in block["iterations"]:
+            assert set(it) == {"iteration", "settle_s", "max_abs_error_m", "rms_error_m"}
+    assert r["ilc"]["from_inverse"]["initial"] == "aci" and r["ilc"]["zero_init_halfsine"]["initial"] == "zero"
