@@ -36,6 +36,7 @@ Units: positions, states and commands in units of epsilon, so the band is
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -285,6 +286,7 @@ class Solver:
     margin: float
     n: int = 0
     seen: dict = field(default_factory=dict)
+    progress: object = None  # callable(str) told about every solve, or None
 
     def verdict(self, lp: Layout, K: int, *, relaxed: bool, kinematic: bool = False) -> Certificate:
         """Feasibility of settling at K (limits relaxed or tightened by the margin), memoised."""
@@ -338,11 +340,15 @@ class Solver:
         b_eq = np.zeros(A_eq.shape[0])
         messages = []
         for method, presolve in SOLVERS:
+            t0 = time.perf_counter()
             res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method,
                           options={"presolve": presolve, "time_limit": self.time_limit_s,
                                    "primal_feasibility_tolerance": TOLERANCE,
                                    "dual_feasibility_tolerance": TOLERANCE})
             self.n += 1
+            if self.progress is not None:
+                verdict = {OPTIMAL: "feasible", INFEASIBLE: "infeasible"}.get(res.status, f"status {res.status}")
+                self.progress(f"LP {self.n}: {what}: {verdict} ({method}, {time.perf_counter() - t0:.1f} s)")
             if res.status in (OPTIMAL, INFEASIBLE):
                 return res, method
             messages.append(f"{method} (presolve {'on' if presolve else 'off'}): status {res.status}, "

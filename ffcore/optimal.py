@@ -212,7 +212,8 @@ def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> Discret
 
 def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
                      horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
-                     margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0) -> OptimalResult:
+                     margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
+                     progress=None) -> OptimalResult:
     """Command with the smallest settling time on `model`, by a sparse LP search.
 
     Implements the paper's problem (eq. (1)) exactly on the sample grid; the
@@ -245,6 +246,8 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         the certificates (default 1e-6).
     time_limit_s : float
         HiGHS time limit per LP [s].
+    progress : callable(str), optional
+        Told about every LP solved (long horizons take seconds per LP).
 
     Returns
     -------
@@ -296,7 +299,7 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
     spec = Spec(target=float(length_m) / epsilon, w=v_max * dt / epsilon, s=a_max * dt * dt / epsilon,
                  u=math.inf if u_max is None else u_max / epsilon,
                  du=math.inf if du_max is None else du_max * dt / epsilon)
-    solver = Solver(spec, float(time_limit_s), float(margin))
+    solver = Solver(spec, float(time_limit_s), float(margin), progress=progress)
     plant = Plant.of(model)
     failure = None
     for N in horizons:

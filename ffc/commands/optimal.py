@@ -8,6 +8,7 @@ from ffcore.optimal import double_integrator, minimum_settling
 
 from ..common import add_model_options, add_spec_options, load_discrete, positive_float, spec_from_args
 from ..csvio import write_columns
+from ..progress import Progress
 
 
 def register(sub) -> None:
@@ -23,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--du-max", type=positive_float, default=None, metavar="M_PER_S",
                    help="bound on the command's rate [m/s]")
     p.add_argument("--json", action="store_true", help="print the results.json 'optimal' entry")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--out", metavar="FILE.csv", default=None, help="write the command as CSV time_s,command_m")
     p.set_defaults(func=run)
 
@@ -44,8 +46,9 @@ def bounds(spec) -> dict:
 def run(args) -> int:
     spec = spec_from_args(args)
     _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+    progress = Progress(quiet=args.quiet)
     r = minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2,
-                         horizon_s=args.horizon, u_max=args.u_max, du_max=args.du_max)
+                         horizon_s=args.horizon, u_max=args.u_max, du_max=args.du_max, progress=progress)
     if not r.feasible:
         if args.json:
             print(json.dumps({"spec": spec.to_json(), "optimal": optimal_entry(r), "message": r.message}, indent=2))
