@@ -10,7 +10,7 @@ position, as a co-simulation master does. Measured:
   (``--pythonfmu build/StagePlant.fmu``; same variable names by contract).
 
 Friction on (HARDWARE_LIKE: 8 friction sub-steps per 10 us step) and off.
-Writes docs/benchmarks_native.md. Run:  python benchmarks/bench_native.py [--pythonfmu FMU]
+Writes its section of docs/benchmarks.md. Run:  python benchmarks/bench_native.py [--pythonfmu FMU]
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
 from ffcore import ContinuousModel, load_model  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant  # noqa: E402
 
-DOC = HERE.parent / "docs" / "benchmarks_native.md"
 DT = 1e-5
 FRICTION_OFF = {"coulomb_n": 0.0, "stribeck_n": 0.0}
 
@@ -168,8 +167,7 @@ def main() -> None:
                   "argument conversion); the C host row is the plant itself."]
     text = "\n".join(lines)
     print(text)
-    update_section("native", text, doc=DOC)
-    print(f"\nwrote {DOC}")
+    print(f"\nwrote {update_section('native', text)}")
 
 
 if __name__ == "__main__":

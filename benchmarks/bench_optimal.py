@@ -1,6 +1,6 @@
 """Benchmark of the minimum-settling-time LP search (ffcore.optimal).
 
-Prints, and writes as a markdown section to docs/benchmarks_optimal.md:
+Prints, and writes as its section of docs/benchmarks.md:
 
 1. the whole search's wall time, LP count and peak memory against the
    horizon (1 ms to 20 ms at 100 kHz), each case in a fresh process pinned to
@@ -14,7 +14,7 @@ Prints, and writes as a markdown section to docs/benchmarks_optimal.md:
 
 Run from the repository root:
 
-    OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_optimal.py [--out docs/benchmarks_optimal.md]
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_optimal.py
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ sys.path.insert(0, str(ROOT))
 
 from ffcore import ContinuousModel, design, evaluate, load_model, make_profile, zoh  # noqa: E402
 from ffcore._settling_lp import Layout, Plant, Solver, Spec  # noqa: E402
-from ffcore.atomic import write_text_atomic  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _docs import update_section  # noqa: E402
 from ffcore.optimal import DEFAULT_MARGIN, double_integrator, minimum_settling  # noqa: E402
 
 L, EPS, V = 500e-6, 1e-6, 2.0
@@ -192,7 +193,6 @@ def report(rows: list[dict], results: list[dict], kin: dict[float, dict]) -> str
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default=str(ROOT / "docs" / "benchmarks_optimal.md"))
     ap.add_argument("--case", nargs=2, metavar=("FS", "HORIZON_MS"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.case:
@@ -220,8 +220,7 @@ def main(argv=None) -> int:
     text = report(rows, results, kin)
     print()
     print(text)
-    write_text_atomic(args.out, text)
-    print(f"written {args.out}")
+    print(f"written {update_section('optimal', text)}")
     return 0
 
 

@@ -12,7 +12,7 @@ Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_sysid.py
 
-It prints a Markdown report and writes it to docs/benchmarks_sysid.md
+It prints a Markdown report and writes it as its section of docs/benchmarks.md
 (``--out`` to write elsewhere, ``--quick`` for a smaller grid).
 """
 
@@ -26,8 +26,13 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import sys  # noqa: E402
+
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _docs import update_section  # noqa: E402
 
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.era import hankel_svd, impulse_from_frf, realize, to_continuous  # noqa: E402
@@ -170,15 +175,13 @@ def _orders(orders):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "benchmarks_sysid.md")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     rows, svd_rows = run(args.quick, args.repeats)
     text = report(rows, svd_rows, args.repeats)
     print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text, encoding="utf-8")
+    print(f"wrote {update_section('sysid', text)}")
 
 
 if __name__ == "__main__":
