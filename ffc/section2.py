@@ -119,7 +119,7 @@ def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=p
 
 def figures(s2: Section2, stage) -> list[str]:
     """Draw the Section II figures into the staging folder; returns their relative paths."""
-    d, m, spec = s2.dmodel, s2.model, s2.spec
+    d, m = s2.dmodel, s2.model
     out = []
     um, ms = 1e6, 1e3
     f = np.logspace(1, np.log10(0.5 / d.dt), 1500)
@@ -138,7 +138,7 @@ def figures(s2: Section2, stage) -> list[str]:
         title="Fig. 4: 27 um step response of the model", ylabels=["position [um]"]), stage))
 
     if "aci" in s2.designs:
-        ff, ev = s2.designs["aci"], s2.evaluations["aci"]
+        ff = s2.designs["aci"]
         gf = d.as_filter().then(ff.filter).freqresp(f, d.dt)
         out.append(_rel(plots.bode(stage.file("figures/fig05_aci_bode.png"), f, [("G F (approximate causal inverse)", gf)],
                                    title="Fig. 5: overall transfer function, approximate causal inverse"), stage))

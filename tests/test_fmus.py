@@ -4,7 +4,6 @@ import json
 import subprocess
 import sys
 import zipfile
-from xml.etree import ElementTree
 
 import numpy as np
 import pytest

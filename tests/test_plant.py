@@ -3,7 +3,7 @@ import pytest
 
 from ffcore import ContinuousModel, ModelError, SimulationError, design, make_profile
 from ffcore.metrics import settling
-from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams
+from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant
 
 from conftest import A_300G
 
