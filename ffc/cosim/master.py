@@ -14,7 +14,10 @@ terminated and freed in ``finally`` (:class:`~ffc.cosim.fmu.Slave`).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +27,7 @@ from ffcore.metrics import settling
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
 
-__all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "CONTROLLER_IO"]
+__all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "deferred_interrupt", "CONTROLLER_IO"]
 
 CONTROLLER_IO = {"input": "position_m", "output": "command_m"}
 
@@ -68,11 +71,11 @@ class CosimSetup:
 
 
 def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
-    """One co-simulation run (one trial)."""
+    """One co-simulation run (one trial). Ctrl-C is deferred to a step boundary (:func:`deferred_interrupt`)."""
     cparams = dict(setup.controller_params or {})
     if setup.step is not None:
         cparams["sample_period_s"] = setup.step
-    with Slave(setup.controller, "controller", start_values=cparams) as ctl:
+    with deferred_interrupt() as interrupt, Slave(setup.controller, "controller", start_values=cparams) as ctl:
         h = float(cparams.get("sample_period_s", ctl.start_value("sample_period_s")))
         if not (h > 0 and math.isfinite(h)):
             raise FMUError(f"{setup.controller.name}: sample_period_s = {h!r} must be a positive number of seconds")
@@ -91,6 +94,8 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             y = np.empty(n)
             e = np.empty(n)
             for k in range(n):
+                if interrupt.requested:
+                    raise KeyboardInterrupt(f"trial {trial} interrupted at sample {k} of {n}")
                 tk = k * h
                 y[k] = plant.get_real([y_vr])[0]
                 ctl.set_real([cy], [y[k]])
@@ -126,6 +131,39 @@ def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None)
     return records
 
 
+class _Interrupt:
+    """Set by the deferred SIGINT handler; checked by the master between FMI calls."""
+
+    def __init__(self):
+        self.requested = False
+
+
+@contextlib.contextmanager
+def deferred_interrupt():
+    """Hold Ctrl-C (SIGINT) until the master checks for it, outside any FMU call.
+
+    A KeyboardInterrupt raised inside a Python FMU's ``do_step`` (pythonfmu
+    slaves run in the host interpreter) turns into ``fmi2Fatal``: the
+    instance is lost, the process may crash on exit, and the master cannot tell
+    an interrupt from a failure. Inside this context SIGINT only sets a flag;
+    the master raises KeyboardInterrupt itself between steps. Outside the main
+    thread (no signal handlers there) the context does nothing.
+    """
+    flag = _Interrupt()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(_signum, _frame):
+        flag.requested = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def drive(plant: FMUInfo, u: np.ndarray, step: float, *, plant_input: str, plant_output: str,
           plant_params: dict | None = None, progress=None, chunk: int = 100_000, on_chunk=None) -> np.ndarray:
     """Open-loop experiment: apply the sampled command `u` (held over each `step`) and record the output.
@@ -133,18 +171,29 @@ def drive(plant: FMUInfo, u: np.ndarray, step: float, *, plant_input: str, plant
     y[k] is the output at t_k = k * step, before u[k] acts (the same convention as
     :meth:`ffcore.plant.PhysicalPlant.simulate`). `on_chunk(k, y[:k])` is called every
     `chunk` samples so a long experiment can keep its partial data on disk.
+
+    Ctrl-C is deferred to the step boundary (:func:`deferred_interrupt`): the run
+    then calls ``on_chunk(k, y[:k])`` with every sample recorded so far and raises
+    KeyboardInterrupt; the FMU instance is terminated and freed normally.
     """
     u = np.asarray(u, dtype=float)
     if not (step > 0 and math.isfinite(step)):
         raise FMUError(f"step must be a positive number of seconds, got {step!r}")
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise FMUError(f"chunk must be a positive number of samples, got {chunk!r}")
     y = np.empty(u.size)
-    with Slave(plant, "plant", start_values=dict(plant_params or {}), stop_time=u.size * step) as fmu:
+    with deferred_interrupt() as interrupt, \
+            Slave(plant, "plant", start_values=dict(plant_params or {}), stop_time=u.size * step) as fmu:
         y_vr, u_vr = fmu.vr(plant_output), fmu.vr(plant_input)
         for k in range(u.size):
             y[k] = fmu.get_real([y_vr])[0]
             if not math.isfinite(y[k]):
                 raise FMUError(f"{plant.name}: output {plant_output!r} is {y[k]!r} at t = {k * step!r} s "
                                f"(the plant diverged under the experiment)")
+            if interrupt.requested:
+                if on_chunk is not None:
+                    on_chunk(k, y[:k])
+                raise KeyboardInterrupt(f"interrupted at sample {k} of {u.size} (t = {k * step!r} s)")
             fmu.set_real([u_vr], [float(u[k])])
             fmu.do_step(k * step, step)
             if (k + 1) % chunk == 0:
