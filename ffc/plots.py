@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["bode", "time_series", "semilogy_series", "Line"]
+__all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line"]
 
 _DPI = 130
 
@@ -53,6 +53,45 @@ def bode(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], *, title: str,
     ax2.set_xlabel("frequency [Hz]")
     ax1.set_title(title)
     for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+    ax1.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def bode_coherence(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], coherence, *, title: str,
+                   band_hz: tuple[float, float] | None = None, min_coherence: float = 0.9) -> Path:
+    """Gain [dB], phase [deg], difference from the measurement [%] and coherence against frequency [Hz].
+
+    The first response is the measurement (thin, solid), the others (models) dashed;
+    the third panel shows |G - H| / |H| of each model against the measurement H;
+    `band_hz` is shaded (the band the fit is judged in); the coherence panel marks
+    `min_coherence`.
+    """
+    fig, (ax1, ax2, ax4, ax3) = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True,
+                                             gridspec_kw={"height_ratios": [3, 3, 1.8, 1.3]})
+    f = np.asarray(f_hz)
+    meas = np.asarray(responses[0][1])
+    for i, (label, h) in enumerate(responses):
+        h = np.asarray(h)
+        style = dict(lw=0.9) if i == 0 else dict(lw=1.2, ls=("--", ":", "-.")[(i - 1) % 3])
+        ax1.semilogx(f, 20 * np.log10(np.maximum(np.abs(h), 1e-300)), label=label, **style)
+        ax2.semilogx(f, np.degrees(np.unwrap(np.angle(h))), label=label, **style)
+        if i > 0:
+            rel = np.abs(h - meas) / np.maximum(np.abs(meas), 1e-300)
+            ax4.loglog(f, np.maximum(100 * rel, 1e-6), color=f"C{i}", lw=0.9, ls=style["ls"])
+    ax4.set_ylabel("|model - H1| / |H1| [%]", fontsize=8)
+    ax3.semilogx(f, np.asarray(coherence), color="0.3", lw=0.8)
+    ax3.axhline(min_coherence, color="tab:red", ls="--", lw=0.8)
+    ax3.set_ylim(-0.05, 1.05)
+    if band_hz is not None:
+        for ax in (ax1, ax2, ax4, ax3):
+            ax.axvspan(max(band_hz[0], f[0]), band_hz[1], color="tab:green", alpha=0.07, lw=0)
+    ax1.set_ylabel("gain [dB]")
+    ax2.set_ylabel("phase [deg]")
+    ax3.set_ylabel("coherence")
+    ax3.set_xlabel("frequency [Hz]")
+    ax1.set_title(title)
+    for ax in (ax1, ax2, ax4, ax3):
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(loc="best", fontsize=8)
     return _save(fig, path)
