@@ -79,8 +79,10 @@ def design_note(method: str, ff: Feedforward, ev: Evaluation, spec: Spec, dmodel
                      f"command peaks at {ev.max_abs_command_m:.3g} m for a {spec.length_m * 1e6:.0f} um move: "
                      f"unusable, as the paper found")
     elif method == "aci":
-        parts.append("unity gain, phase lag (G F = z^-1 times an all-pass of the 7 unstable zeros); causal, "
-                     "no preview")
+        n_u = dmodel.unstable_zeros().size
+        allpass = (f" times an all-pass of the {n_u} unstable zero{'s' if n_u != 1 else ''}" if n_u
+                   else ": the sampled model is minimum phase")
+        parts.append(f"unity gain, phase lag (G F = z^-{dmodel.delay}{allpass}); causal, no preview")
     elif method == "hinf":
         i = ff.info
         parts.append(f"gamma_opt {i['gamma_opt']:.3f} (bound max|W(z_i)| = {i['bound']:.3f}), controller at "
