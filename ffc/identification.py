@@ -38,7 +38,7 @@ from . import plots
 from .csvio import read_columns, write_columns
 
 __all__ = ["Record", "read_record", "frf_from_record", "output_files", "is_periodic", "check_steady", "discrete",
-           "write_frf_csv", "bode_figure", "step_figure", "PERIODIC_RTOL", "MAX_GROWTH"]
+           "model_fit", "write_frf_csv", "bode_figure", "step_figure", "PERIODIC_RTOL", "MAX_GROWTH"]
 
 #: an input repeats with period P when max |u[k + P] - u[k]| <= PERIODIC_RTOL max |u|
 PERIODIC_RTOL = 1e-9
@@ -177,6 +177,20 @@ def frf_from_record(rec: Record, *, period_samples: int, settle_periods: int) ->
 
 
 # --------------------------------------------------------------------------- outputs
+
+
+def model_fit(frf: FrequencyResponse, model_d, *, min_coherence: float, band_hz) -> tuple[float, float]:
+    """max and RMS of |G_d - H1| / |H1| over the trusted bins, G_d the saved model's ZOH (NaN if none).
+
+    This is the model the file holds, re-sampled: with relative degree >= 2 the zeros ERA
+    dropped are gone from it, so it can differ from the realization ``identify`` reports on.
+    """
+    mask = frf.trusted(min_coherence, band_hz)
+    if not mask.any():
+        return float("nan"), float("nan")
+    H = frf.response[mask]
+    err = np.abs(model_d.freqresp(frf.f_hz[mask]) - H) / np.abs(H)
+    return float(np.max(err)), float(np.sqrt(np.mean(err ** 2)))
 
 
 def write_frf_csv(path: Path, frf: FrequencyResponse, model_d) -> Path:

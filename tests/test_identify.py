@@ -94,6 +94,7 @@ def test_linear_plant_fmu_recovers_table_i(fmu_dir, tmp_path, capsys):
     assert record["excitation"]["amplitude"] == 500e-6 and record["excitation"]["band_hz"] == [0.0, 50e3]
     assert record["report_band_hz"] == [100.0, 15000.0] and record["order"] == 10
     assert record["plant_params"]["coulomb_n"] == 0.0 and len(record["hankel_singular_values"]) >= 20
+    assert record["model_fit_error_max"] < 1e-6  # the saved model, re-sampled, against the measurement
 
     frf = read_columns(tmp_path / "stage_frf.csv", ["f_hz", "magnitude", "phase_deg", "coherence", "real", "imag"])
     assert frf["f_hz"].size == 4096 and np.all(frf["coherence"] > 0.999)
@@ -161,6 +162,8 @@ def test_vendor_servo_identify_design_learn(fmu_dir, tmp_path, capsys):
     (p,) = upper(model(acme).poles)  # the nominal loop: 300 Hz, zeta 0.7 (tests/vendor/acme_servo_slave.py)
     assert abs(p) / (2 * np.pi) == pytest.approx(300.0, rel=0.05)
     assert -p.real / abs(p) == pytest.approx(0.70, abs=0.03)
+    # dropping ERA's zero (relative degree 2) costs the saved model the sampling delay's phase, and it says so
+    assert data.identification["model_fit_error_max"] > 2 * data.identification["fit_error_max"]
     capsys.readouterr()
     assert main(["design", "--model", str(acme), "--length", "200e-6", "--a-max", "200", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["feedforward"]["aci"]["settle_s"] < 2.5e-3

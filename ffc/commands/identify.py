@@ -312,9 +312,16 @@ def run(args) -> int:
                  f"({'given' if args.order else 'suggested'}; the Hankel singular values suggest "
                  f"{result.suggested_order})")
         print(result.summary())
+        fit_max, fit_rms = idn.model_fit(acq.frf, idn.discrete(result.model, acq.sample_rate_hz),
+                                         min_coherence=args.min_coherence, band_hz=acq.band)
+        print(f"saved model (ZOH at {acq.sample_rate_hz / 1e3:g} kHz) vs measurement, trusted bins"
+              f"{f' in {acq.band[0]:g}-{acq.band[1]:g} Hz' if acq.band else ''}: max {100 * fit_max:.2f} %, "
+              f"rms {100 * fit_rms:.2f} %")
         model = replace(result.model, identification={
             **result.model.identification, "tool": "ffc identify", **acq.source,
-            "report_band_hz": list(acq.band) if acq.band else None, "step_m": args.step})
+            "report_band_hz": list(acq.band) if acq.band else None, "step_m": args.step,
+            "model_fit_error_max": fit_max if np.isfinite(fit_max) else None,
+            "model_fit_error_rms": fit_rms if np.isfinite(fit_rms) else None})
         write_outputs(args, acq, result, model, files, compare, progress)
     except FFCoreError as err:
         if acq.info is not None:
