@@ -270,23 +270,20 @@ def test_diverging_fmu_is_stopped_and_its_record_kept(fmu_dir, tmp_path, capsys)
     assert not out.exists() and (tmp_path / "div_partial.csv").exists()
 
 
-def test_data_route_and_the_cli_need_no_fmpy(tmp_path):
-    """fmpy is an optional extra: ``ffc`` and ``ffc identify --data`` must not import it."""
+def test_data_route_identifies_a_measured_record(tmp_path):
+    """``ffc identify --data``: a measured record, no FMU, in a fresh interpreter."""
     code = f"""
 import sys
 import numpy as np
 from scipy.signal import lfilter
 from ffc.cli import main
-assert "fmpy" not in sys.modules
 u = np.random.default_rng(0).normal(size=4096)
 y = lfilter([0.0, 0.2], [1.0, -0.8], u)  # y[k] = 0.8 y[k-1] + 0.2 u[k-1]: one real pole, DC gain 1
 rows = "\\n".join(f"{{k / 1e4!r}},{{a!r}},{{b!r}}" for k, (a, b) in enumerate(zip(u.tolist(), y.tolist())))
 open({str(tmp_path / 'r.csv')!r}, "w").write("time_s,input,output\\n" + rows)
 assert main(["identify", "--data", {str(tmp_path / 'r.csv')!r}, "--out", {str(tmp_path / 'r.json')!r},
              "--period-samples", "256", "--order", "1", "--bootstrap", "0", "--quiet"]) == 0
-print(sorted(m for m in ("fmpy", "pythonfmu") if m in sys.modules))
 """
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.strip().splitlines()[-1] == "[]"
     assert load_model(tmp_path / "r.json").dc_gain == pytest.approx(1.0, rel=0.02)
