@@ -1,5 +1,5 @@
 """Subcommands of ``ffc``; each module has ``register(subparsers)``."""
 
-from . import design, learn, reproduce
+from . import design, learn, reproduce, sweep
 
-COMMANDS = (reproduce, design, learn)
+COMMANDS = (reproduce, design, learn, sweep)

@@ -1,0 +1,243 @@
+"""What a finished sweep says: population statistics, figures and report.md.
+
+* :func:`statistics`: outcome counts, the fraction of the population whose
+  trial k settles within +-epsilon (k = 0 is the feedforward alone), the
+  distribution of final settling times.
+* :func:`figures`: the distribution of final settling times (histogram), the
+  final settling time over two swept parameters (a heat map of the median
+  over the other parameters on a grid, a scatter for Latin hypercube samples)
+  and the trial-by-trial convergence envelope of max |y - y*| (median,
+  10-90 % and min-max bands) with the fraction settled per trial.
+* :func:`render_report`: report.md, whose first paragraph is the summary.
+
+A case that stopped before trial k (diverged, failed) counts as not settled at k.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .rows import OUTCOMES  # noqa: E402
+
+__all__ = ["Statistics", "statistics", "figures", "render_report", "pick_heatmap_axes"]
+
+_DPI = 130
+UM, MS = 1e6, 1e3
+
+
+@dataclass(frozen=True)
+class Statistics:
+    n: int
+    counts: dict                 # outcome -> number of cases
+    settled_by_trial: list       # fraction of all cases whose trial k settles, k = 0..K
+    final_settle_s: np.ndarray   # final settling times of the settled cases [s]
+    max_error_m: np.ndarray      # (cases, trials) max |y - y*| [m], NaN after a case stopped
+    settle_s: np.ndarray         # (cases, trials) settling time [s], NaN: not settled / not played
+
+
+def statistics(rows: Sequence[dict], n_trials: int) -> Statistics:
+    n = len(rows)
+    counts = {o: sum(r["outcome"] == o for r in rows) for o in OUTCOMES}
+    err = np.full((n, n_trials), np.nan)
+    st = np.full((n, n_trials), np.nan)
+    for i, r in enumerate(rows):
+        for k, (s, e, _rms) in enumerate(r["history"][:n_trials]):
+            err[i, k] = np.nan if e is None else e
+            st[i, k] = np.nan if s is None else s
+    settled = [float(np.mean(np.isfinite(st[:, k]))) if n else 0.0 for k in range(n_trials)]
+    final = np.array([r["settle_s"] for r in rows if r["outcome"] == "settled"], dtype=float)
+    return Statistics(n, counts, settled, final, err, st)
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def pick_heatmap_axes(dims: Sequence, requested: Sequence[str] | None = None) -> tuple[str, str] | None:
+    """The two swept numeric parameters of the heat map: `requested`, else the first two."""
+    numeric = [d.name for d in dims if _numeric_dim(d)]
+    if requested:
+        return tuple(requested)
+    return (numeric[0], numeric[1]) if len(numeric) >= 2 else None
+
+
+def _numeric_dim(d) -> bool:
+    vals = getattr(d, "values", None)
+    if vals is None:
+        return True
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals) and len(vals) >= 2
+
+
+def figures(stage_file, rows: Sequence[dict], stats: Statistics, *, epsilon_m: float, dims: Sequence,
+            axes: tuple[str, str] | None, grid_sampling: bool) -> list[Path]:
+    """Write the figures through `stage_file(relative) -> path`; returns their paths."""
+    out = [_histogram(stage_file("figures/settling_distribution.png"), stats)]
+    if axes is not None:
+        out.append(_heatmap(stage_file("figures/settling_heatmap.png"), rows, axes, grid_sampling))
+    out.append(_envelope(stage_file("figures/convergence_envelope.png"), stats, epsilon_m))
+    return out
+
+
+def _histogram(path, stats: Statistics) -> Path:
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    t = stats.final_settle_s * MS
+    if t.size:
+        lo, hi = float(t.min()), float(t.max())
+        bins = np.linspace(lo - 0.005, hi + 0.005, min(40, max(5, t.size // 3)) + 1) if hi > lo else 5
+        ax.hist(t, bins=bins, color="tab:blue", alpha=0.8)
+        ax.axvline(float(np.median(t)), color="k", ls="--", lw=0.8, label=f"median {np.median(t):.3f} ms")
+        ax.legend(loc="best", fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no case settled", transform=ax.transAxes, ha="center")
+    c = stats.counts
+    ax.set_title(f"Final settling time: {c['settled']} of {stats.n} settled "
+                 f"({c['not settled']} not settled, {c['diverged']} diverged, {c['failed']} failed)", fontsize=9)
+    ax.set_xlabel("settling time of the last trial [ms]")
+    ax.set_ylabel("cases")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def _heatmap(path, rows, axes, grid_sampling: bool) -> Path:
+    xn, yn = axes
+    x = np.array([float(r["values"][xn]) for r in rows])
+    y = np.array([float(r["values"][yn]) for r in rows])
+    s = np.array([np.nan if r["outcome"] != "settled" else r["settle_s"] * MS for r in rows], dtype=float)
+    fig, ax = plt.subplots(figsize=(7.0, 5.0))
+    xs, ys = np.unique(x), np.unique(y)
+    if grid_sampling and xs.size * ys.size <= 4096:
+        med = np.full((ys.size, xs.size), np.nan)
+        frac = np.zeros((ys.size, xs.size))
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                cell = s[(x == xv) & (y == yv)]
+                frac[i, j] = np.mean(np.isfinite(cell)) if cell.size else np.nan
+                if np.any(np.isfinite(cell)):
+                    med[i, j] = np.nanmedian(cell)
+        mesh = ax.pcolormesh(np.arange(xs.size + 1) - 0.5, np.arange(ys.size + 1) - 0.5,
+                             np.ma.masked_invalid(med), cmap="viridis", shading="flat")
+        ax.set_facecolor("0.75")
+        for i in range(ys.size):
+            for j in range(xs.size):
+                if frac[i, j] < 1:
+                    ax.text(j, i, f"{100 * frac[i, j]:.0f}%\nsettled", ha="center", va="center", fontsize=7,
+                            color="k")
+        ax.set_xticks(range(xs.size), [f"{v:.4g}" for v in xs], rotation=45 if xs.size > 6 else 0)
+        ax.set_yticks(range(ys.size), [f"{v:.4g}" for v in ys])
+        label = "median settling time of the last trial [ms]"
+    else:
+        ok = np.isfinite(s)
+        mesh = ax.scatter(x[ok], y[ok], c=s[ok], cmap="viridis", s=24)
+        ax.scatter(x[~ok], y[~ok], marker="x", color="tab:red", s=24, label="not settled")
+        if np.any(~ok):
+            ax.legend(loc="best", fontsize=8)
+        label = "settling time of the last trial [ms]"
+    fig.colorbar(mesh, ax=ax, label=label)
+    ax.set_xlabel(xn)
+    ax.set_ylabel(yn)
+    ax.set_title(f"Settling time over {xn} and {yn} (grey: none settled)" if grid_sampling
+                 else f"Settling time over {xn} and {yn}", fontsize=9)
+    return _save(fig, path)
+
+
+def _envelope(path, stats: Statistics, epsilon_m: float) -> Path:
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.4), sharex=True)
+    e = stats.max_error_m * UM
+    k = np.arange(e.shape[1])
+    with warnings.catch_warnings():  # a trial that no case reached is all NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        lo, hi = np.nanmin(e, axis=0), np.nanmax(e, axis=0)
+        p10, p50, p90 = (np.nanpercentile(e, q, axis=0) for q in (10, 50, 90))
+    ax1.fill_between(k, lo, hi, color="tab:blue", alpha=0.15, lw=0, label="min - max")
+    ax1.fill_between(k, p10, p90, color="tab:blue", alpha=0.35, lw=0, label="10 - 90 %")
+    ax1.semilogy(k, p50, "o-", color="tab:blue", label="median")
+    ax1.axhline(epsilon_m * UM, color="0.4", ls="--", lw=0.8, label="epsilon")
+    ax1.set_ylabel("max |y - y*| [um]")
+    ax1.grid(True, which="both", alpha=0.3)
+    ax1.legend(loc="best", fontsize=8)
+    ax1.set_title(f"Convergence over the population ({stats.n} cases)", fontsize=9)
+    ax2.plot(k, 100 * np.asarray(stats.settled_by_trial), "s-", color="tab:green")
+    ax2.set_ylim(-3, 103)
+    ax2.set_ylabel(f"settled within +-{epsilon_m * UM:g} um [%]")
+    ax2.set_xlabel("trial (0 = feedforward alone)")
+    ax2.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def _ms(x: float) -> str:
+    return f"{x * MS:.3f} ms"
+
+
+def summary_paragraph(stats: Statistics, describe: dict) -> str:
+    """The report's first paragraph: the fraction of the population settled within epsilon by trial k."""
+    s = describe["settings"]
+    eps_um = s["epsilon_m"] * UM
+    swept = ", ".join(d["name"] for d in describe["dims"]) or "no parameter"
+    how = (f"a grid over {swept}" if describe["sampling"] == "grid"
+           else f"{describe['samples']} Latin hypercube samples (seed {describe['seed']}) over {swept}")
+    plant = ("the built-in stage (" + describe.get("base", "") + " defaults)" if describe["kind"] == "builtin"
+             else f"the vendor FMU {Path(describe['fmu']['plant']).name}")
+    f = stats.settled_by_trial
+    n = stats.n
+    design = s["design"] if "design" not in [d["name"] for d in describe["dims"]] else "each case's"
+    parts = [f"Over {n} cases ({how}; {plant}), the {design} feedforward alone (trial 0) settles within "
+             f"+-{eps_um:g} um in {100 * f[0]:.0f} % of the population"]
+    if len(f) > 1:
+        best = max(f)
+        k_best = f.index(best)
+        parts.append(f"; with learning, {100 * best:.0f} % settle by trial {k_best}"
+                     + (f" and {100 * f[-1]:.0f} % at the last trial ({len(f) - 1})" if k_best != len(f) - 1 else
+                        " (the last trial)"))
+    t = stats.final_settle_s
+    if t.size:
+        parts.append(f". Final settling time: median {_ms(np.median(t))}, 90th percentile "
+                     f"{_ms(np.percentile(t, 90))}, worst {_ms(t.max())}")
+    c = stats.counts
+    parts.append(f". {c['not settled']} case(s) did not settle, {c['diverged']} diverged (stopped by the "
+                 f"divergence guard) and {c['failed']} failed with an error.")
+    return "".join(parts)
+
+
+def render_report(stats: Statistics, rows: Sequence[dict], describe: dict, figs: Sequence[str]) -> str:
+    lines = ["# Robustness sweep", "", summary_paragraph(stats, describe), "",
+             "## Fraction of the population settled within epsilon, per trial", "",
+             "| trial | settled | fraction |", "|---|---|---|"]
+    for k, fr in enumerate(stats.settled_by_trial):
+        lines.append(f"| {k}{' (feedforward)' if k == 0 else ''} | {round(fr * stats.n)} of {stats.n} | "
+                     f"{100 * fr:.1f} % |")
+    lines += ["", "A case that stopped before a trial (diverged, failed) counts as not settled there.", "",
+              "## Outcomes", "", "| outcome | cases |", "|---|---|"]
+    lines += [f"| {o} | {stats.counts[o]} |" for o in OUTCOMES]
+    failed = [r for r in rows if r["outcome"] == "failed"]
+    if failed:
+        lines += ["", "Failed cases (first 20):", ""]
+        for r in sorted(failed, key=lambda r: r["index"])[:20]:
+            vals = ", ".join(f"{k}={v!r}" for k, v in r["values"].items())
+            lines.append(f"- case {r['index']} ({vals}): {r['error_type']}: {r['error']}")
+    lines += ["", "## Figures", ""] + [f"![{Path(f).stem}]({f})" for f in figs]
+    lines += ["", "## Sweep", "", "| swept parameter | values |", "|---|---|"]
+    for d in describe["dims"]:
+        vals = (", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in d["values"]) if "values" in d
+                else f"{d['low']:.6g} .. {d['high']:.6g}{' (integers)' if d['integer'] else ''}")
+        lines.append(f"| {d['name']} | {vals} |")
+    lines += ["", "Fixed settings: " + ", ".join(f"{k} = {v!r}" for k, v in describe["settings"].items()
+                                                  if k not in [d["name"] for d in describe["dims"]]) + "."]
+    if describe.get("fixed"):
+        lines.append("Fixed plant parameters: " + ", ".join(f"{k} = {v!r}" for k, v in describe["fixed"].items()) + ".")
+    lines.append(f"Model: {describe['model']}.")
+    lines += ["", "Table: results.csv (one row per case; per trial k the columns settle_s_k, max_abs_error_m_k, "
+              "rms_error_m_k; SI units)."]
+    return "\n".join(lines) + "\n"
