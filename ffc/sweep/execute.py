@@ -148,6 +148,11 @@ def run_dask(cases: Sequence[Case], *, client, on_row: OnRow, assets: dict | Non
     """Run `cases` as tasks of the cluster behind `client`."""
     from distributed import as_completed  # optional dependency: only for --scheduler
 
+    with client.as_current():  # as_completed looks up the client; ours need not be the default one
+        _run_dask(cases, client, on_row, assets, as_completed)
+
+
+def _run_dask(cases, client, on_row, assets, as_completed) -> None:
     shipped = client.scatter(dict(assets), broadcast=True) if assets else {}
     futures = {}
     for c in cases:
