@@ -46,7 +46,7 @@ __all__ = ["run_case", "session_config"]
 
 def run_case(case: Case, assets: dict | None = None) -> dict:
     """Run `case`; return its results row (a JSON-ready dict). `assets`: FMU sha256 -> bytes or a local path."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = CaseResult()
     try:
         if case.kind == "builtin":
@@ -57,7 +57,7 @@ def run_case(case: Case, assets: dict | None = None) -> dict:
             run_fmu_case(case, assets or {}, result)
     except Exception as exc:  # a case that raises is a result, not the end of the sweep
         result.outcome, result.error_type, result.error = "failed", type(exc).__name__, str(exc)
-    return make_row(case, result, elapsed_s=time.perf_counter() - t0)
+    return make_row(case, result, elapsed_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0)
 
 
 def session_config(case: Case) -> SessionConfig:

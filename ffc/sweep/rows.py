@@ -7,7 +7,7 @@ or the case did not settle), ``trials`` (played), ``error_type`` /
 ``error`` (failed cases), ``stopped`` (why the learning ended), ``history``
 (per trial: [settle_s, max_abs_error_m, rms_error_m], trial 0 = the
 feedforward alone) and ``run`` (host, pid, wall time: the only part that
-depends on where and when the case ran).
+depends on where and when the case ran; ``cpu_s`` is the case's CPU time in its worker).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class CaseResult:
     error: str = ""
 
 
-def make_row(case: Case, result: CaseResult, *, elapsed_s: float) -> dict:
+def make_row(case: Case, result: CaseResult, *, elapsed_s: float, cpu_s: float = 0.0) -> dict:
     """The results row of a case (schema ``ffc.sweep-row/1``)."""
     last = result.trials[-1] if result.trials else None
     return {
@@ -60,7 +60,8 @@ def make_row(case: Case, result: CaseResult, *, elapsed_s: float) -> dict:
         "error": result.error,
         "stopped": result.stopped,
         "history": [[_num(t.settle_s), _num(t.max_abs_error_m), _num(t.rms_error_m)] for t in result.trials],
-        "run": {"host": socket.gethostname(), "pid": os.getpid(), "elapsed_s": round(elapsed_s, 6)},
+        "run": {"host": socket.gethostname(), "pid": os.getpid(), "elapsed_s": round(elapsed_s, 6),
+                "cpu_s": round(cpu_s, 6)},
     }
 
 

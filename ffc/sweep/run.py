@@ -146,8 +146,9 @@ def write_outputs(out: str | Path, spec: SweepSpec, cases: Sequence[Case], rows:
         written = [write_csv(stage.file("results.csv"), cols)]
         if have_parquet():
             written.append(write_parquet(stage.file("results.parquet"), cols))
-        figs = summary.figures(stage.file, rows, stats, epsilon_m=spec.settings["epsilon_m"], dims=spec.dims,
-                               axes=axes, grid_sampling=spec.sampling == "grid")
+        figs = summary.figures(stage.file, rows, stats, epsilon_m=spec.settings["epsilon_m"],
+                               dt=1.0 / spec.settings["sample_rate_hz"], axes=axes,
+                               grid_sampling=spec.sampling == "grid")
         rel = [str(p.relative_to(stage.path)) for p in figs]
         report = stage.file("report.md")
         report.write_text(summary.render_report(stats, rows, describe, rel), encoding="utf-8")

@@ -1,16 +1,17 @@
 """What a finished sweep says: population statistics, figures and report.md.
 
-* :func:`statistics`: outcome counts, the fraction of the population whose
-  trial k settles within +-epsilon (k = 0 is the feedforward alone), the
-  distribution of final settling times.
+* :func:`statistics`: outcome counts; per trial k (k = 0 is the feedforward
+  alone) the fraction of the population settled within +-epsilon *by* trial k
+  (some trial j <= k settled: the command of that trial is available, and the
+  divergence guard keeps the best one) and *at* trial k (trial k itself
+  settles; a case that stopped before trial k, diverged or failed, does not);
+  the distribution of final settling times.
 * :func:`figures`: the distribution of final settling times (histogram), the
   final settling time over two swept parameters (a heat map of the median
   over the other parameters on a grid, a scatter for Latin hypercube samples)
   and the trial-by-trial convergence envelope of max |y - y*| (median,
   10-90 % and min-max bands) with the fraction settled per trial.
 * :func:`render_report`: report.md, whose first paragraph is the summary.
-
-A case that stopped before trial k (diverged, failed) counts as not settled at k.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .rows import OUTCOMES  # noqa: E402
 
@@ -38,7 +40,8 @@ UM, MS = 1e6, 1e3
 class Statistics:
     n: int
     counts: dict                 # outcome -> number of cases
-    settled_by_trial: list       # fraction of all cases whose trial k settles, k = 0..K
+    settled_by_trial: list       # fraction of all cases with a settled trial j <= k, k = 0..K
+    settled_at_trial: list       # fraction of all cases whose trial k settles
     final_settle_s: np.ndarray   # final settling times of the settled cases [s]
     max_error_m: np.ndarray      # (cases, trials) max |y - y*| [m], NaN after a case stopped
     settle_s: np.ndarray         # (cases, trials) settling time [s], NaN: not settled / not played
@@ -53,9 +56,11 @@ def statistics(rows: Sequence[dict], n_trials: int) -> Statistics:
         for k, (s, e, _rms) in enumerate(r["history"][:n_trials]):
             err[i, k] = np.nan if e is None else e
             st[i, k] = np.nan if s is None else s
-    settled = [float(np.mean(np.isfinite(st[:, k]))) if n else 0.0 for k in range(n_trials)]
+    ok = np.isfinite(st)
+    at = [float(np.mean(ok[:, k])) if n else 0.0 for k in range(n_trials)]
+    by = [float(np.mean(np.any(ok[:, :k + 1], axis=1))) if n else 0.0 for k in range(n_trials)]
     final = np.array([r["settle_s"] for r in rows if r["outcome"] == "settled"], dtype=float)
-    return Statistics(n, counts, settled, final, err, st)
+    return Statistics(n, counts, by, at, final, err, st)
 
 
 def _save(fig, path: Path) -> Path:
@@ -81,23 +86,29 @@ def _numeric_dim(d) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals) and len(vals) >= 2
 
 
-def figures(stage_file, rows: Sequence[dict], stats: Statistics, *, epsilon_m: float, dims: Sequence,
+def figures(stage_file, rows: Sequence[dict], stats: Statistics, *, epsilon_m: float, dt: float,
             axes: tuple[str, str] | None, grid_sampling: bool) -> list[Path]:
-    """Write the figures through `stage_file(relative) -> path`; returns their paths."""
-    out = [_histogram(stage_file("figures/settling_distribution.png"), stats)]
+    """Write the figures through `stage_file(relative) -> path`; returns their paths.
+
+    `dt` is the sample period [s]: settling times are whole samples, and the histogram's bins are too.
+    """
+    out = [_histogram(stage_file("figures/settling_distribution.png"), stats, dt)]
     if axes is not None:
         out.append(_heatmap(stage_file("figures/settling_heatmap.png"), rows, axes, grid_sampling))
     out.append(_envelope(stage_file("figures/convergence_envelope.png"), stats, epsilon_m))
     return out
 
 
-def _histogram(path, stats: Statistics) -> Path:
+def _histogram(path, stats: Statistics, dt: float) -> Path:
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
     t = stats.final_settle_s * MS
     if t.size:
-        lo, hi = float(t.min()), float(t.max())
-        bins = np.linspace(lo - 0.005, hi + 0.005, min(40, max(5, t.size // 3)) + 1) if hi > lo else 5
-        ax.hist(t, bins=bins, color="tab:blue", alpha=0.8)
+        # one bin per sample period (settling times are whole samples), at most 60 bins
+        k = np.round(stats.final_settle_s / dt)
+        step = max(1, int(np.ceil((k.max() - k.min() + 1) / 60)))
+        edges = (np.arange(k.min(), k.max() + step + 1, step) - 0.5) * dt * MS
+        ax.hist(t, bins=edges, color="tab:blue", alpha=0.8)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.axvline(float(np.median(t)), color="k", ls="--", lw=0.8, label=f"median {np.median(t):.3f} ms")
         ax.legend(loc="best", fontsize=8)
     else:
@@ -116,39 +127,45 @@ def _heatmap(path, rows, axes, grid_sampling: bool) -> Path:
     x = np.array([float(r["values"][xn]) for r in rows])
     y = np.array([float(r["values"][yn]) for r in rows])
     s = np.array([np.nan if r["outcome"] != "settled" else r["settle_s"] * MS for r in rows], dtype=float)
+    outcome = np.array([r["outcome"] for r in rows])
     fig, ax = plt.subplots(figsize=(7.0, 5.0))
     xs, ys = np.unique(x), np.unique(y)
     if grid_sampling and xs.size * ys.size <= 4096:
         med = np.full((ys.size, xs.size), np.nan)
-        frac = np.zeros((ys.size, xs.size))
+        notes = {}
         for i, yv in enumerate(ys):
             for j, xv in enumerate(xs):
-                cell = s[(x == xv) & (y == yv)]
-                frac[i, j] = np.mean(np.isfinite(cell)) if cell.size else np.nan
+                sel = (x == xv) & (y == yv)
+                cell = s[sel]
                 if np.any(np.isfinite(cell)):
                     med[i, j] = np.nanmedian(cell)
+                other = [o for o in OUTCOMES if o != "settled" and np.any(outcome[sel] == o)]
+                if other:  # name what the cell's cases that did not settle did
+                    notes[i, j] = "\n".join(o if sel.sum() == 1 else f"{np.sum(outcome[sel] == o)} {o}"
+                                            for o in other)
         mesh = ax.pcolormesh(np.arange(xs.size + 1) - 0.5, np.arange(ys.size + 1) - 0.5,
                              np.ma.masked_invalid(med), cmap="viridis", shading="flat")
         ax.set_facecolor("0.75")
-        for i in range(ys.size):
-            for j in range(xs.size):
-                if frac[i, j] < 1:
-                    ax.text(j, i, f"{100 * frac[i, j]:.0f}%\nsettled", ha="center", va="center", fontsize=7,
-                            color="k")
+        for (i, j), text in notes.items():
+            ax.text(j, i, text, ha="center", va="center", fontsize=7, color="k")
         ax.set_xticks(range(xs.size), [f"{v:.4g}" for v in xs], rotation=45 if xs.size > 6 else 0)
         ax.set_yticks(range(ys.size), [f"{v:.4g}" for v in ys])
         label = "median settling time of the last trial [ms]"
     else:
         ok = np.isfinite(s)
         mesh = ax.scatter(x[ok], y[ok], c=s[ok], cmap="viridis", s=24)
-        ax.scatter(x[~ok], y[~ok], marker="x", color="tab:red", s=24, label="not settled")
+        for o, marker, color in (("not settled", "x", "tab:red"), ("diverged", "^", "tab:orange"),
+                                 ("failed", "s", "k")):
+            sel = outcome == o
+            if np.any(sel):
+                ax.scatter(x[sel], y[sel], marker=marker, color=color, s=24, label=o)
         if np.any(~ok):
             ax.legend(loc="best", fontsize=8)
         label = "settling time of the last trial [ms]"
     fig.colorbar(mesh, ax=ax, label=label)
     ax.set_xlabel(xn)
     ax.set_ylabel(yn)
-    ax.set_title(f"Settling time over {xn} and {yn} (grey: none settled)" if grid_sampling
+    ax.set_title(f"Settling time over {xn} and {yn} (grey: no case of the cell settled)" if grid_sampling
                  else f"Settling time over {xn} and {yn}", fontsize=9)
     return _save(fig, path)
 
@@ -168,11 +185,15 @@ def _envelope(path, stats: Statistics, epsilon_m: float) -> Path:
     ax1.set_ylabel("max |y - y*| [um]")
     ax1.grid(True, which="both", alpha=0.3)
     ax1.legend(loc="best", fontsize=8)
-    ax1.set_title(f"Convergence over the population ({stats.n} cases)", fontsize=9)
-    ax2.plot(k, 100 * np.asarray(stats.settled_by_trial), "s-", color="tab:green")
+    ax1.set_title(f"Convergence over the population ({stats.n} cases; a case that stopped is left out after its "
+                  "last trial)", fontsize=9)
+    ax2.plot(k, 100 * np.asarray(stats.settled_by_trial), "s-", color="tab:green", label="by trial k")
+    ax2.plot(k, 100 * np.asarray(stats.settled_at_trial), "o--", color="tab:orange", label="at trial k")
+    ax2.legend(loc="best", fontsize=8)
     ax2.set_ylim(-3, 103)
     ax2.set_ylabel(f"settled within +-{epsilon_m * UM:g} um [%]")
     ax2.set_xlabel("trial (0 = feedforward alone)")
+    ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax2.grid(True, alpha=0.3)
     return _save(fig, path)
 
@@ -190,20 +211,18 @@ def summary_paragraph(stats: Statistics, describe: dict) -> str:
            else f"{describe['samples']} Latin hypercube samples (seed {describe['seed']}) over {swept}")
     plant = ("the built-in stage (" + describe.get("base", "") + " defaults)" if describe["kind"] == "builtin"
              else f"the vendor FMU {Path(describe['fmu']['plant']).name}")
-    f = stats.settled_by_trial
+    f, at = stats.settled_by_trial, stats.settled_at_trial
     n = stats.n
     design = s["design"] if "design" not in [d["name"] for d in describe["dims"]] else "each case's"
     parts = [f"Over {n} cases ({how}; {plant}), the {design} feedforward alone (trial 0) settles within "
              f"+-{eps_um:g} um in {100 * f[0]:.0f} % of the population"]
     if len(f) > 1:
-        best = max(f)
-        k_best = f.index(best)
-        parts.append(f"; with learning, {100 * best:.0f} % settle by trial {k_best}"
-                     + (f" and {100 * f[-1]:.0f} % at the last trial ({len(f) - 1})" if k_best != len(f) - 1 else
-                        " (the last trial)"))
+        k_best = f.index(max(f))
+        parts.append(f"; with learning, {100 * f[k_best]:.0f} % have settled by trial {k_best}, and the last "
+                     f"trial ({len(f) - 1}) settles in {100 * at[-1]:.0f} %")
     t = stats.final_settle_s
     if t.size:
-        parts.append(f". Final settling time: median {_ms(np.median(t))}, 90th percentile "
+        parts.append(f". Final settling time of the {t.size} settled cases: median {_ms(np.median(t))}, 90th percentile "
                      f"{_ms(np.percentile(t, 90))}, worst {_ms(t.max())}")
     c = stats.counts
     parts.append(f". {c['not settled']} case(s) did not settle, {c['diverged']} diverged (stopped by the "
@@ -214,11 +233,13 @@ def summary_paragraph(stats: Statistics, describe: dict) -> str:
 def render_report(stats: Statistics, rows: Sequence[dict], describe: dict, figs: Sequence[str]) -> str:
     lines = ["# Robustness sweep", "", summary_paragraph(stats, describe), "",
              "## Fraction of the population settled within epsilon, per trial", "",
-             "| trial | settled | fraction |", "|---|---|---|"]
-    for k, fr in enumerate(stats.settled_by_trial):
+             "| trial k | settled by trial k | fraction | trial k settles | fraction |", "|---|---|---|---|---|"]
+    for k, (fr, fa) in enumerate(zip(stats.settled_by_trial, stats.settled_at_trial)):
         lines.append(f"| {k}{' (feedforward)' if k == 0 else ''} | {round(fr * stats.n)} of {stats.n} | "
-                     f"{100 * fr:.1f} % |")
-    lines += ["", "A case that stopped before a trial (diverged, failed) counts as not settled there.", "",
+                     f"{100 * fr:.1f} % | {round(fa * stats.n)} of {stats.n} | {100 * fa:.1f} % |")
+    lines += ["", "By trial k: some trial j <= k settled (its command is available; the divergence guard keeps "
+              "the best one). Trial k settles: the output of trial k itself; a case that stopped before trial k "
+              "(diverged, failed) does not.", "",
               "## Outcomes", "", "| outcome | cases |", "|---|---|"]
     lines += [f"| {o} | {stats.counts[o]} |" for o in OUTCOMES]
     failed = [r for r in rows if r["outcome"] == "failed"]
