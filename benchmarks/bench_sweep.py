@@ -70,6 +70,7 @@ def main() -> str:
     n = len(spec.cases())
     load0 = os.getloadavg()[0]
     rows_md = []
+    cpu_per_case = []
 
     def record(label, wall, rows, workers):
         busy = sum(r["run"]["elapsed_s"] for r in rows)
@@ -77,6 +78,7 @@ def main() -> str:
         per_case = busy / len(rows)
         # wall time not spent computing cases, per case, with `workers` computing in parallel
         overhead = (wall - busy / workers) / len(rows)
+        cpu_per_case.append(cpu / len(rows))
         rows_md.append(f"| {label} | {workers} | {n} | {wall:.2f} | {n / wall:.2f} | {per_case * 1e3:.0f} | "
                        f"{cpu / len(rows) * 1e3:.0f} | {cpu / busy:.2f} | {overhead * 1e3:.0f} |")
         print(rows_md[-1], flush=True)
@@ -143,16 +145,23 @@ def main() -> str:
                  f"back to the client, one at a time through `as_completed`): {task_ms:.2f} ms per task on this "
                  "LocalCluster of 2 workers.", ""]
     speed = rates.get("pool 2", np.nan) / rates["serial"]
+    cpu_case = float(np.median(cpu_per_case))
     text += [
-        f"Two local workers give {speed:.2f}x the serial rate on this 2-core machine (the ideal is 2x; the "
-        "rest is the pool's start, the process imports and the shared cores).",
+        f"Two local workers give {speed:.2f}x the serial rate here (the ideal is 2x on 2 free cores). Read it "
+        "with the core share column: when the machine's cores are shared with other work, each worker gets "
+        "a fraction of a core and the speed-up shrinks with it; the CPU per case stays put.",
         "",
         "Past one machine: cases are independent tasks, so the rate grows with the number of worker cores "
-        "until something central saturates. The central work per case is one task in the Dask scheduler "
-        "(about a millisecond, see above and Dask's own guidance) and one appended, fsync'd row on the "
-        "client; with cases of a few hundred milliseconds a single scheduler and client keep a few hundred "
-        "worker cores busy. The FMUs of a vendor-FMU sweep are scattered once to every worker, not per "
-        "task. Start the workers with `OPENBLAS_NUM_THREADS=1` and one thread per core "
+        "until something central saturates: the scheduler (the distributed documentation quotes about 1 ms of "
+        "overhead per task; measured above on these shared cores, with the client and the scheduler in one "
+        "process: " + (f"{task_ms:.1f} ms" if task_ms is not None else "not measured, no dask") + ") and the "
+        "client, which appends and fsyncs one row per case. With cases of "
+        f"{cpu_case * 1e3:.0f} ms of CPU, one scheduler and client keep about "
+        + (f"{cpu_case / (task_ms / 1e3):.0f}" if task_ms else "several hundred")
+        + " worker cores busy at the cost measured here (CPU per case / cost per task), several hundred at "
+        "1 ms per task; longer cases (longer trials, more iterations, FMU co-simulation at about 15 us per "
+        "step) push that further. The FMUs of a vendor-FMU sweep are scattered once to every worker, not per "
+        "task. Start the workers with `OPENBLAS_NUM_THREADS=1` and one thread per process "
         "(`dask worker ADDRESS --nthreads 1 --nworkers N`), with the same ffcore, numpy and scipy as the "
         "client: identical tables need identical libraries.",
     ]

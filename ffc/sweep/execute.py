@@ -10,8 +10,9 @@ independent tasks; no executor decides anything a result depends on.
   from a clean single-threaded server that has imported the case code once,
   so a pool is cheap to start and safe beside threads (a Dask client, a GUI).
   A worker that dies (a vendor FMU that crashes the process) breaks the pool:
-  the pool is rebuilt and the unfinished cases run again; a case that was
-  running in two such crashes is recorded as failed (``WorkerDied``).
+  each case that was running then runs again alone in a one-process pool, the
+  one that kills its process there is recorded as failed (``WorkerDied``), and
+  the rest of the sweep goes on in a new pool.
 * :func:`run_dask`: an existing ``dask.distributed`` cluster. The FMUs of a
   vendor-FMU sweep are scattered once to every worker; each case is one task
   whose key is its case id; a worker lost mid-task has its task rescheduled by
@@ -37,10 +38,6 @@ from .spec import Case, SweepError
 __all__ = ["run_serial", "run_pool", "run_dask", "connect", "default_workers"]
 
 OnRow = Callable[[dict], None]
-
-#: a case running in this many pool crashes is recorded as failed
-CRASH_LIMIT = 2
-
 
 def default_workers() -> int:
     """Cores this process may use."""
@@ -81,18 +78,18 @@ def run_pool(cases: Sequence[Case], *, workers: int, on_row: OnRow, assets: dict
     # one case per worker at a time: BLAS threads on top would oversubscribe the cores
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     pending = {c.case_id: c for c in cases}
-    crashes: dict[str, int] = {}
     ctx = _context()
     with tempfile.TemporaryDirectory(prefix="ffc-sweep-running-") as marks:
         while pending:
-            crashed = _pool_round(list(pending.values()), workers, on_row, assets, marks, ctx, pending)
-            for cid in crashed:
-                crashes[cid] = crashes.get(cid, 0) + 1
-                if crashes[cid] >= CRASH_LIMIT and cid in pending:
-                    case = pending.pop(cid)
+            suspects = _pool_round(list(pending.values()), workers, on_row, assets, marks, ctx, pending)
+            # a worker died: run each case that was running then alone; one that kills its worker alone is it
+            for cid in suspects:
+                case = pending.get(cid)
+                if case is not None and _pool_round([case], 1, on_row, assets, marks, ctx, pending):
+                    pending.pop(cid)
                     on_row(make_row(case, CaseResult(
                         outcome="failed", error_type="WorkerDied",
-                        error=f"the worker process died while running this case ({crashes[cid]} times)"),
+                        error="the worker process died while running this case (alone in its pool)"),
                         elapsed_s=0.0))
 
 
