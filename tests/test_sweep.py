@@ -257,3 +257,13 @@ def test_bad_input_exits_with_one_clear_line_and_runs_nothing(tmp_path, args, me
     assert message in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out" / RESULTS).exists()
+
+
+def test_retry_failed_runs_the_failed_cases_again(tmp_path):
+    spec = quick("mode_damping_scale=1,100")
+    first = run_sweep(spec, tmp_path, workers=1)
+    assert [r["outcome"] for r in first.rows] == ["settled", "failed"]
+    again = run_sweep(spec, tmp_path, workers=1, retry_failed=True)
+    assert again.ran == 1 and again.skipped == 1
+    assert [r["outcome"] for r in again.rows] == ["settled", "failed"]
+    assert len(read_ids(tmp_path)) == 3          # the retried case's new row follows its old one; the last wins

@@ -103,6 +103,7 @@ def test_vendor_fmu_cases_run_inside_the_workers_and_a_failing_fmu_is_recorded(f
         bad, good = by[-1.0, c], by[0.5, c]
         assert bad["outcome"] == "failed" and bad["error_type"] == "FMUError"
         assert "fmi2ExitInitializationMode failed" in bad["error"]
+        assert "AcmeServo: mass and loop_rate must be positive" in bad["error"]   # the vendor's own message
         assert good["outcome"] in ("settled", "not settled") and good["trials"] == 2
         assert good["run"]["pid"] != os.getpid()                         # ran in a worker process
     assert local.rows[1]["history"] == remote.rows[1]["history"]

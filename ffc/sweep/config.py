@@ -73,8 +73,9 @@ class Overrides:
     plant_output: str | None = None
 
 
-def load_spec(path: str | Path | None, overrides: Overrides = Overrides()) -> SweepSpec:
+def load_spec(path: str | Path | None, overrides: Overrides | None = None) -> SweepSpec:
     """The sweep of file `path` (or none) with the command line's `overrides`."""
+    overrides = overrides or Overrides()
     raw: dict = {}
     root = Path.cwd()
     if path is not None:

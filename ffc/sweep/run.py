@@ -49,7 +49,7 @@ def _describe_row(row: dict) -> str:
     if o == "settled":
         what = f"settled {row['settle_s'] * 1e3:.3f} ms"
     elif o == "failed":
-        what = f"failed: {row['error_type']}: {row['error'][:120]}"
+        what = f"failed: {row['error_type']}: {' | '.join(row['error'].splitlines())[:200]}"
     else:
         what = o
     vals = " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row["values"].items())

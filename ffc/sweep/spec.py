@@ -65,7 +65,8 @@ class Setting:
             else:
                 v = str(value)
         except (TypeError, ValueError):
-            raise SweepError(f"setting {self.name} = {value!r} is not a{'n integer' if self.kind is int else ' number' if self.kind is float else ' string'}") from None
+            what = {int: "an integer", float: "a number"}.get(self.kind, "a string")
+            raise SweepError(f"setting {self.name} = {value!r} is not {what}") from None
         if self.choices and v not in self.choices:
             raise SweepError(f"setting {self.name} = {v!r} is unknown; expected one of {list(self.choices)}")
         if self.kind in (int, float):

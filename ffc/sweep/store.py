@@ -116,7 +116,10 @@ class ResultStore:
         return rows, dropped
 
     def add(self, row: dict, *, replace: bool = False) -> bool:
-        """Append `row` (durably) unless its case is already recorded; True when written."""
+        """Append `row` (durably) unless its case is already recorded; True when written.
+
+        With `replace` (``--retry-failed``) a recorded case gets a second row; the last one wins.
+        """
         cid = row["case_id"]
         if cid not in self.ids:
             raise SweepError(f"row for case {cid!r}, which is not in this sweep")
