@@ -1,7 +1,10 @@
-"""Vendor-FMU sweeps on the local pool: a vendor binary that kills its process does not stop the sweep."""
+"""Vendor-FMU sweeps in local processes: a vendor FMU that fails or kills its process does not stop the sweep."""
 
 import json
 import math
+import subprocess
+import sys
+import textwrap
 
 import pytest
 
@@ -9,6 +12,8 @@ pytest.importorskip("fmpy")
 
 from ffc.fmus import build_script  # noqa: E402
 from ffc.sweep import Overrides, load_spec, run_sweep  # noqa: E402
+
+from conftest import VENDOR  # noqa: E402
 
 CRASHING_SLAVE = '''
 import os
@@ -58,3 +63,24 @@ def test_a_case_whose_fmu_kills_the_worker_is_recorded_and_the_sweep_goes_on(fmu
         else:
             assert r["outcome"] in ("settled", "not settled") and r["trials"] == 2, r
     assert (tmp_path / "out" / "results.csv").read_text().count("WorkerDied") == 4
+
+
+def test_a_vendor_fmu_that_fails_fatally_leaves_the_process_sound(fmu_dir, tmp_path):
+    """Regression: freeing a pythonfmu instance after fmi2Fatal corrupted the heap, and a later garbage
+    collection segfaulted the process (seen in a sweep's own process with --workers 1)."""
+    code = textwrap.dedent(f"""
+        import gc
+        from ffc.sweep import Overrides, load_spec, run_case
+        spec = load_spec(None, Overrides(
+            params=["mass=-1,0.5", "coulomb=0,5"], settings={{"iterations": 1, "tail_s": 3e-3, "hold_after_rest_s": 1.5e-3}},
+            fmu={str(fmu_dir / "AcmeServo.fmu")!r}, controller={str(fmu_dir / "ILCController.fmu")!r},
+            plant_input="pos_ref", plant_output="pos_enc", model={str(VENDOR / "acme_servo_model.json")!r}))
+        outcomes = []
+        for case in spec.cases():
+            outcomes.append(run_case(case)["outcome"])
+            gc.collect()
+        print(outcomes)
+    """)
+    out = subprocess.run([sys.executable, "-X", "faulthandler", "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().startswith("['failed', 'failed', ")

@@ -140,6 +140,7 @@ class Slave:
         self._vr = {v.name: v for v in md.modelVariables}
         self._initialized = False
         self._instantiated = False
+        self._fatal = False       # an FMI call returned fatal: nothing more may be called
         try:
             if self.info.fmi3:
                 self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._dir,
@@ -178,7 +179,12 @@ class Slave:
 
     def close(self) -> None:
         try:
-            if getattr(self, "_instantiated", False):
+            if getattr(self, "_instantiated", False) and getattr(self, "_fatal", False):
+                # FMI 2.0: after fmi2Fatal no other function of the FMU may be called. pythonfmu FMUs
+                # corrupt the process's heap if freed then (the garbage collector later segfaults), so
+                # the instance is left as it is.
+                self._instantiated = False
+            elif getattr(self, "_instantiated", False):
                 try:
                     if self._initialized:
                         self.fmu.terminate()
@@ -203,6 +209,8 @@ class Slave:
         except FFCoreError:
             raise
         except Exception as exc:
+            if getattr(exc, "status", None) == 4:  # fmi2Fatal / fmi3Fatal
+                self._fatal = True
             last = next((m for s, _c, m in reversed(self.messages) if s >= 2), None)
             reason = f"; the FMU logged: {last}" if last else ""
             raise FMUError(f"{self.info.name}: {what} failed ({exc}){reason}") from None
