@@ -80,7 +80,8 @@ def main() -> str:
         overhead = (wall - busy / workers) / len(rows)
         cpu_per_case.append(cpu / len(rows))
         rows_md.append(f"| {label} | {workers} | {n} | {wall:.2f} | {n / wall:.2f} | {per_case * 1e3:.0f} | "
-                       f"{cpu / len(rows) * 1e3:.0f} | {cpu / busy:.2f} | {overhead * 1e3:.0f} |")
+                       f"{cpu / len(rows) * 1e3:.0f} | {cpu / busy:.2f} | {overhead * 1e3:.0f} | "
+                       f"{workers * len(rows) / cpu:.2f} |")
         print(rows_md[-1], flush=True)
         return n / wall
 
@@ -129,15 +130,17 @@ def main() -> str:
         "report included.",
         "",
         "| executor | workers | cases | wall [s] | cases/s | wall per case in its worker [ms] | CPU per case [ms] "
-        "| core share | overhead per case [ms] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| core share | overhead per case [ms] | cases/s with a free core per worker |",
+        "|---|---|---|---|---|---|---|---|---|---|",
         *rows_md,
         "",
         "wall per case: the mean wall time of a case inside its worker; CPU per case: its CPU time there; "
         "core share: CPU / wall inside the workers (1.0 = each worker had a core to itself; less = the "
         "cores were shared with other work on the machine); overhead per case: (wall - total worker wall / "
         "workers) / cases, everything that is not computing a case (process start and imports, task "
-        "dispatch, writing rows, the final table and figures).",
+        "dispatch, writing rows, the final table and figures); cases/s with a free core per worker: "
+        "workers / CPU per case, the rate this executor reaches when nothing else runs (an upper bound: "
+        "overhead not included).",
         "",
     ]
     if task_ms is not None:
