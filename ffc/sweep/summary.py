@@ -213,8 +213,9 @@ def summary_paragraph(stats: Statistics, describe: dict) -> str:
              else f"the vendor FMU {Path(describe['fmu']['plant']).name}")
     f, at = stats.settled_by_trial, stats.settled_at_trial
     n = stats.n
-    design = s["design"] if "design" not in [d["name"] for d in describe["dims"]] else "each case's"
-    parts = [f"Over {n} cases ({how}; {plant}), the {design} feedforward alone (trial 0) settles within "
+    ff = (f"the {s['design']} feedforward" if "design" not in [d["name"] for d in describe["dims"]]
+          else "each case's feedforward")
+    parts = [f"Over {n} cases ({how}; {plant}), {ff} alone (trial 0) settles within "
              f"+-{eps_um:g} um in {100 * f[0]:.0f} % of the population"]
     if len(f) > 1:
         k_best = f.index(max(f))
