@@ -10,6 +10,7 @@ from . import (
     learn,
     optimal,
     reproduce,
+    sweep,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, identify, cosim, export_fmu, export_modelica, import_modelica)
+COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, export_fmu, export_modelica, import_modelica)

@@ -140,6 +140,7 @@ class Slave:
         self._vr = {v.name: v for v in md.modelVariables}
         self._initialized = False
         self._instantiated = False
+        self._fatal = False       # an FMI call returned fatal: nothing more may be called
         try:
             if self.info.fmi3:
                 self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._dir,
