@@ -171,8 +171,9 @@ def gradient_update(model: DiscreteModel, error: np.ndarray, alpha: float | None
 
 def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, u0: np.ndarray,
           reference: np.ndarray, *, target: float, epsilon: float, options: ILCOptions = ILCOptions(),
-          progress: Callable[[ILCIteration], None] | None = None) -> ILCResult:
-    """Run Algorithm 1.
+          progress: Callable[[ILCIteration], None] | None = None,
+          update: Callable[[np.ndarray], tuple[np.ndarray, float]] | None = None) -> ILCResult:
+    """Run Algorithm 1 (or another update law through `update`).
 
     Parameters
     ----------
@@ -186,6 +187,12 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
         y* on the same grid (G u*, or a shifted y_des).
     target, epsilon : float
         Final position and band [m], for each trial's settling time.
+    update : callable error -> (du, step), optional
+        The update law; default :func:`gradient_update` with `options`
+        (alpha, line_search, hold_from). Another law (see
+        :mod:`ffcore.ilc_methods`) gets the error y - y* of the trial just
+        played and returns the correction and the step it took; the loop,
+        the stopping rules and the divergence guard stay the same.
     """
     u = np.array(u0, dtype=float)
     ref = np.asarray(reference, dtype=float)
@@ -228,7 +235,14 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
             break
         if it == options.max_iterations:
             break
-        du, step = gradient_update(model, e, alpha, line_search=options.line_search, hold_from=options.hold_from)
+        if update is None:
+            du, step = gradient_update(model, e, alpha, line_search=options.line_search, hold_from=options.hold_from)
+        else:
+            du, step = update(e)
+            du = np.asarray(du, dtype=float)
+            if du.shape != u.shape or not np.all(np.isfinite(du)):
+                raise LearningError(f"the update law returned shape {du.shape} or non-finite values; "
+                                    f"expected {u.shape} finite values")
         du_norm = float(np.max(np.abs(du)))
         if options.tol_update > 0 and du_norm < options.tol_update:
             stopped = f"max |du| = {du_norm:.3g} m below tol_update"
