@@ -1,0 +1,410 @@
+"""Faster learning laws beside Algorithm 1: norm-optimal ILC, conjugate gradients, Q-filter.
+
+Every law here predicts with the model G (the lifted lower-triangular Toeplitz
+matrix of the discrete model on the trial's horizon) and uses it only through
+O(N) filtering: ``G x`` is :meth:`DigitalFilter.apply_causal`, ``G^T x`` is
+:meth:`DigitalFilter.adjoint` (time reversal). No N x N matrix is formed.
+
+With ``hold_from = k`` the correction is parametrised as du = P v, with
+P = [I_k, 1/sqrt(n) 1] the orthonormal hold map of :class:`ffcore.ilc.ILCOptions`
+(the tail from k is one coordinate): ||du|| = ||v||, and every law below
+works on v.
+
+``"gradient"``
+    Algorithm 1, eq. (8): du = -alpha P P^T G^T e (:func:`ffcore.ilc.gradient_update`).
+``"norm-optimal"``
+    du minimises ||e + G du||^2 + w ||du||^2, the model's prediction of the
+    next trial's error plus a weight on the input change (Amann, Owens and
+    Rogers, "Iterative learning control for discrete-time systems with
+    exponential rate of convergence", IEE Proc. D 143, 1996). The normal
+    equations (P^T G^T G P + w I) v = -P^T G^T e are solved by conjugate
+    gradients, matrix-free. On the exact model the error contracts by
+    w / (sigma^2 + w) along each singular direction: monotone for any w > 0,
+    and w trades speed against robustness.
+``"gauss-newton"``
+    The same least squares with w = 0 (a Gauss-Newton step on the model),
+    regularised by truncating the inner conjugate-gradient iteration (CGLS) at
+    ``inner_iterations`` steps: the small singular values that the
+    non-minimum-phase zeros put into G are reached last, so a truncated solve
+    leaves them alone.
+``"cg"``
+    Nonlinear conjugate gradients *across trials* (Polak-Ribiere with
+    restarts, PR+): the gradient g_k = P P^T G^T e_k is measured on the
+    plant's error, the direction d_k = -g_k + beta_k d_{k-1}, and the step is
+    the exact minimiser of the model's predicted error ||e_k + a G d_k||^2. On
+    the exact linear model this is CGLS, one iteration per trial.
+
+A **Q-filter** (``q_cutoff_hz``) makes any law robust to model error at high
+frequency: the learned correction Delta = u - u0 is filtered at every trial,
+Delta_{k+1} = Q (Delta_k + du_k), with Q a zero-phase Butterworth low-pass
+(forward-backward, gain |B(f)|^2: -6 dB at the cutoff, no phase). Where the
+model's phase is wrong the unfiltered error grows from trial to trial; with Q
+the map Delta -> Q (I - L G_p) Delta contracts wherever |Q| is small enough,
+at the price of not learning there. Choose the cutoff below the frequencies
+whose phase the model does not know (:data:`DEFAULT_Q_CUTOFF_HZ`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.signal as sig
+
+from .discretize import DiscreteModel
+from .errors import LearningError
+from .ilc import ILCOptions, ILCResult, gradient_update, learn, safe_step
+
+__all__ = ["LAWS", "LearningLaw", "InnerSolve", "ZeroPhaseLowpass", "HoldMap", "norm_optimal_update",
+           "gauss_newton_update", "make_update", "learn_with", "DEFAULT_Q_CUTOFF_HZ"]
+
+#: the update laws, by name
+LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
+
+#: Q-filter cutoff used by the comparison [Hz]: below the paper's 5.06 kHz
+#: zero pair and the 6.94 kHz mode (1.8 % damping), where a few per cent of
+#: frequency error turns the model's phase by up to 180 deg
+DEFAULT_Q_CUTOFF_HZ = 4000.0
+
+
+@dataclass(frozen=True)
+class LearningLaw:
+    """How the correction is computed from a trial's error (keyword options).
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`LAWS`.
+    weight : float
+        w of ``"norm-optimal"``: weight on ||du||^2 against ||e||^2 (both in
+        m^2; compare with |G(1)|^2 = 0.934 for the paper's model), > 0.
+    alpha : float or None
+        Step of ``"gradient"``; None = :func:`ffcore.ilc.safe_step`.
+    inner_tol : float
+        Relative residual at which the inner conjugate-gradient solve stops.
+    inner_iterations : int or None
+        Inner iterations: the cap of ``"norm-optimal"`` (None = the number of
+        unknowns, enough for an exact solve) and the truncation of
+        ``"gauss-newton"`` (None = 10).
+    q_cutoff_hz : float or None
+        Q-filter cutoff [Hz] (None = no Q-filter); see the module docstring.
+    q_order : int
+        Butterworth order of one pass (the zero-phase filter has twice the order).
+    """
+
+    method: str = "norm-optimal"
+    weight: float = 0.02
+    alpha: float | None = None
+    inner_tol: float = 1e-10
+    inner_iterations: int | None = None
+    q_cutoff_hz: float | None = None
+    q_order: int = 2
+
+    def __post_init__(self):
+        if self.method not in LAWS:
+            raise LearningError(f"learning law {self.method!r} is unknown; expected one of {LAWS}")
+        if not (self.weight > 0 and math.isfinite(self.weight)):
+            raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+        if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
+            raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
+        if not (0 < self.inner_tol < 1):
+            raise LearningError(f"inner_tol must be in (0, 1), got {self.inner_tol!r}")
+        if self.inner_iterations is not None and not (isinstance(self.inner_iterations, int)
+                                                      and self.inner_iterations >= 1):
+            raise LearningError(f"inner_iterations must be None or an integer >= 1, got {self.inner_iterations!r}")
+        if self.q_cutoff_hz is not None and not (self.q_cutoff_hz > 0 and math.isfinite(self.q_cutoff_hz)):
+            raise LearningError(f"q_cutoff_hz must be None or a positive finite number [Hz], got {self.q_cutoff_hz!r}")
+        if not (isinstance(self.q_order, int) and 1 <= self.q_order <= 8):
+            raise LearningError(f"q_order must be an integer in 1..8, got {self.q_order!r}")
+
+    @property
+    def label(self) -> str:
+        """Short name for tables: the method, its weight, its Q-filter."""
+        text = self.method
+        if self.method == "norm-optimal":
+            text += f" (w={self.weight:g})"
+        if self.q_cutoff_hz is not None:
+            text += f" + Q {self.q_cutoff_hz / 1e3:g} kHz"
+        return text
+
+
+@dataclass(frozen=True)
+class InnerSolve:
+    """Result of an inner conjugate-gradient solve.
+
+    Attributes
+    ----------
+    du : ndarray
+        The correction [m], held from `hold_from` when one was given.
+    iterations : int
+        Conjugate-gradient iterations taken.
+    relative_residual : float
+        ||b - A v|| / ||b|| at the end (0 when b = 0).
+    predicted_error_norm : float
+        ||e + G du||_2 on the model [m].
+    """
+
+    du: np.ndarray
+    iterations: int
+    relative_residual: float
+    predicted_error_norm: float
+
+
+class HoldMap:
+    """P = [I_k, 1/sqrt(n) 1]: the orthonormal map from k + 1 coordinates to a record held from k.
+
+    Parameters
+    ----------
+    samples : int
+        Record length N.
+    hold_from : int or None
+        First held sample k (None, or k >= N: no hold, P = I).
+    """
+
+    def __init__(self, samples: int, hold_from: int | None):
+        self.samples = int(samples)
+        self.k = None if hold_from is None or hold_from >= samples else int(hold_from)
+        self._s = None if self.k is None else math.sqrt(self.samples - self.k)
+
+    @property
+    def size(self) -> int:
+        """Number of free coordinates."""
+        return self.samples if self.k is None else self.k + 1
+
+    def restrict(self, x: np.ndarray) -> np.ndarray:
+        """P^T x."""
+        if self.k is None:
+            return np.array(x, dtype=float)
+        return np.concatenate([x[:self.k], [x[self.k:].sum() / self._s]])
+
+    def expand(self, v: np.ndarray) -> np.ndarray:
+        """P v."""
+        if self.k is None:
+            return np.array(v, dtype=float)
+        return np.concatenate([v[:self.k], np.full(self.samples - self.k, v[self.k] / self._s)])
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """P P^T x: the tail from k replaced by its mean."""
+        return self.expand(self.restrict(x))
+
+
+class ZeroPhaseLowpass:
+    """Q: forward-backward Butterworth low-pass on a record, zero phase.
+
+    The record is preceded by zeros (it starts from rest) and followed by its
+    last value (it ends held) for ``pad`` samples before filtering, so a
+    constant tail stays constant and nothing leaks in from outside.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        Cutoff of one pass [Hz]; the zero-phase gain there is 1/2 (-6 dB).
+    dt : float
+        Sample period [s].
+    order : int
+        Order of one pass.
+    """
+
+    def __init__(self, cutoff_hz: float, dt: float, order: int = 2):
+        nyquist = 0.5 / dt
+        if not 0 < cutoff_hz < nyquist:
+            raise LearningError(f"q_cutoff_hz = {cutoff_hz!r} Hz must be between 0 and Nyquist ({nyquist:g} Hz)")
+        self.cutoff_hz, self.dt, self.order = float(cutoff_hz), float(dt), int(order)
+        self.sos = sig.butter(order, cutoff_hz, fs=1.0 / dt, output="sos")
+        # the slowest pole's decay to 1e-12, in samples
+        r = max(abs(p) for p in sig.sos2zpk(self.sos)[1])
+        self.pad = int(math.ceil(math.log(1e-12) / math.log(r))) if r > 0 else 8
+
+    def gain(self, f_hz) -> np.ndarray:
+        """|Q| at `f_hz` [Hz]: |B(exp(j 2 pi f dt))|^2."""
+        _, h = sig.sosfreqz(self.sos, worN=np.atleast_1d(np.asarray(f_hz, dtype=float)), fs=1.0 / self.dt)
+        return np.abs(h) ** 2
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        ext = np.concatenate([np.zeros(self.pad), x, np.full(self.pad, x[-1])])
+        return sig.sosfiltfilt(self.sos, ext, padtype=None)[self.pad:self.pad + x.size]
+
+
+# --------------------------------------------------------------------------- inner solves
+
+
+def _cg(apply_a: Callable[[np.ndarray], np.ndarray], b: np.ndarray, rtol: float,
+        maxiter: int) -> tuple[np.ndarray, int, float]:
+    """Conjugate gradients for A v = b, A symmetric positive (semi)definite; from v = 0."""
+    v = np.zeros_like(b)
+    r = b.copy()
+    bnorm = float(np.linalg.norm(b))
+    if bnorm == 0.0:
+        return v, 0, 0.0
+    p = r.copy()
+    rr = float(r @ r)
+    k = 0
+    while k < maxiter and math.sqrt(rr) > rtol * bnorm:
+        ap = apply_a(p)
+        pap = float(p @ ap)
+        if pap <= 0.0:          # A singular along p (w = 0): stop at the current iterate
+            break
+        a = rr / pap
+        v += a * p
+        r -= a * ap
+        rr_new = float(r @ r)
+        p = r + (rr_new / rr) * p
+        rr = rr_new
+        k += 1
+    return v, k, math.sqrt(rr) / bnorm
+
+
+def _check_error(error) -> np.ndarray:
+    e = np.asarray(error, dtype=float)
+    if e.ndim != 1 or e.size < 2:
+        raise LearningError(f"tracking error must be a 1-D record of at least 2 samples, got shape {e.shape}")
+    if not np.all(np.isfinite(e)):
+        k = int(np.flatnonzero(~np.isfinite(e))[0])
+        raise LearningError(f"tracking error has a non-finite value {float(e[k])!r} at sample {k}")
+    return e
+
+
+def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from: int | None, rtol: float,
+                   maxiter: int | None) -> InnerSolve:
+    G = model.as_filter()
+    P = HoldMap(e.size, hold_from)
+    b = -P.restrict(G.adjoint(e))
+
+    def normal(v):
+        return P.restrict(G.adjoint(G.apply_causal(P.expand(v)))) + weight * v
+
+    v, its, res = _cg(normal, b, rtol, P.size if maxiter is None else maxiter)
+    du = P.expand(v)
+    return InnerSolve(du, its, res, float(np.linalg.norm(e + G.apply_causal(du))))
+
+
+def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from: int | None = None,
+                        rtol: float = 1e-10, maxiter: int | None = None) -> InnerSolve:
+    """du = argmin ||e + G du||^2 + w ||du||^2 (du held from `hold_from`), matrix-free.
+
+    Parameters
+    ----------
+    model : DiscreteModel
+        G, applied as its SOS filter and adjoint (O(N) per inner iteration).
+    error : ndarray
+        e = y - y* of the trial just played [m].
+    weight : float
+        w > 0 [dimensionless: m^2 of input change per m^2 of error].
+    hold_from : int, optional
+        See :class:`ffcore.ilc.ILCOptions`.
+    rtol : float
+        Relative residual of the normal equations at which CG stops.
+    maxiter : int, optional
+        Cap on CG iterations (default: the number of unknowns).
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> g = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> e = np.r_[np.zeros(50), np.full(150, 1e-6)]
+    >>> s = norm_optimal_update(g, e, weight=0.02)
+    >>> s.predicted_error_norm < 0.1 * np.linalg.norm(e)
+    True
+    """
+    if not (weight > 0 and math.isfinite(weight)):
+        raise LearningError(f"weight must be a positive finite number, got {weight!r}")
+    return _least_squares(model, _check_error(error), float(weight), hold_from, rtol, maxiter)
+
+
+def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, hold_from: int | None = None,
+                        rtol: float = 1e-10) -> InnerSolve:
+    """du = argmin ||e + G du||^2, the CG solve of the normal equations truncated at `iterations`.
+
+    Truncated CG on G^T G (CGLS) from du = 0 minimises the model's predicted
+    error over the Krylov space of G^T G and G^T e; it reaches the small
+    singular values (the non-minimum-phase directions) last, which keeps the
+    step bounded.
+    """
+    if not (isinstance(iterations, int) and iterations >= 1):
+        raise LearningError(f"iterations must be an integer >= 1, got {iterations!r}")
+    return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations)
+
+
+# --------------------------------------------------------------------------- trial-to-trial laws
+
+
+class _CGAcrossTrials:
+    """Polak-Ribiere (PR+) conjugate gradients, one direction per trial, exact step on the model."""
+
+    def __init__(self, model: DiscreteModel, hold: HoldMap):
+        self.G = model.as_filter()
+        self.hold = hold
+        self.g_prev: np.ndarray | None = None
+        self.d_prev: np.ndarray | None = None
+
+    def __call__(self, e: np.ndarray) -> tuple[np.ndarray, float]:
+        g = self.hold.project(self.G.adjoint(e))
+        d = -g
+        if self.g_prev is not None:
+            beta = max(0.0, float(g @ (g - self.g_prev)) / float(self.g_prev @ self.g_prev))
+            d = -g + beta * self.d_prev
+            if float(d @ g) >= 0.0:      # not a descent direction: restart
+                d = -g
+        self.g_prev, self.d_prev = g, d
+        Gd = self.G.apply_causal(d)
+        denom = float(Gd @ Gd)
+        step = -float(e @ Gd) / denom if denom > 0 else 0.0
+        return step * d, step
+
+
+def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int,
+                hold_from: int | None = None) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
+    """The update function of `law` for :func:`ffcore.ilc.learn` (``update=``).
+
+    It maps the error of the trial just played to (du, step). ``"cg"`` and the
+    Q-filter keep memory across calls (the previous direction, the learned
+    correction), so build a new one for every learning run. The step is the
+    gradient's alpha, the CG line-search step, or 1 for the least-squares laws.
+    """
+    hold = HoldMap(samples, hold_from)
+    if law.method == "gradient":
+        alpha = safe_step(model) if law.alpha is None else law.alpha
+
+        def raw(e):
+            return gradient_update(model, _check_error(e), alpha, hold_from=hold.k)
+    elif law.method == "norm-optimal":
+        def raw(e):
+            return norm_optimal_update(model, e, weight=law.weight, hold_from=hold.k, rtol=law.inner_tol,
+                                       maxiter=law.inner_iterations).du, 1.0
+    elif law.method == "gauss-newton":
+        def raw(e):
+            return gauss_newton_update(model, e, iterations=law.inner_iterations or 10, hold_from=hold.k,
+                                       rtol=law.inner_tol).du, 1.0
+    else:
+        raw = _CGAcrossTrials(model, hold)
+    if law.q_cutoff_hz is None:
+        return raw
+    q = ZeroPhaseLowpass(law.q_cutoff_hz, model.dt, law.q_order)
+    learned = np.zeros(samples)
+
+    def filtered(e):
+        nonlocal learned
+        du, step = raw(e)
+        new = hold.project(q(learned + du))
+        du, learned = new - learned, new
+        return du, step
+
+    return filtered
+
+
+def learn_with(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, u0, reference, *,
+               target: float, epsilon: float, law: LearningLaw = LearningLaw(),
+               options: ILCOptions = ILCOptions(), progress=None) -> ILCResult:
+    """:func:`ffcore.ilc.learn` with the update law `law` (same loop, stopping rules and divergence guard).
+
+    ``options.hold_from`` holds the correction of every law; ``options.alpha``
+    and ``line_search`` are Algorithm 1's and are ignored here (the gradient
+    law takes ``law.alpha``).
+    """
+    u0 = np.asarray(u0, dtype=float)
+    update = make_update(model, law, samples=u0.size, hold_from=options.hold_from)
+    return learn(plant, model, u0, reference, target=target, epsilon=epsilon, options=options,
+                 progress=progress, update=update)

@@ -1,0 +1,173 @@
+"""Update laws beside Algorithm 1 (ffcore.ilc_methods) and learning toward the LP optimum (ffc.learning_comparison)."""
+
+import numpy as np
+import pytest
+
+from ffc import learning_comparison as lc
+from ffc.common import Spec
+from ffcore import LearningError, design, make_profile
+from ffcore.ilc import ILCOptions
+from ffcore.ilc_methods import (
+    LAWS,
+    HoldMap,
+    LearningLaw,
+    ZeroPhaseLowpass,
+    gauss_newton_update,
+    learn_with,
+    norm_optimal_update,
+)
+from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+
+from conftest import A_300G
+
+SPEC = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
+
+
+def _lifted(d, n):
+    """Dense lower-triangular Toeplitz matrix of the model's Markov parameters (test oracle only)."""
+    h = d.markov(n)
+    T = np.zeros((n, n))
+    for k in range(n):
+        T[k:, k] = h[: n - k]
+    return T
+
+
+def _hold_matrix(n, k):
+    P = HoldMap(n, k)
+    return np.column_stack([P.expand(c) for c in np.eye(P.size)])
+
+
+@pytest.fixture(scope="module")
+def aci_case(d100):
+    """A 3 ms ACI move on the exact model: command, y* = G u*, hold 1 ms before the end."""
+    ff = design("aci", d100, make_profile("trapezoid", 500e-6, 2.0, A_300G), epsilon=1e-6, horizon_s=3e-3)
+    ref = d100.simulate(ff.command)
+    return ff.command, ref, ref.size - 100
+
+
+@pytest.fixture(scope="module")
+def scenario(d100):
+    return lc.optimal_scenario(SPEC, d100)
+
+
+@pytest.fixture(scope="module")
+def stage(paper_model):
+    return PhysicalPlant(paper_model, HARDWARE_LIKE)
+
+
+@pytest.mark.parametrize("hold", [None, 150])
+def test_norm_optimal_cg_solve_equals_the_dense_solve(d100, hold):
+    n, w = 240, 0.01
+    T = _lifted(d100, n)
+    P = _hold_matrix(n, hold)
+    np.testing.assert_allclose(P.T @ P, np.eye(P.shape[1]), atol=1e-14)     # orthonormal hold map
+    e = np.random.default_rng(1).standard_normal(n) * 1e-6
+    v = np.linalg.solve(P.T @ T.T @ T @ P + w * np.eye(P.shape[1]), -P.T @ T.T @ e)
+    s = norm_optimal_update(d100, e, weight=w, hold_from=hold, rtol=1e-14)
+    assert np.max(np.abs(s.du - P @ v)) <= 1e-9 * np.max(np.abs(P @ v))
+    assert s.predicted_error_norm == pytest.approx(np.linalg.norm(e + T @ s.du), rel=1e-9)
+    if hold is not None:
+        assert np.all(s.du[hold:] == s.du[hold])
+
+
+def test_gauss_newton_improves_on_the_model_as_it_iterates(d100):
+    e = np.r_[np.zeros(30), np.full(170, 1e-6)]
+    norms = [gauss_newton_update(d100, e, iterations=k).predicted_error_norm for k in (1, 3, 10, 30)]
+    assert all(b < a for a, b in zip(norms, norms[1:])) and norms[0] < np.linalg.norm(e)
+
+
+def test_zero_phase_lowpass_keeps_rest_and_hold():
+    q = ZeroPhaseLowpass(4000.0, 1e-5)
+    np.testing.assert_allclose(q.gain([0.0, 4000.0]), [1.0, 0.5], rtol=1e-9)
+    x = np.r_[np.zeros(200), np.ones(400)]
+    y = q(x)
+    # nothing leaks in from before the record (rest) or after it (held): a held end stays exactly
+    assert abs(y[-1] - 1.0) < 1e-12 and np.max(np.abs(y[:20])) < 1e-9
+    # zero phase: a symmetric pulse stays centred
+    p = np.zeros(301)
+    p[150] = 1.0
+    yp = q(p)
+    np.testing.assert_allclose(yp[140:150], yp[151:161][::-1], atol=1e-12)
+
+
+@pytest.mark.parametrize("method", LAWS)
+def test_every_law_converges_monotonically_on_the_exact_model(d100, aci_case, method):
+    u, ref, hold = aci_case
+    res = learn_with(lambda c, k: d100.simulate(c), d100, 0.8 * u, ref, target=500e-6, epsilon=1e-6,
+                     law=LearningLaw(method=method, weight=0.02), options=ILCOptions(max_iterations=6, hold_from=hold))
+    norms = [it.error_norm for it in res.iterations]
+    assert all(b < a for a, b in zip(norms, norms[1:])), norms
+    assert norms[-1] < 0.01 * norms[0]
+    held = res.final.command[hold:] - 0.8 * u[hold:]
+    assert np.ptp(held) < 1e-15          # the correction is held constant from hold_from
+
+
+def test_q_filter_keeps_norm_optimal_from_diverging_under_a_5_sample_delay(d100, aci_case):
+    """A 50 us delay the model does not know turns the phase past 60 deg from 3.3 kHz on: with w = 0.001
+    norm-optimal ILC grows without bound there; Q (4 kHz) stops learning there and stays bounded."""
+    u, ref, hold = aci_case
+    n = ref.size
+
+    def delayed(c, k):
+        return d100.simulate(np.r_[np.zeros(5), c][:n])
+
+    norms = {}
+    for q in (None, 4000.0):
+        res = learn_with(delayed, d100, u, ref, target=500e-6, epsilon=1e-6,
+                         law=LearningLaw(method="norm-optimal", weight=0.001, q_cutoff_hz=q),
+                         options=ILCOptions(max_iterations=14, hold_from=hold, patience=100))
+        norms[q] = np.array([it.error_norm for it in res.iterations])
+    plain, filtered = norms[None], norms[4000.0]
+    assert plain[-1] > 10 * plain.min() and plain[-1] > plain[0]       # diverges
+    assert filtered[-1] < 1.05 * filtered.min() and filtered[-1] < 0.15 * filtered[0]   # bounded, converged
+    assert np.all(np.abs(np.diff(filtered[-4:])) < 0.02 * filtered[-1])
+
+
+def test_the_divergence_guard_applies_to_every_law(d100, aci_case):
+    u, ref, hold = aci_case
+    res = learn_with(lambda c, k: -d100.simulate(c), d100, u, ref, target=500e-6, epsilon=1e-6,
+                     law=LearningLaw(method="norm-optimal"), options=ILCOptions(max_iterations=20, hold_from=hold))
+    assert "diverging" in res.stopped and res.best == 0 and len(res.iterations) < 21
+
+
+def test_bad_laws_are_named():
+    with pytest.raises(LearningError, match="'newton' is unknown"):
+        LearningLaw(method="newton")
+    with pytest.raises(LearningError, match="weight must be a positive"):
+        LearningLaw(weight=0.0)
+    with pytest.raises(LearningError, match="q_cutoff_hz"):
+        LearningLaw(q_cutoff_hz=-1.0)
+    with pytest.raises(LearningError, match="between 0 and Nyquist"):
+        ZeroPhaseLowpass(60e3, 1e-5)
+
+
+# ----------------------------------------------------------------- learning toward the LP optimum
+
+
+def test_reference_lp_settles_within_the_allowance(scenario, d100):
+    # T* = 0.840 ms and the 1 um LP's certificate are notes/optimal.md's numbers (independent LP search)
+    assert scenario.optimal_settle_s == pytest.approx(0.840e-3, abs=1e-9)
+    assert scenario.reference_settle_s <= scenario.target_settle_s + 1e-12
+    assert scenario.hold_from is not None and scenario.reference.size > scenario.hold_from
+
+
+def test_part3_norm_optimal_reaches_the_optimum_on_the_stage(scenario, d100, stage):
+    law = lc.COMPARED["norm-optimal, w = 0.01"]
+    res = lc.run_law(scenario, SPEC, d100, stage, law, start="LP command", trials=2)
+    its = res.iterations
+    assert its[0].settle_s is None or its[0].settle_s > 1.2e-3       # the LP command alone falls short on the stage
+    k = lc.row_of(res, scenario, SPEC, start="LP command", method="no", plant="default").trials_to_target
+    assert k is not None and k <= 2
+    for it in its[k:]:
+        assert it.max_abs_error_m < 1e-6 and it.settle_s <= scenario.optimal_settle_s + 10e-6 + 1e-12
+
+
+def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100, stage):
+    rows = {}
+    for name in ("gradient (Algorithm 1)", "norm-optimal, w = 0.01"):
+        res = lc.run_law(scenario, SPEC, d100, stage, lc.COMPARED[name], start="zero input", trials=6)
+        rows[name] = lc.row_of(res, scenario, SPEC, start="zero input", method=name, plant="default")
+    alg1 = rows["gradient (Algorithm 1)"].trials_to_1um
+    fast = rows["norm-optimal, w = 0.01"].trials_to_1um
+    assert fast is not None and fast < 7 and (alg1 is None or fast < alg1)
+    assert rows["norm-optimal, w = 0.01"].monotonic
