@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ffcore import ContinuousModel, DiscreteModel
+from ffcore.errors import DesignError, FFCoreError
 from ffcore.ilc import ILCOptions, ILCResult
 from ffcore.ilc_methods import DEFAULT_Q_CUTOFF_HZ, LearningLaw, learn_with
 from ffcore.metrics import settling
@@ -44,7 +45,7 @@ from .common import Spec
 from .section3 import HOLD_AFTER_REST_S, TRIAL_TAIL_S
 
 __all__ = ["COMPARED", "Scenario", "Row", "Comparison", "optimal_scenario", "mismatched_plants", "run_law",
-           "row_of", "compare", "figure", "markdown", "report_lines", "TRIALS", "REFERENCE_FRACTION"]
+           "row_of", "compare", "for_reproduce", "figure", "markdown", "summary", "report_lines", "TRIALS", "REFERENCE_FRACTION"]
 
 #: the laws compared, by table name
 COMPARED: dict[str, LearningLaw] = {
@@ -73,6 +74,8 @@ class Scenario:
         The reference LP's command on the trial grid (held after its end).
     reference : ndarray
         y* = G command.
+    rest_index : int
+        First sample from which y* is at rest (the end of the move).
     hold_from : int or None
         The correction is held from this sample (rest of y* + 3 ms).
     optimal_settle_s : float
@@ -92,6 +95,7 @@ class Scenario:
 
     command: np.ndarray
     reference: np.ndarray
+    rest_index: int
     hold_from: int | None
     optimal_settle_s: float
     target_settle_s: float
@@ -115,6 +119,7 @@ class Row:
     final_max_abs_error_m: float
     final_settle_s: float | None
     monotonic: bool                # error 2-norm fell at every trial
+    monotonic_move: bool           # the 2-norm of y - y* during the move (before y* rests) fell at every trial
     largest_growth: float          # max over trials of ||e_k+1|| / ||e_k|| - 1 (<= 0 when monotonic)
     stopped: str
     error_norms_m: tuple[float, ...]
@@ -123,7 +128,8 @@ class Row:
         return {"start": self.start, "method": self.method, "plant": self.plant, "trials": self.trials,
                 "trials_to_1um": self.trials_to_1um, "trials_to_target": self.trials_to_target,
                 "final_max_abs_error_m": self.final_max_abs_error_m, "final_settle_s": self.final_settle_s,
-                "monotonic": self.monotonic, "largest_growth": self.largest_growth, "stopped": self.stopped,
+                "monotonic": self.monotonic, "monotonic_move": self.monotonic_move,
+                "largest_growth": self.largest_growth, "stopped": self.stopped,
                 "error_norms_m": list(self.error_norms_m)}
 
 
@@ -137,7 +143,8 @@ class Comparison:
         s = self.scenario
         return {"optimal_settle_s": s.optimal_settle_s, "target_settle_s": s.target_settle_s,
                 "reference_band_m": s.reference_band_m, "reference_settle_s": s.reference_settle_s,
-                "samples": int(s.reference.size), "hold_from": s.hold_from,
+                "samples": int(s.reference.size), "rest_index": s.rest_index,
+                "hold_from": s.hold_from,
                 "trials": dict(TRIALS), "laws": {name: _law_json(law) for name, law in COMPARED.items()}}
 
 
@@ -160,7 +167,7 @@ def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: f
     opt = optimal or minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, **kw)
     ref_lp = minimum_settling(dmodel, spec.length_m, epsilon=reference_fraction * spec.epsilon_m, **kw)
     if not (opt.feasible and ref_lp.feasible):
-        raise ValueError(f"the optimum is infeasible for this specification: {opt.message}; {ref_lp.message}")
+        raise DesignError(f"no optimum to learn toward: {opt.message if not opt.feasible else ref_lp.message}")
     dt = dmodel.dt
     n = ref_lp.active_samples + int(math.ceil(TRIAL_TAIL_S / dt))
     u = ref_lp.command
@@ -168,7 +175,7 @@ def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: f
     ref = dmodel.simulate(u)
     rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * spec.epsilon_m)[-1]) + 1
     hold = rest + int(math.ceil(HOLD_AFTER_REST_S / dt))
-    return Scenario(command=u, reference=ref, hold_from=hold if hold < n else None,
+    return Scenario(command=u, reference=ref, rest_index=rest, hold_from=hold if hold < n else None,
                     optimal_settle_s=opt.settle_s, target_settle_s=opt.settle_s + 10e-6,
                     reference_band_m=reference_fraction * spec.epsilon_m,
                     reference_settle_s=settling(ref, spec.length_m, spec.epsilon_m, dt).time_s,
@@ -209,9 +216,12 @@ def row_of(result: ILCResult, scenario: Scenario, spec: Spec, *, start: str, met
                       and i.settle_s <= limit), None)
     norms = [i.error_norm for i in its]
     growth = max((b / a - 1.0 for a, b in zip(norms, norms[1:])), default=0.0)
+    move = [float(np.linalg.norm(i.output[:scenario.rest_index] - scenario.reference[:scenario.rest_index]))
+            for i in its]
     return Row(start=start, method=method, plant=plant, trials=its[-1].iteration, trials_to_1um=to_1um,
                trials_to_target=to_target, final_max_abs_error_m=its[-1].max_abs_error_m,
-               final_settle_s=its[-1].settle_s, monotonic=bool(growth < 0.0), largest_growth=float(growth),
+               final_settle_s=its[-1].settle_s, monotonic=bool(growth < 0.0),
+               monotonic_move=all(b < a for a, b in zip(move, move[1:])), largest_growth=float(growth),
                stopped=result.stopped, error_norms_m=tuple(norms))
 
 
@@ -238,6 +248,21 @@ def compare(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, base: 
                          f"target at {_trial(row.trials_to_target)}, last max|e| "
                          f"{row.final_max_abs_error_m * 1e6:.3f} um, settle {_ms(row.final_settle_s)}")
     return Comparison(scenario=sc, rows=rows, results=results)
+
+
+def for_reproduce(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, base: PlantParams, *,
+                  optimal: OptimalResult | None = None, progress=print) -> tuple[Comparison | None, list[dict], dict]:
+    """What ``ffc reproduce`` stores: (comparison, results.json rows, setup).
+
+    When the specification has no optimum (or the LP fails) the comparison is
+    skipped: rows are empty and the setup says why.
+    """
+    try:
+        comp = compare(spec, model, dmodel, base=base, optimal=optimal, progress=progress)
+    except FFCoreError as exc:
+        progress(f"learning comparison skipped: {exc}")
+        return None, [], {"skipped": str(exc)}
+    return comp, [r.to_json() for r in comp.rows], comp.setup_json()
 
 
 # --------------------------------------------------------------------------- figure and report
@@ -270,6 +295,7 @@ def figure(comp: Comparison, stage, spec: Spec) -> list[str]:
                 ax.set_ylabel("||y - y*||_2 [um]")
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle("Learning toward the LP optimum: error norm per trial", fontsize=10)
+    fig.subplots_adjust(hspace=0.35)
     path = plots._save(fig, stage.file("figures/learning_comparison.png"))
     return [str(path.relative_to(stage.path))]
 
@@ -296,21 +322,23 @@ def markdown(rows: list[dict], setup: dict) -> list[str]:
         n = setup["trials"].get(start) if setup else None
         lines += [f"From the {start}" + (f" ({n} learning trials):" if n else ":"), "",
                   "| method | plant | trials to 1 um | trials to 1 um and T* + 10 us | last max abs(y - y*) | "
-                  "last settling | monotonic |",
-                  "|---|---|---|---|---|---|---|"]
+                  "last settling | monotonic | during the move |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in rows:
             if r["start"] != start:
                 continue
             stop = " (stopped: diverging)" if r["stopped"].startswith("diverging") else ""
             lines.append(f"| {r['method']} | {r['plant']} | {_trial(r['trials_to_1um'])} | "
                          f"{_trial(r['trials_to_target'])} | {r['final_max_abs_error_m'] * 1e6:.3f} um | "
-                         f"{_ms(r['final_settle_s'])}{stop} | {_growth(r)} |")
+                         f"{_ms(r['final_settle_s'])}{stop} | {_growth(r)} | {'yes' if r['monotonic_move'] else 'no'} |")
         lines.append("")
     return lines
 
 
 def report_lines(rows: list[dict], setup: dict) -> list[str]:
     """The report section: setup, the tables, how to read them."""
+    if "skipped" in setup:
+        return ["## Learning toward the optimum: update laws compared", "", f"Skipped: {setup['skipped']}", ""]
     opt, tgt = setup["optimal_settle_s"], setup["target_settle_s"]
     lines = [
         "## Learning toward the optimum: update laws compared",
@@ -320,10 +348,39 @@ def report_lines(rows: list[dict], setup: dict) -> list[str]:
         f"at {_ms(setup['reference_settle_s'])}): the 1 um optimum touches the band edge after T* and ends on it, "
         "so no learned output near it settles by T*. Target on the stage: max abs(y - y*) < 1 um and settled by "
         f"T* + 10 us = {_ms(tgt)}. Trials of {setup['samples']} samples; the correction is held from sample "
-        f"{setup['hold_from']}. Plants: the built-in stage (`default`), its friction doubled, its 6.9 kHz mode "
-        "moved by +5 % (instead of +2 %), its input delay one sample (10 us instead of 2 us). Monotonic: the "
-        "error 2-norm fell at every trial (otherwise the largest growth). Trial 0 is the initial command.",
+        f"{setup['hold_from']}. Plants: the built-in stage (`default`), and the same with its Coulomb and Stribeck "
+        "friction doubled, with its 6.9 kHz mode shift set to +5 %, with its input delay set to one sample. "
+        "Monotonic: the error 2-norm fell at every trial (otherwise the largest growth and where); during the "
+        f"move: the same for the samples before y* comes to rest (sample {setup['rest_index']}), before the "
+        "stage sticks. Trial 0 is "
+        "the initial command; a run the divergence guard stopped keeps its best iterate.",
+        "",
+        "Summary over the plants (worst case: the largest number of trials; never = not within the run):",
         "",
     ]
+    lines += summary(rows)
     lines += markdown(rows, setup)
     return lines
+
+
+def summary(rows: list[dict]) -> list[str]:
+    """Per method and start: worst-case trials to 1 um and to the target over the plants, monotonic runs."""
+    starts = list(dict.fromkeys(r["start"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    head = ("| method | " + " | ".join(f"from {s}: trials to 1 um / to target; monotonic whole trial / during the move"
+                                      for s in starts) + " |")
+    lines = [head, "|---|" + "---|" * len(starts)]
+    for m in methods:
+        cells = []
+        for s in starts:
+            sel = [r for r in rows if r["method"] == m and r["start"] == s]
+            cells.append(f"{_worst(r['trials_to_1um'] for r in sel)} / {_worst(r['trials_to_target'] for r in sel)}; "
+                         f"{sum(r['monotonic'] for r in sel)} / {sum(r['monotonic_move'] for r in sel)} "
+                         f"of {len(sel)} plants")
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _worst(values) -> str:
+    values = list(values)
+    return "never" if any(v is None for v in values) else str(max(values))

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from . import learning_comparison
 from .section2 import METHOD_TITLES
 from .section3 import first_within
 
-__all__ = ["render", "ms"]
+__all__ = ["render", "ms", "learning_comparison_section"]
 
 PAPER_SECTION2 = {
     "kinematic": "0.80 ms",
@@ -85,6 +86,7 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
         "",
     ]
     lines += _section3(results, runs)
+    lines += learning_comparison_section(results)
     lines += [
         "## Figures",
         "",
@@ -94,6 +96,14 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
         lines.append("")
     lines += [f"Run time: {results['run']['elapsed_s']:.1f} s ({results['run']['date']}).", ""]
     return "\n".join(lines)
+
+
+def learning_comparison_section(results: dict) -> list[str]:
+    """Update laws compared on mismatched stages (``ffc/learning_comparison.py``); [] without the entry."""
+    rows = results.get("learning_comparison")
+    if rows is None:
+        return []
+    return learning_comparison.report_lines(rows, results.get("learning_comparison_setup", {}))
 
 
 def _length(x: float) -> str:

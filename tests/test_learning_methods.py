@@ -170,4 +170,8 @@ def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100
     alg1 = rows["gradient (Algorithm 1)"].trials_to_1um
     fast = rows["norm-optimal, w = 0.01"].trials_to_1um
     assert fast is not None and fast < 7 and (alg1 is None or fast < alg1)
-    assert rows["norm-optimal, w = 0.01"].monotonic
+    assert rows["norm-optimal, w = 0.01"].monotonic_move and rows["gradient (Algorithm 1)"].monotonic_move
+    # the report's table renders from results.json rows
+    js = [r.to_json() for r in rows.values()]
+    text = "\n".join(lc.report_lines(js, {**lc.Comparison(scenario, [], {}).setup_json(), "trials": {"zero input": 6}}))
+    assert "| norm-optimal, w = 0.01 | default | " + str(fast) + " |" in text

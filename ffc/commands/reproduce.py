@@ -16,7 +16,7 @@ from ffcore.atomic import write_text_atomic
 from ffcore.ilc import safe_step
 from ffcore.plant import PhysicalPlant
 
-from .. import report, section2, section3
+from .. import learning_comparison, report, section2, section3
 from ..common import (
     DEFAULT_A_MAX,
     PAPER_A_MAX,
@@ -60,6 +60,9 @@ def run(args) -> int:
 
     plant = PhysicalPlant(cont, params)
     runs = section3.run(spec, data, plant, iterations=args.iterations, progress=progress)
+    # learning toward the LP optimum, update laws compared (ffc/learning_comparison.py)
+    comparison, comparison_rows, comparison_setup = learning_comparison.for_reproduce(
+        spec, cont, dmodel, params, progress=progress)
 
     results = {
         "spec": spec.to_json(),
@@ -71,6 +74,8 @@ def run(args) -> int:
             "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
         },
         "plant": params.to_json(),
+        "learning_comparison": comparison_rows,
+        "learning_comparison_setup": comparison_setup,
         "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": args.model, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
@@ -82,6 +87,8 @@ def run(args) -> int:
     with StagedOutput(args.out) as stage:
         progress("drawing figures")
         figs = section2.figures(s2, stage) + section3.figures(runs, spec, stage)
+        if comparison is not None:
+            figs += learning_comparison.figure(comparison, stage, spec)
         results["details"]["hinf_shift_s"] = s2.extra.get("hinf_shift_s")
         results["run"] = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                           "elapsed_s": round(progress.elapsed, 2)}
