@@ -19,6 +19,7 @@ import numpy as np
 
 from ffcore import ModelData
 from ffcore.ilc import ILCOptions, ILCResult, learn
+from ffcore.ilc_methods import LearningLaw, learn_with
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 
@@ -60,12 +61,13 @@ class LearningRun:
 
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
-                 j_max: float | None = None, progress=print) -> LearningRun:
+                 j_max: float | None = None, law: LearningLaw | None = None, progress=print) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
     "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
-    samples, default the model's group delay).
+    samples, default the model's group delay). `law` replaces Algorithm 1 by
+    another update law of :mod:`ffcore.ilc_methods` (same loop and guard).
     """
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
@@ -81,8 +83,12 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
                  f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
 
-    res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
-                epsilon=spec.epsilon_m, options=opts, progress=report)
+    if law is None:
+        res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
+                    epsilon=spec.epsilon_m, options=opts, progress=report)
+    else:
+        res = learn_with(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
+                         epsilon=spec.epsilon_m, law=law, options=opts, progress=report)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
                        result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt)

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from ffc import learning_comparison as lc
+from ffc.cli import main
 from ffc.common import Spec
-from ffcore import LearningError, design, make_profile
+from ffc.section3 import first_within, run_learning
+from ffcore import LearningError, design, load_model, make_profile
 from ffcore.ilc import ILCOptions
 from ffcore.ilc_methods import (
     LAWS,
@@ -175,3 +177,20 @@ def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100
     js = [r.to_json() for r in rows.values()]
     text = "\n".join(lc.report_lines(js, {**lc.Comparison(scenario, [], {}).setup_json(), "trials": {"zero input": 6}}))
     assert "| norm-optimal, w = 0.01 | default | " + str(fast) + " |" in text
+
+
+def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model):
+    """The paper's Fig. 14 run (zero input, half-sine, y* = shifted y_des): 7 iterations there, 6 with Algorithm 1 here."""
+    k = {}
+    for name, law in (("gradient", None), ("norm-optimal", LearningLaw(method="norm-optimal", weight=0.01))):
+        r = run_learning(name, SPEC, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="halfsine",
+                         initial="zero", reference="shifted", options=ILCOptions(max_iterations=6), law=law,
+                         progress=lambda _m: None)
+        k[name] = first_within(r, 1e-6)
+    assert k["gradient"] == 6 and k["norm-optimal"] is not None and k["norm-optimal"] <= 3
+
+
+def test_ffc_learn_method_option(capsys):
+    assert main(["learn", "--method", "norm-optimal", "--weight", "0.02", "--q-filter", "8000", "--iterations", "2",
+                 "--initial", "zero", "--profile", "halfsine"]) == 0
+    assert "trial 2" in capsys.readouterr().err

@@ -1,9 +1,12 @@
-"""``ffc learn``: gradient ILC (Algorithm 1) on the built-in physical stage."""
+"""``ffc learn``: iterative learning control on the built-in physical stage (Algorithm 1 or a faster law)."""
 
 from __future__ import annotations
 
+import argparse
+
 from ffcore import METHODS
 from ffcore.ilc import ILCOptions
+from ffcore.ilc_methods import LAWS, LearningLaw
 
 from .. import section3
 from ..common import (
@@ -39,6 +42,14 @@ def register(sub) -> None:
     p.add_argument("--alpha", type=positive_float, default=None,
                    help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
+    p.add_argument("--method", choices=LAWS, default="gradient",
+                   help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
+                        "gauss-newton (truncated CG least squares), cg (conjugate gradients across trials)")
+    p.add_argument("--weight", type=positive_float, default=0.01, metavar="W",
+                   help="norm-optimal weight w on ||du||^2 (default 0.01; larger is slower and more cautious)")
+    p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
+                   help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
+                        "model error above it; e.g. 4000)")
     p.add_argument("--iterations", type=int, default=10, help="learning trials after the initial one (default 10)")
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
@@ -57,9 +68,15 @@ def run(args) -> int:
     reference = args.reference or ("shifted" if args.initial == "zero" else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
                       tol_error=args.tol_error or 0.0)
+    law = None
+    if args.method != "gradient" or args.q_filter is not None:
+        if args.line_search:
+            raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
+                                             f"--method {args.method} or --q-filter")
+        law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
     r = section3.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
                               initial=args.initial, reference=reference, options=opts,
-                              reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
+                              reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress)
     its = r.result.iterations
     best = r.result.best_iteration
     progress(f"stopped: {r.result.stopped}")
