@@ -320,7 +320,7 @@ def markdown(rows: list[dict], setup: dict) -> list[str]:
     lines = []
     for start in dict.fromkeys(r["start"] for r in rows):
         n = setup["trials"].get(start) if setup else None
-        lines += [f"From the {start}" + (f" ({n} learning trials):" if n else ":"), "",
+        lines += [f"Start: {start}" + (f" ({n} learning trials):" if n else ":"), "",
                   "| method | plant | trials to 1 um | trials to 1 um and T* + 10 us | last max abs(y - y*) | "
                   "last settling | monotonic | during the move |",
                   "|---|---|---|---|---|---|---|---|"]
