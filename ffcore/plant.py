@@ -52,7 +52,28 @@ import scipy.linalg as sla
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
 
-__all__ = ["PlantParams", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState"]
+__all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm"]
+
+#: unit (see :data:`ffcore.units.BASE_UNITS`; None for integers) and description of every
+#: parameter: the one table the plant FMUs (pythonfmu and native) and the reports read
+PARAM_INFO: dict[str, tuple[str | None, str]] = {
+    "coulomb_n": ("N", "Coulomb friction force [N]"),
+    "stribeck_n": ("N", "Static friction excess at zero velocity (stiction) [N]"),
+    "stribeck_velocity_m_s": ("m/s", "Stribeck velocity [m/s]"),
+    "viscous_n_s_m": ("N.s/m", "Viscous friction coefficient [N.s/m]"),
+    "stick_velocity_m_s": ("m/s", "Velocity band of the regularised friction sign [m/s]"),
+    "servo_stiffness_n_m": ("N/m", "Servo loop stiffness seen by a force on the stage [N/m]"),
+    "servo_bandwidth_hz": ("Hz", "Natural frequency of the force-to-position path [Hz]"),
+    "servo_damping": ("1", "Damping ratio of the force-to-position path [1]"),
+    "mode_frequency_shift": ("1", "Relative shift of the 6.9 kHz mode's frequency [1]"),
+    "mode_damping_scale": ("1", "Factor on the 6.9 kHz mode's damping ratio [1]"),
+    "dc_gain_error": ("1", "Relative DC gain error [1]"),
+    "input_delay_s": ("s", "Input delay [s]"),
+    "quantization_m": ("m", "Encoder resolution, 0 = off [m]"),
+    "noise_std_m": ("m", "Measurement noise standard deviation, 0 = off [m]"),
+    "noise_seed": (None, "Seed of the measurement noise [1]"),
+    "substep_s": ("s", "Friction sub-step [s]"),
+}
 
 
 @dataclass(frozen=True)
@@ -217,6 +238,15 @@ class PhysicalPlant:
         return self.mismatched.dc_gain
 
     @property
+    def modal_form(self) -> "ModalForm":
+        """The linear part exactly as :class:`PlantState` integrates it (copies).
+
+        Code generators (the native FMU) bake these numbers so that another
+        implementation of :meth:`PlantState.advance` agrees to rounding.
+        """
+        return ModalForm(lam=self._lam.copy(), b=self._b.copy(), c=self._c.copy(), d=self._d)
+
+    @property
     def has_friction(self) -> bool:
         p = self.params
         return p.coulomb_n > 0 or p.stribeck_n > 0 or p.viscous_n_s_m > 0
@@ -273,6 +303,29 @@ class PhysicalPlant:
             if len(self._cache) < 4096:
                 self._cache[key] = hit
         return hit
+
+
+@dataclass(frozen=True, eq=False)
+class ModalForm:
+    """G_p in complex modal coordinates, time in seconds.
+
+    dz/dt = lam z + b u,  y_lin = Re(c . z) + d u. The exact step over tau is
+    z <- exp(lam tau) z + (exp(lam tau) - 1) / lam * b u.
+
+    Attributes
+    ----------
+    lam : ndarray of complex
+        Modal poles [1/s].
+    b, c : ndarray of complex
+        Input and output vectors (b [1/s per input unit]).
+    d : float
+        Direct feedthrough [output/input].
+    """
+
+    lam: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: float
 
 
 @dataclass(frozen=True)
@@ -399,6 +452,10 @@ def _mismatched_model(model: ContinuousModel, p: PlantParams, mode_hz: float) ->
     poles = model.poles.copy()
     if p.mode_frequency_shift != 0.0 or p.mode_damping_scale != 1.0:
         upper = np.flatnonzero(poles.imag > 0)
+        if upper.size == 0:
+            raise ModelError(f"mode_frequency_shift = {p.mode_frequency_shift!r} and mode_damping_scale = "
+                             f"{p.mode_damping_scale!r} act on a complex pole pair, but the model has none; "
+                             "set them to 0 and 1")
         i = upper[np.argmin(np.abs(np.abs(poles[upper]) / (2 * np.pi) - mode_hz))]
         wn = abs(poles[i]) * (1 + p.mode_frequency_shift)
         zeta = -poles[i].real / abs(poles[i]) * p.mode_damping_scale

@@ -16,7 +16,8 @@ from ffcore.atomic import write_text_atomic
 from ffcore.ilc import safe_step
 from ffcore.plant import PhysicalPlant
 
-from .. import learning_comparison, report, section2, section3
+from .. import learning_comparison, report, section2, section3, section_optimal
+from ..modelica import export_package
 from ..common import (
     DEFAULT_A_MAX,
     PAPER_A_MAX,
@@ -58,11 +59,12 @@ def run(args) -> int:
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=("noncausal", "zpetc", "aci", "hinf"))
 
+    opt = section_optimal.run(spec, cont, progress=progress)
     plant = PhysicalPlant(cont, params)
     runs = section3.run(spec, data, plant, iterations=args.iterations, progress=progress)
     # learning toward the LP optimum, update laws compared (ffc/learning_comparison.py)
     comparison, comparison_rows, comparison_setup = learning_comparison.for_reproduce(
-        spec, cont, dmodel, params, progress=progress)
+        spec, cont, dmodel, params, optimal=opt.result, progress=progress)
 
     results = {
         "spec": spec.to_json(),
@@ -73,20 +75,21 @@ def run(args) -> int:
             "kinematic": s2_alt.kinematic_json(),
             "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
         },
+        "optimal": opt.entry(),
         "plant": params.to_json(),
         "learning_comparison": comparison_rows,
         "learning_comparison_setup": comparison_setup,
         "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": args.model, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
-        "details": {"hinf": s2.designs["hinf"].info,
+        "details": {"optimal": opt.details(), "hinf": s2.designs["hinf"].info,
                     "hinf_fw_settle_s": s2.extra["hinf_fw"].settling.time_s,
                     "hinf_fw_preview_s": s2.designs["hinf_fw"].preview_s},
     }
 
     with StagedOutput(args.out) as stage:
         progress("drawing figures")
-        figs = section2.figures(s2, stage) + section3.figures(runs, spec, stage)
+        figs = section2.figures(s2, stage) + section_optimal.figures(opt, s2, stage) + section3.figures(runs, spec, stage)
         if comparison is not None:
             figs += learning_comparison.figure(comparison, stage, spec)
         results["details"]["hinf_shift_s"] = s2.extra.get("hinf_shift_s")
@@ -94,5 +97,6 @@ def run(args) -> int:
                           "elapsed_s": round(progress.elapsed, 2)}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
         write_text_atomic(stage.file("report.md"), report.render(results, s2, s2_alt, runs, figs))
-    progress(f"wrote {args.out}/report.md, results.json and {len(figs)} figures in {progress.elapsed:.1f} s")
+        write_text_atomic(stage.file("Stage.mo"), export_package(data, params, source_file=args.model))
+    progress(f"wrote {args.out}/report.md, results.json, Stage.mo and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0
