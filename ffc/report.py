@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from . import learning_comparison
 from .section2 import METHOD_TITLES
 from .section3 import first_within
 from .section_optimal import report_lines as optimal_lines
 
-__all__ = ["render", "ms"]
+__all__ = ["render", "ms", "learning_comparison_section"]
 
 PAPER_SECTION2 = {
     "kinematic": "0.80 ms",
@@ -87,6 +88,7 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
     ]
     lines += optimal_lines(results)
     lines += _section3(results, runs)
+    lines += learning_comparison_section(results)
     lines += [
         "## Figures",
         "",
@@ -96,6 +98,14 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
         lines.append("")
     lines += [f"Run time: {results['run']['elapsed_s']:.1f} s ({results['run']['date']}).", ""]
     return "\n".join(lines)
+
+
+def learning_comparison_section(results: dict) -> list[str]:
+    """Update laws compared on mismatched stages (``ffc/learning_comparison.py``); [] without the entry."""
+    rows = results.get("learning_comparison")
+    if rows is None:
+        return []
+    return learning_comparison.report_lines(rows, results.get("learning_comparison_setup", {}))
 
 
 def _length(x: float) -> str:

@@ -27,7 +27,7 @@ def test_files(report):
     for name in ("fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
                  "fig07_aci_output.png", "fig08_hinf_bode.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
                  "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
-                 "ilc_convergence.png", "optimal_command_output.png"):
+                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png"):
         assert name in figs
     assert not list(report.glob(".staging-*"))
 
@@ -52,3 +52,14 @@ def test_results_json_contract(report):
         for it in block["iterations"]:
             assert set(it) == {"iteration", "settle_s", "max_abs_error_m", "rms_error_m"}
     assert r["ilc"]["from_inverse"]["initial"] == "aci" and r["ilc"]["zero_init_halfsine"]["initial"] == "zero"
+
+
+def test_learning_comparison_rows(report):
+    r = json.loads((report / "results.json").read_text())
+    rows = r["learning_comparison"]
+    assert len(rows) == 5 * 4 * 2   # laws x plants x starts (ffc.learning_comparison)
+    for row in rows:
+        assert {"start", "method", "plant", "trials_to_1um", "trials_to_target", "final_max_abs_error_m",
+                "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)
+    assert r["learning_comparison_setup"]["optimal_settle_s"] == r["optimal"]["settle_s"]
+    assert "Learning toward the optimum" in (report / "report.md").read_text()
