@@ -295,3 +295,14 @@ def test_bad_parameter_is_refused_at_exit_initialization_with_the_reason(kestrel
               plant_params={"zeta": 0, "encoder_nm": -1})
     assert "zeta = 0 must be in (0, 10]" in str(exc.value) and "encoder_nm = -1 nm must be in" in str(exc.value)
 
+
+def test_a_refused_call_is_reported_not_masked_by_terminate(kestrel):
+    """Master fix: after fmi3Error the master frees the instance without fmi3Terminate (FMI 3.0, 2.2.3:
+    "Otherwise fmi3FreeInstance or fmi3Reset must be called"); this drive refuses Terminate then, and the
+    refusal used to replace the real error with 'fmi3Terminate failed'."""
+    info = inspect_fmu(kestrel, role="plant", inputs=["setpoint"], outputs=["encoder"])
+    u = np.zeros(8)
+    u[3] = np.nan
+    with pytest.raises(FMUError, match=r"setReal failed .*the FMU logged: fmi3SetFloat64: setpoint = nan m is not a "
+                                       r"finite position"):
+        drive(info, u, T_LOOP, plant_input="setpoint", plant_output="encoder")

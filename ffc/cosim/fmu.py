@@ -184,7 +184,9 @@ class Slave:
                 self._instantiated = False
             elif getattr(self, "_instantiated", False):
                 try:
-                    if self._initialized:
+                    # FMI 2.0/3.0: after an Error status only Reset or FreeInstance may follow; an FMU that
+                    # refuses Terminate there would hide the error that closed it
+                    if self._initialized and not getattr(self, "_failed", False):
                         self.fmu.terminate()
                 finally:
                     self.fmu.freeInstance()
@@ -207,8 +209,11 @@ class Slave:
         except FFCoreError:
             raise
         except Exception as exc:
-            if getattr(exc, "status", None) == 4:  # fmi2Fatal / fmi3Fatal
+            status = getattr(exc, "status", None)
+            if status == 4:  # fmi2Fatal / fmi3Fatal
                 self._fatal = True
+            elif status == 3:  # fmi2Error / fmi3Error
+                self._failed = True
             # the FMU's own error lines first; wrappers (pythonfmu) add a generic fatal line after them
             errors = [m for s, _c, m in self.messages if s == 3]
             last = errors[-1] if errors else next((m for s, _c, m in reversed(self.messages) if s >= 2), None)
