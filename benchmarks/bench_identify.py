@@ -15,8 +15,8 @@ Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_identify.py
 
-It prints a Markdown report and writes it to docs/benchmarks_identify.md
-(``--out`` to write elsewhere, ``--quick`` for a smaller grid, about 15 s).
+It prints a Markdown report and writes it as its section of docs/benchmarks.md
+(``--quick`` for a smaller grid, about 15 s).
 """
 
 from __future__ import annotations
@@ -30,8 +30,13 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import sys  # noqa: E402
+
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _docs import update_section  # noqa: E402
 
 from ffc import identification as idn  # noqa: E402
 from ffc.cosim import drive, inspect_fmu  # noqa: E402
@@ -222,7 +227,6 @@ def report(steps, lengths, hankel, n_step) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks_identify.md")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="ffc-bench-") as tmp:
@@ -235,8 +239,7 @@ def main(argv=None):
         hankel = hankel_sizes(frf, (100, 400) if args.quick else (100, 200, 400, 800))
     text = report(steps, lengths, hankel, n_step)
     print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text, encoding="utf-8")
+    print(f"wrote {update_section('identify', text)}")
 
 
 if __name__ == "__main__":

@@ -17,8 +17,8 @@ Run from the repository root (the machine should be otherwise idle):
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_sweep.py
 
-It prints a Markdown report and writes it to docs/benchmarks_sweep.md
-(``--out`` to write elsewhere, ``--quick`` for a smaller population).
+It prints a Markdown report and writes it as its section of docs/benchmarks.md
+(``--quick`` for a smaller population).
 """
 
 from __future__ import annotations
@@ -34,10 +34,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from _docs import machine  # noqa: E402
+from _docs import machine, update_section  # noqa: E402
 from ffc.sweep import Overrides, execute, load_spec, run_sweep  # noqa: E402
 
-DOC = Path(__file__).resolve().parent.parent / "docs" / "benchmarks_sweep.md"
 
 
 def _noop(x):
@@ -63,7 +62,6 @@ def timed(spec, **kw) -> tuple[float, list]:
 
 def main() -> str:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(DOC))
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     spec = population(args.quick)
@@ -169,7 +167,7 @@ def main() -> str:
         "client: identical tables need identical libraries.",
     ]
     report = "\n".join(text) + "\n"
-    Path(args.out).write_text(report)
+    print(f"wrote {update_section('sweep', report)}")
     print(report)
     return report
 
