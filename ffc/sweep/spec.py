@@ -21,7 +21,7 @@ from typing import Any
 from ffcore import METHODS
 from ffcore.errors import FFCoreError
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
-from ffcore.sampling import Interval, Levels, case_id, canonical, grid, latin_hypercube
+from ffcore.sampling import Levels, case_id, canonical, grid, latin_hypercube
 from ffcore.trajectory import PROFILE_KINDS
 
 from ..common import DEFAULT_A_MAX
