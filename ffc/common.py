@@ -78,6 +78,21 @@ def positive_float(text: str) -> float:
     return value
 
 
+def int_at_least(minimum: int):
+    """An argparse type: an integer >= `minimum` (the error names the text and the bound)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
 def add_model_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", metavar="FILE", default=None,
                         help="model file (ffcore.model/1 JSON); default: the paper's stage, Table I")

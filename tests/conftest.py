@@ -31,6 +31,18 @@ def table_i_roots():
     return poles, zeros
 
 
+def match_roots(found, reference):
+    """Pair every reference root (imag >= 0) with the nearest found root."""
+    return [(r, found[np.argmin(np.abs(found - r))]) for r in reference if r.imag >= 0]
+
+
+def assert_poles_match_table_i(model, rtol):
+    """Every Table I pole's natural frequency is matched by one of `model`'s within `rtol`."""
+    poles, _ = table_i_roots()
+    for ref, got in match_roots(model.poles, poles):
+        assert abs(abs(got) - abs(ref)) / abs(ref) < rtol, (ref, got)
+
+
 @pytest.fixture(scope="session")
 def paper_model():
     return ContinuousModel.from_data(load_model())

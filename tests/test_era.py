@@ -12,7 +12,7 @@ from ffcore.excitation import multisine
 from ffcore.frf import from_excitation
 from ffcore.sysid import identify_impulse
 
-from conftest import TABLE_I_DC, table_i_roots
+from conftest import TABLE_I_DC, assert_poles_match_table_i, match_roots, table_i_roots
 
 FS = 100e3
 
@@ -23,26 +23,15 @@ def clean_frf(d100):
     return from_excitation(exc, d100.simulate(exc.u))
 
 
-def _match(found, reference):
-    """Pair every reference root (imag >= 0) with the nearest found root."""
-    return [(r, found[np.argmin(np.abs(found - r))]) for r in reference if r.imag >= 0]
-
-
-def _check_poles(model, rtol):
-    poles, _ = table_i_roots()
-    for ref, got in _match(model.poles, poles):
-        assert abs(abs(got) - abs(ref)) / abs(ref) < rtol, (ref, got)
-
-
 def test_time_domain_route(d100):
     rng = np.random.default_rng(5)
     u = np.concatenate([rng.standard_normal(40000), np.zeros(5000)])  # random input, then at rest
     imp = impulse_from_records(u, d100.simulate(u), FS, n_markov=4000)
     np.testing.assert_allclose(imp.markov, d100.markov(4000), atol=1e-8 * np.max(np.abs(imp.markov)))
     res = identify_impulse(imp, order=10)
-    _check_poles(res.model, 1e-6)
+    assert_poles_match_table_i(res.model, 1e-6)
     _, zeros = table_i_roots()
-    for ref, got in _match(res.model.zeros, zeros):
+    for ref, got in match_roots(res.model.zeros, zeros):
         assert abs(got - ref) / abs(ref) < 1e-4
     assert np.isnan(res.fit_error) and np.isnan(res.zero_confidence[0].match_fraction)
 

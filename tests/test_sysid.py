@@ -14,7 +14,7 @@ from ffcore.excitation import multisine, stepped_sine, swept_sine
 from ffcore.frf import from_excitation
 from ffcore.sysid import identify
 
-from conftest import TABLE_I_DC, table_i_roots
+from conftest import TABLE_I_DC, assert_poles_match_table_i, match_roots, table_i_roots
 
 FS = 100e3
 BAND = (100.0, 15e3)
@@ -48,24 +48,13 @@ def noisy(d100):
     return frf, identify(frf, order=10, n_bootstrap=20, seed=1)
 
 
-def _match(found, reference):
-    """Pair every reference root (imag >= 0) with the nearest found root."""
-    return [(r, found[np.argmin(np.abs(found - r))]) for r in reference if r.imag >= 0]
-
-
-def _check_poles(model, rtol):
-    poles, _ = table_i_roots()
-    for ref, got in _match(model.poles, poles):
-        assert abs(abs(got) - abs(ref)) / abs(ref) < rtol, (ref, got)
-
-
 def test_noise_free_recovers_table_i(clean):
     _, res = clean
     m = res.model
     poles, zeros = table_i_roots()
     assert res.suggested_order == 10 and m.poles.size == 10 and m.zeros.size == 9
-    _check_poles(m, 1e-6)  # the brief asks 1 %; exact data gives far better
-    for ref, got in _match(m.zeros, zeros):
+    assert_poles_match_table_i(m, 1e-6)  # the brief asks 1 %; exact data gives far better
+    for ref, got in match_roots(m.zeros, zeros):
         assert abs(abs(got) - abs(ref)) / abs(ref) < 1e-6, (ref, got)
         assert np.sign(got.real) == np.sign(ref.real)
     assert sum(z.real > 0 for z in m.zeros) == 7
@@ -110,7 +99,7 @@ def test_40db_noise_frequency_response_within_5pct_where_coherent(noisy):
     got = ContinuousModel.from_data(res.model).freqresp(f)
     ref = _table_i_response(f)
     assert np.max(np.abs(got - ref) / np.abs(ref)) < 0.05
-    _check_poles(res.model, 0.01)
+    assert_poles_match_table_i(res.model, 0.01)
     assert res.suggested_order == 10
     assert res.model.dc_gain == pytest.approx(TABLE_I_DC, rel=1e-3)
 
@@ -142,7 +131,7 @@ def test_swept_sine_route(d100):
     # the paper's route: a sine sweep, its frequency response, inverse FFT, ERA
     exc = swept_sine((0.0, FS / 2), amplitude=1e-6, sample_rate_hz=FS, sweep_s=0.04, settle_s=0.04, n_sweeps=2)
     res = identify(from_excitation(exc, d100.simulate(exc.u)), order=10, n_bootstrap=0)
-    _check_poles(res.model, 1e-4)
+    assert_poles_match_table_i(res.model, 1e-4)
     assert res.model.zeros.size == 9 and res.model.dc_gain == pytest.approx(TABLE_I_DC, rel=1e-5)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import plots
-from ..common import parse_assignments, positive_float
+from ..common import int_at_least, parse_assignments, positive_float
 from ..cosim import CosimSetup, run_trials
 from ..csvio import write_columns
 from ..outdir import StagedOutput, check_writable
@@ -22,7 +22,7 @@ def register(sub) -> None:
                                    "ILCController FMU, one trial per run, learning from trial to trial.")
     p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
     p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu", help="ILCController FMU (build_fmus.py)")
-    p.add_argument("--trials", type=int, default=8, help="number of trials to run (default 8)")
+    p.add_argument("--trials", type=int_at_least(1), default=8, help="number of trials to run (default 8)")
     p.add_argument("--step", type=positive_float, default=None, metavar="S",
                    help="communication step = the controller's sample period [s] (default: the controller's "
                         "sample_period_s, 1e-5)")

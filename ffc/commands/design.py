@@ -6,7 +6,14 @@ import json
 
 from ffcore import METHODS, design, evaluate
 
-from ..common import add_model_options, add_profile_options, add_spec_options, load_discrete, positive_float, spec_from_args
+from ..common import (
+    add_model_options,
+    add_profile_options,
+    add_spec_options,
+    load_discrete,
+    positive_float,
+    spec_from_args,
+)
 from ..csvio import write_columns
 from ..section2 import design_note
 

@@ -26,7 +26,7 @@ from ffcore.frf import FrequencyResponse, from_excitation
 from ffcore.sysid import DEFAULT_HANKEL_SIZE, identify
 
 from .. import identification as idn
-from ..common import parse_assignments, positive_float
+from ..common import int_at_least, parse_assignments, positive_float
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -58,25 +58,25 @@ def register(sub) -> None:
     p.add_argument("--sample-rate", type=positive_float, default=None, metavar="HZ",
                    help="master step / sample rate [Hz] (default 100e3; --data: from time_s). Sample a plant with "
                         "its own digital loop at that loop's rate")
-    p.add_argument("--period-samples", type=_count, default=None, metavar="P",
+    p.add_argument("--period-samples", type=int_at_least(1), default=None, metavar="P",
                    help="samples per multisine period (resolution fs / P; the impulse response must decay within "
                         "P samples) (default 8192; --data: the file's header, else 8192)")
-    p.add_argument("--periods", type=_count, default=16, metavar="K", help="measured periods, the averages (default 16)")
-    p.add_argument("--settle-periods", type=_count0, default=None, metavar="S",
+    p.add_argument("--periods", type=int_at_least(1), default=16, metavar="K", help="measured periods, the averages (default 16)")
+    p.add_argument("--settle-periods", type=int_at_least(0), default=None, metavar="S",
                    help="periods applied before measuring (default 1; --data: the file's header, else 1)")
     p.add_argument("--phases", choices=("schroeder", "random"), default="schroeder", help="multisine phases (default schroeder)")
     p.add_argument("--band", metavar="LOW:HIGH", default=None,
                    help="band [Hz] where the fit is judged and reported (the excitation always covers 0 to fs/2, "
                         "which ERA needs); default all excited frequencies")
-    p.add_argument("--order", type=_count, default=None, metavar="N",
+    p.add_argument("--order", type=int_at_least(1), default=None, metavar="N",
                    help="model order (default: the order the Hankel singular values suggest, printed)")
-    p.add_argument("--relative-degree", type=_count0, default=1, metavar="R",
+    p.add_argument("--relative-degree", type=int_at_least(0), default=1, metavar="R",
                    help="poles minus zeros of the model (default 1, the paper's; a rigid body under PD: 2)")
-    p.add_argument("--hankel", type=_count, default=None, metavar="ROWS",
+    p.add_argument("--hankel", type=int_at_least(1), default=None, metavar="ROWS",
                    help=f"Hankel rows = columns (default min({DEFAULT_HANKEL_SIZE}, (P - 1) // 2))")
     p.add_argument("--min-coherence", type=float, default=0.9, metavar="GAMMA2",
                    help="bins below it are left out of the fit report (default 0.9)")
-    p.add_argument("--bootstrap", type=_count0, default=20, metavar="N",
+    p.add_argument("--bootstrap", type=int_at_least(0), default=20, metavar="N",
                    help="bootstrap replicates for the zero confidence (default 20; 0: off)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and of --phases random (default 0)")
     p.add_argument("--step", type=positive_float, default=27e-6, metavar="M",
@@ -91,24 +91,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
-
-
-def _count0(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
 
 
 def parse_band(text: str | None, sample_rate_hz: float):

@@ -7,6 +7,7 @@ import argparse
 from ffcore import METHODS
 from ffcore.ilc import ILCOptions
 from ffcore.ilc_methods import LAWS, LearningLaw
+from ffcore.plant import PhysicalPlant
 
 from .. import section3
 from ..common import (
@@ -14,6 +15,7 @@ from ..common import (
     add_plant_options,
     add_profile_options,
     add_spec_options,
+    int_at_least,
     load_discrete,
     plant_params_from_args,
     positive_float,
@@ -22,7 +24,6 @@ from ..common import (
 from ..csvio import write_columns
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
-from ffcore.plant import PhysicalPlant
 
 
 def register(sub) -> None:
@@ -50,7 +51,7 @@ def register(sub) -> None:
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
-    p.add_argument("--iterations", type=int, default=10, help="learning trials after the initial one (default 10)")
+    p.add_argument("--iterations", type=int_at_least(0), default=10, help="learning trials after the initial one (default 10)")
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
     p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")

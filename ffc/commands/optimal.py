@@ -6,7 +6,13 @@ import json
 
 from ffcore.optimal import double_integrator, minimum_settling
 
-from ..common import add_model_options, add_spec_options, load_discrete, positive_float, spec_from_args
+from ..common import (
+    add_model_options,
+    add_spec_options,
+    load_discrete,
+    positive_float,
+    spec_from_args,
+)
 from ..csvio import write_columns
 from ..progress import Progress
 

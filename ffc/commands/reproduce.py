@@ -12,22 +12,22 @@ import json
 from dataclasses import replace
 
 from ffcore.atomic import write_text_atomic
-
 from ffcore.ilc import safe_step
 from ffcore.plant import PhysicalPlant
 
 from .. import learning_comparison, report, section2, section3, section_optimal
-from ..modelica import export_package
 from ..common import (
     DEFAULT_A_MAX,
     PAPER_A_MAX,
     add_model_options,
     add_plant_options,
     add_spec_options,
+    int_at_least,
     load_discrete,
     plant_params_from_args,
     spec_from_args,
 )
+from ..modelica import export_package
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -39,7 +39,7 @@ def register(sub) -> None:
     add_model_options(p)
     add_spec_options(p)
     add_plant_options(p)
-    p.add_argument("--iterations", type=int, default=10, help="ILC iterations per Section III run (default 10)")
+    p.add_argument("--iterations", type=int_at_least(1), default=10, help="ILC iterations per Section III run (default 10)")
     p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)

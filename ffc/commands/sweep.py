@@ -2,33 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
-
-from ..common import positive_float
+from ..common import int_at_least, positive_float
 from ..progress import Progress
 from ..sweep.config import Overrides, load_spec
 from ..sweep.run import run_sweep
 from ..sweep.spec import SETTINGS
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
 
 
 def register(sub) -> None:
@@ -49,8 +27,8 @@ def register(sub) -> None:
     g.add_argument("--linear", action="store_true", help="built-in stage: start from the linear model, not the "
                                                           "hardware-like defaults")
     g.add_argument("--sampling", choices=("grid", "lhs"), default=None, help="grid (default) or lhs (Latin hypercube)")
-    g.add_argument("--samples", type=_count, default=None, metavar="N", help="Latin hypercube: number of cases")
-    g.add_argument("--seed", type=_seed, default=None, help="Latin hypercube: seed of the samples (default 0)")
+    g.add_argument("--samples", type=int_at_least(1), default=None, metavar="N", help="Latin hypercube: number of cases")
+    g.add_argument("--seed", type=int_at_least(0), default=None, help="Latin hypercube: seed of the samples (default 0)")
     g.add_argument("--model", metavar="FILE", default=None,
                    help="model file for the design and the learning (default: the paper's stage)")
     f = p.add_argument_group("vendor FMU plant (instead of the built-in stage)")
@@ -64,7 +42,7 @@ def register(sub) -> None:
         s.add_argument(st.flag, dest=f"set_{st.name}", type=kind, default=None, metavar=st.name.upper(),
                        help=st.help + (f" (choices: {', '.join(st.choices)})" if st.choices else ""))
     e = p.add_argument_group("execution")
-    e.add_argument("--workers", type=_count, default=None, metavar="N",
+    e.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
                    help="local worker processes (default: the cores available; 1 = in this process)")
     e.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run on an existing Dask distributed cluster (tcp://host:8786); needs ffcore[sweep]")
