@@ -34,9 +34,10 @@ plant stands in for that hardware:
 Integration: the linear part is advanced exactly (complex modal coordinates,
 exp(lambda tau) for any step tau); the friction path is advanced exactly with
 the friction force held over fixed sub-steps of ``substep_s`` on an absolute
-time grid (t = j * substep_s). A caller may split time arbitrarily (a
-co-simulation master's steps): the result does not change, for the same
-input signal.
+time grid (t = j * substep_s). The clock is an integer count of quanta
+(substep_s / 2^30, about 1 fs), so a caller may split time arbitrarily (a
+co-simulation master's steps) and the result does not change, for the same
+input signal, however long the run (no round-off drift of the time).
 
 Units: SI throughout (m, s, N, kg).
 """
@@ -53,6 +54,11 @@ from .errors import ModelError, SimulationError
 from .model import ContinuousModel
 
 __all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm"]
+
+#: time quanta per friction sub-step: the plant's clock is an integer count of
+#: substep_s / TICKS (about 1 fs at the default sub-step), so every split of time a
+#: caller makes is exact and the step transitions repeat (and are cached) for ever
+TICKS = 1 << 30
 
 #: unit (see :data:`ffcore.units.BASE_UNITS`; None for integers) and description of every
 #: parameter: the one table the plant FMUs (pythonfmu and native) and the reports read
@@ -231,7 +237,9 @@ class PhysicalPlant:
                 f"substep_s = {p.substep_s!r} s is too long for the friction slope {slope:.3g} N s/m on a "
                 f"{self.mass_kg:.3g} kg stage (needs substep_s * slope / mass <= 1, here "
                 f"{slope * p.substep_s / self.mass_kg:.3g}); shorten substep_s or widen stick_velocity_m_s")
-        self._cache: dict[float, tuple] = {}
+        self._quantum = p.substep_s / TICKS          # [s]
+        self._delay_ticks = int(round(p.input_delay_s / self._quantum))
+        self._cache: dict[int, tuple] = {}
 
     @property
     def dc_gain(self) -> float:
@@ -286,11 +294,11 @@ class PhysicalPlant:
         return out
 
     # ---------------------------------------------------------------- exact steps
-    def _step(self, tau: float):
-        """Cached exact transition over `tau` seconds: modal (phi, gamma), friction (Phi, Gamma)."""
-        key = round(tau * 1e15)
-        hit = self._cache.get(key)
+    def _step(self, ticks: int):
+        """Cached exact transition over `ticks` time quanta: modal (phi, gamma), friction (Phi, Gamma)."""
+        hit = self._cache.get(ticks)
         if hit is None:
+            tau = ticks * self._quantum
             e = np.exp(self._lam * tau)
             gamma = (e - 1.0) / self._lam * self._b
             M = np.zeros((3, 3))
@@ -301,7 +309,7 @@ class PhysicalPlant:
             hit = (e, gamma, (float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1])),
                    (float(Gam[0]), float(Gam[1])))
             if len(self._cache) < 4096:
-                self._cache[key] = hit
+                self._cache[ticks] = hit
         return hit
 
 
@@ -346,17 +354,22 @@ class PlantState:
 
     def __init__(self, plant: PhysicalPlant):
         self.plant = plant
-        self.t = 0.0
+        self.n = 0                    # time in quanta of substep_s / TICKS
         self.j = 0                    # index of the current friction sub-step
         self.z = np.zeros(plant._lam.size, dtype=complex)   # modal state of G_p
         self.xf = (0.0, 0.0)           # friction path: displacement [m], velocity [m/s]
         self.u_now = 0.0               # command at the plant's input after the delay
-        self.pending: list[tuple[float, float]] = []   # (time the delayed value arrives, value)
+        self.pending: list[tuple[int, float]] = []     # (quantum at which the delayed value arrives, value)
         self.force = 0.0
         self.update_due = True       # the friction force at t = 0 is not yet decided
         self._last_u: float | None = None
 
     # ------------------------------------------------------------------ outputs
+    @property
+    def t(self) -> float:
+        """Time since the start [s]."""
+        return self.n * self.plant._quantum
+
     @property
     def position(self) -> float:
         """True position y = G_p u + x_f [m]."""
@@ -380,41 +393,40 @@ class PlantState:
         if not math.isfinite(u):
             raise SimulationError(f"command must be finite, got {u!r}")
         pl, p = self.plant, self.plant.params
+        d = int(round(duration / pl._quantum))
+        if d < 1:
+            raise SimulationError(f"duration {duration!r} s is shorter than the plant's time quantum "
+                                  f"{pl._quantum!r} s (substep_s / {TICKS})")
         if self._last_u is None or u != self._last_u:
-            if p.input_delay_s > 0:
-                self.pending.append((self.t + p.input_delay_s, float(u)))
+            if pl._delay_ticks > 0:
+                self.pending.append((self.n + pl._delay_ticks, float(u)))
             else:
                 self.u_now = float(u)
             self._last_u = float(u)
-        t_end = self.t + duration
-        h = p.substep_s
-        tol = 1e-9 * h  # times closer than this are the same instant
+        n_end = self.n + d
         friction = pl.has_friction
         while True:
-            while self.pending and self.pending[0][0] <= self.t + tol:
+            while self.pending and self.pending[0][0] <= self.n:
                 self.u_now = self.pending.pop(0)[1]
             if friction and self.update_due:
                 # at a grid instant, with the input in force just after it
                 self._friction_update()
                 self.update_due = False
-            grid = (self.j + 1) * h if friction else math.inf
-            t_next = t_end if t_end < grid - tol else grid
-            if self.pending and self.pending[0][0] < t_next - tol:
-                t_next = self.pending[0][0]
-            tau = t_next - self.t
-            if tau > tol:
-                e, gamma, Phi, Gam = pl._step(tau)
-                self.z = e * self.z + gamma * self.u_now
-                if friction:
-                    x0, x1 = self.xf
-                    f = self.force
-                    self.xf = (Phi[0] * x0 + Phi[1] * x1 + Gam[0] * f, Phi[2] * x0 + Phi[3] * x1 + Gam[1] * f)
-            self.t = t_next
-            if friction and t_next == grid:
+            grid = (self.j + 1) * TICKS if friction else None
+            n_next = n_end if grid is None or n_end < grid else grid
+            if self.pending and self.pending[0][0] < n_next:
+                n_next = self.pending[0][0]
+            e, gamma, Phi, Gam = pl._step(n_next - self.n)
+            self.z = e * self.z + gamma * self.u_now
+            if friction:
+                x0, x1 = self.xf
+                f = self.force
+                self.xf = (Phi[0] * x0 + Phi[1] * x1 + Gam[0] * f, Phi[2] * x0 + Phi[3] * x1 + Gam[1] * f)
+            self.n = n_next
+            if friction and n_next == grid:
                 self.j += 1
                 self.update_due = True
-            if self.t >= t_end - tol:
-                self.t = max(self.t, t_end)
+            if self.n >= n_end:
                 break
         if not (np.all(np.isfinite(self.z)) and math.isfinite(self.xf[0]) and math.isfinite(self.xf[1])):
             raise SimulationError(f"the plant state became non-finite at t = {self.t!r} s")
@@ -430,18 +442,18 @@ class PlantState:
     def snapshot(self) -> dict:
         """Everything that determines the future, as plain Python data."""
         return {
-            "t": self.t, "j": self.j, "z_re": self.z.real.tolist(), "z_im": self.z.imag.tolist(),
+            "n": self.n, "j": self.j, "z_re": self.z.real.tolist(), "z_im": self.z.imag.tolist(),
             "xf": list(self.xf), "u_now": self.u_now, "pending": [list(x) for x in self.pending],
             "force": self.force,
             "last_u": self._last_u, "update_due": self.update_due,
         }
 
     def restore(self, snap: dict) -> None:
-        self.t, self.j = float(snap["t"]), int(snap["j"])
+        self.n, self.j = int(snap["n"]), int(snap["j"])
         self.z = np.array(snap["z_re"]) + 1j * np.array(snap["z_im"])
         self.xf = (float(snap["xf"][0]), float(snap["xf"][1]))
         self.u_now = float(snap["u_now"])
-        self.pending = [(float(a), float(b)) for a, b in snap["pending"]]
+        self.pending = [(int(a), float(b)) for a, b in snap["pending"]]
         self.force = float(snap["force"])
         self._last_u = snap["last_u"]
         self.update_due = bool(snap["update_due"])
