@@ -62,3 +62,10 @@ def test_failed_reproduce_writes_nothing(tmp_path):
     r = run_ffc("reproduce", "--model", str(bad), "--out", str(out), "--quiet")
     assert r.returncode == 2
     assert not any(p.name in ("results.json", "report.md") for p in out.rglob("*"))
+
+
+def test_learn_divergence_exits_nonzero_and_keeps_the_best(tmp_path):
+    r = run_ffc("learn", "--alpha", "5", "--iterations", "6", "--out", str(tmp_path / "l"), "--quiet")
+    assert r.returncode == 1
+    assert "diverging" in r.stderr and "kept the best iterate (0) (its command:" in r.stderr
+    assert (tmp_path / "l" / "command.csv").exists() and (tmp_path / "l" / "iterations.csv").exists()

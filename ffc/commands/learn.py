@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ffcore import METHODS
 from ffcore.ilc import ILCOptions
@@ -95,4 +96,9 @@ def run(args) -> int:
             write_columns(stage.file("command.csv"), ["time_s", "command_m"], [t, best.command])
             section3.learning_figures(r, spec, stage)
         progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
+    stopped = r.result.stopped
+    if stopped.startswith(("diverging", "trial")):  # the divergence guard or a failed trial ended the run
+        kept = f" (its command: {args.out}/command.csv)" if args.out else ""
+        print(f"ffc learn: {stopped}{kept}", file=sys.stderr)
+        return 1
     return 0
