@@ -69,3 +69,15 @@ def test_learn_divergence_exits_nonzero_and_keeps_the_best(tmp_path):
     assert r.returncode == 1
     assert "diverging" in r.stderr and "kept the best iterate (0) (its command:" in r.stderr
     assert (tmp_path / "l" / "command.csv").exists() and (tmp_path / "l" / "iterations.csv").exists()
+
+
+def test_written_files_get_the_usual_mode(tmp_path):
+    import os
+    import stat
+
+    from ffcore.atomic import write_text_atomic
+
+    p = write_text_atomic(tmp_path / "x.txt", "x")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask
