@@ -61,9 +61,8 @@ def build_script(script: Path, out_dir: Path, *, project_files=(), name: str | N
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one of ffcore's FMUs into `out_dir` (written atomically)."""
-    out_dir = Path(out_dir)
-    with tempfile.TemporaryDirectory(prefix="ffc-fmu-") as tmp:
+    """Build one of ffcore's FMUs into `out_dir`: the slave with ffcore and the model files in resources."""
+    with tempfile.TemporaryDirectory(prefix="ffc-fmu-src-") as tmp:
         tmp = Path(tmp)
         pkg = tmp / "ffcore"
         shutil.copytree(REPO / "ffcore", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
@@ -71,11 +70,8 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
         mdir.mkdir()
         for f in models_dir().glob("*.json"):
             shutil.copy2(f, mdir / f.name)
-        built = FmuBuilder.build_FMU(SRC / spec.script, dest=tmp / "out",
-                                     project_files=[pkg, mdir, SRC / "ffcore_fmu_base.py"],
-                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-        data = _normalise_zip(Path(built))
-    return write_bytes_atomic(out_dir / f"{spec.name}.fmu", data)
+        return build_script(SRC / spec.script, out_dir, project_files=[pkg, mdir, SRC / "ffcore_fmu_base.py"],
+                            name=spec.name, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 
 def _normalise_zip(path: Path) -> bytes:

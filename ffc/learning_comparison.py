@@ -296,7 +296,7 @@ def figure(comp: Comparison, stage, spec: Spec) -> list[str]:
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle("Learning toward the LP optimum: error norm per trial", fontsize=10)
     fig.subplots_adjust(hspace=0.35)
-    path = plots._save(fig, stage.file("figures/learning_comparison.png"))
+    path = plots.save_figure(fig, stage.file("figures/learning_comparison.png"))
     return [str(path.relative_to(stage.path))]
 
 

@@ -26,7 +26,8 @@ class Line:
         self.x, self.y, self.label, self.style, self.kw = np.asarray(x), np.asarray(y), label, style, kw
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """Write `fig` as a PNG at `path` (folders created) and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=_DPI, bbox_inches="tight")
@@ -55,7 +56,7 @@ def bode(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], *, title: str,
     for ax in (ax1, ax2):
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def bode_coherence(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], coherence, *, title: str,
@@ -94,7 +95,7 @@ def bode_coherence(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], cohe
     for ax in (ax1, ax2, ax4, ax3):
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def time_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: Sequence[str],
@@ -119,7 +120,7 @@ def time_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: 
         axes[0, 0].set_xlim(*xlim)
     axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def semilogy_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: Sequence[str],
@@ -139,4 +140,4 @@ def semilogy_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabe
             ax.legend(loc="best", fontsize=8)
     axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -12,7 +12,7 @@ from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
 from . import plots
 from .common import Spec
 
-__all__ = ["OptimalSection", "run", "figures", "report_lines"]
+__all__ = ["OptimalSection", "run", "figures", "report_lines", "optimal_entry", "band_bound_s"]
 
 
 @dataclass
@@ -26,10 +26,7 @@ class OptimalSection:
     other_band_bound_s: float | None
 
     def entry(self) -> dict:
-        r = self.result
-        return {"settle_s": r.settle_s, "infeasible_below_s": r.infeasible_below_s, "solve_time_s": r.solve_time_s,
-                "peak_velocity_m_s": r.peak_velocity_m_s, "peak_accel_m_s2": r.peak_accel_m_s2,
-                "max_abs_command_m": r.max_abs_command_m}
+        return optimal_entry(self.result)
 
     def details(self) -> dict:
         return {"certified_any_input": self.result.certified_any_input, "message": self.result.message,
@@ -41,12 +38,23 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
+def optimal_entry(r: OptimalResult) -> dict:
+    """The results.json "optimal" block."""
+    return {"settle_s": r.settle_s, "infeasible_below_s": r.infeasible_below_s, "solve_time_s": r.solve_time_s,
+            "peak_velocity_m_s": r.peak_velocity_m_s, "peak_accel_m_s2": r.peak_accel_m_s2,
+            "max_abs_command_m": r.max_abs_command_m}
+
+
+def band_bound_s(spec: Spec, rate: float) -> float | None:
+    """Kinematic bound using the band: the same LP on a ZOH double integrator [s]."""
+    return minimum_settling(double_integrator(rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
+                            a_max=spec.a_max_m_s2).settle_s
+
+
 def _solve(spec: Spec, model: ContinuousModel, rate: float) -> tuple[OptimalResult, float | None]:
     r = minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
                          a_max=spec.a_max_m_s2)
-    di = minimum_settling(double_integrator(rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                          a_max=spec.a_max_m_s2)
-    return r, di.settle_s
+    return r, band_bound_s(spec, rate)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:

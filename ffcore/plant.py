@@ -283,12 +283,20 @@ class PhysicalPlant:
             st.advance(u[k], dt)
         return PlantRecord(position=self.measure(y, trial), true_position=y, velocity=v)
 
-    def measure(self, y: np.ndarray, trial: int = 0) -> np.ndarray:
-        """Encoder reading of true positions `y`: noise, then quantization."""
+    def noise_generator(self, trial: int = 0) -> np.random.Generator:
+        """The measurement noise stream of `trial`: ``default_rng([noise_seed, trial])``."""
+        return np.random.default_rng([self.params.noise_seed, int(trial)])
+
+    def measure(self, y, trial: int = 0, *, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Encoder reading of true positions `y`: noise, then quantization.
+
+        The noise comes from `trial`'s stream, or from `rng` (a stream drawn sample by
+        sample, as the StagePlant FMU does).
+        """
         p = self.params
-        out = np.array(y, dtype=float, copy=True)
+        out = np.array(y, dtype=float, copy=True, ndmin=1)
         if p.noise_std_m > 0:
-            out += np.random.default_rng([p.noise_seed, int(trial)]).normal(0.0, p.noise_std_m, out.size)
+            out += (self.noise_generator(trial) if rng is None else rng).normal(0.0, p.noise_std_m, out.size)
         if p.quantization_m > 0:
             out = p.quantization_m * np.round(out / p.quantization_m)
         return out
@@ -392,7 +400,7 @@ class PlantState:
             raise SimulationError(f"duration must be a positive finite number [s], got {duration!r}")
         if not math.isfinite(u):
             raise SimulationError(f"command must be finite, got {u!r}")
-        pl, p = self.plant, self.plant.params
+        pl = self.plant
         d = int(round(duration / pl._quantum))
         if d < 1:
             raise SimulationError(f"duration {duration!r} s is shorter than the plant's time quantum "

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from ffcore_fmu_base import DeterministicSlave
@@ -60,7 +59,7 @@ class StagePlant(DeterministicSlave):
         except FFCoreError as exc:
             self.fail(f"StagePlant: {exc}")
         self._state = self._plant.start()
-        self._rng = np.random.default_rng([params.noise_seed, int(self.trial)])
+        self._rng = self._plant.noise_generator(int(self.trial))
         self._publish()
 
     def do_step(self, current_time, step_size):
@@ -73,13 +72,7 @@ class StagePlant(DeterministicSlave):
         return True
 
     def _publish(self):
-        p = self._plant.params
-        y = self._state.position
-        if p.noise_std_m > 0:
-            y += float(self._rng.normal(0.0, p.noise_std_m))
-        if p.quantization_m > 0:
-            y = p.quantization_m * round(y / p.quantization_m)
-        self.position_m = y
+        self.position_m = float(self._plant.measure(self._state.position, rng=self._rng)[0])
         self.velocity_m_s = self._state.velocity
 
     # ------------------------------------------------------------------ FMU state

@@ -31,6 +31,15 @@ def table_i_roots():
     return poles, zeros
 
 
+def lifted(model, n):
+    """Dense lower-triangular Toeplitz matrix of `model`'s first n Markov parameters (test oracle only)."""
+    h = model.markov(n)
+    T = np.zeros((n, n))
+    for k in range(n):
+        T[k:, k] = h[: n - k]
+    return T
+
+
 def match_roots(found, reference):
     """Pair every reference root (imag >= 0) with the nearest found root."""
     return [(r, found[np.argmin(np.abs(found - r))]) for r in reference if r.imag >= 0]

@@ -3,20 +3,14 @@ import pytest
 
 from ffcore import DigitalFilter
 
+from conftest import lifted
 
-def _lifted_causal(h, n):
-    """Lower-triangular Toeplitz matrix of an impulse response (the test oracle)."""
-    T = np.zeros((n, n))
-    for k in range(n):
-        T[k:, k] = h[: n - k]
-    return T
 
 
 def test_causal_matches_convolution_and_adjoint_is_transpose(d100):
     G = d100.as_filter()
     n = 300
-    h = d100.markov(n)
-    T = _lifted_causal(h, n)
+    T = lifted(d100, n)
     rng = np.random.default_rng(1)
     x = rng.standard_normal(n)
     np.testing.assert_allclose(G.apply_causal(x), T @ x, atol=1e-13)

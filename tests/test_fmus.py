@@ -207,3 +207,13 @@ def test_controller_learning_state_file(fmu_dir, tmp_path):
     with pytest.raises(FMUError, match="belongs to another session: length_m"):
         run_trial(other)
     assert r0.trial == 0
+
+
+def test_measurement_noise_and_quantization_equal_the_in_process_plant(fmu_dir, paper_model):
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+
+    params = {"noise_std_m": 2e-8, "noise_seed": 11, "quantization_m": 5e-9, "trial": 3}
+    with _plant(fmu_dir, **params) as p:
+        y_fmu = _run(p, U)
+    plant = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(noise_std_m=2e-8, noise_seed=11, quantization_m=5e-9))
+    np.testing.assert_array_equal(y_fmu, plant.simulate(U, 1e-5, trial=3).position)

@@ -4,20 +4,13 @@ import pytest
 from ffcore import LearningError, design, make_profile
 from ffcore.ilc import ILCOptions, gradient_update, learn, safe_step
 
-from conftest import A_300G
+from conftest import A_300G, lifted
 
-
-def _lifted(d, n):
-    h = d.markov(n)
-    T = np.zeros((n, n))
-    for k in range(n):
-        T[k:, k] = h[: n - k]
-    return T
 
 
 def test_adjoint_is_the_transpose_of_the_lifted_matrix(d100):
     n = 200
-    T = _lifted(d100, n)
+    T = lifted(d100, n)
     e = np.random.default_rng(0).standard_normal(n)
     du, _ = gradient_update(d100, e, alpha=1.0)
     np.testing.assert_allclose(-du, T.T @ e, atol=1e-10 * np.max(np.abs(T.T @ e)))
@@ -25,7 +18,7 @@ def test_adjoint_is_the_transpose_of_the_lifted_matrix(d100):
 
 def test_safe_step_is_inside_the_monotone_range(d100):
     n = 400
-    smax = np.linalg.norm(_lifted(d100, n), 2)
+    smax = np.linalg.norm(lifted(d100, n), 2)
     assert smax <= d100.hinf_norm() * (1 + 1e-6)
     assert 0 < safe_step(d100) < 2 / d100.hinf_norm() ** 2
 

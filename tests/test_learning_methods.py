@@ -20,18 +20,10 @@ from ffcore.ilc_methods import (
 )
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 
-from conftest import A_300G
+from conftest import A_300G, lifted
 
 SPEC = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
 
-
-def _lifted(d, n):
-    """Dense lower-triangular Toeplitz matrix of the model's Markov parameters (test oracle only)."""
-    h = d.markov(n)
-    T = np.zeros((n, n))
-    for k in range(n):
-        T[k:, k] = h[: n - k]
-    return T
 
 
 def _hold_matrix(n, k):
@@ -60,7 +52,7 @@ def stage(paper_model):
 @pytest.mark.parametrize("hold", [None, 150])
 def test_norm_optimal_cg_solve_equals_the_dense_solve(d100, hold):
     n, w = 240, 0.01
-    T = _lifted(d100, n)
+    T = lifted(d100, n)
     P = _hold_matrix(n, hold)
     np.testing.assert_allclose(P.T @ P, np.eye(P.shape[1]), atol=1e-14)     # orthonormal hold map
     e = np.random.default_rng(1).standard_normal(n) * 1e-6

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from ffcore.optimal import double_integrator, minimum_settling
+from ffcore.optimal import minimum_settling
 
 from ..common import (
     add_model_options,
@@ -15,6 +15,7 @@ from ..common import (
 )
 from ..csvio import write_columns
 from ..progress import Progress
+from ..section_optimal import band_bound_s, optimal_entry
 
 
 def register(sub) -> None:
@@ -35,18 +36,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def optimal_entry(r) -> dict:
-    """The results.json "optimal" block."""
-    return {"settle_s": r.settle_s, "infeasible_below_s": r.infeasible_below_s, "solve_time_s": r.solve_time_s,
-            "peak_velocity_m_s": r.peak_velocity_m_s, "peak_accel_m_s2": r.peak_accel_m_s2,
-            "max_abs_command_m": r.max_abs_command_m}
-
-
 def bounds(spec) -> dict:
     """The kinematic references: exact stop (the triangle) and band use (double integrator, same LP)."""
-    di = minimum_settling(double_integrator(spec.sample_rate_hz), spec.length_m, epsilon=spec.epsilon_m,
-                          v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2)
-    return {"exact_stop_s": spec.profile("trapezoid").duration_s, "band_double_integrator_s": di.settle_s}
+    return {"exact_stop_s": spec.profile("trapezoid").duration_s,
+            "band_double_integrator_s": band_bound_s(spec, spec.sample_rate_hz)}
 
 
 def run(args) -> int:

@@ -28,11 +28,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
+from ..plots import save_figure  # noqa: E402
 from .rows import OUTCOMES  # noqa: E402
 
 __all__ = ["Statistics", "statistics", "figures", "render_report", "pick_heatmap_axes"]
 
-_DPI = 130
 UM, MS = 1e6, 1e3
 
 
@@ -62,13 +62,6 @@ def statistics(rows: Sequence[dict], n_trials: int) -> Statistics:
     final = np.array([r["settle_s"] for r in rows if r["outcome"] == "settled"], dtype=float)
     return Statistics(n, counts, by, at, final, err, st)
 
-
-def _save(fig, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI, bbox_inches="tight")
-    plt.close(fig)
-    return path
 
 
 def pick_heatmap_axes(dims: Sequence, requested: Sequence[str] | None = None) -> tuple[str, str] | None:
@@ -119,7 +112,7 @@ def _histogram(path, stats: Statistics, dt: float) -> Path:
     ax.set_xlabel("settling time of the last trial [ms]")
     ax.set_ylabel("cases")
     ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _heatmap(path, rows, axes, grid_sampling: bool) -> Path:
@@ -167,7 +160,7 @@ def _heatmap(path, rows, axes, grid_sampling: bool) -> Path:
     ax.set_ylabel(yn)
     ax.set_title(f"Settling time over {xn} and {yn} (grey: no case of the cell settled)" if grid_sampling
                  else f"Settling time over {xn} and {yn}", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _envelope(path, stats: Statistics, epsilon_m: float) -> Path:
@@ -195,7 +188,7 @@ def _envelope(path, stats: Statistics, epsilon_m: float) -> Path:
     ax2.set_xlabel("trial (0 = feedforward alone)")
     ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax2.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _ms(x: float) -> str:
