@@ -17,6 +17,7 @@ from __future__ import annotations
 import io
 import shutil
 import tempfile
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 
 from .csvio import write_columns
+from .trampoline import TrampolineUnavailable, for_c_hosts
 
 __all__ = ["FMU_SOURCES", "REPO", "build_all", "build_fmu", "build_script", "write_reference", "FmuSpec"]
 
@@ -51,13 +53,30 @@ FMU_SOURCES = (
 
 
 def build_script(script: Path, out_dir: Path, *, project_files=(), name: str | None = None, **options) -> Path:
-    """Build any pythonfmu slave script into `out_dir` (reproducible zip, written atomically)."""
+    """Build any pythonfmu slave script into `out_dir` (reproducible zip, written atomically).
+
+    The Linux binary goes behind the C-host trampoline (:func:`ffc.trampoline.for_c_hosts`), so
+    fmusim, the FMU Compliance Checker and Ecos run the FMU on this machine; where the trampoline
+    cannot be built (no C compiler, no shared libpython) the FMU is kept as pythonfmu made it
+    (Python hosts only) and a warning says why.
+    """
     out_dir = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="ffc-fmu-") as tmp:
         built = FmuBuilder.build_FMU(Path(script), dest=Path(tmp), project_files=list(project_files), **options)
-        data = _normalise_zip(Path(built))
+        data = _normalise_zip(_for_c_hosts(Path(built)))
         stem = name or Path(built).stem
     return write_bytes_atomic(out_dir / f"{stem}.fmu", data)
+
+
+def _for_c_hosts(fmu: Path) -> dict[str, bytes]:
+    """The built FMU's members, its Linux binary wrapped by the C-host trampoline where it can be built."""
+    with zipfile.ZipFile(fmu) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    try:
+        return for_c_hosts(members, fmu.stem)
+    except TrampolineUnavailable as exc:
+        warnings.warn(f"{fmu.name}: runs in Python hosts only: {exc}", stacklevel=3)
+        return members
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
@@ -74,15 +93,15 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
                             name=spec.name, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
 
-def _normalise_zip(path: Path) -> bytes:
-    """Re-pack with sorted entries and fixed timestamps: the same sources give the same bytes."""
+def _normalise_zip(members: dict[str, bytes]) -> bytes:
+    """Pack with sorted entries and fixed timestamps: the same sources give the same bytes."""
     buf = io.BytesIO()
-    with zipfile.ZipFile(path) as src, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as dst:
-        for name in sorted(src.namelist()):
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as dst:
+        for name in sorted(members):
             info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
-            dst.writestr(info, src.read(name))
+            dst.writestr(info, members[name])
     return buf.getvalue()
 
 
@@ -102,17 +121,20 @@ def write_reference(name: str, out_dir: Path) -> list[Path]:
         outputs = (["time", "position_m", "velocity_m_s"], [t, rec.position, rec.velocity])
         stop = (u.size - 1) * dt
     elif name == "ILCController":
+        # one whole trial: n steps from t_0 = 0 to t_n = n dt (the controller records samples 0 .. n - 1
+        # and updates its command after the last); rows k = 0 .. n, the command held after the trial
         session = LearningSession(SessionConfig(model=data))  # the FMU's default parameters
-        plant_y = PhysicalPlant(cont, HARDWARE_LIKE).simulate(session.command, dt).position
         n = session.samples
-        t = np.arange(n) * dt
-        err = plant_y - session.reference
+        held = session.command[np.minimum(np.arange(n + 1), n - 1)]
+        plant_y = PhysicalPlant(cont, HARDWARE_LIKE).simulate(held, dt).position
+        t = np.arange(n + 1) * dt
+        err = plant_y[:n] - session.reference
         inputs = (["time", "position_m"], [t, plant_y])
         # outputs at t_k: the command for sample k, the error recorded up to the previous sample
-        rec_err = np.concatenate([[0.0], err[:-1]])
+        rec_err = np.concatenate([[0.0], err])
         outputs = (["time", "command_m", "tracking_error_m", "max_abs_error_m"],
-                   [t, session.command, rec_err, np.maximum.accumulate(np.abs(rec_err))])
-        stop = (n - 1) * dt
+                   [t, held, rec_err, np.maximum.accumulate(np.abs(rec_err))])
+        stop = n * dt
     else:
         raise ValueError(f"no reference defined for {name!r}")
     paths = [write_columns(out_dir / f"{name}_in.csv", *inputs),

@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from slycot import sb10ad
 
 from .discretize import DiscreteModel
 from .errors import DesignError
@@ -138,6 +137,18 @@ def _matching_plant(Gw, Ww, rho: float):
     return A, B, C, D
 
 
+def _sb10ad():
+    """SLICOT's SB10AD, imported only when a synthesis runs.
+
+    slycot brings its own copy of libgfortran (beside scipy's); importing it at module level loaded that
+    library into every FMU and master that imports ffcore, and a process holding it could abort at exit
+    (docs/design/c_hosts.md). Only this function needs it.
+    """
+    from slycot import sb10ad
+
+    return sb10ad
+
+
 def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: int = 4, rho: float = 1e-3,
                    suboptimality: float = 1.1, n_grid: int = 20001) -> MatchingResult:
     """Solve eq. (6) for the discrete model; see the module docstring.
@@ -159,6 +170,7 @@ def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: in
     Wf, Wss = target_filter(model.dt, cutoff_hz, order)
     Gss = (model.Ad, model.Bd[:, None], model.Cd[None, :], np.array([[model.Dd]]))
     A, B, C, D = _matching_plant(bilinear_d2w(*Gss), bilinear_d2w(*Wss), rho)
+    sb10ad = _sb10ad()
     try:
         gamma_opt = float(sb10ad(A.shape[0], 2, 3, 1, 1, 1e100, A, B, C, D)[0])
         gamma = suboptimality * gamma_opt

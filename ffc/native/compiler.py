@@ -76,8 +76,11 @@ class CompileResult:
 
 
 def compile_shared(source_dir: str | os.PathLike, sources: Sequence[str], output: str | os.PathLike, *,
-                   compiler: Sequence[str] | None = None, timeout_s: float = 120.0) -> CompileResult:
+                   compiler: Sequence[str] | None = None, timeout_s: float = 120.0,
+                   include_dirs: Sequence[str | os.PathLike] = (), libs: Sequence[str] = ()) -> CompileResult:
     """Compile `sources` (names relative to `source_dir`) into the shared library `output`.
+
+    `include_dirs` are added with ``-I``, `libs` (``-lNAME`` words) after :data:`LIBS`.
 
     The compiler runs in `source_dir` with relative file names, so no build
     path ends up in the binary.
@@ -90,7 +93,7 @@ def compile_shared(source_dir: str | os.PathLike, sources: Sequence[str], output
     cc = list(compiler) if compiler else find_c_compiler()
     output = Path(output).resolve()
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = (*cc, *CFLAGS, "-o", str(output), *sources, *LIBS)
+    cmd = (*cc, *CFLAGS, *(f"-I{d}" for d in include_dirs), "-o", str(output), *sources, *LIBS, *libs)
     try:
         proc = subprocess.run(cmd, cwd=source_dir, capture_output=True, text=True, timeout=timeout_s)
     except (OSError, subprocess.TimeoutExpired) as exc:
