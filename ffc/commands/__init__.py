@@ -5,6 +5,7 @@ from . import (
     design,
     export_fmu,
     export_modelica,
+    export_ssp,
     identify,
     import_modelica,
     learn,
@@ -13,4 +14,4 @@ from . import (
     sweep,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, export_fmu, export_modelica, import_modelica)
+COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, export_fmu, export_ssp, export_modelica, import_modelica)

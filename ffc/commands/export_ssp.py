@@ -1,0 +1,47 @@
+"""``ffc export-ssp``: a plant FMU and the controller FMU as an SSP 1.0 package for SSP tools."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..common import parse_assignments
+from ..cosim import CosimSetup
+from ..outdir import OutputError, check_writable
+from ..progress import Progress
+from ..ssp import write_ssp
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export-ssp", help="the plant and controller FMUs as an SSP 1.0 package",
+                       description="Package a plant FMU and the ILCController FMU (either build) with their "
+                                   "connections and parameter values as an SSP 1.0 system (SystemStructure.ssd, "
+                                   "the FMUs under resources/, a parameter set .ssv), for SSP tools such as "
+                                   "Ecos or OMSimulator. One run of the system is one learning trial.")
+    p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
+    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu", help="controller FMU")
+    p.add_argument("--plant-input", default="command_m", metavar="NAME", help="plant input (default command_m)")
+    p.add_argument("--plant-output", default="position_m", metavar="NAME", help="plant output (default position_m)")
+    p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a plant FMU parameter value for the parameter set (repeatable)")
+    p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a controller FMU parameter value for the parameter set (repeatable)")
+    p.add_argument("--out", required=True, metavar="SYSTEM.ssp", help="the package to write")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    progress = Progress(quiet=args.quiet)
+    if not args.out.lower().endswith(".ssp"):
+        raise OutputError(f"--out {args.out!r} must end in .ssp")
+    check_writable(Path(args.out).resolve().parent)
+    setup = CosimSetup.load(args.plant, args.controller, plant_input=args.plant_input, plant_output=args.plant_output,
+                            plant_params=parse_assignments(args.plant_param, "--plant-param"),
+                            controller_params=parse_assignments(args.controller_param, "--controller-param"))
+    pkg = write_ssp(args.out, setup)
+    progress(f"wrote {pkg.path}: plant {setup.plant.path.name}, controller {setup.controller.path.name}, "
+             f"one trial = {pkg.stop_time_s!r} s at {pkg.step_s!r} s")
+    pset = f" --parameterSet {pkg.parameter_set}" if pkg.parameter_set else ""
+    progress(f"run it, e.g.: ecos simulate --path {pkg.path} --stopTime {pkg.stop_time_s + pkg.step_s / 2!r} "
+             f"--stepSize {pkg.step_s!r}{pset}")
+    return 0
