@@ -150,12 +150,16 @@ def run_fmusim(fmu: Path, *, stop: float, step: float, output: Path, input_csv: 
                start_values: dict | None = None, timeout_s: float = 600.0) -> HostRun:
     """fmusim, co-simulation, FMU logging on, every FMU message of level warning or above collected.
 
-    fmusim counts times within 1e-5 s as equal and would drop the last step of a run that
-    ends exactly at `stop`: it is given ``stop + step / 2``, so it takes every step of
-    [0, stop] (the FMU sees exactly the steps t_k = k step, k < stop / step).
+    fmusim (v0.0.39, FMI2CSSimulation.c) stops when the time is within 1e-5 s of the stop time
+    (FMIIsClose) and shortens a step that would pass it: run to `stop` exactly, it drops the
+    last step of a 10 us grid. It is given ``stop + 1e-5 - min(step, 1e-5) / 2``, which is
+    within 1e-5 of t_n = stop but not of t_(n-1): the FMU sees exactly the steps t_k = k step,
+    k < n, each of the full `step`.
     """
+    close = 1e-5
     cmd = [fmusim(), "--interface-type", "cs", "--logging-on", "--log-level", "warning",
-           "--stop-time", repr(stop + step / 2), "--output-interval", repr(step), "--output-file", output]
+           "--stop-time", repr(stop + close - min(step, close) / 2), "--output-interval", repr(step),
+           "--output-file", output]
     if input_csv is not None:
         cmd += ["--input-file", input_csv]
     for k, v in (start_values or {}).items():

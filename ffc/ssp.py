@@ -165,8 +165,6 @@ def write_ssp(out: str | Path, setup: CosimSetup) -> SspPackage:
     if p.path.name == c.path.name:
         raise FMUError(f"plant and controller are both named {p.path.name!r}; rename one (the package "
                        "keeps the FMUs' file names under resources/)")
-    samples, step = _trial(setup)
-    stop = samples * step
     sources = {"plant": f"resources/{p.path.name}", "controller": f"resources/{c.path.name}"}
     members = {sources["plant"]: p.path.read_bytes(), sources["controller"]: c.path.read_bytes()}
     bindings: dict[str, str | None] = {}
@@ -176,6 +174,8 @@ def write_ssp(out: str | Path, setup: CosimSetup) -> SspPackage:
             members[bindings[role]] = _parameter_set(info, params).encode("utf-8")
         else:
             bindings[role] = None
+    samples, step = _trial(setup)
+    stop = samples * step
     members["SystemStructure.ssd"] = system_structure(setup, sources=sources, bindings=bindings,
                                                       stop_time_s=stop).encode("utf-8")
     buf = io.BytesIO()

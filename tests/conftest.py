@@ -91,3 +91,21 @@ def native_available() -> bool:
         return True
     except NativeBuildError:
         return False
+
+
+def shared_dir():
+    """The shared resources (tools, Reference FMUs): ``$FFC_SHARED``, else ``<repo>/../shared``, else
+    ``<repo>/../../shared``; None where absent (ffc.hosts.shared_dir, one implementation)."""
+    from ffc.hosts import shared_dir as find
+
+    return find()
+
+
+@pytest.fixture(scope="session")
+def fmi3_servo_fmu(tmp_path_factory):
+    """The Kestrel FMI 3.0 test servo (tests/vendor/fmi3_servo), built once; skips without a C compiler."""
+    if not native_available():
+        pytest.skip("no C compiler to build the FMI 3.0 test servo")
+    from vendor.fmi3_servo.build import build_fmi3_servo
+
+    return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
