@@ -7,6 +7,11 @@ transmission zeros of the result (generalized eigenvalues of its Rosenbrock
 pencil), never roots of an expanded polynomial. Filtering uses second-order
 sections plus an explicit integer delay for the relative degree, so it is O(N)
 and well conditioned.
+
+A static gain (no poles) has no states; a pure delay of ``m`` whole samples
+(``delay_s = m dt``) becomes ``m`` poles at z = 0 and a shift register in
+front of the rational part's states, so every filter, inverse and learning
+update downstream sees an ordinary discrete model.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from .errors import ModelError
 from .filters import DigitalFilter
 from .model import ContinuousModel, transmission_zeros
 
-__all__ = ["DiscreteModel", "zoh", "DEFAULT_SAMPLE_RATE_HZ"]
+__all__ = ["DiscreteModel", "zoh", "delay_samples", "DEFAULT_SAMPLE_RATE_HZ"]
 
 DEFAULT_SAMPLE_RATE_HZ = 100_000.0
 
@@ -70,8 +75,7 @@ class DiscreteModel:
     @property
     def dc_gain(self) -> float:
         """G_d(1) from the state space."""
-        n = self.order
-        return float(self.Cd @ np.linalg.solve(np.eye(n) - self.Ad, self.Bd) + self.Dd)
+        return _dc(self.Ad, self.Bd, self.Cd, self.Dd)
 
     def stable_zeros(self, radius: float = 1.0) -> np.ndarray:
         """Zeros strictly inside the circle of `radius` (default: the unit circle)."""
@@ -145,6 +149,7 @@ def zoh(model: ContinuousModel, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) 
     if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
         raise ModelError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
     dt = 1.0 / float(sample_rate_hz)
+    m = delay_samples(model.delay_s, dt)
     h = model.time_scale * dt
     n = model.order
     M = np.zeros((n + 1, n + 1))
@@ -153,12 +158,48 @@ def zoh(model: ContinuousModel, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) 
     E = sla.expm(M)
     Ad, Bd = E[:n, :n], E[:n, n].copy()
     Cd, Dd = model.C.copy(), float(model.D)
-    poles = np.exp(model.poles * dt)
-    zeros = transmission_zeros(Ad, Bd, Cd, Dd)
-    dc = float(Cd @ np.linalg.solve(np.eye(n) - Ad, Bd) + Dd)
+    zeros = transmission_zeros(Ad, Bd, Cd, Dd) if n else np.zeros(0, dtype=complex)
+    if m:
+        Ad, Bd, Cd, Dd = _delayed(Ad, Bd, Cd, Dd, m)
+    poles = np.concatenate([np.exp(model.poles * dt), np.zeros(m, dtype=complex)])
+    dc = _dc(Ad, Bd, Cd, Dd)
     ratio = np.prod(1.0 - zeros) / np.prod(1.0 - poles)
     if abs(ratio) == 0.0:
         raise ModelError("the discrete model has a zero at z = 1; its gain cannot be fixed by the DC gain")
     gain = float((dc / ratio).real)
     return DiscreteModel(dt=dt, Ad=Ad, Bd=Bd, Cd=Cd, Dd=Dd, poles=poles, zeros=zeros,
                          gain=gain, continuous=model)
+
+
+def delay_samples(delay_s: float, dt: float) -> int:
+    """`delay_s` as a whole number of samples of `dt`.
+
+    Raises
+    ------
+    ModelError
+        The delay is not a whole number of samples (to 1e-6 of a sample).
+    """
+    m = delay_s / dt
+    if abs(m - round(m)) > 1e-6:
+        raise ModelError(f"delay_s = {delay_s!r} s is {m:.6g} samples at {1 / dt:g} Hz; the zero-order hold "
+                         "needs a whole number of samples")
+    return int(round(m))
+
+
+def _delayed(Ad, Bd, Cd, Dd, m: int):
+    """The state space of z^-m G: a shift register of m input samples in front of G's states."""
+    n = Ad.shape[0]
+    A = np.zeros((n + m, n + m))
+    A[:n, :n] = Ad
+    A[:n, n + m - 1] = Bd          # G's input is the oldest register entry, u[k - m]
+    A[n + 1:, n:n + m - 1] = np.eye(m - 1)
+    B = np.zeros(n + m)
+    B[n] = 1.0
+    C = np.concatenate([Cd, np.zeros(m)])
+    C[n + m - 1] += Dd
+    return A, B, C, 0.0
+
+
+def _dc(Ad, Bd, Cd, Dd) -> float:
+    n = Ad.shape[0]
+    return float(Cd @ np.linalg.solve(np.eye(n) - Ad, Bd) + Dd) if n else float(Dd)

@@ -144,7 +144,7 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
     if opts:
         raise DesignError(f"option(s) {sorted(opts)} do not apply to method {method!r}")
 
-    radius = max(filt.pole_radius, float(np.max(np.abs(model.poles))))
+    radius = max(filt.pole_radius, float(np.max(np.abs(model.poles), initial=0.0)))
     need = required_tail_samples(radius, abs(profile.length_m), epsilon)
     if horizon_s is None:
         tail = max(need, int(math.ceil(_MIN_TAIL_S / model.dt)))

@@ -24,7 +24,9 @@ __all__ = ["ContinuousModel", "transmission_zeros", "pair_roots", "clean_conjuga
 
 @dataclass(frozen=True, eq=False)
 class ContinuousModel:
-    """Stable SISO continuous model G(s) = k prod(s - z_i) / prod(s - p_i).
+    """Stable SISO continuous model G(s) = k prod(s - z_i) / prod(s - p_i) e^(-s T).
+
+    With no poles (and so no zeros) it is a static gain k; T (``delay_s``) is a pure delay.
 
     Attributes
     ----------
@@ -35,8 +37,11 @@ class ContinuousModel:
     time_scale : float
         w0 [rad/s]; the state space below is in scaled time t' = w0 t.
     A, B, C, D : ndarray
-        Balanced scaled realisation: dx/dt' = A x + B u, y = C x + D u.
+        Balanced scaled realisation of the rational part: dx/dt' = A x + B u, y = C x + D u
+        (no states for a static gain).
     name : str
+    delay_s : float
+        T [s]: the output is the rational part's output delayed by T.
     """
 
     poles: np.ndarray
@@ -48,27 +53,30 @@ class ContinuousModel:
     C: np.ndarray
     D: float
     name: str = ""
+    delay_s: float = 0.0
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_data(cls, data: ModelData) -> "ContinuousModel":
         """Build from a validated model file."""
-        return cls.from_zpk(data.poles, data.zeros, data.gain, name=data.name)
+        return cls.from_zpk(data.poles, data.zeros, data.gain, name=data.name, delay_s=data.delay_s)
 
     @classmethod
-    def from_zpk(cls, poles, zeros, gain: float, *, name: str = "") -> "ContinuousModel":
-        """Build from poles and zeros [rad/s] and the gain k (s in rad/s).
+    def from_zpk(cls, poles, zeros, gain: float, *, name: str = "", delay_s: float = 0.0) -> "ContinuousModel":
+        """Build from poles and zeros [rad/s], the gain k (s in rad/s) and a pure delay [s].
+
+        No poles and no zeros: the static gain k (times the delay).
 
         Raises
         ------
         ModelError
             A pole is not in the open left half plane, the model is improper,
-            or a value is not finite.
+            the delay is negative, or a value is not finite.
         """
         poles = np.asarray(poles, dtype=complex).ravel()
         zeros = np.asarray(zeros, dtype=complex).ravel()
-        if poles.size == 0:
-            raise ModelError("poles: at least one pole is required, got none")
+        if not (np.isfinite(delay_s) and delay_s >= 0):
+            raise ModelError(f"delay_s = {delay_s!r} must be a finite number >= 0 [s]")
         if zeros.size > poles.size:
             raise ModelError(f"zeros: {zeros.size} zeros for {poles.size} poles; the model must be proper")
         if not (np.all(np.isfinite(poles)) and np.all(np.isfinite(zeros)) and np.isfinite(gain)):
@@ -76,11 +84,16 @@ class ContinuousModel:
         bad = poles[poles.real >= 0]
         if bad.size:
             raise ModelError(f"pole {bad[0]!r} rad/s is not in the open left half plane: the model is unstable")
+        if gain == 0:
+            raise ModelError("gain = 0: a zero gain gives no model")
+        if poles.size == 0:
+            return cls(poles=poles, zeros=zeros, gain=float(gain), time_scale=1.0, A=np.zeros((0, 0)),
+                       B=np.zeros(0), C=np.zeros(0), D=float(gain), name=name, delay_s=float(delay_s))
         w0 = 10.0 ** np.round(np.log10(np.exp(np.mean(np.log(np.abs(poles))))))
         k_scaled = float(gain) * w0 ** (zeros.size - poles.size)
         A, B, C, D = _cascade_ss(poles / w0, zeros / w0, k_scaled)
         return cls(poles=poles, zeros=zeros, gain=float(gain), time_scale=float(w0),
-                   A=A, B=B, C=C, D=D, name=name)
+                   A=A, B=B, C=C, D=D, name=name, delay_s=float(delay_s))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -96,6 +109,12 @@ class ContinuousModel:
         """G(0) [output/input]."""
         return float(self.freqresp(np.array([0.0]))[0].real)
 
+    def require_rational(self, what: str) -> None:
+        """Raise ModelError unless the model has poles and no delay (what `what` needs)."""
+        if self.order == 0 or self.delay_s:
+            kind = "a static gain" if self.order == 0 else f"delay_s = {self.delay_s!r} s"
+            raise ModelError(f"{what} needs a model with poles and no delay; model {self.name!r} has {kind}")
+
     def unstable_zeros(self) -> np.ndarray:
         """Zeros in the closed right half plane [rad/s]."""
         return self.zeros[self.zeros.real >= 0]
@@ -107,11 +126,11 @@ class ContinuousModel:
         zs, ps = self.zeros / self.time_scale, self.poles / self.time_scale
         k = self.gain * self.time_scale ** (self.zeros.size - self.poles.size)
         num = np.prod(s[:, None] - zs[None, :], axis=1) if zs.size else np.ones_like(s)
-        return k * num / np.prod(s[:, None] - ps[None, :], axis=1)
+        return k * num / np.prod(s[:, None] - ps[None, :], axis=1) * np.exp(-s * self.time_scale * self.delay_s)
 
     def step(self, t_s, amplitude: float = 1.0) -> np.ndarray:
-        """Exact step response y(t) for t >= 0 [s] (matrix exponential per instant)."""
-        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        """Exact step response y(t) for t >= 0 [s] (matrix exponential per instant); 0 before the delay."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float)) - self.delay_s
         n = self.order
         M = np.zeros((n + 1, n + 1))
         M[:n, :n] = self.A
@@ -119,7 +138,7 @@ class ContinuousModel:
         out = np.empty(t.size)
         for i, ti in enumerate(t):
             E = sla.expm(M * (ti * self.time_scale))
-            out[i] = self.C @ E[:n, n] + self.D
+            out[i] = self.C @ E[:n, n] + self.D if ti >= 0 else 0.0
         return amplitude * out
 
 

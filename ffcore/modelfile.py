@@ -13,10 +13,12 @@ Schema ``ffcore.model/1`` (JSON object)::
       "description": "...",                       optional string
       "source": {...},                            optional object (citation, table, notes)
       "input_unit": "m", "output_unit": "m",      optional, default "m" (SI length)
-      "poles_rad_s": [z, ...],                    required, non-empty list
+      "poles_rad_s": [z, ...],                    required list (empty: a static gain)
       "zeros_rad_s": [z, ...],                    required list (may be empty)
       "dc_gain": 0.9665,                          G(0), output/input; see below
       "gain_rad_s": -458.59,                      k of G(s) = k prod(s - z_i)/prod(s - p_i)
+      "delay_s": 1e-5,                            optional pure delay T >= 0 [s], default 0:
+                                                  G(s) e^(-s T); ZOH needs a whole number of samples
       "identification": {...}                     optional object (written by ffc identify)
     }
 
@@ -24,7 +26,11 @@ Each pole or zero is a real number or an object ``{"re": x, "im": y}``; every
 complex value must appear with its conjugate. At least one of ``dc_gain`` and
 ``gain_rad_s`` is required; when both are given they must agree to
 :data:`GAIN_RTOL` (relative). All poles must lie in the open left half plane,
-and there may be no more zeros than poles (the model must be proper).
+and there may be no more zeros than poles (the model must be proper). A model
+with no poles (and so no zeros) is a static gain, ``G(s) = k``; with ``delay_s``
+it is ``k e^(-s T)``, which the zero-order hold turns into ``k z^(-m)`` when
+``T`` is ``m`` whole samples (what a co-simulation master sees of a feedthrough
+FMU: ``y[k] = u[k - 1]``).
 """
 
 from __future__ import annotations
@@ -60,7 +66,7 @@ PAIR_RTOL = 1e-9
 
 _KNOWN_KEYS = {
     "schema", "name", "description", "source", "input_unit", "output_unit",
-    "poles_rad_s", "zeros_rad_s", "dc_gain", "gain_rad_s", "identification",
+    "poles_rad_s", "zeros_rad_s", "dc_gain", "gain_rad_s", "delay_s", "identification",
 }
 
 
@@ -78,6 +84,8 @@ class ModelData:
         G(0) [output unit / input unit].
     gain : float
         k of G(s) = k prod(s - z_i) / prod(s - p_i), s in rad/s.
+    delay_s : float
+        Pure delay T of G(s) e^(-s T) [s] (0: none).
     description : str
     source : dict
     identification : dict
@@ -94,10 +102,11 @@ class ModelData:
     identification: dict = field(default_factory=dict)
     input_unit: str = "m"
     output_unit: str = "m"
+    delay_s: float = 0.0
 
     def to_json(self) -> dict:
-        """Return the model as a JSON-ready dict in schema ``ffcore.model/1``."""
-        return {
+        """Return the model as a JSON-ready dict in schema ``ffcore.model/1`` (``delay_s`` only when set)."""
+        out = {
             "schema": SCHEMA,
             "name": self.name,
             "description": self.description,
@@ -110,6 +119,9 @@ class ModelData:
             "gain_rad_s": float(self.gain),
             "identification": self.identification,
         }
+        if self.delay_s:
+            out["delay_s"] = float(self.delay_s)
+        return out
 
 
 def default_model_path() -> Path:
@@ -176,7 +188,7 @@ def parse_model(raw: Any) -> ModelData:
     source = _object(raw, "source")
     identification = _object(raw, "identification")
 
-    poles = _roots(raw, "poles_rad_s", allow_empty=False)
+    poles = _roots(raw, "poles_rad_s", allow_empty=True)
     zeros = _roots(raw, "zeros_rad_s", allow_empty=True)
     if len(zeros) > len(poles):
         raise ModelFileError(
@@ -209,10 +221,13 @@ def parse_model(raw: Any) -> ModelData:
         )
     if gain == 0.0:
         raise ModelFileError("field 'gain_rad_s' = 0.0: a zero gain gives no model")
+    delay = _number(raw, "delay_s") or 0.0
+    if delay < 0.0:
+        raise ModelFileError(f"field 'delay_s' = {delay!r} must be >= 0 [s]: a model cannot respond before its input")
     return ModelData(
         name=name, poles=poles, zeros=zeros, dc_gain=float(dc), gain=float(gain),
         description=description, source=source, identification=identification,
-        input_unit=input_unit, output_unit=output_unit,
+        input_unit=input_unit, output_unit=output_unit, delay_s=float(delay),
     )
 
 
@@ -244,7 +259,9 @@ def dumps_model(obj: dict) -> str:
 
 
 def _dc_per_unit_gain(poles: np.ndarray, zeros: np.ndarray) -> float:
-    """prod(-z)/prod(-p) evaluated factor by factor in a scaled variable (no overflow)."""
+    """prod(-z)/prod(-p) evaluated factor by factor in a scaled variable (no overflow); 1 for a static gain."""
+    if poles.size == 0:
+        return 1.0
     scale = float(np.exp(np.mean(np.log(np.abs(poles)))))
     value = np.prod(-zeros / scale) / np.prod(-poles / scale) * scale ** (len(zeros) - len(poles))
     return float(value.real)

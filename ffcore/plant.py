@@ -213,6 +213,7 @@ class PhysicalPlant:
     """
 
     def __init__(self, model: ContinuousModel, params: PlantParams = HARDWARE_LIKE, *, mode_hz: float = 6944.0):
+        model.require_rational("the built-in physical plant")
         self.model = model
         self.params = params
         self.mismatched = _mismatched_model(model, params, mode_hz)

@@ -104,10 +104,12 @@ def inspect_fmu(path, *, role: str, inputs=(), outputs=(), parameters=(), other_
         v = info.variable(name)
         if v.causality != "input" or v.type not in real:
             raise FMUError(f"{label}: variable {name!r} must be a Real input; it is a {v.type} {v.causality}")
+        _require_scalar(label, v)
     for name in outputs:
         v = info.variable(name)
         if v.causality != "output" or v.type not in real:
             raise FMUError(f"{label}: variable {name!r} must be a Real output; it is a {v.type} {v.causality}")
+        _require_scalar(label, v)
     for name in other_outputs:
         v = info.variable(name)
         if v.causality != "output":
@@ -117,6 +119,18 @@ def inspect_fmu(path, *, role: str, inputs=(), outputs=(), parameters=(), other_
         if v.causality not in ("parameter", "input"):
             raise FMUError(f"{label}: variable {name!r} cannot be set: its causality is {v.causality}")
     return info
+
+
+def _require_scalar(label: str, v) -> None:
+    """Refuse an FMI 3.0 array variable before anything runs (the master exchanges one scalar each way)."""
+    dims = getattr(v, "dimensions", None) or []
+    if dims:
+        sizes = []
+        for d in dims:
+            size = d.start if d.start is not None else getattr(d.variable, "start", None)
+            sizes.append(str(size) if size is not None else "?")
+        raise FMUError(f"{label}: variable {v.name!r} is an array ({v.name}[{', '.join(sizes)}]); the master "
+                       f"exchanges one scalar real {v.causality} with the plant: give a scalar variable")
 
 
 @dataclass

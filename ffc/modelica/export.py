@@ -334,6 +334,9 @@ def export_package(data: ModelData, params: PlantParams, *, package: str | None 
     name = package or package_name(data.name)
     if not (name.isidentifier() and name.isascii()):
         raise ModelicaError(f"package name {name!r} is not a Modelica identifier")
+    if data.poles.size == 0 or data.delay_s:
+        kind = "a static gain" if data.poles.size == 0 else f"delay_s = {data.delay_s!r} s"
+        raise ModelicaError(f"model {data.name!r} has {kind}: the Modelica export needs a model with poles and no delay")
     src = _source_html(data, source_file)
     info = ("<html><p>Servo stage model exported by ffcore (Wen &amp; Potsaid, \"An Experimental Study of a High "
             "Performance Motion Control System\"): <code>Stage</code> is the identified linear model, "
