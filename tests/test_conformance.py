@@ -127,3 +127,25 @@ def test_an_incomplete_trial_is_reported_as_a_warning(experiments, tmp_path):
         found += 1
     if not found:
         pytest.skip("no third-party host on this machine")
+
+
+@pytest.mark.parametrize("host", HOSTS)
+def test_python_fmus_exit_cleanly_run_after_run(experiments, fmu_dir, host, tmp_path):
+    """A few of benchmarks/bench_hosts_stress.py's runs (50 per host there): the Python FMUs, no
+    LD_PRELOAD, no activated environment, every run exits 0 with no warning. In Ecos both Python FMUs
+    run in one process (the SSP of StagePlant.fmu + ILCController.fmu)."""
+    _check_tool(host)
+    from ffc.cosim import CosimSetup
+    from ffc.ssp import write_ssp
+
+    ex = experiments(Case("ILCController"))
+    pkg = write_ssp(tmp_path / "loop.ssp", CosimSetup.load(fmu_dir / "StagePlant.fmu", ex.fmu)) if host == "ecos" else None
+    for i in range(3):
+        out = tmp_path / f"{i}.csv"
+        if host == "fmusim":
+            run = hosts.run_fmusim(ex.fmu, stop=ex.stop_s, step=ex.step_s, output=out, input_csv=ex.input_csv)
+        elif host == "fmuCheck":
+            run = hosts.run_fmucheck(ex.fmu, stop=ex.stop_s, step=ex.step_s, output=out, input_csv=ex.input_csv)
+        else:
+            run = hosts.run_ecos(pkg.path, stop=pkg.stop_time_s, step=pkg.step_s, workdir=tmp_path / str(i))
+        assert run.clean, f"run {i + 1}: {run.describe()}"

@@ -40,14 +40,10 @@ def test_every_variable_has_a_description_with_its_unit_and_outputs_are_exact(fm
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_fresh_process_simulation_matches_the_reference(fmu_dir, name):
-    """simulate_fmu in a new interpreter against <Model>_in.csv / _ref.csv / _ref.opt.
-
-    The interpreter leaves with os._exit once the result is printed: pythonfmu 0.7's wrapper can
-    corrupt the heap at interpreter teardown after fmpy has unloaded it (about 1 run in 20 here;
-    PythonFMU issue #228, fix merged upstream but not released). The check is on the simulation.
-    """
+    """simulate_fmu in a new interpreter against <Model>_in.csv / _ref.csv / _ref.opt, which then exits
+    normally (interpreter teardown included: docs/design/c_hosts.md on the abort it no longer shows)."""
     code = f"""
-import os, numpy as np, sys
+import numpy as np
 from fmpy import simulate_fmu, read_csv
 d = {str(fmu_dir)!r}
 opt = dict(l.split(',') for l in open(d + '/{name}_ref.opt').read().splitlines())
@@ -60,7 +56,6 @@ for n in ref.dtype.names[1:]:
     scale = max(np.max(np.abs(ref[n])), 1e-300)
     worst = max(worst, float(np.max(np.abs(res[n][:len(ref)] - ref[n]))) / scale)
 print(len(res), len(ref), worst, float(opt['RelTol']), flush=True)
-os._exit(0)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
