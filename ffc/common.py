@@ -25,7 +25,7 @@ from ffcore import (
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
 from ffcore.trajectory import PROFILE_KINDS
 
-__all__ = ["Spec", "add_model_options", "add_spec_options", "spec_from_args", "load_discrete", "PAPER_A_MAX",
+__all__ = ["Spec", "add_loop_options", "add_model_options", "add_spec_options", "spec_from_args", "load_discrete", "PAPER_A_MAX",
            "add_plant_options", "plant_params_from_args", "parse_assignments"]
 
 #: the paper's printed a_max, "300 g = 3.43e9 um/s^2" (3.43e9 um/s^2 is 350 g)
@@ -133,6 +133,20 @@ def parse_assignments(items: list[str] | None, what: str) -> dict[str, str]:
             raise argparse.ArgumentTypeError(f"{what} {item!r} must look like NAME=VALUE")
         out[name.strip()] = value.strip()
     return out
+
+
+def add_loop_options(parser: argparse.ArgumentParser) -> None:
+    """The plant FMU, the controller FMU, how they are wired and their parameters (ffc cosim, ffc export-ssp)."""
+    parser.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
+    parser.add_argument("--controller", required=True, metavar="CONTROLLER.fmu",
+                        help="ILCController FMU (build_fmus.py), either build")
+    parser.add_argument("--plant-input", default="command_m", metavar="NAME", help="plant input (default command_m)")
+    parser.add_argument("--plant-output", default="position_m", metavar="NAME",
+                        help="plant output (default position_m)")
+    parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set a plant FMU parameter (repeatable)")
+    parser.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set a controller FMU parameter (repeatable): model_file, length_m, design, ...")
 
 
 def add_plant_options(parser: argparse.ArgumentParser) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import plots
-from ..common import int_at_least, parse_assignments, positive_float
+from ..common import add_loop_options, int_at_least, parse_assignments, positive_float
 from ..cosim import CosimSetup, run_trials
 from ..csvio import write_columns
 from ..outdir import StagedOutput, check_writable
@@ -20,20 +20,13 @@ def register(sub) -> None:
                        description="Co-simulate a plant FMU (ffcore's StagePlant, its native build, or any vendor "
                                    "servo FMU with one real input and one real output, FMI 2.0 or 3.0) with the "
                                    "ILCController FMU, one trial per run, learning from trial to trial.")
-    p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
-    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu", help="ILCController FMU (build_fmus.py)")
+    add_loop_options(p)
     p.add_argument("--trials", type=int_at_least(1), default=8, help="number of trials to run (default 8)")
     p.add_argument("--step", type=positive_float, default=None, metavar="S",
                    help="communication step = the controller's sample period [s] (default: the controller's "
                         "sample_period_s, 1e-5)")
     p.add_argument("--stop", type=positive_float, default=None, metavar="T",
                    help="stop time of each run [s] (default: one whole trial, as the controller reports)")
-    p.add_argument("--plant-input", default="command_m", metavar="NAME", help="plant input (default command_m)")
-    p.add_argument("--plant-output", default="position_m", metavar="NAME", help="plant output (default position_m)")
-    p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a plant FMU parameter (repeatable)")
-    p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a controller FMU parameter (repeatable): model_file, length_m, design, ...")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
     p.add_argument("--quiet", action="store_true")

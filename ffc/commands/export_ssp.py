@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..common import parse_assignments
+from ..common import add_loop_options, parse_assignments
 from ..cosim import CosimSetup
 from ..outdir import OutputError, check_writable
 from ..progress import Progress
@@ -17,14 +17,7 @@ def register(sub) -> None:
                                    "connections and parameter values as an SSP 1.0 system (SystemStructure.ssd, "
                                    "the FMUs under resources/, a parameter set .ssv), for SSP tools such as "
                                    "Ecos or OMSimulator. One run of the system is one learning trial.")
-    p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
-    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu", help="controller FMU")
-    p.add_argument("--plant-input", default="command_m", metavar="NAME", help="plant input (default command_m)")
-    p.add_argument("--plant-output", default="position_m", metavar="NAME", help="plant output (default position_m)")
-    p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
-                   help="a plant FMU parameter value for the parameter set (repeatable)")
-    p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
-                   help="a controller FMU parameter value for the parameter set (repeatable)")
+    add_loop_options(p)  # parameters go into the package's parameter set
     p.add_argument("--out", required=True, metavar="SYSTEM.ssp", help="the package to write")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
