@@ -4,7 +4,9 @@
 * ``ILCController.fmu`` from ``fmu_src/ffcore_ilc_controller.py``
 
 Each carries its slave script, the shared base ``ffcore_fmu_base.py``,
-pythonfmu, the ``ffcore`` package and the model files in ``resources/``.
+pythonfmu, the ``ffcore`` package and the model files in ``resources/``; its
+Linux binary is the C-host trampoline (:mod:`ffc.trampoline`), so plain C hosts
+on this machine run it too.
 Slave scripts have unique module names (all pythonfmu FMUs of a process share
 ``sys.modules``). Beside every FMU, ``<Model>_in.csv``, ``<Model>_ref.csv``
 and ``<Model>_ref.opt`` hold a reference input and result computed in-process
