@@ -46,7 +46,7 @@ BAND = (100.0, 15e3)
 SNR_DB = 40.0
 SEEDS = (1, 2, 3, 4, 5)
 
-# Table I of Wen & Potsaid [1e4 rad/s] (the zeros' imaginary exponent restored, DESIGN.md)
+# Table I of Wen & Potsaid [1e4 rad/s] (the zeros' imaginary exponent restored, docs/design/model.md)
 _P = [(-1.1840, 0.8844), (-0.3235, 1.6269), (-0.0794, 4.3621), (-1.4372, 5.0167), (-0.0254, 7.1992)]
 _Z = [(0.1249, 3.1757), (0.0065, 4.2147), (3.2706, 5.4823), (-0.0032, 7.1750)]
 POLES = np.array([complex(a, b) * 1e4 for a, b in _P])

@@ -4,6 +4,10 @@ Each subcommand lives in :mod:`ffc.commands` and exposes ``register(subparsers)`
 which adds its parser and sets ``func``. Errors from ffcore (and bad files or
 folders) end the run with one line on stderr and exit status 2; nothing half
 written is left behind (see :mod:`ffc.outdir`).
+
+Building the parser loads no numerics (the command modules import them in
+their ``run``), so ``ffc --help`` and a bad argument answer at once
+(``benchmarks/bench_cli.py``).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # SLICOT on several OpenBLAS
 import argparse  # noqa: E402
 import sys  # noqa: E402
 
+import ffcore  # noqa: E402
 from ffcore.errors import FFCoreError  # noqa: E402
 
 from .commands import COMMANDS  # noqa: E402
@@ -29,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ffc",
         description="Feedforward and iterative learning control for servo stages (Wen & Potsaid).",
     )
+    parser.add_argument("--version", action="version", version=f"ffc (ffcore) {ffcore.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in COMMANDS:
         module.register(sub)

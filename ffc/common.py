@@ -1,67 +1,29 @@
-"""Options shared by the subcommands: the model, the specification, the profile.
+"""Options shared by the subcommands: the model, the specification, the profile, the plant.
 
-One table (:data:`SPEC_OPTIONS`) drives both the argparse flags and the
-``spec`` block of ``results.json``, so names and units cannot drift apart.
-SI units everywhere on the command line (m, m/s, m/s^2, Hz, s).
+Flags, placeholders, defaults and help texts come from one table,
+:mod:`ffcore.spec` (the same table the sweep, the FMUs and ``results.json``
+read), so every command says the same thing. SI units everywhere on the
+command line (m, m/s, m/s^2, Hz, s).
+
+Nothing here loads numpy: ``ffc --help`` and argument errors stay fast; the
+model and the plant are imported where they are used.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass
 
-from ffcore import (
-    DEFAULT_SAMPLE_RATE_HZ,
-    STANDARD_GRAVITY,
-    ContinuousModel,
-    DiscreteModel,
-    ModelData,
-    Profile,
-    load_model,
-    make_profile,
-    zoh,
-)
-from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
-from ffcore.trajectory import PROFILE_KINDS
+from ffcore import designs
+from ffcore.spec import MOVE_PROFILES, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
 
-__all__ = ["Spec", "add_model_options", "add_spec_options", "spec_from_args", "load_discrete", "PAPER_A_MAX",
-           "add_plant_options", "plant_params_from_args", "parse_assignments"]
-
-#: the paper's printed a_max, "300 g = 3.43e9 um/s^2" (3.43e9 um/s^2 is 350 g)
-PAPER_A_MAX = 3430.0
-DEFAULT_A_MAX = 300 * STANDARD_GRAVITY
-
-# flag, attribute, default, metavar, help
-SPEC_OPTIONS = (
-    ("--length", "length_m", 500e-6, "M", "move length [m] (default 500e-6)"),
-    ("--epsilon", "epsilon_m", 1e-6, "M", "settling band half-width [m] (default 1e-6)"),
-    ("--v-max", "v_max_m_s", 2.0, "M_PER_S", "velocity limit [m/s] (default 2)"),
-    ("--a-max", "a_max_m_s2", DEFAULT_A_MAX, "M_PER_S2",
-     "acceleration limit [m/s^2] (default 300 g = 2941.995; the paper prints 3.43e9 um/s^2 = 3430)"),
-    ("--sample-rate", "sample_rate_hz", DEFAULT_SAMPLE_RATE_HZ, "HZ", "controller sample rate [Hz] (default 100e3)"),
-)
+__all__ = ["Spec", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
+           "add_design_option", "add_quiet_option", "spec_from_args", "load_discrete", "add_plant_options",
+           "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least"]
 
 
-@dataclass(frozen=True)
-class Spec:
-    """The move specification, SI units."""
-
-    length_m: float
-    epsilon_m: float
-    v_max_m_s: float
-    a_max_m_s2: float
-    sample_rate_hz: float
-
-    def to_json(self) -> dict:
-        return {"length_m": self.length_m, "epsilon_m": self.epsilon_m, "v_max_m_s": self.v_max_m_s,
-                "a_max_m_s2": self.a_max_m_s2, "sample_rate_hz": self.sample_rate_hz}
-
-    def profile(self, kind: str = "trapezoid", *, j_max: float | None = None) -> Profile:
-        return make_profile(kind, self.length_m, self.v_max_m_s, self.a_max_m_s2, j_max=j_max)
-
-
-def _finite_float(text: str) -> float:
+def finite_float(text: str) -> float:
+    """An argparse type: a finite number (the error names the text)."""
     try:
         value = float(text)
     except ValueError:
@@ -72,7 +34,8 @@ def _finite_float(text: str) -> float:
 
 
 def positive_float(text: str) -> float:
-    value = _finite_float(text)
+    """An argparse type: a finite number > 0."""
+    value = finite_float(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
     return value
@@ -93,6 +56,12 @@ def int_at_least(minimum: int):
     return parse
 
 
+def add_quantity(group, q: Quantity, *, dest: str | None = None, default=..., type=None) -> None:
+    """One :mod:`ffcore.spec` quantity as a flag: its placeholder and help from the table."""
+    group.add_argument(q.flag, dest=dest or q.name, type=type or positive_float,
+                       default=q.default if default is ... else default, metavar=q.metavar, help=q.help)
+
+
 def add_model_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", metavar="FILE", default=None,
                         help="model file (ffcore.model/1 JSON); default: the paper's stage, Table I")
@@ -100,25 +69,36 @@ def add_model_options(parser: argparse.ArgumentParser) -> None:
 
 def add_spec_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("specification (SI units)")
-    for flag, dest, default, metavar, help_ in SPEC_OPTIONS:
-        group.add_argument(flag, dest=dest, type=positive_float if dest != "length_m" else _finite_float,
-                           default=default, metavar=metavar, help=help_)
+    for q in SPEC:
+        add_quantity(group, q, type=finite_float if q.name == "length_m" else positive_float)
 
 
 def add_profile_options(parser: argparse.ArgumentParser, default: str = "trapezoid") -> None:
-    parser.add_argument("--profile", choices=PROFILE_KINDS[:3], default=default,
+    parser.add_argument("--profile", choices=MOVE_PROFILES, default=default,
                         help=f"motion profile (default {default})")
-    parser.add_argument("--j-max", dest="j_max", type=positive_float, default=1e8, metavar="M_PER_S3",
-                        help="jerk limit for --profile scurve [m/s^3] (default 1e8)")
+    add_quantity(parser, TRIAL_BY_NAME["j_max_m_s3"], dest="j_max")
+
+
+def add_design_option(parser, flag: str, *, zero: bool, help: str) -> None:
+    """A choice of feedforward design (the registry :mod:`ffcore.designs`), optionally "zero"."""
+    choices = (*designs.names(), "zero") if zero else designs.names()
+    parser.add_argument(flag, choices=choices, default="aci", help=f"{help} (default aci)")
+
+
+def add_quiet_option(parser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def spec_from_args(args: argparse.Namespace) -> Spec:
     if args.length_m == 0.0:
         raise argparse.ArgumentTypeError("--length must be non-zero")
-    return Spec(args.length_m, args.epsilon_m, args.v_max_m_s, args.a_max_m_s2, args.sample_rate_hz)
+    return Spec(**{q.name: getattr(args, q.name) for q in SPEC})
 
 
-def load_discrete(path: str | None, sample_rate_hz: float) -> tuple[ModelData, ContinuousModel, DiscreteModel]:
+def load_discrete(path: str | None, sample_rate_hz: float):
+    """(model data, continuous model, ZOH model at `sample_rate_hz`) of a model file (default: the paper's)."""
+    from ffcore import ContinuousModel, load_model, zoh
+
     data = load_model(path)
     cont = ContinuousModel.from_data(data)
     return data, cont, zoh(cont, sample_rate_hz)
@@ -140,10 +120,13 @@ def add_plant_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--linear", action="store_true",
                        help="no friction, no mismatch: the plant is the identified model itself")
     group.add_argument("--plant-param", action="append", metavar="NAME=VALUE", default=[],
-                       help=f"set a plant parameter (SI units; repeatable). Names: {', '.join(PlantParams.names())}")
+                       help=f"set a plant parameter (SI units; repeatable). Names: {', '.join(PLANT_PARAMETERS)}")
 
 
-def plant_params_from_args(args: argparse.Namespace) -> PlantParams:
+def plant_params_from_args(args: argparse.Namespace):
+    """The :class:`ffcore.plant.PlantParams` that ``--linear`` and ``--plant-param`` ask for."""
+    from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
+
     base = LINEAR if args.linear else HARDWARE_LIKE
     values = {}
     kinds = {name: type(getattr(base, name)) for name in PlantParams.names()}

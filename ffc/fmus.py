@@ -1,10 +1,13 @@
 """Build the FMUs ffcore ships (pythonfmu, FMI 2.0 co-simulation).
 
-* ``StagePlant.fmu`` from ``fmu_src/ffcore_stage_plant.py``
-* ``ILCController.fmu`` from ``fmu_src/ffcore_ilc_controller.py``
+* ``StagePlant.fmu`` from ``ffc/fmu_src/ffcore_stage_plant.py``
+* ``ILCController.fmu`` from ``ffc/fmu_src/ffcore_ilc_controller.py``
 
 Each carries its slave script, the shared base ``ffcore_fmu_base.py``,
 pythonfmu, the ``ffcore`` package and the model files in ``resources/``.
+Everything is read from the installed packages (the slave scripts are package
+data of ``ffc``, ``ffcore`` is wherever it was imported from), so a wheel
+installed in any environment builds the same FMUs as a source checkout.
 Slave scripts have unique module names (all pythonfmu FMUs of a process share
 ``sys.modules``). Beside every FMU, ``<Model>_in.csv``, ``<Model>_ref.csv``
 and ``<Model>_ref.opt`` hold a reference input and result computed in-process
@@ -24,29 +27,43 @@ from pathlib import Path
 import numpy as np
 from pythonfmu.builder import FmuBuilder
 
-from ffcore import ContinuousModel, design, load_model, make_profile, zoh
+import ffcore
+from ffcore import ContinuousModel, design, load_model, zoh
 from ffcore.atomic import write_bytes_atomic, write_text_atomic
 from ffcore.modelfile import models_dir
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
+from ffcore.spec import (
+    CONTROLLER_ERROR,
+    CONTROLLER_FMU,
+    CONTROLLER_INPUT,
+    CONTROLLER_OUTPUT,
+    PLANT_FMU,
+    PLANT_INPUT,
+    PLANT_OUTPUT,
+    PLANT_VELOCITY,
+    Spec,
+)
 
 from .csvio import write_columns
 
-__all__ = ["FMU_SOURCES", "REPO", "build_all", "build_fmu", "build_script", "write_reference", "FmuSpec"]
+__all__ = ["FMU_SOURCES", "SRC", "build_all", "build_fmu", "build_script", "write_reference", "FmuSpec"]
 
-REPO = Path(__file__).resolve().parent.parent
-SRC = REPO / "fmu_src"
+#: the pythonfmu slave scripts (package data of ffc)
+SRC = Path(__file__).resolve().parent / "fmu_src"
+#: the ffcore package shipped inside the FMUs: the one this process runs
+FFCORE = Path(ffcore.__file__).resolve().parent
 
 
 @dataclass(frozen=True)
 class FmuSpec:
     name: str        # model name / modelIdentifier / file stem
-    script: str      # slave script in fmu_src (its stem is the module name)
+    script: str      # slave script in ffc/fmu_src (its stem is the module name)
 
 
 FMU_SOURCES = (
-    FmuSpec("StagePlant", "ffcore_stage_plant.py"),
-    FmuSpec("ILCController", "ffcore_ilc_controller.py"),
+    FmuSpec(PLANT_FMU, "ffcore_stage_plant.py"),
+    FmuSpec(CONTROLLER_FMU, "ffcore_ilc_controller.py"),
 )
 
 
@@ -65,7 +82,8 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     with tempfile.TemporaryDirectory(prefix="ffc-fmu-src-") as tmp:
         tmp = Path(tmp)
         pkg = tmp / "ffcore"
-        shutil.copytree(REPO / "ffcore", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        # an installed ffcore also holds its model files (ffcore/models): they ship once, in models/
+        shutil.copytree(FFCORE, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "models"))
         mdir = tmp / "models"
         mdir.mkdir()
         for f in models_dir().glob("*.json"):
@@ -92,25 +110,25 @@ def write_reference(name: str, out_dir: Path) -> list[Path]:
     data = load_model()
     cont = ContinuousModel.from_data(data)
     dt = 1e-5
-    if name == "StagePlant":
+    if name == PLANT_FMU:
         d = zoh(cont, 1 / dt)
-        u = design("aci", d, make_profile("trapezoid", 500e-6, 2.0, 300 * 9.80665), epsilon=1e-6,
-                   horizon_s=2e-3).command
+        spec = Spec()  # the paper's move
+        u = design("aci", d, spec.profile("trapezoid"), epsilon=spec.epsilon_m, horizon_s=2e-3).command
         rec = PhysicalPlant(cont, HARDWARE_LIKE).simulate(u, dt)
         t = np.arange(u.size) * dt
-        inputs = (["time", "command_m"], [t, u])
-        outputs = (["time", "position_m", "velocity_m_s"], [t, rec.position, rec.velocity])
+        inputs = (["time", PLANT_INPUT], [t, u])
+        outputs = (["time", PLANT_OUTPUT, PLANT_VELOCITY], [t, rec.position, rec.velocity])
         stop = (u.size - 1) * dt
-    elif name == "ILCController":
+    elif name == CONTROLLER_FMU:
         session = LearningSession(SessionConfig(model=data))  # the FMU's default parameters
         plant_y = PhysicalPlant(cont, HARDWARE_LIKE).simulate(session.command, dt).position
         n = session.samples
         t = np.arange(n) * dt
         err = plant_y - session.reference
-        inputs = (["time", "position_m"], [t, plant_y])
+        inputs = (["time", CONTROLLER_INPUT], [t, plant_y])
         # outputs at t_k: the command for sample k, the error recorded up to the previous sample
         rec_err = np.concatenate([[0.0], err[:-1]])
-        outputs = (["time", "command_m", "tracking_error_m", "max_abs_error_m"],
+        outputs = (["time", CONTROLLER_OUTPUT, CONTROLLER_ERROR, "max_abs_error_m"],
                    [t, session.command, rec_err, np.maximum.accumulate(np.abs(rec_err))])
         stop = (n - 1) * dt
     else:

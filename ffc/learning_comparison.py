@@ -39,10 +39,9 @@ from ffcore.ilc_methods import DEFAULT_Q_CUTOFF_HZ, LearningLaw, learn_with
 from ffcore.metrics import settling
 from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
+from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
 from . import plots
-from .common import Spec
-from .section3 import HOLD_AFTER_REST_S, TRIAL_TAIL_S
 
 __all__ = ["COMPARED", "Scenario", "Row", "Comparison", "optimal_scenario", "mismatched_plants", "run_law",
            "row_of", "compare", "for_reproduce", "figure", "markdown", "summary", "report_lines", "TRIALS", "REFERENCE_FRACTION"]
@@ -159,8 +158,8 @@ def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: f
 
     `optimal` may pass an already computed epsilon-band LP (``ffc reproduce``
     computes it for its own entry). The trial lasts until the reference LP's
-    command is held plus :data:`ffc.section3.TRIAL_TAIL_S`; the correction is
-    held from :data:`ffc.section3.HOLD_AFTER_REST_S` after y* comes to rest,
+    command is held plus :data:`ffcore.spec.TAIL_S`; the correction is
+    held from :data:`ffcore.spec.HOLD_AFTER_REST_S` after y* comes to rest,
     as in Section III.
     """
     kw = dict(v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2)
@@ -169,7 +168,7 @@ def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: f
     if not (opt.feasible and ref_lp.feasible):
         raise DesignError(f"no optimum to learn toward: {opt.message if not opt.feasible else ref_lp.message}")
     dt = dmodel.dt
-    n = ref_lp.active_samples + int(math.ceil(TRIAL_TAIL_S / dt))
+    n = ref_lp.active_samples + int(math.ceil(TAIL_S / dt))
     u = ref_lp.command
     u = np.concatenate([u, np.full(n - u.size, u[-1])]) if u.size < n else u[:n].copy()
     ref = dmodel.simulate(u)

@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
+from ffcore import designs
+from ffcore.spec import STANDARD_GRAVITY
+
 from . import learning_comparison
-from .section2 import METHOD_TITLES
 from .section3 import first_within
 from .section_optimal import report_lines as optimal_lines
 
-__all__ = ["render", "ms", "learning_comparison_section"]
+__all__ = ["render", "ms", "section2_lines", "learning_comparison_section", "PAPER_KINEMATIC"]
 
-PAPER_SECTION2 = {
-    "kinematic": "0.80 ms",
-    "noncausal": "not pursued: long delay, numerical errors",
-    "zpetc": "not pursued: no unity gain",
-    "aci": "0.86 ms (7.5 % over 0.80)",
-    "hinf": "0.86 ms (with a time shift)",
-}
+#: the paper's kinematic optimum (Section II); each design's result is its registry entry's paper_result
+PAPER_KINEMATIC = "0.80 ms"
 
 
 def ms(t) -> str:
@@ -34,24 +31,14 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
         f"{results['model']['unstable_discrete_zeros']} outside the unit circle.",
         "",
         f"Move {spec['length_m'] * 1e6:g} um, band +-{spec['epsilon_m'] * 1e6:g} um, v_max {spec['v_max_m_s']:g} m/s, "
-        f"a_max {a:g} m/s^2 ({a / 9.80665:.0f} g). The paper prints a_max = \"300 g = 3.43e9 um/s^2\", but "
+        f"a_max {a:g} m/s^2 ({a / STANDARD_GRAVITY:.0f} g). The paper prints a_max = \"300 g = 3.43e9 um/s^2\", but "
         f"300 g is 2942 m/s^2 and 3.43e9 um/s^2 is 350 g; the last column below uses a_max = {a_alt:g} m/s^2.",
         "",
         "Settling time: the first instant after which |y - y_d| < epsilon for every later sample, counted "
         "from the first sample of the command actually applied (pre-actuation counts).",
         "",
-        "## Section II: inverse dynamics on the model",
-        "",
-        f"| design | paper | ffcore, a_max {a:g} | ffcore, a_max {a_alt:g} | preview | max abs u | peak accel of y |",
-        "|---|---|---|---|---|---|---|",
-        f"| kinematic (trapezoid duration) | {PAPER_SECTION2['kinematic']} | {ms(results['kinematic']['settle_s'])} "
-        f"| {ms(alt['kinematic']['settle_s'])} | | | |",
     ]
-    for m, entry in results["feedforward"].items():
-        lines.append(
-            f"| {METHOD_TITLES[m]} | {PAPER_SECTION2[m]} | {ms(entry['settle_s'])} | "
-            f"{ms(alt['feedforward'][m]['settle_s'])} | {entry['preview_s'] * 1e6:.0f} us | "
-            f"{_length(entry['max_abs_command_m'])} | {entry['peak_accel_m_s2']:.4g} m/s^2 |")
+    lines += section2_lines(results)
     det = results["details"]
     lines += [
         "",
@@ -98,6 +85,26 @@ def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
         lines.append("")
     lines += [f"Run time: {results['run']['elapsed_s']:.1f} s ({results['run']['date']}).", ""]
     return "\n".join(lines)
+
+
+def section2_lines(results: dict) -> list[str]:
+    """The Section II table: every design of ``results["feedforward"]`` beside the paper (registry entries)."""
+    spec, alt = results["spec"], results["comparison_a_max"]
+    a, a_alt = spec["a_max_m_s2"], alt["a_max_m_s2"]
+    lines = [
+        "## Section II: inverse dynamics on the model",
+        "",
+        f"| design | paper | ffcore, a_max {a:g} | ffcore, a_max {a_alt:g} | preview | max abs u | peak accel of y |",
+        "|---|---|---|---|---|---|---|",
+        f"| kinematic (trapezoid duration) | {PAPER_KINEMATIC} | {ms(results['kinematic']['settle_s'])} "
+        f"| {ms(alt['kinematic']['settle_s'])} | | | |",
+    ]
+    for m, entry in results["feedforward"].items():
+        lines.append(
+            f"| {designs.get(m).title} | {designs.get(m).paper_result or 'not in the paper'} | {ms(entry['settle_s'])} | "
+            f"{ms(alt['feedforward'][m]['settle_s'])} | {entry['preview_s'] * 1e6:.0f} us | "
+            f"{_length(entry['max_abs_command_m'])} | {entry['peak_accel_m_s2']:.4g} m/s^2 |")
+    return lines
 
 
 def learning_comparison_section(results: dict) -> list[str]:

@@ -11,20 +11,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ffcore import ContinuousModel, DiscreteModel, Evaluation, Feedforward, Profile, design, evaluate
+from ffcore import ContinuousModel, DiscreteModel, Evaluation, Feedforward, Profile, designs, evaluate
+from ffcore.designs import design_note
+from ffcore.feedforward import design
 from ffcore.hinf import target_filter
+from ffcore.spec import Spec
 
 from . import plots
-from .common import Spec
 
-__all__ = ["Section2", "run", "figures", "design_note", "METHOD_TITLES"]
-
-METHOD_TITLES = {
-    "noncausal": "non-causal stable inversion",
-    "zpetc": "ZPETC, eq. (3)",
-    "aci": "approximate causal inverse, eq. (5)",
-    "hinf": "H-infinity model matching, eq. (6)-(7)",
-}
+__all__ = ["Section2", "run", "figures"]
 
 
 @dataclass
@@ -56,67 +51,35 @@ class Section2:
         return out
 
 
-def design_note(method: str, ff: Feedforward, ev: Evaluation, spec: Spec, dmodel: DiscreteModel) -> str:
-    """A factual sentence or two on what the design achieves and where it falls short."""
-    parts = []
-    st = ev.settling
-    if not st.settled:
-        parts.append(f"does not settle within the {ff.command.size * ff.dt * 1e3:.1f} ms horizon "
-                     f"(final error {st.final_error_m * 1e6:.3g} um)")
-    if not st.horizon_ok:
-        parts.append("the horizon is shorter than the slowest mode needs to decay below epsilon")
-    if method == "noncausal":
-        parts.append(f"exact stable inverse (anticausal part backward in time); pre-actuation truncated at "
-                     f"{ff.preview} samples ({ff.preview_s * 1e6:.0f} us) where the settling time counted from "
-                     f"the first applied sample is smallest (the full anticausal response spans "
-                     f"{ff.info['full_preview_samples']} samples); output error after 0: "
-                     f"{ev.tracking.max_abs_error_m * 1e6:.3g} um max")
-    elif method == "zpetc":
-        f = np.linspace(0, 0.5 / dmodel.dt, 4001)
-        gf = np.abs(dmodel.as_filter().then(ff.filter).freqresp(f, dmodel.dt))
-        k = int(np.argmax(gf))
-        parts.append(f"zero phase but not unity gain: |G F| reaches {gf[k]:.3g} at {f[k] / 1e3:.1f} kHz, so the "
-                     f"command peaks at {ev.max_abs_command_m:.3g} m for a {spec.length_m * 1e6:.0f} um move: "
-                     f"unusable, as the paper found")
-    elif method == "aci":
-        n_u = dmodel.unstable_zeros().size
-        allpass = (f" times an all-pass of the {n_u} unstable zero{'s' if n_u != 1 else ''}" if n_u
-                   else ": the sampled model is minimum phase")
-        parts.append(f"unity gain, phase lag (G F = z^-{dmodel.delay}{allpass}); causal, no preview")
-    elif method == "hinf":
-        i = ff.info
-        parts.append(f"gamma_opt {i['gamma_opt']:.3f} (bound max|W(z_i)| = {i['bound']:.3f}), controller at "
-                     f"gamma {i['gamma']:.3f}, rho {i['rho']:g}; |G F(1)| was {i['dc_before_correction']:.3f} "
-                     f"before the DC correction; ||G F - W||inf = {i['error_hinf']:.3f} after; the output "
-                     f"follows W y_des, whose lag a time shift cannot remove when the settling time is "
-                     f"counted from the first applied sample")
-    if ev.peak_accel_m_s2 > spec.a_max_m_s2 * 1.01:
-        parts.append(f"output acceleration peaks at {ev.peak_accel_m_s2:.4g} m/s^2 = "
-                     f"{ev.peak_accel_m_s2 / spec.a_max_m_s2:.3g} x a_max")
-    if ev.peak_velocity_m_s > spec.v_max_m_s * 1.01:
-        parts.append(f"output velocity peaks at {ev.peak_velocity_m_s:.4g} m/s = "
-                     f"{ev.peak_velocity_m_s / spec.v_max_m_s:.3g} x v_max")
-    return "; ".join(parts) + "."
-
-
 def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=print,
-        methods=("noncausal", "zpetc", "aci", "hinf")) -> Section2:
+        methods: tuple[str, ...] | None = None) -> Section2:
+    """Every registered design (or `methods`) on the model; the H-infinity extras when hinf is among them."""
     profile = spec.profile("trapezoid")
     s2 = Section2(spec=spec, profile=profile, model=model, dmodel=dmodel)
-    for m in methods:
-        progress(f"section II: designing {METHOD_TITLES[m]}")
+    for m in designs.names() if methods is None else methods:
+        progress(f"section II: designing {designs.get(m).title}")
         ff = design(m, dmodel, profile, epsilon=spec.epsilon_m)
         ev = evaluate(ff, dmodel, epsilon=spec.epsilon_m)
         s2.designs[m], s2.evaluations[m] = ff, ev
-        s2.notes[m] = design_note(m, ff, ev, spec, dmodel)
+        s2.notes[m] = design_note(ff, ev, dmodel, v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2)
         t = ev.settling.time_s
         progress(f"  {m}: settle {'not settled' if t is None else f'{t * 1e3:.3f} ms'}, "
                  f"preview {ff.preview_s * 1e6:.0f} us, max |u| {ev.max_abs_command_m:.3g} m")
-    if "hinf" in methods:
+    if "hinf" in s2.designs:
         fw = design("hinf", dmodel, profile, epsilon=spec.epsilon_m, options={"variant": "F/W"})
         ev = evaluate(fw, dmodel, epsilon=spec.epsilon_m)
         s2.designs["hinf_fw"], s2.extra["hinf_fw"] = fw, ev
+        s2.extra["hinf_shift_samples"] = hinf_shift(s2)
+        s2.extra["hinf_shift_s"] = s2.extra["hinf_shift_samples"] * s2.designs["hinf"].dt
     return s2
+
+
+def hinf_shift(s2: Section2) -> int:
+    """The paper's time shift of the model-matching output onto y_des: settling sample minus y_des's [samples]."""
+    ff, ev = s2.designs["hinf"], s2.evaluations["hinf"]
+    k_des = _first_in_band(ff.reference_on_grid(), s2.spec)
+    k_out = ev.settling.index if ev.settling.index is not None else k_des
+    return max(k_out - k_des, 0)
 
 
 def figures(s2: Section2, stage) -> list[str]:
@@ -196,9 +159,7 @@ def _hinf_shift_figures(s2, stage):
     ff, ev = s2.designs["hinf"], s2.evaluations["hinf"]
     um, ms = 1e6, 1e3
     y_des = ff.reference_on_grid()
-    k_des = _first_in_band(y_des, s2.spec)
-    k_out = ev.settling.index if ev.settling.index is not None else k_des
-    shift = max(k_out - k_des, 0)
+    shift = s2.extra["hinf_shift_samples"]
     t = ff.time
     ts = t - shift * ff.dt
     p1 = plots.time_series(stage.file("figures/fig09_hinf_command.png"),
@@ -212,7 +173,6 @@ def _hinf_shift_figures(s2, stage):
                              plots.Line(t * ms, y_des * um, "y_des", ":")]],
                            title="Fig. 10: output comparison, model matching", ylabels=["position [um]"],
                            xlim=_window(s2))
-    s2.extra["hinf_shift_s"] = shift * ff.dt
     return [_rel(p1, stage), _rel(p2, stage)]
 
 

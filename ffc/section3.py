@@ -22,16 +22,11 @@ from ffcore.ilc import ILCOptions, ILCResult, learn
 from ffcore.ilc_methods import LearningLaw, learn_with
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
+from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
 from . import plots
-from .common import Spec
 
-__all__ = ["LearningRun", "run_learning", "run", "figures", "run_json", "HOLD_AFTER_REST_S", "TRIAL_TAIL_S"]
-
-#: the correction is free during the move and this long after it, then held
-HOLD_AFTER_REST_S = 3e-3
-#: a trial lasts the move plus this long
-TRIAL_TAIL_S = 10e-3
+__all__ = ["LearningRun", "run_learning", "run", "figures", "run_json"]
 
 
 @dataclass
@@ -102,7 +97,7 @@ def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: s
                          a_max_m_s2=spec.a_max_m_s2, j_max_m_s3=j_max if profile_kind == "scurve" else None,
                          epsilon_m=spec.epsilon_m, initial=initial, reference=reference,
                          reference_shift=reference_shift, alpha=alpha, sample_rate_hz=spec.sample_rate_hz,
-                         tail_s=TRIAL_TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S)
+                         tail_s=TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S)
 
 
 def run(spec: Spec, data: ModelData, plant: PhysicalPlant, *, iterations: int = 10,

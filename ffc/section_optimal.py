@@ -8,9 +8,9 @@ import numpy as np
 
 from ffcore import ContinuousModel, zoh
 from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
+from ffcore.spec import Spec
 
 from . import plots
-from .common import Spec
 
 __all__ = ["OptimalSection", "run", "figures", "report_lines", "optimal_entry", "band_bound_s"]
 

@@ -1,38 +1,47 @@
 """ffcore: inverse-dynamics feedforward and iterative learning control for servo stages.
 
-Pure algorithms (numpy, scipy, python-control, slycot). Nothing here imports
-fmpy, pythonfmu or matplotlib: the co-simulation master, the FMUs, plotting
-and the command line live outside this package (``ffc``, ``fmu_src``).
+Pure algorithms (numpy, scipy, slycot). Nothing here imports fmpy, pythonfmu
+or matplotlib: the co-simulation master, the FMUs, plotting and the command
+line live outside this package (``ffc``).
+
+The names below are loaded on first use (PEP 562), so that ``import ffcore.spec``
+or ``ffcore.designs`` (what the command line's help needs) loads no numpy.
 
 Reference: J. T. Wen and B. Potsaid, "An Experimental Study of a High
 Performance Motion Control System".
+
+>>> import ffcore
+>>> ffcore.STANDARD_GRAVITY
+9.80665
 """
 
-from .discretize import DEFAULT_SAMPLE_RATE_HZ, DiscreteModel, zoh
-from .errors import (
-    DesignError,
-    FFCoreError,
-    HorizonWarning,
-    LearningError,
-    ModelError,
-    ModelFileError,
-    ProfileError,
-    SimulationError,
-)
-from .feedforward import METHODS, Evaluation, Feedforward, design, evaluate
-from .filters import DigitalFilter
-from .metrics import SettlingResult, peak_rates, settling, tracking
-from .model import ContinuousModel
-from .modelfile import ModelData, default_model_path, load_model, save_model
-from .trajectory import STANDARD_GRAVITY, Profile, custom_profile, make_profile
+from importlib import import_module
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "ContinuousModel", "DiscreteModel", "DigitalFilter", "ModelData", "Profile", "Feedforward",
-    "Evaluation", "SettlingResult", "zoh", "load_model", "save_model", "default_model_path",
-    "make_profile", "custom_profile", "design", "evaluate", "settling", "tracking", "peak_rates",
-    "METHODS", "DEFAULT_SAMPLE_RATE_HZ", "STANDARD_GRAVITY",
-    "FFCoreError", "ModelFileError", "ModelError", "ProfileError", "DesignError", "SimulationError",
-    "LearningError", "HorizonWarning",
-]
+#: public name -> the submodule that defines it
+_EXPORTS = {
+    "ContinuousModel": "model", "DiscreteModel": "discretize", "DigitalFilter": "filters",
+    "ModelData": "modelfile", "Profile": "trajectory", "Feedforward": "feedforward", "Evaluation": "feedforward",
+    "SettlingResult": "metrics", "zoh": "discretize", "load_model": "modelfile", "save_model": "modelfile",
+    "default_model_path": "modelfile", "make_profile": "trajectory", "custom_profile": "trajectory",
+    "design": "feedforward", "evaluate": "feedforward", "settling": "metrics", "tracking": "metrics",
+    "peak_rates": "metrics", "DEFAULT_SAMPLE_RATE_HZ": "discretize", "STANDARD_GRAVITY": "units",
+    "FFCoreError": "errors", "ModelFileError": "errors", "ModelError": "errors", "ProfileError": "errors",
+    "DesignError": "errors", "SimulationError": "errors", "LearningError": "errors", "HorizonWarning": "errors",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ffcore' has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

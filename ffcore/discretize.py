@@ -20,10 +20,9 @@ import scipy.linalg as sla
 from .errors import ModelError
 from .filters import DigitalFilter
 from .model import ContinuousModel, transmission_zeros
+from .spec import SAMPLE_RATE_HZ as DEFAULT_SAMPLE_RATE_HZ
 
 __all__ = ["DiscreteModel", "zoh", "DEFAULT_SAMPLE_RATE_HZ"]
-
-DEFAULT_SAMPLE_RATE_HZ = 100_000.0
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,7 +24,7 @@ matrix (the inverse of the ZOH step in :func:`ffcore.discretize.zoh`):
 
 computed in per-sample time t' = t / dt, where the scaled matrix A dt has
 eigenvalues of modulus below pi: no 1e48 polynomial coefficients appear
-anywhere (DESIGN.md). Continuous poles are eig(A dt) / dt (= log(z) / dt);
+anywhere (docs/design/model.md). Continuous poles are eig(A dt) / dt (= log(z) / dt);
 continuous zeros are the transmission zeros of (A dt, B dt, C, D) / dt. They
 are *not* log(discrete zeros) / dt: the ZOH moves zeros and adds sampling
 zeros, and the matrix logarithm undoes exactly that.

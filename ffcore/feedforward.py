@@ -19,17 +19,15 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from . import designs
 from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
-from .hinf import model_matching
-from .inverse import aci_filter, noncausal_filter, zpetc_filter
 from .metrics import SettlingResult, TrackingMetrics, peak_rates, required_tail_samples, settling, tracking
 from .trajectory import Profile
 
-__all__ = ["METHODS", "Feedforward", "Evaluation", "design", "evaluate", "reference_samples"]
+__all__ = ["Feedforward", "Evaluation", "design", "evaluate", "reference_samples"]
 
-METHODS = ("noncausal", "zpetc", "aci", "hinf")
 _MIN_TAIL_S = 5e-3
 
 
@@ -104,7 +102,8 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
 
     Parameters
     ----------
-    method : {"noncausal", "zpetc", "aci", "hinf"}
+    method : str
+        A registered design (:func:`ffcore.designs.names`: "noncausal", "zpetc", "aci", "hinf", ...).
     model : DiscreteModel
     profile : Profile
     epsilon : float
@@ -113,36 +112,29 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
         Time after the end of the move to simulate [s]; by default long enough
         for the slowest mode of F and G to decay (at least 5 ms).
     options : dict, optional
-        Per-method options: ``radius`` (all but hinf), ``literal_delay`` (aci),
-        ``pre`` (noncausal, a fixed pre-actuation in samples),
-        ``cutoff_hz``, ``order``, ``rho``, ``suboptimality``, ``variant``
-        ("F" or "F/W") for hinf.
+        Per-method options (:attr:`ffcore.designs.DesignMethod.options`): ``radius``
+        (all but hinf), ``literal_delay`` (aci), ``pre`` (noncausal, a fixed
+        pre-actuation in samples), ``cutoff_hz``, ``order``, ``rho``,
+        ``suboptimality``, ``variant`` ("F" or "F/W") for hinf.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> from ffcore.spec import Spec
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> ff = design("aci", d, Spec().profile("trapezoid"), epsilon=1e-6)   # the paper's move
+    >>> ff.preview, round(evaluate(ff, d, epsilon=1e-6).settling.time_s * 1e3, 3)
+    (0, 0.87)
     """
-    if method not in METHODS:
-        raise DesignError(f"method {method!r} is unknown; expected one of {METHODS}")
+    entry = designs.get(method)
     if not (epsilon > 0 and math.isfinite(epsilon)):
         raise DesignError(f"epsilon must be a positive finite number [m], got {epsilon!r}")
     opts = dict(options or {})
-    info: dict = {}
-    if method == "noncausal":
-        filt = noncausal_filter(model, radius=opts.pop("radius", 1.0))
-        fixed_pre = opts.pop("pre", None)
-    elif method == "zpetc":
-        filt = zpetc_filter(model, radius=opts.pop("radius", 1.0))
-    elif method == "aci":
-        filt = aci_filter(model, radius=opts.pop("radius", 1.0), literal_delay=opts.pop("literal_delay", False))
-    else:
-        variant = opts.pop("variant", "F")
-        if variant not in ("F", "F/W"):
-            raise DesignError(f"hinf variant {variant!r} is unknown; expected 'F' or 'F/W'")
-        mm = model_matching(model, **{k: opts.pop(k) for k in list(opts)
-                                      if k in ("cutoff_hz", "order", "rho", "suboptimality")})
-        filt = mm.filter if variant == "F" else mm.inverse_target_filter
-        info = {"variant": variant, "gamma_opt": mm.gamma_opt, "gamma": mm.gamma, "rho": mm.rho,
-                "dc_before_correction": mm.dc_before_correction, "error_hinf": mm.error_hinf,
-                "bound": mm.bound, "order": mm.order}
-    if opts:
-        raise DesignError(f"option(s) {sorted(opts)} do not apply to method {method!r}")
+    unknown = sorted(set(opts) - set(entry.options))
+    if unknown:
+        raise DesignError(f"option(s) {unknown} do not apply to method {method!r}")
+    built = entry.build(model, opts)
+    filt = built.filter
 
     radius = max(filt.pole_radius, float(np.max(np.abs(model.poles))))
     need = required_tail_samples(radius, abs(profile.length_m), epsilon)
@@ -154,22 +146,9 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
         tail = int(math.ceil(horizon_s / model.dt))
     y_des = reference_samples(profile, model.dt, tail)
     target = float(profile.length_m)
-
-    if method == "noncausal":
-        full = filt.apply(y_des)
-        if fixed_pre is not None:
-            pre = int(fixed_pre)
-            if not 0 <= pre <= full.start:
-                raise DesignError(f"pre = {fixed_pre!r} samples must be in 0..{full.start}")
-        else:
-            pre = _best_truncation(full.output, full.start, model, target, epsilon)
-        command = full.output[full.start - pre:]
-        info = {"full_preview_samples": full.start}
-    else:
-        out = filt.apply(y_des)
-        command, pre = _trim_leading_zeros(out.output, out.start)
+    command, pre, extra = entry.lay_out(filt.apply(y_des), model, target, epsilon, opts)
     return Feedforward(method=method, command=command, preview=pre, reference=y_des, dt=model.dt,
-                       filter=filt, target=target, info=info, horizon_ok=tail >= need)
+                       filter=filt, target=target, info={**built.info, **extra}, horizon_ok=tail >= need)
 
 
 def evaluate(ff: Feedforward, model: DiscreteModel, *, epsilon: float, output: np.ndarray | None = None) -> Evaluation:
@@ -184,44 +163,3 @@ def evaluate(ff: Feedforward, model: DiscreteModel, *, epsilon: float, output: n
     return Evaluation(output=y, settling=st, tracking=tracking(y, ff.reference_on_grid()),
                       peak_velocity_m_s=vmax, peak_accel_m_s2=amax,
                       max_abs_command_m=float(np.max(np.abs(ff.command))))
-
-
-def _trim_leading_zeros(u: np.ndarray, start: int) -> tuple[np.ndarray, int]:
-    """Drop numerically zero samples before the reference starts (they are not applied)."""
-    scale = float(np.max(np.abs(u))) if u.size else 0.0
-    nz = np.flatnonzero(np.abs(u[:start]) > 1e-15 * scale)
-    first = int(nz[0]) if nz.size else start
-    return u[first:], start - first
-
-
-def _best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, target: float, epsilon: float) -> int:
-    """Pre-actuation length P that minimises the settling time counted from -P.
-
-    Truncating the exact inverse's pre-actuation at -P leaves an error that
-    shrinks with P, while the settling time counted from the first applied
-    sample grows by P: a coarse logarithmic scan, then nested linear scans.
-    """
-    G = model.as_filter()
-
-    def total(P: int) -> float:
-        y = G.apply(u_full[full_pre - P:], pre=0).output
-        s = settling(y, target, epsilon, model.dt)
-        return math.inf if s.index is None else float(s.index)
-
-    grid = np.unique(np.concatenate([[0], np.round(np.geomspace(1, max(full_pre, 1), 48)).astype(int)]))
-    grid = grid[grid <= full_pre]
-    values = [total(int(P)) for P in grid]
-    i = int(np.argmin(values))
-    lo, hi = int(grid[max(i - 1, 0)]), int(grid[min(i + 1, grid.size - 1)])
-    best_P, best_v = int(grid[i]), values[i]
-    while hi - lo > 2:
-        cand = np.unique(np.linspace(lo, hi, 25).round().astype(int))
-        vals = [total(int(P)) for P in cand]
-        j = int(np.argmin(vals))
-        if vals[j] <= best_v:
-            best_P, best_v = int(cand[j]), vals[j]
-        lo, hi = int(cand[max(j - 1, 0)]), int(cand[min(j + 1, cand.size - 1)])
-    if not math.isfinite(best_v):
-        return full_pre
-    return best_P
-

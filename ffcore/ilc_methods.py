@@ -56,12 +56,13 @@ import scipy.signal as sig
 from .discretize import DiscreteModel
 from .errors import LearningError
 from .ilc import ILCOptions, ILCResult, gradient_update, learn, safe_step
+from .spec import UPDATE_LAWS
 
 __all__ = ["LAWS", "LearningLaw", "InnerSolve", "ZeroPhaseLowpass", "HoldMap", "norm_optimal_update",
            "gauss_newton_update", "make_update", "learn_with", "DEFAULT_Q_CUTOFF_HZ"]
 
-#: the update laws, by name
-LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
+#: the update laws, by name (the names live in :mod:`ffcore.spec`)
+LAWS = UPDATE_LAWS
 
 #: Q-filter cutoff used by the comparison [Hz]: below the paper's 5.06 kHz
 #: zero pair and the 6.94 kHz mode (1.8 % damping), where a few per cent of

@@ -22,11 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 
+import math
+
 from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
+from .metrics import settling
 
-__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay"]
+__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay", "best_truncation"]
 
 
 def split_zeros(model: DiscreteModel, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -93,3 +96,35 @@ def inverse_group_delay(model: DiscreteModel, *, radius: float = 1.0) -> float:
     f = 1e-4 / model.dt  # far below every pole and zero
     phase = np.unwrap(np.angle(GF.freqresp(np.array([0.0, f]), model.dt)))
     return float(-(phase[1] - phase[0]) / (2 * np.pi * f) / model.dt)
+
+
+def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, target: float, epsilon: float) -> int:
+    """Pre-actuation length P that minimises the settling time counted from -P.
+
+    Truncating the exact inverse's pre-actuation at -P leaves an error that
+    shrinks with P, while the settling time counted from the first applied
+    sample grows by P: a coarse logarithmic scan, then nested linear scans.
+    """
+    G = model.as_filter()
+
+    def total(P: int) -> float:
+        y = G.apply(u_full[full_pre - P:], pre=0).output
+        s = settling(y, target, epsilon, model.dt)
+        return math.inf if s.index is None else float(s.index)
+
+    grid = np.unique(np.concatenate([[0], np.round(np.geomspace(1, max(full_pre, 1), 48)).astype(int)]))
+    grid = grid[grid <= full_pre]
+    values = [total(int(P)) for P in grid]
+    i = int(np.argmin(values))
+    lo, hi = int(grid[max(i - 1, 0)]), int(grid[min(i + 1, grid.size - 1)])
+    best_P, best_v = int(grid[i]), values[i]
+    while hi - lo > 2:
+        cand = np.unique(np.linspace(lo, hi, 25).round().astype(int))
+        vals = [total(int(P)) for P in cand]
+        j = int(np.argmin(vals))
+        if vals[j] <= best_v:
+            best_P, best_v = int(cand[j]), vals[j]
+        lo, hi = int(cand[max(j - 1, 0)]), int(cand[min(j + 1, cand.size - 1)])
+    if not math.isfinite(best_v):
+        return full_pre
+    return best_P

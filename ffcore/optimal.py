@@ -197,8 +197,9 @@ def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> Discret
 
     Examples
     --------
+    >>> from ffcore.spec import A_MAX_M_S2
     >>> r = minimum_settling(double_integrator(100e3), 500e-6, epsilon=1e-6,
-    ...                      v_max=2.0, a_max=300 * 9.80665)
+    ...                      v_max=2.0, a_max=A_MAX_M_S2)
     >>> round(r.settle_s * 1e3, 2)
     0.79
     """
@@ -270,7 +271,8 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
     --------
     >>> from ffcore import ContinuousModel, load_model, zoh
     >>> g = zoh(ContinuousModel.from_data(load_model()), 100e3)
-    >>> r = minimum_settling(g, 500e-6, epsilon=1e-6, v_max=2.0, a_max=300 * 9.80665)
+    >>> from ffcore.spec import A_MAX_M_S2
+    >>> r = minimum_settling(g, 500e-6, epsilon=1e-6, v_max=2.0, a_max=A_MAX_M_S2)
     >>> r.settle_index, r.certificate.infeasible
     (84, True)
     """

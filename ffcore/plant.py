@@ -52,6 +52,7 @@ import scipy.linalg as sla
 
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
+from .spec import PLANT_PARAMETERS
 
 __all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm"]
 
@@ -60,26 +61,8 @@ __all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlan
 #: caller makes is exact and the step transitions repeat (and are cached) for ever
 TICKS = 1 << 30
 
-#: unit (see :data:`ffcore.units.BASE_UNITS`; None for integers) and description of every
-#: parameter: the one table the plant FMUs (pythonfmu and native) and the reports read
-PARAM_INFO: dict[str, tuple[str | None, str]] = {
-    "coulomb_n": ("N", "Coulomb friction force [N]"),
-    "stribeck_n": ("N", "Static friction excess at zero velocity (stiction) [N]"),
-    "stribeck_velocity_m_s": ("m/s", "Stribeck velocity [m/s]"),
-    "viscous_n_s_m": ("N.s/m", "Viscous friction coefficient [N.s/m]"),
-    "stick_velocity_m_s": ("m/s", "Velocity band of the regularised friction sign [m/s]"),
-    "servo_stiffness_n_m": ("N/m", "Servo loop stiffness seen by a force on the stage [N/m]"),
-    "servo_bandwidth_hz": ("Hz", "Natural frequency of the force-to-position path [Hz]"),
-    "servo_damping": ("1", "Damping ratio of the force-to-position path [1]"),
-    "mode_frequency_shift": ("1", "Relative shift of the 6.9 kHz mode's frequency [1]"),
-    "mode_damping_scale": ("1", "Factor on the 6.9 kHz mode's damping ratio [1]"),
-    "dc_gain_error": ("1", "Relative DC gain error [1]"),
-    "input_delay_s": ("s", "Input delay [s]"),
-    "quantization_m": ("m", "Encoder resolution, 0 = off [m]"),
-    "noise_std_m": ("m", "Measurement noise standard deviation, 0 = off [m]"),
-    "noise_seed": (None, "Seed of the measurement noise [1]"),
-    "substep_s": ("s", "Friction sub-step [s]"),
-}
+#: unit and description of every parameter (the table lives in :mod:`ffcore.spec`)
+PARAM_INFO = PLANT_PARAMETERS
 
 
 @dataclass(frozen=True)

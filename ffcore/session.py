@@ -30,12 +30,14 @@ import numpy as np
 from .atomic import write_text_atomic
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
-from .feedforward import METHODS, design
+from . import designs
+from .feedforward import design
 from .ilc import gradient_update, safe_step
 from .inverse import inverse_group_delay
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
+from .spec import A_MAX_M_S2, EPSILON_M, HOLD_AFTER_REST_S, LENGTH_M, SAMPLE_RATE_HZ, TAIL_S, V_MAX_M_S
 from .trajectory import make_profile
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA"]
@@ -57,7 +59,7 @@ class SessionConfig:
     profile_kind, length_m, v_max_m_s, a_max_m_s2, j_max_m_s3, epsilon_m
         The move.
     initial : str
-        Initial design (one of :data:`ffcore.feedforward.METHODS`) or "zero".
+        Initial design (a name of :func:`ffcore.designs.names`) or "zero".
     reference : {"model", "shifted"}
         y* = G u*, or y_des delayed by `reference_shift` samples.
     reference_shift : int or None
@@ -74,22 +76,23 @@ class SessionConfig:
 
     model: ModelData
     profile_kind: str = "trapezoid"
-    length_m: float = 500e-6
-    v_max_m_s: float = 2.0
-    a_max_m_s2: float = 300 * 9.80665
+    length_m: float = LENGTH_M
+    v_max_m_s: float = V_MAX_M_S
+    a_max_m_s2: float = A_MAX_M_S2
     j_max_m_s3: float | None = None
-    epsilon_m: float = 1e-6
+    epsilon_m: float = EPSILON_M
     initial: str = "aci"
     reference: str = "model"
     reference_shift: int | None = None
     alpha: float | None = None
-    sample_rate_hz: float = 100e3
-    tail_s: float = 10e-3
-    hold_after_rest_s: float = 3e-3
+    sample_rate_hz: float = SAMPLE_RATE_HZ
+    tail_s: float = TAIL_S
+    hold_after_rest_s: float = HOLD_AFTER_REST_S
 
     def __post_init__(self):
-        if self.initial not in (*METHODS, "zero"):
-            raise LearningError(f"initial design {self.initial!r} is unknown; expected one of {(*METHODS, 'zero')}")
+        if self.initial not in (*designs.names(), "zero"):
+            raise LearningError(f"initial design {self.initial!r} is unknown; expected one of "
+                                f"{(*designs.names(), 'zero')}")
         if self.reference not in ("model", "shifted"):
             raise LearningError(f"reference {self.reference!r} is unknown; expected 'model' or 'shifted'")
         if self.reference == "model" and self.initial == "zero":

@@ -40,6 +40,7 @@ from .errors import IdentificationError
 from .excitation import check_band
 from .frf import FrequencyResponse
 from .modelfile import SCHEMA, ModelData, parse_model
+from .spec import HANKEL_SIZE
 
 __all__ = [
     "ZeroConfidence", "IdentificationResult", "identify", "identify_impulse",
@@ -47,7 +48,7 @@ __all__ = [
 ]
 
 #: default rows (and columns) of the Hankel matrix, capped by the data length
-DEFAULT_HANKEL_SIZE = 400
+DEFAULT_HANKEL_SIZE = HANKEL_SIZE
 #: a replicate's zero matches a nominal zero when closer than this fraction of |z|
 ZERO_GATE_RTOL = 0.1
 #: a zero is "confident" when its spread is below this fraction of |z| (and see ZeroConfidence)
@@ -202,7 +203,7 @@ def identify(frf: FrequencyResponse, *, order: int | None = None, max_order: int
     hankel_rows, hankel_cols : int, optional
         Hankel shape; default min(:data:`DEFAULT_HANKEL_SIZE`, (P - 1) // 2)
         each. Larger averages more noise at O(rows cols min(rows, cols)) cost
-        (docs/benchmarks_sysid.md).
+        (docs/benchmarks.md, section sysid).
     min_coherence : float
         Frequencies with coherence below this are left out of the fit report.
     band_hz : (float, float), optional

@@ -31,11 +31,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .errors import ProfileError
+from .spec import PROFILE_KINDS
+from .units import STANDARD_GRAVITY
 
 __all__ = ["Profile", "SampledProfile", "make_profile", "custom_profile", "PROFILE_KINDS", "STANDARD_GRAVITY"]
 
-PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
-STANDARD_GRAVITY = 9.80665  # [m/s^2]
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,9 @@
-"""SI units used in ffcore's FMU variables, as FMI 2.0 base-unit exponents."""
+"""SI units used in ffcore's FMU variables, as FMI 2.0 base-unit exponents; standard gravity."""
 
-__all__ = ["BASE_UNITS"]
+__all__ = ["BASE_UNITS", "STANDARD_GRAVITY"]
+
+#: standard acceleration of gravity g_n [m/s^2] (the paper's limits are in g)
+STANDARD_GRAVITY = 9.80665
 
 #: unit name -> exponents of the SI base units (FMI 2.0 ``<BaseUnit>`` attributes)
 BASE_UNITS = {

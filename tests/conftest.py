@@ -14,7 +14,7 @@ from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
 
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
-# exponent restored; see shared/DESIGN.md). Tests use these literals as their
+# exponent restored; see docs/design/model.md). Tests use these literals as their
 # independent reference, not the model file.
 TABLE_I_POLES = [(-1.1840, 0.8844), (-0.3235, 1.6269), (-0.0794, 4.3621), (-1.4372, 5.0167), (-0.0254, 7.1992)]
 TABLE_I_ZEROS = [(0.1249, 3.1757), (0.0065, 4.2147), (3.2706, 5.4823), (-0.0032, 7.1750)]

@@ -47,7 +47,7 @@ def test_realization_matches_python_control(clean_frf):
     n = 50
     mk = [float(ref.D[0, 0])] + [float((ref.C @ np.linalg.matrix_power(ref.A, k - 1) @ ref.B)[0, 0]) for k in range(1, n)]
     np.testing.assert_allclose(ours.markov(n), mk, atol=1e-12)
-    # the trap in DESIGN.md: dt=<float> scales B by dt but not D, so the DC gain is off by dt
+    # the trap in docs/design/identification.md: dt=<float> scales B by dt but not D, so the DC gain is off by dt
     wrong, _ = control.eigensys_realization(h[:130], 10, m=60, n=60, dt=1 / FS)
     dc_wrong = float((wrong.C @ np.linalg.solve(np.eye(10) - wrong.A, wrong.B) + wrong.D)[0, 0])
     assert dc_wrong == pytest.approx(TABLE_I_DC / FS, rel=1e-4)

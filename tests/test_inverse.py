@@ -39,7 +39,7 @@ def test_model_matching_respects_its_bound(d100):
     mm = model_matching(d100)
     # (G F - W)(z_i) = -W(z_i): no stable F beats max |W(z_i)|. For the continuous
     # W of eq. (7) at the Table I zeros it is |W(z)| at the 5.06 kHz pair: 0.401
-    # (DESIGN.md rounds it to "about 0.43") ...
+    # (an earlier note rounded it to "about 0.43") ...
     _, zeros = table_i_roots()
     wc = 2 * np.pi * 7000
     continuous_bound = np.max(np.abs((wc / (zeros[zeros.real > 0] + wc)) ** 4))

@@ -139,7 +139,7 @@ def test_bad_laws_are_named():
 
 
 def test_reference_lp_settles_within_the_allowance(scenario, d100):
-    # T* = 0.840 ms and the 1 um LP's certificate are notes/optimal.md's numbers (independent LP search)
+    # T* = 0.840 ms and the 1 um LP's certificate are docs/design/optimal.md's numbers (independent LP search)
     assert scenario.optimal_settle_s == pytest.approx(0.840e-3, abs=1e-9)
     assert scenario.reference_settle_s <= scenario.target_settle_s + 1e-12
     assert scenario.hold_from is not None and scenario.reference.size > scenario.hold_from

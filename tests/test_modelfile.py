@@ -22,7 +22,7 @@ def test_shipped_model_is_table_i():
     assert m.dc_gain == TABLE_I_DC
     np.testing.assert_allclose(np.sort_complex(m.poles), np.sort_complex(poles), rtol=1e-12)
     np.testing.assert_allclose(np.sort_complex(m.zeros), np.sort_complex(zeros), rtol=1e-12)
-    # the gain that gives DC 0.9665 is negative, about -458.6 in rad/s units (DESIGN.md)
+    # the gain that gives DC 0.9665 is negative, about -458.6 in rad/s units (docs/design/model.md)
     assert m.gain == pytest.approx(-458.59, abs=0.01)
     assert sum(z.real > 0 for z in m.zeros) == 7
 

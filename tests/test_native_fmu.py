@@ -46,7 +46,7 @@ from ffc.cosim import drive as ffc_drive  # noqa: E402
 
 HEADER_DIR = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
 DT = 1e-5
-TOL_M = 1e-9  # the bound; the measured agreement is ~1e-17 m (notes/native.md)
+TOL_M = 1e-9  # the bound; the measured agreement is ~1e-17 m (docs/design/fmi.md)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to build the native FMU")
 

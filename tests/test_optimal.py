@@ -1,7 +1,7 @@
 """Minimum-settling-time LP (ffcore.optimal).
 
 References: the paper's 0.86 ms for the approximate causal inverse (Section
-II-C) and the design notes' kinematic bounds (shared/DESIGN.md: 0.8245 ms for
+II-C) and the design notes' kinematic bounds (docs/design/model.md: 0.8245 ms for
 the triangle that stops at 500 um at 300 g, about 0.79 ms with the band),
 recomputed below in closed form; the LP's formulation is checked against an
 independent dense Markov-parameter LP (the lifted matrix, a test oracle only).

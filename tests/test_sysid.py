@@ -59,7 +59,7 @@ def test_noise_free_recovers_table_i(clean):
         assert np.sign(got.real) == np.sign(ref.real)
     assert sum(z.real > 0 for z in m.zeros) == 7
     assert m.dc_gain == pytest.approx(TABLE_I_DC, rel=1e-6)
-    assert m.gain == pytest.approx(-458.59, abs=0.01)  # DESIGN.md
+    assert m.gain == pytest.approx(-458.59, abs=0.01)  # docs/design/model.md
     assert all(c.confident for c in res.zero_confidence) and len(res.zero_confidence) == 5
     # the singular values drop by ~8 decades after the 10th
     s = res.singular_values

@@ -1,6 +1,7 @@
 """Subcommands of ``ffc``; each module has ``register(subparsers)``."""
 
 from . import (
+    build_fmus,
     cosim,
     design,
     export_fmu,
@@ -13,4 +14,5 @@ from . import (
     sweep,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, export_fmu, export_modelica, import_modelica)
+COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, build_fmus, export_fmu, export_modelica,
+            import_modelica)

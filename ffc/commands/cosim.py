@@ -5,12 +5,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
+from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_FMU, PLANT_INPUT, PLANT_OUTPUT
 
-from .. import plots
-from ..common import int_at_least, parse_assignments, positive_float
-from ..cosim import CosimSetup, run_trials
-from ..csvio import write_columns
+from ..common import add_quiet_option, int_at_least, parse_assignments, positive_float
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -21,26 +18,31 @@ def register(sub) -> None:
                                    "servo FMU with one real input and one real output, FMI 2.0 or 3.0) with the "
                                    "ILCController FMU, one trial per run, learning from trial to trial.")
     p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
-    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu", help="ILCController FMU (build_fmus.py)")
+    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu",
+                   help=f"{CONTROLLER_FMU} FMU (ffc build-fmus)")
     p.add_argument("--trials", type=int_at_least(1), default=8, help="number of trials to run (default 8)")
     p.add_argument("--step", type=positive_float, default=None, metavar="S",
                    help="communication step = the controller's sample period [s] (default: the controller's "
                         "sample_period_s, 1e-5)")
     p.add_argument("--stop", type=positive_float, default=None, metavar="T",
                    help="stop time of each run [s] (default: one whole trial, as the controller reports)")
-    p.add_argument("--plant-input", default="command_m", metavar="NAME", help="plant input (default command_m)")
-    p.add_argument("--plant-output", default="position_m", metavar="NAME", help="plant output (default position_m)")
+    p.add_argument("--plant-input", default=PLANT_INPUT, metavar="NAME", help=f"plant input (default {PLANT_INPUT})")
+    p.add_argument("--plant-output", default=PLANT_OUTPUT, metavar="NAME",
+                   help=f"plant output (default {PLANT_OUTPUT})")
     p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                    help="set a plant FMU parameter (repeatable)")
     p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
                    help="set a controller FMU parameter (repeatable): model_file, length_m, design, ...")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..cosim import CosimSetup, run_trials
+    from ..csvio import write_columns
+
     progress = Progress(quiet=args.quiet)
     out = check_writable(args.out)
     cparams = parse_assignments(args.controller_param, "--controller-param")
@@ -52,7 +54,7 @@ def run(args) -> int:
              f"{setup.controller.path.name}; learning state {cparams['learning_state_file']}")
 
     def save_trial(rec):
-        write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", "command_m", "position_m", "tracking_error_m"],
+        write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR],
                       [rec.time, rec.command, rec.position, rec.tracking_error])
 
     records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial)
@@ -67,6 +69,10 @@ def run(args) -> int:
 
 
 def trial_figures(records, stage) -> list[str]:
+    import numpy as np
+
+    from .. import plots
+
     um, ms = 1e6, 1e3
     last = records[-1]
     t = last.time * ms
@@ -95,6 +101,8 @@ def trial_figures(records, stage) -> list[str]:
 
 def _move_end(rec) -> float:
     """Time after which the command no longer changes much (for the plot window) [s]."""
+    import numpy as np
+
     du = np.abs(np.diff(rec.command))
     idx = np.flatnonzero(du > 1e-3 * max(du.max(), 1e-300))
     return float(rec.time[idx[-1]]) if idx.size else float(rec.time[-1])

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 
-from ffcore import METHODS, design, evaluate
+from ffcore.spec import PLANT_INPUT
 
 from ..common import (
+    add_design_option,
     add_model_options,
     add_profile_options,
     add_spec_options,
@@ -14,8 +15,6 @@ from ..common import (
     positive_float,
     spec_from_args,
 )
-from ..csvio import write_columns
-from ..section2 import design_note
 
 
 def register(sub) -> None:
@@ -25,7 +24,7 @@ def register(sub) -> None:
     add_model_options(p)
     add_spec_options(p)
     add_profile_options(p)
-    p.add_argument("--method", choices=METHODS, default="aci", help="feedforward design (default aci)")
+    add_design_option(p, "--method", zero=False, help="feedforward design")
     p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
                    help="time simulated after the move [s] (default: long enough for the slowest mode)")
     p.add_argument("--radius", type=positive_float, default=None,
@@ -51,6 +50,11 @@ def method_options(args) -> dict:
 
 
 def run(args) -> int:
+    from ffcore import design, evaluate
+    from ffcore.designs import design_note
+
+    from ..csvio import write_columns
+
     spec = spec_from_args(args)
     _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     profile = spec.profile(args.profile, j_max=args.j_max)
@@ -63,10 +67,10 @@ def run(args) -> int:
         "max_abs_command_m": ev.max_abs_command_m,
         "peak_velocity_m_s": ev.peak_velocity_m_s,
         "peak_accel_m_s2": ev.peak_accel_m_s2,
-        "note": design_note(args.method, ff, ev, spec, dmodel),
+        "note": design_note(ff, ev, dmodel, v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2),
     }
     if args.out:
-        write_columns(args.out, ["time_s", "command_m"], [(ff.time - ff.time[0]), ff.command])
+        write_columns(args.out, ["time_s", PLANT_INPUT], [(ff.time - ff.time[0]), ff.command])
     if args.json:
         print(json.dumps({"spec": spec.to_json(), "profile": {"kind": profile.kind, "duration_s": profile.duration_s},
                           "feedforward": {args.method: entry}}, indent=2))

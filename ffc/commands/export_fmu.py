@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from ..common import add_plant_options, plant_params_from_args
-from ..native import DEFAULT_NAME, export_native_plant
-from ..native.variables import BAKED
+from ffcore.spec import NATIVE_PLANT_FMU as DEFAULT_NAME
+from ffcore.spec import PLANT_LINEAR_PARAMETERS as BAKED
+
+from ..common import add_plant_options, add_quiet_option, plant_params_from_args
 
 
 def register(sub) -> None:
@@ -22,11 +23,13 @@ def register(sub) -> None:
     p.add_argument("--name", default=DEFAULT_NAME,
                    help=f"modelIdentifier (a C identifier; default {DEFAULT_NAME})")
     add_plant_options(p)
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..native import export_native_plant
+
     params = plant_params_from_args(args)
     path = export_native_plant(args.out, model_file=args.model, params=params, name=args.name)
     if not args.quiet:

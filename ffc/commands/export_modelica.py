@@ -4,11 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ffcore import load_model
-from ffcore.atomic import write_text_atomic
-
-from ..common import add_plant_options, plant_params_from_args, positive_float
-from ..modelica import MSL_VERSION, ModelicaError, check_export, export_package
+from ..common import add_plant_options, add_quiet_option, plant_params_from_args, positive_float
 from ..outdir import check_writable
 from ..progress import Progress
 
@@ -19,7 +15,7 @@ CHECK_RTOL = 1e-9
 def register(sub) -> None:
     p = sub.add_parser(
         "export-modelica", help="write the stage as Modelica source (linear block and friction block)",
-        description="Write a Modelica package (MSL " + MSL_VERSION + ") with the block Stage (the linear model as "
+        description="Write a Modelica package (Modelica Standard Library 4) with the block Stage (the linear model as "
                     "a cascade of scaled second-order sections) and the block StageWithFriction (the built-in "
                     "physical stage: friction, mismatch, input delay, with the plant parameter names). The file "
                     "is read back and checked against the model before it is written.")
@@ -34,11 +30,16 @@ def register(sub) -> None:
     p.add_argument("--mode-hz", type=positive_float, default=6944.0, metavar="HZ",
                    help="the mode that mode_frequency_shift moves [Hz] (default 6944, the paper's 7 kHz mode)")
     add_plant_options(p)
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ffcore import load_model
+    from ffcore.atomic import write_text_atomic
+
+    from ..modelica import MSL_VERSION, ModelicaError, check_export, export_package
+
     progress = Progress(quiet=args.quiet)
     if args.friction == "none":
         args.linear = True

@@ -1,6 +1,6 @@
 """``ffc identify``: sweep a plant FMU (or read a measured record), ERA, model file and the paper's figures.
 
-Semantics of the frequency options (documented in ``--help`` and notes/identify.md):
+Semantics of the frequency options (documented in ``--help`` and docs/design/identification.md):
 
 * The excitation always covers the full band (0, fs / 2): ERA by inverse FFT
   needs every DFT bin up to Nyquist (:func:`ffcore.era.impulse_from_frf`), and
@@ -17,20 +17,15 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
-
-from ffcore import load_model, save_model
 from ffcore.errors import FFCoreError, IdentificationError
-from ffcore.excitation import check_band, multisine
-from ffcore.frf import FrequencyResponse, from_excitation
-from ffcore.sysid import DEFAULT_HANKEL_SIZE, identify
+from ffcore.spec import HANKEL_SIZE as DEFAULT_HANKEL_SIZE
+from ffcore.spec import PLANT_INPUT, PLANT_OUTPUT
 
-from .. import identification as idn
-from ..common import int_at_least, parse_assignments, positive_float
+from ..common import add_quiet_option, int_at_least, parse_assignments, positive_float
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
-DEFAULTS = {"input_fmu": "command_m", "output_fmu": "position_m", "input_data": "input", "output_data": "output",
+DEFAULTS = {"input_fmu": PLANT_INPUT, "output_fmu": PLANT_OUTPUT, "input_data": "input", "output_data": "output",
             "period_samples": 8192, "settle_periods": 1}
 
 
@@ -48,9 +43,9 @@ def register(sub) -> None:
                                                        "output (names via --input/--output)")
     p.add_argument("--out", metavar="MODEL.json", required=True, help="model file to write (other files beside it)")
     p.add_argument("--input", metavar="NAME", help="FMU input variable / CSV input column "
-                                                   "(default command_m for an FMU, input for --data)")
+                                                   f"(default {PLANT_INPUT} for an FMU, input for --data)")
     p.add_argument("--output", metavar="NAME", help="FMU output variable / CSV output column "
-                                                    "(default position_m for an FMU, output for --data)")
+                                                    f"(default {PLANT_OUTPUT} for an FMU, output for --data)")
     p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                    help="set an FMU parameter before the sweep (repeatable), e.g. coulomb_n=0 on the built-in plant")
     p.add_argument("--amplitude", type=positive_float, default=500e-6, metavar="A",
@@ -87,13 +82,15 @@ def register(sub) -> None:
     p.add_argument("--output-limit", type=float, default=None, metavar="M",
                    help="stop the sweep when |output| exceeds this (default 1e4 x amplitude; 0: off)")
     p.add_argument("--name", default=None, help="model name in the file (default: the file's stem)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 
 
 def parse_band(text: str | None, sample_rate_hz: float):
+    from ffcore.excitation import check_band
+
     if text is None:
         return None
     lo, sep, hi = text.partition(":")
@@ -140,7 +137,7 @@ def _header_int(meta: dict, key: str, default: int, path) -> int:
 class Acquired:
     """What the two sources hand to the identification."""
 
-    frf: FrequencyResponse
+    frf: object                    # ffcore.frf.FrequencyResponse
     sample_rate_hz: float
     band: tuple[float, float] | None
     source: dict
@@ -152,6 +149,8 @@ class Acquired:
 
 
 def from_data(args, progress) -> Acquired:
+    from .. import identification as idn
+
     if args.plant_param:
         raise argparse.ArgumentTypeError("--plant-param needs a PLANT.fmu, not --data")
     in_name, out_name = args.input or DEFAULTS["input_data"], args.output or DEFAULTS["output_data"]
@@ -183,6 +182,11 @@ def _cosim():
 
 
 def from_fmu(args, files, progress) -> Acquired:
+    from ffcore.excitation import multisine
+    from ffcore.frf import from_excitation
+
+    from .. import identification as idn
+
     cosim, sweep = _cosim()
     in_name, out_name = args.input or DEFAULTS["input_fmu"], args.output or DEFAULTS["output_fmu"]
     plant_params = parse_assignments(args.plant_param, "--plant-param")
@@ -226,6 +230,10 @@ def from_fmu(args, files, progress) -> Acquired:
 
 
 def fit(args, acq: Acquired, name: str):
+    import numpy as np
+
+    from ffcore.sysid import identify
+
     frf, band = acq.frf, acq.band
     if not frf.trusted(args.min_coherence, band).any():
         where = f"in --band {band[0]:g}:{band[1]:g} Hz " if band else ""
@@ -242,6 +250,12 @@ def fit(args, acq: Acquired, name: str):
 
 def write_outputs(args, acq: Acquired, result, model, files, compare, progress) -> None:
     """Fig. 4's step of the plant (FMU run, or the data's own impulse response) and of the model; then all files."""
+    import numpy as np
+
+    from ffcore import save_model
+
+    from .. import identification as idn
+
     fs = acq.sample_rate_hz
     n_step = max(2, int(round(args.step_duration * fs)))
     if acq.info is not None:
@@ -274,6 +288,12 @@ def write_outputs(args, acq: Acquired, result, model, files, compare, progress) 
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from ffcore import load_model
+
+    from .. import identification as idn
+
     progress = Progress(quiet=args.quiet)
     if (args.plant is None) == (args.data is None):
         raise argparse.ArgumentTypeError("give either PLANT.fmu or --data FILE.csv (one of them)")

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ffcore.modelfile import save_model
-
-from ..modelica import import_model
+from ..common import add_quiet_option
 from ..outdir import check_writable
 from ..progress import Progress
 
@@ -23,11 +21,15 @@ def register(sub) -> None:
                    help="the class to import, e.g. Pkg.Stage (default: the file's only linear SISO model)")
     p.add_argument("--out", metavar="MODEL.json", required=True, help="the model file to write")
     p.add_argument("--name", default=None, help="model name in the JSON (default: from the file)")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ffcore.modelfile import save_model
+
+    from ..modelica import import_model
+
     progress = Progress(quiet=args.quiet)
     out = Path(args.out)
     result = import_model(args.file, class_name=args.class_name, name=args.name)

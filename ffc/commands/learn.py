@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ffcore import METHODS
-from ffcore.ilc import ILCOptions
-from ffcore.ilc_methods import LAWS, LearningLaw
-from ffcore.plant import PhysicalPlant
+from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
 
-from .. import section3
 from ..common import (
+    add_design_option,
     add_model_options,
     add_plant_options,
     add_profile_options,
+    add_quiet_option,
     add_spec_options,
     int_at_least,
     load_discrete,
@@ -22,7 +20,6 @@ from ..common import (
     positive_float,
     spec_from_args,
 )
-from ..csvio import write_columns
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -35,8 +32,7 @@ def register(sub) -> None:
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
-    p.add_argument("--initial", choices=(*METHODS, "zero"), default="aci",
-                   help="initial command: a feedforward design or zero (default aci)")
+    add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
     p.add_argument("--reference", choices=("model", "shifted"), default=None,
                    help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
     p.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
@@ -44,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("--alpha", type=positive_float, default=None,
                    help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
-    p.add_argument("--method", choices=LAWS, default="gradient",
+    p.add_argument("--method", choices=UPDATE_LAWS, default="gradient",
                    help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
                         "gauss-newton (truncated CG least squares), cg (conjugate gradients across trials)")
     p.add_argument("--weight", type=positive_float, default=0.01, metavar="W",
@@ -52,15 +48,23 @@ def register(sub) -> None:
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
-    p.add_argument("--iterations", type=int_at_least(0), default=10, help="learning trials after the initial one (default 10)")
+    p.add_argument("--iterations", type=int_at_least(0), default=ILC_ITERATIONS,
+                   help=f"learning trials after the initial one (default {ILC_ITERATIONS})")
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
     p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ffcore.ilc import ILCOptions
+    from ffcore.ilc_methods import LearningLaw
+    from ffcore.plant import PhysicalPlant
+
+    from .. import section3
+    from ..csvio import write_columns
+
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
@@ -93,7 +97,7 @@ def run(args) -> int:
                            [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
                            [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
             t = [k * r.dt for k in range(best.command.size)]
-            write_columns(stage.file("command.csv"), ["time_s", "command_m"], [t, best.command])
+            write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])
             section3.learning_figures(r, spec, stage)
         progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
     stopped = r.result.stopped

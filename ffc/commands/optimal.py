@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import json
 
-from ffcore.optimal import minimum_settling
+from ffcore.spec import PLANT_INPUT
 
 from ..common import (
     add_model_options,
+    add_quiet_option,
     add_spec_options,
     load_discrete,
     positive_float,
     spec_from_args,
 )
-from ..csvio import write_columns
 from ..progress import Progress
-from ..section_optimal import band_bound_s, optimal_entry
 
 
 def register(sub) -> None:
@@ -31,18 +30,25 @@ def register(sub) -> None:
     p.add_argument("--du-max", type=positive_float, default=None, metavar="M_PER_S",
                    help="bound on the command's rate [m/s]")
     p.add_argument("--json", action="store_true", help="print the results.json 'optimal' entry")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_quiet_option(p)
     p.add_argument("--out", metavar="FILE.csv", default=None, help="write the command as CSV time_s,command_m")
     p.set_defaults(func=run)
 
 
 def bounds(spec) -> dict:
     """The kinematic references: exact stop (the triangle) and band use (double integrator, same LP)."""
+    from ..section_optimal import band_bound_s
+
     return {"exact_stop_s": spec.profile("trapezoid").duration_s,
             "band_double_integrator_s": band_bound_s(spec, spec.sample_rate_hz)}
 
 
 def run(args) -> int:
+    from ffcore.optimal import minimum_settling
+
+    from ..csvio import write_columns
+    from ..section_optimal import optimal_entry
+
     spec = spec_from_args(args)
     _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     progress = Progress(quiet=args.quiet)
@@ -56,7 +62,7 @@ def run(args) -> int:
         return 1
     b = bounds(spec)
     if args.out:
-        write_columns(args.out, ["time_s", "command_m"], [[k * r.dt for k in range(r.command.size)], r.command])
+        write_columns(args.out, ["time_s", PLANT_INPUT], [[k * r.dt for k in range(r.command.size)], r.command])
     if args.json:
         print(json.dumps({"spec": spec.to_json(), "optimal": optimal_entry(r), "bounds": b,
                           "certified_any_input": r.certified_any_input, "message": r.message}, indent=2))

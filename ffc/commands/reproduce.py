@@ -11,23 +11,18 @@ import datetime as _dt
 import json
 from dataclasses import replace
 
-from ffcore.atomic import write_text_atomic
-from ffcore.ilc import safe_step
-from ffcore.plant import PhysicalPlant
+from ffcore.spec import A_MAX_M_S2, ILC_ITERATIONS, PAPER_PRINTED_A_MAX_M_S2
 
-from .. import learning_comparison, report, section2, section3, section_optimal
 from ..common import (
-    DEFAULT_A_MAX,
-    PAPER_A_MAX,
     add_model_options,
     add_plant_options,
+    add_quiet_option,
     add_spec_options,
     int_at_least,
     load_discrete,
     plant_params_from_args,
     spec_from_args,
 )
-from ..modelica import export_package
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -39,13 +34,36 @@ def register(sub) -> None:
     add_model_options(p)
     add_spec_options(p)
     add_plant_options(p)
-    p.add_argument("--iterations", type=int_at_least(1), default=10, help="ILC iterations per Section III run (default 10)")
+    p.add_argument("--iterations", type=int_at_least(1), default=ILC_ITERATIONS,
+                   help=f"ILC iterations per Section III run (default {ILC_ITERATIONS})")
     p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
+def section2_results(s2, s2_alt) -> dict:
+    """``results.json``'s spec, kinematic, feedforward and comparison_a_max blocks (Section II at both a_max)."""
+    return {
+        "spec": s2.spec.to_json(),
+        "kinematic": s2.kinematic_json(),
+        "feedforward": s2.feedforward_json(),
+        "comparison_a_max": {
+            "a_max_m_s2": s2_alt.spec.a_max_m_s2,
+            "kinematic": s2_alt.kinematic_json(),
+            "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
+        },
+    }
+
+
 def run(args) -> int:
+    from ffcore import designs
+    from ffcore.atomic import write_text_atomic
+    from ffcore.ilc import safe_step
+    from ffcore.plant import PhysicalPlant
+
+    from .. import learning_comparison, report, section2, section3, section_optimal
+    from ..modelica import export_package
+
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
@@ -54,10 +72,10 @@ def run(args) -> int:
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
 
     s2 = section2.run(spec, cont, dmodel, progress=progress)
-    alt_a = PAPER_A_MAX if abs(spec.a_max_m_s2 - PAPER_A_MAX) > 1e-9 else DEFAULT_A_MAX
+    alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
     progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
-                          methods=("noncausal", "zpetc", "aci", "hinf"))
+                          methods=designs.names())
 
     opt = section_optimal.run(spec, cont, progress=progress)
     plant = PhysicalPlant(cont, params)
@@ -67,14 +85,7 @@ def run(args) -> int:
         spec, cont, dmodel, params, optimal=opt.result, progress=progress)
 
     results = {
-        "spec": spec.to_json(),
-        "kinematic": s2.kinematic_json(),
-        "feedforward": s2.feedforward_json(),
-        "comparison_a_max": {
-            "a_max_m_s2": alt_a,
-            "kinematic": s2_alt.kinematic_json(),
-            "feedforward": {m: {"settle_s": v["settle_s"]} for m, v in s2_alt.feedforward_json().items()},
-        },
+        **section2_results(s2, s2_alt),
         "optimal": opt.entry(),
         "plant": params.to_json(),
         "learning_comparison": comparison_rows,
@@ -84,7 +95,8 @@ def run(args) -> int:
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
         "details": {"optimal": opt.details(), "hinf": s2.designs["hinf"].info,
                     "hinf_fw_settle_s": s2.extra["hinf_fw"].settling.time_s,
-                    "hinf_fw_preview_s": s2.designs["hinf_fw"].preview_s},
+                    "hinf_fw_preview_s": s2.designs["hinf_fw"].preview_s,
+                    "hinf_shift_s": s2.extra["hinf_shift_s"]},
     }
 
     with StagedOutput(args.out) as stage:
@@ -92,7 +104,6 @@ def run(args) -> int:
         figs = section2.figures(s2, stage) + section_optimal.figures(opt, s2, stage) + section3.figures(runs, spec, stage)
         if comparison is not None:
             figs += learning_comparison.figure(comparison, stage, spec)
-        results["details"]["hinf_shift_s"] = s2.extra.get("hinf_shift_s")
         results["run"] = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                           "elapsed_s": round(progress.elapsed, 2)}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")

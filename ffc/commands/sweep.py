@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from ..common import int_at_least, positive_float
+from ..common import add_quiet_option, int_at_least, positive_float
 from ..progress import Progress
-from ..sweep.config import Overrides, load_spec
-from ..sweep.run import run_sweep
-from ..sweep.spec import SETTINGS
+from ..sweep.settings import SETTINGS
 
 
 def register(sub) -> None:
@@ -39,8 +37,8 @@ def register(sub) -> None:
     s = p.add_argument_group("case settings (SI units; fixed unless swept with --param NAME=...)")
     for st in SETTINGS:
         kind = {int: int, float: float}.get(st.kind, str)
-        s.add_argument(st.flag, dest=f"set_{st.name}", type=kind, default=None, metavar=st.name.upper(),
-                       help=st.help + (f" (choices: {', '.join(st.choices)})" if st.choices else ""))
+        s.add_argument(st.flag, dest=f"set_{st.name}", type=kind, default=None, metavar=st.metavar or st.name.upper(),
+                       help=st.help + (f" (choices: {', '.join(st.allowed())})" if st.allowed() else ""))
     e = p.add_argument_group("execution")
     e.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
                    help="local worker processes (default: the cores available; 1 = in this process)")
@@ -52,11 +50,14 @@ def register(sub) -> None:
     p.add_argument("--heatmap", metavar="X,Y", default=None, help="the two swept parameters of the heat map "
                                                                 "(default: the first two numeric ones)")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..sweep.config import Overrides, load_spec
+    from ..sweep.run import run_sweep
+
     progress = Progress(quiet=args.quiet)
     settings = {st.name: getattr(args, f"set_{st.name}") for st in SETTINGS
                 if getattr(args, f"set_{st.name}") is not None}

@@ -25,12 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from ffcore.metrics import settling
+from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_INPUT, CONTROLLER_OUTPUT, PLANT_INPUT, PLANT_OUTPUT
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
 
 __all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "deferred_interrupt", "CONTROLLER_IO"]
 
-CONTROLLER_IO = {"input": "position_m", "output": "command_m"}
+CONTROLLER_IO = {"input": CONTROLLER_INPUT, "output": CONTROLLER_OUTPUT}
 
 
 @dataclass(frozen=True)
@@ -54,20 +55,20 @@ class CosimSetup:
 
     plant: FMUInfo
     controller: FMUInfo
-    plant_input: str = "command_m"
-    plant_output: str = "position_m"
+    plant_input: str = PLANT_INPUT
+    plant_output: str = PLANT_OUTPUT
     plant_params: dict | None = None
     controller_params: dict | None = None
     step: float | None = None
     stop: float | None = None
 
     @classmethod
-    def load(cls, plant: str | Path, controller: str | Path, *, plant_input="command_m", plant_output="position_m",
+    def load(cls, plant: str | Path, controller: str | Path, *, plant_input=PLANT_INPUT, plant_output=PLANT_OUTPUT,
              plant_params=None, controller_params=None, step=None, stop=None) -> "CosimSetup":
         pp, cp = dict(plant_params or {}), dict(controller_params or {})
         p = inspect_fmu(plant, role="plant", inputs=[plant_input], outputs=[plant_output], parameters=list(pp))
         c = inspect_fmu(controller, role="controller", inputs=[CONTROLLER_IO["input"]],
-                        outputs=[CONTROLLER_IO["output"], "tracking_error_m"], parameters=list(cp),
+                        outputs=[CONTROLLER_OUTPUT, CONTROLLER_ERROR], parameters=list(cp),
                         other_outputs=["trial", "trial_samples"])
         return cls(p, c, plant_input, plant_output, pp, cp, step, stop)
 
@@ -90,7 +91,7 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
         eps = float(cparams.get("epsilon_m", ctl.start_value("epsilon_m")))
         with Slave(setup.plant, "plant", start_values=dict(setup.plant_params or {}), stop_time=n * h) as plant:
             y_vr, u_vr = plant.vr(setup.plant_output), plant.vr(setup.plant_input)
-            cy, cu, ce = ctl.vr("position_m"), ctl.vr("command_m"), ctl.vr("tracking_error_m")
+            cy, cu, ce = ctl.vr(CONTROLLER_INPUT), ctl.vr(CONTROLLER_OUTPUT), ctl.vr(CONTROLLER_ERROR)
             t = np.arange(n) * h
             u = np.empty(n)
             y = np.empty(n)

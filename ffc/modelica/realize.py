@@ -1,7 +1,7 @@
 """Numerics of the exchange: transfer function -> state space, state space -> poles/zeros/gain.
 
 Both directions avoid polynomial root finding on raw coefficients in rad/s
-(the paper's 10th-order denominator spans about 1e48, see DESIGN.md):
+(the paper's 10th-order denominator spans about 1e48, see docs/design/model.md):
 
 * :func:`tf_to_ss` scales time first (s' = s / w0, w0 a power of two, so the
   rescaling of the coefficients is exact), forms the controllable companion
@@ -9,7 +9,7 @@ Both directions avoid polynomial root finding on raw coefficients in rad/s
   (:func:`scipy.linalg.matrix_balance`). Its eigenvalues are then accurate to
   about the conditioning of the roots with respect to the coefficients: that
   is the limit of the TransferFunction form itself, and a reason to exchange
-  models as sections or state space instead (see notes/modelica.md for the
+  models as sections or state space instead (see docs/design/modelica.md for the
   numbers on the paper's model).
 * :func:`zpk_from_ss` balances the state space, scales time by a power of ten
   near the geometric mean of the pole magnitudes, takes the poles as

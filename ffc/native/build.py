@@ -31,6 +31,7 @@ from ffcore import ContinuousModel, ModelData, load_model
 from ffcore.atomic import write_bytes_atomic, write_text_atomic
 from ffcore.modelfile import dumps_model
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
+from ffcore.spec import NATIVE_PLANT_FMU, PLANT_INPUT, PLANT_OUTPUT, PLANT_VELOCITY
 
 from ..csvio import write_columns
 from .codegen import C_SOURCES, SourceSet, c_sources, render_model_data
@@ -49,7 +50,7 @@ from .variables import BAKED, plant_variables
 __all__ = ["DEFAULT_NAME", "REFERENCE_STEP_S", "REFERENCE_STEPS", "NativeSources", "generate_native_sources",
            "export_native_plant", "build_native_plant", "reference_command"]
 
-DEFAULT_NAME = "StagePlantNative"
+DEFAULT_NAME = NATIVE_PLANT_FMU
 REFERENCE_STEP_S = 1e-5
 REFERENCE_STEPS = 400
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -200,8 +201,8 @@ def _write_reference(fmu_path: Path, plant: PhysicalPlant, params: PlantParams) 
     else:
         y = rec.position
     stem = fmu_path.with_suffix("")
-    write_columns(f"{stem}_in.csv", ["time", "command_m"], [t, u])
-    write_columns(f"{stem}_ref.csv", ["time", "position_m", "velocity_m_s"], [t, y, rec.velocity])
+    write_columns(f"{stem}_in.csv", ["time", PLANT_INPUT], [t, u])
+    write_columns(f"{stem}_ref.csv", ["time", PLANT_OUTPUT, PLANT_VELOCITY], [t, y, rec.velocity])
     write_text_atomic(f"{stem}_ref.opt", f"StartTime,{0.0!r}\nStopTime,{float(t[-1])!r}\nStepSize,{REFERENCE_STEP_S!r}\n"
                                          f"RelTol,{1e-6!r}\n")
 

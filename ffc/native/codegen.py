@@ -9,7 +9,7 @@ the very doubles ffcore integrates), and the variable table.
 Why modal form: it is what ffcore.plant integrates, exactly, for any step
 (z <- exp(lam tau) z + (exp(lam tau) - 1)/lam b u); it comes from the balanced,
 time-scaled cascade realisation of :mod:`ffcore.model`, so no polynomial
-coefficient of the model is ever formed (DESIGN.md, numerical traps).
+coefficient of the model is ever formed (docs/design/model.md, numerical traps).
 """
 
 from __future__ import annotations

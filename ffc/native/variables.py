@@ -1,7 +1,7 @@
 """The native plant FMU's variables: one table for modelDescription.xml and model_data.h.
 
 Names, causalities, units and descriptions are the contract shared with the
-pythonfmu ``StagePlant`` FMU (fmu_src/ffcore_stage_plant.py): input
+pythonfmu ``StagePlant`` FMU, both read from :data:`ffcore.spec.PLANT_VARIABLES`: input
 ``command_m``, outputs ``position_m`` and ``velocity_m_s``, one parameter per
 :class:`ffcore.plant.PlantParams` field under the same name, and ``trial``.
 Value references: the Reals first (0, 1, ...), then the Integers.
@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ffcore.plant import PARAM_INFO, PlantParams
+from ffcore.spec import PLANT_LINEAR_PARAMETERS, PLANT_VARIABLES
 from ffcore.units import BASE_UNITS
 
 __all__ = ["Variable", "UNITS", "BAKED", "plant_variables"]
@@ -24,7 +25,7 @@ __all__ = ["Variable", "UNITS", "BAKED", "plant_variables"]
 UNITS = BASE_UNITS
 
 #: parameters that change the linear part: fixed when the C source is generated
-BAKED = ("mode_frequency_shift", "mode_damping_scale", "dc_gain_error")
+BAKED = PLANT_LINEAR_PARAMETERS
 
 # name: lower bound, bound is strict (>) rather than >= (units and descriptions: ffcore.plant.PARAM_INFO)
 _BOUNDS = {
@@ -46,7 +47,7 @@ _BOUNDS = {
     "substep_s": (0.0, True),
 }
 _PARAMETERS = {name: (PARAM_INFO[name][0], PARAM_INFO[name][1], *_BOUNDS[name]) for name in _BOUNDS}
-_TRIAL = ("trial", "Trial number (selects the measurement noise draw) [1]")
+_IO = {v.name: v for v in PLANT_VARIABLES}   # the interface shared with StagePlant (ffcore.spec)
 
 
 @dataclass(frozen=True)
@@ -88,11 +89,9 @@ def plant_variables(params: PlantParams) -> tuple[Variable, ...]:
     missing = sorted(set(PlantParams.names()) - set(_PARAMETERS))
     if missing:  # a new PlantParams field needs a unit and a description here (and a C field)
         raise KeyError(f"ffc.native.variables has no entry for plant parameter(s) {missing}")
-    reals = [
-        Variable("command_m", "Real", "input", "continuous", None, "m", "Position command [m]", 0.0),
-        Variable("position_m", "Real", "output", "continuous", "exact", "m", "Measured stage position [m]", 0.0),
-        Variable("velocity_m_s", "Real", "output", "continuous", "exact", "m/s", "Stage velocity [m/s]", 0.0),
-    ]
+    reals = [Variable(v.name, "Real", v.causality, "continuous", "exact" if v.causality == "output" else None,
+                      v.unit, v.description, float(v.start))
+             for v in PLANT_VARIABLES if v.type == "Real"]
     integers = []
     for name in PlantParams.names():
         unit, description, lower, strict = _PARAMETERS[name]
@@ -103,5 +102,7 @@ def plant_variables(params: PlantParams) -> tuple[Variable, ...]:
         else:
             reals.append(Variable(name, "Real", "parameter", "fixed", "exact", unit, description, float(value),
                                   lower=lower, lower_strict=strict, baked=name in BAKED))
-    integers.append(Variable(_TRIAL[0], "Integer", "parameter", "fixed", "exact", None, _TRIAL[1], 0, lower=0))
+    trial = _IO["trial"]
+    integers.append(Variable(trial.name, "Integer", "parameter", "fixed", "exact", None, trial.description,
+                             int(trial.start), lower=0))
     return tuple(replace(v, value_reference=i) for i, v in enumerate(reals + integers))

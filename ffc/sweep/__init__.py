@@ -6,12 +6,21 @@ over the built-in stage's parameters or a vendor FMU's, runs each case's
 feedforward and learning trials (:func:`run_case`) on a local process pool or
 a Dask distributed cluster, streams one row per case to an append-only file
 (resumable) and ends with the table, the figures and report.md (:func:`run_sweep`).
+
+The names below load on first use (PEP 562): ``ffc sweep --help`` reads only
+:mod:`ffc.sweep.settings`.
 """
 
-from .case import run_case
-from .config import Overrides, load_spec
-from .run import SweepRun, run_sweep
-from .spec import SETTINGS, Case, SweepError, SweepSpec
+from importlib import import_module
 
-__all__ = ["SweepSpec", "Case", "SweepError", "SETTINGS", "Overrides", "load_spec", "run_case", "run_sweep",
-           "SweepRun"]
+_EXPORTS = {"SweepSpec": "spec", "Case": "spec", "SweepError": "settings", "SETTINGS": "settings",
+            "Overrides": "config", "load_spec": "config", "run_case": "case", "run_sweep": "run", "SweepRun": "run"}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ffc.sweep' has no attribute {name!r}")
+    return getattr(import_module(f".{module}", __name__), name)

@@ -5,106 +5,26 @@ list of :class:`Case` objects that workers run. Every case carries all it
 needs (resolved plant parameters, settings, the model's data, the FMUs'
 content hashes), so it runs the same in any process on any machine, and
 its :attr:`Case.case_id` is the hash of exactly that (see
-:func:`ffcore.sampling.case_id`).
-
-One table (:data:`SETTINGS`) drives the settings' names in a sweep file,
-their command-line flags, their types, defaults and checks.
+:func:`ffcore.sampling.case_id`). The case settings are the table
+:data:`ffc.sweep.settings.SETTINGS`.
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
 from dataclasses import dataclass, field
-from typing import Any
 
-from ffcore import METHODS
 from ffcore.errors import FFCoreError
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
 from ffcore.sampling import Levels, case_id, canonical, grid, latin_hypercube
-from ffcore.trajectory import PROFILE_KINDS
 
-from ..common import DEFAULT_A_MAX
-from ..section3 import HOLD_AFTER_REST_S, TRIAL_TAIL_S
+from .settings import SETTING_BY_NAME, SETTING_NAMES, SETTINGS, Setting, SweepError
 
 __all__ = ["SweepError", "Setting", "SETTINGS", "SETTING_NAMES", "SETTING_BY_NAME", "FmuPlant", "SweepSpec", "Case",
            "RESULT_COLUMNS", "PLANT_KINDS"]
 
 PLANT_KINDS = ("builtin", "fmu")
 
-
-class SweepError(FFCoreError, ValueError):
-    """A sweep cannot be set up as asked (unknown parameter, empty range, unreachable scheduler...)."""
-
-
-@dataclass(frozen=True)
-class Setting:
-    """One case setting: its sweep-file key, command-line flag, type, default and check."""
-
-    name: str
-    kind: type
-    default: Any
-    flag: str
-    help: str
-    sweepable: bool = True
-    choices: tuple = ()
-    minimum: float | None = 0.0        # values must be > minimum (None: no bound)
-    allow_equal: bool = False          # ... or equal to it
-
-    def check(self, value: Any) -> Any:
-        """The value converted to this setting's type, or :class:`SweepError`."""
-        try:
-            if self.kind is int:
-                if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
-                    raise ValueError
-                v = int(value)
-            elif self.kind is float:
-                if isinstance(value, bool):
-                    raise ValueError
-                v = float(value)
-            else:
-                v = str(value)
-        except (TypeError, ValueError):
-            what = {int: "an integer", float: "a number"}.get(self.kind, "a string")
-            raise SweepError(f"setting {self.name} = {value!r} is not {what}") from None
-        if self.choices and v not in self.choices:
-            raise SweepError(f"setting {self.name} = {v!r} is unknown; expected one of {list(self.choices)}")
-        if self.kind in (int, float):
-            if not math.isfinite(v):
-                raise SweepError(f"setting {self.name} = {v!r} must be finite")
-            if self.minimum is not None:
-                ok = v >= self.minimum if self.allow_equal else v > self.minimum
-                if not ok:
-                    rel = ">=" if self.allow_equal else ">"
-                    raise SweepError(f"setting {self.name} = {v!r} is invalid; expected {rel} {self.minimum:g}")
-        return v
-
-
-#: the case settings (SI units): sweep-file key, flag, type, default
-SETTINGS = (
-    Setting("design", str, "aci", "--design", "initial command: a feedforward design or zero (default aci)",
-            choices=(*METHODS, "zero")),
-    Setting("reference", str, "auto", "--reference",
-            "learning reference: model (y* = G u*), shifted (y_des delayed) or auto (model with a design, "
-            "shifted from zero; default)", choices=("auto", "model", "shifted")),
-    Setting("profile", str, "trapezoid", "--profile", "motion profile (default trapezoid)",
-            choices=PROFILE_KINDS[:3]),
-    Setting("j_max_m_s3", float, 1e8, "--j-max", "jerk limit for the scurve profile [m/s^3] (default 1e8)"),
-    Setting("length_m", float, 500e-6, "--length", "move length [m] (default 500e-6)", minimum=None),
-    Setting("epsilon_m", float, 1e-6, "--epsilon", "settling band half-width [m] (default 1e-6)"),
-    Setting("v_max_m_s", float, 2.0, "--v-max", "velocity limit [m/s] (default 2)"),
-    Setting("a_max_m_s2", float, DEFAULT_A_MAX, "--a-max", "acceleration limit [m/s^2] (default 300 g)"),
-    Setting("sample_rate_hz", float, 100e3, "--sample-rate", "controller sample rate [Hz] (default 100e3)"),
-    Setting("iterations", int, 7, "--iterations", "learning trials after the feedforward trial (default 7)",
-            sweepable=False, allow_equal=True),
-    Setting("alpha", float, 0.0, "--alpha",
-            "ILC step size; 0 = the safe default 2 / (G(1)^2 + ||G||inf^2) (default 0)", allow_equal=True),
-    Setting("tail_s", float, TRIAL_TAIL_S, "--tail", f"trial length after the move [s] (default {TRIAL_TAIL_S:g})"),
-    Setting("hold_after_rest_s", float, HOLD_AFTER_REST_S, "--hold-after-rest",
-            f"correction held constant from this long after the reference rests [s] (default {HOLD_AFTER_REST_S:g})"),
-)
-SETTING_NAMES = tuple(s.name for s in SETTINGS)
-SETTING_BY_NAME = {s.name: s for s in SETTINGS}
 
 #: columns of the results table other than the swept parameters and the per-trial ones
 RESULT_COLUMNS = ("case_id", "index", "outcome", "settle_s", "max_abs_error_m", "rms_error_m", "trials",

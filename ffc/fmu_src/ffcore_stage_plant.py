@@ -18,6 +18,7 @@ from ffcore_fmu_base import DeterministicSlave
 from ffcore import ContinuousModel, load_model
 from ffcore.errors import FFCoreError
 from ffcore.plant import HARDWARE_LIKE, PARAM_INFO, PhysicalPlant, PlantParams
+from ffcore.spec import PLANT_INPUT, PLANT_OUTPUT, PLANT_VARIABLES, PLANT_VELOCITY
 
 class StagePlant(DeterministicSlave):
     description = "ffcore built-in servo stage: identified model (Wen & Potsaid, Table I) plus friction and mismatch"
@@ -26,19 +27,11 @@ class StagePlant(DeterministicSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.command_m = 0.0
-        self.position_m = 0.0
-        self.velocity_m_s = 0.0
-        self.model_file = ""
-        self.trial = 0
+        for v in PLANT_VARIABLES:  # the interface table (ffcore.spec), shared with the native FMU
+            setattr(self, v.name, v.start)
+            self.declare(v.name, v.type, v.causality, v.description, unit=v.unit)
         for name in PlantParams.names():
             setattr(self, name, getattr(HARDWARE_LIKE, name))
-        self.declare("command_m", "Real", "input", "Position command [m]", unit="m")
-        self.declare("position_m", "Real", "output", "Measured stage position [m]", unit="m")
-        self.declare("velocity_m_s", "Real", "output", "Stage velocity [m/s]", unit="m/s")
-        self.declare("model_file", "String", "parameter",
-                     "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources")
-        self.declare("trial", "Integer", "parameter", "Trial number (selects the measurement noise draw) [1]")
         for name in PlantParams.names():
             unit, doc = PARAM_INFO[name]
             self.declare(name, "Integer" if unit is None else "Real", "parameter", doc, unit=unit)
@@ -64,7 +57,7 @@ class StagePlant(DeterministicSlave):
 
     def do_step(self, current_time, step_size):
         try:
-            self._state.advance(float(self.command_m), float(step_size))
+            self._state.advance(float(getattr(self, PLANT_INPUT)), float(step_size))
         except FFCoreError as exc:
             self.log(f"StagePlant at t = {current_time!r} s: {exc}", Fmi2Status.error)
             return False
@@ -72,8 +65,8 @@ class StagePlant(DeterministicSlave):
         return True
 
     def _publish(self):
-        self.position_m = float(self._plant.measure(self._state.position, rng=self._rng)[0])
-        self.velocity_m_s = self._state.velocity
+        setattr(self, PLANT_OUTPUT, float(self._plant.measure(self._state.position, rng=self._rng)[0]))
+        setattr(self, PLANT_VELOCITY, self._state.velocity)
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self):

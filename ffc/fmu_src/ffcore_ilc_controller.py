@@ -20,9 +20,10 @@ from ffcore_fmu_base import DeterministicSlave
 
 import numpy as np
 
-from ffcore import load_model
+from ffcore import designs, load_model
 from ffcore.errors import FFCoreError
 from ffcore.session import LearningSession, SessionConfig, TrialSummary
+from ffcore.spec import CONTROLLER_VARIABLES
 
 
 class ILCController(DeterministicSlave):
@@ -32,50 +33,11 @@ class ILCController(DeterministicSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.position_m = 0.0
-        self.command_m = 0.0
-        self.trial = 0
-        self.trial_samples = 0
-        self.tracking_error_m = 0.0
-        self.max_abs_error_m = 0.0
-        self.model_file = ""
-        self.profile_kind = "trapezoid"
-        self.length_m = 500e-6
-        self.v_max_m_s = 2.0
-        self.a_max_m_s2 = 300 * 9.80665
-        self.j_max_m_s3 = 0.0
-        self.epsilon_m = 1e-6
-        self.design = "aci"
-        self.reference = "model"
-        self.reference_shift = -1
-        self.ilc_alpha = 0.0
-        self.sample_period_s = 1e-5
-        self.tail_s = 10e-3
-        self.hold_after_rest_s = 3e-3
-        self.learning_state_file = ""
-        self.declare("position_m", "Real", "input", "Measured stage position [m]", unit="m")
-        self.declare("command_m", "Real", "output", "Position command to the stage [m]", unit="m")
-        self.declare("trial", "Integer", "output", "Number of the trial being played (0 = initial command) [1]")
-        self.declare("trial_samples", "Integer", "output", "Samples in one trial (stop time = trial_samples * sample_period_s) [1]")
-        self.declare("tracking_error_m", "Real", "output", "Tracking error y - y* at the last recorded sample [m]", unit="m")
-        self.declare("max_abs_error_m", "Real", "output", "Largest |y - y*| so far in this trial [m]", unit="m")
-        self.declare("model_file", "String", "parameter",
-                     "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources")
-        self.declare("profile_kind", "String", "parameter", "Motion profile: trapezoid, halfsine or scurve")
-        self.declare("length_m", "Real", "parameter", "Move length [m]", unit="m")
-        self.declare("v_max_m_s", "Real", "parameter", "Velocity limit [m/s]", unit="m/s")
-        self.declare("a_max_m_s2", "Real", "parameter", "Acceleration limit [m/s2]", unit="m/s2")
-        self.declare("j_max_m_s3", "Real", "parameter", "Jerk limit for scurve, 0 = none [m/s3]", unit="m/s3")
-        self.declare("epsilon_m", "Real", "parameter", "Settling band half-width [m]", unit="m")
-        self.declare("design", "String", "parameter", "Initial command: noncausal, zpetc, aci, hinf or zero")
-        self.declare("reference", "String", "parameter", "Learning reference: model (y* = G u*) or shifted (y_des delayed)")
-        self.declare("reference_shift", "Integer", "parameter", "Delay of y_des for reference=shifted, -1 = the model's group delay [samples]")
-        self.declare("ilc_alpha", "Real", "parameter", "ILC step size, 0 = the safe default 2/(G(1)^2 + ||G||inf^2) [1]", unit="1")
-        self.declare("sample_period_s", "Real", "parameter", "Controller sample period [s]", unit="s")
-        self.declare("tail_s", "Real", "parameter", "Trial length after the move [s]", unit="s")
-        self.declare("hold_after_rest_s", "Real", "parameter", "Correction held constant from this long after the reference rests [s]", unit="s")
-        self.declare("learning_state_file", "String", "parameter",
-                     "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none")
+        for v in CONTROLLER_VARIABLES:  # the interface table (ffcore.spec)
+            setattr(self, v.name, v.start)
+            description = v.description.format(designs=", ".join(designs.names())) if v.name == "design" \
+                else v.description
+            self.declare(v.name, v.type, v.causality, description, unit=v.unit)
         self._session = None
         self._k = 0
         self._y = None

@@ -1,0 +1,51 @@
+"""``ffc build-fmus``: build every FMU ffcore ships into a folder (also ``python build_fmus.py``)."""
+
+from __future__ import annotations
+
+import sys
+
+from ffcore.spec import CONTROLLER_FMU, NATIVE_PLANT_FMU, PLANT_FMU
+
+from ..common import add_quiet_option
+from ..progress import Progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "build-fmus", help=f"build {PLANT_FMU}.fmu and {CONTROLLER_FMU}.fmu (and {NATIVE_PLANT_FMU}.fmu)",
+        description=f"Build {PLANT_FMU}.fmu and {CONTROLLER_FMU}.fmu (pythonfmu, FMI 2.0 co-simulation), each with "
+                    "its reference input and result (<Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt), from the "
+                    f"installed ffcore. With --native, also {NATIVE_PLANT_FMU}.fmu, the stage compiled from "
+                    "generated C (loads in hosts without Python); a machine without a C compiler gets a clear "
+                    "message and the other FMUs are still built.")
+    p.add_argument("--out", metavar="DIR", default="dist", help="output folder (default dist/)")
+    p.add_argument("--native", action="store_true", help=f"also build {NATIVE_PLANT_FMU}.fmu (generated C)")
+    add_quiet_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..outdir import check_writable
+
+    progress = Progress(quiet=args.quiet)
+    out = check_writable(args.out)
+    try:
+        from ..fmus import build_all
+    except ImportError as exc:
+        print(f"ffc build-fmus: the FMU builder needs pythonfmu ({exc}); install it with "
+              "pip install 'ffcore[fmi]'", file=sys.stderr)
+        return 2
+    paths = build_all(out, progress=progress)
+    status = 0
+    if args.native:
+        from ..native import NativeBuildError, build_native_plant
+
+        try:
+            progress(f"building {NATIVE_PLANT_FMU}.fmu (generated C)")
+            paths.append(build_native_plant(out))
+        except NativeBuildError as exc:
+            print(f"ffc build-fmus: --native: {exc}", file=sys.stderr)
+            status = 2
+    for p in paths:
+        progress(f"wrote {p}")
+    return status

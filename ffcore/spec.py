@@ -1,0 +1,289 @@
+"""The paper's specification, the trial constants and the FMU interface, defined once.
+
+Everything a user can set about a move, and every name an FMU exchanges, is
+one entry here; the command line (``ffc.common``, the sweep), the learning
+session, the FMUs (pythonfmu slaves and the generated C plant) and the reports
+read these tables instead of repeating the numbers and strings.
+
+* :data:`SPEC`: the move (Wen and Potsaid's 500 um, 1 um, 2 m/s, 300 g at
+  100 kHz) as :class:`Quantity` entries: SI name, flag, unit, metavar, default
+  and the help text derived from them.
+* :data:`TRIAL`: how a learning trial is laid out (the tail after the move,
+  the hold of the correction after the reference rests, the jerk limit of the
+  S-curve profile).
+* :data:`PLANT_PARAMETERS`: unit and description of every parameter of the
+  built-in stage (:class:`ffcore.plant.PlantParams`, same names).
+* :data:`PLANT_VARIABLES` and :data:`CONTROLLER_VARIABLES`: the FMI variables
+  of the plant FMUs and of the controller FMU.
+
+This module imports nothing heavy (no numpy): the command line builds its help
+from it without loading the numerics.
+
+Examples
+--------
+>>> from ffcore.spec import A_MAX_M_S2, SPEC_BY_NAME
+>>> round(A_MAX_M_S2, 3)
+2941.995
+>>> SPEC_BY_NAME["length_m"].help
+'move length [m] (default 500e-6)'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .units import STANDARD_GRAVITY
+
+__all__ = [
+    "Quantity", "Variable", "Spec", "SPEC", "SPEC_BY_NAME", "TRIAL", "TRIAL_BY_NAME",
+    "LENGTH_M", "EPSILON_M", "V_MAX_M_S", "A_MAX_M_S2", "PAPER_PRINTED_A_MAX_M_S2", "SAMPLE_RATE_HZ",
+    "J_MAX_M_S3", "TAIL_S", "HOLD_AFTER_REST_S", "ILC_ITERATIONS", "STANDARD_GRAVITY",
+    "PLANT_PARAMETERS", "PLANT_INPUT", "PLANT_OUTPUT", "PLANT_VELOCITY", "PLANT_VARIABLES",
+    "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
+    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
+    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE",
+]
+
+# ---------------------------------------------------------------------------- the paper's numbers
+
+#: move length [m] (the paper's 500 um)
+LENGTH_M = 500e-6
+#: settling band half-width [m] (1 um)
+EPSILON_M = 1e-6
+#: velocity limit [m/s] (2e6 um/s)
+V_MAX_M_S = 2.0
+#: acceleration limit [m/s^2]: 300 g
+A_MAX_M_S2 = 300 * STANDARD_GRAVITY
+#: the paper's printed "300 g = 3.43e9 um/s^2" [m/s^2] (3.43e9 um/s^2 is 350 g)
+PAPER_PRINTED_A_MAX_M_S2 = 3430.0
+#: controller sample rate [Hz] (the paper's 100 kHz)
+SAMPLE_RATE_HZ = 100e3
+#: jerk limit of the S-curve profile [m/s^3]
+J_MAX_M_S3 = 1e8
+#: a learning trial lasts the move plus this long [s]
+TAIL_S = 10e-3
+#: the learned correction is free during the move and this long after the reference rests, then held [s]
+HOLD_AFTER_REST_S = 3e-3
+#: learning trials after the initial one (``ffc learn``, ``ffc reproduce``)
+ILC_ITERATIONS = 10
+#: identification: Hankel rows = columns of ERA at most (:func:`ffcore.sysid.identify`)
+HANKEL_SIZE = 400
+#: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
+UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
+#: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
+PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
+#: the time-optimal profiles a move can be planned with
+MOVE_PROFILES = PROFILE_KINDS[:3]
+
+_UNIT_TEXT = {"m/s2": "m/s^2", "m/s3": "m/s^3"}
+
+
+def unit_text(unit: str) -> str:
+    """An FMI unit name (``"m/s2"``) as written in help and reports (``"m/s^2"``).
+
+    >>> unit_text("m/s2"), unit_text("Hz")
+    ('m/s^2', 'Hz')
+    """
+    return _UNIT_TEXT.get(unit, unit)
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One setting of a move or a trial, SI units.
+
+    Attributes
+    ----------
+    name : str
+        SI name: the ``results.json`` key, the FMU parameter, the sweep-file key.
+    flag : str
+        Command-line flag.
+    unit : str
+        FMI unit (a key of :data:`ffcore.units.BASE_UNITS`).
+    metavar : str
+        Command-line placeholder.
+    default : float
+    description : str
+        Lower-case phrase ("move length").
+    default_text : str
+        How help shows the default.
+    """
+
+    name: str
+    flag: str
+    unit: str
+    metavar: str
+    default: float
+    description: str
+    default_text: str
+
+    @property
+    def help(self) -> str:
+        """Command-line help: ``description [unit] (default ...)``."""
+        return f"{self.description} [{unit_text(self.unit)}] (default {self.default_text})"
+
+    @property
+    def fmu_description(self) -> str:
+        """FMU variable description: ``Description [unit]``."""
+        return f"{self.description[0].upper()}{self.description[1:]} [{self.unit}]"
+
+
+#: the move: length, band, limits, sample rate
+SPEC = (
+    Quantity("length_m", "--length", "m", "M", LENGTH_M, "move length", "500e-6"),
+    Quantity("epsilon_m", "--epsilon", "m", "M", EPSILON_M, "settling band half-width", "1e-6"),
+    Quantity("v_max_m_s", "--v-max", "m/s", "M_PER_S", V_MAX_M_S, "velocity limit", "2"),
+    Quantity("a_max_m_s2", "--a-max", "m/s2", "M_PER_S2", A_MAX_M_S2, "acceleration limit",
+             f"300 g = {A_MAX_M_S2:.7g}; the paper prints 3.43e9 um/s^2 = {PAPER_PRINTED_A_MAX_M_S2:g}"),
+    Quantity("sample_rate_hz", "--sample-rate", "Hz", "HZ", SAMPLE_RATE_HZ, "controller sample rate", "100e3"),
+)
+SPEC_BY_NAME = {q.name: q for q in SPEC}
+
+#: the trial: jerk limit of the S-curve, the tail after the move, the hold of the correction
+TRIAL = (
+    Quantity("j_max_m_s3", "--j-max", "m/s3", "M_PER_S3", J_MAX_M_S3, "jerk limit of the scurve profile", "1e8"),
+    Quantity("tail_s", "--tail", "s", "S", TAIL_S, "trial length after the move", f"{TAIL_S:g}"),
+    Quantity("hold_after_rest_s", "--hold-after-rest", "s", "S", HOLD_AFTER_REST_S,
+             "correction held constant from this long after the reference rests", f"{HOLD_AFTER_REST_S:g}"),
+)
+TRIAL_BY_NAME = {q.name: q for q in TRIAL}
+
+
+@dataclass(frozen=True)
+class Spec:
+    """The move specification, SI units (defaults: the paper's).
+
+    >>> Spec().to_json()["v_max_m_s"]
+    2.0
+    """
+
+    length_m: float = LENGTH_M
+    epsilon_m: float = EPSILON_M
+    v_max_m_s: float = V_MAX_M_S
+    a_max_m_s2: float = A_MAX_M_S2
+    sample_rate_hz: float = SAMPLE_RATE_HZ
+
+    def to_json(self) -> dict:
+        """The ``spec`` block of ``results.json`` (keys: :data:`SPEC` names)."""
+        return {q.name: getattr(self, q.name) for q in SPEC}
+
+    def profile(self, kind: str = "trapezoid", *, j_max: float | None = None):
+        """The time-optimal profile of this move (:func:`ffcore.trajectory.make_profile`)."""
+        from .trajectory import make_profile  # numpy and scipy: loaded when a profile is made
+
+        return make_profile(kind, self.length_m, self.v_max_m_s, self.a_max_m_s2, j_max=j_max)
+
+
+# ---------------------------------------------------------------------------- the FMU interface
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI variable of ffcore's FMUs.
+
+    Attributes
+    ----------
+    name : str
+    type : {"Real", "Integer", "String"}
+    causality : {"input", "output", "parameter"}
+    unit : str or None
+        A key of :data:`ffcore.units.BASE_UNITS` (Reals only).
+    description : str
+        The ``description`` attribute of the model description.
+    start : float, int or str
+    """
+
+    name: str
+    type: str
+    causality: str
+    unit: str | None
+    description: str
+    start: object = 0.0
+
+
+#: unit (see :data:`ffcore.units.BASE_UNITS`; None for integers) and description of every
+#: parameter of the built-in stage (:class:`ffcore.plant.PlantParams`, same names): the one
+#: table the plant FMUs (pythonfmu and native) and the reports read
+PLANT_PARAMETERS: dict[str, tuple[str | None, str]] = {
+    "coulomb_n": ("N", "Coulomb friction force [N]"),
+    "stribeck_n": ("N", "Static friction excess at zero velocity (stiction) [N]"),
+    "stribeck_velocity_m_s": ("m/s", "Stribeck velocity [m/s]"),
+    "viscous_n_s_m": ("N.s/m", "Viscous friction coefficient [N.s/m]"),
+    "stick_velocity_m_s": ("m/s", "Velocity band of the regularised friction sign [m/s]"),
+    "servo_stiffness_n_m": ("N/m", "Servo loop stiffness seen by a force on the stage [N/m]"),
+    "servo_bandwidth_hz": ("Hz", "Natural frequency of the force-to-position path [Hz]"),
+    "servo_damping": ("1", "Damping ratio of the force-to-position path [1]"),
+    "mode_frequency_shift": ("1", "Relative shift of the 6.9 kHz mode's frequency [1]"),
+    "mode_damping_scale": ("1", "Factor on the 6.9 kHz mode's damping ratio [1]"),
+    "dc_gain_error": ("1", "Relative DC gain error [1]"),
+    "input_delay_s": ("s", "Input delay [s]"),
+    "quantization_m": ("m", "Encoder resolution, 0 = off [m]"),
+    "noise_std_m": ("m", "Measurement noise standard deviation, 0 = off [m]"),
+    "noise_seed": (None, "Seed of the measurement noise [1]"),
+    "substep_s": ("s", "Friction sub-step [s]"),
+}
+
+#: the parameters that change the stage's linear part (the native FMU fixes them when its C is generated)
+PLANT_LINEAR_PARAMETERS = ("mode_frequency_shift", "mode_damping_scale", "dc_gain_error")
+
+#: model names (modelIdentifier, file stem) of ffcore's FMUs
+PLANT_FMU = "StagePlant"
+CONTROLLER_FMU = "ILCController"
+NATIVE_PLANT_FMU = "StagePlantNative"
+
+_MODEL_FILE = "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources"
+
+#: the plant's command input and measured position output (StagePlant, StagePlantNative)
+PLANT_INPUT = "command_m"
+PLANT_OUTPUT = "position_m"
+PLANT_VELOCITY = "velocity_m_s"
+
+#: the plant FMUs' variables other than the PlantParams parameters
+PLANT_VARIABLES = (
+    Variable(PLANT_INPUT, "Real", "input", "m", "Position command [m]"),
+    Variable(PLANT_OUTPUT, "Real", "output", "m", "Measured stage position [m]"),
+    Variable(PLANT_VELOCITY, "Real", "output", "m/s", "Stage velocity [m/s]"),
+    Variable("model_file", "String", "parameter", None, _MODEL_FILE, ""),
+    Variable("trial", "Integer", "parameter", None, "Trial number (selects the measurement noise draw) [1]", 0),
+)
+
+#: the controller's measured position input, command output and tracking error output
+CONTROLLER_INPUT = "position_m"
+CONTROLLER_OUTPUT = "command_m"
+CONTROLLER_ERROR = "tracking_error_m"
+
+
+def _spec_parameter(q: Quantity) -> Variable:
+    return Variable(q.name, "Real", "parameter", q.unit, q.fmu_description, q.default)
+
+
+#: the controller FMU's variables; the ``design`` parameter's description ends with the
+#: registered designs (:func:`ffcore.designs.names`), added when the FMU is instantiated
+CONTROLLER_VARIABLES = (
+    Variable(CONTROLLER_INPUT, "Real", "input", "m", "Measured stage position [m]"),
+    Variable(CONTROLLER_OUTPUT, "Real", "output", "m", "Position command to the stage [m]"),
+    Variable("trial", "Integer", "output", None, "Number of the trial being played (0 = initial command) [1]", 0),
+    Variable("trial_samples", "Integer", "output", None,
+             "Samples in one trial (stop time = trial_samples * sample_period_s) [1]", 0),
+    Variable(CONTROLLER_ERROR, "Real", "output", "m", "Tracking error y - y* at the last recorded sample [m]"),
+    Variable("max_abs_error_m", "Real", "output", "m", "Largest |y - y*| so far in this trial [m]"),
+    Variable("model_file", "String", "parameter", None, _MODEL_FILE, ""),
+    Variable("profile_kind", "String", "parameter", None, "Motion profile: trapezoid, halfsine or scurve",
+             "trapezoid"),
+    _spec_parameter(SPEC_BY_NAME["length_m"]),
+    _spec_parameter(SPEC_BY_NAME["v_max_m_s"]),
+    _spec_parameter(SPEC_BY_NAME["a_max_m_s2"]),
+    Variable("j_max_m_s3", "Real", "parameter", "m/s3", "Jerk limit for scurve, 0 = none [m/s3]", 0.0),
+    _spec_parameter(SPEC_BY_NAME["epsilon_m"]),
+    Variable("design", "String", "parameter", None, "Initial command: {designs} or zero", "aci"),
+    Variable("reference", "String", "parameter", None,
+             "Learning reference: model (y* = G u*) or shifted (y_des delayed)", "model"),
+    Variable("reference_shift", "Integer", "parameter", None,
+             "Delay of y_des for reference=shifted, -1 = the model's group delay [samples]", -1),
+    Variable("ilc_alpha", "Real", "parameter", "1",
+             "ILC step size, 0 = the safe default 2/(G(1)^2 + ||G||inf^2) [1]", 0.0),
+    Variable("sample_period_s", "Real", "parameter", "s", "Controller sample period [s]", 1.0 / SAMPLE_RATE_HZ),
+    _spec_parameter(TRIAL_BY_NAME["tail_s"]),
+    _spec_parameter(TRIAL_BY_NAME["hold_after_rest_s"]),
+    Variable("learning_state_file", "String", "parameter", None,
+             "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
+)
