@@ -88,7 +88,8 @@ def main(argv=None) -> int:
         print("building the FMUs ...", flush=True)
         build_all(d, progress=lambda _m: None)
         build_native_plant(d)
-        pairs = [("StagePlantNative", c) for c in ("ILCController", "ILCControllerNative") if (d / f"{c}.fmu").is_file()]
+        pairs = [("StagePlantNative", c) for c in ("ILCController", "ILCControllerNative")
+                 if (d / f"{c}.fmu").is_file()]
         pairs.append(("StagePlant", "ILCController"))
         for plant, ctl in pairs:
             setup = CosimSetup.load(d / f"{plant}.fmu", d / f"{ctl}.fmu", controller_params={"tail_s": str(args.tail)})
@@ -102,7 +103,8 @@ def main(argv=None) -> int:
                   f"{n / eng:,.0f} steps/s, Ecos CLI (with start-up) {n / cli:,.0f} steps/s", flush=True)
     load = os.getloadavg()
     table = "\n".join(f"| {p} + {c} | {n} | {a:,.0f} | {b:,.0f} | {e:,.0f} |" for p, c, n, a, b, e in rows)
-    md = f"""## Plant + controller: steps per second of a whole trial at 100 kHz, Ecos beside ffc cosim (`benchmarks/bench_hosts_speed.py`)
+    title = "Plant + controller: steps per second of a whole trial at 100 kHz, Ecos beside ffc cosim"
+    md = f"""## {title} (`benchmarks/bench_hosts_speed.py`)
 
 Machine: {machine()}; one run on a machine shared with other work (load average {load[0]:.1f} / {load[1]:.1f} /
 {load[2]:.1f}): figures are indicative. A trial of {args.tail:g} s after the move. ffc cosim: the fmpy master's

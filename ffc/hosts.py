@@ -18,20 +18,25 @@ error lines it printed.
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import re
 import shutil
 import stat
 import subprocess
+import sys
 import tempfile
 from dataclasses import dataclass, field
 from importlib import metadata, util
 from pathlib import Path
 
+import numpy as np
+
 from ffcore.errors import FFCoreError
 
-__all__ = ["HostUnavailable", "HostRun", "shared_dir", "fmusim", "fmucheck", "ecos", "run_fmusim", "run_fmucheck", "read_ecos_csv", "ecos_trace",
-           "run_ecos", "clean_env"]
+__all__ = ["HostUnavailable", "HostRun", "shared_dir", "fmusim", "fmucheck", "ecos", "run_fmusim", "run_fmucheck",
+           "run_ecos", "read_ecos_csv", "ecos_trace", "clean_env"]
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -221,7 +226,8 @@ def run_ecos(path: Path, *, stop: float, step: float, workdir: Path, parameter_s
     workdir.mkdir(parents=True, exist_ok=True)
     # the FMUs' own messages reach Ecos's log at debug level only ("[instance] Warning ...")
     cmd = [binary, "simulate", "--path", Path(path).resolve(), "--stopTime", repr(stop + step / 2),
-           "--stepSize", repr(step), *(["--logLevel", "debug", "--debugLogging"] if fmu_messages else ["--logLevel", "warn"])]
+           "--stepSize", repr(step)]
+    cmd += ["--logLevel", "debug", "--debugLogging"] if fmu_messages else ["--logLevel", "warn"]
     if parameter_set:
         cmd += ["--parameterSet", parameter_set]
     if not parallel:
@@ -230,16 +236,13 @@ def run_ecos(path: Path, *, stop: float, step: float, workdir: Path, parameter_s
     lines = (out + "\n" + err).splitlines()
     return HostRun("ecos", command, rc, out, err,
                    warnings=[ln for ln in lines if re.search(r"\[warning\]|\] fmi[23]Warning ", ln)],
-                   errors=[ln for ln in lines if re.search(r"\[(error|critical)\]|\] fmi[23](Error|Fatal|Discard) ", ln)],
+                   errors=[ln for ln in lines
+                           if re.search(r"\[(error|critical)\]|\] fmi[23](Error|Fatal|Discard) ", ln)],
                    output=workdir / f"{Path(path).stem}.csv")
 
 
-def read_ecos_csv(path: Path, *names: str) -> dict[str, "np.ndarray"]:
+def read_ecos_csv(path: Path, *names: str) -> dict[str, np.ndarray]:
     """Columns of an Ecos result (``<instance>::<variable>[TYPE]`` headers) by ``instance::variable``; plus ``time``."""
-    import csv
-
-    import numpy as np
-
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh, skipinitialspace=True))
     header = [re.sub(r"\[[A-Z]+\]$", "", h.strip()) for h in rows[0]]
@@ -270,18 +273,13 @@ print(json.dumps(rows))
 
 
 def ecos_trace(ssp: Path, *, step: float, steps: int, names: list[str], parameter_set: str | None = None,
-               timeout_s: float = 600.0) -> dict[str, "np.ndarray"]:
+               timeout_s: float = 600.0) -> dict[str, np.ndarray]:
     """Ecos's engine (the ``ecospy`` library, in a fresh interpreter) runs `ssp`; full-precision values.
 
     The Ecos CLI writes its CSV with 6 significant digits; this steps the same engine
     (SSP loader, fixed-step algorithm, connections) and reads each variable
     (``instance::variable``) as a double after initialisation and after each of `steps` steps.
     """
-    import json
-    import sys
-
-    import numpy as np
-
     _binary, env = ecos()
     lib = Path(env["LD_LIBRARY_PATH"]) / "libtbb.so.12"
     cmd = [sys.executable, "-c", _ECOS_TRACE, str(lib), str(Path(ssp).resolve()), repr(step), str(steps),

@@ -129,15 +129,21 @@ def system_structure(setup: CosimSetup, *, sources: dict[str, str], bindings: di
     plant_conn = [(setup.plant_input, "input"), (setup.plant_output, "output")]
     ctl_conn = [(cin, "input"), (cout, "output")]
     ns = "".join(f" xmlns:{k}={quoteattr(v)}" for k, v in _NS.items())
+    root = _attrs(version="1.0", name="ffcLearningLoop", generationTool="ffcore")
+    system = _attrs(name="loop", description="plant FMU under the ffcore ILC controller FMU, one trial per run")
+    feedback = _attrs(startElement="plant", startConnector=setup.plant_output, endElement="controller",
+                      endConnector=cin)
+    command = _attrs(startElement="controller", startConnector=cout, endElement="plant",
+                     endConnector=setup.plant_input)
     return (f'<?xml version="1.0" encoding="UTF-8"?>\n'
-            f'<ssd:SystemStructureDescription{ns}{_attrs(version="1.0", name="ffcLearningLoop", generationTool="ffcore")}>\n'
-            f'  <ssd:System{_attrs(name="loop", description="plant FMU under the ffcore ILC controller FMU, one trial per run")}>\n'
+            f'<ssd:SystemStructureDescription{ns}{root}>\n'
+            f'  <ssd:System{system}>\n'
             f'    <ssd:Elements>\n'
             f'{_component("plant", p, sources["plant"], plant_conn, bindings["plant"])}'
             f'{_component("controller", c, sources["controller"], ctl_conn, bindings["controller"])}'
             f'    </ssd:Elements>\n    <ssd:Connections>\n'
-            f'      <ssd:Connection{_attrs(startElement="plant", startConnector=setup.plant_output, endElement="controller", endConnector=cin)}/>\n'
-            f'      <ssd:Connection{_attrs(startElement="controller", startConnector=cout, endElement="plant", endConnector=setup.plant_input)}/>\n'
+            f'      <ssd:Connection{feedback}/>\n'
+            f'      <ssd:Connection{command}/>\n'
             f'    </ssd:Connections>\n  </ssd:System>\n'
             f'  <ssd:DefaultExperiment{_attrs(startTime=repr(0.0), stopTime=repr(stop_time_s))}/>\n'
             f'</ssd:SystemStructureDescription>\n')

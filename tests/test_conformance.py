@@ -118,9 +118,11 @@ def test_an_incomplete_trial_is_reported_as_a_warning(experiments, tmp_path):
         except hosts.HostUnavailable:
             continue
         if host == "fmusim":
-            run = hosts.run_fmusim(ex.fmu, stop=short, step=ex.step_s, output=tmp_path / "a.csv", input_csv=ex.input_csv)
+            run = hosts.run_fmusim(ex.fmu, stop=short, step=ex.step_s, output=tmp_path / "a.csv",
+                                   input_csv=ex.input_csv)
         elif host == "fmuCheck":
-            run = hosts.run_fmucheck(ex.fmu, stop=short, step=ex.step_s, output=tmp_path / "b.csv", input_csv=ex.input_csv)
+            run = hosts.run_fmucheck(ex.fmu, stop=short, step=ex.step_s, output=tmp_path / "b.csv",
+                                     input_csv=ex.input_csv)
         else:
             run = hosts.run_ecos(ex.fmu, stop=short, step=ex.step_s, workdir=tmp_path)
         assert run.returncode == 0 and any("terminated after" in w for w in run.warnings), (host, run.describe())
@@ -139,7 +141,9 @@ def test_python_fmus_exit_cleanly_run_after_run(experiments, fmu_dir, host, tmp_
     from ffc.ssp import write_ssp
 
     ex = experiments(Case("ILCController"))
-    pkg = write_ssp(tmp_path / "loop.ssp", CosimSetup.load(fmu_dir / "StagePlant.fmu", ex.fmu)) if host == "ecos" else None
+    pkg = None
+    if host == "ecos":
+        pkg = write_ssp(tmp_path / "loop.ssp", CosimSetup.load(fmu_dir / "StagePlant.fmu", ex.fmu))
     for i in range(3):
         out = tmp_path / f"{i}.csv"
         if host == "fmusim":

@@ -32,7 +32,7 @@ PARAMS = ({"coulomb_n": "0.002", "noise_std_m": "0.0"}, {"length_m": "4e-4", "ta
 def _controller(fmu_dir, name):
     path = fmu_dir / f"{name}.fmu"
     if not path.is_file():
-        pytest.skip(f"{name}.fmu is not built on this branch (build_fmus.py --native builds it once it exists)")
+        pytest.skip(f"{name}.fmu is not built on this branch (ffc build-fmus --native builds it once it exists)")
     return path
 
 
@@ -63,7 +63,8 @@ def test_cli_writes_a_package_that_validates_against_the_ssp_1_0_schemas(fmu_dir
     values.validate(ssv)
     params = values.to_dict(ssv)
     assert params["@name"] == PARAMETER_SET
-    got = {p["@name"]: next(v for k, v in p.items() if k.startswith("ssv:")) for p in params["ssv:Parameters"]["ssv:Parameter"]}
+    got = {p["@name"]: next(v for k, v in p.items() if k.startswith("ssv:"))
+           for p in params["ssv:Parameters"]["ssv:Parameter"]}
     assert got == {"length_m": {"@value": 4e-4}, "design": {"@value": "zpetc"}}
 
 

@@ -73,7 +73,8 @@ def test_inverse_designs_of_a_static_gain(K, m):
     assert nc.info["full_preview_samples"] == m
     np.testing.assert_allclose(nc.command[: nc.reference.size], nc.reference / K, rtol=0, atol=1e-18)
     for method in ("noncausal", "zpetc", "aci"):
-        ff = design(method, d, prof, epsilon=1e-6, horizon_s=2e-3, options={"pre": m} if method == "noncausal" else None)
+        opts = {"pre": m} if method == "noncausal" else None
+        ff = design(method, d, prof, epsilon=1e-6, horizon_s=2e-3, options=opts)
         ev = evaluate(ff, d, epsilon=1e-6)
         y_des_delayed = np.concatenate([np.zeros(m), ff.reference])[: ev.output.size]
         ref = ff.reference_on_grid() if method != "aci" else y_des_delayed

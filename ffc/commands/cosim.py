@@ -5,12 +5,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
+from ffcore.spec import CONTROLLER_ERROR, PLANT_INPUT, PLANT_OUTPUT
 
-from .. import plots
-from ..common import add_loop_options, int_at_least, parse_assignments, positive_float
-from ..cosim import CosimSetup, run_trials
-from ..csvio import write_columns
+from ..common import add_loop_options, add_quiet_option, int_at_least, parse_assignments, positive_float
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -29,11 +26,14 @@ def register(sub) -> None:
                    help="stop time of each run [s] (default: one whole trial, as the controller reports)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..cosim import CosimSetup, run_trials
+    from ..csvio import write_columns
+
     progress = Progress(quiet=args.quiet)
     out = check_writable(args.out)
     cparams = parse_assignments(args.controller_param, "--controller-param")
@@ -45,7 +45,7 @@ def run(args) -> int:
              f"{setup.controller.path.name}; learning state {cparams['learning_state_file']}")
 
     def save_trial(rec):
-        write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", "command_m", "position_m", "tracking_error_m"],
+        write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR],
                       [rec.time, rec.command, rec.position, rec.tracking_error])
 
     records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial)
@@ -60,6 +60,10 @@ def run(args) -> int:
 
 
 def trial_figures(records, stage) -> list[str]:
+    import numpy as np
+
+    from .. import plots
+
     um, ms = 1e6, 1e3
     last = records[-1]
     t = last.time * ms
@@ -88,6 +92,8 @@ def trial_figures(records, stage) -> list[str]:
 
 def _move_end(rec) -> float:
     """Time after which the command no longer changes much (for the plot window) [s]."""
+    import numpy as np
+
     du = np.abs(np.diff(rec.command))
     idx = np.flatnonzero(du > 1e-3 * max(du.max(), 1e-300))
     return float(rec.time[idx[-1]]) if idx.size else float(rec.time[-1])

@@ -4,11 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..common import add_loop_options, parse_assignments
-from ..cosim import CosimSetup
+from ..common import add_loop_options, add_quiet_option, parse_assignments
 from ..outdir import OutputError, check_writable
 from ..progress import Progress
-from ..ssp import write_ssp
 
 
 def register(sub) -> None:
@@ -19,11 +17,14 @@ def register(sub) -> None:
                                    "Ecos or OMSimulator. One run of the system is one learning trial.")
     add_loop_options(p)  # parameters go into the package's parameter set
     p.add_argument("--out", required=True, metavar="SYSTEM.ssp", help="the package to write")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..cosim import CosimSetup
+    from ..ssp import write_ssp
+
     progress = Progress(quiet=args.quiet)
     if not args.out.lower().endswith(".ssp"):
         raise OutputError(f"--out {args.out!r} must end in .ssp")
