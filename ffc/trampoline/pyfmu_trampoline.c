@@ -16,7 +16,8 @@
  *   2. opens pythonfmu's binary RTLD_LOCAL and forwards every FMI 2.0 function to it.
  *
  * Teardown. The interpreter is never finalised: it lives until the process ends, and at exit() no
- * Python code runs after the destructors of the libraries Python loaded (libgfortran, OpenBLAS).
+ * Python code runs after the destructors of the libraries Python loaded (libgfortran, OpenBLAS);
+ * pythonfmu's PyState is released once, before its destructors run (see load()).
  * pythonfmu's own binary (0.7, with PythonFMU PR #213) finalises only an interpreter it started
  * itself, which it never does here because the interpreter already runs. Same idea as #213 --
  * initialise once, keep it alive for the process, finalise (here: never) from one place -- taken
@@ -56,6 +57,11 @@ static struct { FFC_FMI2_FUNCTIONS(FFC_FIELD) } real;
 #undef FFC_FIELD
 
 static void *real_handle;
+static void (*real_reset)(void);
+
+static void reset_pythonfmu(void) {
+    if (real_reset) real_reset(); /* drops pythonfmu's PyState (the interpreter it did not start stays) */
+}
 static char load_error[2048];
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 
@@ -122,6 +128,16 @@ static void load(void) {
     if (!real.name) { fail("pythonfmu's binary " FFC_REAL_BINARY " has no " #name, NULL); return; }
     FFC_FMI2_FUNCTIONS(FFC_RESOLVE)
 #undef FFC_RESOLVE
+    /* pythonfmu's teardown releases its static std::shared_ptr<PyState> twice: the C++ static destructor
+     * (run by exit() or dlclose through __cxa_finalize) frees the control block, then its
+     * __attribute__((destructor)) assigns nullptr to the destroyed shared_ptr and decrements the freed
+     * block (a heap corruption that aborts later, e.g. in libgfortran's close handler). Releasing it
+     * once, through pythonfmu's own finalizePythonInterpreter(), before either runs leaves both with a
+     * null pointer. atexit() from this library is registered against it (__dso_handle): it runs at
+     * exit() before pythonfmu's static destructors (registered earlier), and at dlclose of this
+     * library before unload() closes pythonfmu's binary. */
+    real_reset = (void (*)(void))dlsym(real_handle, "finalizePythonInterpreter");
+    if (real_reset) atexit(reset_pythonfmu);
     load_error[0] = '\0';
 }
 
