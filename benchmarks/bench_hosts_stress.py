@@ -4,7 +4,8 @@ Builds StagePlant.fmu and ILCController.fmu (pythonfmu, behind the C-host trampo
 StagePlantNative.fmu, then runs, in a clean environment (no LD_PRELOAD, no activated virtual
 environment):
 
-* fmusim:   ILCController.fmu over one whole trial with its reference input (_in.csv);
+* fmusim:   ILCController.fmu and StagePlant.fmu in turn, each over one whole trial with its
+            reference input (_in.csv);
 * fmuCheck: the same in the FMU Compliance Checker;
 * ecos:     an SSP (ffc export-ssp) of StagePlant.fmu + ILCController.fmu, both Python FMUs in
             one C process, one whole trial;
@@ -57,18 +58,21 @@ def opt(d: pathlib.Path, name: str) -> dict:
     return {k.strip(): float(v) for k, v in (ln.split(",") for ln in (d / f"{name}_ref.opt").read_text().splitlines())}
 
 
-def one_run(host: str, d: pathlib.Path, work: pathlib.Path, ssp) -> tuple[bool, str]:
-    o = opt(d, "ILCController")
+def one_run(host: str, d: pathlib.Path, work: pathlib.Path, ssp, i: int) -> tuple[bool, str]:
+    name = ("ILCController", "StagePlant")[i % 2]   # the C hosts alternate between the two Python FMUs
+    o = opt(d, name)
     stop, step = o["StopTime"], o["StepSize"]
     if host == "fmusim":
-        r = hosts.run_fmusim(d / "ILCController.fmu", stop=stop, step=step, output=work / "o.csv",
-                             input_csv=d / "ILCController_in.csv")
+        r = hosts.run_fmusim(d / f"{name}.fmu", stop=stop, step=step, output=work / "o.csv",
+                             input_csv=d / f"{name}_in.csv")
     elif host == "fmuCheck":
-        r = hosts.run_fmucheck(d / "ILCController.fmu", stop=stop, step=step, output=work / "o.csv",
-                               input_csv=d / "ILCController_in.csv")
+        r = hosts.run_fmucheck(d / f"{name}.fmu", stop=stop, step=step, output=work / "o.csv",
+                               input_csv=d / f"{name}_in.csv")
     elif host == "ecos":
         r = hosts.run_ecos(ssp.path, stop=ssp.stop_time_s, step=ssp.step_s, workdir=work)
     else:
+        o = opt(d, "ILCController")
+        stop, step = o["StopTime"], o["StepSize"]
         p = subprocess.run([sys.executable, "-c", FMPY_RUN, str(d)], capture_output=True, text=True, timeout=600)
         ok = p.returncode == 0 and p.stdout.strip() == str(round(stop / step) + 1)
         return ok, "" if ok else f"exit {p.returncode}: {p.stderr.strip()[-300:]}"
@@ -99,7 +103,7 @@ def main(argv=None) -> int:
             for i in range(args.runs):
                 work = d / f"{host}_{i}"
                 work.mkdir()
-                ok, why = one_run(host, d, work, ssp)
+                ok, why = one_run(host, d, work, ssp, i)
                 clean += ok
                 if not ok:
                     failures.append(f"run {i + 1}: {why}")
@@ -108,7 +112,8 @@ def main(argv=None) -> int:
     load = os.getloadavg()
     rows = "\n".join(f"| {h} | {c} / {n} | {t / n:.1f} |" for h, (c, n, t, _f) in counts.items())
     fails = "".join(f"\n- {h}: " + "; ".join(f[:3]) for h, (_c, _n, _t, f) in counts.items() if f)
-    what = {"fmusim": "ILCController.fmu, whole trial, reference input", "fmuCheck": "the same, FMU Compliance Checker",
+    what = {"fmusim": "ILCController.fmu and StagePlant.fmu in turn, whole trial, reference input",
+            "fmuCheck": "the same, FMU Compliance Checker",
             "ecos": "SSP of StagePlant.fmu + ILCController.fmu (both Python), whole trial",
             "fmpy": "fresh interpreter, fmpy.simulate_fmu, normal exit"}
     md = f"""## Python FMUs in C hosts: consecutive whole-trial runs (`benchmarks/bench_hosts_stress.py`)
