@@ -42,7 +42,8 @@ def test_every_command_says_the_same_about_the_spec_and_quiet():
                 seen.add((name, q.name))
             if "--quiet" in a.option_strings:
                 assert a.help == "no progress lines", name
-        if name not in ("export-modelica", "import-modelica", "export-fmu", "build-fmus", "cosim", "identify"):
+        if name not in ("export-modelica", "import-modelica", "export-fmu", "build-fmus", "cosim", "export-ssp",
+                        "identify"):
             assert (name, "a_max_m_s2") in seen, name
     assert ("sweep", "a_max_m_s2") in seen and ("sweep", "tail_s") in seen
     assert "300 g = 2941.995" in spec.SPEC_BY_NAME["a_max_m_s2"].help

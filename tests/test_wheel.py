@@ -64,9 +64,17 @@ def test_build_fmus_from_the_installed_wheel(installed, fmu_dir):
     r = subprocess.run(args, cwd=work, capture_output=True, text=True, timeout=600,
                        env={"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1", "HOME": str(tmp)})
     assert r.returncode == 0, r.stderr
-    # the same sources give the same bytes, wherever ffcore is installed
+    # the same sources give the same FMU wherever ffcore is installed, but for the C-host trampoline
+    # (binaries/linux64/<id>.so), which records the interpreter that built it (ffc/trampoline)
     for name in ("StagePlant.fmu", "ILCController.fmu"):
-        assert (work / "dist" / name).read_bytes() == (fmu_dir / name).read_bytes(), name
+        trampoline = f"binaries/linux64/{name.replace('.fmu', '.so')}"
+        with zipfile.ZipFile(work / "dist" / name) as a, zipfile.ZipFile(fmu_dir / name) as b:
+            assert a.namelist() == b.namelist(), name
+            for member in a.namelist():
+                if member != trampoline:
+                    assert a.read(member) == b.read(member), (name, member)
+            assert str(env / "bin" / "python").encode() in a.read(trampoline)
+            assert sys.executable.encode() in b.read(trampoline)
         assert (work / "dist" / name.replace(".fmu", "_ref.csv")).exists()
     if native_available():
         with zipfile.ZipFile(work / "dist" / "StagePlantNative.fmu") as z:
