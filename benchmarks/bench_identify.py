@@ -38,9 +38,9 @@ import scipy  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _docs import update_section  # noqa: E402
 
-from ffc import identification as idn  # noqa: E402
+from ffc.identification import outputs as idn  # noqa: E402
 from ffc.cosim import drive, inspect_fmu  # noqa: E402
-from ffc.cosim.sweep import run_sweep  # noqa: E402
+from ffc.cosim.experiment import run_excitation  # noqa: E402
 from ffc.fmus import build_all, build_script  # noqa: E402
 from ffcore import ContinuousModel, load_model, save_model, zoh  # noqa: E402
 from ffcore.excitation import multisine  # noqa: E402
@@ -86,7 +86,7 @@ def timed(fn):
 
 
 def step_costs(fmus: Path, tmp: Path, n: int):
-    """Per master step [us], through drive() and run_sweep() (partial record on disk), start-up excluded.
+    """Per master step [us], through drive() and run_excitation() (partial record on disk), start-up excluded.
 
     Start-up (extract, instantiate, initialize, terminate, free) is timed with a 16-step run and
     subtracted; best of two runs each.
@@ -110,7 +110,7 @@ def step_costs(fmus: Path, tmp: Path, n: int):
 
         t0 = best(lambda: drive(info, exc.u[:16], 1 / fs, plant_input=i, plant_output=o, plant_params=params))
         t_drive = best(lambda: drive(info, exc.u, 1 / fs, plant_input=i, plant_output=o, plant_params=params))
-        t_sweep = best(lambda: run_sweep(info, exc, plant_input=i, plant_output=o, plant_params=params,
+        t_sweep = best(lambda: run_excitation(info, exc, plant_input=i, plant_output=o, plant_params=params,
                                          partial=tmp / "bench_partial.csv", meta={}, output_limit=None,
                                          progress=lambda _m: None))
         rows.append((label, exc.u.size, t0, 1e6 * (t_drive - t0) / exc.u.size, 1e6 * (t_sweep - t0) / exc.u.size))
@@ -125,7 +125,7 @@ def record_lengths(fmus: Path, tmp: Path, lengths):
         exc = multisine((0.0, FS / 2), amplitude=500e-6, sample_rate_hz=FS, period_samples=P, n_periods=K)
         sigma = float(np.sqrt(np.mean(plant.simulate(exc.u)[P:] ** 2))) / 10 ** (SNR_DB / 20)
         params = {**LINEAR, "noise_std_m": sigma, "noise_seed": 1}
-        t_sweep, y = timed(lambda: run_sweep(info, exc, plant_input="command_m", plant_output="position_m",
+        t_sweep, y = timed(lambda: run_excitation(info, exc, plant_input="command_m", plant_output="position_m",
                                              plant_params=params, partial=tmp / "bench_partial.csv", meta={},
                                              output_limit=None, progress=lambda _m: None))
         t_frf, frf = timed(lambda: from_excitation(exc, y))
@@ -176,11 +176,11 @@ def report(steps, lengths, hankel, n_step) -> str:
         "",
         "## Sweep cost per master step",
         "",
-        f"About {n_step} steps of a multisine; `drive` is the master alone, `run_sweep` adds the partial",
+        f"About {n_step} steps of a multisine; `drive` is the master alone, `run_excitation` adds the partial",
         f"record appended to disk (and fsync'ed) every period ({P} samples). Start-up = extract, instantiate,",
         "initialize, terminate and free one instance (subtracted from the per-step figures). Best of 2.",
         "",
-        "| plant | steps | start-up [s] | drive [us/step] | run_sweep [us/step] |",
+        "| plant | steps | start-up [s] | drive [us/step] | run_excitation [us/step] |",
         "|---|---:|---:|---:|---:|",
     ]
     for label, n, t0, td, ts in steps:

@@ -32,5 +32,14 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write `text` (UTF-8) to `path` atomically."""
+    """Write `text` (UTF-8) to `path` atomically.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = write_text_atomic(pathlib.Path(tmp) / "a.txt", "whole or not at all")
+    ...     path.read_text()
+    'whole or not at all'
+    """
     return write_bytes_atomic(path, text.encode("utf-8"))

@@ -17,6 +17,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
+from .checks import sample_rate
 from .errors import ModelError
 from .filters import DigitalFilter
 from .model import ContinuousModel, transmission_zeros
@@ -140,9 +141,15 @@ def zoh(model: ContinuousModel, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) 
     -------
     DiscreteModel
         With poles exp(p dt), transmission zeros and the gain matching the DC gain.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)     # Table I at 100 kHz
+    >>> d.zeros.size, d.unstable_zeros().size, round(d.dc_gain, 4), d.delay
+    (9, 7, 0.9665, 1)
     """
-    if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
-        raise ModelError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
+    sample_rate(sample_rate_hz, ModelError)
     dt = 1.0 / float(sample_rate_hz)
     h = model.time_scale * dt
     n = model.order

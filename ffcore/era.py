@@ -63,6 +63,7 @@ import scipy.fft as sp_fft
 import scipy.linalg as sla
 import scipy.signal as sig
 
+from .checks import integer_at_least, sample_rate
 from .errors import IdentificationError
 from .frf import FrequencyResponse, _records
 from .model import clean_conjugates, transmission_zeros
@@ -310,13 +311,9 @@ def impulse_from_records(u, y, sample_rate_hz: float, *, n_markov: int) -> Impul
         Non-finite samples, too few samples, or an input without energy in
         part of the band (the normal equations are then singular).
     """
-    fs = float(sample_rate_hz)
-    if not (math.isfinite(fs) and fs > 0):
-        raise IdentificationError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
+    fs = sample_rate(sample_rate_hz, IdentificationError)
     u, y = _records(u, y)
-    if isinstance(n_markov, bool) or not isinstance(n_markov, (int, np.integer)) or n_markov < 3:
-        raise IdentificationError(f"n_markov must be an integer >= 3, got {n_markov!r}")
-    n = int(n_markov)
+    n = integer_at_least("n_markov", n_markov, 3, IdentificationError)
     N = u.size
     if N < 2 * n:
         raise IdentificationError(f"the records have {N} samples; n_markov = {n} needs at least {2 * n}")
@@ -369,8 +366,7 @@ def hankel_svd(markov, *, rows: int, cols: int, sample_rate_hz: float, max_order
     """
     h = np.asarray(markov, dtype=float).ravel()
     for name, v in (("rows", rows), ("cols", cols)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise IdentificationError(f"hankel {name} must be an integer >= 1, got {v!r}")
+        integer_at_least(f"hankel {name}", v, 1, IdentificationError)
     bad = np.flatnonzero(~np.isfinite(h))
     if bad.size:
         raise IdentificationError(f"the impulse response has a non-finite sample {float(h[bad[0]])!r} at index {bad[0]}")
@@ -409,9 +405,18 @@ def suggest_order(singular_values, *, max_order: int = 30) -> int:
 
 
 def realize(factors: HankelSVD, order: int) -> DiscreteRealization:
-    """The balanced ERA realization of `order` from a Hankel factorization."""
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-        raise IdentificationError(f"order must be an integer >= 1, got {order!r}")
+    """The balanced ERA realization of `order` from a Hankel factorization.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> r = realize(hankel_svd(d.markov(400), rows=60, cols=60, sample_rate_hz=100e3), 10)
+    >>> bool(np.allclose(np.sort_complex(r.poles), np.sort_complex(d.poles), atol=1e-12))
+    True
+    """
+    integer_at_least("order", order, 1, IdentificationError)
     if order > factors.max_order:
         raise IdentificationError(
             f"order {order} needs a Hankel matrix with at least {order} rows and columns (prepared for "
@@ -445,8 +450,7 @@ def to_continuous(discrete: DiscreteRealization, *, relative_degree: int = 1) ->
         real matrix logarithm: a mode at the Nyquist frequency, usually noise),
         or a model whose DC gain cannot fix the gain (a zero at s = 0).
     """
-    if isinstance(relative_degree, bool) or not isinstance(relative_degree, (int, np.integer)) or relative_degree < 0:
-        raise IdentificationError(f"relative_degree must be an integer >= 0, got {relative_degree!r}")
+    integer_at_least("relative_degree", relative_degree, 0, IdentificationError)
     n, dt = discrete.order, discrete.dt
     if relative_degree > n:
         raise IdentificationError(f"relative_degree {relative_degree} exceeds the order {n}")

@@ -3,6 +3,13 @@
 Every exception derives from :class:`FFCoreError` and from the builtin that
 describes it best, so callers can catch either (``except ValueError`` keeps
 working). Messages name the argument, the value received and what was expected.
+
+>>> from ffcore import ContinuousModel, load_model, zoh
+>>> try:
+...     zoh(ContinuousModel.from_data(load_model()), -1.0)
+... except ValueError as exc:                  # a ModelError is also a ValueError
+...     print(type(exc).__name__, exc)
+ModelError sample_rate_hz must be a positive finite number, got -1.0
 """
 
 __all__ = [

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal as sig
 
+from .checks import integer_at_least, sample_rate
 from .errors import IdentificationError
 
 __all__ = ["Excitation", "Segment", "multisine", "swept_sine", "stepped_sine", "schroeder_phases",
@@ -365,10 +366,7 @@ def check_band(band_hz, sample_rate_hz: float) -> tuple[float, float]:
 
 
 def _check_rate(sample_rate_hz) -> float:
-    fs = float(sample_rate_hz)
-    if not (math.isfinite(fs) and fs > 0.0):
-        raise IdentificationError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
-    return fs
+    return sample_rate(sample_rate_hz, IdentificationError)
 
 
 def _check_amplitude(amplitude) -> None:
@@ -377,9 +375,7 @@ def _check_amplitude(amplitude) -> None:
 
 
 def _check_count(name: str, value, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise IdentificationError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+    return integer_at_least(name, value, minimum, IdentificationError)
 
 
 def _check_duration(name: str, value, fs: float, *, minimum_samples: int) -> int:

@@ -23,7 +23,14 @@ from . import designs
 from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
-from .metrics import SettlingResult, TrackingMetrics, peak_rates, required_tail_samples, settling, tracking
+from .metrics import (
+    SettlingResult,
+    TrackingMetrics,
+    peak_rates,
+    required_tail_samples,
+    settling,
+    tracking,
+)
 from .trajectory import Profile
 
 __all__ = ["Feedforward", "Evaluation", "design", "evaluate", "reference_samples"]

@@ -90,7 +90,15 @@ class DigitalFilter:
 
     @classmethod
     def from_zpk(cls, zeros, poles, gain: float, *, shift: int = 0) -> "DigitalFilter":
-        """H(z) = gain * prod(z - z_i) / prod(z - p_i) * z^(-shift), a causal-pole filter."""
+        """H(z) = gain * prod(z - z_i) / prod(z - p_i) * z^(-shift), a causal-pole filter.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> f = DigitalFilter.from_zpk([], [0.5], 0.5)        # 0.5 / (z - 0.5): one sample of delay
+        >>> f.apply_causal(np.ones(4)).tolist()
+        [0.0, 0.5, 0.75, 0.875]
+        """
         zeros, poles = np.asarray(zeros, complex), np.asarray(poles, complex)
         return cls.from_factors(zeros=zeros, poles=poles, gain=gain,
                                 shift=shift + poles.size - zeros.size)

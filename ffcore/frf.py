@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal as sig
 
+from .checks import integer_at_least, sample_rate
 from .errors import IdentificationError
 from .excitation import Excitation, Segment, check_band
 
@@ -164,6 +165,17 @@ def h1(u, y, sample_rate_hz: float, *, nperseg: int, noverlap: int | None = None
     -------
     FrequencyResponse
         On the grid k fs / nperseg, k = 0..nperseg // 2.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> u = np.random.default_rng(0).standard_normal(8 * 8192)
+    >>> frf = h1(u, d.simulate(u), 100e3, nperseg=8192)
+    >>> k = int(np.argmin(np.abs(frf.f_hz - 1000.0)))
+    >>> frf.n_averages, bool(abs(frf.response[k] / d.freqresp(frf.f_hz[k:k + 1])[0] - 1) < 1e-2)
+    (15, True)
     """
     fs = _rate(sample_rate_hz)
     u, y = _records(u, y)
@@ -320,13 +332,8 @@ def _records(u, y) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _rate(sample_rate_hz) -> float:
-    fs = float(sample_rate_hz)
-    if not (math.isfinite(fs) and fs > 0.0):
-        raise IdentificationError(f"sample_rate_hz must be a positive finite number, got {sample_rate_hz!r}")
-    return fs
+    return sample_rate(sample_rate_hz, IdentificationError)
 
 
 def _positive_int(name: str, value, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise IdentificationError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+    return integer_at_least(name, value, minimum, IdentificationError)

@@ -151,6 +151,13 @@ def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: in
         Penalty on F's output (regularization of the strictly proper G).
     suboptimality : float
         gamma used = suboptimality * gamma_opt, >= 1.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> mm = model_matching(zoh(ContinuousModel.from_data(load_model()), 100e3))
+    >>> round(mm.bound, 3), round(mm.gamma_opt, 2), round(mm.dc_before_correction, 3)   # the bound max|W(z_i)|
+    (0.398, 0.45, 0.657)
     """
     if not (rho > 0 and math.isfinite(rho)):
         raise DesignError(f"rho must be a positive finite number, got {rho!r}")

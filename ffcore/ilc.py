@@ -127,6 +127,12 @@ def safe_step(model: DiscreteModel) -> float:
     DC (sigma = |G(1)|, what a point-to-point move's error is mostly made of)
     and at the gain peak (sigma = ||G||_inf): both become
     (||G||^2 - G(1)^2) / (||G||^2 + G(1)^2) (0.24 for the paper's model).
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> round(safe_step(zoh(ContinuousModel.from_data(load_model()), 100e3)), 4)
+    0.8174
     """
     peak, dc = model.hinf_norm(), abs(model.dc_gain)
     return 2.0 / (dc**2 + peak**2)
@@ -193,6 +199,19 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
         :mod:`ffcore.ilc_methods`) gets the error y - y* of the trial just
         played and returns the correction and the step it took; the loop,
         the stopping rules and the divergence guard stay the same.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, design, load_model, zoh
+    >>> from ffcore.spec import Spec
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> ff = design("aci", d, Spec().profile(), epsilon=1e-6)
+    >>> y_star = d.simulate(ff.command)
+    >>> res = learn(lambda u, k: d.simulate(u), d, 0.9 * ff.command, y_star, target=500e-6, epsilon=1e-6,
+    ...             options=ILCOptions(max_iterations=3))      # the model as the plant: monotone
+    >>> errors = [it.max_abs_error_m for it in res.iterations]
+    >>> len(errors), all(b < a for a, b in zip(errors, errors[1:]))
+    (4, True)
     """
     u = np.array(u0, dtype=float)
     ref = np.asarray(reference, dtype=float)

@@ -52,7 +52,9 @@ from typing import Callable
 
 import numpy as np
 import scipy.signal as sig
+from scipy.sparse.linalg import LinearOperator, lsqr
 
+from .checks import integer_at_least
 from .discretize import DiscreteModel
 from .errors import LearningError
 from .ilc import ILCOptions, ILCResult, gradient_update, learn, safe_step
@@ -140,9 +142,9 @@ class InnerSolve:
     du : ndarray
         The correction [m], held from `hold_from` when one was given.
     iterations : int
-        Conjugate-gradient iterations taken.
+        Inner (LSQR) iterations taken.
     relative_residual : float
-        ||b - A v|| / ||b|| at the end (0 when b = 0).
+        Of the normal equations, ||b - A v|| / ||b||, at the end (0 when b = 0).
     predicted_error_norm : float
         ||e + G du||_2 on the model [m].
     """
@@ -232,32 +234,6 @@ class ZeroPhaseLowpass:
 # --------------------------------------------------------------------------- inner solves
 
 
-def _cg(apply_a: Callable[[np.ndarray], np.ndarray], b: np.ndarray, rtol: float,
-        maxiter: int) -> tuple[np.ndarray, int, float]:
-    """Conjugate gradients for A v = b, A symmetric positive (semi)definite; from v = 0."""
-    v = np.zeros_like(b)
-    r = b.copy()
-    bnorm = float(np.linalg.norm(b))
-    if bnorm == 0.0:
-        return v, 0, 0.0
-    p = r.copy()
-    rr = float(r @ r)
-    k = 0
-    while k < maxiter and math.sqrt(rr) > rtol * bnorm:
-        ap = apply_a(p)
-        pap = float(p @ ap)
-        if pap <= 0.0:          # A singular along p (w = 0): stop at the current iterate
-            break
-        a = rr / pap
-        v += a * p
-        r -= a * ap
-        rr_new = float(r @ r)
-        p = r + (rr_new / rr) * p
-        rr = rr_new
-        k += 1
-    return v, k, math.sqrt(rr) / bnorm
-
-
 def _check_error(error) -> np.ndarray:
     e = np.asarray(error, dtype=float)
     if e.ndim != 1 or e.size < 2:
@@ -270,16 +246,28 @@ def _check_error(error) -> np.ndarray:
 
 def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from: int | None, rtol: float,
                    maxiter: int | None) -> InnerSolve:
+    """min ||e + G P v||^2 + w ||v||^2 by LSQR on the operator G P (matrix-free), du = P v.
+
+    LSQR (Paige and Saunders 1982) after k steps from v = 0 is CGLS after k
+    steps in exact arithmetic: the minimiser over the Krylov space
+    K_k(A^T A + w I, A^T b), A = G P, b = -e. It stops at `rtol` or after
+    `maxiter` steps (the truncation of ``"gauss-newton"``; default the number
+    of unknowns), whichever comes first.
+    """
     G = model.as_filter()
     P = HoldMap(e.size, hold_from)
-    b = -P.restrict(G.adjoint(e))
-
-    def normal(v):
-        return P.restrict(G.adjoint(G.apply_causal(P.expand(v)))) + weight * v
-
-    v, its, res = _cg(normal, b, rtol, P.size if maxiter is None else maxiter)
+    A = LinearOperator((e.size, P.size), matvec=lambda v: G.apply_causal(P.expand(v)),
+                       rmatvec=lambda r: P.restrict(G.adjoint(r)), dtype=float)
+    b = P.restrict(G.adjoint(e))          # -A^T(-e): the normal equations' right-hand side is -b
+    bnorm = float(np.linalg.norm(b))
+    if bnorm == 0.0:
+        return InnerSolve(np.zeros_like(e), 0, 0.0, float(np.linalg.norm(e)))
+    v, _, its, *_ = lsqr(A, -e, damp=math.sqrt(weight), atol=rtol, btol=rtol, conlim=0.0,
+                         iter_lim=P.size if maxiter is None else maxiter)
     du = P.expand(v)
-    return InnerSolve(du, its, res, float(np.linalg.norm(e + G.apply_causal(du))))
+    Gdu = G.apply_causal(du)
+    residual = float(np.linalg.norm(P.restrict(G.adjoint(e + Gdu)) + weight * v)) / bnorm
+    return InnerSolve(du, int(its), residual, float(np.linalg.norm(e + Gdu)))
 
 
 def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from: int | None = None,
@@ -307,7 +295,7 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
     >>> g = zoh(ContinuousModel.from_data(load_model()), 100e3)
     >>> e = np.r_[np.zeros(50), np.full(150, 1e-6)]
     >>> s = norm_optimal_update(g, e, weight=0.02)
-    >>> s.predicted_error_norm < 0.1 * np.linalg.norm(e)
+    >>> bool(s.predicted_error_norm < 0.1 * np.linalg.norm(e))
     True
     """
     if not (weight > 0 and math.isfinite(weight)):
@@ -317,15 +305,14 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
 
 def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, hold_from: int | None = None,
                         rtol: float = 1e-10) -> InnerSolve:
-    """du = argmin ||e + G du||^2, the CG solve of the normal equations truncated at `iterations`.
+    """du = argmin ||e + G du||^2, the least-squares solve truncated at `iterations` (LSQR, i.e. CGLS).
 
-    Truncated CG on G^T G (CGLS) from du = 0 minimises the model's predicted
+    Truncated CGLS on G^T G from du = 0 minimises the model's predicted
     error over the Krylov space of G^T G and G^T e; it reaches the small
     singular values (the non-minimum-phase directions) last, which keeps the
     step bounded.
     """
-    if not (isinstance(iterations, int) and iterations >= 1):
-        raise LearningError(f"iterations must be an integer >= 1, got {iterations!r}")
+    integer_at_least("iterations", iterations, 1, LearningError)
     return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations)
 
 

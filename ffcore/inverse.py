@@ -20,9 +20,9 @@ All filters are :class:`~ffcore.filters.DigitalFilter` cascades (O(N)).
 
 from __future__ import annotations
 
-import numpy as np
-
 import math
+
+import numpy as np
 
 from .discretize import DiscreteModel
 from .errors import DesignError
@@ -75,6 +75,13 @@ def aci_filter(model: DiscreteModel, *, radius: float = 1.0, literal_delay: bool
     removed (G_d F = z^-d times an all-pass). ``literal_delay=True`` keeps it
     (G_d F = z^-(d + n_u) times the all-pass).
     The gain is fixed so that G_d F(1) = 1.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> round(d.as_filter().then(aci_filter(d)).dc_gain(), 12)   # unity gain
+    1.0
     """
     zs, zu = split_zeros(model, radius)
     mirrored = 1.0 / zu
@@ -91,6 +98,12 @@ def inverse_group_delay(model: DiscreteModel, *, radius: float = 1.0) -> float:
     unity-gain inverse delays the output by at least this much at low
     frequency (68 us, 6.8 samples, for the paper's model at 100 kHz). It is
     the natural shift of y_des for a learning reference.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> round(inverse_group_delay(zoh(ContinuousModel.from_data(load_model()), 100e3)), 2)   # [samples]
+    6.83
     """
     GF = model.as_filter().then(aci_filter(model, radius=radius))
     f = 1e-4 / model.dt  # far below every pole and zero

@@ -89,6 +89,13 @@ def settling(y, target: float, epsilon: float, dt: float, *, rest_index: int | N
         it decides `horizon_ok`.
     slowest_pole_radius : float, optional
         Largest |pole| of everything between the constant input and y.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = settling(np.array([0.0, 0.5, 0.99, 1.001, 0.9995, 1.0]), 1.0, 0.01, 1e-3)
+    >>> s.index, s.time_s, s.settled
+    (3, 0.003, True)
     """
     y = np.asarray(y, dtype=float)
     _check_finite("output", y)
@@ -122,7 +129,14 @@ def required_tail_samples(pole_radius: float, amplitude: float, epsilon: float, 
 
 
 def tracking(y, reference) -> TrackingMetrics:
-    """Max and RMS tracking error of `y` against `reference` (same grid)."""
+    """Max and RMS tracking error of `y` against `reference` (same grid).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> round(tracking(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.1, 2.0])).max_abs_error_m, 12)
+    0.1
+    """
     y = np.asarray(y, dtype=float)
     r = np.asarray(reference, dtype=float)
     if y.shape != r.shape:
@@ -137,6 +151,13 @@ def peak_rates(y, dt: float) -> tuple[float, float]:
 
     Velocity (y[k+1] - y[k]) / dt, acceleration (y[k+1] - 2 y[k] + y[k-1]) / dt^2,
     the record preceded by rest.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> v, a = peak_rates(np.array([0.0, 1e-6, 3e-6, 5e-6, 6e-6, 6e-6]), 1e-5)
+    >>> round(v, 9), round(a, 6)
+    (0.2, 10000.0)
     """
     y = np.concatenate([[0.0, 0.0], np.asarray(y, dtype=float)])
     v = np.diff(y) / dt

@@ -52,7 +52,15 @@ class ContinuousModel:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_data(cls, data: ModelData) -> "ContinuousModel":
-        """Build from a validated model file."""
+        """Build from a validated model file.
+
+        Examples
+        --------
+        >>> from ffcore import load_model
+        >>> m = ContinuousModel.from_data(load_model())                 # the paper's stage
+        >>> m.order, m.relative_degree, round(m.dc_gain, 4), m.unstable_zeros().size
+        (10, 1, 0.9665, 7)
+        """
         return cls.from_zpk(data.poles, data.zeros, data.gain, name=data.name)
 
     @classmethod

@@ -139,6 +139,12 @@ def load_model(path: str | os.PathLike | None = None) -> ModelData:
     ModelFileError
         The file cannot be read, is not JSON, or fails validation; the message
         names the file, the field and the offending value.
+
+    Examples
+    --------
+    >>> data = load_model()            # the paper's stage (models/wen_potsaid_2004.json)
+    >>> len(data.poles), len(data.zeros), data.dc_gain
+    (10, 9, 0.9665)
     """
     path = default_model_path() if path is None else Path(path)
     try:

@@ -164,7 +164,7 @@ class PlantParams:
 #: the linear identified model: no friction, no mismatch, no noise
 LINEAR = PlantParams()
 
-#: hardware-like defaults (see the module docstring and docs/plant.md)
+#: hardware-like defaults (see the module docstring and docs/design/plant.md)
 HARDWARE_LIKE = PlantParams(
     coulomb_n=6.0,
     stribeck_n=2.0,
@@ -251,6 +251,19 @@ class PhysicalPlant:
 
         Returns the measured position at the sampling instants t_k = k dt
         (before the command u[k] acts), the true position and the velocity.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from ffcore import ContinuousModel, load_model, zoh
+        >>> m = ContinuousModel.from_data(load_model())
+        >>> u = np.full(300, 100e-6)                      # a 100 um step, 3 ms at 100 kHz
+        >>> y = PhysicalPlant(m, LINEAR).simulate(u, 1e-5).position
+        >>> bool(np.max(np.abs(y - zoh(m, 100e3).simulate(u))) < 1e-15)   # LINEAR is the identified model
+        True
+        >>> y_hw = PhysicalPlant(m, HARDWARE_LIKE).simulate(u, 1e-5).position
+        >>> round(float(y_hw[-1]) * 1e6, 2)               # friction: the stage stops short [um]
+        96.61
         """
         u = np.asarray(u, dtype=float)
         if u.ndim != 1:

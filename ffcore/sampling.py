@@ -82,7 +82,13 @@ class Interval:
 
 
 def levels(name: str, low: float, high: float, count: int, *, integer: bool = False) -> Levels:
-    """`count` evenly spaced levels from `low` to `high` (both included)."""
+    """`count` evenly spaced levels from `low` to `high` (both included).
+
+    Examples
+    --------
+    >>> levels("coulomb_n", 0, 12, 3)
+    Levels(name='coulomb_n', values=(0.0, 6.0, 12.0))
+    """
     if not (isinstance(count, int) and not isinstance(count, bool)) or count < 1:
         raise SamplingError(f"parameter {name!r}: count = {count!r} gives an empty range; expected an integer >= 1")
     if not (math.isfinite(low) and math.isfinite(high)):
@@ -111,7 +117,13 @@ def _check_names(dims: Sequence) -> None:
 
 
 def grid(dims: Sequence[Levels]) -> list[dict]:
-    """Every combination of the levels (the last parameter varies fastest); [{}] for no parameters."""
+    """Every combination of the levels (the last parameter varies fastest); [{}] for no parameters.
+
+    Examples
+    --------
+    >>> grid([levels("a", 0, 1, 2), levels("b", 0, 2, 3)])[:2]
+    [{'a': 0.0, 'b': 0.0}, {'a': 0.0, 'b': 1.0}]
+    """
     _check_names(dims)
     for d in dims:
         if not isinstance(d, Levels):

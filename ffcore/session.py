@@ -27,17 +27,25 @@ from pathlib import Path
 
 import numpy as np
 
+from . import designs
 from .atomic import write_text_atomic
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
-from . import designs
 from .feedforward import design
 from .ilc import gradient_update, safe_step
 from .inverse import inverse_group_delay
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
-from .spec import A_MAX_M_S2, EPSILON_M, HOLD_AFTER_REST_S, LENGTH_M, SAMPLE_RATE_HZ, TAIL_S, V_MAX_M_S
+from .spec import (
+    A_MAX_M_S2,
+    EPSILON_M,
+    HOLD_AFTER_REST_S,
+    LENGTH_M,
+    SAMPLE_RATE_HZ,
+    TAIL_S,
+    V_MAX_M_S,
+)
 from .trajectory import make_profile
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA"]
@@ -141,6 +149,16 @@ class LearningSession:
     command : ndarray
         Its command.
     history : list of TrialSummary
+
+    Examples
+    --------
+    >>> from ffcore import load_model
+    >>> s = LearningSession(SessionConfig(model=load_model()))   # the controller FMU's defaults
+    >>> s.samples, s.trial, round(s.alpha, 4)
+    (1084, 0, 0.8174)
+    >>> summary = s.finish_trial(s.dmodel.simulate(s.command))    # the model itself plays the trial
+    >>> summary.max_abs_error_m, s.trial
+    (0.0, 1)
     """
 
     def __init__(self, config: SessionConfig):

@@ -168,7 +168,9 @@ class Spec:
 
     def profile(self, kind: str = "trapezoid", *, j_max: float | None = None):
         """The time-optimal profile of this move (:func:`ffcore.trajectory.make_profile`)."""
-        from .trajectory import make_profile  # numpy and scipy: loaded when a profile is made
+        from .trajectory import (
+            make_profile,  # numpy and scipy: loaded when a profile is made
+        )
 
         return make_profile(kind, self.length_m, self.v_max_m_s, self.a_max_m_s2, j_max=j_max)
 

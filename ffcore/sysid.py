@@ -32,9 +32,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import integer_at_least
 from .era import (
-    ContinuousRealization, DiscreteRealization, ImpulseResponse, hankel_svd, impulse_from_frf, realize,
-    suggest_order, to_continuous, upper_half,
+    ContinuousRealization,
+    DiscreteRealization,
+    ImpulseResponse,
+    hankel_svd,
+    impulse_from_frf,
+    realize,
+    suggest_order,
+    to_continuous,
+    upper_half,
 )
 from .errors import IdentificationError
 from .excitation import check_band
@@ -239,6 +247,15 @@ def identify_impulse(impulse: ImpulseResponse, *, order: int | None = None, max_
 
     Same as :func:`identify` without an FRF: no bootstrap (the zero confidence
     rests on the order shift alone) and no FRF fit (``fit_error`` is NaN).
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> from ffcore.era import ImpulseResponse
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> r = identify_impulse(ImpulseResponse(d.markov(2000), 100e3, "model", False, 0.0), order=10)
+    >>> r.order, r.suggested_order, round(r.model.dc_gain, 6)
+    (10, 10, 0.9665)
     """
     return _identify(impulse, None, order=order, max_order=max_order, relative_degree=relative_degree,
                      hankel_rows=hankel_rows, hankel_cols=hankel_cols, min_coherence=0.9,
@@ -252,14 +269,12 @@ def _identify(impulse, frf, *, order, max_order, relative_degree, hankel_rows, h
     rows = min(DEFAULT_HANKEL_SIZE, (M - 1) // 2) if hankel_rows is None else hankel_rows
     cols = min(DEFAULT_HANKEL_SIZE, (M - 1) // 2) if hankel_cols is None else hankel_cols
     if order is not None:
-        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-            raise IdentificationError(f"order must be an integer >= 1, got {order!r}")
+        integer_at_least("order", order, 1, IdentificationError)
         if M < 2 * order + 1 or min(rows, cols) < order:
             raise IdentificationError(
                 f"order {order} needs a Hankel matrix with at least {order} rows and columns, i.e. at least "
                 f"{2 * order + 1} impulse-response samples; got {M} samples and a {rows} x {cols} Hankel matrix")
-    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
-        raise IdentificationError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    integer_at_least("n_bootstrap", n_bootstrap, 0, IdentificationError)
     need_order = max(max_order, (order or 0)) + max(ORDER_STEPS)
     factors = hankel_svd(h, rows=rows, cols=cols, sample_rate_hz=fs, max_order=need_order)
     suggested = suggest_order(factors.singular_values, max_order=min(max_order, factors.max_order))

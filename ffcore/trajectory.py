@@ -149,6 +149,14 @@ def make_profile(kind: str, length_m: float, v_max: float, a_max: float, *,
     ProfileError
         Unknown kind, non-positive or non-finite limits, zero length, or a
         duration the limits cannot meet.
+
+    Examples
+    --------
+    >>> from ffcore.spec import A_MAX_M_S2, LENGTH_M, V_MAX_M_S     # the paper's 500 um, 2 m/s, 300 g
+    >>> round(make_profile("trapezoid", LENGTH_M, V_MAX_M_S, A_MAX_M_S2).duration_s * 1e3, 4)   # [ms]
+    0.8245
+    >>> round(make_profile("halfsine", LENGTH_M, V_MAX_M_S, A_MAX_M_S2).duration_s * 1e3, 3)
+    1.033
     """
     if kind not in PROFILE_KINDS[:3]:
         raise ProfileError(f"profile kind {kind!r} is unknown; expected one of {PROFILE_KINDS[:3]}")

@@ -1,4 +1,8 @@
-"""SI units used in ffcore's FMU variables, as FMI 2.0 base-unit exponents; standard gravity."""
+"""SI units used in ffcore's FMU variables, as FMI 2.0 base-unit exponents; standard gravity.
+
+>>> BASE_UNITS["m/s2"], 300 * STANDARD_GRAVITY
+({'m': 1, 's': -2}, 2941.995)
+"""
 
 __all__ = ["BASE_UNITS", "STANDARD_GRAVITY"]
 

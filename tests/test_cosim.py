@@ -10,7 +10,7 @@ import pytest
 
 from ffc.common import Spec
 from ffc.cosim import CosimSetup, FMUError, inspect_fmu, run_trials
-from ffc.section3 import run_learning
+from ffc.learning import run_learning
 from ffcore import load_model
 from ffcore.ilc import ILCOptions
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant

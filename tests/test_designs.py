@@ -60,15 +60,14 @@ def test_ffc_design_offers_it(fifth, capsys, d100):
 
 
 def test_reproduce_tables_and_report_have_it(fifth, paper_model, d100):
-    from ffc import report, section2
-    from ffc.commands.reproduce import section2_results
+    from ffc.reproduce import report, section2
 
     spec = Spec()
     quiet = lambda _m: None  # noqa: E731
     s2 = section2.run(spec, paper_model, d100, progress=quiet, methods=("aci", NAME))
     s2_alt = section2.run(replace(spec, a_max_m_s2=3430.0), paper_model, d100, progress=quiet,
                           methods=("aci", NAME))
-    results = section2_results(s2, s2_alt)
+    results = section2.results(s2, s2_alt)
     assert set(results["feedforward"]) == {"aci", NAME}
     assert results["feedforward"][NAME]["note"].startswith("static gain")
     assert NAME in results["comparison_a_max"]["feedforward"]

@@ -1,12 +1,13 @@
-"""Update laws beside Algorithm 1 (ffcore.ilc_methods) and learning toward the LP optimum (ffc.learning_comparison)."""
+"""Update laws beside Algorithm 1 (ffcore.ilc_methods) and learning toward the LP optimum (ffc.reproduce.learning_comparison)."""
 
 import numpy as np
 import pytest
 
-from ffc import learning_comparison as lc
+from ffc.reproduce import learning_comparison as lc
+from ffc.reproduce import report
 from ffc.cli import main
 from ffc.common import Spec
-from ffc.section3 import first_within, run_learning
+from ffc.learning import first_within, run_learning
 from ffcore import LearningError, design, load_model, make_profile
 from ffcore.ilc import ILCOptions
 from ffcore.ilc_methods import (
@@ -68,6 +69,25 @@ def test_gauss_newton_improves_on_the_model_as_it_iterates(d100):
     e = np.r_[np.zeros(30), np.full(170, 1e-6)]
     norms = [gauss_newton_update(d100, e, iterations=k).predicted_error_norm for k in (1, 3, 10, 30)]
     assert all(b < a for a, b in zip(norms, norms[1:])) and norms[0] < np.linalg.norm(e)
+
+
+@pytest.mark.parametrize("hold", [None, 150])
+def test_gauss_newton_iterates_are_the_krylov_least_squares_iterates(d100, hold):
+    # Truncated CGLS (and LSQR, the same algorithm) after k steps from 0 minimises ||e + G P v|| over the
+    # Krylov space K_k(A^T A, A^T b), A = G P, b = -e: computed here densely from an orthonormal basis
+    n = 200
+    A = lifted(d100, n) @ _hold_matrix(n, hold)
+    e = np.random.default_rng(2).standard_normal(n) * 1e-6
+    b = -e
+    basis = [A.T @ b]
+    for k in range(1, 6):
+        Q, _ = np.linalg.qr(np.column_stack(basis))
+        c, *_ = np.linalg.lstsq(A @ Q, b, rcond=None)
+        v = Q @ c
+        s = gauss_newton_update(d100, e, iterations=k, hold_from=hold)
+        assert s.iterations == k
+        np.testing.assert_allclose(s.du, _hold_matrix(n, hold) @ v, rtol=0, atol=1e-9 * np.max(np.abs(v)))
+        basis.append(A.T @ (A @ basis[-1]))
 
 
 def test_zero_phase_lowpass_keeps_rest_and_hold():
@@ -167,7 +187,7 @@ def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100
     assert rows["norm-optimal, w = 0.01"].monotonic_move and rows["gradient (Algorithm 1)"].monotonic_move
     # the report's table renders from results.json rows
     js = [r.to_json() for r in rows.values()]
-    text = "\n".join(lc.report_lines(js, {**lc.Comparison(scenario, [], {}).setup_json(), "trials": {"zero input": 6}}))
+    text = "\n".join(report.comparison_lines(js, {**lc.Comparison(scenario, [], {}).setup_json(), "trials": {"zero input": 6}}))
     assert "| norm-optimal, w = 0.01 | default | " + str(fast) + " |" in text
 
 

@@ -57,7 +57,7 @@ def test_results_json_contract(report):
 def test_learning_comparison_rows(report):
     r = json.loads((report / "results.json").read_text())
     rows = r["learning_comparison"]
-    assert len(rows) == 5 * 4 * 2   # laws x plants x starts (ffc.learning_comparison)
+    assert len(rows) == 5 * 4 * 2   # laws x plants x starts (ffc.reproduce.learning_comparison)
     for row in rows:
         assert {"start", "method", "plant", "trials_to_1um", "trials_to_target", "final_max_abs_error_m",
                 "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from ffc.common import Spec
-from ffc.section3 import first_within, run
+from ffc.learning import first_within
+from ffc.reproduce.section3 import run
 from ffcore import load_model
 from ffcore.metrics import settling
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant

@@ -10,7 +10,7 @@ import textwrap
 import pytest
 
 from ffc.common import Spec
-from ffc.section3 import run_learning
+from ffc.learning import run_learning
 from ffc.sweep import Overrides, SweepError, load_spec, run_case, run_sweep
 from ffc.sweep.store import RESULTS
 from ffcore import load_model
@@ -113,7 +113,7 @@ def test_latin_hypercube_population_is_reproducible():
 
 # ---------------------------------------------------------------------- one case
 def test_a_case_is_the_same_learning_run_as_ffc_learn(paper_model):
-    """Independent route: ffc.section3.run_learning (what `ffc learn` runs) on the same stage and settings."""
+    """Independent route: ffc.learning.run_learning (what `ffc learn` runs) on the same stage and settings."""
     spec = load_spec(None, Overrides(settings={"iterations": 2}))
     row = run_case(spec.cases()[0])
     ref = run_learning("ref", Spec(500e-6, 1e-6, 2.0, A_300G, 100e3), load_model(),

@@ -6,6 +6,8 @@ through a path file, never this checkout, so no network is needed. ``ffc build-f
 from a folder outside the checkout, and its FMUs are compared with the ones this checkout builds.
 """
 
+import pathlib
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -20,11 +22,15 @@ from conftest import native_available
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
-    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    root = pathlib.Path(__file__).resolve().parent.parent
     tmp = tmp_path_factory.mktemp("wheel")
+    # build from a copy: setuptools writes build/ and *.egg-info beside the sources
+    src = tmp / "src"
+    shutil.copytree(root, src, ignore=shutil.ignore_patterns(".git", ".venv", "build", "dist", "*.egg-info",
+                                                              "__pycache__", ".pytest_cache", "report"))
     wheels = tmp / "wheels"
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
-                        "-w", str(wheels), str(root)], capture_output=True, text=True, timeout=600)
+                        "-w", str(wheels), str(src)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     (wheel,) = wheels.glob("ffcore-*.whl")
     env = tmp / "venv"
@@ -33,7 +39,7 @@ def installed(tmp_path_factory):
     site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                           capture_output=True, text=True, check=True).stdout.strip()
     # this environment's packages (not its editable ffcore: .pth files of an added path are not run)
-    (__import__("pathlib").Path(site) / "host-packages.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    (pathlib.Path(site) / "host-packages.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     r = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "--no-index",
                         "-q", str(wheel)], capture_output=True, text=True, timeout=600)
     if r.returncode != 0 and "no such option: --python" in r.stderr:

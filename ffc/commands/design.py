@@ -15,6 +15,7 @@ from ..common import (
     positive_float,
     spec_from_args,
 )
+from ..text import ms
 
 
 def register(sub) -> None:
@@ -79,7 +80,7 @@ def run(args) -> int:
         print(f"model        {args.model or 'paper (Table I)'} at {spec.sample_rate_hz / 1e3:g} kHz")
         print(f"profile      {profile.kind}, {spec.length_m * 1e6:g} um in {profile.duration_s * 1e3:.4f} ms")
         print(f"method       {args.method}")
-        print(f"settling     {'not settled' if st.time_s is None else f'{st.time_s * 1e3:.3f} ms'} "
+        print(f"settling     {ms(st.time_s)} "
               f"(band +-{spec.epsilon_m * 1e6:g} um, from the first applied sample)")
         print(f"preview      {ff.preview_s * 1e6:.1f} us")
         print(f"max |u|      {ev.max_abs_command_m * 1e6:.4g} um")

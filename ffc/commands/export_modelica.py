@@ -4,7 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..common import add_plant_options, add_quiet_option, plant_params_from_args, positive_float
+from ..common import (
+    add_plant_options,
+    add_quiet_option,
+    plant_params_from_args,
+    positive_float,
+)
 from ..outdir import check_writable
 from ..progress import Progress
 

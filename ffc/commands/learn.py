@@ -22,12 +22,14 @@ from ..common import (
 )
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
+from ..text import ms
 
 
 def register(sub) -> None:
     p = sub.add_parser("learn", help="iterative learning control on the built-in physical stage",
-                       description="Run Algorithm 1 (du = -alpha G*(y - y*)) on the built-in stage with any "
-                                   "model file, profile, initial design and plant parameters.")
+                       description="Iterative learning control on the built-in stage with any model file, "
+                                   "profile, initial design and plant parameters: Algorithm 1 (du = -alpha "
+                                   "G*(y - y*)) or a faster update law (--method).")
     add_model_options(p)
     add_spec_options(p)
     add_profile_options(p)
@@ -62,7 +64,7 @@ def run(args) -> int:
     from ffcore.ilc_methods import LearningLaw
     from ffcore.plant import PhysicalPlant
 
-    from .. import section3
+    from .. import learning
     from ..csvio import write_columns
 
     progress = Progress(quiet=args.quiet)
@@ -80,14 +82,14 @@ def run(args) -> int:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
         law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
-    r = section3.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
+    r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
                               initial=args.initial, reference=reference, options=opts,
                               reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress)
     its = r.result.iterations
     best = r.result.best_iteration
     progress(f"stopped: {r.result.stopped}")
     progress(f"best iteration {best.iteration}: max |y - y*| {best.max_abs_error_m * 1e6:.3f} um, settle "
-             f"{'not settled' if best.settle_s is None else f'{best.settle_s * 1e3:.3f} ms'}")
+             f"{ms(best.settle_s)}")
     if args.out:
         with StagedOutput(args.out) as stage:
             nan = float("nan")
@@ -98,7 +100,7 @@ def run(args) -> int:
                            [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
             t = [k * r.dt for k in range(best.command.size)]
             write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])
-            section3.learning_figures(r, spec, stage)
+            learning.learning_figures(r, spec, stage)
         progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
     stopped = r.result.stopped
     if stopped.startswith(("diverging", "trial")):  # the divergence guard or a failed trial ended the run

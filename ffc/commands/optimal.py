@@ -37,7 +37,7 @@ def register(sub) -> None:
 
 def bounds(spec) -> dict:
     """The kinematic references: exact stop (the triangle) and band use (double integrator, same LP)."""
-    from ..section_optimal import band_bound_s
+    from ..optimum import band_bound_s
 
     return {"exact_stop_s": spec.profile("trapezoid").duration_s,
             "band_double_integrator_s": band_bound_s(spec, spec.sample_rate_hz)}
@@ -47,7 +47,7 @@ def run(args) -> int:
     from ffcore.optimal import minimum_settling
 
     from ..csvio import write_columns
-    from ..section_optimal import optimal_entry
+    from ..optimum import optimal_entry
 
     spec = spec_from_args(args)
     _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)

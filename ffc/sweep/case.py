@@ -22,7 +22,7 @@ The ``run`` block of a row (worker host, process id, wall time) is the only
 part that differs from one run to another, and it is not part of the table.
 
 The built-in plant runs in-process with ffcore (the same set-up as
-:func:`ffc.section3.run_learning`, with the trial length a setting);
+:func:`ffc.learning.run_learning`, with the trial length a setting);
 vendor-FMU cases run through :mod:`ffc.sweep.fmuplant`, imported only then
 (fmpy is an optional dependency).
 """

@@ -76,107 +76,133 @@ class Overrides:
 def load_spec(path: str | Path | None, overrides: Overrides | None = None) -> SweepSpec:
     """The sweep of file `path` (or none) with the command line's `overrides`."""
     overrides = overrides or Overrides()
-    raw: dict = {}
-    root = Path.cwd()
-    if path is not None:
-        path = Path(path)
-        try:
-            raw = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise SweepError(f"sweep file {str(path)!r} cannot be read ({exc.strerror or exc})") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise SweepError(f"sweep file {str(path)!r} is not valid TOML: {exc}") from None
-        root = path.resolve().parent
-        _check_keys(raw, path)
-    where = f"sweep file {str(path)!r}" if path is not None else "command line"
+    raw, root = _read_file(path)
+    src = _Source(where=f"sweep file {str(path)!r}" if path is not None else "command line", root=root)
     sweep = dict(raw.get("sweep", {}))
-    fmu_raw = dict(raw.get("fmu", {}))
     plant_raw = dict(raw.get("plant", {}))
-
-    def file_path(text, key):
-        if not isinstance(text, str) or not text:
-            raise SweepError(f"{where}: {key} must be a file name, got {text!r}")
-        p = Path(text)
-        return str(p if p.is_absolute() else root / p)
-
-    model_path = overrides.model or (file_path(sweep["model"], "[sweep] model") if "model" in sweep else None)
+    model_path = overrides.model or (src.file_path(sweep["model"], "[sweep] model") if "model" in sweep else None)
     try:
         model = load_model(model_path).to_json()
     except FFCoreError as exc:
         raise SweepError(str(exc)) from None
-
-    # the plant: built-in or a vendor FMU
-    fmu = None
-    plant_file = overrides.fmu or (file_path(fmu_raw["plant"], "[fmu] plant") if "plant" in fmu_raw else None)
-    if plant_file is not None:
-        controller = overrides.controller or (file_path(fmu_raw["controller"], "[fmu] controller")
-                                              if "controller" in fmu_raw else None)
-        if controller is None:
-            raise SweepError("a vendor-FMU sweep needs the controller FMU (--controller ILCController.fmu)")
-        p_in = overrides.plant_input or fmu_raw.get("input")
-        p_out = overrides.plant_output or fmu_raw.get("output")
-        if not p_in or not p_out:
-            raise SweepError("a vendor-FMU sweep needs the plant's input and output names "
-                             "(--plant-input NAME --plant-output NAME)")
-        from .fmuplant import load_fmu_plant  # fmpy only for FMU sweeps
-
-        fmu = load_fmu_plant(plant_file, controller, str(p_in), str(p_out))
-        kinds = dict(fmu.parameters)
-        base = plant_raw.pop("base", "hardware")
-        if base != "hardware" or overrides.linear:
-            raise SweepError("base / --linear choose the built-in stage's defaults; a vendor FMU has its own")
-    else:
-        base = "linear" if overrides.linear else plant_raw.pop("base", "hardware")
-        kinds = {name: type(getattr(HARDWARE_LIKE, name)) for name in PlantParams.names()}
-    plant_what = "vendor FMU parameter" if fmu else "plant parameter"
-
-    def unknown(name, what):
-        sweepable = [s.name for s in SETTINGS if s.sweepable]
-        return SweepError(f"{what} {name!r} is unknown; valid names: {plant_what}s {list(kinds)}; "
-                          f"settings {sweepable}")
-
-    # fixed plant parameters
-    fixed = {}
-    for name, value in plant_raw.items():
-        if name not in kinds:
-            raise SweepError(f"{where}: [plant] {name!r} is not a {plant_what}; valid names: {list(kinds)}")
-        fixed[name] = _typed(value, kinds[name], f"[plant] {name}")
-    for item in overrides.plant_params:
-        name, value = _split(item, "--plant-param")
-        if name not in kinds:
-            raise SweepError(f"--plant-param {name!r} is not a {plant_what}; valid names: {list(kinds)}")
-        fixed[name] = parse_value(value, kinds[name], f"--plant-param {name}")
-
-    # settings
+    fmu, kinds, base = _plant(dict(raw.get("fmu", {})), plant_raw, overrides, src)
+    plant = _PlantNames(kinds, "vendor FMU parameter" if fmu else "plant parameter")
+    fixed = _fixed(plant_raw, overrides, plant, src)
     settings = {s.name: s.default for s in SETTINGS}
-    for name, value in raw.get("settings", {}).items():
+    for name, value in [*raw.get("settings", {}).items(), *overrides.settings.items()]:
         settings[name] = SETTING_BY_NAME[name].check(value)
-    for name, value in overrides.settings.items():
-        settings[name] = SETTING_BY_NAME[name].check(value)
-
-    # swept parameters: the file's, then the command line's (replacing the same name)
-    dims: dict[str, Any] = {}
-
-    def kind_of(name, what):
-        if name in kinds:
-            return kinds[name]
-        s = SETTING_BY_NAME.get(name)
-        if s is None or not s.sweepable:
-            raise unknown(name, what)
-        return s.kind
-
-    for name, value in raw.get("params", {}).items():
-        dims[name] = _dim(name, value, kind_of(name, "[params]"), f"[params] {name}")
-    for item in overrides.params:
-        name, text = _split(item, "--param")
-        dims[name] = parse_param(name, text, kind_of(name, "--param"))
+    dims = _dims(raw.get("params", {}), overrides, plant)
     for name in dims:  # a swept name replaces its fixed value (every case sets it)
         fixed.pop(name, None)
+    sampling, samples, seed = _sampling(sweep, overrides, dims)
+    return SweepSpec(dims=tuple(dims.values()), settings=settings, model=model, kind="fmu" if fmu else "builtin",
+                     sampling=sampling, samples=samples, seed=seed, base=base, fixed=fixed, fmu=fmu)
+
+
+@dataclass(frozen=True)
+class _Source:
+    """Where the sweep's values come from, for messages and relative file names."""
+
+    where: str
+    root: Path
+
+    def file_path(self, text, key) -> str:
+        if not isinstance(text, str) or not text:
+            raise SweepError(f"{self.where}: {key} must be a file name, got {text!r}")
+        p = Path(text)
+        return str(p if p.is_absolute() else self.root / p)
+
+
+@dataclass(frozen=True)
+class _PlantNames:
+    """The plant's parameters (name -> Python type) and what to call them."""
+
+    kinds: dict
+    what: str
+
+    def kind_of(self, name: str, where: str) -> type:
+        """The type of a swept name: a plant parameter or a sweepable setting."""
+        if name in self.kinds:
+            return self.kinds[name]
+        s = SETTING_BY_NAME.get(name)
+        if s is None or not s.sweepable:
+            sweepable = [st.name for st in SETTINGS if st.sweepable]
+            raise SweepError(f"{where} {name!r} is unknown; valid names: {self.what}s {list(self.kinds)}; "
+                             f"settings {sweepable}")
+        return s.kind
+
+
+def _read_file(path) -> tuple[dict, Path]:
+    """The sweep file's TOML (checked keys) and the folder its relative names start from."""
+    if path is None:
+        return {}, Path.cwd()
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SweepError(f"sweep file {str(path)!r} cannot be read ({exc.strerror or exc})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SweepError(f"sweep file {str(path)!r} is not valid TOML: {exc}") from None
+    _check_keys(raw, path)
+    return raw, path.resolve().parent
+
+
+def _plant(fmu_raw: dict, plant_raw: dict, overrides: Overrides, src: _Source):
+    """(vendor FMU or None, parameter name -> type, base): the built-in stage or a vendor FMU."""
+    plant_file = overrides.fmu or (src.file_path(fmu_raw["plant"], "[fmu] plant") if "plant" in fmu_raw else None)
+    if plant_file is None:
+        base = "linear" if overrides.linear else plant_raw.pop("base", "hardware")
+        return None, {name: type(getattr(HARDWARE_LIKE, name)) for name in PlantParams.names()}, base
+    controller = overrides.controller or (src.file_path(fmu_raw["controller"], "[fmu] controller")
+                                          if "controller" in fmu_raw else None)
+    if controller is None:
+        raise SweepError("a vendor-FMU sweep needs the controller FMU (--controller ILCController.fmu)")
+    p_in = overrides.plant_input or fmu_raw.get("input")
+    p_out = overrides.plant_output or fmu_raw.get("output")
+    if not p_in or not p_out:
+        raise SweepError("a vendor-FMU sweep needs the plant's input and output names "
+                         "(--plant-input NAME --plant-output NAME)")
+    from .fmuplant import load_fmu_plant  # fmpy only for FMU sweeps
+
+    fmu = load_fmu_plant(plant_file, controller, str(p_in), str(p_out))
+    base = plant_raw.pop("base", "hardware")
+    if base != "hardware" or overrides.linear:
+        raise SweepError("base / --linear choose the built-in stage's defaults; a vendor FMU has its own")
+    return fmu, dict(fmu.parameters), base
+
+
+def _fixed(plant_raw: dict, overrides: Overrides, plant: _PlantNames, src: _Source) -> dict:
+    """The plant parameters held at one value: the file's [plant], then --plant-param."""
+    fixed = {}
+    for name, value in plant_raw.items():
+        if name not in plant.kinds:
+            raise SweepError(f"{src.where}: [plant] {name!r} is not a {plant.what}; valid names: {list(plant.kinds)}")
+        fixed[name] = _typed(value, plant.kinds[name], f"[plant] {name}")
+    for item in overrides.plant_params:
+        name, value = _split(item, "--plant-param")
+        if name not in plant.kinds:
+            raise SweepError(f"--plant-param {name!r} is not a {plant.what}; valid names: {list(plant.kinds)}")
+        fixed[name] = parse_value(value, plant.kinds[name], f"--plant-param {name}")
+    return fixed
+
+
+def _dims(params_raw: dict, overrides: Overrides, plant: _PlantNames) -> dict[str, Any]:
+    """The swept parameters: the file's, then the command line's (replacing the same name)."""
+    dims: dict[str, Any] = {}
+    for name, value in params_raw.items():
+        dims[name] = _dim(name, value, plant.kind_of(name, "[params]"), f"[params] {name}")
+    for item in overrides.params:
+        name, text = _split(item, "--param")
+        dims[name] = parse_param(name, text, plant.kind_of(name, "--param"))
     for name, d in dims.items():
         if name in SETTING_BY_NAME:
             for v in (d.values if isinstance(d, Levels) else (d.low, d.high)):
                 SETTING_BY_NAME[name].check(v)
+    return dims
 
+
+def _sampling(sweep: dict, overrides: Overrides, dims: dict) -> tuple[str, int | None, int]:
+    """(sampling, samples, seed), checked against the swept dimensions."""
     sampling = overrides.sampling or sweep.get("sampling", "grid")
     samples = overrides.samples if overrides.samples is not None else sweep.get("samples")
     seed = overrides.seed if overrides.seed is not None else sweep.get("seed", 0)
@@ -188,8 +214,7 @@ def load_spec(path: str | Path | None, overrides: Overrides | None = None) -> Sw
             if isinstance(d, Interval):
                 raise SweepError(f"parameter {d.name!r} is a continuous range {d.low!r}..{d.high!r}; a grid needs "
                                  "levels: give NAME=LOW:HIGH:COUNT or a list of values (or use --sampling lhs)")
-    return SweepSpec(dims=tuple(dims.values()), settings=settings, model=model, kind="fmu" if fmu else "builtin",
-                     sampling=sampling, samples=samples, seed=seed, base=base, fixed=fixed, fmu=fmu)
+    return sampling, samples, seed
 
 
 # ---------------------------------------------------------------------- values

@@ -1,26 +1,12 @@
-"""What ``ffc identify`` does between the command line and the library.
+"""Measured records: reading a CSV record and its frequency response (``ffc identify --data``).
 
-Two sources of records:
-
-* **An FMU.** A full-band Schroeder multisine (0, fs / 2) -- the inverse-FFT
-  route of :func:`ffcore.sysid.identify` needs every DFT bin up to Nyquist --
-  is applied through the co-simulation master (:func:`ffc.cosim.sweep.run_sweep`)
-  and the response is read period by period (:func:`ffcore.frf.from_excitation`).
-  While the sweep runs, :class:`ffc.cosim.sweep.PartialRecord` appends the record
-  so far to ``MODEL_partial.csv``: a sweep that is interrupted (Ctrl-C) or
-  fails keeps its data, and ``ffc identify --data MODEL_partial.csv``
-  identifies from its whole periods (:func:`read_record` reads the header
-  that file starts with). This module does not import fmpy (``--data`` works
-  without it).
-* **A CSV record** (``--data``): columns ``time_s``, input, output. A
-  periodic input (period ``period_samples``, what the sweep writes) is read
-  by whole periods after the settling periods, exactly; any other input by
-  Welch-averaged H1 with a Hann window (``nperseg = period_samples``), which
-  needs an input with energy in every bin (e.g. random).
-
-The 27 um step of the plant (Fig. 4): run through the FMU, or for records the
-cumulative sum of the measured impulse response (the data's own step
-response, no model in between).
+A CSV record has columns ``time_s``, input and output, and may start with
+``# key: value`` lines (what :class:`ffc.cosim.experiment.PartialRecord`
+writes while an experiment runs). A periodic input (period
+``period_samples``) is read by whole periods after the settling periods,
+exactly; any other input by Welch-averaged H1 with a Hann window
+(``nperseg = period_samples``), which needs an input with energy in every bin
+(e.g. random).
 """
 
 from __future__ import annotations
@@ -30,15 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ffcore import ContinuousModel, ModelData, zoh
 from ffcore.errors import IdentificationError
 from ffcore.frf import FrequencyResponse, h1
 
-from . import plots
-from .csvio import read_columns, write_columns
+from ..csvio import read_columns
 
-__all__ = ["Record", "read_record", "frf_from_record", "output_files", "is_periodic", "check_steady", "discrete",
-           "model_fit", "write_frf_csv", "bode_figure", "step_figure", "PERIODIC_RTOL", "MAX_GROWTH"]
+__all__ = ["Record", "read_record", "frf_from_record", "is_periodic", "check_steady", "PERIODIC_RTOL", "MAX_GROWTH"]
 
 #: an input repeats with period P when max |u[k + P] - u[k]| <= PERIODIC_RTOL max |u|
 PERIODIC_RTOL = 1e-9
@@ -56,26 +39,13 @@ class Record:
     meta: dict = field(default_factory=dict)
 
 
-def output_files(out: Path, step_m: float) -> dict[str, Path]:
-    """The files one ``ffc identify --out MODEL.json`` writes, beside MODEL.json."""
-    out = Path(out)
-    stem = out.stem
-    return {
-        "model": out,
-        "frf": out.with_name(f"{stem}_frf.csv"),
-        "bode": out.with_name(f"{stem}_fig03_bode.png"),
-        "step": out.with_name(f"{stem}_fig04_step_{step_m * 1e6:g}um.png"),
-        "partial": out.with_name(f"{stem}_partial.csv"),
-    }
-
-
 # --------------------------------------------------------------------------- records on disk
 
 
 def read_record(path: Path, *, input_name: str, output_name: str, sample_rate_hz: float | None) -> Record:
     """A measured record from CSV: ``time_s`` (or `sample_rate_hz`), input and output columns.
 
-    ``# key: value`` comment lines (as :class:`ffc.cosim.sweep.PartialRecord` writes) come back in ``meta``.
+    ``# key: value`` comment lines (as :class:`ffc.cosim.experiment.PartialRecord` writes) come back in ``meta``.
 
     Raises
     ------
@@ -174,55 +144,3 @@ def frf_from_record(rec: Record, *, period_samples: int, settle_periods: int) ->
             f"the record has {n} samples, fewer than --period-samples {P} (one Welch segment); "
             f"lower --period-samples or record longer")
     return h1(rec.u, rec.y, rec.sample_rate_hz, nperseg=P), route
-
-
-# --------------------------------------------------------------------------- outputs
-
-
-def model_fit(frf: FrequencyResponse, model_d, *, min_coherence: float, band_hz) -> tuple[float, float]:
-    """max and RMS of |G_d - H1| / |H1| over the trusted bins, G_d the saved model's ZOH (NaN if none).
-
-    This is the model the file holds, re-sampled: with relative degree >= 2 the zeros ERA
-    dropped are gone from it, so it can differ from the realization ``identify`` reports on.
-    """
-    mask = frf.trusted(min_coherence, band_hz)
-    if not mask.any():
-        return float("nan"), float("nan")
-    H = frf.response[mask]
-    err = np.abs(model_d.freqresp(frf.f_hz[mask]) - H) / np.abs(H)
-    return float(np.max(err)), float(np.sqrt(np.mean(err ** 2)))
-
-
-def write_frf_csv(path: Path, frf: FrequencyResponse, model_d) -> Path:
-    """f_hz, magnitude, phase_deg, coherence, real, imag (+ the model's magnitude and phase) per excited bin."""
-    ok = frf.excited
-    f, H = frf.f_hz[ok], frf.response[ok]
-    G = model_d.freqresp(f)
-    return write_columns(path, ["f_hz", "magnitude", "phase_deg", "coherence", "real", "imag",
-                                "model_magnitude", "model_phase_deg"],
-                         [f, np.abs(H), frf.phase_deg[ok], frf.coherence[ok], H.real, H.imag,
-                          np.abs(G), np.degrees(np.unwrap(np.angle(G)))])
-
-
-def bode_figure(path: Path, frf: FrequencyResponse, models: list[tuple[str, object]], *, band_hz, title: str,
-                min_coherence: float) -> Path:
-    ok = frf.excited & (frf.f_hz > 0)
-    f = frf.f_hz[ok]
-    curves = [("measurement (H1)", frf.response[ok])] + [(label, m.freqresp(f)) for label, m in models]
-    return plots.bode_coherence(path, f, curves, frf.coherence[ok], title=title, band_hz=band_hz,
-                                min_coherence=min_coherence)
-
-
-def step_figure(path: Path, t: np.ndarray, lines: list[tuple[str, np.ndarray]], *, step_m: float, title: str) -> Path:
-    """Top: the plant's and the models' responses; bottom: each model minus the plant."""
-    styles = ["-", "--", ":", "-."]
-    panel = [plots.Line(t * 1e3, y * 1e6, label, styles[i % len(styles)]) for i, (label, y) in enumerate(lines)]
-    plant = lines[0][1]
-    diff = [plots.Line(t * 1e3, (y - plant) * 1e6, label, styles[i % len(styles)], color=f"C{i}")
-            for i, (label, y) in enumerate(lines) if i > 0]
-    return plots.time_series(path, [panel, diff], title=title,
-                             ylabels=["position [um]", f"model - {lines[0][0].split(' ')[0]} [um]"])
-
-
-def discrete(model: ModelData, sample_rate_hz: float):
-    return zoh(ContinuousModel.from_data(model), sample_rate_hz)

@@ -1,25 +1,29 @@
-"""``report.md``: our numbers beside the paper's, with the figures."""
+"""``report.md``: our numbers beside the paper's, with the figures; all of the report's text.
+
+Every function reads ``results.json``'s content (and, for Section III's
+per-iteration table, the runs); the design titles and the paper's results per
+design are the registry's (:mod:`ffcore.designs`).
+"""
 
 from __future__ import annotations
+
+import numpy as np
 
 from ffcore import designs
 from ffcore.spec import STANDARD_GRAVITY
 
-from . import learning_comparison
-from .section3 import first_within
-from .section_optimal import report_lines as optimal_lines
+from ..learning import first_within
+from ..text import ms, trial
 
-__all__ = ["render", "ms", "section2_lines", "learning_comparison_section", "PAPER_KINEMATIC"]
+__all__ = ["render", "section2_lines", "optimal_lines", "learning_comparison_section", "comparison_lines",
+           "comparison_tables", "comparison_summary", "PAPER_KINEMATIC"]
 
 #: the paper's kinematic optimum (Section II); each design's result is its registry entry's paper_result
 PAPER_KINEMATIC = "0.80 ms"
 
 
-def ms(t) -> str:
-    return "not settled" if t is None else f"{t * 1e3:.3f} ms"
-
-
-def render(results: dict, s2, s2_alt, runs: dict, figures: list[str]) -> str:
+def render(results: dict, runs: dict, figures: list[str]) -> str:
+    """The whole ``report.md``."""
     spec = results["spec"]
     alt = results["comparison_a_max"]
     a, a_alt = spec["a_max_m_s2"], alt["a_max_m_s2"]
@@ -108,11 +112,11 @@ def section2_lines(results: dict) -> list[str]:
 
 
 def learning_comparison_section(results: dict) -> list[str]:
-    """Update laws compared on mismatched stages (``ffc/learning_comparison.py``); [] without the entry."""
+    """Update laws compared on mismatched stages (:mod:`ffc.reproduce.learning_comparison`); [] without it."""
     rows = results.get("learning_comparison")
     if rows is None:
         return []
-    return learning_comparison.report_lines(rows, results.get("learning_comparison_setup", {}))
+    return comparison_lines(rows, results.get("learning_comparison_setup", {}))
 
 
 def _length(x: float) -> str:
@@ -174,4 +178,122 @@ def _section3(results: dict, runs: dict) -> list[str]:
 
 
 def _ms_short(t) -> str:
-    return "-" if t is None else f"{t * 1e3:.2f}"
+    return ms(t, digits=2, unit=False, none="-")
+
+
+# --------------------------------------------------------------------------- beyond the paper
+
+
+def optimal_lines(results: dict) -> list[str]:
+    o, d = results["optimal"], results["details"]["optimal"]
+    other = d["other_rate"]
+    aci = results["feedforward"].get("aci", {}).get("settle_s")
+    kind = "for a command of any length" if d["certified_any_input"] else "within the horizon"
+    a_max = results["spec"]["a_max_m_s2"]
+    aci_acc = results["feedforward"].get("aci", {}).get("peak_accel_m_s2")
+    aci_text = ("" if aci_acc is None else
+                f"; the approximate causal inverse's output peaks at {aci_acc:.4g} m/s^2, "
+                + ("above a_max" if aci_acc > a_max * 1.001 else "within a_max"))
+    return [
+        "## Beyond the paper: the minimum settling time of the problem as posed",
+        "",
+        "The paper states the problem exactly (the fastest settling into +-epsilon under the output's velocity "
+        "and acceleration limits) but solves an easier one. `ffc optimal` solves it: for a candidate settling "
+        "sample K the constraints are a sparse linear program (states as variables), the smallest feasible K is "
+        "searched, and K - 1 is certified infeasible by HiGHS.",
+        "",
+        "| | sample rate | ffcore |",
+        "|---|---|---|",
+        f"| minimum settling time on the model | {results['spec']['sample_rate_hz'] / 1e3:g} kHz | "
+        f"{ms(o['settle_s'])}; {ms(o['infeasible_below_s'])} infeasible {kind} |",
+        f"| same | {other['sample_rate_hz'] / 1e3:g} kHz | {ms(other['settle_s'])}; "
+        f"{ms(other['infeasible_below_s'])} infeasible |",
+        f"| approximate causal inverse (Section II) | {results['spec']['sample_rate_hz'] / 1e3:g} kHz | {ms(aci)} |",
+        f"| kinematic bound, exact stop (triangle) | | {ms(d['exact_stop_s'])} |",
+        f"| kinematic bound using the band (double integrator, same LP) | {results['spec']['sample_rate_hz'] / 1e3:g} kHz | "
+        f"{ms(d['band_double_integrator_s'])} |",
+        "",
+        f"The non-minimum-phase zeros cost {((o['settle_s'] or 0) - (d['band_double_integrator_s'] or 0)) * 1e6:.0f} us "
+        "over the double integrator that may use the band. The optimal output respects the limits "
+        f"(peak velocity {o['peak_velocity_m_s']:.3g} m/s, peak acceleration {o['peak_accel_m_s2']:.4g} m/s^2, "
+        f"a_max {a_max:.4g}){aci_text}. Search: {d['n_lp_solves']} LPs in {o['solve_time_s']:.1f} s.",
+        "",
+    ]
+
+
+def _growth(row: dict) -> str:
+    if row["monotonic"]:
+        return "yes"
+    k = int(np.argmax(np.diff(row["error_norms_m"]) / np.array(row["error_norms_m"][:-1]))) + 1
+    return f"no (+{row['largest_growth'] * 100:.1f} % at trial {k})"
+
+
+def comparison_tables(rows: list[dict], setup: dict) -> list[str]:
+    """The comparison table (one per start) from ``results.json`` rows."""
+    lines = []
+    for start in dict.fromkeys(r["start"] for r in rows):
+        n = setup["trials"].get(start) if setup else None
+        lines += [f"Start: {start}" + (f" ({n} learning trials):" if n else ":"), "",
+                  "| method | plant | trials to 1 um | trials to 1 um and T* + 10 us | last max abs(y - y*) | "
+                  "last settling | monotonic | during the move |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            if r["start"] != start:
+                continue
+            stop = " (stopped: diverging)" if r["stopped"].startswith("diverging") else ""
+            lines.append(f"| {r['method']} | {r['plant']} | {trial(r['trials_to_1um'])} | "
+                         f"{trial(r['trials_to_target'])} | {r['final_max_abs_error_m'] * 1e6:.3f} um | "
+                         f"{ms(r['final_settle_s'])}{stop} | {_growth(r)} | {'yes' if r['monotonic_move'] else 'no'} |")
+        lines.append("")
+    return lines
+
+
+def comparison_lines(rows: list[dict], setup: dict) -> list[str]:
+    """The report section: setup, the tables, how to read them."""
+    if "skipped" in setup:
+        return ["## Learning toward the optimum: update laws compared", "", f"Skipped: {setup['skipped']}", ""]
+    opt, tgt = setup["optimal_settle_s"], setup["target_settle_s"]
+    lines = [
+        "## Learning toward the optimum: update laws compared",
+        "",
+        f"T* = {ms(opt)}: the LP minimum settling time on the model (`ffcore.optimal`). y* is the model "
+        f"output of the LP optimum for a {setup['reference_band_m'] * 1e6:g} um band (it settles in the 1 um band "
+        f"at {ms(setup['reference_settle_s'])}): the 1 um optimum touches the band edge after T* and ends on it, "
+        "so no learned output near it settles by T*. Target on the stage: max abs(y - y*) < 1 um and settled by "
+        f"T* + 10 us = {ms(tgt)}. Trials of {setup['samples']} samples; the correction is held from sample "
+        f"{setup['hold_from']}. Plants: the built-in stage (`default`), and the same with its Coulomb and Stribeck "
+        "friction doubled, with its 6.9 kHz mode shift set to +5 %, with its input delay set to one sample. "
+        "Monotonic: the error 2-norm fell at every trial (otherwise the largest growth and where); during the "
+        f"move: the same for the samples before y* comes to rest (sample {setup['rest_index']}), before the "
+        "stage sticks. Trial 0 is "
+        "the initial command; a run the divergence guard stopped keeps its best iterate.",
+        "",
+        "Summary over the plants (worst case: the largest number of trials; never = not within the run):",
+        "",
+    ]
+    lines += comparison_summary(rows)
+    lines += comparison_tables(rows, setup)
+    return lines
+
+
+def comparison_summary(rows: list[dict]) -> list[str]:
+    """Per method and start: worst-case trials to 1 um and to the target over the plants, monotonic runs."""
+    starts = list(dict.fromkeys(r["start"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    head = ("| method | " + " | ".join(f"from {s}: trials to 1 um / to target; monotonic whole trial / during the move"
+                                      for s in starts) + " |")
+    lines = [head, "|---|" + "---|" * len(starts)]
+    for m in methods:
+        cells = []
+        for s in starts:
+            sel = [r for r in rows if r["method"] == m and r["start"] == s]
+            cells.append(f"{_worst(r['trials_to_1um'] for r in sel)} / {_worst(r['trials_to_target'] for r in sel)}; "
+                         f"{sum(r['monotonic'] for r in sel)} / {sum(r['monotonic_move'] for r in sel)} "
+                         f"of {len(sel)} plants")
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _worst(values) -> str:
+    values = list(values)
+    return "never" if any(v is None for v in values) else str(max(values))

@@ -1,14 +1,10 @@
-"""Section III of the paper: gradient ILC on the built-in physical stage.
+"""A learning run on the built-in physical stage, set up as the controller FMU sets up its session.
 
-Two runs, as the paper's:
-
-``from_inverse``
-    u* from the approximate causal inverse for the trapezoid, y* = G u*.
-``zero_init_halfsine``
-    u = 0 initially, y* the half-sine acceleration profile shifted by the
-    model's low-frequency group delay (see :func:`ffcore.inverse.inverse_group_delay`):
-    a non-minimum-phase model cannot follow an unshifted y_des from its very
-    first samples, and this is the delay every causal unity-gain inverse adds.
+What ``ffc learn``, the sweep's built-in cases and ``ffc reproduce``'s Section
+III share: :func:`run_learning` (one run, Algorithm 1 or another law of
+:mod:`ffcore.ilc_methods`), :func:`session_config` (the trial grid, reference
+and hold of :class:`ffcore.session.SessionConfig`), :func:`first_within` and
+the figures of one run (:func:`learning_figures`, ``ffc learn --out``).
 """
 
 from __future__ import annotations
@@ -24,9 +20,9 @@ from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
-from . import plots
+from .text import ms
 
-__all__ = ["LearningRun", "run_learning", "run", "figures", "run_json"]
+__all__ = ["LearningRun", "run_learning", "session_config", "first_within", "learning_figures"]
 
 
 @dataclass
@@ -74,9 +70,8 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
         return plant.simulate(u, dt, trial=k).position
 
     def report(it):
-        st = "not settled" if it.settle_s is None else f"{it.settle_s * 1e3:.3f} ms"
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
-                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
+                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {ms(it.settle_s)}")
 
     if law is None:
         res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
@@ -100,22 +95,6 @@ def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: s
                          tail_s=TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S)
 
 
-def run(spec: Spec, data: ModelData, plant: PhysicalPlant, *, iterations: int = 10,
-        progress=print) -> dict[str, LearningRun]:
-    opts = ILCOptions(max_iterations=iterations)
-    progress("section III: ILC from the approximate causal inverse (y* = G u*)")
-    a = run_learning("from_inverse", spec, data, plant, profile_kind="trapezoid", initial="aci",
-                     reference="model", options=opts, progress=progress)
-    progress("section III: ILC from zero input, half-sine profile (y* = shifted y_des)")
-    b = run_learning("zero_init_halfsine", spec, data, plant, profile_kind="halfsine", initial="zero",
-                     reference="shifted", options=opts, progress=progress)
-    return {"from_inverse": a, "zero_init_halfsine": b}
-
-
-def run_json(runs: dict[str, LearningRun], alpha: float) -> dict:
-    return {name: r.json(alpha) for name, r in runs.items()}
-
-
 def first_within(run: LearningRun, epsilon: float) -> int | None:
     """First iteration whose max tracking error is below epsilon and that settles."""
     for it in run.result.iterations:
@@ -124,59 +103,10 @@ def first_within(run: LearningRun, epsilon: float) -> int | None:
     return None
 
 
-def figures(runs: dict[str, LearningRun], spec: Spec, stage, *, shown: int = 7) -> list[str]:
-    out = []
-    um, ms = 1e6, 1e3
-    a, b = runs["from_inverse"], runs["zero_init_halfsine"]
-
-    def t(r):
-        return np.arange(r.result.reference.size) * r.dt * ms
-
-    def window(r):
-        return (0, max(1.6 * r.profile_duration_s, 1.2e-3) * ms)
-
-    it0 = a.result.iterations[0]
-    out.append(plots.time_series(
-        stage.file("figures/fig11_model_vs_plant.png"),
-        [[plots.Line(t(a), a.model_output * um, "model G u*"), plots.Line(t(a), it0.output * um, "plant", "--")],
-         [plots.Line(t(a), (a.model_output - spec.length_m) * um, "model - target"),
-          plots.Line(t(a), (it0.output - spec.length_m) * um, "plant - target", "--")]],
-        title="Fig. 11: approximate causal inverse, model against the physical stage",
-        ylabels=["position [um]", "error [um]"], xlim=window(a)))
-    for r, fig_out, fig_in, tag in ((a, "fig12_ilc_output.png", "fig13_ilc_input.png", "from the inverse"),
-                                    (b, "fig14_zero_init_output.png", "fig15_zero_init_input.png",
-                                     "from zero input, half-sine")):
-        k = min(shown, len(r.result.iterations) - 1)
-        itk = r.result.iterations[k]
-        out.append(plots.time_series(
-            stage.file(f"figures/{fig_out}"),
-            [[plots.Line(t(r), r.result.reference * um, "reference y*", "--"),
-              plots.Line(t(r), r.result.iterations[0].output * um, "trial 0", ":"),
-              plots.Line(t(r), itk.output * um, f"after {k} iterations")],
-             [plots.Line(t(r), (itk.output - r.result.reference) * um, f"y - y* after {k} iterations")]],
-            title=f"ILC {tag}: output", ylabels=["position [um]", "error [um]"], xlim=window(r)))
-        out.append(plots.time_series(
-            stage.file(f"figures/{fig_in}"),
-            [[plots.Line(t(r), r.result.iterations[0].command * um, "initial input", "--"),
-              plots.Line(t(r), itk.command * um, f"after {k} iterations")]],
-            title=f"ILC {tag}: input", ylabels=["command [um]"], xlim=window(r)))
-    panels = [[], []]
-    for r in (a, b):
-        its = r.result.iterations
-        x = [i.iteration for i in its]
-        panels[0].append(plots.Line(x, [i.max_abs_error_m * um for i in its], f"{r.name}: max |y - y*|", "o-"))
-        panels[0].append(plots.Line(x, [i.rms_error_m * um for i in its], f"{r.name}: rms", "s--"))
-        panels[1].append(plots.Line(x, [np.nan if i.settle_s is None else i.settle_s * ms for i in its],
-                                    f"{r.name}", "o-"))
-    out.append(plots.semilogy_series(stage.file("figures/ilc_convergence.png"), panels,
-                                     title="ILC on the physical stage: error and settling time per iteration",
-                                     ylabels=["error [um]", "settling [ms]"], xlabel="iteration",
-                                     logy=[True, False], hlines=[spec.epsilon_m * um, None]))
-    return [str(p.relative_to(stage.path)) for p in out]
-
-
 def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = None) -> list[str]:
     """Output, input and convergence figures of one learning run (``ffc learn``)."""
+    from . import plots  # matplotlib (the cli extra): only when figures are asked for
+
     um, ms = 1e6, 1e3
     its = r.result.iterations
     k = len(its) - 1 if shown is None else min(shown, len(its) - 1)

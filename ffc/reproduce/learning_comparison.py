@@ -41,10 +41,11 @@ from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
-from . import plots
+from ..text import ms as _ms
+from ..text import trial as _trial
 
 __all__ = ["COMPARED", "Scenario", "Row", "Comparison", "optimal_scenario", "mismatched_plants", "run_law",
-           "row_of", "compare", "for_reproduce", "figure", "markdown", "summary", "report_lines", "TRIALS", "REFERENCE_FRACTION"]
+           "row_of", "compare", "for_reproduce", "TRIALS", "REFERENCE_FRACTION"]
 
 #: the laws compared, by table name
 COMPARED: dict[str, LearningLaw] = {
@@ -262,124 +263,3 @@ def for_reproduce(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, bas
         progress(f"learning comparison skipped: {exc}")
         return None, [], {"skipped": str(exc)}
     return comp, [r.to_json() for r in comp.rows], comp.setup_json()
-
-
-# --------------------------------------------------------------------------- figure and report
-
-
-def figure(comp: Comparison, stage, spec: Spec) -> list[str]:
-    """Error 2-norm per trial, one panel per start and plant: ``figures/learning_comparison.png``."""
-    import matplotlib.pyplot as plt  # plots has set the Agg backend
-
-    starts = list(dict.fromkeys(r.start for r in comp.rows))
-    plants = list(dict.fromkeys(r.plant for r in comp.rows))
-    methods = list(dict.fromkeys(r.method for r in comp.rows))
-    fig, axes = plt.subplots(len(starts), len(plants), figsize=(3.2 * len(plants), 2.9 * len(starts)),
-                             squeeze=False, sharey="row")
-    styles = ["o-", "s-", "^-", "v-", "d--", "x-", "+-"]
-    by = {(r.start, r.plant, r.method): r for r in comp.rows}
-    for i, start in enumerate(starts):
-        for j, pname in enumerate(plants):
-            ax = axes[i, j]
-            for k, m in enumerate(methods):
-                r = by.get((start, pname, m))
-                if r is not None:
-                    ax.semilogy(range(len(r.error_norms_m)), np.array(r.error_norms_m) * 1e6,
-                                styles[k % len(styles)], ms=3, lw=1, label=m)
-            ax.set_title(f"{pname}, from {start}", fontsize=9)
-            ax.grid(True, which="both", alpha=0.3)
-            if i == len(starts) - 1:
-                ax.set_xlabel("trial")
-            if j == 0:
-                ax.set_ylabel("||y - y*||_2 [um]")
-    axes[0, 0].legend(fontsize=7, loc="best")
-    fig.suptitle("Learning toward the LP optimum: error norm per trial", fontsize=10)
-    fig.subplots_adjust(hspace=0.35)
-    path = plots.save_figure(fig, stage.file("figures/learning_comparison.png"))
-    return [str(path.relative_to(stage.path))]
-
-
-def _trial(k) -> str:
-    return "never" if k is None else str(k)
-
-
-def _ms(t) -> str:
-    return "not settled" if t is None else f"{t * 1e3:.3f} ms"
-
-
-def _growth(row: dict) -> str:
-    if row["monotonic"]:
-        return "yes"
-    k = int(np.argmax(np.diff(row["error_norms_m"]) / np.array(row["error_norms_m"][:-1]))) + 1
-    return f"no (+{row['largest_growth'] * 100:.1f} % at trial {k})"
-
-
-def markdown(rows: list[dict], setup: dict) -> list[str]:
-    """The comparison table (one per start) from ``results.json`` rows."""
-    lines = []
-    for start in dict.fromkeys(r["start"] for r in rows):
-        n = setup["trials"].get(start) if setup else None
-        lines += [f"Start: {start}" + (f" ({n} learning trials):" if n else ":"), "",
-                  "| method | plant | trials to 1 um | trials to 1 um and T* + 10 us | last max abs(y - y*) | "
-                  "last settling | monotonic | during the move |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            if r["start"] != start:
-                continue
-            stop = " (stopped: diverging)" if r["stopped"].startswith("diverging") else ""
-            lines.append(f"| {r['method']} | {r['plant']} | {_trial(r['trials_to_1um'])} | "
-                         f"{_trial(r['trials_to_target'])} | {r['final_max_abs_error_m'] * 1e6:.3f} um | "
-                         f"{_ms(r['final_settle_s'])}{stop} | {_growth(r)} | {'yes' if r['monotonic_move'] else 'no'} |")
-        lines.append("")
-    return lines
-
-
-def report_lines(rows: list[dict], setup: dict) -> list[str]:
-    """The report section: setup, the tables, how to read them."""
-    if "skipped" in setup:
-        return ["## Learning toward the optimum: update laws compared", "", f"Skipped: {setup['skipped']}", ""]
-    opt, tgt = setup["optimal_settle_s"], setup["target_settle_s"]
-    lines = [
-        "## Learning toward the optimum: update laws compared",
-        "",
-        f"T* = {_ms(opt)}: the LP minimum settling time on the model (`ffcore.optimal`). y* is the model "
-        f"output of the LP optimum for a {setup['reference_band_m'] * 1e6:g} um band (it settles in the 1 um band "
-        f"at {_ms(setup['reference_settle_s'])}): the 1 um optimum touches the band edge after T* and ends on it, "
-        "so no learned output near it settles by T*. Target on the stage: max abs(y - y*) < 1 um and settled by "
-        f"T* + 10 us = {_ms(tgt)}. Trials of {setup['samples']} samples; the correction is held from sample "
-        f"{setup['hold_from']}. Plants: the built-in stage (`default`), and the same with its Coulomb and Stribeck "
-        "friction doubled, with its 6.9 kHz mode shift set to +5 %, with its input delay set to one sample. "
-        "Monotonic: the error 2-norm fell at every trial (otherwise the largest growth and where); during the "
-        f"move: the same for the samples before y* comes to rest (sample {setup['rest_index']}), before the "
-        "stage sticks. Trial 0 is "
-        "the initial command; a run the divergence guard stopped keeps its best iterate.",
-        "",
-        "Summary over the plants (worst case: the largest number of trials; never = not within the run):",
-        "",
-    ]
-    lines += summary(rows)
-    lines += markdown(rows, setup)
-    return lines
-
-
-def summary(rows: list[dict]) -> list[str]:
-    """Per method and start: worst-case trials to 1 um and to the target over the plants, monotonic runs."""
-    starts = list(dict.fromkeys(r["start"] for r in rows))
-    methods = list(dict.fromkeys(r["method"] for r in rows))
-    head = ("| method | " + " | ".join(f"from {s}: trials to 1 um / to target; monotonic whole trial / during the move"
-                                      for s in starts) + " |")
-    lines = [head, "|---|" + "---|" * len(starts)]
-    for m in methods:
-        cells = []
-        for s in starts:
-            sel = [r for r in rows if r["method"] == m and r["start"] == s]
-            cells.append(f"{_worst(r['trials_to_1um'] for r in sel)} / {_worst(r['trials_to_target'] for r in sel)}; "
-                         f"{sum(r['monotonic'] for r in sel)} / {sum(r['monotonic_move'] for r in sel)} "
-                         f"of {len(sel)} plants")
-        lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    return lines + [""]
-
-
-def _worst(values) -> str:
-    values = list(values)
-    return "never" if any(v is None for v in values) else str(max(values))

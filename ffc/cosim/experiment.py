@@ -1,4 +1,8 @@
-"""Open-loop identification experiments through the master, with the record kept on disk as it grows."""
+"""Open-loop identification experiments through the master, with the record kept on disk as it grows.
+
+:func:`run_excitation` applies an excitation signal (a multisine of
+:mod:`ffcore.excitation`) to a plant FMU; :func:`plant_step` its step response.
+"""
 
 from __future__ import annotations
 
@@ -14,11 +18,11 @@ from ffcore.excitation import Excitation
 from .fmu import FMUInfo
 from .master import drive
 
-__all__ = ["SweepInterrupted", "PartialRecord", "run_sweep", "plant_step"]
+__all__ = ["ExcitationInterrupted", "PartialRecord", "run_excitation", "plant_step"]
 
 
-class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during the sweep; the record so far is on disk at `path`."""
+class ExcitationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during the experiment; the record so far is on disk at `path`."""
 
     def __init__(self, path: Path, samples: int, total: int):
         super().__init__(f"sweep interrupted after {samples} of {total} samples")
@@ -64,7 +68,7 @@ class PartialRecord:
             self._fh.close()
 
 
-def run_sweep(info: FMUInfo, exc: Excitation, *, plant_input: str, plant_output: str, plant_params: dict,
+def run_excitation(info: FMUInfo, exc: Excitation, *, plant_input: str, plant_output: str, plant_params: dict,
               partial: Path, meta: dict, output_limit: float | None, progress) -> np.ndarray:
     """Apply `exc` to the FMU through the master, keeping the record on disk as it grows; returns y.
 
@@ -74,7 +78,7 @@ def run_sweep(info: FMUInfo, exc: Excitation, *, plant_input: str, plant_output:
 
     Raises
     ------
-    SweepInterrupted
+    ExcitationInterrupted
         On Ctrl-C (after the record so far is written).
     FMUError, IdentificationError
         The FMU failed or diverged (non-finite output, or |y| above
@@ -108,7 +112,7 @@ def run_sweep(info: FMUInfo, exc: Excitation, *, plant_input: str, plant_output:
                   plant_params=plant_params, chunk=period, on_chunk=on_chunk)
     except KeyboardInterrupt:
         record.close()
-        raise SweepInterrupted(record.path, record.rows, n) from None
+        raise ExcitationInterrupted(record.path, record.rows, n) from None
     except FFCoreError as err:
         record.close()
         raise type(err)(f"{err}; the {record.rows} samples recorded before are kept in {record.path}") from None

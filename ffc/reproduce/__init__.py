@@ -1,0 +1,95 @@
+"""The paper's study reproduced: Sections II and III, beyond them the LP optimum and the update laws.
+
+Only ``ffc reproduce`` imports this package. :func:`compute` runs everything
+and returns a :class:`Study` (``results.json``'s content and the signals the
+figures need); :func:`write` then draws the figures and writes ``report.md``,
+``results.json`` and ``Stage.mo`` together (:class:`ffc.outdir.StagedOutput`).
+
+* :mod:`.section2`: every registered feedforward design on the model (the paper's Section II).
+* :mod:`.section3`: gradient ILC on the built-in stage, the paper's two runs (Section III).
+* :mod:`.optimal`: the minimum settling time of the problem as posed (beyond the paper).
+* :mod:`.learning_comparison`: learning toward that optimum, the update laws on mismatched stages.
+* :mod:`.figures` and :mod:`.report`: the figures and all the report's text.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from dataclasses import dataclass, replace
+
+from ffcore import DiscreteModel, ModelData, designs
+from ffcore.atomic import write_text_atomic
+from ffcore.ilc import safe_step
+from ffcore.model import ContinuousModel
+from ffcore.plant import PhysicalPlant, PlantParams
+from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
+
+from ..outdir import StagedOutput
+from . import figures, learning_comparison, optimal, report, section2, section3
+
+__all__ = ["Study", "compute", "write"]
+
+
+@dataclass(frozen=True, eq=False)
+class Study:
+    """Everything ``ffc reproduce`` computed (SI units), before anything is written."""
+
+    results: dict                       # results.json without its "run" entry
+    data: ModelData
+    params: PlantParams
+    model_file: str | None
+    s2: section2.Section2
+    s2_alt: section2.Section2           # Section II at the other a_max (the paper's printed one, or 300 g)
+    optimal: optimal.OptimalSection
+    runs: dict
+    comparison: learning_comparison.Comparison | None
+
+
+def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
+            iterations: int, model_file: str | None = None, progress=print) -> Study:
+    """Run the whole study on the model and the built-in stage with `params`."""
+    s2 = section2.run(spec, cont, dmodel, progress=progress)
+    alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
+    progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
+    s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
+                          methods=designs.names())
+    opt = optimal.run(spec, cont, progress=progress)
+    runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
+    comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params, optimal=opt.result,
+                                                                progress=progress)
+    results = {
+        **section2.results(s2, s2_alt),
+        "optimal": opt.entry(),
+        "plant": params.to_json(),
+        "learning_comparison": rows,
+        "learning_comparison_setup": setup,
+        "ilc": section3.run_json(runs, safe_step(dmodel)),
+        "model": {"name": data.name, "file": model_file, "dc_gain": data.dc_gain,
+                  "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
+        "details": {"optimal": opt.details(), "hinf": s2.designs["hinf"].info,
+                    "hinf_fw_settle_s": s2.extra["hinf_fw"].settling.time_s,
+                    "hinf_fw_preview_s": s2.designs["hinf_fw"].preview_s,
+                    "hinf_shift_s": s2.extra["hinf_shift_s"]},
+    }
+    return Study(results=results, data=data, params=params, model_file=model_file, s2=s2, s2_alt=s2_alt,
+                 optimal=opt, runs=runs, comparison=comparison)
+
+
+def write(study: Study, out, *, progress) -> list[str]:
+    """Figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, all or nothing; the figure paths."""
+    from ..modelica import export_package
+
+    with StagedOutput(out) as stage:
+        progress("drawing figures")
+        figs = (figures.section2(study.s2, stage) + figures.optimal(study.optimal, study.s2, stage)
+                + figures.section3(study.runs, study.s2.spec, stage))
+        if study.comparison is not None:
+            figs += figures.learning_comparison(study.comparison, stage)
+        results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                                            "elapsed_s": round(progress.elapsed, 2)}}
+        write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
+        write_text_atomic(stage.file("report.md"), report.render(results, study.runs, figs))
+        write_text_atomic(stage.file("Stage.mo"), export_package(study.data, study.params,
+                                                                 source_file=study.model_file))
+    return figs
