@@ -24,7 +24,7 @@ def test_ffcore_loads_slycot_only_for_an_hinf_design():
     assert out.stdout.strip() == "False"
 
 
-def test_slycot_is_loaded_only_by_an_hinf_design():
+def test_importing_hinf_and_a_default_session_load_no_slycot():
     """slycot carries a second libgfortran; FMUs that never design hinf must not load it (docs/design/c_hosts.md)."""
     code = """
 import sys
