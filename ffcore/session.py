@@ -1,4 +1,4 @@
-"""A learning session: Algorithm 1 one trial at a time, with its state on disk.
+"""A learning session: Algorithm 1 (or norm-optimal ILC) one trial at a time, with its state on disk.
 
 The controller FMU plays one trial per co-simulation run; between runs its
 state (trial number, current command, history) lives in a learning-state file.
@@ -9,7 +9,13 @@ runs and the co-simulation master compute exactly the same thing:
   :meth:`~SessionConfig.fingerprint` is stored in the file, and a file with
   another fingerprint (another model, profile, design, step...) is refused.
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
-  just played, records its metrics and computes the next command by eq. (8).
+  just played, records its metrics and computes the next command by the
+  session's update law: Algorithm 1, eq. (8) (``"gradient"``), or norm-optimal
+  ILC (``"norm-optimal"``, :func:`ffcore.ilc_methods.norm_optimal_update`).
+* :meth:`SessionConfig.from_fmu_parameters` maps the controller FMU's
+  parameters (the pythonfmu ``ILCController`` and the native C
+  ``ILCControllerNative``) onto a configuration, so both compute the same
+  session, fingerprint included.
 * :meth:`LearningSession.save` writes the file atomically (whole or not at all).
 
 File format ``ffcore.learning/1`` (JSON): ``schema``, ``fingerprint``,
@@ -22,8 +28,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,15 +40,28 @@ from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from .feedforward import METHODS, design
 from .ilc import gradient_update, safe_step
+from .ilc_methods import norm_optimal_update
 from .inverse import inverse_group_delay
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
 from .trajectory import make_profile
 
-__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA"]
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "UPDATE_LAWS",
+           "DEFAULT_WEIGHT", "FMU_PARAMETERS"]
 
 SCHEMA = "ffcore.learning/1"
+
+#: the update laws a session (and the controller FMUs) can run between trials
+UPDATE_LAWS = ("gradient", "norm-optimal")
+
+#: default weight w of the norm-optimal law on ||du||^2 (the default of ``ffc learn --weight``)
+DEFAULT_WEIGHT = 0.01
+
+#: the controller FMU's parameters that :meth:`SessionConfig.from_fmu_parameters` reads
+FMU_PARAMETERS = ("profile_kind", "length_m", "v_max_m_s", "a_max_m_s2", "j_max_m_s3", "epsilon_m", "design",
+                  "reference", "reference_shift", "ilc_alpha", "sample_period_s", "tail_s", "hold_after_rest_s",
+                  "update_law", "ilc_weight")
 
 
 class LearningStateError(FFCoreError, ValueError):
@@ -70,6 +91,11 @@ class SessionConfig:
     hold_after_rest_s : float
         The correction is held constant from this long after the reference
         comes to rest (see :class:`ffcore.ilc.ILCOptions`).
+    update_law : {"gradient", "norm-optimal"}
+        Algorithm 1 (du = -alpha G* e), or du = argmin ||e + G du||^2 + w ||du||^2
+        on the model (matrix-free conjugate gradients).
+    weight : float
+        w of the norm-optimal law [1] (m^2 of input change per m^2 of error).
     """
 
     model: ModelData
@@ -86,6 +112,8 @@ class SessionConfig:
     sample_rate_hz: float = 100e3
     tail_s: float = 10e-3
     hold_after_rest_s: float = 3e-3
+    update_law: str = "gradient"
+    weight: float = DEFAULT_WEIGHT
 
     def __post_init__(self):
         if self.initial not in (*METHODS, "zero"):
@@ -100,6 +128,46 @@ class SessionConfig:
                 raise LearningError(f"{name} must be a positive finite number, got {v!r}")
         if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
+        if self.update_law not in UPDATE_LAWS:
+            raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {UPDATE_LAWS}")
+        if not (self.weight > 0 and math.isfinite(self.weight)):
+            raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+
+    @classmethod
+    def from_fmu_parameters(cls, model: ModelData, values: Mapping[str, Any]) -> "SessionConfig":
+        """The configuration of the controller FMU whose parameters have these values.
+
+        Parameters
+        ----------
+        model : ModelData
+        values : mapping
+            Every name of :data:`FMU_PARAMETERS`, as the FMU declares them (SI
+            units): ``sample_period_s`` [s] (the sample rate is its inverse),
+            ``j_max_m_s3`` 0 = none, ``reference_shift`` -1 = the model's group
+            delay, ``ilc_alpha`` 0 = :func:`ffcore.ilc.safe_step`, ``design``
+            the initial design, ``ilc_weight`` the norm-optimal weight.
+
+        Raises
+        ------
+        LearningError
+            A missing name, a non-positive sample period, or a value the
+            configuration refuses.
+        """
+        missing = [k for k in FMU_PARAMETERS if k not in values]
+        if missing:
+            raise LearningError(f"controller parameters {missing} are missing; expected all of {FMU_PARAMETERS}")
+        v = values
+        period = float(v["sample_period_s"])
+        if not (period > 0 and math.isfinite(period)):
+            raise LearningError(f"sample_period_s = {period!r} must be a positive number [s]")
+        shift = int(v["reference_shift"])
+        return cls(model=model, profile_kind=str(v["profile_kind"]), length_m=float(v["length_m"]),
+                   v_max_m_s=float(v["v_max_m_s"]), a_max_m_s2=float(v["a_max_m_s2"]),
+                   j_max_m_s3=float(v["j_max_m_s3"]) or None, epsilon_m=float(v["epsilon_m"]),
+                   initial=str(v["design"]), reference=str(v["reference"]), reference_shift=None if shift < 0 else shift,
+                   alpha=float(v["ilc_alpha"]) or None, sample_rate_hz=1.0 / period, tail_s=float(v["tail_s"]),
+                   hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
+                   weight=float(v["ilc_weight"]))
 
     def fingerprint(self) -> dict:
         """What identifies the session: a hash of the model and the settings."""
@@ -122,7 +190,7 @@ class TrialSummary:
 
 
 class LearningSession:
-    """Algorithm 1, one trial at a time.
+    """Algorithm 1 (or norm-optimal ILC, :attr:`SessionConfig.update_law`), one trial at a time.
 
     Attributes
     ----------
@@ -185,13 +253,20 @@ class LearningSession:
             raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
         tr = tracking(y, self.reference)
         st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
-        du, _ = gradient_update(self.dmodel, y - self.reference, self.alpha, hold_from=self.hold_from)
+        du = self.update(y - self.reference)
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
                                float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
         self.history.append(summary)
         self.command = self.command + du
         self.trial += 1
         return summary
+
+    def update(self, error) -> np.ndarray:
+        """The correction du [m] the session's update law computes from the error y - y* of a trial."""
+        if self.config.update_law == "gradient":
+            du, _ = gradient_update(self.dmodel, error, self.alpha, hold_from=self.hold_from)
+            return du
+        return norm_optimal_update(self.dmodel, error, weight=self.config.weight, hold_from=self.hold_from).du
 
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict:

@@ -3,8 +3,11 @@
 One co-simulation run is one trial. The controller plays its current command
 (``command_m``), records the measured position (``position_m``) at every
 sample, and when the trial's last sample is recorded it updates the command by
-Algorithm 1 (ffcore.session.LearningSession) and writes the learning-state
-file atomically. The next run continues from that file.
+its update law (``update_law``: Algorithm 1 or norm-optimal ILC;
+ffcore.session.LearningSession) and writes the learning-state file
+atomically. The next run continues from that file. The native C controller
+(``ILCControllerNative.fmu``, ffc/native) has the same variables and reads
+and writes the same file: a campaign may switch between the two.
 
 Step the FMU at its sample period ``sample_period_s``, starting at t = 0.
 """
@@ -22,11 +25,12 @@ import numpy as np
 
 from ffcore import load_model
 from ffcore.errors import FFCoreError
-from ffcore.session import LearningSession, SessionConfig, TrialSummary
+from ffcore.session import DEFAULT_WEIGHT, FMU_PARAMETERS, LearningSession, SessionConfig, TrialSummary
 
 
 class ILCController(DeterministicSlave):
-    description = "ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1)"
+    description = ("ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1) "
+                   "or norm-optimal ILC")
     author = "ffcore"
     version = "0.1.0"
 
@@ -53,6 +57,8 @@ class ILCController(DeterministicSlave):
         self.tail_s = 10e-3
         self.hold_after_rest_s = 3e-3
         self.learning_state_file = ""
+        self.update_law = "gradient"
+        self.ilc_weight = DEFAULT_WEIGHT
         self.declare("position_m", "Real", "input", "Measured stage position [m]", unit="m")
         self.declare("command_m", "Real", "output", "Position command to the stage [m]", unit="m")
         self.declare("trial", "Integer", "output", "Number of the trial being played (0 = initial command) [1]")
@@ -76,6 +82,10 @@ class ILCController(DeterministicSlave):
         self.declare("hold_after_rest_s", "Real", "parameter", "Correction held constant from this long after the reference rests [s]", unit="s")
         self.declare("learning_state_file", "String", "parameter",
                      "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none")
+        self.declare("update_law", "String", "parameter",
+                     "Learning update between trials: gradient (Algorithm 1) or norm-optimal")
+        self.declare("ilc_weight", "Real", "parameter",
+                     "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", unit="1")
         self._session = None
         self._k = 0
         self._y = None
@@ -86,13 +96,8 @@ class ILCController(DeterministicSlave):
             path = self.model_file or os.path.join(self.resources, "models", "wen_potsaid_2004.json")
             if not (self.sample_period_s > 0 and math.isfinite(self.sample_period_s)):
                 self.fail(f"ILCController: sample_period_s = {self.sample_period_s!r} must be a positive number [s]")
-            config = SessionConfig(
-                model=load_model(path), profile_kind=self.profile_kind, length_m=float(self.length_m),
-                v_max_m_s=float(self.v_max_m_s), a_max_m_s2=float(self.a_max_m_s2),
-                j_max_m_s3=float(self.j_max_m_s3) or None, epsilon_m=float(self.epsilon_m), initial=self.design,
-                reference=self.reference, reference_shift=None if self.reference_shift < 0 else int(self.reference_shift),
-                alpha=float(self.ilc_alpha) or None, sample_rate_hz=1.0 / float(self.sample_period_s),
-                tail_s=float(self.tail_s), hold_after_rest_s=float(self.hold_after_rest_s))
+            config = SessionConfig.from_fmu_parameters(load_model(path),
+                                                       {name: getattr(self, name) for name in FMU_PARAMETERS})
             if self.learning_state_file:
                 self._session = LearningSession.open(config, self.learning_state_file)
             else:

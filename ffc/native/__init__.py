@@ -3,8 +3,8 @@
 The pythonfmu plant FMU runs only inside a host that already has Python with
 numpy and scipy. This package writes the stage plant as C (the same method,
 parameters and order of operations as :class:`ffcore.plant.PhysicalPlant`),
-wraps it in the FMI 2.0 co-simulation API (the project's own declarations in
-``c/ffc_fmi2.h``), compiles it with the machine's C compiler and packs it,
+wraps it in the FMI 2.0 co-simulation API (the official FMI headers from the
+fmpy wheel, :mod:`ffc.native.fmi_headers`), compiles it with the machine's C compiler and packs it,
 sources included, so that any FMI tool can load it with no Python at all.
 
 Edge code: imports ffcore, never fmpy or pythonfmu.

@@ -17,11 +17,9 @@ step-then-ramp command with the FMU's default parameters.
 from __future__ import annotations
 
 import html
-import io
 import os
 import re
 import tempfile
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +42,7 @@ from .description import (
 )
 from .errors import NativeBuildError
 from .noise import native_measure
+from .packing import deterministic_zip
 from .variables import BAKED, plant_variables
 
 __all__ = ["DEFAULT_NAME", "REFERENCE_STEP_S", "REFERENCE_STEPS", "NativeSources", "generate_native_sources",
@@ -52,7 +51,6 @@ __all__ = ["DEFAULT_NAME", "REFERENCE_STEP_S", "REFERENCE_STEPS", "NativeSources
 DEFAULT_NAME = "StagePlantNative"
 REFERENCE_STEP_S = 1e-5
 REFERENCE_STEPS = 400
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 @dataclass(frozen=True)
@@ -151,7 +149,7 @@ def export_native_plant(fmu_path: str | os.PathLike, *, model_file: str | os.Pat
         "resources/model.json": dumps_model(gen.model.to_json()).encode("utf-8"),
         "documentation/index.html": _documentation(gen).encode("utf-8"),
     }
-    write_bytes_atomic(fmu_path, _zip(members, executable={binary_name}))
+    write_bytes_atomic(fmu_path, deterministic_zip(members, executable={binary_name}))
     _write_reference(fmu_path, gen.plant, params)
     return fmu_path
 
@@ -163,18 +161,6 @@ def build_native_plant(out_dir: str | os.PathLike, *, model_file: str | os.PathL
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _zip(members: dict[str, bytes], *, executable: set[str]) -> bytes:
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(members):
-            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (0o755 if name in executable else 0o644) << 16
-            info.create_system = 3  # unix, so the permission bits are read
-            zf.writestr(info, members[name])
-    return buf.getvalue()
 
 
 def reference_command(dt: float = REFERENCE_STEP_S, steps: int = REFERENCE_STEPS) -> tuple[np.ndarray, np.ndarray]:

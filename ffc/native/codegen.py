@@ -25,14 +25,15 @@ import numpy as np
 import ffcore
 from ffcore.plant import ModalForm, PlantParams
 
+from .fmi_headers import FMI2_HEADERS, header_files
 from .variables import Variable
 
 __all__ = ["C_SOURCES", "C_HEADERS", "SourceSet", "render_model_data", "c_sources", "template_text"]
 
 #: compiled, in this order
 C_SOURCES = ("stage_plant.c", "stage_fmi2.c")
-#: included by them (model_data.h is generated)
-C_HEADERS = ("ffc_fmi2.h", "stage_plant.h", "model_data.h")
+#: included by them (model_data.h is generated; the fmi2*.h are the official FMI 2.0 headers, ffc.native.fmi_headers)
+C_HEADERS = (*FMI2_HEADERS, "stage_plant.h", "model_data.h")
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,8 @@ def render_model_data(*, modal: ModalForm, variables: Sequence[Variable], params
 
 
 def c_sources(model_data: str) -> SourceSet:
-    """The complete ``sources/`` folder: the static files plus the generated ``model_data.h``."""
-    files = {name: template_text(name) for name in ("ffc_fmi2.h", "stage_plant.h", *C_SOURCES)}
+    """The complete ``sources/`` folder: the static files, the official FMI 2.0 headers and ``model_data.h``."""
+    files = {name: template_text(name) for name in ("stage_plant.h", *C_SOURCES)}
+    files.update(header_files(2))
     files["model_data.h"] = model_data
     return SourceSet(files=files)

@@ -59,8 +59,14 @@ def _num(x: float | int) -> str:
 
 
 def model_description_xml(variables: Sequence[Variable], *, model_identifier: str, guid: str, description: str,
-                          source_files: Sequence[str], experiment: DefaultExperiment) -> str:
-    """The text of modelDescription.xml (FMI 2.0 co-simulation)."""
+                          source_files: Sequence[str], experiment: DefaultExperiment,
+                          variable_step: bool = True) -> str:
+    """The text of modelDescription.xml (FMI 2.0 co-simulation).
+
+    `variables` may hold Real, Integer and String variables (anything with the attributes of
+    :class:`ffc.native.variables.Variable`); `variable_step` False declares that the FMU needs the
+    same communication step throughout (canHandleVariableCommunicationStepSize="false").
+    """
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0",
         "modelName": model_identifier,
@@ -75,7 +81,7 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
     cs = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier,
         "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true",
+        "canHandleVariableCommunicationStepSize": "true" if variable_step else "false",
         "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0",
         "canRunAsynchronuously": "false",
@@ -106,13 +112,16 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
         if v.initial:
             attrs["initial"] = v.initial
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        t = {"start": _num(v.start)}
-        if v.unit:
-            t["unit"] = v.unit
-        if v.baked:  # the only value this build accepts
-            t["min"] = t["max"] = _num(v.start)
-        elif v.lower is not None and not v.lower_strict:
-            t["min"] = _num(v.lower)
+        if v.type == "String":
+            t = {"start": str(v.start)}
+        else:
+            t = {"start": _num(v.start)}
+            if v.unit:
+                t["unit"] = v.unit
+            if v.baked:  # the only value this build accepts
+                t["min"] = t["max"] = _num(v.start)
+            elif v.lower is not None and not v.lower_strict:
+                t["min"] = _num(v.lower)
         ET.SubElement(sv, v.type, t)
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")

@@ -19,7 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ffc_fmi2.h"
+#include "fmi2Functions.h" /* the official FMI 2.0 header (shipped in sources/) */
 #include "stage_plant.h"
 
 typedef enum {
@@ -53,7 +53,8 @@ typedef struct {
 } Snapshot;
 
 typedef struct {
-    fmi2CallbackFunctions cb;
+    fmi2CallbackLogger logger; /* the host's callbacks (the official struct has const members: copied one by one) */
+    fmi2ComponentEnvironment environment;
     PlantAllocator alloc;
     char *name;
     int log_on[N_CATEGORIES];
@@ -67,7 +68,7 @@ static void log_message(const Instance *in, fmi2Status status, int category, con
     char buf[1024];
     va_list ap;
     char *p;
-    if (in->cb.logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
+    if (in->logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
         return;
     }
     va_start(ap, fmt);
@@ -78,7 +79,7 @@ static void log_message(const Instance *in, fmi2Status status, int category, con
             *p = '?';
         }
     }
-    in->cb.logger(in->cb.componentEnvironment, in->name, status, CATEGORY[category], buf);
+    in->logger(in->environment, in->name, status, CATEGORY[category], buf);
 }
 
 #define LOG_ERROR(in, ...) log_message((in), fmi2Error, CAT_ERROR, __VA_ARGS__)
@@ -198,12 +199,12 @@ static void collect_parameters(const Instance *in, PlantParameters *p)
 /* ------------------------------------------------------------------ inquiry */
 const char *fmi2GetTypesPlatform(void)
 {
-    return FFC_FMI2_TYPES_PLATFORM;
+    return fmi2TypesPlatform;
 }
 
 const char *fmi2GetVersion(void)
 {
-    return FFC_FMI2_VERSION;
+    return fmi2Version;
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
@@ -269,7 +270,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (in == NULL) {
         return NULL;
     }
-    in->cb = *functions;
+    in->logger = functions->logger;
+    in->environment = functions->componentEnvironment;
     in->alloc.allocate = functions->allocateMemory ? functions->allocateMemory : calloc;
     in->alloc.release = functions->freeMemory ? functions->freeMemory : free;
     len = strlen(name);

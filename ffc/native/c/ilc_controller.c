@@ -1,0 +1,704 @@
+/*
+ * ilc_controller.c -- the native ILC controller, independent of the FMI version; see ilc_controller.h.
+ *
+ * The numbers (the model's second-order sections, y*, the initial command, the trial grid, the
+ * hold-from sample, the safe step, the session's fingerprint) are generated into controller_data.h
+ * by ffc.native.controller from the very ffcore.session.LearningSession the Python controller would
+ * build with the same parameters.
+ */
+#include "ilc_controller.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "controller_data.h"
+#include "ilc_core.h"
+#include "ilc_state.h"
+
+#define SNAPSHOT_MAGIC 0x46464349u /* "FFCI" */
+static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'I', 'L', 'C', '0', '1'};
+#define MSG_LEN 2048
+
+enum { LAW_GRADIENT = 0, LAW_NORM_OPTIMAL = 1 };
+
+/* everything an FMU state saves */
+typedef struct {
+    double real[CTL_N_VARIABLES];
+    int integer[CTL_N_VARIABLES];
+    char *string[CTL_N_VARIABLES];
+    int initialized;
+    double start_time;
+    long long k;     /* samples recorded in this run */
+    int done;        /* the trial's end was processed */
+    long long trial; /* the trial being played */
+    CtlSummary *history;
+    size_t n_history, cap_history;
+    double command[CTL_N];
+    double y[CTL_N];
+} Values;
+
+struct CtlSnapshot {
+    unsigned magic;
+    int phase;
+    Values v;
+};
+
+struct Controller {
+    JsonAllocator alloc;
+    CtlLog log;
+    void *env;
+    Values v;
+    /* derived from the parameters at initialization */
+    JsonValue fingerprint;
+    int law;
+    double alpha, weight;
+    IlcFilter filter;
+    IlcHold hold;
+    /* work space of the trial's end */
+    double e[CTL_N], du[CTL_N], next[CTL_N], cg[6 * CTL_N];
+};
+
+/* ------------------------------------------------------------------ table access */
+const char *ctl_guid(void) { return CTL_GUID; }
+const char *ctl_model_identifier(void) { return CTL_MODEL_IDENTIFIER; }
+size_t ctl_variable_count(void) { return CTL_N_VARIABLES; }
+double ctl_sample_period(void) { return CTL_SAMPLE_PERIOD; }
+
+const CtlVariable *ctl_variable(size_t vr)
+{
+    return vr < CTL_N_VARIABLES ? &CTL_VARIABLES[vr] : NULL;
+}
+
+/* ------------------------------------------------------------------ messages */
+static void say(const Controller *c, int status, const char *fmt, ...)
+{
+    char msg[MSG_LEN];
+    size_t n;
+    va_list ap;
+    if (c->log == NULL) {
+        return;
+    }
+    n = (size_t)snprintf(msg, sizeof msg, "%s: ", CTL_MODEL_IDENTIFIER);
+    va_start(ap, fmt);
+    vsnprintf(msg + n, sizeof msg - n, fmt, ap);
+    va_end(ap);
+    c->log(c->env, status, msg);
+}
+
+#define ERROR(c, ...) say((c), 3, __VA_ARGS__)
+
+static void fmt(double x, char buf[JSON_NUM_LEN])
+{
+    if (isfinite(x)) {
+        json_format_number(x, buf);
+    } else {
+        snprintf(buf, JSON_NUM_LEN, "%s", isnan(x) ? "nan" : x > 0 ? "inf" : "-inf");
+    }
+}
+
+/* ------------------------------------------------------------------ values */
+static char *copy_string(const JsonAllocator *a, const char *s)
+{
+    size_t len = strlen(s);
+    char *out = (char *)a->allocate(len + 1, 1);
+    if (out != NULL) {
+        memcpy(out, s, len + 1);
+    }
+    return out;
+}
+
+static void values_release(const JsonAllocator *a, Values *v)
+{
+    size_t i;
+    for (i = 0; i < CTL_N_VARIABLES; i++) {
+        if (v->string[i] != NULL) {
+            a->release(v->string[i]);
+            v->string[i] = NULL;
+        }
+    }
+    if (v->history != NULL) {
+        a->release(v->history);
+    }
+    v->history = NULL;
+    v->n_history = v->cap_history = 0;
+}
+
+/* dst = src, deep (dst's strings and history released); the history gets room for one more trial */
+static int values_copy(const JsonAllocator *a, Values *dst, const Values *src)
+{
+    char *strings[CTL_N_VARIABLES];
+    CtlSummary *history;
+    size_t i;
+    memset(strings, 0, sizeof strings);
+    history = (CtlSummary *)a->allocate(src->n_history + 1, sizeof(CtlSummary));
+    for (i = 0; i < CTL_N_VARIABLES && history != NULL; i++) {
+        if (src->string[i] != NULL && (strings[i] = copy_string(a, src->string[i])) == NULL) {
+            break;
+        }
+    }
+    if (history == NULL || i < CTL_N_VARIABLES) {
+        for (i = 0; i < CTL_N_VARIABLES; i++) {
+            if (strings[i]) a->release(strings[i]);
+        }
+        if (history) a->release(history);
+        return -1;
+    }
+    if (src->n_history > 0) {
+        memcpy(history, src->history, src->n_history * sizeof(CtlSummary));
+    }
+    values_release(a, dst);
+    memcpy(dst, src, sizeof *dst);
+    memcpy(dst->string, strings, sizeof strings);
+    dst->history = history;
+    dst->cap_history = src->n_history + 1;
+    return 0;
+}
+
+static int load_start_values(Controller *c)
+{
+    size_t i;
+    values_release(&c->alloc, &c->v);
+    memset(&c->v, 0, sizeof c->v);
+    for (i = 0; i < CTL_N_VARIABLES; i++) {
+        const CtlVariable *v = &CTL_VARIABLES[i];
+        c->v.real[i] = v->real_start;
+        c->v.integer[i] = v->integer_start;
+        if (v->type == CTL_STRING && (c->v.string[i] = copy_string(&c->alloc, v->string_start)) == NULL) {
+            return -1;
+        }
+    }
+    memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+    return 0;
+}
+
+double ctl_get_real(const Controller *c, size_t vr) { return c->v.real[vr]; }
+int ctl_get_integer(const Controller *c, size_t vr) { return c->v.integer[vr]; }
+const char *ctl_get_string(const Controller *c, size_t vr) { return c->v.string[vr] ? c->v.string[vr] : ""; }
+void ctl_set_real(Controller *c, size_t vr, double x) { c->v.real[vr] = x; }
+void ctl_set_integer(Controller *c, size_t vr, int x) { c->v.integer[vr] = x; }
+
+int ctl_set_string(Controller *c, size_t vr, const char *s)
+{
+    char *copy = copy_string(&c->alloc, s ? s : "");
+    if (copy == NULL) {
+        return -1;
+    }
+    if (c->v.string[vr] != NULL) {
+        c->alloc.release(c->v.string[vr]);
+    }
+    c->v.string[vr] = copy;
+    return 0;
+}
+
+double ctl_time(const Controller *c)
+{
+    return c->v.start_time + (double)c->v.k * CTL_SAMPLE_PERIOD;
+}
+
+/* ------------------------------------------------------------------ life cycle */
+Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
+{
+    char msg[512];
+    Controller *c = (Controller *)a->allocate(1, sizeof(Controller));
+    if (c == NULL) {
+        return NULL;
+    }
+    c->alloc = *a;
+    c->log = log;
+    c->env = env;
+    if (json_parse(CTL_FINGERPRINT_JSON, sizeof CTL_FINGERPRINT_JSON - 1, a, &c->fingerprint, msg, sizeof msg) != 0 ||
+        load_start_values(c) != 0) {
+        ERROR(c, "out of memory at instantiation");
+        ctl_destroy(c);
+        return NULL;
+    }
+    c->filter.n_sections = CTL_N_SECTIONS;
+    c->filter.sos = CTL_SOS;
+    c->filter.gain = CTL_GAIN;
+    c->filter.shift = CTL_SHIFT;
+    c->hold = ilc_hold(CTL_N, CTL_HOLD_FROM);
+    return c;
+}
+
+void ctl_destroy(Controller *c)
+{
+    void (*release)(void *);
+    if (c == NULL) {
+        return;
+    }
+    release = c->alloc.release;
+    values_release(&c->alloc, &c->v);
+    json_free(&c->fingerprint, &c->alloc);
+    release(c);
+}
+
+void ctl_reset(Controller *c)
+{
+    if (load_start_values(c) != 0) {
+        ERROR(c, "out of memory resetting the instance");
+    }
+}
+
+/* ------------------------------------------------------------------ parameters */
+static int check_baked(const Controller *c, size_t vr)
+{
+    const CtlVariable *v = &CTL_VARIABLES[vr];
+    char have[JSON_NUM_LEN + 256], want[JSON_NUM_LEN + 256], flag_value[JSON_NUM_LEN + 256];
+    if (v->type == CTL_REAL) {
+        double x = c->v.real[vr];
+        if (x == v->real_start) return 0;
+        fmt(x, have);
+        fmt(v->real_start, want);
+        fmt(v->flag_reciprocal ? 1.0 / x : x, flag_value);
+    } else if (v->type == CTL_INTEGER) {
+        if (c->v.integer[vr] == v->integer_start) return 0;
+        snprintf(have, sizeof have, "%d", c->v.integer[vr]);
+        snprintf(want, sizeof want, "%d", v->integer_start);
+        snprintf(flag_value, sizeof flag_value, "%d", c->v.integer[vr]);
+    } else {
+        const char *s = ctl_get_string(c, vr);
+        if (strcmp(s, v->string_start) == 0) return 0;
+        snprintf(have, sizeof have, "'%.200s'", s);
+        snprintf(want, sizeof want, "'%.200s'", v->string_start);
+        snprintf(flag_value, sizeof flag_value, "%.200s", s);
+    }
+    ERROR(c, "%s = %s differs from %s, the value this FMU was generated for (the design and the learning "
+             "reference are computed at generation); regenerate it with: ffc export-fmu --controller %s %s "
+             "(and the other options it was generated with)", v->name, have, want, v->flag, flag_value);
+    return 1;
+}
+
+/* 0 when the file holds exactly the bytes of the model file this FMU was generated from */
+static int check_model_file(const Controller *c, const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    unsigned char buf[4096];
+    size_t got, at = 0;
+    int same = 1;
+    if (f == NULL) {
+        ERROR(c, "model_file = '%s' cannot be read: %s", path, strerror(errno));
+        return 1;
+    }
+    while (same && (got = fread(buf, 1, sizeof buf, f)) > 0) {
+        same = at + got <= CTL_MODEL_FILE_SIZE && memcmp(buf, CTL_MODEL_FILE + at, got) == 0;
+        at += got;
+    }
+    fclose(f);
+    if (same && at == CTL_MODEL_FILE_SIZE) {
+        return 0;
+    }
+    ERROR(c, "model_file = '%s' is not the model file this FMU was generated from (model '%s', %lu bytes, shipped "
+             "as resources/model.json): the native controller's model, design and reference are compiled in; "
+             "generate one for this model with: ffc export-fmu --controller --model %s", path, CTL_MODEL_NAME,
+          (unsigned long)CTL_MODEL_FILE_SIZE, path);
+    return 1;
+}
+
+/* every problem is logged; the number of problems */
+static int check_parameters(const Controller *c)
+{
+    size_t vr;
+    int bad = 0;
+    char xs[JSON_NUM_LEN];
+    double alpha = c->v.real[CTL_VR_ilc_alpha], weight = c->v.real[CTL_VR_ilc_weight];
+    const char *law = ctl_get_string(c, CTL_VR_update_law), *model = ctl_get_string(c, CTL_VR_model_file);
+    for (vr = 0; vr < CTL_N_VARIABLES; vr++) {
+        if (CTL_VARIABLES[vr].causality == CTL_PARAMETER && CTL_VARIABLES[vr].baked) {
+            bad += check_baked(c, vr);
+        }
+    }
+    if (!(isfinite(alpha) && alpha >= 0)) {
+        fmt(alpha, xs);
+        ERROR(c, "ilc_alpha = %s is invalid; expected a finite number >= 0 (0 = the safe step 2/(G(1)^2 + "
+                 "||G||inf^2))", xs);
+        bad++;
+    }
+    if (!(isfinite(weight) && weight > 0)) {
+        fmt(weight, xs);
+        ERROR(c, "ilc_weight = %s is invalid; expected a positive finite number", xs);
+        bad++;
+    }
+    if (strcmp(law, "gradient") != 0 && strcmp(law, "norm-optimal") != 0) {
+        ERROR(c, "update_law = '%.200s' is unknown; expected 'gradient' (Algorithm 1) or 'norm-optimal'", law);
+        bad++;
+    }
+    if (model[0] != '\0') {
+        bad += check_model_file(c, model);
+    }
+    return bad;
+}
+
+/* the update law, its step and weight, and the fingerprint they enter; -1 when out of memory */
+static int configure(Controller *c)
+{
+    double alpha = c->v.real[CTL_VR_ilc_alpha];
+    JsonValue *fa = json_get_mutable(&c->fingerprint, "alpha");
+    JsonValue *fl = json_get_mutable(&c->fingerprint, "update_law");
+    JsonValue *fw = json_get_mutable(&c->fingerprint, "weight");
+    c->law = strcmp(ctl_get_string(c, CTL_VR_update_law), "norm-optimal") == 0 ? LAW_NORM_OPTIMAL : LAW_GRADIENT;
+    c->alpha = alpha > 0 ? alpha : CTL_SAFE_ALPHA;
+    c->weight = c->v.real[CTL_VR_ilc_weight];
+    if (fa == NULL || fl == NULL || fw == NULL) {
+        ERROR(c, "the generated fingerprint lacks alpha, update_law or weight (a generator bug)");
+        return -1;
+    }
+    if (alpha > 0) {
+        json_set_number(fa, alpha);
+    } else {
+        json_set_null(fa, &c->alloc);
+    }
+    json_set_number(fw, c->weight);
+    if (json_set_string(fl, c->law == LAW_NORM_OPTIMAL ? "norm-optimal" : "gradient", &c->alloc) != 0) {
+        ERROR(c, "out of memory");
+        return -1;
+    }
+    return 0;
+}
+
+static void start_outputs(Controller *c)
+{
+    c->v.integer[CTL_VR_trial] = (int)c->v.trial;
+    c->v.integer[CTL_VR_trial_samples] = CTL_N;
+    c->v.real[CTL_VR_command_m] = c->v.command[0];
+    c->v.real[CTL_VR_tracking_error_m] = 0.0;
+    c->v.real[CTL_VR_max_abs_error_m] = 0.0;
+}
+
+int ctl_initialize(Controller *c, double start_time)
+{
+    char msg[MSG_LEN];
+    const char *path = ctl_get_string(c, CTL_VR_learning_state_file);
+    if (check_parameters(c) > 0 || configure(c) != 0) {
+        return -1;
+    }
+    if (c->v.history != NULL) {
+        c->alloc.release(c->v.history);
+    }
+    c->v.history = NULL;
+    c->v.n_history = c->v.cap_history = 0;
+    memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+    c->v.trial = 0;
+    if (path[0] != '\0') {
+        CtlStateRead st;
+        int r = ctl_state_read(path, &c->fingerprint, c->v.command, CTL_N, 1, &c->alloc, &st, msg, sizeof msg);
+        if (r < 0) {
+            memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+            ERROR(c, "%s", msg);
+            return -1;
+        }
+        if (r == 0) {
+            c->v.trial = st.trial;
+            c->v.history = st.history;
+            c->v.n_history = st.n_history;
+            c->v.cap_history = st.cap_history;
+        }
+    }
+    if (c->v.history == NULL) {
+        c->v.history = (CtlSummary *)c->alloc.allocate(1, sizeof(CtlSummary));
+        if (c->v.history == NULL) {
+            ERROR(c, "out of memory");
+            return -1;
+        }
+        c->v.cap_history = 1;
+    }
+    c->v.start_time = start_time;
+    c->v.k = 0;
+    c->v.done = 0;
+    c->v.initialized = 1;
+    start_outputs(c);
+    say(c, 0, "trial %lld of %d samples, update law %s%s%s", c->v.trial, CTL_N,
+        c->law == LAW_NORM_OPTIMAL ? "norm-optimal" : "gradient", path[0] ? ", learning state " : "", path);
+    return 0;
+}
+
+/* ------------------------------------------------------------------ the trial */
+static int finish_trial(Controller *c)
+{
+    char msg[MSG_LEN], bad[JSON_NUM_LEN];
+    const char *path = ctl_get_string(c, CTL_VR_learning_state_file);
+    size_t i = ilc_first_nonfinite(c->v.y, CTL_N);
+    IlcTrialMetrics m;
+    CtlSummary *s;
+    double update_max = 0.0;
+    if (i < CTL_N) {
+        fmt(c->v.y[i], bad);
+        ERROR(c, "trial %lld could not be completed: output has a non-finite value %s at sample %lu; the learning "
+                 "state was not changed", c->v.trial, bad, (unsigned long)i);
+        return -1;
+    }
+    m = ilc_trial_metrics(c->v.y, CTL_REFERENCE, c->e, CTL_N, CTL_TARGET_M, CTL_EPSILON_M, CTL_DT);
+    if (c->law == LAW_GRADIENT) {
+        ilc_gradient_update(&c->filter, &c->hold, c->alpha, c->e, c->du, CTL_N);
+    } else {
+        ilc_norm_optimal_update(&c->filter, &c->hold, c->weight, CTL_INNER_RTOL, ilc_hold_size(&c->hold), c->e,
+                                c->du, CTL_N, c->cg);
+    }
+    for (i = 0; i < CTL_N; i++) {
+        c->next[i] = c->v.command[i] + c->du[i];
+        if (fabs(c->du[i]) > update_max) {
+            update_max = fabs(c->du[i]);
+        }
+    }
+    i = ilc_first_nonfinite(c->next, CTL_N);
+    if (i < CTL_N) {
+        ERROR(c, "trial %lld could not be completed: the update is not finite at sample %lu (the learning diverged); "
+                 "the learning state was not changed", c->v.trial, (unsigned long)i);
+        return -1;
+    }
+    s = &c->v.history[c->v.n_history]; /* room was made at initialization */
+    s->trial = c->v.trial;
+    s->settled = m.settled;
+    s->settle_s = m.settle_s;
+    s->max_abs_error_m = m.max_abs_error_m;
+    s->rms_error_m = m.rms_error_m;
+    s->error_norm_m = m.error_norm_m;
+    s->update_max_m = update_max;
+    if (path[0] != '\0' && ctl_state_write(path, &c->fingerprint, c->v.trial + 1, c->next, CTL_N, c->v.history,
+                                           c->v.n_history + 1, msg, sizeof msg) != 0) {
+        ERROR(c, "trial %lld could not be completed: %s", c->v.trial, msg);
+        return -1;
+    }
+    memcpy(c->v.command, c->next, sizeof c->v.command);
+    c->v.n_history++;
+    c->v.trial++;
+    if (m.settled) {
+        say(c, 0, "trial %lld done: max |y - y*| %.3g m, settling %.3f ms", s->trial, m.max_abs_error_m,
+            m.settle_s * 1e3);
+    } else {
+        say(c, 0, "trial %lld done: max |y - y*| %.3g m, settling not settled", s->trial, m.max_abs_error_m);
+    }
+    return 0;
+}
+
+int ctl_step(Controller *c, double current_time, double step_size)
+{
+    const double T = CTL_SAMPLE_PERIOD;
+    double expected = c->v.start_time + (double)c->v.k * T;
+    long long k = c->v.k;
+    if (fabs(step_size - T) > 1e-9 * T || fabs(current_time - expected) > 1e-6 * T) {
+        char a[JSON_NUM_LEN], b[JSON_NUM_LEN], e[JSON_NUM_LEN], t[JSON_NUM_LEN];
+        fmt(current_time, a);
+        fmt(step_size, b);
+        fmt(expected, e);
+        fmt(T, t);
+        ERROR(c, "stepped at t = %s s by %s s; expected sample %lld at t = %s s by the sample period %s s", a, b, k, e,
+              t);
+        return -1;
+    }
+    if (k < CTL_N) {
+        double y = c->v.real[CTL_VR_position_m], err = y - CTL_REFERENCE[k];
+        c->v.y[k] = y;
+        c->v.real[CTL_VR_tracking_error_m] = err;
+        if (fabs(err) > c->v.real[CTL_VR_max_abs_error_m]) {
+            c->v.real[CTL_VR_max_abs_error_m] = fabs(err);
+        }
+    }
+    c->v.k = ++k;
+    c->v.real[CTL_VR_command_m] = c->v.command[k < CTL_N ? k : CTL_N - 1];
+    if (k == CTL_N && !c->v.done) {
+        c->v.done = 1;
+        return finish_trial(c);
+    }
+    return 0;
+}
+
+void ctl_terminate(Controller *c)
+{
+    if (c->v.initialized && !c->v.done) {
+        say(c, 1, "terminated after %lld of %d samples; the trial is incomplete and the command was not updated",
+            c->v.k, CTL_N);
+    }
+}
+
+/* ------------------------------------------------------------------ FMU states */
+int ctl_snapshot_check(const void *s)
+{
+    return s != NULL && ((const CtlSnapshot *)s)->magic == SNAPSHOT_MAGIC;
+}
+
+CtlSnapshot *ctl_snapshot_take(Controller *c, CtlSnapshot *reuse, int phase)
+{
+    CtlSnapshot *s = reuse ? reuse : (CtlSnapshot *)c->alloc.allocate(1, sizeof(CtlSnapshot));
+    if (s == NULL) {
+        return NULL;
+    }
+    if (values_copy(&c->alloc, &s->v, &c->v) != 0) {
+        if (reuse == NULL) c->alloc.release(s);
+        return NULL;
+    }
+    s->magic = SNAPSHOT_MAGIC;
+    s->phase = phase;
+    return s;
+}
+
+int ctl_snapshot_restore(Controller *c, const CtlSnapshot *s, int *phase)
+{
+    if (values_copy(&c->alloc, &c->v, &s->v) != 0) {
+        ERROR(c, "out of memory restoring an FMU state");
+        return -1;
+    }
+    if (c->v.initialized && configure(c) != 0) {
+        return -1;
+    }
+    *phase = s->phase;
+    return 0;
+}
+
+void ctl_snapshot_free(Controller *c, CtlSnapshot *s)
+{
+    if (s == NULL) {
+        return;
+    }
+    values_release(&c->alloc, &s->v);
+    s->magic = 0;
+    c->alloc.release(s);
+}
+
+/* Serialized layout (this FMU build on this platform only): tag, GUID, N, the number of variables,
+ * phase, initialized, done, start time, k, trial, the Real and Integer values, each String as
+ * (length, bytes), the history (count, entries), the command and the recorded outputs. */
+typedef struct {
+    unsigned char *w;       /* writing (NULL: only count) */
+    const unsigned char *r; /* reading */
+    size_t at, size;
+    int bad;
+} Cursor;
+
+static void io(Cursor *k, void *x, size_t n)
+{
+    if (n == 0) {
+        return;
+    }
+    if (k->r != NULL) {
+        if (k->bad || n > k->size - k->at) {
+            k->bad = 1;
+            return;
+        }
+        memcpy(x, k->r + k->at, n);
+    } else if (k->w != NULL) {
+        memcpy(k->w + k->at, x, n);
+    }
+    k->at += n;
+}
+
+static void io_values(Cursor *k, Values *v, int *phase, const JsonAllocator *a)
+{
+    unsigned long long n_samples = CTL_N, n_vars = CTL_N_VARIABLES, len, n_hist = v->n_history;
+    size_t i;
+    int p = *phase;
+    char guid[sizeof CTL_GUID], tag[sizeof SERIAL_TAG];
+    memcpy(guid, CTL_GUID, sizeof guid);
+    memcpy(tag, SERIAL_TAG, sizeof tag);
+    io(k, tag, sizeof tag);
+    io(k, guid, sizeof guid);
+    io(k, &n_samples, sizeof n_samples);
+    io(k, &n_vars, sizeof n_vars);
+    if (k->r != NULL && (k->bad || memcmp(tag, SERIAL_TAG, sizeof SERIAL_TAG) != 0 ||
+                         memcmp(guid, CTL_GUID, sizeof guid) != 0 || n_samples != CTL_N ||
+                         n_vars != CTL_N_VARIABLES)) {
+        k->bad = 1;
+        return;
+    }
+    io(k, &p, sizeof p);
+    io(k, &v->initialized, sizeof v->initialized);
+    io(k, &v->done, sizeof v->done);
+    io(k, &v->start_time, sizeof v->start_time);
+    io(k, &v->k, sizeof v->k);
+    io(k, &v->trial, sizeof v->trial);
+    io(k, v->real, sizeof v->real);
+    io(k, v->integer, sizeof v->integer);
+    for (i = 0; i < CTL_N_VARIABLES; i++) {
+        if (CTL_VARIABLES[i].type != CTL_STRING) continue;
+        len = (k->r == NULL && v->string[i]) ? strlen(v->string[i]) : 0;
+        io(k, &len, sizeof len);
+        if (k->r != NULL) {
+            if (k->bad || len > k->size - k->at) {
+                k->bad = 1;
+                return;
+            }
+            v->string[i] = (char *)a->allocate((size_t)len + 1, 1);
+            if (v->string[i] == NULL) {
+                k->bad = 1;
+                return;
+            }
+            io(k, v->string[i], (size_t)len);
+        } else {
+            io(k, v->string[i], (size_t)len);
+        }
+    }
+    io(k, &n_hist, sizeof n_hist);
+    if (k->r != NULL) {
+        if (k->bad || n_hist > (k->size - k->at) / sizeof(CtlSummary)) {
+            k->bad = 1;
+            return;
+        }
+        v->history = (CtlSummary *)a->allocate((size_t)n_hist + 1, sizeof(CtlSummary));
+        if (v->history == NULL) {
+            k->bad = 1;
+            return;
+        }
+        v->n_history = (size_t)n_hist;
+        v->cap_history = (size_t)n_hist + 1;
+    }
+    if (n_hist > 0) {
+        io(k, v->history, (size_t)n_hist * sizeof(CtlSummary));
+    }
+    io(k, v->command, sizeof v->command);
+    io(k, v->y, sizeof v->y);
+    *phase = p;
+}
+
+size_t ctl_serialized_size(const CtlSnapshot *s)
+{
+    Cursor k = {NULL, NULL, 0, 0, 0};
+    int phase = s->phase;
+    io_values(&k, (Values *)&s->v, &phase, NULL);
+    return k.at;
+}
+
+void ctl_serialize(const CtlSnapshot *s, unsigned char *buf)
+{
+    Cursor k = {NULL, NULL, 0, 0, 0};
+    int phase = s->phase;
+    k.w = buf;
+    io_values(&k, (Values *)&s->v, &phase, NULL);
+}
+
+CtlSnapshot *ctl_deserialize(Controller *c, const unsigned char *buf, size_t size, CtlSnapshot *reuse,
+                             int max_phase)
+{
+    Cursor k = {NULL, NULL, 0, 0, 0};
+    Values v;
+    int phase = 0;
+    size_t i;
+    CtlSnapshot *s;
+    memset(&v, 0, sizeof v);
+    k.r = buf;
+    k.size = size;
+    io_values(&k, &v, &phase, &c->alloc);
+    for (i = 0; i < CTL_N_VARIABLES && !k.bad; i++) { /* every String variable must have come */
+        if (CTL_VARIABLES[i].type == CTL_STRING && v.string[i] == NULL) k.bad = 1;
+    }
+    if (k.bad || k.at != size || v.k < 0 || v.trial < 0 || phase < 0 || phase > max_phase) {
+        values_release(&c->alloc, &v);
+        ERROR(c, "the %lu bytes are not an FMU state serialized by this build of the FMU", (unsigned long)size);
+        return NULL;
+    }
+    s = reuse ? reuse : (CtlSnapshot *)c->alloc.allocate(1, sizeof(CtlSnapshot));
+    if (s == NULL) {
+        values_release(&c->alloc, &v);
+        ERROR(c, "out of memory deserializing an FMU state");
+        return NULL;
+    }
+    if (reuse != NULL) {
+        values_release(&c->alloc, &reuse->v);
+    }
+    memcpy(&s->v, &v, sizeof v);
+    s->magic = SNAPSHOT_MAGIC;
+    s->phase = phase;
+    return s;
+}

@@ -1,0 +1,83 @@
+/*
+ * ilc_core.h -- the learning numerics of the native ILC controller: no FMI, no I/O, no allocation.
+ *
+ * Every function works on caller-owned arrays, so the controller allocates all its memory once at
+ * instantiation. The operations follow ffcore's Python in the same order (ffcore/filters.py,
+ * ffcore/ilc.py, ffcore/ilc_methods.py, ffcore/metrics.py), so the two agree to rounding:
+ *
+ *   G x      the model as second-order sections (scipy.signal.sosfilt's direct form II transposed),
+ *            then the gain, then the delay of `shift` samples              DigitalFilter.apply_causal
+ *   G^T e    the same filter on the time-reversed record, reversed back    DigitalFilter.adjoint
+ *   sums     numpy's pairwise summation (blocks of 8 accumulators, halving above 128 values)
+ *   hold     the correction held constant from sample k (ILCOptions.hold_from): Algorithm 1 replaces
+ *            the tail of G^T e by its mean; norm-optimal works on v with du = P v,
+ *            P = [I_k, 1/sqrt(n-k) 1] (HoldMap)
+ *
+ * Cost: one filter pass is O(n * sections); Algorithm 1 is one adjoint pass; norm-optimal is one
+ * adjoint pass plus two passes per conjugate-gradient iteration.
+ */
+#ifndef FFC_ILC_CORE_H
+#define FFC_ILC_CORE_H
+
+#include <stddef.h>
+
+/* H(z) = gain * z^-shift * prod_i (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2) */
+typedef struct {
+    size_t n_sections;
+    const double (*sos)[6]; /* scipy's layout b0 b1 b2 a0 a1 a2, a0 = 1 */
+    double gain;
+    size_t shift;
+} IlcFilter;
+
+/* scratch of a filter pass: 2 doubles per section */
+#define ILC_MAX_SECTIONS 64
+
+/* The correction held constant from sample k on (active only when 0 < k < n). */
+typedef struct {
+    size_t n, k;
+    int active;
+    double s; /* sqrt(n - k) */
+} IlcHold;
+
+typedef struct {
+    int iterations;           /* conjugate-gradient iterations taken */
+    double relative_residual; /* ||b - A v|| / ||b|| at the end (0 when b = 0) */
+} IlcSolve;
+
+typedef struct {
+    double max_abs_error_m, rms_error_m, error_norm_m; /* of e = y - y* */
+    int settled;                                        /* |y - target| < epsilon from some sample on */
+    double settle_s;                                    /* (first such sample) * dt, when settled */
+} IlcTrialMetrics;
+
+/* y[0..n-1] = G x (the record at rest before sample 0); x and y may not overlap */
+void ilc_filter_apply(const IlcFilter *g, const double *x, double *y, size_t n);
+/* y[0..n-1] = G^T e, the adjoint on the finite record (time reversal of the same pass) */
+void ilc_filter_adjoint(const IlcFilter *g, const double *e, double *y, size_t n);
+
+double ilc_sum(const double *x, size_t n);                 /* numpy's np.sum order */
+double ilc_dot(const double *a, const double *b, size_t n); /* sequential */
+
+IlcHold ilc_hold(size_t n, long hold_from); /* hold_from < 0: none */
+size_t ilc_hold_size(const IlcHold *h);     /* free coordinates: k + 1, or n */
+void ilc_hold_restrict(const IlcHold *h, const double *x, double *v); /* v = P^T x */
+void ilc_hold_expand(const IlcHold *h, const double *v, double *x);   /* x = P v */
+
+/* Algorithm 1, eq. (8): du = -alpha (G^T e with its tail from k replaced by its mean) */
+void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, const double *e, double *du,
+                         size_t n);
+
+/* du = P v, v = argmin ||e + G P v||^2 + weight ||v||^2, by conjugate gradients on the normal
+ * equations (P^T G^T G P + w I) v = -P^T G^T e from v = 0; stops at ||r|| <= rtol ||b|| or after
+ * maxiter iterations. work: 6 n doubles. */
+IlcSolve ilc_norm_optimal_update(const IlcFilter *g, const IlcHold *h, double weight, double rtol, size_t maxiter,
+                                 const double *e, double *du, size_t n, double *work);
+
+/* max |e|, rms(e), ||e||_2 of e = y - ref (written to e), and the settling of y into |y - target| < epsilon */
+IlcTrialMetrics ilc_trial_metrics(const double *y, const double *ref, double *e, size_t n, double target,
+                                  double epsilon, double dt);
+
+/* index of the first non-finite value of x, or n */
+size_t ilc_first_nonfinite(const double *x, size_t n);
+
+#endif /* FFC_ILC_CORE_H */
