@@ -35,6 +35,7 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
+from ffc.native.fmi_headers import header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant  # noqa: E402
 
@@ -111,7 +112,7 @@ def c_host_cost(fmu: pathlib.Path, friction: bool, steps: int, workdir: pathlib.
     vr = {v.name: v.valueReference for v in md.modelVariables}
     host = workdir / "native_bench_host"
     if not host.exists():
-        subprocess.run([*find_c_compiler(), "-O2", "-std=c99", "-I", str(HERE.parent / "ffc" / "native" / "c"),
+        subprocess.run([*find_c_compiler(), "-O2", "-std=c99", "-I", str(header_dir()),
                         "-o", str(host), str(HERE / "native_bench_host.c"), "-ldl"], check=True)
     lib = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     args = [str(host), str(lib), md.guid, str(vr["command_m"]), str(vr["position_m"]), str(steps), repr(DT),

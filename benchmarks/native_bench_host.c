@@ -11,8 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
-#define FFC_FMI2_NO_PROTOTYPES
-#include "ffc_fmi2.h"
+#include "fmi2FunctionTypes.h" /* the official FMI 2.0 header (fmpy/c-code) */
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)

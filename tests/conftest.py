@@ -76,9 +76,10 @@ def fmu_dir(tmp_path_factory):
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
     if native_available():  # build_fmus.py --native
-        from ffc.native import build_native_plant
+        from ffc.native import build_native_controllers, build_native_plant
 
         build_native_plant(out)
+        build_native_controllers(out)
     return out
 
 

@@ -66,7 +66,8 @@ def test_fmu_validates_and_builds_reproducibly(kestrel, tmp_path):
     assert re.fullmatch(r"\{[0-9a-f]{8}-([0-9a-f]{4}-){3}[0-9a-f]{12}\}", md.guid) and md.guid == instantiation_token()
     with zipfile.ZipFile(kestrel) as zf:
         assert sorted(zf.namelist()) == ["binaries/x86_64-linux/KestrelServo.so", "modelDescription.xml",
-                                         "sources/buildDescription.xml", "sources/fmi3_min.h", "sources/servo.c",
+                                         "sources/buildDescription.xml", "sources/fmi3FunctionTypes.h",
+                                         "sources/fmi3Functions.h", "sources/fmi3PlatformTypes.h", "sources/servo.c",
                                          "sources/servo_token.h"]
     assert build_fmi3_servo(tmp_path).read_bytes() == kestrel.read_bytes()   # same sources, same bytes
 

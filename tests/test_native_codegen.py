@@ -15,6 +15,7 @@ import pytest
 from ffc.cli import main
 from ffc.native import NativeBuildError, build_native_plant, generate_native_sources, native_noise
 from ffc.native.codegen import C_HEADERS, C_SOURCES
+from ffc.native.controller import CORE_SOURCES
 from ffc.native.variables import plant_variables
 from ffcore.errors import ModelError
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
@@ -31,7 +32,8 @@ def test_importing_ffc_native_pulls_in_no_fmi_library():
 def test_c_templates_are_package_data():
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["ffc.native"]
     shipped = {p.name for pattern in data for p in (ROOT / "ffc" / "native").glob(pattern)}
-    assert {"ffc_fmi2.h", "stage_plant.h", "model_data.h.in", *C_SOURCES} <= shipped
+    assert {"stage_plant.h", "model_data.h.in", *C_SOURCES} <= shipped
+    assert {"controller_data.h.in", *CORE_SOURCES, "ilc_fmi2.c", "ilc_fmi3.c"} <= shipped
 
 
 def test_parameter_ranges_agree_with_ffcore():

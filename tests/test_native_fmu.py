@@ -8,6 +8,7 @@ The FMU is built once per session in a temporary folder.
 
 import ctypes
 import json
+import re
 import shutil
 import subprocess
 import zipfile
@@ -35,6 +36,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from ffc.cli import main  # noqa: E402
 from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
 from ffc.native.codegen import C_SOURCES  # noqa: E402
+from ffc.native.fmi_headers import header_dir  # noqa: E402
 from ffc.native.noise import native_measure  # noqa: E402
 from ffcore import ContinuousModel, design, load_model, make_profile  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
@@ -44,7 +46,7 @@ from conftest import A_300G  # noqa: E402
 from ffc.cosim import CosimSetup, inspect_fmu, run_trials  # noqa: E402
 from ffc.cosim import drive as ffc_drive  # noqa: E402
 
-HEADER_DIR = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
+HEADER_DIR = header_dir()  # the official FMI headers (fmpy/c-code)
 DT = 1e-5
 TOL_M = 1e-9  # the issue's bound; the measured agreement is ~1e-17 m (notes/native.md)
 
@@ -355,15 +357,14 @@ def test_misuse_is_refused_with_a_reason(native):
 
 # --------------------------------------------------------------------------- no Python in the host
 HOST_C = r"""
-/* A minimal FMI 2.0 co-simulation host: dlopen + dlsym + the project's own header, no Python. */
+/* A minimal FMI 2.0 co-simulation host: dlopen + dlsym + the official FMI 2.0 types header, no Python. */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#define FFC_FMI2_NO_PROTOTYPES
-#include "ffc_fmi2.h"
+#include "fmi2FunctionTypes.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
@@ -495,15 +496,23 @@ def test_sources_alone_compile_to_the_same_plant(c_host, native_fmu, native, tmp
     assert np.max(np.abs(read_csv(str(tmp_path / "out.csv"))["position_m"] - ref["position_m"])) < TOL_M
 
 
+def fmi2_cosimulation_functions() -> set[str]:
+    """The common and co-simulation functions that the official fmi2Functions.h declares (not model exchange)."""
+    text = (HEADER_DIR / "fmi2Functions.h").read_text()
+    me = text.rindex("Functions for FMI2 for Model Exchange")
+    cs = text.rindex("Functions for FMI2 for Co-Simulation")
+    declared = re.compile(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);")
+    return set(declared.findall(text[:me])) | set(declared.findall(text[cs:]))
+
+
 @pytest.mark.skipif(shutil.which("nm") is None, reason="needs nm")
 def test_binary_exports_exactly_the_fmi2_functions(native):
     folder = native[0]
     nm = subprocess.run(["nm", "-D", "--defined-only", str(Path(folder) / "binaries/linux64/StagePlantNative.so")],
                         capture_output=True, text=True, check=True).stdout
     names = {line.split()[-1] for line in nm.splitlines() if line.split()[-2] in "TtDdBbRr"}
-    header = (HEADER_DIR / "ffc_fmi2.h").read_text()
-    declared = {w.split()[-1].rstrip(";") for w in header.splitlines() if w.startswith("FFC_FMI2_EXPORT fmi2")}
-    assert len(declared) == 34  # every FMI 2.0 common and co-simulation function
+    declared = fmi2_cosimulation_functions()
+    assert len(declared) == 34  # every FMI 2.0 common and co-simulation function (FMI 2.0, sections 2.1 and 4.2)
     assert names == declared
 
 

@@ -1,34 +1,131 @@
-"""``ffc export-fmu``: the stage plant of any model file as a native (C) FMI 2.0 co-simulation FMU."""
+"""``ffc export-fmu``: a native (C) co-simulation FMU of the built-in stage plant or, with
+``--controller``, of the feedforward + ILC controller, for any model file. No Python at run time."""
 
 from __future__ import annotations
 
-from ..common import add_plant_options, plant_params_from_args
+import argparse
+
+from ffcore import METHODS
+from ffcore.session import UPDATE_LAWS
+from ffcore.trajectory import PROFILE_KINDS
+
+from ..common import SPEC_OPTIONS, add_plant_options, plant_params_from_args, positive_float
 from ..native import DEFAULT_NAME, export_native_plant
+from ..native.controller import (
+    DEFAULT_CONTROLLER_NAME,
+    DEFAULT_PARAMETERS,
+    controller_fmu_name,
+    export_native_controller,
+)
 from ..native.variables import BAKED
 
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "export-fmu", help="export the built-in stage plant of a model file as a native C FMU (no Python needed)",
-        description="Generate C source for the built-in physical stage (the model file's linear part plus "
-                    "friction and mismatch, the same method and parameters as ffcore.plant), compile it with "
-                    "this machine's C compiler ($CC, cc or gcc) and pack an FMI 2.0 co-simulation FMU with its "
-                    "sources, plus a reference run beside it (<stem>_in.csv, <stem>_ref.csv, <stem>_ref.opt). "
-                    f"The plant parameters are the FMU's defaults; {', '.join(BAKED)} are baked into the "
-                    "linear part and fixed in the FMU.")
-    p.add_argument("model", metavar="MODEL.json", help="model file (ffcore.model/1 JSON)")
-    p.add_argument("--out", metavar="FILE.fmu", default=f"{DEFAULT_NAME}.fmu",
-                   help=f"the FMU to write (default {DEFAULT_NAME}.fmu)")
-    p.add_argument("--name", default=DEFAULT_NAME,
-                   help=f"modelIdentifier (a C identifier; default {DEFAULT_NAME})")
+        "export-fmu", help="export the built-in stage plant, or the ILC controller (--controller), as a native C FMU",
+        description="Generate C source, compile it with this machine's C compiler ($CC, cc or gcc) and pack a "
+                    "co-simulation FMU with its sources (and the official FMI headers), plus a reference run beside "
+                    "it (<stem>_in.csv, <stem>_ref.csv, <stem>_ref.opt). Default: the built-in physical stage (the "
+                    "model file's linear part plus friction and mismatch, as ffcore.plant; FMI 2.0); the plant "
+                    f"parameters are the FMU's defaults and {', '.join(BAKED)} are baked into its linear part. "
+                    "With --controller: ffcore's feedforward + ILC controller (the variables of ILCController.fmu, "
+                    "FMI 2.0 or 3.0) for the model and the move given by the options of ffc learn; the design and "
+                    "the learning reference are computed now and fixed in the FMU, the learning update runs in C.")
+    p.add_argument("model", metavar="MODEL.json", nargs="?", default=None,
+                   help="model file (ffcore.model/1 JSON; or --model); default: the paper's stage, Table I")
+    p.add_argument("--model", dest="model_option", metavar="MODEL.json", default=None, help="model file")
+    p.add_argument("--out", metavar="FILE.fmu", default=None,
+                   help=f"the FMU to write (default {DEFAULT_NAME}.fmu; with --controller "
+                        f"{DEFAULT_CONTROLLER_NAME}.fmu, or {controller_fmu_name(DEFAULT_CONTROLLER_NAME, 3)} "
+                        "for FMI 3.0)")
+    p.add_argument("--name", default=None,
+                   help=f"modelIdentifier (a C identifier; default {DEFAULT_NAME}, or {DEFAULT_CONTROLLER_NAME} "
+                        "with --controller)")
     add_plant_options(p)
+    g = p.add_argument_group("controller (--controller; SI units; defaults: ILCController.fmu's)")
+    g.add_argument("--controller", action="store_true",
+                   help="export the feedforward + ILC controller instead of the plant")
+    g.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    for flag, dest, default, metavar, help_ in SPEC_OPTIONS:
+        g.add_argument(flag, dest=dest, type=positive_float, default=None, metavar=metavar, help=help_)
+    g.add_argument("--profile", choices=PROFILE_KINDS[:3], default=None, help="motion profile (default trapezoid)")
+    g.add_argument("--j-max", dest="j_max", type=positive_float, default=None, metavar="M_PER_S3",
+                   help="jerk limit for --profile scurve [m/s^3] (default 1e8)")
+    g.add_argument("--initial", choices=(*METHODS, "zero"), default=None,
+                   help="initial command: a feedforward design or zero (default aci)")
+    g.add_argument("--reference", choices=("model", "shifted"), default=None,
+                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    g.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
+                   help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
+    g.add_argument("--alpha", type=positive_float, default=None,
+                   help="Algorithm 1's step (default 2 / (G(1)^2 + ||G||inf^2)); the FMU parameter ilc_alpha")
+    g.add_argument("--method", choices=UPDATE_LAWS, default=None,
+                   help="the FMU's default update_law (gradient = Algorithm 1, or norm-optimal); a parameter")
+    g.add_argument("--weight", type=positive_float, default=None, metavar="W",
+                   help=f"norm-optimal weight w (default {DEFAULT_PARAMETERS['ilc_weight']}); the parameter ilc_weight")
+    g.add_argument("--tail", dest="tail_s", type=positive_float, default=None, metavar="S",
+                   help=f"trial length after the move [s] (default {DEFAULT_PARAMETERS['tail_s']})")
+    g.add_argument("--hold-after-rest", dest="hold_after_rest_s", type=positive_float, default=None, metavar="S",
+                   help="correction held constant from this long after the reference rests [s] "
+                        f"(default {DEFAULT_PARAMETERS['hold_after_rest_s']})")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
 
+#: argparse destination -> option, of the options that only --controller reads
+_CONTROLLER_ONLY = {**{dest: flag for flag, dest, *_ in SPEC_OPTIONS}, "profile": "--profile", "j_max": "--j-max",
+                    "initial": "--initial", "reference": "--reference", "reference_shift": "--reference-shift",
+                    "alpha": "--alpha", "method": "--method", "weight": "--weight", "tail_s": "--tail",
+                    "hold_after_rest_s": "--hold-after-rest"}
+
+
+def _model(args) -> str | None:
+    if args.model and args.model_option and args.model != args.model_option:
+        raise argparse.ArgumentTypeError(f"two model files given: {args.model!r} and --model {args.model_option!r}")
+    return args.model_option or args.model
+
+
+def controller_parameters_from_args(args) -> dict:
+    """The controller FMU's parameters from the ffc learn-style options (unset: ILCController.fmu's defaults)."""
+    d = DEFAULT_PARAMETERS
+    initial = args.initial or d["design"]
+    profile = args.profile or d["profile_kind"]
+    if args.length_m is not None and args.length_m == 0.0:
+        raise argparse.ArgumentTypeError("--length must be non-zero")
+    rate = args.sample_rate_hz
+    params = {
+        "profile_kind": profile, "design": initial,
+        "reference": args.reference or ("shifted" if initial == "zero" else d["reference"]),
+        "reference_shift": d["reference_shift"] if args.reference_shift is None else args.reference_shift,
+        "j_max_m_s3": (args.j_max or 1e8) if profile == "scurve" else 0.0,
+        "sample_period_s": d["sample_period_s"] if rate is None else 1.0 / rate,
+        "ilc_alpha": args.alpha or d["ilc_alpha"], "update_law": args.method or d["update_law"],
+        "ilc_weight": args.weight or d["ilc_weight"],
+    }
+    for name in ("length_m", "epsilon_m", "v_max_m_s", "a_max_m_s2", "tail_s", "hold_after_rest_s"):
+        params[name] = d[name] if getattr(args, name) is None else getattr(args, name)
+    return params
+
+
 def run(args) -> int:
-    params = plant_params_from_args(args)
-    path = export_native_plant(args.out, model_file=args.model, params=params, name=args.name)
+    model = _model(args)
+    if args.controller:
+        if args.linear or args.plant_param:
+            raise argparse.ArgumentTypeError("--linear and --plant-param set the plant FMU; they do not apply to "
+                                             "--controller")
+        name = args.name or DEFAULT_CONTROLLER_NAME
+        out = args.out or controller_fmu_name(name, args.fmi_version)
+        path = export_native_controller(out, model_file=model, parameters=controller_parameters_from_args(args),
+                                        fmi_version=args.fmi_version, name=name)
+    else:
+        given = [flag for dest, flag in _CONTROLLER_ONLY.items() if getattr(args, dest) is not None]
+        if given or args.fmi_version != 2:
+            names = ", ".join(given) if given else "--fmi-version"
+            raise argparse.ArgumentTypeError(f"{names}: controller options; add --controller to export the "
+                                             "controller (the plant FMU is FMI 2.0)")
+        name = args.name or DEFAULT_NAME
+        path = export_native_plant(args.out or f"{name}.fmu", model_file=model, params=plant_params_from_args(args),
+                                   name=name)
     if not args.quiet:
         stem = str(path)[:-4]
         print(f"wrote {path} and {stem}_in.csv, {stem}_ref.csv, {stem}_ref.opt")

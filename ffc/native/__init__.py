@@ -9,8 +9,13 @@ sources included, so that any FMI tool can load it with no Python at all.
 
 Edge code: imports ffcore, never fmpy or pythonfmu.
 
-Entry points: :func:`build_native_plant` (``build_fmus.py --native``),
-:func:`export_native_plant` (``ffc export-fmu``), :func:`generate_native_sources`.
+The same package builds the feedforward + ILC controller as C (:mod:`ffc.native.controller`,
+FMI 2.0 and 3.0): the session is computed in Python when the FMU is generated and the learning
+update runs in C at the end of every trial.
+
+Entry points: :func:`build_native_plant` and :func:`build_native_controllers` (``build_fmus.py
+--native``), :func:`export_native_plant` and :func:`export_native_controller` (``ffc export-fmu``,
+``ffc export-fmu --controller``), :func:`generate_native_sources`, :func:`generate_controller_sources`.
 """
 
 from .build import (
@@ -22,8 +27,16 @@ from .build import (
     reference_command,
 )
 from .compiler import find_c_compiler
+from .controller import (
+    DEFAULT_CONTROLLER_NAME,
+    build_native_controllers,
+    export_native_controller,
+    generate_controller_sources,
+)
 from .errors import NativeBuildError
 from .noise import native_measure, native_noise
 
 __all__ = ["DEFAULT_NAME", "NativeSources", "NativeBuildError", "build_native_plant", "export_native_plant",
-           "generate_native_sources", "find_c_compiler", "native_noise", "native_measure", "reference_command"]
+           "generate_native_sources", "find_c_compiler", "native_noise", "native_measure", "reference_command",
+           "DEFAULT_CONTROLLER_NAME", "build_native_controllers", "export_native_controller",
+           "generate_controller_sources"]

@@ -174,11 +174,10 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
                                                             model_bytes=model_bytes, model_identifier=name, guid=guid)
         if fmi_version == 2:
             xml = model_description_xml(variables, model_identifier=name, guid=guid, description=description,
-                                        source_files=compiled, experiment=experiment, variable_step=False)
+                                        source_files=compiled, experiment=experiment)
         else:
             xml = model_description3_xml([*variables, time_variable(len(variables))], model_identifier=name,
-                                         guid=guid, description=description, experiment=experiment,
-                                         variable_step=False)
+                                         guid=guid, description=description, experiment=experiment)
         build = build_description_xml(model_identifier=name, source_files=compiled, compiler_options=options)
         return files, xml, build
 

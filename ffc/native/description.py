@@ -59,13 +59,11 @@ def _num(x: float | int) -> str:
 
 
 def model_description_xml(variables: Sequence[Variable], *, model_identifier: str, guid: str, description: str,
-                          source_files: Sequence[str], experiment: DefaultExperiment,
-                          variable_step: bool = True) -> str:
+                          source_files: Sequence[str], experiment: DefaultExperiment) -> str:
     """The text of modelDescription.xml (FMI 2.0 co-simulation).
 
     `variables` may hold Real, Integer and String variables (anything with the attributes of
-    :class:`ffc.native.variables.Variable`); `variable_step` False declares that the FMU needs the
-    same communication step throughout (canHandleVariableCommunicationStepSize="false").
+    :class:`ffc.native.variables.Variable`).
     """
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0",
@@ -81,7 +79,7 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
     cs = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier,
         "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true" if variable_step else "false",
+        "canHandleVariableCommunicationStepSize": "true",
         "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0",
         "canRunAsynchronuously": "false",

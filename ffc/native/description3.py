@@ -33,8 +33,7 @@ def _num(x: float | int) -> str:
 
 
 def model_description3_xml(variables: Sequence, *, model_identifier: str, guid: str, description: str,
-                           experiment: DefaultExperiment, variable_step: bool = True,
-                           can_get_and_set_state: bool = True) -> str:
+                           experiment: DefaultExperiment, can_get_and_set_state: bool = True) -> str:
     """The text of modelDescription.xml (FMI 3.0 co-simulation) for `variables` (value references as given)."""
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "3.0",
@@ -49,7 +48,7 @@ def model_description3_xml(variables: Sequence, *, model_identifier: str, guid: 
     state = "true" if can_get_and_set_state else "false"
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier,
-        "canHandleVariableCommunicationStepSize": "true" if variable_step else "false",
+        "canHandleVariableCommunicationStepSize": "true",
         "canGetAndSetFMUState": state,
         "canSerializeFMUState": state,
         "hasEventMode": "true",

@@ -34,6 +34,14 @@ void json_format_number(double x, char buf[JSON_NUM_LEN])
     }
 }
 
+void json_format_float(double x, char buf[JSON_NUM_LEN])
+{
+    json_format_number(x, buf);
+    if (strpbrk(buf, ".e") == NULL && strlen(buf) + 2 < JSON_NUM_LEN) {
+        strcat(buf, ".0");
+    }
+}
+
 /* ------------------------------------------------------------------ parser */
 typedef struct {
     const unsigned char *s;
@@ -640,8 +648,11 @@ int json_write_value(FILE *f, const JsonValue *v)
             fputs("NaN", f);
         } else if (isinf(v->number)) {
             fputs(v->number > 0 ? "Infinity" : "-Infinity", f);
-        } else {
+        } else if (v->integral) {
             json_format_number(v->number, num);
+            fputs(num, f);
+        } else {
+            json_format_float(v->number, num);
             fputs(num, f);
         }
         break;

@@ -10,7 +10,8 @@
  * Memory comes from the caller's allocator; json_free releases a tree.
  *
  * Writer: numbers with the fewest significant digits that read back to the same double (round-trip
- * precision, 1 to 17 digits), strings as Python's json.dumps writes them (ASCII only: other
+ * precision, 15 to 17 digits; a float keeps a ".0" as Python writes it, a number read as an integer
+ * literal is written as one), strings as Python's json.dumps writes them (ASCII only: other
  * characters as \uXXXX), separators ", " and ": ". Numbers are read and written with '.' as the
  * decimal point whatever the host's C locale.
  */
@@ -55,6 +56,8 @@ int json_equal(const JsonValue *a, const JsonValue *b);
 
 /* x with the fewest digits that read back exactly; '.' as decimal point. x must be finite. */
 void json_format_number(double x, char buf[JSON_NUM_LEN]);
+/* the same, written as a float the way Python writes one (2.0, not 2) */
+void json_format_float(double x, char buf[JSON_NUM_LEN]);
 
 /* Python-like repr of a value for messages ('text', 0.0005, None, True, [...]), truncated to len */
 void json_repr(const JsonValue *v, char *buf, size_t len);

@@ -383,7 +383,7 @@ static void write_body(FILE *f, const JsonValue *fingerprint, long long trial, c
     json_write_value(f, fingerprint);
     fprintf(f, ", \"trial\": %lld, \"command_m\": [", trial);
     for (i = 0; i < n; i++) {
-        json_format_number(command[i], num);
+        json_format_float(command[i], num);
         fputs(i ? ", " : "", f);
         fputs(num, f);
     }
@@ -392,18 +392,18 @@ static void write_body(FILE *f, const JsonValue *fingerprint, long long trial, c
         const CtlSummary *s = &history[i];
         fprintf(f, "%s{\"trial\": %lld, \"settle_s\": ", i ? ", " : "", s->trial);
         if (s->settled) {
-            json_format_number(s->settle_s, num);
+            json_format_float(s->settle_s, num);
             fputs(num, f);
         } else {
             fputs("null", f);
         }
-        json_format_number(s->max_abs_error_m, num);
+        json_format_float(s->max_abs_error_m, num);
         fprintf(f, ", \"max_abs_error_m\": %s", num);
-        json_format_number(s->rms_error_m, num);
+        json_format_float(s->rms_error_m, num);
         fprintf(f, ", \"rms_error_m\": %s", num);
-        json_format_number(s->error_norm_m, num);
+        json_format_float(s->error_norm_m, num);
         fprintf(f, ", \"error_norm_m\": %s", num);
-        json_format_number(s->update_max_m, num);
+        json_format_float(s->update_max_m, num);
         fprintf(f, ", \"update_max_m\": %s}", num);
     }
     fputs("]}\n", f);
