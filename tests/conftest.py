@@ -92,3 +92,25 @@ def native_available() -> bool:
         return True
     except NativeBuildError:
         return False
+
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def shared_dir() -> pathlib.Path | None:
+    """The shared resources folder (tools, Reference FMUs, MSL): $FFC_SHARED, else <repo>/../shared,
+    else <repo>/../../shared (a worktree under /work/wt/NAME); None when none exists."""
+    env = os.environ.get("FFC_SHARED")
+    candidates = [pathlib.Path(env)] if env else [REPO.parent / "shared", REPO.parent.parent / "shared"]
+    return next((c for c in candidates if c.is_dir()), None)
+
+
+def shared_tool(name: str) -> pathlib.Path:
+    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+    folder = shared_dir()
+    if folder is None:
+        pytest.skip(f"no shared resources folder (set FFC_SHARED or put it at {REPO.parent / 'shared'}) for {name}")
+    tool = folder / "tools" / name
+    if not (tool.is_file() and os.access(tool, os.X_OK)):
+        pytest.skip(f"{tool} is absent or not executable")
+    return tool

@@ -8,7 +8,6 @@ The FMU is built once per session in a temporary folder.
 
 import ctypes
 import json
-import re
 import shutil
 import subprocess
 import zipfile
@@ -36,7 +35,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from ffc.cli import main  # noqa: E402
 from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
 from ffc.native.codegen import C_SOURCES  # noqa: E402
-from ffc.native.fmi_headers import header_dir  # noqa: E402
+from ffc.native.fmi_headers import fmi2_cosimulation_functions, header_dir  # noqa: E402
 from ffc.native.noise import native_measure  # noqa: E402
 from ffcore import ContinuousModel, design, load_model, make_profile  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
@@ -494,15 +493,6 @@ def test_sources_alone_compile_to_the_same_plant(c_host, native_fmu, native, tmp
     run_host(c_host, src / "mine.so", native_fmu, md, vr, tmp_path / "out.csv")
     ref = read_csv(str(native_fmu)[:-4] + "_ref.csv")
     assert np.max(np.abs(read_csv(str(tmp_path / "out.csv"))["position_m"] - ref["position_m"])) < TOL_M
-
-
-def fmi2_cosimulation_functions() -> set[str]:
-    """The common and co-simulation functions that the official fmi2Functions.h declares (not model exchange)."""
-    text = (HEADER_DIR / "fmi2Functions.h").read_text()
-    me = text.rindex("Functions for FMI2 for Model Exchange")
-    cs = text.rindex("Functions for FMI2 for Co-Simulation")
-    declared = re.compile(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);")
-    return set(declared.findall(text[:me])) | set(declared.findall(text[cs:]))
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="needs nm")

@@ -45,7 +45,7 @@ from ..csvio import write_columns
 from .build import _check_identifier
 from .codegen import template_text
 from .compiler import CFLAGS, compile_shared, find_c_compiler, platform_binary
-from .controller_codegen import check_realisable, render_controller_data
+from .controller_codegen import MAX_SAMPLES, check_realisable, render_controller_data
 from .controller_variables import controller_variables, time_variable
 from .description import PLACEHOLDER_GUID, DefaultExperiment, build_description_xml, content_guid, model_description_xml
 from .description3 import model_description3_xml
@@ -151,6 +151,7 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
     if fmi_version not in (2, 3):
         raise NativeBuildError(f"fmi_version = {fmi_version!r}; expected 2 or 3")
     params = controller_parameters(parameters)
+    _check_trial_length(params)
     path = Path(model_file) if model_file is not None else default_model_path()
     data = load_model(path)
     session = LearningSession(SessionConfig.from_fmu_parameters(data, {k: params[k] for k in FMU_PARAMETERS}))
@@ -245,6 +246,18 @@ def build_native_controllers(out_dir: str | os.PathLike, *, model_file: str | os
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _check_trial_length(params: Mapping[str, object]) -> None:
+    """Refuse, before any design is computed, a trial whose tail alone is longer than the C holds."""
+    period = float(params["sample_period_s"])
+    if not (period > 0 and np.isfinite(period)):
+        raise NativeBuildError(f"sample_period_s = {period!r} must be a positive number of seconds")
+    tail = float(params["tail_s"]) / period
+    if tail > MAX_SAMPLES:
+        raise NativeBuildError(f"the native controller cannot realise a trial of more than {tail:.0f} samples "
+                               f"(tail_s = {params['tail_s']!r} s at sample_period_s = {period!r} s); at most "
+                               f"{MAX_SAMPLES}: shorten tail_s or lower the sample rate")
 
 
 def _reference(gen: ControllerSources):

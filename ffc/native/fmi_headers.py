@@ -14,11 +14,12 @@ them unchanged in source form keeps that notice, which is what the licence asks.
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 from .errors import NativeBuildError
 
-__all__ = ["FMI2_HEADERS", "FMI3_HEADERS", "headers_for", "header_dir", "header_files"]
+__all__ = ["FMI2_HEADERS", "FMI3_HEADERS", "headers_for", "header_dir", "header_files", "fmi2_cosimulation_functions"]
 
 #: the headers an FMI 2.0 FMU includes (fmi2Functions.h includes the other two)
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -69,3 +70,16 @@ def header_files(fmi_version: int) -> dict[str, str]:
                                    "official header this build may ship")
         out[name] = text
     return out
+
+
+def fmi2_cosimulation_functions() -> set[str]:
+    """The functions a co-simulation FMU exports: fmi2Functions.h's common and co-simulation declarations.
+
+    Read from the official header (its last "Functions for FMI2 for Model Exchange" section, the
+    declarations, is left out): the 34 of FMI 2.0, sections 2.1 and 4.2.
+    """
+    text = (header_dir() / "fmi2Functions.h").read_text(encoding="utf-8")
+    me = text.rindex("Functions for FMI2 for Model Exchange")
+    cs = text.rindex("Functions for FMI2 for Co-Simulation")
+    declared = re.compile(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);")
+    return set(declared.findall(text[:me])) | set(declared.findall(text[cs:]))

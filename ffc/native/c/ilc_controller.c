@@ -253,7 +253,11 @@ static int check_baked(const Controller *c, size_t vr)
         if (x == v->real_start) return 0;
         fmt(x, have);
         fmt(v->real_start, want);
-        fmt(v->flag_reciprocal ? 1.0 / x : x, flag_value);
+        if (v->flag_reciprocal) { /* a rate for the command line: 12 digits show 1/2e-05 as 50000 */
+            snprintf(flag_value, sizeof flag_value, "%.12g", 1.0 / x);
+        } else {
+            fmt(x, flag_value);
+        }
     } else if (v->type == CTL_INTEGER) {
         if (c->v.integer[vr] == v->integer_start) return 0;
         snprintf(have, sizeof have, "%d", c->v.integer[vr]);

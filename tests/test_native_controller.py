@@ -1,0 +1,668 @@
+"""The native ILC controller FMU (FMI 2.0 and 3.0): against the Python controller, a dense oracle and FMI tools.
+
+Reference numbers come from (a) the pythonfmu ILCController FMU, which runs ffcore's
+LearningSession (an independent implementation of the same algorithm: numpy/scipy instead of C),
+(b) dense lifted-matrix solves of the update laws (the Toeplitz matrix of the model's Markov
+parameters from its state space, tests/conftest.lifted: another realisation than the C's
+second-order sections), and (c) the FMU Compliance Checker and fmusim (../shared/tools, skipped
+with the reason where absent). The FMUs are those of build_fmus.py --native (conftest's fmu_dir).
+
+One module, parametrised by FMU, so that a general conformance suite can fold it in.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import lifted, native_available, shared_tool
+
+pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler to build the native FMUs")
+
+fmpy = pytest.importorskip("fmpy")
+
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from ffc.cli import main  # noqa: E402
+from ffc.cosim import CosimSetup, FMUError, Slave, inspect_fmu, run_trial, run_trials  # noqa: E402
+from ffc.native import NativeBuildError, find_c_compiler  # noqa: E402
+from ffc.native.controller import CORE_SOURCES, DEFAULT_PARAMETERS, controller_fmu_name  # noqa: E402
+from ffc.native.fmi_headers import fmi2_cosimulation_functions, header_dir  # noqa: E402
+from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
+from ffcore.errors import LearningError  # noqa: E402
+from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
+from ffcore.modelfile import default_model_path  # noqa: E402
+from ffcore.session import FMU_PARAMETERS, LearningSession, SessionConfig  # noqa: E402
+
+HOSTS = Path(__file__).resolve().parent / "native_hosts"
+T = DEFAULT_PARAMETERS["sample_period_s"]
+N = 1084                       # samples of the default trial (its move and 10 ms tail at 100 kHz)
+TOL_M = 1e-12                  # the issue's bound between the native and the Python controller
+VERSIONS = [pytest.param(2, id="fmi2"), pytest.param(3, id="fmi3")]
+LAWS = ["gradient", "norm-optimal"]
+
+
+# --------------------------------------------------------------------------- fixtures and helpers
+@pytest.fixture(scope="module")
+def fmus(fmu_dir):
+    paths = {v: fmu_dir / controller_fmu_name("ILCControllerNative", v) for v in (2, 3)}
+    assert all(p.is_file() for p in paths.values())
+    return paths
+
+
+@pytest.fixture(scope="module")
+def plant(fmu_dir):
+    return fmu_dir / "StagePlantNative.fmu"
+
+
+@pytest.fixture(scope="module")
+def python_controller(fmu_dir):
+    return fmu_dir / "ILCController.fmu"
+
+
+def reference_positions(fmu: Path) -> np.ndarray:
+    """The built-in stage's response to the initial command (<stem>_in.csv, written beside the FMU)."""
+    data = np.genfromtxt(f"{str(fmu)[:-4]}_in.csv", delimiter=",", names=True)
+    return data["position_m"]
+
+
+def campaign(plant, controller, folder: Path, trials: int, *, law: str, state=None, **params):
+    folder.mkdir(parents=True, exist_ok=True)
+    setup = CosimSetup.load(plant, controller, controller_params={
+        "learning_state_file": str(state or folder / "ls.json"), "update_law": law, **params})
+    return run_trials(setup, trials, progress=lambda _m: None)
+
+
+def worst(a, b):
+    """Largest difference in command and in position between two lists of trial records [m]."""
+    assert [r.trial for r in a] == [r.trial for r in b]
+    return max(max(np.max(np.abs(x.command - y.command)), np.max(np.abs(x.position - y.position)))
+               for x, y in zip(a, b))
+
+
+@contextmanager
+def standalone(fmu: Path, **params):
+    """The controller alone (no plant), initialized with `params`, through the master's Slave."""
+    with Slave(inspect_fmu(fmu, role="controller"), "ctl", start_values=params) as s:
+        yield s
+
+
+def drive(s: Slave, positions, start: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Feed positions[k] at samples k = start, start + 1, ...; returns the commands and errors output."""
+    cy, cu, ce = s.vr("position_m"), s.vr("command_m"), s.vr("tracking_error_m")
+    u, e = [], []
+    for k, y in enumerate(positions, start=start):
+        u.append(s.get_real([cu])[0])
+        s.set_real([cy], [float(y)])
+        s.do_step(k * T, T)
+        e.append(s.get_real([ce])[0])
+    return np.array(u), np.array(e)
+
+
+def refused(exc_info) -> str:
+    return str(exc_info.value)
+
+
+# --------------------------------------------------------------------------- (1) the FMU and its description
+@pytest.mark.parametrize("version", VERSIONS)
+def test_validates_and_keeps_the_python_controllers_variables(fmus, python_controller, version):
+    fmu = fmus[version]
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu), validate=True)
+    py = read_model_description(str(python_controller))
+    assert md.fmiVersion == ("2.0" if version == 2 else "3.0")
+    as_fmi2 = {"Float64": "Real", "Int32": "Integer"}
+
+    def table(m):
+        return {v.name: (v.valueReference, as_fmi2.get(v.type, v.type), v.causality, v.variability,
+                         getattr(v, "unit", None) if v.type in ("Real", "Float64") else None,
+                         v.description if v.name != "model_file" else "")
+                for v in m.modelVariables if v.causality != "independent"}
+    assert table(md) == table(py)
+    by = {v.name: v for v in md.modelVariables}
+    for name in ("length_m", "a_max_m_s2", "sample_period_s", "tail_s"):   # baked: the generated value only
+        assert float(by[name].min) == float(by[name].max) == float(by[name].start) == DEFAULT_PARAMETERS[name]
+    assert int(by["trial_samples"].start) == N
+    if version == 3:
+        assert by["time"].causality == "independent" and by["time"].valueReference == len(py.modelVariables)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_sources_compile_standalone_without_warnings_and_export_exactly_fmi(fmus, tmp_path, version):
+    """A user elsewhere: unzip sources/ (the official FMI headers included), compile what buildDescription lists."""
+    fmpy_model = pytest.importorskip("fmpy.model_description")
+    with zipfile.ZipFile(fmus[version]) as zf:
+        names = [n for n in zf.namelist() if n.startswith("sources/")]
+        zf.extractall(tmp_path, members=names)
+    (config,) = fmpy_model.read_build_description(str(fmus[version]))
+    files = config.sourceFileSets[0].sourceFiles
+    assert files == [*CORE_SOURCES, f"ilc_fmi{version}.c"]
+    headers = {f"fmi{version}Functions.h", f"fmi{version}FunctionTypes.h",
+               f"fmi{version}PlatformTypes.h" if version == 3 else "fmi2TypesPlatform.h"}
+    assert headers <= {Path(n).name for n in names}
+    for h in headers:   # shipped unchanged, licence notice and all
+        assert (tmp_path / "sources" / h).read_bytes() == (header_dir() / h).read_bytes()
+    r = subprocess.run([*find_c_compiler(), "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off",
+                        "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic", "-o", "mine.so", *files, "-lm"],
+                       cwd=tmp_path / "sources", capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) not available")
+    out = subprocess.run([nm, "-D", "--defined-only", str(tmp_path / "sources" / "mine.so")], capture_output=True,
+                         text=True, check=True).stdout
+    exported = {line.split()[-1] for line in out.splitlines() if line.split()[1:2] == ["T"]}
+    if version == 2:
+        assert exported == fmi2_cosimulation_functions()
+    else:
+        from fmpy.fmi3 import FMU3Slave
+        assert exported == {n for n in dir(FMU3Slave) if n.startswith("fmi3")}
+
+
+def test_no_global_mutable_state(fmus, tmp_path):
+    """Every C file compiles to objects with empty .data and .bss: all state lives in the instance."""
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        pytest.skip("objdump (binutils) not available")
+    with zipfile.ZipFile(fmus[2]) as zf:
+        zf.extractall(tmp_path, members=[n for n in zf.namelist() if n.startswith("sources/")])
+    src = tmp_path / "sources"
+    for c in (*CORE_SOURCES, "ilc_fmi2.c"):
+        subprocess.run([*find_c_compiler(), "-c", "-fPIC", "-O2", "-std=c99", "-o", "x.o", c], cwd=src, check=True)
+        heads = subprocess.run([objdump, "-h", str(src / "x.o")], capture_output=True, text=True, check=True).stdout
+        for line in heads.splitlines():
+            f = line.split()
+            if len(f) >= 3 and f[0].isdigit() and f[1] in (".data", ".bss"):
+                assert int(f[2], 16) == 0, (c, line)
+
+
+# --------------------------------------------------------------------------- (2) the same trials as the Python controller
+@pytest.fixture(scope="module")
+def campaigns(plant, fmus, python_controller, tmp_path_factory):
+    """Trials 0-7 on the native plant, for each update law: the native FMI 2.0 and 3.0 and the Python controller."""
+    root = tmp_path_factory.mktemp("campaigns")
+    out = {}
+    for law in LAWS:
+        for label, ctl in (("fmi2", fmus[2]), ("fmi3", fmus[3]), ("python", python_controller)):
+            out[law, label] = campaign(plant, ctl, root / f"{law}-{label}", 8, law=law)
+            out[law, label + "-state"] = json.loads((root / f"{law}-{label}" / "ls.json").read_text())
+    return out
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_trials_equal_the_python_controllers(campaigns, law):
+    native, python = campaigns[law, "fmi2"], campaigns[law, "python"]
+    assert len(native) == 8 and native[-1].trial == 7
+    assert worst(native, python) <= TOL_M          # measured: 0 (gradient), ~4e-16 m (norm-optimal)
+    assert worst(campaigns[law, "fmi3"], native) == 0.0   # one C core behind both FMI versions
+    assert native[-1].max_abs_error_m < 0.2 * native[0].max_abs_error_m   # it learns
+    a, b = campaigns[law, "fmi2-state"], campaigns[law, "python-state"]
+    assert a["fingerprint"] == b["fingerprint"] and a["fingerprint"]["update_law"] == law
+    assert a["trial"] == b["trial"] == 8 and a["schema"] == b["schema"] == "ffcore.learning/1"
+    np.testing.assert_allclose(a["command_m"], b["command_m"], rtol=0, atol=TOL_M)
+    for x, y in zip(a["history"], b["history"]):
+        assert x.keys() == y.keys() and x["trial"] == y["trial"] and x["settle_s"] == pytest.approx(y["settle_s"])
+        for key in ("max_abs_error_m", "rms_error_m", "error_norm_m", "update_max_m"):
+            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=1e-18), key
+
+
+@pytest.mark.parametrize("first, then", [("python", "native"), ("native", "python")])
+def test_a_campaign_switches_between_python_and_native_controllers(campaigns, plant, fmus, python_controller,
+                                                                  tmp_path, first, then):
+    """Trials 0-3 with one controller, 4-7 with the other, one learning-state file: the same as either alone."""
+    ctl = {"python": python_controller, "native": fmus[2]}
+    law = "norm-optimal"
+    state = tmp_path / "ls.json"
+    mixed = campaign(plant, ctl[first], tmp_path, 4, law=law, state=state)
+    mixed += campaign(plant, ctl[then], tmp_path, 4, law=law, state=state)
+    assert [r.trial for r in mixed] == list(range(8))
+    assert worst(mixed, campaigns[law, "python"]) <= TOL_M
+    assert json.loads(state.read_text())["trial"] == 8
+
+
+# --------------------------------------------------------------------------- (3) the update against dense algebra
+@pytest.mark.parametrize("law, params", [("gradient", {"ilc_alpha": 0.9}), ("norm-optimal", {"ilc_weight": 0.05})])
+def test_update_equals_the_dense_lifted_solution(fmus, tmp_path, law, params):
+    """One standalone trial; the new command in the state file minus the old equals the lifted-matrix update."""
+    state = tmp_path / "ls.json"
+    y = reference_positions(fmus[2])[:N]
+    with standalone(fmus[2], learning_state_file=str(state), update_law=law, **params) as s:
+        u_old, recorded = drive(s, y)
+    e = recorded                                 # y[k] - y*[k], as the controller recorded it
+    du = np.array(json.loads(state.read_text())["command_m"]) - u_old
+    G = lifted(zoh(ContinuousModel.from_data(load_model()), 1 / T), N)
+    if law == "gradient":
+        expected = -0.9 * G.T @ e
+    else:
+        expected = np.linalg.solve(G.T @ G + 0.05 * np.eye(N), -G.T @ e)
+    assert np.max(np.abs(expected)) > 1e-7       # a real correction
+    # two realisations of the model (SOS cascade in C, state-space Markov parameters here) and CG to 1e-10
+    np.testing.assert_allclose(du, expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
+
+
+def _core_library(tmp_path):
+    src = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
+    lib = tmp_path / "libilc_core.so"
+    subprocess.run([*find_c_compiler(), "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-o", str(lib),
+                    str(src / "ilc_core.c"), "-lm"], check=True)
+    import ctypes
+
+    class Filter(ctypes.Structure):
+        _fields_ = [("n_sections", ctypes.c_size_t), ("sos", ctypes.c_void_p), ("gain", ctypes.c_double),
+                    ("shift", ctypes.c_size_t)]
+
+    class Hold(ctypes.Structure):
+        _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("s", ctypes.c_double)]
+
+    class Solve(ctypes.Structure):
+        _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
+
+    core = ctypes.CDLL(str(lib))
+    d = ctypes.POINTER(ctypes.c_double)
+    core.ilc_hold.restype, core.ilc_hold.argtypes = Hold, [ctypes.c_size_t, ctypes.c_long]
+    core.ilc_gradient_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, d, d, ctypes.c_size_t]
+    core.ilc_norm_optimal_update.restype = Solve
+    core.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                             ctypes.c_size_t, d, d, ctypes.c_size_t, d]
+    core.ilc_sum.restype, core.ilc_sum.argtypes = ctypes.c_double, [d, ctypes.c_size_t]
+    return core, Filter, d
+
+
+@pytest.mark.parametrize("hold_from", [None, 300, 700])
+def test_c_core_is_ffcores_update_law_with_the_hold(d100, tmp_path, hold_from):
+    """ilc_core.c through ctypes: Algorithm 1 bit for bit as ffcore.ilc (the same sosfilt order and numpy's
+    pairwise sums), norm-optimal to rounding as ffcore.ilc_methods, both with the correction held."""
+    import ctypes
+
+    core, Filter, d = _core_library(tmp_path)
+    g = d100.as_filter()
+    sos = np.ascontiguousarray(g.sos)
+    filt = Filter(sos.shape[0], sos.ctypes.data, g.gain, g.shift)
+    n = 1000
+    e = np.random.default_rng(3).standard_normal(n) * 1e-6
+    hold = core.ilc_hold(n, -1 if hold_from is None else hold_from)
+    du = np.zeros(n)
+    from ffcore.ilc import gradient_update, safe_step
+    alpha = safe_step(d100)
+    core.ilc_gradient_update(ctypes.byref(filt), ctypes.byref(hold), alpha, e.ctypes.data_as(d),
+                             du.ctypes.data_as(d), n)
+    np.testing.assert_array_equal(du, gradient_update(d100, e, alpha, hold_from=hold_from)[0])
+    work = np.zeros(6 * n)
+    solve = core.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), 0.01, 1e-10, n,
+                                         e.ctypes.data_as(d), du.ctypes.data_as(d), n, work.ctypes.data_as(d))
+    ref = norm_optimal_update(d100, e, weight=0.01, hold_from=hold_from)
+    # both solves converged (rounding may move the stop by an iteration or two, each changing du by < 1e-10)
+    assert 0 < solve.iterations < n and solve.relative_residual <= 1e-10
+    np.testing.assert_allclose(du, ref.du, rtol=0, atol=1e-9 * np.max(np.abs(ref.du)))
+    if hold_from is not None:
+        assert np.ptp(du[hold_from:]) == 0.0
+
+
+def test_c_sums_are_numpys_pairwise_sums(tmp_path):
+    core, _f, d = _core_library(tmp_path)
+    rng = np.random.default_rng(5)
+    for n in (1, 7, 8, 9, 127, 128, 129, 1000, 8193, 100_000):
+        x = rng.standard_normal(n)
+        assert core.ilc_sum(x.ctypes.data_as(d), n) == np.sum(x), n
+
+
+# --------------------------------------------------------------------------- (4) FMU states
+@pytest.mark.parametrize("version", VERSIONS)
+def test_fmu_state_and_its_serialization_replay_the_trial_end(fmus, tmp_path, version):
+    """A state taken mid-trial, restored (directly and through bytes) after the trial has ended, replays the rest
+    and the update bit for bit: the learning done at the end is taken back with it (trial 1, one history entry)."""
+    state_file = tmp_path / "ls.json"
+    y = reference_positions(fmus[version])[:N]
+    with standalone(fmus[version], learning_state_file=str(state_file), update_law="norm-optimal") as s:
+        drive(s, y[:600])
+        snap = s.fmu.getFMUState()
+        blob = s.fmu.serializeFMUState(snap)
+        a = drive(s, y[600:], start=600)
+        first = state_file.read_bytes()
+        s.fmu.setFMUState(snap)
+        state_file.unlink()
+        b = drive(s, y[600:], start=600)
+        assert state_file.read_bytes() == first
+        restored = s.fmu.deserializeFMUState(blob)
+        s.fmu.setFMUState(restored)
+        c = drive(s, y[600:], start=600)
+        for st in (snap, restored):
+            s.fmu.freeFMUState(st)
+    for x in (b, c):
+        np.testing.assert_array_equal(x[0], a[0])
+        np.testing.assert_array_equal(x[1], a[1])
+    saved = json.loads(first)
+    assert saved["trial"] == 1 and len(saved["history"]) == 1
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_a_foreign_or_truncated_serialized_state_is_refused(fmus, version):
+    with standalone(fmus[version]) as s:
+        blob = s.fmu.serializeFMUState(s.fmu.getFMUState())
+        for bad in (blob[: len(blob) // 2], b"x" * len(blob), blob + b"\0"):
+            with pytest.raises(Exception):
+                s.fmu.deserializeFMUState(bad)
+        assert "not an FMU state serialized by this build" in s.messages[-1][2]
+
+
+# --------------------------------------------------------------------------- (5) embeddable: the step allocates nothing
+@pytest.fixture(scope="module")
+def counting_host(tmp_path_factory):
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the counting shim interposes glibc's allocator (Linux only)")
+    folder = tmp_path_factory.mktemp("host")
+    cc = find_c_compiler()
+    subprocess.run([*cc, "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-o", str(folder / "count_shim.so"),
+                    str(HOSTS / "count_shim.c"), "-ldl"], check=True, capture_output=True, text=True)
+    subprocess.run([*cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(header_dir()), "-o",
+                    str(folder / "ctl_host"), str(HOSTS / "ctl_host.c"), "-ldl"], check=True, capture_output=True,
+                   text=True)
+    return folder
+
+
+def run_counting_host(host, fmu, tmp_path, state_file):
+    md = read_model_description(str(fmu))
+    folder = Path(extract(str(fmu), str(tmp_path / "x")))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    lib = folder / "binaries" / "linux64" / "ILCControllerNative.so"
+    r = subprocess.run([str(host / "ctl_host"), str(lib), md.guid, f"{str(fmu)[:-4]}_in.csv", state_file, str(N),
+                        repr(T), str(vr["position_m"]), str(vr["command_m"]), str(vr["learning_state_file"])],
+                       capture_output=True, text=True, timeout=60,
+                       env={"PATH": "/usr/bin:/bin", "LD_PRELOAD": str(host / "count_shim.so")})
+    assert r.returncode == 0, r.stderr
+    words = r.stdout.split()
+    return dict(zip(words[0::2], words[1::2]))
+
+
+def test_do_step_allocates_nothing_and_touches_no_file(counting_host, fmus, tmp_path):
+    """A C host counts, with an LD_PRELOAD shim and its own memory callbacks, every heap and file call during
+    each fmi2DoStep: none but at the trial's end, which writes the learning-state file."""
+    state = tmp_path / "ls.json"
+    with_file = run_counting_host(counting_host, fmus[2], tmp_path, str(state))
+    assert with_file["python"] == "no"
+    assert (with_file["heap"], with_file["files"], with_file["callbacks"]) == ("0", "0", "0")
+    assert int(with_file["last_files"]) >= 2 and int(with_file["last_heap"]) > 0   # the shim sees the file write
+    assert json.loads(state.read_text())["trial"] == 1
+    without = run_counting_host(counting_host, fmus[2], tmp_path / "b", "")
+    assert {k: without[k] for k in ("heap", "files", "callbacks", "last_heap", "last_files", "last_callbacks")} == \
+        dict.fromkeys(("heap", "files", "callbacks", "last_heap", "last_files", "last_callbacks"), "0")
+
+
+# --------------------------------------------------------------------------- (6) third-party importers
+def _tool_problems(text: str) -> list[str]:
+    return [line for line in text.splitlines() if re.search(r"warning|error", line, re.I)
+            and not re.search(r"\b0 (warning|error)", line, re.I)]
+
+
+def _compare_with_reference(out_csv: Path, fmu: Path, columns=("command_m", "tracking_error_m", "max_abs_error_m")):
+    with open(out_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    got = {k.strip('"'): np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    ref = np.genfromtxt(f"{str(fmu)[:-4]}_ref.csv", delimiter=",", names=True)
+    t = got["time"]
+    idx = np.rint(t / T).astype(int)
+    assert idx[-1] >= N                                 # a whole trial
+    for col in columns:
+        np.testing.assert_allclose(got[col][idx <= N], ref[col][idx[idx <= N]], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["StagePlantNative", "ILCControllerNative"])
+def test_fmu_compliance_checker_finds_nothing_over_a_whole_trial(fmu_dir, tmp_path, name):
+    checker = shared_tool("fmuCheck.linux64")
+    fmu = fmu_dir / f"{name}.fmu"
+    stem = str(fmu)[:-4]
+    opts = dict(line.split(",", 1) for line in Path(stem + "_ref.opt").read_text().split("\n") if line)
+    out = tmp_path / "out.csv"
+    r = subprocess.run([str(checker), "-k", "cs", "-s", opts["StopTime"].strip(), "-h", opts["StepSize"].strip(),
+                        "-n", "0", "-i", stem + "_in.csv", "-o", str(out), "-l", "3", "-t", str(tmp_path), str(fmu)],
+                       capture_output=True, text=True, timeout=120)
+    report = r.stdout + r.stderr
+    assert r.returncode == 0, report
+    assert "FMU reported:\n\t0 warning(s) and error(s)" in report and "\t0 Warning(s)\n\t0 Error(s)" in report, report
+    if name == "ILCControllerNative":
+        _compare_with_reference(out, fmu)
+
+
+@pytest.mark.parametrize("name", ["StagePlantNative.fmu", "ILCControllerNative.fmu", "ILCControllerNative_fmi3.fmu"])
+def test_fmusim_finds_nothing_over_a_whole_trial(fmu_dir, tmp_path, name):
+    fmusim = shared_tool("fmusim")
+    fmu = fmu_dir / name
+    stem = str(fmu)[:-4]
+    opts = dict(line.split(",", 1) for line in Path(stem + "_ref.opt").read_text().split("\n") if line)
+    h = float(opts["StepSize"])
+    # fmusim treats times within 1e-5 s as equal and would drop the last 10 us step: ask for one more step
+    stop = float(opts["StopTime"]) + h
+    out = tmp_path / "out.csv"
+    r = subprocess.run([str(fmusim), "--interface-type", "cs", "--stop-time", repr(stop), "--output-interval", repr(h),
+                        "--input-file", stem + "_in.csv", "--output-file", str(out), "--log-level", "warning",
+                        str(fmu)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and _tool_problems(r.stdout + r.stderr) == [], r.stdout + r.stderr
+    if name.startswith("ILCController"):
+        _compare_with_reference(out, fmu)
+
+
+def test_fmusim_runs_the_fmi3_test_servo_cleanly(tmp_path):
+    """The Kestrel servo (tests/vendor/fmi3_servo), compiled against the official headers, in fmusim."""
+    fmusim = shared_tool("fmusim")
+    from vendor.fmi3_servo.build import build_fmi3_servo
+
+    fmu = build_fmi3_servo(tmp_path)
+    r = subprocess.run([str(fmusim), "--interface-type", "cs", "--log-level", "warning", "--output-file",
+                        str(tmp_path / "out.csv"), str(fmu)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and _tool_problems(r.stdout + r.stderr) == [], r.stdout + r.stderr
+
+
+# --------------------------------------------------------------------------- (7) bad input
+def _init_error(fmu, **params) -> str:
+    with pytest.raises(FMUError) as exc:
+        with standalone(fmu, **params):
+            pass
+    return refused(exc)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("params, expected", [
+    ({"sample_period_s": 2e-5}, "sample_period_s = 2e-05 differs from 1e-05, the value this FMU was generated for"),
+    ({"sample_period_s": 2e-5}, "ffc export-fmu --controller --sample-rate 50000"),
+    ({"length_m": 4e-4}, "length_m = 0.0004 differs from 0.0005"),
+    ({"design": "zpetc"}, "design = 'zpetc' differs from 'aci'"),
+    ({"reference_shift": 3}, "--reference-shift 3"),
+    ({"update_law": "cg"}, "update_law = 'cg' is unknown; expected 'gradient' (Algorithm 1) or 'norm-optimal'"),
+    ({"ilc_alpha": -1.0}, "ilc_alpha = -1 is invalid"),
+    ({"ilc_weight": 0.0}, "ilc_weight = 0 is invalid"),
+])
+def test_a_parameter_other_than_the_generated_one_is_refused(fmus, version, params, expected):
+    msg = _init_error(fmus[version], **params)
+    assert "ExitInitializationMode failed" in msg and "status 3" in msg and expected in msg
+
+
+def test_another_model_file_is_refused_and_the_same_one_accepted(fmus, tmp_path):
+    other = tmp_path / "other.json"
+    data = json.loads(default_model_path().read_text())
+    data["name"] = "another-stage"
+    other.write_text(json.dumps(data))
+    msg = _init_error(fmus[2], model_file=str(other))
+    assert f"model_file = '{other}' is not the model file this FMU was generated from" in msg
+    assert f"ffc export-fmu --controller --model {other}" in msg
+    assert "cannot be read" in _init_error(fmus[2], model_file=str(tmp_path / "missing.json"))
+    copy = tmp_path / "copy.json"
+    copy.write_bytes(default_model_path().read_bytes())
+    with standalone(fmus[2], model_file=str(copy)) as s:
+        assert s.get("trial_samples") == N
+
+
+def test_a_step_off_the_generated_sample_grid_is_refused(plant, fmus, tmp_path):
+    setup = CosimSetup.load(plant, fmus[2], controller_params={"learning_state_file": str(tmp_path / "ls.json")},
+                            step=2e-5)
+    with pytest.raises(FMUError, match="sample_period_s = 2e-05 differs from 1e-05"):
+        run_trial(setup)
+    with standalone(fmus[2]) as s:
+        with pytest.raises(FMUError, match=r"stepped at t = 0 s by 2e-05 s; expected sample 0 at t = 0 s by the "
+                                           r"sample period 1e-05 s"):
+            s.do_step(0.0, 2e-5)
+
+
+@pytest.fixture(scope="module")
+def played_state(fmus, plant, tmp_path_factory):
+    """A learning-state file the native controller wrote after one trial (its bytes)."""
+    folder = tmp_path_factory.mktemp("played")
+    campaign(plant, fmus[2], folder, 1, law="gradient")
+    return (folder / "ls.json").read_bytes()
+
+
+def _corrupt(text: str, how: str) -> str:
+    raw = json.loads(text)
+    if how == "truncated":
+        return text[: len(text) // 2]
+    if how == "not-json":
+        return text.replace('"trial": 1', '"trial": one', 1)
+    if how == "nan":
+        raw["command_m"][5] = float("nan")
+    elif how == "short":
+        raw["command_m"] = raw["command_m"][:10]
+    elif how == "schema":
+        raw["schema"] = "ffcore.learning/0"
+    elif how == "history":
+        del raw["history"][0]["rms_error_m"]
+    return json.dumps(raw)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("how, expected", [
+    ("truncated", "is corrupt: truncated: the text ends at byte"),
+    ("not-json", "is corrupt: invalid JSON at byte"),
+    ("nan", "is corrupt: command_m[5] is nan, expected (1084,) finite values"),
+    ("short", "is corrupt: command has shape (10,), expected (1084,) finite values"),
+    ("schema", "is not a ffcore.learning/1 file"),
+    ("history", "is corrupt: history[0] has no 'rms_error_m'"),
+])
+def test_a_corrupt_learning_state_file_is_refused_and_kept(fmus, played_state, tmp_path, version, how, expected):
+    state = tmp_path / "ls.json"
+    state.write_text(_corrupt(played_state.decode(), how))
+    before = state.read_bytes()
+    msg = _init_error(fmus[version], learning_state_file=str(state))
+    assert f"learning-state file '{state}' {expected}" in msg, msg
+    assert state.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["ls.json"]
+
+
+def test_a_state_file_of_another_spec_or_model_names_the_field(plant, python_controller, fmus, tmp_path):
+    """Files the Python controller wrote for another move, and for another model file."""
+    spec = tmp_path / "spec.json"
+    campaign(plant, python_controller, tmp_path / "a", 1, law="gradient", state=spec, length_m=4e-4)
+    msg = _init_error(fmus[2], learning_state_file=str(spec))
+    assert "belongs to another session: length_m is 0.0004 there but 0.0005 here (differences: ['length_m'])" in msg
+    model = tmp_path / "stage.json"
+    data = json.loads(default_model_path().read_text())
+    data["dc_gain"] = 0.97
+    data.pop("gain_rad_s", None)
+    model.write_text(json.dumps(data))
+    other = tmp_path / "model.json"
+    campaign(plant, python_controller, tmp_path / "b", 1, law="gradient", state=other, model_file=str(model))
+    msg = _init_error(fmus[2], learning_state_file=str(other))
+    assert "belongs to another session: model is '" in msg and "(differences: ['model'])" in msg
+
+
+def test_a_failed_trial_never_overwrites_the_learning_state(fmus, played_state, tmp_path):
+    """A non-finite position, or a file that cannot be written: fmi2Error at the trial's end, the old file kept."""
+    state = tmp_path / "ls.json"
+    state.write_bytes(played_state)
+    y = reference_positions(fmus[2])[:N].copy()
+    y[100] = np.nan
+    with pytest.raises(FMUError, match=r"trial 1 could not be completed: output has a non-finite value nan at "
+                                       r"sample 100; the learning state was not changed"):
+        with standalone(fmus[2], learning_state_file=str(state)) as s:
+            drive(s, y)
+    assert state.read_bytes() == played_state and sorted(p.name for p in tmp_path.iterdir()) == ["ls.json"]
+    if not Path("/proc/self").is_dir():
+        pytest.skip("needs /proc to make a write fail (even for root)")
+    unwritable = "/proc/self/ffc-ls.json"           # absent (a fresh session), and no file can be created there
+    with pytest.raises(FMUError, match=r"could not be completed: learning-state file '/proc/self/ffc-ls.json'"):
+        with standalone(fmus[2], learning_state_file=unwritable) as s:
+            drive(s, reference_positions(fmus[2])[:N])
+
+
+# --------------------------------------------------------------------------- (8) generation: CLI and refusals
+def test_cli_builds_a_controller_for_another_model_that_shares_its_file_with_python(plant, python_controller,
+                                                                                    tmp_path):
+    """ffc export-fmu --controller with a model file and the spec options of ffc learn; its learning-state file
+    (a model name with quotes and non-ASCII characters) is continued by the Python controller and back."""
+    data = json.loads(default_model_path().read_text())
+    data["name"] = 'Bühler "B" stage'
+    model = tmp_path / "stage.json"
+    model.write_text(json.dumps(data, ensure_ascii=False), encoding="utf-8")
+    out = tmp_path / "Ctl.fmu"
+    assert main(["export-fmu", "--controller", "--model", str(model), "--length", "3e-4", "--a-max", "2000",
+                 "--tail", "6e-3", "--method", "norm-optimal", "--fmi-version", "3", "--out", str(out),
+                 "--quiet"]) == 0
+    assert read_model_description(str(out)).fmiVersion == "3.0" and validate_fmu(str(out)) == []
+    spec = {"length_m": 3e-4, "a_max_m_s2": 2000.0, "tail_s": 6e-3}
+    state = tmp_path / "ls.json"
+    native = campaign(plant, out, tmp_path, 2, law="norm-optimal", state=state)
+    python = campaign(plant, python_controller, tmp_path, 1, law="norm-optimal", state=state,
+                      model_file=str(model), **spec)
+    native += campaign(plant, out, tmp_path, 1, law="norm-optimal", state=state)
+    assert [r.trial for r in native + python] == [0, 1, 3, 2]
+    assert json.loads(state.read_text(encoding="utf-8"))["fingerprint"]["model_name"] == data["name"]
+    alone = campaign(plant, python_controller, tmp_path / "alone", 4, law="norm-optimal", model_file=str(model),
+                     **spec)
+    assert worst([*native[:2], *python, native[2]], alone) <= TOL_M
+
+
+def test_generation_refuses_a_model_it_cannot_realise(tmp_path, capsys):
+    unstable = json.loads(default_model_path().read_text())
+    unstable["poles_rad_s"][0] = {"re": 100.0, "im": 5000.0}
+    unstable["poles_rad_s"][1] = {"re": 100.0, "im": -5000.0}
+    bad = tmp_path / "unstable.json"
+    bad.write_text(json.dumps(unstable))
+    assert main(["export-fmu", "--controller", "--model", str(bad), "--out", str(tmp_path / "X.fmu")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "ffc export-fmu: error:" in err and "100" in err
+    assert main(["export-fmu", "--controller", "--tail", "100", "--out", str(tmp_path / "Y.fmu")]) == 2
+    assert "the native controller cannot realise" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.fmu")) and not list(tmp_path.glob("*.csv"))
+
+
+def test_controller_options_need_controller(tmp_path, capsys):
+    assert main(["export-fmu", "--length", "1e-4", "--out", str(tmp_path / "P.fmu")]) == 2
+    assert "--length: controller options; add --controller" in capsys.readouterr().err
+    assert main(["export-fmu", "--controller", "--plant-param", "coulomb_n=1", "--out", str(tmp_path / "C.fmu")]) == 2
+    assert "do not apply to --controller" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- (9) the Python side: update_law
+def test_session_update_law_and_fmu_parameters():
+    data = load_model()
+    params = {k: DEFAULT_PARAMETERS[k] for k in FMU_PARAMETERS}
+    cfg = SessionConfig.from_fmu_parameters(data, {**params, "update_law": "norm-optimal", "ilc_weight": 0.05})
+    assert (cfg.update_law, cfg.weight, cfg.alpha, cfg.j_max_m_s3, cfg.reference_shift) == \
+        ("norm-optimal", 0.05, None, None, None)
+    assert cfg.sample_rate_hz == 1 / 1e-5 and cfg.fingerprint()["update_law"] == "norm-optimal"
+    session = LearningSession(cfg)
+    e = np.random.default_rng(0).standard_normal(session.samples) * 1e-7
+    np.testing.assert_array_equal(session.update(e),
+                                  norm_optimal_update(session.dmodel, e, weight=0.05, hold_from=session.hold_from).du)
+    with pytest.raises(LearningError, match="update_law 'cg' is unknown"):
+        SessionConfig(model=data, update_law="cg")
+    with pytest.raises(LearningError, match="weight must be a positive finite number"):
+        SessionConfig(model=data, weight=0.0)
+    with pytest.raises(LearningError, match=r"controller parameters \['ilc_weight'\] are missing"):
+        SessionConfig.from_fmu_parameters(data, {k: v for k, v in params.items() if k != "ilc_weight"})
+
+
+def test_generation_refuses_unknown_parameters():
+    from ffc.native.controller import controller_parameters
+
+    with pytest.raises(NativeBuildError, match="controller parameter 'lenght_m' is unknown"):
+        controller_parameters({"lenght_m": 1e-4})
+
