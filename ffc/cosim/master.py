@@ -7,6 +7,10 @@ Per step k (t_k = k h from an integer counter, never accumulated):
 3. plant input <- u_k,
 4. doStep(t_k, h) on both.
 
+When both FMUs' functions are native code (not pythonfmu), the loop runs in C with the same calls
+in the same order (:mod:`ffc.cosim.native_loop`): the same records, 1e5-1e6 steps/s instead of
+about 1e4 through fmpy's Python wrappers. ``stepping="python"`` forces the Python loop.
+
 The controller FMU updates its command at the end of the trial and writes its
 learning-state file; the next run continues from it. All instances are
 terminated and freed in ``finally`` (:class:`~ffc.cosim.fmu.Slave`).
@@ -27,10 +31,13 @@ import numpy as np
 from ffcore.metrics import settling
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
+from .native_loop import LOOP_TERMINATE, loop_unavailable_reason, native_loop
 
 __all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "deferred_interrupt", "CONTROLLER_IO"]
 
 CONTROLLER_IO = {"input": "position_m", "output": "command_m"}
+STEPPING = ("auto", "c", "python")
+_CHUNK = 50_000   # samples per call of the C loop (Ctrl-C is looked at between calls)
 
 
 @dataclass(frozen=True)
@@ -72,8 +79,18 @@ class CosimSetup:
         return cls(p, c, plant_input, plant_output, pp, cp, step, stop)
 
 
-def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
-    """One co-simulation run (one trial). Ctrl-C is deferred to a step boundary (:func:`deferred_interrupt`)."""
+def _nonfinite(setup: CosimSetup, y: float, tk: float) -> FMUError:
+    return FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {y!r} at t = {tk!r} s")
+
+
+def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto") -> TrialRecord:
+    """One co-simulation run (one trial). Ctrl-C is deferred to a step boundary (:func:`deferred_interrupt`).
+
+    `stepping`: "auto" (the C loop when both FMUs are native code and a C compiler is here, else
+    Python), "c" (the C loop or FMUError saying why not) or "python".
+    """
+    if stepping not in STEPPING:
+        raise FMUError(f"stepping = {stepping!r}; expected one of {STEPPING}")
     cparams = dict(setup.controller_params or {})
     if setup.step is not None:
         cparams["sample_period_s"] = setup.step
@@ -95,20 +112,37 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             u = np.empty(n)
             y = np.empty(n)
             e = np.empty(n)
+            fast = native_loop(plant, ctl) if stepping != "python" else None
+            if stepping == "c" and fast is None:
+                raise FMUError("the C stepping loop cannot run these FMUs: "
+                               + (loop_unavailable_reason() or "one of them is a pythonfmu FMU (Python inside)"))
             t_loop = time.perf_counter()
-            for k in range(n):
-                if interrupt.requested:
-                    raise KeyboardInterrupt(f"trial {trial} interrupted at sample {k} of {n}")
-                tk = k * h
-                y[k] = plant.get_real([y_vr])[0]
-                ctl.set_real([cy], [y[k]])
-                u[k] = ctl.get_real([cu])[0]
-                plant.set_real([u_vr], [u[k]])
-                plant.do_step(tk, h)
-                ctl.do_step(tk, h)
-                e[k] = ctl.get_real([ce])[0]  # the error the controller recorded for sample k
-                if not math.isfinite(y[k]):
-                    raise FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {y[k]!r} at t = {tk!r} s")
+            if fast is not None:
+                for k0 in range(0, n, _CHUNK):
+                    if interrupt.requested:
+                        raise KeyboardInterrupt(f"trial {trial} interrupted at sample {k0} of {n}")
+                    stop = fast.run(plant_input=u_vr, plant_output=y_vr, ctl_input=cy, ctl_output=cu, ctl_error=ce,
+                                    k0=k0, k1=min(n, k0 + _CHUNK), h=h, y=y, u=u, e=e)
+                    if stop is not None:
+                        if stop.code == LOOP_TERMINATE:
+                            who = setup.plant if stop.fmu == 0 else setup.controller
+                            raise FMUError(f"{who.name}: fmi3DoStep(t={stop.sample * h!r}) asked to terminate the "
+                                           "simulation")
+                        raise _nonfinite(setup, float(y[stop.sample]), stop.sample * h)
+            else:
+                for k in range(n):
+                    if interrupt.requested:
+                        raise KeyboardInterrupt(f"trial {trial} interrupted at sample {k} of {n}")
+                    tk = k * h
+                    y[k] = plant.get_real([y_vr])[0]
+                    ctl.set_real([cy], [y[k]])
+                    u[k] = ctl.get_real([cu])[0]
+                    plant.set_real([u_vr], [u[k]])
+                    plant.do_step(tk, h)
+                    ctl.do_step(tk, h)
+                    e[k] = ctl.get_real([ce])[0]  # the error the controller recorded for sample k
+                    if not math.isfinite(y[k]):
+                        raise _nonfinite(setup, float(y[k]), tk)
             t_loop = time.perf_counter() - t_loop
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
@@ -118,15 +152,16 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
                        loop_seconds=t_loop)
 
 
-def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None) -> list[TrialRecord]:
-    """`trials` runs in a row, each continuing from the controller's learning-state file."""
+def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None,
+               stepping: str = "auto") -> list[TrialRecord]:
+    """`trials` runs in a row, each continuing from the controller's learning-state file (`stepping`: see run_trial)."""
     if trials < 1:
         raise FMUError(f"trials must be at least 1, got {trials!r}")
     if not (setup.controller_params or {}).get("learning_state_file"):
         raise FMUError("the controller needs a learning_state_file to carry learning from one trial to the next")
     records = []
     for i in range(trials):
-        rec = run_trial(setup)
+        rec = run_trial(setup, stepping=stepping)
         records.append(rec)
         if on_trial is not None:
             on_trial(rec)

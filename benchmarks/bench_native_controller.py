@@ -1,0 +1,274 @@
+"""The native plant + native controller at 100 kHz: step times and steps/s of whole trials, beside the pythonfmu pair.
+
+Measured, each over whole trials (1084 steps, the default move) with the controller learning:
+
+(a) through ``ffc cosim``'s master (``ffc.cosim.run_trials``): steps/s of its stepping loop
+    (``TrialRecord.loop_seconds``) and of the whole trial (instantiation, initialization, loop, the
+    learning update, freeing); the median and worst step from a copy of that loop with each step
+    timed (the same seven FMI calls through ``ffc.cosim.Slave``);
+(b) in a C loop calling the FMI functions (``benchmarks/native_bench_host.c pair``): every step
+    timed with CLOCK_MONOTONIC; the trial's last step (learning update + state file) apart;
+(c) the pythonfmu pair (StagePlant.fmu + ILCController.fmu) through ``ffc cosim`` (a C host cannot
+    load pythonfmu FMUs without libpython preloaded; issue 12, item 2);
+(d) the learning update alone: the C core (``ilc_core.c`` through ctypes, so about 1 us of call
+    overhead) against one ``scipy.signal.sosfilt`` pass of the model over the same record, and
+    ffcore's Python update, for Algorithm 1 and norm-optimal ILC, at the trial's length and longer.
+
+Friction on = the plant's HARDWARE_LIKE defaults (8 friction sub-steps per 10 us step); off =
+coulomb_n = stribeck_n = 0. Writes its section of docs/benchmarks.md. Run:
+``python benchmarks/bench_native_controller.py [--trials 8]`` (about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import ctypes  # noqa: E402
+import pathlib  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import scipy.signal as sig  # noqa: E402
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+from _docs import machine, update_section  # noqa: E402
+
+from fmpy import extract, read_model_description  # noqa: E402
+
+from ffc.cosim import CosimSetup, Slave, run_trials  # noqa: E402
+from ffc.fmus import FMU_SOURCES, build_fmu  # noqa: E402
+from ffc.native import build_native_controllers, build_native_plant, find_c_compiler  # noqa: E402
+from ffc.native.fmi_headers import header_dir  # noqa: E402
+from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
+from ffcore.ilc import gradient_update, safe_step  # noqa: E402
+from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
+
+FRICTION_OFF = {"coulomb_n": 0.0, "stribeck_n": 0.0}
+LAWS = ("gradient", "norm-optimal")
+
+
+def progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+# --------------------------------------------------------------------------- (a), (c) through ffc cosim
+def cosim_rates(plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, law: str) -> dict:
+    folder.mkdir(parents=True, exist_ok=True)
+    setup = CosimSetup.load(plant, controller, plant_params={} if friction else FRICTION_OFF,
+                            controller_params={"learning_state_file": str(folder / "ls.json"), "update_law": law})
+    t0 = time.perf_counter()
+    records = run_trials(setup, trials, progress=lambda _m: None)
+    whole = (time.perf_counter() - t0) / trials
+    n = records[0].time.size
+    loop = min(r.loop_seconds for r in records)
+    return {"steps": n, "loop_steps_per_s": n / loop, "trial_steps_per_s": n / whole}
+
+
+def cosim_step_times(plant, controller, folder: pathlib.Path, *, friction: bool, law: str) -> dict:
+    """One trial through the master's Slave with every step timed (the calls of ffc.cosim.run_trial)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    setup = CosimSetup.load(plant, controller, plant_params={} if friction else FRICTION_OFF,
+                            controller_params={"learning_state_file": str(folder / "ls.json"), "update_law": law})
+    with Slave(setup.controller, "controller", start_values=dict(setup.controller_params)) as ctl, \
+            Slave(setup.plant, "plant", start_values=dict(setup.plant_params)) as p:
+        n, h = int(ctl.get("trial_samples")), float(ctl.start_value("sample_period_s"))
+        y_vr, u_vr = p.vr("position_m"), p.vr("command_m")
+        cy, cu, ce = ctl.vr("position_m"), ctl.vr("command_m"), ctl.vr("tracking_error_m")
+        ns = np.empty(n)
+        for k in range(n):
+            t0 = time.perf_counter_ns()
+            y = p.get_real([y_vr])[0]
+            ctl.set_real([cy], [y])
+            u = ctl.get_real([cu])[0]
+            p.set_real([u_vr], [u])
+            p.do_step(k * h, h)
+            ctl.do_step(k * h, h)
+            ctl.get_real([ce])
+            ns[k] = time.perf_counter_ns() - t0
+    return {"median_us": float(np.median(ns)) * 1e-3, "worst_before_last_us": float(ns[:-1].max()) * 1e-3,
+            "last_us": float(ns[-1]) * 1e-3}
+
+
+# --------------------------------------------------------------------------- (b) the C loop
+def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, state: bool) -> dict:
+    mp, mc = read_model_description(str(plant)), read_model_description(str(controller))
+    xp = pathlib.Path(extract(str(plant), str(folder / "p")))
+    xc = pathlib.Path(extract(str(controller), str(folder / "c")))
+    vp = {v.name: v.valueReference for v in mp.modelVariables}
+    vc = {v.name: v.valueReference for v in mc.modelVariables}
+    n = int(next(v.start for v in mc.modelVariables if v.name == "trial_samples"))
+    h = float(next(v.start for v in mc.modelVariables if v.name == "sample_period_s"))
+    args = [str(host), "pair", str(xp / "binaries/linux64/StagePlantNative.so"), mp.guid,
+            str(xc / "binaries/linux64/ILCControllerNative.so"), mc.guid, str(trials), str(n), repr(h),
+            str(int(friction)), str(folder / "ls.json") if state else "-", str(vp["command_m"]),
+            str(vp["position_m"]), str(vp["coulomb_n"]), str(vp["stribeck_n"]), str(vc["position_m"]),
+            str(vc["command_m"]), str(vc["learning_state_file"])]
+    out = subprocess.run(args, capture_output=True, text=True, check=True).stdout
+    rows = [dict(zip(line.split()[0::2], map(float, line.split()[1::2]))) for line in out.splitlines()]
+    return {"steps_per_s": n / min(r["loop_s"] for r in rows),
+            "median_us": float(np.median([r["median_ns"] for r in rows])) * 1e-3,
+            "worst_before_last_us": max(r["worst_before_last_ns"] for r in rows) * 1e-3,
+            "last_us": float(np.median([r["last_ns"] for r in rows])) * 1e-3}
+
+
+# --------------------------------------------------------------------------- (d) the learning update
+def core_library(folder: pathlib.Path):
+    src = HERE.parent / "ffc" / "native" / "c" / "ilc_core.c"
+    lib = folder / "libilc_core.so"
+    subprocess.run([*find_c_compiler(), "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-o", str(lib),
+                    str(src), "-lm"], check=True)
+
+    class Filter(ctypes.Structure):
+        _fields_ = [("n_sections", ctypes.c_size_t), ("sos", ctypes.c_void_p), ("gain", ctypes.c_double),
+                    ("shift", ctypes.c_size_t)]
+
+    class Hold(ctypes.Structure):
+        _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("s", ctypes.c_double)]
+
+    class Solve(ctypes.Structure):
+        _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
+
+    core = ctypes.CDLL(str(lib))
+    d = ctypes.POINTER(ctypes.c_double)
+    core.ilc_hold.restype, core.ilc_hold.argtypes = Hold, [ctypes.c_size_t, ctypes.c_long]
+    core.ilc_gradient_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, d, d, ctypes.c_size_t]
+    core.ilc_norm_optimal_update.restype = Solve
+    core.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                             ctypes.c_size_t, d, d, ctypes.c_size_t, d]
+    return core, Filter, d
+
+
+def best(fn, repeats: int) -> float:
+    out = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out = min(out, time.perf_counter() - t0)
+    return out
+
+
+def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
+    core, Filter, d = core_library(folder)
+    model = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    g = model.as_filter()
+    sos = np.ascontiguousarray(g.sos)
+    filt = Filter(sos.shape[0], sos.ctypes.data, g.gain, g.shift)
+    alpha = safe_step(model)
+    rows = []
+    for n in sizes:
+        # a trial-like error: a decaying oscillation plus noise (CG iterations depend on its spectrum)
+        k = np.arange(n)
+        e = 1e-6 * np.exp(-k / max(n / 5, 50)) * np.sin(2 * np.pi * 6.9e3 * k / 100e3)
+        e += 1e-8 * np.random.default_rng(0).standard_normal(n)
+        du = np.zeros(n)
+        work = np.zeros(6 * n)
+        hold = core.ilc_hold(n, -1)
+        reps = max(3, int(2e5 // n))
+        t_sos = best(lambda: sig.sosfilt(sos, e), reps)
+        t_c = best(lambda: core.ilc_gradient_update(ctypes.byref(filt), ctypes.byref(hold), alpha,
+                                                    e.ctypes.data_as(d), du.ctypes.data_as(d), n), reps)
+        t_py = best(lambda: gradient_update(model, e, alpha), reps)
+        rows.append({"law": "gradient", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3, "py_ms": t_py * 1e3,
+                     "iterations": 0})
+        if n <= 100_000:
+            reps_cg = max(1, min(reps, int(2e4 // n)))
+            solve = core.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), 0.01, 1e-10, n,
+                                                 e.ctypes.data_as(d), du.ctypes.data_as(d), n, work.ctypes.data_as(d))
+            t_c = best(lambda: core.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), 0.01, 1e-10, n,
+                                                            e.ctypes.data_as(d), du.ctypes.data_as(d), n,
+                                                            work.ctypes.data_as(d)), reps_cg)
+            t_py = best(lambda: norm_optimal_update(model, e, weight=0.01), reps_cg)
+            rows.append({"law": "norm-optimal", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3,
+                         "py_ms": t_py * 1e3, "iterations": solve.iterations})
+        progress(f"update costs at n = {n}: done")
+    return rows
+
+
+# --------------------------------------------------------------------------- main
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=8, help="trials per measured campaign (default 8)")
+    args = ap.parse_args()
+    load_before = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory(prefix="ffc-bench-ctl-") as tmp:
+        tmp = pathlib.Path(tmp)
+        progress("building the native plant and controllers, and the pythonfmu pair")
+        plant = build_native_plant(tmp)
+        controller = build_native_controllers(tmp)[0]
+        py_plant, py_ctl = (build_fmu(spec, tmp) for spec in FMU_SOURCES)
+        host = tmp / "native_bench_host"
+        subprocess.run([*find_c_compiler(), "-O2", "-std=c99", "-I", str(header_dir()), "-o", str(host),
+                        str(HERE / "native_bench_host.c"), "-ldl"], check=True)
+        rows = []
+        for friction in (True, False):
+            label = "on" if friction else "off"
+            for law in LAWS:
+                progress(f"friction {label}, {law}: ffc cosim")
+                a = cosim_rates(plant, controller, args.trials, tmp / f"a-{label}-{law}", friction=friction, law=law)
+                a.update(cosim_step_times(plant, controller, tmp / f"s-{label}-{law}", friction=friction, law=law))
+                progress(f"friction {label}, {law}: C loop")
+                b = c_pair(host, plant, controller, args.trials, tmp / f"b-{label}-{law}", friction=friction,
+                           state=True)
+                c = cosim_rates(py_plant, py_ctl, max(2, args.trials // 4), tmp / f"c-{label}-{law}",
+                                friction=friction, law=law)
+                rows.append((label, law, a, b, c))
+        nostate = c_pair(host, plant, controller, args.trials, tmp / "b-nostate", friction=False, state=False)
+        updates = update_costs(tmp, (1084, 10_000, 100_000, 1_000_000))
+    load_after = os.getloadavg()[0]
+    n = rows[0][2]["steps"]
+    lines = [
+        "## Native controller FMU: plant + controller at 100 kHz (`benchmarks/bench_native_controller.py`)",
+        "",
+        f"Machine: {machine()}; load average {load_before:.2f} before, {load_after:.2f} after (the machine is "
+        "shared: expect about 2x spread between runs). Whole trials of "
+        f"{n} steps (the default move at 100 kHz), {args.trials} per campaign, the controller learning with its "
+        "state file; friction on = HARDWARE_LIKE (8 friction sub-steps per step), off = no Coulomb/Stribeck "
+        "friction. Step = the master's exchange: plant output to the controller, command to the plant, both "
+        "fmi2DoStep. Real time is 1e5 steps/s.",
+        "",
+        "| friction | update law | ffc cosim: loop steps/s | ffc cosim: whole trial steps/s | ffc cosim: median / "
+        "worst step [us] | C loop: steps/s | C loop: median / worst step [us] | last step (update + file) [us]: "
+        "C loop | pythonfmu pair, ffc cosim: loop steps/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, law, a, b, c in rows:
+        lines.append(f"| {label} | {law} | {a['loop_steps_per_s']:,.0f} | {a['trial_steps_per_s']:,.0f} | "
+                     f"{a['median_us']:.1f} / {a['worst_before_last_us']:.1f} | {b['steps_per_s']:,.0f} | "
+                     f"{b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us']:,.0f} | "
+                     f"{c['loop_steps_per_s']:,.0f} |")
+    lines += [
+        "",
+        f"Without a learning-state file (C loop, friction off, gradient): {nostate['steps_per_s']:,.0f} steps/s, "
+        f"median {nostate['median_us']:.3f} us, worst {nostate['worst_before_last_us']:.1f} us, last step (the "
+        f"update alone) {nostate['last_us']:,.0f} us. Worst steps are of steps before the trial's last; the "
+        "last step runs the learning update and writes the state file (at the trial's end, as the FMU "
+        "documents). The pythonfmu pair cannot run in the C loop (no libpython in the host).",
+        "",
+        "### The learning update against one sosfilt pass",
+        "",
+        "C core through ctypes (about 1 us of call overhead included), one `scipy.signal.sosfilt` pass of the "
+        "model's 5 sections over the same record, ffcore's Python update; best of several runs.",
+        "",
+        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | CG iterations |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in updates:
+        lines.append(f"| {r['law']} | {r['n']:,} | {r['sosfilt_ms']:.3f} | {r['c_ms']:.3f} | "
+                     f"{r['c_ms'] / r['sosfilt_ms']:.2f} | {r['py_ms']:.3f} | {r['iterations'] or ''} |")
+    lines += ["", "Algorithm 1 in C is one adjoint pass (time-reversed sections) plus the step: the target is at "
+                  "most 3x one sosfilt pass. Norm-optimal is two passes per conjugate-gradient iteration."]
+    text = "\n".join(lines)
+    print(text)
+    print(f"\nwrote {update_section('native_controller', text)}")
+
+
+if __name__ == "__main__":
+    main()

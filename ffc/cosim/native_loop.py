@@ -1,0 +1,143 @@
+"""The master's stepping loop in C, for FMUs whose FMI functions are native code.
+
+Through fmpy every FMI call costs a few microseconds of Python and ctypes, and one sample of
+:func:`ffc.cosim.run_trial` makes seven of them: the master cannot step two C FMUs at 100 kHz in
+real time that way. ``ffc/native/c/cosim_loop.c`` makes exactly the same calls in the same order
+from C, with the FMUs' own function pointers and instances as fmpy loaded them, so a trial's
+records are identical bit for bit (tests/test_native_controller.py compares both loops). It is
+compiled once per process, against the official FMI headers, when first needed; without a C
+compiler the Python loop runs instead.
+
+FMUs built by pythonfmu run Python inside their FMI functions; they always take the Python loop.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import functools
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+
+from ..native.compiler import compile_shared
+from ..native.errors import NativeBuildError
+from ..native.fmi_headers import header_dir
+from .fmu import Slave
+
+__all__ = ["NativeLoop", "native_loop", "loop_unavailable_reason", "LoopStop"]
+
+_CALLS = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"), 3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep")}
+_WHAT = ("getReal", "setReal")
+LOOP_DONE, LOOP_FAILED, LOOP_NONFINITE, LOOP_TERMINATE = 0, 1, 2, 3
+
+
+class _LoopFmu(ctypes.Structure):
+    _fields_ = [("version", ctypes.c_int), ("instance", ctypes.c_void_p), ("get_real", ctypes.c_void_p),
+                ("set_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p)]
+
+
+class _LoopResult(ctypes.Structure):
+    _fields_ = [("code", ctypes.c_int), ("sample", ctypes.c_long), ("fmu", ctypes.c_int), ("call", ctypes.c_int),
+                ("status", ctypes.c_int)]
+
+
+@dataclass(frozen=True)
+class LoopStop:
+    """Why the loop stopped before the end: a non-finite plant output or an FMU asking to terminate."""
+
+    code: int       # LOOP_NONFINITE or LOOP_TERMINATE
+    sample: int
+    fmu: int        # 0 plant, 1 controller
+
+
+_REASON: list[str] = []
+
+
+@functools.lru_cache(maxsize=1)
+def _library():
+    """The compiled loop (once per process), or None with the reason in :func:`loop_unavailable_reason`."""
+    src = Path(__file__).resolve().parent.parent / "native" / "c" / "cosim_loop.c"
+    folder = Path(tempfile.mkdtemp(prefix="ffc-cosim-loop-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    try:
+        shutil.copy2(src, folder / src.name)
+        for h in ("fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"):
+            shutil.copy2(header_dir() / h, folder / h)
+        result = compile_shared(folder, [src.name], folder / "ffc_cosim_loop.so")
+        lib = ctypes.CDLL(str(result.output))
+    except (NativeBuildError, OSError) as exc:
+        _REASON.append(str(exc))
+        return None
+    lib.ffc_cosim_loop.restype = _LoopResult
+    d = ctypes.POINTER(ctypes.c_double)
+    lib.ffc_cosim_loop.argtypes = [ctypes.POINTER(_LoopFmu), ctypes.POINTER(_LoopFmu), *([ctypes.c_uint] * 5),
+                                   ctypes.c_long, ctypes.c_long, ctypes.c_double, d, d, d]
+    return lib
+
+
+def loop_unavailable_reason() -> str | None:
+    """Why the C loop could not be built in this process (None when it was, or was not tried)."""
+    return _REASON[-1] if _REASON else None
+
+
+def _native(slave: Slave) -> _LoopFmu | None:
+    md = slave.info.md
+    if (md.generationTool or "").startswith("PythonFMU"):
+        return None
+    version = 3 if slave.info.fmi3 else 2
+    try:
+        addrs = [ctypes.cast(getattr(slave.fmu.dll, name), ctypes.c_void_p).value for name in _CALLS[version]]
+    except AttributeError:
+        return None
+    inst = slave.fmu.component
+    inst = inst.value if isinstance(inst, ctypes.c_void_p) else inst
+    return _LoopFmu(version, inst, *addrs)
+
+
+class NativeLoop:
+    """The C loop bound to a plant and a controller instance (see :func:`native_loop`)."""
+
+    def __init__(self, lib, plant: Slave, ctl: Slave, plant_fmu: _LoopFmu, ctl_fmu: _LoopFmu):
+        self._lib, self._slaves, self._fmus = lib, (plant, ctl), (plant_fmu, ctl_fmu)
+
+    def run(self, *, plant_input: int, plant_output: int, ctl_input: int, ctl_output: int, ctl_error: int,
+            k0: int, k1: int, h: float, y: np.ndarray, u: np.ndarray, e: np.ndarray) -> LoopStop | None:
+        """Samples k0 .. k1-1 into y, u, e (float64 arrays of the trial's length).
+
+        A failing FMI call raises :class:`FMUError` exactly as the Python loop's call would (through the
+        FMU's :class:`Slave`); a non-finite output or a request to terminate is returned as a :class:`LoopStop`.
+        """
+        d = ctypes.POINTER(ctypes.c_double)
+        for a in (y, u, e):
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError("the loop's records must be contiguous float64 arrays")
+        r = self._lib.ffc_cosim_loop(ctypes.byref(self._fmus[0]), ctypes.byref(self._fmus[1]), plant_input,
+                                     plant_output, ctl_input, ctl_output, ctl_error, k0, k1, h, y.ctypes.data_as(d),
+                                     u.ctypes.data_as(d), e.ctypes.data_as(d))
+        if r.code == LOOP_DONE:
+            return None
+        if r.code == LOOP_FAILED:
+            slave = self._slaves[r.fmu]
+            fname = _CALLS[3 if slave.info.fmi3 else 2][r.call]
+            tk = r.sample * h
+            what = _WHAT[r.call] if r.call < 2 else f"{fname}(t={tk!r}, h={h!r})"
+
+            def fail():
+                raise FMICallException(function=fname, status=r.status)
+
+            slave._call(what, fail)   # raises FMUError, naming the FMU, the call and its last log line
+        return LoopStop(r.code, r.sample, r.fmu)
+
+
+def native_loop(plant: Slave, ctl: Slave) -> NativeLoop | None:
+    """The C loop for these two running instances, or None (a pythonfmu FMU, or no C compiler here)."""
+    pf, cf = _native(plant), _native(ctl)
+    if pf is None or cf is None:
+        return None
+    lib = _library()
+    return None if lib is None else NativeLoop(lib, plant, ctl, pf, cf)

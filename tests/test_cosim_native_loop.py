@@ -1,0 +1,85 @@
+"""The master's C stepping loop (ffc/cosim/native_loop.py): the same trials as the Python loop, bit for bit.
+
+The reference is the master's own Python loop (``stepping="python"``), which makes the same FMI calls
+through fmpy; the two must give identical records, learning-state files and errors.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import native_available
+
+pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler for the native FMUs and the C loop")
+
+from ffc.cosim import CosimSetup, FMUError, run_trial, run_trials  # noqa: E402
+from vendor.fmi3_servo.build import MODEL_FILE, build_fmi3_servo  # noqa: E402
+
+
+def _records(setup, trials, stepping):
+    return run_trials(setup, trials, progress=lambda _m: None, stepping=stepping)
+
+
+def _same(a, b):
+    for x, y in zip(a, b, strict=True):
+        assert x.trial == y.trial
+        for name in ("time", "command", "position", "tracking_error"):
+            np.testing.assert_array_equal(getattr(x, name), getattr(y, name))
+        assert (x.settle_s, x.max_abs_error_m, x.rms_error_m) == (y.settle_s, y.max_abs_error_m, y.rms_error_m)
+
+
+@pytest.mark.parametrize("controller", ["ILCControllerNative.fmu", "ILCControllerNative_fmi3.fmu"])
+def test_c_loop_gives_the_python_loops_trials(fmu_dir, tmp_path, controller):
+    out = {}
+    for stepping in ("python", "c"):
+        state = tmp_path / f"{stepping}.json"
+        setup = CosimSetup.load(fmu_dir / "StagePlantNative.fmu", fmu_dir / controller,
+                                controller_params={"learning_state_file": str(state), "update_law": "norm-optimal"})
+        out[stepping] = (_records(setup, 3, stepping), state.read_bytes())
+    _same(out["python"][0], out["c"][0])
+    assert out["python"][1] == out["c"][1]
+    assert json.loads(out["c"][1])["trial"] == 3
+
+
+def test_c_loop_with_an_fmi3_plant_and_an_fmi2_controller(fmu_dir, tmp_path):
+    """The Kestrel servo (FMI 3.0, tests/vendor/fmi3_servo) against the native FMI 2.0 controller generated for its model."""
+    from ffc.native import export_native_controller
+
+    kestrel = build_fmi3_servo(tmp_path / "k")
+    move = {"length_m": 200e-6, "a_max_m_s2": 200.0, "tail_s": 5e-3}
+    ctl = export_native_controller(tmp_path / "Kc.fmu", model_file=MODEL_FILE, parameters=move)
+    runs = {}
+    for stepping in ("python", "c"):
+        setup = CosimSetup.load(kestrel, ctl, plant_input="setpoint", plant_output="encoder",
+                                controller_params={"learning_state_file": str(tmp_path / f"{stepping}.json")})
+        runs[stepping] = _records(setup, 2, stepping)
+    _same(runs["python"], runs["c"])
+    assert runs["c"][1].max_abs_error_m < runs["c"][0].max_abs_error_m
+
+
+def test_pythonfmu_fmus_take_the_python_loop(fmu_dir, tmp_path):
+    setup = CosimSetup.load(fmu_dir / "StagePlantNative.fmu", fmu_dir / "ILCController.fmu",
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json")})
+    with pytest.raises(FMUError, match="the C stepping loop cannot run these FMUs: one of them is a pythonfmu FMU"):
+        run_trial(setup, stepping="c")
+    assert run_trial(setup).trial == 0          # auto: the Python loop
+    with pytest.raises(FMUError, match="stepping = 'fast'; expected one of"):
+        run_trial(setup, stepping="fast")
+
+
+def test_a_failing_call_reports_the_same_error_in_both_loops(fmu_dir, tmp_path):
+    """The controller's last fmi2DoStep fails (its state file cannot be written): the same FMUError either way."""
+    if not Path("/proc/self").is_dir():
+        pytest.skip("needs /proc to make the write fail")
+    messages = {}
+    for stepping in ("python", "c"):
+        setup = CosimSetup.load(fmu_dir / "StagePlantNative.fmu", fmu_dir / "ILCControllerNative.fmu",
+                                controller_params={"learning_state_file": "/proc/self/ffc-ls.json"})
+        with pytest.raises(FMUError) as exc:
+            run_trial(setup, stepping=stepping)
+        messages[stepping] = str(exc.value)
+    assert messages["python"] == messages["c"]
+    assert f"controller FMU 'ILCControllerNative.fmu': fmi2DoStep(t={1083 * 1e-5!r}, h=1e-05) failed" in messages["c"]
+    assert "could not be completed: learning-state file '/proc/self/ffc-ls.json'" in messages["c"]
