@@ -43,7 +43,8 @@ from _docs import machine, update_section  # noqa: E402
 
 from fmpy import extract, read_model_description  # noqa: E402
 
-from ffc.cosim import CosimSetup, Slave, run_trials  # noqa: E402
+from ffc.cosim import CosimSetup, Slave, run_trial, run_trials  # noqa: E402
+from ffc.cosim.native_loop import native_loop  # noqa: E402
 from ffc.fmus import FMU_SOURCES, build_fmu  # noqa: E402
 from ffc.native import build_native_controllers, build_native_plant, find_c_compiler  # noqa: E402
 from ffc.native.fmi_headers import header_dir  # noqa: E402
@@ -52,6 +53,7 @@ from ffcore.ilc import gradient_update, safe_step  # noqa: E402
 from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
 
 FRICTION_OFF = {"coulomb_n": 0.0, "stribeck_n": 0.0}
+T = 1e-5
 LAWS = ("gradient", "norm-optimal")
 
 
@@ -60,39 +62,38 @@ def progress(msg: str) -> None:
 
 
 # --------------------------------------------------------------------------- (a), (c) through ffc cosim
-def cosim_rates(plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, law: str) -> dict:
+def _setup(plant, controller, folder: pathlib.Path, *, friction: bool, law: str, stop=None) -> CosimSetup:
     folder.mkdir(parents=True, exist_ok=True)
-    setup = CosimSetup.load(plant, controller, plant_params={} if friction else FRICTION_OFF,
-                            controller_params={"learning_state_file": str(folder / "ls.json"), "update_law": law})
+    return CosimSetup.load(plant, controller, plant_params={} if friction else FRICTION_OFF, stop=stop,
+                           controller_params={"learning_state_file": str(folder / "ls.json"), "update_law": law})
+
+
+def cosim_rates(plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, law: str,
+                stepping: str = "auto") -> dict:
+    """Steps/s of ffc cosim's loop over whole trials (the trial end included), of whole runs, and of the
+    loop without the trial's last step (runs stopped one sample short: no update, no file)."""
+    setup = _setup(plant, controller, folder, friction=friction, law=law)
     t0 = time.perf_counter()
-    records = run_trials(setup, trials, progress=lambda _m: None)
+    records = run_trials(setup, trials, progress=lambda _m: None, stepping=stepping)
     whole = (time.perf_counter() - t0) / trials
     n = records[0].time.size
-    loop = min(r.loop_seconds for r in records)
-    return {"steps": n, "loop_steps_per_s": n / loop, "trial_steps_per_s": n / whole}
+    short = _setup(plant, controller, folder / "short", friction=friction, law=law, stop=(n - 1) * T)
+    cut = min(run_trial(short, stepping=stepping).loop_seconds for _ in range(max(2, trials // 2)))
+    return {"steps": n, "loop_steps_per_s": n / min(r.loop_seconds for r in records),
+            "trial_steps_per_s": n / whole, "stepping_steps_per_s": (n - 1) / cut}
 
 
 def cosim_step_times(plant, controller, folder: pathlib.Path, *, friction: bool, law: str) -> dict:
-    """One trial through the master's Slave with every step timed (the calls of ffc.cosim.run_trial)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    setup = CosimSetup.load(plant, controller, plant_params={} if friction else FRICTION_OFF,
-                            controller_params={"learning_state_file": str(folder / "ls.json"), "update_law": law})
+    """One trial through ffc cosim's C loop with every step timed (the Slaves and calls of run_trial)."""
+    setup = _setup(plant, controller, folder, friction=friction, law=law)
     with Slave(setup.controller, "controller", start_values=dict(setup.controller_params)) as ctl, \
             Slave(setup.plant, "plant", start_values=dict(setup.plant_params)) as p:
-        n, h = int(ctl.get("trial_samples")), float(ctl.start_value("sample_period_s"))
-        y_vr, u_vr = p.vr("position_m"), p.vr("command_m")
-        cy, cu, ce = ctl.vr("position_m"), ctl.vr("command_m"), ctl.vr("tracking_error_m")
-        ns = np.empty(n)
-        for k in range(n):
-            t0 = time.perf_counter_ns()
-            y = p.get_real([y_vr])[0]
-            ctl.set_real([cy], [y])
-            u = ctl.get_real([cu])[0]
-            p.set_real([u_vr], [u])
-            p.do_step(k * h, h)
-            ctl.do_step(k * h, h)
-            ctl.get_real([ce])
-            ns[k] = time.perf_counter_ns() - t0
+        n = int(ctl.get("trial_samples"))
+        loop = native_loop(p, ctl)
+        y, u, e, ns = (np.zeros(n) for _ in range(4))
+        loop.run(plant_input=p.vr("command_m"), plant_output=p.vr("position_m"), ctl_input=ctl.vr("position_m"),
+                 ctl_output=ctl.vr("command_m"), ctl_error=ctl.vr("tracking_error_m"), k0=0, k1=n, h=T, y=y, u=u,
+                 e=e, ns=ns)
     return {"median_us": float(np.median(ns)) * 1e-3, "worst_before_last_us": float(ns[:-1].max()) * 1e-3,
             "last_us": float(ns[-1]) * 1e-3}
 
@@ -114,6 +115,7 @@ def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, fricti
     out = subprocess.run(args, capture_output=True, text=True, check=True).stdout
     rows = [dict(zip(line.split()[0::2], map(float, line.split()[1::2]))) for line in out.splitlines()]
     return {"steps_per_s": n / min(r["loop_s"] for r in rows),
+            "stepping_steps_per_s": max((n - 1) / (r["loop_s"] - r["last_ns"] * 1e-9) for r in rows),
             "median_us": float(np.median([r["median_ns"] for r in rows])) * 1e-3,
             "worst_before_last_us": max(r["worst_before_last_ns"] for r in rows) * 1e-3,
             "last_us": float(np.median([r["last_ns"] for r in rows])) * 1e-3}
@@ -211,15 +213,18 @@ def main() -> None:
         for friction in (True, False):
             label = "on" if friction else "off"
             for law in LAWS:
-                progress(f"friction {label}, {law}: ffc cosim")
+                progress(f"friction {label}, {law}: ffc cosim (C loop, then the Python loop)")
                 a = cosim_rates(plant, controller, args.trials, tmp / f"a-{label}-{law}", friction=friction, law=law)
                 a.update(cosim_step_times(plant, controller, tmp / f"s-{label}-{law}", friction=friction, law=law))
-                progress(f"friction {label}, {law}: C loop")
+                a_py = cosim_rates(plant, controller, max(2, args.trials // 4), tmp / f"p-{label}-{law}",
+                                   friction=friction, law=law, stepping="python")
+                progress(f"friction {label}, {law}: C host")
                 b = c_pair(host, plant, controller, args.trials, tmp / f"b-{label}-{law}", friction=friction,
                            state=True)
+                progress(f"friction {label}, {law}: the pythonfmu pair")
                 c = cosim_rates(py_plant, py_ctl, max(2, args.trials // 4), tmp / f"c-{label}-{law}",
                                 friction=friction, law=law)
-                rows.append((label, law, a, b, c))
+                rows.append((label, law, a, a_py, b, c))
         nostate = c_pair(host, plant, controller, args.trials, tmp / "b-nostate", friction=False, state=False)
         updates = update_costs(tmp, (1084, 10_000, 100_000, 1_000_000))
     load_after = os.getloadavg()[0]
@@ -234,23 +239,32 @@ def main() -> None:
         "friction. Step = the master's exchange: plant output to the controller, command to the plant, both "
         "fmi2DoStep. Real time is 1e5 steps/s.",
         "",
-        "| friction | update law | ffc cosim: loop steps/s | ffc cosim: whole trial steps/s | ffc cosim: median / "
-        "worst step [us] | C loop: steps/s | C loop: median / worst step [us] | last step (update + file) [us]: "
-        "C loop | pythonfmu pair, ffc cosim: loop steps/s |",
+        "Steps/s: over the whole trial, the last step included (it runs the learning update and writes the "
+        "state file with fsync, a few ms on this machine's disk); *stepping*: the steps before it. ffc cosim "
+        "steps two native FMUs in C (ffc/cosim/native_loop.py); its Python loop through fmpy is shown beside "
+        "it. Median and worst step: steps before the trial's last.",
+        "",
+        "| friction | update law | ffc cosim steps/s: whole trial / stepping / with instantiation | ffc cosim "
+        "median / worst step [us] | ffc cosim, Python loop: steps/s | C host steps/s: whole trial / stepping | "
+        "C host median / worst step [us] | last step (update + file) [ms] | pythonfmu pair, ffc cosim: "
+        "steps/s |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for label, law, a, b, c in rows:
-        lines.append(f"| {label} | {law} | {a['loop_steps_per_s']:,.0f} | {a['trial_steps_per_s']:,.0f} | "
-                     f"{a['median_us']:.1f} / {a['worst_before_last_us']:.1f} | {b['steps_per_s']:,.0f} | "
-                     f"{b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us']:,.0f} | "
+    for label, law, a, a_py, b, c in rows:
+        lines.append(f"| {label} | {law} | {a['loop_steps_per_s']:,.0f} / {a['stepping_steps_per_s']:,.0f} / "
+                     f"{a['trial_steps_per_s']:,.0f} | {a['median_us']:.2f} / {a['worst_before_last_us']:.1f} | "
+                     f"{a_py['loop_steps_per_s']:,.0f} | {b['steps_per_s']:,.0f} / {b['stepping_steps_per_s']:,.0f} "
+                     f"| {b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us'] * 1e-3:.2f} | "
                      f"{c['loop_steps_per_s']:,.0f} |")
     lines += [
         "",
-        f"Without a learning-state file (C loop, friction off, gradient): {nostate['steps_per_s']:,.0f} steps/s, "
-        f"median {nostate['median_us']:.3f} us, worst {nostate['worst_before_last_us']:.1f} us, last step (the "
-        f"update alone) {nostate['last_us']:,.0f} us. Worst steps are of steps before the trial's last; the "
-        "last step runs the learning update and writes the state file (at the trial's end, as the FMU "
-        "documents). The pythonfmu pair cannot run in the C loop (no libpython in the host).",
+        f"Without a learning-state file (C host, friction off, gradient): {nostate['steps_per_s']:,.0f} steps/s "
+        f"over the whole trial, median step {nostate['median_us']:.3f} us, worst {nostate['worst_before_last_us']:.1f} "
+        f"us, last step (the learning update alone) {nostate['last_us']:,.0f} us. The pythonfmu pair cannot run "
+        "in the C host (no libpython there; issue 12, item 2). Targets: >= 1e6 steps/s in the C host, >= 1e5 "
+        "through ffc cosim (real time); the friction sub-steps of the plant (about 1 us per step) dominate "
+        "the C host's step: the controller's own step is the difference between the friction-on and -off rows "
+        "and the plant's figures in the section above.",
         "",
         "### The learning update against one sosfilt pass",
         "",

@@ -76,7 +76,7 @@ def _library():
     lib.ffc_cosim_loop.restype = _LoopResult
     d = ctypes.POINTER(ctypes.c_double)
     lib.ffc_cosim_loop.argtypes = [ctypes.POINTER(_LoopFmu), ctypes.POINTER(_LoopFmu), *([ctypes.c_uint] * 5),
-                                   ctypes.c_long, ctypes.c_long, ctypes.c_double, d, d, d]
+                                   ctypes.c_long, ctypes.c_long, ctypes.c_double, d, d, d, d]
     return lib
 
 
@@ -106,19 +106,22 @@ class NativeLoop:
         self._lib, self._slaves, self._fmus = lib, (plant, ctl), (plant_fmu, ctl_fmu)
 
     def run(self, *, plant_input: int, plant_output: int, ctl_input: int, ctl_output: int, ctl_error: int,
-            k0: int, k1: int, h: float, y: np.ndarray, u: np.ndarray, e: np.ndarray) -> LoopStop | None:
-        """Samples k0 .. k1-1 into y, u, e (float64 arrays of the trial's length).
+            k0: int, k1: int, h: float, y: np.ndarray, u: np.ndarray, e: np.ndarray,
+            ns: np.ndarray | None = None) -> LoopStop | None:
+        """Samples k0 .. k1-1 into y, u, e (float64 arrays of the trial's length); with `ns`, each sample's
+        time [ns] (benchmarks).
 
         A failing FMI call raises :class:`FMUError` exactly as the Python loop's call would (through the
         FMU's :class:`Slave`); a non-finite output or a request to terminate is returned as a :class:`LoopStop`.
         """
         d = ctypes.POINTER(ctypes.c_double)
-        for a in (y, u, e):
+        for a in (y, u, e) if ns is None else (y, u, e, ns):
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise ValueError("the loop's records must be contiguous float64 arrays")
         r = self._lib.ffc_cosim_loop(ctypes.byref(self._fmus[0]), ctypes.byref(self._fmus[1]), plant_input,
                                      plant_output, ctl_input, ctl_output, ctl_error, k0, k1, h, y.ctypes.data_as(d),
-                                     u.ctypes.data_as(d), e.ctypes.data_as(d))
+                                     u.ctypes.data_as(d), e.ctypes.data_as(d),
+                                     None if ns is None else ns.ctypes.data_as(d))
         if r.code == LOOP_DONE:
             return None
         if r.code == LOOP_FAILED:

@@ -12,9 +12,16 @@
  * where fmpy would raise), at a non-finite plant output, or at an FMI 3.0 doStep asking to
  * terminate, and reports which FMU, which call and which sample; the Python side turns that into
  * the same FMUError the Python loop raises. Compiled against the official FMI headers.
+ *
+ * With a non-null `ns`, each sample's calls are timed (CLOCK_MONOTONIC, POSIX; ns[k] in nanoseconds)
+ * for benchmarks/bench_native_controller.py; where there is no such clock, ns is left untouched.
  */
+#if !defined(_WIN32)
+#define _POSIX_C_SOURCE 200809L
+#endif
 #include <math.h>
 #include <stddef.h>
+#include <time.h>
 
 #include "fmi2FunctionTypes.h"
 #include "fmi3FunctionTypes.h"
@@ -83,6 +90,17 @@ static int step(const LoopFmu *f, double t, double h, int *terminate)
     }
 }
 
+static double now_ns(void)
+{
+#if defined(CLOCK_MONOTONIC)
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
+#else
+    return 0.0;
+#endif
+}
+
 #define CALL(expr, which, kind)                          \
     do {                                                 \
         int s_ = (expr);                                 \
@@ -95,18 +113,22 @@ static int step(const LoopFmu *f, double t, double h, int *terminate)
         }                                                \
     } while (0)
 
-/* samples k = k0 .. k1-1; y, u, e indexed by k */
+/* samples k = k0 .. k1-1; y, u, e (and ns, when not null) indexed by k */
 LOOP_EXPORT LoopResult ffc_cosim_loop(const LoopFmu *plant, const LoopFmu *ctl, unsigned plant_input,
                                       unsigned plant_output, unsigned ctl_input, unsigned ctl_output,
                                       unsigned ctl_error, long k0, long k1, double h, double *y, double *u,
-                                      double *e)
+                                      double *e, double *ns)
 {
     LoopResult r = {LOOP_DONE, 0, 0, 0, 0};
     long k;
     int terminate;
+    double t0 = 0.0;
     for (k = k0; k < k1; k++) {
         double tk = (double)k * h;
         r.sample = k;
+        if (ns != NULL) {
+            t0 = now_ns();
+        }
         CALL(get(plant, plant_output, &y[k]), 0, CALL_GET);
         CALL(set(ctl, ctl_input, y[k]), 1, CALL_SET);
         CALL(get(ctl, ctl_output, &u[k]), 1, CALL_GET);
@@ -124,6 +146,9 @@ LOOP_EXPORT LoopResult ffc_cosim_loop(const LoopFmu *plant, const LoopFmu *ctl, 
             return r;
         }
         CALL(get(ctl, ctl_error, &e[k]), 1, CALL_GET);
+        if (ns != NULL) {
+            ns[k] = now_ns() - t0;
+        }
         if (!isfinite(y[k])) {
             r.code = LOOP_NONFINITE;
             r.fmu = 0;
