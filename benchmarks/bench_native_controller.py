@@ -40,7 +40,6 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 from _docs import machine, update_section  # noqa: E402
-
 from fmpy import extract, read_model_description  # noqa: E402
 
 from ffc.cosim import CosimSetup, Slave, run_trial, run_trials  # noqa: E402

@@ -38,30 +38,37 @@ import numpy as np
 from .atomic import write_text_atomic
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
-from .feedforward import METHODS, design
+from . import designs
+from .feedforward import design
 from .ilc import gradient_update, safe_step
 from .ilc_methods import norm_optimal_update
 from .inverse import inverse_group_delay
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
+from .spec import (
+    A_MAX_M_S2,
+    CONTROLLER_UPDATE_LAWS,
+    CONTROLLER_VARIABLES,
+    EPSILON_M,
+    HOLD_AFTER_REST_S,
+    ILC_WEIGHT,
+    LENGTH_M,
+    SAMPLE_RATE_HZ,
+    TAIL_S,
+    V_MAX_M_S,
+)
 from .trajectory import make_profile
 
-__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "UPDATE_LAWS",
-           "DEFAULT_WEIGHT", "FMU_PARAMETERS"]
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS"]
 
 SCHEMA = "ffcore.learning/1"
 
-#: the update laws a session (and the controller FMUs) can run between trials
-UPDATE_LAWS = ("gradient", "norm-optimal")
-
-#: default weight w of the norm-optimal law on ||du||^2 (the default of ``ffc learn --weight``)
-DEFAULT_WEIGHT = 0.01
-
-#: the controller FMU's parameters that :meth:`SessionConfig.from_fmu_parameters` reads
-FMU_PARAMETERS = ("profile_kind", "length_m", "v_max_m_s", "a_max_m_s2", "j_max_m_s3", "epsilon_m", "design",
-                  "reference", "reference_shift", "ilc_alpha", "sample_period_s", "tail_s", "hold_after_rest_s",
-                  "update_law", "ilc_weight")
+#: the controller FMU's parameters that :meth:`SessionConfig.from_fmu_parameters` reads: all of
+#: ffcore.spec.CONTROLLER_VARIABLES' parameters but the two files (the model is passed loaded, the
+#: learning-state file is the caller's)
+FMU_PARAMETERS = tuple(v.name for v in CONTROLLER_VARIABLES
+                       if v.causality == "parameter" and v.name not in ("model_file", "learning_state_file"))
 
 
 class LearningStateError(FFCoreError, ValueError):
@@ -78,7 +85,7 @@ class SessionConfig:
     profile_kind, length_m, v_max_m_s, a_max_m_s2, j_max_m_s3, epsilon_m
         The move.
     initial : str
-        Initial design (one of :data:`ffcore.feedforward.METHODS`) or "zero".
+        Initial design (a name of :func:`ffcore.designs.names`) or "zero".
     reference : {"model", "shifted"}
         y* = G u*, or y_des delayed by `reference_shift` samples.
     reference_shift : int or None
@@ -100,24 +107,25 @@ class SessionConfig:
 
     model: ModelData
     profile_kind: str = "trapezoid"
-    length_m: float = 500e-6
-    v_max_m_s: float = 2.0
-    a_max_m_s2: float = 300 * 9.80665
+    length_m: float = LENGTH_M
+    v_max_m_s: float = V_MAX_M_S
+    a_max_m_s2: float = A_MAX_M_S2
     j_max_m_s3: float | None = None
-    epsilon_m: float = 1e-6
+    epsilon_m: float = EPSILON_M
     initial: str = "aci"
     reference: str = "model"
     reference_shift: int | None = None
     alpha: float | None = None
-    sample_rate_hz: float = 100e3
-    tail_s: float = 10e-3
-    hold_after_rest_s: float = 3e-3
-    update_law: str = "gradient"
-    weight: float = DEFAULT_WEIGHT
+    sample_rate_hz: float = SAMPLE_RATE_HZ
+    tail_s: float = TAIL_S
+    hold_after_rest_s: float = HOLD_AFTER_REST_S
+    update_law: str = CONTROLLER_UPDATE_LAWS[0]
+    weight: float = ILC_WEIGHT
 
     def __post_init__(self):
-        if self.initial not in (*METHODS, "zero"):
-            raise LearningError(f"initial design {self.initial!r} is unknown; expected one of {(*METHODS, 'zero')}")
+        if self.initial not in (*designs.names(), "zero"):
+            raise LearningError(f"initial design {self.initial!r} is unknown; expected one of "
+                                f"{(*designs.names(), 'zero')}")
         if self.reference not in ("model", "shifted"):
             raise LearningError(f"reference {self.reference!r} is unknown; expected 'model' or 'shifted'")
         if self.reference == "model" and self.initial == "zero":
@@ -128,8 +136,8 @@ class SessionConfig:
                 raise LearningError(f"{name} must be a positive finite number, got {v!r}")
         if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
-        if self.update_law not in UPDATE_LAWS:
-            raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {UPDATE_LAWS}")
+        if self.update_law not in CONTROLLER_UPDATE_LAWS:
+            raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {CONTROLLER_UPDATE_LAWS}")
         if not (self.weight > 0 and math.isfinite(self.weight)):
             raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
 
@@ -164,7 +172,8 @@ class SessionConfig:
         return cls(model=model, profile_kind=str(v["profile_kind"]), length_m=float(v["length_m"]),
                    v_max_m_s=float(v["v_max_m_s"]), a_max_m_s2=float(v["a_max_m_s2"]),
                    j_max_m_s3=float(v["j_max_m_s3"]) or None, epsilon_m=float(v["epsilon_m"]),
-                   initial=str(v["design"]), reference=str(v["reference"]), reference_shift=None if shift < 0 else shift,
+                   initial=str(v["design"]), reference=str(v["reference"]),
+                   reference_shift=None if shift < 0 else shift,
                    alpha=float(v["ilc_alpha"]) or None, sample_rate_hz=1.0 / period, tail_s=float(v["tail_s"]),
                    hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
                    weight=float(v["ilc_weight"]))

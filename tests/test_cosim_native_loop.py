@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import native_available
 
 pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler for the native FMUs and the C loop")
 
-from ffc.cosim import CosimSetup, FMUError, run_trial, run_trials  # noqa: E402
 from vendor.fmi3_servo.build import MODEL_FILE, build_fmi3_servo  # noqa: E402
+
+from ffc.cosim import CosimSetup, FMUError, run_trial, run_trials  # noqa: E402
 
 
 def _records(setup, trials, stepping):
@@ -44,7 +44,8 @@ def test_c_loop_gives_the_python_loops_trials(fmu_dir, tmp_path, controller):
 
 
 def test_c_loop_with_an_fmi3_plant_and_an_fmi2_controller(fmu_dir, tmp_path):
-    """The Kestrel servo (FMI 3.0, tests/vendor/fmi3_servo) against the native FMI 2.0 controller generated for its model."""
+    """The Kestrel servo (FMI 3.0, tests/vendor/fmi3_servo) against the native FMI 2.0 controller generated for
+    its model."""
     from ffc.native import export_native_controller
 
     kestrel = build_fmi3_servo(tmp_path / "k")

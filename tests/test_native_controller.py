@@ -24,7 +24,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import lifted, native_available, shared_tool
 
 pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler to build the native FMUs")
@@ -37,13 +36,14 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from ffc.cli import main  # noqa: E402
 from ffc.cosim import CosimSetup, FMUError, Slave, inspect_fmu, run_trial, run_trials  # noqa: E402
 from ffc.native import NativeBuildError, find_c_compiler  # noqa: E402
-from ffc.native.controller import CORE_SOURCES, DEFAULT_PARAMETERS, controller_fmu_name  # noqa: E402
+from ffc.native.controller import CORE_SOURCES, DEFAULT_PARAMETERS  # noqa: E402
 from ffc.native.fmi_headers import fmi2_cosimulation_functions, header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.errors import LearningError  # noqa: E402
 from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.session import FMU_PARAMETERS, LearningSession, SessionConfig  # noqa: E402
+from ffcore.spec import NATIVE_CONTROLLER_FMU, fmu_file_name  # noqa: E402
 
 HOSTS = Path(__file__).resolve().parent / "native_hosts"
 T = DEFAULT_PARAMETERS["sample_period_s"]
@@ -56,7 +56,7 @@ LAWS = ["gradient", "norm-optimal"]
 # --------------------------------------------------------------------------- fixtures and helpers
 @pytest.fixture(scope="module")
 def fmus(fmu_dir):
-    paths = {v: fmu_dir / controller_fmu_name("ILCControllerNative", v) for v in (2, 3)}
+    paths = {v: fmu_dir / fmu_file_name(NATIVE_CONTROLLER_FMU, v) for v in (2, 3)}
     assert all(p.is_file() for p in paths.values())
     return paths
 
@@ -187,7 +187,7 @@ def test_no_global_mutable_state(fmus, tmp_path):
                 assert int(f[2], 16) == 0, (c, line)
 
 
-# --------------------------------------------------------------------------- (2) the same trials as the Python controller
+# --------------------------------------------------------------------------- (2) the Python controller's trials
 @pytest.fixture(scope="module")
 def campaigns(plant, fmus, python_controller, tmp_path_factory):
     """Trials 0-7 on the native plant, for each update law: the native FMI 2.0 and 3.0 and the Python controller."""

@@ -47,7 +47,7 @@ from ffc.cosim import drive as ffc_drive  # noqa: E402
 
 HEADER_DIR = header_dir()  # the official FMI headers (fmpy/c-code)
 DT = 1e-5
-TOL_M = 1e-9  # the bound; the measured agreement is ~1e-17 m (notes/native.md)
+TOL_M = 1e-9  # the bound; the measured agreement is ~1e-17 m (docs/design/fmi.md)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to build the native FMU")
 

@@ -39,7 +39,15 @@ from ffcore import ContinuousModel, load_model
 from ffcore.atomic import write_bytes_atomic, write_text_atomic
 from ffcore.modelfile import default_model_path
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
-from ffcore.session import DEFAULT_WEIGHT, FMU_PARAMETERS, LearningSession, SessionConfig
+from ffcore.session import FMU_PARAMETERS, LearningSession, SessionConfig
+from ffcore.spec import (
+    CONTROLLER_ERROR,
+    CONTROLLER_INPUT,
+    CONTROLLER_OUTPUT,
+    CONTROLLER_VARIABLES,
+    NATIVE_CONTROLLER_FMU,
+    fmu_file_name,
+)
 
 from ..csvio import write_columns
 from .build import _check_identifier
@@ -55,17 +63,12 @@ from .packing import deterministic_zip
 
 __all__ = ["DEFAULT_CONTROLLER_NAME", "DEFAULT_PARAMETERS", "CORE_SOURCES", "ControllerSources",
            "controller_parameters", "generate_controller_sources", "export_native_controller",
-           "build_native_controllers", "controller_fmu_name", "REFERENCE_PLANT"]
+           "build_native_controllers", "REFERENCE_PLANT"]
 
-DEFAULT_CONTROLLER_NAME = "ILCControllerNative"
+DEFAULT_CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 
-#: the pythonfmu ILCController's start values (fmu_src/ffcore_ilc_controller.py), SI units
-DEFAULT_PARAMETERS = {
-    "model_file": "", "profile_kind": "trapezoid", "length_m": 500e-6, "v_max_m_s": 2.0,
-    "a_max_m_s2": 300 * 9.80665, "j_max_m_s3": 0.0, "epsilon_m": 1e-6, "design": "aci", "reference": "model",
-    "reference_shift": -1, "ilc_alpha": 0.0, "sample_period_s": 1e-5, "tail_s": 10e-3, "hold_after_rest_s": 3e-3,
-    "learning_state_file": "", "update_law": "gradient", "ilc_weight": DEFAULT_WEIGHT,
-}
+#: the controller FMUs' parameters and their start values (ffcore.spec.CONTROLLER_VARIABLES), SI units
+DEFAULT_PARAMETERS = {v.name: v.start for v in CONTROLLER_VARIABLES if v.causality == "parameter"}
 
 #: the C files of every build, compiled in this order; the FMI layer (ilc_fmi2.c or ilc_fmi3.c) follows
 CORE_SOURCES = ("ilc_core.c", "ilc_json.c", "ilc_state.c", "ilc_controller.c")
@@ -104,11 +107,6 @@ def controller_parameters(values: Mapping[str, object] | None = None) -> dict:
             raise NativeBuildError(f"controller parameter {name!r} is unknown; valid names: {', '.join(out)}")
         out[name] = value
     return out
-
-
-def controller_fmu_name(name: str, fmi_version: int) -> str:
-    """File name of a build: ``<name>.fmu`` for FMI 2.0, ``<name>_fmi3.fmu`` for FMI 3.0."""
-    return f"{name}.fmu" if fmi_version == 2 else f"{name}_fmi3.fmu"
 
 
 def _binary(name: str, fmi_version: int) -> str:
@@ -239,9 +237,10 @@ def export_native_controller(fmu_path: str | os.PathLike, *, model_file: str | o
 def build_native_controllers(out_dir: str | os.PathLike, *, model_file: str | os.PathLike | None = None,
                              parameters: Mapping[str, object] | None = None,
                              name: str = DEFAULT_CONTROLLER_NAME) -> list[Path]:
-    """``out_dir/<name>.fmu`` (FMI 2.0) and ``out_dir/<name>_fmi3.fmu`` (FMI 3.0); what ``build_fmus.py --native`` calls."""
+    """``out_dir/<name>.fmu`` (FMI 2.0) and ``out_dir/<name>_fmi3.fmu`` (FMI 3.0); what ``ffc build-fmus --native``
+    calls."""
     out = Path(out_dir)
-    return [export_native_controller(out / controller_fmu_name(name, v), model_file=model_file,
+    return [export_native_controller(out / fmu_file_name(name, v), model_file=model_file,
                                      parameters=parameters, fmi_version=v, name=name) for v in (2, 3)]
 
 
@@ -276,8 +275,8 @@ def _reference(gen: ControllerSources):
     command = np.concatenate([s.command, s.command[-1:]])
     err = y - s.reference
     recorded = np.concatenate([[0.0], err])
-    inputs = (["time", "position_m"], [t, position])
-    outputs = (["time", "command_m", "tracking_error_m", "max_abs_error_m"],
+    inputs = (["time", CONTROLLER_INPUT], [t, position])
+    outputs = (["time", CONTROLLER_OUTPUT, CONTROLLER_ERROR, "max_abs_error_m"],
                [t, command, recorded, np.maximum.accumulate(np.abs(recorded))])
     opt = f"StartTime,{0.0!r}\nStopTime,{n * h!r}\nStepSize,{h!r}\nRelTol,{1e-6!r}\n"
     return inputs, outputs, opt
