@@ -10,9 +10,10 @@ Measured, each over whole trials (1084 steps, the default move) with the control
     timed with CLOCK_MONOTONIC; the trial's last step (learning update + state file) apart;
 (c) the pythonfmu pair (StagePlant.fmu + ILCController.fmu) through ``ffc cosim`` (a C host cannot
     load pythonfmu FMUs without libpython preloaded; issue 12, item 2);
-(d) the learning update alone: the C core (``ilc_core.c`` through ctypes, so about 1 us of call
-    overhead) against one ``scipy.signal.sosfilt`` pass of the model over the same record, and
-    ffcore's Python update, for Algorithm 1 and norm-optimal ILC, at the trial's length and longer.
+(d) the learning update alone: the C core (``ilc_core.c`` through ffc.native.core_library's
+    ctypes calls: about 1 us of overhead per call) against one ``scipy.signal.sosfilt`` pass of the
+    model over the same record, and ffcore's Python update, for Algorithm 1 and norm-optimal ILC,
+    at the trial's length and longer.
 
 Friction on = the plant's HARDWARE_LIKE defaults (8 friction sub-steps per 10 us step); off =
 coulomb_n = stribeck_n = 0. Writes its section of docs/benchmarks.md. Run:
@@ -26,7 +27,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import ctypes  # noqa: E402
 import pathlib  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -46,6 +46,7 @@ from ffc.cosim import CosimSetup, Slave, run_trial, run_trials  # noqa: E402
 from ffc.cosim.native_loop import native_loop  # noqa: E402
 from ffc.fmus import FMU_SOURCES, build_fmu  # noqa: E402
 from ffc.native import build_native_controllers, build_native_plant, find_c_compiler  # noqa: E402
+from ffc.native.core_library import load_core  # noqa: E402
 from ffc.native.fmi_headers import header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.ilc import gradient_update, safe_step  # noqa: E402
@@ -121,32 +122,6 @@ def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, fricti
 
 
 # --------------------------------------------------------------------------- (d) the learning update
-def core_library(folder: pathlib.Path):
-    src = HERE.parent / "ffc" / "native" / "c" / "ilc_core.c"
-    lib = folder / "libilc_core.so"
-    subprocess.run([*find_c_compiler(), "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-o", str(lib),
-                    str(src), "-lm"], check=True)
-
-    class Filter(ctypes.Structure):
-        _fields_ = [("n_sections", ctypes.c_size_t), ("sos", ctypes.c_void_p), ("gain", ctypes.c_double),
-                    ("shift", ctypes.c_size_t)]
-
-    class Hold(ctypes.Structure):
-        _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("s", ctypes.c_double)]
-
-    class Solve(ctypes.Structure):
-        _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
-
-    core = ctypes.CDLL(str(lib))
-    d = ctypes.POINTER(ctypes.c_double)
-    core.ilc_hold.restype, core.ilc_hold.argtypes = Hold, [ctypes.c_size_t, ctypes.c_long]
-    core.ilc_gradient_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, d, d, ctypes.c_size_t]
-    core.ilc_norm_optimal_update.restype = Solve
-    core.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                             ctypes.c_size_t, d, d, ctypes.c_size_t, d]
-    return core, Filter, d
-
-
 def best(fn, repeats: int) -> float:
     out = float("inf")
     for _ in range(repeats):
@@ -157,11 +132,10 @@ def best(fn, repeats: int) -> float:
 
 
 def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
-    core, Filter, d = core_library(folder)
+    core = load_core(folder)
     model = zoh(ContinuousModel.from_data(load_model()), 100e3)
     g = model.as_filter()
     sos = np.ascontiguousarray(g.sos)
-    filt = Filter(sos.shape[0], sos.ctypes.data, g.gain, g.shift)
     alpha = safe_step(model)
     rows = []
     for n in sizes:
@@ -169,23 +143,17 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
         k = np.arange(n)
         e = 1e-6 * np.exp(-k / max(n / 5, 50)) * np.sin(2 * np.pi * 6.9e3 * k / 100e3)
         e += 1e-8 * np.random.default_rng(0).standard_normal(n)
-        du = np.zeros(n)
-        work = np.zeros(6 * n)
-        hold = core.ilc_hold(n, -1)
+        bound = core.bind(g, n, None)
         reps = max(3, int(2e5 // n))
         t_sos = best(lambda: sig.sosfilt(sos, e), reps)
-        t_c = best(lambda: core.ilc_gradient_update(ctypes.byref(filt), ctypes.byref(hold), alpha,
-                                                    e.ctypes.data_as(d), du.ctypes.data_as(d), n), reps)
+        t_c = best(lambda: core.gradient_update(g, e, alpha, bound=bound), reps)
         t_py = best(lambda: gradient_update(model, e, alpha), reps)
         rows.append({"law": "gradient", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3, "py_ms": t_py * 1e3,
                      "iterations": 0})
         if n <= 100_000:
             reps_cg = max(1, min(reps, int(2e4 // n)))
-            solve = core.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), 0.01, 1e-10, n,
-                                                 e.ctypes.data_as(d), du.ctypes.data_as(d), n, work.ctypes.data_as(d))
-            t_c = best(lambda: core.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), 0.01, 1e-10, n,
-                                                            e.ctypes.data_as(d), du.ctypes.data_as(d), n,
-                                                            work.ctypes.data_as(d)), reps_cg)
+            solve = core.norm_optimal_update(g, e, 0.01, bound=bound)
+            t_c = best(lambda: core.norm_optimal_update(g, e, 0.01, bound=bound), reps_cg)
             t_py = best(lambda: norm_optimal_update(model, e, weight=0.01), reps_cg)
             rows.append({"law": "norm-optimal", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3,
                          "py_ms": t_py * 1e3, "iterations": solve.iterations})

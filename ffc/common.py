@@ -18,8 +18,9 @@ from ffcore import designs
 from ffcore.spec import MOVE_PROFILES, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
 
 __all__ = ["Spec", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
-           "add_design_option", "add_quiet_option", "spec_from_args", "load_discrete", "add_plant_options",
-           "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least"]
+           "add_design_option", "add_reference_options", "add_quiet_option", "spec_from_args", "load_discrete",
+           "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float", "finite_float",
+           "int_at_least"]
 
 
 def finite_float(text: str) -> float:
@@ -83,6 +84,14 @@ def add_design_option(parser, flag: str, *, zero: bool, help: str) -> None:
     """A choice of feedforward design (the registry :mod:`ffcore.designs`), optionally "zero"."""
     choices = (*designs.names(), "zero") if zero else designs.names()
     parser.add_argument(flag, choices=choices, default="aci", help=f"{help} (default aci)")
+
+
+def add_reference_options(parser) -> None:
+    """``--reference`` and ``--reference-shift``: the learning reference y* (ffc learn, export-fmu --controller)."""
+    parser.add_argument("--reference", choices=("model", "shifted"), default=None,
+                        help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    parser.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
+                        help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
 
 
 def add_quiet_option(parser) -> None:

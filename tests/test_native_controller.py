@@ -37,9 +37,11 @@ from ffc.cli import main  # noqa: E402
 from ffc.cosim import CosimSetup, FMUError, Slave, inspect_fmu, run_trial, run_trials  # noqa: E402
 from ffc.native import NativeBuildError, find_c_compiler  # noqa: E402
 from ffc.native.controller import CORE_SOURCES, DEFAULT_PARAMETERS  # noqa: E402
+from ffc.native.core_library import load_core  # noqa: E402
 from ffc.native.fmi_headers import fmi2_cosimulation_functions, header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.errors import LearningError  # noqa: E402
+from ffcore.ilc import gradient_update, safe_step  # noqa: E402
 from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.session import FMU_PARAMETERS, LearningSession, SessionConfig  # noqa: E402
@@ -251,70 +253,30 @@ def test_update_equals_the_dense_lifted_solution(fmus, tmp_path, law, params):
     np.testing.assert_allclose(du, expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
 
 
-def _core_library(tmp_path):
-    src = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
-    lib = tmp_path / "libilc_core.so"
-    subprocess.run([*find_c_compiler(), "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-o", str(lib),
-                    str(src / "ilc_core.c"), "-lm"], check=True)
-    import ctypes
-
-    class Filter(ctypes.Structure):
-        _fields_ = [("n_sections", ctypes.c_size_t), ("sos", ctypes.c_void_p), ("gain", ctypes.c_double),
-                    ("shift", ctypes.c_size_t)]
-
-    class Hold(ctypes.Structure):
-        _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("s", ctypes.c_double)]
-
-    class Solve(ctypes.Structure):
-        _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
-
-    core = ctypes.CDLL(str(lib))
-    d = ctypes.POINTER(ctypes.c_double)
-    core.ilc_hold.restype, core.ilc_hold.argtypes = Hold, [ctypes.c_size_t, ctypes.c_long]
-    core.ilc_gradient_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, d, d, ctypes.c_size_t]
-    core.ilc_norm_optimal_update.restype = Solve
-    core.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                             ctypes.c_size_t, d, d, ctypes.c_size_t, d]
-    core.ilc_sum.restype, core.ilc_sum.argtypes = ctypes.c_double, [d, ctypes.c_size_t]
-    return core, Filter, d
-
-
 @pytest.mark.parametrize("hold_from", [None, 300, 700])
 def test_c_core_is_ffcores_update_law_with_the_hold(d100, tmp_path, hold_from):
     """ilc_core.c through ctypes: Algorithm 1 bit for bit as ffcore.ilc (the same sosfilt order and numpy's
     pairwise sums), norm-optimal to rounding as ffcore.ilc_methods, both with the correction held."""
-    import ctypes
-
-    core, Filter, d = _core_library(tmp_path)
-    g = d100.as_filter()
-    sos = np.ascontiguousarray(g.sos)
-    filt = Filter(sos.shape[0], sos.ctypes.data, g.gain, g.shift)
-    n = 1000
-    e = np.random.default_rng(3).standard_normal(n) * 1e-6
-    hold = core.ilc_hold(n, -1 if hold_from is None else hold_from)
-    du = np.zeros(n)
-    from ffcore.ilc import gradient_update, safe_step
+    core = load_core(tmp_path)
+    e = np.random.default_rng(3).standard_normal(1000) * 1e-6
     alpha = safe_step(d100)
-    core.ilc_gradient_update(ctypes.byref(filt), ctypes.byref(hold), alpha, e.ctypes.data_as(d),
-                             du.ctypes.data_as(d), n)
+    du = core.gradient_update(d100.as_filter(), e, alpha, hold_from=hold_from)
     np.testing.assert_array_equal(du, gradient_update(d100, e, alpha, hold_from=hold_from)[0])
-    work = np.zeros(6 * n)
-    solve = core.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), 0.01, 1e-10, n,
-                                         e.ctypes.data_as(d), du.ctypes.data_as(d), n, work.ctypes.data_as(d))
+    solve = core.norm_optimal_update(d100.as_filter(), e, 0.01, hold_from=hold_from)
     ref = norm_optimal_update(d100, e, weight=0.01, hold_from=hold_from)
     # both solves converged (rounding may move the stop by an iteration or two, each changing du by < 1e-10)
-    assert 0 < solve.iterations < n and solve.relative_residual <= 1e-10
-    np.testing.assert_allclose(du, ref.du, rtol=0, atol=1e-9 * np.max(np.abs(ref.du)))
+    assert 0 < solve.iterations < e.size and solve.relative_residual <= 1e-10
+    np.testing.assert_allclose(solve.du, ref.du, rtol=0, atol=1e-9 * np.max(np.abs(ref.du)))
     if hold_from is not None:
-        assert np.ptp(du[hold_from:]) == 0.0
+        assert np.ptp(solve.du[hold_from:]) == 0.0 and np.ptp(du[hold_from:]) == 0.0
 
 
 def test_c_sums_are_numpys_pairwise_sums(tmp_path):
-    core, _f, d = _core_library(tmp_path)
+    core = load_core(tmp_path)
     rng = np.random.default_rng(5)
     for n in (1, 7, 8, 9, 127, 128, 129, 1000, 8193, 100_000):
         x = rng.standard_normal(n)
-        assert core.ilc_sum(x.ctypes.data_as(d), n) == np.sum(x), n
+        assert core.sum(x) == np.sum(x), n
 
 
 # --------------------------------------------------------------------------- (4) FMU states

@@ -22,6 +22,7 @@ from ..common import (
     add_plant_options,
     add_quantity,
     add_quiet_option,
+    add_reference_options,
     finite_float,
     plant_params_from_args,
     positive_float,
@@ -62,10 +63,7 @@ def register(sub) -> None:
     add_quantity(g, TRIAL_BY_NAME["j_max_m_s3"], dest="j_max", default=None)
     g.add_argument("--initial", choices=(*designs.names(), "zero"), default=None,
                    help="initial command: a feedforward design or zero (default aci)")
-    g.add_argument("--reference", choices=("model", "shifted"), default=None,
-                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
-    g.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
-                   help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
+    add_reference_options(g)
     g.add_argument("--alpha", type=positive_float, default=None,
                    help="Algorithm 1's step (default 2 / (G(1)^2 + ||G||inf^2)); the FMU parameter ilc_alpha")
     g.add_argument("--method", choices=CONTROLLER_UPDATE_LAWS, default=None,

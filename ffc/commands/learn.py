@@ -13,6 +13,7 @@ from ..common import (
     add_plant_options,
     add_profile_options,
     add_quiet_option,
+    add_reference_options,
     add_spec_options,
     int_at_least,
     load_discrete,
@@ -33,10 +34,7 @@ def register(sub) -> None:
     add_profile_options(p)
     add_plant_options(p)
     add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
-    p.add_argument("--reference", choices=("model", "shifted"), default=None,
-                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
-    p.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
-                   help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
+    add_reference_options(p)
     p.add_argument("--alpha", type=positive_float, default=None,
                    help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")

@@ -24,6 +24,8 @@ from ffcore import designs
 from ffcore.spec import CONTROLLER_VARIABLES
 from ffcore.units import BASE_UNITS
 
+from .variables import Variable
+
 __all__ = ["ControllerVariable", "controller_variables", "time_variable", "BAKED_FLAGS", "RUNTIME_PARAMETERS",
            "UNITS", "MODEL_FILE_DESCRIPTION"]
 
@@ -56,40 +58,21 @@ _LOWER = {"ilc_alpha": 0.0}   # min of the run-time Reals in the model descripti
 
 
 @dataclass(frozen=True)
-class ControllerVariable:
-    """One FMI variable of the native controller (the attributes ffc.native.description reads).
+class ControllerVariable(Variable):
+    """One FMI variable of the native controller: :class:`ffc.native.variables.Variable` (``type`` also
+    "String"; FMI 3.0 maps Real, Integer, String to Float64, Int32, String) plus, for a baked
+    parameter, how to regenerate the FMU.
 
     Attributes
     ----------
-    name, type, causality, variability, initial, unit, description
-        As in modelDescription.xml (``type`` "Real", "Integer" or "String"; FMI 3.0 maps them to
-        Float64, Int32, String; ``initial`` None when absent).
-    start : float or int or str
-    lower : float or None
-        ``min`` in the description (not strict).
-    baked : bool
-        Fixed at generation: only `start` is accepted.
     flag : str or None
         For a baked parameter, the ``ffc export-fmu --controller`` option that sets it.
     flag_reciprocal : bool
         The option takes 1 / value (``--sample-rate`` for ``sample_period_s``).
-    value_reference : int
     """
 
-    name: str
-    type: str
-    causality: str
-    variability: str
-    initial: str | None
-    unit: str | None
-    description: str
-    start: float | int | str
-    lower: float | None = None
-    lower_strict: bool = False
-    baked: bool = False
     flag: str | None = None
     flag_reciprocal: bool = False
-    value_reference: int = -1
 
 
 def controller_variables(values: Mapping[str, object], *, trial_samples: int) -> tuple[ControllerVariable, ...]:

@@ -23,8 +23,8 @@ import ffcore
 
 from .variables import UNITS, Variable
 
-__all__ = ["DefaultExperiment", "model_description_xml", "build_description_xml", "content_guid",
-           "PLACEHOLDER_GUID", "LOG_CATEGORIES"]
+__all__ = ["DefaultExperiment", "model_description_xml", "add_units_categories_experiment", "build_description_xml",
+           "content_guid", "PLACEHOLDER_GUID", "LOG_CATEGORIES"]
 
 #: the GUID written while the content hash is taken
 PLACEHOLDER_GUID = "00000000-0000-0000-0000-000000000000"
@@ -56,6 +56,21 @@ def content_guid(texts: Iterable[str]) -> str:
 
 def _num(x: float | int) -> str:
     return str(x) if isinstance(x, int) else repr(float(x))
+
+
+def add_units_categories_experiment(root: ET.Element, variables: Sequence, experiment: DefaultExperiment) -> None:
+    """``<UnitDefinitions>``, ``<LogCategories>`` and ``<DefaultExperiment>`` (the same in FMI 2.0 and 3.0)."""
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in variables if v.unit}):
+        unit = ET.SubElement(units, "Unit", {"name": name})
+        if UNITS[name]:
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", {"name": name, "description": text})
+    ET.SubElement(root, "DefaultExperiment", {
+        "startTime": _num(experiment.start_time_s), "stopTime": _num(experiment.stop_time_s),
+        "stepSize": _num(experiment.step_size_s)})
 
 
 def model_description_xml(variables: Sequence[Variable], *, model_identifier: str, guid: str, description: str,
@@ -92,17 +107,7 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
     files = ET.SubElement(cs, "SourceFiles")
     for name in source_files:
         ET.SubElement(files, "File", {"name": name})
-    units = ET.SubElement(root, "UnitDefinitions")
-    for name in sorted({v.unit for v in variables if v.unit}):
-        unit = ET.SubElement(units, "Unit", {"name": name})
-        if UNITS[name]:
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": text})
-    ET.SubElement(root, "DefaultExperiment", {
-        "startTime": _num(experiment.start_time_s), "stopTime": _num(experiment.stop_time_s),
-        "stepSize": _num(experiment.step_size_s)})
+    add_units_categories_experiment(root, variables, experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
         attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,

@@ -14,8 +14,7 @@ from typing import Sequence
 
 import ffcore
 
-from .description import LOG_CATEGORIES, DefaultExperiment
-from .variables import UNITS
+from .description import DefaultExperiment, add_units_categories_experiment
 
 __all__ = ["FMI3_TYPES", "instantiation_token", "model_description3_xml"]
 
@@ -55,17 +54,7 @@ def model_description3_xml(variables: Sequence, *, model_identifier: str, guid: 
         "providesIntermediateUpdate": "false",
         "canReturnEarlyAfterIntermediateUpdate": "false",
     })
-    units = ET.SubElement(root, "UnitDefinitions")
-    for name in sorted({v.unit for v in variables if v.unit}):
-        unit = ET.SubElement(units, "Unit", {"name": name})
-        if UNITS[name]:
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": text})
-    ET.SubElement(root, "DefaultExperiment", {
-        "startTime": _num(experiment.start_time_s), "stopTime": _num(experiment.stop_time_s),
-        "stepSize": _num(experiment.step_size_s)})
+    add_units_categories_experiment(root, variables, experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
         attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,

@@ -60,16 +60,61 @@ typedef int (*mkdir_t)(const char *, mode_t);
 static mode_t mode_arg(int flags, va_list ap) { return (flags & O_CREAT) ? (mode_t)va_arg(ap, int) : 0; }
 
 int open(const char *path, int flags, ...)
-{ va_list ap; mode_t m; NEXT(open_t, open); va_start(ap, flags); m = mode_arg(flags, ap); va_end(ap); FILES(); return next_open(path, flags, m); }
+{
+    va_list ap;
+    mode_t m;
+    NEXT(open_t, open);
+    va_start(ap, flags);
+    m = mode_arg(flags, ap);
+    va_end(ap);
+    FILES();
+    return next_open(path, flags, m);
+}
+
 int open64(const char *path, int flags, ...)
-{ va_list ap; mode_t m; NEXT(open_t, open64); va_start(ap, flags); m = mode_arg(flags, ap); va_end(ap); FILES(); return next_open64(path, flags, m); }
+{
+    va_list ap;
+    mode_t m;
+    NEXT(open_t, open64);
+    va_start(ap, flags);
+    m = mode_arg(flags, ap);
+    va_end(ap);
+    FILES();
+    return next_open64(path, flags, m);
+}
+
 int openat(int dir, const char *path, int flags, ...)
-{ va_list ap; mode_t m; NEXT(openat_t, openat); va_start(ap, flags); m = mode_arg(flags, ap); va_end(ap); FILES(); return next_openat(dir, path, flags, m); }
+{
+    va_list ap;
+    mode_t m;
+    NEXT(openat_t, openat);
+    va_start(ap, flags);
+    m = mode_arg(flags, ap);
+    va_end(ap);
+    FILES();
+    return next_openat(dir, path, flags, m);
+}
+
 int openat64(int dir, const char *path, int flags, ...)
-{ va_list ap; mode_t m; NEXT(openat_t, openat64); va_start(ap, flags); m = mode_arg(flags, ap); va_end(ap); FILES(); return next_openat64(dir, path, flags, m); }
+{
+    va_list ap;
+    mode_t m;
+    NEXT(openat_t, openat64);
+    va_start(ap, flags);
+    m = mode_arg(flags, ap);
+    va_end(ap);
+    FILES();
+    return next_openat64(dir, path, flags, m);
+}
+
 int creat(const char *path, mode_t m) { NEXT(creat_t, creat); FILES(); return next_creat(path, m); }
 FILE *fopen(const char *path, const char *mode) { NEXT(fopen_t, fopen); FILES(); return next_fopen(path, mode); }
 FILE *fopen64(const char *path, const char *mode) { NEXT(fopen_t, fopen64); FILES(); return next_fopen64(path, mode); }
-FILE *freopen(const char *path, const char *mode, FILE *f) { NEXT(freopen_t, freopen); FILES(); return next_freopen(path, mode, f); }
+FILE *freopen(const char *path, const char *mode, FILE *f)
+{
+    NEXT(freopen_t, freopen);
+    FILES();
+    return next_freopen(path, mode, f);
+}
 int rename(const char *a, const char *b) { NEXT(rename_t, rename); FILES(); return next_rename(a, b); }
 int mkdir(const char *path, mode_t m) { NEXT(mkdir_t, mkdir); FILES(); return next_mkdir(path, m); }

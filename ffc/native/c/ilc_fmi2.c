@@ -284,14 +284,23 @@ static int settable(Instance *in, const char *function, const CtlVariable *v)
     return 0;
 }
 
+/* may every variable of a get (set = 0) or set call be read or written now? */
+static int check_call(Instance *in, const char *fn, const fmi2ValueReference vr[], size_t nvr, CtlType type, int set)
+{
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        const CtlVariable *v = variable(in, fn, vr[i], type);
+        if (v == NULL || (set && !settable(in, fn, v))) return 0;
+    }
+    return 1;
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
     size_t i;
     CHECK(c, "fmi2GetReal", ANY_PHASE)
-    for (i = 0; i < nvr; i++) {
-        if (variable(in, "fmi2GetReal", vr[i], CTL_REAL) == NULL) return fmi2Error;
-        value[i] = ctl_get_real(in->ctl, vr[i]);
-    }
+    if (!check_call(in, "fmi2GetReal", vr, nvr, CTL_REAL, 0)) return fmi2Error;
+    for (i = 0; i < nvr; i++) value[i] = ctl_get_real(in->ctl, vr[i]);
     return fmi2OK;
 }
 
@@ -299,10 +308,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 {
     size_t i;
     CHECK(c, "fmi2SetReal", SET_PHASES)
-    for (i = 0; i < nvr; i++) { /* check the whole call before changing anything */
-        const CtlVariable *v = variable(in, "fmi2SetReal", vr[i], CTL_REAL);
-        if (v == NULL || !settable(in, "fmi2SetReal", v)) return fmi2Error;
-    }
+    if (!check_call(in, "fmi2SetReal", vr, nvr, CTL_REAL, 1)) return fmi2Error; /* the whole call, before any change */
     for (i = 0; i < nvr; i++) ctl_set_real(in->ctl, vr[i], value[i]);
     return fmi2OK;
 }
@@ -311,10 +317,8 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 {
     size_t i;
     CHECK(c, "fmi2GetInteger", ANY_PHASE)
-    for (i = 0; i < nvr; i++) {
-        if (variable(in, "fmi2GetInteger", vr[i], CTL_INTEGER) == NULL) return fmi2Error;
-        value[i] = ctl_get_integer(in->ctl, vr[i]);
-    }
+    if (!check_call(in, "fmi2GetInteger", vr, nvr, CTL_INTEGER, 0)) return fmi2Error;
+    for (i = 0; i < nvr; i++) value[i] = ctl_get_integer(in->ctl, vr[i]);
     return fmi2OK;
 }
 
@@ -322,10 +326,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 {
     size_t i;
     CHECK(c, "fmi2SetInteger", SET_PHASES)
-    for (i = 0; i < nvr; i++) {
-        const CtlVariable *v = variable(in, "fmi2SetInteger", vr[i], CTL_INTEGER);
-        if (v == NULL || !settable(in, "fmi2SetInteger", v)) return fmi2Error;
-    }
+    if (!check_call(in, "fmi2SetInteger", vr, nvr, CTL_INTEGER, 1)) return fmi2Error; /* all, before any change */
     for (i = 0; i < nvr; i++) ctl_set_integer(in->ctl, vr[i], value[i]);
     return fmi2OK;
 }
@@ -350,10 +351,8 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     size_t i;
     CHECK(c, "fmi2GetString", ANY_PHASE)
-    for (i = 0; i < nvr; i++) {
-        if (variable(in, "fmi2GetString", vr[i], CTL_STRING) == NULL) return fmi2Error;
-        value[i] = ctl_get_string(in->ctl, vr[i]);
-    }
+    if (!check_call(in, "fmi2GetString", vr, nvr, CTL_STRING, 0)) return fmi2Error;
+    for (i = 0; i < nvr; i++) value[i] = ctl_get_string(in->ctl, vr[i]);
     return fmi2OK;
 }
 
@@ -361,10 +360,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     size_t i;
     CHECK(c, "fmi2SetString", SET_PHASES)
-    for (i = 0; i < nvr; i++) {
-        const CtlVariable *v = variable(in, "fmi2SetString", vr[i], CTL_STRING);
-        if (v == NULL || !settable(in, "fmi2SetString", v)) return fmi2Error;
-    }
+    if (!check_call(in, "fmi2SetString", vr, nvr, CTL_STRING, 1)) return fmi2Error; /* the whole call first */
     for (i = 0; i < nvr; i++) {
         if (ctl_set_string(in->ctl, vr[i], value[i]) != 0) {
             return refuse(in, "fmi2SetString: out of memory");

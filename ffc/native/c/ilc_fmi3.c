@@ -183,8 +183,9 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         return NULL;
     }
     if (nRequiredIntermediateVariables > 0) {
-        early_error(instanceEnvironment, logMessage, "fmi3InstantiateCoSimulation: this FMU provides no "
-                                                     "intermediate update; requiredIntermediateVariables must be empty");
+        early_error(instanceEnvironment, logMessage,
+                    "fmi3InstantiateCoSimulation: this FMU provides no intermediate update; "
+                    "requiredIntermediateVariables must be empty");
         return NULL;
     }
     in = (Instance *)calloc(1, sizeof *in);
@@ -365,18 +366,36 @@ static int settable(Instance *in, const char *fn, const CtlVariable *v)
 
 #define VR_ARGS fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences
 
+/* may every variable of a get (settable = 0) or set call be read or written now? (the time is the caller's) */
+static int check_call(Instance *in, const char *fn, const fmi3ValueReference vrs[], size_t nvr, const void *values,
+                      size_t nvalues, CtlType type, int set)
+{
+    size_t i;
+    if (!check_arrays(in, fn, vrs, nvr, values, nvalues)) return 0;
+    for (i = 0; i < nvr; i++) {
+        const CtlVariable *v;
+        if (type == CTL_REAL && vrs[i] == VR_TIME) {
+            if (set) {
+                refuse(in, "%s: value reference %u is the independent variable time and cannot be set", fn, vrs[i]);
+                return 0;
+            }
+            continue;
+        }
+        v = variable(in, fn, vrs[i], type);
+        if (v == NULL || (set && !settable(in, fn, v))) return 0;
+    }
+    return 1;
+}
+
 fmi3Status fmi3GetFloat64(VR_ARGS, fmi3Float64 values[], size_t nValues)
 {
     size_t i;
     CHECK("fmi3GetFloat64", ANY_MODE)
-    if (!check_arrays(in, "fmi3GetFloat64", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
+    if (!check_call(in, "fmi3GetFloat64", valueReferences, nValueReferences, values, nValues, CTL_REAL, 0)) {
+        return fmi3Error;
+    }
     for (i = 0; i < nValueReferences; i++) {
-        if (valueReferences[i] == VR_TIME) {
-            values[i] = ctl_time(in->ctl);
-            continue;
-        }
-        if (variable(in, "fmi3GetFloat64", valueReferences[i], CTL_REAL) == NULL) return fmi3Error;
-        values[i] = ctl_get_real(in->ctl, valueReferences[i]);
+        values[i] = valueReferences[i] == VR_TIME ? ctl_time(in->ctl) : ctl_get_real(in->ctl, valueReferences[i]);
     }
     return fmi3OK;
 }
@@ -385,15 +404,9 @@ fmi3Status fmi3SetFloat64(VR_ARGS, const fmi3Float64 values[], size_t nValues)
 {
     size_t i;
     CHECK("fmi3SetFloat64", INPUT_MODES)
-    if (!check_arrays(in, "fmi3SetFloat64", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    for (i = 0; i < nValueReferences; i++) { /* check the whole call before changing anything */
-        const CtlVariable *v;
-        if (valueReferences[i] == VR_TIME) {
-            return refuse(in, "fmi3SetFloat64: value reference %u is the independent variable time and cannot be set",
-                          valueReferences[i]);
-        }
-        v = variable(in, "fmi3SetFloat64", valueReferences[i], CTL_REAL);
-        if (v == NULL || !settable(in, "fmi3SetFloat64", v)) return fmi3Error;
+    /* the whole call is checked before anything changes */
+    if (!check_call(in, "fmi3SetFloat64", valueReferences, nValueReferences, values, nValues, CTL_REAL, 1)) {
+        return fmi3Error;
     }
     for (i = 0; i < nValueReferences; i++) ctl_set_real(in->ctl, valueReferences[i], values[i]);
     return fmi3OK;
@@ -403,11 +416,10 @@ fmi3Status fmi3GetInt32(VR_ARGS, fmi3Int32 values[], size_t nValues)
 {
     size_t i;
     CHECK("fmi3GetInt32", ANY_MODE)
-    if (!check_arrays(in, "fmi3GetInt32", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    for (i = 0; i < nValueReferences; i++) {
-        if (variable(in, "fmi3GetInt32", valueReferences[i], CTL_INTEGER) == NULL) return fmi3Error;
-        values[i] = ctl_get_integer(in->ctl, valueReferences[i]);
+    if (!check_call(in, "fmi3GetInt32", valueReferences, nValueReferences, values, nValues, CTL_INTEGER, 0)) {
+        return fmi3Error;
     }
+    for (i = 0; i < nValueReferences; i++) values[i] = ctl_get_integer(in->ctl, valueReferences[i]);
     return fmi3OK;
 }
 
@@ -415,10 +427,8 @@ fmi3Status fmi3SetInt32(VR_ARGS, const fmi3Int32 values[], size_t nValues)
 {
     size_t i;
     CHECK("fmi3SetInt32", INPUT_MODES)
-    if (!check_arrays(in, "fmi3SetInt32", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    for (i = 0; i < nValueReferences; i++) {
-        const CtlVariable *v = variable(in, "fmi3SetInt32", valueReferences[i], CTL_INTEGER);
-        if (v == NULL || !settable(in, "fmi3SetInt32", v)) return fmi3Error;
+    if (!check_call(in, "fmi3SetInt32", valueReferences, nValueReferences, values, nValues, CTL_INTEGER, 1)) {
+        return fmi3Error;
     }
     for (i = 0; i < nValueReferences; i++) ctl_set_integer(in->ctl, valueReferences[i], values[i]);
     return fmi3OK;
@@ -428,11 +438,10 @@ fmi3Status fmi3GetString(VR_ARGS, fmi3String values[], size_t nValues)
 {
     size_t i;
     CHECK("fmi3GetString", ANY_MODE)
-    if (!check_arrays(in, "fmi3GetString", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    for (i = 0; i < nValueReferences; i++) {
-        if (variable(in, "fmi3GetString", valueReferences[i], CTL_STRING) == NULL) return fmi3Error;
-        values[i] = ctl_get_string(in->ctl, valueReferences[i]);
+    if (!check_call(in, "fmi3GetString", valueReferences, nValueReferences, values, nValues, CTL_STRING, 0)) {
+        return fmi3Error;
     }
+    for (i = 0; i < nValueReferences; i++) values[i] = ctl_get_string(in->ctl, valueReferences[i]);
     return fmi3OK;
 }
 
@@ -440,10 +449,8 @@ fmi3Status fmi3SetString(VR_ARGS, const fmi3String values[], size_t nValues)
 {
     size_t i;
     CHECK("fmi3SetString", INPUT_MODES)
-    if (!check_arrays(in, "fmi3SetString", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    for (i = 0; i < nValueReferences; i++) {
-        const CtlVariable *v = variable(in, "fmi3SetString", valueReferences[i], CTL_STRING);
-        if (v == NULL || !settable(in, "fmi3SetString", v)) return fmi3Error;
+    if (!check_call(in, "fmi3SetString", valueReferences, nValueReferences, values, nValues, CTL_STRING, 1)) {
+        return fmi3Error;
     }
     for (i = 0; i < nValueReferences; i++) {
         if (ctl_set_string(in->ctl, valueReferences[i], values[i]) != 0) {

@@ -1,0 +1,118 @@
+"""The native controller's C learning core (``c/ilc_core.c``) called from Python, through ctypes.
+
+The same functions the FMUs run at the end of a trial, compiled here on their own, so that tests
+can compare them with ffcore's Python laws and benchmarks can time them against one
+``scipy.signal.sosfilt`` pass. Every call converts its arrays to contiguous float64.
+
+>>> core = load_core(tmp_folder)                                  # doctest: +SKIP
+>>> du = core.gradient_update(model.as_filter(), e, alpha, hold_from=None)   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .compiler import compile_shared
+
+__all__ = ["CoreLibrary", "CoreSolve", "load_core"]
+
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+class _Filter(ctypes.Structure):
+    _fields_ = [("n_sections", ctypes.c_size_t), ("sos", ctypes.c_void_p), ("gain", ctypes.c_double),
+                ("shift", ctypes.c_size_t)]
+
+
+class _Hold(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("s", ctypes.c_double)]
+
+
+class _Solve(ctypes.Structure):
+    _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
+
+
+@dataclass(frozen=True)
+class CoreSolve:
+    """A norm-optimal update: the correction [m], CG iterations, final relative residual."""
+
+    du: np.ndarray
+    iterations: int
+    relative_residual: float
+
+
+def _array(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float)
+
+
+class CoreLibrary:
+    """ilc_core.c loaded (see :func:`load_core`)."""
+
+    def __init__(self, lib: ctypes.CDLL):
+        self._lib = lib
+        lib.ilc_hold.restype, lib.ilc_hold.argtypes = _Hold, [ctypes.c_size_t, ctypes.c_long]
+        lib.ilc_gradient_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, _D, _D,
+                                            ctypes.c_size_t]
+        lib.ilc_norm_optimal_update.restype = _Solve
+        lib.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                                ctypes.c_size_t, _D, _D, ctypes.c_size_t, _D]
+        lib.ilc_sum.restype, lib.ilc_sum.argtypes = ctypes.c_double, [_D, ctypes.c_size_t]
+
+    def bind(self, digital_filter, n: int, hold_from: int | None):
+        """(filter, hold, keep-alive) arguments for a record of n samples; reuse them to time repeated calls."""
+        sos = np.ascontiguousarray(digital_filter.sos, dtype=float)
+        filt = _Filter(sos.shape[0], sos.ctypes.data, float(digital_filter.gain), int(digital_filter.shift))
+        hold = self._lib.ilc_hold(n, -1 if hold_from is None else int(hold_from))
+        return filt, hold, sos
+
+    def gradient_update(self, digital_filter, error, alpha: float, *, hold_from: int | None = None,
+                        bound=None) -> np.ndarray:
+        """Algorithm 1 in C: -alpha G^T e with the tail from `hold_from` replaced by its mean [m]."""
+        e = _array(error)
+        filt, hold, _keep = bound or self.bind(digital_filter, e.size, hold_from)
+        du = np.empty_like(e)
+        self._lib.ilc_gradient_update(ctypes.byref(filt), ctypes.byref(hold), float(alpha), e.ctypes.data_as(_D),
+                                      du.ctypes.data_as(_D), e.size)
+        return du
+
+    def norm_optimal_update(self, digital_filter, error, weight: float, *, hold_from: int | None = None,
+                            rtol: float = 1e-10, maxiter: int | None = None, bound=None) -> CoreSolve:
+        """Norm-optimal ILC in C: argmin ||e + G du||^2 + w ||du||^2 by CG (at most maxiter, default n)."""
+        e = _array(error)
+        filt, hold, _keep = bound or self.bind(digital_filter, e.size, hold_from)
+        du = np.empty_like(e)
+        work = np.empty(6 * e.size)
+        r = self._lib.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), float(weight), float(rtol),
+                                              e.size if maxiter is None else int(maxiter), e.ctypes.data_as(_D),
+                                              du.ctypes.data_as(_D), e.size, work.ctypes.data_as(_D))
+        return CoreSolve(du, r.iterations, r.relative_residual)
+
+    def sum(self, x) -> float:
+        """numpy's pairwise summation, in C."""
+        a = _array(x)
+        return self._lib.ilc_sum(a.ctypes.data_as(_D), a.size)
+
+
+def load_core(folder: str | Path) -> CoreLibrary:
+    """Compile ``ilc_core.c`` into `folder` (the FMUs' flags) and load it.
+
+    Raises
+    ------
+    NativeBuildError
+        No C compiler, or the compile failed.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("ilc_core.c", "ilc_core.h"):
+        (folder / name).write_text(resources.files("ffc.native").joinpath("c", name).read_text(encoding="utf-8"),
+                                   encoding="utf-8")
+    # the FMUs' flags hide every symbol but the FMI functions: export the core's here
+    (folder / "ilc_core_exports.c").write_text('#pragma GCC visibility push(default)\n#include "ilc_core.c"\n'
+                                               "#pragma GCC visibility pop\n", encoding="utf-8")
+    result = compile_shared(folder, ["ilc_core_exports.c"], folder / "libilc_core.so")
+    return CoreLibrary(ctypes.CDLL(str(result.output)))
