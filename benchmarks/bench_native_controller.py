@@ -139,7 +139,7 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
     alpha = safe_step(model)
     rows = []
     for n in sizes:
-        # a trial-like error: a decaying oscillation plus noise (CG iterations depend on its spectrum)
+        # a trial-like error: a decaying oscillation plus noise (LSQR iterations depend on its spectrum)
         k = np.arange(n)
         e = 1e-6 * np.exp(-k / max(n / 5, 50)) * np.sin(2 * np.pi * 6.9e3 * k / 100e3)
         e += 1e-8 * np.random.default_rng(0).standard_normal(n)
@@ -238,14 +238,14 @@ def main() -> None:
         "C core through ctypes (about 1 us of call overhead included), one `scipy.signal.sosfilt` pass of the "
         "model's 5 sections over the same record, ffcore's Python update; best of several runs.",
         "",
-        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | CG iterations |",
+        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | LSQR iterations |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in updates:
         lines.append(f"| {r['law']} | {r['n']:,} | {r['sosfilt_ms']:.3f} | {r['c_ms']:.3f} | "
                      f"{r['c_ms'] / r['sosfilt_ms']:.2f} | {r['py_ms']:.3f} | {r['iterations'] or ''} |")
     lines += ["", "Algorithm 1 in C is one adjoint pass (time-reversed sections) plus the step: the target is at "
-                  "most 3x one sosfilt pass. Norm-optimal is two passes per conjugate-gradient iteration."]
+                  "most 3x one sosfilt pass. Norm-optimal is two passes per LSQR iteration (and two to report its residual)."]
     text = "\n".join(lines)
     print(text)
     print(f"\nwrote {update_section('native_controller', text)}")

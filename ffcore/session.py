@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
+from . import designs
 from .atomic import write_text_atomic
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
-from . import designs
 from .feedforward import design
 from .ilc import gradient_update, safe_step
 from .ilc_methods import norm_optimal_update
@@ -215,6 +215,16 @@ class LearningSession:
     command : ndarray
         Its command.
     history : list of TrialSummary
+
+    Examples
+    --------
+    >>> from ffcore import load_model
+    >>> s = LearningSession(SessionConfig(model=load_model()))   # the controller FMU's defaults
+    >>> s.samples, s.trial, round(s.alpha, 4)
+    (1084, 0, 0.8174)
+    >>> summary = s.finish_trial(s.dmodel.simulate(s.command))    # the model itself plays the trial
+    >>> summary.max_abs_error_m, s.trial
+    (0.0, 1)
     """
 
     def __init__(self, config: SessionConfig):

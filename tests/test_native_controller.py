@@ -245,12 +245,13 @@ def test_update_equals_the_dense_lifted_solution(fmus, tmp_path, law, params):
     du = np.array(json.loads(state.read_text())["command_m"]) - u_old
     G = lifted(zoh(ContinuousModel.from_data(load_model()), 1 / T), N)
     if law == "gradient":
-        expected = -0.9 * G.T @ e
+        expected, tol = -0.9 * G.T @ e, 1e-9   # two realisations of G: SOS in C, state-space Markov parameters here
     else:
         expected = np.linalg.solve(G.T @ G + 0.05 * np.eye(N), -G.T @ e)
+        sigma = np.linalg.norm(G, 2)
+        tol = 1e-10 * (1 + sigma**2 / 0.05)      # LSQR's stopping tests (1e-10) times the condition number
     assert np.max(np.abs(expected)) > 1e-7       # a real correction
-    # two realisations of the model (SOS cascade in C, state-space Markov parameters here) and CG to 1e-10
-    np.testing.assert_allclose(du, expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
+    np.testing.assert_allclose(du, expected, rtol=0, atol=tol * np.max(np.abs(expected)))
 
 
 @pytest.mark.parametrize("hold_from", [None, 300, 700])
@@ -264,9 +265,11 @@ def test_c_core_is_ffcores_update_law_with_the_hold(d100, tmp_path, hold_from):
     np.testing.assert_array_equal(du, gradient_update(d100, e, alpha, hold_from=hold_from)[0])
     solve = core.norm_optimal_update(d100.as_filter(), e, 0.01, hold_from=hold_from)
     ref = norm_optimal_update(d100, e, weight=0.01, hold_from=hold_from)
-    # both solves converged (rounding may move the stop by an iteration or two, each changing du by < 1e-10)
-    assert 0 < solve.iterations < e.size and solve.relative_residual <= 1e-10
-    np.testing.assert_allclose(solve.du, ref.du, rtol=0, atol=1e-9 * np.max(np.abs(ref.du)))
+    # the same LSQR recurrences: rounding may move the stop by an iteration, and LSQR stops at relative tests
+    # of 1e-10, so the two agree to 1e-10 times the condition number (1 + ||G||inf^2 / w, about 230 here)
+    assert abs(solve.iterations - ref.iterations) <= 1
+    assert solve.relative_residual == pytest.approx(ref.relative_residual, rel=1.0)
+    np.testing.assert_allclose(solve.du, ref.du, rtol=0, atol=1e-7 * np.max(np.abs(ref.du)))
     if hold_from is not None:
         assert np.ptp(solve.du[hold_from:]) == 0.0 and np.ptp(du[hold_from:]) == 0.0
 

@@ -6,7 +6,7 @@ The model, the spec and the initial design are fixed when it is generated: the
 parameters is computed here and its numbers are written into ``controller_data.h``
 (:mod:`ffc.native.controller_codegen`); the learning update runs in C at the end of every trial
 (``ilc_core.c``: the model as second-order sections, the adjoint by time reversal, O(N);
-conjugate gradients for norm-optimal ILC). The learning-state file is the Python controller's
+LSQR on the damped least-squares problem for norm-optimal ILC, as ffcore.ilc_methods). The learning-state file is the Python controller's
 ``ffcore.learning/1`` with the same fingerprint (``ilc_state.c``), so a campaign may switch
 between the two controllers at any trial.
 
@@ -295,8 +295,8 @@ Performance Motion Control System": Section II feedforward, Section III Algorith
 time. One co-simulation run is one trial of {gen.session.samples} samples at {c.sample_rate_hz:g} Hz: step the FMU
 at <code>sample_period_s</code> from t = 0; input <code>position_m</code>, output <code>command_m</code>.
 After the trial's last sample the command is updated by <code>update_law</code> (<code>gradient</code>:
-du = -alpha G* (y - y*); <code>norm-optimal</code>: du = argmin ||e + G du||^2 + w ||du||^2 by conjugate
-gradients) and written to <code>learning_state_file</code> (ffcore.learning/1 JSON, written atomically), from
+du = -alpha G* (y - y*); <code>norm-optimal</code>: du = argmin ||e + G du||^2 + w ||du||^2 by LSQR)
+and written to <code>learning_state_file</code> (ffcore.learning/1 JSON, written atomically), from
 which the next run continues. The file is the Python controller's (ILCController.fmu): a campaign may switch
 between the two.</p>
 <p><b>Baked.</b> Model <b>{html.escape(c.model.name)}</b> (resources/model.json), the move, the initial design

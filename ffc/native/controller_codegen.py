@@ -38,7 +38,7 @@ __all__ = ["MAX_SAMPLES", "MAX_SECTIONS", "INNER_RTOL", "RUNTIME_FINGERPRINT_KEY
 MAX_SAMPLES = 2_000_000
 #: sections the C filter's scratch holds (ILC_MAX_SECTIONS in ilc_core.h)
 MAX_SECTIONS = 64
-#: relative residual of the norm-optimal CG solve (ffcore.ilc_methods.norm_optimal_update's default rtol)
+#: LSQR's stopping tolerance of the norm-optimal solve (ffcore.ilc_methods.norm_optimal_update's default rtol)
 INNER_RTOL = 1e-10
 #: fingerprint entries the C writes from its run-time parameters
 RUNTIME_FINGERPRINT_KEYS = ("alpha", "update_law", "weight")

@@ -39,7 +39,7 @@ class _Solve(ctypes.Structure):
 
 @dataclass(frozen=True)
 class CoreSolve:
-    """A norm-optimal update: the correction [m], CG iterations, final relative residual."""
+    """A norm-optimal update: the correction [m], LSQR iterations, the normal equations' relative residual."""
 
     du: np.ndarray
     iterations: int
@@ -82,7 +82,7 @@ class CoreLibrary:
 
     def norm_optimal_update(self, digital_filter, error, weight: float, *, hold_from: int | None = None,
                             rtol: float = 1e-10, maxiter: int | None = None, bound=None) -> CoreSolve:
-        """Norm-optimal ILC in C: argmin ||e + G du||^2 + w ||du||^2 by CG (at most maxiter, default n)."""
+        """Norm-optimal ILC in C: argmin ||e + G du||^2 + w ||du||^2 by LSQR (at most maxiter steps, default n)."""
         e = _array(error)
         filt, hold, _keep = bound or self.bind(digital_filter, e.size, hold_from)
         du = np.empty_like(e)

@@ -175,61 +175,180 @@ void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, con
     }
 }
 
-/* ap = (P^T G^T G P + w I) p; x, y: n doubles of scratch */
-static void normal_operator(const IlcFilter *g, const IlcHold *h, double weight, const double *p, double *ap,
-                            double *x, double *y)
+/* out = A v = G P v (n samples); x: n doubles of scratch */
+static void op_forward(const IlcFilter *g, const IlcHold *h, const double *v, double *out, double *x)
 {
-    size_t i, m = ilc_hold_size(h);
-    ilc_hold_expand(h, p, x);
-    ilc_filter_apply(g, x, y, h->n);
-    ilc_filter_adjoint(g, y, x, h->n);
-    ilc_hold_restrict(h, x, ap);
-    for (i = 0; i < m; i++) {
-        ap[i] = ap[i] + weight * p[i];
+    ilc_hold_expand(h, v, x);
+    ilc_filter_apply(g, x, out, h->n);
+}
+
+/* out = A^T u = P^T G^T u (hold-size values); x: n doubles of scratch */
+static void op_adjoint(const IlcFilter *g, const IlcHold *h, const double *u, double *out, double *x)
+{
+    ilc_filter_adjoint(g, u, x, h->n);
+    ilc_hold_restrict(h, x, out);
+}
+
+static double norm2(const double *x, size_t n)
+{
+    return sqrt(ilc_dot(x, x, n));
+}
+
+static double sign(double x)
+{
+    return x > 0 ? 1.0 : x < 0 ? -1.0 : 0.0;
+}
+
+/* Givens rotation (c, s, r) of scipy's lsqr._sym_ortho (S.-C. Choi's SymOrtho) */
+static void sym_ortho(double a, double b, double *c, double *s, double *r)
+{
+    double tau;
+    if (b == 0) {
+        *c = sign(a), *s = 0.0, *r = fabs(a);
+    } else if (a == 0) {
+        *c = 0.0, *s = sign(b), *r = fabs(b);
+    } else if (fabs(b) > fabs(a)) {
+        tau = a / b;
+        *s = sign(b) / sqrt(1 + tau * tau);
+        *c = *s * tau;
+        *r = b / *s;
+    } else {
+        tau = b / a;
+        *c = sign(a) / sqrt(1 + tau * tau);
+        *s = *c * tau;
+        *r = a / *c;
     }
+}
+
+/* LSQR (Paige and Saunders, ACM TOMS 8, 1982) for min ||A v - b||^2 + damp^2 ||v||^2, A = G P, b = -e,
+ * from v = 0, as scipy.sparse.linalg.lsqr computes it (same recurrences and stopping tests, atol = btol =
+ * rtol, no condition limit, at most maxiter steps), which is what ffcore.ilc_methods.norm_optimal_update
+ * calls. Returns the steps taken; v: hold-size values. */
+static int lsqr(const IlcFilter *g, const IlcHold *h, double damp, double rtol, size_t maxiter, const double *e,
+                double *v, double *work)
+{
+    const double eps = 2.220446049250313e-16; /* numpy.finfo(float64).eps */
+    size_t i, n = h->n, m = ilc_hold_size(h);
+    double *u = work, *vv = work + n, *w = work + 2 * n, *t = work + 3 * n, *x = work + 4 * n;
+    double anorm = 0.0, acond = 0.0, dampsq = damp * damp, ddnorm = 0.0, res2 = 0.0, xnorm = 0.0, xxnorm = 0.0;
+    double z = 0.0, cs2 = -1.0, sn2 = 0.0, bnorm, beta, alfa = 0.0, rhobar, phibar, rnorm, arnorm;
+    int itn = 0;
+    for (i = 0; i < n; i++) u[i] = -e[i];
+    for (i = 0; i < m; i++) v[i] = 0.0;
+    bnorm = norm2(u, n);
+    beta = bnorm;
+    if (beta > 0) {
+        for (i = 0; i < n; i++) u[i] = (1 / beta) * u[i];
+        op_adjoint(g, h, u, vv, x);
+        alfa = norm2(vv, m);
+    } else {
+        for (i = 0; i < m; i++) vv[i] = 0.0;
+    }
+    if (alfa > 0) {
+        for (i = 0; i < m; i++) vv[i] = (1 / alfa) * vv[i];
+    }
+    memcpy(w, vv, m * sizeof *w);
+    rhobar = alfa;
+    phibar = beta;
+    rnorm = beta;
+    arnorm = alfa * beta;
+    if (arnorm == 0) {
+        return 0;
+    }
+    while ((size_t)itn < maxiter) {
+        double rhobar1, psi, cs, sn, rho, theta, phi, tau, t1, t2, dk2 = 0.0, delta, gambar, rhs, zbar, gamma;
+        double res1, test1, test2, test3, rtol_k;
+        int stop = 0;
+        itn++;
+        op_forward(g, h, vv, t, x);
+        for (i = 0; i < n; i++) u[i] = t[i] - alfa * u[i];
+        beta = norm2(u, n);
+        if (beta > 0) {
+            for (i = 0; i < n; i++) u[i] = (1 / beta) * u[i];
+            anorm = sqrt(anorm * anorm + alfa * alfa + beta * beta + dampsq);
+            op_adjoint(g, h, u, t, x);
+            for (i = 0; i < m; i++) vv[i] = t[i] - beta * vv[i];
+            alfa = norm2(vv, m);
+            if (alfa > 0) {
+                for (i = 0; i < m; i++) vv[i] = (1 / alfa) * vv[i];
+            }
+        }
+        if (damp > 0) {
+            double cs1, sn1;
+            rhobar1 = sqrt(rhobar * rhobar + dampsq);
+            cs1 = rhobar / rhobar1;
+            sn1 = damp / rhobar1;
+            psi = sn1 * phibar;
+            phibar = cs1 * phibar;
+        } else {
+            rhobar1 = rhobar;
+            psi = 0.0;
+        }
+        sym_ortho(rhobar1, beta, &cs, &sn, &rho);
+        theta = sn * alfa;
+        rhobar = -cs * alfa;
+        phi = cs * phibar;
+        phibar = sn * phibar;
+        tau = sn * phi;
+        t1 = phi / rho;
+        t2 = -theta / rho;
+        for (i = 0; i < m; i++) {
+            double dk = (1 / rho) * w[i];
+            dk2 += dk * dk;
+            v[i] = v[i] + t1 * w[i];
+            w[i] = vv[i] + t2 * w[i];
+        }
+        dk2 = sqrt(dk2);
+        ddnorm = ddnorm + dk2 * dk2;
+        delta = sn2 * rho;
+        gambar = -cs2 * rho;
+        rhs = phi - delta * z;
+        zbar = rhs / gambar;
+        xnorm = sqrt(xxnorm + zbar * zbar);
+        gamma = sqrt(gambar * gambar + theta * theta);
+        cs2 = gambar / gamma;
+        sn2 = theta / gamma;
+        z = rhs / gamma;
+        xxnorm = xxnorm + z * z;
+        acond = anorm * sqrt(ddnorm);
+        res1 = phibar * phibar;
+        res2 = res2 + psi * psi;
+        rnorm = sqrt(res1 + res2);
+        arnorm = alfa * fabs(tau);
+        test1 = rnorm / bnorm;
+        test2 = arnorm / (anorm * rnorm + eps);
+        test3 = 1 / (acond + eps);
+        t1 = test1 / (1 + anorm * xnorm / bnorm);
+        rtol_k = rtol + rtol * anorm * xnorm / bnorm;
+        stop = 1 + test3 <= 1 || 1 + test2 <= 1 || 1 + t1 <= 1 || test2 <= rtol || test1 <= rtol_k;
+        if (stop) {
+            break;
+        }
+    }
+    return itn;
 }
 
 IlcSolve ilc_norm_optimal_update(const IlcFilter *g, const IlcHold *h, double weight, double rtol, size_t maxiter,
                                  const double *e, double *du, size_t n, double *work)
 {
     size_t i, m = ilc_hold_size(h);
-    double *v = work, *r = work + n, *p = work + 2 * n, *ap = work + 3 * n, *x = work + 4 * n, *y = work + 5 * n;
-    double bnorm, rr;
+    double *v = work + 5 * n, *x = work, *y = work + n, *r = work + 2 * n, bnorm;
     IlcSolve out = {0, 0.0};
-    /* b = -P^T G^T e, kept in r (the residual of v = 0) */
-    ilc_filter_adjoint(g, e, x, n);
-    ilc_hold_restrict(h, x, r);
-    for (i = 0; i < m; i++) {
-        r[i] = -r[i];
-        v[i] = 0.0;
+    /* b = P^T G^T e: nothing to correct when it is zero (as _least_squares returns) */
+    op_adjoint(g, h, e, r, x);
+    bnorm = norm2(r, m);
+    if (bnorm == 0.0) {
+        memset(du, 0, n * sizeof *du);
+        return out;
     }
-    bnorm = sqrt(ilc_dot(r, r, m));
-    if (bnorm != 0.0) {
-        memcpy(p, r, m * sizeof *p);
-        rr = ilc_dot(r, r, m);
-        while ((size_t)out.iterations < maxiter && sqrt(rr) > rtol * bnorm) {
-            double pap, a, rr_new, beta;
-            normal_operator(g, h, weight, p, ap, x, y);
-            pap = ilc_dot(p, ap, m);
-            if (pap <= 0.0) { /* A singular along p: stop at the current iterate */
-                break;
-            }
-            a = rr / pap;
-            for (i = 0; i < m; i++) {
-                v[i] += a * p[i];
-                r[i] -= a * ap[i];
-            }
-            rr_new = ilc_dot(r, r, m);
-            beta = rr_new / rr;
-            for (i = 0; i < m; i++) {
-                p[i] = r[i] + beta * p[i];
-            }
-            rr = rr_new;
-            out.iterations++;
-        }
-        out.relative_residual = sqrt(rr) / bnorm;
-    }
+    out.iterations = lsqr(g, h, sqrt(weight), rtol, maxiter, e, v, work);
     ilc_hold_expand(h, v, du);
+    /* the normal equations' relative residual ||P^T G^T (e + G du) + w v|| / ||P^T G^T e|| */
+    ilc_filter_apply(g, du, y, n);
+    for (i = 0; i < n; i++) y[i] = e[i] + y[i];
+    op_adjoint(g, h, y, r, x);
+    for (i = 0; i < m; i++) r[i] = r[i] + weight * v[i];
+    out.relative_residual = norm2(r, m) / bnorm;
     return out;
 }
 

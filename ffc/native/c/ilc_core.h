@@ -14,7 +14,7 @@
  *            P = [I_k, 1/sqrt(n-k) 1] (HoldMap)
  *
  * Cost: one filter pass is O(n * sections); Algorithm 1 is one adjoint pass; norm-optimal is one
- * adjoint pass plus two passes per conjugate-gradient iteration.
+ * adjoint pass plus two passes per LSQR iteration (and two to report its residual).
  */
 #ifndef FFC_ILC_CORE_H
 #define FFC_ILC_CORE_H
@@ -40,8 +40,9 @@ typedef struct {
 } IlcHold;
 
 typedef struct {
-    int iterations;           /* conjugate-gradient iterations taken */
-    double relative_residual; /* ||b - A v|| / ||b|| at the end (0 when b = 0) */
+    int iterations;           /* LSQR iterations taken */
+    double relative_residual; /* of the normal equations: ||P^T G^T (e + G du) + w v|| / ||P^T G^T e|| (0 when
+                                 the right-hand side is 0) */
 } IlcSolve;
 
 typedef struct {
@@ -67,9 +68,9 @@ void ilc_hold_expand(const IlcHold *h, const double *v, double *x);   /* x = P v
 void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, const double *e, double *du,
                          size_t n);
 
-/* du = P v, v = argmin ||e + G P v||^2 + weight ||v||^2, by conjugate gradients on the normal
- * equations (P^T G^T G P + w I) v = -P^T G^T e from v = 0; stops at ||r|| <= rtol ||b|| or after
- * maxiter iterations. work: 6 n doubles. */
+/* du = P v, v = argmin ||e + G P v||^2 + weight ||v||^2, by LSQR on the operator G P with damping
+ * sqrt(weight), from v = 0 (ffcore.ilc_methods.norm_optimal_update: scipy.sparse.linalg.lsqr with
+ * atol = btol = rtol, no condition limit), at most maxiter iterations. work: 6 n doubles. */
 IlcSolve ilc_norm_optimal_update(const IlcFilter *g, const IlcHold *h, double weight, double rtol, size_t maxiter,
                                  const double *e, double *du, size_t n, double *work);
 
