@@ -76,9 +76,10 @@ def fmu_dir(tmp_path_factory):
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
     if native_available():  # build_fmus.py --native
-        from ffc.native import build_native_plant
+        from ffc.native import build_native_controllers, build_native_plant
 
         build_native_plant(out)
+        build_native_controllers(out)
     return out
 
 
@@ -91,6 +92,9 @@ def native_available() -> bool:
         return True
     except NativeBuildError:
         return False
+
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
 
 
 def shared_dir():
@@ -109,3 +113,14 @@ def fmi3_servo_fmu(tmp_path_factory):
     from vendor.fmi3_servo.build import build_fmi3_servo
 
     return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
+
+
+def shared_tool(name: str) -> pathlib.Path:
+    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+    folder = shared_dir()
+    if folder is None:
+        pytest.skip(f"no shared resources folder (set FFC_SHARED or put it at {REPO.parent / 'shared'}) for {name}")
+    tool = folder / "tools" / name
+    if not (tool.is_file() and os.access(tool, os.X_OK)):
+        pytest.skip(f"{tool} is absent or not executable")
+    return tool

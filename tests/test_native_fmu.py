@@ -35,6 +35,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from ffc.cli import main  # noqa: E402
 from ffc.native import build_native_plant, find_c_compiler  # noqa: E402
 from ffc.native.codegen import C_SOURCES  # noqa: E402
+from ffc.native.fmi_headers import fmi2_cosimulation_functions, header_dir  # noqa: E402
 from ffc.native.noise import native_measure  # noqa: E402
 from ffcore import ContinuousModel, design, load_model, make_profile  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
@@ -44,7 +45,7 @@ from conftest import A_300G  # noqa: E402
 from ffc.cosim import CosimSetup, inspect_fmu, run_trials  # noqa: E402
 from ffc.cosim import drive as ffc_drive  # noqa: E402
 
-HEADER_DIR = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
+HEADER_DIR = header_dir()  # the official FMI headers (fmpy/c-code)
 DT = 1e-5
 TOL_M = 1e-9  # the issue's bound; the measured agreement is ~1e-17 m (docs/design/fmi.md)
 
@@ -355,15 +356,14 @@ def test_misuse_is_refused_with_a_reason(native):
 
 # --------------------------------------------------------------------------- no Python in the host
 HOST_C = r"""
-/* A minimal FMI 2.0 co-simulation host: dlopen + dlsym + the project's own header, no Python. */
+/* A minimal FMI 2.0 co-simulation host: dlopen + dlsym + the official FMI 2.0 types header, no Python. */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#define FFC_FMI2_NO_PROTOTYPES
-#include "ffc_fmi2.h"
+#include "fmi2FunctionTypes.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
@@ -501,9 +501,8 @@ def test_binary_exports_exactly_the_fmi2_functions(native):
     nm = subprocess.run(["nm", "-D", "--defined-only", str(Path(folder) / "binaries/linux64/StagePlantNative.so")],
                         capture_output=True, text=True, check=True).stdout
     names = {line.split()[-1] for line in nm.splitlines() if line.split()[-2] in "TtDdBbRr"}
-    header = (HEADER_DIR / "ffc_fmi2.h").read_text()
-    declared = {w.split()[-1].rstrip(";") for w in header.splitlines() if w.startswith("FFC_FMI2_EXPORT fmi2")}
-    assert len(declared) == 34  # every FMI 2.0 common and co-simulation function
+    declared = fmi2_cosimulation_functions()
+    assert len(declared) == 34  # every FMI 2.0 common and co-simulation function (FMI 2.0, sections 2.1 and 4.2)
     assert names == declared
 
 

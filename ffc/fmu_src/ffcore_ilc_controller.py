@@ -3,8 +3,11 @@
 One co-simulation run is one trial. The controller plays its current command
 (``command_m``), records the measured position (``position_m``) at every
 sample, and when the trial's last sample is recorded it updates the command by
-Algorithm 1 (ffcore.session.LearningSession) and writes the learning-state
-file atomically. The next run continues from that file.
+its update law (``update_law``: Algorithm 1 or norm-optimal ILC;
+ffcore.session.LearningSession) and writes the learning-state file
+atomically. The next run continues from that file. The native C controller
+(``ILCControllerNative.fmu``, ffc/native) has the same variables and reads
+and writes the same file: a campaign may switch between the two.
 
 Step the FMU at its sample period ``sample_period_s``, starting at t = 0.
 """
@@ -22,12 +25,13 @@ import numpy as np
 
 from ffcore import designs, load_model
 from ffcore.errors import FFCoreError
-from ffcore.session import LearningSession, SessionConfig, TrialSummary
+from ffcore.session import FMU_PARAMETERS, LearningSession, SessionConfig, TrialSummary
 from ffcore.spec import CONTROLLER_VARIABLES
 
 
 class ILCController(DeterministicSlave):
-    description = "ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1)"
+    description = ("ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1) "
+                   "or norm-optimal ILC")
     author = "ffcore"
     version = "0.1.0"
 
@@ -48,13 +52,8 @@ class ILCController(DeterministicSlave):
             path = self.model_file or os.path.join(self.resources, "models", "wen_potsaid_2004.json")
             if not (self.sample_period_s > 0 and math.isfinite(self.sample_period_s)):
                 self.fail(f"ILCController: sample_period_s = {self.sample_period_s!r} must be a positive number [s]")
-            config = SessionConfig(
-                model=load_model(path), profile_kind=self.profile_kind, length_m=float(self.length_m),
-                v_max_m_s=float(self.v_max_m_s), a_max_m_s2=float(self.a_max_m_s2),
-                j_max_m_s3=float(self.j_max_m_s3) or None, epsilon_m=float(self.epsilon_m), initial=self.design,
-                reference=self.reference, reference_shift=None if self.reference_shift < 0 else int(self.reference_shift),
-                alpha=float(self.ilc_alpha) or None, sample_rate_hz=1.0 / float(self.sample_period_s),
-                tail_s=float(self.tail_s), hold_after_rest_s=float(self.hold_after_rest_s))
+            config = SessionConfig.from_fmu_parameters(load_model(path),
+                                                       {name: getattr(self, name) for name in FMU_PARAMETERS})
             if self.learning_state_file:
                 self._session = LearningSession.open(config, self.learning_state_file)
             else:
