@@ -16,6 +16,7 @@ import math
 
 from ffcore import designs
 from ffcore.spec import (
+    BASIS_FAMILIES,
     CONTROLLER_FMU,
     MOVE_PROFILES,
     PLANT_INPUT,
@@ -30,7 +31,7 @@ from ffcore.spec import (
 __all__ = ["Spec", "add_loop_options", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
            "add_design_option", "add_reference_options", "add_quiet_option", "spec_from_args", "load_discrete",
            "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float", "finite_float",
-           "int_at_least"]
+           "nonnegative_float", "basis_families", "int_at_least"]
 
 
 def finite_float(text: str) -> float:
@@ -50,6 +51,26 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
     return value
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def basis_families(text: str) -> tuple[str, ...]:
+    """An argparse type: comma-separated basis families (:data:`ffcore.spec.BASIS_FAMILIES`)."""
+    fams = tuple(f.strip() for f in text.split(",") if f.strip())
+    bad = [f for f in fams if f not in BASIS_FAMILIES]
+    if not fams or bad:
+        raise argparse.ArgumentTypeError(f"basis {text!r}: expected comma-separated families of "
+                                         f"{', '.join(BASIS_FAMILIES)}")
+    if len(set(fams)) != len(fams):
+        raise argparse.ArgumentTypeError(f"basis {text!r} names a family twice")
+    return fams
 
 
 def int_at_least(minimum: int):

@@ -14,15 +14,19 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ffcore import ModelData
-from ffcore.ilc import ILCOptions, ILCResult, learn
+from ffcore.basis import BasisError
+from ffcore.basis_ilc import BasisFilter, learn_basis
+from ffcore.ilc import ILCIteration, ILCOptions, ILCResult, learn
 from ffcore.ilc_methods import LearningLaw, learn_with
+from ffcore.lms import adapt
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
 from .text import ms
 
-__all__ = ["LearningRun", "run_learning", "session_config", "first_within", "learning_figures"]
+__all__ = ["LearningRun", "run_learning", "run_lms", "session_config", "first_within", "learning_figures",
+           "filter_for"]
 
 
 @dataclass
@@ -35,6 +39,7 @@ class LearningRun:
     result: ILCResult
     model_output: np.ndarray   # G u0 on the model
     dt: float
+    filter: BasisFilter | None = None   # the corrective filter learned (basis law, LMS)
 
     def json(self, alpha: float | None) -> dict:
         return {
@@ -52,17 +57,22 @@ class LearningRun:
 
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
-                 j_max: float | None = None, law: LearningLaw | None = None, progress=print) -> LearningRun:
+                 j_max: float | None = None, law: LearningLaw | None = None, start_filter: BasisFilter | None = None,
+                 progress=print) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
     "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
     samples, default the model's group delay). `law` replaces Algorithm 1 by
     another update law of :mod:`ffcore.ilc_methods` (same loop and guard).
+    With the basis law, `start_filter` (a filter learned on another move)
+    gives the first trial's theta: u* + Phi theta, the carry-over.
     """
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
                                              alpha=options.alpha, j_max=j_max))
+    if start_filter is not None and (law is None or law.method != "basis"):
+        raise BasisError("a starting filter belongs to the basis law (--method basis)")
     dt = session.dt
     opts = options if options.hold_from is not None else replace(options, hold_from=session.hold_from)
 
@@ -73,15 +83,88 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
                  f"rms {it.rms_error_m * 1e6:7.3f} um, settle {ms(it.settle_s)}")
 
+    learned = None
     if law is None:
         res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
                     epsilon=spec.epsilon_m, options=opts, progress=report)
+    elif law.method == "basis":
+        theta = None
+        if start_filter is not None:
+            theta = filter_for(start_filter, session, law).theta
+        res, upd = learn_basis(trial, session.dmodel, session.initial_command, session.reference,
+                               target=spec.length_m, epsilon=spec.epsilon_m, spec=law.basis, weight=law.weight,
+                               estimator=law.estimator, theta=theta, options=opts, progress=report)
+        learned = upd.filter(res.best, learned_on=_learned_on(spec, profile_kind, initial, reference, law.label,
+                                                              res.best))
     else:
         res = learn_with(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
                          epsilon=spec.epsilon_m, law=law, options=opts, progress=report)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt)
+                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
+                       filter=learned)
+
+
+def _learned_on(spec: Spec, profile_kind: str, initial: str, reference: str, law: str, trials: int) -> dict:
+    return {"length_m": spec.length_m, "profile": profile_kind, "initial": initial, "reference": reference,
+            "law": law, "trials": trials}
+
+
+def filter_for(f: BasisFilter, session: LearningSession, law: LearningLaw) -> BasisFilter:
+    """`f` checked for use on `session`'s move: the same basis, sample rate, initial design and reference.
+
+    The functions act on y* and u*, which the initial design and the reference kind define: a filter
+    learned with another design would meet other signals. Raises BasisError naming the difference.
+    """
+    if f.spec != law.basis:
+        raise BasisError(f"the filter's basis is {f.spec.text} with {f.spec.taps} taps (preview {f.spec.lead}); "
+                         f"this run's is {law.basis.text} with {law.basis.taps} (preview {law.basis.lead}): give the "
+                         "same --basis, --taps and --preview")
+    if abs(f.sample_rate_hz - 1.0 / session.dt) > 1e-9 * f.sample_rate_hz:
+        raise BasisError(f"the filter was learned at {f.sample_rate_hz:g} Hz; this run is at {1.0 / session.dt:g} Hz")
+    c = session.config
+    for key, mine in (("initial", c.initial), ("reference", c.reference)):
+        theirs = f.learned_on.get(key)
+        if theirs is not None and theirs != mine:
+            raise BasisError(f"the filter was learned with {key} {theirs!r}; this run uses {mine!r} (its functions "
+                             "act on y* and u*, which depend on it)")
+    return f
+
+
+def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str, initial: str,
+            reference: str, law: LearningLaw, step: float, moves: int, reference_shift: int | None = None,
+            j_max: float | None = None, start_filter: BasisFilter | None = None, progress=print) -> LearningRun:
+    """Moves played one after the other with the filtered-reference LMS adapting theta at every sample.
+
+    The moves are reported as iterations (iteration k = move k; ``alpha`` is the normalised step);
+    the filter after the last move is the run's ``filter``.
+    """
+    session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
+                                             reference=reference, reference_shift=reference_shift, j_max=j_max))
+    dt = session.dt
+    basis = law.basis.build(session.reference, dt, command=session.initial_command)
+    theta = None if start_filter is None else filter_for(start_filter, session, law).theta
+    its: list[ILCIteration] = []
+
+    def report(m):
+        e = m.output - session.reference
+        it = ILCIteration(m.move, m.command, m.output, float(np.linalg.norm(e)), m.max_abs_error_m, m.rms_error_m,
+                          float(np.max(np.abs(m.command - session.initial_command))), step, m.settle_s)
+        its.append(it)
+        progress(f"  {name} move {m.move}: max|e| {m.max_abs_error_m * 1e6:8.3f} um, rms {m.rms_error_m * 1e6:7.3f} "
+                 f"um, settle {ms(m.settle_s)}")
+
+    out = adapt(plant, session.dmodel, basis, initial_command=session.initial_command, reference=session.reference,
+                target=spec.length_m, epsilon=spec.epsilon_m, moves=moves, step=step, theta=theta, progress=report)
+    best = min(range(len(its)), key=lambda i: its[i].error_norm)
+    res = ILCResult(iterations=its, best=best, stopped=f"played {moves} moves", reference=session.reference)
+    learned = BasisFilter(spec=law.basis, names=basis.names, theta=tuple(out.theta), sample_rate_hz=1.0 / dt,
+                          learned_on=_learned_on(spec, profile_kind, initial, reference, f"lms (step {step:g})",
+                                                 moves))
+    return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
+                       profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
+                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
+                       filter=learned)
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,

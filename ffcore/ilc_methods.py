@@ -34,6 +34,13 @@ works on v.
     the exact minimiser of the model's predicted error ||e_k + a G d_k||^2. On
     the exact linear model this is CGLS, one iteration per trial.
 
+``"basis"``
+    A corrective filter du = Phi theta on a basis of functions of the
+    reference (:mod:`ffcore.basis`), theta learned by least squares through
+    the model or by instrumental variables (:mod:`ffcore.basis_ilc`). Unlike
+    the laws above it learns a filter, not a record: it carries over to other
+    moves. It keeps theta across calls.
+
 A **Q-filter** (``q_cutoff_hz``) makes any law robust to model error at high
 frequency: the learned correction Delta = u - u0 is filtered at every trial,
 Delta_{k+1} = Q (Delta_k + du_k), with Q a zero-phase Butterworth low-pass
@@ -54,11 +61,13 @@ import numpy as np
 import scipy.signal as sig
 from scipy.sparse.linalg import LinearOperator, lsqr
 
+from .basis import BasisSpec
+from .basis_ilc import BasisUpdate
 from .checks import integer_at_least
 from .discretize import DiscreteModel
 from .errors import LearningError
 from .ilc import ILCOptions, ILCResult, gradient_update, learn, safe_step
-from .spec import UPDATE_LAWS
+from .spec import BASIS_ESTIMATORS, UPDATE_LAWS
 
 __all__ = ["LAWS", "LearningLaw", "InnerSolve", "ZeroPhaseLowpass", "HoldMap", "norm_optimal_update",
            "gauss_newton_update", "make_update", "learn_with", "DEFAULT_Q_CUTOFF_HZ"]
@@ -82,7 +91,9 @@ class LearningLaw:
         One of :data:`LAWS`.
     weight : float
         w of ``"norm-optimal"``: weight on ||du||^2 against ||e||^2 (both in
-        m^2; compare with |G(1)|^2 = 0.934 for the paper's model), > 0.
+        m^2; compare with |G(1)|^2 = 0.934 for the paper's model), > 0; of
+        ``"basis"``: weight on the FIR families' scaled coefficient change
+        (:class:`ffcore.basis_ilc.BasisSolver`), >= 0.
     alpha : float or None
         Step of ``"gradient"``; None = :func:`ffcore.ilc.safe_step`.
     inner_tol : float
@@ -95,6 +106,10 @@ class LearningLaw:
         Q-filter cutoff [Hz] (None = no Q-filter); see the module docstring.
     q_order : int
         Butterworth order of one pass (the zero-phase filter has twice the order).
+    basis : BasisSpec
+        The functions of ``"basis"``.
+    estimator : {"ls", "iv"}
+        How ``"basis"`` estimates theta: least squares through the model or instrumental variables.
     """
 
     method: str = "norm-optimal"
@@ -104,12 +119,21 @@ class LearningLaw:
     inner_iterations: int | None = None
     q_cutoff_hz: float | None = None
     q_order: int = 2
+    basis: BasisSpec = BasisSpec()
+    estimator: str = "ls"
 
     def __post_init__(self):
         if self.method not in LAWS:
             raise LearningError(f"learning law {self.method!r} is unknown; expected one of {LAWS}")
-        if not (self.weight > 0 and math.isfinite(self.weight)):
+        if self.method == "basis":
+            if not (self.weight >= 0 and math.isfinite(self.weight)):
+                raise LearningError(f"weight must be a finite number >= 0, got {self.weight!r}")
+        elif not (self.weight > 0 and math.isfinite(self.weight)):
             raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+        if self.estimator not in BASIS_ESTIMATORS:
+            raise LearningError(f"estimator {self.estimator!r} is unknown; expected one of {BASIS_ESTIMATORS}")
+        if not isinstance(self.basis, BasisSpec):
+            raise LearningError(f"basis must be a BasisSpec, got {self.basis!r}")
         if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
         if not (0 < self.inner_tol < 1):
@@ -128,6 +152,8 @@ class LearningLaw:
         text = self.method
         if self.method == "norm-optimal":
             text += f" (w={self.weight:g})"
+        elif self.method == "basis":
+            text += f" ({self.basis.text}, {self.estimator})"
         if self.q_cutoff_hz is not None:
             text += f" + Q {self.q_cutoff_hz / 1e3:g} kHz"
         return text
@@ -343,16 +369,31 @@ class _CGAcrossTrials:
         return step * d, step
 
 
-def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int,
-                hold_from: int | None = None) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
+def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_from: int | None = None,
+                reference=None, command=None, theta=None) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
     """The update function of `law` for :func:`ffcore.ilc.learn` (``update=``).
 
-    It maps the error of the trial just played to (du, step). ``"cg"`` and the
-    Q-filter keep memory across calls (the previous direction, the learned
-    correction), so build a new one for every learning run. The step is the
-    gradient's alpha, the CG line-search step, or 1 for the least-squares laws.
+    It maps the error of the trial just played to (du, step). ``"cg"``, the
+    Q-filter and ``"basis"`` keep memory across calls (the previous direction,
+    the learned correction, theta), so build a new one for every learning run.
+    The step is the gradient's alpha, the CG line-search step, or 1 for the
+    least-squares laws. ``"basis"`` needs the `reference` y* and the `command`
+    u* of the run (its functions' inputs) and may start from `theta`; it
+    returns a :class:`ffcore.basis_ilc.BasisUpdate` (attribute ``theta``). Its
+    correction is a function of y* and u*, which rest at the end of the trial:
+    it needs no hold.
     """
     hold = HoldMap(samples, hold_from)
+    if law.method == "basis":
+        if reference is None or command is None:
+            raise LearningError("the basis law needs the run's reference y* and command u*")
+        upd = BasisUpdate(model, law.basis, reference=reference, command=command, weight=law.weight,
+                          estimator=law.estimator, theta=theta)
+        if upd.basis.samples != samples:
+            raise LearningError(f"reference has {upd.basis.samples} samples; expected {samples}")
+        if law.q_cutoff_hz is not None:
+            raise LearningError("the basis law takes no Q-filter (its correction is a filter of y* already)")
+        return upd
     if law.method == "gradient":
         alpha = safe_step(model) if law.alpha is None else law.alpha
 
@@ -393,6 +434,6 @@ def learn_with(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteMo
     law takes ``law.alpha``).
     """
     u0 = np.asarray(u0, dtype=float)
-    update = make_update(model, law, samples=u0.size, hold_from=options.hold_from)
+    update = make_update(model, law, samples=u0.size, hold_from=options.hold_from, reference=reference, command=u0)
     return learn(plant, model, u0, reference, target=target, epsilon=epsilon, options=options,
                  progress=progress, update=update)

@@ -10,8 +10,10 @@ runs and the co-simulation master compute exactly the same thing:
   another fingerprint (another model, profile, design, step...) is refused.
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
   just played, records its metrics and computes the next command by the
-  session's update law: Algorithm 1, eq. (8) (``"gradient"``), or norm-optimal
-  ILC (``"norm-optimal"``, :func:`ffcore.ilc_methods.norm_optimal_update`).
+  session's update law: Algorithm 1, eq. (8) (``"gradient"``), norm-optimal
+  ILC (``"norm-optimal"``, :func:`ffcore.ilc_methods.norm_optimal_update`), or
+  the corrective filter u = u* + Phi theta on a basis of functions of the
+  reference (``"basis"``, :mod:`ffcore.basis_ilc`).
 * :meth:`SessionConfig.from_fmu_parameters` maps the controller FMU's
   parameters (the pythonfmu ``ILCController`` and the native C
   ``ILCControllerNative``) onto a configuration, so both compute the same
@@ -20,7 +22,10 @@ runs and the co-simulation master compute exactly the same thing:
 
 File format ``ffcore.learning/1`` (JSON): ``schema``, ``fingerprint``,
 ``trial`` (the trial to be played next), ``command_m`` (its command),
-``history`` (one summary per finished trial).
+``history`` (one summary per finished trial), and with the basis law
+``theta`` (the coefficients of that command: command = u* + Phi theta, checked
+when the file is read), so that the Python and the native controller can
+take a campaign over from each other at any trial.
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ import numpy as np
 
 from . import designs
 from .atomic import write_text_atomic
+from .basis import BasisError, BasisSpec
+from .basis_ilc import BasisUpdate
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from .feedforward import design
@@ -48,6 +55,10 @@ from .model import ContinuousModel
 from .modelfile import ModelData
 from .spec import (
     A_MAX_M_S2,
+    BASIS_DEFAULT,
+    BASIS_ESTIMATORS,
+    BASIS_TAPS,
+    BASIS_WEIGHT,
     CONTROLLER_UPDATE_LAWS,
     CONTROLLER_VARIABLES,
     EPSILON_M,
@@ -98,11 +109,22 @@ class SessionConfig:
     hold_after_rest_s : float
         The correction is held constant from this long after the reference
         comes to rest (see :class:`ffcore.ilc.ILCOptions`).
-    update_law : {"gradient", "norm-optimal"}
-        Algorithm 1 (du = -alpha G* e), or du = argmin ||e + G du||^2 + w ||du||^2
-        on the model (matrix-free conjugate gradients).
+    update_law : {"gradient", "norm-optimal", "basis"}
+        Algorithm 1 (du = -alpha G* e), du = argmin ||e + G du||^2 + w ||du||^2
+        on the model (matrix-free conjugate gradients), or the corrective filter
+        u = u* + Phi theta learned on a basis (:mod:`ffcore.basis_ilc`).
     weight : float
         w of the norm-optimal law [1] (m^2 of input change per m^2 of error).
+    basis : str
+        The basis law's families, comma-separated (:class:`ffcore.basis.BasisSpec`).
+    basis_taps : int
+        Taps of each FIR family.
+    basis_preview : int or None
+        Taps on future samples of each FIR family (None: (taps - 1) // 2).
+    basis_estimator : {"ls", "iv"}
+        Least squares through the model, or instrumental variables.
+    basis_weight : float
+        Weight on the FIR families' scaled coefficient change [1], >= 0.
     """
 
     model: ModelData
@@ -121,6 +143,11 @@ class SessionConfig:
     hold_after_rest_s: float = HOLD_AFTER_REST_S
     update_law: str = CONTROLLER_UPDATE_LAWS[0]
     weight: float = ILC_WEIGHT
+    basis: str = ",".join(BASIS_DEFAULT)
+    basis_taps: int = BASIS_TAPS
+    basis_preview: int | None = None
+    basis_estimator: str = BASIS_ESTIMATORS[0]
+    basis_weight: float = BASIS_WEIGHT
 
     def __post_init__(self):
         if self.initial not in (*designs.names(), "zero"):
@@ -140,6 +167,16 @@ class SessionConfig:
             raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {CONTROLLER_UPDATE_LAWS}")
         if not (self.weight > 0 and math.isfinite(self.weight)):
             raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+        self.basis_spec()           # the basis options are checked whatever the law
+        if self.basis_estimator not in BASIS_ESTIMATORS:
+            raise LearningError(f"basis_estimator {self.basis_estimator!r} is unknown; expected one of "
+                                f"{BASIS_ESTIMATORS}")
+        if not (self.basis_weight >= 0 and math.isfinite(self.basis_weight)):
+            raise LearningError(f"basis_weight must be a finite number >= 0, got {self.basis_weight!r}")
+
+    def basis_spec(self) -> BasisSpec:
+        """The basis of the ``"basis"`` law."""
+        return BasisSpec.parse(self.basis, taps=self.basis_taps, preview=self.basis_preview)
 
     @classmethod
     def from_fmu_parameters(cls, model: ModelData, values: Mapping[str, Any]) -> "SessionConfig":
@@ -153,7 +190,9 @@ class SessionConfig:
             units): ``sample_period_s`` [s] (the sample rate is its inverse),
             ``j_max_m_s3`` 0 = none, ``reference_shift`` -1 = the model's group
             delay, ``ilc_alpha`` 0 = :func:`ffcore.ilc.safe_step`, ``design``
-            the initial design, ``ilc_weight`` the norm-optimal weight.
+            the initial design, ``ilc_weight`` the norm-optimal weight, ``basis``,
+            ``basis_taps``, ``basis_preview`` (-1 = centred), ``basis_estimator`` and
+            ``basis_weight`` the basis law's.
 
         Raises
         ------
@@ -169,6 +208,7 @@ class SessionConfig:
         if not (period > 0 and math.isfinite(period)):
             raise LearningError(f"sample_period_s = {period!r} must be a positive number [s]")
         shift = int(v["reference_shift"])
+        preview = int(v["basis_preview"])
         return cls(model=model, profile_kind=str(v["profile_kind"]), length_m=float(v["length_m"]),
                    v_max_m_s=float(v["v_max_m_s"]), a_max_m_s2=float(v["a_max_m_s2"]),
                    j_max_m_s3=float(v["j_max_m_s3"]) or None, epsilon_m=float(v["epsilon_m"]),
@@ -176,7 +216,9 @@ class SessionConfig:
                    reference_shift=None if shift < 0 else shift,
                    alpha=float(v["ilc_alpha"]) or None, sample_rate_hz=1.0 / period, tail_s=float(v["tail_s"]),
                    hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
-                   weight=float(v["ilc_weight"]))
+                   weight=float(v["ilc_weight"]), basis=str(v["basis"]), basis_taps=int(v["basis_taps"]),
+                   basis_preview=None if preview < 0 else preview, basis_estimator=str(v["basis_estimator"]),
+                   basis_weight=float(v["basis_weight"]))
 
     def fingerprint(self) -> dict:
         """What identifies the session: a hash of the model and the settings."""
@@ -199,7 +241,7 @@ class TrialSummary:
 
 
 class LearningSession:
-    """Algorithm 1 (or norm-optimal ILC, :attr:`SessionConfig.update_law`), one trial at a time.
+    """Algorithm 1 (or another law of :attr:`SessionConfig.update_law`), one trial at a time.
 
     Attributes
     ----------
@@ -215,6 +257,8 @@ class LearningSession:
     command : ndarray
         Its command.
     history : list of TrialSummary
+    basis_law : BasisUpdate or None
+        The basis law's state (its basis, solver and theta), when the law is ``"basis"``.
 
     Examples
     --------
@@ -256,6 +300,29 @@ class LearningSession:
         self.trial = 0
         self.command = u0.copy()
         self.history: list[TrialSummary] = []
+        self.basis_law: BasisUpdate | None = None
+        if c.update_law == "basis":
+            try:
+                self.basis_law = BasisUpdate(self.dmodel, c.basis_spec(), reference=ref, command=u0,
+                                             weight=c.basis_weight, estimator=c.basis_estimator)
+            except BasisError as exc:
+                raise LearningError(str(exc)) from None
+
+    @property
+    def theta(self) -> np.ndarray | None:
+        """The basis law's coefficients of :attr:`command` (None for the other laws)."""
+        return None if self.basis_law is None else self.basis_law.theta
+
+    def set_theta(self, theta) -> None:
+        """Set the basis law's coefficients and the command they give (u* + Phi theta)."""
+        if self.basis_law is None:
+            raise LearningError(f"theta belongs to the basis law; this session's law is {self.config.update_law!r}")
+        th = np.asarray(theta, dtype=float)
+        if th.shape != self.basis_law.theta.shape or not np.all(np.isfinite(th)):
+            raise LearningError(f"theta has shape {th.shape}; expected {self.basis_law.theta.shape} finite values "
+                                f"(the functions {self.basis_law.basis.names})")
+        self.basis_law.theta = th.copy()
+        self.command = self.initial_command + self.basis_law.basis.correction(th)
 
     @property
     def samples(self) -> int:
@@ -276,12 +343,23 @@ class LearningSession:
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
                                float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
         self.history.append(summary)
-        self.command = self.command + du
+        if self.basis_law is None:
+            self.command = self.command + du
+        else:               # u* + Phi theta exactly, not a sum of corrections
+            self.command = self.initial_command + self.basis_law.basis.correction(self.basis_law.theta)
         self.trial += 1
         return summary
 
     def update(self, error) -> np.ndarray:
-        """The correction du [m] the session's update law computes from the error y - y* of a trial."""
+        """The correction du [m] the session's update law computes from the error y - y* of a trial.
+
+        The basis law also advances its theta (it is the law's state).
+        """
+        if self.basis_law is not None:
+            try:
+                return self.basis_law(error)[0]
+            except BasisError as exc:
+                raise LearningError(str(exc)) from None
         if self.config.update_law == "gradient":
             du, _ = gradient_update(self.dmodel, error, self.alpha, hold_from=self.hold_from)
             return du
@@ -289,8 +367,11 @@ class LearningSession:
 
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict:
-        return {"schema": SCHEMA, "fingerprint": self.config.fingerprint(), "trial": self.trial,
-                "command_m": self.command.tolist(), "history": [asdict(h) for h in self.history]}
+        out = {"schema": SCHEMA, "fingerprint": self.config.fingerprint(), "trial": self.trial,
+               "command_m": self.command.tolist(), "history": [asdict(h) for h in self.history]}
+        if self.basis_law is not None:
+            out["theta"] = self.basis_law.theta.tolist()
+        return out
 
     def save(self, path) -> Path:
         return write_text_atomic(path, json.dumps(self.to_json()) + "\n")
@@ -324,5 +405,32 @@ class LearningSession:
         if command.shape != session.command.shape or not np.all(np.isfinite(command)):
             raise LearningStateError(f"learning-state file {str(path)!r} is corrupt: command has shape "
                                      f"{command.shape}, expected {session.command.shape} finite values")
+        if session.basis_law is not None:
+            _restore_theta(session, raw, command, str(path))
         session.command, session.trial, session.history = command, trial, history
         return session
+
+
+#: how far the file's command may be from u* + Phi theta, relative to its largest sample (rounding of
+#: another implementation's products, e.g. the native controller's)
+_THETA_RTOL = 1e-9
+
+
+def _restore_theta(session: LearningSession, raw: dict, command: np.ndarray, path: str) -> None:
+    """theta from the file, checked against its command (which must be u* + Phi theta)."""
+    if "theta" not in raw:
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: the basis law's file has no 'theta'")
+    try:
+        theta = np.asarray(raw["theta"], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: theta: {exc}") from None
+    names = session.basis_law.basis.names
+    if theta.shape != (len(names),) or not np.all(np.isfinite(theta)):
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: theta has shape {theta.shape}, expected "
+                                 f"({len(names)},) finite values (the functions {names})")
+    expected = session.initial_command + session.basis_law.basis.correction(theta)
+    gap = float(np.max(np.abs(command - expected)))
+    if gap > _THETA_RTOL * max(float(np.max(np.abs(expected))), 1e-12):
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: its command is {gap:.3g} m from "
+                                 "u* + Phi theta of its theta")
+    session.basis_law.theta = theta

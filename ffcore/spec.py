@@ -42,6 +42,8 @@ __all__ = [
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
     "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "CONTROLLER_UPDATE_LAWS", "ILC_WEIGHT", "PLANT_LINEAR_PARAMETERS",
     "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "NATIVE_CONTROLLER_FMU", "fmu_file_name", "HANKEL_SIZE",
+    "BASIS_FAMILIES", "BASIS_DEFAULT", "BASIS_TAPS", "BASIS_WEIGHT", "BASIS_ESTIMATORS", "BASIS_MAX_FUNCTIONS", "BASIS_RANK_RTOL",
+    "COULOMB_BAND_M_S", "COULOMB_TIME_CONSTANTS_S", "LMS_STEP", "CARRY_OVER_MOVES",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -68,13 +70,42 @@ HOLD_AFTER_REST_S = 3e-3
 ILC_ITERATIONS = 10
 #: identification: Hankel rows = columns of ERA at most (:func:`ffcore.sysid.identify`)
 HANKEL_SIZE = 400
-#: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
-UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
-#: the laws a learning session (and so the controller FMUs) runs between trials: those without memory
-#: across trials, whose state is the command alone
-CONTROLLER_UPDATE_LAWS = UPDATE_LAWS[:2]
+#: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1, the faster ones, and the corrective
+#: filter learned on a basis of functions of the reference (:mod:`ffcore.basis_ilc`)
+UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg", "basis")
+#: the laws a learning session (and so the controller FMUs) runs between trials: those whose state is
+#: the command (and, for the basis law, its coefficients theta) alone
+CONTROLLER_UPDATE_LAWS = ("gradient", "norm-optimal", "basis")
 #: norm-optimal weight w on ||du||^2 (``ffc learn --weight``, the controller's ``ilc_weight``) [1]
 ILC_WEIGHT = 0.01
+#: families of basis functions of the learned corrective filter du = sum_i theta_i phi_i (:mod:`ffcore.basis`):
+#: "derivatives" (position, velocity, acceleration, jerk and snap of y*, and Coulomb friction terms in the
+#: sign of its velocity), "fir" (taps on y*), "command-fir" (taps on the feedforward command u*)
+BASIS_FAMILIES = ("derivatives", "fir", "command-fir")
+#: the basis ``--method basis`` learns on by default
+BASIS_DEFAULT = ("derivatives",)
+#: taps of each FIR family (``--taps``); the preview (taps on future samples) defaults to (taps - 1) // 2
+BASIS_TAPS = 3
+#: weight of the basis law on the FIR families' scaled coefficient change (0: plain least squares; > 0 lets
+#: FIR taps share directions with the derivative terms, at a price; ``--weight`` with ``--method basis``)
+BASIS_WEIGHT = 0.0
+#: how theta is estimated from a trial: least squares through the model, or instrumental variables
+BASIS_ESTIMATORS = ("ls", "iv")
+#: most basis functions a learning session holds (the native controller's arrays)
+BASIS_MAX_FUNCTIONS = 64
+#: a basis function whose model response lies within this fraction of its norm of the span of the ones
+#: before it is redundant on the trial's data (refused, named)
+BASIS_RANK_RTOL = 1e-9
+#: velocity band of the Coulomb terms' regularised sign tanh(v / band) [m/s]
+COULOMB_BAND_M_S = 1e-3
+#: time constants of the low-passed Coulomb terms [s]: a friction force acts inside the servo loop, so its
+#: effect on position is the sign filtered by the loop's disturbance response, which these span
+COULOMB_TIME_CONSTANTS_S = (1e-4, 3e-4, 1e-3, 3e-3)
+#: step of the filtered-reference LMS as a fraction of its stability bound's normalisation (bound: 2)
+LMS_STEP = 0.1
+#: the unseen moves of the carry-over experiment: (length [m], profile)
+CARRY_OVER_MOVES = ((100e-6, "trapezoid"), (250e-6, "trapezoid"), (750e-6, "trapezoid"), (1000e-6, "trapezoid"),
+                    (500e-6, "halfsine"), (500e-6, "scurve"))
 #: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
 PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with
@@ -304,7 +335,20 @@ CONTROLLER_VARIABLES = (
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
     Variable("update_law", "String", "parameter", None,
-             "Learning update between trials: gradient (Algorithm 1) or norm-optimal", CONTROLLER_UPDATE_LAWS[0]),
+             "Learning update between trials: gradient (Algorithm 1), norm-optimal, or basis (a corrective filter "
+             "du = sum theta_i phi_i(y*) learned by least squares)", CONTROLLER_UPDATE_LAWS[0]),
     Variable("ilc_weight", "Real", "parameter", "1",
              "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", ILC_WEIGHT),
+    Variable("basis", "String", "parameter", None,
+             "Basis of update_law = basis: comma-separated families of derivatives, fir, command-fir",
+             ",".join(BASIS_DEFAULT)),
+    Variable("basis_taps", "Integer", "parameter", None, "Taps of each FIR family of the basis [1]", BASIS_TAPS),
+    Variable("basis_preview", "Integer", "parameter", None,
+             "Taps on future samples of each FIR family, -1 = (basis_taps - 1) / 2 [1]", -1),
+    Variable("basis_estimator", "String", "parameter", None,
+             "How theta is learned: ls (least squares through the model) or iv (instrumental variables)",
+             BASIS_ESTIMATORS[0]),
+    Variable("basis_weight", "Real", "parameter", "1",
+             "Weight on the FIR families' scaled coefficient change against ||e||^2, 0 = plain least squares [1]",
+             BASIS_WEIGHT),
 )

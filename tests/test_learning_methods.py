@@ -104,7 +104,7 @@ def test_zero_phase_lowpass_keeps_rest_and_hold():
     np.testing.assert_allclose(yp[140:150], yp[151:161][::-1], atol=1e-12)
 
 
-@pytest.mark.parametrize("method", LAWS)
+@pytest.mark.parametrize("method", [m for m in LAWS if m != "basis"])   # the basis law: tests/test_basis_ilc.py
 def test_every_law_converges_monotonically_on_the_exact_model(d100, aci_case, method):
     u, ref, hold = aci_case
     res = learn_with(lambda c, k: d100.simulate(c), d100, 0.8 * u, ref, target=500e-6, epsilon=1e-6,

@@ -3,8 +3,8 @@
 One co-simulation run is one trial. The controller plays its current command
 (``command_m``), records the measured position (``position_m``) at every
 sample, and when the trial's last sample is recorded it updates the command by
-its update law (``update_law``: Algorithm 1 or norm-optimal ILC;
-ffcore.session.LearningSession) and writes the learning-state file
+its update law (``update_law``: Algorithm 1, norm-optimal ILC or the basis law's
+corrective filter; ffcore.session.LearningSession) and writes the learning-state file
 atomically. The next run continues from that file. The native C controller
 (``ILCControllerNative.fmu``, ffc/native) has the same variables and reads
 and writes the same file: a campaign may switch between the two.
@@ -30,8 +30,8 @@ from ffcore.spec import CONTROLLER_VARIABLES
 
 
 class ILCController(DeterministicSlave):
-    description = ("ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1) "
-                   "or norm-optimal ILC")
+    description = ("ffcore feedforward (Wen & Potsaid, Section II) with gradient ILC (Section III, Algorithm 1), "
+                   "norm-optimal ILC or a corrective filter learned on a basis")
     author = "ffcore"
     version = "0.1.0"
 
@@ -109,7 +109,8 @@ class ILCController(DeterministicSlave):
         s = self._session
         state["_ctl"] = None if s is None else {
             "k": self._k, "y": list(self._y), "done": self._done, "trial": s.trial,
-            "command": s.command.tolist(), "history": [h.__dict__ for h in s.history]}
+            "command": s.command.tolist(), "history": [h.__dict__ for h in s.history],
+            "theta": None if s.theta is None else s.theta.tolist()}
         return state
 
     def _set_fmu_state(self, state):
@@ -123,3 +124,5 @@ class ILCController(DeterministicSlave):
             self._session.trial = int(ctl["trial"])
             self._session.command = np.asarray(ctl["command"], dtype=float)
             self._session.history = [TrialSummary(**h) for h in ctl["history"]]
+            if ctl.get("theta") is not None:
+                self._session.basis_law.theta = np.asarray(ctl["theta"], dtype=float)
