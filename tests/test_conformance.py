@@ -38,6 +38,8 @@ CASES = [
     pytest.param(Case("StagePlant"), id="StagePlant"),
     pytest.param(Case("ILCController"), id="ILCController"),
     pytest.param(Case("StagePlantNative"), id="StagePlantNative", marks=C_COMPILER),
+    pytest.param(Case("ILCControllerNative"), id="ILCControllerNative", marks=C_COMPILER),            # FMI 2.0
+    pytest.param(Case("ILCControllerNative_fmi3"), id="ILCControllerNative_fmi3", marks=C_COMPILER),  # FMI 3.0
     pytest.param(Case("AcmeServo", stop_s=4e-3, step_s=5e-5), id="AcmeServo"),          # tests/vendor, pythonfmu
     pytest.param(Case("KestrelServo", stop_s=4e-3, step_s=4e-5), id="KestrelServo", marks=C_COMPILER),  # FMI 3.0
 ]
