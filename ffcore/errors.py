@@ -14,7 +14,9 @@ __all__ = [
     "SimulationError",
     "LearningError",
     "IdentificationError",
+    "CompilerError",
     "HorizonWarning",
+    "EngineWarning",
 ]
 
 
@@ -52,5 +54,13 @@ class IdentificationError(FFCoreError, ValueError):
     with no stable continuous-time equivalent."""
 
 
+class CompilerError(FFCoreError, RuntimeError):
+    """C code cannot be compiled here: no C compiler, or the compile failed."""
+
+
 class HorizonWarning(UserWarning):
     """The simulated horizon is too short for the slowest mode to decay below epsilon."""
+
+
+class EngineWarning(UserWarning):
+    """The compiled plant engine is not available; the plant runs in pure Python (slower, same numbers)."""

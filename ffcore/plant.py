@@ -39,163 +39,36 @@ time grid (t = j * substep_s). The clock is an integer count of quanta
 co-simulation master's steps) and the result does not change, for the same
 input signal, however long the run (no round-off drift of the time).
 
+The stepping is :mod:`ffcore.engine`: one C source (compiled on this machine at
+first use and cached; the native FMU compiles the same file) with a pure-Python
+twin that gives the same doubles, used where no C compiler is present
+(``FFCORE_ENGINE`` chooses; docs/plant.md). :meth:`PhysicalPlant.simulate` runs a
+whole record in one call, :meth:`PlantState.advance` one step of any length.
+
 Units: SI throughout (m, s, N, kg).
 """
+
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
+from .engine.binding import CompiledModel
+from .engine.build import load_engine
+from .engine.common import TICKS, check_range, raise_for
+from .engine.oracle import OracleModel
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
+from .plant_params import HARDWARE_LIKE, LINEAR, PARAM_INFO, PlantParams
 
-__all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm"]
+__all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm",
+           "PlantRecord", "ENGINES"]
 
-#: time quanta per friction sub-step: the plant's clock is an integer count of
-#: substep_s / TICKS (about 1 fs at the default sub-step), so every split of time a
-#: caller makes is exact and the step transitions repeat (and are cached) for ever
-TICKS = 1 << 30
-
-#: unit (see :data:`ffcore.units.BASE_UNITS`; None for integers) and description of every
-#: parameter: the one table the plant FMUs (pythonfmu and native) and the reports read
-PARAM_INFO: dict[str, tuple[str | None, str]] = {
-    "coulomb_n": ("N", "Coulomb friction force [N]"),
-    "stribeck_n": ("N", "Static friction excess at zero velocity (stiction) [N]"),
-    "stribeck_velocity_m_s": ("m/s", "Stribeck velocity [m/s]"),
-    "viscous_n_s_m": ("N.s/m", "Viscous friction coefficient [N.s/m]"),
-    "stick_velocity_m_s": ("m/s", "Velocity band of the regularised friction sign [m/s]"),
-    "servo_stiffness_n_m": ("N/m", "Servo loop stiffness seen by a force on the stage [N/m]"),
-    "servo_bandwidth_hz": ("Hz", "Natural frequency of the force-to-position path [Hz]"),
-    "servo_damping": ("1", "Damping ratio of the force-to-position path [1]"),
-    "mode_frequency_shift": ("1", "Relative shift of the 6.9 kHz mode's frequency [1]"),
-    "mode_damping_scale": ("1", "Factor on the 6.9 kHz mode's damping ratio [1]"),
-    "dc_gain_error": ("1", "Relative DC gain error [1]"),
-    "input_delay_s": ("s", "Input delay [s]"),
-    "quantization_m": ("m", "Encoder resolution, 0 = off [m]"),
-    "noise_std_m": ("m", "Measurement noise standard deviation, 0 = off [m]"),
-    "noise_seed": (None, "Seed of the measurement noise [1]"),
-    "substep_s": ("s", "Friction sub-step [s]"),
-}
-
-
-@dataclass(frozen=True)
-class PlantParams:
-    """Parameters of :class:`PhysicalPlant` (SI units).
-
-    Attributes
-    ----------
-    coulomb_n : float
-        Coulomb friction force F_c [N], >= 0.
-    stribeck_n : float
-        Extra static friction at zero velocity F_s [N], >= 0 (breakaway F_c + F_s).
-    stribeck_velocity_m_s : float
-        Stribeck velocity v_s [m/s], > 0.
-    viscous_n_s_m : float
-        Viscous coefficient b [N s/m], >= 0.
-    stick_velocity_m_s : float
-        Velocity band of the regularised sign v_c [m/s], > 0.
-    servo_stiffness_n_m : float
-        Position-loop stiffness k seen by a force on the stage [N/m], > 0.
-    servo_bandwidth_hz : float
-        Natural frequency of the force-to-position path [Hz], > 0.
-    servo_damping : float
-        Damping ratio of that path, > 0.
-    mode_frequency_shift : float
-        Relative shift of the 6.9 kHz mode's natural frequency (0.02 = +2 %), > -1.
-    mode_damping_scale : float
-        Factor on that mode's damping ratio, > 0.
-    dc_gain_error : float
-        Relative DC gain error (0.001 = +0.1 %), > -1.
-    input_delay_s : float
-        Input delay [s], >= 0.
-    quantization_m : float
-        Encoder resolution [m], 0 = off.
-    noise_std_m : float
-        Measurement noise standard deviation [m], 0 = off.
-    noise_seed : int
-        Seed of the measurement noise.
-    substep_s : float
-        Friction sub-step [s], > 0.
-    """
-
-    coulomb_n: float = 0.0
-    stribeck_n: float = 0.0
-    stribeck_velocity_m_s: float = 2e-3
-    viscous_n_s_m: float = 0.0
-    stick_velocity_m_s: float = 1e-4
-    servo_stiffness_n_m: float = 2.0e6
-    servo_bandwidth_hz: float = 300.0
-    servo_damping: float = 0.7
-    mode_frequency_shift: float = 0.0
-    mode_damping_scale: float = 1.0
-    dc_gain_error: float = 0.0
-    input_delay_s: float = 0.0
-    quantization_m: float = 0.0
-    noise_std_m: float = 0.0
-    noise_seed: int = 0
-    substep_s: float = 1.25e-6
-
-    def __post_init__(self):
-        checks = {
-            "coulomb_n": (self.coulomb_n, ">= 0", self.coulomb_n >= 0),
-            "stribeck_n": (self.stribeck_n, ">= 0", self.stribeck_n >= 0),
-            "stribeck_velocity_m_s": (self.stribeck_velocity_m_s, "> 0", self.stribeck_velocity_m_s > 0),
-            "viscous_n_s_m": (self.viscous_n_s_m, ">= 0", self.viscous_n_s_m >= 0),
-            "stick_velocity_m_s": (self.stick_velocity_m_s, "> 0", self.stick_velocity_m_s > 0),
-            "servo_stiffness_n_m": (self.servo_stiffness_n_m, "> 0", self.servo_stiffness_n_m > 0),
-            "servo_bandwidth_hz": (self.servo_bandwidth_hz, "> 0", self.servo_bandwidth_hz > 0),
-            "servo_damping": (self.servo_damping, "> 0", self.servo_damping > 0),
-            "mode_frequency_shift": (self.mode_frequency_shift, "> -1", self.mode_frequency_shift > -1),
-            "mode_damping_scale": (self.mode_damping_scale, "> 0", self.mode_damping_scale > 0),
-            "dc_gain_error": (self.dc_gain_error, "> -1", self.dc_gain_error > -1),
-            "input_delay_s": (self.input_delay_s, ">= 0", self.input_delay_s >= 0),
-            "quantization_m": (self.quantization_m, ">= 0", self.quantization_m >= 0),
-            "noise_std_m": (self.noise_std_m, ">= 0", self.noise_std_m >= 0),
-            "substep_s": (self.substep_s, "> 0", self.substep_s > 0),
-        }
-        for name, (value, expected, ok) in checks.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok:
-                raise ModelError(f"plant parameter {name} = {value!r} is invalid; expected a finite number {expected}")
-        if not isinstance(self.noise_seed, int) or isinstance(self.noise_seed, bool) or self.noise_seed < 0:
-            raise ModelError(f"plant parameter noise_seed = {self.noise_seed!r} is invalid; expected an integer >= 0")
-
-    def to_json(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
-    def with_values(self, **values) -> "PlantParams":
-        """A copy with some parameters changed (unknown names are refused)."""
-        unknown = sorted(set(values) - set(self.names()))
-        if unknown:
-            raise ModelError(f"unknown plant parameter(s) {unknown}; valid names: {list(self.names())}")
-        return replace(self, **values)
-
-
-#: the linear identified model: no friction, no mismatch, no noise
-LINEAR = PlantParams()
-
-#: hardware-like defaults (see the module docstring and docs/plant.md)
-HARDWARE_LIKE = PlantParams(
-    coulomb_n=6.0,
-    stribeck_n=2.0,
-    stribeck_velocity_m_s=2e-3,
-    viscous_n_s_m=0.0,
-    stick_velocity_m_s=1e-4,
-    servo_stiffness_n_m=2.0e6,
-    servo_bandwidth_hz=300.0,
-    servo_damping=0.7,
-    mode_frequency_shift=0.02,
-    mode_damping_scale=1.5,
-    dc_gain_error=0.001,
-    input_delay_s=2e-6,
-)
+#: the plant's backends: the compiled engine and its pure-Python twin (same numbers)
+ENGINES = ("c", "python")
 
 
 class PhysicalPlant:
@@ -210,9 +83,17 @@ class PhysicalPlant:
         Natural frequency of the mode that ``mode_frequency_shift`` moves
         (the pole pair nearest to it is chosen; default 6.944 kHz, the paper's
         weakly damped 7 kHz mode).
+    engine : {None, "c", "python"}
+        The backend: None lets ``FFCORE_ENGINE`` decide (compiled where a C compiler
+        works, else pure Python with one warning); "c" insists on the compiled engine
+        (:class:`~ffcore.errors.CompilerError` where it cannot be built); "python"
+        takes the pure-Python one. Both give the same numbers.
     """
 
-    def __init__(self, model: ContinuousModel, params: PlantParams = HARDWARE_LIKE, *, mode_hz: float = 6944.0):
+    def __init__(self, model: ContinuousModel, params: PlantParams = HARDWARE_LIKE, *, mode_hz: float = 6944.0,
+                 engine: str | None = None):
+        if engine not in (None, *ENGINES):
+            raise ValueError(f"engine {engine!r} is unknown; expected None or one of {ENGINES}")
         self.model = model
         self.params = params
         self.mismatched = _mismatched_model(model, params, mode_hz)
@@ -223,23 +104,22 @@ class PhysicalPlant:
         self._b = w0 * np.linalg.solve(V, B.astype(complex))  # dz/dt = lam z + b u in seconds
         self._c = C @ V
         self._d = float(self.mismatched.D)
+        self._oracle = oracle = OracleModel(self._lam, self._b, self._c, self._d, params)
         p = params
-        wn = 2 * math.pi * p.servo_bandwidth_hz
-        self.mass_kg = p.servo_stiffness_n_m / wn**2
-        self._cl = self._c * self._lam            # d/dt of the output: c lam z + (c b) u
-        self._cb = float((self._c @ self._b).real)
-        self._Af = np.array([[0.0, 1.0], [-wn**2, -2 * p.servo_damping * wn]])
-        self._Bf = np.array([0.0, -1.0 / self.mass_kg])  # input: friction force F
-        # the force is held over a sub-step: explicit in the friction slope dF/dv
-        slope = (p.coulomb_n + p.stribeck_n) / p.stick_velocity_m_s + p.viscous_n_s_m
-        if slope * p.substep_s / self.mass_kg > 1.0:
+        self.mass_kg = oracle.mass_kg
+        if oracle.courant > 1.0:
             raise ModelError(
-                f"substep_s = {p.substep_s!r} s is too long for the friction slope {slope:.3g} N s/m on a "
-                f"{self.mass_kg:.3g} kg stage (needs substep_s * slope / mass <= 1, here "
-                f"{slope * p.substep_s / self.mass_kg:.3g}); shorten substep_s or widen stick_velocity_m_s")
-        self._quantum = p.substep_s / TICKS          # [s]
-        self._delay_ticks = int(round(p.input_delay_s / self._quantum))
-        self._cache: dict[int, tuple] = {}
+                f"substep_s = {p.substep_s!r} s is too long for the friction slope {oracle.slope:.3g} N s/m on a "
+                f"{self.mass_kg:.3g} kg stage (needs substep_s * slope / mass <= 1, here {oracle.courant:.3g}); "
+                "shorten substep_s or widen stick_velocity_m_s")
+        self._quantum = oracle.quantum               # [s]
+        lib = None if engine == "python" else load_engine("c" if engine == "c" else None)
+        self._engine = oracle if lib is None else CompiledModel(lib, self._lam, self._b, self._c, self._d, params)
+
+    @property
+    def engine(self) -> str:
+        """The backend this plant runs on: "c" or "python"."""
+        return "python" if self._engine is self._oracle else "c"
 
     @property
     def dc_gain(self) -> float:
@@ -247,24 +127,23 @@ class PhysicalPlant:
 
     @property
     def modal_form(self) -> "ModalForm":
-        """The linear part exactly as :class:`PlantState` integrates it (copies).
+        """The linear part exactly as the engine integrates it (copies).
 
-        Code generators (the native FMU) bake these numbers so that another
-        implementation of :meth:`PlantState.advance` agrees to rounding.
+        Code generators (the native FMU) bake these numbers, so that the FMU
+        starts from the very doubles this plant steps.
         """
         return ModalForm(lam=self._lam.copy(), b=self._b.copy(), c=self._c.copy(), d=self._d)
 
     @property
     def has_friction(self) -> bool:
-        p = self.params
-        return p.coulomb_n > 0 or p.stribeck_n > 0 or p.viscous_n_s_m > 0
+        return self._oracle.friction
 
     def start(self) -> "PlantState":
         """A state at rest at t = 0."""
         return PlantState(self)
 
     def simulate(self, u, dt: float, *, trial: int = 0) -> "PlantRecord":
-        """Apply the sampled command `u` (held over each period `dt`) from rest.
+        """Apply the sampled command `u` (held over each period `dt`) from rest, in one call.
 
         Returns the measured position at the sampling instants t_k = k dt
         (before the command u[k] acts), the true position and the velocity.
@@ -275,13 +154,18 @@ class PhysicalPlant:
         if not np.all(np.isfinite(u)):
             k = int(np.flatnonzero(~np.isfinite(u))[0])
             raise SimulationError(f"command has a non-finite value {float(u[k])!r} at sample {k}")
-        st = self.start()
-        y = np.empty(u.size)
-        v = np.empty(u.size)
-        for k in range(u.size):
-            y[k], v[k] = st.position, st.velocity
-            st.advance(u[k], dt)
-        return PlantRecord(position=self.measure(y, trial), true_position=y, velocity=v)
+        if u.size == 0:
+            return PlantRecord(position=np.empty(0), true_position=np.empty(0), velocity=np.empty(0))
+        d = self._quanta(dt)
+        code = check_range(0, d * u.size, 0)
+        if code == 0:
+            std = self.params.noise_std_m
+            noise = self.noise_generator(trial).normal(0.0, std, u.size) if std > 0 else None
+            code, y, v, ym, n = self._engine.run(u, d, noise)
+        else:
+            n = 0
+        raise_for(code, n=n, quantum=self._quantum)
+        return PlantRecord(position=ym, true_position=y, velocity=v)
 
     def noise_generator(self, trial: int = 0) -> np.random.Generator:
         """The measurement noise stream of `trial`: ``default_rng([noise_seed, trial])``."""
@@ -291,7 +175,7 @@ class PhysicalPlant:
         """Encoder reading of true positions `y`: noise, then quantization.
 
         The noise comes from `trial`'s stream, or from `rng` (a stream drawn sample by
-        sample, as the StagePlant FMU does).
+        sample, as the StagePlant FMU does). The engine's ``plant_measure``, vectorised.
         """
         p = self.params
         out = np.array(y, dtype=float, copy=True, ndmin=1)
@@ -301,24 +185,15 @@ class PhysicalPlant:
             out = p.quantization_m * np.round(out / p.quantization_m)
         return out
 
-    # ---------------------------------------------------------------- exact steps
-    def _step(self, ticks: int):
-        """Cached exact transition over `ticks` time quanta: modal (phi, gamma), friction (Phi, Gamma)."""
-        hit = self._cache.get(ticks)
-        if hit is None:
-            tau = ticks * self._quantum
-            e = np.exp(self._lam * tau)
-            gamma = (e - 1.0) / self._lam * self._b
-            M = np.zeros((3, 3))
-            M[:2, :2] = self._Af * tau
-            M[:2, 2] = self._Bf * tau
-            E = sla.expm(M)
-            Phi, Gam = E[:2, :2], E[:2, 2]
-            hit = (e, gamma, (float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1])),
-                   (float(Gam[0]), float(Gam[1])))
-            if len(self._cache) < 4096:
-                self._cache[ticks] = hit
-        return hit
+    def _quanta(self, duration: float) -> int:
+        """`duration` [s] in quanta of the plant's clock (checked)."""
+        if not (duration > 0 and math.isfinite(duration)):
+            raise SimulationError(f"duration must be a positive finite number [s], got {duration!r}")
+        d = int(round(duration / self._quantum))
+        if d < 1:
+            raise SimulationError(f"duration {duration!r} s is shorter than the plant's time quantum "
+                                  f"{self._quantum!r} s (substep_s / {TICKS})")
+        return d
 
 
 @dataclass(frozen=True, eq=False)
@@ -356,44 +231,29 @@ class PlantRecord:
 class PlantState:
     """The plant's complete state, advanced by :meth:`advance` over any durations.
 
-    The state is plain data (:meth:`snapshot` / :meth:`restore`), so an FMU
-    can save and restore it whole.
+    The state is plain data (:meth:`snapshot` / :meth:`restore`, the same dict on
+    both backends), so an FMU can save and restore it whole.
     """
 
     def __init__(self, plant: PhysicalPlant):
         self.plant = plant
-        self.n = 0                    # time in quanta of substep_s / TICKS
-        self.j = 0                    # index of the current friction sub-step
-        self.z = np.zeros(plant._lam.size, dtype=complex)   # modal state of G_p
-        self.xf = (0.0, 0.0)           # friction path: displacement [m], velocity [m/s]
-        self.u_now = 0.0               # command at the plant's input after the delay
-        self.pending: list[tuple[int, float]] = []     # (quantum at which the delayed value arrives, value)
-        self.force = 0.0
-        self.update_due = True       # the friction force at t = 0 is not yet decided
-        self._last_u: float | None = None
+        self._impl = plant._engine.new_state()
 
-    # ------------------------------------------------------------------ outputs
     @property
     def t(self) -> float:
         """Time since the start [s]."""
-        return self.n * self.plant._quantum
+        return self._impl.n * self.plant._quantum
 
     @property
     def position(self) -> float:
         """True position y = G_p u + x_f [m]."""
-        return float((self.plant._c @ self.z).real + self.plant._d * self.u_now + self.xf[0])
+        return self._impl.position()
 
     @property
     def velocity(self) -> float:
         """dy/dt [m/s] (the linear part's derivative plus the friction path's)."""
-        return self._lin_velocity(self.u_now) + self.xf[1]
+        return self._impl.velocity()
 
-    def _lin_velocity(self, u: float) -> float:
-        """Time derivative of the linear part's output at constant input u [m/s]."""
-        pl = self.plant
-        return float((pl._cl @ self.z).real) + pl._cb * u
-
-    # ------------------------------------------------------------------ dynamics
     def advance(self, u: float, duration: float) -> None:
         """Hold command `u` for `duration` seconds (any positive duration)."""
         if not (duration > 0 and math.isfinite(duration)):
@@ -401,70 +261,19 @@ class PlantState:
         if not math.isfinite(u):
             raise SimulationError(f"command must be finite, got {u!r}")
         pl = self.plant
-        d = int(round(duration / pl._quantum))
-        if d < 1:
-            raise SimulationError(f"duration {duration!r} s is shorter than the plant's time quantum "
-                                  f"{pl._quantum!r} s (substep_s / {TICKS})")
-        if self._last_u is None or u != self._last_u:
-            if pl._delay_ticks > 0:
-                self.pending.append((self.n + pl._delay_ticks, float(u)))
-            else:
-                self.u_now = float(u)
-            self._last_u = float(u)
-        n_end = self.n + d
-        friction = pl.has_friction
-        while True:
-            while self.pending and self.pending[0][0] <= self.n:
-                self.u_now = self.pending.pop(0)[1]
-            if friction and self.update_due:
-                # at a grid instant, with the input in force just after it
-                self._friction_update()
-                self.update_due = False
-            grid = (self.j + 1) * TICKS if friction else None
-            n_next = n_end if grid is None or n_end < grid else grid
-            if self.pending and self.pending[0][0] < n_next:
-                n_next = self.pending[0][0]
-            e, gamma, Phi, Gam = pl._step(n_next - self.n)
-            self.z = e * self.z + gamma * self.u_now
-            if friction:
-                x0, x1 = self.xf
-                f = self.force
-                self.xf = (Phi[0] * x0 + Phi[1] * x1 + Gam[0] * f, Phi[2] * x0 + Phi[3] * x1 + Gam[1] * f)
-            self.n = n_next
-            if friction and n_next == grid:
-                self.j += 1
-                self.update_due = True
-            if self.n >= n_end:
-                break
-        if not (np.all(np.isfinite(self.z)) and math.isfinite(self.xf[0]) and math.isfinite(self.xf[1])):
-            raise SimulationError(f"the plant state became non-finite at t = {self.t!r} s")
+        d = pl._quanta(duration)
+        impl = self._impl
+        code = check_range(impl.n, d, pl._oracle.delay_ticks)
+        if code == 0:
+            code = impl.advance(float(u), d)
+        raise_for(code, n=impl.n, quantum=pl._quantum)
 
-    def _friction_update(self) -> None:
-        """Friction force for the next sub-step, from the stage velocity now."""
-        p = self.plant.params
-        v = self._lin_velocity(self.u_now) + self.xf[1]
-        level = p.coulomb_n + p.stribeck_n * math.exp(-((v / p.stribeck_velocity_m_s) ** 2))
-        self.force = level * math.tanh(v / p.stick_velocity_m_s) + p.viscous_n_s_m * v
-
-    # ------------------------------------------------------------------ state
     def snapshot(self) -> dict:
         """Everything that determines the future, as plain Python data."""
-        return {
-            "n": self.n, "j": self.j, "z_re": self.z.real.tolist(), "z_im": self.z.imag.tolist(),
-            "xf": list(self.xf), "u_now": self.u_now, "pending": [list(x) for x in self.pending],
-            "force": self.force,
-            "last_u": self._last_u, "update_due": self.update_due,
-        }
+        return self._impl.snapshot()
 
     def restore(self, snap: dict) -> None:
-        self.n, self.j = int(snap["n"]), int(snap["j"])
-        self.z = np.array(snap["z_re"]) + 1j * np.array(snap["z_im"])
-        self.xf = (float(snap["xf"][0]), float(snap["xf"][1]))
-        self.u_now = float(snap["u_now"])
-        self.pending = [(int(a), float(b)) for a, b in snap["pending"]]
-        self.force = float(snap["force"])
-        self._last_u = snap["last_u"]
-        self.update_due = bool(snap["update_due"])
+        raise_for(self._impl.restore(snap), n=self._impl.n, quantum=self.plant._quantum)
 
 
 def _mismatched_model(model: ContinuousModel, p: PlantParams, mode_hz: float) -> ContinuousModel:

@@ -29,9 +29,13 @@ def test_importing_ffc_native_pulls_in_no_fmi_library():
 
 
 def test_c_templates_are_package_data():
-    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["ffc.native"]
-    shipped = {p.name for pattern in data for p in (ROOT / "ffc" / "native").glob(pattern)}
-    assert {"ffc_fmi2.h", "stage_plant.h", "model_data.h.in", *C_SOURCES} <= shipped
+    """The FMI layer is ffc.native's package data, the plant engine ffcore.engine's (it travels with ffcore)."""
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    shipped = {p.name for pattern in data["ffc.native"] for p in (ROOT / "ffc" / "native").glob(pattern)}
+    engine = {p.name for pattern in data["ffcore.engine"] for p in (ROOT / "ffcore" / "engine").glob(pattern)}
+    assert {"ffc_fmi2.h", "model_data.h.in", "stage_fmi2.c"} <= shipped
+    assert {"plant_engine.c", "plant_engine.h"} <= engine
+    assert set(C_SOURCES) <= shipped | engine and set(C_HEADERS) - {"plant_physics.h", "model_data.h"} <= shipped | engine
 
 
 def test_parameter_ranges_agree_with_ffcore():

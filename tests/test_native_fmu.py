@@ -1,8 +1,10 @@
 """The native (C) plant FMU: against ffcore.plant, through fmpy, and in a C host with no Python.
 
-Reference numbers come from ffcore.plant.PhysicalPlant (an independent
-implementation of the same method, in numpy) and, for the noise, from the
-Python transcription of the documented generator (ffc.native.noise).
+Reference numbers come from ffcore.plant.PhysicalPlant, whose pure-Python engine
+(ffcore.engine.oracle) is an independent transcription of the C the FMU compiles,
+so the two agree to the last bit; for the noise, from the Python transcription of
+the documented generator (ffc.native.noise); for the linear FMU, also from the
+ZOH model (ffcore.discretize, another method).
 The FMU is built once per session in a temporary folder.
 """
 
@@ -46,7 +48,7 @@ from ffc.cosim import drive as ffc_drive  # noqa: E402
 
 HEADER_DIR = Path(__file__).resolve().parent.parent / "ffc" / "native" / "c"
 DT = 1e-5
-TOL_M = 1e-9  # the issue's bound; the measured agreement is ~1e-17 m (notes/native.md)
+TOL_M = 1e-9  # the issue's bound, where the two are not the same computation (the ZOH model, noise draws)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to build the native FMU")
 
@@ -152,8 +154,8 @@ def test_friction_matches_ffcore(native, paper_model, aci_command):
     ref = PhysicalPlant(paper_model, HARDWARE_LIKE).simulate(aci_command, DT)
     with plant_fmu(native) as s:
         y, v = run(s, native[2], aci_command)
-    assert np.max(np.abs(y - ref.position)) < TOL_M
-    assert np.max(np.abs(v - ref.velocity)) < 1e-9
+    np.testing.assert_array_equal(y, ref.position)  # one engine: the same doubles
+    np.testing.assert_array_equal(v, ref.velocity)
     assert np.ptp(ref.position - PhysicalPlant(paper_model, LINEAR).simulate(aci_command, DT).position) > 1e-7  # friction acts
 
 
@@ -162,7 +164,7 @@ def test_linear_part_matches_ffcore_with_friction_off(native, paper_model, aci_c
     ref = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(**off)).simulate(aci_command, DT)
     with plant_fmu(native, reals=off) as s:
         y, _ = run(s, native[2], aci_command)
-    assert np.max(np.abs(y - ref.position)) < TOL_M
+    np.testing.assert_array_equal(y, ref.position)
 
 
 def test_linear_fmu_is_the_model(linear_fmu, tmp_path, d100, paper_model, aci_command):
@@ -170,7 +172,7 @@ def test_linear_fmu_is_the_model(linear_fmu, tmp_path, d100, paper_model, aci_co
     nat = (extract(str(linear_fmu), str(tmp_path / "x")), md, {v.name: v.valueReference for v in md.modelVariables})
     with plant_fmu(nat) as s:
         y, _ = run(s, nat[2], aci_command)
-    assert np.max(np.abs(y - PhysicalPlant(paper_model, LINEAR).simulate(aci_command, DT).position)) < TOL_M
+    np.testing.assert_array_equal(y, PhysicalPlant(paper_model, LINEAR, engine="python").simulate(aci_command, DT).position)
     assert np.max(np.abs(y - d100.simulate(aci_command))) < TOL_M  # the ZOH model itself
     start = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
     assert float(start["coulomb_n"]) == 0.0 and float(start["mode_frequency_shift"]) == 0.0
@@ -191,15 +193,26 @@ def test_any_model_file_through_the_cli(tmp_path, aci_command):
     ref = PhysicalPlant(ContinuousModel.from_data(load_model(tmp_path / "small.json")), params)
     with plant_fmu(nat) as s:
         y, _ = run(s, nat[2], aci_command[:200])
-    assert np.max(np.abs(y - ref.simulate(aci_command[:200], DT).position)) < TOL_M
+    np.testing.assert_array_equal(y, ref.simulate(aci_command[:200], DT).position)
     assert (tmp_path / "Small_ref.csv").exists()
 
 
 def test_irregular_steps_give_the_same_result(native, paper_model, aci_command):
-    ref = PhysicalPlant(paper_model, HARDWARE_LIKE).simulate(aci_command[:200], DT).position
+    plant = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python")
+    ref = plant.simulate(aci_command[:200], DT).position
     with plant_fmu(native) as s:
         y, _ = run(s, native[2], aci_command[:200], splits=3)
-    assert np.max(np.abs(y - ref)) < TOL_M
+    assert np.max(np.abs(y - ref)) < 1e-13  # other steps, other roundings (measured 6e-15 m)
+    # the same steps in ffcore's pure-Python engine: the same doubles
+    st, same = plant.start(), []
+    rng = np.random.default_rng(3)
+    for uk in aci_command[:200]:
+        same.append(st.position)
+        cuts = np.sort(rng.uniform(0, DT, 2))
+        for a, b in zip(np.r_[0.0, cuts], np.r_[cuts, DT]):
+            if b - a > 1e-12:
+                st.advance(float(uk), b - a)
+    np.testing.assert_array_equal(y, same)
 
 
 def test_noise_and_quantization(native, paper_model, aci_command):
@@ -235,7 +248,7 @@ def test_simulate_fmu_reproduces_the_reference_csv(native_fmu):
                      stop_time=float(opts["StopTime"]))
     assert r.size == ref.size
     np.testing.assert_array_equal(r["time"], ref["time"])
-    assert np.max(np.abs(r["position_m"] - ref["position_m"])) < TOL_M
+    np.testing.assert_array_equal(r["position_m"], ref["position_m"])
     assert np.max(np.abs(ref["position_m"])) > 400e-6  # the run moves
 
 
@@ -291,7 +304,8 @@ def test_two_instances_are_independent(native, paper_model, aci_command):
             b.setReal([vr["command_m"]], [-float(uk)])
             a.doStep(k * DT, DT)
             b.doStep(k * DT, DT)
-    assert np.max(np.abs(ya - ref_a)) < TOL_M and np.max(np.abs(yb - ref_b)) < TOL_M
+    np.testing.assert_array_equal(ya, ref_a)
+    np.testing.assert_array_equal(yb, ref_b)
 
 
 def test_reset_starts_over_with_the_start_values(native, aci_command):
@@ -473,8 +487,8 @@ def test_c_host_without_python_reproduces_the_reference(c_host, native_fmu, nati
     assert "python" not in ldd
     got, ref = read_csv(str(tmp_path / "out.csv")), read_csv(str(native_fmu)[:-4] + "_ref.csv")
     assert got.size == ref.size
-    assert np.max(np.abs(got["position_m"] - ref["position_m"])) < TOL_M
-    assert np.max(np.abs(got["velocity_m_s"] - ref["velocity_m_s"])) < 1e-9
+    np.testing.assert_array_equal(got["position_m"], ref["position_m"])
+    np.testing.assert_array_equal(got["velocity_m_s"], ref["velocity_m_s"])
 
 
 def test_sources_alone_compile_to_the_same_plant(c_host, native_fmu, native, tmp_path):
@@ -492,7 +506,7 @@ def test_sources_alone_compile_to_the_same_plant(c_host, native_fmu, native, tmp
     assert r.returncode == 0 and r.stderr == "", r.stderr  # no warnings either
     run_host(c_host, src / "mine.so", native_fmu, md, vr, tmp_path / "out.csv")
     ref = read_csv(str(native_fmu)[:-4] + "_ref.csv")
-    assert np.max(np.abs(read_csv(str(tmp_path / "out.csv"))["position_m"] - ref["position_m"])) < TOL_M
+    np.testing.assert_array_equal(read_csv(str(tmp_path / "out.csv"))["position_m"], ref["position_m"])
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="needs nm")
@@ -517,7 +531,7 @@ def _drive(path, u, params):
 def test_native_matches_the_pythonfmu_plant_fmu(native_fmu, fmu_dir, aci_command, params):
     y_native = _drive(native_fmu, aci_command, params)
     y_python = _drive(fmu_dir / "StagePlant.fmu", aci_command, params)
-    assert np.max(np.abs(y_native - y_python)) <= TOL_M
+    np.testing.assert_array_equal(y_native, y_python)  # the same engine behind both
 
 
 def test_variables_match_the_pythonfmu_plant_fmu(native_fmu, fmu_dir):

@@ -229,7 +229,7 @@ This FMU accepts only the values below for them; for others, regenerate it:
 <p><b>Noise.</b> The measurement noise is a documented counter-based generator (SplitMix64 and Box-Muller,
 see ffc/native/noise.py), deterministic in (noise_seed, trial, sample): the same distribution as ffcore's
 numpy draws, not the same numbers.</p>
-<p><b>Building on another platform.</b> Compile <code>sources/stage_plant.c</code> and
+<p><b>Building on another platform.</b> Compile <code>sources/plant_engine.c</code> and
 <code>sources/stage_fmi2.c</code> as a shared library named {gen.model_identifier} with a C99 compiler and
 the math library, without fused multiply-add (gcc/clang: <code>-O2 -ffp-contract=off</code>), and place it in
 <code>binaries/&lt;platform&gt;/</code>.</p>

@@ -1,10 +1,13 @@
 """Generate the C sources of the native plant FMU.
 
-The static C files (templates under ``ffc/native/c/``) hold the method; the
-generated ``model_data.h`` holds the numbers: the linear part in complex
-modal coordinates taken from :attr:`ffcore.plant.PhysicalPlant.modal_form`
-(written as exact hexadecimal floating literals, so the C plant starts from
-the very doubles ffcore integrates), and the variable table.
+The stage's equations are ffcore's plant engine, the very files ffcore compiles
+for its in-process plant (``ffcore/engine/plant_engine.{c,h}`` and the
+``plant_physics.h`` generated from the parameter table and the friction law,
+:mod:`ffcore.engine.cgen`). The FMI layer is ``ffc/native/c/stage_fmi2.c``; the
+generated ``model_data.h`` holds the numbers: the linear part in complex modal
+coordinates taken from :attr:`ffcore.plant.PhysicalPlant.modal_form` (written as
+exact hexadecimal floating literals, so the FMU steps the very doubles ffcore
+steps, and gives the same numbers), and the variable table.
 
 Why modal form: it is what ffcore.plant integrates, exactly, for any step
 (z <- exp(lam tau) z + (exp(lam tau) - 1)/lam b u); it comes from the balanced,
@@ -23,16 +26,17 @@ from typing import Sequence
 import numpy as np
 
 import ffcore
+from ffcore.engine.cgen import ENGINE_HEADER, ENGINE_SOURCE, PHYSICS_HEADER, engine_sources
 from ffcore.plant import ModalForm, PlantParams
 
 from .variables import Variable
 
 __all__ = ["C_SOURCES", "C_HEADERS", "SourceSet", "render_model_data", "c_sources", "template_text"]
 
-#: compiled, in this order
-C_SOURCES = ("stage_plant.c", "stage_fmi2.c")
-#: included by them (model_data.h is generated)
-C_HEADERS = ("ffc_fmi2.h", "stage_plant.h", "model_data.h")
+#: compiled, in this order (the first is ffcore's plant engine)
+C_SOURCES = (ENGINE_SOURCE, "stage_fmi2.c")
+#: included by them (plant_physics.h and model_data.h are generated)
+C_HEADERS = ("ffc_fmi2.h", ENGINE_HEADER, PHYSICS_HEADER, "model_data.h")
 
 
 @dataclass(frozen=True)
@@ -107,7 +111,8 @@ def render_model_data(*, modal: ModalForm, variables: Sequence[Variable], params
 
 
 def c_sources(model_data: str) -> SourceSet:
-    """The complete ``sources/`` folder: the static files plus the generated ``model_data.h``."""
-    files = {name: template_text(name) for name in ("ffc_fmi2.h", "stage_plant.h", *C_SOURCES)}
+    """The complete ``sources/`` folder: the engine, the FMI layer and the generated ``model_data.h``."""
+    files = engine_sources()
+    files.update({name: template_text(name) for name in ("ffc_fmi2.h", "stage_fmi2.c")})
     files["model_data.h"] = model_data
     return SourceSet(files=files)

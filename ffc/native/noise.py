@@ -1,4 +1,4 @@
-"""The native FMU's measurement noise, in Python (the C is ``plant_noise`` in stage_plant.c).
+"""The native FMU's measurement noise, in Python (the C is ``fmu_noise`` in stage_fmi2.c).
 
 ffcore draws the noise of trial t from ``numpy.random.default_rng([noise_seed, t])``
 (PCG64 and numpy's ziggurat normal). Reproducing that in C is possible but

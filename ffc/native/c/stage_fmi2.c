@@ -15,12 +15,13 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "ffc_fmi2.h"
-#include "stage_plant.h"
+#include "model_data.h" /* the modal data; includes plant_engine.h, the stage's equations */
 
 typedef enum {
     PHASE_INSTANTIATED = 0,
@@ -39,8 +40,10 @@ static const char *const CATEGORY[] = {"logStatusError", "logStatusWarning", "lo
 enum { CAT_ERROR = 0, CAT_WARNING = 1, CAT_ALL = 2, N_CATEGORIES = 3 };
 
 #define SNAPSHOT_MAGIC 0x46464353u /* "FFCS" */
-static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'S', 'T', 'A', 'T', '1'};
+static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'S', 'T', 'A', 'T', '2'};
 
+/* Everything an fmi2FMUstate saves. The members before `st` are plain values (copied with
+ * memcpy up to offsetof(Snapshot, st)); st owns its arrays. */
 typedef struct {
     unsigned magic;
     Phase phase;
@@ -48,18 +51,61 @@ typedef struct {
     double real[MD_N_REAL];
     int integer[MD_N_INTEGER];
     int configured;
-    PlantConfig cfg;
+    PlantParameters params;   /* what the plant was configured with */
+    unsigned long long trial; /* selects the measurement noise draw */
+    long long sample;         /* communication points passed: the index of the measurement noise */
     PlantState st;
 } Snapshot;
+#define SNAPSHOT_HEAD offsetof(Snapshot, st)
 
 typedef struct {
     fmi2CallbackFunctions cb;
     PlantAllocator alloc;
     char *name;
     int log_on[N_CATEGORIES];
-    Snapshot s; /* everything an fmi2FMUstate saves */
-    PlantStepCache cache;
+    Snapshot s;
+    PlantModel model;      /* built from s.params when model_ready */
+    int model_ready;
+    PlantStepCache cache;  /* the model's exact steps; cleared whenever the model is rebuilt */
 } Instance;
+
+/* ------------------------------------------------------------------ numbers in messages */
+#define NUM_LEN 32
+/* x with the fewest significant digits (15 to 17) that read back as x */
+static void format_double(double x, char buf[NUM_LEN])
+{
+    int prec;
+    for (prec = 15; prec <= 17; prec++) {
+        snprintf(buf, NUM_LEN, "%.*g", prec, x);
+        if (strtod(buf, NULL) == x) {
+            return;
+        }
+    }
+}
+
+/* ------------------------------------------------------------------ measurement noise */
+static unsigned long long mix64(unsigned long long z)
+{
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+
+#define GOLDEN 0x9E3779B97F4A7C15ULL
+#define NOISE_PI 3.141592653589793
+
+/* The k-th standard normal of the measurement noise for (seed, trial): SplitMix64 (Steele, Lea and
+ * Flood 2014) from a state keyed by (seed, trial); sample k uses outputs 2k+1 and 2k+2 and the
+ * cosine branch of Box-Muller. Counter based: no stream state. (ffc/native/noise.py writes it out.) */
+static double fmu_noise(unsigned long long seed, unsigned long long trial, unsigned long long k)
+{
+    unsigned long long key = mix64(mix64(seed * GOLDEN + 1ULL) ^ mix64(trial * GOLDEN + 2ULL));
+    unsigned long long r1 = mix64(key + (2ULL * k + 1ULL) * GOLDEN);
+    unsigned long long r2 = mix64(key + (2ULL * k + 2ULL) * GOLDEN);
+    double u1 = ((double)(r1 >> 11) + 1.0) * (1.0 / 9007199254740992.0); /* (0, 1] */
+    double u2 = (double)(r2 >> 11) * (1.0 / 9007199254740992.0);        /* [0, 1) */
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * NOISE_PI * u2);
+}
 
 /* ------------------------------------------------------------------ logging */
 static void log_message(const Instance *in, fmi2Status status, int category, const char *fmt, ...)
@@ -113,25 +159,56 @@ static void load_start_values(Snapshot *s)
     }
 }
 
+static void drop_model(Instance *in)
+{
+    if (in->model_ready) {
+        plant_model_release(&in->model);
+    }
+    in->model_ready = 0;
+    plant_cache_clear(&in->cache);
+}
+
+/* (Re)build the model for s.params unless it is built for them already; 0 on success. */
+static int ensure_model(Instance *in)
+{
+    if (in->model_ready && memcmp(&in->model.p, &in->s.params, sizeof(PlantParameters)) == 0) {
+        return 0;
+    }
+    drop_model(in);
+    if (plant_model_init(&in->model, &MD_MODAL, &in->s.params, &in->alloc) != PLANT_OK) {
+        return -1;
+    }
+    in->model_ready = 1;
+    return 0;
+}
+
 static void start_over(Instance *in)
 {
-    plant_release(&in->s.st, &in->alloc);
-    memset(&in->s, 0, sizeof in->s);
+    memset(&in->s, 0, SNAPSHOT_HEAD);
     in->s.magic = SNAPSHOT_MAGIC;
     in->s.phase = PHASE_INSTANTIATED;
     load_start_values(&in->s);
-    plant_start(&in->s.st);
-    plant_cache_clear(&in->cache);
+    plant_state_reset(&in->s.st);
+    drop_model(in);
 }
 
 static double real_value(const Instance *in, unsigned vr)
 {
-    int live = in->s.configured && in->s.phase != PHASE_INSTANTIATED && in->s.phase != PHASE_INITIALIZATION;
+    int live = in->s.configured && in->model_ready && in->s.phase != PHASE_INSTANTIATED &&
+               in->s.phase != PHASE_INITIALIZATION;
     if (vr == MD_VR_position_m) {
-        return live ? plant_measured(&in->s.st, &in->s.cfg) : MD_REAL[vr].start;
+        double noise = 0.0;
+        if (!live) {
+            return MD_REAL[vr].start;
+        }
+        if (in->s.params.noise_std_m > 0) {
+            noise = in->s.params.noise_std_m *
+                    fmu_noise(in->s.params.noise_seed, in->s.trial, (unsigned long long)in->s.sample);
+        }
+        return plant_measure(&in->model, plant_position(&in->model, &in->s.st), noise);
     }
     if (vr == MD_VR_velocity_m_s) {
-        return live ? plant_velocity(&in->s.st) : MD_REAL[vr].start;
+        return live ? plant_velocity(&in->model, &in->s.st) : MD_REAL[vr].start;
     }
     return in->s.real[vr];
 }
@@ -143,20 +220,20 @@ static int check_parameters(const Instance *in)
     for (i = 0; i < MD_N_REAL; i++) {
         const MDReal *v = &MD_REAL[i];
         double x = in->s.real[i];
-        char xs[PLANT_NUM_LEN], ls[PLANT_NUM_LEN];
+        char xs[NUM_LEN], ls[NUM_LEN];
         int ok;
         if (v->causality != MD_PARAMETER) {
             continue;
         }
         ok = isfinite(x) && (!v->has_lower || (v->lower_strict ? x > v->lower : x >= v->lower));
-        plant_format_double(x, xs);
+        format_double(x, xs);
         if (!ok) {
-            plant_format_double(v->lower, ls);
+            format_double(v->lower, ls);
             LOG_ERROR(in, "plant parameter %s = %s is invalid; expected a finite number %s %s", v->name, xs,
                       v->lower_strict ? ">" : ">=", ls);
             bad = 1;
         } else if (v->baked && x != v->start) {
-            plant_format_double(v->start, ls);
+            format_double(v->start, ls);
             LOG_ERROR(in,
                       "plant parameter %s = %s differs from %s, the value baked into this FMU's linear "
                       "model; regenerate the FMU with: ffc export-fmu MODEL.json --plant-param %s=%s",
@@ -179,20 +256,13 @@ static void collect_parameters(const Instance *in, PlantParameters *p)
 {
     const double *r = in->s.real;
     const int *k = in->s.integer;
-    p->coulomb_n = r[MD_VR_coulomb_n];
-    p->stribeck_n = r[MD_VR_stribeck_n];
-    p->stribeck_velocity_m_s = r[MD_VR_stribeck_velocity_m_s];
-    p->viscous_n_s_m = r[MD_VR_viscous_n_s_m];
-    p->stick_velocity_m_s = r[MD_VR_stick_velocity_m_s];
-    p->servo_stiffness_n_m = r[MD_VR_servo_stiffness_n_m];
-    p->servo_bandwidth_hz = r[MD_VR_servo_bandwidth_hz];
-    p->servo_damping = r[MD_VR_servo_damping];
-    p->input_delay_s = r[MD_VR_input_delay_s];
-    p->quantization_m = r[MD_VR_quantization_m];
-    p->noise_std_m = r[MD_VR_noise_std_m];
-    p->substep_s = r[MD_VR_substep_s];
-    p->noise_seed = (unsigned long long)k[MD_VR_noise_seed - MD_N_REAL];
-    p->trial = (unsigned long long)k[MD_VR_trial - MD_N_REAL];
+    memset(p, 0, sizeof *p);
+#define REAL_PARAMETER(name) p->name = r[MD_VR_##name];
+#define INTEGER_PARAMETER(name) p->name = (unsigned long long)k[MD_VR_##name - MD_N_REAL];
+    PLANT_REAL_PARAMETERS(REAL_PARAMETER)
+    PLANT_INTEGER_PARAMETERS(INTEGER_PARAMETER)
+#undef REAL_PARAMETER
+#undef INTEGER_PARAMETER
 }
 
 /* ------------------------------------------------------------------ inquiry */
@@ -282,7 +352,17 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     for (k = 0; k < N_CATEGORIES; k++) {
         in->log_on[k] = loggingOn != fmi2False;
     }
-    plant_start(&in->s.st);
+    if (plant_state_init(&in->s.st, PLANT_N, &in->alloc) != PLANT_OK) {
+        in->alloc.release(in->name);
+        in->alloc.release(in);
+        return NULL;
+    }
+    if (plant_cache_init(&in->cache, PLANT_N, &in->alloc) != PLANT_OK) {
+        plant_state_release(&in->s.st);
+        in->alloc.release(in->name);
+        in->alloc.release(in);
+        return NULL;
+    }
     start_over(in);
     return in;
 }
@@ -295,7 +375,9 @@ void fmi2FreeInstance(fmi2Component c)
         return;
     }
     release = in->alloc.release;
-    plant_release(&in->s.st, &in->alloc);
+    drop_model(in);
+    plant_cache_release(&in->cache);
+    plant_state_release(&in->s.st);
     release(in->name);
     release(in);
 }
@@ -326,26 +408,35 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     PlantParameters p;
-    char msg[512];
     CHECK(c, "fmi2ExitInitializationMode", IN(PHASE_INITIALIZATION))
     if (check_parameters(in)) {
         in->s.phase = PHASE_ERROR;
         return fmi2Error;
     }
     collect_parameters(in, &p);
-    if (plant_configure(&in->s.cfg, &p, msg, sizeof msg) != 0) {
-        LOG_ERROR(in, "%s", msg);
+    in->s.params = p;
+    in->s.trial = (unsigned long long)in->s.integer[MD_VR_trial - MD_N_REAL];
+    if (ensure_model(in) != 0) {
+        LOG_ERROR(in, "fmi2ExitInitializationMode: out of memory");
         in->s.phase = PHASE_ERROR;
         return fmi2Error;
     }
-    plant_release(&in->s.st, &in->alloc);
-    plant_start(&in->s.st);
-    plant_cache_clear(&in->cache); /* a fresh run computes its steps as a fresh ffcore plant does */
-    plant_cache_adopt(&in->cache, &in->s.cfg);
+    if (plant_courant(&in->model) > 1.0) {
+        char h[NUM_LEN];
+        format_double(p.substep_s, h);
+        LOG_ERROR(in, "substep_s = %s s is too long for the friction slope %.3g N s/m on a %.3g kg stage "
+                      "(needs substep_s * slope / mass <= 1, here %.3g); shorten substep_s or widen "
+                      "stick_velocity_m_s",
+                  h, plant_friction_slope(&p), in->model.mass_kg, plant_courant(&in->model));
+        in->s.phase = PHASE_ERROR;
+        return fmi2Error;
+    }
+    plant_state_reset(&in->s.st);
+    in->s.sample = 0;
     in->s.configured = 1;
     in->s.phase = PHASE_STEP;
     log_message(in, fmi2OK, CAT_ALL, "initialized at t = %.6g s: friction %s, stage mass %.6g kg, input delay %.6g s",
-                in->s.start_time, in->s.cfg.friction ? "on" : "off", in->s.cfg.mass_kg, p.input_delay_s);
+                in->s.start_time, in->model.friction ? "on" : "off", in->model.mass_kg, p.input_delay_s);
     return fmi2OK;
 }
 
@@ -399,8 +490,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             return fmi2Error;
         }
         if (v->causality == MD_INPUT && !isfinite(value[i])) {
-            char xs[PLANT_NUM_LEN];
-            plant_format_double(value[i], xs);
+            char xs[NUM_LEN];
+            format_double(value[i], xs);
             LOG_ERROR(in, "fmi2SetReal: %s = %s is not finite", v->name, xs);
             return fmi2Error;
         }
@@ -490,30 +581,29 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 static Snapshot *snapshot_new(const Instance *in)
 {
     Snapshot *snap = (Snapshot *)in->alloc.allocate(1, sizeof(Snapshot));
+    if (snap != NULL && plant_state_init(&snap->st, PLANT_N, &in->alloc) != PLANT_OK) {
+        in->alloc.release(snap);
+        return NULL;
+    }
     if (snap != NULL) {
-        plant_start(&snap->st);
         snap->magic = SNAPSHOT_MAGIC;
     }
     return snap;
 }
 
-/* deep copy of src into dst (dst's own pending FIFO is released); 0 on success */
-static int snapshot_copy(const Instance *in, Snapshot *dst, const Snapshot *src)
+/* deep copy of src into dst; 0 on success (dst unchanged on failure) */
+static int snapshot_copy(Snapshot *dst, const Snapshot *src)
 {
-    PlantState st;
-    plant_start(&st);
-    if (plant_copy(&st, &src->st, &in->alloc) != 0) {
+    if (plant_state_copy(&dst->st, &src->st) != PLANT_OK) {
         return -1;
     }
-    plant_release(&dst->st, &in->alloc);
-    *dst = *src;
-    dst->st = st;
+    memcpy(dst, src, SNAPSHOT_HEAD);
     return 0;
 }
 
 static void snapshot_free(const Instance *in, Snapshot *snap)
 {
-    plant_release(&snap->st, &in->alloc);
+    plant_state_release(&snap->st);
     in->alloc.release(snap);
 }
 
@@ -541,7 +631,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     } else if (snapshot_checked(in, "fmi2GetFMUstate", snap) == NULL) {
         return fmi2Error;
     }
-    if (snap == NULL || snapshot_copy(in, snap, &in->s) != 0) {
+    if (snap == NULL || snapshot_copy(snap, &in->s) != 0) {
         LOG_ERROR(in, "fmi2GetFMUstate: out of memory");
         if (snap != NULL && *state == NULL) {
             snapshot_free(in, snap);
@@ -560,13 +650,9 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     if (snap == NULL) {
         return fmi2Error;
     }
-    if (snapshot_copy(in, &in->s, snap) != 0) {
+    if (snapshot_copy(&in->s, snap) != 0 || (in->s.configured && ensure_model(in) != 0)) {
         LOG_ERROR(in, "fmi2SetFMUstate: out of memory");
         return fmi2Error;
-    }
-    if (in->s.configured) {
-        /* kept when the friction path is the same: the future is then bit for bit the one saved */
-        plant_cache_adopt(&in->cache, &in->s.cfg);
     }
     return fmi2OK;
 }
@@ -588,12 +674,16 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
     return fmi2OK;
 }
 
-/* Serialized layout (same FMU build and platform only): tag, GUID, sizeof(Snapshot), the
- * Snapshot's bytes, then the pending FIFO entries. */
+/* Serialized layout (same FMU build and platform only): tag, GUID, SNAPSHOT_HEAD, the snapshot's
+ * plain members, the plant's scalars, z_re and z_im (PLANT_N each), then the pending FIFO's
+ * arrival times and values (n_pending each). */
+#define SERIAL_FIXED (sizeof SERIAL_TAG + sizeof MD_GUID + sizeof(size_t) + SNAPSHOT_HEAD + sizeof(PlantScalars) + \
+                      2 * PLANT_N * sizeof(double))
+#define SERIAL_ENTRY (sizeof(long long) + sizeof(double))
+
 static size_t serialized_size(const Snapshot *snap)
 {
-    return sizeof SERIAL_TAG + sizeof MD_GUID + sizeof(size_t) + sizeof(Snapshot) +
-           snap->st.n_pending * sizeof(PlantPending);
+    return SERIAL_FIXED + (size_t)snap->st.s.n_pending * SERIAL_ENTRY;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
@@ -608,10 +698,46 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
     return fmi2OK;
 }
 
+/* the snapshot's FIFO as two arrays from the host's allocator (NULL, NULL when empty); 0 on success */
+static int fifo_arrays(const Instance *in, long long n, long long **at, double **u)
+{
+    *at = NULL;
+    *u = NULL;
+    if (n == 0) {
+        return 0;
+    }
+    *at = (long long *)in->alloc.allocate((size_t)n, sizeof(long long));
+    *u = (double *)in->alloc.allocate((size_t)n, sizeof(double));
+    if (*at == NULL || *u == NULL) {
+        if (*at != NULL) {
+            in->alloc.release(*at);
+        }
+        if (*u != NULL) {
+            in->alloc.release(*u);
+        }
+        return -1;
+    }
+    return 0;
+}
+
+static void fifo_free(const Instance *in, long long *at, double *u)
+{
+    if (at != NULL) {
+        in->alloc.release(at);
+    }
+    if (u != NULL) {
+        in->alloc.release(u);
+    }
+}
+
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[], size_t size)
 {
     const Snapshot *snap;
-    size_t off = 0, n = sizeof(Snapshot);
+    PlantScalars sc;
+    double z_re[PLANT_N], z_im[PLANT_N];
+    long long *at;
+    double *u;
+    size_t off = 0, head = SNAPSHOT_HEAD, n;
     CHECK(c, "fmi2SerializeFMUstate", ANY_PHASE)
     snap = snapshot_checked(in, "fmi2SerializeFMUstate", state);
     if (snap == NULL) {
@@ -622,70 +748,100 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte s
                   (unsigned long)serialized_size(snap));
         return fmi2Error;
     }
+    n = (size_t)snap->st.s.n_pending;
+    if (fifo_arrays(in, (long long)n, &at, &u) != 0) {
+        LOG_ERROR(in, "fmi2SerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
+    plant_state_get(&snap->st, &sc, z_re, z_im, at, u);
     memcpy(serializedState + off, SERIAL_TAG, sizeof SERIAL_TAG);
     off += sizeof SERIAL_TAG;
     memcpy(serializedState + off, MD_GUID, sizeof MD_GUID);
     off += sizeof MD_GUID;
-    memcpy(serializedState + off, &n, sizeof n);
-    off += sizeof n;
-    memcpy(serializedState + off, snap, sizeof(Snapshot));
-    off += sizeof(Snapshot);
-    if (snap->st.n_pending > 0) {
-        memcpy(serializedState + off, snap->st.pending, snap->st.n_pending * sizeof(PlantPending));
+    memcpy(serializedState + off, &head, sizeof head);
+    off += sizeof head;
+    memcpy(serializedState + off, snap, SNAPSHOT_HEAD);
+    off += SNAPSHOT_HEAD;
+    memcpy(serializedState + off, &sc, sizeof sc);
+    off += sizeof sc;
+    memcpy(serializedState + off, z_re, sizeof z_re);
+    off += sizeof z_re;
+    memcpy(serializedState + off, z_im, sizeof z_im);
+    off += sizeof z_im;
+    if (n > 0) {
+        memcpy(serializedState + off, at, n * sizeof(long long));
+        off += n * sizeof(long long);
+        memcpy(serializedState + off, u, n * sizeof(double));
     }
+    fifo_free(in, at, u);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *state)
 {
-    Snapshot tmp, *snap;
-    PlantPending *fifo = NULL;
-    size_t off, n = 0, head = sizeof SERIAL_TAG + sizeof MD_GUID + sizeof(size_t) + sizeof(Snapshot);
+    Snapshot *snap;
+    unsigned magic;
+    PlantScalars sc;
+    double z_re[PLANT_N], z_im[PLANT_N];
+    long long *at;
+    double *u;
+    size_t off, head = 0, n;
+    int fresh;
     CHECK(c, "fmi2DeSerializeFMUstate", ANY_PHASE)
-    if (state == NULL || serializedState == NULL || size < head ||
+    if (state == NULL || serializedState == NULL || size < SERIAL_FIXED ||
         memcmp(serializedState, SERIAL_TAG, sizeof SERIAL_TAG) != 0 ||
         memcmp(serializedState + sizeof SERIAL_TAG, MD_GUID, sizeof MD_GUID) != 0) {
         LOG_ERROR(in, "fmi2DeSerializeFMUstate: the bytes are not a state serialized by this FMU build");
         return fmi2Error;
     }
     off = sizeof SERIAL_TAG + sizeof MD_GUID;
-    memcpy(&n, serializedState + off, sizeof n);
-    off += sizeof n;
-    if (n != sizeof(Snapshot)) {
+    memcpy(&head, serializedState + off, sizeof head);
+    off += sizeof head;
+    if (head != SNAPSHOT_HEAD) {
         LOG_ERROR(in, "fmi2DeSerializeFMUstate: the state was serialized on another platform");
         return fmi2Error;
     }
-    memcpy(&tmp, serializedState + off, sizeof tmp);
-    off += sizeof tmp;
-    if (tmp.magic != SNAPSHOT_MAGIC || size != head + tmp.st.n_pending * sizeof(PlantPending)) {
+    memcpy(&magic, serializedState + off, sizeof magic);
+    memcpy(&sc, serializedState + off + SNAPSHOT_HEAD, sizeof sc);
+    if (magic != SNAPSHOT_MAGIC || sc.n_pending < 0 ||
+        size != SERIAL_FIXED + (size_t)sc.n_pending * SERIAL_ENTRY) {
         LOG_ERROR(in, "fmi2DeSerializeFMUstate: %lu bytes do not hold a complete state", (unsigned long)size);
         return fmi2Error;
     }
     if (*state != NULL && snapshot_checked(in, "fmi2DeSerializeFMUstate", *state) == NULL) {
         return fmi2Error;
     }
-    if (tmp.st.n_pending > 0) {
-        fifo = (PlantPending *)in->alloc.allocate(tmp.st.n_pending, sizeof(PlantPending));
-    }
-    snap = (*state != NULL) ? (Snapshot *)*state : snapshot_new(in);
-    if (snap == NULL || (tmp.st.n_pending > 0 && fifo == NULL)) {
+    n = (size_t)sc.n_pending;
+    fresh = *state == NULL;
+    snap = fresh ? snapshot_new(in) : (Snapshot *)*state;
+    if (snap == NULL || fifo_arrays(in, (long long)n, &at, &u) != 0) {
         LOG_ERROR(in, "fmi2DeSerializeFMUstate: out of memory");
-        if (fifo != NULL) {
-            in->alloc.release(fifo);
-        }
-        if (snap != NULL && *state == NULL) {
+        if (snap != NULL && fresh) {
             snapshot_free(in, snap);
         }
         return fmi2Error;
     }
-    if (fifo != NULL) {
-        memcpy(fifo, serializedState + off, tmp.st.n_pending * sizeof(PlantPending));
+    off += SNAPSHOT_HEAD + sizeof sc;
+    memcpy(z_re, serializedState + off, sizeof z_re);
+    off += sizeof z_re;
+    memcpy(z_im, serializedState + off, sizeof z_im);
+    off += sizeof z_im;
+    if (n > 0) {
+        memcpy(at, serializedState + off, n * sizeof(long long));
+        off += n * sizeof(long long);
+        memcpy(u, serializedState + off, n * sizeof(double));
     }
-    plant_release(&snap->st, &in->alloc);
-    tmp.st.pending = fifo;
-    tmp.st.cap_pending = tmp.st.n_pending;
-    *snap = tmp;
+    if (plant_state_set(&snap->st, &sc, z_re, z_im, at, u) != PLANT_OK) {
+        LOG_ERROR(in, "fmi2DeSerializeFMUstate: out of memory");
+        fifo_free(in, at, u);
+        if (fresh) {
+            snapshot_free(in, snap);
+        }
+        return fmi2Error;
+    }
+    fifo_free(in, at, u);
+    memcpy(snap, serializedState + sizeof SERIAL_TAG + sizeof MD_GUID + sizeof head, SNAPSHOT_HEAD);
     *state = snap;
     return fmi2OK;
 }
@@ -728,33 +884,52 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    char msg[512], a[PLANT_NUM_LEN], b[PLANT_NUM_LEN];
-    double now, tol;
+    char a[NUM_LEN], b[NUM_LEN];
+    double now, tol, quanta;
+    int rc;
     CHECK(c, "fmi2DoStep", IN(PHASE_STEP))
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!(communicationStepSize > 0) || !isfinite(communicationStepSize)) {
-        plant_format_double(communicationStepSize, a);
+        format_double(communicationStepSize, a);
         LOG_ERROR(in, "fmi2DoStep: communicationStepSize = %s s; expected a positive finite number", a);
         return fmi2Error;
     }
-    now = in->s.start_time + in->s.st.t;
+    now = in->s.start_time + (double)in->s.st.s.n * in->model.quantum;
     tol = 1e-6 * communicationStepSize + 1e-9 * fabs(now);
     if (!(fabs(currentCommunicationPoint - now) <= tol)) {
-        plant_format_double(currentCommunicationPoint, a);
-        plant_format_double(now, b);
+        format_double(currentCommunicationPoint, a);
+        format_double(now, b);
         LOG_ERROR(in, "fmi2DoStep: currentCommunicationPoint = %s s, but this instance is at t = %s s; it "
                       "steps on from its current time only (restore an earlier state with fmi2SetFMUstate)",
                   a, b);
         return fmi2Error;
     }
-    if (plant_advance(&in->s.st, &in->s.cfg, &in->cache, &in->alloc, in->s.real[MD_VR_command_m],
-                      communicationStepSize, msg, sizeof msg) != 0) {
-        plant_format_double(currentCommunicationPoint, a);
-        LOG_ERROR(in, "fmi2DoStep at t = %s s: %s", a, msg);
+    quanta = communicationStepSize / in->model.quantum;
+    if (quanta < 0.5) {
+        format_double(communicationStepSize, a);
+        format_double(in->model.quantum, b);
+        LOG_ERROR(in, "fmi2DoStep: communicationStepSize = %s s is shorter than the plant's time quantum %s s "
+                      "(substep_s / 2^30)", a, b);
+        return fmi2Error;
+    }
+    rc = quanta < 4.0e18 ? plant_advance(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m],
+                                         plant_quanta(&in->model, communicationStepSize))
+                         : PLANT_RANGE;
+    if (rc != PLANT_OK) {
+        format_double(currentCommunicationPoint, a);
+        format_double((double)in->s.st.s.n * in->model.quantum, b);
+        if (rc == PLANT_NONFINITE) {
+            LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant state became non-finite at t = %s s", a, b);
+        } else if (rc == PLANT_RANGE) {
+            LOG_ERROR(in, "fmi2DoStep at t = %s s: the step would take the plant's clock past its range "
+                          "(2^62 quanta of substep_s / 2^30); split the run or lengthen substep_s", a);
+        } else {
+            LOG_ERROR(in, "fmi2DoStep at t = %s s: out of memory for the input delay queue", a);
+        }
         in->s.phase = PHASE_ERROR;
         return fmi2Error;
     }
-    in->s.st.sample++;
+    in->s.sample++;
     return fmi2OK;
 }
 
@@ -776,7 +951,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
 {
     CHECK(c, "fmi2GetRealStatus", ANY_PHASE)
     if (s == fmi2LastSuccessfulTime && value != NULL) {
-        *value = in->s.start_time + in->s.st.t;
+        *value = in->s.start_time + (in->model_ready ? (double)in->s.st.s.n * in->model.quantum : 0.0);
         return fmi2OK;
     }
     return fmi2Discard;
