@@ -52,6 +52,14 @@ def assert_poles_match_table_i(model, rtol):
         assert abs(abs(got) - abs(ref)) / abs(ref) < rtol, (ref, got)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def engine_cache(tmp_path_factory):
+    """The compiled plant engine is built once per session into a temporary cache, not the user's."""
+    if not os.environ.get("FFCORE_CACHE_DIR"):
+        os.environ["FFCORE_CACHE_DIR"] = str(tmp_path_factory.mktemp("ffcore-cache"))
+    return pathlib.Path(os.environ["FFCORE_CACHE_DIR"])
+
+
 @pytest.fixture(scope="session")
 def paper_model():
     return ContinuousModel.from_data(load_model())

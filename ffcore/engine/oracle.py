@@ -40,7 +40,7 @@ def re_dot(xr, xi, yr, yi) -> float:
 
 
 def expm3(a: list[list[float]]) -> list[list[float]]:
-    """exp(a) of a 3x3 matrix: scaling and squaring with a Taylor series (C: ``expm3``)."""
+    """exp(a) of a 3x3 matrix: scaling and squaring with a Taylor series, entrywise converged (C: ``expm3``)."""
     def norm1(m):
         best = 0.0
         for j in range(3):
@@ -70,11 +70,13 @@ def expm3(a: list[list[float]]) -> list[list[float]]:
     total = [row[:] for row in term]
     for k in range(1, 41):
         term = matmul(term, scaled)
+        done = True
         for i in range(3):
             for j in range(3):
                 term[i][j] = term[i][j] / float(k)
                 total[i][j] = total[i][j] + term[i][j]
-        if norm1(term) <= 1e-18 * norm1(total):
+                done = done and abs(term[i][j]) <= 1e-18 * abs(total[i][j])
+        if done:
             break
     for _ in range(squarings):
         total = matmul(total, total)

@@ -416,12 +416,14 @@ static void matmul3(double a[3][3], double b[3][3], double out[3][3])
     memcpy(out, r, sizeof r);
 }
 
-/* exp(a) of a 3x3 matrix: scaling and squaring with a Taylor series (terms to 1e-18 of the sum) */
+/* exp(a) of a 3x3 matrix: scaling and squaring with a Taylor series, summed until every entry
+ * of the term is below 1e-18 of the sum's entry (entrywise, so that tiny entries such as the
+ * friction path's gam[0] ~ tau^2 / 2m are as accurate as the large ones) */
 static void expm3(double a[3][3], double out[3][3])
 {
     double scaled[3][3], term[3][3], sum[3][3];
     double norm = norm1_3(a), scale = 1.0;
-    int s = 0, i, j, k;
+    int s = 0, i, j, k, done;
     while (norm * scale > 0.5) {
         scale = scale * 0.5;
         s++;
@@ -435,13 +437,15 @@ static void expm3(double a[3][3], double out[3][3])
     }
     for (k = 1; k <= 40; k++) {
         matmul3(term, scaled, term);
+        done = 1;
         for (i = 0; i < 3; i++) {
             for (j = 0; j < 3; j++) {
                 term[i][j] = term[i][j] / (double)k;
                 sum[i][j] = sum[i][j] + term[i][j];
+                done = done && fabs(term[i][j]) <= 1e-18 * fabs(sum[i][j]);
             }
         }
-        if (norm1_3(term) <= 1e-18 * norm1_3(sum)) {
+        if (done) {
             break;
         }
     }

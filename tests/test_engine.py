@@ -1,0 +1,306 @@
+"""The plant engine: the compiled C against its pure-Python twin, and how it is built and loaded.
+
+The reference for every record is ffcore.engine.oracle, an independent
+transcription of plant_engine.c in Python; the two must give the same doubles
+(not merely close ones) on the paper's stage, on seeded random parameters and
+models, for any split of time and across snapshots. The transitions both use are
+checked against scipy (expm of the augmented friction matrix, numpy's exp of the
+modal poles), a different method.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from ffcore import ContinuousModel, design, make_profile
+from ffcore.ccompiler import find_c_compiler
+from ffcore.engine.build import build_library, library_path
+from ffcore.engine.cgen import engine_sources
+from ffcore.engine.common import TICKS
+from ffcore.errors import CompilerError, FFCoreError, SimulationError
+from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant
+
+from conftest import A_300G
+
+ROOT = Path(__file__).resolve().parent.parent
+
+try:
+    find_c_compiler()
+    HAVE_CC = True
+except CompilerError:
+    HAVE_CC = False
+needs_cc = pytest.mark.skipif(not HAVE_CC, reason="needs a C compiler for the compiled engine")
+
+SMALL = ContinuousModel.from_zpk([complex(-3000, 20000), complex(-3000, -20000), -15000.0], [40000.0], 1.0)
+
+
+@pytest.fixture(scope="module")
+def aci_command(d100):
+    p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
+    return design("aci", d100, p, epsilon=1e-6, horizon_s=10e-3).command
+
+
+def both(model, params, u, dt, trial=0):
+    rec = {e: PhysicalPlant(model, params, engine=e).simulate(u, dt, trial=trial) for e in ("c", "python")}
+    return rec["c"], rec["python"]
+
+
+def assert_same_record(a, b):
+    for name in ("position", "true_position", "velocity"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def random_params(rng):
+    """Anything PlantParams accepts, with the sub-step shortened where the friction slope needs it."""
+    p = LINEAR.with_values(
+        coulomb_n=float(rng.uniform(0, 12) * (rng.random() < 0.8)),
+        stribeck_n=float(rng.uniform(0, 4) * (rng.random() < 0.6)),
+        stribeck_velocity_m_s=float(10 ** rng.uniform(-4, -2)),
+        viscous_n_s_m=float(rng.uniform(0, 300) * (rng.random() < 0.5)),
+        stick_velocity_m_s=float(10 ** rng.uniform(-4.5, -3)),
+        servo_stiffness_n_m=float(10 ** rng.uniform(5.5, 7)),
+        servo_bandwidth_hz=float(rng.uniform(100, 800)),
+        servo_damping=float(rng.uniform(0.2, 1.5)),
+        mode_frequency_shift=float(rng.uniform(-0.05, 0.05)),
+        mode_damping_scale=float(rng.uniform(0.5, 3)),
+        dc_gain_error=float(rng.uniform(-0.01, 0.01)),
+        input_delay_s=float(rng.uniform(0, 3e-5) * (rng.random() < 0.7)),
+        quantization_m=float(10 ** rng.uniform(-9, -7) * (rng.random() < 0.4)),
+        noise_std_m=float(10 ** rng.uniform(-9, -7) * (rng.random() < 0.4)),
+        noise_seed=int(rng.integers(0, 2**31)),
+        substep_s=float(rng.choice([1.25e-6, rng.uniform(3e-7, 2e-6)])))
+    mass = p.servo_stiffness_n_m / (2 * np.pi * p.servo_bandwidth_hz) ** 2
+    slope = (p.coulomb_n + p.stribeck_n) / p.stick_velocity_m_s + p.viscous_n_s_m
+    return p.with_values(substep_s=min(p.substep_s, 0.9 * mass / slope)) if slope > 0 else p
+
+
+# --------------------------------------------------------------------------- the same doubles
+@needs_cc
+@pytest.mark.parametrize("params", [
+    HARDWARE_LIKE, LINEAR, HARDWARE_LIKE.with_values(noise_std_m=2e-8, noise_seed=5, quantization_m=5e-9),
+    HARDWARE_LIKE.with_values(input_delay_s=1e-5, viscous_n_s_m=50.0), HARDWARE_LIKE.with_values(input_delay_s=0.0),
+], ids=["hardware-like", "linear", "noise-quantization", "one-sample-delay", "no-delay"])
+def test_compiled_equals_pure_python_on_the_paper_stage(paper_model, d100, aci_command, params):
+    c, py = both(paper_model, params, aci_command, d100.dt, trial=3)
+    assert_same_record(c, py)
+    assert np.ptp(c.position) > 400e-6  # the stage moves
+
+
+@needs_cc
+def test_compiled_equals_pure_python_on_random_parameters_and_models(paper_model):
+    rng = np.random.default_rng(20260417)
+    for case in range(10):
+        params = random_params(rng)
+        model = SMALL if case % 3 == 2 else paper_model
+        if model is SMALL:
+            params = params.with_values(mode_frequency_shift=0.0, mode_damping_scale=1.0)
+        dt = float(rng.choice([1e-5, 5e-6, 2e-5, 7.3e-6]))
+        n = 120
+        u = np.cumsum(rng.normal(0, 2e-6, n)) + np.where(np.arange(n) > 10, 1e-4, 0.0)
+        c, py = both(model, params, u, dt, trial=int(rng.integers(0, 5)))
+        assert_same_record(c, py)
+
+
+@needs_cc
+def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci_command):
+    """Random cuts inside every sample: both backends agree exactly, and with the unsplit record to rounding."""
+    u = aci_command[:250]
+    out = {}
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine)
+        st, y, rng = pl.start(), [], np.random.default_rng(3)
+        for uk in u:
+            y.append(st.position)
+            cuts = np.sort(rng.uniform(0, d100.dt, 3))
+            for a, b in zip(np.r_[0.0, cuts], np.r_[cuts, d100.dt]):
+                if b - a > 1e-12:
+                    st.advance(float(uk), float(b - a))
+        out[engine] = np.array(y)
+    np.testing.assert_array_equal(out["c"], out["python"])
+    whole = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python").simulate(u, d100.dt).true_position
+    assert np.max(np.abs(out["c"] - whole)) < 1e-13  # other steps, other roundings (measured 6e-15 m)
+
+
+@needs_cc
+def test_step_by_step_equals_the_whole_record(paper_model, d100, aci_command):
+    u = aci_command[:200]
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine)
+        st, y, v = pl.start(), [], []
+        for uk in u:
+            y.append(st.position)
+            v.append(st.velocity)
+            st.advance(float(uk), d100.dt)
+        rec = pl.simulate(u, d100.dt)
+        np.testing.assert_array_equal(y, rec.true_position)
+        np.testing.assert_array_equal(v, rec.velocity)
+        assert st.t == pytest.approx(u.size * d100.dt, rel=1e-15)
+
+
+@needs_cc
+@pytest.mark.parametrize("first, second", [("c", "python"), ("python", "c"), ("c", "c")])
+def test_snapshots_are_plain_data_and_restore_across_backends(paper_model, d100, aci_command, first, second):
+    params = HARDWARE_LIKE.with_values(input_delay_s=2.5e-5)  # several commands waiting in the delay queue
+    a = PhysicalPlant(paper_model, params, engine=first).start()
+    for uk in aci_command[:60]:
+        a.advance(float(uk), d100.dt)
+    snap = a.snapshot()
+    assert len(snap["pending"]) >= 2
+    text = json.dumps(snap)  # plain data
+    b = PhysicalPlant(paper_model, params, engine=second).start()
+    b.restore(json.loads(text))
+    assert b.snapshot() == snap
+    ya, yb = [], []
+    for uk in aci_command[60:150]:
+        a.advance(float(uk), d100.dt)
+        b.advance(float(uk), d100.dt)
+        ya.append((a.position, a.velocity))
+        yb.append((b.position, b.velocity))
+    assert ya == yb
+
+
+def test_transitions_match_scipy(paper_model):
+    """The engine's exact steps (Taylor expm, exp(lam tau)) against scipy's expm and numpy's exp."""
+    pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python")
+    om = pl._oracle
+    for ticks in (1, 12345, TICKS // 5, TICKS, 8 * TICKS, 100 * TICKS):
+        tau = ticks * om.quantum
+        e_re, e_im, g_re, g_im, phi, gam = om.step(ticks)
+        lam, b = pl._lam, pl._b
+        np.testing.assert_allclose(np.array(e_re) + 1j * np.array(e_im), np.exp(lam * tau), rtol=1e-14, atol=0)
+        g_ref = (np.exp(lam * tau) - 1) / lam * b
+        np.testing.assert_allclose(np.array(g_re) + 1j * np.array(g_im), g_ref, rtol=1e-12, atol=1e-16 * np.abs(b).max() * tau)
+        M = np.zeros((3, 3))
+        M[:2, :2] = np.array(om.af) * tau
+        M[:2, 2] = np.array(om.bf) * tau
+        E = sla.expm(M)
+        np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
+        np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
+
+
+# --------------------------------------------------------------------------- bad input
+@needs_cc
+def test_non_finite_state_is_the_same_error_from_both():
+    loud = ContinuousModel.from_zpk([complex(-3000, 20000), complex(-3000, -20000)], [], 1e20)
+    u = np.r_[np.zeros(5), np.full(3, 1e300)]
+    messages = []
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(loud, LINEAR.with_values(coulomb_n=1.0), engine=engine)
+        with pytest.raises(SimulationError, match=r"non-finite at t = 6\.0+\de-05 s") as exc:
+            pl.simulate(u, 1e-5)
+        messages.append(str(exc.value))
+        st = pl.start()
+        with pytest.raises(SimulationError, match="non-finite at t = 3"):
+            for k in range(5):
+                st.advance(1e300 if k > 1 else 0.0, 1e-5)
+    assert messages[0] == messages[1]
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_steps_past_the_clock_range_are_refused(paper_model, engine):
+    if engine == "c" and not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    st = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine).start()
+    with pytest.raises(SimulationError, match=r"past its range of 5368\.7\d* s .* at t = 0\.0 s"):
+        st.advance(0.0, 1e4)
+    st.advance(1e-6, 1e-5)  # the refused step changed nothing
+    assert st.t == pytest.approx(1e-5, rel=1e-15)
+    with pytest.raises(SimulationError, match="shorter than the plant's time quantum"):
+        st.advance(0.0, 1e-16)
+
+
+def test_unknown_engine_is_refused(paper_model):
+    with pytest.raises(ValueError, match="engine 'fortran' is unknown"):
+        PhysicalPlant(paper_model, LINEAR, engine="fortran")
+
+
+# --------------------------------------------------------------------------- building and loading
+def _fake_compiler(folder: Path, body: str) -> str:
+    script = folder / "fake-cc"
+    script.write_text("#!/bin/sh\n" + body)
+    script.chmod(0o755)
+    return str(script)
+
+
+def test_a_failed_compile_names_the_first_error_and_leaves_nothing(tmp_path, monkeypatch):
+    # the fake compiler writes half a library where -o points, then fails like gcc
+    cc = _fake_compiler(tmp_path, 'while [ "$1" != "-o" ]; do shift; done; echo half > "$2"\n'
+                                  'echo "plant_engine.c: In function f:" >&2\n'
+                                  'echo "plant_engine.c:10:5: error: boom undeclared" >&2\n'
+                                  'echo "plant_engine.c:11:5: error: second" >&2\nexit 1\n')
+    monkeypatch.setenv("CC", cc)
+    cache = tmp_path / "cache"
+    with pytest.raises(CompilerError, match=r"failed \(exit status 1\): plant_engine\.c:10:5: error: boom undeclared"):
+        build_library(folder=cache)
+    assert list(cache.iterdir()) == []
+
+
+def test_the_cache_key_follows_sources_and_compiler(tmp_path):
+    sources = engine_sources()
+    a = library_path(["/usr/bin/cc"], sources, tmp_path)
+    changed = dict(sources, **{"plant_physics.h": sources["plant_physics.h"] + "\n"})
+    assert library_path(["/usr/bin/cc"], changed, tmp_path) != a
+    assert library_path(["/usr/bin/cc", "-m64"], sources, tmp_path) != a
+    assert library_path(["/usr/bin/cc"], dict(sources), tmp_path) == a
+
+
+@needs_cc
+def test_two_processes_compiling_at_once_leave_one_complete_library(tmp_path):
+    code = "from ffcore.engine.build import build_library; print(build_library())"
+    env = {"FFCORE_CACHE_DIR": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=ROOT, env={**os.environ, **env}) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    paths = {o[0].strip() for o in outs}
+    assert len(paths) == 1 and [p.name for p in tmp_path.iterdir()] == [Path(paths.pop()).name]
+
+
+@pytest.fixture
+def fresh_loader(monkeypatch, tmp_path):
+    """The engine loader as in a new process, on a machine without a C compiler; restored afterwards."""
+    from ffcore.engine import build
+
+    saved, warned = dict(build._loaded), build._warned
+    build._reset_for_tests()
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.setenv("CC", "")
+    monkeypatch.setenv("FFCORE_CACHE_DIR", str(tmp_path / "cache"))
+    yield build
+    build._loaded.clear()
+    build._loaded.update(saved)
+    build._warned = warned
+
+
+def test_without_a_compiler_the_plant_warns_once_and_runs_in_python(fresh_loader, paper_model, monkeypatch, recwarn):
+    from ffcore.errors import EngineWarning
+
+    monkeypatch.setenv("FFCORE_ENGINE", "auto")
+    engines = [PhysicalPlant(paper_model, LINEAR).engine for _ in range(3)]
+    warned = [w for w in recwarn if issubclass(w.category, EngineWarning)]
+    assert engines == ["python"] * 3 and len(warned) == 1
+    message = str(warned[0].message)
+    assert "no C compiler found" in message and "apt-get install gcc" in message and "FFCORE_ENGINE=python" in message
+    # forced: a clear error instead
+    monkeypatch.setenv("FFCORE_ENGINE", "c")
+    with pytest.raises(CompilerError, match="FFCORE_ENGINE=c: no C compiler found"):
+        PhysicalPlant(paper_model, LINEAR)
+    with pytest.raises(CompilerError, match="no C compiler found"):
+        PhysicalPlant(paper_model, LINEAR, engine="c")
+    # FFCORE_ENGINE=python: no compiler looked for, no warning; an unknown value is named
+    monkeypatch.setenv("FFCORE_ENGINE", "python")
+    assert PhysicalPlant(paper_model, LINEAR).engine == "python"
+    monkeypatch.setenv("FFCORE_ENGINE", "rust")
+    with pytest.raises(CompilerError, match="FFCORE_ENGINE='rust' is unknown; expected auto, c or python"):
+        PhysicalPlant(paper_model, LINEAR)
+    assert not (fresh_loader.cache_dir()).exists()  # nothing written
+
+
+def test_compiler_error_is_an_ffcore_error():
+    assert issubclass(CompilerError, FFCoreError) and issubclass(CompilerError, RuntimeError)
