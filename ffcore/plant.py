@@ -238,6 +238,7 @@ class PlantState:
     def __init__(self, plant: PhysicalPlant):
         self.plant = plant
         self._impl = plant._engine.new_state()
+        self._duration, self._d = None, 0  # the last duration and its quanta (a master's steps repeat)
 
     @property
     def t(self) -> float:
@@ -247,26 +248,36 @@ class PlantState:
     @property
     def position(self) -> float:
         """True position y = G_p u + x_f [m]."""
-        return self._impl.position()
+        return self._impl.outputs()[0]
 
     @property
     def velocity(self) -> float:
         """dy/dt [m/s] (the linear part's derivative plus the friction path's)."""
-        return self._impl.velocity()
+        return self._impl.outputs()[1]
+
+    def outputs(self) -> tuple[float, float]:
+        """(position [m], velocity [m/s]) in one call."""
+        return self._impl.outputs()
 
     def advance(self, u: float, duration: float) -> None:
         """Hold command `u` for `duration` seconds (any positive duration)."""
-        if not (duration > 0 and math.isfinite(duration)):
+        pl = self.plant
+        if duration == self._duration:
+            d = self._d
+        elif not (duration > 0 and math.isfinite(duration)):
             raise SimulationError(f"duration must be a positive finite number [s], got {duration!r}")
+        else:
+            d = None
         if not math.isfinite(u):
             raise SimulationError(f"command must be finite, got {u!r}")
-        pl = self.plant
-        d = pl._quanta(duration)
         impl = self._impl
-        code = check_range(impl.n, d, pl._oracle.delay_ticks)
-        if code == 0:
-            code = impl.advance(float(u), d)
-        raise_for(code, n=impl.n, quantum=pl._quantum)
+        if d is None:
+            d = pl._quanta(duration)
+            raise_for(check_range(impl.n, d, pl._oracle.delay_ticks), n=impl.n, quantum=pl._quantum)
+            self._duration, self._d = duration, d
+        code = impl.advance(float(u), d)  # the engine checks the clock's range too
+        if code:
+            raise_for(code, n=impl.n, quantum=pl._quantum)
 
     def snapshot(self) -> dict:
         """Everything that determines the future, as plain Python data."""

@@ -1,6 +1,8 @@
 """StagePlant: the built-in physical stage of ffcore as an FMI 2.0 co-simulation FMU.
 
-Thin slave: every computation is ffcore.plant. Input ``command_m``; outputs
+Thin slave: every computation is ffcore.plant (its compiled engine where this
+machine has a C compiler: the engine's C source travels in resources/ffcore/engine
+and is compiled at first use into the user's cache). Input ``command_m``; outputs
 ``position_m`` (measured) and ``velocity_m_s``; parameters: the model file
 (the paper's stage, shipped in resources, by default) and every parameter of
 ffcore.plant.PlantParams under its own name. Exact for any communication step
@@ -60,11 +62,12 @@ class StagePlant(DeterministicSlave):
             self.fail(f"StagePlant: {exc}")
         self._state = self._plant.start()
         self._rng = self._plant.noise_generator(int(self.trial))
+        self._measured = params.noise_std_m > 0 or params.quantization_m > 0
         self._publish()
 
     def do_step(self, current_time, step_size):
         try:
-            self._state.advance(float(self.command_m), float(step_size))
+            self._state.advance(self.command_m, step_size)
         except FFCoreError as exc:
             self.log(f"StagePlant at t = {current_time!r} s: {exc}", Fmi2Status.error)
             return False
@@ -72,8 +75,8 @@ class StagePlant(DeterministicSlave):
         return True
 
     def _publish(self):
-        self.position_m = float(self._plant.measure(self._state.position, rng=self._rng)[0])
-        self.velocity_m_s = self._state.velocity
+        y, self.velocity_m_s = self._state.outputs()
+        self.position_m = float(self._plant.measure(y, rng=self._rng)[0]) if self._measured else y
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self):

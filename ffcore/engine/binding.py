@@ -56,6 +56,7 @@ _SIGNATURES = {
     "plant_cache_free": (None, [_P]),
     "plant_courant": (C.c_double, [_P]),
     "plant_advance": (C.c_int, [_P, _P, _P, C.c_double, C.c_longlong]),
+    "plant_step": (C.c_int, [_P, _P, _P, C.c_double, C.c_longlong, C.c_double * 2]),
     "plant_run": (C.c_int, [_P, _P, _P, _P, C.c_longlong, C.c_longlong, _P, _P, _P, _P, C.POINTER(C.c_longlong)]),
     "plant_outputs": (None, [_P, _P, C.c_double * 2]),
     "plant_friction": (C.c_double, [C.POINTER(Parameters), C.c_double]),
@@ -134,7 +135,7 @@ class CompiledState:
     def __init__(self, model: CompiledModel):
         lib = model.lib
         self.model = model
-        self._advance, self._outputs = lib.plant_advance, lib.plant_outputs
+        self._step, self._outputs = lib.plant_step, lib.plant_outputs
         self.ptr = lib.plant_state_new(model.n)
         self.cache = lib.plant_cache_new(model.n)
         if not self.ptr or not self.cache:
@@ -144,24 +145,19 @@ class CompiledState:
         weakref.finalize(self, lib.plant_state_free, self.ptr)
         weakref.finalize(self, lib.plant_cache_free, self.cache)
         self._s = Scalars.from_address(self.ptr)  # a live view of the C state's scalars
-        self._out = (C.c_double * 2)()
+        self._out = (C.c_double * 2)()  # the outputs, refreshed by every advance and restore
+        self._outputs(model.ptr, self.ptr, self._out)
 
     @property
     def n(self) -> int:
         return self._s.n
 
     def advance(self, u: float, d: int) -> int:
-        return self._advance(self.model.ptr, self.ptr, self.cache, u, d)
+        return self._step(self.model.ptr, self.ptr, self.cache, u, d, self._out)
 
     def outputs(self) -> tuple[float, float]:
-        self._outputs(self.model.ptr, self.ptr, self._out)
-        return self._out[0], self._out[1]
-
-    def position(self) -> float:
-        return self.outputs()[0]
-
-    def velocity(self) -> float:
-        return self.outputs()[1]
+        out = self._out
+        return out[0], out[1]
 
     def snapshot(self) -> dict:
         s = Scalars()
@@ -184,4 +180,6 @@ class CompiledState:
                     u_now=float(snap["u_now"]), force=float(snap["force"]),
                     last_u=0.0 if last is None else float(last), update_due=int(bool(snap["update_due"])),
                     has_last_u=int(last is not None), n_pending=len(pending))
-        return self.model.lib.plant_state_set(self.ptr, C.byref(s), _ptr(z_re), _ptr(z_im), _ptr(at), _ptr(val))
+        code = self.model.lib.plant_state_set(self.ptr, C.byref(s), _ptr(z_re), _ptr(z_im), _ptr(at), _ptr(val))
+        self._outputs(self.model.ptr, self.ptr, self._out)
+        return code

@@ -637,6 +637,14 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
     return state_finite(st) ? PLANT_OK : PLANT_NONFINITE;
 }
 
+PLANT_API int plant_step(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d,
+                         double out[2])
+{
+    int rc = plant_advance(m, st, cache, u, d);
+    plant_outputs(m, st, out);
+    return rc;
+}
+
 PLANT_API int plant_run(const PlantModel *m, PlantState *st, PlantStepCache *cache, const double *u,
                         long long count, long long d, const double *noise, double *y, double *v, double *ym,
                         long long *done)

@@ -139,6 +139,9 @@ PLANT_API long long plant_quanta(const PlantModel *m, double duration);
 /* ------------------------------------------------------------------ dynamics */
 /* Hold command u for d quanta (d >= 1). */
 PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d);
+/* plant_advance, then the outputs after it (position, velocity) into out: one call per master step. */
+PLANT_API int plant_step(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d,
+                         double out[2]);
 /* A whole record from the state st: for k < count, y[k] and v[k] are the true position and velocity
  * at the start of sample k, ym[k] the measurement (noise[k] its noise sample [m], or NULL for none),
  * then u[k] is held for d quanta. Stops at the first failure; *done = samples completed. */
