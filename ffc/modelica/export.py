@@ -34,7 +34,8 @@ import numpy as np
 
 from ffcore.model import ContinuousModel, pair_roots
 from ffcore.modelfile import ModelData
-from ffcore.plant import PhysicalPlant, PlantParams
+from ffcore.friction import FRICTION_LAW
+from ffcore.plant import PARAM_INFO, PhysicalPlant, PlantParams
 
 from .errors import ModelicaError
 from .msl import MSL_VERSION
@@ -244,6 +245,15 @@ def _stage_block(data: ModelData, source_html: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _friction_law(p: PlantParams) -> tuple[str, str]:
+    """The friction law's parameter declarations and equation, rendered from ffcore.friction.FRICTION_LAW
+    (the law the C engine's plant_friction_force is generated from) and the units of PARAM_INFO."""
+    si = {"N": "Force", "m/s": "Velocity", "N.s/m": "TranslationalDampingConstant"}
+    decl = "".join(f"    parameter Modelica.Units.SI.{si[PARAM_INFO[name][0]]} {name} = {_num(getattr(p, name))} "
+                   f"{_s(PARAM_INFO[name][1].rsplit(' [', 1)[0])};\n" for name in FRICTION_LAW.parameters)
+    return decl, f"    f = {FRICTION_LAW.modelica_expression()};"
+
+
 def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source_html: str) -> str:
     model = ContinuousModel.from_data(data)
     try:
@@ -253,6 +263,7 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
                          "the mismatched model to the DC gain)") from None
     n = mm.order
     p = params
+    law_decl, law_eq = _friction_law(p)
     ind = " " * 6
     si = "Modelica.Units.SI."
     info = ("<html><p>The stage with friction on the servo path, plant/model mismatch and an input delay: the "
@@ -276,12 +287,7 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
     return f'''  block StageWithFriction
     "Stage with friction on the servo path, mode and DC gain mismatch, input delay (ffcore.plant.PhysicalPlant)"
     extends Modelica.Blocks.Icons.Block;
-    parameter {si}Force coulomb_n = {_num(p.coulomb_n)} "Coulomb friction force F_c";
-    parameter {si}Force stribeck_n = {_num(p.stribeck_n)} "Extra static friction at zero velocity F_s (breakaway F_c + F_s)";
-    parameter {si}Velocity stribeck_velocity_m_s = {_num(p.stribeck_velocity_m_s)} "Stribeck velocity v_s";
-    parameter {si}TranslationalDampingConstant viscous_n_s_m = {_num(p.viscous_n_s_m)} "Viscous friction coefficient b";
-    parameter {si}Velocity stick_velocity_m_s = {_num(p.stick_velocity_m_s)} "Velocity band of the regularised sign v_c";
-    parameter {si}TranslationalSpringConstant servo_stiffness_n_m = {_num(p.servo_stiffness_n_m)} "Position-loop stiffness k seen by a force on the stage";
+{law_decl}    parameter {si}TranslationalSpringConstant servo_stiffness_n_m = {_num(p.servo_stiffness_n_m)} "Position-loop stiffness k seen by a force on the stage";
     parameter {si}Frequency servo_bandwidth_hz = {_num(p.servo_bandwidth_hz)} "Natural frequency of the force-to-position path";
     parameter Real servo_damping = {_num(p.servo_damping)} "Damping ratio of the force-to-position path";
     parameter {si}Time input_delay_s = {_num(p.input_delay_s)} "Input delay";
@@ -305,7 +311,7 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
     u_d = delay(u, input_delay_s);
     der(x) = w0*(A*x + B*u_d);
     v = C*der(x) + v_f;
-    f = (coulomb_n + stribeck_n*exp(-(v/stribeck_velocity_m_s)^2))*tanh(v/stick_velocity_m_s) + viscous_n_s_m*v;
+{law_eq}
     der(x_f) = v_f;
     der(v_f) = (-f - damping_n_s_m*v_f - servo_stiffness_n_m*x_f)/mass_kg;
     y = C*x + D*u_d + x_f;
