@@ -1,8 +1,9 @@
 """Parameters of the built-in physical stage (:mod:`ffcore.plant`): one table, SI units.
 
-:data:`PARAM_INFO` gives every parameter's unit and description: the plant FMUs
-(pythonfmu and native), the reports, the friction law (:mod:`ffcore.friction`) and the
-C engine's parameter struct (:mod:`ffcore.engine.cgen`) all read it.
+:data:`PARAM_INFO` (:data:`ffcore.spec.PLANT_PARAMETERS`) gives every parameter's unit and
+description: the plant FMUs (pythonfmu and native), the reports, the friction law
+(:mod:`ffcore.friction`) and the C engine's parameter struct (:mod:`ffcore.engine.cgen`)
+all read it.
 :class:`PlantParams` checks the values; :data:`LINEAR` and :data:`HARDWARE_LIKE` are
 the two parameter sets the project uses (docs/plant.md).
 """
@@ -13,29 +14,12 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 
 from .errors import ModelError
+from .spec import PLANT_PARAMETERS
 
 __all__ = ["PARAM_INFO", "PlantParams", "LINEAR", "HARDWARE_LIKE"]
 
-#: unit (see :data:`ffcore.units.BASE_UNITS`; None for integers) and description of every
-#: parameter: the one table the plant FMUs (pythonfmu and native) and the reports read
-PARAM_INFO: dict[str, tuple[str | None, str]] = {
-    "coulomb_n": ("N", "Coulomb friction force [N]"),
-    "stribeck_n": ("N", "Static friction excess at zero velocity (stiction) [N]"),
-    "stribeck_velocity_m_s": ("m/s", "Stribeck velocity [m/s]"),
-    "viscous_n_s_m": ("N.s/m", "Viscous friction coefficient [N.s/m]"),
-    "stick_velocity_m_s": ("m/s", "Velocity band of the regularised friction sign [m/s]"),
-    "servo_stiffness_n_m": ("N/m", "Servo loop stiffness seen by a force on the stage [N/m]"),
-    "servo_bandwidth_hz": ("Hz", "Natural frequency of the force-to-position path [Hz]"),
-    "servo_damping": ("1", "Damping ratio of the force-to-position path [1]"),
-    "mode_frequency_shift": ("1", "Relative shift of the 6.9 kHz mode's frequency [1]"),
-    "mode_damping_scale": ("1", "Factor on the 6.9 kHz mode's damping ratio [1]"),
-    "dc_gain_error": ("1", "Relative DC gain error [1]"),
-    "input_delay_s": ("s", "Input delay [s]"),
-    "quantization_m": ("m", "Encoder resolution, 0 = off [m]"),
-    "noise_std_m": ("m", "Measurement noise standard deviation, 0 = off [m]"),
-    "noise_seed": (None, "Seed of the measurement noise [1]"),
-    "substep_s": ("s", "Friction sub-step [s]"),
-}
+#: unit and description of every parameter (the table lives in :mod:`ffcore.spec`)
+PARAM_INFO = PLANT_PARAMETERS
 
 
 @dataclass(frozen=True)
