@@ -1,7 +1,7 @@
 """The stage's friction law, defined once and rendered to Python, C and Modelica.
 
 The law is data: an arithmetic expression in Python syntax over the stage velocity
-``v`` [m/s] and the parameters of :data:`ffcore.plant_params.PARAM_INFO` (whose units
+``v`` [m/s] and the parameters of :data:`ffcore.spec.PLANT_PARAMETERS` (whose units
 it is checked against), with the functions ``exp``, ``tanh`` and ``sq`` (x^2). From
 that one text come
 
@@ -28,7 +28,7 @@ from functools import cached_property
 from typing import Callable, Mapping
 
 from .errors import ModelError
-from .plant_params import PARAM_INFO
+from .spec import PLANT_PARAMETERS as PARAM_INFO
 from .units import BASE_UNITS
 
 __all__ = ["FrictionLaw", "FRICTION_LAW", "FUNCTIONS"]
