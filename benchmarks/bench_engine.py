@@ -40,6 +40,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 
 from _docs import machine, update_section  # noqa: E402
+from bench_ilc import best  # noqa: E402
 
 from ffcore import ContinuousModel, load_model  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant  # noqa: E402
@@ -55,15 +56,6 @@ def command(n: int) -> np.ndarray:
     """500 um moves back and forth every 2 ms (friction at every reversal), n samples."""
     k = np.arange(n)
     return np.where((k // 200) % 2 == 0, 500e-6, 0.0)
-
-
-def best(fn, reps: int) -> float:
-    out = np.inf
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        out = min(out, time.perf_counter() - t0)
-    return out
 
 
 # ---------------------------------------------------------------------- in process

@@ -79,9 +79,9 @@ def main():
                   f"| {t_fr / n * 1e6:.1f} | {t_fr + t_upd:.3f} | {peak / 2**20:.1f} |")
     md += ["", "Both parts grow linearly (per-sample cost flat). The update is a small multiple of one sosfilt "
                "pass (the adjoint is one pass on the reversed record; the rest is reversal, the held-tail mean and "
-               "the step). The plant dominates: it is advanced sample by sample in Python (exact modal steps, "
-               "friction on 8 sub-steps per sample) so that it gives exactly the same numbers as the StagePlant "
-               "FMU, which runs the same code; peak memory is measured with the plant at up to 1e5 samples."]
+               "the step). The plant is the compiled engine, one call per trial (exact modal steps, friction on "
+               "8 sub-steps per sample; the same doubles as the StagePlant FMUs, docs/design/plant.md); peak memory "
+               "is measured with the plant at up to 1e5 samples."]
     print(f"wrote {update_section('ilc', chr(10).join(md))}")
 
 

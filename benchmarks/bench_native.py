@@ -3,7 +3,7 @@
 One step = set the command, advance 10 us (the paper's 100 kHz), read the
 position, as a co-simulation master does. Measured:
 
-* ffcore in process: ``PlantState.advance`` + ``.position`` (numpy);
+* ffcore in process: ``PlantState.advance`` + ``.position`` (the compiled engine through ctypes);
 * the native FMU through fmpy's FMU2Slave (setReal + doStep + getReal, ctypes);
 * the native FMU from a C host (benchmarks/native_bench_host.c), no Python at all;
 * the pythonfmu StagePlant FMU through FMU2Slave, when its path is given
