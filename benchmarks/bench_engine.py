@@ -24,7 +24,6 @@ import argparse
 import io
 import os
 import resource
-import shutil
 import subprocess
 import sys
 import tarfile

@@ -25,7 +25,7 @@ import ast
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable, Mapping
+from typing import Callable
 
 from .errors import ModelError
 from .spec import PLANT_PARAMETERS as PARAM_INFO

@@ -175,7 +175,8 @@ def test_transitions_match_scipy(paper_model):
         lam, b = pl._lam, pl._b
         np.testing.assert_allclose(np.array(e_re) + 1j * np.array(e_im), np.exp(lam * tau), rtol=1e-14, atol=0)
         g_ref = (np.exp(lam * tau) - 1) / lam * b
-        np.testing.assert_allclose(np.array(g_re) + 1j * np.array(g_im), g_ref, rtol=1e-12, atol=1e-16 * np.abs(b).max() * tau)
+        np.testing.assert_allclose(np.array(g_re) + 1j * np.array(g_im), g_ref, rtol=1e-12,
+                                   atol=1e-16 * np.abs(b).max() * tau)
         M = np.zeros((3, 3))
         M[:2, :2] = np.array(om.af) * tau
         M[:2, 2] = np.array(om.bf) * tau
