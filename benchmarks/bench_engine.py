@@ -10,7 +10,8 @@ Measured in one run (the machine is shared: its load average is printed beside t
 3. commands in fresh processes, with ``FFCORE_ENGINE=c`` and ``=python``, and on the baseline
    revision (default ``main``, extracted with ``git archive``; ``--baseline none`` skips it): the
    README's 200-case Latin-hypercube sweep, ``ffc identify`` on the StagePlant FMU (each revision's
-   own build), ``ffc reproduce``. Wall time and the process tree's CPU time.
+   own build), ``ffc reproduce``. Wall time and CPU time (the process and its children; for the
+   sweep, plus the per-case CPU its workers record, since they are the forkserver's children).
 
 Prints a Markdown report and writes it as the ``engine`` section of docs/benchmarks.md. Run from
 the repository root:
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import os
 import resource
 import subprocess
@@ -39,7 +41,6 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 
 from _docs import machine, update_section  # noqa: E402
-from bench_ilc import best  # noqa: E402
 
 from ffcore import ContinuousModel, load_model  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant  # noqa: E402
@@ -58,33 +59,37 @@ def command(n: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- in process
+def clocks(fn, reps: int) -> tuple[float, float]:
+    """(best wall time, best CPU time of this process) of `reps` calls of `fn` [s]; a shared machine
+    stretches the first, seldom the second."""
+    wall = cpu = np.inf
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return wall, cpu
+
+
 def plant_rows(full: bool, quick: bool) -> list[tuple]:
-    """(params label, engine, what, N, seconds) rows."""
+    """(params label, engine, what, N, wall [s], cpu [s]) rows."""
     cont = ContinuousModel.from_data(load_model())
     rows = []
     for label, params in (("friction", HARDWARE_LIKE), ("linear", LINEAR)):
         for engine in ("c", "python"):
             reps = 7 if engine == "c" else 2
-            build = best(lambda: PhysicalPlant(cont, params, engine=engine), reps)
-            rows.append((label, engine, "construct a PhysicalPlant", 1, build))
+            rows.append((label, engine, "construct a PhysicalPlant", 1,
+                         *clocks(lambda: PhysicalPlant(cont, params, engine=engine), reps)))
             u = command(1000)
-
-            def fresh():
-                pl = PhysicalPlant(cont, params, engine=engine)
-                t0 = time.perf_counter()
-                pl.simulate(u, DT)
-                return time.perf_counter() - t0
-
-            rows.append((label, engine, "1,000-sample trial, fresh plant", 1000, min(fresh() for _ in range(reps))))
+            fresh = [PhysicalPlant(cont, params, engine=engine) for _ in range(reps)]
+            rows.append((label, engine, "1,000-sample trial, fresh plant", 1000,
+                         *clocks(lambda: fresh.pop().simulate(u, DT), reps)))
             lengths = (100_000,) if quick else (100_000, 1_000_000)
             for n in lengths:
-                if engine == "python" and n > 100_000 and not full:
-                    continue
-                if engine == "python" and label == "friction" and quick:
+                if engine == "python" and (n > 100_000 and not full or label == "friction" and quick):
                     continue
                 pl = PhysicalPlant(cont, params, engine=engine)
                 un = command(n)
-                rows.append((label, engine, f"{n:,}-sample record", n, best(lambda: pl.simulate(un, DT), 1)))
+                rows.append((label, engine, f"{n:,}-sample record", n, *clocks(lambda: pl.simulate(un, DT), 1)))
             pl = PhysicalPlant(cont, params, engine=engine)
             steps = 20_000 if engine == "c" else 2_000
             us = command(steps)
@@ -95,9 +100,9 @@ def plant_rows(full: bool, quick: bool) -> list[tuple]:
                     st.advance(x, DT)
                     st.outputs()
 
-            rows.append((label, engine, "master step (advance + outputs)", steps, best(stepping, 3)))
-            print(f"  {label} {engine}: " + ", ".join(f"{w} {t / n * 1e6:.2f} us" for lab, e, w, n, t in rows
-                                                      if lab == label and e == engine))
+            rows.append((label, engine, "master step (advance + outputs)", steps, *clocks(stepping, 3)))
+            print(f"  {label} {engine}: " + ", ".join(f"{w} {t / n * 1e6:.2f} us (CPU {c / n * 1e6:.2f})"
+                                                      for lab, e, w, n, t, c in rows if lab == label and e == engine))
             sys.stdout.flush()
     return rows
 
@@ -149,6 +154,8 @@ def command_rows(baseline: str | None, quick: bool, work: Path) -> tuple[list[tu
                                                  "--out", str(out / "stage.json")]),
                 ("ffc reproduce", ["reproduce", "--out", str(out / "report")])):
             wall, cpu = run(tree, args, out, engine)
+            if args[0] == "sweep":  # the pool's workers are not this process's children: add their own count
+                cpu += sum(json.loads(line)["run"]["cpu_s"] for line in (out / "sweep" / "cases.jsonl").open())
             rows.append((name, label, wall, cpu))
             print(f"  {name}, {label}: {wall:.1f} s wall, {cpu:.1f} s CPU (load {os.getloadavg()[0]:.2f})")
     return rows, rev
@@ -176,16 +183,20 @@ def main(argv=None) -> int:
           "is shared by several engineers: wall times are upper bounds, CPU times steadier). The plant at 100 kHz, "
           "500 um moves back and forth every 2 ms; friction = hardware-like (8 friction sub-steps per sample, "
           "input delay), linear = no friction.", "",
-          "| plant | engine | what | N | total [s] | per sample or step [us] |", "|---|---|---|---|---|---|"]
-    for label, engine, what, n, t in prows:
-        per_sample = "" if what.startswith("construct") else f"{t / n * 1e6:.2f}"
-        md.append(f"| {label} | {engine} | {what} | {n:,} | {t:.4f} | {per_sample} |")
-    per = {(lab, e, w): t / n for lab, e, w, n, t in prows}
+          "| plant | engine | what | N | wall [s] | CPU [s] | per sample or step, wall [us] | CPU [us] |",
+          "|---|---|---|---|---|---|---|---|"]
+    for label, engine, what, n, t, c in prows:
+        per = ("", "") if what.startswith("construct") else (f"{t / n * 1e6:.2f}", f"{c / n * 1e6:.2f}")
+        md.append(f"| {label} | {engine} | {what} | {n:,} | {t:.4f} | {c:.4f} | {per[0]} | {per[1]} |")
+    per = {(lab, e, w): c / n for lab, e, w, n, t, c in prows}
     fresh = ("friction", "c", "1,000-sample trial, fresh plant")
     if ("friction", "python", fresh[2]) in per:
-        md += ["", f"Friction plant, fresh 1,000-sample trial: {per[fresh] * 1e6:.2f} us per sample compiled, "
+        long = [(n, c) for lab, e, w, n, t, c in prows if (lab, e) == ("friction", "c") and "record" in w]
+        md += ["", f"Friction plant, CPU per sample: fresh 1,000-sample trial {per[fresh] * 1e6:.2f} us compiled, "
                    f"{per[('friction', 'python', fresh[2])] * 1e6:.1f} us in pure Python "
-                   f"({per[('friction', 'python', fresh[2])] / per[fresh]:.0f}x). Target (issue 17): at most 1.5 us."]
+                   f"({per[('friction', 'python', fresh[2])] / per[fresh]:.0f}x); long records "
+                   + ", ".join(f"{n:,}: {c / n * 1e6:.2f} us" for n, c in long)
+                   + ". Target (issue 17): at most 1.5 us."]
     if crows:
         md += ["", "Commands (fresh processes; the engine compiled before the timings):", "",
                "| command | variant | wall [s] | CPU [s] |", "|---|---|---|---|"]

@@ -886,6 +886,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 {
     char a[NUM_LEN], b[NUM_LEN];
     double now, tol, quanta;
+    long long d;
     int rc;
     CHECK(c, "fmi2DoStep", IN(PHASE_STEP))
     (void)noSetFMUStatePriorToCurrentPoint;
@@ -904,17 +905,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                   a, b);
         return fmi2Error;
     }
-    quanta = communicationStepSize / in->model.quantum;
-    if (quanta < 0.5) {
+    quanta = communicationStepSize / in->model.quantum; /* checked before llrint can overflow */
+    d = quanta < 4.0e18 ? plant_quanta(&in->model, communicationStepSize) : -1;
+    if (d == 0) {
         format_double(communicationStepSize, a);
         format_double(in->model.quantum, b);
         LOG_ERROR(in, "fmi2DoStep: communicationStepSize = %s s is shorter than the plant's time quantum %s s "
                       "(substep_s / 2^30)", a, b);
         return fmi2Error;
     }
-    rc = quanta < 4.0e18 ? plant_advance(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m],
-                                         plant_quanta(&in->model, communicationStepSize))
-                         : PLANT_RANGE;
+    rc = d > 0 ? plant_advance(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m], d) : PLANT_RANGE;
     if (rc != PLANT_OK) {
         format_double(currentCommunicationPoint, a);
         format_double((double)in->s.st.s.n * in->model.quantum, b);
