@@ -359,6 +359,8 @@ def test_misuse_is_refused_with_a_reason(native):
             (lambda: s.getReal([999]), "no Real variable has value reference 999"),
             (lambda: s.doStep(5e-5, DT), "currentCommunicationPoint = 5e-05 s, but this instance is at t = 0 s"),
             (lambda: s.doStep(0.0, -DT), "communicationStepSize = -1e-05 s; expected a positive"),
+            (lambda: s.doStep(0.0, 5e-16), "communicationStepSize = 5e-16 s is shorter than the plant's time quantum"),
+            (lambda: s.doStep(0.0, 1e9), "the step would take the plant's clock past its range"),
             (lambda: s.setupExperiment(startTime=0.0), "fmi2SetupExperiment is not allowed in step mode"),
         ]:
             with pytest.raises(FMICallException):

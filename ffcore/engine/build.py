@@ -158,7 +158,7 @@ def load_engine(choice: str | None = None):
             _warned = True
             first = str(error).splitlines()[0]
             warnings.warn(f"ffcore: the compiled plant engine is not available ({first}); the plant runs in pure "
-                          f"Python, with the same numbers but about 30 times slower. Set {ENGINE_ENV}=python to "
+                          f"Python, with the same numbers but about 100 times slower. Set {ENGINE_ENV}=python to "
                           "choose that without this warning.", EngineWarning, stacklevel=3)
         return None
 

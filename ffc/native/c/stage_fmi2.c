@@ -920,9 +920,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         format_double((double)in->s.st.s.n * in->model.quantum, b);
         if (rc == PLANT_NONFINITE) {
             LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant state became non-finite at t = %s s", a, b);
-        } else if (rc == PLANT_RANGE) {
+        } else if (rc == PLANT_RANGE) { /* refused before anything changed: no error state */
             LOG_ERROR(in, "fmi2DoStep at t = %s s: the step would take the plant's clock past its range "
                           "(2^62 quanta of substep_s / 2^30); split the run or lengthen substep_s", a);
+            return fmi2Error;
         } else {
             LOG_ERROR(in, "fmi2DoStep at t = %s s: out of memory for the input delay queue", a);
         }
