@@ -69,7 +69,9 @@ def main():
               f"plant linear {t_lin:7.2f} s  friction {t_fr:7.2f} s ({t_fr / n * 1e6:5.1f} us/sample)  "
               f"iteration {t_fr + t_upd:7.2f} s  peak {peak / 2**20:6.1f} MiB")
     md = ["## ILC iteration: plant trial + gradient update, against trial length (`benchmarks/bench_ilc.py`)", "",
-          f"Machine: {machine()}. Plant: ffcore's physical stage at 100 kHz (friction on 1.25 us sub-steps). "
+          f"Machine: {machine()}, load average {os.getloadavg()[0]:.2f} (wall times; a shared machine stretches "
+          "them: `benchmarks/bench_engine.py` gives CPU times too). Plant: ffcore's physical stage at 100 kHz "
+          "(friction on 1.25 us sub-steps). "
           "Update: du = -alpha G* e with the adjoint by time reversal and the held tail.", "",
           "| N | one sosfilt pass [ms] | update [ms] | update / sosfilt | plant, linear [s] | plant, friction [s] | "
           "friction per sample [us] | one iteration [s] | peak memory [MiB] |",
