@@ -46,67 +46,71 @@ def random_cases(seed, n=40):
 _TOKEN = re.compile(r"\s*(?:(\d+\.?\d*(?:[eE][+-]?\d+)?)|([A-Za-z_][A-Za-z_0-9]*)|(.))")
 
 
-def modelica_eval(text: str, env: dict) -> float:
-    """Evaluate a Modelica arithmetic expression: + - * / ^, unary minus, parentheses, exp(), tanh().
+class _ModelicaExpression:
+    """Recursive descent over Modelica 3.6's expression grammar (sections 3.4 and B.2.7):
+    expression := [-] term {(+|-) term}; term := factor {(*|/) factor};
+    factor := primary [^ primary]; primary := number | name | name(expression) | (expression)."""
 
-    Grammar (Modelica 3.6, 3.4 and B.2.7): expression := [-] term {(+|-) term}; term := factor {(*|/) factor};
-    factor := primary [^ primary]; primary := number | name | name(expression) | (expression).
-    """
-    tokens = [m.group(m.lastindex) for m in _TOKEN.finditer(text) if m.lastindex]
-    pos = 0
+    FUNCTIONS = {"exp": math.exp, "tanh": math.tanh}
 
-    def peek():
-        return tokens[pos] if pos < len(tokens) else None
+    def __init__(self, text: str, env: dict):
+        self.text, self.env, self.pos = text, env, 0
+        self.tokens = [m.group(m.lastindex) for m in _TOKEN.finditer(text) if m.lastindex]
 
-    def take(expected=None):
-        nonlocal pos
-        tok = tokens[pos]
+    def peek(self):
+        return self.tokens[self.pos] if self.pos < len(self.tokens) else None
+
+    def take(self, expected=None):
+        tok = self.tokens[self.pos]
         if expected is not None and tok != expected:
-            raise SyntaxError(f"expected {expected!r}, got {tok!r} in {text!r}")
-        pos += 1
+            raise SyntaxError(f"expected {expected!r}, got {tok!r} in {self.text!r}")
+        self.pos += 1
         return tok
 
-    def expression():
-        neg = peek() == "-"
+    def expression(self):
+        neg = self.peek() == "-"
         if neg:
-            take()
-        value = term()
-        value = -value if neg else value
-        while peek() in ("+", "-"):
-            value = value + term() if take() == "+" else value - term()
+            self.take()
+        value = -self.term() if neg else self.term()
+        while self.peek() in ("+", "-"):
+            value = value + self.term() if self.take() == "+" else value - self.term()
         return value
 
-    def term():
-        value = factor()
-        while peek() in ("*", "/"):
-            value = value * factor() if take() == "*" else value / factor()
+    def term(self):
+        value = self.factor()
+        while self.peek() in ("*", "/"):
+            value = value * self.factor() if self.take() == "*" else value / self.factor()
         return value
 
-    def factor():
-        base = primary()
-        if peek() == "^":
-            take()
-            return base ** primary()
+    def factor(self):
+        base = self.primary()
+        if self.peek() == "^":
+            self.take()
+            return base ** self.primary()
         return base
 
-    def primary():
-        tok = take()
+    def primary(self):
+        tok = self.take()
         if tok == "(":
-            value = expression()
-            take(")")
+            value = self.expression()
+            self.take(")")
             return value
         if re.fullmatch(r"\d.*", tok):
             return float(tok)
-        if peek() == "(":
-            take("(")
-            arg = expression()
-            take(")")
-            return {"exp": math.exp, "tanh": math.tanh}[tok](arg)
-        return env[tok]
+        if self.peek() == "(":
+            self.take("(")
+            arg = self.expression()
+            self.take(")")
+            return self.FUNCTIONS[tok](arg)
+        return self.env[tok]
 
-    value = expression()
-    if pos != len(tokens):
-        raise SyntaxError(f"trailing {tokens[pos:]} in {text!r}")
+
+def modelica_eval(text: str, env: dict) -> float:
+    """Evaluate a Modelica arithmetic expression: + - * / ^, unary minus, parentheses, exp(), tanh()."""
+    parser = _ModelicaExpression(text, env)
+    value = parser.expression()
+    if parser.pos != len(parser.tokens):
+        raise SyntaxError(f"trailing {parser.tokens[parser.pos:]} in {text!r}")
     return value
 
 
