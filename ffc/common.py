@@ -15,11 +15,22 @@ import argparse
 import math
 
 from ffcore import designs
-from ffcore.spec import MOVE_PROFILES, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
+from ffcore.spec import (
+    CONTROLLER_FMU,
+    MOVE_PROFILES,
+    PLANT_INPUT,
+    PLANT_OUTPUT,
+    PLANT_PARAMETERS,
+    SPEC,
+    TRIAL_BY_NAME,
+    Quantity,
+    Spec,
+)
 
-__all__ = ["Spec", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
-           "add_design_option", "add_quiet_option", "spec_from_args", "load_discrete", "add_plant_options",
-           "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least"]
+__all__ = ["Spec", "add_loop_options", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
+           "add_design_option", "add_reference_options", "add_quiet_option", "spec_from_args", "load_discrete",
+           "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float", "finite_float",
+           "int_at_least"]
 
 
 def finite_float(text: str) -> float:
@@ -85,6 +96,14 @@ def add_design_option(parser, flag: str, *, zero: bool, help: str) -> None:
     parser.add_argument(flag, choices=choices, default="aci", help=f"{help} (default aci)")
 
 
+def add_reference_options(parser) -> None:
+    """``--reference`` and ``--reference-shift``: the learning reference y* (ffc learn, export-fmu --controller)."""
+    parser.add_argument("--reference", choices=("model", "shifted"), default=None,
+                        help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    parser.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
+                        help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
+
+
 def add_quiet_option(parser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -113,6 +132,21 @@ def parse_assignments(items: list[str] | None, what: str) -> dict[str, str]:
             raise argparse.ArgumentTypeError(f"{what} {item!r} must look like NAME=VALUE")
         out[name.strip()] = value.strip()
     return out
+
+
+def add_loop_options(parser: argparse.ArgumentParser) -> None:
+    """The plant FMU, the controller FMU, how they are wired and their parameters (ffc cosim, ffc export-ssp)."""
+    parser.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
+    parser.add_argument("--controller", required=True, metavar="CONTROLLER.fmu",
+                        help=f"{CONTROLLER_FMU} FMU (ffc build-fmus), either build")
+    parser.add_argument("--plant-input", default=PLANT_INPUT, metavar="NAME",
+                        help=f"plant input (default {PLANT_INPUT})")
+    parser.add_argument("--plant-output", default=PLANT_OUTPUT, metavar="NAME",
+                        help=f"plant output (default {PLANT_OUTPUT})")
+    parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set a plant FMU parameter (repeatable)")
+    parser.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set a controller FMU parameter (repeatable): model_file, length_m, design, ...")
 
 
 def add_plant_options(parser: argparse.ArgumentParser) -> None:

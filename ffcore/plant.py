@@ -213,6 +213,7 @@ class PhysicalPlant:
                  engine: str | None = None):
         if engine not in (None, *ENGINES):
             raise ValueError(f"engine {engine!r} is unknown; expected None or one of {ENGINES}")
+        model.require_rational("the built-in physical plant")
         self.model = model
         self.params = params
         self.mismatched = _mismatched_model(model, params, mode_hz)

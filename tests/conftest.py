@@ -84,9 +84,10 @@ def fmu_dir(tmp_path_factory):
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
     if native_available():  # build_fmus.py --native
-        from ffc.native import build_native_plant
+        from ffc.native import build_native_controllers, build_native_plant
 
         build_native_plant(out)
+        build_native_controllers(out)
     return out
 
 
@@ -99,3 +100,35 @@ def native_available() -> bool:
         return True
     except NativeBuildError:
         return False
+
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def shared_dir():
+    """The shared resources (tools, Reference FMUs): ``$FFC_SHARED``, else ``<repo>/../shared``, else
+    ``<repo>/../../shared``; None where absent (ffc.hosts.shared_dir, one implementation)."""
+    from ffc.hosts import shared_dir as find
+
+    return find()
+
+
+@pytest.fixture(scope="session")
+def fmi3_servo_fmu(tmp_path_factory):
+    """The Kestrel FMI 3.0 test servo (tests/vendor/fmi3_servo), built once; skips without a C compiler."""
+    if not native_available():
+        pytest.skip("no C compiler to build the FMI 3.0 test servo")
+    from vendor.fmi3_servo.build import build_fmi3_servo
+
+    return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
+
+
+def shared_tool(name: str) -> pathlib.Path:
+    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+    folder = shared_dir()
+    if folder is None:
+        pytest.skip(f"no shared resources folder (set FFC_SHARED or put it at {REPO.parent / 'shared'}) for {name}")
+    tool = folder / "tools" / name
+    if not (tool.is_file() and os.access(tool, os.X_OK)):
+        pytest.skip(f"{tool} is absent or not executable")
+    return tool

@@ -15,6 +15,7 @@ import pytest
 from ffc.cli import main
 from ffc.native import NativeBuildError, build_native_plant, generate_native_sources, native_noise
 from ffc.native.codegen import C_HEADERS, C_SOURCES
+from ffc.native.controller import CORE_SOURCES
 from ffc.native.variables import plant_variables
 from ffcore.errors import ModelError
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
@@ -29,13 +30,13 @@ def test_importing_ffc_native_pulls_in_no_fmi_library():
 
 
 def test_c_templates_are_package_data():
-    """The FMI layer is ffc.native's package data, the plant engine ffcore.engine's (it travels with ffcore)."""
+    """The FMI layers are ffc.native's package data, the plant engine ffcore.engine's (it travels with ffcore)."""
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     shipped = {p.name for pattern in data["ffc.native"] for p in (ROOT / "ffc" / "native").glob(pattern)}
     engine = {p.name for pattern in data["ffcore.engine"] for p in (ROOT / "ffcore" / "engine").glob(pattern)}
-    assert {"ffc_fmi2.h", "model_data.h.in", "stage_fmi2.c"} <= shipped
-    assert {"plant_engine.c", "plant_engine.h"} <= engine
-    assert set(C_SOURCES) <= shipped | engine and set(C_HEADERS) - {"plant_physics.h", "model_data.h"} <= shipped | engine
+    assert {"model_data.h.in", "stage_fmi2.c"} <= shipped
+    assert {"controller_data.h.in", *CORE_SOURCES, "ilc_fmi2.c", "ilc_fmi3.c"} <= shipped
+    assert {"plant_engine.c", "plant_engine.h"} <= engine and set(C_SOURCES) <= shipped | engine
 
 
 def test_parameter_ranges_agree_with_ffcore():

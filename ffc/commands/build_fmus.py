@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ffcore.spec import CONTROLLER_FMU, NATIVE_PLANT_FMU, PLANT_FMU
+from ffcore.spec import CONTROLLER_FMU, NATIVE_CONTROLLER_FMU, NATIVE_PLANT_FMU, PLANT_FMU, fmu_file_name
 
 from ..common import add_quiet_option
 from ..progress import Progress
@@ -12,14 +12,16 @@ from ..progress import Progress
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "build-fmus", help=f"build {PLANT_FMU}.fmu and {CONTROLLER_FMU}.fmu (and {NATIVE_PLANT_FMU}.fmu)",
+        "build-fmus", help=f"build {PLANT_FMU}.fmu and {CONTROLLER_FMU}.fmu (and the native C FMUs)",
         description=f"Build {PLANT_FMU}.fmu and {CONTROLLER_FMU}.fmu (pythonfmu, FMI 2.0 co-simulation), each with "
                     "its reference input and result (<Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt), from the "
-                    f"installed ffcore. With --native, also {NATIVE_PLANT_FMU}.fmu, the stage compiled from "
-                    "generated C (loads in hosts without Python); a machine without a C compiler gets a clear "
-                    "message and the other FMUs are still built.")
+                    f"installed ffcore. With --native, also the FMUs compiled from generated C, which load in "
+                    f"hosts without Python: {NATIVE_PLANT_FMU}.fmu (the stage), {NATIVE_CONTROLLER_FMU}.fmu and "
+                    f"{fmu_file_name(NATIVE_CONTROLLER_FMU, 3)} (the controller, FMI 2.0 and 3.0); a machine "
+                    "without a C compiler gets a clear message and the other FMUs are still built.")
     p.add_argument("--out", metavar="DIR", default="dist", help="output folder (default dist/)")
-    p.add_argument("--native", action="store_true", help=f"also build {NATIVE_PLANT_FMU}.fmu (generated C)")
+    p.add_argument("--native", action="store_true",
+                   help=f"also build {NATIVE_PLANT_FMU}.fmu and {NATIVE_CONTROLLER_FMU} (FMI 2.0, 3.0; generated C)")
     add_quiet_option(p)
     p.set_defaults(func=run)
 
@@ -38,11 +40,14 @@ def run(args) -> int:
     paths = build_all(out, progress=progress)
     status = 0
     if args.native:
-        from ..native import NativeBuildError, build_native_plant
+        from ..native import NativeBuildError, build_native_controllers, build_native_plant
 
         try:
             progress(f"building {NATIVE_PLANT_FMU}.fmu (generated C)")
             paths.append(build_native_plant(out))
+            fmi3 = fmu_file_name(NATIVE_CONTROLLER_FMU, 3)
+            progress(f"building {NATIVE_CONTROLLER_FMU}.fmu and {fmi3} (generated C)")
+            paths += build_native_controllers(out)
         except NativeBuildError as exc:
             print(f"ffc build-fmus: --native: {exc}", file=sys.stderr)
             status = 2

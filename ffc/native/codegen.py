@@ -29,14 +29,16 @@ import ffcore
 from ffcore.engine.cgen import ENGINE_HEADER, ENGINE_SOURCE, PHYSICS_HEADER, engine_sources
 from ffcore.plant import ModalForm, PlantParams
 
+from .fmi_headers import FMI2_HEADERS, header_files
 from .variables import Variable
 
 __all__ = ["C_SOURCES", "C_HEADERS", "SourceSet", "render_model_data", "c_sources", "template_text"]
 
 #: compiled, in this order (the first is ffcore's plant engine)
 C_SOURCES = (ENGINE_SOURCE, "stage_fmi2.c")
-#: included by them (plant_physics.h and model_data.h are generated)
-C_HEADERS = ("ffc_fmi2.h", ENGINE_HEADER, PHYSICS_HEADER, "model_data.h")
+#: included by them (plant_physics.h and model_data.h are generated; the fmi2*.h are the official FMI 2.0
+#: headers, ffc.native.fmi_headers)
+C_HEADERS = (*FMI2_HEADERS, ENGINE_HEADER, PHYSICS_HEADER, "model_data.h")
 
 
 @dataclass(frozen=True)
@@ -111,8 +113,10 @@ def render_model_data(*, modal: ModalForm, variables: Sequence[Variable], params
 
 
 def c_sources(model_data: str) -> SourceSet:
-    """The complete ``sources/`` folder: the engine, the FMI layer and the generated ``model_data.h``."""
+    """The complete ``sources/`` folder: the engine, the FMI layer, the official FMI 2.0 headers and the
+    generated ``model_data.h``."""
     files = engine_sources()
-    files.update({name: template_text(name) for name in ("ffc_fmi2.h", "stage_fmi2.c")})
+    files["stage_fmi2.c"] = template_text("stage_fmi2.c")
+    files.update(header_files(2))
     files["model_data.h"] = model_data
     return SourceSet(files=files)

@@ -37,12 +37,17 @@ def find_c_compiler() -> list[str]:
 
 def compile_shared(source_dir: str | os.PathLike, sources: Sequence[str], output: str | os.PathLike, *,
                    compiler: Sequence[str] | None = None, timeout_s: float = 120.0,
+                   include_dirs: Sequence[str | os.PathLike] = (), libs: Sequence[str] = (),
                    defines: Sequence[str] = ()) -> CompileResult:
-    """:func:`ffcore.ccompiler.compile_shared` for an FMU (NativeBuildError on failure)."""
+    """:func:`ffcore.ccompiler.compile_shared` for an FMU (NativeBuildError on failure).
+
+    `include_dirs` are added with ``-I``, `libs` (``-lNAME`` words) after :data:`LIBS`.
+    """
     cc = list(compiler) if compiler else find_c_compiler()
     try:
         return ccompiler.compile_shared(source_dir, sources, output, compiler=cc, timeout_s=timeout_s,
-                                        defines=defines, label="the native FMU")
+                                        include_dirs=include_dirs, libs=libs, defines=defines,
+                                        label="the native FMU")
     except CompilerError as exc:
         raise NativeBuildError(str(exc)) from None
 

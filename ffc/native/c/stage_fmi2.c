@@ -20,8 +20,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ffc_fmi2.h"
-#include "model_data.h" /* the modal data; includes plant_engine.h, the stage's equations */
+#include "fmi2Functions.h" /* the official FMI 2.0 header (shipped in sources/) */
+#include "model_data.h"    /* the modal data; includes plant_engine.h, the stage's equations */
 
 typedef enum {
     PHASE_INSTANTIATED = 0,
@@ -59,7 +59,8 @@ typedef struct {
 #define SNAPSHOT_HEAD offsetof(Snapshot, st)
 
 typedef struct {
-    fmi2CallbackFunctions cb;
+    fmi2CallbackLogger logger; /* the host's callbacks (the official struct has const members: copied one by one) */
+    fmi2ComponentEnvironment environment;
     PlantAllocator alloc;
     char *name;
     int log_on[N_CATEGORIES];
@@ -113,7 +114,7 @@ static void log_message(const Instance *in, fmi2Status status, int category, con
     char buf[1024];
     va_list ap;
     char *p;
-    if (in->cb.logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
+    if (in->logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
         return;
     }
     va_start(ap, fmt);
@@ -124,7 +125,7 @@ static void log_message(const Instance *in, fmi2Status status, int category, con
             *p = '?';
         }
     }
-    in->cb.logger(in->cb.componentEnvironment, in->name, status, CATEGORY[category], buf);
+    in->logger(in->environment, in->name, status, CATEGORY[category], buf);
 }
 
 #define LOG_ERROR(in, ...) log_message((in), fmi2Error, CAT_ERROR, __VA_ARGS__)
@@ -268,12 +269,12 @@ static void collect_parameters(const Instance *in, PlantParameters *p)
 /* ------------------------------------------------------------------ inquiry */
 const char *fmi2GetTypesPlatform(void)
 {
-    return FFC_FMI2_TYPES_PLATFORM;
+    return fmi2TypesPlatform;
 }
 
 const char *fmi2GetVersion(void)
 {
-    return FFC_FMI2_VERSION;
+    return fmi2Version;
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
@@ -339,7 +340,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (in == NULL) {
         return NULL;
     }
-    in->cb = *functions;
+    in->logger = functions->logger;
+    in->environment = functions->componentEnvironment;
     in->alloc.allocate = functions->allocateMemory ? functions->allocateMemory : calloc;
     in->alloc.release = functions->freeMemory ? functions->freeMemory : free;
     len = strlen(name);
