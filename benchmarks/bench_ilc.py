@@ -69,7 +69,9 @@ def main():
               f"plant linear {t_lin:7.2f} s  friction {t_fr:7.2f} s ({t_fr / n * 1e6:5.1f} us/sample)  "
               f"iteration {t_fr + t_upd:7.2f} s  peak {peak / 2**20:6.1f} MiB")
     md = ["## ILC iteration: plant trial + gradient update, against trial length (`benchmarks/bench_ilc.py`)", "",
-          f"Machine: {machine()}. Plant: ffcore's physical stage at 100 kHz (friction on 1.25 us sub-steps). "
+          f"Machine: {machine()}, load average {os.getloadavg()[0]:.2f} (wall times; a shared machine stretches "
+          "them: `benchmarks/bench_engine.py` gives CPU times too). Plant: ffcore's physical stage at 100 kHz "
+          "(friction on 1.25 us sub-steps). "
           "Update: du = -alpha G* e with the adjoint by time reversal and the held tail.", "",
           "| N | one sosfilt pass [ms] | update [ms] | update / sosfilt | plant, linear [s] | plant, friction [s] | "
           "friction per sample [us] | one iteration [s] | peak memory [MiB] |",
@@ -79,9 +81,9 @@ def main():
                   f"| {t_fr / n * 1e6:.1f} | {t_fr + t_upd:.3f} | {peak / 2**20:.1f} |")
     md += ["", "Both parts grow linearly (per-sample cost flat). The update is a small multiple of one sosfilt "
                "pass (the adjoint is one pass on the reversed record; the rest is reversal, the held-tail mean and "
-               "the step). The plant dominates: it is advanced sample by sample in Python (exact modal steps, "
-               "friction on 8 sub-steps per sample) so that it gives exactly the same numbers as the StagePlant "
-               "FMU, which runs the same code; peak memory is measured with the plant at up to 1e5 samples."]
+               "the step). The plant is the compiled engine, one call per trial (exact modal steps, friction on "
+               "8 sub-steps per sample; the same doubles as the StagePlant FMUs, docs/design/plant.md); peak memory "
+               "is measured with the plant at up to 1e5 samples."]
     print(f"wrote {update_section('ilc', chr(10).join(md))}")
 
 
