@@ -32,11 +32,20 @@ def reference_fmu(fmi: str, name: str) -> Path:
     return path
 
 
-def controller(fmu_dir, name):
+def controller(fmu_dir, name, tmp_path, params):
+    """The controller FMU for `params`: the Python one takes them at run time; the native one bakes the
+    model, the move and the initial design at generation, so it is generated for them here."""
     path = fmu_dir / f"{name}.fmu"
     if not path.is_file():
         pytest.skip(f"{name}.fmu is not built on this branch")
-    return path
+    if name != "ILCControllerNative":
+        return path
+    from ffc.native.controller import export_native_controller
+
+    baked = {k: v for k, v in params.items() if k not in ("model_file", "learning_state_file")}
+    out = tmp_path / f"native-{len(list(tmp_path.glob('native-*')))}" / f"{name}.fmu"
+    out.parent.mkdir()
+    return export_native_controller(out, model_file=params["model_file"], parameters=baked)
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -44,16 +53,17 @@ def controller(fmu_dir, name):
 def test_feedthrough_plant_converges_within_two_trials(fmu_dir, tmp_path, fmi, name):
     plant = reference_fmu(fmi, "Feedthrough")
     model = {"model_file": str(DATA / "feedthrough.json")}
-    exact = CosimSetup.load(plant, controller(fmu_dir, name), **FEEDTHROUGH_IO,
-                            controller_params={**model, "learning_state_file": str(tmp_path / "a.json")})
+    params = {**model, "learning_state_file": str(tmp_path / "a.json")}
+    exact = CosimSetup.load(plant, controller(fmu_dir, name, tmp_path, params), **FEEDTHROUGH_IO,
+                            controller_params=params)
     (t0,) = run_trials(exact, 1, progress=lambda _m: None)
     assert t0.max_abs_error_m <= 1e-15 and t0.settle_s is not None       # y = G u* exactly
     np.testing.assert_array_equal(t0.position[1:], t0.command[:-1])      # y[k] = u[k - 1]
     assert t0.position[0] == 0.0
 
-    learn = CosimSetup.load(plant, controller(fmu_dir, name), **FEEDTHROUGH_IO,
-                            controller_params={**model, "design": "zero", "reference": "shifted",
-                                               "learning_state_file": str(tmp_path / "b.json")})
+    params = {**model, "design": "zero", "reference": "shifted", "learning_state_file": str(tmp_path / "b.json")}
+    learn = CosimSetup.load(plant, controller(fmu_dir, name, tmp_path, params), **FEEDTHROUGH_IO,
+                            controller_params=params)
     first, second = run_trials(learn, 2, progress=lambda _m: None)
     assert first.max_abs_error_m == pytest.approx(500e-6)                # nothing moves on zero input
     assert second.max_abs_error_m < 1e-6 and second.settle_s is not None  # converged at trial 1

@@ -84,8 +84,12 @@ def test_ecos_runs_trial_0_as_ffc_cosim_does(fmu_dir, tmp_path, ecos_available, 
     """Ecos's CLI runs the package (exit 0, no warning, every step); its engine, stepped through
     ecospy, gives the positions of ffc cosim's trial 0 to 1e-12 m (its CLI prints 6 decimals)."""
     pp, cp = ({}, {}) if params == 0 else PARAMS
-    setup = CosimSetup.load(fmu_dir / "StagePlantNative.fmu", _controller(fmu_dir, controller),
-                            plant_params=pp, controller_params=cp)
+    ctl = _controller(fmu_dir, controller)
+    if controller == "ILCControllerNative" and cp:  # the native controller bakes the move: generate it for cp
+        from ffc.native.controller import export_native_controller
+
+        ctl = export_native_controller(tmp_path / "gen" / ctl.name, parameters=cp)
+    setup = CosimSetup.load(fmu_dir / "StagePlantNative.fmu", ctl, plant_params=pp, controller_params=cp)
     pkg = write_ssp(tmp_path / "loop.ssp", setup)
     rec = run_trial(setup)
     n = rec.position.size

@@ -262,14 +262,20 @@ def _check_trial_length(params: Mapping[str, object]) -> None:
 def _reference(gen: ControllerSources):
     """The reference run: the built-in stage's position for the initial command, and what the controller outputs.
 
+    For a model the built-in stage cannot carry (a static gain, a delay), the plant of the reference
+    run is the discrete model itself.
+
     Rows at t_k = k h, k = 0 .. N (a whole trial: N steps, the last one ends it). At t_k the
     controller outputs the command for sample k (held at the last sample after the trial), the error
     recorded at sample k - 1 and the running maximum of its magnitude.
     """
     s = gen.session
     n, h = s.samples, float(gen.parameters["sample_period_s"])
-    plant = PhysicalPlant(ContinuousModel.from_data(s.config.model), REFERENCE_PLANT)
-    y = plant.simulate(s.command, s.dt).position
+    cont = ContinuousModel.from_data(s.config.model)
+    if cont.order == 0 or cont.delay_s:  # a static gain or a delayed model: no friction stage, the model itself
+        y = s.dmodel.simulate(s.command)
+    else:
+        y = PhysicalPlant(cont, REFERENCE_PLANT).simulate(s.command, s.dt).position
     t = np.arange(n + 1) * h
     position = np.concatenate([y, y[-1:]])
     command = np.concatenate([s.command, s.command[-1:]])
