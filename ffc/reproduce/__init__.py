@@ -9,6 +9,7 @@ figures need); :func:`write` then draws the figures and writes ``report.md``,
 * :mod:`.section3`: gradient ILC on the built-in stage, the paper's two runs (Section III).
 * :mod:`.optimal`: the minimum settling time of the problem as posed (beyond the paper).
 * :mod:`.learning_comparison`: learning toward that optimum, the update laws on mismatched stages.
+* :mod:`.carry_over`: a corrective filter learned on one move, applied to unseen moves (issue 19).
 * :mod:`.figures` and :mod:`.report`: the figures and all the report's text.
 """
 
@@ -26,7 +27,7 @@ from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
 from ..outdir import StagedOutput
-from . import figures, learning_comparison, optimal, report, section2, section3
+from . import carry_over, figures, learning_comparison, optimal, report, section2, section3
 
 __all__ = ["Study", "compute", "write"]
 
@@ -58,12 +59,15 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
     comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params, optimal=opt.result,
                                                                 progress=progress)
+    progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
+    carried = carry_over.run(spec, data, cont, params, progress=progress)
     results = {
         **section2.results(s2, s2_alt),
         "optimal": opt.entry(),
         "plant": params.to_json(),
         "learning_comparison": rows,
         "learning_comparison_setup": setup,
+        "carry_over": carried.to_json(),
         "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": model_file, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},

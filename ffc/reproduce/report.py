@@ -14,9 +14,10 @@ from ffcore.spec import STANDARD_GRAVITY
 
 from ..learning import first_within
 from ..text import ms, trial
+from . import carry_over
 
 __all__ = ["render", "section2_lines", "optimal_lines", "learning_comparison_section", "comparison_lines",
-           "comparison_tables", "comparison_summary", "PAPER_KINEMATIC"]
+           "comparison_tables", "comparison_summary", "carry_over_lines", "PAPER_KINEMATIC"]
 
 #: the paper's kinematic optimum (Section II); each design's result is its registry entry's paper_result
 PAPER_KINEMATIC = "0.80 ms"
@@ -80,6 +81,7 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
     lines += optimal_lines(results)
     lines += _section3(results, runs)
     lines += learning_comparison_section(results)
+    lines += carry_over_lines(results.get("carry_over", {}))
     lines += [
         "## Figures",
         "",
@@ -297,3 +299,69 @@ def comparison_summary(rows: list[dict]) -> list[str]:
 def _worst(values) -> str:
     values = list(values)
     return "never" if any(v is None for v in values) else str(max(values))
+
+
+def _carry_cell(r: dict) -> str:
+    mark = "" if r["target_met"] else " (miss)"
+    return f"{r['max_error_after_m'] * 1e6:.2f} um / {ms(r['settle_s'])}{mark}"
+
+
+def carry_over_lines(entry: dict) -> list[str]:
+    """The report section from ``results.json``'s ``carry_over`` entry."""
+    if not entry or "moves" not in entry:
+        return []
+    setup = entry["setup"]
+    methods = [carry_over.PLAIN, carry_over.REPLAYED, *setup["bases"]]
+    lines = [
+        "## Carry-over: a corrective filter learned on one move, applied to others (issue 19)",
+        "",
+        f"The basis law learns u = u* + Phi(y*, u*) theta on the paper's {setup['learned_on_m'] * 1e6:g} um trapezoid "
+        f"({setup['trials']} trials, "
+        "least squares through the model); the filter is then applied, without further trials, to moves it has "
+        "never seen. Beside it: the plain feedforward of each move (u* alone) and plain ILC learned on the same "
+        f"move ({setup['replayed']}) replayed scaled by the length ratio. Each cell: the first trial's largest "
+        "|y - y*| after the move (from the planned profile's rest) / its settling time. Target: settled within "
+        f"epsilon by {setup['target_factor']:g} x the move's model-based settling time (y* = G u* on the model); "
+        "\"(miss)\" marks a cell that does not reach it, and the list under each table says why, measured.",
+        "",
+        "Bases: *derivatives* is position, velocity, acceleration, jerk and snap of y* and Coulomb friction "
+        "terms (the sign of y*'s velocity, and through 0.1, 0.3, 1 and 3 ms low-passes: a friction force acts inside "
+        "the servo loop, so its effect on position is the sign filtered by the loop's disturbance response); "
+        "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command.",
+        "",
+        "Trials to learn the learning move (within epsilon of y* and settled by the target), per stage:",
+        "",
+    ]
+    learn_rows = entry["learning"]
+    plants = list(dict.fromkeys(r["plant"] for r in learn_rows))
+    lmethods = list(dict.fromkeys(r["method"] for r in learn_rows))
+    lines += ["| stage | " + " | ".join(lmethods) + " |", "|---" * (len(lmethods) + 1) + "|"]
+    for p in plants:
+        cells = []
+        for m in lmethods:
+            r = next(x for x in learn_rows if x["plant"] == p and x["method"] == m)
+            t = "never" if r["trials_to_learn"] is None else str(r["trials_to_learn"])
+            cells.append(f"{t} ({r['final_max_abs_error_m'] * 1e6:.2f} um, {ms(r['final_settle_s'])} last)")
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    lines.append("")
+    rows = entry["moves"]
+    for p in plants:
+        mine = [r for r in rows if r["plant"] == p]
+        moves = list(dict.fromkeys((r["length_m"], r["profile"]) for r in mine))
+        lines += [f"### Stage: {p}", "", "| move | model-based settling | " + " | ".join(methods) + " |",
+                  "|---" * (len(methods) + 2) + "|"]
+        misses = []
+        for L, prof in moves:
+            cells = [next(r for r in mine if (r["length_m"], r["profile"]) == (L, prof) and r["method"] == m)
+                     for m in methods]
+            lines.append(f"| {L * 1e6:g} um {prof} | {ms(cells[0]['model_settle_s'])} | "
+                         + " | ".join(_carry_cell(c) for c in cells) + " |")
+            misses += [f"- {L * 1e6:g} um {prof}, {c['method']}: {c['why']}" for c in cells[2:] if not c["target_met"]]
+        met = sum(1 for r in mine if r["method"] in setup["bases"] and r["target_met"])
+        total = sum(1 for r in mine if r["method"] in setup["bases"])
+        lines += ["", f"Learned filters reaching the target: {met} of {total}."]
+        if misses:
+            lines += ["", "Misses of the learned filters:", "", *misses]
+        lines.append("")
+    return lines
+

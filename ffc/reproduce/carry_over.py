@@ -1,0 +1,206 @@
+"""Carry-over: a corrective filter learned on one move, applied to unseen moves without trials (issue 19).
+
+The paper's learning (Algorithm 1) learns one command for one move. The basis
+law (:mod:`ffcore.basis_ilc`) learns a filter, u = u* + Phi(y*, u*) theta, whose
+coefficients apply to any move. The experiment, on the built-in stage and on
+the mismatched stages of the learning comparison
+(:func:`.learning_comparison.mismatched_plants`):
+
+1. **Learn** on the paper's 500 um trapezoid (initial design ACI, y* = G u*),
+   :data:`TRIALS` trials, with each basis of :data:`BASES` and, for the
+   comparison, plain ILC: Algorithm 1 and norm-optimal ILC. Trials to learn:
+   the first trial within epsilon of y* that settles within
+   :data:`TARGET_FACTOR` of the model-based settling time.
+2. **Apply** to every unseen move of :data:`ffcore.spec.CARRY_OVER_MOVES`,
+   first trial only: the plain feedforward u* of that move; plain ILC's
+   correction learned on 500 um replayed scaled by the length ratio (the
+   plain-ILC answer to a new move; index-aligned from the first sample, its
+   held tail continued); u* + Phi theta with each learned filter.
+
+Per move: the largest |y - y*| after the move (from the first sample at which
+the planned profile rests), the settling time, the model-based settling time
+(y* = G u* on the model) and the target: settled within epsilon and by
+:data:`TARGET_FACTOR` times the model-based settling time. Where the target is
+missed the row says why, measured: when the output last leaves the band, how
+far y* itself is from the band edge there and what y - y* is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ffcore import ContinuousModel, ModelData
+from ffcore.basis import BasisSpec
+from ffcore.basis_ilc import learn_basis
+from ffcore.ilc import ILCOptions, learn
+from ffcore.ilc_methods import LearningLaw, learn_with
+from ffcore.metrics import settling
+from ffcore.plant import PhysicalPlant, PlantParams
+from ffcore.session import LearningSession
+from ffcore.spec import CARRY_OVER_MOVES, ILC_WEIGHT, J_MAX_M_S3, Spec
+
+from ..learning import session_config
+from ..text import ms as _ms
+from .learning_comparison import mismatched_plants
+
+__all__ = ["BASES", "ILC_LAWS", "TRIALS", "TARGET_FACTOR", "LearnRow", "MoveRow", "CarryOver", "run", "PLAIN",
+           "REPLAYED"]
+
+#: the bases learned and carried over, by table name
+BASES: dict[str, BasisSpec] = {
+    "basis: derivatives": BasisSpec(families=("derivatives",)),
+    "basis: derivatives + command FIR": BasisSpec(families=("derivatives", "command-fir")),
+}
+#: plain ILC learned for comparison; the first one's correction is the one replayed on unseen moves
+ILC_LAWS: dict[str, LearningLaw | None] = {
+    f"norm-optimal ILC, w = {ILC_WEIGHT:g}": LearningLaw(method="norm-optimal", weight=ILC_WEIGHT),
+    "gradient ILC (Algorithm 1)": None,
+}
+#: learning trials on the 500 um move after the initial one
+TRIALS = 5
+#: the target: settled by this factor times the move's model-based settling time
+TARGET_FACTOR = 1.05
+#: the rows of the unseen moves besides the filters'
+PLAIN = "plain feedforward"
+REPLAYED = "plain ILC replayed scaled"
+
+
+@dataclass(frozen=True)
+class LearnRow:
+    """Learning on the 500 um move: one method on one stage."""
+
+    plant: str
+    method: str
+    trials_to_learn: int | None      # first trial within epsilon and settled within TARGET_FACTOR
+    final_max_abs_error_m: float
+    final_settle_s: float | None
+    model_settle_s: float | None
+
+    def to_json(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class MoveRow:
+    """The first trial of one unseen move with one command, on one stage."""
+
+    plant: str
+    length_m: float
+    profile: str
+    method: str
+    model_settle_s: float | None      # y* = G u* on the model
+    max_error_after_m: float          # max |y - y*| from the planned profile's rest on
+    settle_s: float | None
+    target_met: bool
+    why: str                          # "" when the target is met
+
+    def to_json(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True, eq=False)
+class CarryOver:
+    learning: list
+    moves: list
+    filters: dict                     # (plant, basis name) -> theta list
+    learned_on_m: float
+
+    def to_json(self) -> dict:
+        """``results.json``'s ``carry_over`` entry."""
+        return {"setup": {"trials": TRIALS, "target_factor": TARGET_FACTOR, "learned_on_m": self.learned_on_m,
+                          "moves": [{"length_m": L, "profile": p} for L, p in CARRY_OVER_MOVES],
+                          "bases": {k: v.to_json() for k, v in BASES.items()},
+                          "replayed": next(iter(ILC_LAWS))},
+                "learning": [r.to_json() for r in self.learning], "moves": [r.to_json() for r in self.moves],
+                "filters": [{"plant": p, "basis": b, "theta": t} for (p, b), t in self.filters.items()]}
+
+
+def _session(spec: Spec, data: ModelData, length_m: float, profile: str) -> LearningSession:
+    s = replace(spec, length_m=length_m)
+    return LearningSession(session_config(s, data, profile_kind=profile, initial="aci", reference="model",
+                                          j_max=J_MAX_M_S3 if profile == "scurve" else None))
+
+
+def _target(settle_s, model_settle_s, dt) -> bool:
+    return settle_s is not None and model_settle_s is not None and \
+        settle_s <= TARGET_FACTOR * model_settle_s + 1e-3 * dt
+
+
+def _why(y, ref, target, epsilon, dt, settle_s, model_settle_s) -> str:
+    """The measured reason a move misses the target (the last exit from the band)."""
+    if settle_s is None:
+        return f"not settled within the {y.size * dt * 1e3:.3g} ms trial (final error {abs(y[-1] - target) * 1e6:.2f} um)"
+    k = int(round(settle_s / dt)) - 1          # the last sample outside the band
+    edge = epsilon - abs(ref[k] - target)
+    return (f"last outside the band at {k * dt * 1e3:.3f} ms (> {TARGET_FACTOR:g} x {model_settle_s * 1e3:.3f} ms): "
+            f"y - y* = {(y[k] - ref[k]) * 1e6:+.2f} um there, where y* is {edge * 1e6:.2f} um inside the band")
+
+
+def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *, progress=print,
+        plants: dict | None = None, moves=CARRY_OVER_MOVES) -> CarryOver:
+    """The experiment of the module docstring on every stage of `plants` (default: the learning comparison's)."""
+    learned = _session(spec, data, spec.length_m, "trapezoid")
+    dt = learned.dt
+    plants = mismatched_plants(base, dt=dt) if plants is None else plants
+    unseen = [(L, p, _session(spec, data, L, p)) for L, p in moves]
+    learning_rows, move_rows, filters = [], [], {}
+    eps = spec.epsilon_m
+    model_settle0 = settling(learned.reference, spec.length_m, eps, dt).time_s
+    for pname, params in plants.items():
+        plant = PhysicalPlant(cont, params)
+
+        def trial(u, k, _plant=plant):
+            return _plant.simulate(u, dt, trial=k).position
+
+        kw = dict(target=spec.length_m, epsilon=eps)
+        opts = ILCOptions(max_iterations=TRIALS, hold_from=learned.hold_from)
+        thetas, corrections = {}, {}
+        results = {}
+        for name, bspec in BASES.items():
+            res, upd = learn_basis(trial, learned.dmodel, learned.initial_command, learned.reference, spec=bspec,
+                                   options=opts, **kw)
+            thetas[name] = upd.history[res.best]
+            filters[(pname, name)] = [float(t) for t in thetas[name]]
+            results[name] = res
+        for name, law in ILC_LAWS.items():
+            if law is None:
+                res = learn(trial, learned.dmodel, learned.initial_command, learned.reference, options=opts, **kw)
+            else:
+                res = learn_with(trial, learned.dmodel, learned.initial_command, learned.reference, law=law,
+                                 options=opts, **kw)
+            corrections[name] = res.best_iteration.command - learned.initial_command
+            results[name] = res
+        for name, res in results.items():
+            to = next((it.iteration for it in res.iterations if it.max_abs_error_m < eps
+                       and _target(it.settle_s, model_settle0, dt)), None)
+            row = LearnRow(plant=pname, method=name, trials_to_learn=to,
+                           final_max_abs_error_m=res.final.max_abs_error_m, final_settle_s=res.final.settle_s,
+                           model_settle_s=model_settle0)
+            learning_rows.append(row)
+            progress(f"  carry-over {pname}: {name} learns the 500 um move in "
+                     f"{'no' if to is None else to} trial{'s' if to != 1 else ''} "
+                     f"(last max|e| {row.final_max_abs_error_m * 1e6:.3f} um, settle {_ms(row.final_settle_s)})")
+        replay = corrections[next(iter(ILC_LAWS))]
+        for L, prof, s in unseen:
+            n, ref = s.samples, s.reference
+            rest = s.profile.samples_to_rest(dt)
+            model_settle = settling(ref, L, eps, dt).time_s
+            held = np.concatenate([replay, np.full(max(0, n - replay.size), replay[-1])])[:n]
+            commands = {PLAIN: s.initial_command, REPLAYED: s.initial_command + (L / spec.length_m) * held}
+            for name, bspec in BASES.items():
+                commands[name] = s.initial_command + bspec.build(ref, dt, command=s.initial_command).correction(
+                    thetas[name])
+            for method, u in commands.items():
+                y = trial(u, 0)
+                st = settling(y, L, eps, dt).time_s
+                ok = _target(st, model_settle, dt)
+                why = "" if ok else _why(y, ref, L, eps, dt, st, model_settle)
+                move_rows.append(MoveRow(plant=pname, length_m=L, profile=prof, method=method,
+                                         model_settle_s=model_settle,
+                                         max_error_after_m=float(np.max(np.abs(y[rest:] - ref[rest:]))),
+                                         settle_s=st, target_met=ok, why=why))
+            progress(f"  carry-over {pname}: {L * 1e6:g} um {prof}: " + ", ".join(
+                f"{r.method} {_ms(r.settle_s)}" for r in move_rows[-len(commands):]) + f" (model {_ms(model_settle)})")
+    return CarryOver(learning=learning_rows, moves=move_rows, filters=filters, learned_on_m=spec.length_m)
