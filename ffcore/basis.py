@@ -74,7 +74,6 @@ from .errors import FFCoreError
 from .spec import (
     BASIS_DEFAULT,
     BASIS_FAMILIES,
-    BASIS_MAX_FUNCTIONS,
     BASIS_TAPS,
     COULOMB_BAND_M_S,
     COULOMB_TIME_CONSTANTS_S,
@@ -181,9 +180,6 @@ class BasisSpec:
         if any(not (t > 0 and math.isfinite(t)) for t in taus):
             raise BasisError(f"coulomb_time_constants_s must be positive finite times [s], got {taus!r}")
         object.__setattr__(self, "coulomb_time_constants_s", taus)
-        if len(self.names) > BASIS_MAX_FUNCTIONS:
-            raise BasisError(f"the basis has {len(self.names)} functions; at most {BASIS_MAX_FUNCTIONS} "
-                             "(use fewer taps)")
 
     @classmethod
     def parse(cls, text: str, **options) -> "BasisSpec":

@@ -162,6 +162,8 @@ class LMSMove:
         Of y - y* over the move's trial.
     settle_s : float or None
         Settling into the target band.
+    theta_trace : ndarray or None
+        With ``record=True``: the coefficients after each sample's update (N, p), the functions' units.
     """
 
     move: int
@@ -172,6 +174,7 @@ class LMSMove:
     max_abs_error_m: float
     rms_error_m: float
     settle_s: float | None
+    theta_trace: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,7 +191,7 @@ class LMSResult:
 
 
 def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, reference, target: float,
-          epsilon: float, moves: int, step: float = LMS_STEP, theta=None,
+          epsilon: float, moves: int, step: float = LMS_STEP, theta=None, record: bool = False,
           progress: Callable[[LMSMove], None] | None = None) -> LMSResult:
     """Play `moves` moves one after the other, adapting the coefficients at every sample.
 
@@ -211,6 +214,8 @@ def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, referen
         Normalised step, 0 < step < 2 (mu = step / max_k ||z_k||^2).
     theta : array_like, optional
         Starting coefficients (the functions' units); default zeros.
+    record : bool
+        Keep every sample's coefficients (:attr:`LMSMove.theta_trace`).
 
     Raises
     ------
@@ -239,11 +244,14 @@ def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, referen
         y = np.empty(n)
         u = np.empty(n)
         w_start = w / s
+        trace = np.empty((n, basis.size)) if record else None
         for k in range(n):
             y[k] = float(plant.measure(np.array([state.position]), m, rng=rng)[0])
             zk = Z[k]
             e_hat = (y[k] - ref[k]) - g.output() + float(zk @ w)
             w = w - (mu * e_hat) * zk
+            if trace is not None:
+                trace[k] = w / s
             du = float(Phi[k] @ w)
             u[k] = u0[k] + du
             if not math.isfinite(u[k]):
@@ -253,7 +261,7 @@ def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, referen
         tr = tracking(y, ref)
         rec = LMSMove(move=m, command=u, output=y, theta_start=w_start, theta_end=w / s,
                       max_abs_error_m=tr.max_abs_error_m, rms_error_m=tr.rms_error_m,
-                      settle_s=settling(y, target, epsilon, dt).time_s)
+                      settle_s=settling(y, target, epsilon, dt).time_s, theta_trace=trace)
         records.append(rec)
         if progress is not None:
             progress(rec)

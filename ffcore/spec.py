@@ -91,7 +91,7 @@ BASIS_TAPS = 3
 BASIS_WEIGHT = 0.0
 #: how theta is estimated from a trial: least squares through the model, or instrumental variables
 BASIS_ESTIMATORS = ("ls", "iv")
-#: most basis functions a learning session holds (the native controller's arrays)
+#: most basis functions the native controller holds (its fixed arrays; ffcore itself has no limit)
 BASIS_MAX_FUNCTIONS = 64
 #: a basis function whose model response lies within this fraction of its norm of the span of the ones
 #: before it is redundant on the trial's data (refused, named)

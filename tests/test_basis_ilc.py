@@ -1,0 +1,203 @@
+"""The basis law (ffcore.basis_ilc): against dense algebra, under measurement noise, in the session.
+
+Reference numbers: dense least-squares and instrumental-variable solves with the lifted
+lower-triangular Toeplitz matrix of the model's Markov parameters (tests/conftest.lifted: another
+realisation of G than the solver's second-order sections), a closed-form one-trial answer on the
+exact model, and, for the noise test, the plain least-squares estimate on the measured regressor
+computed here with numpy's lstsq (the biased estimator instrumental variables replace).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import lifted
+from ffc.reproduce import carry_over
+from ffc.reproduce.report import carry_over_lines
+from ffcore import ContinuousModel, LearningError, load_model
+from ffcore.basis import BasisError, BasisSpec
+from ffcore.basis_ilc import BasisFilter, BasisSolver, learn_basis
+from ffcore.ilc import ILCOptions
+from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant
+from ffcore.session import LearningSession, LearningStateError, SessionConfig
+from ffcore.spec import Spec
+
+DERIV = BasisSpec(families=("derivatives",))
+BOTH = BasisSpec(families=("derivatives", "command-fir"))
+MISMATCH = LINEAR.with_values(dc_gain_error=0.02, mode_frequency_shift=0.03, input_delay_s=3e-6)
+
+
+@pytest.fixture(scope="module")
+def session():
+    return LearningSession(SessionConfig(model=load_model()))
+
+
+@pytest.fixture(scope="module")
+def dense(session):
+    return lifted(session.dmodel, session.samples)
+
+
+@pytest.fixture(scope="module")
+def stage():
+    return PhysicalPlant(ContinuousModel.from_data(load_model()), MISMATCH)
+
+
+def _trial(stage, s, **noise):
+    plant = stage if not noise else PhysicalPlant(stage.model, stage.params.with_values(**noise))
+    y = plant.simulate(s.initial_command, s.dt).position
+    return y, y - s.reference
+
+
+@pytest.mark.parametrize("weight", [0.0, 1e-3])
+def test_least_squares_step_equals_the_dense_solve(session, dense, stage, weight):
+    """dtheta = argmin ||e + Z d||^2 + w sum_F (s_i d_i)^2, Z = G Phi from the lifted matrix."""
+    s = session
+    b = BOTH.build(s.reference, s.dt, command=s.initial_command)
+    _, e = _trial(stage, s)
+    got = BasisSolver(s.dmodel, b, weight=weight, estimator="ls").step(e)
+    Z = dense @ b.matrix
+    scale = np.linalg.norm(Z, axis=0)
+    ridge = np.sqrt(weight) * np.diag(b.penalised * scale)[b.penalised]      # one row per FIR function
+    A = np.vstack([Z, ridge]) / scale                 # columns of unit model response: the units span 1e19
+    want = np.linalg.lstsq(A, np.r_[-e, np.zeros(ridge.shape[0])], rcond=None)[0] / scale   # SVD, not QR
+    np.testing.assert_allclose(got, want, rtol=1e-7)
+    # the gradient it descends is Algorithm 1's G* e projected on the basis
+    np.testing.assert_allclose(Z.T @ (e + Z @ want) + weight * b.penalised * scale**2 * want, 0,
+                               atol=1e-9 * np.max(np.abs(Z.T @ e)))
+
+
+def test_instrumental_variable_step_equals_the_dense_solve(session, dense, stage):
+    s = session
+    b = BOTH.build(s.reference, s.dt, command=s.initial_command)
+    y, e = _trial(stage, s)
+    got = BasisSolver(s.dmodel, b, weight=0.0, estimator="iv").step(e, output=y)
+    Z = dense @ b.matrix
+    Phi_y = BOTH.build(y, s.dt, command=y).matrix           # the functions of the measured output
+    kinds = np.array(b.kinds)
+    X = np.where(kinds == "reference", dense @ Phi_y, Phi_y)    # G phi(y) for functions of y*, phi(y) of u*
+    X[:, kinds == "nonlinear"] = Z[:, kinds == "nonlinear"]
+    want = np.linalg.solve(Z.T @ X, -Z.T @ e)                # the normal form: a few digits lost to conditioning
+    np.testing.assert_allclose(got, want, rtol=1e-4)
+
+
+def test_instrumental_variables_are_unbiased_where_plain_least_squares_on_the_data_is_not(session, stage):
+    """40 seeded trials with 50 nm measurement noise on a linear mismatched stage; one update from theta = 0.
+
+    The estimate the noise-free trial gives is the truth. The plain least-squares estimate on the measured
+    regressor X (what a data-driven tuning without instruments computes) is pulled off by the noise in X:
+    the mean over seeds is many standard errors from its noise-free value (measured: up to ~130). The
+    instrumental-variable estimate (instruments Z, the model's noise-free regressor) and the least squares
+    through the model (regressor Z) stay within a few standard errors (measured: <= 2)."""
+    s = session
+    b = DERIV.build(s.reference, s.dt)
+    iv = BasisSolver(s.dmodel, b, weight=0.0, estimator="iv")
+    ls = BasisSolver(s.dmodel, b, weight=0.0, estimator="ls")
+    y0, e0 = _trial(stage, s)
+    truth = {"iv": iv.step(e0, output=y0), "ls": ls.step(e0),
+             "plain": np.linalg.lstsq(b.measured_response(y0, iv.G, iv.Z), -e0, rcond=None)[0]}
+    runs = {k: [] for k in truth}
+    for seed in range(40):
+        y, e = _trial(stage, s, noise_std_m=5e-8, noise_seed=seed)
+        runs["iv"].append(iv.step(e, output=y))
+        runs["ls"].append(ls.step(e))
+        runs["plain"].append(np.linalg.lstsq(b.measured_response(y, iv.G, iv.Z), -e, rcond=None)[0])
+    z = {}
+    for k, values in runs.items():
+        a = np.array(values)
+        z[k] = (a.mean(axis=0) - truth[k]) / (a.std(axis=0, ddof=1) / np.sqrt(len(a)))
+    assert np.max(np.abs(z["iv"])) < 4, z["iv"]
+    assert np.max(np.abs(z["ls"])) < 4, z["ls"]
+    assert np.max(np.abs(z["plain"])) > 20, z["plain"]
+
+
+def test_one_trial_reaches_the_exact_correction_on_the_model(session):
+    """Plant = the model, u0 = 0.8 u*, y* = G u*: the correction 0.25 u0 is the tap command-fir[+0] = 0.25
+    (closed form), found in one trial; the error then vanishes to rounding."""
+    s = session
+    u0 = 0.8 * s.initial_command
+    res, upd = learn_basis(lambda u, k: s.dmodel.simulate(u), s.dmodel, u0, s.reference, target=500e-6,
+                           epsilon=1e-6, spec=BasisSpec(families=("command-fir",), taps=1),
+                           options=ILCOptions(max_iterations=1))
+    assert upd.theta[0] == pytest.approx(0.25, rel=1e-9)
+    assert res.iterations[1].max_abs_error_m < 1e-9 * res.iterations[0].max_abs_error_m
+
+
+def test_a_redundant_basis_is_refused_naming_the_functions(session):
+    s = session
+    b = BasisSpec(families=("derivatives", "fir")).build(s.reference, s.dt)
+    with pytest.raises(BasisError) as err:
+        BasisSolver(s.dmodel, b, weight=0.0)
+    msg = str(err.value)
+    assert "rank-deficient on this trial's data: fir[+1] is redundant" in msg
+    assert "combination of position, velocity, acceleration" in msg and "fir[+0], fir[-1]" in msg
+    BasisSolver(s.dmodel, b, weight=1e-3)          # a weight on the taps makes the same basis well posed
+    zero = SessionConfig(model=load_model(), initial="zero", reference="shifted", update_law="basis",
+                         basis="command-fir")
+    with pytest.raises(LearningError, match=r"command-fir\[\+1\], command-fir\[\+0\], command-fir\[-1\] are zero"):
+        LearningSession(zero)
+    with pytest.raises(LearningError, match="taps = 2000 is more than the 1084 samples"):
+        LearningSession(SessionConfig(model=load_model(), update_law="basis", basis="fir", basis_taps=2000))
+
+
+def test_session_state_carries_theta_and_refuses_a_file_that_does_not_match(tmp_path):
+    config = SessionConfig(model=load_model(), update_law="basis", basis="derivatives,command-fir")
+    plant = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE)
+    path = tmp_path / "ls.json"
+    for _ in range(3):
+        s = LearningSession.open(config, path)
+        s.finish_trial(plant.simulate(s.command, s.dt).position)
+        s.save(path)
+    raw = json.loads(path.read_text())
+    back = LearningSession.open(config, path)
+    assert raw["trial"] == 3 and back.theta.tolist() == raw["theta"]
+    np.testing.assert_array_equal(back.command, s.command)
+    np.testing.assert_allclose(back.command, back.initial_command + back.basis_law.basis.matrix @ back.theta,
+                               rtol=0, atol=1e-18)
+    bad = dict(raw, theta=[t * 1.01 for t in raw["theta"]])
+    path.write_text(json.dumps(bad))
+    with pytest.raises(LearningStateError, match=r"its command is .* m from u\* \+ Phi theta"):
+        LearningSession.open(config, path)
+    path.write_text(json.dumps({k: v for k, v in raw.items() if k != "theta"}))
+    with pytest.raises(LearningStateError, match="has no 'theta'"):
+        LearningSession.open(config, path)
+    other = SessionConfig(model=load_model(), update_law="basis", basis="derivatives")
+    path.write_text(json.dumps(raw))
+    with pytest.raises(LearningStateError, match="basis is 'derivatives,command-fir' there"):
+        LearningSession.open(other, path)
+
+
+def test_filter_file_round_trip_and_checks(tmp_path, session):
+    f = BasisFilter(spec=DERIV, names=DERIV.names, theta=tuple(range(len(DERIV.names))), sample_rate_hz=100e3,
+                    learned_on={"initial": "aci", "reference": "model"})
+    f.save(tmp_path / "f.json")
+    g = BasisFilter.load(tmp_path / "f.json")
+    assert g == f
+    with pytest.raises(BasisError, match="learned at 100000 Hz; this trial runs at 200000 Hz"):
+        g.correction(session.reference, 5e-6)
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(BasisError, match="cannot be read"):
+        BasisFilter.load(tmp_path / "bad.json")
+
+
+def test_carry_over_on_short_moves(paper_model):
+    """A 200 um move learned, a 100 um move and a 200 um half-sine applied without trials: the learned
+    filter's first trials settle faster than the plain feedforward's, and every row's target flag is what
+    the definition says (settled by 1.05 x the model-based settling time)."""
+    spec = Spec(length_m=200e-6)
+    res = carry_over.run(spec, load_model(), paper_model, HARDWARE_LIKE, progress=lambda _m: None,
+                         plants={"default": HARDWARE_LIKE}, moves=((100e-6, "trapezoid"), (200e-6, "halfsine")))
+    rows = {(r.length_m, r.profile, r.method): r for r in res.moves}
+    for (L, prof, m), r in rows.items():
+        assert r.target_met == (r.settle_s is not None and r.settle_s <= 1.05 * r.model_settle_s + 1e-8)
+        assert (r.why == "") == r.target_met
+    for L, prof in ((100e-6, "trapezoid"), (200e-6, "halfsine")):
+        plain = rows[(L, prof, carry_over.PLAIN)]
+        for name in carry_over.BASES:
+            mine = rows[(L, prof, name)]
+            assert mine.settle_s is not None and (plain.settle_s is None or mine.settle_s < plain.settle_s)
+            assert mine.max_error_after_m < plain.max_error_after_m
+    learnt = {r.method: r for r in res.learning}
+    assert set(learnt) == {*carry_over.BASES, *carry_over.ILC_LAWS}
+    text = "\n".join(carry_over_lines(res.to_json()))
+    assert "### Stage: default" in text and "| 100 um trapezoid |" in text

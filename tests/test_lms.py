@@ -1,0 +1,105 @@
+"""Adaptation within a move (ffcore.lms): the step bound, the proof's claims on the model, the friction stage.
+
+Reference numbers: the bound from the dense lifted matrix (tests/conftest.lifted, another realisation
+of G than the code's second-order sections), the closed-form coefficient of an exactly representable
+correction (0.25 on u*[k] for u0 = 0.8 u*), and the proof's statements in docs/design/lms.md checked
+sample by sample (the distance to that coefficient never grows).
+"""
+
+import numpy as np
+import pytest
+
+from conftest import lifted
+from ffcore import ContinuousModel, LearningError, load_model
+from ffcore.basis import BasisSpec
+from ffcore.lms import STEP_BOUND, adapt, averaged_condition, lms_bound
+from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant
+from ffcore.session import LearningSession, SessionConfig
+
+
+@pytest.fixture(scope="module")
+def session():
+    return LearningSession(SessionConfig(model=load_model()))
+
+
+def test_bound_equals_the_dense_computation(session):
+    s = session
+    b = BasisSpec(families=("derivatives", "command-fir")).build(s.reference, s.dt, command=s.initial_command)
+    Z = lifted(s.dmodel, s.samples) @ b.matrix
+    Z /= np.linalg.norm(Z, axis=0)
+    z2 = np.sum(Z * Z, axis=1)
+    bound = lms_bound(b, s.dmodel)
+    assert bound.zeta2 == pytest.approx(z2.max(), rel=1e-7) and bound.peak_sample == int(np.argmax(z2))
+    assert bound.mu_max == pytest.approx(2 / z2.max(), rel=1e-7)
+    assert bound.check(1.5) == 1.5
+    with pytest.raises(LearningError, match=r"LMS step 2.5 is not below the stability bound 2 \(mu < 2 / max_k"):
+        bound.check(2.5)
+    with pytest.raises(LearningError, match="not below the stability bound 2"):
+        bound.check(STEP_BOUND)
+    with pytest.raises(LearningError, match="positive finite"):
+        bound.check(0.0)
+
+
+@pytest.mark.parametrize("step", [0.5, 1.9])
+def test_on_the_model_the_distance_to_an_exact_correction_never_grows(session, step):
+    """Plant = the model (LINEAR), u0 = 0.8 u*, y* = G u*: w = 0.25 on u*[k] makes the error zero, so the
+    proof's Lyapunov function ||w_k - w||^2 is non-increasing at every sample for any step below 2, and the
+    error falls (to rounding, at the larger step)."""
+    s = session
+    plant = PhysicalPlant(ContinuousModel.from_data(load_model()), LINEAR)
+    u0 = 0.8 * s.initial_command
+    b = BasisSpec(families=("command-fir",), taps=1).build(s.reference, s.dt, command=u0)
+    out = adapt(plant, s.dmodel, b, initial_command=u0, reference=s.reference, target=500e-6, epsilon=1e-6,
+                moves=3, step=step, record=True)
+    scale = np.linalg.norm(s.dmodel.simulate(u0))       # the code's unit scaling of the function
+    first = abs(out.moves[0].theta_start[0] - 0.25) * scale
+    for m in out.moves:
+        dist = np.abs(m.theta_trace[:, 0] - 0.25) * scale
+        start = abs(m.theta_start[0] - 0.25) * scale
+        steps = np.diff(np.r_[start, dist])
+        assert np.all(steps <= 1e-12 * first), np.max(steps)      # rounding once it has converged
+    errors = [m.max_abs_error_m for m in out.moves]
+    assert errors[1] < 0.5 * errors[0] and errors[-1] < 0.1 * errors[0]
+    assert out.theta[0] == pytest.approx(0.25, rel=1e-3)
+
+
+def test_converges_on_the_friction_stage(session):
+    """The built-in stage (friction, mismatch, delay): moves played one after the other, no batch update. The
+    plain feedforward's error is 3.3 um with settling at 1.69 ms; with the coefficients adapting the first move
+    already settles at the model's time, and the error keeps falling move after move."""
+    s = session
+    plant = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE)
+    plain = plant.simulate(s.initial_command, s.dt).position
+    plain_error = np.max(np.abs(plain - s.reference))
+    b = BasisSpec(families=("derivatives",)).build(s.reference, s.dt)
+    out = adapt(plant, s.dmodel, b, initial_command=s.initial_command, reference=s.reference, target=500e-6,
+                epsilon=1e-6, moves=6, step=0.1)
+    errors = [m.max_abs_error_m for m in out.moves]
+    assert plain_error > 3e-6
+    assert errors[-1] < 1e-6 and errors[-1] < 0.25 * plain_error
+    assert all(b < a for a, b in zip(errors[1:], errors[2:]))
+    model_settle = 0.87e-3
+    assert all(m.settle_s is not None and m.settle_s <= 1.05 * model_settle for m in out.moves)
+    # the averaged condition the proof does not cover, measured on this stage: Z^T X has eigenvalues in the
+    # right half plane (X from the plain feedforward's record)
+    G = s.dmodel.as_filter()
+    Z = b.filtered(G)
+    ev = averaged_condition(Z, b.measured_response(plain, G, Z))
+    assert np.all(ev.real > 0), ev
+
+
+def test_refuses_a_model_with_a_direct_feedthrough(session):
+    s = session
+    b = BasisSpec(families=("derivatives",)).build(s.reference, s.dt)
+    g = s.dmodel.as_filter().shifted(-s.dmodel.as_filter().shift)     # the model one sample earlier
+
+    class Feedthrough:        # the model interface adapt() uses
+        dt = s.dt
+
+        def as_filter(self):
+            return g
+
+    static = Feedthrough()
+    with pytest.raises(LearningError, match="direct feedthrough"):
+        adapt(PhysicalPlant(ContinuousModel.from_data(load_model()), LINEAR), static, b,
+              initial_command=s.initial_command, reference=s.reference, target=500e-6, epsilon=1e-6, moves=1)
