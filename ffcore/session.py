@@ -71,7 +71,8 @@ from .spec import (
 )
 from .trajectory import make_profile
 
-__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS"]
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
+           "THETA_RTOL"]
 
 SCHEMA = "ffcore.learning/1"
 
@@ -413,7 +414,7 @@ class LearningSession:
 
 #: how far the file's command may be from u* + Phi theta, relative to its largest sample (rounding of
 #: another implementation's products, e.g. the native controller's)
-_THETA_RTOL = 1e-9
+THETA_RTOL = 1e-9
 
 
 def _restore_theta(session: LearningSession, raw: dict, command: np.ndarray, path: str) -> None:
@@ -430,7 +431,7 @@ def _restore_theta(session: LearningSession, raw: dict, command: np.ndarray, pat
                                  f"({len(names)},) finite values (the functions {names})")
     expected = session.initial_command + session.basis_law.basis.correction(theta)
     gap = float(np.max(np.abs(command - expected)))
-    if gap > _THETA_RTOL * max(float(np.max(np.abs(expected))), 1e-12):
+    if gap > THETA_RTOL * max(float(np.max(np.abs(expected))), 1e-12):
         raise LearningStateError(f"learning-state file {path!r} is corrupt: its command is {gap:.3g} m from "
                                  "u* + Phi theta of its theta")
     session.basis_law.theta = theta

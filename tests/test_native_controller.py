@@ -52,7 +52,9 @@ T = DEFAULT_PARAMETERS["sample_period_s"]
 N = 1084                       # samples of the default trial (its move and 10 ms tail at 100 kHz)
 TOL_M = 1e-12                  # the issue's bound between the native and the Python controller
 VERSIONS = [pytest.param(2, id="fmi2"), pytest.param(3, id="fmi3")]
-LAWS = ["gradient", "norm-optimal"]
+LAWS = ["gradient", "norm-optimal", "basis"]
+#: the basis law's parameters in the campaigns: derivatives and command taps, the data's Jacobian
+BASIS = {"basis": "derivatives,command-fir", "basis_estimator": "iv"}
 
 
 # --------------------------------------------------------------------------- fixtures and helpers
@@ -81,8 +83,9 @@ def reference_positions(fmu: Path) -> np.ndarray:
 
 def campaign(plant, controller, folder: Path, trials: int, *, law: str, state=None, **params):
     folder.mkdir(parents=True, exist_ok=True)
+    extra = BASIS if law == "basis" else {}
     setup = CosimSetup.load(plant, controller, controller_params={
-        "learning_state_file": str(state or folder / "ls.json"), "update_law": law, **params})
+        "learning_state_file": str(state or folder / "ls.json"), "update_law": law, **extra, **params})
     return run_trials(setup, trials, progress=lambda _m: None)
 
 
@@ -206,7 +209,7 @@ def campaigns(plant, fmus, python_controller, tmp_path_factory):
 def test_trials_equal_the_python_controllers(campaigns, law):
     native, python = campaigns[law, "fmi2"], campaigns[law, "python"]
     assert len(native) == 8 and native[-1].trial == 7
-    assert worst(native, python) <= TOL_M          # measured: 0 (gradient), ~4e-16 m (norm-optimal)
+    assert worst(native, python) <= TOL_M          # measured: 0 (gradient), ~4e-16 m (norm-optimal, basis)
     assert worst(campaigns[law, "fmi3"], native) == 0.0   # one C core behind both FMI versions
     assert native[-1].max_abs_error_m < 0.2 * native[0].max_abs_error_m   # it learns
     a, b = campaigns[law, "fmi2-state"], campaigns[law, "python-state"]
@@ -216,15 +219,22 @@ def test_trials_equal_the_python_controllers(campaigns, law):
     for x, y in zip(a["history"], b["history"]):
         assert x.keys() == y.keys() and x["trial"] == y["trial"] and x["settle_s"] == pytest.approx(y["settle_s"])
         for key in ("max_abs_error_m", "rms_error_m", "error_norm_m", "update_max_m"):
-            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=1e-18), key
+            # the basis law's update is Phi dtheta, dtheta to the rounding of its conditioning: 1e-12 m as the commands
+            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=1e-18 if law != "basis" else TOL_M), key
+    assert a.keys() == b.keys() and ("theta" in a) == (law == "basis")
+    if law == "basis":          # theta's poorly determined directions differ by rounding; their command does not
+        names = LearningSession(SessionConfig(model=load_model(), update_law="basis",
+                                              basis=BASIS["basis"])).basis_law.basis.names
+        assert len(a["theta"]) == len(names) == 13
 
 
+@pytest.mark.parametrize("law", ["norm-optimal", "basis"])
 @pytest.mark.parametrize("first, then", [("python", "native"), ("native", "python")])
 def test_a_campaign_switches_between_python_and_native_controllers(campaigns, plant, fmus, python_controller,
-                                                                  tmp_path, first, then):
-    """Trials 0-3 with one controller, 4-7 with the other, one learning-state file: the same as either alone."""
+                                                                  tmp_path, first, then, law):
+    """Trials 0-3 with one controller, 4-7 with the other, one learning-state file: the same as either alone
+    (for the basis law the file carries theta, which the next controller checks against the command)."""
     ctl = {"python": python_controller, "native": fmus[2]}
-    law = "norm-optimal"
     state = tmp_path / "ls.json"
     mixed = campaign(plant, ctl[first], tmp_path, 4, law=law, state=state)
     mixed += campaign(plant, ctl[then], tmp_path, 4, law=law, state=state)
@@ -252,6 +262,58 @@ def test_update_equals_the_dense_lifted_solution(fmus, tmp_path, law, params):
         tol = 1e-10 * (1 + sigma**2 / 0.05)      # LSQR's stopping tests (1e-10) times the condition number
     assert np.max(np.abs(expected)) > 1e-7       # a real correction
     np.testing.assert_allclose(du, expected, rtol=0, atol=tol * np.max(np.abs(expected)))
+
+
+@pytest.mark.parametrize("basis, weight", [("derivatives", 0.0), ("derivatives,command-fir", 0.0),
+                                           ("derivatives,fir", 1e-3)])
+def test_basis_update_equals_the_dense_lifted_solution(fmus, tmp_path, basis, weight):
+    """One standalone trial with the basis law: the C's new command minus the old is Phi dtheta, dtheta the
+    least-squares solution with the lifted matrix (another realisation of G) on ffcore's basis functions."""
+    state = tmp_path / "ls.json"
+    y = reference_positions(fmus[2])[:N]
+    with standalone(fmus[2], learning_state_file=str(state), update_law="basis", basis=basis,
+                    basis_weight=weight) as s:
+        u_old, e = drive(s, y)
+    saved = json.loads(state.read_text())
+    du = np.array(saved["command_m"]) - u_old
+    session = LearningSession(SessionConfig(model=load_model(), update_law="basis", basis=basis, basis_weight=weight))
+    b = session.basis_law.basis
+    Z = lifted(session.dmodel, N) @ b.matrix
+    scale = np.linalg.norm(Z, axis=0)
+    ridge = np.sqrt(weight) * np.diag(b.penalised * scale)[b.penalised]
+    d = np.linalg.lstsq(np.vstack([Z, ridge]) / scale, np.r_[-e, np.zeros(ridge.shape[0])], rcond=None)[0] / scale
+    expected = b.matrix @ d
+    assert np.max(np.abs(expected)) > 1e-7
+    np.testing.assert_allclose(du, expected, rtol=0, atol=1e-7 * np.max(np.abs(expected)))
+    # theta itself, on the scale of each function's model response [m]
+    np.testing.assert_allclose(np.array(saved["theta"]) * scale, d * scale, rtol=0, atol=1e-7 * np.max(np.abs(d * scale)))
+
+
+@pytest.mark.parametrize("basis, weight", [("derivatives", 0.0), ("derivatives,command-fir", 0.0),
+                                           ("fir,command-fir", 0.01)])
+@pytest.mark.parametrize("estimator", ["ls", "iv"])
+def test_c_basis_law_is_ffcores(tmp_path, basis, weight, estimator):
+    """ilc_basis.c through ctypes against ffcore.basis and ffcore.basis_ilc: the functions to the last bit but
+    tanh's (libm against numpy), the correction Phi dtheta to 1e-12 m (measured: 1e-21 .. 3e-13 m)."""
+    from ffcore.basis import BasisSpec
+    from ffcore.basis_ilc import BasisSolver
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+    from ffcore.spec import BASIS_RANK_RTOL
+
+    core = load_core(tmp_path)
+    s = LearningSession(SessionConfig(model=load_model()))
+    y = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE).simulate(s.command, s.dt).position
+    e = y - s.reference
+    spec = BasisSpec.parse(basis, taps=5)
+    b = spec.build(s.reference, s.dt, command=s.initial_command)
+    want = BasisSolver(s.dmodel, b, weight=weight, estimator=estimator).step(e, output=y)
+    got = core.basis_step(s.dmodel.as_filter(), spec, s.reference, s.initial_command, e, y, dt=s.dt, weight=weight,
+                          estimator=estimator, rtol=BASIS_RANK_RTOL)
+    assert (got.factor_status, got.step_status) == (0, 0)
+    linear = np.array([k != "nonlinear" for k in b.kinds])
+    np.testing.assert_array_equal(got.phi[:, linear], b.matrix[:, linear])
+    np.testing.assert_allclose(got.phi[:, ~linear], b.matrix[:, ~linear], rtol=1e-14, atol=1e-15)
+    assert np.max(np.abs(b.matrix @ (got.dtheta - want))) < TOL_M
 
 
 @pytest.mark.parametrize("hold_from", [None, 300, 700])
@@ -443,7 +505,17 @@ def _init_error(fmu, **params) -> str:
     ({"length_m": 4e-4}, "length_m = 0.0004 differs from 0.0005"),
     ({"design": "zpetc"}, "design = 'zpetc' differs from 'aci'"),
     ({"reference_shift": 3}, "--reference-shift 3"),
-    ({"update_law": "cg"}, "update_law = 'cg' is unknown; expected 'gradient' (Algorithm 1) or 'norm-optimal'"),
+    ({"update_law": "cg"}, "update_law = 'cg' is unknown; expected 'gradient' (Algorithm 1), 'norm-optimal' or "
+                           "'basis'"),
+    ({"basis": "splines"}, "basis family 'splines' is unknown"),
+    ({"basis_taps": 0}, "basis_taps = 0 is invalid"),
+    ({"basis_estimator": "ml"}, "basis_estimator = 'ml' is unknown"),
+    ({"basis_weight": -1.0}, "basis_weight = -1 is invalid"),
+    ({"update_law": "basis", "basis": "fir", "basis_taps": 2000}, "taps = 2000 is more than the 1084 samples"),
+    ({"update_law": "basis", "basis": "derivatives,fir"},
+     "rank-deficient on this trial's data: fir[+1] is redundant, its model response is within"),
+    ({"update_law": "basis", "basis": "fir,command-fir", "basis_taps": 40},
+     "the basis has 80 functions; the native controller holds at most 64"),
     ({"ilc_alpha": -1.0}, "ilc_alpha = -1 is invalid"),
     ({"ilc_weight": 0.0}, "ilc_weight = 0 is invalid"),
 ])

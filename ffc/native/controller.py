@@ -71,8 +71,8 @@ DEFAULT_CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 DEFAULT_PARAMETERS = {v.name: v.start for v in CONTROLLER_VARIABLES if v.causality == "parameter"}
 
 #: the C files of every build, compiled in this order; the FMI layer (ilc_fmi2.c or ilc_fmi3.c) follows
-CORE_SOURCES = ("ilc_core.c", "ilc_json.c", "ilc_state.c", "ilc_controller.c")
-_HEADERS = ("ilc_core.h", "ilc_json.h", "ilc_state.h", "ilc_controller.h")
+CORE_SOURCES = ("ilc_core.c", "ilc_basis.c", "ilc_json.c", "ilc_state.c", "ilc_controller.c")
+_HEADERS = ("ilc_core.h", "ilc_basis.h", "ilc_json.h", "ilc_state.h", "ilc_controller.h")
 
 #: the plant of the reference run (<stem>_in.csv): the built-in stage's friction, DC-gain error and delay
 #: on the generated model (no mode mismatch, which needs a complex pole pair)
@@ -161,7 +161,8 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
     c = session.config
     description = (f"ffcore feedforward ({c.initial}) and iterative learning controller in C (no Python needed): "
                    f"model '{data.name}', {c.profile_kind} move of {c.length_m!r} m at {c.sample_rate_hz:g} Hz, "
-                   f"{session.samples} samples per trial; update law gradient (Algorithm 1) or norm-optimal")
+                   f"{session.samples} samples per trial; update law gradient (Algorithm 1), norm-optimal or basis "
+                   "(a corrective filter learned on a basis of functions of the reference)")
     compiled = (*CORE_SOURCES, "ilc_fmi2.c" if fmi_version == 2 else "ilc_fmi3.c")
     headers = header_files(fmi_version)
     options = " ".join(f for f in CFLAGS if f not in ("-shared", "-fPIC", "-Wall", "-Wextra"))
@@ -301,7 +302,9 @@ Performance Motion Control System": Section II feedforward, Section III Algorith
 time. One co-simulation run is one trial of {gen.session.samples} samples at {c.sample_rate_hz:g} Hz: step the FMU
 at <code>sample_period_s</code> from t = 0; input <code>position_m</code>, output <code>command_m</code>.
 After the trial's last sample the command is updated by <code>update_law</code> (<code>gradient</code>:
-du = -alpha G* (y - y*); <code>norm-optimal</code>: du = argmin ||e + G du||^2 + w ||du||^2 by LSQR)
+du = -alpha G* (y - y*); <code>norm-optimal</code>: du = argmin ||e + G du||^2 + w ||du||^2 by LSQR;
+<code>basis</code>: u = u* + Phi theta, theta by least squares through the model or instrumental variables, on the
+families of <code>basis</code>)
 and written to <code>learning_state_file</code> (ffcore.learning/1 JSON, written atomically), from
 which the next run continues. The file is the Python controller's (ILCController.fmu): a campaign may switch
 between the two.</p>

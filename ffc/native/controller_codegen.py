@@ -24,8 +24,10 @@ from typing import Sequence
 import numpy as np
 
 import ffcore
+from ffcore.basis import BasisSpec, coulomb_name, lowpass_coefficients
 from ffcore.ilc import safe_step
-from ffcore.session import LearningSession
+from ffcore.session import THETA_RTOL, LearningSession
+from ffcore.spec import BASIS_MAX_FUNCTIONS, BASIS_RANK_RTOL
 
 from .codegen import template_text
 from .controller_variables import ControllerVariable
@@ -41,7 +43,8 @@ MAX_SECTIONS = 64
 #: LSQR's stopping tolerance of the norm-optimal solve (ffcore.ilc_methods.norm_optimal_update's default rtol)
 INNER_RTOL = 1e-10
 #: fingerprint entries the C writes from its run-time parameters
-RUNTIME_FINGERPRINT_KEYS = ("alpha", "update_law", "weight")
+RUNTIME_FINGERPRINT_KEYS = ("alpha", "update_law", "weight", "basis", "basis_taps", "basis_preview", "basis_estimator",
+                            "basis_weight")
 
 
 def _hex(x: float) -> str:
@@ -135,6 +138,8 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
     vr_defines, table = _variable_rows(variables)
     ascii_name = c.model.name.encode("ascii", "replace").decode().replace("\n", " ")
     period = next(float(v.start) for v in variables if v.name == "sample_period_s")
+    coulomb = BasisSpec()               # the Coulomb terms' band and time constants (the session's defaults)
+    lowpass = [lowpass_coefficients(t, session.dt) for t in coulomb.coulomb_time_constants_s]
     return Template(template_text("controller_data.h.in")).substitute(
         ffcore_version=ffcore.__version__,
         model_name=ascii_name.replace("*/", "* /"),
@@ -164,6 +169,15 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
         model_file_size=len(model_bytes),
         model_file_size_alloc=max(len(model_bytes), 1),
         model_file_bytes="\n".join("    " + ", ".join(model_hex[i:i + 16]) + "," for i in range(0, len(model_hex), 16)),
+        max_basis=BASIS_MAX_FUNCTIONS,
+        basis_rtol=_hex(BASIS_RANK_RTOL),
+        theta_rtol=_hex(THETA_RTOL),
+        coulomb_band=_hex(coulomb.coulomb_band_m_s),
+        n_lowpass=len(lowpass),
+        n_lowpass_alloc=max(len(lowpass), 1),
+        lowpass_b0=", ".join(_hex(b) for b, _ in lowpass) or "0.0",
+        lowpass_a=", ".join(_hex(a) for _, a in lowpass) or "0.0",
+        lowpass_names=", ".join(c_string_literal(coulomb_name(t)) for t in coulomb.coulomb_time_constants_s) or '""',
         n_variables=len(variables),
         vr_defines=vr_defines,
         variable_table=table,

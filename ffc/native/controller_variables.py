@@ -11,7 +11,8 @@ compares the two model descriptions. Differences, both forced by compiling the s
 * ``model_file`` accepts only "" or a file with exactly the bytes of the model file the FMU was
   generated from (shipped as ``resources/model.json``).
 
-``ilc_alpha``, ``ilc_weight``, ``update_law`` and ``learning_state_file`` are read at run time.
+``ilc_alpha``, ``ilc_weight``, ``update_law``, the basis law's ``basis``, ``basis_taps``,
+``basis_preview``, ``basis_estimator``, ``basis_weight`` and ``learning_state_file`` are read at run time.
 The FMI 3.0 build adds the independent variable ``time`` after them.
 """
 
@@ -48,13 +49,14 @@ BAKED_FLAGS = {
 }
 
 #: parameters the C controller reads at run time
-RUNTIME_PARAMETERS = ("model_file", "ilc_alpha", "learning_state_file", "update_law", "ilc_weight")
+RUNTIME_PARAMETERS = ("model_file", "ilc_alpha", "learning_state_file", "update_law", "ilc_weight", "basis",
+                      "basis_taps", "basis_preview", "basis_estimator", "basis_weight")
 
 #: the native build's description of model_file (its model is compiled in)
 MODEL_FILE_DESCRIPTION = ("Model file (ffcore.model/1 JSON); empty: the model this FMU was generated from "
                           "(resources/model.json); another file is refused")
 
-_LOWER = {"ilc_alpha": 0.0}   # min of the run-time Reals in the model description (ilc_weight > 0: checked in C)
+_LOWER = {"ilc_alpha": 0.0, "basis_weight": 0.0}   # min of the run-time Reals (ilc_weight > 0: checked in C)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The native controller's C learning core (``c/ilc_core.c``) called from Python, through ctypes.
+"""The native controller's C learning core (``c/ilc_core.c``, ``c/ilc_basis.c``) called from Python, through ctypes.
 
 The same functions the FMUs run at the end of a trial, compiled here on their own, so that tests
 can compare them with ffcore's Python laws and benchmarks can time them against one
@@ -17,9 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ffcore.basis import lowpass_coefficients
+
 from .compiler import compile_shared
 
-__all__ = ["CoreLibrary", "CoreSolve", "load_core"]
+__all__ = ["CoreLibrary", "CoreSolve", "CoreBasisStep", "FAMILY_BITS", "load_core"]
 
 _D = ctypes.POINTER(ctypes.c_double)
 
@@ -35,6 +37,32 @@ class _Hold(ctypes.Structure):
 
 class _Solve(ctypes.Structure):
     _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
+
+
+class _BasisSpec(ctypes.Structure):
+    _fields_ = [("families", ctypes.c_uint), ("taps", ctypes.c_int), ("preview", ctypes.c_int),
+                ("band", ctypes.c_double), ("n_lowpass", ctypes.c_size_t), ("lp_b0", ctypes.c_void_p),
+                ("lp_a", ctypes.c_void_p)]
+
+
+class _BasisSolver(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_size_t), ("p", ctypes.c_size_t), ("m", ctypes.c_size_t), ("weight", ctypes.c_double),
+                ("z", ctypes.c_void_p), ("scale", ctypes.c_void_p), ("qr", ctypes.c_void_p), ("tau", ctypes.c_void_p),
+                ("penalised", ctypes.c_void_p), ("kinds", ctypes.c_void_p)]
+
+
+#: ILC_BASIS_* bits of ilc_basis.h
+FAMILY_BITS = {"derivatives": 1, "fir": 2, "command-fir": 4}
+
+
+@dataclass(frozen=True)
+class CoreBasisStep:
+    """A basis-law step in C: the status (0, or ilc_basis_factor's / ilc_basis_step's code) and dtheta."""
+
+    factor_status: int
+    step_status: int
+    dtheta: np.ndarray
+    phi: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -62,6 +90,14 @@ class CoreLibrary:
         lib.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                                 ctypes.c_size_t, _D, _D, ctypes.c_size_t, _D]
         lib.ilc_sum.restype, lib.ilc_sum.argtypes = ctypes.c_double, [_D, ctypes.c_size_t]
+        lib.ilc_basis_size.restype, lib.ilc_basis_size.argtypes = ctypes.c_size_t, [ctypes.c_void_p]
+        lib.ilc_basis_build.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_size_t, ctypes.c_double, _D,
+                                        ctypes.c_void_p, ctypes.c_void_p]
+        lib.ilc_basis_factor.restype = ctypes.c_int
+        lib.ilc_basis_factor.argtypes = [ctypes.c_void_p, ctypes.c_void_p, _D, ctypes.c_double]
+        lib.ilc_basis_step.restype = ctypes.c_int
+        lib.ilc_basis_step.argtypes = [ctypes.c_void_p, ctypes.c_int, _D, _D, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_double, ctypes.c_double, _D, _D, ctypes.c_void_p]
 
     def bind(self, digital_filter, n: int, hold_from: int | None):
         """(filter, hold, keep-alive) arguments for a record of n samples; reuse them to time repeated calls."""
@@ -92,6 +128,39 @@ class CoreLibrary:
                                               du.ctypes.data_as(_D), e.size, work.ctypes.data_as(_D))
         return CoreSolve(du, r.iterations, r.relative_residual)
 
+    def basis_step(self, digital_filter, spec, reference, command, error, output, *, dt: float, weight: float,
+                   estimator: str, rtol: float) -> CoreBasisStep:
+        """The basis law's functions, factorization and one step in C (ilc_basis.c), for a BasisSpec `spec`."""
+        ref, cmd, e, y = _array(reference), _array(command), _array(error), _array(output)
+        n = ref.size
+        lp = [lowpass_coefficients(t, dt) for t in spec.coulomb_time_constants_s]
+        b0 = np.ascontiguousarray([c[0] for c in lp] or [0.0])
+        a = np.ascontiguousarray([c[1] for c in lp] or [0.0])
+        bs = _BasisSpec(sum(FAMILY_BITS[f] for f in spec.families), spec.taps, spec.preview, spec.coulomb_band_m_s,
+                        len(lp), b0.ctypes.data, a.ctypes.data)
+        p = self._lib.ilc_basis_size(ctypes.byref(bs))
+        phi = np.zeros(n * p)
+        kinds = np.zeros(p, dtype=np.intc)
+        pen = np.zeros(p, dtype=np.intc)
+        self._lib.ilc_basis_build(ctypes.byref(bs), ref.ctypes.data_as(_D), cmd.ctypes.data_as(_D), n, float(dt),
+                                  phi.ctypes.data_as(_D), kinds.ctypes.data, pen.ctypes.data)
+        q = int(pen.sum()) if weight > 0 else 0
+        m = n + q
+        z, scale, qr, tau = np.zeros(n * p), np.zeros(p), np.zeros(m * p), np.zeros(p)
+        solver = _BasisSolver(n, p, m, float(weight), z.ctypes.data, scale.ctypes.data, qr.ctypes.data,
+                              tau.ctypes.data, pen.ctypes.data, kinds.ctypes.data)
+        filt, _hold, _keep = self.bind(digital_filter, n, None)
+        fs = self._lib.ilc_basis_factor(ctypes.byref(solver), ctypes.byref(filt), phi.ctypes.data_as(_D), float(rtol))
+        d = np.zeros(p)
+        ss = -999
+        if fs == 0:
+            work = np.zeros(m * p + p * p + m + n)
+            ipiv = np.zeros(p, dtype=np.uintp)
+            ss = self._lib.ilc_basis_step(ctypes.byref(solver), 0 if estimator == "ls" else 1, e.ctypes.data_as(_D),
+                                          y.ctypes.data_as(_D), ctypes.byref(filt), ctypes.byref(bs), float(dt),
+                                          float(rtol), d.ctypes.data_as(_D), work.ctypes.data_as(_D), ipiv.ctypes.data)
+        return CoreBasisStep(factor_status=fs, step_status=ss, dtheta=d, phi=phi.reshape(p, n).T)
+
     def sum(self, x) -> float:
         """numpy's pairwise summation, in C."""
         a = _array(x)
@@ -108,11 +177,12 @@ def load_core(folder: str | Path) -> CoreLibrary:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    for name in ("ilc_core.c", "ilc_core.h"):
+    for name in ("ilc_core.c", "ilc_core.h", "ilc_basis.c", "ilc_basis.h"):
         (folder / name).write_text(resources.files("ffc.native").joinpath("c", name).read_text(encoding="utf-8"),
                                    encoding="utf-8")
     # the FMUs' flags hide every symbol but the FMI functions: export the core's here
     (folder / "ilc_core_exports.c").write_text('#pragma GCC visibility push(default)\n#include "ilc_core.c"\n'
-                                               "#pragma GCC visibility pop\n", encoding="utf-8")
+                                               '#include "ilc_basis.c"\n#pragma GCC visibility pop\n',
+                                               encoding="utf-8")
     result = compile_shared(folder, ["ilc_core_exports.c"], folder / "libilc_core.so")
     return CoreLibrary(ctypes.CDLL(str(result.output)))

@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "controller_data.h"
+#include "ilc_basis.h"
 #include "ilc_core.h"
 #include "ilc_state.h"
 
@@ -23,7 +24,9 @@
 static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'I', 'L', 'C', '0', '1'};
 #define MSG_LEN 2048
 
-enum { LAW_GRADIENT = 0, LAW_NORM_OPTIMAL = 1 };
+enum { LAW_GRADIENT = 0, LAW_NORM_OPTIMAL = 1, LAW_BASIS = 2 };
+static const char *const LAW_NAMES[] = {"gradient", "norm-optimal", "basis"};
+#define NAME_LEN 40 /* a basis function's name */
 
 /* everything an FMU state saves */
 typedef struct {
@@ -39,6 +42,8 @@ typedef struct {
     size_t n_history, cap_history;
     double command[CTL_N];
     double y[CTL_N];
+    size_t n_theta;                 /* the basis law's coefficients of `command` (0 for the other laws) */
+    double theta[CTL_MAX_BASIS];
 } Values;
 
 struct CtlSnapshot {
@@ -58,6 +63,14 @@ struct Controller {
     double alpha, weight;
     IlcFilter filter;
     IlcHold hold;
+    /* the basis law (update_law = basis): its functions and factorization, built by configure() */
+    IlcBasisSpec basis;
+    int estimator;                  /* 0: ls, 1: iv */
+    IlcBasisSolver solver;
+    double *phi, *basis_work, dtheta[CTL_MAX_BASIS];
+    int kinds[CTL_MAX_BASIS], penalised[CTL_MAX_BASIS];
+    size_t ipiv[CTL_MAX_BASIS];
+    char names[CTL_MAX_BASIS][NAME_LEN];
     /* work space of the trial's end */
     double e[CTL_N], du[CTL_N], next[CTL_N], cg[6 * CTL_N];
 };
@@ -199,6 +212,20 @@ double ctl_time(const Controller *c)
     return c->v.start_time + (double)c->v.k * CTL_SAMPLE_PERIOD;
 }
 
+/* ------------------------------------------------------------------ the basis law's arrays */
+static void basis_release(Controller *c)
+{
+    double **arrays[] = {&c->phi, &c->basis_work, &c->solver.z, &c->solver.scale, &c->solver.qr, &c->solver.tau};
+    size_t i;
+    for (i = 0; i < sizeof arrays / sizeof arrays[0]; i++) {
+        if (*arrays[i] != NULL) {
+            c->alloc.release(*arrays[i]);
+            *arrays[i] = NULL;
+        }
+    }
+    c->solver.p = 0;
+}
+
 /* ------------------------------------------------------------------ life cycle */
 Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
 {
@@ -231,6 +258,7 @@ void ctl_destroy(Controller *c)
         return;
     }
     release = c->alloc.release;
+    basis_release(c);
     values_release(&c->alloc, &c->v);
     json_free(&c->fingerprint, &c->alloc);
     release(c);
@@ -302,6 +330,92 @@ static int check_model_file(const Controller *c, const char *path)
     return 1;
 }
 
+/* The families of the basis parameter (comma-separated, spaces around names ignored, as
+ * ffcore.basis.BasisSpec.parse): the ILC_BASIS_* bits, or 0 with the problem logged. */
+static unsigned parse_families(const Controller *c, const char *text)
+{
+    static const char *const NAMES[] = {"derivatives", "fir", "command-fir"};
+    static const unsigned BITS[] = {ILC_BASIS_DERIVATIVES, ILC_BASIS_FIR, ILC_BASIS_COMMAND_FIR};
+    unsigned families = 0;
+    const char *p = text;
+    while (*p != '\0') {
+        const char *start, *end;
+        size_t len, k;
+        while (*p == ' ' || *p == '\t') p++;
+        start = p;
+        while (*p != '\0' && *p != ',') p++;
+        end = p;
+        while (end > start && (end[-1] == ' ' || end[-1] == '\t')) end--;
+        len = (size_t)(end - start);
+        if (*p == ',') p++;
+        if (len == 0) continue;
+        for (k = 0; k < 3 && !(strlen(NAMES[k]) == len && strncmp(start, NAMES[k], len) == 0); k++) {
+        }
+        if (k == 3) {
+            ERROR(c, "basis family '%.*s' is unknown; expected some of ('derivatives', 'fir', 'command-fir')",
+                  (int)(len < 200 ? len : 200), start);
+            return 0;
+        }
+        if (families & BITS[k]) {
+            ERROR(c, "basis = '%.200s' names the family %s twice", text, NAMES[k]);
+            return 0;
+        }
+        families |= BITS[k];
+    }
+    if (families == 0) {
+        ERROR(c, "basis = '%.200s': the basis needs at least one family; expected some of ('derivatives', 'fir', "
+                 "'command-fir')", text);
+    }
+    return families;
+}
+
+/* the basis parameters (checked whatever the law, as SessionConfig checks them); the number of problems */
+static int check_basis(const Controller *c, int is_law)
+{
+    int bad = 0, taps = c->v.integer[CTL_VR_basis_taps], preview = c->v.integer[CTL_VR_basis_preview];
+    double w = c->v.real[CTL_VR_basis_weight];
+    const char *est = ctl_get_string(c, CTL_VR_basis_estimator);
+    char xs[JSON_NUM_LEN];
+    unsigned families = parse_families(c, ctl_get_string(c, CTL_VR_basis));
+    if (families == 0) {
+        bad++;
+    }
+    if (taps < 1) {
+        ERROR(c, "basis_taps = %d is invalid; expected an integer >= 1", taps);
+        bad++;
+    } else if (preview < -1 || preview >= taps) {
+        ERROR(c, "basis_preview = %d is invalid; expected -1 ((basis_taps - 1) / 2) or an integer in 0..%d", preview,
+              taps - 1);
+        bad++;
+    }
+    if (strcmp(est, "ls") != 0 && strcmp(est, "iv") != 0) {
+        ERROR(c, "basis_estimator = '%.200s' is unknown; expected 'ls' or 'iv'", est);
+        bad++;
+    }
+    if (!(isfinite(w) && w >= 0)) {
+        fmt(w, xs);
+        ERROR(c, "basis_weight = %s is invalid; expected a finite number >= 0", xs);
+        bad++;
+    }
+    if (is_law && bad == 0) {
+        IlcBasisSpec spec;
+        size_t p;
+        spec.families = families;
+        spec.taps = taps;
+        spec.n_lowpass = CTL_N_LOWPASS;
+        p = ilc_basis_size(&spec);
+        if ((families & (ILC_BASIS_FIR | ILC_BASIS_COMMAND_FIR)) && (size_t)taps > CTL_N) {
+            ERROR(c, "taps = %d is more than the %d samples of the trial; at most %d", taps, CTL_N, CTL_N);
+            bad++;
+        } else if (p > CTL_MAX_BASIS) {
+            ERROR(c, "the basis has %lu functions; the native controller holds at most %d (fewer basis_taps)",
+                  (unsigned long)p, CTL_MAX_BASIS);
+            bad++;
+        }
+    }
+    return bad;
+}
+
 /* every problem is logged; the number of problems */
 static int check_parameters(const Controller *c)
 {
@@ -326,28 +440,170 @@ static int check_parameters(const Controller *c)
         ERROR(c, "ilc_weight = %s is invalid; expected a positive finite number", xs);
         bad++;
     }
-    if (strcmp(law, "gradient") != 0 && strcmp(law, "norm-optimal") != 0) {
-        ERROR(c, "update_law = '%.200s' is unknown; expected 'gradient' (Algorithm 1) or 'norm-optimal'", law);
+    if (strcmp(law, "gradient") != 0 && strcmp(law, "norm-optimal") != 0 && strcmp(law, "basis") != 0) {
+        ERROR(c, "update_law = '%.200s' is unknown; expected 'gradient' (Algorithm 1), 'norm-optimal' or 'basis'",
+              law);
         bad++;
     }
+    bad += check_basis(c, strcmp(law, "basis") == 0);
     if (model[0] != '\0') {
         bad += check_model_file(c, model);
     }
     return bad;
 }
 
-/* the update law, its step and weight, and the fingerprint they enter; -1 when out of memory */
+static void set_integer(JsonValue *v, int x)
+{
+    json_set_number(v, (double)x);
+    v->integral = 1;
+}
+
+/* "a, b, c" of the functions whose flag is set, into buf */
+static void name_list(const Controller *c, const int *flag, char *buf, size_t len)
+{
+    size_t j, used = 0;
+    buf[0] = '\0';
+    for (j = 0; j < c->solver.p && used + 1 < len; j++) {
+        if (flag[j]) {
+            snprintf(buf + used, len - used, "%s%s", used ? ", " : "", c->names[j]);
+            used = strlen(buf);
+        }
+    }
+}
+
+/* the functions' names, as ffcore.basis.BasisSpec.names (the Coulomb terms' generated in controller_data.h) */
+static void basis_names(Controller *c)
+{
+    static const char *const DERIVATIVES[] = {"position", "velocity", "acceleration", "jerk", "snap", "coulomb"};
+    size_t j = 0, k;
+    int t;
+    if (c->basis.families & ILC_BASIS_DERIVATIVES) {
+        for (k = 0; k < 6; k++) snprintf(c->names[j++], NAME_LEN, "%s", DERIVATIVES[k]);
+        for (k = 0; k < CTL_N_LOWPASS; k++) snprintf(c->names[j++], NAME_LEN, "%s", CTL_LOWPASS_NAMES[k]);
+    }
+    if (c->basis.families & ILC_BASIS_FIR) {
+        for (t = 0; t < c->basis.taps; t++) snprintf(c->names[j++], NAME_LEN, "fir[%+d]", c->basis.preview - t);
+    }
+    if (c->basis.families & ILC_BASIS_COMMAND_FIR) {
+        for (t = 0; t < c->basis.taps; t++) {
+            snprintf(c->names[j++], NAME_LEN, "command-fir[%+d]", c->basis.preview - t);
+        }
+    }
+}
+
+/* The basis law's functions on the trial and their factorization (ffcore.basis_ilc.BasisSolver); the
+ * refusals worded as ffcore words them. -1 when refused or out of memory (logged). */
+static int build_basis(Controller *c)
+{
+    size_t n = CTL_N, p, m, q = 0, j;
+    int status, preview = c->v.integer[CTL_VR_basis_preview], taps = c->v.integer[CTL_VR_basis_taps];
+    double w = c->v.real[CTL_VR_basis_weight];
+    char list[MSG_LEN];
+    basis_release(c);
+    c->basis.families = parse_families(c, ctl_get_string(c, CTL_VR_basis));
+    c->basis.taps = taps;
+    c->basis.preview = preview < 0 ? (taps - 1) / 2 : preview;
+    c->basis.band = CTL_COULOMB_BAND_M_S;
+    c->basis.n_lowpass = CTL_N_LOWPASS;
+    c->basis.lp_b0 = CTL_LOWPASS_B0;
+    c->basis.lp_a = CTL_LOWPASS_A;
+    c->estimator = strcmp(ctl_get_string(c, CTL_VR_basis_estimator), "iv") == 0;
+    p = ilc_basis_size(&c->basis);
+    if (w > 0) { /* one ridge row per FIR function */
+        q = (size_t)taps * (((c->basis.families & ILC_BASIS_FIR) ? 1u : 0u) +
+                            ((c->basis.families & ILC_BASIS_COMMAND_FIR) ? 1u : 0u));
+    }
+    m = n + q;
+    c->phi = (double *)c->alloc.allocate(n * p, sizeof(double));
+    c->solver.z = (double *)c->alloc.allocate(n * p, sizeof(double));
+    c->solver.scale = (double *)c->alloc.allocate(p, sizeof(double));
+    c->solver.qr = (double *)c->alloc.allocate(m * p, sizeof(double));
+    c->solver.tau = (double *)c->alloc.allocate(p, sizeof(double));
+    c->basis_work = (double *)c->alloc.allocate(m * p + p * p + m + n, sizeof(double));
+    c->solver.p = p;
+    if (!c->phi || !c->solver.z || !c->solver.scale || !c->solver.qr || !c->solver.tau || !c->basis_work) {
+        ERROR(c, "out of memory for the basis law (%lu functions on %d samples)", (unsigned long)p, CTL_N);
+        basis_release(c);
+        return -1;
+    }
+    ilc_basis_build(&c->basis, CTL_REFERENCE, CTL_INITIAL_COMMAND, n, CTL_DT, c->phi, c->kinds, c->penalised);
+    basis_names(c);
+    c->solver.n = n;
+    c->solver.m = m;
+    c->solver.weight = w;
+    c->solver.penalised = c->penalised;
+    c->solver.kinds = c->kinds;
+    status = ilc_basis_factor(&c->solver, &c->filter, c->phi, CTL_BASIS_RTOL);
+    if (status > 0) {
+        int zero[CTL_MAX_BASIS], count = 0;
+        memset(zero, 0, sizeof zero);
+        for (j = 0; j < p; j++) {
+            zero[j] = !(c->solver.scale[j] > 0);
+            count += zero[j];
+        }
+        name_list(c, zero, list, sizeof list);
+        ERROR(c, "the basis is rank-deficient on this trial's data: %s %s zero (no model response on this trial); "
+                 "remove them (command-fir needs a non-zero initial command)", list, count == 1 ? "is" : "are");
+        basis_release(c);
+        return -1;
+    }
+    if (status < 0) {
+        size_t r = (size_t)(-status - 1), i;
+        double coef[CTL_MAX_BASIS], big = 0.0, d = fabs(c->solver.qr[r * m + r]);
+        int used[CTL_MAX_BASIS], others[CTL_MAX_BASIS], n_others = 0;
+        char more[MSG_LEN];
+        memset(used, 0, sizeof used);
+        memset(others, 0, sizeof others);
+        ilc_basis_redundancy(&c->solver, r, coef);
+        for (i = 0; i < r; i++) big = fabs(coef[i]) > big ? fabs(coef[i]) : big;
+        for (i = 0; i < r; i++) used[i] = big > 0 && fabs(coef[i]) >= 1e-6 * big;
+        for (i = r + 1; i < p; i++) {
+            others[i] = !(fabs(c->solver.qr[i * m + i]) >= CTL_BASIS_RTOL);
+            n_others += others[i];
+        }
+        name_list(c, used, list, sizeof list);
+        more[0] = '\0';
+        if (n_others > 0) {
+            char names[MSG_LEN / 2];
+            name_list(c, others, names, sizeof names);
+            snprintf(more, sizeof more, " (also redundant: %s)", names);
+        }
+        if (r == 0 || list[0] == '\0') {
+            ERROR(c, "the basis is rank-deficient on this trial's data: %s is redundant, it is zero on this trial's "
+                     "data%s; remove functions (fewer taps, other families) or give the FIR families a weight > 0",
+                  c->names[r], more);
+        } else {
+            ERROR(c, "the basis is rank-deficient on this trial's data: %s is redundant, its model response is within "
+                     "%.2g of its norm of a combination of %s%s; remove functions (fewer taps, other families) or "
+                     "give the FIR families a weight > 0", c->names[r], d, list, more);
+        }
+        basis_release(c);
+        return -1;
+    }
+    return 0;
+}
+
+/* the update law, its step and weight, and the fingerprint they enter; -1 when refused or out of memory */
 static int configure(Controller *c)
 {
     double alpha = c->v.real[CTL_VR_ilc_alpha];
+    int preview = c->v.integer[CTL_VR_basis_preview];
+    const char *law = ctl_get_string(c, CTL_VR_update_law);
     JsonValue *fa = json_get_mutable(&c->fingerprint, "alpha");
     JsonValue *fl = json_get_mutable(&c->fingerprint, "update_law");
     JsonValue *fw = json_get_mutable(&c->fingerprint, "weight");
-    c->law = strcmp(ctl_get_string(c, CTL_VR_update_law), "norm-optimal") == 0 ? LAW_NORM_OPTIMAL : LAW_GRADIENT;
+    JsonValue *fb = json_get_mutable(&c->fingerprint, "basis");
+    JsonValue *ft = json_get_mutable(&c->fingerprint, "basis_taps");
+    JsonValue *fp = json_get_mutable(&c->fingerprint, "basis_preview");
+    JsonValue *fe = json_get_mutable(&c->fingerprint, "basis_estimator");
+    JsonValue *fbw = json_get_mutable(&c->fingerprint, "basis_weight");
+    c->law = strcmp(law, "norm-optimal") == 0 ? LAW_NORM_OPTIMAL : strcmp(law, "basis") == 0 ? LAW_BASIS
+                                                                                             : LAW_GRADIENT;
     c->alpha = alpha > 0 ? alpha : CTL_SAFE_ALPHA;
     c->weight = c->v.real[CTL_VR_ilc_weight];
-    if (fa == NULL || fl == NULL || fw == NULL) {
-        ERROR(c, "the generated fingerprint lacks alpha, update_law or weight (a generator bug)");
+    if (fa == NULL || fl == NULL || fw == NULL || fb == NULL || ft == NULL || fp == NULL || fe == NULL ||
+        fbw == NULL) {
+        ERROR(c, "the generated fingerprint lacks one of the run-time parameters' entries (a generator bug)");
         return -1;
     }
     if (alpha > 0) {
@@ -356,11 +612,37 @@ static int configure(Controller *c)
         json_set_null(fa, &c->alloc);
     }
     json_set_number(fw, c->weight);
-    if (json_set_string(fl, c->law == LAW_NORM_OPTIMAL ? "norm-optimal" : "gradient", &c->alloc) != 0) {
+    json_set_number(fbw, c->v.real[CTL_VR_basis_weight]);
+    set_integer(ft, c->v.integer[CTL_VR_basis_taps]);
+    if (preview < 0) {
+        json_set_null(fp, &c->alloc);
+    } else {
+        set_integer(fp, preview);
+    }
+    if (json_set_string(fl, LAW_NAMES[c->law], &c->alloc) != 0 ||
+        json_set_string(fb, ctl_get_string(c, CTL_VR_basis), &c->alloc) != 0 ||
+        json_set_string(fe, ctl_get_string(c, CTL_VR_basis_estimator), &c->alloc) != 0) {
         ERROR(c, "out of memory");
         return -1;
     }
+    if (c->law == LAW_BASIS) {
+        return build_basis(c);
+    }
+    basis_release(c);
     return 0;
+}
+
+/* command = u* + Phi theta (ffcore.basis.Basis.correction) */
+static void basis_command(const Controller *c, const double *theta, double *command)
+{
+    size_t i, j, n = CTL_N;
+    for (i = 0; i < n; i++) {
+        double du = 0.0;
+        for (j = 0; j < c->solver.p; j++) {
+            du += c->phi[j * n + i] * theta[j];
+        }
+        command[i] = CTL_INITIAL_COMMAND[i] + du;
+    }
 }
 
 static void start_outputs(Controller *c)
@@ -370,6 +652,25 @@ static void start_outputs(Controller *c)
     c->v.real[CTL_VR_command_m] = c->v.command[0];
     c->v.real[CTL_VR_tracking_error_m] = 0.0;
     c->v.real[CTL_VR_max_abs_error_m] = 0.0;
+}
+
+/* the file's command must be u* + Phi theta of its theta (LearningSession.open's check); 0, or -1 (logged) */
+static int check_theta(Controller *c, const char *path)
+{
+    size_t i;
+    double gap = 0.0, big = 0.0;
+    basis_command(c, c->v.theta, c->next);
+    for (i = 0; i < CTL_N; i++) {
+        double d = fabs(c->v.command[i] - c->next[i]);
+        gap = d > gap ? d : gap;
+        big = fabs(c->next[i]) > big ? fabs(c->next[i]) : big;
+    }
+    if (gap > CTL_THETA_RTOL * (big > 1e-12 ? big : 1e-12)) {
+        ERROR(c, "learning-state file '%s' is corrupt: its command is %.3g m from u* + Phi theta of its theta", path,
+              gap);
+        return -1;
+    }
+    return 0;
 }
 
 int ctl_initialize(Controller *c, double start_time)
@@ -386,12 +687,22 @@ int ctl_initialize(Controller *c, double start_time)
     c->v.n_history = c->v.cap_history = 0;
     memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
     c->v.trial = 0;
+    c->v.n_theta = c->law == LAW_BASIS ? c->solver.p : 0;
+    memset(c->v.theta, 0, sizeof c->v.theta);
     if (path[0] != '\0') {
         CtlStateRead st;
-        int r = ctl_state_read(path, &c->fingerprint, c->v.command, CTL_N, 1, &c->alloc, &st, msg, sizeof msg);
+        int r = ctl_state_read(path, &c->fingerprint, c->v.command, CTL_N, c->v.theta, c->v.n_theta, 1, &c->alloc,
+                               &st, msg, sizeof msg);
+        if (r == 0 && c->v.n_theta > 0 && check_theta(c, path) != 0) {
+            c->alloc.release(st.history);
+            r = -2;
+        }
         if (r < 0) {
             memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
-            ERROR(c, "%s", msg);
+            memset(c->v.theta, 0, sizeof c->v.theta);
+            if (r == -1) {
+                ERROR(c, "%s", msg);
+            }
             return -1;
         }
         if (r == 0) {
@@ -414,8 +725,8 @@ int ctl_initialize(Controller *c, double start_time)
     c->v.done = 0;
     c->v.initialized = 1;
     start_outputs(c);
-    say(c, 0, "trial %lld of %d samples, update law %s%s%s", c->v.trial, CTL_N,
-        c->law == LAW_NORM_OPTIMAL ? "norm-optimal" : "gradient", path[0] ? ", learning state " : "", path);
+    say(c, 0, "trial %lld of %d samples, update law %s%s%s", c->v.trial, CTL_N, LAW_NAMES[c->law],
+        path[0] ? ", learning state " : "", path);
     return 0;
 }
 
@@ -427,7 +738,7 @@ static int finish_trial(Controller *c)
     size_t i = ilc_first_nonfinite(c->v.y, CTL_N);
     IlcTrialMetrics m;
     CtlSummary *s;
-    double update_max = 0.0;
+    double update_max = 0.0, next_theta[CTL_MAX_BASIS];
     if (i < CTL_N) {
         fmt(c->v.y[i], bad);
         ERROR(c, "trial %lld could not be completed: output has a non-finite value %s at sample %lu; the learning "
@@ -437,15 +748,38 @@ static int finish_trial(Controller *c)
     m = ilc_trial_metrics(c->v.y, CTL_REFERENCE, c->e, CTL_N, CTL_TARGET_M, CTL_EPSILON_M, CTL_DT);
     if (c->law == LAW_GRADIENT) {
         ilc_gradient_update(&c->filter, &c->hold, c->alpha, c->e, c->du, CTL_N);
-    } else {
+    } else if (c->law == LAW_NORM_OPTIMAL) {
         ilc_norm_optimal_update(&c->filter, &c->hold, c->weight, CTL_INNER_RTOL, ilc_hold_size(&c->hold), c->e,
                                 c->du, CTL_N, c->cg);
+    } else {
+        size_t j, n = CTL_N;
+        int st = ilc_basis_step(&c->solver, c->estimator, c->e, c->v.y, &c->filter, &c->basis, CTL_DT, CTL_BASIS_RTOL,
+                                c->dtheta, c->basis_work, c->ipiv);
+        if (st != 0) {
+            ERROR(c, "trial %lld could not be completed: instrumental variables: the trial's data-driven regressor is "
+                     "singular against the model's instruments at pivot %d; use basis_estimator = ls; the learning "
+                     "state was not changed", c->v.trial, st - 1);
+            return -1;
+        }
+        for (j = 0; j < c->solver.p; j++) {
+            next_theta[j] = c->v.theta[j] + c->dtheta[j];
+        }
+        for (i = 0; i < n; i++) { /* du = Phi dtheta, what LearningSession.update returns */
+            double du = 0.0;
+            for (j = 0; j < c->solver.p; j++) {
+                du += c->phi[j * n + i] * c->dtheta[j];
+            }
+            c->du[i] = du;
+        }
     }
     for (i = 0; i < CTL_N; i++) {
         c->next[i] = c->v.command[i] + c->du[i];
         if (fabs(c->du[i]) > update_max) {
             update_max = fabs(c->du[i]);
         }
+    }
+    if (c->law == LAW_BASIS) { /* u* + Phi theta exactly, not a sum of corrections */
+        basis_command(c, next_theta, c->next);
     }
     i = ilc_first_nonfinite(c->next, CTL_N);
     if (i < CTL_N) {
@@ -462,11 +796,14 @@ static int finish_trial(Controller *c)
     s->error_norm_m = m.error_norm_m;
     s->update_max_m = update_max;
     if (path[0] != '\0' && ctl_state_write(path, &c->fingerprint, c->v.trial + 1, c->next, CTL_N, c->v.history,
-                                           c->v.n_history + 1, msg, sizeof msg) != 0) {
+                                           c->v.n_history + 1, next_theta, c->v.n_theta, msg, sizeof msg) != 0) {
         ERROR(c, "trial %lld could not be completed: %s", c->v.trial, msg);
         return -1;
     }
     memcpy(c->v.command, c->next, sizeof c->v.command);
+    if (c->v.n_theta > 0) {
+        memcpy(c->v.theta, next_theta, c->v.n_theta * sizeof *c->v.theta);
+    }
     c->v.n_history++;
     c->v.trial++;
     if (m.settled) {
@@ -653,6 +990,12 @@ static void io_values(Cursor *k, Values *v, int *phase, const JsonAllocator *a)
     }
     io(k, v->command, sizeof v->command);
     io(k, v->y, sizeof v->y);
+    io(k, &v->n_theta, sizeof v->n_theta);
+    if (k->r != NULL && v->n_theta > CTL_MAX_BASIS) {
+        k->bad = 1;
+        return;
+    }
+    io(k, v->theta, sizeof v->theta);
     *phase = p;
 }
 

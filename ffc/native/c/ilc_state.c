@@ -204,8 +204,8 @@ static int read_summary(const JsonValue *h, size_t index, CtlSummary *s, char *w
     return 0;
 }
 
-int ctl_state_read(const char *path, const JsonValue *fingerprint, double *command, size_t n, size_t spare,
-                   const JsonAllocator *a, CtlStateRead *out, char *msg, size_t msg_len)
+int ctl_state_read(const char *path, const JsonValue *fingerprint, double *command, size_t n, double *theta,
+                   size_t n_theta, size_t spare, const JsonAllocator *a, CtlStateRead *out, char *msg, size_t msg_len)
 {
     char *text = NULL, why[512];
     size_t len = 0, i;
@@ -262,6 +262,26 @@ int ctl_state_read(const char *path, const JsonValue *fingerprint, double *comma
         snprintf(msg, msg_len, "learning-state file '%s' is corrupt: history is not a list", path);
         goto done;
     }
+    if (n_theta > 0) {
+        const JsonValue *th = json_get(&root, "theta");
+        if (th == NULL) {
+            snprintf(msg, msg_len, "learning-state file '%s' is corrupt: the basis law's file has no 'theta'", path);
+            goto done;
+        }
+        if (th->type != JSON_ARRAY || th->count != n_theta) {
+            snprintf(msg, msg_len, "learning-state file '%s' is corrupt: theta has shape (%lu,), expected (%lu,) "
+                     "finite values", path, (unsigned long)(th->type == JSON_ARRAY ? th->count : 0),
+                     (unsigned long)n_theta);
+            goto done;
+        }
+        for (i = 0; i < n_theta; i++) {
+            if (th->items[i].type != JSON_NUMBER || !isfinite(th->items[i].number)) {
+                snprintf(msg, msg_len, "learning-state file '%s' is corrupt: theta has shape (%lu,), expected (%lu,) "
+                         "finite values", path, (unsigned long)n_theta, (unsigned long)n_theta);
+                goto done;
+            }
+        }
+    }
     out->cap_history = hist->count + spare;
     out->history = (CtlSummary *)a->allocate(out->cap_history ? out->cap_history : 1, sizeof(CtlSummary));
     if (out->history == NULL) {
@@ -280,6 +300,9 @@ int ctl_state_read(const char *path, const JsonValue *fingerprint, double *comma
     out->trial = trial;
     for (i = 0; i < n; i++) {
         command[i] = cmd->items[i].number;
+    }
+    for (i = 0; i < n_theta; i++) {
+        theta[i] = json_get(&root, "theta")->items[i].number;
     }
     status = 0;
 done:
@@ -375,7 +398,7 @@ static int replace_file(const char *tmp, const char *path)
 }
 
 static void write_body(FILE *f, const JsonValue *fingerprint, long long trial, const double *command, size_t n,
-                       const CtlSummary *history, size_t n_history)
+                       const CtlSummary *history, size_t n_history, const double *theta, size_t n_theta)
 {
     char num[JSON_NUM_LEN];
     size_t i;
@@ -406,11 +429,22 @@ static void write_body(FILE *f, const JsonValue *fingerprint, long long trial, c
         json_format_float(s->update_max_m, num);
         fprintf(f, ", \"update_max_m\": %s}", num);
     }
-    fputs("]}\n", f);
+    fputs("]", f);
+    if (n_theta > 0) {
+        fputs(", \"theta\": [", f);
+        for (i = 0; i < n_theta; i++) {
+            json_format_float(theta[i], num);
+            fputs(i ? ", " : "", f);
+            fputs(num, f);
+        }
+        fputs("]", f);
+    }
+    fputs("}\n", f);
 }
 
 int ctl_state_write(const char *path, const JsonValue *fingerprint, long long trial, const double *command,
-                    size_t n, const CtlSummary *history, size_t n_history, char *msg, size_t msg_len)
+                    size_t n, const CtlSummary *history, size_t n_history, const double *theta, size_t n_theta,
+                    char *msg, size_t msg_len)
 {
     size_t len = strlen(path), i;
     const char *base = path;
@@ -457,7 +491,7 @@ int ctl_state_write(const char *path, const JsonValue *fingerprint, long long tr
         free(tmp);
         return -1;
     }
-    write_body(f, fingerprint, trial, command, n, history, n_history);
+    write_body(f, fingerprint, trial, command, n, history, n_history, theta, n_theta);
     failed = fflush(f) != 0 || ferror(f);
 #if !defined(_WIN32)
     if (!failed) {

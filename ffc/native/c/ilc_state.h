@@ -9,7 +9,8 @@
  *    "trial": 3,                    the trial to be played next (0 = the initial command)
  *    "command_m": [u_0, ...],       its command, one value per sample [m]
  *    "history": [{"trial": 0, "settle_s": 0.00087 or null, "max_abs_error_m": ..., "rms_error_m": ...,
- *                 "error_norm_m": ..., "update_max_m": ...}, ...]}   one summary per finished trial
+ *                 "error_norm_m": ..., "update_max_m": ...}, ...],   one summary per finished trial
+ *    "theta": [...]}                the basis law's coefficients of that command (that law only)
  *
  * Reading refuses, with a message naming the file and the value: unreadable or truncated text, a
  * wrong schema, a fingerprint that differs from this controller's (the first differing field in
@@ -43,12 +44,15 @@ typedef struct {
     size_t n_history, cap_history;
 } CtlStateRead;
 
-/* 0: read; 1: there is no file at `path` (nothing changed); -1: refused, the reason in msg */
-int ctl_state_read(const char *path, const JsonValue *fingerprint, double *command, size_t n, size_t spare,
-                   const JsonAllocator *a, CtlStateRead *out, char *msg, size_t msg_len);
+/* 0: read; 1: there is no file at `path` (nothing changed); -1: refused, the reason in msg. With
+ * n_theta > 0 (the basis law) the file must also hold "theta", n_theta finite numbers, read into theta. */
+int ctl_state_read(const char *path, const JsonValue *fingerprint, double *command, size_t n, double *theta,
+                   size_t n_theta, size_t spare, const JsonAllocator *a, CtlStateRead *out, char *msg, size_t msg_len);
 
-/* 0: written; -1: not written (the old file untouched), the reason in msg */
+/* 0: written; -1: not written (the old file untouched), the reason in msg. n_theta > 0: "theta" is written
+ * after the history. */
 int ctl_state_write(const char *path, const JsonValue *fingerprint, long long trial, const double *command,
-                    size_t n, const CtlSummary *history, size_t n_history, char *msg, size_t msg_len);
+                    size_t n, const CtlSummary *history, size_t n_history, const double *theta, size_t n_theta,
+                    char *msg, size_t msg_len);
 
 #endif /* FFC_ILC_STATE_H */
