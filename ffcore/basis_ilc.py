@@ -218,9 +218,12 @@ class BasisUpdate:
             raise BasisError(f"theta has shape {self.theta.shape}; expected ({self.basis.size},)")
         self.history = [self.theta.copy()]
 
-    def __call__(self, error) -> tuple[np.ndarray, float]:
+    def __call__(self, error, output=None) -> tuple[np.ndarray, float]:
+        """(Phi dtheta, 1.0) from the trial's error e = y - y* (and its measured output y; default y* + e)."""
         e = np.asarray(error, dtype=float)
-        d = self.solver.step(e, output=self.reference + e if self.solver.estimator == "iv" else None)
+        if self.solver.estimator == "iv" and output is None:
+            output = self.reference + e
+        d = self.solver.step(e, output=output)
         self.theta = self.theta + d
         self.history.append(self.theta.copy())
         return self.basis.matrix @ d, 1.0

@@ -340,7 +340,7 @@ class LearningSession:
             raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
         tr = tracking(y, self.reference)
         st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
-        du = self.update(y - self.reference)
+        du = self.update(y - self.reference, output=y)
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
                                float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
         self.history.append(summary)
@@ -351,14 +351,15 @@ class LearningSession:
         self.trial += 1
         return summary
 
-    def update(self, error) -> np.ndarray:
+    def update(self, error, *, output=None) -> np.ndarray:
         """The correction du [m] the session's update law computes from the error y - y* of a trial.
 
-        The basis law also advances its theta (it is the law's state).
+        The basis law also advances its theta (it is the law's state); its instrumental-variable
+        estimator uses the measured `output` y (default y* + error).
         """
         if self.basis_law is not None:
             try:
-                return self.basis_law(error)[0]
+                return self.basis_law(error, output)[0]
             except BasisError as exc:
                 raise LearningError(str(exc)) from None
         if self.config.update_law == "gradient":

@@ -63,3 +63,19 @@ def test_learning_comparison_rows(report):
                 "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)
     assert r["learning_comparison_setup"]["optimal_settle_s"] == r["optimal"]["settle_s"]
     assert "Learning toward the optimum" in (report / "report.md").read_text()
+
+
+def test_carry_over_rows(report):
+    """The carry-over section (ffc.reproduce.carry_over): every unseen move x command x stage, trials to learn."""
+    from ffc.reproduce import carry_over
+    from ffcore.spec import CARRY_OVER_MOVES
+
+    entry = json.loads((report / "results.json").read_text())["carry_over"]
+    methods = {carry_over.PLAIN, carry_over.REPLAYED, *carry_over.BASES}
+    assert len(entry["moves"]) == len(CARRY_OVER_MOVES) * len(methods) * 4
+    for row in entry["moves"]:
+        assert row["method"] in methods and set(row) >= {"length_m", "profile", "model_settle_s",
+                                                          "max_error_after_m", "settle_s", "target_met", "why"}
+        assert (row["why"] == "") == row["target_met"]
+    assert len(entry["learning"]) == (len(carry_over.BASES) + len(carry_over.ILC_LAWS)) * 4
+    assert "## Carry-over" in (report / "report.md").read_text()

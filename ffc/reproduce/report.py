@@ -357,9 +357,11 @@ def carry_over_lines(entry: dict) -> list[str]:
             lines.append(f"| {L * 1e6:g} um {prof} | {ms(cells[0]['model_settle_s'])} | "
                          + " | ".join(_carry_cell(c) for c in cells) + " |")
             misses += [f"- {L * 1e6:g} um {prof}, {c['method']}: {c['why']}" for c in cells[2:] if not c["target_met"]]
-        met = sum(1 for r in mine if r["method"] in setup["bases"] and r["target_met"])
-        total = sum(1 for r in mine if r["method"] in setup["bases"])
-        lines += ["", f"Learned filters reaching the target: {met} of {total}."]
+        counts = []
+        for m in methods:
+            rows_m = [r for r in mine if r["method"] == m]
+            counts.append(f"{m} {sum(r['target_met'] for r in rows_m)} of {len(rows_m)}")
+        lines += ["", "Moves reaching the target: " + "; ".join(counts) + "."]
         if misses:
             lines += ["", "Misses of the learned filters:", "", *misses]
         lines.append("")
