@@ -8,8 +8,6 @@ equations, never through the exporter's own numbers.
 
 import json
 import re
-from pathlib import Path
-from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -36,7 +34,6 @@ from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams
 
 from conftest import TABLE_I_DC, table_i_roots
 
-DATA = Path(__file__).parent / "data"
 
 
 def nearest_rel_error(got, want):
@@ -117,42 +114,6 @@ def test_export_is_a_cascade_of_well_scaled_sections(exported):
     assert "Table I" in exported and "J. T. Wen and B. Potsaid" in exported  # the documentation names the source
 
 
-def test_hand_written_transfer_function_imports_to_the_model_it_states():
-    r = import_model(DATA / "servo_tf.mo")
-    wn, zeta, p, z, K = 2 * np.pi * 2300, 0.35, 4.0e4, 9.0e4, 0.98
-    pole = complex(-zeta * wn, wn * np.sqrt(1 - zeta**2))
-    assert nearest_rel_error(r.model.poles, [pole, pole.conjugate(), -p]) < 1e-12
-    assert nearest_rel_error(r.model.zeros, [z]) < 1e-12
-    assert r.model.dc_gain == pytest.approx(K, rel=1e-12)
-    assert r.model.gain == pytest.approx(-K * wn**2 * p / z, rel=1e-12)
-    assert r.class_name == "ServoTF" and r.model.output_unit == "m"
-
-
-def test_paper_model_as_raw_transfer_function_in_rad_s():
-    # exact integer polynomial coefficients (Table I values are integers in rad/s), written as doubles:
-    # the denominator spans 1.6e45; the importer scales time before forming a companion matrix
-    poles, zeros = table_i_roots()
-
-    def poly(roots):
-        c = [1]
-        for r in roots:
-            if r.imag > 0:
-                c = list(np.convolve(np.array(c, dtype=object),
-                                     np.array([1, -2 * int(r.real), int(r.real) ** 2 + int(r.imag) ** 2], dtype=object)))
-            elif r.imag == 0:
-                c = list(np.convolve(np.array(c, dtype=object), np.array([1, -int(r.real)], dtype=object)))
-        return c
-
-    k = Fraction(load_model().gain)
-    b = "{" + ", ".join(repr(float(k * x)) for x in poly(zeros)) + "}"
-    a = "{" + ", ".join(repr(float(x)) for x in poly(poles)) + "}"
-    text = (f"model PaperTF\n  Modelica.Blocks.Continuous.TransferFunction G(b = {b}, a = {a});\nend PaperTF;\n")
-    r = import_model(text=text)
-    assert nearest_rel_error(r.model.poles, poles) < 1e-12
-    assert nearest_rel_error(r.model.zeros, zeros) < 1e-12
-    assert r.model.dc_gain == pytest.approx(TABLE_I_DC, rel=1e-12)
-
-
 MODELS = """
 model Plain "plain der(x) equations with parameters"
   parameter Real a = 3;
@@ -165,42 +126,62 @@ equation
   der(x[2]) = -a*x[1] - 2*x[2] + u;
   y = c*x;
 end Plain;
-model SS "MSL StateSpace, its connectors used directly"
-  Modelica.Blocks.Continuous.StateSpace plant(A = [0, 1; -4, -1], B = [0; 1], C = [1, 0], D = [0]);
-end SS;
 package Blocks
-  block Casc "block diagram: feedback around first- and second-order blocks"
+  block Lag "first-order lag written in the file"
+    parameter Real T;
     Modelica.Blocks.Interfaces.RealInput u;
     Modelica.Blocks.Interfaces.RealOutput y;
-    Modelica.Blocks.Continuous.FirstOrder f(k = 2, T = 1e-3);
-    Modelica.Blocks.Continuous.SecondOrder s(w = 1e4, D = 0.1);
-    Modelica.Blocks.Math.Feedback fb;
-    Modelica.Blocks.Math.Gain g(k = 0.5);
   equation
-    connect(u, fb.u1);
-    connect(fb.y, f.u);
-    connect(f.y, s.u);
-    connect(s.y, y);
-    connect(s.y, g.u);
-    connect(g.y, fb.u2);
+    T*der(y) = u - y;
+  end Lag;
+  block Casc "block diagram of the file's own blocks: feedback around two lags"
+    extends Modelica.Blocks.Interfaces.SISO;
+    Lag a(T = 1e-3);
+    Lag b(T = 1e-2);
+    Real e;
+  equation
+    e = u - 0.5*b.y;
+    connect(a.u, e);
+    connect(a.y, b.u);
+    y = 2*b.y;
   end Casc;
+  block One "one component and nothing else: its connectors are the model's"
+    Lag only(T = 0.25);
+  end One;
 end Blocks;
 """
 
 
-def test_state_space_block_diagram_and_plain_equations():
+def test_plain_equations_and_block_diagrams_of_the_files_own_classes():
     plain = import_model(text=MODELS, class_name="Plain").model
     assert nearest_rel_error(plain.poles, [complex(-1, 2**0.5), complex(-1, -(2**0.5))]) < 1e-12
     assert nearest_rel_error(plain.zeros, [-2.0]) < 1e-12          # (0.5 s + 1)/(s^2 + 2 s + 3)
     assert plain.dc_gain == pytest.approx(1 / 3, rel=1e-12)
-    ss = import_model(text=MODELS, class_name="SS").model
-    assert nearest_rel_error(ss.poles, [complex(-0.5, 15**0.5 / 2), complex(-0.5, -(15**0.5) / 2)]) < 1e-12
-    assert ss.zeros.size == 0 and ss.dc_gain == pytest.approx(0.25, rel=1e-12)
     casc = import_model(text=MODELS, class_name="Blocks.Casc").model
-    # closed loop: L = 2/(1e-3 s + 1) * 1e8/(s^2 + 2e3 s + 1e8), y/u = L / (1 + 0.5 L)
-    den = np.polyadd(np.polymul([1e-3, 1], [1, 2e3, 1e8]), [1e8])
-    assert nearest_rel_error(casc.poles, np.roots(den)) < 1e-10
-    assert casc.dc_gain == pytest.approx(1.0, rel=1e-12)
+    # y = 2 b, b = L_b L_a (u - 0.5 b): y/u = 2 L / (1 + 0.5 L), L = 1/((1e-3 s + 1)(1e-2 s + 1))
+    den = np.polyadd(np.polymul([1e-3, 1], [1e-2, 1]), [0.5])
+    assert nearest_rel_error(casc.poles, np.roots(den)) < 1e-12
+    assert casc.zeros.size == 0 and casc.dc_gain == pytest.approx(2 / 1.5, rel=1e-12)
+    one = import_model(text=MODELS, class_name="Blocks.One")
+    assert nearest_rel_error(one.model.poles, [-4.0]) < 1e-12 and one.model.dc_gain == pytest.approx(1.0, rel=1e-12)
+    assert any("only component only" in n for n in one.notes)
+
+
+def test_a_model_built_from_library_blocks_needs_the_library(tmp_path):
+    # without a library, ffcore knows only the MSL interfaces: the class and where libraries were looked for
+    text = "model M\n  Modelica.Blocks.Continuous.PI pi(k = 2, T = 0.1);\nend M;\n"
+    with pytest.raises(ClassNotFoundError) as info:
+        import_model(text=text, environ={})
+    msg = str(info.value)
+    assert msg.startswith("<text>:2:33: class 'Modelica.Blocks.Continuous.PI' is not defined")
+    assert "no library path was given (neither --library DIR nor the environment variable MODELICAPATH)" in msg
+    # a library path without the library: named, with every directory searched
+    empty = tmp_path / "libs"
+    empty.mkdir()
+    with pytest.raises(ClassNotFoundError) as info:
+        import_model(text=text, environ={"MODELICAPATH": str(empty)})
+    assert "no library 'Modelica' is on the library path" in str(info.value)
+    assert f"searched {empty} (MODELICAPATH)" in str(info.value)
 
 
 # ------------------------------------------------------------------ the friction block
@@ -249,8 +230,9 @@ BAD = {
                  ClassNotFoundError, "'Nope' does not exist"),
     "when": ("model M\n  input Real u; output Real y;\nequation\n  der(y) = u - y;\n  when y > 1 then\n  end when;\n"
              "end M;\n", None, UnsupportedConstructError, ":5:"),
-    "msl param": ("model M\n  Modelica.Blocks.Continuous.FirstOrder f(k = 2);\nend M;\n", None, MissingValueError,
-                  "'f.T' has no value"),
+    "own param": ("block L\n  parameter Real T;\n  Modelica.Blocks.Interfaces.RealInput u;\n"
+                  "  Modelica.Blocks.Interfaces.RealOutput y;\nequation\n  T*der(y) = u - y;\nend L;\n"
+                  "model M\n  L f;\nend M;\n", "M", MissingValueError, "'f.T' has no value"),
 }
 
 
@@ -258,7 +240,7 @@ BAD = {
 def test_bad_input_is_a_clear_error(case):
     text, cls, error, message = BAD[case]
     with pytest.raises(error, match=message.replace("[", r"\[").replace("*", r"\*")):
-        import_model(text=text, class_name=cls)
+        import_model(text=text, class_name=cls, environ={})
 
 
 @pytest.mark.parametrize("case", ["syntax", "nonlinear", "multi-input", "no value", "no class"])

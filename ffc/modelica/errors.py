@@ -19,6 +19,8 @@ __all__ = [
     "MissingValueError",
     "ClassNotFoundError",
     "StructureError",
+    "LibraryVersionError",
+    "CompilerError",
     "where",
 ]
 
@@ -65,3 +67,11 @@ class ClassNotFoundError(ModelicaError, LookupError):
 
 class StructureError(ModelicaError):
     """The equations do not determine the variables (wrong count, singular, higher index)."""
+
+
+class LibraryVersionError(ModelicaError):
+    """The library on the path is not the version the model's ``uses`` annotation names."""
+
+
+class CompilerError(ModelicaError):
+    """The Modelica compiler (rumoca) could not compile the model, or is not installed."""

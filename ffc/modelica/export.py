@@ -244,6 +244,31 @@ def _stage_block(data: ModelData, source_html: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+# ------------------------------------------------------------------ the friction law (one place)
+#
+# The friction force of StageWithFriction, as Modelica: its parameters (with the PlantParams names and
+# SI types) and its one equation. The same law as ffcore.plant.PhysicalPlant._friction_update; the
+# tests tie the two (tests/test_modelica.py, tests/test_modelica_msl.py).
+
+def _friction_law(p: PlantParams) -> dict[str, str]:
+    """``{"parameters": declarations, "equation": "f = ...;"}`` of the friction force f(v) [N] of the stage velocity v."""
+    si = "Modelica.Units.SI."
+    parameters = (
+        f'    parameter {si}Force coulomb_n = {_num(p.coulomb_n)} "Coulomb friction force F_c";\n'
+        f'    parameter {si}Force stribeck_n = {_num(p.stribeck_n)} "Extra static friction at zero velocity F_s '
+        '(breakaway F_c + F_s)";\n'
+        f'    parameter {si}Velocity stribeck_velocity_m_s = {_num(p.stribeck_velocity_m_s)} "Stribeck velocity v_s";\n'
+        f'    parameter {si}TranslationalDampingConstant viscous_n_s_m = {_num(p.viscous_n_s_m)} "Viscous friction '
+        'coefficient b";\n'
+        f'    parameter {si}Velocity stick_velocity_m_s = {_num(p.stick_velocity_m_s)} "Velocity band of the '
+        'regularised sign v_c";\n')
+    equation = ("    f = (coulomb_n + stribeck_n*exp(-(v/stribeck_velocity_m_s)^2))*tanh(v/stick_velocity_m_s)"
+                " + viscous_n_s_m*v;\n")
+    return {"parameters": parameters, "equation": equation}
+
+
+# ------------------------------------------------------------------ the blocks
+
 def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source_html: str) -> str:
     model = ContinuousModel.from_data(data)
     try:
@@ -276,15 +301,10 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
     return f'''  block StageWithFriction
     "Stage with friction on the servo path, mode and DC gain mismatch, input delay (ffcore.plant.PhysicalPlant)"
     extends Modelica.Blocks.Icons.Block;
-    parameter {si}Force coulomb_n = {_num(p.coulomb_n)} "Coulomb friction force F_c";
-    parameter {si}Force stribeck_n = {_num(p.stribeck_n)} "Extra static friction at zero velocity F_s (breakaway F_c + F_s)";
-    parameter {si}Velocity stribeck_velocity_m_s = {_num(p.stribeck_velocity_m_s)} "Stribeck velocity v_s";
-    parameter {si}TranslationalDampingConstant viscous_n_s_m = {_num(p.viscous_n_s_m)} "Viscous friction coefficient b";
-    parameter {si}Velocity stick_velocity_m_s = {_num(p.stick_velocity_m_s)} "Velocity band of the regularised sign v_c";
-    parameter {si}TranslationalSpringConstant servo_stiffness_n_m = {_num(p.servo_stiffness_n_m)} "Position-loop stiffness k seen by a force on the stage";
+{_friction_law(p)["parameters"]}    parameter {si}TranslationalSpringConstant servo_stiffness_n_m = {_num(p.servo_stiffness_n_m)} "Position-loop stiffness k seen by a force on the stage";
     parameter {si}Frequency servo_bandwidth_hz = {_num(p.servo_bandwidth_hz)} "Natural frequency of the force-to-position path";
     parameter Real servo_damping = {_num(p.servo_damping)} "Damping ratio of the force-to-position path";
-    parameter {si}Time input_delay_s = {_num(p.input_delay_s)} "Input delay";
+    parameter {si}Time input_delay_s = {_num(p.input_delay_s)} "Input delay (0: none)";
     final parameter Real mode_frequency_shift = {_num(p.mode_frequency_shift)} "Relative shift of the mode near {mode_hz:g} Hz (applied at export to A, B, C, D)";
     final parameter Real mode_damping_scale = {_num(p.mode_damping_scale)} "Factor on that mode's damping ratio (applied at export)";
     final parameter Real dc_gain_error = {_num(p.dc_gain_error)} "Relative DC gain error (applied at export)";
@@ -302,11 +322,14 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
     {si}Velocity v "Stage velocity";
     {si}Force f "Friction force";
   equation
-    u_d = delay(u, input_delay_s);
+    if input_delay_s > 0 then
+      u_d = delay(u, input_delay_s);
+    else
+      u_d = u;
+    end if;
     der(x) = w0*(A*x + B*u_d);
     v = C*der(x) + v_f;
-    f = (coulomb_n + stribeck_n*exp(-(v/stribeck_velocity_m_s)^2))*tanh(v/stick_velocity_m_s) + viscous_n_s_m*v;
-    der(x_f) = v_f;
+{_friction_law(p)["equation"]}    der(x_f) = v_f;
     der(v_f) = (-f - damping_n_s_m*v_f - servo_stiffness_n_m*x_f)/mass_kg;
     y = C*x + D*u_d + x_f;
     annotation(Documentation(info = {_s(info)}));

@@ -53,6 +53,10 @@ class Scope:
         """A scope where the for-loop variable `name` has `value` (overridden by flatten)."""
         raise NotImplementedError  # pragma: no cover
 
+    def function(self, name: str):
+        """A callable ``f(args, nout=1)`` for a user or library function `name`, or None (built-ins only)."""
+        return None
+
 
 def _size(a, dim=None):
     shape = np.shape(a.const if L.is_lin(a) else a)
@@ -92,6 +96,9 @@ FUNCTIONS = {
     "sum": (lambda a: a.map(np.sum) if L.is_lin(a) else np.sum(a), True),
     "scalar": (lambda a: a.map(lambda v: np.reshape(v, ())) if L.is_lin(a) else np.reshape(a, ()), True),
     "vector": (lambda a: a.map(np.ravel) if L.is_lin(a) else np.ravel(a), True),
+    "cat": (lambda d, *a: np.concatenate([np.asarray(x, dtype=float) for x in a], axis=as_int(d) - 1), False),
+    "outerProduct": (lambda a, b: np.outer(a, b), False),
+    "cross": (lambda a, b: np.cross(a, b), False),
     "noEvent": (lambda a: a, True),
     "pre": (lambda a: a, True),
 }
@@ -179,6 +186,8 @@ def _eval(e: S.Expr, scope: Scope):
             raise _fail_shape(scope, e, exc) from None
     if isinstance(e, S.Call):
         return _call(e, scope)
+    if isinstance(e, S.Opaque):
+        raise UnsupportedConstructError(f"{scope.at(e.pos)}{e.what} is not supported by ffcore's reader")
     raise UnsupportedConstructError(f"{scope.at(e.pos)}the expression '{render(e)}' is not supported")
 
 
@@ -260,8 +269,21 @@ def _call(e: S.Call, scope: Scope):
         actual = e.args[0] if e.args else dict(e.named).get("actual")
         return _eval(actual, scope)
     if name not in FUNCTIONS:
-        raise UnsupportedConstructError(f"{scope.at(e.pos)}the function {e.func}() is not supported "
-                                        "(only Modelica's built-in and elementary functions are)")
+        user = scope.function(e.func)
+        if user is None:
+            raise UnsupportedConstructError(f"{scope.at(e.pos)}the function {e.func}() is not supported "
+                                            "(only Modelica's built-in and elementary functions are)")
+        args = [_eval(a, scope) for a in e.args]
+        for a in args:
+            if L.is_lin(a) and not a.is_constant():
+                raise NonlinearModelError(f"{scope.at(e.pos)}not linear: the function {e.func}() of a variable "
+                                          f"in '{render(e)}'")
+        try:
+            return user([a.const if L.is_lin(a) else a for a in args], nout=1)
+        except ModelicaError as exc:
+            raise type(exc)(f"{scope.at(e.pos)}{e.func}(): {exc}") from None
+        except (TypeError, ValueError, IndexError) as exc:
+            raise ModelicaError(f"{scope.at(e.pos)}{e.func}(): {exc}") from None
     if e.named:
         raise UnsupportedConstructError(f"{scope.at(e.pos)}named arguments to {e.func}() are not supported")
     fn, linear = FUNCTIONS[name]

@@ -5,8 +5,12 @@ its variables (every array element numbered), its parameters (evaluated on
 demand, cached, cycles detected; every parameter of the user's classes must
 have a value), and its equations, each with the instance scope its names are
 looked up in. Components may be of classes in the same file (with
-modifications, ``extends`` with modifications, imports) or of the MSL blocks
-in :mod:`ffc.modelica.msl`.
+modifications, ``extends`` with modifications, imports) or of the
+interface classes of the Modelica Standard Library that
+:mod:`ffc.modelica.msl` declares (connectors, partial blocks, icons, units,
+constants): what ffcore's own export uses, so that it reads back with no
+library installed. A model built from library blocks is read from the real
+library by the Modelica compiler rumoca instead (:mod:`ffc.modelica.compiler`).
 
 What is not translated raises :class:`UnsupportedConstructError` with its
 line: ``when``, ``algorithm`` and ``external`` sections, ``redeclare``,
@@ -16,9 +20,8 @@ are recorded in :attr:`FlatModel.notes` and not used: an imported model is
 taken from rest.
 
 How the equations are read is up to the evaluator (:mod:`ffc.modelica.evaluate`
-for linear ones, :mod:`ffc.modelica.simulate` for explicit ones): it installs
-:class:`Hooks` on the model, which say what a variable, ``der()``,
-``delay()`` and ``time`` evaluate to.
+for linear ones, :mod:`ffc.modelica.simulate` for explicit ones), through the
+hooks of :mod:`ffc.modelica.flatmodel`.
 """
 
 from __future__ import annotations
@@ -38,13 +41,12 @@ from .errors import (
     where,
 )
 from .expr import Scope, as_bool, as_int, evaluate, render
-from .msl import INIT_PARAMETERS, PYTHON_BLOCKS, REAL_TYPE_PACKAGES, msl_root
-from .realize import tf_to_ss
+from .flatmodel import FlatEquation, FlatModel, FlatVar, ModelScope
+from .msl import REAL_TYPE_PACKAGES, msl_root
 
-__all__ = ["FlatModel", "FlatVar", "FlatEquation", "Hooks", "flatten", "find_class", "candidate_classes",
-           "expand_equations", "MSL_FILENAME"]
+__all__ = ["flatten", "find_class", "candidate_classes", "MSL_FILENAME", "InstanceScope"]
 
-MSL_FILENAME = "<MSL stub>"
+MSL_FILENAME = "<MSL interfaces>"
 
 #: attributes of Real/Integer/Boolean declarations (modifiable, no effect on the equations)
 ATTRIBUTES = frozenset({"start", "fixed", "unit", "displayUnit", "quantity", "min", "max", "nominal",
@@ -61,83 +63,6 @@ class Leaf:
     prefixes: frozenset = frozenset()
     subscripts: tuple = ()
     mods: dict | None = None  # from short class definitions, lower priority than the declaration
-
-
-@dataclass
-class FlatVar:
-    """A (possibly array) variable of the flattened model; ``ids`` numbers its elements."""
-
-    path: str
-    shape: tuple[int, ...]
-    ids: np.ndarray
-    prefixes: frozenset
-    unit: str
-    description: str
-    pos: S.Pos
-    filename: str
-    top: bool
-
-
-@dataclass
-class FlatEquation:
-    """One equation of the model.
-
-    Exactly one form is set: ``eq`` (a parsed equation, names resolved in
-    ``scope``), ``target``/``value`` (a declaration equation ``Real x = value``),
-    or ``rows`` (direct linear rows of a built-in block: (coefficients, constant)).
-    """
-
-    pos: S.Pos
-    filename: str
-    scope: "InstanceScope | None" = None
-    eq: S.Equation | None = None
-    target: FlatVar | None = None
-    value: S.Expr | None = None
-    rows: list | None = None
-    origin: str = ""
-
-
-@dataclass
-class Hooks:
-    """What variables, der(), delay() and time mean for the current evaluator."""
-
-    variable: object = None  # (FlatVar, key, Ref, scope) -> value
-    der: object = None       # (arg Expr, value, scope) -> value
-    delay: object = None     # (Call, scope) -> value
-    time: object = None      # (Pos, scope) -> value
-
-
-@dataclass
-class FlatModel:
-    name: str
-    cls: S.ClassDef
-    filename: str
-    variables: list[FlatVar] = field(default_factory=list)
-    equations: list[FlatEquation] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    root: "Instance | None" = None
-    n_scalars: int = 0
-    hooks: Hooks | None = None
-    packages: dict = field(default_factory=dict)
-
-    def new_ids(self, shape: tuple[int, ...]) -> np.ndarray:
-        n = int(np.prod(shape, dtype=int)) if shape else 1
-        ids = np.arange(self.n_scalars, self.n_scalars + n).reshape(shape)
-        self.n_scalars += n
-        return ids
-
-    def scalar_names(self) -> list[str]:
-        names = [""] * self.n_scalars
-        for v in self.variables:
-            for pos, k in np.ndenumerate(v.ids):
-                names[int(k)] = v.path + ("[" + ",".join(str(i + 1) for i in pos) + "]" if v.shape else "")
-        return names
-
-    def inputs(self) -> list[FlatVar]:
-        return [v for v in self.variables if v.top and "input" in v.prefixes]
-
-    def outputs(self) -> list[FlatVar]:
-        return [v for v in self.variables if v.top and "output" in v.prefixes]
 
 
 # ------------------------------------------------------------------ modifications
@@ -201,11 +126,17 @@ def _merge_maps(outer: dict, inner: dict) -> dict:
 
 
 class _Resolver:
-    """Lexical class lookup in the file, then the MSL stub."""
+    """Lexical class lookup in the file, then the MSL interface classes of :mod:`ffc.modelica.msl`.
 
-    def __init__(self, tree: S.StoredDefinition):
+    `library_note` says, for messages, where a library would have been looked
+    for (:meth:`ffc.modelica.library.LibraryPath.describe`).
+    """
+
+    def __init__(self, tree: S.StoredDefinition, library_note: str):
         self.tree = tree
         self.msl = msl_root()
+        self.library_note = library_note
+        self.packages: dict = {}
 
     def filename_of(self, cls: S.ClassDef) -> str:
         c = cls
@@ -220,8 +151,8 @@ class _Resolver:
         if found is None:
             found = self._global(parts[0])
         if found is None:
-            raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r} is not defined "
-                                     "(in this file or in the supported part of the Modelica library)")
+            raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r} is not defined: not in "
+                                     f"this file, and no library {parts[0]!r} is read ({self.library_note})")
         if isinstance(found, str):  # through an import: resolve the target from the top
             return self.resolve(".".join([found] + parts[1:]), None, pos, filename)
         return self._descend(found, parts[1:], name, pos, filename)
@@ -275,10 +206,10 @@ class _Resolver:
             sub = next((c for c in cur.classes() if c.name == part), None)
             if sub is None and self.filename_of(cur) == MSL_FILENAME:
                 raise ClassNotFoundError(
-                    f"{where(filename, pos.line, pos.col)}{name} is not among the Modelica Standard Library classes "
-                    "the importer supports (Blocks.Continuous: TransferFunction, StateSpace, FirstOrder, SecondOrder, "
-                    "Integrator, Derivative; Blocks.Math: Gain, Add, Add3, Feedback; Blocks.Interfaces; Constants; "
-                    "Units.SI types)")
+                    f"{where(filename, pos.line, pos.col)}class {name!r} is not defined here: it is a class of the "
+                    "Modelica Standard Library, and without the library ffcore knows only its interfaces "
+                    f"(connectors, partial blocks, icons, units, constants); {self.library_note}. Give the "
+                    "library with --library DIR or MODELICAPATH")
             if sub is None:
                 raise ClassNotFoundError(f"{where(filename, pos.line, pos.col)}class {name!r} is not defined: "
                                          f"{cur.full_name} has no class {part!r}")
@@ -365,8 +296,6 @@ class Instance:
             fname = self.resolver.filename_of(lexical)
             self.flat.equations.append(FlatEquation(eq.pos, fname, InstanceScope(self, lexical, fname), eq=eq,
                                                     origin=self.path))
-        if self.cls.full_name in PYTHON_BLOCKS:
-            self._transfer_function()
 
     def _collect(self, cls: S.ClassDef, mods, elements, equations, depth: int) -> None:
         fname = self.resolver.filename_of(cls)
@@ -513,37 +442,6 @@ class Instance:
             raise ModelicaError(f"{scope.at(sub.pos)}size of {path!r} is negative ({n})")
         return n
 
-    def _transfer_function(self) -> None:
-        """Modelica.Blocks.Continuous.TransferFunction: the scaled, balanced companion form (realize.tf_to_ss)."""
-        b, a = (self.param_value(self.members[n]) for n in ("b", "a"))
-        comp = self.members["a"].comp
-        try:
-            A, B, C, D = tf_to_ss(b, a)
-        except ValueError as exc:
-            raise ModelicaError(f"{self.members['a'].filename}: TransferFunction {self.path}: {exc}") from None
-        n = A.shape[0]
-        x = FlatVar(self.path + ".x", (n,), self.flat.new_ids((n,)), frozenset(), "", "state (scaled companion)",
-                    comp.pos, MSL_FILENAME, top=False)
-        self.flat.variables.append(x)
-        u, y = int(self.members["u"].ids), int(self.members["y"].ids)
-        rows = []
-        for i in range(n):  # der(x_i) - A x - B u = 0
-            coef = {L.der_id(int(x.ids[i])): 1.0}
-            for j in range(n):
-                if A[i, j] != 0.0:
-                    coef[int(x.ids[j])] = -A[i, j]
-            if B[i, 0] != 0.0:
-                coef[u] = coef.get(u, 0.0) - B[i, 0]
-            rows.append((coef, 0.0))
-        coef = {y: 1.0}
-        for j in range(n):
-            if C[0, j] != 0.0:
-                coef[int(x.ids[j])] = -C[0, j]
-        if D[0, 0] != 0.0:
-            coef[u] = coef.get(u, 0.0) - D[0, 0]
-        rows.append((coef, 0.0))
-        self.flat.equations.append(FlatEquation(comp.pos, MSL_FILENAME, rows=rows, origin=self.path))
-
     # -- parameters
     def param_value(self, m: ParamMember):
         if m.state == 2:
@@ -592,29 +490,25 @@ class Instance:
                 yield from m.all_parameters()
 
     def package_instance(self, cls: S.ClassDef) -> "Instance":
-        pkg = self.flat.packages.get(id(cls))
+        pkg = self.resolver.packages.get(id(cls))
         if pkg is None:
             pkg = Instance(self.flat, self.resolver, cls, cls.full_name, {}, package=True)
-            self.flat.packages[id(cls)] = pkg
+            self.resolver.packages[id(cls)] = pkg
         return pkg
 
 
-class InstanceScope(Scope):
+class InstanceScope(ModelScope):
     """Names inside an instance: loop variables, its members, then constants of enclosing classes."""
 
     def __init__(self, inst: Instance, lexical: S.ClassDef | None, filename: str, loop: dict | None = None,
                  *, params_only: bool = False):
         self.inst, self.lexical, self.filename = inst, lexical, filename
+        self.flat = inst.flat
         self.loop = loop or {}
         self.params_only = params_only
 
-    @property
-    def hooks(self) -> Hooks | None:
-        return None if self.params_only else self.inst.flat.hooks
-
-    def bind(self, name: str, value) -> "InstanceScope":
-        return InstanceScope(self.inst, self.lexical, self.filename, {**self.loop, name: value},
-                             params_only=self.params_only)
+    def with_loop(self, loop: dict, *, params_only: bool) -> "InstanceScope":
+        return InstanceScope(self.inst, self.lexical, self.filename, loop, params_only=params_only)
 
     def ref(self, ref: S.Ref):
         first, subs = ref.parts[0]
@@ -649,24 +543,6 @@ class InstanceScope(Scope):
                 raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}' names a component, not a value")
             cur = member
         raise AssertionError("unreachable")  # pragma: no cover
-
-    def der(self, arg: S.Expr, value):
-        h = self.hooks
-        if h is None or h.der is None:
-            raise ModelicaError(f"{self.at(arg.pos)}der() is not allowed here")
-        return h.der(arg, value, self)
-
-    def delay(self, call: S.Call):
-        h = self.hooks
-        if h is None or h.delay is None:
-            return super().delay(call)
-        return h.delay(call, self)
-
-    def time(self, pos: S.Pos):
-        h = self.hooks
-        if h is None or h.time is None:
-            return super().time(pos)
-        return h.time(pos, self)
 
     def key(self, subs, shape, ref) -> tuple:
         return self._key(subs, shape, ref)
@@ -736,74 +612,38 @@ class InstanceScope(Scope):
         return pkg.param_value(m) if isinstance(m, ParamMember) else None
 
 
-# ------------------------------------------------------------------ equations
+def flatten(tree: S.StoredDefinition, cls: S.ClassDef, *, library_note: str = "no library path was given") -> FlatModel:
+    """Instantiate `cls` (a class of `tree`) with all its components.
 
-
-def expand_equations(flat: FlatModel):
-    """Yield the model's equations as ('residual', lhs, rhs, scope, pos, filename), ('bind', var, value, scope,
-    pos, filename) or ('rows', rows, None, None, pos, filename), with for-loops unrolled and if-equations on
-    parameters resolved. Connect equations become ('residual', a, b, ...)."""
-    for fe in flat.equations:
-        if fe.rows is not None:
-            yield ("rows", fe.rows, None, None, fe.pos, fe.filename)
-        elif fe.target is not None:
-            yield ("bind", fe.target, fe.value, fe.scope, fe.pos, fe.filename)
-        else:
-            yield from _expand(fe.eq, fe.scope)
-
-
-def _expand(eq: S.Equation, scope: InstanceScope):
-    at = scope.at(eq.pos)
-    if isinstance(eq, S.EqSimple):
-        yield ("residual", eq.lhs, eq.rhs, scope, eq.pos, scope.filename)
-    elif isinstance(eq, S.EqConnect):
-        yield ("connect", eq.a, eq.b, scope, eq.pos, scope.filename)
-    elif isinstance(eq, S.EqFor):
-        yield from _expand_for(eq, list(eq.indices), scope)
-    elif isinstance(eq, S.EqIf):
-        pscope = InstanceScope(scope.inst, scope.lexical, scope.filename, scope.loop, params_only=True)
-        for cond, body in eq.branches:
-            try:
-                c = as_bool(evaluate(cond, pscope))
-            except ModelicaError as exc:
-                raise UnsupportedConstructError(f"{at}an if-equation whose condition is not a parameter "
-                                                f"expression is not supported ({exc})") from None
-            except ValueError as exc:
-                raise ModelicaError(f"{at}the condition of an if-equation: {exc}") from None
-            if c:
-                for sub in body:
-                    yield from _expand(sub, scope)
-                return
-        for sub in eq.otherwise:
-            yield from _expand(sub, scope)
-    else:
-        raise UnsupportedConstructError(f"{at}{eq.kind} is not supported by the importer")
-
-
-def _expand_for(eq: S.EqFor, indices: list, scope: InstanceScope):
-    if not indices:
-        for sub in eq.body:
-            yield from _expand(sub, scope)
-        return
-    (name, rng), rest = indices[0], indices[1:]
-    if rng is None:
-        raise UnsupportedConstructError(f"{scope.at(eq.pos)}a for-equation with an implicit range is not supported")
-    values = evaluate(rng, InstanceScope(scope.inst, scope.lexical, scope.filename, scope.loop, params_only=True))
-    for v in np.atleast_1d(np.asarray(values, dtype=float)):
-        yield from _expand_for(eq, rest, scope.bind(name, np.asarray(v)))
-
-
-def flatten(tree: S.StoredDefinition, cls: S.ClassDef) -> FlatModel:
-    """Instantiate `cls` (a class of `tree`) with all its components."""
+    `library_note` says where libraries were looked for, for the message when
+    a class is neither in the file nor among the MSL interfaces ffcore knows.
+    """
     at = where(tree.filename, cls.pos.line, cls.pos.col)
     if cls.kind not in ("model", "block", "class"):
         raise ModelicaError(f"{at}{cls.full_name} is a {cls.kind}, not a model or block")
     if cls.partial:
         raise ModelicaError(f"{at}{cls.full_name} is partial (incomplete); choose a class that completes it")
-    flat = FlatModel(cls.full_name, cls, tree.filename)
-    flat.root = Instance(flat, _Resolver(tree), cls, "", {}, top=True)
+    flat = FlatModel(cls.full_name, tree.filename)
+    root = Instance(flat, _Resolver(tree, library_note), cls, "", {}, top=True)
     # every parameter of the user's classes must have a value, used or not (MSL ones when used)
-    for inst, m in flat.root.all_parameters():
-        if not inst.from_msl or (m.comp.name not in INIT_PARAMETERS and m.entry is not None):
+    for inst, m in root.all_parameters():
+        if not inst.from_msl or m.entry is not None:
             inst.param_value(m)
+    for name, member in root.members.items():
+        if isinstance(member, Instance):
+            flat.components[name] = (member.cls.full_name, _decl_pos(cls, name))
+    if not flat.inputs() and not flat.outputs():
+        # a class holding one block and nothing else: that block's connectors are the model's
+        subs = [m for m in root.members.values() if isinstance(m, Instance)]
+        if len(subs) == 1 and not any(isinstance(m, FlatVar) for m in root.members.values()):
+            blk = subs[0]
+            ins = [v for v in blk.members.values() if isinstance(v, FlatVar) and "input" in v.prefixes]
+            outs = [v for v in blk.members.values() if isinstance(v, FlatVar) and "output" in v.prefixes]
+            if len(ins) == 1 and len(outs) == 1:
+                flat.lone_component = (blk.path, ins[0], outs[0])
     return flat
+
+
+def _decl_pos(cls: S.ClassDef, name: str) -> S.Pos:
+    comp = next((e for e in cls.elements if isinstance(e, S.Component) and e.name == name), None)
+    return comp.pos if comp is not None else cls.pos

@@ -27,7 +27,7 @@ from modelica_builder.modelica_parser.modelicaLexer import modelicaLexer
 from modelica_builder.modelica_parser.modelicaParser import modelicaParser as P
 
 from . import syntax as S
-from .errors import ModelicaError, ModelicaSyntaxError, UnsupportedConstructError, where
+from .errors import ModelicaError, ModelicaSyntaxError, where
 
 __all__ = ["parse_text", "parse_file"]
 
@@ -400,7 +400,7 @@ class _Builder:
             func = ctx.name().getText() if ctx.name() is not None else first.getText()
             args, named = self.function_arguments(ctx.function_call_args().function_arguments())
             if isinstance(args, tuple) and args and args[0] == "<comprehension>":
-                raise _unsupported(self.filename, pos, "a reduction with 'for' iterators")
+                return S.Opaque(pos, "a reduction with 'for' iterators")
             return S.Call(pos, func, args, named)
         if ctx.component_reference() is not None:
             return self.component_reference(ctx.component_reference())
@@ -413,7 +413,7 @@ class _Builder:
             items = ctx.output_expression_list().expression()
             texts = _texts(ctx.output_expression_list())
             if len(items) != 1 or "," in texts:
-                raise _unsupported(self.filename, pos, "a parenthesised expression list (multiple outputs)")
+                return S.Opaque(pos, "a parenthesised expression list (multiple outputs)")
             return self.expression(items[0])
         if t == "[":
             rows = tuple(tuple(self.expression(e) for e in el.expression()) for el in ctx.expression_list())
@@ -421,11 +421,11 @@ class _Builder:
         if t == "{":
             args, named = self.function_arguments(ctx.function_arguments())
             if named:
-                raise _unsupported(self.filename, pos, "named arguments inside '{...}'")
+                return S.Opaque(pos, "named arguments inside '{...}'")
             if isinstance(args, tuple) and args and args[0] == "<comprehension>":
                 return S.ArrayCons(pos, (args[1],), iterator=args[2])
             return S.ArrayCons(pos, args)
-        raise _unsupported(self.filename, pos, f"the expression {ctx.getText()!r}")
+        return S.Opaque(pos, f"the expression {ctx.getText()!r}")
 
     def function_arguments(self, ctx):
         """-> (positional args, named args); a comprehension as ('<comprehension>', expr, indices)."""
@@ -450,7 +450,7 @@ class _Builder:
 
     def function_argument(self, ctx) -> S.Expr:
         if ctx.expression() is None:
-            raise _unsupported(self.filename, _pos(ctx), "a function argument 'function NAME(...)'")
+            return S.Opaque(_pos(ctx), "a function argument 'function NAME(...)'")
         return self.expression(ctx.expression())
 
     def component_reference(self, ctx) -> S.Ref:
@@ -469,7 +469,3 @@ class _Builder:
         for sub in ctx.subscript():
             out.append(self.expression(sub.expression()) if sub.expression() is not None else S.Colon(_pos(sub)))
         return tuple(out)
-
-
-def _unsupported(filename: str, pos: S.Pos, what: str) -> ModelicaError:
-    return UnsupportedConstructError(f"{where(filename, pos.line, pos.col)}{what} is not supported by the importer")

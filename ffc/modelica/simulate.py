@@ -22,7 +22,7 @@ from . import algebra as L
 from . import syntax as S
 from .errors import ModelicaError, NotSISOError, StructureError, UnsupportedConstructError, where
 from .expr import FUNCTIONS, evaluate, render
-from .flatten import FlatModel, FlatVar, Hooks, InstanceScope, expand_equations
+from .flatmodel import FlatModel, FlatVar, Hooks, ModelScope, expand_equations
 
 __all__ = ["ExplicitModel", "SimulationResult"]
 
@@ -41,7 +41,7 @@ class _Assign:
     ids: np.ndarray     # target scalar ids (variables) or der ids
     is_der: bool
     rhs: S.Expr
-    scope: InstanceScope
+    scope: ModelScope
     where: str
     deps: set
 
@@ -76,7 +76,7 @@ class _NumericHooks(Hooks):
         if var is not self.m.input:
             raise UnsupportedConstructError(f"{scope.at(call.pos)}'{render(call)}': the checker supports "
                                             "delay() of the model's input only")
-        pscope = InstanceScope(scope.inst, scope.lexical, scope.filename, scope.loop, params_only=True)
+        pscope = scope.parameters()
         T = float(evaluate(call.args[1], pscope))
         if T < 0:
             raise ModelicaError(f"{scope.at(call.pos)}'{render(call)}': negative delay {T!r}")
@@ -114,7 +114,7 @@ class ExplicitModel:
         self.state_ids = np.array(sorted(assigned), dtype=int)
         self._program = [(a.ids, a.is_der, self._compile(a.rhs, a.scope)) for a in self.assigns]
 
-    def var_of(self, ref: S.Ref, scope: InstanceScope) -> tuple[FlatVar, tuple]:
+    def var_of(self, ref: S.Ref, scope: ModelScope) -> tuple[FlatVar, tuple]:
         """The variable (and subscript key) a reference names, in `scope`."""
         prefix = scope.inst.path
         names = [n for n, _ in ref.parts]
@@ -127,7 +127,7 @@ class ExplicitModel:
 
     def _collect(self) -> list[_Assign]:
         out = []
-        for kind, a, b, scope, pos, filename in expand_equations(self.flat):
+        for kind, a, b, scope, pos, filename, _origin in expand_equations(self.flat):
             at = where(filename, pos.line, pos.col)
             if kind == "bind":
                 out.append(_Assign(a.ids, False, b, scope, at, set()))
@@ -187,7 +187,7 @@ class ExplicitModel:
         return order
 
     # ------------------------------------------------------------------ compilation
-    def _compile(self, e: S.Expr, scope: InstanceScope):
+    def _compile(self, e: S.Expr, scope: ModelScope):
         """A closure computing `e` from the current values (names resolved once).
 
         Anything not handled here falls back to the general evaluator, so the

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 __all__ = [
-    "Pos", "Expr", "Num", "Str", "Bool", "Ref", "Call", "Unary", "Binary", "IfExpr", "Range",
+    "Pos", "Expr", "Num", "Str", "Bool", "Ref", "Call", "Opaque", "Unary", "Binary", "IfExpr", "Range",
     "ArrayCons", "MatrixCons", "Colon", "EndIndex", "Modification", "ElementMod", "Component",
     "Extends", "Import", "ClassDef", "Equation", "EqSimple", "EqConnect", "EqFor", "EqIf", "EqOther",
     "StoredDefinition",
@@ -72,6 +72,13 @@ class Ref(Expr):
 
     def text(self) -> str:
         return ".".join(name + (f"[{', '.join('...' for _ in subs)}]" if subs else "") for name, subs in self.parts)
+
+
+@dataclass(frozen=True)
+class Opaque(Expr):
+    """An expression kept only to be reported when evaluated (``what`` names it)."""
+
+    what: str
 
 
 @dataclass(frozen=True)

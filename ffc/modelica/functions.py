@@ -1,0 +1,301 @@
+"""Evaluate Modelica functions (algorithm sections) on numbers, for parameter values.
+
+Library blocks compute some parameters with functions: MSL's
+``Modelica.Blocks.Continuous.Filter`` gets its pole coefficients from
+``Internal.Filter.base.Butterworth``, ``roots.lowPass`` ... in its initial
+equations. rumoca writes those functions into the flat model
+(:mod:`ffc.modelica.flat_ir` turns them into :class:`Function`), and this
+module runs them: inputs with defaults, outputs and protected variables sized
+from their declarations, assignments (also to elements and slices),
+``for``, ``while``, ``if``, ``break``, ``return``, ``assert`` and calls with
+several outputs. Expressions are evaluated by :mod:`ffc.modelica.expr`;
+values are numbers only (a function of a model variable is not linear and is
+reported as such by the caller). External functions are not run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import syntax as S
+from .errors import ModelicaError, UnsupportedConstructError, where
+from .expr import Scope, as_bool, as_int, evaluate, render
+
+__all__ = ["Function", "Param", "Assign", "CallAssign", "For", "While", "If", "Break", "Return", "Assert",
+           "call_function", "MAX_STEPS"]
+
+#: statements executed in one call before the evaluation is called runaway
+MAX_STEPS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Param:
+    """An input, output or protected variable of a function."""
+
+    name: str
+    dims: tuple          # S.Expr per dimension, or S.Colon for ':' (sized by what is assigned)
+    default: S.Expr | None
+    kind: str            # Real, Integer, Boolean, String or an enumeration's name
+
+
+@dataclass(frozen=True)
+class Assign:
+    pos: S.Pos
+    target: S.Ref
+    value: S.Expr
+
+
+@dataclass(frozen=True)
+class CallAssign:
+    """``(a, b) := f(...)`` (targets may be None for an output left out)."""
+
+    pos: S.Pos
+    targets: tuple
+    call: S.Call
+
+
+@dataclass(frozen=True)
+class For:
+    pos: S.Pos
+    indices: tuple       # (name, range expression)
+    body: tuple
+
+
+@dataclass(frozen=True)
+class While:
+    pos: S.Pos
+    cond: S.Expr
+    body: tuple
+
+
+@dataclass(frozen=True)
+class If:
+    pos: S.Pos
+    branches: tuple      # (condition, body)
+    otherwise: tuple
+
+
+@dataclass(frozen=True)
+class Break:
+    pos: S.Pos
+
+
+@dataclass(frozen=True)
+class Return:
+    pos: S.Pos
+
+
+@dataclass(frozen=True)
+class Assert:
+    pos: S.Pos
+    cond: S.Expr
+    message: S.Expr
+
+
+@dataclass(frozen=True)
+class Function:
+    """A function as rumoca wrote it into the flat model."""
+
+    name: str
+    inputs: tuple
+    outputs: tuple
+    locals: tuple
+    body: tuple
+    filename: str
+    external: bool = False
+
+
+class _BreakLoop(Exception):
+    pass
+
+
+class _ReturnFromFunction(Exception):
+    pass
+
+
+class FunctionScope(Scope):
+    """Names inside a running function: its variables, loop indices, and other functions."""
+
+    def __init__(self, fn: Function, values: dict, lookup, filename: str):
+        self.fn, self.values, self.lookup, self.filename = fn, values, lookup, filename
+        self.loop: dict = {}
+        self.steps = 0
+
+    def ref(self, ref: S.Ref):
+        name, subs = ref.parts[0]
+        if len(ref.parts) != 1:
+            raise UnsupportedConstructError(f"{self.at(ref.pos)}'{render(ref)}': records are not supported in "
+                                            f"functions ({self.fn.name})")
+        if name in self.loop:
+            value = self.loop[name]
+        elif name in self.values:
+            value = self.values[name]
+            if value is None:
+                raise ModelicaError(f"{self.at(ref.pos)}{self.fn.name}: '{name}' is read before it is assigned")
+        else:
+            value = self.lookup.constant(name, ref)
+        if not subs:
+            return value
+        return np.asarray(value)[_key(self, subs, np.shape(value), ref)]
+
+    def function(self, name: str):
+        return self.lookup.function(name)
+
+    def der(self, arg, value):
+        raise ModelicaError(f"{self.at(arg.pos)}der() inside the function {self.fn.name}")
+
+    def bind(self, name: str, value) -> "FunctionScope":
+        self.loop = {**self.loop, name: value}
+        return self
+
+
+def _key(scope: Scope, subs, shape, ref) -> tuple:
+    key = []
+    for d, s in enumerate(subs):
+        if isinstance(s, S.Colon):
+            key.append(slice(None))
+            continue
+        if d >= len(shape):
+            raise ModelicaError(f"{scope.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of rank "
+                                f"{len(shape)}")
+        v = evaluate(S.Num(s.pos, float(shape[d]), True) if isinstance(s, S.EndIndex) else s, scope)
+        arr = np.asarray(v, dtype=float)
+        idx = np.round(arr).astype(int) - 1
+        if np.any(idx < 0) or np.any(idx >= shape[d]):
+            raise ModelicaError(f"{scope.at(s.pos)}'{render(ref)}': subscript {arr.tolist()} is out of the range "
+                                f"1..{shape[d]}")
+        key.append(int(idx) if idx.ndim == 0 else idx)
+    return tuple(key)
+
+
+def call_function(fn: Function, args: list, lookup, *, nout: int = 1, at: str = ""):
+    """Run `fn` on numeric `args`; its first output, or a tuple of the first `nout` outputs.
+
+    `lookup` provides ``function(name)`` (other functions) and ``constant(name, ref)``
+    (package constants the body refers to).
+    """
+    if fn.external:
+        raise UnsupportedConstructError(f"{at}{fn.name} is an external function: ffcore does not run "
+                                        "external (C or Fortran) code")
+    if len(args) > len(fn.inputs):
+        raise ModelicaError(f"{at}{fn.name} takes {len(fn.inputs)} input(s), got {len(args)}")
+    values: dict = {}
+    scope = FunctionScope(fn, values, lookup, fn.filename)
+    for i, p in enumerate(fn.inputs):
+        if i < len(args):
+            values[p.name] = args[i]
+        elif p.default is not None:
+            values[p.name] = _typed(evaluate(p.default, scope), p)
+        else:
+            raise ModelicaError(f"{at}{fn.name}: no value for its input {p.name!r}")
+    for p in fn.outputs + fn.locals:
+        if p.default is not None:
+            values[p.name] = _typed(evaluate(p.default, scope), p)
+        elif any(isinstance(d, S.Colon) for d in p.dims):
+            values[p.name] = None
+        else:
+            shape = tuple(as_int(evaluate(d, scope)) for d in p.dims)
+            values[p.name] = np.zeros(shape) if p.kind != "Boolean" else np.zeros(shape, dtype=bool)
+    try:
+        _run(fn.body, scope)
+    except _ReturnFromFunction:
+        pass
+    except _BreakLoop:
+        raise ModelicaError(f"{at}{fn.name}: 'break' outside a loop") from None
+    outs = []
+    for p in fn.outputs[:max(nout, 1)]:
+        v = values[p.name]
+        if v is None:
+            raise ModelicaError(f"{at}{fn.name}: its output {p.name!r} is never assigned")
+        outs.append(v)
+    if nout > len(fn.outputs):
+        raise ModelicaError(f"{at}{fn.name} has {len(fn.outputs)} output(s), {nout} are asked for")
+    return outs[0] if nout == 1 else tuple(outs)
+
+
+def _typed(value, p: Param):
+    if p.kind in ("Real", "Integer") and not isinstance(value, (str, bool, np.bool_)):
+        return np.asarray(value, dtype=float)
+    return value
+
+
+def _run(body, scope: FunctionScope) -> None:
+    for st in body:
+        scope.steps += 1
+        if scope.steps > MAX_STEPS:
+            raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: more than {MAX_STEPS} statements executed "
+                                "(an endless loop?)")
+        if isinstance(st, Assign):
+            _assign(scope, st.target, evaluate(st.value, scope), st.pos)
+        elif isinstance(st, CallAssign):
+            fn = scope.function(st.call.func)
+            if fn is None:
+                raise UnsupportedConstructError(f"{scope.at(st.pos)}{scope.fn.name}: the function {st.call.func}() "
+                                                "is not known")
+            args = [evaluate(a, scope) for a in st.call.args]
+            results = fn(args, nout=len(st.targets))
+            results = results if isinstance(results, tuple) else (results,)
+            for target, value in zip(st.targets, results):
+                if target is not None:
+                    _assign(scope, target, value, st.pos)
+        elif isinstance(st, For):
+            try:
+                _run_for(list(st.indices), st.body, scope)
+            except _BreakLoop:
+                pass
+        elif isinstance(st, While):
+            while as_bool(evaluate(st.cond, scope)):
+                scope.steps += 1
+                if scope.steps > MAX_STEPS:
+                    raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: a while loop ran more than "
+                                        f"{MAX_STEPS} times")
+                try:
+                    _run(st.body, scope)
+                except _BreakLoop:
+                    break
+        elif isinstance(st, If):
+            for cond, sub in st.branches:
+                if as_bool(evaluate(cond, scope)):
+                    _run(sub, scope)
+                    break
+            else:
+                _run(st.otherwise, scope)
+        elif isinstance(st, Break):
+            raise _BreakLoop()
+        elif isinstance(st, Return):
+            raise _ReturnFromFunction()
+        elif isinstance(st, Assert):
+            if not as_bool(evaluate(st.cond, scope)):
+                msg = evaluate(st.message, scope)
+                raise ModelicaError(f"{scope.at(st.pos)}assert in {scope.fn.name} failed: {msg}")
+        else:  # pragma: no cover - flat_ir only builds the statements above
+            raise UnsupportedConstructError(f"{scope.at(st.pos)}a statement in {scope.fn.name} is not supported")
+
+
+def _run_for(indices: list, body, scope: FunctionScope) -> None:
+    (name, rng), rest = indices[0], indices[1:]
+    for v in np.atleast_1d(np.asarray(evaluate(rng, scope), dtype=float)):
+        scope.bind(name, np.asarray(v))
+        if rest:
+            _run_for(rest, body, scope)
+        else:
+            _run(body, scope)
+
+
+def _assign(scope: FunctionScope, target: S.Ref, value, pos: S.Pos) -> None:
+    name, subs = target.parts[0]
+    if name not in scope.values:
+        raise ModelicaError(f"{where(scope.filename, pos.line, pos.col)}{scope.fn.name}: assignment to "
+                            f"{name!r}, which is not one of its variables")
+    if not subs:
+        scope.values[name] = value if isinstance(value, (str, bool)) else np.array(value, dtype=float, copy=True)
+        return
+    current = scope.values[name]
+    if current is None:
+        raise ModelicaError(f"{where(scope.filename, pos.line, pos.col)}{scope.fn.name}: element of {name!r} "
+                            "assigned before its size is known")
+    arr = np.array(current, dtype=float, copy=True)
+    arr[_key(scope, subs, arr.shape, target)] = value
+    scope.values[name] = arr
