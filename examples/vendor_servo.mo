@@ -71,6 +71,8 @@ package VendorServo "Servo models written the way a machine builder writes them,
       initType = Modelica.Blocks.Types.Init.SteadyState) "Notch (s^2 + 2 zeta_zero w s + w^2)/(s^2 + 2 zeta_pole w s + w^2)";
     Modelica.Blocks.Continuous.SecondOrder resonance(k = 1, w = 2*Modelica.Constants.pi*800, D = 0.3,
       final initType = Modelica.Blocks.Types.Init.SteadyState);
+    Modelica.Electrical.PowerConverters.ACDC.Control.Filter measurementFilter(f = 100)
+      "First-order lowpass and two allpass sections (the power converters' measurement filter)";
   equation
     connect(u, piError.u1);
     connect(piError.y, pi.u);
@@ -88,7 +90,8 @@ package VendorServo "Servo models written the way a machine builder writes them,
     end for;
     connect(stage[n].y, notch.u[1]);
     connect(notch.y[1], resonance.u);
-    connect(resonance.y, y);
+    connect(resonance.y, measurementFilter.u);
+    connect(measurementFilter.y, y);
   end SignalChain;
 
   annotation(uses(Modelica(version = "4.1.0")), Documentation(info = "<html><p>Read with

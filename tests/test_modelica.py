@@ -184,6 +184,47 @@ def test_a_model_built_from_library_blocks_needs_the_library(tmp_path):
     assert f"searched {empty} (MODELICAPATH)" in str(info.value)
 
 
+TWO_MASS = """
+model TwoMass "PD position loop on two masses and a spring-damper, as Modelica.Mechanics.Translational writes them"
+  parameter Real m1 = 0.5, m2 = 0.1, c = 4e4, d = 20, kp = 2e3, kd = 40;
+  input Real r "position command";
+  output Real y "position of mass 1";
+  Real f, s1(start = 0), v1, s2, v2, s_rel, v_rel, f_c, f_d, fs, lossPower, w, k;
+equation
+  f = kp*(r - s1) - kd*v1;
+  v1 = der(s1);
+  m1*der(v1) = f + fs;
+  v2 = der(s2);
+  m2*der(v2) = -fs;
+  s_rel = s2 - s1;       // the spring's elongation is differentiated too: a higher-index DAE
+  v_rel = der(s_rel);
+  w = 2*d;               // a constant computed by an equation ...
+  k = w/2;               // ... and another from it, used in a product below
+  f_c = c*s_rel;
+  f_d = k*v_rel;
+  fs = f_c + f_d;
+  lossPower = f_d*v_rel; // nonlinear, but the output does not depend on it
+  y = s1;
+end TwoMass;
+"""
+
+
+def test_higher_index_mechanics_with_an_unused_nonlinear_equation():
+    # hand-derived: P = N/D, N = m2 s^2 + d s + c, D = s^2 (m1 m2 s^2 + (m1 + m2)(d s + c));
+    # y/r = kp N / (D + (kp + kd s) N)
+    r = import_model(text=TWO_MASS, environ={})
+    m1, m2, c, d, kp, kd = 0.5, 0.1, 4e4, 20.0, 2e3, 40.0
+    N = np.array([m2, d, c])
+    D = np.polymul([1.0, 0.0, 0.0], [m1 * m2, (m1 + m2) * d, (m1 + m2) * c])
+    den = np.polyadd(D, np.polymul([kd, kp], N))
+    assert nearest_rel_error(r.model.poles, np.roots(den)) < 1e-12
+    assert nearest_rel_error(r.model.zeros, np.roots(N)) < 1e-12
+    assert r.model.dc_gain == pytest.approx(1.0, rel=1e-12)
+    assert r.model.gain == pytest.approx(kp * m2 / (m1 * m2), rel=1e-12)
+    assert any("higher-index" in n for n in r.notes)
+    assert any("left out" in n and "f_d*v_rel" in n for n in r.notes)
+
+
 # ------------------------------------------------------------------ the friction block
 
 
