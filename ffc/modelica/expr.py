@@ -25,7 +25,7 @@ from . import algebra as L
 from . import syntax as S
 from .errors import ModelicaError, NonlinearModelError, UnsupportedConstructError, where
 
-__all__ = ["Scope", "evaluate", "render", "FUNCTIONS", "as_int", "as_bool"]
+__all__ = ["Scope", "evaluate", "render", "FUNCTIONS", "as_int", "as_bool", "subscript_key"]
 
 
 class Scope:
@@ -134,6 +134,28 @@ def evaluate(expr: S.Expr, scope: Scope):
         raise NonlinearModelError(f"{scope.at(expr.pos)}not linear: {exc} in '{render(expr)}'") from None
 
 
+def subscript_key(subs, shape, ref: S.Ref, scope: Scope) -> tuple:
+    """The numpy key of Modelica subscripts `subs` (1-based, ``:``, ``end``) on an array of `shape`.
+
+    Each subscript is evaluated in `scope` with ``end`` bound to that dimension's size.
+    """
+    if len(subs) > len(shape):
+        raise ModelicaError(f"{scope.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of "
+                            f"rank {len(shape)}")
+    key = []
+    for d, s in enumerate(subs):
+        if isinstance(s, S.Colon):
+            key.append(slice(None))
+            continue
+        arr = np.asarray(evaluate(s, scope.bind("end", np.asarray(float(shape[d])))), dtype=float)
+        idx = np.round(arr).astype(int) - 1
+        if np.any(arr != np.round(arr)) or np.any(idx < 0) or np.any(idx >= shape[d]):
+            raise ModelicaError(f"{scope.at(s.pos)}'{render(ref)}': subscript {render(s)} = {arr.tolist()} is out "
+                                f"of the range 1..{shape[d]}")
+        key.append(int(idx) if idx.ndim == 0 else idx)
+    return tuple(key)
+
+
 def _fail_shape(scope, expr, exc):
     return ModelicaError(f"{scope.at(expr.pos)}{exc} in '{render(expr)}'")
 
@@ -149,6 +171,8 @@ def _eval(e: S.Expr, scope: Scope):
         if e.dotted == "time" and len(e.parts) == 1:
             return scope.time(e.pos)
         return scope.ref(e)
+    if isinstance(e, S.EndIndex):   # inside a subscript, bound by subscript_key
+        return scope.ref(S.Ref(e.pos, (("end", ()),)))
     if isinstance(e, S.Unary):
         v = _eval(e.operand, scope)
         if e.op == "not":

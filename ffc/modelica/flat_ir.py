@@ -25,7 +25,6 @@ import bisect
 
 import numpy as np
 
-from . import algebra as L
 from . import syntax as S
 from .compiler import FlatIR
 from .errors import MissingValueError, ModelicaError, StructureError, UnsupportedConstructError, where
@@ -293,46 +292,20 @@ class IRScope(ModelScope):
         name, subs = ref.parts[-1] if len(ref.parts) == 1 else (ref.dotted, ref.parts[-1][1])
         m = self.model
         if name in self.loop:
-            return self._subscript(self.loop[name], subs, ref)
+            return self.subscripted(self.loop[name], subs, ref)
         var = m.vars.get(name)
         if var is not None:
             h = self.hooks
             if h is None or h.variable is None:
                 raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}' is a variable: a parameter value, an "
                                     "array size or a condition cannot depend on it")
-            return h.variable(var, self._key(subs, var.shape, ref), ref, self)
+            return h.variable(var, self.key(subs, var.shape, ref), ref, self)
         p = m.params.get(name)
         if p is not None:
-            return self._subscript(m.param_value(p), subs, ref)
+            return self.subscripted(m.param_value(p), subs, ref)
         if name in m.enum_literals:
             return name
         raise ModelicaError(f"{self.at(ref.pos)}unknown name '{render(ref)}' in the flat model")
-
-    def _subscript(self, value, subs, ref):
-        if not subs:
-            return value
-        if isinstance(value, (str, bool)):
-            raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': a subscript of a non-array")
-        return L.index(value, self._key(subs, np.shape(value.const if L.is_lin(value) else value), ref))
-
-    def _key(self, subs, shape, ref) -> tuple:
-        key = []
-        for d, s in enumerate(subs):
-            if isinstance(s, S.Colon):
-                key.append(slice(None))
-                continue
-            if d >= len(shape):
-                raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of "
-                                    f"rank {len(shape)}")
-            v = evaluate(s, self.parameters())
-            arr = np.asarray(v, dtype=float)
-            idx = np.round(arr).astype(int) - 1
-            if np.any(arr != np.round(arr)) or np.any(idx < 0) or np.any(idx >= shape[d]):
-                raise ModelicaError(f"{self.at(s.pos)}'{render(ref)}': subscript {render(s)} = {arr.tolist()} "
-                                    f"is out of the range 1..{shape[d]}")
-            key.append(int(idx) if idx.ndim == 0 else idx)
-        return tuple(key)
-
 
 def _is_param(v: dict) -> bool:
     var = v.get("variability")

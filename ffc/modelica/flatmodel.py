@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import algebra as L
 from . import syntax as S
 from .errors import ModelicaError, UnsupportedConstructError, where
-from .expr import Scope, as_bool, evaluate
+from .expr import Scope, as_bool, evaluate, render, subscript_key
 
 __all__ = ["FlatVar", "FlatEquation", "Hooks", "FlatModel", "ModelScope", "expand_equations"]
 
@@ -144,6 +145,18 @@ class ModelScope(Scope):
     def parameters(self) -> "ModelScope":
         """The same names, where a variable is an error (for sizes, conditions, ranges)."""
         return self.with_loop(self.loop, params_only=True)
+
+    def key(self, subs, shape, ref: S.Ref) -> tuple:
+        """The numpy key of `ref`'s subscripts `subs` on an array of `shape` (parameters only)."""
+        return subscript_key(subs, shape, ref, self.parameters())
+
+    def subscripted(self, value, subs, ref: S.Ref):
+        """`value` (a number array or a Lin) subscripted by `subs`."""
+        if not subs:
+            return value
+        if isinstance(value, (str, bool)):
+            raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': a subscript of a non-array")
+        return L.index(value, self.key(subs, np.shape(value.const if L.is_lin(value) else value), ref))
 
     def der(self, arg: S.Expr, value):
         h = self.hooks

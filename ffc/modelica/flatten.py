@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import algebra as L
 from . import syntax as S
 from .errors import (
     MissingValueError,
@@ -369,7 +368,7 @@ class InstanceScope(ModelScope):
     def ref(self, ref: S.Ref):
         first, subs = ref.parts[0]
         if first in self.loop and len(ref.parts) == 1:
-            return self._subscript(self.loop[first], subs, ref)
+            return self.subscripted(self.loop[first], subs, ref)
         cur: object = self.inst
         for i, (name, subs) in enumerate(ref.parts):
             member = cur.members.get(name)
@@ -383,11 +382,11 @@ class InstanceScope(ModelScope):
                 if not last:
                     raise UnsupportedConstructError(f"{self.at(ref.pos)}'{render(ref)}': access to an element of "
                                                     "a parameter (a record) is not supported")
-                return self._subscript(cur.param_value(member), subs, ref)
+                return self.subscripted(cur.param_value(member), subs, ref)
             if isinstance(member, FlatVar):
                 if not last:
                     raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': {member.path} is a variable")
-                key = self._key(subs, member.shape, ref)
+                key = self.key(subs, member.shape, ref)
                 h = self.hooks
                 if h is None or h.variable is None:
                     raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}' is a variable: a parameter value, an "
@@ -400,36 +399,6 @@ class InstanceScope(ModelScope):
             cur = member
         raise AssertionError("unreachable")  # pragma: no cover
 
-    def key(self, subs, shape, ref) -> tuple:
-        return self._key(subs, shape, ref)
-
-    def _key(self, subs, shape, ref) -> tuple:
-        if len(subs) > len(shape):
-            raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of "
-                                f"rank {len(shape)}")
-        key = []
-        for d, s in enumerate(subs):
-            if isinstance(s, S.Colon):
-                key.append(slice(None))
-                continue
-            scope = InstanceScope(self.inst, self.lexical, self.filename,
-                                  {**self.loop, "end": np.asarray(float(shape[d]))}, params_only=True)
-            v = evaluate(S.Ref(s.pos, (("end", ()),)) if isinstance(s, S.EndIndex) else s, scope)
-            arr = np.asarray(v, dtype=float)
-            idx = np.round(arr).astype(int) - 1
-            if np.any(arr != np.round(arr)) or np.any(idx < 0) or np.any(idx >= shape[d]):
-                raise ModelicaError(f"{self.at(s.pos)}'{render(ref)}': subscript {render(s)} = "
-                                    f"{arr.tolist()} is out of the range 1..{shape[d]}")
-            key.append(int(idx) if idx.ndim == 0 else idx)
-        return tuple(key)
-
-    def _subscript(self, value, subs, ref):
-        if not subs:
-            return value
-        if isinstance(value, (str, bool)):
-            raise ModelicaError(f"{self.at(ref.pos)}'{render(ref)}': a subscript of a non-array")
-        return L.index(value, self._key(subs, np.shape(value.const if L.is_lin(value) else value), ref))
-
     def _lexical_constant(self, ref: S.Ref):
         """Constants of enclosing classes, imported constants, Package.constant, enumeration literals."""
         names = [n for n, _ in ref.parts]
@@ -439,7 +408,7 @@ class InstanceScope(ModelScope):
             while c is not None:
                 val = self._constant_in(c, names[0])
                 if val is not None:
-                    return self._subscript(val, ref.parts[0][1], ref)
+                    return self.subscripted(val, ref.parts[0][1], ref)
                 c = c.parent
             target = res.lexical(names[0], self.lexical)  # import Modelica.Constants.pi
             if isinstance(target, str) and "." in target:
@@ -454,7 +423,7 @@ class InstanceScope(ModelScope):
                     return f"{cls.name}.{names[k]}"
                 val = self._constant_in(cls, names[k])
                 if val is not None:
-                    return self._subscript(val, ref.parts[-1][1], ref)
+                    return self.subscripted(val, ref.parts[-1][1], ref)
             break
         raise ModelicaError(f"{self.at(ref.pos)}unknown name '{render(ref)}' (not an element of "
                             f"{self.inst.cls.full_name} nor a constant of an enclosing or named package)")

@@ -21,7 +21,7 @@ import numpy as np
 
 from . import syntax as S
 from .errors import ModelicaError, UnsupportedConstructError, where
-from .expr import Scope, as_bool, as_int, evaluate, render
+from .expr import Scope, as_bool, as_int, evaluate, render, subscript_key
 
 __all__ = ["Function", "Param", "Assign", "CallAssign", "For", "While", "If", "Break", "Return", "Assert",
            "call_function", "MAX_STEPS"]
@@ -118,10 +118,11 @@ class _ReturnFromFunction(Exception):
 class FunctionScope(Scope):
     """Names inside a running function: its variables, loop indices, and other functions."""
 
-    def __init__(self, fn: Function, values: dict, lookup, filename: str):
+    def __init__(self, fn: Function, values: dict, lookup, filename: str, loop: dict | None = None,
+                 steps: list | None = None):
         self.fn, self.values, self.lookup, self.filename = fn, values, lookup, filename
-        self.loop: dict = {}
-        self.steps = 0
+        self.loop = loop or {}
+        self.steps = steps if steps is not None else [0]   # shared by the loops' scopes
 
     def ref(self, ref: S.Ref):
         name, subs = ref.parts[0]
@@ -138,7 +139,7 @@ class FunctionScope(Scope):
             value = self.lookup.constant(name, ref)
         if not subs:
             return value
-        return np.asarray(value)[_key(self, subs, np.shape(value), ref)]
+        return np.asarray(value)[subscript_key(subs, np.shape(value), ref, self)]
 
     def function(self, name: str):
         return self.lookup.function(name)
@@ -147,27 +148,7 @@ class FunctionScope(Scope):
         raise ModelicaError(f"{self.at(arg.pos)}der() inside the function {self.fn.name}")
 
     def bind(self, name: str, value) -> "FunctionScope":
-        self.loop = {**self.loop, name: value}
-        return self
-
-
-def _key(scope: Scope, subs, shape, ref) -> tuple:
-    key = []
-    for d, s in enumerate(subs):
-        if isinstance(s, S.Colon):
-            key.append(slice(None))
-            continue
-        if d >= len(shape):
-            raise ModelicaError(f"{scope.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of rank "
-                                f"{len(shape)}")
-        v = evaluate(S.Num(s.pos, float(shape[d]), True) if isinstance(s, S.EndIndex) else s, scope)
-        arr = np.asarray(v, dtype=float)
-        idx = np.round(arr).astype(int) - 1
-        if np.any(idx < 0) or np.any(idx >= shape[d]):
-            raise ModelicaError(f"{scope.at(s.pos)}'{render(ref)}': subscript {arr.tolist()} is out of the range "
-                                f"1..{shape[d]}")
-        key.append(int(idx) if idx.ndim == 0 else idx)
-    return tuple(key)
+        return FunctionScope(self.fn, self.values, self.lookup, self.filename, {**self.loop, name: value}, self.steps)
 
 
 def call_function(fn: Function, args: list, lookup, *, nout: int = 1, at: str = ""):
@@ -223,8 +204,8 @@ def _typed(value, p: Param):
 
 def _run(body, scope: FunctionScope) -> None:
     for st in body:
-        scope.steps += 1
-        if scope.steps > MAX_STEPS:
+        scope.steps[0] += 1
+        if scope.steps[0] > MAX_STEPS:
             raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: more than {MAX_STEPS} statements executed "
                                 "(an endless loop?)")
         if isinstance(st, Assign):
@@ -247,8 +228,8 @@ def _run(body, scope: FunctionScope) -> None:
                 pass
         elif isinstance(st, While):
             while as_bool(evaluate(st.cond, scope)):
-                scope.steps += 1
-                if scope.steps > MAX_STEPS:
+                scope.steps[0] += 1
+                if scope.steps[0] > MAX_STEPS:
                     raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: a while loop ran more than "
                                         f"{MAX_STEPS} times")
                 try:
@@ -277,11 +258,11 @@ def _run(body, scope: FunctionScope) -> None:
 def _run_for(indices: list, body, scope: FunctionScope) -> None:
     (name, rng), rest = indices[0], indices[1:]
     for v in np.atleast_1d(np.asarray(evaluate(rng, scope), dtype=float)):
-        scope.bind(name, np.asarray(v))
+        inner = scope.bind(name, np.asarray(v))
         if rest:
-            _run_for(rest, body, scope)
+            _run_for(rest, body, inner)
         else:
-            _run(body, scope)
+            _run(body, inner)
 
 
 def _assign(scope: FunctionScope, target: S.Ref, value, pos: S.Pos) -> None:
@@ -297,5 +278,5 @@ def _assign(scope: FunctionScope, target: S.Ref, value, pos: S.Pos) -> None:
         raise ModelicaError(f"{where(scope.filename, pos.line, pos.col)}{scope.fn.name}: element of {name!r} "
                             "assigned before its size is known")
     arr = np.array(current, dtype=float, copy=True)
-    arr[_key(scope, subs, arr.shape, target)] = value
+    arr[subscript_key(subs, arr.shape, target, scope)] = value
     scope.values[name] = arr
