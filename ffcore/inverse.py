@@ -20,13 +20,16 @@ All filters are :class:`~ffcore.filters.DigitalFilter` cascades (O(N)).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
+from .metrics import settling
 
-__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay"]
+__all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay", "best_truncation"]
 
 
 def split_zeros(model: DiscreteModel, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -72,6 +75,13 @@ def aci_filter(model: DiscreteModel, *, radius: float = 1.0, literal_delay: bool
     removed (G_d F = z^-d times an all-pass). ``literal_delay=True`` keeps it
     (G_d F = z^-(d + n_u) times the all-pass).
     The gain is fixed so that G_d F(1) = 1.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
+    >>> round(d.as_filter().then(aci_filter(d)).dc_gain(), 12)   # unity gain
+    1.0
     """
     zs, zu = split_zeros(model, radius)
     mirrored = 1.0 / zu
@@ -88,8 +98,46 @@ def inverse_group_delay(model: DiscreteModel, *, radius: float = 1.0) -> float:
     unity-gain inverse delays the output by at least this much at low
     frequency (68 us, 6.8 samples, for the paper's model at 100 kHz). It is
     the natural shift of y_des for a learning reference.
+
+    Examples
+    --------
+    >>> from ffcore import ContinuousModel, load_model, zoh
+    >>> round(inverse_group_delay(zoh(ContinuousModel.from_data(load_model()), 100e3)), 2)   # [samples]
+    6.83
     """
     GF = model.as_filter().then(aci_filter(model, radius=radius))
     f = 1e-4 / model.dt  # far below every pole and zero
     phase = np.unwrap(np.angle(GF.freqresp(np.array([0.0, f]), model.dt)))
     return float(-(phase[1] - phase[0]) / (2 * np.pi * f) / model.dt)
+
+
+def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, target: float, epsilon: float) -> int:
+    """Pre-actuation length P that minimises the settling time counted from -P.
+
+    Truncating the exact inverse's pre-actuation at -P leaves an error that
+    shrinks with P, while the settling time counted from the first applied
+    sample grows by P: a coarse logarithmic scan, then nested linear scans.
+    """
+    G = model.as_filter()
+
+    def total(P: int) -> float:
+        y = G.apply(u_full[full_pre - P:], pre=0).output
+        s = settling(y, target, epsilon, model.dt)
+        return math.inf if s.index is None else float(s.index)
+
+    grid = np.unique(np.concatenate([[0], np.round(np.geomspace(1, max(full_pre, 1), 48)).astype(int)]))
+    grid = grid[grid <= full_pre]
+    values = [total(int(P)) for P in grid]
+    i = int(np.argmin(values))
+    lo, hi = int(grid[max(i - 1, 0)]), int(grid[min(i + 1, grid.size - 1)])
+    best_P, best_v = int(grid[i]), values[i]
+    while hi - lo > 2:
+        cand = np.unique(np.linspace(lo, hi, 25).round().astype(int))
+        vals = [total(int(P)) for P in cand]
+        j = int(np.argmin(vals))
+        if vals[j] <= best_v:
+            best_P, best_v = int(cand[j]), vals[j]
+        lo, hi = int(cand[max(j - 1, 0)]), int(cand[min(j + 1, cand.size - 1)])
+    if not math.isfinite(best_v):
+        return full_pre
+    return best_P

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..common import add_quiet_option
 from ..outdir import check_writable
 from ..progress import Progress
 
@@ -26,12 +27,12 @@ def register(sub) -> None:
                         "or a library's own folder; repeatable; searched before MODELICAPATH")
     p.add_argument("--out", metavar="MODEL.json", required=True, help="the model file to write")
     p.add_argument("--name", default=None, help="model name in the JSON (default: from the file)")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ffcore.modelfile import save_model   # the parser stays free of numerics (a fast ffc --help)
+    from ffcore.modelfile import save_model
 
     from ..modelica import import_model
 

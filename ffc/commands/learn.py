@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ffcore import METHODS
-from ffcore.ilc import ILCOptions
-from ffcore.ilc_methods import LAWS, LearningLaw
-from ffcore.plant import PhysicalPlant
+from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
 
-from .. import section3
 from ..common import (
+    add_design_option,
     add_model_options,
     add_plant_options,
     add_profile_options,
+    add_quiet_option,
     add_spec_options,
     int_at_least,
     load_discrete,
@@ -22,21 +20,21 @@ from ..common import (
     positive_float,
     spec_from_args,
 )
-from ..csvio import write_columns
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
+from ..text import ms
 
 
 def register(sub) -> None:
     p = sub.add_parser("learn", help="iterative learning control on the built-in physical stage",
-                       description="Run Algorithm 1 (du = -alpha G*(y - y*)) on the built-in stage with any "
-                                   "model file, profile, initial design and plant parameters.")
+                       description="Iterative learning control on the built-in stage with any model file, "
+                                   "profile, initial design and plant parameters: Algorithm 1 (du = -alpha "
+                                   "G*(y - y*)) or a faster update law (--method).")
     add_model_options(p)
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
-    p.add_argument("--initial", choices=(*METHODS, "zero"), default="aci",
-                   help="initial command: a feedforward design or zero (default aci)")
+    add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
     p.add_argument("--reference", choices=("model", "shifted"), default=None,
                    help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
     p.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
@@ -44,7 +42,7 @@ def register(sub) -> None:
     p.add_argument("--alpha", type=positive_float, default=None,
                    help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
-    p.add_argument("--method", choices=LAWS, default="gradient",
+    p.add_argument("--method", choices=UPDATE_LAWS, default="gradient",
                    help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
                         "gauss-newton (truncated CG least squares), cg (conjugate gradients across trials)")
     p.add_argument("--weight", type=positive_float, default=0.01, metavar="W",
@@ -52,15 +50,23 @@ def register(sub) -> None:
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
-    p.add_argument("--iterations", type=int_at_least(0), default=10, help="learning trials after the initial one (default 10)")
+    p.add_argument("--iterations", type=int_at_least(0), default=ILC_ITERATIONS,
+                   help=f"learning trials after the initial one (default {ILC_ITERATIONS})")
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
     p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ffcore.ilc import ILCOptions
+    from ffcore.ilc_methods import LearningLaw
+    from ffcore.plant import PhysicalPlant
+
+    from .. import learning
+    from ..csvio import write_columns
+
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
@@ -76,14 +82,14 @@ def run(args) -> int:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
         law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
-    r = section3.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
+    r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
                               initial=args.initial, reference=reference, options=opts,
                               reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress)
     its = r.result.iterations
     best = r.result.best_iteration
     progress(f"stopped: {r.result.stopped}")
     progress(f"best iteration {best.iteration}: max |y - y*| {best.max_abs_error_m * 1e6:.3f} um, settle "
-             f"{'not settled' if best.settle_s is None else f'{best.settle_s * 1e3:.3f} ms'}")
+             f"{ms(best.settle_s)}")
     if args.out:
         with StagedOutput(args.out) as stage:
             nan = float("nan")
@@ -93,8 +99,8 @@ def run(args) -> int:
                            [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
                            [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
             t = [k * r.dt for k in range(best.command.size)]
-            write_columns(stage.file("command.csv"), ["time_s", "command_m"], [t, best.command])
-            section3.learning_figures(r, spec, stage)
+            write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])
+            learning.learning_figures(r, spec, stage)
         progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
     stopped = r.result.stopped
     if stopped.startswith(("diverging", "trial")):  # the divergence guard or a failed trial ended the run

@@ -80,53 +80,65 @@ class _Converter:
     def expr(self, node) -> S.Expr:
         (kind, v), = node.items()
         pos = self.pos(v)
-        if kind == "Literal":
-            (t, x), = v["value"].items()
-            if t == "Boolean":
-                return S.Bool(pos, bool(x))
-            if t == "String":
-                return S.Str(pos, x)
-            return S.Num(pos, float(x), t == "Integer")
-        if kind == "VarRef":
-            return S.Ref(pos, ((v["name"]["name"], self.subs(v.get("subscripts") or [])),))
-        if kind == "Binary":
-            op = _BINARY.get(v["op"])
-            if op is None:
-                return S.Opaque(pos, f"the operator {v['op']}")
-            return S.Binary(pos, op, self.expr(v["lhs"]), self.expr(v["rhs"]))
-        if kind == "Unary":
-            return S.Unary(pos, _UNARY.get(v["op"], v["op"]), self.expr(v["rhs"]))
-        if kind == "BuiltinCall":
-            name = _BUILTIN.get(v["function"], v["function"][:1].lower() + v["function"][1:])
-            return S.Call(pos, name, tuple(self.expr(a) for a in v["args"]))
-        if kind == "FunctionCall":
-            return S.Call(pos, v["name"]["name"], tuple(self.expr(a) for a in v["args"]))
-        if kind == "If":
-            return S.IfExpr(pos, tuple((self.expr(c), self.expr(x)) for c, x in v["branches"]),
-                            self.expr(v["else_branch"]))
-        if kind == "Range":
-            return S.Range(pos, self.expr(v["start"]), self.expr(v["step"]) if v.get("step") else None,
-                           self.expr(v["end"]))
-        if kind == "Array":
-            items = tuple(self.expr(a) for a in v["elements"])
-            if v.get("kind") == "Horizontal":
-                return S.MatrixCons(pos, (items,))
-            if v.get("kind") == "Vertical":
-                return S.MatrixCons(pos, tuple(x.rows[0] if isinstance(x, S.MatrixCons) and len(x.rows) == 1
-                                               else (x,) for x in items))
-            return S.ArrayCons(pos, items)
-        if kind == "ArrayComprehension":
-            indices = tuple((i["ident"], self.expr(i["range"])) for i in v.get("indices", []))
-            return S.ArrayCons(pos, (self.expr(v["expr"]),), iterator=indices)
-        if kind == "Index":
-            base = self.expr(v["base"])
-            if isinstance(base, S.Ref) and not base.parts[-1][1]:
-                name, _ = base.parts[-1]
-                return S.Ref(pos, base.parts[:-1] + ((name, self.subs(v["subscripts"])),))
-            return S.Opaque(pos, "a subscripted expression")
-        if kind == "Tuple":
-            return S.Opaque(pos, "a list of outputs")
-        return S.Opaque(pos, f"rumoca's {kind} expression")
+        build = getattr(self, "_" + kind, None)
+        return build(v, pos) if build is not None else S.Opaque(pos, f"rumoca's {kind} expression")
+
+    # one method per rumoca node kind, named after it
+    def _Literal(self, v, pos):
+        (t, x), = v["value"].items()
+        if t == "Boolean":
+            return S.Bool(pos, bool(x))
+        if t == "String":
+            return S.Str(pos, x)
+        return S.Num(pos, float(x), t == "Integer")
+
+    def _VarRef(self, v, pos):
+        return S.Ref(pos, ((v["name"]["name"], self.subs(v.get("subscripts") or [])),))
+
+    def _Binary(self, v, pos):
+        op = _BINARY.get(v["op"])
+        if op is None:
+            return S.Opaque(pos, f"the operator {v['op']}")
+        return S.Binary(pos, op, self.expr(v["lhs"]), self.expr(v["rhs"]))
+
+    def _Unary(self, v, pos):
+        return S.Unary(pos, _UNARY.get(v["op"], v["op"]), self.expr(v["rhs"]))
+
+    def _BuiltinCall(self, v, pos):
+        name = _BUILTIN.get(v["function"], v["function"][:1].lower() + v["function"][1:])
+        return S.Call(pos, name, tuple(self.expr(a) for a in v["args"]))
+
+    def _FunctionCall(self, v, pos):
+        return S.Call(pos, v["name"]["name"], tuple(self.expr(a) for a in v["args"]))
+
+    def _If(self, v, pos):
+        return S.IfExpr(pos, tuple((self.expr(c), self.expr(x)) for c, x in v["branches"]), self.expr(v["else_branch"]))
+
+    def _Range(self, v, pos):
+        return S.Range(pos, self.expr(v["start"]), self.expr(v["step"]) if v.get("step") else None, self.expr(v["end"]))
+
+    def _Array(self, v, pos):
+        items = tuple(self.expr(a) for a in v["elements"])
+        if v.get("kind") == "Horizontal":            # [a, b]
+            return S.MatrixCons(pos, (items,))
+        if v.get("kind") == "Vertical":              # [a, b; c, d]: rows of horizontal arrays
+            return S.MatrixCons(pos, tuple(x.rows[0] if isinstance(x, S.MatrixCons) and len(x.rows) == 1 else (x,)
+                                           for x in items))
+        return S.ArrayCons(pos, items)
+
+    def _ArrayComprehension(self, v, pos):
+        indices = tuple((i["ident"], self.expr(i["range"])) for i in v.get("indices", []))
+        return S.ArrayCons(pos, (self.expr(v["expr"]),), iterator=indices)
+
+    def _Index(self, v, pos):
+        base = self.expr(v["base"])
+        if isinstance(base, S.Ref) and not base.parts[-1][1]:
+            name, _ = base.parts[-1]
+            return S.Ref(pos, base.parts[:-1] + ((name, self.subs(v["subscripts"])),))
+        return S.Opaque(pos, "a subscripted expression")
+
+    def _Tuple(self, v, pos):
+        return S.Opaque(pos, "a list of outputs")
 
     def subs(self, subs) -> tuple:
         out = []

@@ -208,51 +208,64 @@ def _run(body, scope: FunctionScope) -> None:
         if scope.steps[0] > MAX_STEPS:
             raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: more than {MAX_STEPS} statements executed "
                                 "(an endless loop?)")
-        if isinstance(st, Assign):
-            _assign(scope, st.target, evaluate(st.value, scope), st.pos)
-        elif isinstance(st, CallAssign):
-            fn = scope.function(st.call.func)
-            if fn is None:
-                raise UnsupportedConstructError(f"{scope.at(st.pos)}{scope.fn.name}: the function {st.call.func}() "
-                                                "is not known")
-            args = [evaluate(a, scope) for a in st.call.args]
-            results = fn(args, nout=len(st.targets))
-            results = results if isinstance(results, tuple) else (results,)
-            for target, value in zip(st.targets, results):
-                if target is not None:
-                    _assign(scope, target, value, st.pos)
-        elif isinstance(st, For):
-            try:
-                _run_for(list(st.indices), st.body, scope)
-            except _BreakLoop:
-                pass
-        elif isinstance(st, While):
-            while as_bool(evaluate(st.cond, scope)):
-                scope.steps[0] += 1
-                if scope.steps[0] > MAX_STEPS:
-                    raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: a while loop ran more than "
-                                        f"{MAX_STEPS} times")
-                try:
-                    _run(st.body, scope)
-                except _BreakLoop:
-                    break
-        elif isinstance(st, If):
-            for cond, sub in st.branches:
-                if as_bool(evaluate(cond, scope)):
-                    _run(sub, scope)
-                    break
-            else:
-                _run(st.otherwise, scope)
-        elif isinstance(st, Break):
-            raise _BreakLoop()
-        elif isinstance(st, Return):
-            raise _ReturnFromFunction()
-        elif isinstance(st, Assert):
-            if not as_bool(evaluate(st.cond, scope)):
-                msg = evaluate(st.message, scope)
-                raise ModelicaError(f"{scope.at(st.pos)}assert in {scope.fn.name} failed: {msg}")
-        else:  # pragma: no cover - flat_ir only builds the statements above
-            raise UnsupportedConstructError(f"{scope.at(st.pos)}a statement in {scope.fn.name} is not supported")
+        _STATEMENTS[type(st)](st, scope)
+
+
+def _do_assign(st: Assign, scope: FunctionScope) -> None:
+    _assign(scope, st.target, evaluate(st.value, scope), st.pos)
+
+
+def _do_call(st: CallAssign, scope: FunctionScope) -> None:
+    fn = scope.function(st.call.func)
+    if fn is None:
+        raise UnsupportedConstructError(f"{scope.at(st.pos)}{scope.fn.name}: the function {st.call.func}() is not known")
+    results = fn([evaluate(a, scope) for a in st.call.args], nout=len(st.targets))
+    for target, value in zip(st.targets, results if isinstance(results, tuple) else (results,)):
+        if target is not None:
+            _assign(scope, target, value, st.pos)
+
+
+def _do_for(st: For, scope: FunctionScope) -> None:
+    try:
+        _run_for(list(st.indices), st.body, scope)
+    except _BreakLoop:
+        pass
+
+
+def _do_while(st: While, scope: FunctionScope) -> None:
+    while as_bool(evaluate(st.cond, scope)):
+        scope.steps[0] += 1
+        if scope.steps[0] > MAX_STEPS:
+            raise ModelicaError(f"{scope.at(st.pos)}{scope.fn.name}: a while loop ran more than {MAX_STEPS} times")
+        try:
+            _run(st.body, scope)
+        except _BreakLoop:
+            break
+
+
+def _do_if(st: If, scope: FunctionScope) -> None:
+    for cond, sub in st.branches:
+        if as_bool(evaluate(cond, scope)):
+            _run(sub, scope)
+            return
+    _run(st.otherwise, scope)
+
+
+def _do_break(st: Break, scope: FunctionScope) -> None:
+    raise _BreakLoop()
+
+
+def _do_return(st: Return, scope: FunctionScope) -> None:
+    raise _ReturnFromFunction()
+
+
+def _do_assert(st: Assert, scope: FunctionScope) -> None:
+    if not as_bool(evaluate(st.cond, scope)):
+        raise ModelicaError(f"{scope.at(st.pos)}assert in {scope.fn.name} failed: {evaluate(st.message, scope)}")
+
+
+_STATEMENTS = {Assign: _do_assign, CallAssign: _do_call, For: _do_for, While: _do_while, If: _do_if,
+               Break: _do_break, Return: _do_return, Assert: _do_assert}
 
 
 def _run_for(indices: list, body, scope: FunctionScope) -> None:

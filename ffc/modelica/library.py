@@ -225,25 +225,31 @@ def needed_libraries(tree: S.StoredDefinition) -> dict[str, S.Pos]:
         out[first] = pos
 
     for cls in tree.all_classes():
-        locals_ = _element_names(cls)
-        if cls.short_base and cls.short_base != "enumeration":
-            need(cls.short_base, cls.pos, cls.parent)
-        for el in cls.elements:
-            if isinstance(el, S.Component):
-                need(el.type_name, el.pos, cls)
-            elif isinstance(el, S.Extends):
-                need(el.name, el.pos, cls)
-            elif isinstance(el, S.Import):
-                need(el.name, el.pos, None)
-        for node in _expressions(cls):
-            if isinstance(node, S.Ref) and len(node.parts) > 1 and node.parts[0][0] not in locals_:
-                need(node.dotted, node.pos, cls)
-            elif isinstance(node, S.Call) and "." in node.func and node.func.split(".")[0] not in locals_:
-                need(node.func, node.pos, cls)
-        if cls.annotation is not None:
-            for lib, _version, pos in _uses(cls.annotation):
-                need(lib, pos, None)
+        for name, pos, scope in _class_references(cls):
+            need(name, pos, scope)
     return out
+
+
+def _class_references(cls: S.ClassDef):
+    """(name, place, scope to look it up in) of every name `cls` uses as a class."""
+    locals_ = _element_names(cls)
+    if cls.short_base and cls.short_base != "enumeration":
+        yield cls.short_base, cls.pos, cls.parent
+    for el in cls.elements:
+        if isinstance(el, S.Component):
+            yield el.type_name, el.pos, cls
+        elif isinstance(el, S.Extends):
+            yield el.name, el.pos, cls
+        elif isinstance(el, S.Import):
+            yield el.name, el.pos, None
+    for node in _expressions(cls):
+        if isinstance(node, S.Ref) and len(node.parts) > 1 and node.parts[0][0] not in locals_:
+            yield node.dotted, node.pos, cls
+        elif isinstance(node, S.Call) and "." in node.func and node.func.split(".")[0] not in locals_:
+            yield node.func, node.pos, cls
+    if cls.annotation is not None:
+        for lib, _version, pos in _uses(cls.annotation):
+            yield lib, pos, None
 
 
 def _element_names(cls: S.ClassDef) -> set[str]:

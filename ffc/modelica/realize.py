@@ -1,7 +1,7 @@
 """Numerics of the exchange: state space -> poles, zeros, gain; exact step responses.
 
 :func:`zpk_from_ss` never goes through polynomial coefficients in rad/s (the
-paper's 10th-order denominator spans about 1e48, see DESIGN.md): it
+paper's 10th-order denominator spans about 1e48, see docs/design/model.md): it
 balances the state space, scales time by a power of ten near the geometric
 mean of the pole magnitudes, takes the poles as eigenvalues and the zeros as
 transmission zeros (:func:`ffcore.model.transmission_zeros`), and fits the
