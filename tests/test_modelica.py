@@ -7,6 +7,7 @@ equations, never through the exporter's own numbers.
 """
 
 import json
+import os
 import re
 
 import numpy as np
@@ -16,6 +17,8 @@ import scipy.linalg as sla
 from ffc.cli import main
 from ffc.modelica import (
     ClassNotFoundError,
+    LibraryVersionError,
+    ModelicaError,
     MissingValueError,
     ModelicaSyntaxError,
     NonlinearModelError,
@@ -23,9 +26,11 @@ from ffc.modelica import (
     UnsupportedConstructError,
     export_package,
     import_model,
+    library_path,
     parse_text,
 )
 from ffc.modelica.evaluate import linear_system
+from ffc.modelica.library import check_uses
 from ffc.modelica.flatten import find_class, flatten
 from ffc.modelica.realize import step_response
 from ffc.modelica.simulate import ExplicitModel
@@ -225,6 +230,35 @@ def test_higher_index_mechanics_with_an_unused_nonlinear_equation():
     assert any("left out" in n and "f_d*v_rel" in n for n in r.notes)
 
 
+def test_library_path_versions_and_uses_annotations(tmp_path):
+    # --library first, then MODELICAPATH; a library's own folder searches its parent; versioned folders
+    a, b = tmp_path / "a", tmp_path / "b"
+    (a / "Lib").mkdir(parents=True)
+    (a / "Lib" / "package.mo").write_text('package Lib\n  annotation(version = "2.1.0", conversion(noneFromVersion = '
+                                          '"2.0.0", from(version = {"1.0"}, script = "x.mos")));\nend Lib;\n')
+    (b / "Old 1.0").mkdir(parents=True)
+    (b / "Old 1.0" / "package.mo").write_text('package Old\n  annotation(version = "1.0");\nend Old;\n')
+    path = library_path([a / "Lib"], environ={"MODELICAPATH": os.pathsep.join([str(b), str(tmp_path / "none")])})
+    assert path.roots == (a.resolve(), b.resolve()) and path.origins == ("--library", "MODELICAPATH")
+    lib, old = path.find("Lib"), path.find("Old")
+    assert (lib.version, lib.none_from, lib.converts_from) == ("2.1.0", ("2.0.0",), ("1.0",))
+    assert old.version == "1.0" and old.path == b.resolve() / "Old 1.0"
+    assert path.find("Nope") is None
+
+    def uses(version):
+        return parse_text(f'model M\n  annotation(uses(Lib(version = "{version}")));\nend M;\n', filename="m.mo")
+
+    assert check_uses(uses("2.1.0"), path) == []
+    assert "reads 2.0.0 models unchanged" in check_uses(uses("2.0.0"), path)[0]
+    with pytest.raises(LibraryVersionError, match=r"m.mo:2:\d+: M uses Lib version 1.0, but the library on the path is "
+                                                  r"version 2.1.0 .*only through a conversion script"):
+        check_uses(uses("1.0"), path)
+    with pytest.raises(ClassNotFoundError, match="uses the library Nope 3, which is not on the library path"):
+        check_uses(parse_text('model M\n  annotation(uses(Nope(version = "3")));\nend M;\n'), path)
+    with pytest.raises(ModelicaError, match="not a directory"):
+        library_path([tmp_path / "missing"], environ={})
+
+
 # ------------------------------------------------------------------ the friction block
 
 
@@ -311,14 +345,6 @@ def test_friction_block_is_named_nonlinear_on_import(tmp_path, exported):
     mo.write_text(exported)
     with pytest.raises(NonlinearModelError, match=r"StageWithFriction is not a linear model.*delay.*"):
         import_model(mo, class_name="StageWithFriction")
-
-
-def test_reproduce_writes_the_stage_as_modelica(tmp_path, paper):
-    out = tmp_path / "rep"
-    assert main(["reproduce", "--iterations", "1", "--out", str(out), "--quiet"]) == 0
-    r = import_model(out / "Stage.mo", class_name="Stage")
-    assert nearest_rel_error(r.model.poles, paper.poles) < 1e-9
-    assert (out / "report.md").exists()
 
 
 @pytest.mark.parametrize("poles, zeros", [

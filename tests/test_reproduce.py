@@ -4,8 +4,11 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+from ffc.modelica import import_model
+from ffcore import load_model
 from ffcore.plant import PlantParams
 
 FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
@@ -63,3 +66,13 @@ def test_learning_comparison_rows(report):
                 "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)
     assert r["learning_comparison_setup"]["optimal_settle_s"] == r["optimal"]["settle_s"]
     assert "Learning toward the optimum" in (report / "report.md").read_text()
+
+
+def test_stage_mo_reads_back_to_the_model(report):
+    # the Modelica package beside the report (one reproduce run serves both checks: it costs a minute)
+    got = import_model(report / "Stage.mo", class_name="Stage", environ={}).model
+    want = load_model()
+    assert got.name == want.name
+    for g, w in zip(np.sort_complex(got.poles), np.sort_complex(want.poles)):
+        assert abs(g - w) < 1e-9 * abs(w)
+
