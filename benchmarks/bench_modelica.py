@@ -73,16 +73,16 @@ def main() -> None:
         stage = tmp / "Stage.mo"
         subprocess.run([sys.executable, "-m", "ffc", "export-modelica", "--out", str(stage), "--quiet"],
                        cwd=REPO, check=True)
-        own = child([{"file": str(stage), "cls": "Stage"}], [], {"FFC_CACHE_DIR": ""})
+        own = child([{"file": str(stage), "cls": "Stage"}], [], {"FFCORE_CACHE_DIR": str(tmp / "none")})
         rows.append(("ffcore's reader, paper Stage.mo (no library), first import in a process", own["step0_s"]))
         servo = {"file": str(REPO / "examples" / "vendor_servo.mo"), "cls": "VendorServo.Servo"}
         chain = {"file": str(REPO / "examples" / "vendor_servo.mo"), "cls": "VendorServo.SignalChain"}
-        cold = child([servo, chain], [str(msl)], {"FFC_CACHE_DIR": "", "XDG_CACHE_HOME": str(tmp / "xdg")})
+        cold = child([servo, chain], [str(msl)], {"FFCORE_CACHE_DIR": str(tmp / "cold"), "XDG_CACHE_HOME": str(tmp / "xdg")})
         rows.append(("rumoca + MSL, Servo, rumoca's library cache cold", cold["step0_s"]))
         rows.append(("rumoca + MSL, SignalChain, next compile in the same process", cold["step1_s"]))
-        warm = child([servo], [str(msl)], {"FFC_CACHE_DIR": str(tmp / "ffc")})
+        warm = child([servo], [str(msl)], {"FFCORE_CACHE_DIR": str(tmp / "ffc")})
         rows.append(("rumoca + MSL, Servo, rumoca's library cache warm (new process)", warm["step0_s"]))
-        again = child([servo, servo], [str(msl)], {"FFC_CACHE_DIR": str(tmp / "ffc")})
+        again = child([servo, servo], [str(msl)], {"FFCORE_CACHE_DIR": str(tmp / "ffc")})
         rows.append(("ffc's cache of flattened models (new process: a file read)", again["step0_s"]))
         rows.append(("ffc's in-process cache (same model again)", again["step1_s"]))
         py_import = own["import_s"]

@@ -405,19 +405,16 @@ def test_a_class_not_found_says_where_it_was_looked_for(msl, tmp_path):
 
 def test_flattened_models_are_cached_in_memory_and_on_disk(tmp_path, monkeypatch):
     pytest.importorskip("rumoca", reason="the Modelica compiler rumoca is not installed")
-    monkeypatch.setenv("FFC_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("FFCORE_CACHE_DIR", str(tmp_path / "cache"))
     text = "model Lag\n  input Real u;\n  output Real y;\nequation\n  0.5*der(y) = u - y;\nend Lag;\n"
     first = compiler.compile_flat(text, filename="lag.mo", class_name="Lag", roots=())
-    assert first.cached == "" and len(list((tmp_path / "cache").glob("*.json"))) == 1
+    assert first.cached == "" and len(list((tmp_path / "cache" / "modelica").glob("*.json"))) == 1
     assert compiler.compile_flat(text, filename="lag.mo", class_name="Lag", roots=()).cached == "memory"
     compiler._MEMO.clear()
     again = compiler.compile_flat(text, filename="lag.mo", class_name="Lag", roots=())
     assert again.cached == "disk" and again.flat == first.flat and again.sources == first.sources
     other = compiler.compile_flat(text.replace("0.5", "0.25"), filename="lag.mo", class_name="Lag", roots=())
     assert other.cached == "" and other.flat != first.flat
-    monkeypatch.setenv("FFC_CACHE_DIR", "")   # off
-    compiler._MEMO.clear()
-    assert compiler.compile_flat(text, filename="lag.mo", class_name="Lag", roots=()).cached == ""
 
 
 def test_rumoca_errors_are_ffc_errors_with_the_users_place(tmp_path):

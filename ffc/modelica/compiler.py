@@ -96,14 +96,14 @@ def rumoca_version() -> str:
     return rumoca.version()
 
 
-def cache_dir() -> Path | None:
-    """Where flattened models are kept: ``$FFC_CACHE_DIR``, else the user cache (``$XDG_CACHE_HOME`` or
-    ``~/.cache``) ``/ffcore/modelica``; None when ``FFC_CACHE_DIR`` is set to an empty string."""
-    env = os.environ.get("FFC_CACHE_DIR")
-    if env is not None:
-        return Path(env) if env else None
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "ffcore" / "modelica"
+def cache_dir() -> Path:
+    """Where flattened models are kept: ``modelica/`` in ffcore's cache folder, ``$FFCORE_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/ffcore``, else ``~/.cache/ffcore``."""
+    base = os.environ.get("FFCORE_CACHE_DIR")
+    if not base:
+        base = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+                            "ffcore")
+    return Path(base) / "modelica"
 
 
 def compile_flat(text: str, *, filename: str, class_name: str, roots: tuple[Path, ...], within: str | None = None,
@@ -276,8 +276,6 @@ def _fingerprint(roots: tuple[Path, ...]) -> str:
 
 def _read_cache(disk_key: str, filename: str) -> FlatIR | None:
     d = cache_dir()
-    if d is None:
-        return None
     try:
         raw = json.loads((d / f"{disk_key}.json").read_text(encoding="utf-8"))
         sources = {sid: [filename if entry[0] == raw["filename"] else entry[0], entry[1]]
@@ -290,8 +288,6 @@ def _read_cache(disk_key: str, filename: str) -> FlatIR | None:
 
 def _write_cache(disk_key: str, result: FlatIR) -> None:
     d = cache_dir()
-    if d is None:
-        return
     payload = {"class_name": result.class_name, "flat": result.flat, "sources": result.sources,
                "lone_component": list(result.lone_component) if result.lone_component else None,
                "filename": result.filename}
