@@ -40,8 +40,8 @@ __all__ = [
     "J_MAX_M_S3", "TAIL_S", "HOLD_AFTER_REST_S", "ILC_ITERATIONS", "STANDARD_GRAVITY",
     "PLANT_PARAMETERS", "PLANT_INPUT", "PLANT_OUTPUT", "PLANT_VELOCITY", "PLANT_VARIABLES",
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
-    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
-    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE",
+    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "CONTROLLER_UPDATE_LAWS", "ILC_WEIGHT", "PLANT_LINEAR_PARAMETERS",
+    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "NATIVE_CONTROLLER_FMU", "fmu_file_name", "HANKEL_SIZE",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -70,6 +70,11 @@ ILC_ITERATIONS = 10
 HANKEL_SIZE = 400
 #: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
 UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
+#: the laws a learning session (and so the controller FMUs) runs between trials: those without memory
+#: across trials, whose state is the command alone
+CONTROLLER_UPDATE_LAWS = UPDATE_LAWS[:2]
+#: norm-optimal weight w on ||du||^2 (``ffc learn --weight``, the controller's ``ilc_weight``) [1]
+ILC_WEIGHT = 0.01
 #: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
 PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with
@@ -231,6 +236,16 @@ PLANT_LINEAR_PARAMETERS = ("mode_frequency_shift", "mode_damping_scale", "dc_gai
 PLANT_FMU = "StagePlant"
 CONTROLLER_FMU = "ILCController"
 NATIVE_PLANT_FMU = "StagePlantNative"
+NATIVE_CONTROLLER_FMU = "ILCControllerNative"
+
+
+def fmu_file_name(name: str, fmi_version: int = 2) -> str:
+    """The file an FMU build is written to: ``<name>.fmu``, or ``<name>_fmi3.fmu`` for FMI 3.0.
+
+    >>> fmu_file_name(NATIVE_CONTROLLER_FMU, 3)
+    'ILCControllerNative_fmi3.fmu'
+    """
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}_fmi3.fmu"
 
 _MODEL_FILE = "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources"
 
@@ -288,4 +303,8 @@ CONTROLLER_VARIABLES = (
     _spec_parameter(TRIAL_BY_NAME["hold_after_rest_s"]),
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
+    Variable("update_law", "String", "parameter", None,
+             "Learning update between trials: gradient (Algorithm 1) or norm-optimal", CONTROLLER_UPDATE_LAWS[0]),
+    Variable("ilc_weight", "Real", "parameter", "1",
+             "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", ILC_WEIGHT),
 )

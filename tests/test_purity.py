@@ -22,3 +22,19 @@ def test_ffcore_loads_slycot_only_for_an_hinf_design():
             "print('slycot' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_importing_hinf_and_a_default_session_load_no_slycot():
+    """slycot carries a second libgfortran; FMUs that never design hinf must not load it (docs/design/c_hosts.md)."""
+    code = """
+import sys
+import ffcore, ffcore.hinf, ffcore.feedforward, ffcore.session
+from ffcore import load_model
+from ffcore.session import LearningSession, SessionConfig
+LearningSession(SessionConfig(model=load_model()))   # what ILCController.fmu does with its defaults
+before = 'slycot' in sys.modules
+LearningSession(SessionConfig(model=load_model(), initial='hinf'))
+print(before, 'slycot' in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]

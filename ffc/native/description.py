@@ -23,8 +23,8 @@ import ffcore
 
 from .variables import UNITS, Variable
 
-__all__ = ["DefaultExperiment", "model_description_xml", "build_description_xml", "content_guid",
-           "PLACEHOLDER_GUID", "LOG_CATEGORIES"]
+__all__ = ["DefaultExperiment", "model_description_xml", "add_units_categories_experiment", "build_description_xml",
+           "content_guid", "PLACEHOLDER_GUID", "LOG_CATEGORIES"]
 
 #: the GUID written while the content hash is taken
 PLACEHOLDER_GUID = "00000000-0000-0000-0000-000000000000"
@@ -58,9 +58,28 @@ def _num(x: float | int) -> str:
     return str(x) if isinstance(x, int) else repr(float(x))
 
 
+def add_units_categories_experiment(root: ET.Element, variables: Sequence, experiment: DefaultExperiment) -> None:
+    """``<UnitDefinitions>``, ``<LogCategories>`` and ``<DefaultExperiment>`` (the same in FMI 2.0 and 3.0)."""
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in variables if v.unit}):
+        unit = ET.SubElement(units, "Unit", {"name": name})
+        if UNITS[name]:
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", {"name": name, "description": text})
+    ET.SubElement(root, "DefaultExperiment", {
+        "startTime": _num(experiment.start_time_s), "stopTime": _num(experiment.stop_time_s),
+        "stepSize": _num(experiment.step_size_s)})
+
+
 def model_description_xml(variables: Sequence[Variable], *, model_identifier: str, guid: str, description: str,
                           source_files: Sequence[str], experiment: DefaultExperiment) -> str:
-    """The text of modelDescription.xml (FMI 2.0 co-simulation)."""
+    """The text of modelDescription.xml (FMI 2.0 co-simulation).
+
+    `variables` may hold Real, Integer and String variables (anything with the attributes of
+    :class:`ffc.native.variables.Variable`).
+    """
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0",
         "modelName": model_identifier,
@@ -88,17 +107,7 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
     files = ET.SubElement(cs, "SourceFiles")
     for name in source_files:
         ET.SubElement(files, "File", {"name": name})
-    units = ET.SubElement(root, "UnitDefinitions")
-    for name in sorted({v.unit for v in variables if v.unit}):
-        unit = ET.SubElement(units, "Unit", {"name": name})
-        if UNITS[name]:
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": text})
-    ET.SubElement(root, "DefaultExperiment", {
-        "startTime": _num(experiment.start_time_s), "stopTime": _num(experiment.stop_time_s),
-        "stepSize": _num(experiment.step_size_s)})
+    add_units_categories_experiment(root, variables, experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
         attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
@@ -106,13 +115,16 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
         if v.initial:
             attrs["initial"] = v.initial
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        t = {"start": _num(v.start)}
-        if v.unit:
-            t["unit"] = v.unit
-        if v.baked:  # the only value this build accepts
-            t["min"] = t["max"] = _num(v.start)
-        elif v.lower is not None and not v.lower_strict:
-            t["min"] = _num(v.lower)
+        if v.type == "String":
+            t = {"start": str(v.start)}
+        else:
+            t = {"start": _num(v.start)}
+            if v.unit:
+                t["unit"] = v.unit
+            if v.baked:  # the only value this build accepts
+                t["min"] = t["max"] = _num(v.start)
+            elif v.lower is not None and not v.lower_strict:
+                t["min"] = _num(v.lower)
         ET.SubElement(sv, v.type, t)
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
