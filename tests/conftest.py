@@ -12,16 +12,6 @@ import pathlib  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
-REPO = pathlib.Path(__file__).resolve().parent.parent
-
-
-def shared_dir() -> pathlib.Path | None:
-    """The shared resources folder: ``$FFC_SHARED``, else ``<repo>/../shared``, else ``<repo>/../../shared``."""
-    env = os.environ.get("FFC_SHARED")
-    candidates = [pathlib.Path(env)] if env else [REPO.parent / "shared", REPO.parent.parent / "shared"]
-    return next((c for c in candidates if c.is_dir()), None)
-
-
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
 # exponent restored; see docs/design/model.md). Tests use these literals as their
 # independent reference, not the model file.
