@@ -30,10 +30,13 @@ def test_importing_ffc_native_pulls_in_no_fmi_library():
 
 
 def test_c_templates_are_package_data():
-    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["ffc.native"]
-    shipped = {p.name for pattern in data for p in (ROOT / "ffc" / "native").glob(pattern)}
-    assert {"stage_plant.h", "model_data.h.in", *C_SOURCES} <= shipped
+    """The FMI layers are ffc.native's package data, the plant engine ffcore.engine's (it travels with ffcore)."""
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    shipped = {p.name for pattern in data["ffc.native"] for p in (ROOT / "ffc" / "native").glob(pattern)}
+    engine = {p.name for pattern in data["ffcore.engine"] for p in (ROOT / "ffcore" / "engine").glob(pattern)}
+    assert {"model_data.h.in", "stage_fmi2.c"} <= shipped
     assert {"controller_data.h.in", *CORE_SOURCES, "ilc_fmi2.c", "ilc_fmi3.c"} <= shipped
+    assert {"plant_engine.c", "plant_engine.h"} <= engine and set(C_SOURCES) <= shipped | engine
 
 
 def test_parameter_ranges_agree_with_ffcore():

@@ -54,7 +54,7 @@ def test_the_wheel_holds_the_slave_scripts_and_the_model(installed):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"ffc/fmu_src/ffcore_stage_plant.py", "ffc/fmu_src/ffcore_ilc_controller.py",
             "ffc/fmu_src/ffcore_fmu_base.py", "ffcore/models/wen_potsaid_2004.json",
-            "ffc/native/c/stage_plant.c"} <= names
+            "ffc/native/c/stage_fmi2.c", "ffcore/engine/plant_engine.c", "ffcore/engine/plant_engine.h"} <= names
 
 
 def test_build_fmus_from_the_installed_wheel(installed, fmu_dir):
@@ -85,4 +85,4 @@ def test_build_fmus_from_the_installed_wheel(installed, fmu_dir):
     if native_available():
         with zipfile.ZipFile(work / "dist" / "StagePlantNative.fmu") as z:
             assert "binaries/linux64/StagePlantNative.so" in z.namelist()
-            assert "sources/stage_plant.c" in z.namelist()
+            assert "sources/plant_engine.c" in z.namelist()
