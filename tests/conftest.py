@@ -12,7 +12,6 @@ import pathlib  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
-
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
 # exponent restored; see docs/design/model.md). Tests use these literals as their
 # independent reference, not the model file.

@@ -4,8 +4,11 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+from ffc.modelica import import_model
+from ffcore import load_model
 from ffcore.plant import PlantParams
 
 FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
@@ -79,3 +82,13 @@ def test_carry_over_rows(report):
         assert (row["why"] == "") == row["target_met"]
     assert len(entry["learning"]) == (len(carry_over.BASES) + len(carry_over.ILC_LAWS)) * 4
     assert "## Carry-over" in (report / "report.md").read_text()
+
+
+def test_stage_mo_reads_back_to_the_model(report):
+    # the Modelica package beside the report (one reproduce run serves both checks: it costs a minute)
+    got = import_model(report / "Stage.mo", class_name="Stage", environ={}).model
+    want = load_model()
+    assert got.name == want.name
+    for g, w in zip(np.sort_complex(got.poles), np.sort_complex(want.poles)):
+        assert abs(g - w) < 1e-9 * abs(w)
+

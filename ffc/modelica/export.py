@@ -290,7 +290,7 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
 {law_decl}    parameter {si}TranslationalSpringConstant servo_stiffness_n_m = {_num(p.servo_stiffness_n_m)} "Position-loop stiffness k seen by a force on the stage";
     parameter {si}Frequency servo_bandwidth_hz = {_num(p.servo_bandwidth_hz)} "Natural frequency of the force-to-position path";
     parameter Real servo_damping = {_num(p.servo_damping)} "Damping ratio of the force-to-position path";
-    parameter {si}Time input_delay_s = {_num(p.input_delay_s)} "Input delay";
+    parameter {si}Time input_delay_s = {_num(p.input_delay_s)} "Input delay (0: none)";
     final parameter Real mode_frequency_shift = {_num(p.mode_frequency_shift)} "Relative shift of the mode near {mode_hz:g} Hz (applied at export to A, B, C, D)";
     final parameter Real mode_damping_scale = {_num(p.mode_damping_scale)} "Factor on that mode's damping ratio (applied at export)";
     final parameter Real dc_gain_error = {_num(p.dc_gain_error)} "Relative DC gain error (applied at export)";
@@ -308,7 +308,11 @@ def _friction_block(data: ModelData, params: PlantParams, mode_hz: float, source
     {si}Velocity v "Stage velocity";
     {si}Force f "Friction force";
   equation
-    u_d = delay(u, input_delay_s);
+    if input_delay_s > 0 then
+      u_d = delay(u, input_delay_s);
+    else
+      u_d = u;
+    end if;
     der(x) = w0*(A*x + B*u_d);
     v = C*der(x) + v_f;
 {law_eq}
