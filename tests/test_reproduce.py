@@ -9,7 +9,9 @@ import pytest
 
 from ffc.modelica import import_model
 from ffcore import load_model
+from ffc.reproduce import adaptation, carry_over
 from ffcore.plant import PlantParams
+from ffcore.spec import CARRY_OVER_MOVES
 
 FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
@@ -30,7 +32,7 @@ def test_files(report):
     for name in ("fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
                  "fig07_aci_output.png", "fig08_hinf_bode.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
                  "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
-                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png"):
+                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png", "carry_over.png"):
         assert name in figs
     assert not list(report.glob(".staging-*"))
 
@@ -70,9 +72,6 @@ def test_learning_comparison_rows(report):
 
 def test_carry_over_rows(report):
     """The carry-over section (ffc.reproduce.carry_over): every unseen move x command x stage, trials to learn."""
-    from ffc.reproduce import carry_over
-    from ffcore.spec import CARRY_OVER_MOVES
-
     entry = json.loads((report / "results.json").read_text())["carry_over"]
     methods = {carry_over.PLAIN, carry_over.REPLAYED, *carry_over.BASES}
     assert len(entry["moves"]) == len(CARRY_OVER_MOVES) * len(methods) * 4
@@ -82,6 +81,10 @@ def test_carry_over_rows(report):
         assert (row["why"] == "") == row["target_met"]
     assert len(entry["learning"]) == (len(carry_over.BASES) + len(carry_over.ILC_LAWS)) * 4
     assert "## Carry-over" in (report / "report.md").read_text()
+    lms = json.loads((report / "results.json").read_text())["adaptation"]
+    assert set(lms["runs"]) == set(adaptation.BASES) and lms["step"] < 2
+    assert all(len(run["moves"]) == adaptation.MOVES for run in lms["runs"].values())
+    assert "## Adaptation within a move" in (report / "report.md").read_text()
 
 
 def test_stage_mo_reads_back_to_the_model(report):

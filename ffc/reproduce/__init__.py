@@ -10,6 +10,7 @@ figures need); :func:`write` then draws the figures and writes ``report.md``,
 * :mod:`.optimal`: the minimum settling time of the problem as posed (beyond the paper).
 * :mod:`.learning_comparison`: learning toward that optimum, the update laws on mismatched stages.
 * :mod:`.carry_over`: a corrective filter learned on one move, applied to unseen moves (issue 19).
+* :mod:`.adaptation`: that filter adapted within each move by a filtered-reference LMS (Section IV's proposal).
 * :mod:`.figures` and :mod:`.report`: the figures and all the report's text.
 """
 
@@ -27,7 +28,7 @@ from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
 from ..outdir import StagedOutput
-from . import carry_over, figures, learning_comparison, optimal, report, section2, section3
+from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
 
 __all__ = ["Study", "compute", "write"]
 
@@ -45,6 +46,7 @@ class Study:
     optimal: optimal.OptimalSection
     runs: dict
     comparison: learning_comparison.Comparison | None
+    carried: carry_over.CarryOver       # the carry-over's records (its figure)
 
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
@@ -61,6 +63,8 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
                                                                 progress=progress)
     progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
     carried = carry_over.run(spec, data, cont, params, progress=progress)
+    progress("adaptation within a move: the filtered-reference LMS")
+    adapted = adaptation.run(spec, data, cont, params, progress=progress)
     results = {
         **section2.results(s2, s2_alt),
         "optimal": opt.entry(),
@@ -68,6 +72,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         "learning_comparison": rows,
         "learning_comparison_setup": setup,
         "carry_over": carried.to_json(),
+        "adaptation": adapted.to_json(),
         "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": model_file, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
@@ -77,7 +82,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
                     "hinf_shift_s": s2.extra["hinf_shift_s"]},
     }
     return Study(results=results, data=data, params=params, model_file=model_file, s2=s2, s2_alt=s2_alt,
-                 optimal=opt, runs=runs, comparison=comparison)
+                 optimal=opt, runs=runs, comparison=comparison, carried=carried)
 
 
 def write(study: Study, out, *, progress) -> list[str]:
@@ -90,6 +95,7 @@ def write(study: Study, out, *, progress) -> list[str]:
                 + figures.section3(study.runs, study.s2.spec, stage))
         if study.comparison is not None:
             figs += figures.learning_comparison(study.comparison, stage)
+        figs += figures.carry_over(study.carried, stage)
         results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                             "elapsed_s": round(progress.elapsed, 2)}}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")

@@ -27,7 +27,7 @@ far y* itself is from the band edge there and what y - y* is.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -106,6 +106,9 @@ class CarryOver:
     moves: list
     filters: dict                     # (plant, basis name) -> theta list
     learned_on_m: float
+    errors: dict = field(default_factory=dict, repr=False)   # (length, profile, method) -> y - y*, first stage
+    rests: dict = field(default_factory=dict, repr=False)    # (length, profile) -> the profile's rest sample
+    dt: float = 0.0
 
     def to_json(self) -> dict:
         """``results.json``'s ``carry_over`` entry."""
@@ -145,7 +148,8 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
     dt = learned.dt
     plants = mismatched_plants(base, dt=dt) if plants is None else plants
     unseen = [(L, p, _session(spec, data, L, p)) for L, p in moves]
-    learning_rows, move_rows, filters = [], [], {}
+    learning_rows, move_rows, filters, errors, rests = [], [], {}, {}, {}
+    first_plant = next(iter(plants))
     eps = spec.epsilon_m
     model_settle0 = settling(learned.reference, spec.length_m, eps, dt).time_s
     for pname, params in plants.items():
@@ -192,8 +196,11 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
             for name, bspec in BASES.items():
                 commands[name] = s.initial_command + bspec.build(ref, dt, command=s.initial_command).correction(
                     thetas[name])
+            rests[(L, prof)] = rest
             for method, u in commands.items():
                 y = trial(u, 0)
+                if pname == first_plant:
+                    errors[(L, prof, method)] = y - ref
                 st = settling(y, L, eps, dt).time_s
                 ok = _target(st, model_settle, dt)
                 why = "" if ok else _why(y, ref, L, eps, dt, st, model_settle)
@@ -203,4 +210,5 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
                                          settle_s=st, target_met=ok, why=why))
             progress(f"  carry-over {pname}: {L * 1e6:g} um {prof}: " + ", ".join(
                 f"{r.method} {_ms(r.settle_s)}" for r in move_rows[-len(commands):]) + f" (model {_ms(model_settle)})")
-    return CarryOver(learning=learning_rows, moves=move_rows, filters=filters, learned_on_m=spec.length_m)
+    return CarryOver(learning=learning_rows, moves=move_rows, filters=filters, learned_on_m=spec.length_m,
+                     errors=errors, rests=rests, dt=dt)

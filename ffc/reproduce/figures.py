@@ -17,11 +17,12 @@ from ffcore.spec import Spec
 from .. import plots
 from ..learning import LearningRun
 from ..text import ms as fmt_ms
+from .carry_over import CarryOver
 from .learning_comparison import Comparison
 from .optimal import OptimalSection
 from .section2 import Section2
 
-__all__ = ["section2", "section3", "optimal", "learning_comparison"]
+__all__ = ["section2", "section3", "optimal", "learning_comparison", "carry_over"]
 
 
 def section2(s2: Section2, stage) -> list[str]:
@@ -238,4 +239,40 @@ def learning_comparison(comp: Comparison, stage) -> list[str]:
     fig.suptitle("Learning toward the LP optimum: error norm per trial", fontsize=10)
     fig.subplots_adjust(hspace=0.35)
     path = plots.save_figure(fig, stage.file("figures/learning_comparison.png"))
+    return [str(path.relative_to(stage.path))]
+
+
+def carry_over(result: CarryOver, stage) -> list[str]:
+    """y - y* of each unseen move's first trial, from 0.3 ms before the profile rests to 1.5 ms after, on the first
+    stage: ``figures/carry_over.png``."""
+    import matplotlib.pyplot as plt  # ffc.plots has set the Agg backend
+    if not result.errors:
+        return []
+    moves = list(result.rests)
+    methods = list(dict.fromkeys(m for (_, _, m) in result.errors))
+    cols = 3
+    rows = (len(moves) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 2.8 * rows), squeeze=False, sharey=True)
+    styles = [":", "--", "-", "-."]
+    for ax, (L, prof) in zip(axes.ravel(), moves):
+        rest = result.rests[(L, prof)]
+        for k, m in enumerate(methods):
+            e = result.errors[(L, prof, m)]
+            lo, hi = max(0, rest - int(0.3e-3 / result.dt)), min(e.size, rest + int(1.5e-3 / result.dt))
+            t = np.arange(lo, hi) * result.dt * 1e3
+            ax.plot(t, e[lo:hi] * 1e6, styles[k % len(styles)], lw=1, label=m)
+        ax.axhline(1.0, color="0.4", lw=0.6)
+        ax.axhline(-1.0, color="0.4", lw=0.6)
+        ax.set_title(f"{L * 1e6:g} um {prof}", fontsize=9)
+        ax.set_ylim(-3, 3)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("time [ms]")
+    for ax in axes.ravel()[len(moves):]:
+        ax.set_visible(False)
+    axes[0, 0].set_ylabel("y - y* [um]")
+    axes[0, 0].legend(fontsize=6, loc="best")
+    fig.suptitle("Carry-over: first trial of unseen moves, the error around the end of the move (+-1 um lines)",
+                 fontsize=10)
+    fig.subplots_adjust(hspace=0.45)
+    path = plots.save_figure(fig, stage.file("figures/carry_over.png"))
     return [str(path.relative_to(stage.path))]

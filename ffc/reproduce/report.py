@@ -17,7 +17,7 @@ from ..text import ms, trial
 from . import carry_over
 
 __all__ = ["render", "section2_lines", "optimal_lines", "learning_comparison_section", "comparison_lines",
-           "comparison_tables", "comparison_summary", "carry_over_lines", "PAPER_KINEMATIC"]
+           "comparison_tables", "comparison_summary", "carry_over_lines", "adaptation_lines", "PAPER_KINEMATIC"]
 
 #: the paper's kinematic optimum (Section II); each design's result is its registry entry's paper_result
 PAPER_KINEMATIC = "0.80 ms"
@@ -82,6 +82,7 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
     lines += _section3(results, runs)
     lines += learning_comparison_section(results)
     lines += carry_over_lines(results.get("carry_over", {}))
+    lines += adaptation_lines(results.get("adaptation", {}))
     lines += [
         "## Figures",
         "",
@@ -367,3 +368,29 @@ def carry_over_lines(entry: dict) -> list[str]:
         lines.append("")
     return lines
 
+
+
+def adaptation_lines(entry: dict) -> list[str]:
+    """The LMS section from ``results.json``'s ``adaptation`` entry (:mod:`ffc.reproduce.adaptation`)."""
+    if not entry or "runs" not in entry:
+        return []
+    lines = [
+        "## Adaptation within a move: the paper's adaptive corrective filter",
+        "",
+        "Section IV proposes \"an FIR filter with adaptive coefficients to generate the corrective input (similar to "
+        "the adaptive least mean square filter)\". Here the coefficients of the corrective filter adapt at every "
+        f"sample by a filtered-reference LMS (normalised step {entry['step']:g}; the proven stability bound is 2, "
+        f"docs/design/lms.md), over {entry['moves']} consecutive 500 um moves with no batch update between them. "
+        f"The plain feedforward: max |y - y*| {entry['plain_max_abs_error_m'] * 1e6:.2f} um, settling "
+        f"{ms(entry['plain_settle_s'])}.",
+        "",
+        "| basis | " + " | ".join(f"move {k}" for k in range(entry["moves"])) + " |",
+        "|---" * (entry["moves"] + 1) + "|",
+    ]
+    for name, run in entry["runs"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{m['max_abs_error_m'] * 1e6:.2f} um, {ms(m['settle_s'])}"
+                                                 for m in run["moves"]) + " |")
+    lines += ["", "Each cell: max |y - y*| over the move's trial, settling time. FIR taps on a smooth y* are nearly "
+              "collinear, so the adaptation moves little more than their sum (a gain), which cannot express the "
+              "friction lag; the derivative family's Coulomb terms can.", ""]
+    return lines
