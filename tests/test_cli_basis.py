@@ -82,3 +82,21 @@ def test_a_filter_of_another_basis_is_refused(tmp_path):
     r = run_ffc("learn", "--method", "basis", "--basis", "derivatives,command-fir", "--iterations", "0",
                 "--filter", str(path))       # the real process: exit status and one line
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "the filter's basis is derivatives with 3 taps" in r.stderr
+
+
+def test_export_fmu_sets_the_basis_law_and_refuses_a_redundant_basis(tmp_path, capsys):
+    from conftest import native_available
+
+    if not native_available():
+        pytest.skip("no C compiler to build the native controller")
+    import zipfile
+
+    fmu = tmp_path / "B.fmu"
+    assert main(["export-fmu", "--controller", "--method", "basis", "--basis", "derivatives,command-fir",
+                 "--estimator", "iv", "--quiet", "--out", str(fmu)]) == 0
+    xml = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
+    assert '<String start="derivatives,command-fir" />' in xml and '<String start="iv" />' in xml
+    bad = tmp_path / "bad" / "B.fmu"
+    assert main(["export-fmu", "--controller", "--method", "basis", "--basis", "derivatives,fir", "--out",
+                 str(bad)]) == 2
+    assert "fir[+1] is redundant" in capsys.readouterr().err and not bad.parent.exists()

@@ -7,6 +7,7 @@ import argparse
 
 from ffcore import designs
 from ffcore.spec import (
+    BASIS_ESTIMATORS,
     CONTROLLER_UPDATE_LAWS,
     CONTROLLER_VARIABLES,
     MOVE_PROFILES,
@@ -23,7 +24,10 @@ from ..common import (
     add_quantity,
     add_quiet_option,
     add_reference_options,
+    basis_families,
     finite_float,
+    int_at_least,
+    nonnegative_float,
     plant_params_from_args,
     positive_float,
 )
@@ -67,9 +71,20 @@ def register(sub) -> None:
     g.add_argument("--alpha", type=positive_float, default=None,
                    help="Algorithm 1's step (default 2 / (G(1)^2 + ||G||inf^2)); the FMU parameter ilc_alpha")
     g.add_argument("--method", choices=CONTROLLER_UPDATE_LAWS, default=None,
-                   help="the FMU's default update_law (gradient = Algorithm 1, or norm-optimal); a parameter")
+                   help="the FMU's default update_law (gradient = Algorithm 1, norm-optimal, or basis); a parameter")
     g.add_argument("--weight", type=positive_float, default=None, metavar="W",
                    help=f"norm-optimal weight w (default {_START['ilc_weight']}); the parameter ilc_weight")
+    g.add_argument("--basis", type=basis_families, default=None, metavar="FAMILIES",
+                   help=f"the basis law's families (default {_START['basis']}); the parameter basis")
+    g.add_argument("--taps", type=int_at_least(1), default=None,
+                   help=f"taps of each FIR family (default {_START['basis_taps']}); the parameter basis_taps")
+    g.add_argument("--preview", type=int_at_least(0), default=None,
+                   help="taps on future samples (default (taps - 1) / 2); the parameter basis_preview")
+    g.add_argument("--estimator", choices=BASIS_ESTIMATORS, default=None,
+                   help=f"ls or iv (default {_START['basis_estimator']}); the parameter basis_estimator")
+    g.add_argument("--basis-weight", type=nonnegative_float, default=None, metavar="W",
+                   help=f"the basis law's weight on the FIR taps (default {_START['basis_weight']:g}); the parameter "
+                        "basis_weight")
     for name in ("tail_s", "hold_after_rest_s"):
         add_quantity(g, TRIAL_BY_NAME[name], default=None)
     add_quiet_option(p)
@@ -80,7 +95,8 @@ def register(sub) -> None:
 _CONTROLLER_ONLY = {**{q.name: q.flag for q in SPEC}, "profile": "--profile", "j_max": "--j-max",
                     "initial": "--initial", "reference": "--reference", "reference_shift": "--reference-shift",
                     "alpha": "--alpha", "method": "--method", "weight": "--weight", "tail_s": "--tail",
-                    "hold_after_rest_s": "--hold-after-rest"}
+                    "hold_after_rest_s": "--hold-after-rest", "basis": "--basis", "taps": "--taps",
+                    "preview": "--preview", "estimator": "--estimator", "basis_weight": "--basis-weight"}
 
 
 def _model(args) -> str | None:
@@ -104,6 +120,11 @@ def controller_parameters_from_args(args) -> dict:
         "sample_period_s": d["sample_period_s"] if args.sample_rate_hz is None else 1.0 / args.sample_rate_hz,
         "ilc_alpha": args.alpha or d["ilc_alpha"], "update_law": args.method or d["update_law"],
         "ilc_weight": args.weight or d["ilc_weight"],
+        "basis": ",".join(args.basis) if args.basis else d["basis"],
+        "basis_taps": d["basis_taps"] if args.taps is None else args.taps,
+        "basis_preview": d["basis_preview"] if args.preview is None else args.preview,
+        "basis_estimator": args.estimator or d["basis_estimator"],
+        "basis_weight": d["basis_weight"] if args.basis_weight is None else args.basis_weight,
     }
     for name in ("length_m", "epsilon_m", "v_max_m_s", "a_max_m_s2", "tail_s", "hold_after_rest_s"):
         params[name] = d[name] if getattr(args, name) is None else getattr(args, name)
