@@ -8,6 +8,9 @@ read these tables instead of repeating the numbers and strings.
 * :data:`SPEC`: the move (Wen and Potsaid's 500 um, 1 um, 2 m/s, 300 g at
   100 kHz) as :class:`Quantity` entries: SI name, flag, unit, metavar, default
   and the help text derived from them.
+* :data:`LIMITS`: what the drive can play: the largest |command|, its slew and
+  its acceleration (no limit by default), and :data:`LIMIT_MODES`, what a
+  design or a learning update does with a command beyond them.
 * :data:`TRIAL`: how a learning trial is laid out (the tail after the move,
   the hold of the correction after the reference rests, the jerk limit of the
   S-curve profile).
@@ -42,6 +45,7 @@ __all__ = [
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
     "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
     "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE",
+    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -75,6 +79,14 @@ PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with
 MOVE_PROFILES = PROFILE_KINDS[:3]
 
+#: what a design or an update does with a command beyond the drive's limits: refuse it (an error naming
+#: the sample, the value and the limit) or project it onto the limits (with a warning)
+LIMIT_MODES = ("refuse", "project")
+#: a move "holds" when the slowest mode left in the record has decayed below this fraction of epsilon
+HOLD_FRACTION = 0.1
+#: every command warns when its peak |u| exceeds this many times the move
+MOVE_WARNING_FACTOR = 2.0
+
 _UNIT_TEXT = {"m/s2": "m/s^2", "m/s3": "m/s^3"}
 
 
@@ -101,7 +113,8 @@ class Quantity:
         FMI unit (a key of :data:`ffcore.units.BASE_UNITS`).
     metavar : str
         Command-line placeholder.
-    default : float
+    default : float or None
+        None: not set (a limit the drive does not have).
     description : str
         Lower-case phrase ("move length").
     default_text : str
@@ -112,7 +125,7 @@ class Quantity:
     flag: str
     unit: str
     metavar: str
-    default: float
+    default: float | None
     description: str
     default_text: str
 
@@ -137,6 +150,15 @@ SPEC = (
     Quantity("sample_rate_hz", "--sample-rate", "Hz", "HZ", SAMPLE_RATE_HZ, "controller sample rate", "100e3"),
 )
 SPEC_BY_NAME = {q.name: q for q in SPEC}
+
+#: the drive's limits on the command (default: none); the help, the FMU parameters and the sweep read them
+LIMITS = (
+    Quantity("u_max_m", "--u-max", "m", "M", None, "largest |command| the drive accepts", "none"),
+    Quantity("du_max_m_s", "--du-max", "m/s", "M_PER_S", None, "largest command slew |u_k - u_k-1| / dt", "none"),
+    Quantity("d2u_max_m_s2", "--d2u-max", "m/s2", "M_PER_S2", None,
+             "largest command acceleration |u_k - 2 u_k-1 + u_k-2| / dt^2", "none"),
+)
+LIMITS_BY_NAME = {q.name: q for q in LIMITS}
 
 #: the trial: jerk limit of the S-curve, the tail after the move, the hold of the correction
 TRIAL = (
@@ -284,6 +306,15 @@ CONTROLLER_VARIABLES = (
     Variable("sample_period_s", "Real", "parameter", "s", "Controller sample period [s]", 1.0 / SAMPLE_RATE_HZ),
     _spec_parameter(TRIAL_BY_NAME["tail_s"]),
     _spec_parameter(TRIAL_BY_NAME["hold_after_rest_s"]),
+    Variable("update_law", "String", "parameter", None,
+             "Learning update between trials: " + ", ".join(UPDATE_LAWS[:3]), "gradient"),
+    Variable("ilc_weight", "Real", "parameter", "1",
+             "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", 0.01),
+    *(Variable(q.name, "Real", "parameter", q.unit, f"{q.fmu_description[:-len(q.unit) - 3]}, 0 = none [{q.unit}]",
+               0.0) for q in LIMITS),
+    Variable("limits", "String", "parameter", None,
+             "Command beyond the limits: refuse (the trial fails, naming the sample) or project (onto the limits)",
+             "refuse"),
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
 )
