@@ -13,16 +13,21 @@ Two runs, as the paper's:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ffcore import ModelData
+from ffcore.holds import HoldCheck, hold_check, modal_tail
 from ffcore.ilc import ILCOptions, ILCResult, learn
-from ffcore.ilc_methods import LearningLaw, learn_with
+from ffcore.ilc_methods import LearningLaw
+from ffcore.limits import NO_LIMITS, DriveLimits
+from ffcore.metrics import settling
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
-from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
+from ffcore.spec import HOLD_AFTER_REST_S, HOLD_FRACTION, TAIL_S, Spec
+from ffcore.trial_update import CommandUpdate
 
 from . import plots
 
@@ -39,6 +44,8 @@ class LearningRun:
     result: ILCResult
     model_output: np.ndarray   # G u0 on the model
     dt: float
+    holds: list = field(default_factory=list)      # HoldCheck per iteration
+    warnings: list = field(default_factory=list)   # what the limits and the hold check said, per update
 
     def json(self, alpha: float | None) -> dict:
         return {
@@ -49,55 +56,93 @@ class LearningRun:
             "reference_shift_s": self.reference_shift * self.dt,
             "stopped": self.result.stopped,
             "iterations": [{"iteration": it.iteration, "settle_s": it.settle_s,
+                            "holds": None if i >= len(self.holds) else self.holds[i].holds,
                             "max_abs_error_m": it.max_abs_error_m, "rms_error_m": it.rms_error_m}
-                           for it in self.result.iterations],
+                           for i, it in enumerate(self.result.iterations)],
         }
 
 
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
-                 j_max: float | None = None, law: LearningLaw | None = None, progress=print) -> LearningRun:
+                 j_max: float | None = None, law: LearningLaw | None = None, limits: DriveLimits = NO_LIMITS,
+                 final_value: str = "record", progress=print) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
     "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
     samples, default the model's group delay). `law` replaces Algorithm 1 by
     another update law of :mod:`ffcore.ilc_methods` (same loop and guard).
+    Every update goes through :class:`ffcore.trial_update.CommandUpdate` (the
+    final value, the drive's `limits`), as in the session. The built-in plant
+    plays each command for as long as its settling needs to be known to hold
+    (:mod:`ffcore.holds`): the law learns from the trial's samples, the
+    settling time and the hold check read the whole record.
     """
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
-                                             alpha=options.alpha, j_max=j_max))
+                                             alpha=options.alpha, j_max=j_max, limits=limits,
+                                             final_value=final_value))
     dt = session.dt
     opts = options if options.hold_from is not None else replace(options, hold_from=session.hold_from)
+    updater = CommandUpdate(session.dmodel, session.reference, hold_from=opts.hold_from, target=spec.length_m,
+                            epsilon=spec.epsilon_m, law=law or LearningLaw(method="gradient", alpha=session.alpha),
+                            limits=limits, final_value=final_value)
+    played: list[tuple[np.ndarray, np.ndarray, float | None]] = []
+    holds: list[HoldCheck] = []
+    warnings: list[str] = list(session.warnings)
 
     def trial(u, k):
-        return plant.simulate(u, dt, trial=k).position
+        y = plant.simulate(extended(session.dmodel, u, spec.epsilon_m), dt, trial=k).position
+        st = settling(y, spec.length_m, spec.epsilon_m, dt)
+        hc = hold_check(session.dmodel, u, y, target=spec.length_m, epsilon=spec.epsilon_m)
+        played.append((u.copy(), y, st.time_s if hc.settled else None))
+        holds.append(hc)
+        return y[:u.size]
+
+    def update(_e):
+        u, y, _ = played[-1]
+        out = updater(u, y, what=f"the trial {len(played)} command")
+        warnings.extend(out.warnings)
+        return out.du, out.step
 
     def report(it):
-        st = "not settled" if it.settle_s is None else f"{it.settle_s * 1e3:.3f} ms"
+        st = "not settled" if played[it.iteration][2] is None else f"{played[it.iteration][2] * 1e3:.3f} ms"
+        hold = "" if holds[it.iteration].holds else " (does not hold)"
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
-                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
+                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}{hold if played[it.iteration][2] else ''}")
 
-    if law is None:
-        res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
-                    epsilon=spec.epsilon_m, options=opts, progress=report)
-    else:
-        res = learn_with(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
-                         epsilon=spec.epsilon_m, law=law, options=opts, progress=report)
+    res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
+                epsilon=spec.epsilon_m, options=opts, progress=report, update=update)
+    its = [replace(it, settle_s=played[it.iteration][2]) for it in res.iterations]
+    res = replace(res, iterations=its)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt)
+                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
+                       holds=holds[:len(its)], warnings=warnings)
+
+
+def extended(dmodel, u: np.ndarray, epsilon: float) -> np.ndarray:
+    """`u` with its final value held on until the model's tail has decayed below a tenth of epsilon (10 % margin).
+
+    What the built-in plant plays so that every settling time it reports is known to hold.
+    """
+    tail = modal_tail(dmodel, u)
+    need = tail.rest + int(math.ceil(1.1 * tail.samples_below(HOLD_FRACTION * epsilon)))
+    return u if need <= u.size else np.concatenate([u, np.full(need - u.size, u[-1])])
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,
                    reference_shift: int | None = None, alpha: float | None = None,
-                   j_max: float | None = None) -> SessionConfig:
+                   j_max: float | None = None, limits: DriveLimits = NO_LIMITS,
+                   final_value: str = "record") -> SessionConfig:
     """The learning session of a run: the same trial grid, reference and hold as the controller FMU."""
     return SessionConfig(model=data, profile_kind=profile_kind, length_m=spec.length_m, v_max_m_s=spec.v_max_m_s,
                          a_max_m_s2=spec.a_max_m_s2, j_max_m_s3=j_max if profile_kind == "scurve" else None,
                          epsilon_m=spec.epsilon_m, initial=initial, reference=reference,
                          reference_shift=reference_shift, alpha=alpha, sample_rate_hz=spec.sample_rate_hz,
-                         tail_s=TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S)
+                         tail_s=TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S, u_max_m=limits.u_max_m,
+                         du_max_m_s=limits.du_max_m_s, d2u_max_m_s2=limits.d2u_max_m_s2, limits=limits.mode,
+                         final_value=final_value)
 
 
 def run(spec: Spec, data: ModelData, plant: PhysicalPlant, *, iterations: int = 10,

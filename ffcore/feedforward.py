@@ -23,6 +23,7 @@ from . import designs
 from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
+from .limits import DriveLimits, enforce
 from .metrics import SettlingResult, TrackingMetrics, peak_rates, required_tail_samples, settling, tracking
 from .trajectory import Profile
 
@@ -52,6 +53,8 @@ class Feedforward:
         Design diagnostics (gamma, rho, ... for model matching).
     horizon_ok : bool
         False when the tail is shorter than the slowest mode needs.
+    warnings : tuple of str
+        What the drive's limits did to the command (its projection).
     """
 
     method: str
@@ -63,6 +66,7 @@ class Feedforward:
     target: float
     info: dict = field(default_factory=dict)
     horizon_ok: bool = True
+    warnings: tuple = ()
 
     @property
     def preview_s(self) -> float:
@@ -97,7 +101,8 @@ def reference_samples(profile: Profile, dt: float, tail_samples: int) -> np.ndar
 
 
 def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: float,
-           horizon_s: float | None = None, options: dict | None = None) -> Feedforward:
+           horizon_s: float | None = None, options: dict | None = None,
+           limits: DriveLimits | None = None) -> Feedforward:
     """Command input of `method` for `profile` on `model`.
 
     Parameters
@@ -116,6 +121,11 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
         (all but hinf), ``literal_delay`` (aci), ``pre`` (noncausal, a fixed
         pre-actuation in samples), ``cutoff_hz``, ``order``, ``rho``,
         ``suboptimality``, ``variant`` ("F" or "F/W") for hinf.
+    limits : DriveLimits, optional
+        The drive's limits: a command beyond them is refused
+        (:class:`ffcore.limits.LimitError`) or projected onto them, its last
+        sample kept (``limits.mode``); :attr:`Feedforward.warnings` says what
+        the projection did.
 
     Examples
     --------
@@ -147,8 +157,14 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
     y_des = reference_samples(profile, model.dt, tail)
     target = float(profile.length_m)
     command, pre, extra = entry.lay_out(filt.apply(y_des), model, target, epsilon, opts)
+    warnings = ()
+    if limits is not None and limits.active:
+        enf = enforce(command, model.dt, limits, what=f"the {method} design", fixed_from=command.size - 1,
+                      fixed_value=float(command[-1]))
+        command, warnings = enf.command, ((enf.warning,) if enf.warning else ())
     return Feedforward(method=method, command=command, preview=pre, reference=y_des, dt=model.dt,
-                       filter=filt, target=target, info={**built.info, **extra}, horizon_ok=tail >= need)
+                       filter=filt, target=target, info={**built.info, **extra}, horizon_ok=tail >= need,
+                       warnings=warnings)
 
 
 def evaluate(ff: Feedforward, model: DiscreteModel, *, epsilon: float, output: np.ndarray | None = None) -> Evaluation:

@@ -162,32 +162,42 @@ class HoldMap:
         Record length N.
     hold_from : int or None
         First held sample k (None, or k >= N: no hold, P = I).
+    fixed : bool
+        The held tail is fixed (not learned): P = [I_k; 0], k coordinates
+        (the final value is set by :func:`ffcore.holds.final_command` instead).
     """
 
-    def __init__(self, samples: int, hold_from: int | None):
+    def __init__(self, samples: int, hold_from: int | None, *, fixed: bool = False):
         self.samples = int(samples)
         self.k = None if hold_from is None or hold_from >= samples else int(hold_from)
+        self.fixed = bool(fixed) and self.k is not None
         self._s = None if self.k is None else math.sqrt(self.samples - self.k)
 
     @property
     def size(self) -> int:
         """Number of free coordinates."""
-        return self.samples if self.k is None else self.k + 1
+        if self.k is None:
+            return self.samples
+        return self.k if self.fixed else self.k + 1
 
     def restrict(self, x: np.ndarray) -> np.ndarray:
         """P^T x."""
         if self.k is None:
             return np.array(x, dtype=float)
+        if self.fixed:
+            return np.array(x[:self.k], dtype=float)
         return np.concatenate([x[:self.k], [x[self.k:].sum() / self._s]])
 
     def expand(self, v: np.ndarray) -> np.ndarray:
         """P v."""
         if self.k is None:
             return np.array(v, dtype=float)
+        if self.fixed:
+            return np.concatenate([v[:self.k], np.zeros(self.samples - self.k)])
         return np.concatenate([v[:self.k], np.full(self.samples - self.k, v[self.k] / self._s)])
 
     def project(self, x: np.ndarray) -> np.ndarray:
-        """P P^T x: the tail from k replaced by its mean."""
+        """P P^T x: the tail from k replaced by its mean (by zero when fixed)."""
         return self.expand(self.restrict(x))
 
 
@@ -269,9 +279,9 @@ def _check_error(error) -> np.ndarray:
 
 
 def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from: int | None, rtol: float,
-                   maxiter: int | None) -> InnerSolve:
+                   maxiter: int | None, fixed_tail: bool = False) -> InnerSolve:
     G = model.as_filter()
-    P = HoldMap(e.size, hold_from)
+    P = HoldMap(e.size, hold_from, fixed=fixed_tail)
     b = -P.restrict(G.adjoint(e))
 
     def normal(v):
@@ -283,7 +293,7 @@ def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from
 
 
 def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from: int | None = None,
-                        rtol: float = 1e-10, maxiter: int | None = None) -> InnerSolve:
+                        rtol: float = 1e-10, maxiter: int | None = None, fixed_tail: bool = False) -> InnerSolve:
     """du = argmin ||e + G du||^2 + w ||du||^2 (du held from `hold_from`), matrix-free.
 
     Parameters
@@ -298,6 +308,8 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
         See :class:`ffcore.ilc.ILCOptions`.
     rtol : float
         Relative residual of the normal equations at which CG stops.
+    fixed_tail : bool
+        The tail from `hold_from` is not learned (du = 0 there; :class:`HoldMap`).
     maxiter : int, optional
         Cap on CG iterations (default: the number of unknowns).
 
@@ -312,11 +324,11 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
     """
     if not (weight > 0 and math.isfinite(weight)):
         raise LearningError(f"weight must be a positive finite number, got {weight!r}")
-    return _least_squares(model, _check_error(error), float(weight), hold_from, rtol, maxiter)
+    return _least_squares(model, _check_error(error), float(weight), hold_from, rtol, maxiter, fixed_tail)
 
 
 def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, hold_from: int | None = None,
-                        rtol: float = 1e-10) -> InnerSolve:
+                        rtol: float = 1e-10, fixed_tail: bool = False) -> InnerSolve:
     """du = argmin ||e + G du||^2, the CG solve of the normal equations truncated at `iterations`.
 
     Truncated CG on G^T G (CGLS) from du = 0 minimises the model's predicted
@@ -326,7 +338,7 @@ def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, ho
     """
     if not (isinstance(iterations, int) and iterations >= 1):
         raise LearningError(f"iterations must be an integer >= 1, got {iterations!r}")
-    return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations)
+    return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations, fixed_tail)
 
 
 # --------------------------------------------------------------------------- trial-to-trial laws
@@ -356,8 +368,8 @@ class _CGAcrossTrials:
         return step * d, step
 
 
-def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int,
-                hold_from: int | None = None) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
+def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_from: int | None = None,
+                fixed_tail: bool = False) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
     """The update function of `law` for :func:`ffcore.ilc.learn` (``update=``).
 
     It maps the error of the trial just played to (du, step). ``"cg"`` and the

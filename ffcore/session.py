@@ -9,7 +9,10 @@ runs and the co-simulation master compute exactly the same thing:
   :meth:`~SessionConfig.fingerprint` is stored in the file, and a file with
   another fingerprint (another model, profile, design, step...) is refused.
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
-  just played, records its metrics and computes the next command by eq. (8).
+  just played, records its metrics (with whether its settling holds) and
+  computes the next command by the session's update law (Algorithm 1, eq. (8),
+  or norm-optimal / Gauss-Newton ILC), its final value fixed where the target
+  is reached and the drive's limits enforced (:class:`ffcore.trial_update.CommandUpdate`).
 * :meth:`LearningSession.save` writes the file atomically (whole or not at all).
 
 File format ``ffcore.learning/1`` (JSON): ``schema``, ``fingerprint``,
@@ -32,17 +35,28 @@ from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from . import designs
 from .feedforward import design
-from .ilc import gradient_update, safe_step
+from .ilc import safe_step
+from .ilc_methods import LearningLaw
 from .inverse import inverse_group_delay
+from .limits import DriveLimits
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
-from .spec import A_MAX_M_S2, EPSILON_M, HOLD_AFTER_REST_S, LENGTH_M, SAMPLE_RATE_HZ, TAIL_S, V_MAX_M_S
+from .spec import A_MAX_M_S2, EPSILON_M, HOLD_AFTER_REST_S, HOLD_FRACTION, LENGTH_M, SAMPLE_RATE_HZ, TAIL_S, UPDATE_LAWS, V_MAX_M_S
 from .trajectory import make_profile
+from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
-__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA"]
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "SESSION_LAWS",
+           "DEFAULT_WEIGHT"]
 
 SCHEMA = "ffcore.learning/1"
+
+#: the update laws a session can run between trials (those without memory across trials: the state file
+#: carries only the command)
+SESSION_LAWS = UPDATE_LAWS[:3]
+
+#: default weight w of the norm-optimal law on ||du||^2 (the default of ``ffc learn --weight``)
+DEFAULT_WEIGHT = 0.01
 
 
 class LearningStateError(FFCoreError, ValueError):
@@ -72,6 +86,16 @@ class SessionConfig:
     hold_after_rest_s : float
         The correction is held constant from this long after the reference
         comes to rest (see :class:`ffcore.ilc.ILCOptions`).
+    update_law : str
+        One of :data:`SESSION_LAWS`.
+    weight : float
+        w of the norm-optimal law [1].
+    u_max_m, du_max_m_s, d2u_max_m_s2 : float or None
+        The drive's limits (:class:`ffcore.limits.DriveLimits`; None: none).
+    limits : {"refuse", "project"}
+        What a design or an update beyond them does.
+    final_value : {"record", "model", "free"}
+        Where the learned command's final value comes from (:mod:`ffcore.trial_update`).
     """
 
     model: ModelData
@@ -88,6 +112,13 @@ class SessionConfig:
     sample_rate_hz: float = SAMPLE_RATE_HZ
     tail_s: float = TAIL_S
     hold_after_rest_s: float = HOLD_AFTER_REST_S
+    update_law: str = "gradient"
+    weight: float = DEFAULT_WEIGHT
+    u_max_m: float | None = None
+    du_max_m_s: float | None = None
+    d2u_max_m_s2: float | None = None
+    limits: str = "refuse"
+    final_value: str = "record"
 
     def __post_init__(self):
         if self.initial not in (*designs.names(), "zero"):
@@ -103,25 +134,63 @@ class SessionConfig:
                 raise LearningError(f"{name} must be a positive finite number, got {v!r}")
         if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
+        if self.update_law not in SESSION_LAWS:
+            raise LearningError(f"update_law {self.update_law!r} is not available between trials; expected one of "
+                                f"{SESSION_LAWS} (cg keeps a direction across trials that the state file does not carry)")
+        if not (self.weight > 0 and math.isfinite(self.weight)):
+            raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+        if self.final_value not in FINAL_VALUE_MODES:
+            raise LearningError(f"final_value {self.final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
+        self.drive_limits  # checks the limits
+
+    @property
+    def drive_limits(self) -> DriveLimits:
+        """The drive's limits (:class:`ffcore.limits.DriveLimits`)."""
+        return DriveLimits(self.u_max_m, self.du_max_m_s, self.d2u_max_m_s2, self.limits)
+
+    @property
+    def law(self) -> LearningLaw:
+        """The update law (:class:`ffcore.ilc_methods.LearningLaw`)."""
+        return LearningLaw(method=self.update_law, weight=self.weight, alpha=self.alpha)
 
     def fingerprint(self) -> dict:
-        """What identifies the session: a hash of the model and the settings."""
+        """What identifies the session: a hash of the model and the settings.
+
+        Settings at their defaults that older files lack (the law, the limits)
+        are left out, so a file written before they existed still opens.
+        """
         model_text = json.dumps({k: v for k, v in self.model.to_json().items()
                                  if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")}, sort_keys=True)
         d = asdict(self)
         d["model"] = hashlib.sha256(model_text.encode()).hexdigest()[:16]
         d["model_name"] = self.model.name
+        for name, default in (("update_law", "gradient"), ("weight", DEFAULT_WEIGHT), ("u_max_m", None),
+                              ("du_max_m_s", None), ("d2u_max_m_s2", None)):
+            if d[name] == default:
+                del d[name]
+        if not self.drive_limits.active:
+            del d["limits"]
+        if self.update_law != "norm-optimal":
+            d.pop("weight", None)
         return d
 
 
 @dataclass(frozen=True)
 class TrialSummary:
+    """One finished trial (a ``history`` entry of the state file; SI units).
+
+    ``holds`` and ``needed_tail_s`` (:mod:`ffcore.holds`) are None in files
+    written before the hold rule.
+    """
+
     trial: int
     settle_s: float | None
     max_abs_error_m: float
     rms_error_m: float
     error_norm_m: float
     update_max_m: float
+    holds: bool | None = None
+    needed_tail_s: float | None = None
 
 
 class LearningSession:
@@ -150,10 +219,14 @@ class LearningSession:
         profile = make_profile(c.profile_kind, c.length_m, c.v_max_m_s, c.a_max_m_s2, j_max=c.j_max_m_s3)
         self.profile = profile
         n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
+        self.warnings: list[str] = []
         if c.initial == "zero":
             u0 = np.zeros(n)
         else:
-            u0 = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s).command
+            ff = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s,
+                        limits=c.drive_limits)
+            u0 = ff.command
+            self.warnings.extend(ff.warnings)
             n = u0.size
         if c.reference == "model":
             ref, self.reference_shift = self.dmodel.simulate(u0), 0
@@ -163,7 +236,8 @@ class LearningSession:
                 raise LearningError(f"reference_shift = {shift} samples must be in 0..{n - 1}")
             ref = np.concatenate([np.zeros(shift), profile.sample(dt, n).position])[:n]
             self.reference_shift = shift
-        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * c.epsilon_m)[-1]) + 1
+        # the reference rests once it stays within a tenth of epsilon of its end (the hold rule's level)
+        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > HOLD_FRACTION * c.epsilon_m)[-1]) + 1
         hold = rest + int(math.ceil(c.hold_after_rest_s / dt))
         self.hold_from = hold if hold < n else None
         self.reference = ref
@@ -172,6 +246,10 @@ class LearningSession:
         self.trial = 0
         self.command = u0.copy()
         self.history: list[TrialSummary] = []
+        law = c.law if c.update_law != "gradient" else LearningLaw(method="gradient", alpha=self.alpha)
+        self.updater = CommandUpdate(self.dmodel, ref, hold_from=self.hold_from, target=c.length_m,
+                                     epsilon=c.epsilon_m, law=law, limits=c.drive_limits, final_value=c.final_value)
+        self.last_update = None
 
     @property
     def samples(self) -> int:
@@ -181,18 +259,30 @@ class LearningSession:
     def dt(self) -> float:
         return self.dmodel.dt
 
-    def finish_trial(self, output) -> TrialSummary:
-        """Record the trial just played (its measured output) and prepare the next command."""
+    def finish_trial(self, output, *, explicit_hold_samples: int = 0) -> TrialSummary:
+        """Record the trial just played (its measured output) and prepare the next command.
+
+        `output` covers the trial (:attr:`samples` samples) or more: a longer
+        record is the final command played on (an explicit hold check of its
+        last `explicit_hold_samples` samples, or simply a longer trial); the
+        settling time and the hold check use all of it, the law the trial's
+        samples. The outcome (warnings, the hold check) is :attr:`last_update`.
+        """
         y = np.asarray(output, dtype=float)
-        if y.shape != self.reference.shape:
-            raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
-        tr = tracking(y, self.reference)
+        if y.ndim != 1 or y.size < self.samples:
+            raise LearningError(f"trial output has {y.size} samples; expected at least {self.samples}")
+        window = y[:self.samples]
+        tr = tracking(window, self.reference)
         st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
-        du, _ = gradient_update(self.dmodel, y - self.reference, self.alpha, hold_from=self.hold_from)
+        out = self.updater(self.command, y, explicit_hold_samples=explicit_hold_samples,
+                           what=f"the trial {self.trial + 1} command")
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
-                               float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
+                               float(np.linalg.norm(window - self.reference)), float(np.max(np.abs(out.du))),
+                               holds=bool(out.hold.holds and st.time_s is not None),
+                               needed_tail_s=out.hold.needed_tail_s)
         self.history.append(summary)
-        self.command = self.command + du
+        self.command = out.command
+        self.last_update = out
         self.trial += 1
         return summary
 

@@ -1,0 +1,171 @@
+"""The update between two trials: the law, the final value, the drive's limits, the hold check.
+
+One object, :class:`CommandUpdate`, turns the command just played and its
+record into the next command, the same way wherever trials are played: the
+in-process learning loop (``ffc learn``, the sweep), the learning session
+(the controller FMU, ``ffc trial``). In order:
+
+1. **Hold check** (:func:`ffcore.holds.hold_check`): does the record's
+   settling time hold, and is its end steady?
+2. **Final value** (:func:`ffcore.holds.final_command`): the tail from the
+   hold sample is fixed where the target is reached (the samples before it
+   changed by the same amount times y*/y*_end, the move rescaled, so the law
+   meets no edge at the hold): by the model's DC gain
+   (``final_value="model"``), or corrected by the record's steady end when
+   the record is long enough (``"record"``, the default, falling back to the
+   model otherwise). ``"free"`` learns the tail like every other sample (the
+   behaviour before the hold rule; it can leave the stage creeping).
+3. **The law** (:func:`ffcore.ilc_methods.make_update`) learns the samples
+   before the hold from the error the model predicts after the final-value
+   change: e' = e + G du_tail.
+4. **Limits** (:func:`ffcore.limits.enforce`): the new command is refused or
+   projected onto the drive's limits, the fixed tail kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .discretize import DiscreteModel
+from .errors import LearningError
+from .holds import HoldCheck, final_command, hold_check, steady_value
+from .ilc_methods import LearningLaw, make_update
+from .limits import NO_LIMITS, CommandPeaks, DriveLimits, enforce
+
+__all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES"]
+
+#: where the learned command's final value comes from
+FINAL_VALUE_MODES = ("record", "model", "free")
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateOutcome:
+    """One update.
+
+    Attributes
+    ----------
+    command : ndarray
+        The next command, within the limits [m].
+    du : ndarray
+        command - the command played [m].
+    step : float
+        The law's step (alpha, or 1 for least squares).
+    hold : HoldCheck
+        Of the record just played.
+    final_value_m : float
+        The next command's final value [m].
+    final_source : {"record", "model", "free"}
+        Where it came from.
+    peaks : CommandPeaks
+        Of the next command.
+    warnings : tuple of str
+    """
+
+    command: np.ndarray
+    du: np.ndarray
+    step: float
+    hold: HoldCheck
+    final_value_m: float
+    final_source: str
+    peaks: CommandPeaks
+    warnings: tuple = ()
+
+
+class CommandUpdate:
+    """The update pipeline of the module docstring, for one learning run.
+
+    Parameters
+    ----------
+    model : DiscreteModel
+    reference : ndarray
+        y* on the trial grid [m].
+    hold_from : int or None
+        First sample of the held tail (None: no hold, nothing fixed).
+    target, epsilon : float
+        Band centre and half-width [m].
+    law : LearningLaw, optional
+        Default: Algorithm 1 with step `alpha`.
+    alpha : float, optional
+        Algorithm 1's step when `law` is None (None: :func:`ffcore.ilc.safe_step`).
+    limits : DriveLimits
+    final_value : {"record", "model", "free"}
+    """
+
+    def __init__(self, model: DiscreteModel, reference, *, hold_from: int | None, target: float, epsilon: float,
+                 law: LearningLaw | None = None, alpha: float | None = None, limits: DriveLimits = NO_LIMITS,
+                 final_value: str = "record"):
+        if final_value not in FINAL_VALUE_MODES:
+            raise LearningError(f"final_value {final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
+        self.model = model
+        self.reference = np.asarray(reference, dtype=float)
+        n = self.reference.size
+        self.hold_from = hold_from if hold_from is not None and hold_from < n else None
+        self.target, self.epsilon = float(target), float(epsilon)
+        self.law = law if law is not None else LearningLaw(method="gradient", alpha=alpha)
+        self.limits = limits
+        self.final_value = final_value
+        self.fixed = final_value != "free" and self.hold_from is not None
+        end = float(self.reference[-1])
+        self.shape = self.reference / end if end != 0.0 else np.ones(n)
+        self._raw = make_update(model, self.law, samples=n, hold_from=self.hold_from, fixed_tail=self.fixed)
+
+    @property
+    def samples(self) -> int:
+        return self.reference.size
+
+    def __call__(self, command, output, *, explicit_hold_samples: int = 0, what: str = "the update") -> UpdateOutcome:
+        """The next command from the command played and its record.
+
+        `output` holds at least :attr:`samples` samples; a longer record is the
+        final command held on (its first `samples` are the trial window the law
+        learns from; the whole record decides the hold check and the steady end).
+        """
+        u = np.asarray(command, dtype=float)
+        y = np.asarray(output, dtype=float)
+        n = self.samples
+        if u.shape != (n,):
+            raise LearningError(f"command has shape {u.shape}; expected ({n},)")
+        if y.ndim != 1 or y.size < n:
+            raise LearningError(f"the record has shape {y.shape}; expected at least {n} samples")
+        if not np.all(np.isfinite(y)):
+            k = int(np.flatnonzero(~np.isfinite(y))[0])
+            raise LearningError(f"the record has a non-finite value {float(y[k])!r} at sample {k}")
+        dt = self.model.dt
+        hold = hold_check(self.model, u, y, target=self.target, epsilon=self.epsilon,
+                          explicit_hold_samples=explicit_hold_samples)
+        warnings = []
+        if not hold.long_enough and not hold.explicit:
+            warnings.append(f"the record is too short to tell whether the move holds: it needs a tail of "
+                            f"{hold.needed_tail_s * 1e3:.4g} ms after the command rests, it has "
+                            f"{hold.record_tail_s * 1e3:.4g} ms")
+        e = y[:n] - self.reference
+        if self.fixed:
+            k = self.hold_from
+            if self.final_value == "record" and hold.long_enough:
+                steady = steady_value(y, dt, tail_samples=y.size - k)
+                c, source = final_command(self.model, self.target, current_m=float(u[-1]), steady_output_m=steady), \
+                    "record"
+            else:
+                c, source = final_command(self.model, self.target), "model"
+            # the tail is set to c; the samples before it move by the same change shaped like the reference
+            # (0 at the start, 1 at rest: the move rescaled), so that no edge is left for the law to fight
+            du_tail = (c - float(np.mean(u[k:]))) * self.shape
+            du_tail[k:] = c - u[k:]
+            predicted = e + self.model.as_filter().apply_causal(du_tail)
+            du_free, step = self._raw(predicted)
+            du = np.asarray(du_free, dtype=float) + du_tail
+        else:
+            du, step = self._raw(e)
+            du = np.asarray(du, dtype=float)
+            c, source = float(u[-1] + du[-1]), "free"
+        if du.shape != (n,) or not np.all(np.isfinite(du)):
+            raise LearningError(f"the update law returned shape {du.shape} or non-finite values; expected ({n},) "
+                                "finite values")
+        enf = enforce(u + du, dt, self.limits, what=what, fixed_from=self.hold_from if self.fixed else None,
+                      fixed_value=c)
+        if enf.warning:
+            warnings.append(enf.warning)
+        return UpdateOutcome(command=enf.command, du=enf.command - u, step=float(step), hold=hold, final_value_m=c,
+                             final_source=source, peaks=enf.peaks, warnings=tuple(warnings))
