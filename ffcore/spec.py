@@ -315,6 +315,9 @@ CONTROLLER_VARIABLES = (
     Variable("limits", "String", "parameter", None,
              "Command beyond the limits: refuse (the trial fails, naming the sample) or project (onto the limits)",
              "refuse"),
+    Variable("final_value", "String", "parameter", None,
+             "Learned command's final value: record (a steady record's end, else the model), model (target / DC "
+             "gain) or free (learned like the rest)", "record"),
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
 )

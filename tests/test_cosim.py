@@ -19,13 +19,18 @@ from conftest import A_300G, VENDOR
 
 
 def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_model):
-    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m."""
+    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m.
+
+    Both fix the final value by the model (the built-in plant's longer record would otherwise let the
+    in-process run correct it from the record's steady end, which the 10 ms FMU trial cannot)."""
     setup = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
-                            controller_params={"learning_state_file": str(tmp_path / "ls.json")})
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json"),
+                                               "final_value": "model"})
     trials = run_trials(setup, 8, progress=lambda _m: None)
     spec = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
     ref = run_learning("x", spec, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="trapezoid",
-                       initial="aci", reference="model", options=ILCOptions(max_iterations=7), progress=lambda _m: None)
+                       initial="aci", reference="model", options=ILCOptions(max_iterations=7), final_value="model",
+                       progress=lambda _m: None)
     assert [t.trial for t in trials] == list(range(8))
     for k, rec in enumerate(trials):
         assert np.max(np.abs(rec.position - ref.result.iterations[k].output)) <= 1e-9

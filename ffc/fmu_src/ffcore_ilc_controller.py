@@ -3,8 +3,11 @@
 One co-simulation run is one trial. The controller plays its current command
 (``command_m``), records the measured position (``position_m``) at every
 sample, and when the trial's last sample is recorded it updates the command by
-Algorithm 1 (ffcore.session.LearningSession) and writes the learning-state
-file atomically. The next run continues from that file.
+its update law (ffcore.session.LearningSession: the final value fixed, the
+drive's limits enforced) and writes the learning-state file atomically. The
+next run continues from that file. Stepped beyond the trial (a hold check,
+``ffc cosim --hold``), it keeps playing the final value of the command it
+played and reports y - y*_end as the tracking error.
 
 Step the FMU at its sample period ``sample_period_s``, starting at t = 0.
 """
@@ -54,7 +57,10 @@ class ILCController(DeterministicSlave):
                 j_max_m_s3=float(self.j_max_m_s3) or None, epsilon_m=float(self.epsilon_m), initial=self.design,
                 reference=self.reference, reference_shift=None if self.reference_shift < 0 else int(self.reference_shift),
                 alpha=float(self.ilc_alpha) or None, sample_rate_hz=1.0 / float(self.sample_period_s),
-                tail_s=float(self.tail_s), hold_after_rest_s=float(self.hold_after_rest_s))
+                tail_s=float(self.tail_s), hold_after_rest_s=float(self.hold_after_rest_s),
+                update_law=self.update_law, weight=float(self.ilc_weight), u_max_m=float(self.u_max_m) or None,
+                du_max_m_s=float(self.du_max_m_s) or None, d2u_max_m_s2=float(self.d2u_max_m_s2) or None,
+                limits=self.limits, final_value=self.final_value)
             if self.learning_state_file:
                 self._session = LearningSession.open(config, self.learning_state_file)
             else:
@@ -64,9 +70,10 @@ class ILCController(DeterministicSlave):
         self._k = 0
         self._y = [0.0] * self._session.samples
         self._done = False
+        self._played = self._session.command.copy()
         self.trial = self._session.trial
         self.trial_samples = self._session.samples
-        self.command_m = float(self._session.command[0])
+        self.command_m = float(self._played[0])
         self.tracking_error_m = 0.0
         self.max_abs_error_m = 0.0
 
@@ -78,13 +85,15 @@ class ILCController(DeterministicSlave):
                      f"{self._k} at t = {self._k * T!r} s by the sample period {T!r} s", Fmi2Status.error)
             return False
         k = self._k
+        y = float(self.position_m)
         if k < s.samples:
-            y = float(self.position_m)
             self._y[k] = y
             self.tracking_error_m = y - float(s.reference[k])
             self.max_abs_error_m = max(self.max_abs_error_m, abs(self.tracking_error_m))
+        else:  # holding the played command's final value after the trial
+            self.tracking_error_m = y - float(s.reference[-1])
         self._k += 1
-        self.command_m = float(s.command[min(self._k, s.samples - 1)])
+        self.command_m = float(self._played[min(self._k, s.samples - 1)])
         if self._k == s.samples and not self._done:
             self._done = True
             try:
@@ -97,6 +106,8 @@ class ILCController(DeterministicSlave):
             settle = "not settled" if summary.settle_s is None else f"{summary.settle_s * 1e3:.3f} ms"
             self.log(f"ILCController: trial {summary.trial} done: max |y - y*| {summary.max_abs_error_m:.3g} m, "
                      f"settling {settle}", Fmi2Status.ok)
+            for text in s.last_update.warnings:
+                self.log(f"ILCController: trial {summary.trial}: {text}", Fmi2Status.warning)
         return True
 
     def terminate(self):
@@ -110,7 +121,8 @@ class ILCController(DeterministicSlave):
         s = self._session
         state["_ctl"] = None if s is None else {
             "k": self._k, "y": list(self._y), "done": self._done, "trial": s.trial,
-            "command": s.command.tolist(), "history": [h.__dict__ for h in s.history]}
+            "command": s.command.tolist(), "played": self._played.tolist(),
+            "history": [h.__dict__ for h in s.history]}
         return state
 
     def _set_fmu_state(self, state):
@@ -123,4 +135,5 @@ class ILCController(DeterministicSlave):
             self._k, self._y, self._done = int(ctl["k"]), list(ctl["y"]), bool(ctl["done"])
             self._session.trial = int(ctl["trial"])
             self._session.command = np.asarray(ctl["command"], dtype=float)
+            self._played = np.asarray(ctl["played"], dtype=float)
             self._session.history = [TrialSummary(**h) for h in ctl["history"]]
