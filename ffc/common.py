@@ -15,11 +15,13 @@ import argparse
 import math
 
 from ffcore import designs
-from ffcore.spec import MOVE_PROFILES, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
+from ffcore.spec import LIMIT_MODES, LIMITS, MOVE_PROFILES, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
 
 __all__ = ["Spec", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
            "add_design_option", "add_quiet_option", "spec_from_args", "load_discrete", "add_plant_options",
-           "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least"]
+           "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least",
+           "add_limit_options", "limits_from_args", "command_lines", "warn",
+           "add_final_value_option"]
 
 
 def finite_float(text: str) -> float:
@@ -71,6 +73,51 @@ def add_spec_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("specification (SI units)")
     for q in SPEC:
         add_quantity(group, q, type=finite_float if q.name == "length_m" else positive_float)
+
+
+def add_limit_options(parser: argparse.ArgumentParser, *, modes: bool = True) -> None:
+    """The drive's limits (:data:`ffcore.spec.LIMITS`) and, with `modes`, ``--limits refuse|project``."""
+    group = parser.add_argument_group("drive limits on the command (SI units; default none)")
+    for q in LIMITS:
+        add_quantity(group, q)
+    if modes:
+        group.add_argument("--limits", choices=LIMIT_MODES, default="refuse",
+                           help="a command beyond the limits: refuse it (an error naming the sample, the value and "
+                                "the limit; default) or project it onto them (with a warning; learning updates are "
+                                "projected every trial)")
+
+
+def limits_from_args(args: argparse.Namespace):
+    """The :class:`ffcore.limits.DriveLimits` of ``--u-max --du-max --d2u-max --limits``."""
+    from ffcore.limits import DriveLimits
+
+    return DriveLimits(*(getattr(args, q.name) for q in LIMITS), getattr(args, "limits", "refuse"))
+
+
+def add_final_value_option(parser) -> None:
+    """Where the learned command's final value comes from (:mod:`ffcore.trial_update`)."""
+    parser.add_argument("--final-value", choices=("record", "model", "free"), default="record",
+                        help="the learned command's final value: where a steady record's end says (else where the "
+                             "model's DC gain puts the target; default record), always the model's, or free "
+                             "(learned like every other sample; the stage may creep after the trial)")
+
+
+def warn(command: str, text: str) -> None:
+    """One warning line on stderr: ``ffc COMMAND: warning: TEXT``."""
+    import sys
+
+    print(f"ffc {command}: warning: {text}", file=sys.stderr)
+
+
+def command_lines(peaks, limits=None) -> list[str]:
+    """The peak |u|, slew and acceleration of a command (and its limits), as printed lines."""
+    def lim(name, scale=1.0, unit=""):
+        v = None if limits is None else getattr(limits, name)
+        return "" if v is None else f" (limit {v * scale:.4g}{unit})"
+
+    return [f"max |u|      {peaks.max_abs_m * 1e6:.4g} um{lim('u_max_m', 1e6, ' um')}",
+            f"max slew     {peaks.max_slew_m_s:.4g} m/s{lim('du_max_m_s')}",
+            f"max u accel. {peaks.max_accel_m_s2:.4g} m/s^2{lim('d2u_max_m_s2')}"]
 
 
 def add_profile_options(parser: argparse.ArgumentParser, default: str = "trapezoid") -> None:

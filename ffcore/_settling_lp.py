@@ -5,16 +5,18 @@ that settle at K under the output's rate limits form a polyhedron:
 
 * variables: states x_0..x_N, commands u_0..u_N (u_N is held for ever after),
   outputs y_0..y_N, their first differences w and second differences s, and
-  the command increments split into positive and negative parts p, q;
+  the command increments split into positive and negative parts p, q, and
+  (with an acceleration limit on the command) their differences a;
 * equalities: x_{k+1} = Ad x_k + Bd u_k, y_k = Cd x_k + Dd u_k,
   w_k = y_k - y_{k-1}, s_k = w_k - w_{k-1} (rest before sample 0),
-  p_k - q_k = u_k - u_{k-1}, and the terminal condition
+  p_k - q_k = u_k - u_{k-1}, a_k = (p_k - q_k) - (p_{k-1} - q_{k-1}) (and
+  a_{N+1} = -(p_N - q_N): the step into the held command), and the terminal condition
   (Ad - I) x_N + Bd u_N = 0: the state at the horizon is an equilibrium of the
   held input, so y_k = y_N and w_k = 0 for every k > N (the last second
   difference is s_{N+1} = -w_N). For a stable model x_N = (I - Ad)^-1 Bd u_N;
   for a double integrator, zero velocity and u_N = 0;
 * bounds: x_0 = 0 (rest), the band on y_K..y_N, |w| <= v_max dt,
-  |s| <= a_max dt^2, |u| <= u_max, p, q <= du_max dt.
+  |s| <= a_max dt^2, |u| <= u_max, p, q <= du_max dt, |a| <= d2u_max dt^2.
 
 Without the terminal condition the blocks stop at N - 1: a relaxation of the
 problem for every command of any length. The kinematic layout (no plant)
@@ -110,6 +112,7 @@ class Spec:
     s: float   # |second difference| bound
     u: float   # |u| bound
     du: float  # |u_k - u_{k-1}| bound
+    d2u: float = float("inf")   # |u_k - 2 u_{k-1} + u_{k-2}| bound
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,7 +174,8 @@ class Layout:
 
     Blocks, in order: x (nx states of size n), u (nu), y (ny), w (ny: first
     differences), s (ns: second differences), p and q (nu each: positive and
-    negative command increments). With the terminal condition every block
+    negative command increments), and with `accel` a (na: the increments'
+    differences, one more with the terminal condition). With the terminal condition every block
     runs to sample N (s to N + 1: the last second difference is -w_N);
     without it, to N - 1. The kinematic layout (no plant) has y, w and s only.
     """
@@ -190,9 +194,11 @@ class Layout:
     op: int
     nvar: int
     A: sp.csc_array = field(repr=False)
+    oa: int = 0
+    na: int = 0
 
     @classmethod
-    def build(cls, plant: Plant | None, N: int, *, terminal: bool) -> "Layout":
+    def build(cls, plant: Plant | None, N: int, *, terminal: bool, accel: bool = False) -> "Layout":
         n = 0 if plant is None else plant.n
         ny = N + 1 if terminal else N
         nx = nu = 0 if plant is None else ny
@@ -204,7 +210,9 @@ class Layout:
         os_ = ow + ny
         op = os_ + ns
         oq = op + nu
-        nvar = oq + nu
+        oa = oq + nu
+        na = (nu + 1 if terminal else nu) if (accel and plant is not None) else 0
+        nvar = oa + na
         rows, cols, vals = [], [], []
 
         def add(r, c, v):
@@ -253,10 +261,22 @@ class Layout:
             add(r0 + ks, ou + ks, -1.0)
             add(r0 + ks[1:], ou + ks[:-1], 1.0)
             r0 += nu
+        if na:  # a_k - (p_k - q_k) + (p_{k-1} - q_{k-1}) = 0; a_{N+1} + p_N - q_N = 0
+            add(r0 + ks, oa + ks, 1.0)
+            add(r0 + ks, op + ks, -1.0)
+            add(r0 + ks, oq + ks, 1.0)
+            add(r0 + ks[1:], op + ks[:-1], 1.0)
+            add(r0 + ks[1:], oq + ks[:-1], -1.0)
+            r0 += nu
+            if terminal:
+                add(r0, oa + nu, 1.0)
+                add(r0, op + nu - 1, 1.0)
+                add(r0, oq + nu - 1, -1.0)
+                r0 += 1
         A = sp.csc_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                          shape=(r0, nvar))
         return cls(N=N, n=n, terminal=terminal, nu=nu, ny=ny, ns=ns, ox=ox, ou=ou, oy=oy, ow=ow,
-                   os=os_, op=op, nvar=nvar, A=A)
+                   os=os_, op=op, nvar=nvar, A=A, oa=oa, na=na)
 
     def bounds(self, K: int, spec: Spec, factor: float, *, band: bool = True) -> np.ndarray:
         """(nvar, 2) bounds for settling index K, band and limits scaled by `factor`."""
@@ -272,14 +292,21 @@ class Layout:
         ub[self.ow:self.ow + self.ny] = spec.w * factor
         lb[self.os:self.os + self.ns] = -spec.s * factor
         ub[self.os:self.os + self.ns] = spec.s * factor
-        lb[self.op:self.nvar] = 0.0
-        ub[self.op:self.nvar] = spec.du * factor
+        lb[self.op:self.oa] = 0.0
+        ub[self.op:self.oa] = spec.du * factor
+        lb[self.oa:self.oa + self.na] = -spec.d2u * factor
+        ub[self.oa:self.oa + self.na] = spec.d2u * factor
         return np.column_stack([lb, ub])
 
 
 @dataclass
 class Solver:
     """Runs HiGHS through ``scipy.optimize.linprog`` and counts the solves."""
+
+    @property
+    def accel(self) -> bool:
+        """Whether the layouts need the command-acceleration block."""
+        return bool(np.isfinite(self.spec.d2u))
 
     spec: Spec
     time_limit_s: float
@@ -290,7 +317,7 @@ class Solver:
 
     def verdict(self, lp: Layout, K: int, *, relaxed: bool, kinematic: bool = False) -> Certificate:
         """Feasibility of settling at K (limits relaxed or tightened by the margin), memoised."""
-        key = (lp.N, lp.n, lp.terminal, int(K), relaxed)
+        key = (lp.N, lp.n, lp.terminal, lp.na, int(K), relaxed)
         if key not in self.seen:
             self.seen[key] = self.solve(lp, K, relaxed=relaxed, kinematic=kinematic)[0]
         return self.seen[key]
@@ -300,7 +327,7 @@ class Solver:
         factor = 1.0 + self.margin if relaxed else 1.0 - self.margin
         c = np.zeros(lp.nvar)
         if objective:
-            c[lp.op:lp.nvar] = 1.0
+            c[lp.op:lp.oa] = 1.0
         res, method = self._linprog(c, lp.A, lp.bounds(K, self.spec, factor), None, None,
                                     f"settling index K = {K} on a horizon of {lp.N} samples")
         cert = Certificate(settle_index=int(K), horizon_samples=lp.N, terminal=lp.terminal,

@@ -9,7 +9,9 @@ that |y_k - y_d| < epsilon for every k >= K, subject to
 
 (finite differences, the record preceded by rest, as
 :func:`ffcore.metrics.peak_rates` measures them), and optionally
-|u_k| <= u_max and |u_k - u_{k-1}| / dt <= du_max (from u_{-1} = 0).
+|u_k| <= u_max, |u_k - u_{k-1}| / dt <= du_max and
+|u_k - 2 u_{k-1} + u_{k-2}| / dt^2 <= d2u_max (from rest: the drive's limits,
+:mod:`ffcore.limits`).
 
 **The LP.** For a fixed K and a horizon of N samples the feasible commands
 form a polyhedron: states, commands and outputs are variables, the dynamics
@@ -213,7 +215,7 @@ def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> Discret
 
 def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
                      horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
-                     margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
+                     d2u_max: float | None = None, margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
                      progress=None) -> OptimalResult:
     """Command with the smallest settling time on `model`, by a sparse LP search.
 
@@ -242,6 +244,9 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         Bound on |u| [input units; m].
     du_max : float, optional
         Bound on |u_k - u_{k-1}| / dt [input units / s], from rest.
+    d2u_max : float, optional
+        Bound on |u_k - 2 u_{k-1} + u_{k-2}| / dt^2 [input units / s^2], from rest
+        (and into the held command after the horizon).
     margin : float
         Relative tightening of band and limits in the search, relaxation in
         the certificates (default 1e-6).
@@ -282,7 +287,7 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         raise DesignError(f"length_m must be a finite non-zero number [m], got {length_m!r}")
     for name, value in (("epsilon", epsilon), ("v_max", v_max), ("a_max", a_max), ("time_limit_s", time_limit_s)):
         _check_positive(name, value)
-    for name, value in (("u_max", u_max), ("du_max", du_max), ("horizon_s", horizon_s)):
+    for name, value in (("u_max", u_max), ("du_max", du_max), ("d2u_max", d2u_max), ("horizon_s", horizon_s)):
         if value is not None:
             _check_positive(name, value)
     if not (_is_number(margin) and 0.0 < margin < 1e-2):
@@ -300,7 +305,8 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
 
     spec = Spec(target=float(length_m) / epsilon, w=v_max * dt / epsilon, s=a_max * dt * dt / epsilon,
                  u=math.inf if u_max is None else u_max / epsilon,
-                 du=math.inf if du_max is None else du_max * dt / epsilon)
+                 du=math.inf if du_max is None else du_max * dt / epsilon,
+                 d2u=math.inf if d2u_max is None else d2u_max * dt * dt / epsilon)
     solver = Solver(spec, float(time_limit_s), float(margin), progress=progress)
     plant = Plant.of(model)
     failure = None
@@ -343,11 +349,11 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
                       f"cannot cover {abs(solver.spec.target):.6g} epsilon under the velocity and acceleration "
                       f"limits (kinematics alone); a longer horizon_s or looser limits are needed")
     k_kin = _kinematic_bound(N, solver, dt)
-    full = Layout.build(plant, N, terminal=True)
+    full = Layout.build(plant, N, terminal=True, accel=solver.accel)
     n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
     K, N_used, cert = None, N, None
     if n1 < N:
-        K = _smallest(Layout.build(plant, n1, terminal=True), k_kin, None, solver)
+        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_kin, None, solver)
         if K is not None:
             N_used = n1
             if K > 0:
@@ -360,7 +366,7 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
         cert = solver.verdict(full, N, relaxed=True)
         boundary = "" if cert.infeasible else (" (with the limits relaxed by the margin it is feasible: the "
                                                "request is on the boundary)")
-        limits = ("limits" if math.isinf(solver.spec.u) and math.isinf(solver.spec.du)
+        limits = ("limits" if math.isinf(solver.spec.u) and math.isinf(solver.spec.du) and math.isinf(solver.spec.d2u)
                   else "limits and the command limits")
         return _Found(False, N, None, None, k_kin, cert,
                       f"infeasible within the horizon of {N * dt * 1e3:.6g} ms ({N} samples): no command brings "
@@ -393,10 +399,10 @@ def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
 
 def _certify(plant: Plant, K: int, n1: int, N: int, solver: Solver) -> Certificate:
     """Verdict on K - 1 (relaxed): without the terminal condition on n1 samples, else with it on N."""
-    cert = solver.verdict(Layout.build(plant, n1, terminal=False), K - 1, relaxed=True)
+    cert = solver.verdict(Layout.build(plant, n1, terminal=False, accel=solver.accel), K - 1, relaxed=True)
     if cert.infeasible:
         return cert
-    return solver.verdict(Layout.build(plant, N, terminal=True), K - 1, relaxed=True)
+    return solver.verdict(Layout.build(plant, N, terminal=True, accel=solver.accel), K - 1, relaxed=True)
 
 
 def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver) -> int | None:
@@ -430,7 +436,7 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
             length_m: float, v_max: float, a_max: float, t0: float) -> OptimalResult:
     """Polish the command at the optimal K, certify K - 1, verify by simulation."""
     dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
-    cert, x = solver.solve(Layout.build(plant, n1, terminal=True), K, relaxed=False, objective=True)
+    cert, x = solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K, relaxed=False, objective=True)
     if cert.infeasible:
         raise OptimalSolverError(f"the LP at K = {K} was feasible in the search but HiGHS finds it infeasible "
                                  f"with the total-variation objective: {cert.message}")
@@ -439,14 +445,14 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
         if certificate is None:
             certificate = _certify(plant, K, n1, N, solver)
         if certificate.infeasible:
-            lp = Layout.build(plant, certificate.horizon_samples, terminal=certificate.terminal)
+            lp = Layout.build(plant, certificate.horizon_samples, terminal=certificate.terminal, accel=solver.accel)
             min_eps = solver.min_band(lp, K - 1) * epsilon
             if min_eps <= epsilon * (1.0 + solver.margin):
                 raise OptimalSolverError(f"HiGHS reports K - 1 = {K - 1} infeasible but finds it feasible with "
                                          f"a band of {min_eps!r} m <= epsilon = {epsilon!r} m: contradictory "
                                          "verdicts")
 
-    lay = Layout.build(plant, n1, terminal=True)
+    lay = Layout.build(plant, n1, terminal=True, accel=solver.accel)
     u = x[lay.ou:lay.ou + n1 + 1] * epsilon
     tail = (N - n1) + int(math.ceil(_VERIFY_TAIL_S / dt))
     command = np.concatenate([u[:n1], np.full(tail, u[n1])])

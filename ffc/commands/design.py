@@ -8,12 +8,16 @@ from ffcore.spec import PLANT_INPUT
 
 from ..common import (
     add_design_option,
+    add_limit_options,
     add_model_options,
     add_profile_options,
     add_spec_options,
+    command_lines,
+    limits_from_args,
     load_discrete,
     positive_float,
     spec_from_args,
+    warn,
 )
 
 
@@ -24,6 +28,7 @@ def register(sub) -> None:
     add_model_options(p)
     add_spec_options(p)
     add_profile_options(p)
+    add_limit_options(p)
     add_design_option(p, "--method", zero=False, help="feedforward design")
     p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
                    help="time simulated after the move [s] (default: long enough for the slowest mode)")
@@ -52,21 +57,33 @@ def method_options(args) -> dict:
 def run(args) -> int:
     from ffcore import design, evaluate
     from ffcore.designs import design_note
+    from ffcore.holds import hold_check
+    from ffcore.limits import command_peaks, move_warning
 
     from ..csvio import write_columns
 
     spec = spec_from_args(args)
+    limits = limits_from_args(args)
     _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     profile = spec.profile(args.profile, j_max=args.j_max)
     ff = design(args.method, dmodel, profile, epsilon=spec.epsilon_m, horizon_s=args.horizon,
-                options=method_options(args))
+                options=method_options(args), limits=limits)
     ev = evaluate(ff, dmodel, epsilon=spec.epsilon_m)
+    peaks = command_peaks(ff.command, ff.dt)
+    hold = hold_check(dmodel, ff.command, ev.output, target=ff.target, epsilon=spec.epsilon_m)
+    warnings = [*ff.warnings, move_warning(peaks, spec.length_m, what=f"the {args.method} design")]
+    if ev.settling.time_s is not None and not hold.holds:
+        warnings.append(f"the settling time does not hold: {hold.reason}")
+    warnings = [w for w in warnings if w]
     entry = {
         "settle_s": ev.settling.time_s,
+        "holds": bool(hold.holds and ev.settling.time_s is not None),
         "preview_s": ff.preview_s,
-        "max_abs_command_m": ev.max_abs_command_m,
+        **peaks.to_json(),
         "peak_velocity_m_s": ev.peak_velocity_m_s,
         "peak_accel_m_s2": ev.peak_accel_m_s2,
+        "limits": limits.to_json(),
+        "warnings": warnings,
         "note": design_note(ff, ev, dmodel, v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2),
     }
     if args.out:
@@ -81,11 +98,15 @@ def run(args) -> int:
         print(f"method       {args.method}")
         print(f"settling     {'not settled' if st.time_s is None else f'{st.time_s * 1e3:.3f} ms'} "
               f"(band +-{spec.epsilon_m * 1e6:g} um, from the first applied sample)")
+        print(f"holds        {'yes' if entry['holds'] else 'no'} ({hold.reason or 'the record outlasts the model tail'})")
         print(f"preview      {ff.preview_s * 1e6:.1f} us")
-        print(f"max |u|      {ev.max_abs_command_m * 1e6:.4g} um")
+        for line in command_lines(peaks, limits):
+            print(line)
         print(f"peak vel.    {ev.peak_velocity_m_s:.4g} m/s (limit {spec.v_max_m_s:g})")
         print(f"peak accel.  {ev.peak_accel_m_s2:.4g} m/s^2 (limit {spec.a_max_m_s2:g})")
         print(f"note         {entry['note']}")
         if args.out:
             print(f"command      {args.out}")
+    for w in warnings:
+        warn("design", w)
     return 0

@@ -9,16 +9,21 @@ from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
 
 from ..common import (
     add_design_option,
+    add_final_value_option,
+    add_limit_options,
     add_model_options,
     add_plant_options,
     add_profile_options,
     add_quiet_option,
     add_spec_options,
+    command_lines,
     int_at_least,
+    limits_from_args,
     load_discrete,
     plant_params_from_args,
     positive_float,
     spec_from_args,
+    warn,
 )
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
@@ -32,6 +37,8 @@ def register(sub) -> None:
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
+    add_limit_options(p)
+    add_final_value_option(p)
     add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
     p.add_argument("--reference", choices=("model", "shifted"), default=None,
                    help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
@@ -80,20 +87,34 @@ def run(args) -> int:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
         law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
+    limits = limits_from_args(args)
     r = section3.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
                               initial=args.initial, reference=reference, options=opts,
-                              reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress)
+                              reference_shift=args.reference_shift, j_max=args.j_max, law=law, limits=limits,
+                              final_value=args.final_value, progress=progress)
     its = r.result.iterations
     best = r.result.best_iteration
+    holds = [r.holds[i.iteration].holds and i.settle_s is not None for i in its]
     progress(f"stopped: {r.result.stopped}")
     progress(f"best iteration {best.iteration}: max |y - y*| {best.max_abs_error_m * 1e6:.3f} um, settle "
-             f"{'not settled' if best.settle_s is None else f'{best.settle_s * 1e3:.3f} ms'}")
+             f"{'not settled' if best.settle_s is None else f'{best.settle_s * 1e3:.3f} ms'}"
+             f"{'' if best.settle_s is None else (', holds' if holds[best.iteration] else ', does not hold')}")
+    from ffcore.limits import command_peaks, move_warning
+
+    peaks = command_peaks(best.command, r.dt)
+    for line in command_lines(peaks, limits):
+        progress(line)
+    for w in dict.fromkeys([*r.warnings, move_warning(peaks, spec.length_m, what="the best command")]):
+        if w:
+            warn("learn", w)
     if args.out:
         with StagedOutput(args.out) as stage:
             nan = float("nan")
             write_columns(stage.file("iterations.csv"),
-                          ["iteration", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha", "update_max_m"],
+                          ["iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha",
+                           "update_max_m"],
                           [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
+                           [float(h) for h in holds],
                            [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
                            [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
             t = [k * r.dt for k in range(best.command.size)]

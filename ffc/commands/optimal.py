@@ -7,12 +7,16 @@ import json
 from ffcore.spec import PLANT_INPUT
 
 from ..common import (
+    add_limit_options,
     add_model_options,
     add_quiet_option,
     add_spec_options,
+    command_lines,
+    limits_from_args,
     load_discrete,
     positive_float,
     spec_from_args,
+    warn,
 )
 from ..progress import Progress
 
@@ -26,9 +30,7 @@ def register(sub) -> None:
     add_spec_options(p)
     p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
                    help="horizon by which the state must reach rest [s] (default: kinematic time + 2 ms)")
-    p.add_argument("--u-max", type=positive_float, default=None, metavar="M", help="bound on |command| [m]")
-    p.add_argument("--du-max", type=positive_float, default=None, metavar="M_PER_S",
-                   help="bound on the command's rate [m/s]")
+    add_limit_options(p, modes=False)  # LP constraints: nothing to refuse or project
     p.add_argument("--json", action="store_true", help="print the results.json 'optimal' entry")
     add_quiet_option(p)
     p.add_argument("--out", metavar="FILE.csv", default=None, help="write the command as CSV time_s,command_m")
@@ -52,20 +54,29 @@ def run(args) -> int:
     spec = spec_from_args(args)
     _, _, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     progress = Progress(quiet=args.quiet)
+    limits = limits_from_args(args)
     r = minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2,
-                         horizon_s=args.horizon, u_max=args.u_max, du_max=args.du_max, progress=progress)
+                         horizon_s=args.horizon, u_max=limits.u_max_m, du_max=limits.du_max_m_s,
+                         d2u_max=limits.d2u_max_m_s2, progress=progress)
     if not r.feasible:
         if args.json:
             print(json.dumps({"spec": spec.to_json(), "optimal": optimal_entry(r), "message": r.message}, indent=2))
         else:
             print(f"infeasible  {r.message}")
         return 1
+    from ffcore.limits import command_peaks, move_warning
+
     b = bounds(spec)
+    peaks = command_peaks(r.command, r.dt)
+    warning = move_warning(peaks, spec.length_m, what="the optimal command")
     if args.out:
         write_columns(args.out, ["time_s", PLANT_INPUT], [[k * r.dt for k in range(r.command.size)], r.command])
     if args.json:
-        print(json.dumps({"spec": spec.to_json(), "optimal": optimal_entry(r), "bounds": b,
+        print(json.dumps({"spec": spec.to_json(), "optimal": {**optimal_entry(r), **peaks.to_json(), "holds": True},
+                          "limits": limits.to_json(), "bounds": b,
                           "certified_any_input": r.certified_any_input, "message": r.message}, indent=2))
+        if warning:
+            warn("optimal", warning)
         return 0
     ms = 1e3
     kind = ("for any command length" if r.certified_any_input
@@ -76,9 +87,13 @@ def run(args) -> int:
     print(f"bounds         {b['exact_stop_s'] * ms:.4f} ms kinematic exact stop, "
           f"{b['band_double_integrator_s'] * ms:.3f} ms double integrator using the band; the model's "
           f"zeros cost {(r.settle_s - b['band_double_integrator_s']) * 1e6:.0f} us over the latter")
-    print(f"peaks          velocity {r.peak_velocity_m_s:.4g} m/s, acceleration {r.peak_accel_m_s2:.4g} m/s^2, "
-          f"max |u| {r.max_abs_command_m * 1e6:.4g} um")
+    print("holds          yes (the LP holds the state at the equilibrium of the final command)")
+    print(f"peaks          velocity {r.peak_velocity_m_s:.4g} m/s, acceleration {r.peak_accel_m_s2:.4g} m/s^2")
+    for line in command_lines(peaks, limits):
+        print(f"{line[:12]:<15}{line[12:].strip()}")
     print(f"search         {r.n_lp_solves} LPs in {r.solve_time_s:.2f} s")
     if args.out:
         print(f"command        {args.out}")
+    if warning:
+        warn("optimal", warning)
     return 0
