@@ -100,8 +100,26 @@ def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
     assert sorted(p.name for p in out.glob("trial_*.csv")) == ["trial_000.csv", "trial_001.csv"]
     assert (out / "summary.csv").exists() and (out / "figures" / "convergence.png").exists()
     summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
-    assert summary.shape == (2, 4) and summary[1, 0] == 1
+    assert summary.shape == (2, 5) and summary[1, 0] == 1
     bad = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "AcmeServo.fmu"),
                           "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "has no variable 'command_m'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_cli_cosim_hold_plays_the_final_command_and_checks_the_band(fmu_dir, tmp_path):
+    """Issue 13 item 4: --hold T plays the final command T longer; the controller's error is not frozen."""
+    out = tmp_path / "hold"
+    r = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "StagePlant.fmu"),
+                        "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "2", "--hold", "20e-3",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rec = np.loadtxt(out / "trial_001.csv", delimiter=",", skiprows=1)
+    n = rec.shape[0] - 2000                      # 20 ms at 100 kHz after the trial
+    assert n == 1084
+    u, y, e = rec[n:, 1], rec[n:, 2], rec[n:, 3]
+    assert np.all(u == rec[n - 1, 1])            # the played command's final value, held
+    assert np.max(np.abs(e - (y - y[-1] + e[-1]))) < 1e-15 and np.ptp(e) > 0   # y - y*_end, moving with y
+    summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
+    assert summary[1, 2] == 1 and np.max(np.abs(y - 500e-6)) < 1e-6   # holds: in the band throughout the hold
+    assert "trial 1 (2/2)" in r.stderr and "holds" in r.stderr

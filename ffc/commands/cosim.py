@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_FMU, PLANT_INPUT, PLANT_OUTPUT
 
-from ..common import add_quiet_option, int_at_least, parse_assignments, positive_float
+from ..common import add_limit_options, add_quiet_option, int_at_least, parse_assignments, positive_float, warn
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
 
@@ -33,6 +33,10 @@ def register(sub) -> None:
                    help="set a plant FMU parameter (repeatable)")
     p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
                    help="set a controller FMU parameter (repeatable): model_file, length_m, design, ...")
+    p.add_argument("--hold", type=positive_float, default=None, metavar="T",
+                   help="after each trial, play the final command for T more seconds and check that the output "
+                        "stays in the band (the settling time then holds only if it does)")
+    add_limit_options(p)
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
     add_quiet_option(p)
@@ -47,6 +51,13 @@ def run(args) -> int:
     out = check_writable(args.out)
     cparams = parse_assignments(args.controller_param, "--controller-param")
     cparams.setdefault("learning_state_file", str(Path(out) / "learning_state.json"))
+    from ffcore.spec import LIMITS
+
+    for q in LIMITS:  # the drive's limits are controller parameters (0 = none)
+        if getattr(args, q.name) is not None:
+            cparams[q.name] = getattr(args, q.name)
+    if any(getattr(args, q.name) is not None for q in LIMITS) or args.limits != "refuse":
+        cparams["limits"] = args.limits
     setup = CosimSetup.load(args.plant, args.controller, plant_input=args.plant_input, plant_output=args.plant_output,
                             plant_params=parse_assignments(args.plant_param, "--plant-param"),
                             controller_params=cparams, step=args.step, stop=args.stop)
@@ -57,15 +68,60 @@ def run(args) -> int:
         write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR],
                       [rec.time, rec.command, rec.position, rec.tracking_error])
 
-    records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial)
+    judge = hold_judge(setup, cparams)
+    records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial, hold_s=args.hold or 0.0,
+                         judge=judge)
     with StagedOutput(out) as stage:
         nan = float("nan")
-        write_columns(stage.file("summary.csv"), ["trial", "settle_s", "max_abs_error_m", "rms_error_m"],
+        write_columns(stage.file("summary.csv"), ["trial", "settle_s", "holds", "max_abs_error_m", "rms_error_m"],
                       [[r.trial for r in records], [nan if r.settle_s is None else r.settle_s for r in records],
+                       [float(bool(r.holds)) for r in records],
                        [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
         trial_figures(records, stage)
     progress(f"wrote {len(records)} trials, summary.csv and figures to {out}")
+    from ffcore.limits import command_peaks, move_warning
+
+    last = records[-1]
+    peaks = command_peaks(last.command[:last.trial_samples or None], float(last.time[1] - last.time[0]))
+    length = controller_value(setup, cparams, "length_m")
+    for w in (move_warning(peaks, length, what=f"the trial {last.trial} command"),
+              *(f"trial {r.trial}: the record is too short to tell whether the move holds: {r.hold_note}"
+                for r in records[-1:] if r.settle_s is not None and r.holds is False and "need" in r.hold_note)):
+        if w:
+            warn("cosim", w)
     return 0
+
+
+def controller_value(setup, cparams: dict, name: str) -> float:
+    """A real controller parameter as the run sets it: given with --controller-param, else the FMU's start value."""
+    from ffcore.spec import CONTROLLER_VARIABLES
+
+    if name in cparams and cparams[name] not in ("", None):
+        return float(cparams[name])
+    start = {v.name: v.start for v in setup.controller.md.modelVariables}
+    if start.get(name) not in (None, ""):
+        return float(start[name])
+    return float(next(v.start for v in CONTROLLER_VARIABLES if v.name == name))
+
+
+def hold_judge(setup, cparams: dict):
+    """judge(record) -> (holds, note) by :func:`ffcore.holds.hold_check` with the controller's model and move."""
+    from ffcore import ContinuousModel, load_model, zoh
+    from ffcore.holds import hold_check
+
+    h = float(setup.step or controller_value(setup, cparams, "sample_period_s"))
+    model_file = cparams.get("model_file") or None
+    dmodel = zoh(ContinuousModel.from_data(load_model(model_file)), 1.0 / h)
+    target = controller_value(setup, cparams, "length_m")
+    eps = controller_value(setup, cparams, "epsilon_m")
+
+    def judge(rec):
+        n = rec.trial_samples or rec.position.size
+        hc = hold_check(dmodel, rec.command, rec.position, target=target, epsilon=eps,
+                        explicit_hold_samples=max(0, rec.position.size - n))
+        return hc.holds and rec.settle_s is not None, hc.reason
+
+    return judge
 
 
 def trial_figures(records, stage) -> list[str]:

@@ -19,7 +19,7 @@ import math
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,9 @@ class TrialRecord:
     max_abs_error_m: float
     rms_error_m: float
     loop_seconds: float = float("nan")   # wall time of the stepping loop alone [s]
+    trial_samples: int = 0               # samples of the trial itself (the rest is a hold check)
+    holds: bool | None = None            # the settling time holds (ffcore.holds), when judged
+    hold_note: str = ""                  # why not, or what the record needed
 
 
 @dataclass
@@ -73,8 +76,12 @@ class CosimSetup:
         return cls(p, c, plant_input, plant_output, pp, cp, step, stop)
 
 
-def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
-    """One co-simulation run (one trial). Ctrl-C is deferred to a step boundary (:func:`deferred_interrupt`)."""
+def run_trial(setup: CosimSetup, *, progress=None, hold_s: float = 0.0) -> TrialRecord:
+    """One co-simulation run (one trial). Ctrl-C is deferred to a step boundary (:func:`deferred_interrupt`).
+
+    `hold_s` [s] > 0 plays on for that long after the trial (the controller holds the final value of the
+    command it played): an explicit hold check of the settling band.
+    """
     cparams = dict(setup.controller_params or {})
     if setup.step is not None:
         cparams["sample_period_s"] = setup.step
@@ -84,6 +91,8 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             raise FMUError(f"{setup.controller.name}: sample_period_s = {h!r} must be a positive number of seconds")
         n_trial = int(ctl.get("trial_samples"))
         n = n_trial if setup.stop is None else int(round(setup.stop / h))
+        if hold_s > 0:
+            n += int(math.ceil(hold_s / h - 1e-9))
         if n <= 0:
             raise FMUError(f"stop time {setup.stop!r} s gives no step at the step size {h!r} s")
         trial = int(ctl.get("trial"))
@@ -114,24 +123,35 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
     st = settling(y, target, eps, h)
+    w = e[:min(n, n_trial)]
     return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
-                       max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))),
-                       loop_seconds=t_loop)
+                       max_abs_error_m=float(np.max(np.abs(w))), rms_error_m=float(np.sqrt(np.mean(w * w))),
+                       loop_seconds=t_loop, trial_samples=n_trial)
 
 
-def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None) -> list[TrialRecord]:
-    """`trials` runs in a row, each continuing from the controller's learning-state file."""
+def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None, hold_s: float = 0.0,
+               judge=None) -> list[TrialRecord]:
+    """`trials` runs in a row, each continuing from the controller's learning-state file.
+
+    `judge(record) -> (holds, note)` decides whether each trial's settling time holds
+    (:mod:`ffcore.holds`); `hold_s` is the explicit hold check of :func:`run_trial`.
+    """
     if trials < 1:
         raise FMUError(f"trials must be at least 1, got {trials!r}")
     if not (setup.controller_params or {}).get("learning_state_file"):
         raise FMUError("the controller needs a learning_state_file to carry learning from one trial to the next")
     records = []
     for i in range(trials):
-        rec = run_trial(setup)
+        rec = run_trial(setup, hold_s=hold_s)
+        if judge is not None:
+            holds, note = judge(rec)
+            rec = replace(rec, holds=holds, hold_note=note)
         records.append(rec)
         if on_trial is not None:
             on_trial(rec)
         st = "not settled" if rec.settle_s is None else f"{rec.settle_s * 1e3:.3f} ms"
+        if rec.settle_s is not None and rec.holds is not None:
+            st += ", holds" if rec.holds else f", does not hold: {rec.hold_note}"
         progress(f"trial {rec.trial} ({i + 1}/{trials}): max |y - y*| {rec.max_abs_error_m * 1e6:.3f} um, "
                  f"rms {rec.rms_error_m * 1e6:.3f} um, settle {st}")
     return records
