@@ -13,21 +13,18 @@ Two runs, as the paper's:
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ffcore import ModelData
-from ffcore.holds import HoldCheck, hold_check, modal_tail
-from ffcore.ilc import ILCOptions, ILCResult, learn
+from ffcore.ilc import ILCOptions, ILCResult
 from ffcore.ilc_methods import LearningLaw
 from ffcore.limits import NO_LIMITS, DriveLimits
-from ffcore.metrics import settling
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
-from ffcore.spec import HOLD_AFTER_REST_S, HOLD_FRACTION, TAIL_S, Spec
-from ffcore.trial_update import CommandUpdate
+from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
+from ffcore.trial_update import learn_on_plant
 
 from . import plots
 
@@ -83,52 +80,24 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
                                              alpha=options.alpha, j_max=j_max, limits=limits,
                                              final_value=final_value))
     dt = session.dt
-    opts = options if options.hold_from is not None else replace(options, hold_from=session.hold_from)
-    updater = CommandUpdate(session.dmodel, session.reference, hold_from=opts.hold_from, target=spec.length_m,
-                            epsilon=spec.epsilon_m, law=law or LearningLaw(method="gradient", alpha=session.alpha),
-                            limits=limits, final_value=final_value)
-    played: list[tuple[np.ndarray, np.ndarray, float | None]] = []
-    holds: list[HoldCheck] = []
-    warnings: list[str] = list(session.warnings)
+    hold_from = options.hold_from if options.hold_from is not None else session.hold_from
 
-    def trial(u, k):
-        y = plant.simulate(extended(session.dmodel, u, spec.epsilon_m), dt, trial=k).position
-        st = settling(y, spec.length_m, spec.epsilon_m, dt)
-        hc = hold_check(session.dmodel, u, y, target=spec.length_m, epsilon=spec.epsilon_m)
-        played.append((u.copy(), y, st.time_s if hc.settled else None))
-        holds.append(hc)
-        return y[:u.size]
-
-    def update(_e):
-        u, y, _ = played[-1]
-        out = updater(u, y, what=f"the trial {len(played)} command")
-        warnings.extend(out.warnings)
-        return out.du, out.step
-
-    def report(it):
-        st = "not settled" if played[it.iteration][2] is None else f"{played[it.iteration][2] * 1e3:.3f} ms"
-        hold = "" if holds[it.iteration].holds else " (does not hold)"
+    def report(it, hold):
+        st = "not settled" if it.settle_s is None else f"{it.settle_s * 1e3:.3f} ms"
+        if it.settle_s is not None and not hold.holds:
+            st += " (does not hold)"
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
-                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}{hold if played[it.iteration][2] else ''}")
+                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
 
-    res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
-                epsilon=spec.epsilon_m, options=opts, progress=report, update=update)
-    its = [replace(it, settle_s=played[it.iteration][2]) for it in res.iterations]
-    res = replace(res, iterations=its)
+    run = learn_on_plant(lambda u, k: plant.simulate(u, dt, trial=k).position, session.dmodel,
+                         session.initial_command, session.reference, hold_from=hold_from, target=spec.length_m,
+                         epsilon=spec.epsilon_m, options=options,
+                         law=law or LearningLaw(method="gradient", alpha=session.alpha), limits=limits,
+                         final_value=final_value, progress=report)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
-                       holds=holds[:len(its)], warnings=warnings)
-
-
-def extended(dmodel, u: np.ndarray, epsilon: float) -> np.ndarray:
-    """`u` with its final value held on until the model's tail has decayed below a tenth of epsilon (10 % margin).
-
-    What the built-in plant plays so that every settling time it reports is known to hold.
-    """
-    tail = modal_tail(dmodel, u)
-    need = tail.rest + int(math.ceil(1.1 * tail.samples_below(HOLD_FRACTION * epsilon)))
-    return u if need <= u.size else np.concatenate([u, np.full(need - u.size, u[-1])])
+                       result=run.result, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
+                       holds=run.holds, warnings=[*session.warnings, *run.warnings])
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,

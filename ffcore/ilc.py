@@ -15,9 +15,10 @@ predicted error instead.
 
 The learning loop (:func:`learn`) runs trials on any plant (a callable that
 maps a command to the measured output), keeps every iteration's record, stops
-on ||e|| or ||du||, and guards against divergence: when the error grows for
-``patience`` trials in a row beyond ``growth_tolerance`` of the best, it stops
-and keeps the best iterate. A plant failure (non-finite output, an exception
+on ||e|| or ||du||, and guards against divergence: when the error's 2-norm grows for
+``patience`` trials in a row beyond ``growth_tolerance`` of the best while
+the max error does not fall, it stops and keeps the best iterate (a trial
+whose max error fell is not diverging, whatever its 2-norm did). A plant failure (non-finite output, an exception
 of the plant) ends the run the same way, with the reason recorded.
 """
 
@@ -224,7 +225,8 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
             progress(rec)
         if rec.error_norm < records[best].error_norm:
             best, growing = it, 0
-        elif rec.error_norm > records[best].error_norm * (1 + options.growth_tolerance):
+        elif (rec.error_norm > records[best].error_norm * (1 + options.growth_tolerance)
+              and rec.max_abs_error_m >= records[-2].max_abs_error_m):
             growing += 1
             if growing >= options.patience:
                 stopped = (f"diverging: the error grew for {growing} trials in a row "

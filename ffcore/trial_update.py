@@ -28,13 +28,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import math
+from dataclasses import replace
+from typing import Callable
+
 from .discretize import DiscreteModel
 from .errors import LearningError
-from .holds import HoldCheck, final_command, hold_check, steady_value
+from .holds import HoldCheck, final_command, hold_check, modal_tail, steady_value
+from .ilc import ILCOptions, ILCResult, learn
 from .ilc_methods import LearningLaw, make_update
 from .limits import NO_LIMITS, CommandPeaks, DriveLimits, enforce
+from .metrics import settling
+from .spec import HOLD_FRACTION
 
-__all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES"]
+__all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES", "PlantRun", "learn_on_plant", "extended"]
 
 #: where the learned command's final value comes from
 FINAL_VALUE_MODES = ("record", "model", "free")
@@ -169,3 +176,76 @@ class CommandUpdate:
             warnings.append(enf.warning)
         return UpdateOutcome(command=enf.command, du=enf.command - u, step=float(step), hold=hold, final_value_m=c,
                              final_source=source, peaks=enf.peaks, warnings=tuple(warnings))
+
+
+@dataclass(frozen=True, eq=False)
+class PlantRun:
+    """A learning run on a plant through :func:`learn_on_plant`.
+
+    Attributes
+    ----------
+    result : ILCResult
+        The iterations; their ``settle_s`` is read on the whole record (the held
+        extension included), None when the record does not settle.
+    holds : list of HoldCheck
+        One per iteration.
+    warnings : list of str
+        What the limits and the hold checks said, in order.
+    """
+
+    result: ILCResult
+    holds: list
+    warnings: list
+
+
+def extended(model: DiscreteModel, u: np.ndarray, epsilon: float) -> np.ndarray:
+    """`u` with its final value held on until the model's tail has decayed below a tenth of epsilon (10 % margin).
+
+    What a simulated plant plays so that every settling time it reports is known to hold.
+    """
+    tail = modal_tail(model, u)
+    need = tail.rest + int(math.ceil(1.1 * tail.samples_below(HOLD_FRACTION * epsilon)))
+    return u if need <= u.size else np.concatenate([u, np.full(need - u.size, u[-1])])
+
+
+def learn_on_plant(simulate: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, u0, reference, *,
+                   hold_from: int | None, target: float, epsilon: float, options: ILCOptions = ILCOptions(),
+                   law: LearningLaw | None = None, alpha: float | None = None, limits: DriveLimits = NO_LIMITS,
+                   final_value: str = "record", progress=None) -> PlantRun:
+    """:func:`ffcore.ilc.learn` with every update through :class:`CommandUpdate`, on a simulated plant.
+
+    `simulate(command, trial)` plays a command (held at its last value when
+    longer than the trial: :func:`extended` makes every record long enough for
+    the hold rule) and returns the measured output. The loop, the stopping
+    rules and the divergence guard are :func:`ffcore.ilc.learn`'s;
+    `progress(iteration, hold_check)` is told about every trial.
+    """
+    ref = np.asarray(reference, dtype=float)
+    updater = CommandUpdate(model, ref, hold_from=hold_from, target=target, epsilon=epsilon, law=law, alpha=alpha,
+                            limits=limits, final_value=final_value)
+    played: list[tuple[np.ndarray, np.ndarray, float | None]] = []
+    holds: list[HoldCheck] = []
+    warnings: list[str] = []
+
+    def trial(u, k):
+        y = np.asarray(simulate(extended(model, u, epsilon), k), dtype=float)
+        st = settling(y, target, epsilon, model.dt)
+        hc = hold_check(model, u, y, target=target, epsilon=epsilon)
+        played.append((u.copy(), y, st.time_s))
+        holds.append(hc)
+        return y[:u.size]
+
+    def update(_e):
+        u, y, _ = played[-1]
+        out = updater(u, y, what=f"the trial {len(played)} command")
+        warnings.extend(out.warnings)
+        return out.du, out.step
+
+    def report(it):
+        if progress is not None:
+            progress(replace(it, settle_s=played[it.iteration][2]), holds[it.iteration])
+
+    res = learn(trial, model, u0, ref, target=target, epsilon=epsilon, options=replace(options, hold_from=hold_from),
+                progress=report, update=update)
+    its = [replace(it, settle_s=played[it.iteration][2]) for it in res.iterations]
+    return PlantRun(result=replace(res, iterations=its), holds=holds[:len(its)], warnings=warnings)

@@ -121,8 +121,9 @@ def test_a_case_is_the_same_learning_run_as_ffc_learn(paper_model):
                        reference="model", options=ILCOptions(max_iterations=2), progress=lambda _m: None)
     its = ref.result.iterations
     assert row["trials"] == len(its) == 3
-    for (settle, emax, erms), it in zip(row["history"], its):
+    for (settle, emax, erms, holds), it, hold in zip(row["history"], its, ref.holds):
         assert settle == it.settle_s and emax == it.max_abs_error_m and erms == it.rms_error_m
+        assert holds == hold.holds
 
 
 def test_every_outcome_is_recorded_and_a_failing_case_does_not_stop_the_sweep(tmp_path):

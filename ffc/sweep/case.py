@@ -6,13 +6,17 @@ that fails) becomes outcome ``failed`` with the exception's type and message,
 beside the trials that completed before it. Outcomes:
 
 ``settled``
-    the last trial played settles into the +-epsilon band (settling time recorded);
+    the last trial played settles into the +-epsilon band (settling time
+    recorded) and the settling holds (:mod:`ffcore.holds`: the built-in plant
+    plays each command until that is known; a vendor FMU's trial must be long
+    enough);
 ``not settled``
-    it does not;
+    it does not, or its settling does not hold;
 ``diverged``
     the divergence guard of :func:`ffcore.ilc.learn` stopped the learning
-    (the error grew for ``patience`` trials in a row); the vendor-FMU runner
-    applies the same guard with the same defaults;
+    (the error grew for ``patience`` trials in a row) and the max error did
+    not fall every trial; the vendor-FMU runner applies the same guard with
+    the same defaults;
 ``failed``
     an exception, recorded as ``error_type`` and ``error``.
 
@@ -32,13 +36,16 @@ from __future__ import annotations
 import time
 
 from ffcore import ContinuousModel
-from ffcore.ilc import ILCOptions, learn
+from ffcore.ilc import ILCOptions
+from ffcore.ilc_methods import LearningLaw
+from ffcore.limits import DriveLimits
 from ffcore.modelfile import parse_model
 from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.sampling import canonical
 from ffcore.session import LearningSession, SessionConfig
+from ffcore.trial_update import learn_on_plant
 
-from .rows import CaseResult, TrialMetrics, make_row
+from .rows import CaseResult, TrialMetrics, make_row, outcome_of
 from .spec import Case
 
 __all__ = ["run_case", "session_config"]
@@ -68,7 +75,8 @@ def session_config(case: Case) -> SessionConfig:
         a_max_m_s2=s["a_max_m_s2"], j_max_m_s3=s["j_max_m_s3"] if s["profile"] == "scurve" else None,
         epsilon_m=s["epsilon_m"], initial=s["design"], reference=s["reference"], reference_shift=None,
         alpha=s["alpha"] or None, sample_rate_hz=s["sample_rate_hz"], tail_s=s["tail_s"],
-        hold_after_rest_s=s["hold_after_rest_s"])
+        hold_after_rest_s=s["hold_after_rest_s"], u_max_m=s["u_max_m"] or None, du_max_m_s=s["du_max_m_s"] or None,
+        d2u_max_m_s2=s["d2u_max_m_s2"] or None, limits=s["limits"], final_value=s["final_value"])
 
 
 _PREPARED: dict[str, tuple[LearningSession, ContinuousModel]] = {}
@@ -106,16 +114,19 @@ def _run_builtin(case: Case, result: CaseResult) -> None:
             failures.append(exc)
             raise
 
-    opts = ILCOptions(alpha=s["alpha"] or None, max_iterations=s["iterations"], hold_from=session.hold_from)
-    res = learn(trial, session.dmodel, session.initial_command, session.reference, target=s["length_m"],
-                epsilon=s["epsilon_m"], options=opts,
-                progress=lambda it: result.trials.append(TrialMetrics(it.settle_s, it.max_abs_error_m,
-                                                                      it.rms_error_m)))
+    c = session.config
+    opts = ILCOptions(alpha=s["alpha"] or None, max_iterations=s["iterations"])
+    run = learn_on_plant(trial, session.dmodel, session.initial_command, session.reference,
+                         hold_from=session.hold_from, target=s["length_m"], epsilon=s["epsilon_m"], options=opts,
+                         law=LearningLaw(method="gradient", alpha=session.alpha),
+                         limits=DriveLimits(c.u_max_m, c.du_max_m_s, c.d2u_max_m_s2, c.limits),
+                         final_value=c.final_value,
+                         progress=lambda it, hold: result.trials.append(
+                             TrialMetrics(it.settle_s, it.max_abs_error_m, it.rms_error_m, bool(hold.holds))))
+    res = run.result
     result.stopped = res.stopped
     if failures:  # learn() ended the run on a plant failure and kept the trials before it
         exc = failures[-1]
         result.outcome, result.error_type, result.error = "failed", type(exc).__name__, str(exc)
-    elif res.stopped.startswith("diverging"):
-        result.outcome = "diverged"
     else:
-        result.outcome = "settled" if res.final.settle_s is not None else "not settled"
+        result.outcome = outcome_of(result.trials, res.stopped.startswith("diverging"))

@@ -30,7 +30,7 @@ from ffcore.atomic import write_bytes_atomic
 from ffcore.ilc import ILCOptions
 
 from ..cosim import CosimSetup, FMUError, inspect_fmu, run_trial
-from .rows import TrialMetrics
+from .rows import TrialMetrics, outcome_of
 from .spec import Case, FmuPlant
 
 __all__ = ["load_fmu_plant", "run_fmu_case", "fmu_assets"]
@@ -107,24 +107,29 @@ def run_fmu_case(case: Case, assets: dict, result) -> None:
             "a_max_m_s2": s["a_max_m_s2"], "j_max_m_s3": s["j_max_m_s3"] if s["profile"] == "scurve" else 0.0,
             "epsilon_m": s["epsilon_m"], "design": s["design"], "reference": s["reference"], "reference_shift": -1,
             "ilc_alpha": s["alpha"], "sample_period_s": 1.0 / s["sample_rate_hz"], "tail_s": s["tail_s"],
-            "hold_after_rest_s": s["hold_after_rest_s"],
+            "hold_after_rest_s": s["hold_after_rest_s"], "u_max_m": s["u_max_m"], "du_max_m_s": s["du_max_m_s"],
+            "d2u_max_m_s2": s["d2u_max_m_s2"], "limits": s["limits"], "final_value": s["final_value"],
         }
         setup = CosimSetup.load(plant, controller, plant_input=fmu.plant_input, plant_output=fmu.plant_output,
                                 plant_params=dict(case.plant), controller_params=cparams)
+        from ..commands.cosim import hold_judge
+
+        judge = hold_judge(setup, cparams)
         best, growing = math.inf, 0
         result.stopped = f"reached max_iterations = {s['iterations']}"
         for k in range(s["iterations"] + 1):
             rec = run_trial(setup)
-            result.trials.append(TrialMetrics(rec.settle_s, rec.max_abs_error_m, rec.rms_error_m))
+            holds, _ = judge(rec)
+            result.trials.append(TrialMetrics(rec.settle_s, rec.max_abs_error_m, rec.rms_error_m, bool(holds)))
             norm = float(np.linalg.norm(rec.tracking_error))
+            fell = len(result.trials) > 1 and rec.max_abs_error_m < result.trials[-2].max_abs_error_m
             if norm < best:
                 best, growing = norm, 0
-            elif norm > best * (1 + guard.growth_tolerance):
+            elif norm > best * (1 + guard.growth_tolerance) and not fell:
                 growing += 1
                 if growing >= guard.patience:
                     result.stopped = (f"diverging: the error grew for {growing} trials in a row "
                                       f"({best:.3g} -> {norm:.3g})")
-                    result.outcome = "diverged"
+                    result.outcome = outcome_of(result.trials, True)
                     return
-    last = result.trials[-1]
-    result.outcome = "settled" if last.settle_s is not None else "not settled"
+    result.outcome = outcome_of(result.trials, False)

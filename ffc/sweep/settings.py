@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 from ffcore import designs
 from ffcore.errors import FFCoreError
-from ffcore.spec import MOVE_PROFILES, SPEC_BY_NAME, TRIAL_BY_NAME, Quantity
+from ffcore.spec import LIMIT_MODES, LIMITS, MOVE_PROFILES, SPEC_BY_NAME, TRIAL_BY_NAME, Quantity
 
 __all__ = ["SweepError", "Setting", "SETTINGS", "SETTING_NAMES", "SETTING_BY_NAME"]
 
@@ -99,6 +99,12 @@ SETTINGS = (
             "ILC step size; 0 = the safe default 2 / (G(1)^2 + ||G||inf^2) (default 0)", allow_equal=True),
     _quantity(TRIAL_BY_NAME["tail_s"]),
     _quantity(TRIAL_BY_NAME["hold_after_rest_s"]),
+    *(Setting(q.name, float, 0.0, q.flag, q.help.replace("(default none)", "(default 0 = none)"),
+              allow_equal=True, metavar=q.metavar) for q in LIMITS),
+    Setting("limits", str, "refuse", "--limits", "a command beyond the drive's limits: refuse (the case fails) or "
+            "project onto them (default refuse)", choices=LIMIT_MODES),
+    Setting("final_value", str, "record", "--final-value", "the learned command's final value: record, model or "
+            "free (default record)", choices=("record", "model", "free")),
 )
 SETTING_NAMES = tuple(s.name for s in SETTINGS)
 SETTING_BY_NAME = {s.name: s for s in SETTINGS}

@@ -27,7 +27,7 @@ PLANT_KINDS = ("builtin", "fmu")
 
 
 #: columns of the results table other than the swept parameters and the per-trial ones
-RESULT_COLUMNS = ("case_id", "index", "outcome", "settle_s", "max_abs_error_m", "rms_error_m", "trials",
+RESULT_COLUMNS = ("case_id", "index", "outcome", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "trials",
                   "error_type", "error", "stopped")
 
 

@@ -53,9 +53,11 @@ def statistics(rows: Sequence[dict], n_trials: int) -> Statistics:
     err = np.full((n, n_trials), np.nan)
     st = np.full((n, n_trials), np.nan)
     for i, r in enumerate(rows):
-        for k, (s, e, _rms) in enumerate(r["history"][:n_trials]):
+        for k, h in enumerate(r["history"][:n_trials]):
+            s, e = h[0], h[1]
+            holds = h[3] if len(h) > 3 else None    # rows written before the hold rule have no verdict
             err[i, k] = np.nan if e is None else e
-            st[i, k] = np.nan if s is None else s
+            st[i, k] = np.nan if s is None or holds is False else s
     ok = np.isfinite(st)
     at = [float(np.mean(ok[:, k])) if n else 0.0 for k in range(n_trials)]
     by = [float(np.mean(np.any(ok[:, :k + 1], axis=1))) if n else 0.0 for k in range(n_trials)]

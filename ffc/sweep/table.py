@@ -22,8 +22,9 @@ from ffcore.atomic import write_bytes_atomic, write_text_atomic
 __all__ = ["table_columns", "write_csv", "write_parquet", "have_parquet"]
 
 _FRONT = ("case_id", "index")
-_RESULT = ("outcome", "settle_s", "max_abs_error_m", "rms_error_m", "trials", "error_type", "error", "stopped")
-_PER_TRIAL = ("settle_s", "max_abs_error_m", "rms_error_m")
+_RESULT = ("outcome", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "trials", "error_type", "error",
+           "stopped")
+_PER_TRIAL = ("settle_s", "max_abs_error_m", "rms_error_m", "holds")
 
 
 def table_columns(rows: Sequence[dict], swept: Sequence[str], n_trials: int) -> dict[str, list]:
@@ -35,10 +36,11 @@ def table_columns(rows: Sequence[dict], swept: Sequence[str], n_trials: int) -> 
     for name in swept:
         cols[name] = [r["values"].get(name) for r in rows]
     for name in _RESULT:
-        cols[name] = [r[name] for r in rows]
+        cols[name] = [r.get(name) for r in rows]
     for j, name in enumerate(_PER_TRIAL):
         for k in range(n_trials):
-            cols[f"{name}_{k}"] = [r["history"][k][j] if k < len(r["history"]) else None for r in rows]
+            cols[f"{name}_{k}"] = [r["history"][k][j] if k < len(r["history"]) and j < len(r["history"][k]) else None
+                                   for r in rows]
     return cols
 
 
