@@ -100,10 +100,13 @@ def bode_coherence(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], cohe
 
 def time_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: Sequence[str],
                 xlabel: str = "time [ms]", band: tuple[float, float] | None = None,
-                xlim: tuple[float, float] | None = None) -> Path:
+                xlim: tuple[float, float] | None = None, marks: Sequence[tuple[float, str]] = (),
+                ylim: tuple[float, float] | None = None) -> Path:
     """One or more stacked panels of curves sharing the time axis.
 
-    `band` = (centre, half-width) draws the settling band on the first panel.
+    `band` = (centre, half-width) draws the settling band on the first panel (its edges dashed);
+    `marks` = (x, label) pairs draw labelled vertical lines on every panel (the settling instant);
+    `ylim` limits the first panel.
     """
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 2.6 + 2.2 * len(panels)), sharex=True, squeeze=False)
     for ax, lines, ylabel in zip(axes[:, 0], panels, ylabels):
@@ -116,8 +119,17 @@ def time_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: 
     if band is not None:
         c, w = band
         axes[0, 0].axhspan(c - w, c + w, color="tab:green", alpha=0.15, lw=0)
+        for edge in (c - w, c + w):
+            axes[0, 0].axhline(edge, color="tab:green", ls="--", lw=0.8)
+    for x, label in marks:
+        for ax in axes[:, 0]:
+            ax.axvline(x, color="tab:red", ls=":", lw=1.0)
+        axes[0, 0].annotate(label, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
+                            textcoords="offset points", color="tab:red", fontsize=8)
     if xlim is not None:
         axes[0, 0].set_xlim(*xlim)
+    if ylim is not None:
+        axes[0, 0].set_ylim(*ylim)
     axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title(title)
     return save_figure(fig, path)

@@ -12,7 +12,8 @@ from . import (
     optimal,
     reproduce,
     sweep,
+    trial,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, build_fmus, export_fmu, export_modelica,
+COMMANDS = (reproduce, design, optimal, learn, trial, identify, cosim, sweep, build_fmus, export_fmu, export_modelica,
             import_modelica)
