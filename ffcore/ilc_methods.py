@@ -376,21 +376,25 @@ def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_fr
     Q-filter keep memory across calls (the previous direction, the learned
     correction), so build a new one for every learning run. The step is the
     gradient's alpha, the CG line-search step, or 1 for the least-squares laws.
+    With `fixed_tail` the tail from `hold_from` is not learned (du = 0 there).
     """
-    hold = HoldMap(samples, hold_from)
+    hold = HoldMap(samples, hold_from, fixed=fixed_tail)
     if law.method == "gradient":
         alpha = safe_step(model) if law.alpha is None else law.alpha
+        G = model.as_filter()
 
         def raw(e):
-            return gradient_update(model, _check_error(e), alpha, hold_from=hold.k)
+            if not hold.fixed:
+                return gradient_update(model, _check_error(e), alpha, hold_from=hold.k)
+            return -alpha * hold.project(G.adjoint(_check_error(e))), float(alpha)
     elif law.method == "norm-optimal":
         def raw(e):
             return norm_optimal_update(model, e, weight=law.weight, hold_from=hold.k, rtol=law.inner_tol,
-                                       maxiter=law.inner_iterations).du, 1.0
+                                       maxiter=law.inner_iterations, fixed_tail=hold.fixed).du, 1.0
     elif law.method == "gauss-newton":
         def raw(e):
             return gauss_newton_update(model, e, iterations=law.inner_iterations or 10, hold_from=hold.k,
-                                       rtol=law.inner_tol).du, 1.0
+                                       rtol=law.inner_tol, fixed_tail=hold.fixed).du, 1.0
     else:
         raw = _CGAcrossTrials(model, hold)
     if law.q_cutoff_hz is None:

@@ -35,6 +35,7 @@ from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from . import designs
 from .feedforward import design
+from .holds import modal_tail
 from .ilc import safe_step
 from .ilc_methods import LearningLaw
 from .inverse import inverse_group_delay
@@ -240,6 +241,12 @@ class LearningSession:
         rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > HOLD_FRACTION * c.epsilon_m)[-1]) + 1
         hold = rest + int(math.ceil(c.hold_after_rest_s / dt))
         self.hold_from = hold if hold < n else None
+        if self.hold_from is None:
+            need = modal_tail(self.dmodel, u0).samples_below(HOLD_FRACTION * c.epsilon_m) * dt
+            self.warnings.append(
+                f"the reference y* does not come to rest within the trial (tail_s = {c.tail_s:g} s): the model's "
+                f"slowest modes need about {need:.3g} s after the command rests, plus hold_after_rest_s; with a "
+                f"tail of {need + c.hold_after_rest_s:.3g} s or more the final value is fixed and the settling judged")
         self.reference = ref
         self.initial_command = u0
         self.alpha = safe_step(self.dmodel) if c.alpha is None else float(c.alpha)
