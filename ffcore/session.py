@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+from . import designs
 from .atomic import write_text_atomic
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
-from . import designs
 from .feedforward import design
 from .holds import modal_tail
 from .ilc import safe_step
@@ -43,7 +43,17 @@ from .limits import DriveLimits
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
-from .spec import A_MAX_M_S2, EPSILON_M, HOLD_AFTER_REST_S, HOLD_FRACTION, LENGTH_M, SAMPLE_RATE_HZ, TAIL_S, UPDATE_LAWS, V_MAX_M_S
+from .spec import (
+    A_MAX_M_S2,
+    EPSILON_M,
+    HOLD_AFTER_REST_S,
+    HOLD_FRACTION,
+    LENGTH_M,
+    SAMPLE_RATE_HZ,
+    TAIL_S,
+    UPDATE_LAWS,
+    V_MAX_M_S,
+)
 from .trajectory import make_profile
 from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
@@ -211,6 +221,16 @@ class LearningSession:
     command : ndarray
         Its command.
     history : list of TrialSummary
+
+    Examples
+    --------
+    >>> from ffcore import load_model
+    >>> s = LearningSession(SessionConfig(model=load_model()))   # the controller FMU's defaults
+    >>> s.samples, s.trial, round(s.alpha, 4)
+    (1084, 0, 0.8174)
+    >>> summary = s.finish_trial(s.dmodel.simulate(s.command))    # the model itself plays the trial
+    >>> summary.max_abs_error_m, s.trial
+    (0.0, 1)
     """
 
     def __init__(self, config: SessionConfig):
