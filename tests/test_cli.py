@@ -18,8 +18,9 @@ def test_design_json_and_csv(tmp_path, capsys):
     assert main(["design", "--method", "aci", "--json", "--out", str(out)]) == 0
     res = json.loads(capsys.readouterr().out)
     entry = res["feedforward"]["aci"]
-    assert set(entry) == {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
-    assert 0.85e-3 <= entry["settle_s"] <= 0.88e-3
+    assert set(entry) == {"settle_s", "holds", "preview_s", "max_abs_command_m", "max_command_slew_m_s",
+                          "max_command_accel_m_s2", "peak_velocity_m_s", "peak_accel_m_s2", "limits", "warnings", "note"}
+    assert 0.85e-3 <= entry["settle_s"] <= 0.88e-3 and entry["holds"] is True
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     assert out.read_text().splitlines()[0] == "time_s,command_m"
     assert data[0, 0] == 0.0 and data[-1, 1] == pytest.approx(500e-6 / 0.9665, rel=1e-6)

@@ -192,14 +192,17 @@ def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100
 
 
 def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model):
-    """The paper's Fig. 14 run (zero input, half-sine, y* = shifted y_des): 7 iterations there, 6 with Algorithm 1 here."""
+    """The paper's Fig. 14 run (zero input, half-sine, y* = shifted y_des): 7 iterations there, 4 with Algorithm 1 here.
+
+    (6 before the final value was fixed where the target is reached, with the move rescaled to it:
+    ffcore.trial_update, docs/design/holds.md.)"""
     k = {}
     for name, law in (("gradient", None), ("norm-optimal", LearningLaw(method="norm-optimal", weight=0.01))):
         r = run_learning(name, SPEC, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="halfsine",
                          initial="zero", reference="shifted", options=ILCOptions(max_iterations=6), law=law,
                          progress=lambda _m: None)
         k[name] = first_within(r, 1e-6)
-    assert k["gradient"] == 6 and k["norm-optimal"] is not None and k["norm-optimal"] <= 3
+    assert k["gradient"] == 4 and k["norm-optimal"] is not None and k["norm-optimal"] <= 3
 
 
 def test_ffc_learn_method_option(capsys):
