@@ -12,8 +12,9 @@ __all__ = ["optimal_entry", "band_bound_s"]
 
 
 def optimal_entry(r: OptimalResult) -> dict:
-    """The results.json "optimal" block."""
-    return {"settle_s": r.settle_s, "infeasible_below_s": r.infeasible_below_s, "solve_time_s": r.solve_time_s,
+    """The results.json "optimal" block. ``holds``: the LP holds the state at the equilibrium of the final command
+    from the horizon on (its terminal condition), so a feasible optimum stays settled."""
+    return {"settle_s": r.settle_s, "holds": bool(r.feasible), "infeasible_below_s": r.infeasible_below_s, "solve_time_s": r.solve_time_s,
             "peak_velocity_m_s": r.peak_velocity_m_s, "peak_accel_m_s2": r.peak_accel_m_s2,
             "max_abs_command_m": r.max_abs_command_m}
 

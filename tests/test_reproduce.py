@@ -8,7 +8,7 @@ import pytest
 
 from ffcore.plant import PlantParams
 
-FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
+FF_KEYS = {"settle_s", "holds", "max_command_slew_m_s", "max_command_accel_m_s2", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +41,9 @@ def test_results_json_contract(report):
     for entry in r["feedforward"].values():
         assert set(entry) == FF_KEYS and isinstance(entry["note"], str) and entry["note"]
     assert 0.85e-3 <= r["feedforward"]["aci"]["settle_s"] <= 0.88e-3
-    assert set(r["optimal"]) == {"settle_s", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
+    assert set(r["optimal"]) == {"settle_s", "holds", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
                                  "peak_accel_m_s2", "max_abs_command_m"}
+    assert r["feedforward"]["aci"]["holds"] is True and r["optimal"]["holds"] is True
     assert r["optimal"]["settle_s"] <= r["feedforward"]["aci"]["settle_s"]
     assert set(r["plant"]) == set(PlantParams.names())
     for run in ("from_inverse", "zero_init_halfsine"):
@@ -50,7 +51,8 @@ def test_results_json_contract(report):
         assert {"initial", "alpha", "iterations"} <= set(block)
         assert [it["iteration"] for it in block["iterations"]] == [0, 1, 2]
         for it in block["iterations"]:
-            assert set(it) == {"iteration", "settle_s", "max_abs_error_m", "rms_error_m"}
+            assert set(it) == {"iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m"}
+            assert it["holds"] in (True, False)
     assert r["ilc"]["from_inverse"]["initial"] == "aci" and r["ilc"]["zero_init_halfsine"]["initial"] == "zero"
 
 

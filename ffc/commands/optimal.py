@@ -72,7 +72,7 @@ def run(args) -> int:
     if args.out:
         write_columns(args.out, ["time_s", PLANT_INPUT], [[k * r.dt for k in range(r.command.size)], r.command])
     if args.json:
-        print(json.dumps({"spec": spec.to_json(), "optimal": {**optimal_entry(r), **peaks.to_json(), "holds": True},
+        print(json.dumps({"spec": spec.to_json(), "optimal": {**optimal_entry(r), **peaks.to_json()},
                           "limits": limits.to_json(), "bounds": b,
                           "certified_any_input": r.certified_any_input, "message": r.message}, indent=2))
         if warning:

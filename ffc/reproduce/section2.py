@@ -45,13 +45,18 @@ class Section2:
         return {"settle_s": self.profile.duration_s}
 
     def feedforward_json(self) -> dict:
+        from ffcore.holds import hold_check
+        from ffcore.limits import command_peaks
+
         out = {}
         for m, ev in self.evaluations.items():
             ff = self.designs[m]
+            hold = hold_check(self.dmodel, ff.command, ev.output, target=ff.target, epsilon=self.spec.epsilon_m)
             out[m] = {
                 "settle_s": ev.settling.time_s,
+                "holds": bool(hold.holds and ev.settling.time_s is not None),
                 "preview_s": ff.preview_s,
-                "max_abs_command_m": ev.max_abs_command_m,
+                **command_peaks(ff.command, ff.dt).to_json(),
                 "peak_velocity_m_s": ev.peak_velocity_m_s,
                 "peak_accel_m_s2": ev.peak_accel_m_s2,
                 "note": self.notes[m],
