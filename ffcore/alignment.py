@@ -213,6 +213,10 @@ def align(model: ContinuousModel, command, dt: float, record: Record, *, target:
         raise RecordError(f"the record's rate of {rate:.6g} Hz gives {move_s * rate:.3g} samples during the "
                           f"{move_s * 1e3:.4g} ms move; at least {MIN_MOVE_SAMPLES} are needed "
                           f"({MIN_MOVE_SAMPLES / move_s:.4g} Hz or faster)")
+    if t[0] > max_delay_s:
+        raise RecordError(f"the record starts at {t[0] * 1e3:.6g} ms on the drive's clock, after the command's first "
+                          f"sample at 0 by more than any delay searched (+-{max_delay_s * 1e3:.4g} ms): it starts "
+                          f"after the move has begun; it must cover the command from its first sample on")
     m = max(2, y.size // 20)
     excursion = float(np.median(y[-m:]) - np.median(y[:3]))
     ratio = excursion / target
