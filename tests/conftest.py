@@ -75,6 +75,7 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
+    build_script(VENDOR / "twomass_servo_slave.py", out, name="KestrelTwoMass")
     if native_available():  # build_fmus.py --native
         from ffc.native import build_native_plant
 

@@ -75,7 +75,7 @@ def test_alignment_is_unbiased_under_noise_and_quantization(paper_session):
         drive = emu.Drive(seed=seed, noise_std_m=20e-9, delay_samples=2.35)
         t, counts = drive.record(s.command, play)
         al = align(s.dmodel.continuous, s.command, s.dt, Record(t, counts * emu.QUANTUM_M), target=500e-6,
-                   move_s=s.profile.duration_s)
+                   move_s=s.profile.duration_s, max_delay_s=0.2e-3)
         errs.append(al.delay_s / s.dt - 2.35)
     errs = np.array(errs)
     assert abs(errs.mean()) < 3 * errs.std(ddof=1) / np.sqrt(errs.size) + 1e-4
