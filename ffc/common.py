@@ -21,7 +21,7 @@ __all__ = ["Spec", "add_model_options", "add_spec_options", "add_profile_options
            "add_design_option", "add_quiet_option", "spec_from_args", "load_discrete", "add_plant_options",
            "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least",
            "add_limit_options", "limits_from_args", "command_lines", "warn",
-           "add_final_value_option"]
+           "add_final_value_option", "add_learning_options"]
 
 
 def finite_float(text: str) -> float:
@@ -92,6 +92,28 @@ def limits_from_args(args: argparse.Namespace):
     from ffcore.limits import DriveLimits
 
     return DriveLimits(*(getattr(args, q.name) for q in LIMITS), getattr(args, "limits", "refuse"))
+
+
+_LAW_HELP = {"gradient": "gradient (Algorithm 1, default)", "norm-optimal": "norm-optimal (min ||e+||^2 + w ||du||^2)",
+             "gauss-newton": "gauss-newton (truncated CG least squares)", "cg": "cg (conjugate gradients across trials)"}
+
+
+def add_learning_options(parser, *, laws) -> None:
+    """The learning session's flags shared by ``ffc learn`` and ``ffc trial init``: the initial command, the
+    reference, the update law and its step or weight, the drive's limits, the final value."""
+    add_limit_options(parser)
+    add_final_value_option(parser)
+    add_design_option(parser, "--initial", zero=True, help="initial command: a feedforward design or zero")
+    parser.add_argument("--reference", choices=("model", "shifted"), default=None,
+                        help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    parser.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
+                        help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
+    parser.add_argument("--alpha", type=positive_float, default=None,
+                        help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    parser.add_argument("--method", choices=laws, default="gradient",
+                        help="update law: " + ", ".join(_LAW_HELP[k] for k in laws))
+    parser.add_argument("--weight", type=positive_float, default=0.01, metavar="W",
+                        help="norm-optimal weight w on ||du||^2 (default 0.01; larger is slower and more cautious)")
 
 
 def add_final_value_option(parser) -> None:

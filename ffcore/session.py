@@ -50,21 +50,18 @@ from .spec import (
     HOLD_FRACTION,
     LENGTH_M,
     SAMPLE_RATE_HZ,
+    SESSION_LAWS,
     TAIL_S,
-    UPDATE_LAWS,
     V_MAX_M_S,
 )
 from .trajectory import make_profile
 from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "SESSION_LAWS",
-           "DEFAULT_WEIGHT"]
+           "DEFAULT_WEIGHT", "model_hash"]
 
 SCHEMA = "ffcore.learning/1"
 
-#: the update laws a session can run between trials (those without memory across trials: the state file
-#: carries only the command)
-SESSION_LAWS = UPDATE_LAWS[:3]
 
 #: default weight w of the norm-optimal law on ||du||^2 (the default of ``ffc learn --weight``)
 DEFAULT_WEIGHT = 0.01
@@ -170,10 +167,8 @@ class SessionConfig:
         Settings at their defaults that older files lack (the law, the limits)
         are left out, so a file written before they existed still opens.
         """
-        model_text = json.dumps({k: v for k, v in self.model.to_json().items()
-                                 if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")}, sort_keys=True)
         d = asdict(self)
-        d["model"] = hashlib.sha256(model_text.encode()).hexdigest()[:16]
+        d["model"] = model_hash(self.model)
         d["model_name"] = self.model.name
         for name, default in (("update_law", "gradient"), ("weight", DEFAULT_WEIGHT), ("u_max_m", None),
                               ("du_max_m_s", None), ("d2u_max_m_s2", None)):
@@ -184,6 +179,13 @@ class SessionConfig:
         if self.update_law != "norm-optimal":
             d.pop("weight", None)
         return d
+
+
+def model_hash(model: ModelData) -> str:
+    """What a session's fingerprint knows of its model: a hash of the poles, zeros and gain."""
+    text = json.dumps({k: v for k, v in model.to_json().items() if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)

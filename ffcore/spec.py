@@ -45,7 +45,7 @@ __all__ = [
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
     "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
     "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE",
-    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
+    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "SESSION_LAWS", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -74,6 +74,9 @@ ILC_ITERATIONS = 10
 HANKEL_SIZE = 400
 #: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
 UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
+#: the laws a learning session runs between trials (no memory across trials: the state file carries only the
+#: command, not cg's direction)
+SESSION_LAWS = UPDATE_LAWS[:3]
 #: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
 PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with
@@ -309,7 +312,7 @@ CONTROLLER_VARIABLES = (
     _spec_parameter(TRIAL_BY_NAME["tail_s"]),
     _spec_parameter(TRIAL_BY_NAME["hold_after_rest_s"]),
     Variable("update_law", "String", "parameter", None,
-             "Learning update between trials: " + ", ".join(UPDATE_LAWS[:3]), "gradient"),
+             "Learning update between trials: " + ", ".join(SESSION_LAWS), "gradient"),
     Variable("ilc_weight", "Real", "parameter", "1",
              "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", 0.01),
     *(Variable(q.name, "Real", "parameter", q.unit, f"{q.fmu_description[:-len(q.unit) - 3]}, 0 = none [{q.unit}]",

@@ -8,7 +8,7 @@ import scipy.signal as sig
 
 from ffc.cli import main
 from ffc.sweep.rows import TrialMetrics, outcome_of
-from ffcore import ContinuousModel, load_model, zoh
+from ffcore import ContinuousModel, zoh
 from ffcore.holds import final_command, hold_check, modal_tail, rest_index
 from ffcore.ilc import ILCOptions, learn
 from ffcore.limits import DriveLimits, violation

@@ -8,9 +8,7 @@ import sys
 from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
 
 from ..common import (
-    add_design_option,
-    add_final_value_option,
-    add_limit_options,
+    add_learning_options,
     add_model_options,
     add_plant_options,
     add_profile_options,
@@ -39,21 +37,8 @@ def register(sub) -> None:
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
-    add_limit_options(p)
-    add_final_value_option(p)
-    add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
-    p.add_argument("--reference", choices=("model", "shifted"), default=None,
-                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
-    p.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
-                   help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
-    p.add_argument("--alpha", type=positive_float, default=None,
-                   help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    add_learning_options(p, laws=UPDATE_LAWS)
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
-    p.add_argument("--method", choices=UPDATE_LAWS, default="gradient",
-                   help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
-                        "gauss-newton (truncated CG least squares), cg (conjugate gradients across trials)")
-    p.add_argument("--weight", type=positive_float, default=0.01, metavar="W",
-                   help="norm-optimal weight w on ||du||^2 (default 0.01; larger is slower and more cautious)")
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")

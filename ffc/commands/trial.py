@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from ffcore.spec import SPEC, TRIAL_BY_NAME, UPDATE_LAWS
+from ffcore.spec import SESSION_LAWS, SPEC, TRIAL_BY_NAME
 
 from ..common import (
-    add_design_option,
-    add_final_value_option,
-    add_limit_options,
+    add_learning_options,
     add_model_options,
     add_profile_options,
     add_quantity,
@@ -38,20 +36,9 @@ def register(sub) -> None:
     add_model_options(i)
     add_spec_options(i)
     add_profile_options(i)
-    add_design_option(i, "--initial", zero=True, help="initial command: a feedforward design or zero")
-    i.add_argument("--reference", choices=("model", "shifted"), default=None,
-                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
-    i.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
-                   help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
-    i.add_argument("--method", choices=UPDATE_LAWS[:3], default="gradient",
-                   help="update law: gradient (Algorithm 1, default), norm-optimal or gauss-newton")
-    i.add_argument("--alpha", type=positive_float, default=None, help="gradient step size (default: the safe step)")
-    i.add_argument("--weight", type=positive_float, default=0.01, metavar="W",
-                   help="norm-optimal weight w on ||du||^2 (default 0.01)")
+    add_learning_options(i, laws=SESSION_LAWS)
     add_quantity(i, TRIAL_BY_NAME["tail_s"], dest="tail_s")
     add_quantity(i, TRIAL_BY_NAME["hold_after_rest_s"], dest="hold_after_rest_s")
-    add_limit_options(i)
-    add_final_value_option(i)
     i.add_argument("--out", required=True, metavar="DIR", help="the trial folder")
     i.set_defaults(func=run_init)
 
@@ -123,20 +110,15 @@ def run_init(args) -> int:
 
 
 def run_update(args) -> int:
-    import hashlib
-    import json
-
     from ffcore.modelfile import load_model
+    from ffcore.session import model_hash
 
     from ..trial import command_path, open_campaign, update_campaign
 
     progress = Progress(quiet=args.quiet)
     expect = {q.name: getattr(args, q.name) for q in SPEC if getattr(args, q.name) is not None}
     if args.model is not None:
-        data = load_model(args.model)
-        text = json.dumps({k: v for k, v in data.to_json().items() if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")},
-                          sort_keys=True)
-        expect["model"] = hashlib.sha256(text.encode()).hexdigest()[:16]
+        expect["model"] = model_hash(load_model(args.model))
     camp = open_campaign(args.folder, expect=expect)
     k = camp.session.trial
     progress(f"trial {k}: aligning {args.measured} to {command_path(camp.folder, k).name}")
