@@ -1,4 +1,4 @@
-"""A learning session: Algorithm 1 one trial at a time, with its state on disk.
+"""A learning session: Algorithm 1 (or norm-optimal ILC) one trial at a time, with its state on disk.
 
 The controller FMU plays one trial per co-simulation run; between runs its
 state (trial number, current command, history) lives in a learning-state file.
@@ -10,9 +10,14 @@ runs and the co-simulation master compute exactly the same thing:
   another fingerprint (another model, profile, design, step...) is refused.
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
   just played, records its metrics (with whether its settling holds) and
-  computes the next command by the session's update law (Algorithm 1, eq. (8),
-  or norm-optimal / Gauss-Newton ILC), its final value fixed where the target
-  is reached and the drive's limits enforced (:class:`ffcore.trial_update.CommandUpdate`).
+  computes the next command by the session's update law: Algorithm 1, eq. (8)
+  (``"gradient"``), or norm-optimal ILC (``"norm-optimal"``), its final value
+  fixed where the target is reached and the drive's limits enforced
+  (:class:`ffcore.trial_update.CommandUpdate`).
+* :meth:`SessionConfig.from_fmu_parameters` maps the controller FMU's
+  parameters (the pythonfmu ``ILCController`` and the native C
+  ``ILCControllerNative``) onto a configuration, so both compute the same
+  session, fingerprint included.
 * :meth:`LearningSession.save` writes the file atomically (whole or not at all).
 
 File format ``ffcore.learning/1`` (JSON): ``schema``, ``fingerprint``,
@@ -25,8 +30,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,26 +52,30 @@ from .model import ContinuousModel
 from .modelfile import ModelData
 from .spec import (
     A_MAX_M_S2,
+    CONTROLLER_UPDATE_LAWS,
+    CONTROLLER_VARIABLES,
     EPSILON_M,
     HOLD_AFTER_REST_S,
     HOLD_FRACTION,
+    ILC_WEIGHT,
     LENGTH_M,
     SAMPLE_RATE_HZ,
-    SESSION_LAWS,
     TAIL_S,
     V_MAX_M_S,
 )
 from .trajectory import make_profile
 from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
-__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "SESSION_LAWS",
-           "DEFAULT_WEIGHT", "model_hash"]
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
+           "model_hash"]
 
 SCHEMA = "ffcore.learning/1"
 
-
-#: default weight w of the norm-optimal law on ||du||^2 (the default of ``ffc learn --weight``)
-DEFAULT_WEIGHT = 0.01
+#: the controller FMU's parameters that :meth:`SessionConfig.from_fmu_parameters` reads: all of
+#: ffcore.spec.CONTROLLER_VARIABLES' parameters but the two files (the model is passed loaded, the
+#: learning-state file is the caller's)
+FMU_PARAMETERS = tuple(v.name for v in CONTROLLER_VARIABLES
+                       if v.causality == "parameter" and v.name not in ("model_file", "learning_state_file"))
 
 
 class LearningStateError(FFCoreError, ValueError):
@@ -94,10 +105,11 @@ class SessionConfig:
     hold_after_rest_s : float
         The correction is held constant from this long after the reference
         comes to rest (see :class:`ffcore.ilc.ILCOptions`).
-    update_law : str
-        One of :data:`SESSION_LAWS`.
+    update_law : {"gradient", "norm-optimal"}
+        Algorithm 1 (du = -alpha G* e), or du = argmin ||e + G du||^2 + w ||du||^2
+        on the model (matrix-free conjugate gradients).
     weight : float
-        w of the norm-optimal law [1].
+        w of the norm-optimal law [1] (m^2 of input change per m^2 of error).
     u_max_m, du_max_m_s, d2u_max_m_s2 : float or None
         The drive's limits (:class:`ffcore.limits.DriveLimits`; None: none).
     limits : {"refuse", "project"}
@@ -120,8 +132,8 @@ class SessionConfig:
     sample_rate_hz: float = SAMPLE_RATE_HZ
     tail_s: float = TAIL_S
     hold_after_rest_s: float = HOLD_AFTER_REST_S
-    update_law: str = "gradient"
-    weight: float = DEFAULT_WEIGHT
+    update_law: str = CONTROLLER_UPDATE_LAWS[0]
+    weight: float = ILC_WEIGHT
     u_max_m: float | None = None
     du_max_m_s: float | None = None
     d2u_max_m_s2: float | None = None
@@ -142,9 +154,8 @@ class SessionConfig:
                 raise LearningError(f"{name} must be a positive finite number, got {v!r}")
         if self.alpha is not None and not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise LearningError(f"alpha must be a positive finite number, got {self.alpha!r}")
-        if self.update_law not in SESSION_LAWS:
-            raise LearningError(f"update_law {self.update_law!r} is not available between trials; expected one of "
-                                f"{SESSION_LAWS} (cg keeps a direction across trials that the state file does not carry)")
+        if self.update_law not in CONTROLLER_UPDATE_LAWS:
+            raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {CONTROLLER_UPDATE_LAWS}")
         if not (self.weight > 0 and math.isfinite(self.weight)):
             raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
         if self.final_value not in FINAL_VALUE_MODES:
@@ -161,6 +172,47 @@ class SessionConfig:
         """The update law (:class:`ffcore.ilc_methods.LearningLaw`)."""
         return LearningLaw(method=self.update_law, weight=self.weight, alpha=self.alpha)
 
+    @classmethod
+    def from_fmu_parameters(cls, model: ModelData, values: Mapping[str, Any]) -> "SessionConfig":
+        """The configuration of the controller FMU whose parameters have these values.
+
+        Parameters
+        ----------
+        model : ModelData
+        values : mapping
+            Every name of :data:`FMU_PARAMETERS`, as the FMU declares them (SI
+            units): ``sample_period_s`` [s] (the sample rate is its inverse),
+            ``j_max_m_s3`` 0 = none, ``reference_shift`` -1 = the model's group
+            delay, ``ilc_alpha`` 0 = :func:`ffcore.ilc.safe_step`, ``design``
+            the initial design, ``ilc_weight`` the norm-optimal weight, the
+            drive's limits ``u_max_m``, ``du_max_m_s``, ``d2u_max_m_s2`` (0 =
+            none) and ``limits``, ``final_value``.
+
+        Raises
+        ------
+        LearningError
+            A missing name, a non-positive sample period, or a value the
+            configuration refuses.
+        """
+        missing = [k for k in FMU_PARAMETERS if k not in values]
+        if missing:
+            raise LearningError(f"controller parameters {missing} are missing; expected all of {FMU_PARAMETERS}")
+        v = values
+        period = float(v["sample_period_s"])
+        if not (period > 0 and math.isfinite(period)):
+            raise LearningError(f"sample_period_s = {period!r} must be a positive number [s]")
+        shift = int(v["reference_shift"])
+        return cls(model=model, profile_kind=str(v["profile_kind"]), length_m=float(v["length_m"]),
+                   v_max_m_s=float(v["v_max_m_s"]), a_max_m_s2=float(v["a_max_m_s2"]),
+                   j_max_m_s3=float(v["j_max_m_s3"]) or None, epsilon_m=float(v["epsilon_m"]),
+                   initial=str(v["design"]), reference=str(v["reference"]),
+                   reference_shift=None if shift < 0 else shift,
+                   alpha=float(v["ilc_alpha"]) or None, sample_rate_hz=1.0 / period, tail_s=float(v["tail_s"]),
+                   hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
+                   weight=float(v["ilc_weight"]), u_max_m=float(v["u_max_m"]) or None,
+                   du_max_m_s=float(v["du_max_m_s"]) or None, d2u_max_m_s2=float(v["d2u_max_m_s2"]) or None,
+                   limits=str(v["limits"]), final_value=str(v["final_value"]))
+
     def fingerprint(self) -> dict:
         """What identifies the session: a hash of the model and the settings.
 
@@ -170,7 +222,7 @@ class SessionConfig:
         d = asdict(self)
         d["model"] = model_hash(self.model)
         d["model_name"] = self.model.name
-        for name, default in (("update_law", "gradient"), ("weight", DEFAULT_WEIGHT), ("u_max_m", None),
+        for name, default in (("update_law", "gradient"), ("weight", ILC_WEIGHT), ("u_max_m", None),
                               ("du_max_m_s", None), ("d2u_max_m_s2", None)):
             if d[name] == default:
                 del d[name]
@@ -207,7 +259,7 @@ class TrialSummary:
 
 
 class LearningSession:
-    """Algorithm 1, one trial at a time.
+    """Algorithm 1 (or norm-optimal ILC, :attr:`SessionConfig.update_law`), one trial at a time.
 
     Attributes
     ----------

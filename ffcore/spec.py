@@ -43,9 +43,9 @@ __all__ = [
     "J_MAX_M_S3", "TAIL_S", "HOLD_AFTER_REST_S", "ILC_ITERATIONS", "STANDARD_GRAVITY",
     "PLANT_PARAMETERS", "PLANT_INPUT", "PLANT_OUTPUT", "PLANT_VELOCITY", "PLANT_VARIABLES",
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
-    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
-    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE",
-    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "SESSION_LAWS", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
+    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "CONTROLLER_UPDATE_LAWS", "ILC_WEIGHT", "PLANT_LINEAR_PARAMETERS",
+    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "NATIVE_CONTROLLER_FMU", "fmu_file_name", "HANKEL_SIZE",
+    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -74,9 +74,11 @@ ILC_ITERATIONS = 10
 HANKEL_SIZE = 400
 #: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
 UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
-#: the laws a learning session runs between trials (no memory across trials: the state file carries only the
-#: command, not cg's direction)
-SESSION_LAWS = UPDATE_LAWS[:3]
+#: the laws a learning session (and so the controller FMUs) runs between trials: those without memory
+#: across trials, whose state is the command alone
+CONTROLLER_UPDATE_LAWS = UPDATE_LAWS[:2]
+#: norm-optimal weight w on ||du||^2 (``ffc learn --weight``, the controller's ``ilc_weight``) [1]
+ILC_WEIGHT = 0.01
 #: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
 PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with
@@ -256,6 +258,16 @@ PLANT_LINEAR_PARAMETERS = ("mode_frequency_shift", "mode_damping_scale", "dc_gai
 PLANT_FMU = "StagePlant"
 CONTROLLER_FMU = "ILCController"
 NATIVE_PLANT_FMU = "StagePlantNative"
+NATIVE_CONTROLLER_FMU = "ILCControllerNative"
+
+
+def fmu_file_name(name: str, fmi_version: int = 2) -> str:
+    """The file an FMU build is written to: ``<name>.fmu``, or ``<name>_fmi3.fmu`` for FMI 3.0.
+
+    >>> fmu_file_name(NATIVE_CONTROLLER_FMU, 3)
+    'ILCControllerNative_fmi3.fmu'
+    """
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}_fmi3.fmu"
 
 _MODEL_FILE = "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources"
 
@@ -311,10 +323,6 @@ CONTROLLER_VARIABLES = (
     Variable("sample_period_s", "Real", "parameter", "s", "Controller sample period [s]", 1.0 / SAMPLE_RATE_HZ),
     _spec_parameter(TRIAL_BY_NAME["tail_s"]),
     _spec_parameter(TRIAL_BY_NAME["hold_after_rest_s"]),
-    Variable("update_law", "String", "parameter", None,
-             "Learning update between trials: " + ", ".join(SESSION_LAWS), "gradient"),
-    Variable("ilc_weight", "Real", "parameter", "1",
-             "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", 0.01),
     *(Variable(q.name, "Real", "parameter", q.unit, f"{q.fmu_description[:-len(q.unit) - 3]}, 0 = none [{q.unit}]",
                0.0) for q in LIMITS),
     Variable("limits", "String", "parameter", None,
@@ -325,4 +333,8 @@ CONTROLLER_VARIABLES = (
              "gain) or free (learned like the rest)", "record"),
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
+    Variable("update_law", "String", "parameter", None,
+             "Learning update between trials: gradient (Algorithm 1) or norm-optimal", CONTROLLER_UPDATE_LAWS[0]),
+    Variable("ilc_weight", "Real", "parameter", "1",
+             "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", ILC_WEIGHT),
 )

@@ -6,6 +6,7 @@ from . import (
     design,
     export_fmu,
     export_modelica,
+    export_ssp,
     identify,
     import_modelica,
     learn,
@@ -15,5 +16,5 @@ from . import (
     trial,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, trial, identify, cosim, sweep, build_fmus, export_fmu, export_modelica,
-            import_modelica)
+COMMANDS = (reproduce, design, optimal, learn, trial, identify, cosim, sweep, build_fmus, export_fmu, export_ssp,
+            export_modelica, import_modelica)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ffcore.spec import SESSION_LAWS, SPEC, TRIAL_BY_NAME
+from ffcore.spec import CONTROLLER_UPDATE_LAWS, SPEC, TRIAL_BY_NAME
 
 from ..common import (
     add_learning_options,
@@ -36,7 +36,7 @@ def register(sub) -> None:
     add_model_options(i)
     add_spec_options(i)
     add_profile_options(i)
-    add_learning_options(i, laws=SESSION_LAWS)
+    add_learning_options(i, laws=CONTROLLER_UPDATE_LAWS)
     add_quantity(i, TRIAL_BY_NAME["tail_s"], dest="tail_s")
     add_quantity(i, TRIAL_BY_NAME["hold_after_rest_s"], dest="hold_after_rest_s")
     i.add_argument("--out", required=True, metavar="DIR", help="the trial folder")
