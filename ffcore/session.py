@@ -216,20 +216,20 @@ class SessionConfig:
     def fingerprint(self) -> dict:
         """What identifies the session: a hash of the model and the settings.
 
-        Settings at their defaults that older files lack (the law, the limits)
-        are left out, so a file written before they existed still opens.
+        The drive's limits when none is set, and ``final_value`` when "free"
+        (the learning before it existed), are left out: a file written before
+        they existed still opens as the session it was.
         """
         d = asdict(self)
         d["model"] = model_hash(self.model)
         d["model_name"] = self.model.name
-        for name, default in (("update_law", "gradient"), ("weight", ILC_WEIGHT), ("u_max_m", None),
-                              ("du_max_m_s", None), ("d2u_max_m_s2", None)):
-            if d[name] == default:
+        for name in ("u_max_m", "du_max_m_s", "d2u_max_m_s2"):
+            if d[name] is None:
                 del d[name]
         if not self.drive_limits.active:
             del d["limits"]
-        if self.update_law != "norm-optimal":
-            d.pop("weight", None)
+        if self.final_value == "free":  # what every session was before the final value was fixed
+            del d["final_value"]
         return d
 
 
@@ -366,6 +366,11 @@ class LearningSession:
         self.last_update = out
         self.trial += 1
         return summary
+
+    def update(self, error) -> np.ndarray:
+        """The correction du [m] the session's law computes from the error y - y* of a trial (the tail fixed
+        or held as the session's final value says; the final-value change itself is :attr:`updater`'s)."""
+        return np.asarray(self.updater._raw(np.asarray(error, dtype=float))[0], dtype=float)
 
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict:

@@ -80,9 +80,12 @@ def reference_positions(fmu: Path) -> np.ndarray:
 
 
 def campaign(plant, controller, folder: Path, trials: int, *, law: str, state=None, **params):
+    """Trials of a controller; both controllers with the final value fixed by the model (the native one's
+    default: it runs no hold check on its records, ffc.native.controller.DEFAULT_PARAMETERS)."""
     folder.mkdir(parents=True, exist_ok=True)
     setup = CosimSetup.load(plant, controller, controller_params={
-        "learning_state_file": str(state or folder / "ls.json"), "update_law": law, **params})
+        "learning_state_file": str(state or folder / "ls.json"), "update_law": law, "final_value": "model",
+        **params})
     return run_trials(setup, trials, progress=lambda _m: None)
 
 
@@ -214,9 +217,12 @@ def test_trials_equal_the_python_controllers(campaigns, law):
     assert a["trial"] == b["trial"] == 8 and a["schema"] == b["schema"] == "ffcore.learning/1"
     np.testing.assert_allclose(a["command_m"], b["command_m"], rtol=0, atol=TOL_M)
     for x, y in zip(a["history"], b["history"]):
-        assert x.keys() == y.keys() and x["trial"] == y["trial"] and x["settle_s"] == pytest.approx(y["settle_s"])
+        # the Python session adds its hold check (holds, needed_tail_s), which the C reads and leaves out
+        assert set(y) - set(x) == {"holds", "needed_tail_s"} and set(x) <= set(y)
+        assert x["trial"] == y["trial"] and x["settle_s"] == pytest.approx(y["settle_s"])
         for key in ("max_abs_error_m", "rms_error_m", "error_norm_m", "update_max_m"):
-            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=1e-18), key
+            # the update's size to the commands' tolerance (LSQR stops where rounding puts it)
+            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=TOL_M if key == "update_max_m" else 1e-18), key
 
 
 @pytest.mark.parametrize("first, then", [("python", "native"), ("native", "python")])
@@ -243,11 +249,23 @@ def test_update_equals_the_dense_lifted_solution(fmus, tmp_path, law, params):
         u_old, recorded = drive(s, y)
     e = recorded                                 # y[k] - y*[k], as the controller recorded it
     du = np.array(json.loads(state.read_text())["command_m"]) - u_old
-    G = lifted(zoh(ContinuousModel.from_data(load_model()), 1 / T), N)
+    model = zoh(ContinuousModel.from_data(load_model()), 1 / T)
+    G = lifted(model, N)
+    # the final value fixed by the model (ffcore.trial_update, final_value "model"): the tail set to
+    # target / G(1), the samples before it moved by the same change times y*/y*_end, the law on the rest
+    session = LearningSession(SessionConfig.from_fmu_parameters(load_model(),
+                                                                {k: DEFAULT_PARAMETERS[k] for k in FMU_PARAMETERS}))
+    k, ref = session.hold_from, session.reference
+    c = DEFAULT_PARAMETERS["length_m"] / model.dc_gain
+    dtail = (c - np.mean(u_old[k:])) * ref / ref[-1]
+    dtail[k:] = c - u_old[k:]
+    e1 = e + G @ dtail
+    P = np.eye(N)[:, :k]                         # the free samples (the tail fixed)
     if law == "gradient":
-        expected, tol = -0.9 * G.T @ e, 1e-9   # two realisations of G: SOS in C, state-space Markov parameters here
+        expected, tol = P @ (-0.9 * P.T @ G.T @ e1) + dtail, 1e-9   # two realisations of G: SOS in C, Markov here
     else:
-        expected = np.linalg.solve(G.T @ G + 0.05 * np.eye(N), -G.T @ e)
+        A = G @ P
+        expected = P @ np.linalg.solve(A.T @ A + 0.05 * np.eye(k), -A.T @ e1) + dtail
         sigma = np.linalg.norm(G, 2)
         tol = 1e-10 * (1 + sigma**2 / 0.05)      # LSQR's stopping tests (1e-10) times the condition number
     assert np.max(np.abs(expected)) > 1e-7       # a real correction
@@ -616,7 +634,8 @@ def test_session_update_law_and_fmu_parameters():
     session = LearningSession(cfg)
     e = np.random.default_rng(0).standard_normal(session.samples) * 1e-7
     np.testing.assert_array_equal(session.update(e),
-                                  norm_optimal_update(session.dmodel, e, weight=0.05, hold_from=session.hold_from).du)
+                                  norm_optimal_update(session.dmodel, e, weight=0.05, hold_from=session.hold_from,
+                                                      fixed_tail=session.updater.fixed).du)
     with pytest.raises(LearningError, match="update_law 'cg' is unknown"):
         SessionConfig(model=data, update_law="cg")
     with pytest.raises(LearningError, match="weight must be a positive finite number"):

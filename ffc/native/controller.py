@@ -67,8 +67,11 @@ __all__ = ["DEFAULT_CONTROLLER_NAME", "DEFAULT_PARAMETERS", "CORE_SOURCES", "Con
 
 DEFAULT_CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 
-#: the controller FMUs' parameters and their start values (ffcore.spec.CONTROLLER_VARIABLES), SI units
-DEFAULT_PARAMETERS = {v.name: v.start for v in CONTROLLER_VARIABLES if v.causality == "parameter"}
+#: the controller FMUs' parameters and their start values (ffcore.spec.CONTROLLER_VARIABLES), SI units; the
+#: native controller runs no hold check on its records, so its final value is the model's (final_value "model";
+#: a campaign switching between the two controllers gives the Python one final_value=model too)
+DEFAULT_PARAMETERS = {**{v.name: v.start for v in CONTROLLER_VARIABLES if v.causality == "parameter"},
+                      "final_value": "model"}
 
 #: the C files of every build, compiled in this order; the FMI layer (ilc_fmi2.c or ilc_fmi3.c) follows
 CORE_SOURCES = ("ilc_core.c", "ilc_json.c", "ilc_state.c", "ilc_controller.c")

@@ -24,6 +24,7 @@ from typing import Sequence
 import numpy as np
 
 import ffcore
+from ffcore.holds import final_command
 from ffcore.ilc import safe_step
 from ffcore.session import LearningSession
 
@@ -31,7 +32,7 @@ from .codegen import template_text
 from .controller_variables import ControllerVariable
 from .errors import NativeBuildError
 
-__all__ = ["MAX_SAMPLES", "MAX_SECTIONS", "INNER_RTOL", "RUNTIME_FINGERPRINT_KEYS", "check_realisable",
+__all__ = ["NATIVE_FINAL_VALUES", "MAX_SAMPLES", "MAX_SECTIONS", "INNER_RTOL", "RUNTIME_FINGERPRINT_KEYS", "check_realisable",
            "render_controller_data", "c_string_literal"]
 
 #: longest trial the generator writes (the header holds two doubles per sample)
@@ -40,6 +41,8 @@ MAX_SAMPLES = 2_000_000
 MAX_SECTIONS = 64
 #: LSQR's stopping tolerance of the norm-optimal solve (ffcore.ilc_methods.norm_optimal_update's default rtol)
 INNER_RTOL = 1e-10
+#: the final-value modes the C update implements (ffcore.trial_update): "record" needs the hold check at run time
+NATIVE_FINAL_VALUES = ("model", "free")
 #: fingerprint entries the C writes from its run-time parameters
 RUNTIME_FINGERPRINT_KEYS = ("alpha", "update_law", "weight")
 
@@ -97,6 +100,14 @@ def check_realisable(session: LearningSession, *, model_label: str) -> None:
     if session.samples > MAX_SAMPLES:
         raise NativeBuildError(f"{what}: a trial of {session.samples} samples; at most {MAX_SAMPLES} "
                                "(shorten tail_s or lower the sample rate)")
+    c = session.config
+    if c.final_value not in NATIVE_FINAL_VALUES:
+        raise NativeBuildError(f"{what}: final_value = {c.final_value!r} needs the hold check on each record, which "
+                               f"only the Python controller (ILCController.fmu) runs; expected one of "
+                               f"{NATIVE_FINAL_VALUES} for the native controller")
+    if c.drive_limits.active:
+        raise NativeBuildError(f"{what}: the drive's limits ({c.drive_limits.to_json()}) are enforced by the Python "
+                               "controller (ILCController.fmu) only; the native controller takes none")
     if g.shift >= session.samples:
         raise NativeBuildError(f"{what}: its delay of {g.shift} samples is not shorter than the trial "
                                f"({session.samples} samples)")
@@ -151,6 +162,8 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
         target=_hex(c.length_m),
         epsilon=_hex(c.epsilon_m),
         hold_from=-1 if session.hold_from is None else int(session.hold_from),
+        final_fixed=int(session.updater.fixed),
+        final_value=_hex(final_command(session.dmodel, c.length_m)),
         safe_alpha=_hex(safe_step(session.dmodel)),
         inner_rtol=_hex(INNER_RTOL),
         n_sections=n_sections,

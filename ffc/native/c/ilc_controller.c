@@ -60,6 +60,7 @@ struct Controller {
     IlcHold hold;
     /* work space of the trial's end */
     double e[CTL_N], du[CTL_N], next[CTL_N], cg[6 * CTL_N];
+    double dtail[CTL_N], gtail[CTL_N]; /* the final-value change and its predicted effect G dtail */
 };
 
 /* ------------------------------------------------------------------ table access */
@@ -220,7 +221,7 @@ Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
     c->filter.sos = CTL_SOS;
     c->filter.gain = CTL_GAIN;
     c->filter.shift = CTL_SHIFT;
-    c->hold = ilc_hold(CTL_N, CTL_HOLD_FROM);
+    c->hold = CTL_FINAL_FIXED ? ilc_hold_fixed(CTL_N, CTL_HOLD_FROM) : ilc_hold(CTL_N, CTL_HOLD_FROM);
     return c;
 }
 
@@ -435,6 +436,24 @@ static int finish_trial(Controller *c)
         return -1;
     }
     m = ilc_trial_metrics(c->v.y, CTL_REFERENCE, c->e, CTL_N, CTL_TARGET_M, CTL_EPSILON_M, CTL_DT);
+    if (CTL_FINAL_FIXED) {
+        /* ffcore.trial_update.CommandUpdate, final_value "model": the tail fixed at CTL_FINAL_VALUE, the samples
+           before it changed by the same amount times the reference over its end value; the law learns from
+           e + G dtail */
+        size_t k = (size_t)CTL_HOLD_FROM;
+        double end = CTL_REFERENCE[CTL_N - 1];
+        double change = CTL_FINAL_VALUE - ilc_sum(c->v.command + k, CTL_N - k) / (double)(CTL_N - k);
+        for (i = 0; i < k; i++) {
+            c->dtail[i] = end != 0.0 ? change * (CTL_REFERENCE[i] / end) : change;
+        }
+        for (i = k; i < CTL_N; i++) {
+            c->dtail[i] = CTL_FINAL_VALUE - c->v.command[i];
+        }
+        ilc_filter_apply(&c->filter, c->dtail, c->gtail, CTL_N);
+        for (i = 0; i < CTL_N; i++) {
+            c->e[i] += c->gtail[i];
+        }
+    }
     if (c->law == LAW_GRADIENT) {
         ilc_gradient_update(&c->filter, &c->hold, c->alpha, c->e, c->du, CTL_N);
     } else {
@@ -442,6 +461,9 @@ static int finish_trial(Controller *c)
                                 c->du, CTL_N, c->cg);
     }
     for (i = 0; i < CTL_N; i++) {
+        if (CTL_FINAL_FIXED) {
+            c->du[i] += c->dtail[i];
+        }
         c->next[i] = c->v.command[i] + c->du[i];
         if (fabs(c->du[i]) > update_max) {
             update_max = fabs(c->du[i]);

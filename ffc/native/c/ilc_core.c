@@ -124,13 +124,21 @@ IlcHold ilc_hold(size_t n, long hold_from)
     h.n = n;
     h.active = hold_from >= 0 && (size_t)hold_from < n;
     h.k = h.active ? (size_t)hold_from : n;
+    h.fixed = 0;
     h.s = h.active ? sqrt((double)(n - h.k)) : 1.0;
+    return h;
+}
+
+IlcHold ilc_hold_fixed(size_t n, long hold_from)
+{
+    IlcHold h = ilc_hold(n, hold_from);
+    h.fixed = h.active;
     return h;
 }
 
 size_t ilc_hold_size(const IlcHold *h)
 {
-    return h->active ? h->k + 1 : h->n;
+    return h->active ? (h->fixed ? h->k : h->k + 1) : h->n;
 }
 
 void ilc_hold_restrict(const IlcHold *h, const double *x, double *v)
@@ -138,7 +146,7 @@ void ilc_hold_restrict(const IlcHold *h, const double *x, double *v)
     if (x != v) {
         memmove(v, x, h->k * sizeof *v);
     }
-    if (h->active) {
+    if (h->active && !h->fixed) {
         v[h->k] = ilc_sum(x + h->k, h->n - h->k) / h->s;
     }
 }
@@ -147,7 +155,7 @@ void ilc_hold_expand(const IlcHold *h, const double *v, double *x)
 {
     size_t i;
     if (h->active) {
-        double tail = v[h->k] / h->s;
+        double tail = h->fixed ? 0.0 : v[h->k] / h->s;
         for (i = h->k; i < h->n; i++) {
             x[i] = tail;
         }
@@ -164,7 +172,11 @@ void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, con
     size_t i;
     double step = -alpha;
     ilc_filter_adjoint(g, e, du, n);
-    if (h->active) { /* ffcore.ilc._hold_project: the tail replaced by its mean */
+    if (h->active && h->fixed) { /* ffcore.ilc_methods.HoldMap(fixed=True).project: the tail is not learned */
+        for (i = h->k; i < n; i++) {
+            du[i] = 0.0;
+        }
+    } else if (h->active) { /* ffcore.ilc._hold_project: the tail replaced by its mean */
         double mean = ilc_sum(du + h->k, n - h->k) / (double)(n - h->k);
         for (i = h->k; i < n; i++) {
             du[i] = mean;

@@ -36,7 +36,8 @@ typedef struct {
 typedef struct {
     size_t n, k;
     int active;
-    double s; /* sqrt(n - k) */
+    int fixed; /* the tail from k is not learned (ffcore.ilc_methods.HoldMap(fixed=True)): P = [I_k; 0] */
+    double s;  /* sqrt(n - k) */
 } IlcHold;
 
 typedef struct {
@@ -60,6 +61,7 @@ double ilc_sum(const double *x, size_t n);                 /* numpy's np.sum ord
 double ilc_dot(const double *a, const double *b, size_t n); /* sequential */
 
 IlcHold ilc_hold(size_t n, long hold_from); /* hold_from < 0: none */
+IlcHold ilc_hold_fixed(size_t n, long hold_from); /* the same with the tail fixed (not a coordinate) */
 size_t ilc_hold_size(const IlcHold *h);     /* free coordinates: k + 1, or n */
 void ilc_hold_restrict(const IlcHold *h, const double *x, double *v); /* v = P^T x */
 void ilc_hold_expand(const IlcHold *h, const double *v, double *x);   /* x = P v */

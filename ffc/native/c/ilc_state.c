@@ -33,6 +33,20 @@
 static const char *const SUMMARY_KEYS[] = {"trial", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m",
                                            "update_max_m"};
 #define N_SUMMARY_KEYS 6
+/* written by the Python session (ffcore.session.TrialSummary: the hold check), read and dropped here */
+static const char *const OPTIONAL_SUMMARY_KEYS[] = {"holds", "needed_tail_s"};
+#define N_OPTIONAL_SUMMARY_KEYS 2
+
+static int optional_summary_key(const char *key)
+{
+    size_t k;
+    for (k = 0; k < N_OPTIONAL_SUMMARY_KEYS; k++) {
+        if (strcmp(key, OPTIONAL_SUMMARY_KEYS[k]) == 0) {
+            return 1;
+        }
+    }
+    return 0;
+}
 
 /* ------------------------------------------------------------------ reading */
 static int read_all(const char *path, const JsonAllocator *a, char **text, size_t *len, char *msg, size_t msg_len)
@@ -163,7 +177,7 @@ static int read_summary(const JsonValue *h, size_t index, CtlSummary *s, char *w
     for (i = 0; i < h->count; i++) {
         for (k = 0; k < N_SUMMARY_KEYS && strcmp(h->keys[i], SUMMARY_KEYS[k]) != 0; k++) {
         }
-        if (k == N_SUMMARY_KEYS) {
+        if (k == N_SUMMARY_KEYS && !optional_summary_key(h->keys[i])) {
             snprintf(why, why_len, "history[%lu] has the unexpected key '%s'", (unsigned long)index, h->keys[i]);
             return -1;
         }
