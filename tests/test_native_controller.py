@@ -221,8 +221,9 @@ def test_trials_equal_the_python_controllers(campaigns, law):
         assert set(y) - set(x) == {"holds", "needed_tail_s"} and set(x) <= set(y)
         assert x["trial"] == y["trial"] and x["settle_s"] == pytest.approx(y["settle_s"])
         for key in ("max_abs_error_m", "rms_error_m", "error_norm_m", "update_max_m"):
-            # the update's size to the commands' tolerance (LSQR stops where rounding puts it)
-            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=TOL_M if key == "update_max_m" else 1e-18), key
+            # to the commands' tolerance: LSQR stops where rounding puts it, and the final-value change makes
+            # the norm-optimal solve's right-hand side larger (measured: 1.2e-15 m in max |e|, 2.4e-14 m in du)
+            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=TOL_M), key
 
 
 @pytest.mark.parametrize("first, then", [("python", "native"), ("native", "python")])
