@@ -40,7 +40,7 @@ from ffcore.errors import FFCoreError
 from ffcore.limits import command_peaks, move_warning
 from ffcore.modelfile import parse_model
 from ffcore.session import SCHEMA, LearningSession, LearningStateError, SessionConfig, TrialSummary
-from ffcore.spec import PLANT_INPUT
+from ffcore.spec import PLANT_INPUT, PLANT_OUTPUT
 
 from .csvio import CSVError, read_columns, write_columns
 from .outdir import OutputError
@@ -226,7 +226,7 @@ def read_record(path, *, time_column: str, position_column: str, scale: float, o
         raise RecordError(f"{str(path)!r}: {exc}") from None
 
 
-def update_campaign(camp: Campaign, measured, *, time_column: str = "time_s", position_column: str = "position_m",
+def update_campaign(camp: Campaign, measured, *, time_column: str = "time_s", position_column: str = PLANT_OUTPUT,
                     scale: float = 1.0, offset: float = 0.0, max_delay_s: float = DEFAULT_MAX_DELAY_S,
                     figures=None) -> TrialResult:
     """Align the record of the command just played, learn, and commit trial k + 1 (see the module docstring).
@@ -280,7 +280,7 @@ def update_campaign(camp: Campaign, measured, *, time_column: str = "time_s", po
     camp.trials.append(row)
     paths = []
     # the trial's own files first (a retry rewrites them), then the commit, then the files made from it
-    write_columns(camp.folder / f"record_{k:03d}.csv", ["time_s", "position_m", "reference_m"],
+    write_columns(camp.folder / f"record_{k:03d}.csv", ["time_s", PLANT_OUTPUT, "reference_m"],
                   [np.arange(al.output.size) * s.dt, al.output,
                    np.concatenate([s.reference, np.full(max(0, al.output.size - s.samples), s.reference[-1])])
                    [:al.output.size]])

@@ -44,7 +44,7 @@ would cut (up to h^2 a / 8 = 0.15 um at 3000 m/s^2).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import scipy.signal as sig
@@ -86,8 +86,8 @@ class Record:
     def __post_init__(self):
         t = np.asarray(self.time_s, dtype=float)
         y = np.asarray(self.position_m, dtype=float)
-        object.__setattr__(self, "time_s", t)
-        object.__setattr__(self, "position_m", y)
+        for f, value in zip(fields(self), (t, y)):   # the columns as float arrays (the dataclass is frozen)
+            object.__setattr__(self, f.name, value)
         if t.ndim != 1 or t.shape != y.shape or t.size < 4:
             raise RecordError(f"a record needs equal 1-D time and position columns of at least 4 samples, got "
                               f"shapes {t.shape} and {y.shape}")

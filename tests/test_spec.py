@@ -15,9 +15,17 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def subparsers():
-    parser = build_parser()
-    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return action.choices
+    """Every subcommand's parser, nested ones as "trial init"."""
+    def children(parser, prefix=""):
+        out = {}
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    out[prefix + name] = sub
+                    out.update(children(sub, prefix + name + " "))
+        return out
+
+    return children(build_parser())
 
 
 def test_the_paper_spec():
@@ -43,9 +51,9 @@ def test_every_command_says_the_same_about_the_spec_and_quiet():
             if "--quiet" in a.option_strings:
                 assert a.help == "no progress lines", name
         if name not in ("export-modelica", "import-modelica", "export-fmu", "build-fmus", "cosim", "export-ssp",
-                        "identify"):
+                        "identify", "trial", "trial update", "trial status"):
             assert (name, "a_max_m_s2") in seen, name
-    assert ("sweep", "a_max_m_s2") in seen and ("sweep", "tail_s") in seen
+    assert ("sweep", "a_max_m_s2") in seen and ("sweep", "tail_s") in seen and ("trial init", "tail_s") in seen
     assert "300 g = 2941.995" in spec.SPEC_BY_NAME["a_max_m_s2"].help
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ffcore.spec import CONTROLLER_UPDATE_LAWS, SPEC, TRIAL_BY_NAME
+from ffcore.spec import CONTROLLER_UPDATE_LAWS, PLANT_OUTPUT, SPEC, TRIAL_BY_NAME, unit_text
 
 from ..common import (
     add_learning_options,
@@ -49,8 +49,8 @@ def register(sub) -> None:
     u.add_argument("folder", metavar="DIR", help="the trial folder")
     u.add_argument("--measured", required=True, metavar="FILE.csv", help="the drive's record of the last command")
     u.add_argument("--time-column", default="time_s", metavar="NAME", help="time column [s] (default time_s)")
-    u.add_argument("--position-column", default="position_m", metavar="NAME",
-                   help="position column (default position_m); counts with --position-scale")
+    u.add_argument("--position-column", default=PLANT_OUTPUT, metavar="NAME",
+                   help=f"position column (default {PLANT_OUTPUT}); counts with --position-scale")
     u.add_argument("--position-scale", type=finite_float, default=1.0, metavar="S",
                    help="metres per unit of the position column, e.g. 1e-8 for 10 nm counts (default 1)")
     u.add_argument("--position-offset", type=finite_float, default=0.0, metavar="X",
@@ -60,7 +60,9 @@ def register(sub) -> None:
     g = u.add_argument_group("checks: when given, these must match the campaign's")
     add_model_options(g)
     for q in SPEC:
-        add_quantity(g, q, default=None, type=finite_float if q.name == "length_m" else positive_float)
+        g.add_argument(q.flag, dest=f"check_{q.name}", type=finite_float if q.name == "length_m" else positive_float,
+                       default=None, metavar=q.metavar,
+                       help=f"{q.description} [{unit_text(q.unit)}] the campaign was started with (a check)")
     add_quiet_option(u)
     u.set_defaults(func=run_update)
 
@@ -116,7 +118,7 @@ def run_update(args) -> int:
     from ..trial import command_path, open_campaign, update_campaign
 
     progress = Progress(quiet=args.quiet)
-    expect = {q.name: getattr(args, q.name) for q in SPEC if getattr(args, q.name) is not None}
+    expect = {q.name: getattr(args, f"check_{q.name}") for q in SPEC if getattr(args, f"check_{q.name}") is not None}
     if args.model is not None:
         expect["model"] = model_hash(load_model(args.model))
     camp = open_campaign(args.folder, expect=expect)

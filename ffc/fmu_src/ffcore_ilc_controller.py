@@ -102,8 +102,10 @@ class ILCController(DeterministicSlave):
             settle = "not settled" if summary.settle_s is None else f"{summary.settle_s * 1e3:.3f} ms"
             self.log(f"ILCController: trial {summary.trial} done: max |y - y*| {summary.max_abs_error_m:.3g} m, "
                      f"settling {settle}", Fmi2Status.ok)
+            # notes, not FMI warnings: what the hold check and the limits said about the learning (ffc cosim
+            # reports them as warnings from its own judgement), not a problem of this FMU's calls
             for text in s.last_update.warnings:
-                self.log(f"ILCController: trial {summary.trial}: {text}", Fmi2Status.warning)
+                self.log(f"ILCController: trial {summary.trial}: note: {text}", Fmi2Status.ok)
         return True
 
     def terminate(self):
