@@ -12,7 +12,6 @@ import pathlib  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
-
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
 # exponent restored; see docs/design/model.md). Tests use these literals as their
 # independent reference, not the model file.
@@ -50,6 +49,14 @@ def assert_poles_match_table_i(model, rtol):
     poles, _ = table_i_roots()
     for ref, got in match_roots(model.poles, poles):
         assert abs(abs(got) - abs(ref)) / abs(ref) < rtol, (ref, got)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def engine_cache(tmp_path_factory):
+    """The compiled plant engine is built once per session into a temporary cache, not the user's."""
+    if not os.environ.get("FFCORE_CACHE_DIR"):
+        os.environ["FFCORE_CACHE_DIR"] = str(tmp_path_factory.mktemp("ffcore-cache"))
+    return pathlib.Path(os.environ["FFCORE_CACHE_DIR"])
 
 
 @pytest.fixture(scope="session")

@@ -25,7 +25,7 @@ from . import algebra as L
 from . import syntax as S
 from .errors import ModelicaError, NonlinearModelError, UnsupportedConstructError, where
 
-__all__ = ["Scope", "evaluate", "render", "FUNCTIONS", "as_int", "as_bool"]
+__all__ = ["Scope", "evaluate", "render", "FUNCTIONS", "as_int", "as_bool", "subscript_key"]
 
 
 class Scope:
@@ -52,6 +52,10 @@ class Scope:
     def bind(self, name: str, value) -> "Scope":
         """A scope where the for-loop variable `name` has `value` (overridden by flatten)."""
         raise NotImplementedError  # pragma: no cover
+
+    def function(self, name: str):
+        """A callable ``f(args, nout=1)`` for a user or library function `name`, or None (built-ins only)."""
+        return None
 
 
 def _size(a, dim=None):
@@ -92,6 +96,9 @@ FUNCTIONS = {
     "sum": (lambda a: a.map(np.sum) if L.is_lin(a) else np.sum(a), True),
     "scalar": (lambda a: a.map(lambda v: np.reshape(v, ())) if L.is_lin(a) else np.reshape(a, ()), True),
     "vector": (lambda a: a.map(np.ravel) if L.is_lin(a) else np.ravel(a), True),
+    "cat": (lambda d, *a: np.concatenate([np.asarray(x, dtype=float) for x in a], axis=as_int(d) - 1), False),
+    "outerProduct": (lambda a, b: np.outer(a, b), False),
+    "cross": (lambda a, b: np.cross(a, b), False),
     "noEvent": (lambda a: a, True),
     "pre": (lambda a: a, True),
 }
@@ -127,6 +134,28 @@ def evaluate(expr: S.Expr, scope: Scope):
         raise NonlinearModelError(f"{scope.at(expr.pos)}not linear: {exc} in '{render(expr)}'") from None
 
 
+def subscript_key(subs, shape, ref: S.Ref, scope: Scope) -> tuple:
+    """The numpy key of Modelica subscripts `subs` (1-based, ``:``, ``end``) on an array of `shape`.
+
+    Each subscript is evaluated in `scope` with ``end`` bound to that dimension's size.
+    """
+    if len(subs) > len(shape):
+        raise ModelicaError(f"{scope.at(ref.pos)}'{render(ref)}': {len(subs)} subscripts for an array of "
+                            f"rank {len(shape)}")
+    key = []
+    for d, s in enumerate(subs):
+        if isinstance(s, S.Colon):
+            key.append(slice(None))
+            continue
+        arr = np.asarray(evaluate(s, scope.bind("end", np.asarray(float(shape[d])))), dtype=float)
+        idx = np.round(arr).astype(int) - 1
+        if np.any(arr != np.round(arr)) or np.any(idx < 0) or np.any(idx >= shape[d]):
+            raise ModelicaError(f"{scope.at(s.pos)}'{render(ref)}': subscript {render(s)} = {arr.tolist()} is out "
+                                f"of the range 1..{shape[d]}")
+        key.append(int(idx) if idx.ndim == 0 else idx)
+    return tuple(key)
+
+
 def _fail_shape(scope, expr, exc):
     return ModelicaError(f"{scope.at(expr.pos)}{exc} in '{render(expr)}'")
 
@@ -142,6 +171,8 @@ def _eval(e: S.Expr, scope: Scope):
         if e.dotted == "time" and len(e.parts) == 1:
             return scope.time(e.pos)
         return scope.ref(e)
+    if isinstance(e, S.EndIndex):   # inside a subscript, bound by subscript_key
+        return scope.ref(S.Ref(e.pos, (("end", ()),)))
     if isinstance(e, S.Unary):
         v = _eval(e.operand, scope)
         if e.op == "not":
@@ -179,6 +210,8 @@ def _eval(e: S.Expr, scope: Scope):
             raise _fail_shape(scope, e, exc) from None
     if isinstance(e, S.Call):
         return _call(e, scope)
+    if isinstance(e, S.Opaque):
+        raise UnsupportedConstructError(f"{scope.at(e.pos)}{e.what} is not supported by ffcore's reader")
     raise UnsupportedConstructError(f"{scope.at(e.pos)}the expression '{render(e)}' is not supported")
 
 
@@ -260,8 +293,21 @@ def _call(e: S.Call, scope: Scope):
         actual = e.args[0] if e.args else dict(e.named).get("actual")
         return _eval(actual, scope)
     if name not in FUNCTIONS:
-        raise UnsupportedConstructError(f"{scope.at(e.pos)}the function {e.func}() is not supported "
-                                        "(only Modelica's built-in and elementary functions are)")
+        user = scope.function(e.func)
+        if user is None:
+            raise UnsupportedConstructError(f"{scope.at(e.pos)}the function {e.func}() is not supported "
+                                            "(only Modelica's built-in and elementary functions are)")
+        args = [_eval(a, scope) for a in e.args]
+        for a in args:
+            if L.is_lin(a) and not a.is_constant():
+                raise NonlinearModelError(f"{scope.at(e.pos)}not linear: the function {e.func}() of a variable "
+                                          f"in '{render(e)}'")
+        try:
+            return user([a.const if L.is_lin(a) else a for a in args], nout=1)
+        except ModelicaError as exc:
+            raise type(exc)(f"{scope.at(e.pos)}{e.func}(): {exc}") from None
+        except (TypeError, ValueError, IndexError) as exc:
+            raise ModelicaError(f"{scope.at(e.pos)}{e.func}(): {exc}") from None
     if e.named:
         raise UnsupportedConstructError(f"{scope.at(e.pos)}named arguments to {e.func}() are not supported")
     fn, linear = FUNCTIONS[name]
