@@ -9,11 +9,13 @@ runs and the co-simulation master compute exactly the same thing:
   :meth:`~SessionConfig.fingerprint` is stored in the file, and a file with
   another fingerprint (another model, profile, design, step...) is refused.
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
-  just played, records its metrics and computes the next command by the
-  session's update law: Algorithm 1, eq. (8) (``"gradient"``), norm-optimal
-  ILC (``"norm-optimal"``, :func:`ffcore.ilc_methods.norm_optimal_update`), or
-  the corrective filter u = u* + Phi theta on a basis of functions of the
-  reference (``"basis"``, :mod:`ffcore.basis_ilc`).
+  just played, records its metrics (with whether its settling holds) and
+  computes the next command by the session's update law: Algorithm 1, eq. (8)
+  (``"gradient"``), norm-optimal ILC (``"norm-optimal"``), or the corrective
+  filter u = u* + Phi theta on a basis of functions of the reference
+  (``"basis"``, :mod:`ffcore.basis_ilc`), its final value fixed where the
+  target is reached (not the basis law's: its tail is theta's) and the
+  drive's limits enforced (:class:`ffcore.trial_update.CommandUpdate`).
 * :meth:`SessionConfig.from_fmu_parameters` maps the controller FMU's
   parameters (the pythonfmu ``ILCController`` and the native C
   ``ILCControllerNative``) onto a configuration, so both compute the same
@@ -47,9 +49,11 @@ from .basis_ilc import BasisUpdate
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from .feedforward import design
-from .ilc import gradient_update, safe_step
-from .ilc_methods import norm_optimal_update
+from .holds import modal_tail
+from .ilc import safe_step
+from .ilc_methods import LearningLaw
 from .inverse import inverse_group_delay
+from .limits import DriveLimits
 from .metrics import settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
@@ -63,6 +67,7 @@ from .spec import (
     CONTROLLER_VARIABLES,
     EPSILON_M,
     HOLD_AFTER_REST_S,
+    HOLD_FRACTION,
     ILC_WEIGHT,
     LENGTH_M,
     SAMPLE_RATE_HZ,
@@ -70,9 +75,10 @@ from .spec import (
     V_MAX_M_S,
 )
 from .trajectory import make_profile
+from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
-           "THETA_RTOL"]
+           "THETA_RTOL", "model_hash"]
 
 SCHEMA = "ffcore.learning/1"
 
@@ -126,6 +132,13 @@ class SessionConfig:
         Least squares through the model, or instrumental variables.
     basis_weight : float
         Weight on the FIR families' scaled coefficient change [1], >= 0.
+    u_max_m, du_max_m_s, d2u_max_m_s2 : float or None
+        The drive's limits (:class:`ffcore.limits.DriveLimits`; None: none).
+    limits : {"refuse", "project"}
+        What a design or an update beyond them does (the basis law: refuse only).
+    final_value : {"record", "model", "free"}
+        Where the learned command's final value comes from (:mod:`ffcore.trial_update`; not
+        used by the basis law, whose final value is theta's).
     """
 
     model: ModelData
@@ -149,6 +162,11 @@ class SessionConfig:
     basis_preview: int | None = None
     basis_estimator: str = BASIS_ESTIMATORS[0]
     basis_weight: float = BASIS_WEIGHT
+    u_max_m: float | None = None
+    du_max_m_s: float | None = None
+    d2u_max_m_s2: float | None = None
+    limits: str = "refuse"
+    final_value: str = "record"
 
     def __post_init__(self):
         if self.initial not in (*designs.names(), "zero"):
@@ -178,6 +196,22 @@ class SessionConfig:
     def basis_spec(self) -> BasisSpec:
         """The basis of the ``"basis"`` law."""
         return BasisSpec.parse(self.basis, taps=self.basis_taps, preview=self.basis_preview)
+        if self.final_value not in FINAL_VALUE_MODES:
+            raise LearningError(f"final_value {self.final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
+        self.drive_limits  # checks the limits
+
+    @property
+    def drive_limits(self) -> DriveLimits:
+        """The drive's limits (:class:`ffcore.limits.DriveLimits`)."""
+        return DriveLimits(self.u_max_m, self.du_max_m_s, self.d2u_max_m_s2, self.limits)
+
+    @property
+    def law(self) -> LearningLaw:
+        """The update law (:class:`ffcore.ilc_methods.LearningLaw`)."""
+        if self.update_law == "basis":
+            return LearningLaw(method="basis", weight=self.basis_weight, basis=self.basis_spec(),
+                               estimator=self.basis_estimator)
+        return LearningLaw(method=self.update_law, weight=self.weight, alpha=self.alpha)
 
     @classmethod
     def from_fmu_parameters(cls, model: ModelData, values: Mapping[str, Any]) -> "SessionConfig":
@@ -193,7 +227,8 @@ class SessionConfig:
             delay, ``ilc_alpha`` 0 = :func:`ffcore.ilc.safe_step`, ``design``
             the initial design, ``ilc_weight`` the norm-optimal weight, ``basis``,
             ``basis_taps``, ``basis_preview`` (-1 = centred), ``basis_estimator`` and
-            ``basis_weight`` the basis law's.
+            ``basis_weight`` the basis law's, the drive's limits ``u_max_m``,
+            ``du_max_m_s``, ``d2u_max_m_s2`` (0 = none) and ``limits``, ``final_value``.
 
         Raises
         ------
@@ -219,26 +254,53 @@ class SessionConfig:
                    hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
                    weight=float(v["ilc_weight"]), basis=str(v["basis"]), basis_taps=int(v["basis_taps"]),
                    basis_preview=None if preview < 0 else preview, basis_estimator=str(v["basis_estimator"]),
-                   basis_weight=float(v["basis_weight"]))
+                   basis_weight=float(v["basis_weight"]), u_max_m=float(v["u_max_m"]) or None,
+                   du_max_m_s=float(v["du_max_m_s"]) or None, d2u_max_m_s2=float(v["d2u_max_m_s2"]) or None,
+                   limits=str(v["limits"]), final_value=str(v["final_value"]))
 
     def fingerprint(self) -> dict:
-        """What identifies the session: a hash of the model and the settings."""
-        model_text = json.dumps({k: v for k, v in self.model.to_json().items()
-                                 if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")}, sort_keys=True)
+        """What identifies the session: a hash of the model and the settings.
+
+        The drive's limits when none is set, and ``final_value`` when "free"
+        (the learning before it existed), are left out: a file written before
+        they existed still opens as the session it was.
+        """
         d = asdict(self)
-        d["model"] = hashlib.sha256(model_text.encode()).hexdigest()[:16]
+        d["model"] = model_hash(self.model)
         d["model_name"] = self.model.name
+        for name in ("u_max_m", "du_max_m_s", "d2u_max_m_s2"):
+            if d[name] is None:
+                del d[name]
+        if not self.drive_limits.active:
+            del d["limits"]
+        if self.final_value == "free":  # what every session was before the final value was fixed
+            del d["final_value"]
         return d
+
+
+def model_hash(model: ModelData) -> str:
+    """What a session's fingerprint knows of its model: a hash of the poles, zeros and gain."""
+    text = json.dumps({k: v for k, v in model.to_json().items() if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
 class TrialSummary:
+    """One finished trial (a ``history`` entry of the state file; SI units).
+
+    ``holds`` and ``needed_tail_s`` (:mod:`ffcore.holds`) are None in files
+    written before the hold rule.
+    """
+
     trial: int
     settle_s: float | None
     max_abs_error_m: float
     rms_error_m: float
     error_norm_m: float
     update_max_m: float
+    holds: bool | None = None
+    needed_tail_s: float | None = None
 
 
 class LearningSession:
@@ -279,10 +341,14 @@ class LearningSession:
         profile = make_profile(c.profile_kind, c.length_m, c.v_max_m_s, c.a_max_m_s2, j_max=c.j_max_m_s3)
         self.profile = profile
         n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
+        self.warnings: list[str] = []
         if c.initial == "zero":
             u0 = np.zeros(n)
         else:
-            u0 = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s).command
+            ff = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s,
+                        limits=c.drive_limits)
+            u0 = ff.command
+            self.warnings.extend(ff.warnings)
             n = u0.size
         if c.reference == "model":
             ref, self.reference_shift = self.dmodel.simulate(u0), 0
@@ -292,22 +358,32 @@ class LearningSession:
                 raise LearningError(f"reference_shift = {shift} samples must be in 0..{n - 1}")
             ref = np.concatenate([np.zeros(shift), profile.sample(dt, n).position])[:n]
             self.reference_shift = shift
-        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * c.epsilon_m)[-1]) + 1
+        # the reference rests once it stays within a tenth of epsilon of its end (the hold rule's level)
+        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > HOLD_FRACTION * c.epsilon_m)[-1]) + 1
         hold = rest + int(math.ceil(c.hold_after_rest_s / dt))
         self.hold_from = hold if hold < n else None
+        if self.hold_from is None:
+            need = modal_tail(self.dmodel, u0).samples_below(HOLD_FRACTION * c.epsilon_m) * dt
+            self.warnings.append(
+                f"the reference y* does not come to rest within the trial (tail_s = {c.tail_s:g} s): the model's "
+                f"slowest modes need about {need:.3g} s after the command rests, plus hold_after_rest_s; with a "
+                f"tail of {need + c.hold_after_rest_s:.3g} s or more the final value is fixed and the settling judged")
         self.reference = ref
         self.initial_command = u0
         self.alpha = safe_step(self.dmodel) if c.alpha is None else float(c.alpha)
         self.trial = 0
         self.command = u0.copy()
         self.history: list[TrialSummary] = []
-        self.basis_law: BasisUpdate | None = None
-        if c.update_law == "basis":
-            try:
-                self.basis_law = BasisUpdate(self.dmodel, c.basis_spec(), reference=ref, command=u0,
-                                             weight=c.basis_weight, estimator=c.basis_estimator)
-            except BasisError as exc:
-                raise LearningError(str(exc)) from None
+        law = c.law if c.update_law != "gradient" else LearningLaw(method="gradient", alpha=self.alpha)
+        try:
+            self.updater = CommandUpdate(self.dmodel, ref, hold_from=self.hold_from, target=c.length_m,
+                                         epsilon=c.epsilon_m, law=law, limits=c.drive_limits,
+                                         final_value=c.final_value, command=u0)
+        except BasisError as exc:
+            raise LearningError(str(exc)) from None
+        self.last_update = None
+        #: the basis law's update (theta and its functions; None for the other laws)
+        self.basis_law: BasisUpdate | None = self.updater.basis_law
 
     @property
     def theta(self) -> np.ndarray | None:
@@ -323,6 +399,7 @@ class LearningSession:
             raise LearningError(f"theta has shape {th.shape}; expected {self.basis_law.theta.shape} finite values "
                                 f"(the functions {self.basis_law.basis.names})")
         self.basis_law.theta = th.copy()
+        self.basis_law.history = [th.copy()]
         self.command = self.initial_command + self.basis_law.basis.correction(th)
 
     @property
@@ -333,39 +410,47 @@ class LearningSession:
     def dt(self) -> float:
         return self.dmodel.dt
 
-    def finish_trial(self, output) -> TrialSummary:
-        """Record the trial just played (its measured output) and prepare the next command."""
+    def finish_trial(self, output, *, explicit_hold_samples: int = 0) -> TrialSummary:
+        """Record the trial just played (its measured output) and prepare the next command.
+
+        `output` covers the trial (:attr:`samples` samples) or more: a longer
+        record is the final command played on (an explicit hold check of its
+        last `explicit_hold_samples` samples, or simply a longer trial); the
+        settling time and the hold check use all of it, the law the trial's
+        samples. The outcome (warnings, the hold check) is :attr:`last_update`.
+        """
         y = np.asarray(output, dtype=float)
-        if y.shape != self.reference.shape:
-            raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
-        tr = tracking(y, self.reference)
+        if y.ndim != 1 or y.size < self.samples:
+            raise LearningError(f"trial output has {y.size} samples; expected at least {self.samples}")
+        window = y[:self.samples]
+        tr = tracking(window, self.reference)
         st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
-        du = self.update(y - self.reference, output=y)
+        out = self.updater(self.command, y, explicit_hold_samples=explicit_hold_samples,
+                           what=f"the trial {self.trial + 1} command")
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
-                               float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
+                               float(np.linalg.norm(window - self.reference)), float(np.max(np.abs(out.du))),
+                               holds=bool(out.hold.holds and st.time_s is not None),
+                               needed_tail_s=out.hold.needed_tail_s)
         self.history.append(summary)
-        if self.basis_law is None:
-            self.command = self.command + du
-        else:               # u* + Phi theta exactly, not a sum of corrections
-            self.command = self.initial_command + self.basis_law.basis.correction(self.basis_law.theta)
+        self.command = out.command
+        self.last_update = out
         self.trial += 1
         return summary
 
     def update(self, error, *, output=None) -> np.ndarray:
-        """The correction du [m] the session's update law computes from the error y - y* of a trial.
+        """The correction du [m] the session's law computes from the error y - y* of a trial (the tail fixed
+        or held as the session's final value says; the final-value change itself is :attr:`updater`'s).
 
         The basis law also advances its theta (it is the law's state); its instrumental-variable
         estimator uses the measured `output` y (default y* + error).
         """
+        e = np.asarray(error, dtype=float)
         if self.basis_law is not None:
             try:
-                return self.basis_law(error, output)[0]
+                return self.basis_law(e, output)[0]
             except BasisError as exc:
                 raise LearningError(str(exc)) from None
-        if self.config.update_law == "gradient":
-            du, _ = gradient_update(self.dmodel, error, self.alpha, hold_from=self.hold_from)
-            return du
-        return norm_optimal_update(self.dmodel, error, weight=self.config.weight, hold_from=self.hold_from).du
+        return np.asarray(self.updater._raw(e)[0], dtype=float)
 
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict:

@@ -6,34 +6,24 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ffcore.spec import (
-    BASIS_DEFAULT,
-    BASIS_ESTIMATORS,
-    BASIS_FAMILIES,
-    BASIS_TAPS,
-    BASIS_WEIGHT,
-    ILC_ITERATIONS,
-    ILC_WEIGHT,
-    LMS_STEP,
-    PLANT_INPUT,
-    UPDATE_LAWS,
-)
+from ffcore.spec import BASIS_DEFAULT, ILC_ITERATIONS, LMS_STEP, PLANT_INPUT, UPDATE_LAWS
 
 from ..common import (
-    add_design_option,
+    add_learning_options,
     add_model_options,
     add_plant_options,
     add_profile_options,
     add_quiet_option,
-    add_reference_options,
     add_spec_options,
-    basis_families,
+    command_lines,
     int_at_least,
+    learning_weights,
+    limits_from_args,
     load_discrete,
-    nonnegative_float,
     plant_params_from_args,
     positive_float,
     spec_from_args,
+    warn,
 )
 from ..outdir import StagedOutput, check_writable
 from ..progress import Progress
@@ -52,39 +42,13 @@ def register(sub) -> None:
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
-    add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
-    add_reference_options(p)
-    p.add_argument("--alpha", type=positive_float, default=None,
-                   help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    add_learning_options(p, laws=(*UPDATE_LAWS, "lms"))
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
-    p.add_argument("--method", choices=(*UPDATE_LAWS, "lms"), default="gradient",
-                   help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
-                        "gauss-newton (truncated CG least squares), cg (conjugate gradients across trials), basis "
-                        "(theta of a corrective filter by least squares), lms (theta adapted at every sample; the "
-                        "iterations are moves played one after the other)")
-    p.add_argument("--weight", type=nonnegative_float, default=None, metavar="W",
-                   help=f"norm-optimal weight w on ||du||^2 (default {ILC_WEIGHT:g}; larger is slower and more "
-                        f"cautious); with --method basis the weight on the FIR taps' scaled coefficient change "
-                        f"(default {BASIS_WEIGHT:g}: plain least squares)")
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
-    b = p.add_argument_group("corrective filter (--method basis, lms)")
-    b.add_argument("--basis", type=basis_families, default=None, metavar="FAMILIES",
-                   help=f"basis families, comma-separated, of {', '.join(BASIS_FAMILIES)} (default "
-                        f"{','.join(BASIS_DEFAULT)}: position to snap and Coulomb friction terms of y*)")
-    b.add_argument("--taps", type=int_at_least(1), default=BASIS_TAPS,
-                   help=f"taps of each FIR family (default {BASIS_TAPS})")
-    b.add_argument("--preview", type=int_at_least(0), default=None,
-                   help="taps on future samples of each FIR family (default (taps - 1) / 2)")
-    b.add_argument("--estimator", choices=BASIS_ESTIMATORS, default=BASIS_ESTIMATORS[0],
-                   help="ls: least squares through the model (default); iv: instrumental variables (the data's "
-                        "Jacobian, unbiased under measurement noise)")
-    b.add_argument("--lms-step", type=positive_float, default=LMS_STEP, metavar="S",
-                   help=f"normalised LMS step, below the stability bound 2 (default {LMS_STEP:g})")
-    b.add_argument("--filter", metavar="FILE", default=None,
-                   help="start from this learned filter (basis_filter.json of an earlier run): with --iterations 0 "
-                        "the filter is applied to this move without further trials")
+    p.add_argument("--lms-step", type=positive_float, default=LMS_STEP, metavar="S",
+                   help=f"normalised LMS step of --method lms, below the stability bound 2 (default {LMS_STEP:g})")
     p.add_argument("--iterations", type=int_at_least(0), default=ILC_ITERATIONS,
                    help=f"learning trials after the initial one (default {ILC_ITERATIONS})")
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
@@ -114,25 +78,18 @@ def run(args) -> int:
     reference = args.reference or ("shifted" if args.initial == "zero" else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
                       tol_error=args.tol_error or 0.0)
+    weight, basis_weight = learning_weights(args)
     basis_law = args.method in ("basis", "lms")
-    if not basis_law:
-        given = [flag for flag, value in (("--basis", args.basis), ("--preview", args.preview),
-                                          ("--filter", args.filter)) if value is not None]
-        if given:
-            raise argparse.ArgumentTypeError(f"{', '.join(given)} belong to --method basis or lms, not "
-                                             f"{args.method}")
     law = None
     if args.method != "gradient" or args.q_filter is not None:
         if args.line_search:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
-        weight = args.weight if args.weight is not None else (BASIS_WEIGHT if basis_law else ILC_WEIGHT)
-        if not basis_law and weight <= 0:
-            raise argparse.ArgumentTypeError(f"--weight {weight!r} must be positive for --method {args.method}")
-        law = LearningLaw(method="basis" if basis_law else args.method, weight=weight, alpha=args.alpha,
-                          q_cutoff_hz=args.q_filter, estimator=args.estimator,
+        law = LearningLaw(method="basis" if basis_law else args.method, weight=basis_weight if basis_law else weight,
+                          alpha=args.alpha, q_cutoff_hz=args.q_filter, estimator=args.estimator,
                           basis=BasisSpec(families=args.basis or BASIS_DEFAULT, taps=args.taps, preview=args.preview))
     start = BasisFilter.load(args.filter) if args.filter else None
+    limits = limits_from_args(args)
     common = dict(profile_kind=args.profile, initial=args.initial, reference=reference,
                   reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
     if args.method == "lms":
@@ -140,18 +97,30 @@ def run(args) -> int:
                              moves=args.iterations + 1, start_filter=start, **common)
     else:
         r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), options=opts, law=law,
-                                  start_filter=start, **common)
+                                  limits=limits, final_value=args.final_value, start_filter=start, **common)
     its = r.result.iterations
     best = r.result.best_iteration
+    holds = [r.holds[i.iteration].holds and i.settle_s is not None for i in its]
     progress(f"stopped: {r.result.stopped}")
     progress(f"best iteration {best.iteration}: max |y - y*| {best.max_abs_error_m * 1e6:.3f} um, settle "
-             f"{ms(best.settle_s)}")
+             f"{ms(best.settle_s)}"
+             f"{'' if best.settle_s is None else (', holds' if holds[best.iteration] else ', does not hold')}")
+    from ffcore.limits import command_peaks, move_warning
+
+    peaks = command_peaks(best.command, r.dt)
+    for line in command_lines(peaks, limits):
+        progress(line)
+    for w in dict.fromkeys([*r.warnings, move_warning(peaks, spec.length_m, what="the best command")]):
+        if w:
+            warn("learn", w)
     if args.out:
         with StagedOutput(args.out) as stage:
             nan = float("nan")
             write_columns(stage.file("iterations.csv"),
-                          ["iteration", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha", "update_max_m"],
+                          ["iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha",
+                           "update_max_m"],
                           [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
+                           [float(h) for h in holds],
                            [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
                            [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
             t = [k * r.dt for k in range(best.command.size)]

@@ -23,7 +23,7 @@ import math
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,9 @@ class TrialRecord:
     max_abs_error_m: float
     rms_error_m: float
     loop_seconds: float = float("nan")   # wall time of the stepping loop alone [s]
+    trial_samples: int = 0               # samples of the trial itself (the rest is a hold check)
+    holds: bool | None = None            # the settling time holds (ffcore.holds), when judged
+    hold_note: str = ""                  # why not, or what the record needed
 
 
 @dataclass
@@ -80,15 +83,27 @@ class CosimSetup:
         return cls(p, c, plant_input, plant_output, pp, cp, step, stop)
 
 
+def _run_length(setup: CosimSetup, n_trial: int, h: float, hold_s: float) -> int:
+    """Steps of one run: the trial (or the stop time), plus the hold check."""
+    n = n_trial if setup.stop is None else int(round(setup.stop / h))
+    if hold_s > 0:
+        n += int(math.ceil(hold_s / h - 1e-9))
+    if n <= 0:
+        raise FMUError(f"stop time {setup.stop!r} s gives no step at the step size {h!r} s")
+    return n
+
+
 def _nonfinite(setup: CosimSetup, y: float, tk: float) -> FMUError:
     return FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {y!r} at t = {tk!r} s")
 
 
-def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto") -> TrialRecord:
+def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto", hold_s: float = 0.0) -> TrialRecord:
     """One co-simulation run (one trial). Ctrl-C is deferred to a step boundary (:func:`deferred_interrupt`).
 
     `stepping`: "auto" (the C loop when both FMUs are native code and a C compiler is here, else
-    Python), "c" (the C loop or FMUError saying why not) or "python".
+    Python), "c" (the C loop or FMUError saying why not) or "python". `hold_s` [s] > 0 plays on for
+    that long after the trial (the controller holds the final value of the command it played): an
+    explicit hold check of the settling band.
     """
     if stepping not in STEPPING:
         raise FMUError(f"stepping = {stepping!r}; expected one of {STEPPING}")
@@ -100,9 +115,7 @@ def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto") -> Tr
         if not (h > 0 and math.isfinite(h)):
             raise FMUError(f"{setup.controller.name}: sample_period_s = {h!r} must be a positive number of seconds")
         n_trial = int(ctl.get("trial_samples"))
-        n = n_trial if setup.stop is None else int(round(setup.stop / h))
-        if n <= 0:
-            raise FMUError(f"stop time {setup.stop!r} s gives no step at the step size {h!r} s")
+        n = _run_length(setup, n_trial, h, hold_s)
         trial = int(ctl.get("trial"))
         target = float(cparams.get("length_m", ctl.start_value("length_m")))
         eps = float(cparams.get("epsilon_m", ctl.start_value("epsilon_m")))
@@ -148,25 +161,35 @@ def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto") -> Tr
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
     st = settling(y, target, eps, h)
+    w = e[:min(n, n_trial)]
     return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
-                       max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))),
-                       loop_seconds=t_loop)
+                       max_abs_error_m=float(np.max(np.abs(w))), rms_error_m=float(np.sqrt(np.mean(w * w))),
+                       loop_seconds=t_loop, trial_samples=n_trial)
 
 
-def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None,
-               stepping: str = "auto") -> list[TrialRecord]:
-    """`trials` runs in a row, each continuing from the controller's learning-state file (`stepping`: see run_trial)."""
+def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None, stepping: str = "auto",
+               hold_s: float = 0.0, judge=None) -> list[TrialRecord]:
+    """`trials` runs in a row, each continuing from the controller's learning-state file (`stepping`: see run_trial).
+
+    `judge(record) -> (holds, note)` decides whether each trial's settling time holds
+    (:mod:`ffcore.holds`); `hold_s` is the explicit hold check of :func:`run_trial`.
+    """
     if trials < 1:
         raise FMUError(f"trials must be at least 1, got {trials!r}")
     if not (setup.controller_params or {}).get("learning_state_file"):
         raise FMUError("the controller needs a learning_state_file to carry learning from one trial to the next")
     records = []
     for i in range(trials):
-        rec = run_trial(setup, stepping=stepping)
+        rec = run_trial(setup, stepping=stepping, hold_s=hold_s)
+        if judge is not None:
+            holds, note = judge(rec)
+            rec = replace(rec, holds=holds, hold_note=note)
         records.append(rec)
         if on_trial is not None:
             on_trial(rec)
         st = "not settled" if rec.settle_s is None else f"{rec.settle_s * 1e3:.3f} ms"
+        if rec.settle_s is not None and rec.holds is not None:
+            st += ", holds" if rec.holds else f", does not hold: {rec.hold_note}"
         progress(f"trial {rec.trial} ({i + 1}/{trials}): max |y - y*| {rec.max_abs_error_m * 1e6:.3f} um, "
                  f"rms {rec.rms_error_m * 1e6:.3f} um, settle {st}")
     return records
