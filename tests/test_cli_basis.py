@@ -18,9 +18,16 @@ def run_ffc(*args):
     return subprocess.run([sys.executable, "-m", "ffc", *args], capture_output=True, text=True)
 
 
-def test_learn_writes_the_filter_and_it_carries_over(tmp_path, capsys):
-    out = tmp_path / "learned"
+@pytest.fixture(scope="module")
+def learned(tmp_path_factory):
+    """ffc learn --method basis on the paper's 500 um move (default basis: derivatives), 2 trials: its folder."""
+    out = tmp_path_factory.mktemp("basis") / "learned"
     assert main(["learn", "--method", "basis", "--iterations", "2", "--quiet", "--out", str(out)]) == 0
+    return out
+
+
+def test_learn_writes_the_filter_and_it_carries_over(learned, capsys):
+    out = learned
     f = json.loads((out / "basis_filter.json").read_text())
     assert f["schema"] == "ffcore.basis-filter/1" and f["names"][:2] == ["position", "velocity"]
     assert f["learned_on"]["length_m"] == 500e-6 and f["learned_on"]["initial"] == "aci"
@@ -100,3 +107,61 @@ def test_export_fmu_sets_the_basis_law_and_refuses_a_redundant_basis(tmp_path, c
     assert main(["export-fmu", "--controller", "--method", "basis", "--basis", "derivatives,fir", "--out",
                  str(bad)]) == 2
     assert "fir[+1] is redundant" in capsys.readouterr().err and not bad.parent.exists()
+
+
+def _played(folder, k, tmp_path):
+    """Trial k of a campaign through the emulated drive (tests/drive_emulator.py) and ffc trial update."""
+    import drive_emulator as emu
+
+    record = tmp_path / f"{folder.name}_{k}.csv"
+    emu.play_file(folder / f"command_{k:03d}.csv", record, emu.builtin_player(), emu.Drive(seed=3), trial=k)
+    assert main(["trial", "update", str(folder), "--measured", str(record), "--position-column", "counts",
+                 "--position-scale", str(emu.QUANTUM_M), "--quiet"]) == 0
+    return np.genfromtxt(folder / "trials.csv", delimiter=",", names=True, ndmin=1)[k]
+
+
+def test_trial_learns_with_the_basis_law_and_starts_from_a_filter(learned, tmp_path, capsys):
+    """ffc trial init/update --method basis: the campaign's command is u* + Phi theta, theta in state.json; a
+    filter learned on 500 um starts the 250 um campaign (its command_000 is the one ffc learn plays with the
+    same filter, another code path), and its first record beats the plain feedforward's."""
+    import drive_emulator as emu
+
+    filt = learned / "basis_filter.json"
+    theta = json.loads(filt.read_text())["theta"]
+    carried, plain = tmp_path / "carried", tmp_path / "plain"
+    assert main(["trial", "init", "--method", "basis", "--length", "250e-6", "--filter", str(filt),
+                 "--out", str(carried)]) == 0
+    assert main(["trial", "init", "--method", "basis", "--length", "250e-6", "--out", str(plain)]) == 0
+    assert json.loads((carried / "state.json").read_text())["theta"] == pytest.approx(theta, rel=1e-15)
+    assert json.loads((plain / "state.json").read_text())["theta"] == [0.0] * len(theta)
+    learn_out = tmp_path / "learn250"
+    assert main(["learn", "--method", "basis", "--length", "250e-6", "--iterations", "0", "--filter", str(filt),
+                 "--quiet", "--out", str(learn_out)]) == 0
+    np.testing.assert_allclose(emu.read_command(carried / "command_000.csv"),
+                               emu.read_command(learn_out / "command.csv"), rtol=0, atol=1e-15)
+    first_carried, first_plain = _played(carried, 0, tmp_path), _played(plain, 0, tmp_path)
+    # through the drive (its delay, 50 kHz log, counts) the filter still settles the unseen move sooner, and it
+    # holds (measured: 0.74 ms against 1.62 ms); its max error during the move is not smaller there (2.6 um
+    # against 1.3 um: the drive is not the stage the filter was learned on)
+    assert first_carried["holds"] == 1 and first_carried["settle_s"] < first_plain["settle_s"]
+    # the plain campaign learns theta from its record: a new theta, its command u* + Phi theta (checked by the
+    # state reader of the next update), and a smaller error on the next trial
+    theta1 = json.loads((plain / "state.json").read_text())["theta"]
+    assert np.all(np.isfinite(theta1)) and np.max(np.abs(theta1)) > 0
+    second = _played(plain, 1, tmp_path)
+    assert second["max_abs_error_m"] < first_plain["max_abs_error_m"] and second["settle_s"] < first_plain["settle_s"]
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--method", "basis", "--basis", "derivatives,fir"], "fir[+1] is redundant"),
+    (["--method", "basis", "--basis", "fir", "--taps", "5000"], "taps = 5000 is more than the 1084 samples"),
+    (["--filter", "x.json"], "--filter belong to --method basis or lms, not gradient"),
+    (["--method", "basis", "--limits", "project", "--u-max", "1e-3"], "a projected command leaves the basis law's"),
+])
+def test_trial_init_refuses_bad_basis_input_and_writes_nothing(tmp_path, capsys, args, message):
+    out = tmp_path / "run"
+    assert main(["trial", "init", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()

@@ -97,12 +97,12 @@ def run_init(args) -> int:
 
     from ..trial import command_path, init_campaign
 
-    start = None
+    config, start = _config(args), None
     if args.filter:
         from ffcore.basis_ilc import BasisFilter
 
         start = BasisFilter.load(args.filter)
-    camp, warnings = init_campaign(args.out, _config(args), start_filter=start)
+    camp, warnings = init_campaign(args.out, config, start_filter=start)
     s = camp.session
     st = s.config
     print(f"campaign     {args.out}: {st.length_m * 1e6:g} um move within +-{st.epsilon_m * 1e6:g} um, "
