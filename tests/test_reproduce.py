@@ -81,6 +81,7 @@ def test_carry_over_rows(report):
         assert row["method"] in methods and set(row) >= {"length_m", "profile", "model_settle_s",
                                                           "max_error_after_m", "settle_s", "target_met", "why"}
         assert (row["why"] == "") == row["target_met"]
+        assert (row["hold_why"] == "") == row["holds"]      # held on after the trial (what ffc learn plays)
     assert len(entry["learning"]) == (len(carry_over.BASES) + len(carry_over.ILC_LAWS)) * 4
     assert "## Carry-over" in (report / "report.md").read_text()
     lms = json.loads((report / "results.json").read_text())["adaptation"]

@@ -23,6 +23,14 @@ the planned profile rests), the settling time, the model-based settling time
 :data:`TARGET_FACTOR` times the model-based settling time. Where the target is
 missed the row says why, measured: when the output last leaves the band, how
 far y* itself is from the band edge there and what y - y* is.
+
+Whether it holds: each command is played on past the trial, its last value
+held until the model's tail has decayed (:func:`ffcore.trial_update.extended`,
+what ``ffc learn`` plays); the metrics above read the trial's samples, as the
+learning comparison does, and ``holds`` says whether the stage stays in the
+band after the trial too (the settling time of the whole record is the
+trial's). Where it does not, ``hold_why`` says where the record ends and how
+much the command still moves at the trial's last sample.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ from ffcore.metrics import settling
 from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.session import LearningSession
 from ffcore.spec import CARRY_OVER_MOVES, ILC_WEIGHT, J_MAX_M_S3, Spec
+from ffcore.trial_update import extended
 
 from ..learning import session_config
 from ..text import ms as _ms
@@ -95,6 +104,8 @@ class MoveRow:
     settle_s: float | None
     target_met: bool
     why: str                          # "" when the target is met
+    holds: bool = True                # the command held on after the trial: the settling time unchanged
+    hold_why: str = ""                # "" when it holds
 
     def to_json(self) -> dict:
         return dict(self.__dict__)
@@ -139,6 +150,14 @@ def _why(y, ref, target, epsilon, dt, settle_s, model_settle_s) -> str:
     edge = epsilon - abs(ref[k] - target)
     return (f"last outside the band at {k * dt * 1e3:.3f} ms (> {TARGET_FACTOR:g} x {model_settle_s * 1e3:.3f} ms): "
             f"y - y* = {(y[k] - ref[k]) * 1e6:+.2f} um there, where y* is {edge * 1e6:.2f} um inside the band")
+
+
+def _hold_why(u, y, n, target, epsilon, dt, held_settle_s) -> str:
+    """Why a command held on after the trial leaves the band (measured on the whole record)."""
+    where = "never settles" if held_settle_s is None else f"settles only at {held_settle_s * 1e3:.3f} ms"
+    return (f"held on after the trial it {where} (|y - target| = {abs(y[-1] - target) * 1e6:.2f} um at the "
+            f"record's end, {y.size * dt * 1e3:.3g} ms); the command still moves {abs(u[n - 1] - u[n - 2]) * 1e9:.0f} "
+            "nm per sample at the trial's last sample")
 
 
 def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *, progress=print,
@@ -198,16 +217,20 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
                     thetas[name])
             rests[(L, prof)] = rest
             for method, u in commands.items():
-                y = trial(u, 0)
+                held = trial(extended(s.dmodel, u, eps), 0)     # causal: its first n samples are the trial's
+                y = held[:n]
                 if pname == first_plant:
                     errors[(L, prof, method)] = y - ref
                 st = settling(y, L, eps, dt).time_s
+                held_st = settling(held, L, eps, dt).time_s
+                holds = st is not None and held_st is not None and abs(held_st - st) < 1e-3 * dt
                 ok = _target(st, model_settle, dt)
                 why = "" if ok else _why(y, ref, L, eps, dt, st, model_settle)
                 move_rows.append(MoveRow(plant=pname, length_m=L, profile=prof, method=method,
                                          model_settle_s=model_settle,
                                          max_error_after_m=float(np.max(np.abs(y[rest:] - ref[rest:]))),
-                                         settle_s=st, target_met=ok, why=why))
+                                         settle_s=st, target_met=ok, why=why, holds=holds,
+                                         hold_why="" if holds else _hold_why(u, held, n, L, eps, dt, held_st)))
             progress(f"  carry-over {pname}: {L * 1e6:g} um {prof}: " + ", ".join(
                 f"{r.method} {_ms(r.settle_s)}" for r in move_rows[-len(commands):]) + f" (model {_ms(model_settle)})")
     return CarryOver(learning=learning_rows, moves=move_rows, filters=filters, learned_on_m=spec.length_m,

@@ -365,6 +365,12 @@ def carry_over_lines(entry: dict) -> list[str]:
         lines += ["", "Moves reaching the target: " + "; ".join(counts) + "."]
         if misses:
             lines += ["", "Misses of the learned filters:", "", *misses]
+        if all("holds" in r for r in mine):
+            held = [f"{m} {sum(r['target_met'] and r['holds'] for r in mine if r['method'] == m)}" for m in methods]
+            lines += ["", "Reaching the target and holding when the command is held on after the trial (what "
+                      "`ffc learn` plays): " + "; ".join(held) + " of 6."]
+            lines += [f"- {r['length_m'] * 1e6:g} um {r['profile']}, {r['method']}: {r['hold_why']}"
+                      for r in mine if r["target_met"] and not r["holds"]]
         lines.append("")
     return lines
 
