@@ -18,7 +18,8 @@ maps a command to the measured output), keeps every iteration's record, stops
 on ||e|| or ||du||, and guards against divergence: when the error grows for
 ``patience`` trials in a row beyond ``growth_tolerance`` of the best, it stops
 and keeps the best iterate. A plant failure (non-finite output, an exception
-of the plant) ends the run the same way, with the reason recorded.
+of any type raised by the plant) ends the run the same way, with the reason recorded
+and every trial before it kept; KeyboardInterrupt and SystemExit are not caught.
 """
 
 from __future__ import annotations
@@ -231,8 +232,10 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
             if y.shape != u.shape:
                 raise LearningError(f"plant returned shape {y.shape}; expected {u.shape}")
             tr = tracking(y, ref)
-        except FFCoreError as exc:
-            stopped = f"trial {it} failed: {exc}; kept the best iterate ({best})"
+        except Exception as exc:  # noqa: BLE001 - any plant failure ends the run, the history kept
+            # (a vendor's plant may raise anything; KeyboardInterrupt and SystemExit still propagate)
+            what = str(exc) if isinstance(exc, FFCoreError) else f"{type(exc).__name__}: {exc}"
+            stopped = f"trial {it} failed: {what}; kept the best iterate ({best})"
             break
         e = y - ref
         st = settling(y, target, epsilon, model.dt)

@@ -61,6 +61,38 @@ def test_plant_failure_ends_the_run_and_keeps_the_history(d100):
     assert len(res.iterations) == 2 and "trial 2 failed" in res.stopped and "non-finite" in res.stopped
 
 
+@pytest.mark.parametrize("error", [RuntimeError("the drive tripped"), ZeroDivisionError("float division by zero"),
+                                   OSError(5, "Input/output error")])
+def test_a_plant_exception_of_any_type_ends_the_run_with_its_reason_and_the_history(d100, error):
+    """A vendor's plant may raise anything: the run stops with the exception's type and text, trials 0..2 kept."""
+    def plant(u, k):
+        if k == 3:
+            raise error
+        return d100.simulate(u)
+
+    ff = design("aci", d100, make_profile("trapezoid", 500e-6, 2.0, A_300G), epsilon=1e-6, horizon_s=2e-3)
+    ref = d100.simulate(ff.command)
+    res = learn(plant, d100, 0.9 * ff.command, ref, target=500e-6, epsilon=1e-6, options=ILCOptions(max_iterations=5))
+    assert [it.iteration for it in res.iterations] == [0, 1, 2]
+    assert res.stopped.startswith(f"trial 3 failed: {type(error).__name__}: {error}")
+    assert res.best == 2                                  # Algorithm 1 on the exact model: every trial better
+    np.testing.assert_array_equal(res.iterations[0].command, 0.9 * ff.command)
+    with pytest.raises(LearningError, match="the initial trial failed: trial 0 failed: RuntimeError: down"):
+        learn(lambda u, k: (_ for _ in ()).throw(RuntimeError("down")), d100, ff.command, ref, target=500e-6,
+              epsilon=1e-6)
+
+
+def test_ctrl_c_in_the_plant_is_not_swallowed(d100):
+    def plant(u, k):
+        if k == 1:
+            raise KeyboardInterrupt
+        return d100.simulate(u)
+
+    ff = design("aci", d100, make_profile("trapezoid", 500e-6, 2.0, A_300G), epsilon=1e-6, horizon_s=2e-3)
+    with pytest.raises(KeyboardInterrupt):
+        learn(plant, d100, ff.command, d100.simulate(ff.command), target=500e-6, epsilon=1e-6)
+
+
 def test_bad_options_are_named():
     with pytest.raises(LearningError, match="alpha must be a positive"):
         ILCOptions(alpha=-1.0)
