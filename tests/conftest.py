@@ -11,6 +11,9 @@ import pathlib  # noqa: E402
 
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
+# no silent skips in CI (FFC_CI=1): the hooks and their allowed list (tests/allowed_skips.txt)
+from skip_policy import pytest_make_collect_report, pytest_runtest_makereport, pytest_terminal_summary  # noqa: E402,F401
+
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
 
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
@@ -123,11 +126,19 @@ def fmi3_servo_fmu(tmp_path_factory):
     return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
 
 
-def shared_tool(name: str) -> pathlib.Path:
-    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+def require_shared(what: str) -> pathlib.Path:
+    """The shared resources folder, or pytest.skip saying it is absent (an allowed skip in CI:
+    tests/allowed_skips.txt); `what` names what the test needed from it."""
     folder = shared_dir()
     if folder is None:
-        pytest.skip(f"no shared resources folder (set FFC_SHARED or put it at {REPO.parent / 'shared'}) for {name}")
+        pytest.skip(f"no shared resources folder ($FFC_SHARED, {REPO.parent / 'shared'} or "
+                    f"{REPO.parent.parent / 'shared'}) for {what}")
+    return folder
+
+
+def shared_tool(name: str) -> pathlib.Path:
+    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+    folder = require_shared(name)
     tool = folder / "tools" / name
     if not (tool.is_file() and os.access(tool, os.X_OK)):
         pytest.skip(f"{tool} is absent or not executable")

@@ -8,7 +8,7 @@ environment -- and must exit 0 with 0 warnings and 0 errors, the FMU's own messa
 Where a reference result ships (``<Model>_ref.csv``, computed in-process by ffcore), fmusim's
 result must match it to the ``RelTol`` of ``_ref.opt``.
 
-To add an FMU: one :class:`Case` in CASES (the FMU is looked up in the session's ``fmu_dir``).
+To add an FMU: one :class:`Case` in CASE_LIST (the FMU is looked up in the session's ``fmu_dir``).
 """
 
 from __future__ import annotations
@@ -32,18 +32,23 @@ class Case:
     name: str                       # <name>.fmu in fmu_dir (or the fixture below)
     stop_s: float | None = None     # experiment when no <name>_ref.opt ships
     step_s: float | None = None
+    fmi: str = "2"                  # its FMI version (checked against the FMU's)
 
 
-CASES = [
-    pytest.param(Case("StagePlant"), id="StagePlant"),
-    pytest.param(Case("ILCController"), id="ILCController"),
-    pytest.param(Case("StagePlantNative"), id="StagePlantNative", marks=C_COMPILER),
-    pytest.param(Case("ILCControllerNative"), id="ILCControllerNative", marks=C_COMPILER),            # FMI 2.0
-    pytest.param(Case("ILCControllerNative_fmi3"), id="ILCControllerNative_fmi3", marks=C_COMPILER),  # FMI 3.0
-    pytest.param(Case("AcmeServo", stop_s=4e-3, step_s=5e-5), id="AcmeServo"),          # tests/vendor, pythonfmu
-    pytest.param(Case("KestrelServo", stop_s=4e-3, step_s=4e-5), id="KestrelServo", marks=C_COMPILER),  # FMI 3.0
+CASE_LIST = [
+    (Case("StagePlant"), ()),
+    (Case("ILCController"), ()),
+    (Case("StagePlantNative"), C_COMPILER),
+    (Case("ILCControllerNative"), C_COMPILER),
+    (Case("ILCControllerNative_fmi3", fmi="3"), C_COMPILER),
+    (Case("AcmeServo", stop_s=4e-3, step_s=5e-5), ()),                   # tests/vendor, pythonfmu
+    (Case("KestrelServo", stop_s=4e-3, step_s=4e-5, fmi="3"), C_COMPILER),
 ]
 HOSTS = ["fmusim", "fmuCheck", "ecos"]
+#: the hosts' FMI versions (the FMU Compliance Checker reads FMI 1.0 and 2.0 only): no pair outside them is collected
+HOST_FMI = {"fmusim": ("2", "3"), "fmuCheck": ("2",), "ecos": ("2", "3")}
+HOST_CASES = [pytest.param(host, case, id=f"{case.name}-{host}", marks=marks)
+              for case, marks in CASE_LIST for host in HOSTS if case.fmi in HOST_FMI[host]]
 
 
 @dataclass(frozen=True)
@@ -83,13 +88,11 @@ def _check_tool(host):
         pytest.skip(str(exc))
 
 
-@pytest.mark.parametrize("host", HOSTS)
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("host, case", HOST_CASES)
 def test_whole_trial_in_a_third_party_host(experiments, case, host, tmp_path):
     _check_tool(host)
     ex = experiments(case)
-    if host == "fmuCheck" and ex.fmi == "3":
-        pytest.skip("the FMU Compliance Checker supports FMI 1.0 and 2.0 only")
+    assert ex.fmi == case.fmi, (case.name, ex.fmi)
     out = tmp_path / "out.csv"
     if host == "fmusim":
         run = hosts.run_fmusim(ex.fmu, stop=ex.stop_s, step=ex.step_s, output=out, input_csv=ex.input_csv)

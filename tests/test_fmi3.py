@@ -23,10 +23,10 @@ from fmpy.validation import validate_fmu
 from ffc.cosim import CosimSetup, FMUError, Slave, drive, inspect_fmu, run_trials
 from ffcore import load_model
 
+from conftest import native_available
 from vendor.fmi3_servo.build import MODEL_FILE, build_fmi3_servo, compile_servo, instantiation_token
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
-                                reason="no C compiler to build the FMI 3.0 test servo")
+pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler ($CC, cc, gcc) to build the FMI 3.0 test servo")
 
 T_LOOP = 1 / 25e3           # the drive's loop period (loop_rate_hz default) [s]
 WN = 2 * math.pi * 400.0    # wn_hz default [rad/s]

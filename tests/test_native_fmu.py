@@ -43,7 +43,7 @@ from ffcore import ContinuousModel, design, load_model, make_profile  # noqa: E4
 from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams  # noqa: E402
 
-from conftest import A_300G  # noqa: E402
+from conftest import A_300G, native_available  # noqa: E402
 from ffc.cosim import CosimSetup, inspect_fmu, run_trials  # noqa: E402
 from ffc.cosim import drive as ffc_drive  # noqa: E402
 
@@ -51,7 +51,7 @@ HEADER_DIR = header_dir()  # the official FMI headers (fmpy/c-code)
 DT = 1e-5
 TOL_M = 1e-9  # the bound, where the two are not the same computation (the ZOH model, noise draws)
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to build the native FMU")
+pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler ($CC, cc, gcc) to build the native FMU")
 
 
 # --------------------------------------------------------------------------- fixtures
@@ -502,7 +502,7 @@ def test_sources_alone_compile_to_the_same_plant(c_host, native_fmu, native, tmp
                 zf.extract(name, tmp_path)
     (config,) = read_build_description(str(native_fmu))
     src = tmp_path / "sources"
-    r = subprocess.run(["gcc", "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra",
+    r = subprocess.run([*find_c_compiler(), "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra",
                         "-pedantic", "-o", "mine.so", *config.sourceFileSets[0].sourceFiles, "-lm"],
                        cwd=src, capture_output=True, text=True)
     assert r.returncode == 0 and r.stderr == "", r.stderr  # no warnings either

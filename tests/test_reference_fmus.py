@@ -17,7 +17,7 @@ import pytest
 
 from ffc.cosim import CosimSetup, FMUError, inspect_fmu, run_trials
 
-from conftest import shared_dir
+from conftest import require_shared
 
 DATA = Path(__file__).resolve().parent / "data"
 FEEDTHROUGH_IO = {"plant_input": "Float64_continuous_input", "plant_output": "Float64_continuous_output"}
@@ -25,10 +25,9 @@ CONTROLLERS = ["ILCController", "ILCControllerNative"]
 
 
 def reference_fmu(fmi: str, name: str) -> Path:
-    root = shared_dir()
-    path = root / "fmus" / f"reference-fmi{fmi}" / f"{name}.fmu" if root else None
-    if path is None or not path.is_file():
-        pytest.skip(f"the Reference FMU {name}.fmu (FMI {fmi}) is not on this machine (<shared>/fmus)")
+    path = require_shared(f"the Reference FMU {name}.fmu (FMI {fmi})") / "fmus" / f"reference-fmi{fmi}" / f"{name}.fmu"
+    if not path.is_file():
+        pytest.fail(f"the Reference FMU {path} is missing from the shared folder")
     return path
 
 
@@ -37,7 +36,7 @@ def controller(fmu_dir, name, tmp_path, params):
     model, the move and the initial design at generation, so it is generated for them here."""
     path = fmu_dir / f"{name}.fmu"
     if not path.is_file():
-        pytest.skip(f"{name}.fmu is not built on this branch")
+        pytest.skip(f"{name}.fmu was not built (no C compiler: conftest.fmu_dir builds the native FMUs where one is found)")
     if name != "ILCControllerNative":
         return path
     from ffc.native.controller import export_native_controller

@@ -32,7 +32,7 @@ PARAMS = ({"coulomb_n": "0.002", "noise_std_m": "0.0"}, {"length_m": "4e-4", "ta
 def _controller(fmu_dir, name):
     path = fmu_dir / f"{name}.fmu"
     if not path.is_file():
-        pytest.skip(f"{name}.fmu is not built on this branch (ffc build-fmus --native builds it once it exists)")
+        pytest.skip(f"{name}.fmu was not built (no C compiler: conftest.fmu_dir builds the native FMUs where one is found)")
     return path
 
 
