@@ -34,6 +34,47 @@ def table_i_roots():
     return poles, zeros
 
 
+# A biproper model (as many zeros as poles, feedthrough D = 3): the paper's stage has D = 0, so only a
+# model like this one tells a ZOH, filter or inverse that drops the feedthrough from one that keeps it.
+# G(s) = 3 (s - 5000)(s + 40000/3) / ((s + 3000)^2 + 4000^2) [rad/s]: closed forms G(inf) = D = 3 and
+# G(0) = 3 * (-5000) * (40000/3) / (3000^2 + 4000^2) = -8 (dropping D would give -11); one right-half-plane zero.
+BIPROPER_POLES = [complex(-3000, 4000), complex(-3000, -4000)]
+BIPROPER_ZEROS = [5000.0, -40000.0 / 3.0]
+BIPROPER_K = 3.0
+BIPROPER_DC = -8.0
+
+
+def biproper_tf():
+    """(num, den) of the biproper G(s) in rad/s, expanded by hand (order 2: no conditioning trap)."""
+    num = BIPROPER_K * np.array([1.0, 40000.0 / 3.0 - 5000.0, -5000.0 * 40000.0 / 3.0])
+    den = np.array([1.0, 6000.0, 3000.0**2 + 4000.0**2])
+    return num, den
+
+
+def biproper_dlsim(u, dt):
+    """Independent oracle: scipy's ZOH (cont2discrete) of biproper_tf and its dlsim, at rest before u[0]."""
+    import scipy.signal as sig
+
+    num, den = biproper_tf()
+    numd, dend, _ = sig.cont2discrete((num, den), dt, method="zoh")
+    _, y = sig.dlsim((numd.ravel(), dend, dt), np.asarray(u, dtype=float))
+    return y.ravel(), (numd.ravel(), dend)
+
+
+@pytest.fixture(scope="session")
+def biproper():
+    return ContinuousModel.from_zpk(BIPROPER_POLES, BIPROPER_ZEROS, BIPROPER_K, name="biproper")
+
+
+def lifted_from_impulse(h):
+    """Dense lower-triangular Toeplitz matrix of impulse response `h` (test oracle only)."""
+    n = len(h)
+    T = np.zeros((n, n))
+    for k in range(n):
+        T[k:, k] = h[: n - k]
+    return T
+
+
 def lifted(model, n):
     """Dense lower-triangular Toeplitz matrix of `model`'s first n Markov parameters (test oracle only)."""
     h = model.markov(n)

@@ -1,7 +1,10 @@
 import numpy as np
 import pytest
+import scipy.signal as sig
 
-from conftest import TABLE_I_DC, table_i_roots
+from ffcore import zoh
+
+from conftest import BIPROPER_DC, BIPROPER_K, TABLE_I_DC, biproper_dlsim, biproper_tf, table_i_roots
 
 
 def _continuous_step(t):
@@ -53,3 +56,32 @@ def test_sos_simulation_matches_state_space(d100):
 def test_poles_map_exactly(d100, paper_model):
     np.testing.assert_allclose(np.sort_complex(d100.poles), np.sort_complex(np.exp(paper_model.poles * d100.dt)))
     assert np.allclose(np.sort(np.abs(np.linalg.eigvals(d100.Ad))), np.sort(np.abs(d100.poles)))
+
+
+# ------------------------------------------------------------------ a biproper model (D != 0)
+BIPROPER_RATE = 50e3
+
+
+def test_zoh_of_a_biproper_model_keeps_its_feedthrough(biproper):
+    """The paper's model has D = 0; here D = 3 (conftest): the DC gain is the closed form -8 (-11 without D),
+    h[0] = D, and every output sample equals scipy's own ZOH (cont2discrete + dlsim) of the expanded tf."""
+    d = zoh(biproper, BIPROPER_RATE)
+    assert d.delay == 0 and d.zeros.size == 2 and d.unstable_zeros().size == 1
+    assert d.dc_gain == pytest.approx(BIPROPER_DC, rel=1e-12)
+    assert d.freqresp([0.0])[0].real == pytest.approx(BIPROPER_DC, rel=1e-12)
+    assert d.Dd == pytest.approx(BIPROPER_K, rel=1e-14) and d.markov(3)[0] == pytest.approx(BIPROPER_K, rel=1e-14)
+    u = np.random.default_rng(7).standard_normal(400)
+    ref, (numd, dend) = biproper_dlsim(u, d.dt)
+    scale = np.max(np.abs(ref))
+    np.testing.assert_allclose(d.simulate(u), ref, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(d.simulate_ss(u), ref, rtol=0, atol=1e-12 * scale)
+    # the discrete zeros and the frequency response are those of scipy's discrete tf
+    np.testing.assert_allclose(np.sort_complex(d.zeros), np.sort_complex(np.roots(numd)), rtol=1e-10)
+    f = np.array([0.0, 300.0, 2e3, 12e3, 24e3])
+    zz = np.exp(2j * np.pi * f * d.dt)
+    np.testing.assert_allclose(d.freqresp(f), np.polyval(numd, zz) / np.polyval(dend, zz), rtol=1e-10)
+    # a unit step: the continuous step response at the samples (ZOH is exact for a step), s(0+) = D
+    t = np.arange(200) * d.dt
+    _, s_c = sig.step((*biproper_tf(),), T=t)
+    assert s_c[0] == pytest.approx(BIPROPER_K, rel=1e-12)
+    np.testing.assert_allclose(d.simulate(np.ones(200)), s_c, rtol=0, atol=1e-9 * BIPROPER_K)

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from ffcore import DigitalFilter
+from ffcore import DigitalFilter, zoh
 
-from conftest import lifted
+from conftest import biproper_dlsim, lifted, lifted_from_impulse
 
 
 
@@ -53,3 +53,30 @@ def test_frequency_response_of_cascade(d100):
 def test_unstable_poles_refused():
     with pytest.raises(ValueError, match="unstable"):
         DigitalFilter.from_factors(poles=[1.2])
+
+
+# ------------------------------------------------------------------ a biproper model (D != 0)
+def test_filter_of_a_biproper_model_against_scipy(biproper):
+    """h[0] = D = 3 is where a filter that drops the feedthrough, or shifts by the relative degree
+    wrongly, differs. Oracle: scipy's ZOH of the expanded tf (cont2discrete), its dlsim impulse response
+    as the dense lifted matrix, and the tf evaluated on the unit circle."""
+    d = zoh(biproper, 50e3)
+    G = d.as_filter()
+    assert G.shift == 0 and G.is_causal and G.anti_sos.shape[0] == 0
+    n = 250
+    impulse = np.zeros(n)
+    impulse[0] = 1.0
+    h, (numd, dend) = biproper_dlsim(impulse, d.dt)
+    assert h[0] == pytest.approx(3.0, rel=1e-12)
+    T = lifted_from_impulse(h)
+    x = np.random.default_rng(3).standard_normal(n)
+    np.testing.assert_allclose(G.apply_causal(x), T @ x, rtol=0, atol=1e-12 * np.max(np.abs(T @ x)))
+    np.testing.assert_allclose(G.adjoint(x), T.T @ x, rtol=0, atol=1e-12 * np.max(np.abs(T.T @ x)))
+    f = np.array([0.0, 100.0, 5e3, 20e3])
+    zz = np.exp(2j * np.pi * f * d.dt)
+    np.testing.assert_allclose(G.freqresp(f, d.dt), np.polyval(numd, zz) / np.polyval(dend, zz), rtol=1e-10)
+    assert G.dc_gain() == pytest.approx(-8.0, rel=1e-12)
+    # from_zpk of as many zeros as poles is a filter without delay; one zero more is refused by no one but
+    # is a one-sample advance
+    assert DigitalFilter.from_zpk([0.5, 0.2], [0.1, 0.3], 2.0).shift == 0
+    assert DigitalFilter.from_zpk([0.5, 0.2], [0.1], 2.0).shift == -1

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from ffcore import design, evaluate, make_profile
+from ffcore import design, evaluate, make_profile, zoh
 from ffcore.hinf import model_matching
 from ffcore.inverse import aci_filter, noncausal_filter, zpetc_filter
 
-from conftest import A_300G, table_i_roots
+from conftest import A_300G, biproper_dlsim, table_i_roots
 
 F_GRID = np.linspace(0.0, 49e3, 2000)
 
@@ -65,3 +65,25 @@ def test_paper_settling_times(d100):
         assert ev.settling.settled and ev.settling.final_error_m < 1e-9
         # no design settles before the kinematic optimum's band entry
         assert ev.settling.time_s >= 0.79e-3
+
+
+def test_every_inverse_on_a_biproper_model(biproper):
+    """D = 3, one unstable zero (conftest): G(z) from scipy's ZOH of the expanded tf, independent of ffcore.
+    ACI: |G F| = 1 and G F(1) = 1; ZPETC: G F real (zero phase), G F(1) = 1; non-causal: G F y_d = y_d exactly
+    (dlsim of the command from rest before its first sample)."""
+    d = zoh(biproper, 50e3)
+    f = np.linspace(0.0, 24e3, 400)
+    zz = np.exp(2j * np.pi * f * d.dt)
+    _, (numd, dend) = biproper_dlsim(np.zeros(1), d.dt)
+    Gw = np.polyval(numd, zz) / np.polyval(dend, zz)
+    aci = aci_filter(d)
+    assert aci.is_causal
+    np.testing.assert_allclose(np.abs(Gw * aci.freqresp(f, d.dt)), 1.0, atol=1e-10)
+    zp = Gw * zpetc_filter(d).freqresp(f, d.dt)
+    assert np.max(np.abs(zp.imag)) < 1e-9 * np.max(np.abs(zp.real)) and zp[0].real == pytest.approx(1.0, abs=1e-12)
+    yd = 1.0 - np.cos(np.linspace(0.0, np.pi, 120))
+    yd = np.concatenate([yd, np.full(80, yd[-1])])
+    out = noncausal_filter(d).apply(yd)
+    y, _ = biproper_dlsim(out.output, d.dt)
+    np.testing.assert_allclose(y[out.start:], yd, rtol=0, atol=1e-11)
+    assert np.max(np.abs(y[: out.start])) < 1e-11

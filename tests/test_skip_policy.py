@@ -71,8 +71,8 @@ def test_every_allowed_skip_has_its_reason_and_malformed_lines_are_named(tmp_pat
     # the shared-folder skip of conftest and ffc.hosts' wording for an absent shared folder are allowed ...
     assert any(p.search("no shared resources folder ($FFC_SHARED, /r/../shared or /r/../../shared) for fmusim")
                for p, _ in entries)
-    assert any(p.search(f"fmusim is not on this machine (looked in $FFC_SHARED, <repo>/../shared or "
-                        f"<repo>/../../shared)") for p, _ in entries)
+    assert any(p.search("fmusim is not on this machine (looked in $FFC_SHARED, <repo>/../shared or "
+                        "<repo>/../../shared)") for p, _ in entries)
     # ... a tool missing from a shared folder that is there, a missing compiler and Ecos are not
     for message in ("fmusim is not on this machine (looked in /work/shared/tools/fmusim)",
                     "no C compiler to build the FMI 3.0 test servo", "Ecos is not installed (pip install ecospy tbb)"):
