@@ -15,7 +15,9 @@ from ffcore import load_model
 from ffcore.ilc import ILCOptions
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 
-from conftest import A_300G, VENDOR
+from conftest import A_300G, VENDOR, native_available
+
+C_COMPILER = pytest.mark.skipif(not native_available(), reason="no C compiler for the native FMUs and the C loop")
 
 
 def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_model):
@@ -100,3 +102,25 @@ def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
                           "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "has no variable 'command_m'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("plant, controller, stepping", [
+    ("StagePlant", "ILCController", "python"),
+    pytest.param("StagePlantNative", "ILCControllerNative", "python", marks=C_COMPILER),
+    pytest.param("StagePlantNative", "ILCControllerNative", "c", marks=C_COMPILER),   # the C stepping loop
+])
+def test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample(fmu_dir, tmp_path, d100, plant, controller,
+                                                                    stepping):
+    """e[k] = y[k] - y*[k] at every sample of every trial, y* = G u* computed here from trial 0's command (the
+    design, u*) on the ZOH model. Reading the controller's error before its do_step records e[k - 1] instead
+    (up to 1.25e-7 m off): this fails for that in the Python loop (ffc/cosim/master.py) and in the C one
+    (ffc/native/c/cosim_loop.c)."""
+    setup = CosimSetup.load(fmu_dir / f"{plant}.fmu", fmu_dir / f"{controller}.fmu",
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json")})
+    trials = run_trials(setup, 2, progress=lambda _m: None, stepping=stepping)
+    y_star = d100.simulate(trials[0].command)
+    assert np.max(np.abs(trials[1].command - trials[0].command)) > 1e-9      # trial 1 plays the learned command
+    for rec in trials:
+        np.testing.assert_allclose(rec.tracking_error, rec.position - y_star, rtol=0, atol=1e-18)
+        assert rec.max_abs_error_m == np.max(np.abs(rec.position - y_star))
+        assert rec.rms_error_m == pytest.approx(np.sqrt(np.mean((rec.position - y_star) ** 2)), rel=1e-12)
