@@ -7,7 +7,7 @@ from ffc.reproduce import learning_comparison as lc
 from ffc.reproduce import report
 from ffc.cli import main
 from ffc.common import Spec
-from ffc.learning import first_within, run_learning
+from ffc.learning import first_within, run_learning, session_config
 from ffcore import LearningError, design, load_model, make_profile
 from ffcore.ilc import ILCOptions
 from ffcore.ilc_methods import (
@@ -20,8 +20,12 @@ from ffcore.ilc_methods import (
     norm_optimal_update,
 )
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+from ffcore.session import LearningSession
 
-from conftest import A_300G, lifted
+from conftest import A_300G, TABLE_I_DC, lifted
+from oracles import (dense_algorithm_1, first_applied_index, settle_index, table_i_dlsim, table_i_hinf_norm,
+                     table_i_lifted)
+from regression_values import ALGORITHM_1_HALFSINE_TRIALS_TO_1UM, LP_OPTIMUM_SETTLE_S
 
 SPEC = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
 
@@ -159,9 +163,16 @@ def test_bad_laws_are_named():
 
 
 def test_reference_lp_settles_within_the_allowance(scenario, d100):
-    # T* = 0.840 ms and the 1 um LP's certificate are docs/design/optimal.md's numbers (independent LP search)
-    assert scenario.optimal_settle_s == pytest.approx(0.840e-3, abs=1e-9)
+    # T* is a regression value (tests/regression_values.py), held against a dense lifted-matrix LP in
+    # test_optimal.py; the reference LP (band 0.5 um) is checked here on scipy's own ZOH simulation
+    assert scenario.optimal_settle_s == pytest.approx(LP_OPTIMUM_SETTLE_S.value, abs=1e-12)
+    y = table_i_dlsim(scenario.command, d100.dt)
+    np.testing.assert_allclose(scenario.reference, y, rtol=0, atol=1e-13)          # y* = G u_LP
+    k = settle_index(y, SPEC.length_m, SPEC.epsilon_m, start=first_applied_index(scenario.command))
+    assert k is not None and k * d100.dt == pytest.approx(scenario.reference_settle_s, abs=1e-12)
     assert scenario.reference_settle_s <= scenario.target_settle_s + 1e-12
+    assert scenario.target_settle_s == pytest.approx(scenario.optimal_settle_s + 10e-6, abs=1e-12)
+    assert settle_index(y, SPEC.length_m, SPEC.epsilon_m * lc.REFERENCE_FRACTION) is not None
     assert scenario.hold_from is not None and scenario.reference.size > scenario.hold_from
 
 
@@ -191,15 +202,37 @@ def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100
     assert "| norm-optimal, w = 0.01 | default | " + str(fast) + " |" in text
 
 
-def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model):
-    """The paper's Fig. 14 run (zero input, half-sine, y* = shifted y_des): 7 iterations there, 6 with Algorithm 1 here."""
-    k = {}
+def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model, stage):
+    """The paper's Fig. 14 run (zero input, half-sine, y* = shifted y_des): about 7 iterations there.
+
+    Oracle for Algorithm 1's trials: eq. (8) with the dense lifted matrix of scipy's dlsim (tests/oracles.py)
+    on the same stage and the session's grid, reference and hold; its step 2 / (G(1)^2 + ||G||^2) from
+    Table I's DC gain and a fine-grid peak gain. The count is also a regression value (6)."""
+    k, runs = {}, {}
     for name, law in (("gradient", None), ("norm-optimal", LearningLaw(method="norm-optimal", weight=0.01))):
-        r = run_learning(name, SPEC, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="halfsine",
-                         initial="zero", reference="shifted", options=ILCOptions(max_iterations=6), law=law,
-                         progress=lambda _m: None)
-        k[name] = first_within(r, 1e-6)
-    assert k["gradient"] == 6 and k["norm-optimal"] is not None and k["norm-optimal"] <= 3
+        runs[name] = run_learning(name, SPEC, load_model(), stage, profile_kind="halfsine", initial="zero",
+                                  reference="shifted", options=ILCOptions(max_iterations=6), law=law,
+                                  progress=lambda _m: None)
+        k[name] = first_within(runs[name], 1e-6)
+    s = LearningSession(session_config(SPEC, load_model(), profile_kind="halfsine", initial="zero",
+                                       reference="shifted"))
+    dt = s.dt
+    alpha = 2.0 / (TABLE_I_DC**2 + table_i_hinf_norm(dt) ** 2)
+    assert s.alpha == pytest.approx(alpha, rel=1e-6)            # the grids differ; the step is the same
+    oracle = dense_algorithm_1(lambda u, j: stage.simulate(u, dt, trial=j).position, table_i_lifted(s.samples, dt),
+                               s.initial_command, s.reference, alpha=s.alpha, hold_from=s.hold_from, trials=6)
+    its = runs["gradient"].result.iterations
+    assert len(its) == len(oracle) == 7
+    for it, o in zip(its, oracle):
+        np.testing.assert_allclose(it.output, o.output, rtol=0, atol=1e-13)
+        assert it.max_abs_error_m == pytest.approx(o.max_abs_error_m, rel=1e-9, abs=1e-15)
+        ks = settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)
+        assert it.settle_s == (None if ks is None else pytest.approx(ks * dt, abs=1e-12))
+    k_oracle = next(o_k for o_k, o in enumerate(oracle)
+                    if o.max_abs_error_m < SPEC.epsilon_m and settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)
+                    is not None)
+    assert k["gradient"] == k_oracle == ALGORITHM_1_HALFSINE_TRIALS_TO_1UM.value <= 7    # the paper: about 7
+    assert k["norm-optimal"] is not None and k["norm-optimal"] <= 3
 
 
 def test_ffc_learn_method_option(capsys):

@@ -21,6 +21,7 @@ from ffcore import (ContinuousModel, DesignError, FFCoreError, design, evaluate,
 from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
 
 from conftest import A_300G
+from regression_values import LP_OPTIMUM_SETTLE_S
 
 L, EPS, V = 500e-6, 1e-6, 2.0
 
@@ -129,11 +130,12 @@ def dense_lp(model, N, K, factor, *, eps=EPS, length=L, v=V, a=A_300G):
 
 def test_sparse_formulation_agrees_with_dense_markov_oracle(d100, short100):
     N, r = 100, short100
-    K = r.settle_index
+    K = round(LP_OPTIMUM_SETTLE_S.value / d100.dt)      # the regression value (84 samples), held here
     assert r.horizon_samples == N and r.active_samples == N
     ok, Z = dense_lp(d100, N, K, 1 - 1e-6)
     assert ok
     assert not dense_lp(d100, N, K - 1, 1 + 1e-6)[0]
+    assert r.settle_index == K
     # the sparse LP's command, pushed through the lifted matrix, is the simulated output
     z = np.concatenate([r.command[:N], [r.terminal_command_m]])
     np.testing.assert_allclose(Z @ z, r.output[:N + 1], rtol=0, atol=1e-12)

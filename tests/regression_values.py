@@ -1,0 +1,37 @@
+"""The project's own results that tests pin, in one place, each with the command that produced it.
+
+A regression value is what ffcore computes today, not an external truth: a test that pins one says so
+by importing it from here, and where an independent oracle exists the test that checks it against the
+oracle is named beside it. When a deliberate change moves one of these numbers, change it here (and
+the README/docs figure it comes from) in the same commit, and rerun the command to see the new value.
+
+All at the paper's spec (500 um, 1 um, 2 m/s, 300 g = 2941.995 m/s^2), 100 kHz, unless said otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["RegressionValue", "LP_OPTIMUM_SETTLE_S", "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM"]
+
+
+@dataclass(frozen=True)
+class RegressionValue:
+    value: float
+    unit: str
+    command: str      # what prints it
+    checked_by: str   # the test that holds it against an independent oracle ("" when none exists)
+
+
+#: the LP's minimum settling time on the paper's model (84 samples)
+LP_OPTIMUM_SETTLE_S = RegressionValue(
+    0.840e-3, "s", "ffc optimal",
+    "tests/test_optimal.py::test_sparse_formulation_agrees_with_dense_markov_oracle (a dense lifted-matrix LP: "
+    "feasible at 84 samples, infeasible at 83)")
+
+#: ffc learn --initial zero --profile halfsine (Algorithm 1 on the built-in stage, the paper's Fig. 14 run):
+#: the first trial within 1 um that settles (the paper: about 7)
+ALGORITHM_1_HALFSINE_TRIALS_TO_1UM = RegressionValue(
+    6, "trials", "ffc learn --initial zero --profile halfsine --iterations 6",
+    "tests/test_learning_methods.py::test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal "
+    "(Algorithm 1 with the dense lifted matrix of scipy's dlsim on the same stage)")
