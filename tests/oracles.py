@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.signal as sig
+from scipy.integrate import solve_ivp
 
 from conftest import TABLE_I_DC, table_i_roots
 
@@ -106,3 +107,89 @@ def dense_algorithm_1(plant, T: np.ndarray, u0, reference, *, alpha: float, hold
         out.append(rec)
         u = u - alpha * (P @ (P.T @ (T.T @ rec.error)))
     return out
+
+
+# ---------------------------------------------------------------------------------------------- the stage
+def stage_friction_force(v, p) -> float:
+    """The friction law of docs/design/plant.md written out: (F_c + F_s exp(-(v/v_s)^2)) tanh(v/v_c) + b v [N]."""
+    return ((p["coulomb_n"] + p["stribeck_n"] * np.exp(-(v / p["stribeck_velocity_m_s"]) ** 2))
+            * np.tanh(v / p["stick_velocity_m_s"]) + p["viscous_n_s_m"] * v)
+
+
+def stage_linear_part(p) -> tuple:
+    """Table I with the plant's mismatch, realised by scipy in scaled time s' = s / 1e4: (A, B, C, D).
+
+    The pole pair nearest 6.944 kHz moved to wn (1 + mode_frequency_shift) with its damping ratio times
+    mode_damping_scale; the gain fixed so that G(0) = 0.9665 (1 + dc_gain_error)."""
+    poles, zeros = table_i_roots()
+    upper = np.flatnonzero(poles.imag > 0)
+    i = upper[np.argmin(np.abs(np.abs(poles[upper]) / (2 * np.pi) - 6944.0))]
+    wn = abs(poles[i]) * (1 + p["mode_frequency_shift"])
+    zeta = -poles[i].real / abs(poles[i]) * p["mode_damping_scale"]
+    new = complex(-zeta * wn, wn * np.sqrt(1 - zeta**2))
+    j = int(np.flatnonzero(np.isclose(poles, np.conj(poles[i])))[0])
+    poles = poles.copy()
+    poles[i], poles[j] = new, np.conj(new)
+    ps, zs = poles / _W0, zeros / _W0
+    k = TABLE_I_DC * (1 + p["dc_gain_error"]) / np.real(np.prod(-zs) / np.prod(-ps))
+    return sig.zpk2ss(zs, ps, k)
+
+
+def stage_ivp(u, dt: float, p, *, rtol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity at t_k = k dt of the built-in stage for the command `u` held over each period,
+    by scipy's solve_ivp (DOP853), not by ffcore's plant. `p` maps the PlantParams names to values.
+
+        y = G_p u(t - input_delay_s) + x_f,   m x_f'' + c x_f' + k x_f = -F(v),   v = y'
+
+    with the friction force held over sub-steps t in [j h, (j + 1) h), h = substep_s, evaluated at t = j h
+    from the velocity with the input in force just after it (the stage's documented discretisation of the
+    force; everything else is integrated as the ODE it is). Between consecutive breakpoints (the sub-step
+    grid and the delayed input's switching times) the right-hand side is smooth, and each piece is one
+    solve_ivp call."""
+    A, B, C, D = stage_linear_part(p)
+    A, B, C = A * _W0, B.ravel() * _W0, C.ravel()          # time in seconds
+    D = float(np.asarray(D).ravel()[0])
+    wn = 2 * np.pi * p["servo_bandwidth_hz"]
+    mass = p["servo_stiffness_n_m"] / wn**2
+    damp = 2 * p["servo_damping"] * wn
+    n_lin, h, tau = A.shape[0], p["substep_s"], p["input_delay_s"]
+    u = np.asarray(u, dtype=float)
+    t_end = u.size * dt
+    switches = np.arange(u.size) * dt + tau                      # u[k] is in force from k dt + tau
+    grid = np.arange(0.0, t_end + h / 2, h)
+    samples = np.arange(u.size) * dt
+    points = np.unique(np.round(np.concatenate([grid, switches[switches < t_end], samples, [t_end]]) / 1e-15)
+                       ) * 1e-15
+    friction = any(p[g] > 0 for g in ("coulomb_n", "stribeck_n", "viscous_n_s_m"))
+
+    def u_at(t):       # the delayed command in force at t (just after t)
+        k = int(np.searchsorted(switches, t + 1e-15, side="right")) - 1
+        return 0.0 if k < 0 else u[k]
+
+    x = np.zeros(n_lin + 2)
+    force = 0.0
+    y, v = np.empty(u.size), np.empty(u.size)
+    next_grid = 0
+    for a, b in zip(points[:-1], points[1:]):
+        un = u_at(a)
+        lin_rate = C @ (A @ x[:n_lin] + B * un)
+        if next_grid < grid.size and abs(a - grid[next_grid]) < 1e-15:
+            if friction:
+                force = stage_friction_force(lin_rate + x[n_lin + 1], p)
+            next_grid += 1
+        k = int(round(a / dt))
+        if abs(a - k * dt) < 1e-15 and k < u.size:     # the sample: before u[k] acts
+            before = u_at(a - 1e-15)
+            y[k] = C @ x[:n_lin] + D * before + x[n_lin]
+            v[k] = C @ (A @ x[:n_lin] + B * before) + x[n_lin + 1]
+
+        def rhs(_t, s, un=un, force=force):
+            ds = np.empty_like(s)
+            ds[:n_lin] = A @ s[:n_lin] + B * un
+            ds[n_lin] = s[n_lin + 1]
+            ds[n_lin + 1] = -damp * s[n_lin + 1] - wn**2 * s[n_lin] - force / mass
+            return ds
+
+        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=rtol, atol=1e-14 * max(np.max(np.abs(u)), 1e-300))
+        x = sol.y[:, -1]
+    return y, v

@@ -7,13 +7,14 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
+from fmpy import read_csv, read_model_description
 from fmpy.validation import validate_fmu
 
 from ffc.cosim import FMUError, Slave, inspect_fmu
 from ffc.fmus import FMU_SOURCES, build_fmu
 
 from conftest import native_available
+from oracles import stage_ivp
 
 SHIPPED = [s.name for s in FMU_SOURCES] + [
     pytest.param("StagePlantNative", marks=pytest.mark.skipif(not native_available(), reason="no C compiler"))]
@@ -212,3 +213,38 @@ def test_measurement_noise_and_quantization_equal_the_in_process_plant(fmu_dir, 
         y_fmu = _run(p, U)
     plant = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(noise_std_m=2e-8, noise_seed=11, quantization_m=5e-9))
     np.testing.assert_array_equal(y_fmu, plant.simulate(U, 1e-5, trial=3).position)
+
+
+PLANT_REFERENCES = ["StagePlant", pytest.param("StagePlantNative", marks=pytest.mark.skipif(
+    not native_available(), reason="no C compiler"))]
+
+
+@pytest.mark.parametrize("name", PLANT_REFERENCES)
+def test_plant_reference_csv_is_the_stage_by_an_independent_integration(fmu_dir, name):
+    """<Model>_ref.csv (what the fresh-process check above and fmusim compare the FMU with) is written by
+    ffcore's plant. Here it is held against scipy's solve_ivp of the stage's equations (tests/oracles.py:
+    Table I realised by scipy in scaled time, the mismatch, the input delay, the friction path with the
+    force held on the sub-step grid), with the parameters the FMU declares as start values.
+
+    Tolerances: 1e-12 m on the position (2e-9 of the move) and 1e-9 m/s on the velocity (5e-10 of its
+    2 m/s peak). Measured: 5.5e-16 m and 1.9e-12 m/s, the same at rtol 1e-9, 1e-11 and 1e-13, so the
+    integration error is not what is left; what is left is the rounding of the two realisations of G_p
+    (scipy's polynomial one in scaled time, coefficients spanning 2e5, against ffcore's complex modal
+    one). The held force stays stable under the sub-step condition (substep * slope / mass <= 1), so it
+    damps rather than grows a difference. A friction law with the wrong sign, strength or sub-step moves
+    the position by micrometres (the stage stops 3.4 um short of a 100 um step: ffcore.plant's doctest)."""
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    start = {v.name: float(v.start) for v in md.modelVariables
+             if v.causality == "parameter" and v.start is not None and v.type in ("Real", "Float64", "Integer")}
+    params = {n: start[n] for n in ("coulomb_n", "stribeck_n", "stribeck_velocity_m_s", "viscous_n_s_m",
+                                    "stick_velocity_m_s", "servo_stiffness_n_m", "servo_bandwidth_hz",
+                                    "servo_damping", "mode_frequency_shift", "mode_damping_scale", "dc_gain_error",
+                                    "input_delay_s", "substep_s") if n in start}
+    assert params["coulomb_n"] > 0 and params["stribeck_n"] > 0 and params["input_delay_s"] > 0   # friction on
+    for n in ("noise_std_m", "quantization_m"):
+        assert start.get(n, 0.0) == 0.0
+    inp, ref = read_csv(str(fmu_dir / f"{name}_in.csv")), read_csv(str(fmu_dir / f"{name}_ref.csv"))
+    dt = float(np.diff(inp["time"][:2])[0])
+    y, v = stage_ivp(inp["command_m"], dt, params)
+    np.testing.assert_allclose(ref["position_m"], y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref["velocity_m_s"], v, rtol=0, atol=1e-9)
