@@ -52,13 +52,16 @@ class LearningRun:
 
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
-                 j_max: float | None = None, law: LearningLaw | None = None, progress=print) -> LearningRun:
+                 j_max: float | None = None, law: LearningLaw | None = None, progress=print,
+                 on_iteration=None) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
     "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
     samples, default the model's group delay). `law` replaces Algorithm 1 by
-    another update law of :mod:`ffcore.ilc_methods` (same loop and guard).
+    another update law of :mod:`ffcore.ilc_methods` (same loop and guard). `on_iteration(it)` receives
+    each trial's :class:`~ffcore.ilc.ILCIteration` as it finishes (``ffc learn`` keeps them when
+    interrupted).
     """
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
@@ -70,6 +73,8 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
         return plant.simulate(u, dt, trial=k).position
 
     def report(it):
+        if on_iteration is not None:
+            on_iteration(it)
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
                  f"rms {it.rms_error_m * 1e6:7.3f} um, settle {ms(it.settle_s)}")
 

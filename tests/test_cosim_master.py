@@ -1,5 +1,6 @@
 """The master's open-loop drive(): Ctrl-C lands between FMI calls, never inside a Python FMU."""
 
+import json
 import os
 import signal
 import threading
@@ -36,3 +37,25 @@ def test_chunk_must_be_positive(fmu_dir):
     info = inspect_fmu(fmu_dir / "StagePlant.fmu", role="plant", inputs=["command_m"], outputs=["position_m"])
     with pytest.raises(FMUError, match="chunk must be a positive number of samples, got 0"):
         drive(info, np.zeros(10), 1e-5, plant_input="command_m", plant_output="position_m", chunk=0)
+
+
+def test_ctrl_c_while_a_finished_trial_is_saved_stops_after_it_is_saved(fmu_dir, tmp_path):
+    """SIGINT that lands between two trials (here: while on_trial saves trial 0) is held until on_trial
+    returns, then ends the run: the saved trial and the learning state agree, trial 1 never starts."""
+    from ffc.cosim import CosimSetup, run_trials
+
+    state = tmp_path / "ls.json"
+    setup = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
+                            controller_params={"learning_state_file": str(state)})
+    saved = []
+
+    def save(rec):
+        os.kill(os.getpid(), signal.SIGINT)     # Ctrl-C arrives while the trial is being saved
+        (tmp_path / f"trial_{rec.trial}.npy").write_bytes(rec.position.tobytes())
+        saved.append(rec.trial)
+
+    with pytest.raises(KeyboardInterrupt, match="interrupted after trial 0"):
+        run_trials(setup, 3, progress=lambda _m: None, on_trial=save)
+    assert saved == [0] and (tmp_path / "trial_0.npy").stat().st_size > 0
+    assert json.loads(state.read_text())["trial"] == 1
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

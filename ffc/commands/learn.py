@@ -64,7 +64,6 @@ def run(args) -> int:
     from ffcore.plant import PhysicalPlant
 
     from .. import learning
-    from ..csvio import write_columns
 
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
@@ -81,9 +80,20 @@ def run(args) -> int:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
         law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
-    r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
-                              initial=args.initial, reference=reference, options=opts,
-                              reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress)
+    done = []   # the trials finished so far: kept when the run is interrupted (Ctrl-C)
+    try:
+        r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
+                                  initial=args.initial, reference=reference, options=opts,
+                                  reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress,
+                                  on_iteration=done.append)
+    except KeyboardInterrupt:
+        if args.out and done:
+            best = min(done, key=lambda i: i.error_norm)
+            with StagedOutput(args.out) as stage:
+                _write_iterations(stage, done, best, 1.0 / spec.sample_rate_hz)
+            progress(f"interrupted after trial {done[-1].iteration}: wrote {args.out}/iterations.csv and command.csv "
+                     f"(trial {best.iteration}, the best so far; no figures)")
+        raise
     its = r.result.iterations
     best = r.result.best_iteration
     progress(f"stopped: {r.result.stopped}")
@@ -91,14 +101,7 @@ def run(args) -> int:
              f"{ms(best.settle_s)}")
     if args.out:
         with StagedOutput(args.out) as stage:
-            nan = float("nan")
-            write_columns(stage.file("iterations.csv"),
-                          ["iteration", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha", "update_max_m"],
-                          [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
-                           [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
-                           [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
-            t = [k * r.dt for k in range(best.command.size)]
-            write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])
+            _write_iterations(stage, its, best, r.dt)
             learning.learning_figures(r, spec, stage)
         progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
     stopped = r.result.stopped
@@ -107,3 +110,17 @@ def run(args) -> int:
         print(f"ffc learn: {stopped}{kept}", file=sys.stderr)
         return 1
     return 0
+
+
+def _write_iterations(stage, its, best, dt: float) -> None:
+    """iterations.csv (one row per trial) and command.csv (the command of `best`) into `stage`."""
+    from ..csvio import write_columns
+
+    nan = float("nan")
+    write_columns(stage.file("iterations.csv"),
+                  ["iteration", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha", "update_max_m"],
+                  [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
+                   [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
+                   [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
+    t = [k * dt for k in range(best.command.size)]
+    write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])

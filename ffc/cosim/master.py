@@ -39,6 +39,7 @@ __all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "def
 CONTROLLER_IO = {"input": CONTROLLER_INPUT, "output": CONTROLLER_OUTPUT}
 STEPPING = ("auto", "c", "python")
 _CHUNK = 50_000   # samples per call of the C loop (Ctrl-C is looked at between calls)
+_ACTIVE = threading.local()   # the running deferred_interrupt's flag: nested contexts share it
 
 
 @dataclass(frozen=True)
@@ -161,14 +162,20 @@ def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None,
     if not (setup.controller_params or {}).get("learning_state_file"):
         raise FMUError("the controller needs a learning_state_file to carry learning from one trial to the next")
     records = []
-    for i in range(trials):
-        rec = run_trial(setup, stepping=stepping)
-        records.append(rec)
-        if on_trial is not None:
-            on_trial(rec)
-        st = "not settled" if rec.settle_s is None else f"{rec.settle_s * 1e3:.3f} ms"
-        progress(f"trial {rec.trial} ({i + 1}/{trials}): max |y - y*| {rec.max_abs_error_m * 1e6:.3f} um, "
-                 f"rms {rec.rms_error_m * 1e6:.3f} um, settle {st}")
+    # one deferral for the whole run (run_trial's own joins it): Ctrl-C during a trial stops it at a step
+    # boundary (the trial incomplete, the learning state not advanced); Ctrl-C after a trial's last step
+    # check, or while on_trial saves it, stops the run after that trial has been handed to on_trial
+    with deferred_interrupt() as interrupt:
+        for i in range(trials):
+            rec = run_trial(setup, stepping=stepping)
+            records.append(rec)
+            if on_trial is not None:
+                on_trial(rec)
+            st = "not settled" if rec.settle_s is None else f"{rec.settle_s * 1e3:.3f} ms"
+            progress(f"trial {rec.trial} ({i + 1}/{trials}): max |y - y*| {rec.max_abs_error_m * 1e6:.3f} um, "
+                     f"rms {rec.rms_error_m * 1e6:.3f} um, settle {st}")
+            if interrupt.requested and i + 1 < trials:
+                raise KeyboardInterrupt(f"interrupted after trial {rec.trial}")
     return records
 
 
@@ -189,7 +196,16 @@ def deferred_interrupt():
     an interrupt from a failure. Inside this context SIGINT only sets a flag;
     the master raises KeyboardInterrupt itself between steps. Outside the main
     thread (no signal handlers there) the context does nothing.
+
+    Nested contexts share the outermost one's flag (:func:`run_trials` around
+    :func:`run_trial`). When the outermost context ends without an exception
+    but an interrupt was requested after the last check, KeyboardInterrupt is
+    raised then: a Ctrl-C is never lost.
     """
+    outer = getattr(_ACTIVE, "flag", None)
+    if outer is not None:
+        yield outer
+        return
     flag = _Interrupt()
     if threading.current_thread() is not threading.main_thread():
         yield flag
@@ -199,10 +215,14 @@ def deferred_interrupt():
         flag.requested = True
 
     previous = signal.signal(signal.SIGINT, handler)
+    _ACTIVE.flag = flag
     try:
         yield flag
     finally:
+        _ACTIVE.flag = None
         signal.signal(signal.SIGINT, previous)
+    if flag.requested:
+        raise KeyboardInterrupt("interrupted")
 
 
 def drive(plant: FMUInfo, u: np.ndarray, step: float, *, plant_input: str, plant_output: str,
