@@ -119,12 +119,11 @@ def d200(paper_model):
     return zoh(paper_model, 200e3)
 
 
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    """Every FMU the project ships (build_fmus.py's set) plus the test vendor servo, built once."""
+def build_test_fmus(out: pathlib.Path) -> pathlib.Path:
+    """Every FMU the project ships (build_fmus.py's set, --native where a C compiler is found) plus the test
+    vendor servo, into `out`."""
     from ffc.fmus import build_all, build_script
 
-    out = tmp_path_factory.mktemp("fmus")
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
     if native_available():  # build_fmus.py --native
@@ -133,6 +132,16 @@ def fmu_dir(tmp_path_factory):
         build_native_plant(out)
         build_native_controllers(out)
     return out
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """The FMUs of :func:`build_test_fmus`, built once per session; ``$FFC_TEST_FMU_DIR`` names a folder
+    where they were built already (benchmarks/mutation.py: one build for every mutant's run)."""
+    prebuilt = os.environ.get("FFC_TEST_FMU_DIR")
+    if prebuilt:
+        return pathlib.Path(prebuilt)
+    return build_test_fmus(tmp_path_factory.mktemp("fmus"))
 
 
 def native_available() -> bool:

@@ -1,0 +1,352 @@
+"""Mutation testing of the core modules: how many deliberate bugs the tests catch (issue 18, item 3).
+
+Python modules: mutmut 3 (PyPI; ``pip install -e ".[mutation]"``), one module at a time with the tests
+that cover it, in a throw-away copy of the repository (nothing is written into the checkout but
+docs/mutation.md). The C plant engine (``ffcore/engine/plant_engine.c``): no maintained tool mutates C
+here, so :func:`c_mutants` writes operator mutants of its code lines (arithmetic, comparison, logical
+and increment operators, the constants 0.0/1.0/0.5, dropped ``break``) and each is compiled and run
+against tests/test_engine.py, which checks the C engine bit for bit against its Python twin.
+
+A mutant is *killed* when a test fails (or times out) with it, *survived* when every selected test
+passes; the score is killed / (killed + survived + not covered). Every survivor is listed in
+docs/mutation.md with the reason from :data:`NOTES` (why it is equivalent), keyed by its diff.
+
+Not for CI: it takes long (hours for all modules on 2 shared cores) and runs at ``nice -n 10`` with
+one worker. Run:  python benchmarks/mutation.py [MODULE ...] [--list] [--children N] [--keep]
+e.g.  python benchmarks/mutation.py metrics discretize   (each section of docs/mutation.md is replaced
+by its module's run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "docs" / "mutation.md"
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    path: str                       # the module mutated (relative to the repository)
+    tests: tuple[str, ...]          # the tests that cover it (pytest selection)
+    env: dict = field(default_factory=dict)
+    why_tests: str = ""
+
+
+TARGETS = [
+    Target("metrics", "ffcore/metrics.py", ("tests/test_metrics.py", "tests/test_inverse.py")),
+    Target("discretize", "ffcore/discretize.py", ("tests/test_discretize.py", "tests/test_filters.py",
+                                                  "tests/test_inverse.py", "tests/test_static_delay.py")),
+    Target("filters", "ffcore/filters.py", ("tests/test_filters.py", "tests/test_inverse.py",
+                                            "tests/test_discretize.py", "tests/test_ilc.py")),
+    Target("inverse", "ffcore/inverse.py", ("tests/test_inverse.py", "tests/test_designs.py")),
+    Target("ilc", "ffcore/ilc.py", ("tests/test_ilc.py", "tests/test_learning_methods.py")),
+    Target("ilc_methods", "ffcore/ilc_methods.py", ("tests/test_learning_methods.py",)),
+    Target("plant", "ffcore/plant.py", ("tests/test_plant.py", "tests/test_engine.py", "tests/test_friction.py")),
+    Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
+    Target("optimal", "ffcore/optimal.py", ("tests/test_optimal.py",)),
+    Target("master", "ffc/cosim/master.py", ("tests/test_cosim.py", "tests/test_cosim_master.py",
+                                             "tests/test_cosim_native_loop.py", "tests/test_fmi3.py"),
+           why_tests="the FMUs are built once beforehand (FFC_TEST_FMU_DIR) instead of in every mutant's run"),
+]
+C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", ("tests/test_engine.py",),
+                  why_tests="each mutant compiled; the survivors of test_engine.py run again with "
+                            "test_native_fmu.py and test_friction.py (the native FMU compiles the same file)")
+C_SECOND = ("tests/test_native_fmu.py", "tests/test_friction.py")
+
+#: mutation types left out: the letter case and XX-wrapping of message strings (the error tests check the
+#: value and what was expected in each message, not its typography)
+DISABLED = ["string.upper", "string.lower", "string.wrap"]
+
+#: why a surviving mutant is equivalent (or cannot be told apart by any test), by its key in docs/mutation.md
+NOTES: dict[str, str] = {}
+
+
+# ----------------------------------------------------------------------------------------- the copy
+def _copy_repository(dest: Path) -> None:
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout.split(b"\0")
+    for name in filter(None, (f.decode() for f in files)):
+        src = ROOT / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+    for name in subprocess.run(["git", "ls-files", "-m", "-o", "--exclude-standard"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.split():
+        if (ROOT / name).is_file():                    # the working tree as it is (uncommitted edits too)
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, dest / name)
+
+
+def _config(target: Target) -> str:
+    return "\n".join([
+        "", "[tool.mutmut]",
+        'source_paths = ["ffcore", "ffc"]',
+        f'only_mutate = ["{target.path}"]',
+        'also_copy = ["models", "tests", "build_fmus.py"]',
+        f"pytest_add_cli_args_test_selection = {json.dumps(list(target.tests))}",
+        'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x", "-o", "addopts="]',
+        f"disable_mutation_types = {json.dumps(DISABLED)}",
+        "timeout_multiplier = 5.0",
+        "",
+    ])
+
+
+def _env(work: Path, target: Target) -> dict:
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg", "FFCORE_CACHE_DIR": str(work / "cache"),
+           **target.env}
+    env.setdefault("FFC_SHARED", str(ROOT.parent / "shared") if (ROOT.parent / "shared").is_dir() else "/work/shared")
+    env.pop("FFC_CI", None)
+    return env
+
+
+# ----------------------------------------------------------------------------------------- results
+def _diff(work: Path, name: str, env: dict) -> list[str]:
+    out = subprocess.run(["mutmut", "show", name], cwd=work, capture_output=True, text=True, env=env).stdout
+    return [ln for ln in out.splitlines() if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+
+
+def key_of(target: Target, name: str, diff: list[str]) -> str:
+    """A key that survives renumbering: the module, the function and the changed lines."""
+    function = re.sub(r"__mutmut_\d+$", "", name.rsplit(".", 1)[-1])
+    text = target.path + "|" + function + "|" + "|".join(" ".join(ln.split()) for ln in diff)
+    return hashlib.sha1(text.encode()).hexdigest()[:10]
+
+
+STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 34: "skipped", 36: "timeout",
+          -24: "timeout", 24: "timeout", 152: "timeout", 255: "timeout", -11: "segfault", -9: "segfault"}
+
+
+@dataclass
+class Outcome:
+    target: Target
+    counts: dict
+    survivors: list             # (key, name, diff)
+    seconds: float
+    mutants: int
+
+    @property
+    def caught(self) -> int:
+        return sum(self.counts.get(s, 0) for s in ("killed", "timeout", "segfault"))
+
+    @property
+    def score(self) -> float:
+        return self.caught / max(self.mutants - self.counts.get("skipped", 0), 1)
+
+
+def run_python(target: Target, *, children: int, keep: bool, fmu_dir: Path | None) -> Outcome:
+    work = Path(tempfile.mkdtemp(prefix=f"ffc-mutation-{target.name}-"))
+    try:
+        _copy_repository(work)
+        with open(work / "pyproject.toml", "a", encoding="utf-8") as fh:
+            fh.write(_config(target))
+        env = _env(work, target)
+        if fmu_dir is not None:
+            env["FFC_TEST_FMU_DIR"] = str(fmu_dir)
+        t0 = time.monotonic()
+        with open(work / "mutmut.log", "w") as log:
+            r = subprocess.run(["nice", "-n", "10", "mutmut", "run", "--max-children", str(children)], cwd=work,
+                               env=env, stdout=log, stderr=subprocess.STDOUT)
+        seconds = time.monotonic() - t0
+        meta = work / "mutants" / (target.path + ".meta")
+        if r.returncode != 0 or not meta.is_file():
+            tail = (work / "mutmut.log").read_text(errors="replace")[-3000:]
+            raise SystemExit(f"mutmut failed on {target.path} (exit {r.returncode}); kept {work}\n{tail}")
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        counts: dict[str, int] = {}
+        survivors = []
+        for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
+            status = STATUS.get(code, "not checked" if code is None else "suspicious")
+            counts[status] = counts.get(status, 0) + 1
+            if status in ("survived", "no tests", "suspicious", "not checked"):
+                diff = _diff(work, name, env)
+                survivors.append((key_of(target, name, diff), name, diff, status))
+        return Outcome(target, counts, survivors, seconds, len(codes))
+    finally:
+        if not keep:
+            shutil.rmtree(work, ignore_errors=True)
+        else:
+            print(f"  kept {work}", flush=True)
+
+
+def _natural(name: str):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+# ----------------------------------------------------------------------------------------- the C engine
+C_SWAPS = [(" + ", " - "), (" - ", " + "), (" * ", " / "), (" / ", " * "), (" < ", " <= "), (" <= ", " < "),
+           (" > ", " >= "), (" >= ", " > "), (" == ", " != "), (" != ", " == "), (" && ", " || "), (" || ", " && "),
+           ("++", "--"), ("0.0", "1.0"), ("1.0", "0.0"), ("0.5", "1.0"), ("break;", ";")]
+
+
+def c_mutants(source: str) -> list[tuple[int, str, str, str]]:
+    """(line number, original line, mutated line, what) for every operator site of the C code lines."""
+    out, in_comment = [], False
+    for i, line in enumerate(source.splitlines()):
+        code = line.strip()
+        if in_comment or code.startswith("/*"):
+            in_comment = "*/" not in code
+            continue
+        if not code or code.startswith(("#", "//", "*")):
+            continue
+        body = line.split("//")[0].split("/*")[0]
+        for old, new in C_SWAPS:
+            start = 0
+            while (j := body.find(old, start)) >= 0:
+                if old == " - " and body[:j].rstrip().endswith(("(", "=", ",", "return")):
+                    start = j + 1
+                    continue
+                mutated = line[:j] + new + line[j + len(old):]
+                out.append((i, line, mutated, f"{old.strip()} -> {new.strip() or '(none)'}"))
+                start = j + len(old)
+    return out
+
+
+def run_c(*, keep: bool, limit: int | None = None) -> Outcome:
+    src_path = ROOT / C_TARGET.path
+    source = src_path.read_text(encoding="utf-8")
+    mutants = c_mutants(source)[:limit]
+    work = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-"))
+    counts: dict[str, int] = {}
+    survivors = []
+    t0 = time.monotonic()
+    try:
+        _copy_repository(work)
+        lines = source.splitlines(keepends=True)
+        base_env = _env(work, C_TARGET)
+        base_env["FFCORE_ENGINE"] = "c"
+        base_env["PYTHONPATH"] = str(work)
+        for n, (i, old, new, what) in enumerate(mutants):
+            mutated = lines.copy()
+            mutated[i] = new + ("\n" if old.endswith("\n") or lines[i].endswith("\n") else "")
+            (work / C_TARGET.path).write_text("".join(mutated), encoding="utf-8")
+            env = {**base_env, "FFCORE_CACHE_DIR": str(work / f"cache-{n}")}
+            status = "survived"
+            for tests in (C_TARGET.tests, C_SECOND):
+                try:
+                    r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                                        "no:cacheprovider", "-o", "addopts=", *tests], cwd=work, env=env,
+                                       capture_output=True, text=True, timeout=900)
+                    status = "survived" if r.returncode == 0 else "killed"
+                except subprocess.TimeoutExpired:
+                    status = "timeout"
+                if status != "survived":
+                    break
+            shutil.rmtree(work / f"cache-{n}", ignore_errors=True)
+            counts[status] = counts.get(status, 0) + 1
+            if status == "survived":
+                diff = [f"-{old.rstrip()}", f"+{new.rstrip()}"]
+                survivors.append((key_of(C_TARGET, f"line_{i + 1}", diff), f"line {i + 1} ({what})", diff,
+                                  status))
+            print(f"  {n + 1}/{len(mutants)} line {i + 1} {what}: {status}", flush=True)
+        return Outcome(C_TARGET, counts, survivors, time.monotonic() - t0, len(mutants))
+    finally:
+        if not keep:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------------------- the report
+def section(o: Outcome, load: str) -> str:
+    c = o.counts
+    lines = [f"### {o.target.path}", "",
+             f"<!-- score {o.target.name} {o.caught} {o.mutants} -->",
+             f"**{100 * o.score:.1f} %** caught: {o.mutants} mutants, {c.get('killed', 0)} killed, "
+             f"{c.get('timeout', 0)} timed out, {c.get('survived', 0)} survived, {c.get('no tests', 0)} not covered"
+             + (f", {c.get('suspicious', 0)} suspicious" if c.get("suspicious") else "")
+             + f"; {o.seconds / 60:.1f} min at load {load} (nice -n 10, one worker).", "",
+             "Tests: " + ", ".join(f"`{t}`" for t in o.target.tests) + (f" ({o.target.why_tests})"
+                                                                       if o.target.why_tests else "") + ".", ""]
+    if o.survivors:
+        lines += ["| key | mutant | change | why it survives |", "|---|---|---|---|"]
+        for key, name, diff, status in o.survivors:
+            change = " / ".join(d.replace("|", "\\|").strip() for d in diff)[:300]
+            why = NOTES.get(key, "**not yet explained**" if status == "survived" else f"**{status}**")
+            lines.append(f"| `{key}` | {name.rsplit('.', 1)[-1]} | `{change}` | {why} |")
+    else:
+        lines.append("Every mutant was caught.")
+    return "\n".join(lines) + "\n"
+
+
+def update_doc(name: str, markdown: str) -> None:
+    text = DOC.read_text() if DOC.exists() else _header()
+    begin, end = f"<!-- mutation:{name} -->", f"<!-- /mutation:{name} -->"
+    block = f"{begin}\n{markdown.rstrip()}\n{end}"
+    pattern = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.S)
+    text = pattern.sub(lambda _m: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
+    rows = ["| module | mutants | caught | score |", "|---|---|---|---|"]
+    for m in re.finditer(r"<!-- score (\S+) (\d+) (\d+) -->", text):
+        caught, total = int(m.group(2)), int(m.group(3))
+        rows.append(f"| {m.group(1)} | {total} | {caught} | {100 * caught / max(total, 1):.1f} % |")
+    text = re.sub(r"<!-- summary -->.*?<!-- /summary -->", lambda _m: "<!-- summary -->\n" + "\n".join(rows)
+                  + "\n<!-- /summary -->", text, flags=re.S)
+    DOC.write_text(text)
+
+
+def _header() -> str:
+    return ("# Mutation testing\n\nWritten by `benchmarks/mutation.py` (mutmut 3 for the Python modules, its own "
+            "operator mutants for the C engine); each module's section is replaced when the script runs it. "
+            "Target: at least 90 % of the mutants caught in each module, every survivor explained.\n\n"
+            "<!-- summary -->\n<!-- /summary -->\n")
+
+
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.1f}"
+
+
+def _fmu_dir() -> Path:
+    """The FMUs the master's tests use, built once (the tests' own fixture would build them per mutant)."""
+    out = Path(tempfile.mkdtemp(prefix="ffc-mutation-fmus-"))
+    code = ("import sys; sys.path.insert(0, 'tests'); from pathlib import Path; import conftest; "
+            f"conftest.build_test_fmus(Path({str(out)!r}))")
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, env=_env(out, TARGETS[0]))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("modules", nargs="*", help="names of TARGETS (default: all), or plant_engine.c")
+    ap.add_argument("--children", type=int, default=1, help="mutmut workers (default 1: the cores are shared)")
+    ap.add_argument("--keep", action="store_true", help="keep the working copies (for mutmut browse)")
+    ap.add_argument("--list", action="store_true", help="list the targets and exit")
+    ap.add_argument("--c-limit", type=int, default=None, help="only the first N C mutants (a quick look)")
+    args = ap.parse_args(argv)
+    by_name = {t.name: t for t in TARGETS}
+    if args.list:
+        for t in [*TARGETS, C_TARGET]:
+            print(f"{t.name:15s} {t.path:28s} {' '.join(t.tests)}")
+        return 0
+    names = args.modules or [*by_name, C_TARGET.name]
+    unknown = [n for n in names if n not in by_name and n != C_TARGET.name]
+    if unknown:
+        ap.error(f"unknown module(s) {unknown}; expected some of {[*by_name, C_TARGET.name]}")
+    fmu_dir = None
+    for name in names:
+        load = _load()
+        print(f"{name}: mutating (load {load}) ...", flush=True)
+        if name == C_TARGET.name:
+            o = run_c(keep=args.keep, limit=args.c_limit)
+        else:
+            if name == "master" and fmu_dir is None:
+                fmu_dir = _fmu_dir()
+            o = run_python(by_name[name], children=args.children, keep=args.keep, fmu_dir=fmu_dir)
+        update_doc(name, section(o, load))
+        print(f"{name}: {100 * o.score:.1f} % of {o.mutants} caught, {len(o.survivors)} left "
+              f"({o.seconds / 60:.1f} min); docs/mutation.md updated", flush=True)
+    if fmu_dir is not None:
+        shutil.rmtree(fmu_dir, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
