@@ -25,7 +25,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from conftest import REPO, TABLE_I_DC, shared_dir, table_i_roots
+from conftest import REPO, TABLE_I_DC, require_shared, table_i_roots
 from ffc.cli import main
 from ffc.modelica import (
     ClassNotFoundError,
@@ -53,10 +53,9 @@ SIM = dict(solver="bdf", rtol=1e-12, atol=1e-16)
 @pytest.fixture(scope="session")
 def msl() -> Path:
     pytest.importorskip("rumoca", reason="the Modelica compiler rumoca is not installed (pip install 'ffcore[modelica]')")
-    shared = shared_dir()
-    lib = shared / "msl" / "4.1.0" if shared is not None else None
-    if lib is None or not (lib / "Modelica" / "package.mo").is_file():
-        pytest.skip("the Modelica Standard Library 4.1.0 source is not at <shared>/msl/4.1.0 (set FFC_SHARED)")
+    lib = require_shared("the Modelica Standard Library 4.1.0") / "msl" / "4.1.0"
+    if not (lib / "Modelica" / "package.mo").is_file():
+        pytest.fail(f"the Modelica Standard Library 4.1.0 source is missing from the shared folder ({lib})")
     return lib
 
 
