@@ -65,7 +65,7 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
                  j_max: float | None = None, law: LearningLaw | None = None, limits: DriveLimits = NO_LIMITS,
                  final_value: str = "record", start_filter: BasisFilter | None = None,
-                 progress=print) -> LearningRun:
+                 progress=print, on_iteration=None) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
@@ -78,7 +78,9 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     (:mod:`ffcore.holds`): the law learns from the trial's samples, the
     settling time and the hold check read the whole record. With the basis
     law, `start_filter` (a filter learned on another move) gives the first
-    trial's theta: u* + Phi theta, the carry-over.
+    trial's theta: u* + Phi theta, the carry-over. `on_iteration(it)`
+    receives each trial's :class:`~ffcore.ilc.ILCIteration` as it finishes
+    (``ffc learn`` keeps them when interrupted).
     """
     if start_filter is not None and (law is None or law.method != "basis"):
         raise BasisError("a starting filter belongs to the basis law (--method basis)")
@@ -90,6 +92,8 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     hold_from = options.hold_from if options.hold_from is not None else session.hold_from
 
     def report(it, hold):
+        if on_iteration is not None:
+            on_iteration(it)
         st = ms(it.settle_s)
         if it.settle_s is not None and not hold.holds:
             st += " (does not hold)"
@@ -143,7 +147,8 @@ def filter_for(f: BasisFilter, session: LearningSession, law: LearningLaw) -> Ba
 
 def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str, initial: str,
             reference: str, law: LearningLaw, step: float, moves: int, reference_shift: int | None = None,
-            j_max: float | None = None, start_filter: BasisFilter | None = None, progress=print) -> LearningRun:
+            j_max: float | None = None, start_filter: BasisFilter | None = None, progress=print,
+            on_iteration=None) -> LearningRun:
     """Moves played one after the other with the filtered-reference LMS adapting theta at every sample.
 
     The moves are reported as iterations (iteration k = move k; ``alpha`` is the normalised step);
@@ -163,6 +168,8 @@ def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, pro
                           float(np.max(np.abs(m.command - session.initial_command))), step, m.settle_s)
         its.append(it)
         holds.append(hold_check(session.dmodel, m.command, m.output, target=spec.length_m, epsilon=spec.epsilon_m))
+        if on_iteration is not None:
+            on_iteration(it)
         progress(f"  {name} move {m.move}: max|e| {m.max_abs_error_m * 1e6:8.3f} um, rms {m.rms_error_m * 1e6:7.3f} "
                  f"um, settle {ms(m.settle_s)}")
 

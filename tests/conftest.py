@@ -11,6 +11,9 @@ import pathlib  # noqa: E402
 
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
+# no silent skips in CI (FFC_CI=1): the hooks and their allowed list (tests/allowed_skips.txt)
+from skip_policy import pytest_make_collect_report, pytest_runtest_makereport, pytest_terminal_summary  # noqa: E402,F401
+
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
 # exponent restored; see docs/design/model.md). Tests use these literals as their
@@ -28,6 +31,47 @@ def table_i_roots():
     poles = np.array(p + [c.conjugate() for c in p])
     zeros = np.array(z + [c.conjugate() for c in z] + [TABLE_I_REAL_ZERO * 1e4])
     return poles, zeros
+
+
+# A biproper model (as many zeros as poles, feedthrough D = 3): the paper's stage has D = 0, so only a
+# model like this one tells a ZOH, filter or inverse that drops the feedthrough from one that keeps it.
+# G(s) = 3 (s - 5000)(s + 40000/3) / ((s + 3000)^2 + 4000^2) [rad/s]: closed forms G(inf) = D = 3 and
+# G(0) = 3 * (-5000) * (40000/3) / (3000^2 + 4000^2) = -8 (dropping D would give -11); one right-half-plane zero.
+BIPROPER_POLES = [complex(-3000, 4000), complex(-3000, -4000)]
+BIPROPER_ZEROS = [5000.0, -40000.0 / 3.0]
+BIPROPER_K = 3.0
+BIPROPER_DC = -8.0
+
+
+def biproper_tf():
+    """(num, den) of the biproper G(s) in rad/s, expanded by hand (order 2: no conditioning trap)."""
+    num = BIPROPER_K * np.array([1.0, 40000.0 / 3.0 - 5000.0, -5000.0 * 40000.0 / 3.0])
+    den = np.array([1.0, 6000.0, 3000.0**2 + 4000.0**2])
+    return num, den
+
+
+def biproper_dlsim(u, dt):
+    """Independent oracle: scipy's ZOH (cont2discrete) of biproper_tf and its dlsim, at rest before u[0]."""
+    import scipy.signal as sig
+
+    num, den = biproper_tf()
+    numd, dend, _ = sig.cont2discrete((num, den), dt, method="zoh")
+    _, y = sig.dlsim((numd.ravel(), dend, dt), np.asarray(u, dtype=float))
+    return y.ravel(), (numd.ravel(), dend)
+
+
+@pytest.fixture(scope="session")
+def biproper():
+    return ContinuousModel.from_zpk(BIPROPER_POLES, BIPROPER_ZEROS, BIPROPER_K, name="biproper")
+
+
+def lifted_from_impulse(h):
+    """Dense lower-triangular Toeplitz matrix of impulse response `h` (test oracle only)."""
+    n = len(h)
+    T = np.zeros((n, n))
+    for k in range(n):
+        T[k:, k] = h[: n - k]
+    return T
 
 
 def lifted(model, n):
@@ -74,12 +118,11 @@ def d200(paper_model):
     return zoh(paper_model, 200e3)
 
 
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    """Every FMU the project ships (build_fmus.py's set) plus the test vendor servo, built once."""
+def build_test_fmus(out: pathlib.Path) -> pathlib.Path:
+    """Every FMU the project ships (build_fmus.py's set, --native where a C compiler is found) plus the test
+    vendor servo, into `out`."""
     from ffc.fmus import build_all, build_script
 
-    out = tmp_path_factory.mktemp("fmus")
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
     build_script(VENDOR / "twomass_servo_slave.py", out, name="KestrelTwoMass")
@@ -89,6 +132,16 @@ def fmu_dir(tmp_path_factory):
         build_native_plant(out)
         build_native_controllers(out)
     return out
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """The FMUs of :func:`build_test_fmus`, built once per session; ``$FFC_TEST_FMU_DIR`` names a folder
+    where they were built already (benchmarks/mutation.py: one build for every mutant's run)."""
+    prebuilt = os.environ.get("FFC_TEST_FMU_DIR")
+    if prebuilt:
+        return pathlib.Path(prebuilt)
+    return build_test_fmus(tmp_path_factory.mktemp("fmus"))
 
 
 def native_available() -> bool:
@@ -123,11 +176,19 @@ def fmi3_servo_fmu(tmp_path_factory):
     return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
 
 
-def shared_tool(name: str) -> pathlib.Path:
-    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+def require_shared(what: str) -> pathlib.Path:
+    """The shared resources folder, or pytest.skip saying it is absent (an allowed skip in CI:
+    tests/allowed_skips.txt); `what` names what the test needed from it."""
     folder = shared_dir()
     if folder is None:
-        pytest.skip(f"no shared resources folder (set FFC_SHARED or put it at {REPO.parent / 'shared'}) for {name}")
+        pytest.skip(f"no shared resources folder ($FFC_SHARED, {REPO.parent / 'shared'} or "
+                    f"{REPO.parent.parent / 'shared'}) for {what}")
+    return folder
+
+
+def shared_tool(name: str) -> pathlib.Path:
+    """A prebuilt tool of <shared>/tools, or pytest.skip with the reason."""
+    folder = require_shared(name)
     tool = folder / "tools" / name
     if not (tool.is_file() and os.access(tool, os.X_OK)):
         pytest.skip(f"{tool} is absent or not executable")

@@ -67,7 +67,6 @@ def run(args) -> int:
     from ffcore.plant import PhysicalPlant
 
     from .. import learning
-    from ..csvio import write_columns
 
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
@@ -92,12 +91,23 @@ def run(args) -> int:
     limits = limits_from_args(args)
     common = dict(profile_kind=args.profile, initial=args.initial, reference=reference,
                   reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
-    if args.method == "lms":
-        r = learning.run_lms("learn", spec, data, PhysicalPlant(cont, params), law=law, step=args.lms_step,
-                             moves=args.iterations + 1, start_filter=start, **common)
-    else:
-        r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), options=opts, law=law,
-                                  limits=limits, final_value=args.final_value, start_filter=start, **common)
+    done = []   # the trials finished so far: kept when the run is interrupted (Ctrl-C)
+    try:
+        if args.method == "lms":
+            r = learning.run_lms("learn", spec, data, PhysicalPlant(cont, params), law=law, step=args.lms_step,
+                                 moves=args.iterations + 1, start_filter=start, on_iteration=done.append, **common)
+        else:
+            r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), options=opts, law=law,
+                                      limits=limits, final_value=args.final_value, start_filter=start,
+                                      on_iteration=done.append, **common)
+    except KeyboardInterrupt:
+        if args.out and done:
+            best = min(done, key=lambda i: i.error_norm)
+            with StagedOutput(args.out) as stage:
+                _write_iterations(stage, done, best, 1.0 / spec.sample_rate_hz, holds=None)
+            progress(f"interrupted after trial {done[-1].iteration}: wrote {args.out}/iterations.csv and command.csv "
+                     f"(trial {best.iteration}, the best so far; no figures)")
+        raise
     its = r.result.iterations
     best = r.result.best_iteration
     holds = [r.holds[i.iteration].holds and i.settle_s is not None for i in its]
@@ -115,16 +125,7 @@ def run(args) -> int:
             warn("learn", w)
     if args.out:
         with StagedOutput(args.out) as stage:
-            nan = float("nan")
-            write_columns(stage.file("iterations.csv"),
-                          ["iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha",
-                           "update_max_m"],
-                          [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
-                           [float(h) for h in holds],
-                           [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
-                           [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
-            t = [k * r.dt for k in range(best.command.size)]
-            write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])
+            _write_iterations(stage, its, best, r.dt, holds=holds)
             learning.learning_figures(r, spec, stage)
             if r.filter is not None:
                 r.filter.save(stage.file("basis_filter.json"))
@@ -138,3 +139,22 @@ def run(args) -> int:
         print(f"ffc learn: {stopped}{kept}", file=sys.stderr)
         return 1
     return 0
+
+
+def _write_iterations(stage, its, best, dt: float, holds: list[bool] | None) -> None:
+    """iterations.csv (one row per trial) and command.csv (the command of `best`) into `stage`.
+
+    `holds` per trial, or None when unknown (an interrupted run: the column is NaN).
+    """
+    from ..csvio import write_columns
+
+    nan = float("nan")
+    write_columns(stage.file("iterations.csv"),
+                  ["iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha",
+                   "update_max_m"],
+                  [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
+                   [nan] * len(its) if holds is None else [float(h) for h in holds],
+                   [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
+                   [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
+    t = [k * dt for k in range(best.command.size)]
+    write_columns(stage.file("command.csv"), ["time_s", PLANT_INPUT], [t, best.command])
