@@ -167,6 +167,38 @@ def test_session_state_carries_theta_and_refuses_a_file_that_does_not_match(tmp_
         LearningSession.open(other, path)
 
 
+@pytest.mark.parametrize("final_value", ["model", "record"])
+def test_the_update_pipeline_keeps_the_basis_command_whole(dense, stage, final_value):
+    """Through CommandUpdate (ffcore.trial_update) the basis law's next command is u* + Phi theta exactly, theta
+    the dense least-squares solve on the record (the final value does not move its tail); a command beyond the
+    drive's limits is refused and leaves theta as it was; projecting onto them is refused at configuration."""
+    from ffcore.limits import LimitError, command_peaks
+
+    config = SessionConfig(model=load_model(), update_law="basis", basis="derivatives", final_value=final_value)
+    s = LearningSession(config)
+    y = stage.simulate(np.concatenate([s.command, np.full(300, s.command[-1])]), s.dt).position   # held on
+    b = DERIV.build(s.reference, s.dt, command=s.initial_command)
+    Z = dense @ b.matrix
+    scale = np.linalg.norm(Z, axis=0)
+    want = np.linalg.lstsq(Z / scale, -(y[:s.samples] - s.reference), rcond=None)[0] / scale   # SVD, not QR
+    s.finish_trial(y)
+    np.testing.assert_allclose(s.theta, want, rtol=1e-7)
+    np.testing.assert_array_equal(s.command, s.initial_command + b.correction(s.theta))
+    assert s.last_update.final_source == "basis"
+    # a limit between the design's peak and the update's refuses the update, not the design
+    p0, p1 = command_peaks(s.initial_command, s.dt), command_peaks(s.command, s.dt)
+    name, field = next((n, f) for n, f in (("u_max_m", "max_abs_m"), ("du_max_m_s", "max_slew_m_s"),
+                                           ("d2u_max_m_s2", "max_accel_m_s2")) if getattr(p1, f) > getattr(p0, f))
+    tight = SessionConfig(model=load_model(), update_law="basis", basis="derivatives",
+                          **{name: 0.5 * (getattr(p0, field) + getattr(p1, field))})
+    t = LearningSession(tight)
+    with pytest.raises(LimitError, match="beyond the drive's limits"):
+        t.finish_trial(y)
+    assert not np.any(t.theta) and len(t.basis_law.history) == 1      # the refused update left theta at 0
+    with pytest.raises(LearningError, match="a projected command leaves the basis law's u\\* \\+ Phi theta"):
+        LearningSession(SessionConfig(model=load_model(), update_law="basis", u_max_m=1e-3, limits="project"))
+
+
 def test_filter_file_round_trip_and_checks(tmp_path, session):
     f = BasisFilter(spec=DERIV, names=DERIV.names, theta=tuple(range(len(DERIV.names))), sample_rate_hz=100e3,
                     learned_on={"initial": "aci", "reference": "model"})
