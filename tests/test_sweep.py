@@ -15,6 +15,7 @@ from ffc.sweep import Overrides, SweepError, load_spec, run_case, run_sweep
 from ffc.sweep.store import RESULTS
 from ffcore import load_model
 from ffcore.ilc import ILCOptions
+from ffcore.limits import DriveLimits, violation
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 
 from conftest import A_300G
@@ -124,6 +125,27 @@ def test_a_case_is_the_same_learning_run_as_ffc_learn(paper_model):
     for (settle, emax, erms, holds), it, hold in zip(row["history"], its, ref.holds):
         assert settle == it.settle_s and emax == it.max_abs_error_m and erms == it.rms_error_m
         assert holds == hold.holds
+
+
+def test_a_case_honours_the_drive_limits(paper_model):
+    """Issue 13 item 3 in the sweep: `limits` swept; refuse fails the case naming the sample, project is the run
+    `ffc learn --du-max 3 --limits project` makes (ffc.learning.run_learning, whose commands are checked here)."""
+    spec = load_spec(None, Overrides(params=["limits=refuse,project"], settings={"iterations": 2, "du_max_m_s": 3.0}))
+    rows = {c.values["limits"]: run_case(c) for c in spec.cases()}
+    refused = rows["refuse"]
+    assert refused["outcome"] == "failed" and refused["error_type"] == "LimitError"
+    assert "slew = 5.34967 m/s exceeds du_max_m_s = 3 m/s" in refused["error"]   # what `ffc design --du-max 3` says
+    limits = DriveLimits(du_max_m_s=3.0, mode="project")
+    ref = run_learning("ref", Spec(500e-6, 1e-6, 2.0, A_300G, 100e3), load_model(),
+                       PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="trapezoid", initial="aci",
+                       reference="model", options=ILCOptions(max_iterations=2), limits=limits,
+                       progress=lambda _m: None)
+    for it in ref.result.iterations:
+        assert violation(it.command, 1e-5, limits) is None
+    row = rows["project"]
+    assert row["outcome"] == "settled" and row["trials"] == 3
+    assert [h[:3] for h in row["history"]] == [[it.settle_s, it.max_abs_error_m, it.rms_error_m]
+                                               for it in ref.result.iterations]
 
 
 def test_every_outcome_is_recorded_and_a_failing_case_does_not_stop_the_sweep(tmp_path):

@@ -7,10 +7,12 @@ an offset. Its settings are the reference numbers of the alignment tests.
 
 import hashlib
 import json
+import re
 import shutil
 
 import numpy as np
 import pytest
+import scipy.signal as sig
 
 import drive_emulator as emu
 from ffc import trial as trialdir
@@ -227,7 +229,7 @@ def test_bad_records_are_refused_and_the_folder_is_unchanged(campaign0, tmp_path
             "--position-scale", "1e-8", *extra]
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert "error:" in err and __import__("re").search(message, err), err
+    assert "error:" in err and re.search(message, err), err
     assert snapshot(folder) == before
 
 
@@ -237,6 +239,30 @@ def test_the_same_record_twice_is_refused(campaign0, tmp_path, capsys):
     before = snapshot(folder)
     assert main(["trial", "update", str(folder), "--measured", str(record), *SCALE, "--quiet"]) == 2
     assert "already used for trial 0" in capsys.readouterr().err and snapshot(folder) == before
+
+
+def test_a_record_too_short_for_the_tail_is_not_held_and_names_the_tail_it_needs(campaign0, paper_session, tmp_path,
+                                                                                  capsys):
+    """Issue 13 item 4: the drive stops logging 0.3 ms after the table; the aci command rings to its end, so the
+    model's tail after the command rests (1.2 ms: docs/design/holds.md) is not in the record."""
+    folder, _ = fresh(campaign0, tmp_path)
+    record = emu.play_file(folder / "command_000.csv", tmp_path / "short.csv", emu.builtin_player(),
+                           emu.Drive(seed=1, hold_s=0.3e-3))
+    assert main(["trial", "update", str(folder), "--measured", str(record), *SCALE, "--quiet"]) == 0
+    err = capsys.readouterr().err
+    m = re.search(r"it needs a tail of ([\d.]+) ms after the command rests, it has ([\d.]+) ms", err)
+    need, have = float(m.group(1)) * 1e-3, float(m.group(2)) * 1e-3
+    # the model's own free response (scipy.signal.dlsim, the command held on) leaves eps/10 of its final value
+    # for the last time no later than the needed tail says (that tail is an upper bound on it)
+    d = paper_session.dmodel
+    u = emu.read_command(folder / "command_000.csv")
+    rest = int(np.flatnonzero(np.diff(u))[-1]) + 1
+    _, y, _ = sig.dlsim((d.Ad, d.Bd[:, None], d.Cd[None, :], np.array([[d.Dd]]), d.dt),
+                        np.concatenate([u, np.full(5000, u[-1])]))
+    out = np.flatnonzero(np.abs(y[rest:, 0] - d.dc_gain * u[-1]) > 0.1e-6)
+    assert have < need and (out[-1] + 1) * d.dt <= need + d.dt < 30e-3
+    rows = np.atleast_1d(np.genfromtxt(folder / "trials.csv", delimiter=",", names=True))
+    assert rows["holds"][0] == 0
 
 
 def test_init_refuses_a_folder_of_another_campaign(campaign0, tmp_path, capsys):
