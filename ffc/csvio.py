@@ -42,6 +42,8 @@ def read_columns(path, names: Sequence[str] | None = None) -> dict[str, np.ndarr
     if not lines:
         raise CSVError(f"CSV file {str(path)!r} is empty")
     header = [h.strip() for h in lines[0].split(",")]
+    if len(lines) == 1:
+        raise CSVError(f"CSV file {str(path)!r} has a header ({','.join(header)}) but no data rows")
     try:
         data = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
     except ValueError as exc:

@@ -94,12 +94,12 @@ class Record:
         for name, v in (("time", t), ("position", y)):
             bad = np.flatnonzero(~np.isfinite(v))
             if bad.size:
-                raise RecordError(f"the record's {name} is {v[bad[0]]!r} in row {bad[0]} (and {bad.size - 1} more "
+                raise RecordError(f"the record's {name} is {float(v[bad[0]])!r} in row {bad[0]} (and {bad.size - 1} more "
                                   "rows): every row must be finite")
         back = np.flatnonzero(np.diff(t) <= 0)
         if back.size:
-            raise RecordError(f"the record's time does not increase at row {back[0] + 1} ({t[back[0]]!r} s then "
-                              f"{t[back[0] + 1]!r} s)")
+            raise RecordError(f"the record's time does not increase at row {back[0] + 1} ({float(t[back[0]])!r} s then "
+                              f"{float(t[back[0] + 1])!r} s)")
 
     @property
     def rate_hz(self) -> float:
