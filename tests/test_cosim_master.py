@@ -6,27 +6,39 @@ import threading
 
 import numpy as np
 import pytest
+from conftest import native_available
 
 from ffc.cosim import FMUError, drive, inspect_fmu
 
 
-def test_ctrl_c_is_deferred_to_a_step_boundary(fmu_dir):
-    """Without the deferral a SIGINT inside the slave's do_step became fmi2Fatal (an FMUError) and a crash at exit."""
+@pytest.mark.parametrize("stepping", ["python", "c"])
+def test_ctrl_c_is_deferred_to_a_step_boundary(fmu_dir, stepping):
+    """Without the deferral a SIGINT inside the slave's do_step became fmi2Fatal (an FMUError) and a crash at exit.
+
+    The signal is sent from a timer started at the first chunk (the loop runs by then, whatever the
+    start-up costs): it arrives at a random point of the loop, inside the FMU's Python or between calls."""
+    if stepping == "c" and not native_available():
+        pytest.skip("no C compiler for the C drive loop")
     info = inspect_fmu(fmu_dir / "StagePlant.fmu", role="plant", inputs=["command_m"], outputs=["position_m"])
     seen = []
     u = np.full(2_000_000, 1e-6)
-    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))  # arrives at a random point of the loop
-    timer.start()
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+
+    def on_chunk(k, y):
+        if not seen:
+            timer.start()
+        seen.append((k, y.copy()))
+
     try:
         with pytest.raises(KeyboardInterrupt, match="interrupted at sample"):
             drive(info, u, 1e-5, plant_input="command_m", plant_output="position_m", chunk=1000,
-                  on_chunk=lambda k, y: seen.append((k, y.copy())), plant_params={"coulomb_n": 0.0, "stribeck_n": 0.0})
+                  on_chunk=on_chunk, plant_params={"coulomb_n": 0.0, "stribeck_n": 0.0}, stepping=stepping)
     except FMUError as exc:  # pragma: no cover - the bug this guards against
         pytest.fail(f"the interrupt reached the FMU: {exc}")
     finally:
         timer.cancel()
     k_last, y_last = seen[-1]  # the interrupt's own call: every sample recorded so far
-    assert 0 < k_last < u.size and y_last.size == k_last and np.all(np.isfinite(y_last))
+    assert 1000 < k_last < u.size and y_last.size == k_last and np.all(np.isfinite(y_last))
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is restored
     y = drive(info, u[:100], 1e-5, plant_input="command_m", plant_output="position_m")  # the FMU runs again
     assert np.all(np.isfinite(y))

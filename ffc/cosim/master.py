@@ -32,13 +32,14 @@ from ffcore.metrics import settling
 from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_INPUT, CONTROLLER_OUTPUT, PLANT_INPUT, PLANT_OUTPUT
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
-from .native_loop import LOOP_TERMINATE, loop_unavailable_reason, native_loop
+from .native_loop import LOOP_TERMINATE, drive_loop, loop_unavailable_reason, native_loop
 
 __all__ = ["TrialRecord", "CosimSetup", "run_trial", "run_trials", "drive", "deferred_interrupt", "CONTROLLER_IO"]
 
 CONTROLLER_IO = {"input": CONTROLLER_INPUT, "output": CONTROLLER_OUTPUT}
 STEPPING = ("auto", "c", "python")
 _CHUNK = 50_000   # samples per call of the C loop (Ctrl-C is looked at between calls)
+_PIECE = 4096     # samples per call of the C drive loop (about 0.1 s through a pythonfmu FMU)
 
 
 @dataclass(frozen=True)
@@ -206,40 +207,99 @@ def deferred_interrupt():
 
 
 def drive(plant: FMUInfo, u: np.ndarray, step: float, *, plant_input: str, plant_output: str,
-          plant_params: dict | None = None, progress=None, chunk: int = 100_000, on_chunk=None) -> np.ndarray:
+          plant_params: dict | None = None, progress=None, chunk: int = 100_000, on_chunk=None,
+          stepping: str = "auto") -> np.ndarray:
     """Open-loop experiment: apply the sampled command `u` (held over each `step`) and record the output.
 
     y[k] is the output at t_k = k * step, before u[k] acts (the same convention as
     :meth:`ffcore.plant.PhysicalPlant.simulate`). `on_chunk(k, y[:k])` is called every
     `chunk` samples so a long experiment can keep its partial data on disk.
 
-    Ctrl-C is deferred to the step boundary (:func:`deferred_interrupt`): the run
-    then calls ``on_chunk(k, y[:k])`` with every sample recorded so far and raises
-    KeyboardInterrupt; the FMU instance is terminated and freed normally.
+    Per sample: get the output, set the input, doStep. `stepping`: "auto" (those calls from C,
+    :func:`ffc.cosim.native_loop.drive_loop`, for any FMU including pythonfmu's, when a C compiler
+    is here; else Python through fmpy), "c" (the C loop or FMUError saying why not) or "python".
+    Both make the same calls in the same order: the same record, the same errors.
+
+    Ctrl-C is deferred to the step boundary (:func:`deferred_interrupt`; the C loop looks at it
+    every few thousand samples): the run then calls ``on_chunk(k, y[:k])`` with every sample
+    recorded so far and raises KeyboardInterrupt; the FMU instance is terminated and freed normally.
     """
-    u = np.asarray(u, dtype=float)
+    u = np.ascontiguousarray(u, dtype=float)
     if not (step > 0 and math.isfinite(step)):
         raise FMUError(f"step must be a positive number of seconds, got {step!r}")
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise FMUError(f"chunk must be a positive number of samples, got {chunk!r}")
-    y = np.empty(u.size)
+    if stepping not in STEPPING:
+        raise FMUError(f"stepping = {stepping!r}; expected one of {STEPPING}")
+    run = _OpenLoop(plant, plant_output, u, step, int(chunk), on_chunk, progress)
     with deferred_interrupt() as interrupt, \
             Slave(plant, "plant", start_values=dict(plant_params or {}), stop_time=u.size * step) as fmu:
-        y_vr, u_vr = fmu.vr(plant_output), fmu.vr(plant_input)
+        fast = drive_loop(fmu) if stepping != "python" else None
+        if stepping == "c" and fast is None:
+            raise FMUError(f"the C stepping loop cannot drive {plant.name}: " + (
+                loop_unavailable_reason() or "its binary does not export the FMI get, set and doStep functions"))
+        if fast is None:
+            run.python_steps(fmu, fmu.vr(plant_input), fmu.vr(plant_output), interrupt)
+        else:
+            run.c_steps(fast, fmu.vr(plant_input), fmu.vr(plant_output), interrupt)
+    return run.y
+
+
+@dataclass
+class _OpenLoop:
+    """One run of :func:`drive`: its record, and the two loops that fill it with the same FMI calls."""
+
+    plant: FMUInfo
+    output: str
+    u: np.ndarray
+    step: float
+    chunk: int
+    on_chunk: object
+    progress: object
+
+    def __post_init__(self):
+        self.y = np.empty(self.u.size)
+
+    def diverged(self, k: int) -> FMUError:
+        return FMUError(f"{self.plant.name}: output {self.output!r} is {self.y[k]!r} at t = {k * self.step!r} s "
+                        f"(the plant diverged under the experiment)")
+
+    def interrupted(self, k: int):
+        if self.on_chunk is not None:
+            self.on_chunk(k, self.y[:k])
+        raise KeyboardInterrupt(f"interrupted at sample {k} of {self.u.size} (t = {k * self.step!r} s)")
+
+    def chunk_done(self, k: int) -> None:
+        if self.on_chunk is not None:
+            self.on_chunk(k, self.y[:k])
+        if self.progress is not None:
+            self.progress(f"{k}/{self.u.size} samples ({100 * k / self.u.size:.0f} %)")
+
+    def python_steps(self, fmu: Slave, u_vr: int, y_vr: int, interrupt) -> None:
+        u, y, step = self.u, self.y, self.step
         for k in range(u.size):
             y[k] = fmu.get_real([y_vr])[0]
             if not math.isfinite(y[k]):
-                raise FMUError(f"{plant.name}: output {plant_output!r} is {y[k]!r} at t = {k * step!r} s "
-                               f"(the plant diverged under the experiment)")
+                raise self.diverged(k)
             if interrupt.requested:
-                if on_chunk is not None:
-                    on_chunk(k, y[:k])
-                raise KeyboardInterrupt(f"interrupted at sample {k} of {u.size} (t = {k * step!r} s)")
+                self.interrupted(k)
             fmu.set_real([u_vr], [float(u[k])])
             fmu.do_step(k * step, step)
-            if (k + 1) % chunk == 0:
-                if on_chunk is not None:
-                    on_chunk(k + 1, y[: k + 1])
-                if progress is not None:
-                    progress(f"{k + 1}/{u.size} samples ({100 * (k + 1) / u.size:.0f} %)")
-    return y
+            if (k + 1) % self.chunk == 0:
+                self.chunk_done(k + 1)
+
+    def c_steps(self, fast, u_vr: int, y_vr: int, interrupt) -> None:
+        n, k = self.u.size, 0
+        while k < n:
+            if interrupt.requested:
+                self.interrupted(k)
+            k1 = min(n, k + _PIECE, (k // self.chunk + 1) * self.chunk)
+            stop = fast.run(input=u_vr, output=y_vr, k0=k, k1=k1, h=self.step, u=self.u, y=self.y)
+            if stop is not None:
+                if stop.code == LOOP_TERMINATE:
+                    raise FMUError(f"{self.plant.name}: fmi3DoStep(t={stop.sample * self.step!r}) asked to terminate "
+                                   "the simulation")
+                raise self.diverged(stop.sample)
+            k = k1
+            if k % self.chunk == 0:
+                self.chunk_done(k)

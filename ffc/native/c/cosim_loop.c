@@ -158,3 +158,35 @@ LOOP_EXPORT LoopResult ffc_cosim_loop(const LoopFmu *plant, const LoopFmu *ctl, 
     r.sample = k1;
     return r;
 }
+
+/*
+ * The open-loop drive of ffc.cosim.drive: one FMU, a given input record. Per sample k (t_k = k h),
+ * the Python loop's calls in its order:
+ *
+ *   y_k = output;  stop if y_k is not finite;  input <- u_k;  doStep(t_k, h)
+ *
+ * Stops as ffc_cosim_loop does (fmu is always 0); r.sample is where it stopped.
+ */
+LOOP_EXPORT LoopResult ffc_drive_loop(const LoopFmu *fmu, unsigned input, unsigned output, long k0, long k1,
+                                      double h, const double *u, double *y)
+{
+    LoopResult r = {LOOP_DONE, 0, 0, 0, 0};
+    long k;
+    int terminate;
+    for (k = k0; k < k1; k++) {
+        r.sample = k;
+        CALL(get(fmu, output, &y[k]), 0, CALL_GET);
+        if (!isfinite(y[k])) {
+            r.code = LOOP_NONFINITE;
+            return r;
+        }
+        CALL(set(fmu, input, u[k]), 0, CALL_SET);
+        CALL(step(fmu, (double)k * h, h, &terminate), 0, CALL_STEP);
+        if (terminate) {
+            r.code = LOOP_TERMINATE;
+            return r;
+        }
+    }
+    r.sample = k1;
+    return r;
+}
