@@ -59,13 +59,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft as sp_fft
 import scipy.linalg as sla
-import scipy.signal as sig
 
 from .checks import integer_at_least, sample_rate
 from .errors import IdentificationError
 from .frf import FrequencyResponse, _records
+from .lazy import fft as sp_fft
+from .lazy import signal as sig
 from .model import clean_conjugates, transmission_zeros
 
 __all__ = [

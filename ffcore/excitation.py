@@ -33,7 +33,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as sig
+from .lazy import signal as sig
 
 from .checks import integer_at_least, sample_rate
 from .errors import IdentificationError

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal as sig
+from .lazy import signal as sig
 
 from .errors import DesignError
 

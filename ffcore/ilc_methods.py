@@ -51,7 +51,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.signal as sig
+from .lazy import signal as sig
 from scipy.sparse.linalg import LinearOperator, lsqr
 
 from .checks import integer_at_least

@@ -21,7 +21,7 @@ from ffcore.sysid import identify
 from ..outdir import StagedOutput, check_writable
 from .acquire import Acquired, from_data, from_fmu
 from .options import IdentifyOptions
-from .outputs import bode_figure, discrete, model_fit, output_files, step_figure, write_frf_csv
+from .outputs import bode_figure, discrete, model_fit, model_step, output_files, step_figure, write_frf_csv
 
 __all__ = ["IdentifyOptions", "run_identification", "fit", "write_outputs"]
 
@@ -59,11 +59,11 @@ def write_outputs(opts: IdentifyOptions, acq: Acquired, result, model, files, co
     t = np.arange(n_step) / fs
     step_in = np.full(n_step, opts.step)
     model_d = discrete(model, fs)
-    step_lines = [(plant_label, y_plant), (f"model, order {result.order}", model_d.simulate(step_in))]
+    step_lines = [(plant_label, y_plant), (f"model, order {result.order}", model_step(model_d, step_in))]
     bode_models = [(f"model, order {result.order} (ZOH at {fs / 1e3:g} kHz)", model_d)]
     if compare is not None:
         cmp_d = discrete(compare[1], fs)
-        step_lines.append((compare[0], cmp_d.simulate(step_in)))
+        step_lines.append((compare[0], model_step(cmp_d, step_in)))
         bode_models.append((compare[0], cmp_d))
     with StagedOutput(files["model"].parent) as stage:
         save_model(model, stage.file(files["model"].name))

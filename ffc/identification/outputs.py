@@ -17,7 +17,7 @@ from ffcore.frf import FrequencyResponse
 from .. import plots
 from ..csvio import write_columns
 
-__all__ = ["output_files", "discrete", "model_fit", "write_frf_csv", "bode_figure", "step_figure"]
+__all__ = ["output_files", "discrete", "model_fit", "model_step", "write_frf_csv", "bode_figure", "step_figure"]
 
 
 def output_files(out: Path, step_m: float) -> dict[str, Path]:
@@ -80,3 +80,13 @@ def step_figure(path: Path, t: np.ndarray, lines: list[tuple[str, np.ndarray]], 
 
 def discrete(model: ModelData, sample_rate_hz: float):
     return zoh(ContinuousModel.from_data(model), sample_rate_hz)
+
+
+def model_step(model_d, u: np.ndarray) -> np.ndarray:
+    """Fig. 4's model curve: the ZOH model's response to `u` by its state-space recursion.
+
+    A few hundred samples: the recursion costs a millisecond, where the SOS route
+    (:meth:`~ffcore.DiscreteModel.simulate`, the same response to rounding) would import
+    scipy.signal for it alone (about a second, docs/benchmarks.md section identify_speed).
+    """
+    return model_d.simulate_ss(u)

@@ -18,25 +18,33 @@ Entry points: :func:`build_native_plant` and :func:`build_native_controllers` (`
 ``ffc export-fmu --controller``), :func:`generate_native_sources`, :func:`generate_controller_sources`.
 """
 
-from .build import (
-    DEFAULT_NAME,
-    NativeSources,
-    build_native_plant,
-    export_native_plant,
-    generate_native_sources,
-    reference_command,
-)
-from .compiler import find_c_compiler
-from .controller import (
-    DEFAULT_CONTROLLER_NAME,
-    build_native_controllers,
-    export_native_controller,
-    generate_controller_sources,
-)
-from .errors import NativeBuildError
-from .noise import native_measure, native_noise
+from importlib import import_module
+
+#: public name -> the submodule that defines it, loaded on first use (PEP 562): the master's C loops
+#: (ffc.cosim.native_loop) need only .compiler and .fmi_headers, not the controller's session and
+#: design modules that .controller imports
+_EXPORTS = {
+    "DEFAULT_NAME": "build", "NativeSources": "build", "build_native_plant": "build", "export_native_plant": "build",
+    "generate_native_sources": "build", "reference_command": "build", "find_c_compiler": "compiler",
+    "DEFAULT_CONTROLLER_NAME": "controller", "build_native_controllers": "controller",
+    "export_native_controller": "controller", "generate_controller_sources": "controller",
+    "NativeBuildError": "errors", "native_measure": "noise", "native_noise": "noise",
+}
 
 __all__ = ["DEFAULT_NAME", "NativeSources", "NativeBuildError", "build_native_plant", "export_native_plant",
            "generate_native_sources", "find_c_compiler", "native_noise", "native_measure", "reference_command",
            "DEFAULT_CONTROLLER_NAME", "build_native_controllers", "export_native_controller",
            "generate_controller_sources"]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ffc.native' has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
