@@ -305,7 +305,7 @@ def _identify(impulse, frf, *, order, max_order, relative_degree, hankel_rows, h
         for _ in range(n_bootstrap):
             try:
                 rep = hankel_svd(impulse_from_frf(frf.resampled(rng)).markov, rows=rows, cols=cols,
-                                 sample_rate_hz=fs, max_order=order)
+                                 sample_rate_hz=fs, max_order=order, leading_only=True)
                 replicates.append(to_continuous(realize(rep, order), relative_degree=relative_degree).zeros)
             except IdentificationError:
                 failures += 1
