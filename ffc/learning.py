@@ -9,16 +9,18 @@ the figures of one run (:func:`learning_figures`, ``ffc learn --out``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ffcore import ModelData
-from ffcore.ilc import ILCOptions, ILCResult, learn
-from ffcore.ilc_methods import LearningLaw, learn_with
+from ffcore.ilc import ILCOptions, ILCResult
+from ffcore.ilc_methods import LearningLaw
+from ffcore.limits import NO_LIMITS, DriveLimits
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
+from ffcore.trial_update import learn_on_plant
 
 from .text import ms
 
@@ -35,6 +37,8 @@ class LearningRun:
     result: ILCResult
     model_output: np.ndarray   # G u0 on the model
     dt: float
+    holds: list = field(default_factory=list)      # HoldCheck per iteration
+    warnings: list = field(default_factory=list)   # what the limits and the hold check said, per update
 
     def json(self, alpha: float | None) -> dict:
         return {
@@ -45,54 +49,65 @@ class LearningRun:
             "reference_shift_s": self.reference_shift * self.dt,
             "stopped": self.result.stopped,
             "iterations": [{"iteration": it.iteration, "settle_s": it.settle_s,
+                            "holds": None if i >= len(self.holds) else self.holds[i].holds,
                             "max_abs_error_m": it.max_abs_error_m, "rms_error_m": it.rms_error_m}
-                           for it in self.result.iterations],
+                           for i, it in enumerate(self.result.iterations)],
         }
 
 
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
-                 j_max: float | None = None, law: LearningLaw | None = None, progress=print) -> LearningRun:
+                 j_max: float | None = None, law: LearningLaw | None = None, limits: DriveLimits = NO_LIMITS,
+                 final_value: str = "record", progress=print) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
     "model" (y* = G u*) or "shifted" (y_des delayed by `reference_shift`
     samples, default the model's group delay). `law` replaces Algorithm 1 by
     another update law of :mod:`ffcore.ilc_methods` (same loop and guard).
+    Every update goes through :class:`ffcore.trial_update.CommandUpdate` (the
+    final value, the drive's `limits`), as in the session. The built-in plant
+    plays each command for as long as its settling needs to be known to hold
+    (:mod:`ffcore.holds`): the law learns from the trial's samples, the
+    settling time and the hold check read the whole record.
     """
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
-                                             alpha=options.alpha, j_max=j_max))
+                                             alpha=options.alpha, j_max=j_max, limits=limits,
+                                             final_value=final_value))
     dt = session.dt
-    opts = options if options.hold_from is not None else replace(options, hold_from=session.hold_from)
+    hold_from = options.hold_from if options.hold_from is not None else session.hold_from
 
-    def trial(u, k):
-        return plant.simulate(u, dt, trial=k).position
-
-    def report(it):
+    def report(it, hold):
+        st = ms(it.settle_s)
+        if it.settle_s is not None and not hold.holds:
+            st += " (does not hold)"
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
-                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {ms(it.settle_s)}")
+                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
 
-    if law is None:
-        res = learn(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
-                    epsilon=spec.epsilon_m, options=opts, progress=report)
-    else:
-        res = learn_with(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
-                         epsilon=spec.epsilon_m, law=law, options=opts, progress=report)
+    run = learn_on_plant(lambda u, k: plant.simulate(u, dt, trial=k).position, session.dmodel,
+                         session.initial_command, session.reference, hold_from=hold_from, target=spec.length_m,
+                         epsilon=spec.epsilon_m, options=options,
+                         law=law or LearningLaw(method="gradient", alpha=session.alpha), limits=limits,
+                         final_value=final_value, progress=report)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt)
+                       result=run.result, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
+                       holds=run.holds, warnings=[*session.warnings, *run.warnings])
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,
                    reference_shift: int | None = None, alpha: float | None = None,
-                   j_max: float | None = None) -> SessionConfig:
+                   j_max: float | None = None, limits: DriveLimits = NO_LIMITS,
+                   final_value: str = "record") -> SessionConfig:
     """The learning session of a run: the same trial grid, reference and hold as the controller FMU."""
     return SessionConfig(model=data, profile_kind=profile_kind, length_m=spec.length_m, v_max_m_s=spec.v_max_m_s,
                          a_max_m_s2=spec.a_max_m_s2, j_max_m_s3=j_max if profile_kind == "scurve" else None,
                          epsilon_m=spec.epsilon_m, initial=initial, reference=reference,
                          reference_shift=reference_shift, alpha=alpha, sample_rate_hz=spec.sample_rate_hz,
-                         tail_s=TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S)
+                         tail_s=TAIL_S, hold_after_rest_s=HOLD_AFTER_REST_S, u_max_m=limits.u_max_m,
+                         du_max_m_s=limits.du_max_m_s, d2u_max_m_s2=limits.d2u_max_m_s2, limits=limits.mode,
+                         final_value=final_value)
 
 
 def first_within(run: LearningRun, epsilon: float) -> int | None:

@@ -19,13 +19,18 @@ from conftest import A_300G, VENDOR
 
 
 def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_model):
-    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m."""
+    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m.
+
+    Both fix the final value by the model (the built-in plant's longer record would otherwise let the
+    in-process run correct it from the record's steady end, which the 10 ms FMU trial cannot)."""
     setup = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
-                            controller_params={"learning_state_file": str(tmp_path / "ls.json")})
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json"),
+                                               "final_value": "model"})
     trials = run_trials(setup, 8, progress=lambda _m: None)
     spec = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
     ref = run_learning("x", spec, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="trapezoid",
-                       initial="aci", reference="model", options=ILCOptions(max_iterations=7), progress=lambda _m: None)
+                       initial="aci", reference="model", options=ILCOptions(max_iterations=7), final_value="model",
+                       progress=lambda _m: None)
     assert [t.trial for t in trials] == list(range(8))
     for k, rec in enumerate(trials):
         assert np.max(np.abs(rec.position - ref.result.iterations[k].output)) <= 1e-9
@@ -95,8 +100,26 @@ def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
     assert sorted(p.name for p in out.glob("trial_*.csv")) == ["trial_000.csv", "trial_001.csv"]
     assert (out / "summary.csv").exists() and (out / "figures" / "convergence.png").exists()
     summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
-    assert summary.shape == (2, 4) and summary[1, 0] == 1
+    assert summary.shape == (2, 5) and summary[1, 0] == 1
     bad = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "AcmeServo.fmu"),
                           "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "has no variable 'command_m'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_cli_cosim_hold_plays_the_final_command_and_checks_the_band(fmu_dir, tmp_path):
+    """Issue 13 item 4: --hold T plays the final command T longer; the controller's error is not frozen."""
+    out = tmp_path / "hold"
+    r = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "StagePlant.fmu"),
+                        "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "2", "--hold", "20e-3",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rec = np.loadtxt(out / "trial_001.csv", delimiter=",", skiprows=1)
+    n = rec.shape[0] - 2000                      # 20 ms at 100 kHz after the trial
+    assert n == 1084
+    u, y, e = rec[n:, 1], rec[n:, 2], rec[n:, 3]
+    assert np.all(u == rec[n - 1, 1])            # the played command's final value, held
+    assert np.max(np.abs(e - (y - y[-1] + e[-1]))) < 1e-15 and np.ptp(e) > 0   # y - y*_end, moving with y
+    summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
+    assert summary[1, 2] == 1 and np.max(np.abs(y - 500e-6)) < 1e-6   # holds: in the band throughout the hold
+    assert "trial 1 (2/2)" in r.stderr and "holds" in r.stderr
