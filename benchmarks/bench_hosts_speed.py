@@ -37,6 +37,7 @@ from ffc import hosts  # noqa: E402
 from ffc.cosim import CosimSetup, run_trial  # noqa: E402
 from ffc.fmus import build_all  # noqa: E402
 from ffc.native import build_native_plant  # noqa: E402
+from ffc.native.controller import build_native_controllers  # noqa: E402
 from ffc.ssp import write_ssp  # noqa: E402
 
 ENGINE = r"""
@@ -88,8 +89,8 @@ def main(argv=None) -> int:
         print("building the FMUs ...", flush=True)
         build_all(d, progress=lambda _m: None)
         build_native_plant(d)
-        pairs = [("StagePlantNative", c) for c in ("ILCController", "ILCControllerNative")
-                 if (d / f"{c}.fmu").is_file()]
+        build_native_controllers(d, parameters={"tail_s": args.tail})   # the trial length is baked in
+        pairs = [("StagePlantNative", c) for c in ("ILCControllerNative", "ILCController")]
         pairs.append(("StagePlant", "ILCController"))
         for plant, ctl in pairs:
             setup = CosimSetup.load(d / f"{plant}.fmu", d / f"{ctl}.fmu", controller_params={"tail_s": str(args.tail)})
