@@ -6,7 +6,7 @@ milliseconds through :func:`ms`, so every one of them says the same.
 
 from __future__ import annotations
 
-__all__ = ["ms", "trial"]
+__all__ = ["ms", "trial", "preview"]
 
 
 def ms(t_s: float | None, *, digits: int = 3, unit: bool = True, none: str = "not settled") -> str:
@@ -19,6 +19,18 @@ def ms(t_s: float | None, *, digits: int = 3, unit: bool = True, none: str = "no
         return none
     text = f"{t_s * 1e3:.{digits}f}"
     return f"{text} ms" if unit else text
+
+
+def preview(preview_s: float, *, digits: int = 0) -> str:
+    """A design's preview [s] in microseconds; a negative one is a command that starts after y_des does.
+
+    >>> preview(3e-5), preview(0.0), preview(-1e-5)
+    ('30 us', '0 us', 'none (starts 10 us after y_des)')
+    """
+    us = preview_s * 1e6
+    if us < 0:
+        return f"none (starts {-us:.{digits}f} us after y_des)"
+    return f"{abs(us):.{digits}f} us"
 
 
 def trial(k: int | None) -> str:

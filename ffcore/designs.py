@@ -21,6 +21,7 @@ line's help) loads no numpy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -70,7 +71,8 @@ class DesignMethod:
     command : callable
         ``command(filtered, model, target, epsilon, options) -> (command, preview, info)`` lays
         F y_des (a :class:`~ffcore.filters.FilterOutput`) on the trial grid; default
-        :func:`trim_leading_zeros`.
+        :func:`trim_leading_zeros`. Whatever it returns, the command then starts at its
+        first applied sample (:func:`ffcore.feedforward.design` trims the rest).
     """
 
     name: str
@@ -83,11 +85,16 @@ class DesignMethod:
     command: Callable | None = None
 
     def lay_out(self, filtered, model, target: float, epsilon: float, options: dict):
-        """The command, its preview [samples] and extra diagnostics (see :attr:`command`)."""
+        """The command from its first applied sample, its preview [samples] and extra diagnostics.
+
+        See :attr:`command`; the preview is negative when the first applied sample comes after k = 0.
+        """
         if self.command is None:
             command, pre = trim_leading_zeros(filtered.output, filtered.start)
             return command, pre, {}
-        return self.command(filtered, model, target, epsilon, options)
+        command, pre, extra = self.command(filtered, model, target, epsilon, options)
+        command, pre = trim_leading_zeros(command, pre)
+        return command, pre, extra
 
 
 #: name -> DesignMethod, in registration order
@@ -149,20 +156,24 @@ def design_note(ff, ev, model, *, v_max_m_s: float, a_max_m_s2: float) -> str:
 
 
 def trim_leading_zeros(u, start: int):
-    """Drop numerically zero samples before the reference starts (they are not applied).
+    """Drop the numerically zero samples a command starts with (they are not applied).
 
-    Returns the command and its preview (samples before k = 0 kept).
+    `u[start]` is the sample at k = 0 (the reference's first). Returns the
+    command from its first applied sample (:func:`ffcore.metrics.first_applied`)
+    and its preview: samples it starts before k = 0, negative when it starts
+    after k = 0 (a causal filter whose output at k = 0 is exactly zero).
 
     >>> import numpy as np
     >>> u, pre = trim_leading_zeros(np.array([0.0, 0.0, 1e-3, 2e-3, 3e-3]), 3)
     >>> u.tolist(), pre
     ([0.001, 0.002, 0.003], 1)
+    >>> u, pre = trim_leading_zeros(np.array([0.0, 0.0, 1e-3, 2e-3]), 1)
+    >>> u.tolist(), pre
+    ([0.001, 0.002], -1)
     """
-    import numpy as np
+    from .metrics import first_applied
 
-    scale = float(np.max(np.abs(u))) if u.size else 0.0
-    nz = np.flatnonzero(np.abs(u[:start]) > 1e-15 * scale)
-    first = int(nz[0]) if nz.size else start
+    first = first_applied(u)
     return u[first:], start - first
 
 
@@ -235,16 +246,18 @@ def _hinf_build(model, opts):
         raise DesignError(f"hinf variant {variant!r} is unknown; expected 'F' or 'F/W'")
     mm = model_matching(model, **{k: opts[k] for k in ("cutoff_hz", "order", "rho", "suboptimality") if k in opts})
     info = {"variant": variant, "gamma_opt": mm.gamma_opt, "gamma": mm.gamma, "rho": mm.rho,
-            "dc_before_correction": mm.dc_before_correction, "error_hinf": mm.error_hinf,
+            "dc_before_correction": mm.dc_before_correction, "dc_at_optimum": mm.dc_at_optimum if math.isfinite(mm.dc_at_optimum) else None,
+            "error_hinf": mm.error_hinf,
             "bound": mm.bound, "order": mm.order}
     return DesignFilter(mm.filter if variant == "F" else mm.inverse_target_filter, info)
 
 
 def _hinf_note(ff, ev, model):
     i = ff.info
+    at_opt = "" if i.get("dc_at_optimum") is None else f" ({i['dc_at_optimum']:.3f} at gamma_opt)"
     return (f"gamma_opt {i['gamma_opt']:.3f} (bound max|W(z_i)| = {i['bound']:.3f}), controller at "
             f"gamma {i['gamma']:.3f}, rho {i['rho']:g}; |G F(1)| was {i['dc_before_correction']:.3f} "
-            f"before the DC correction; ||G F - W||inf = {i['error_hinf']:.3f} after; the output "
+            f"before the DC correction{at_opt}; ||G F - W||inf = {i['error_hinf']:.3f} after; the output "
             f"follows W y_des, whose lag a time shift cannot remove when the settling time is "
             f"counted from the first applied sample")
 

@@ -4,12 +4,15 @@
 four designs of Section II; :func:`evaluate` simulates it and measures the
 paper's metrics. The settling time is measured from the first sample of the
 command actually applied (the system at rest before it): pre-actuation and
-preview count.
+preview count, and zero samples a command starts with do not (they are
+trimmed, so every design's command starts with a non-zero sample).
 
 Grid convention: a :class:`Feedforward` command lives on samples
 k = -preview .. N-1, where the reference y_des occupies k = 0 .. N-1 and N
 covers the move plus a tail long enough for the slowest mode of the chain
-(F then G) to decay below epsilon.
+(F then G) to decay below epsilon. A causal design whose output is exactly
+zero at k = 0 (y_des(0) = 0 through a filter with no feedthrough of it) has
+a negative preview: its first applied sample is at k = -preview > 0.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from .filters import DigitalFilter
 from .metrics import (
     SettlingResult,
     TrackingMetrics,
+    first_applied,
     peak_rates,
     required_tail_samples,
     settling,
@@ -46,9 +50,11 @@ class Feedforward:
     ----------
     method : str
     command : ndarray
-        Command input [m]; command[0] is applied at t = -preview * dt.
+        Command input [m]; command[0], its first applied (non-zero) sample, is
+        applied at t = -preview * dt.
     preview : int
-        Samples the command starts before the reference (pre-actuation).
+        Samples the command starts before the reference (pre-actuation);
+        negative when it starts after the reference's first sample.
     reference : ndarray
         y_des on k = 0 .. N-1 [m].
     dt : float
@@ -82,6 +88,8 @@ class Feedforward:
 
     def reference_on_grid(self) -> np.ndarray:
         """y_des on the command's grid (zero during pre-actuation)."""
+        if self.preview < 0:
+            return self.reference[-self.preview:]
         return np.concatenate([np.zeros(self.preview), self.reference])
 
 
@@ -130,8 +138,8 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
     >>> from ffcore.spec import Spec
     >>> d = zoh(ContinuousModel.from_data(load_model()), 100e3)
     >>> ff = design("aci", d, Spec().profile("trapezoid"), epsilon=1e-6)   # the paper's move
-    >>> ff.preview, round(evaluate(ff, d, epsilon=1e-6).settling.time_s * 1e3, 3)
-    (0, 0.87)
+    >>> ff.preview, round(evaluate(ff, d, epsilon=1e-6).settling.time_s * 1e3, 3)   # starts at k = 1
+    (-1, 0.86)
     """
     entry = designs.get(method)
     if not (epsilon > 0 and math.isfinite(epsilon)):
@@ -163,7 +171,7 @@ def evaluate(ff: Feedforward, model: DiscreteModel, *, epsilon: float, output: n
     y = model.simulate(ff.command) if output is None else np.asarray(output, dtype=float)
     if y.shape != ff.command.shape:
         raise DesignError(f"output has shape {y.shape}; expected the command's shape {ff.command.shape}")
-    st = settling(y, ff.target, epsilon, ff.dt)
+    st = settling(y, ff.target, epsilon, ff.dt, start=first_applied(ff.command))
     if not ff.horizon_ok:
         st = replace(st, horizon_ok=False)
     vmax, amax = peak_rates(y, ff.dt)

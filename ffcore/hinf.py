@@ -22,11 +22,15 @@ How it is solved here, and why:
   at the optimum the controller has a pole practically on the unit circle
   (|p| = 0.9999997), which turns into a slow creep of the output.
 * **DC corrected.** For any stable F, (G F - W)(z_i) = -W(z_i) at every
-  unstable zero z_i of G, so gamma >= max |W(z_i)| (about 0.43 here, from the
-  lightly damped zero pair near 5 kHz). The optimum is then far from G F = 1
-  at DC (|G F(1)| about 0.55), which would leave the output hundreds of
-  micrometres off; F is scaled so G F(1) = 1 exactly. gamma, |G F(1)| before
-  the correction and the corrected || G F - W ||_inf are all reported.
+  unstable zero z_i of G, so gamma >= max |W(z_i)| (0.398 for the discrete
+  problem on the paper's stage at 100 kHz, 0.401 in continuous time, from the
+  lightly damped zero pair near 5 kHz; the optimal gamma of the regularized
+  problem is 0.450). The optimum is then far from G F = 1 at DC (|G F(1)| =
+  0.550 at gamma_opt, 0.657 for the controller used, at 1.1 gamma_opt), which
+  would leave the output hundreds of micrometres off; F is scaled so
+  G F(1) = 1 exactly. gamma_opt, gamma, |G F(1)| before the correction (at
+  gamma_opt and for the controller used) and the corrected || G F - W ||_inf
+  are all reported.
 """
 
 from __future__ import annotations
@@ -63,7 +67,10 @@ class MatchingResult:
     rho : float
         Penalty on F's output.
     dc_before_correction : float
-        G_d F(1) before the DC correction.
+        G_d F(1) of the controller used (at `gamma`) before the DC correction.
+    dc_at_optimum : float
+        G_d F(1) of the controller at `gamma_opt` itself (NaN if SLICOT cannot
+        form it there).
     error_hinf : float
         || G_d F - W_d ||_inf after the correction (frequency grid).
     bound : float
@@ -79,6 +86,7 @@ class MatchingResult:
     gamma: float
     rho: float
     dc_before_correction: float
+    dc_at_optimum: float
     error_hinf: float
     bound: float
     order: int
@@ -156,8 +164,10 @@ def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: in
     --------
     >>> from ffcore import ContinuousModel, load_model, zoh
     >>> mm = model_matching(zoh(ContinuousModel.from_data(load_model()), 100e3))
-    >>> round(mm.bound, 3), round(mm.gamma_opt, 2), round(mm.dc_before_correction, 3)   # the bound max|W(z_i)|
-    (0.398, 0.45, 0.657)
+    >>> round(mm.bound, 3), round(mm.gamma_opt, 3), round(mm.gamma, 3)   # the bound max|W(z_i)|, gamma
+    (0.398, 0.45, 0.495)
+    >>> round(mm.dc_at_optimum, 3), round(mm.dc_before_correction, 3)   # |G F(1)|: at gamma_opt, at gamma
+    (0.55, 0.657)
     """
     if not (rho > 0 and math.isfinite(rho)):
         raise DesignError(f"rho must be a positive finite number, got {rho!r}")
@@ -174,10 +184,12 @@ def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: in
         raise DesignError(f"H-infinity synthesis failed (rho={rho}, suboptimality={suboptimality}): {exc}") from exc
     Fd = bilinear_w2d(*out[1:5])
     F = _ss_to_filter(*Fd)
+    dc_opt = _dc_at(model, A, B, C, D, gamma_opt) if suboptimality > 1.0 else None
     if F.pole_radius >= 1.0:
         raise DesignError(f"the synthesized F is unstable (pole radius {F.pole_radius:.9f})")
     GF = model.as_filter().then(F)
     dc_before = GF.dc_gain()
+    dc_opt = dc_before if dc_opt is None else dc_opt
     if abs(dc_before) < 1e-6:
         raise DesignError(f"G F(1) = {dc_before:.3g}: the synthesized F cannot be DC corrected")
     F = F.scaled(1.0 / dc_before)
@@ -189,8 +201,18 @@ def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: in
     w_inv = DigitalFilter.from_factors(zeros=[b] * order, gain=(1 - b) ** -order, shift=-order)
     return MatchingResult(filter=F, inverse_target_filter=F.then(w_inv), target=Wf,
                           gamma_opt=float(gamma_opt), gamma=float(out[0]) if out[0] > 0 else gamma,
-                          rho=float(rho), dc_before_correction=float(dc_before), error_hinf=err,
+                          rho=float(rho), dc_before_correction=float(dc_before), dc_at_optimum=float(dc_opt),
+                          error_hinf=err,
                           bound=bound, order=int(Fd[0].shape[0]))
+
+
+def _dc_at(model: DiscreteModel, A, B, C, D, gamma: float) -> float:
+    """G_d F(1) of the controller SB10AD forms at `gamma` (NaN where it cannot)."""
+    try:
+        out = sb10ad(A.shape[0], 2, 3, 1, 1, gamma, A, B, C, D, job=4)
+        return float(model.as_filter().then(_ss_to_filter(*bilinear_w2d(*out[1:5]))).dc_gain())
+    except Exception:  # slycot signals failure by exceptions; the value is a diagnostic only
+        return math.nan
 
 
 def _ss_to_filter(A, B, C, D) -> DigitalFilter:

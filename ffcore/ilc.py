@@ -31,7 +31,7 @@ import numpy as np
 
 from .discretize import DiscreteModel
 from .errors import FFCoreError, LearningError
-from .metrics import settling, tracking
+from .metrics import first_applied, settling, tracking
 
 __all__ = ["ILCOptions", "ILCIteration", "ILCResult", "safe_step", "gradient_update", "learn"]
 
@@ -235,7 +235,7 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
             stopped = f"trial {it} failed: {exc}; kept the best iterate ({best})"
             break
         e = y - ref
-        st = settling(y, target, epsilon, model.dt)
+        st = settling(y, target, epsilon, model.dt, start=first_applied(u))
         rec = ILCIteration(it, u.copy(), y, float(np.linalg.norm(e)), tr.max_abs_error_m, tr.rms_error_m,
                            du_norm, step, st.time_s)
         records.append(rec)

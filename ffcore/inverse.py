@@ -27,7 +27,7 @@ import numpy as np
 from .discretize import DiscreteModel
 from .errors import DesignError
 from .filters import DigitalFilter
-from .metrics import settling
+from .metrics import first_applied, settling
 
 __all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay", "best_truncation"]
 
@@ -121,8 +121,8 @@ def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, tar
     G = model.as_filter()
 
     def total(P: int) -> float:
-        y = G.apply(u_full[full_pre - P:], pre=0).output
-        s = settling(y, target, epsilon, model.dt)
+        u = u_full[full_pre - P:]
+        s = settling(G.apply(u, pre=0).output, target, epsilon, model.dt, start=first_applied(u))
         return math.inf if s.index is None else float(s.index)
 
     grid = np.unique(np.concatenate([[0], np.round(np.geomspace(1, max(full_pre, 1), 48)).astype(int)]))

@@ -65,7 +65,7 @@ import numpy as np
 from ._settling_lp import Certificate, Layout, OptimalSolverError, Plant, Solver, Spec
 from .discretize import DEFAULT_SAMPLE_RATE_HZ, DiscreteModel
 from .errors import DesignError
-from .metrics import peak_rates, settling
+from .metrics import first_applied, peak_rates, settling
 from .trajectory import make_profile
 
 __all__ = [
@@ -451,11 +451,12 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
     tail = (N - n1) + int(math.ceil(_VERIFY_TAIL_S / dt))
     command = np.concatenate([u[:n1], np.full(tail, u[n1])])
     output = _simulate(model, command)
-    st = settling(output, length_m, epsilon, dt)
+    st = settling(output, length_m, epsilon, dt, start=first_applied(command))
     vpk, apk = peak_rates(output, dt)
-    if st.index != K:
-        raise OptimalSolverError(f"the LP's command settles at sample {st.index} on simulation; expected the "
-                                 f"LP's K = {K} (is the margin {solver.margin!r} below the solver tolerance?)")
+    if st.index != K or st.time_s != K * dt:
+        raise OptimalSolverError(f"the LP's command settles at sample {st.index} ({st.time_s!r} s from its first "
+                                 f"applied sample) on simulation; expected the LP's K = {K} (is the margin "
+                                 f"{solver.margin!r} below the solver tolerance?)")
     if vpk > v_max or apk > a_max:
         raise OptimalSolverError(f"the LP's command gives peak |v| = {vpk!r} m/s, |a| = {apk!r} m/s^2 on "
                                  f"simulation; expected at most v_max = {v_max!r}, a_max = {a_max!r}")

@@ -34,7 +34,7 @@ from .errors import FFCoreError, LearningError
 from .feedforward import design
 from .ilc import gradient_update, safe_step
 from .inverse import inverse_group_delay
-from .metrics import settling, tracking
+from .metrics import first_applied, settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
 from .spec import (
@@ -155,7 +155,7 @@ class LearningSession:
     >>> from ffcore import load_model
     >>> s = LearningSession(SessionConfig(model=load_model()))   # the controller FMU's defaults
     >>> s.samples, s.trial, round(s.alpha, 4)
-    (1084, 0, 0.8174)
+    (1083, 0, 0.8174)
     >>> summary = s.finish_trial(s.dmodel.simulate(s.command))    # the model itself plays the trial
     >>> summary.max_abs_error_m, s.trial
     (0.0, 1)
@@ -205,7 +205,7 @@ class LearningSession:
         if y.shape != self.reference.shape:
             raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
         tr = tracking(y, self.reference)
-        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
+        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt, start=first_applied(self.command))
         du, _ = gradient_update(self.dmodel, y - self.reference, self.alpha, hold_from=self.hold_from)
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
                                float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))

@@ -50,12 +50,14 @@ def test_the_paper_designs_are_registered_once():
 def test_ffc_design_offers_it(fifth, capsys, d100):
     assert main(["design", "--method", NAME, "--json"]) == 0
     entry = json.loads(capsys.readouterr().out)["feedforward"][NAME]
-    assert entry["note"].startswith("static gain") and entry["preview_s"] == 0.0
-    # the command is y_des / G(1) (closed form of the static design)
+    # y_des(0) = 0, so the first applied sample of y_des / G(1) is at k = 1: preview -1 sample
+    assert entry["note"].startswith("static gain") and entry["preview_s"] == pytest.approx(-1e-5, rel=1e-12)
+    # the command is y_des / G(1) (closed form of the static design) from its first non-zero sample
     from ffcore import design
 
     ff = design(NAME, d100, Spec().profile(), epsilon=1e-6)
-    np.testing.assert_allclose(ff.command, ff.reference / d100.dc_gain, rtol=1e-12)
+    assert ff.reference[0] == 0.0 and ff.reference[1] > 0.0
+    np.testing.assert_allclose(ff.command, ff.reference[1:] / d100.dc_gain, rtol=1e-12)
     assert entry["max_abs_command_m"] == pytest.approx(500e-6 / d100.dc_gain, rel=1e-12)
 
 
@@ -99,5 +101,6 @@ def test_controller_fmu_offers_it(fifth, monkeypatch, tmp_path):
     s = ctl._session
     assert s.config.initial == NAME
     dc = s.dmodel.dc_gain
-    y_des = Spec().profile().sample(s.dt, s.samples).position
+    # the trial starts at the command's first applied sample, y_des(dt) / G(1) (y_des(0) = 0 is not applied)
+    y_des = Spec().profile().sample(s.dt, s.samples + 1).position[1:]
     np.testing.assert_allclose(s.initial_command, y_des / dc, rtol=1e-12, atol=1e-18)

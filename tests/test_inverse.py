@@ -54,14 +54,35 @@ def test_model_matching_respects_its_bound(d100):
 
 
 def test_paper_settling_times(d100):
-    # Section II-C: the approximate causal inverse settles at 0.86 ms (paper); one
-    # sample later here (0.87 ms): the profile ends at 0.8245 ms at 300 g.
+    # Section II-C: the approximate causal inverse settles at 0.86 ms (paper), counted from
+    # its first applied sample; the profile ends at 0.8245 ms at 300 g.
     p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
     ev = evaluate(design("aci", d100, p, epsilon=1e-6), d100, epsilon=1e-6)
-    assert ev.settling.settled and 0.85e-3 <= ev.settling.time_s <= 0.88e-3
+    assert ev.settling.settled and ev.settling.time_s == pytest.approx(0.86e-3, abs=0.5 * d100.dt)
     for method in ("noncausal", "zpetc", "hinf"):
         ff = design(method, d100, p, epsilon=1e-6)
         ev = evaluate(ff, d100, epsilon=1e-6)
         assert ev.settling.settled and ev.settling.final_error_m < 1e-9
         # no design settles before the kinematic optimum's band entry
         assert ev.settling.time_s >= 0.79e-3
+
+
+def test_every_design_counts_from_its_first_applied_sample(d100):
+    # one settling rule (docs/design/settling.md): a command starts with its first non-zero sample, and the
+    # settling time is counted from it. Independent check: y_des(0) = 0 and a causal F without feedthrough
+    # of it gives F y_des = 0 at k = 0, so that sample is dropped (preview -1) -- the settling time then
+    # equals the index of band entry minus the applied start, recomputed here on the model's output.
+    from ffcore import designs
+
+    p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
+    for method in designs.names():
+        ff = design(method, d100, p, epsilon=1e-6)
+        assert ff.command[0] != 0.0, method
+        y = d100.simulate(ff.command)
+        outside = np.flatnonzero(np.abs(y - 500e-6) >= 1e-6)
+        ev = evaluate(ff, d100, epsilon=1e-6)
+        assert ev.settling.time_s == pytest.approx((outside[-1] + 1) * d100.dt, abs=1e-15), method
+        if method in ("aci", "hinf"):
+            full = ff.filter.apply(ff.reference, pre=0).output
+            assert full[0] == 0.0 and ff.preview == -1, method
+            np.testing.assert_array_equal(ff.command, full[1:])

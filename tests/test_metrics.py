@@ -2,13 +2,26 @@ import numpy as np
 import pytest
 
 from ffcore import SimulationError, settling, tracking
-from ffcore.metrics import peak_rates, required_tail_samples
+from ffcore.metrics import first_applied, peak_rates, required_tail_samples
 
 
 def test_settling_definition():
     y = np.array([0.0, 0.5, 0.98, 1.02, 0.995, 1.0005, 0.9999, 1.0])
     s = settling(y, 1.0, 0.01, 0.1)
     assert s.settled and s.index == 4 and s.time_s == pytest.approx(0.4)
+
+
+def test_counted_from_the_first_applied_sample():
+    # the record starts at rest; a command whose first two samples are zero starts at sample 2
+    u = np.array([0.0, 0.0, 0.3, 0.7, 1.0, 1.0, 1.0, 1.0])
+    y = np.array([0.0, 0.0, 0.0, 0.5, 0.98, 1.002, 0.999, 1.0])
+    assert first_applied(u) == 2 and first_applied(np.zeros(4)) == 0
+    s = settling(y, 1.0, 0.01, 0.1, start=first_applied(u))
+    assert s.index == 5 and s.time_s == pytest.approx(0.3)
+    # tiny round-off at the start is not applied (relative to the command's peak)
+    assert first_applied(np.array([1e-20, 0.0, 1.0])) == 2
+    with pytest.raises(SimulationError, match="start = 9 must be a sample"):
+        settling(y, 1.0, 0.01, 0.1, start=9)
 
 
 def test_not_settled_is_explicit():

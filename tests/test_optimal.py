@@ -83,6 +83,8 @@ def test_command_settles_exactly_at_k_within_the_limits(opt100, d100):
     y = d100.simulate(u)
     st = settling(y, L, EPS, d100.dt)
     assert st.settled and st.index == opt100.settle_index
+    # the one settling rule: the LP's first sample is applied (non-zero), so K counts from sample 0
+    assert abs(u[0]) > 1e-9 * np.max(np.abs(u))
     v, a = peak_rates(y, d100.dt)
     assert v <= V * (1 + 1e-9) and a <= A_300G * (1 + 1e-9)
     assert (v, a) == pytest.approx((opt100.peak_velocity_m_s, opt100.peak_accel_m_s2))

@@ -15,7 +15,7 @@ from ..common import (
     positive_float,
     spec_from_args,
 )
-from ..text import ms
+from ..text import ms, preview
 
 
 def register(sub) -> None:
@@ -82,7 +82,7 @@ def run(args) -> int:
         print(f"method       {args.method}")
         print(f"settling     {ms(st.time_s)} "
               f"(band +-{spec.epsilon_m * 1e6:g} um, from the first applied sample)")
-        print(f"preview      {ff.preview_s * 1e6:.1f} us")
+        print(f"preview      {preview(ff.preview_s, digits=1)}")
         print(f"max |u|      {ev.max_abs_command_m * 1e6:.4g} um")
         print(f"peak vel.    {ev.peak_velocity_m_s:.4g} m/s (limit {spec.v_max_m_s:g})")
         print(f"peak accel.  {ev.peak_accel_m_s2:.4g} m/s^2 (limit {spec.a_max_m_s2:g})")

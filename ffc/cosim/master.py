@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ffcore.metrics import settling
+from ffcore.metrics import first_applied, settling
 from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_INPUT, CONTROLLER_OUTPUT, PLANT_INPUT, PLANT_OUTPUT
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
@@ -113,7 +113,7 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             t_loop = time.perf_counter() - t_loop
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
-    st = settling(y, target, eps, h)
+    st = settling(y, target, eps, h, start=first_applied(u))
     return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
                        max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))),
                        loop_seconds=t_loop)

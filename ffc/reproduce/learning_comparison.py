@@ -36,7 +36,7 @@ from ffcore import ContinuousModel, DiscreteModel
 from ffcore.errors import DesignError, FFCoreError
 from ffcore.ilc import ILCOptions, ILCResult
 from ffcore.ilc_methods import DEFAULT_Q_CUTOFF_HZ, LearningLaw, learn_with
-from ffcore.metrics import settling
+from ffcore.metrics import first_applied, settling
 from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
@@ -178,7 +178,7 @@ def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: f
     return Scenario(command=u, reference=ref, rest_index=rest, hold_from=hold if hold < n else None,
                     optimal_settle_s=opt.settle_s, target_settle_s=opt.settle_s + 10e-6,
                     reference_band_m=reference_fraction * spec.epsilon_m,
-                    reference_settle_s=settling(ref, spec.length_m, spec.epsilon_m, dt).time_s,
+                    reference_settle_s=settling(ref, spec.length_m, spec.epsilon_m, dt, start=first_applied(u)).time_s,
                     optimal=opt, reference_lp=ref_lp, dt=dt)
 
 

@@ -13,7 +13,7 @@ from ffcore import designs
 from ffcore.spec import STANDARD_GRAVITY
 
 from ..learning import first_within
-from ..text import ms, trial
+from ..text import ms, preview, trial
 
 __all__ = ["render", "section2_lines", "optimal_lines", "learning_comparison_section", "comparison_lines",
            "comparison_tables", "comparison_summary", "PAPER_KINEMATIC"]
@@ -70,8 +70,9 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
         "- *ZPETC.* Its zero-phase G F is far from unity gain at high frequency for this plant (zeros close to "
         "z = 1 in N_u(1)); the command is metres for a 500 um move, as the paper anticipated.",
         f"- *Model matching.* Every stable F leaves |G F - W| >= max|W(z_i)| = {det['hinf']['bound']:.3f} at the "
-        f"unstable zeros; the optimum ({det['hinf']['gamma_opt']:.3f}) has G F(1) = "
-        f"{det['hinf']['dc_before_correction']:.3f}, so F is DC corrected. The paper's time shift "
+        f"unstable zeros; the optimum (gamma {det['hinf']['gamma_opt']:.3f}) has G F(1) = {_dc_opt(det['hinf'])}, "
+        f"the controller used (gamma {det['hinf']['gamma']:.3f}) {det['hinf']['dc_before_correction']:.3f}, so F "
+        "is DC corrected. The paper's time shift "
         f"({(det.get('hinf_shift_s') or 0) * 1e6:.0f} us here) moves the output onto y_des but moves the "
         "command's start by the same amount: counted from the first applied sample, the settling time is "
         "unchanged.",
@@ -91,6 +92,11 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _dc_opt(hinf: dict) -> str:
+    v = hinf.get("dc_at_optimum")
+    return "(not formed by SLICOT at the optimum)" if v is None else f"{v:.3f}"
+
+
 def section2_lines(results: dict) -> list[str]:
     """The Section II table: every design of ``results["feedforward"]`` beside the paper (registry entries)."""
     spec, alt = results["spec"], results["comparison_a_max"]
@@ -106,7 +112,7 @@ def section2_lines(results: dict) -> list[str]:
     for m, entry in results["feedforward"].items():
         lines.append(
             f"| {designs.get(m).title} | {designs.get(m).paper_result or 'not in the paper'} | {ms(entry['settle_s'])} | "
-            f"{ms(alt['feedforward'][m]['settle_s'])} | {entry['preview_s'] * 1e6:.0f} us | "
+            f"{ms(alt['feedforward'][m]['settle_s'])} | {preview(entry['preview_s'])} | "
             f"{_length(entry['max_abs_command_m'])} | {entry['peak_accel_m_s2']:.4g} m/s^2 |")
     return lines
 

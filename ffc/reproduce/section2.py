@@ -25,7 +25,7 @@ from ffcore.designs import design_note
 from ffcore.feedforward import design
 from ffcore.spec import Spec
 
-from ..text import ms
+from ..text import ms, preview
 
 __all__ = ["Section2", "run", "hinf_shift", "results"]
 
@@ -71,7 +71,7 @@ def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=p
         s2.designs[m], s2.evaluations[m] = ff, ev
         s2.notes[m] = design_note(ff, ev, dmodel, v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2)
         progress(f"  {m}: settle {ms(ev.settling.time_s)}, "
-                 f"preview {ff.preview_s * 1e6:.0f} us, max |u| {ev.max_abs_command_m:.3g} m")
+                 f"preview {preview(ff.preview_s)}, max |u| {ev.max_abs_command_m:.3g} m")
     if "hinf" in s2.designs:
         fw = design("hinf", dmodel, profile, epsilon=spec.epsilon_m, options={"variant": "F/W"})
         ev = evaluate(fw, dmodel, epsilon=spec.epsilon_m)
