@@ -191,6 +191,14 @@ class Layout:
     nvar: int
     A: sp.csc_array = field(repr=False)
 
+    def describe(self) -> str:
+        """What this LP is, for the progress log: kinematics alone, or the model with or without rest at N."""
+        if self.n == 0:
+            return "output kinematics alone (no model: a lower bound for every model)"
+        if self.terminal:
+            return "model, state at rest at the horizon's end"
+        return "model, no terminal condition (covers commands of any length)"
+
     @classmethod
     def build(cls, plant: Plant | None, N: int, *, terminal: bool) -> "Layout":
         n = 0 if plant is None else plant.n
@@ -301,8 +309,9 @@ class Solver:
         c = np.zeros(lp.nvar)
         if objective:
             c[lp.op:lp.nvar] = 1.0
+        limits = f"limits {'relaxed' if relaxed else 'tightened'} by {self.margin:g}"
         res, method = self._linprog(c, lp.A, lp.bounds(K, self.spec, factor), None, None,
-                                    f"settling index K = {K} on a horizon of {lp.N} samples")
+                                    f"K = {K}, horizon {lp.N} samples, {lp.describe()}, {limits}")
         cert = Certificate(settle_index=int(K), horizon_samples=lp.N, terminal=lp.terminal,
                            kinematic=kinematic, relaxed_by=self.margin if relaxed else 0.0, method=method,
                            status=int(res.status), message=str(res.message),

@@ -268,7 +268,7 @@ def impulse_from_frf(frf: FrequencyResponse) -> ImpulseResponse:
     P = int(round(fs / (f[1] - f[0]))) if f[1] > f[0] else 0
     if P < 4 or f.size != P // 2 + 1 or not np.allclose(f, np.arange(f.size) * fs / P, rtol=0, atol=1e-9 * fs):
         raise IdentificationError(
-            f"the frequency response ({frf.method}, {f.size} frequencies from {f[0]!r} to {f[-1]!r} Hz) "
+            f"the frequency response ({frf.method}, {f.size} frequencies from {float(f[0])!r} to {float(f[-1])!r} Hz) "
             "is not on the DFT grid k * fs / P, k = 0..P // 2 that an inverse FFT needs; stepped-sine "
             "responses cannot feed ERA directly: use a multisine or sweep over (0, fs / 2)")
     missing = np.flatnonzero(~np.isfinite(H[1:])) + 1

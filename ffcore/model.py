@@ -83,7 +83,7 @@ class ContinuousModel:
             raise ModelError("poles, zeros and gain must all be finite")
         bad = poles[poles.real >= 0]
         if bad.size:
-            raise ModelError(f"pole {bad[0]!r} rad/s is not in the open left half plane: the model is unstable")
+            raise ModelError(f"pole {complex(bad[0])!r} rad/s is not in the open left half plane: the model is unstable")
         w0 = 10.0 ** np.round(np.log10(np.exp(np.mean(np.log(np.abs(poles))))))
         k_scaled = float(gain) * w0 ** (zeros.size - poles.size)
         A, B, C, D = _cascade_ss(poles / w0, zeros / w0, k_scaled)

@@ -262,7 +262,7 @@ def _encode(v: complex) -> Any:
 
 
 def _fmt(v: complex) -> str:
-    return repr(float(v.real)) if v.imag == 0 else f"{v.real!r}{v.imag:+}j"
+    return repr(float(v.real)) if v.imag == 0 else f"{float(v.real)!r}{float(v.imag):+}j"
 
 
 def _string(raw: dict, key: str, *, required: bool) -> str:

@@ -502,7 +502,7 @@ def _check_model(model) -> None:
         raise DesignError(f"model state space has shapes Ad {model.Ad.shape}, Bd {model.Bd.shape}, "
                           f"Cd {model.Cd.shape}; expected ({n}, {n}), ({n},), ({n},)")
     if np.max(np.abs(model.poles)) > 1.0 + 1e-12:
-        raise DesignError(f"model has a pole of modulus {np.max(np.abs(model.poles))!r} > 1: an unstable model "
+        raise DesignError(f"model has a pole of modulus {float(np.max(np.abs(model.poles)))!r} > 1: an unstable model "
                           "has no equilibrium to settle at")
 
 

@@ -206,7 +206,7 @@ def custom_profile(position_m, dt: float, v_max: float, a_max: float, *, rtol: f
         k = int(np.flatnonzero(~np.isfinite(x))[0])
         raise ProfileError(f"position record has a non-finite value {float(x[k])!r} at sample {k}")
     if x[0] != 0.0:
-        raise ProfileError(f"position record must start at rest at 0 m, got {x[0]!r} at sample 0")
+        raise ProfileError(f"position record must start at rest at 0 m, got {float(x[0])!r} at sample 0")
     if not (x[-1] == x[-2] == x[-3]) or x[-1] == 0.0:
         raise ProfileError("position record must end at rest away from 0 (last three samples equal and non-zero)")
     xe = np.concatenate([[0.0, 0.0], x])

@@ -29,7 +29,7 @@ def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_m
     assert [t.trial for t in trials] == list(range(8))
     for k, rec in enumerate(trials):
         assert np.max(np.abs(rec.position - ref.result.iterations[k].output)) <= 1e-9
-    assert trials[-1].settle_s <= 0.87e-3 + 1e-12 and trials[-1].max_abs_error_m < 1e-6
+    assert trials[-1].settle_s <= 0.86e-3 + 1e-12 and trials[-1].max_abs_error_m < 1e-6
 
 
 def test_vendor_servo_learns_to_settle(fmu_dir, tmp_path):

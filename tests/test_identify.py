@@ -244,7 +244,7 @@ def _bad_csv(tmp_path):
 @pytest.mark.parametrize("case, expected", [
     ("band", ["--band 100:60000", "upper edge 60000.0 Hz is above the Nyquist frequency 50000.0 Hz"]),
     ("order", ["--order 10 needs", "at least 21 impulse-response samples", "--period-samples 16"]),
-    ("nan", ["column 'output' has a non-finite value nan at data row 42", "time_s = 0.00041"]),
+    ("nan", ["column 'output' has a non-finite value nan at line 43", "time_s = 0.00041"]),
     ("neither", ["give either PLANT.fmu or --data"]),
 ])
 def test_bad_input_is_one_clear_line(case, expected, fmu_dir, tmp_path, capsys):

@@ -543,4 +543,4 @@ def test_controller_learns_on_the_native_plant_through_cosim(native_fmu, fmu_dir
         assert a.trial == b.trial
         assert np.max(np.abs(a.position - b.position)) <= TOL_M
         assert abs(a.max_abs_error_m - b.max_abs_error_m) <= TOL_M
-    assert native_trials[-1].settle_s <= 0.87e-3 + 1e-12
+    assert native_trials[-1].settle_s <= 0.86e-3 + 1e-12

@@ -54,7 +54,7 @@ def test_snapshot_restore_reproduces_the_future(paper_model, d100, aci_command):
 
 def test_hardware_like_lags_near_the_end_and_does_not_settle_early(paper_model, d100, aci_command):
     # issue 3: with the defaults the inverse's command lags near the end of the move (Fig. 11)
-    # and does not settle within 1 um before 1.2 ms, while the model settles at 0.87 ms
+    # and does not settle within 1 um before 1.2 ms, while the model settles at 0.86 ms
     model_y = d100.simulate(aci_command)
     plant_y = PhysicalPlant(paper_model, HARDWARE_LIKE).simulate(aci_command, d100.dt).position
     s = settling(plant_y, 500e-6, 1e-6, d100.dt)

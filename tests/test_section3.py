@@ -25,7 +25,7 @@ def test_from_inverse_reaches_the_models_settling_time(runs):
     assert k is not None and k <= 7
     assert its[0].settle_s is None or its[0].settle_s > 1.2e-3   # the inverse alone falls short on the stage
     for it in its[k:]:                                             # and no drift afterwards
-        assert it.max_abs_error_m < 1e-6 and it.settle_s <= 0.87e-3 + 1e-12
+        assert it.max_abs_error_m < 1e-6 and it.settle_s <= 0.86e-3 + 1e-12  # the paper: ILC recovers 0.86 ms
 
 
 def test_zero_init_halfsine_tracks_within_1um(runs):

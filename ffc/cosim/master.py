@@ -109,7 +109,7 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
                 ctl.do_step(tk, h)
                 e[k] = ctl.get_real([ce])[0]  # the error the controller recorded for sample k
                 if not math.isfinite(y[k]):
-                    raise FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {y[k]!r} at t = {tk!r} s")
+                    raise FMUError(f"{setup.plant.name}: output {setup.plant_output!r} is {float(y[k])!r} at t = {tk!r} s")
             t_loop = time.perf_counter() - t_loop
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
@@ -194,7 +194,7 @@ def drive(plant: FMUInfo, u: np.ndarray, step: float, *, plant_input: str, plant
         for k in range(u.size):
             y[k] = fmu.get_real([y_vr])[0]
             if not math.isfinite(y[k]):
-                raise FMUError(f"{plant.name}: output {plant_output!r} is {y[k]!r} at t = {k * step!r} s "
+                raise FMUError(f"{plant.name}: output {plant_output!r} is {float(y[k])!r} at t = {k * step!r} s "
                                f"(the plant diverged under the experiment)")
             if interrupt.requested:
                 if on_chunk is not None:

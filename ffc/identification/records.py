@@ -19,7 +19,7 @@ import numpy as np
 from ffcore.errors import IdentificationError
 from ffcore.frf import FrequencyResponse, h1
 
-from ..csvio import read_columns
+from ..csvio import read_table
 
 __all__ = ["Record", "read_record", "frf_from_record", "is_periodic", "check_steady", "PERIODIC_RTOL", "MAX_GROWTH"]
 
@@ -55,7 +55,8 @@ def read_record(path: Path, *, input_name: str, output_name: str, sample_rate_hz
         `sample_rate_hz`.
     """
     path = Path(path)
-    cols = read_columns(path, [input_name, output_name])
+    table = read_table(path, [input_name, output_name])
+    cols = table.columns
     meta = {}
     for line in path.read_text(encoding="utf-8").splitlines():
         if not line.startswith("#"):
@@ -70,7 +71,7 @@ def read_record(path: Path, *, input_name: str, output_name: str, sample_rate_hz
             i = int(bad[0])
             when = f" (time_s = {float(cols['time_s'][i])!r})" if "time_s" in cols else ""
             raise IdentificationError(
-                f"{path}: column {name!r} has a non-finite value {float(col[i])!r} at data row {i + 1}{when}; "
+                f"{path}: column {name!r} has a non-finite value {float(col[i])!r} at line {table.line(i)}{when}; "
                 f"{bad.size} of {col.size} samples are not finite: remove or repair them")
     if "time_s" in cols:
         t = cols["time_s"]
@@ -81,7 +82,8 @@ def read_record(path: Path, *, input_name: str, output_name: str, sample_rate_hz
         if not (step > 0 and np.all(np.abs(dt - step) <= 1e-6 * step)):
             k = int(np.argmax(np.abs(dt - step)))
             raise IdentificationError(
-                f"{path}: time_s is not uniformly spaced: step {dt[k]!r} s at row {k + 1}, median {step!r} s")
+                f"{path}: time_s is not uniformly spaced: step {float(dt[k])!r} s from line {table.line(k)} to "
+                f"{table.line(k + 1)}, median {step!r} s")
         fs = 1.0 / step
         if sample_rate_hz is not None and abs(fs - sample_rate_hz) > 1e-6 * sample_rate_hz:
             raise IdentificationError(
