@@ -1,9 +1,12 @@
 """``ffc``: the command line.
 
 Each subcommand lives in :mod:`ffc.commands` and exposes ``register(subparsers)``,
-which adds its parser and sets ``func``. Errors from ffcore (and bad files or
-folders) end the run with one line on stderr and exit status 2; nothing half
-written is left behind (see :mod:`ffc.outdir`).
+which adds its parser and sets ``func`` and ``outputs`` (the destinations of its
+output options and whether each is a folder or a file). Every output is checked
+before the command runs; errors from ffcore (and bad files or folders) end the
+run with one line on stderr and exit status 2; nothing half written is left
+behind, nor an output folder the failed run created and left empty (see
+:mod:`ffc.outdir`).
 
 Building the parser loads no numerics (the command modules import them in
 their ``run``), so ``ffc --help`` and a bad argument answer at once
@@ -23,6 +26,8 @@ import ffcore  # noqa: E402
 from ffcore.errors import FFCoreError  # noqa: E402
 
 from .commands import COMMANDS  # noqa: E402
+from .outdir import claimed  # noqa: E402
+from .text import plain  # noqa: E402
 
 __all__ = ["main", "build_parser"]
 
@@ -44,10 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    outputs = [(getattr(args, dest), kind) for dest, kind in getattr(args, "outputs", ())
+               if getattr(args, dest) is not None]
     try:
-        return int(args.func(args) or 0)
+        with claimed(outputs):  # checked before the run; folders it created and left empty removed after
+            return int(args.func(args) or 0)
     except (FFCoreError, argparse.ArgumentTypeError) as exc:
-        print(f"ffc {args.command}: error: {exc}", file=sys.stderr)
+        print(f"ffc {args.command}: error: {plain(str(exc))}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print(f"ffc {args.command}: interrupted", file=sys.stderr)

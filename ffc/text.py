@@ -6,7 +6,12 @@ milliseconds through :func:`ms`, so every one of them says the same.
 
 from __future__ import annotations
 
-__all__ = ["ms", "trial", "preview"]
+import re
+
+# numpy's scalar reprs (numpy >= 2): np.float64(4e-06), np.int64(3), np.complex128(1+2j), np.str_('x')
+_NUMPY_REPR = re.compile(r"\bnp\.(?:float|int|uint|complex|bool|str|bytes)\w*\(((?:[^()]|\([^()]*\))*)\)")
+
+__all__ = ["ms", "trial", "preview", "plain"]
 
 
 def ms(t_s: float | None, *, digits: int = 3, unit: bool = True, none: str = "not settled") -> str:
@@ -40,3 +45,14 @@ def trial(k: int | None) -> str:
     ('2', 'never')
     """
     return "never" if k is None else str(k)
+
+
+def plain(message: str) -> str:
+    """A message for people: numpy scalar reprs written as plain numbers.
+
+    The sources convert what they format; this is the command line's last guard.
+
+    >>> plain("step np.float64(4e-06) s, pole np.complex128(-1+2j), n np.int64(3)")
+    'step 4e-06 s, pole -1+2j, n 3'
+    """
+    return _NUMPY_REPR.sub(lambda m: m.group(1), message)

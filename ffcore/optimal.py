@@ -76,10 +76,13 @@ __all__ = [
     "double_integrator",
     "DEFAULT_TAILS_S",
     "DEFAULT_MARGIN",
+    "MAX_HORIZON_SAMPLES",
 ]
 
 #: Horizons tried when none is given: the rest-to-rest kinematic time plus each tail [s].
 DEFAULT_TAILS_S = (2e-3, 10e-3)
+#: Longest horizon [samples] a search accepts (an LP with 10 states takes about 1 s per 1000 samples here).
+MAX_HORIZON_SAMPLES = 50_000
 #: Relative tightening (search) and relaxation (certificates) of the band and the limits.
 DEFAULT_MARGIN = 1e-6
 #: The search runs first on a horizon this much longer than the kinematic bound [s].
@@ -298,6 +301,12 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
             raise DesignError(f"horizon_s = {horizon_s!r} s is shorter than 2 samples of {dt!r} s; "
                               "expected at least 2 * dt")
 
+    if max(horizons) > MAX_HORIZON_SAMPLES:
+        raise DesignError(
+            f"the horizon of {max(horizons)} samples ({max(horizons) * dt:.6g} s at {1 / dt:g} Hz) is beyond the "
+            f"{MAX_HORIZON_SAMPLES} samples one LP search can take here; expected a move whose kinematic time "
+            f"(v_max = {float(v_max)!r} m/s, a_max = {float(a_max)!r} m/s^2) and horizon_s fit that: check the "
+            "limits and the sample rate, or give a shorter horizon_s")
     spec = Spec(target=float(length_m) / epsilon, w=v_max * dt / epsilon, s=a_max * dt * dt / epsilon,
                  u=math.inf if u_max is None else u_max / epsilon,
                  du=math.inf if du_max is None else du_max * dt / epsilon)

@@ -220,6 +220,7 @@ def test_command_bound_is_respected(d100, opt100):
 @pytest.mark.parametrize("kwargs, word", [
     ({"epsilon": 0.0}, "epsilon"), ({"a_max": -1.0}, "a_max"), ({"v_max": float("nan")}, "v_max"),
     ({"horizon_s": 1e-6}, "horizon_s"), ({"margin": 0.5}, "margin"), ({"u_max": 0.0}, "u_max"),
+    ({"v_max": 1e-9}, "50000 samples"),   # 250 s of kinematics at 100 kHz: refused, not tried
 ])
 def test_bad_arguments_raise_design_error(d100, kwargs, word):
     args = {"epsilon": EPS, "v_max": V, "a_max": A_300G, **kwargs}

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ffcore.spec import CONTROLLER_FMU, NATIVE_PLANT_FMU, PLANT_FMU
 
 from ..common import add_quiet_option
+from ..outdir import FOLDER
 from ..progress import Progress
 
 
@@ -21,14 +23,12 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", default="dist", help="output folder (default dist/)")
     p.add_argument("--native", action="store_true", help=f"also build {NATIVE_PLANT_FMU}.fmu (generated C)")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
-    from ..outdir import check_writable
-
     progress = Progress(quiet=args.quiet)
-    out = check_writable(args.out)
+    out = Path(args.out)  # checked by ffc.cli before the run (ffc.outdir.claimed)
     try:
         from ..fmus import build_all
     except ImportError as exc:

@@ -8,7 +8,7 @@ from pathlib import Path
 from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_FMU, PLANT_INPUT, PLANT_OUTPUT
 
 from ..common import add_quiet_option, int_at_least, parse_assignments, positive_float
-from ..outdir import StagedOutput, check_writable
+from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
 
 
@@ -36,7 +36,7 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -44,7 +44,7 @@ def run(args) -> int:
     from ..csvio import write_columns
 
     progress = Progress(quiet=args.quiet)
-    out = check_writable(args.out)
+    out = Path(args.out)  # checked by ffc.cli before the run (ffc.outdir.claimed)
     cparams = parse_assignments(args.controller_param, "--controller-param")
     cparams.setdefault("learning_state_file", str(Path(out) / "learning_state.json"))
     setup = CosimSetup.load(args.plant, args.controller, plant_input=args.plant_input, plant_output=args.plant_output,

@@ -16,6 +16,7 @@ from ..common import (
     spec_from_args,
 )
 from ..text import ms, preview
+from ..outdir import FILE
 
 
 def register(sub) -> None:
@@ -37,7 +38,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON (results.json keys)")
     p.add_argument("--out", metavar="FILE.csv", default=None,
                    help="write the command as CSV time_s,command_m (time 0 = first applied sample)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def method_options(args) -> dict:

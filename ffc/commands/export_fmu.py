@@ -6,6 +6,7 @@ from ffcore.spec import NATIVE_PLANT_FMU as DEFAULT_NAME
 from ffcore.spec import PLANT_LINEAR_PARAMETERS as BAKED
 
 from ..common import add_plant_options, add_quiet_option, plant_params_from_args
+from ..outdir import FILE
 
 
 def register(sub) -> None:
@@ -24,7 +25,7 @@ def register(sub) -> None:
                    help=f"modelIdentifier (a C identifier; default {DEFAULT_NAME})")
     add_plant_options(p)
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def run(args) -> int:

@@ -10,7 +10,7 @@ from ..common import (
     plant_params_from_args,
     positive_float,
 )
-from ..outdir import check_writable
+from ..outdir import FILE
 from ..progress import Progress
 
 #: the exported source must reproduce the model at least this well, or nothing is written
@@ -36,7 +36,7 @@ def register(sub) -> None:
                    help="the mode that mode_frequency_shift moves [Hz] (default 6944, the paper's 7 kHz mode)")
     add_plant_options(p)
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def run(args) -> int:
@@ -60,7 +60,6 @@ def run(args) -> int:
             f"the exported source does not reproduce the model (poles {check.pole_rel_error:.3g}, zeros "
             f"{check.zero_rel_error:.3g}, gain {check.gain_rel_error:.3g} relative; step {check.step_max_error:.3g}); "
             f"nothing written to {str(out)!r}")
-    check_writable(out.parent)
     write_text_atomic(out, text)
     unused = [n for n in ("quantization_m", "noise_std_m") if getattr(params, n)]
     if unused:

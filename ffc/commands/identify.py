@@ -18,6 +18,7 @@ from ffcore.spec import HANKEL_SIZE, PLANT_INPUT, PLANT_OUTPUT
 
 from ..common import add_quiet_option, int_at_least, positive_float
 from ..progress import Progress
+from ..outdir import FILE
 
 
 def register(sub) -> None:
@@ -74,7 +75,7 @@ def register(sub) -> None:
                    help="stop the sweep when |output| exceeds this (default 1e4 x amplitude; 0: off)")
     p.add_argument("--name", default=None, help="model name in the file (default: the file's stem)")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def run(args) -> int:

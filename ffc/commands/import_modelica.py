@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..common import add_quiet_option
-from ..outdir import check_writable
+from ..outdir import FILE
 from ..progress import Progress
 
 
@@ -22,7 +22,7 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="MODEL.json", required=True, help="the model file to write")
     p.add_argument("--name", default=None, help="model name in the JSON (default: from the file)")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def run(args) -> int:
@@ -35,7 +35,6 @@ def run(args) -> int:
     result = import_model(args.file, class_name=args.class_name, name=args.name)
     for note in result.notes:
         progress(f"note: {note}")
-    check_writable(out.parent)
     save_model(result.model, out)
     m = result.model
     n_rhp = int((m.zeros.real > 0).sum())

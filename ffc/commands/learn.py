@@ -20,7 +20,7 @@ from ..common import (
     positive_float,
     spec_from_args,
 )
-from ..outdir import StagedOutput, check_writable
+from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
 from ..text import ms
 
@@ -56,7 +56,7 @@ def register(sub) -> None:
                    help="stop when max |y - y*| is below this [m]")
     p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -70,8 +70,6 @@ def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
-    if args.out:
-        check_writable(args.out)
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     reference = args.reference or ("shifted" if args.initial == "zero" else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,

@@ -15,6 +15,7 @@ from ..common import (
     spec_from_args,
 )
 from ..progress import Progress
+from ..outdir import FILE
 
 
 def register(sub) -> None:
@@ -32,7 +33,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the results.json 'optimal' entry")
     add_quiet_option(p)
     p.add_argument("--out", metavar="FILE.csv", default=None, help="write the command as CSV time_s,command_m")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def bounds(spec) -> dict:

@@ -19,7 +19,7 @@ from ..common import (
     plant_params_from_args,
     spec_from_args,
 )
-from ..outdir import check_writable
+from ..outdir import FOLDER
 from ..progress import Progress
 
 
@@ -34,7 +34,7 @@ def register(sub) -> None:
                    help=f"ILC iterations per Section III run (default {ILC_ITERATIONS})")
     p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -43,7 +43,6 @@ def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
-    check_writable(args.out)  # fail before computing, not after
     progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     study = reproduce.compute(spec, data, cont, dmodel, params, iterations=args.iterations, model_file=args.model,

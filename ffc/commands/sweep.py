@@ -5,6 +5,7 @@ from __future__ import annotations
 from ..common import add_quiet_option, int_at_least, positive_float
 from ..progress import Progress
 from ..sweep.settings import SETTINGS
+from ..outdir import FOLDER
 
 
 def register(sub) -> None:
@@ -51,7 +52,7 @@ def register(sub) -> None:
                                                                 "(default: the first two numeric ones)")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
