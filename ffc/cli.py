@@ -20,6 +20,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # SLICOT on several OpenBLAS threads is slow
 
 import argparse  # noqa: E402
+import re  # noqa: E402
 import sys  # noqa: E402
 
 import ffcore  # noqa: E402
@@ -29,13 +30,30 @@ from .commands import COMMANDS  # noqa: E402
 from .outdir import claimed  # noqa: E402
 from .text import plain  # noqa: E402
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "Parser", "NEGATIVE_NUMBER"]
 
 EXIT_ERROR = 2
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with negative numbers in every form taken as values (``--sample-rate -100e3``, ``--length -5e-4``).
+
+    argparse (before Python 3.13) reads only ``-3`` and ``-.5`` as numbers, so ``-100e3`` became an unknown
+    option and the flag said "expected one argument"; the value now reaches the flag's own check, which
+    names it. Subcommand parsers are of this class too (``add_subparsers`` takes the parent's class).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
+
+
+#: what a negative number looks like on the command line: -3, -.5, -2.5e-6, -100E3, -inf
+NEGATIVE_NUMBER = re.compile(r"^-(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|inf|infinity)$", re.IGNORECASE)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="ffc",
         description="Feedforward and iterative learning control for servo stages (Wen & Potsaid).",
     )

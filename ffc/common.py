@@ -92,7 +92,9 @@ def add_quiet_option(parser) -> None:
 def spec_from_args(args: argparse.Namespace) -> Spec:
     if args.length_m == 0.0:
         raise argparse.ArgumentTypeError("--length must be non-zero")
-    return Spec(**{q.name: getattr(args, q.name) for q in SPEC})
+    spec = Spec(**{q.name: getattr(args, q.name) for q in SPEC})
+    spec.check_sampling()  # a 1 Hz controller for a 1 ms move is refused before anything runs
+    return spec
 
 
 def load_discrete(path: str | None, sample_rate_hz: float):

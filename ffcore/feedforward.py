@@ -35,7 +35,7 @@ from .metrics import (
     settling,
     tracking,
 )
-from .trajectory import Profile
+from .trajectory import Profile, check_sampling
 
 __all__ = ["Feedforward", "Evaluation", "design", "evaluate", "reference_samples"]
 
@@ -148,6 +148,7 @@ def design(method: str, model: DiscreteModel, profile: Profile, *, epsilon: floa
     unknown = sorted(set(opts) - set(entry.options))
     if unknown:
         raise DesignError(f"option(s) {unknown} do not apply to method {method!r}")
+    check_sampling(profile.duration_s, 1.0 / model.dt)
     built = entry.build(model, opts)
     filt = built.filter
 

@@ -66,7 +66,7 @@ from ._settling_lp import Certificate, Layout, OptimalSolverError, Plant, Solver
 from .discretize import DEFAULT_SAMPLE_RATE_HZ, DiscreteModel
 from .errors import DesignError
 from .metrics import first_applied, peak_rates, settling
-from .trajectory import make_profile
+from .trajectory import check_sampling, make_profile
 
 __all__ = [
     "OptimalResult",
@@ -292,8 +292,9 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         raise DesignError(f"margin must be a number in (0, 0.01), got {margin!r}")
 
     dt = model.dt
+    t_kin = make_profile("trapezoid", abs(float(length_m)), float(v_max), float(a_max)).duration_s
+    check_sampling(t_kin, 1.0 / dt)
     if horizon_s is None:
-        t_kin = make_profile("trapezoid", abs(float(length_m)), float(v_max), float(a_max)).duration_s
         horizons = [int(math.ceil((t_kin + tail) / dt - 1e-9)) for tail in DEFAULT_TAILS_S]
     else:
         horizons = [int(math.ceil(horizon_s / dt - 1e-9))]

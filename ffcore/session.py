@@ -46,7 +46,7 @@ from .spec import (
     TAIL_S,
     V_MAX_M_S,
 )
-from .trajectory import make_profile
+from .trajectory import check_sampling, make_profile
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA"]
 
@@ -166,6 +166,7 @@ class LearningSession:
         self.dmodel = zoh(ContinuousModel.from_data(c.model), c.sample_rate_hz)
         dt = self.dmodel.dt
         profile = make_profile(c.profile_kind, c.length_m, c.v_max_m_s, c.a_max_m_s2, j_max=c.j_max_m_s3)
+        check_sampling(profile.duration_s, c.sample_rate_hz)
         self.profile = profile
         n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
         if c.initial == "zero":

@@ -41,7 +41,7 @@ __all__ = [
     "PLANT_PARAMETERS", "PLANT_INPUT", "PLANT_OUTPUT", "PLANT_VELOCITY", "PLANT_VARIABLES",
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
     "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
-    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE",
+    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -66,6 +66,11 @@ TAIL_S = 10e-3
 HOLD_AFTER_REST_S = 3e-3
 #: learning trials after the initial one (``ffc learn``, ``ffc reproduce``)
 ILC_ITERATIONS = 10
+#: a move must span at least this many controller samples (its time-optimal duration times the sample
+#: rate): fewer cannot represent the profile, and the settling time is then resolved to more than 10 %
+MIN_MOVE_SAMPLES = 10
+#: ... and at most this many (a 1 ms move at 100 MHz, 1000 x the paper's): beyond, trials take minutes to hours
+MAX_MOVE_SAMPLES = 100_000
 #: identification: Hankel rows = columns of ERA at most (:func:`ffcore.sysid.identify`)
 HANKEL_SIZE = 400
 #: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
@@ -165,6 +170,20 @@ class Spec:
     def to_json(self) -> dict:
         """The ``spec`` block of ``results.json`` (keys: :data:`SPEC` names)."""
         return {q.name: getattr(self, q.name) for q in SPEC}
+
+    def check_sampling(self) -> None:
+        """Refuse a sample rate that puts fewer than :data:`MIN_MOVE_SAMPLES` (or more than
+        :data:`MAX_MOVE_SAMPLES`) samples on the time-optimal move (a 1 Hz controller for a 1 ms move).
+
+        >>> Spec(sample_rate_hz=1.0).check_sampling()
+        Traceback (most recent call last):
+        ...
+        ffcore.errors.ProfileError: sample rate 1 Hz puts 0.000825 samples on the 0.8245 ms move; expected at \
+least 10 (a sample rate >= 12128 Hz) and at most 100000
+        """
+        from .trajectory import check_sampling  # numpy and scipy: loaded when a profile is made
+
+        check_sampling(self.profile("trapezoid").duration_s, self.sample_rate_hz)
 
     def profile(self, kind: str = "trapezoid", *, j_max: float | None = None):
         """The time-optimal profile of this move (:func:`ffcore.trajectory.make_profile`)."""

@@ -31,10 +31,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .errors import ProfileError
-from .spec import PROFILE_KINDS
+from .spec import MAX_MOVE_SAMPLES, MIN_MOVE_SAMPLES, PROFILE_KINDS
 from .units import STANDARD_GRAVITY
 
-__all__ = ["Profile", "SampledProfile", "make_profile", "custom_profile", "PROFILE_KINDS", "STANDARD_GRAVITY"]
+__all__ = ["Profile", "SampledProfile", "make_profile", "custom_profile", "check_sampling", "PROFILE_KINDS",
+           "STANDARD_GRAVITY"]
 
 
 
@@ -126,6 +127,25 @@ class Profile:
     def samples_to_rest(self, dt: float) -> int:
         """Index of the first sample at or after the end of the move."""
         return int(math.ceil(self.duration_s / dt - 1e-9))
+
+
+def check_sampling(duration_s: float, sample_rate_hz: float) -> None:
+    """Refuse a sample rate implausible for a move of `duration_s` [s]: fewer than
+    :data:`~ffcore.spec.MIN_MOVE_SAMPLES` or more than :data:`~ffcore.spec.MAX_MOVE_SAMPLES` samples on it.
+
+    Raises
+    ------
+    ProfileError
+        Naming the rate, the samples it gives and the rates that would do.
+    """
+    if not (isinstance(sample_rate_hz, (int, float)) and math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise ProfileError(f"sample rate {sample_rate_hz!r} Hz must be a positive finite number")
+    n = duration_s * sample_rate_hz
+    if not MIN_MOVE_SAMPLES <= n <= MAX_MOVE_SAMPLES:
+        raise ProfileError(
+            f"sample rate {sample_rate_hz:g} Hz puts {n:.3g} samples on the {duration_s * 1e3:.4g} ms move; expected "
+            f"at least {MIN_MOVE_SAMPLES} (a sample rate >= {MIN_MOVE_SAMPLES / duration_s:.0f} Hz) and at most "
+            f"{MAX_MOVE_SAMPLES}")
 
 
 def make_profile(kind: str, length_m: float, v_max: float, a_max: float, *,

@@ -30,6 +30,11 @@ def test_design_json_and_csv(tmp_path, capsys):
     (["design", "--a-max", "-3"], "'-3' must be positive"),
     (["design", "--length", "0"], "--length must be non-zero"),
     (["design", "--v-max", "nan"], "not a finite number"),
+    (["design", "--sample-rate", "-100e3"], "argument --sample-rate: '-100e3' must be positive"),  # not an option
+    (["learn", "--a-max", "-2.5E3"], "argument --a-max: '-2.5E3' must be positive"),
+    (["design", "--sample-rate", "1"], "sample rate 1 Hz puts 0.000825 samples on the 0.8245 ms move; expected at "
+                                       "least 10"),   # a 1 Hz controller for a 1 ms move
+    (["optimal", "--sample-rate", "1e9"], "expected at least 10 (a sample rate >= 12128 Hz) and at most 100000"),
 ])
 def test_bad_input_exits_nonzero_with_one_clear_line(args, message):
     r = run_ffc(*args)
@@ -81,3 +86,10 @@ def test_written_files_get_the_usual_mode(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask
+
+
+def test_negative_numbers_in_any_form_are_values(capsys):
+    # -5e-4 m: the move backwards; argparse before 3.13 took "-5e-4" for an option
+    assert main(["design", "--length", "-5e-4", "--json"]) == 0
+    entry = json.loads(capsys.readouterr().out)["feedforward"]["aci"]
+    assert entry["settle_s"] == pytest.approx(0.86e-3, abs=5e-6)   # the mirror image of the paper's move
