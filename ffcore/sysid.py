@@ -52,7 +52,7 @@ from .spec import HANKEL_SIZE
 
 __all__ = [
     "ZeroConfidence", "IdentificationResult", "identify", "identify_impulse",
-    "DEFAULT_HANKEL_SIZE", "ZERO_GATE_RTOL", "ZERO_SPREAD_RTOL", "ORDER_STEPS",
+    "DEFAULT_HANKEL_SIZE", "ZERO_GATE_RTOL", "ZERO_SPREAD_RTOL", "ORDER_STEPS", "AUTO_ORDER_MAX_RMS",
 ]
 
 #: default rows (and columns) of the Hankel matrix, capped by the data length
@@ -63,6 +63,8 @@ ZERO_GATE_RTOL = 0.1
 ZERO_SPREAD_RTOL = 0.01
 #: extra orders realized to see how the zeros move when the model is over-sized
 ORDER_STEPS = (2, 4)
+#: an automatic order other than the largest gap's must fit the measured FRF to this RMS (relative, trusted bins)
+AUTO_ORDER_MAX_RMS = 0.1
 
 
 # --------------------------------------------------------------------------- results
@@ -127,7 +129,10 @@ class IdentificationResult:
         method, order, sample rate, Hankel shape and singular values, band,
         fit errors and the zero confidence.
     order, suggested_order : int
-        Order used, and the order :func:`suggest_order` proposes.
+        Order used, and the order :func:`suggest_order` proposes (the largest gap).
+    order_note : str
+        Why the automatic order differs from `suggested_order` ("" when it does not, or when
+        the order was given).
     singular_values : ndarray
         Hankel singular values (all), for the user to judge the order.
     hankel_shape : (int, int)
@@ -163,13 +168,15 @@ class IdentificationResult:
     markov_fit: float
     n_bootstrap: int
     bootstrap_failures: int
+    order_note: str = ""
 
     def summary(self) -> str:
         """Plain-text report: singular values, poles, zeros with their confidence."""
         s = self.singular_values
         n_show = min(s.size, max(2 * self.order, self.suggested_order + 6))
         lines = [
-            f"ERA order {self.order} (largest singular-value gap suggests {self.suggested_order}), "
+            f"ERA order {self.order} (largest singular-value gap suggests {self.suggested_order}"
+            f"{'; ' + self.order_note if self.order_note else ''}), "
             f"Hankel {self.hankel_shape[0]} x {self.hankel_shape[1]}, fs = {self.impulse.sample_rate_hz:g} Hz",
             "Hankel singular values / first: " + " ".join(f"{v / s[0]:.3g}" for v in s[:n_show]),
             f"DC gain {self.model.dc_gain:.6g}, gain k = {self.model.gain:.6g} (s in rad/s); "
@@ -277,17 +284,18 @@ def _identify(impulse, frf, *, order, max_order, relative_degree, hankel_rows, h
     integer_at_least("n_bootstrap", n_bootstrap, 0, IdentificationError)
     need_order = max(max_order, (order or 0)) + max(ORDER_STEPS)
     factors = hankel_svd(h, rows=rows, cols=cols, sample_rate_hz=fs, max_order=need_order)
-    suggested = suggest_order(factors.singular_values, max_order=min(max_order, factors.max_order))
-    order = suggested if order is None else int(order)
-    discrete = realize(factors, order)
-    continuous = to_continuous(discrete, relative_degree=relative_degree)
-    unstable = continuous.poles[continuous.poles.real >= 0.0]
-    if unstable.size:
-        p = unstable[0]
-        raise IdentificationError(
-            f"the order-{order} model has a pole {p.real:.6g}{p.imag:+.6g}j rad/s "
-            f"({abs(p) / (2 * np.pi):.6g} Hz) not in the open left half plane; the model file needs a "
-            "stable model: choose another order (see the Hankel singular values) or average more")
+    kmax = min(max_order, factors.max_order)
+    suggested = suggest_order(factors.singular_values, max_order=kmax)
+    note = ""
+    if order is None:
+        def fit_rms(discrete, continuous):
+            return _frf_fit(discrete, continuous, frf, min_coherence, band_hz)[1] if frf is not None else math.nan
+
+        order, discrete, continuous, note = _automatic_order(factors, kmax, relative_degree, fit_rms)
+    else:
+        order = int(order)
+        discrete = realize(factors, order)
+        continuous = _usable(discrete, order, relative_degree)
 
     # how the zeros move: over-sized orders from the same factorization, then the bootstrap
     shifted_zeros, orders_checked = [], []
@@ -324,10 +332,7 @@ def _identify(impulse, frf, *, order, max_order, relative_degree, hankel_rows, h
         ok = frf.excited
         band = (float(frf.f_hz[ok].min()), float(frf.f_hz[ok].max())) if band_hz is None else check_band(band_hz, fs)
         trusted_fraction = float(mask.sum() / max(1, ok.sum()))
-        if mask.any():
-            model_d = DiscreteRealization(A=discrete.A, B=discrete.B, C=discrete.C, D=continuous.D, dt=discrete.dt)
-            err = np.abs(model_d.freqresp(frf.f_hz[mask]) - frf.response[mask]) / np.abs(frf.response[mask])
-            fit_max, fit_rms = float(np.max(err)), float(np.sqrt(np.mean(err ** 2)))
+        fit_max, fit_rms = _frf_fit(discrete, continuous, frf, min_coherence, band_hz)
 
     record = {
         "method": "era",
@@ -369,7 +374,75 @@ def _identify(impulse, frf, *, order, max_order, relative_degree, hankel_rows, h
         model=model, order=order, suggested_order=suggested, singular_values=factors.singular_values,
         hankel_shape=(int(rows), int(cols)), impulse=impulse, discrete=discrete, continuous=continuous,
         zero_confidence=confidence, fit_error=fit_max, fit_error_rms=fit_rms, markov_fit=markov_fit,
-        n_bootstrap=len(replicates), bootstrap_failures=failures)
+        n_bootstrap=len(replicates), bootstrap_failures=failures, order_note=note)
+
+
+def _usable(discrete: DiscreteRealization, order: int, relative_degree: int) -> ContinuousRealization:
+    """The continuous equivalent of an order-`order` realization, stable, or IdentificationError saying why not."""
+    continuous = to_continuous(discrete, relative_degree=relative_degree)
+    unstable = continuous.poles[continuous.poles.real >= 0.0]
+    if unstable.size:
+        p = unstable[0]
+        raise IdentificationError(
+            f"the order-{order} model has a pole {p.real:.6g}{p.imag:+.6g}j rad/s "
+            f"({abs(p) / (2 * np.pi):.6g} Hz) not in the open left half plane; the model file needs a "
+            "stable model: choose another order (see the Hankel singular values) or average more")
+    return continuous
+
+
+def _frf_fit(discrete, continuous, frf, min_coherence: float, band_hz) -> tuple[float, float]:
+    """max and RMS of |G_d - H1| / |H1| over the trusted bins (NaN, NaN when there are none)."""
+    mask = frf.trusted(min_coherence, band_hz)
+    if not mask.any():
+        return math.nan, math.nan
+    model_d = DiscreteRealization(A=discrete.A, B=discrete.B, C=discrete.C, D=continuous.D, dt=discrete.dt)
+    err = np.abs(model_d.freqresp(frf.f_hz[mask]) - frf.response[mask]) / np.abs(frf.response[mask])
+    return float(np.max(err)), float(np.sqrt(np.mean(err ** 2)))
+
+
+def _automatic_order(factors, kmax: int, relative_degree: int, fit_rms):
+    """The order with the largest singular-value gap whose model is usable.
+
+    Orders are tried by decreasing gap s[r-1] / s[r]. Usable: stable, with a continuous ZOH
+    equivalent, and -- for any order but the largest gap's -- fitting the measured frequency response
+    to :data:`AUTO_ORDER_MAX_RMS` (``fit_rms(discrete, continuous)``; NaN, no FRF to judge by: not
+    usable). The largest gap can belong to an order without a continuous model: a fractional input
+    delay (the built-in stage's 2 us at 100 kHz) shows up as one more Hankel singular value, realized
+    as a discrete pole at the origin, and the next gap down then gives the model. A whole sample of
+    delay (misaligned records) is refused: no lower order fits the data. Returns (order, discrete,
+    continuous, note); raises IdentificationError naming the first refusal and an order to try.
+    """
+    s = factors.singular_values
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gaps = s[:kmax] / s[1:kmax + 1]
+    gaps = np.where(np.isfinite(gaps), gaps, np.inf)
+    ranked = [int(r) + 1 for r in np.argsort(-gaps, kind="stable") if int(r) + 1 >= relative_degree]
+    refused = []
+    for r in ranked:
+        try:
+            discrete = realize(factors, r)
+            continuous = _usable(discrete, r, relative_degree)
+        except IdentificationError as err:
+            refused.append((r, str(err)))
+            continue
+        if refused:
+            rms = fit_rms(discrete, continuous)
+            if not rms <= AUTO_ORDER_MAX_RMS:
+                break  # the largest usable gap does not fit the data: the order is the user's choice
+        note = ""
+        if refused:
+            first, why = refused[0]
+            note = (f"order {first} has no usable model ({why.split(':')[0].split(';')[0]}): the automatic "
+                    f"order is {r}, the largest gap ({gaps[r - 1]:.3g}) with a usable model")
+        return r, discrete, continuous, note
+    first, why = refused[0]
+    fallback = "" if len(refused) == len(ranked) else (
+        f"; order {r}, the largest gap with a model, fits the measured response to "
+        f"{100 * fit_rms(discrete, continuous):.3g} % RMS only (more than {100 * AUTO_ORDER_MAX_RMS:g} %)")
+    raise IdentificationError(
+        f"the automatic order found no usable model: order {first} (the largest Hankel singular-value gap): "
+        f"{why}{fallback}; pass --order N, e.g. --order {max(first - 1, 1)} (Hankel singular "
+        f"values / first: {' '.join(f'{v / s[0]:.3g}' for v in s[:min(s.size, first + 4)])})")
 
 
 # --------------------------------------------------------------------------- helpers

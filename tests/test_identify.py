@@ -287,3 +287,23 @@ assert main(["identify", "--data", {str(tmp_path / 'r.csv')!r}, "--out", {str(tm
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert load_model(tmp_path / "r.json").dc_gain == pytest.approx(1.0, rel=0.02)
+
+
+def test_automatic_order_after_the_sweep_gives_a_model(paper_model, tmp_path, capsys):
+    # what `ffc identify PLANT.fmu` (no --order) meets after its sweep of the hardware-like stage with Coulomb
+    # friction off, and what its interruption hint (`--data MODEL_partial.csv`) meets: the fractional 2 us delay
+    # puts the largest Hankel gap at 11, which has no continuous model; the automatic order is 10, not an error.
+    # The record is the in-process stage (the StagePlant FMU runs the same ffcore.plant), in the partial format.
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+
+    exc = multisine((0.0, 50e3), amplitude=500e-6, sample_rate_hz=100e3, period_samples=2048, n_periods=4,
+                    settle_periods=1)
+    y = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(coulomb_n=0.0)).simulate(exc.u, 1e-5).position
+    rec = tmp_path / "stage_partial.csv"
+    rec.write_text("# period_samples: 2048\n# settle_periods: 1\ntime_s,input,output\n"
+                   + "\n".join(f"{k * 1e-5!r},{a!r},{b!r}" for k, (a, b) in enumerate(zip(exc.u.tolist(), y.tolist()))))
+    assert identify("--data", rec, "--band", "100:15000", "--bootstrap", 0, "--out", tmp_path / "s.json") == 0
+    out = capsys.readouterr().out
+    assert "ERA order 10 (largest singular-value gap suggests 11; order 11 has no usable model" in out
+    m = load_model(tmp_path / "s.json")
+    assert m.poles.size == 10 and m.identification["order"] == 10 and m.identification["suggested_order"] == 11

@@ -170,3 +170,23 @@ def test_a_delayed_record_is_refused_with_the_reason(d100):
         identify(frf, n_bootstrap=0)  # the suggested order is 11
     # forcing order 10 gives a model, but its fit to the FRF says it is wrong
     assert identify(frf, order=10, n_bootstrap=0).fit_error > 1.0
+
+
+def test_automatic_order_passes_over_a_fractional_delay(paper_model):
+    # the built-in stage's 2 us input delay (0.2 sample) is one more Hankel singular value, realized as a
+    # discrete pole at the origin: the largest gap is at 11, which has no continuous model. The automatic
+    # order then takes the next gap whose model fits the measurement (10) instead of failing after the
+    # whole sweep. Reference: Table I's poles (the plant's): the order-10 model absorbs the delay's phase
+    # into the well-damped pairs (within 2 %), the lightly damped modes stay within 0.1 %.
+    from ffcore.plant import LINEAR, PhysicalPlant
+
+    exc = multisine((0.0, FS / 2), amplitude=1e-6, sample_rate_hz=FS, period_samples=8192, n_periods=2)
+    y = PhysicalPlant(paper_model, LINEAR.with_values(input_delay_s=2e-6)).simulate(exc.u, 1 / FS).position
+    res = identify(from_excitation(exc, y), n_bootstrap=0, band_hz=BAND)
+    assert res.suggested_order == 11 and res.order == 10
+    assert "order 11 has no usable model (discrete pole z" in res.order_note and "is at the origin" in res.order_note
+    poles, _ = table_i_roots()
+    for ref, got in match_roots(res.model.poles, poles):
+        zeta = -ref.real / abs(ref)
+        assert abs(abs(got) - abs(ref)) / abs(ref) < (1e-3 if zeta < 0.05 else 2e-2), (ref, got)
+    assert res.fit_error_rms < 0.1 and "automatic order is 10" in res.summary()

@@ -96,7 +96,7 @@ def run_identification(opts: IdentifyOptions, *, progress=print) -> dict[str, Pa
     try:
         result = fit(opts, acq, opts.name or out.stem)
         progress(f"FRF: {acq.frf.n_averages} averages, {int(acq.frf.excited.sum())} bins; order {result.order} "
-                 f"({'given' if opts.order else 'suggested'}; the Hankel singular values suggest "
+                 f"({'given' if opts.order else 'automatic'}; the largest Hankel singular-value gap is at "
                  f"{result.suggested_order})")
         print(result.summary())
         fit_max, fit_rms = model_fit(acq.frf, discrete(result.model, acq.sample_rate_hz),

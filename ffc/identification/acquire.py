@@ -51,10 +51,19 @@ def parse_band(text: str | None, sample_rate_hz: float):
         raise IdentificationError(f"--band {text}: {err}") from None
 
 
-def check_order(order: int | None, period_samples: int, hankel: int | None) -> None:
-    """Refuse, before any sweep, an order the impulse response of one period cannot carry."""
+def check_order(order: int | None, period_samples: int, hankel: int | None, relative_degree: int = 1) -> None:
+    """Refuse, before any sweep, what the fit after it would refuse: an order the impulse response of
+    one period cannot carry, a Hankel size beyond it, a relative degree above the order."""
+    if hankel is not None and 2 * hankel + 1 > period_samples:
+        raise IdentificationError(
+            f"--hankel {hankel} needs at least {2 * hankel + 1} impulse-response samples; --period-samples "
+            f"{period_samples} gives {period_samples}: lower --hankel (at most {(period_samples - 1) // 2}) or "
+            f"raise --period-samples")
     if order is None:
         return
+    if relative_degree > order:
+        raise IdentificationError(f"--relative-degree {relative_degree} exceeds --order {order}: a model of "
+                                  f"order {order} has at most {order} more poles than zeros")
     rows = min(HANKEL_SIZE if hankel is None else hankel, (period_samples - 1) // 2)
     if rows < order:
         raise IdentificationError(
@@ -104,7 +113,7 @@ def from_data(opts: IdentifyOptions, progress) -> Acquired:
     settle = (opts.settle_periods if opts.settle_periods is not None
               else _header_int(rec.meta, "settle_periods", DEFAULTS["settle_periods"], opts.data))
     band = parse_band(opts.band, fs)
-    check_order(opts.order, P, opts.hankel)
+    check_order(opts.order, P, opts.hankel, opts.relative_degree)
     frf, route = frf_from_record(rec, period_samples=P, settle_periods=settle)
     progress(f"{opts.data}: {rec.u.size} samples at {fs:g} Hz; {route}")
     source = {"source": "data", "data_file": Path(opts.data).name, "input": in_name, "output": out_name,
@@ -134,7 +143,7 @@ def from_fmu(opts: IdentifyOptions, files, progress) -> Acquired:
     P = opts.period_samples or DEFAULTS["period_samples"]
     settle = DEFAULTS["settle_periods"] if opts.settle_periods is None else opts.settle_periods
     band = parse_band(opts.band, fs)
-    check_order(opts.order, P, opts.hankel)
+    check_order(opts.order, P, opts.hankel, opts.relative_degree)
     info = cosim.inspect_fmu(opts.plant, role="plant", inputs=[in_name], outputs=[out_name], parameters=list(plant_params))
     exc = multisine((0.0, fs / 2), amplitude=opts.amplitude, sample_rate_hz=fs, period_samples=P,
                     n_periods=opts.periods, settle_periods=settle, phases=opts.phases, seed=opts.seed)
