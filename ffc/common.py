@@ -15,10 +15,10 @@ import argparse
 import math
 
 from ffcore import designs
-from ffcore.spec import MOVE_PROFILES, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
+from ffcore.spec import MOVE_PROFILES, OPTIONS, PLANT_PARAMETERS, SPEC, TRIAL_BY_NAME, Quantity, Spec
 
 __all__ = ["Spec", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
-           "add_design_option", "add_quiet_option", "spec_from_args", "load_discrete", "add_plant_options",
+           "add_design_option", "add_quiet_option", "add_option", "spec_from_args", "load_discrete", "add_plant_options",
            "plant_params_from_args", "parse_assignments", "positive_float", "finite_float", "int_at_least"]
 
 
@@ -62,9 +62,16 @@ def add_quantity(group, q: Quantity, *, dest: str | None = None, default=..., ty
                        default=q.default if default is ... else default, metavar=q.metavar, help=q.help)
 
 
+def add_option(group, flag: str, **kwargs) -> None:
+    """A shared option (:data:`ffcore.spec.OPTIONS`): its placeholder and help from the table."""
+    o = OPTIONS[flag]
+    if o.metavar is not None and kwargs.get("action") is None:
+        kwargs.setdefault("metavar", o.metavar)
+    group.add_argument(flag, help=o.help, **kwargs)
+
+
 def add_model_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", metavar="FILE", default=None,
-                        help="model file (ffcore.model/1 JSON); default: the paper's stage, Table I")
+    add_option(parser, "--model", default=None)
 
 
 def add_spec_options(parser: argparse.ArgumentParser) -> None:
@@ -74,8 +81,9 @@ def add_spec_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_profile_options(parser: argparse.ArgumentParser, default: str = "trapezoid") -> None:
-    parser.add_argument("--profile", choices=MOVE_PROFILES, default=default,
-                        help=f"motion profile (default {default})")
+    if default != "trapezoid":
+        raise ValueError(f"the shared --profile help says default trapezoid, got {default!r}")
+    add_option(parser, "--profile", choices=MOVE_PROFILES, default=default)
     add_quantity(parser, TRIAL_BY_NAME["j_max_m_s3"], dest="j_max")
 
 
@@ -86,7 +94,7 @@ def add_design_option(parser, flag: str, *, zero: bool, help: str) -> None:
 
 
 def add_quiet_option(parser) -> None:
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_option(parser, "--quiet", action="store_true")
 
 
 def spec_from_args(args: argparse.Namespace) -> Spec:
@@ -119,8 +127,7 @@ def parse_assignments(items: list[str] | None, what: str) -> dict[str, str]:
 
 def add_plant_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("built-in physical stage")
-    group.add_argument("--linear", action="store_true",
-                       help="no friction, no mismatch: the plant is the identified model itself")
+    add_option(group, "--linear", action="store_true")
     group.add_argument("--plant-param", action="append", metavar="NAME=VALUE", default=[],
                        help=f"set a plant parameter (SI units; repeatable). Names: {', '.join(PLANT_PARAMETERS)}")
 

@@ -52,7 +52,7 @@ import scipy.linalg as sla
 
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
-from .spec import PLANT_PARAMETERS
+from .spec import PLANT_MEASUREMENT_PARAMETERS, PLANT_PARAMETERS
 
 __all__ = ["PlantParams", "PARAM_INFO", "HARDWARE_LIKE", "LINEAR", "PhysicalPlant", "PlantState", "ModalForm"]
 
@@ -152,6 +152,17 @@ class PlantParams:
     @classmethod
     def names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in fields(cls))
+
+    def identified_model(self) -> "PlantParams":
+        """The identified model itself, measured as this plant is: friction, mismatch and input delay off
+        (:data:`LINEAR`), the measurement (:data:`ffcore.spec.PLANT_MEASUREMENT_PARAMETERS`) kept.
+
+        What the plant FMU's ``linear`` parameter selects.
+
+        >>> HARDWARE_LIKE.with_values(noise_std_m=1e-8).identified_model() == LINEAR.with_values(noise_std_m=1e-8)
+        True
+        """
+        return LINEAR.with_values(**{n: getattr(self, n) for n in PLANT_MEASUREMENT_PARAMETERS})
 
     def with_values(self, **values) -> "PlantParams":
         """A copy with some parameters changed (unknown names are refused)."""

@@ -15,6 +15,8 @@ read these tables instead of repeating the numbers and strings.
   built-in stage (:class:`ffcore.plant.PlantParams`, same names).
 * :data:`PLANT_VARIABLES` and :data:`CONTROLLER_VARIABLES`: the FMI variables
   of the plant FMUs and of the controller FMU.
+* :data:`OPTIONS`: the command-line options several commands share (``--quiet``,
+  ``--iterations``, ``--linear``, ...): one flag, one placeholder, one help text.
 
 This module imports nothing heavy (no numpy): the command line builds its help
 from it without loading the numerics.
@@ -40,8 +42,8 @@ __all__ = [
     "J_MAX_M_S3", "TAIL_S", "HOLD_AFTER_REST_S", "ILC_ITERATIONS", "STANDARD_GRAVITY",
     "PLANT_PARAMETERS", "PLANT_INPUT", "PLANT_OUTPUT", "PLANT_VELOCITY", "PLANT_VARIABLES",
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
-    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS",
-    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "HANKEL_SIZE", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
+    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS", "Option", "OPTIONS",
+    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "PLANT_LINEAR_SWITCH", "PLANT_MEASUREMENT_PARAMETERS", "HANKEL_SIZE", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -204,7 +206,7 @@ class Variable:
     Attributes
     ----------
     name : str
-    type : {"Real", "Integer", "String"}
+    type : {"Real", "Integer", "String", "Boolean"}
     causality : {"input", "output", "parameter"}
     unit : str or None
         A key of :data:`ffcore.units.BASE_UNITS` (Reals only).
@@ -253,6 +255,11 @@ NATIVE_PLANT_FMU = "StagePlantNative"
 
 _MODEL_FILE = "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources"
 
+#: the pythonfmu plant FMU's switch for "the identified model itself" (``ffc learn --linear`` in process)
+PLANT_LINEAR_SWITCH = "linear"
+#: the parameters that describe the measurement, not the stage: ``linear`` keeps them
+PLANT_MEASUREMENT_PARAMETERS = ("quantization_m", "noise_std_m", "noise_seed")
+
 #: the plant's command input and measured position output (StagePlant, StagePlantNative)
 PLANT_INPUT = "command_m"
 PLANT_OUTPUT = "position_m"
@@ -265,6 +272,9 @@ PLANT_VARIABLES = (
     Variable(PLANT_VELOCITY, "Real", "output", "m/s", "Stage velocity [m/s]"),
     Variable("model_file", "String", "parameter", None, _MODEL_FILE, ""),
     Variable("trial", "Integer", "parameter", None, "Trial number (selects the measurement noise draw) [1]", 0),
+    Variable(PLANT_LINEAR_SWITCH, "Boolean", "parameter", None,
+             "The identified model itself: friction, mismatch and input delay off whatever their parameters say "
+             "(quantization and noise still apply) [1]", False),
 )
 
 #: the controller's measured position input, command output and tracking error output
@@ -308,3 +318,33 @@ CONTROLLER_VARIABLES = (
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
 )
+
+
+# ---------------------------------------------------------------------------- shared command-line options
+
+
+@dataclass(frozen=True)
+class Option:
+    """A command-line option several commands share: its flag, placeholder and help, once."""
+
+    flag: str
+    metavar: str | None
+    help: str
+
+
+#: flag -> Option; the commands and the sweep's case settings take their text from here
+OPTIONS = {o.flag: o for o in (
+    Option("--quiet", None, "no progress lines"),
+    Option("--model", "FILE", "model file (ffcore.model/1 JSON); default: the paper's stage, Table I"),
+    Option("--iterations", "N", f"learning trials after the initial one (default {ILC_ITERATIONS})"),
+    Option("--alpha", "ALPHA", "ILC step size (default: 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)"),
+    Option("--profile", None, "motion profile (default trapezoid)"),
+    Option("--reference", None, "learning reference: model (y* = G u*), shifted (y_des delayed) or auto (model "
+                                "with a design, shifted from zero; default)"),
+    Option("--linear", None, "the built-in stage is the identified model itself: no friction, no mismatch, no "
+                             f"input delay (--plant-param still applies on top; the plant FMU's "
+                             f"{PLANT_LINEAR_SWITCH}=true)"),
+    Option("--controller", "CONTROLLER.fmu", f"{CONTROLLER_FMU} FMU (ffc build-fmus)"),
+    Option("--plant-input", "NAME", f"the plant FMU's command input (default {PLANT_INPUT})"),
+    Option("--plant-output", "NAME", f"the plant FMU's position output (default {PLANT_OUTPUT})"),
+)}

@@ -217,3 +217,16 @@ def test_measurement_noise_and_quantization_equal_the_in_process_plant(fmu_dir, 
         y_fmu = _run(p, U)
     plant = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(noise_std_m=2e-8, noise_seed=11, quantization_m=5e-9))
     np.testing.assert_array_equal(y_fmu, plant.simulate(U, 1e-5, trial=3).position)
+
+
+def test_linear_switch_is_the_identified_model_itself(fmu_dir, paper_model):
+    # linear=true: friction, mismatch and delay off whatever their parameters say; the measurement kept.
+    # Reference: the in-process plant with LINEAR (ffc learn --linear) and the same measurement.
+    from ffcore.plant import LINEAR, PhysicalPlant
+
+    with _plant(fmu_dir, linear=True, coulomb_n=9.0, input_delay_s=5e-6, noise_std_m=1e-8, noise_seed=4) as p:
+        y_fmu = _run(p, U)
+    plant = PhysicalPlant(paper_model, LINEAR.with_values(noise_std_m=1e-8, noise_seed=4))
+    np.testing.assert_array_equal(y_fmu, plant.simulate(U, 1e-5).position)
+    with _plant(fmu_dir, linear=False) as p:   # the default: the hardware-like stage
+        assert np.max(np.abs(_run(p, U) - PhysicalPlant(paper_model, LINEAR).simulate(U, 1e-5).position)) > 1e-8

@@ -23,9 +23,8 @@ from ffc.csvio import read_columns
 from ffcore import ContinuousModel, load_model
 from ffcore.excitation import multisine
 
-#: the built-in plant with friction and every mismatch off: exactly Table I
-LINEAR = ["coulomb_n=0", "stribeck_n=0", "mode_frequency_shift=0", "mode_damping_scale=1", "dc_gain_error=0",
-          "input_delay_s=0"]
+#: the built-in plant as the identified model itself (the FMU's switch): exactly Table I
+LINEAR = ["linear=true"]
 WEAK_MODES_HZ = (6943.6, 11458.0)  # Table I: zeta 1.82 % and 0.35 %
 
 
@@ -93,7 +92,7 @@ def test_linear_plant_fmu_recovers_table_i(fmu_dir, tmp_path, capsys):
     assert record["input"] == "command_m" and record["output"] == "position_m"
     assert record["excitation"]["amplitude"] == 500e-6 and record["excitation"]["band_hz"] == [0.0, 50e3]
     assert record["report_band_hz"] == [100.0, 15000.0] and record["order"] == 10
-    assert record["plant_params"]["coulomb_n"] == 0.0 and len(record["hankel_singular_values"]) >= 20
+    assert record["plant_params"]["linear"] == "true" and len(record["hankel_singular_values"]) >= 20
     assert record["model_fit_error_max"] < 1e-6  # the saved model, re-sampled, against the measurement
 
     frf = read_columns(tmp_path / "stage_frf.csv", ["f_hz", "magnitude", "phase_deg", "coherence", "real", "imag"])

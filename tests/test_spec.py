@@ -78,3 +78,40 @@ def test_fmu_variables_come_from_the_table():
             assert (native[v.name].description, native[v.name].unit, native[v.name].causality) == \
                 (v.description, v.unit, v.causality)
     assert {"command_m", "position_m", "velocity_m_s", "trial"} <= set(native)
+
+
+#: flags whose meaning is the command's own (what --out names, which model --name names, ...): the rest
+#: must read the same in every command that has them
+OWN_MEANING = {
+    "--out": "names what the command writes",
+    "--name": "a model name, an FMU identifier or a Modelica class",
+    "--json": "what is printed",
+    "--horizon": "design: simulated after the move; optimal: the LP's rest horizon",
+    "--method": "design: a feedforward design; learn: an update law",
+    "--step": "identify: Fig. 4's step height; cosim: the communication step",
+    "--seed": "identify: the bootstrap's; sweep: the Latin hypercube's",
+    "--plant-param": "the built-in stage's parameters, or an FMU's",
+    "--sample-rate": "identify: the master step / the record's rate",
+}
+
+
+def test_a_shared_flag_reads_the_same_everywhere():
+    seen = {}
+    for name, sub in subparsers().items():
+        for a in sub._actions:
+            for flag in a.option_strings:
+                if flag.startswith("--") and flag != "--help" and a.help != argparse.SUPPRESS:
+                    seen.setdefault(flag, {}).setdefault((a.metavar, a.help, tuple(a.choices or ())), []).append(name)
+    differing = {flag: list(texts.values()) for flag, texts in seen.items() if len(texts) > 1}
+    assert set(differing) - set(OWN_MEANING) == set(), {f: differing[f] for f in set(differing) - set(OWN_MEANING)}
+    for flag, o in spec.OPTIONS.items():   # the shared ones come from the table
+        for (metavar, help_, _), names in seen[flag].items():
+            assert help_ == o.help and (o.metavar is None or metavar == o.metavar), (flag, names)
+    # the sweep's defaults are everyone's: 10 iterations, the paper's a_max
+    assert "(default 10)" in spec.OPTIONS["--iterations"].help
+
+
+def test_export_modelica_has_one_switch_for_the_linear_stage():
+    sub = subparsers()["export-modelica"]
+    listed = [f for a in sub._actions if a.help != argparse.SUPPRESS for f in a.option_strings]
+    assert "--linear" in listed and "--friction" not in listed

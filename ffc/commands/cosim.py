@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_FMU, PLANT_INPUT, PLANT_OUTPUT
+from ffcore.spec import CONTROLLER_ERROR, PLANT_INPUT, PLANT_OUTPUT
 
-from ..common import add_quiet_option, int_at_least, parse_assignments, positive_float
+from ..common import add_option, add_quiet_option, int_at_least, parse_assignments, positive_float
 from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
 
@@ -18,17 +18,15 @@ def register(sub) -> None:
                                    "servo FMU with one real input and one real output, FMI 2.0 or 3.0) with the "
                                    "ILCController FMU, one trial per run, learning from trial to trial.")
     p.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
-    p.add_argument("--controller", required=True, metavar="CONTROLLER.fmu",
-                   help=f"{CONTROLLER_FMU} FMU (ffc build-fmus)")
+    add_option(p, "--controller", required=True)
     p.add_argument("--trials", type=int_at_least(1), default=8, help="number of trials to run (default 8)")
     p.add_argument("--step", type=positive_float, default=None, metavar="S",
                    help="communication step = the controller's sample period [s] (default: the controller's "
                         "sample_period_s, 1e-5)")
     p.add_argument("--stop", type=positive_float, default=None, metavar="T",
                    help="stop time of each run [s] (default: one whole trial, as the controller reports)")
-    p.add_argument("--plant-input", default=PLANT_INPUT, metavar="NAME", help=f"plant input (default {PLANT_INPUT})")
-    p.add_argument("--plant-output", default=PLANT_OUTPUT, metavar="NAME",
-                   help=f"plant output (default {PLANT_OUTPUT})")
+    add_option(p, "--plant-input", default=PLANT_INPUT)
+    add_option(p, "--plant-output", default=PLANT_OUTPUT)
     p.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                    help="set a plant FMU parameter (repeatable)")
     p.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",

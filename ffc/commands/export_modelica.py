@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from ..common import (
@@ -29,9 +30,8 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="FILE.mo", required=True, help="the Modelica file to write")
     p.add_argument("--package", metavar="NAME", default=None,
                    help="Modelica package name (default: from the model name)")
-    p.add_argument("--friction", choices=("hardware-like", "none"), default="hardware-like",
-                   help="parameter defaults of StageWithFriction: the hardware-like stage (default) or no "
-                        "friction and no mismatch; adjust single values with --plant-param")
+    # --friction none is the older spelling of --linear: still accepted, no longer listed (one vocabulary)
+    p.add_argument("--friction", choices=("hardware-like", "none"), default="hardware-like", help=argparse.SUPPRESS)
     p.add_argument("--mode-hz", type=positive_float, default=6944.0, metavar="HZ",
                    help="the mode that mode_frequency_shift moves [Hz] (default 6944, the paper's 7 kHz mode)")
     add_plant_options(p)

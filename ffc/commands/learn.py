@@ -10,6 +10,7 @@ from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
 from ..common import (
     add_design_option,
     add_model_options,
+    add_option,
     add_plant_options,
     add_profile_options,
     add_quiet_option,
@@ -35,12 +36,10 @@ def register(sub) -> None:
     add_profile_options(p)
     add_plant_options(p)
     add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
-    p.add_argument("--reference", choices=("model", "shifted"), default=None,
-                   help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    add_option(p, "--reference", choices=("auto", "model", "shifted"), default="auto")
     p.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
                    help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
-    p.add_argument("--alpha", type=positive_float, default=None,
-                   help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    add_option(p, "--alpha", type=positive_float, default=None)
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
     p.add_argument("--method", choices=UPDATE_LAWS, default="gradient",
                    help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
@@ -50,8 +49,7 @@ def register(sub) -> None:
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
-    p.add_argument("--iterations", type=int_at_least(0), default=ILC_ITERATIONS,
-                   help=f"learning trials after the initial one (default {ILC_ITERATIONS})")
+    add_option(p, "--iterations", type=int_at_least(0), default=ILC_ITERATIONS)
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
     p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")
@@ -71,7 +69,7 @@ def run(args) -> int:
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
-    reference = args.reference or ("shifted" if args.initial == "zero" else "model")
+    reference = args.reference if args.reference != "auto" else ("shifted" if args.initial == "zero" else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
                       tol_error=args.tol_error or 0.0)
     law = None

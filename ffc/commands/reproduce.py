@@ -11,6 +11,7 @@ from ffcore.spec import ILC_ITERATIONS
 
 from ..common import (
     add_model_options,
+    add_option,
     add_plant_options,
     add_quiet_option,
     add_spec_options,
@@ -30,8 +31,7 @@ def register(sub) -> None:
     add_model_options(p)
     add_spec_options(p)
     add_plant_options(p)
-    p.add_argument("--iterations", type=int_at_least(1), default=ILC_ITERATIONS,
-                   help=f"ILC iterations per Section III run (default {ILC_ITERATIONS})")
+    add_option(p, "--iterations", type=int_at_least(1), default=ILC_ITERATIONS)  # per Section III run
     p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
     add_quiet_option(p)
     p.set_defaults(func=run, outputs=(("out", FOLDER),))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..common import add_quiet_option, int_at_least, positive_float
+from ..common import add_option, add_quiet_option, int_at_least, positive_float
 from ..progress import Progress
 from ..sweep.settings import SETTINGS
 from ..outdir import FOLDER
@@ -23,23 +23,24 @@ def register(sub) -> None:
                         "Latin hypercube only). Plant parameters (or the vendor FMU's) and settings; repeatable")
     g.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                    help="hold a plant parameter at a value (repeatable)")
-    g.add_argument("--linear", action="store_true", help="built-in stage: start from the linear model, not the "
-                                                          "hardware-like defaults")
+    add_option(g, "--linear", action="store_true")
     g.add_argument("--sampling", choices=("grid", "lhs"), default=None, help="grid (default) or lhs (Latin hypercube)")
     g.add_argument("--samples", type=int_at_least(1), default=None, metavar="N", help="Latin hypercube: number of cases")
     g.add_argument("--seed", type=int_at_least(0), default=None, help="Latin hypercube: seed of the samples (default 0)")
-    g.add_argument("--model", metavar="FILE", default=None,
-                   help="model file for the design and the learning (default: the paper's stage)")
+    add_option(g, "--model", default=None)
     f = p.add_argument_group("vendor FMU plant (instead of the built-in stage)")
     f.add_argument("--fmu", metavar="PLANT.fmu", default=None, help="the plant FMU")
-    f.add_argument("--controller", metavar="ILCController.fmu", default=None, help="ffcore's controller FMU")
-    f.add_argument("--plant-input", metavar="NAME", default=None, help="the plant's command input")
-    f.add_argument("--plant-output", metavar="NAME", default=None, help="the plant's position output")
+    add_option(f, "--controller", default=None)
+    add_option(f, "--plant-input", default=None)   # None: the sweep file's, else the default
+    add_option(f, "--plant-output", default=None)
     s = p.add_argument_group("case settings (SI units; fixed unless swept with --param NAME=...)")
     for st in SETTINGS:
         kind = {int: int, float: float}.get(st.kind, str)
-        s.add_argument(st.flag, dest=f"set_{st.name}", type=kind, default=None, metavar=st.metavar or st.name.upper(),
-                       help=st.help + (f" (choices: {', '.join(st.allowed())})" if st.allowed() else ""))
+        if st.allowed():  # a choice: argparse lists the choices, as every command does
+            s.add_argument(st.flag, dest=f"set_{st.name}", choices=st.allowed(), default=None, help=st.help)
+        else:
+            s.add_argument(st.flag, dest=f"set_{st.name}", type=kind, default=None,
+                           metavar=st.metavar or st.name.upper(), help=st.help)
     e = p.add_argument_group("execution")
     e.add_argument("--workers", type=int_at_least(1), default=None, metavar="N",
                    help="local worker processes (default: the cores available; 1 = in this process)")

@@ -242,14 +242,18 @@ class Slave:
                 val = int(float(value))
                 fn, call = ((self.fmu.setInt64 if kind == "Int64" else self.fmu.setInt32) if f3 else self.fmu.setInteger), "SetInteger"
             elif kind == "Boolean":
-                val = value if isinstance(value, bool) else str(value).strip().lower() in ("1", "true", "yes")
+                words = {"1": True, "true": True, "yes": True, "0": False, "false": False, "no": False}
+                val = value if isinstance(value, bool) else words.get(str(value).strip().lower())
+                if val is None:
+                    raise ValueError(value)
                 fn, call = self.fmu.setBoolean, "SetBoolean"
             elif kind == "String":
                 val, fn, call = str(value), self.fmu.setString, "SetString"
             else:
                 raise FMUError(f"{self.info.name}: variable {name!r} has type {kind}, which the master cannot set")
         except ValueError:
-            raise FMUError(f"{self.info.name}: value {value!r} for {kind} variable {name!r} is not valid") from None
+            what = " (expected true or false, 1 or 0)" if kind == "Boolean" else ""
+            raise FMUError(f"{self.info.name}: value {value!r} for {kind} variable {name!r} is not valid{what}") from None
         self._call(f"{'fmi3' if f3 else 'fmi2'}{call}({name}={val!r})", lambda: fn([v.valueReference], [val]))
 
     def get_real(self, vrs: list[int]) -> list[float]:

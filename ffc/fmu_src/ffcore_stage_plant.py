@@ -2,8 +2,10 @@
 
 Thin slave: every computation is ffcore.plant. Input ``command_m``; outputs
 ``position_m`` (measured) and ``velocity_m_s``; parameters: the model file
-(the paper's stage, shipped in resources, by default) and every parameter of
-ffcore.plant.PlantParams under its own name. Exact for any communication step
+(the paper's stage, shipped in resources, by default), every parameter of
+ffcore.plant.PlantParams under its own name, and ``linear`` (Boolean): the
+identified model itself, friction, mismatch and delay off whatever those
+parameters say (quantization and noise kept; PlantParams.identified_model). Exact for any communication step
 (the plant is). Get/set FMU state covers the whole internal state.
 """
 
@@ -18,7 +20,7 @@ from ffcore_fmu_base import DeterministicSlave
 from ffcore import ContinuousModel, load_model
 from ffcore.errors import FFCoreError
 from ffcore.plant import HARDWARE_LIKE, PARAM_INFO, PhysicalPlant, PlantParams
-from ffcore.spec import PLANT_INPUT, PLANT_OUTPUT, PLANT_VARIABLES, PLANT_VELOCITY
+from ffcore.spec import PLANT_INPUT, PLANT_LINEAR_SWITCH, PLANT_OUTPUT, PLANT_VARIABLES, PLANT_VELOCITY
 
 class StagePlant(DeterministicSlave):
     description = "ffcore built-in servo stage: identified model (Wen & Potsaid, Table I) plus friction and mismatch"
@@ -45,6 +47,8 @@ class StagePlant(DeterministicSlave):
             values = {n: getattr(self, n) for n in PlantParams.names()}
             values["noise_seed"] = int(values["noise_seed"])
             params = PlantParams(**values)
+            if getattr(self, PLANT_LINEAR_SWITCH):  # the identified model itself (ffc learn --linear)
+                params = params.identified_model()
             path = self.model_file or os.path.join(self.resources, "models", "wen_potsaid_2004.json")
             if self.model_file and not os.path.isabs(path):
                 path = os.path.join(self.resources, path) if not os.path.exists(path) else path

@@ -45,6 +45,7 @@ from typing import Any
 from ffcore import load_model
 from ffcore.errors import FFCoreError
 from ffcore.plant import HARDWARE_LIKE, PlantParams
+from ffcore.spec import PLANT_INPUT, PLANT_OUTPUT
 from ffcore.sampling import Interval, Levels, SamplingError, levels
 
 from .spec import SETTING_BY_NAME, SETTING_NAMES, SETTINGS, SweepError, SweepSpec
@@ -157,11 +158,8 @@ def _plant(fmu_raw: dict, plant_raw: dict, overrides: Overrides, src: _Source):
                                           if "controller" in fmu_raw else None)
     if controller is None:
         raise SweepError("a vendor-FMU sweep needs the controller FMU (--controller ILCController.fmu)")
-    p_in = overrides.plant_input or fmu_raw.get("input")
-    p_out = overrides.plant_output or fmu_raw.get("output")
-    if not p_in or not p_out:
-        raise SweepError("a vendor-FMU sweep needs the plant's input and output names "
-                         "(--plant-input NAME --plant-output NAME)")
+    p_in = overrides.plant_input or fmu_raw.get("input") or PLANT_INPUT
+    p_out = overrides.plant_output or fmu_raw.get("output") or PLANT_OUTPUT
     from .fmuplant import load_fmu_plant  # fmpy only for FMU sweeps
 
     fmu = load_fmu_plant(plant_file, controller, str(p_in), str(p_out))

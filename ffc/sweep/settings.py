@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 from ffcore import designs
 from ffcore.errors import FFCoreError
-from ffcore.spec import MOVE_PROFILES, SPEC_BY_NAME, TRIAL_BY_NAME, Quantity
+from ffcore.spec import ILC_ITERATIONS, MOVE_PROFILES, OPTIONS, SPEC_BY_NAME, TRIAL_BY_NAME, Quantity
 
 __all__ = ["SweepError", "Setting", "SETTINGS", "SETTING_NAMES", "SETTING_BY_NAME"]
 
@@ -83,20 +83,19 @@ def _designs() -> tuple[str, ...]:
 SETTINGS = (
     Setting("design", str, "aci", "--design", "initial command: a feedforward design or zero (default aci)",
             choices=_designs),
-    Setting("reference", str, "auto", "--reference",
-            "learning reference: model (y* = G u*), shifted (y_des delayed) or auto (model with a design, "
-            "shifted from zero; default)", choices=("auto", "model", "shifted")),
-    Setting("profile", str, "trapezoid", "--profile", "motion profile (default trapezoid)", choices=MOVE_PROFILES),
+    Setting("reference", str, "auto", "--reference", OPTIONS["--reference"].help, choices=("auto", "model", "shifted")),
+    Setting("profile", str, "trapezoid", "--profile", OPTIONS["--profile"].help, choices=MOVE_PROFILES),
     _quantity(TRIAL_BY_NAME["j_max_m_s3"]),
     _quantity(SPEC_BY_NAME["length_m"], minimum=None),
     _quantity(SPEC_BY_NAME["epsilon_m"]),
     _quantity(SPEC_BY_NAME["v_max_m_s"]),
     _quantity(SPEC_BY_NAME["a_max_m_s2"]),
     _quantity(SPEC_BY_NAME["sample_rate_hz"]),
-    Setting("iterations", int, 7, "--iterations", "learning trials after the feedforward trial (default 7)",
-            sweepable=False, allow_equal=True, metavar="N"),
-    Setting("alpha", float, 0.0, "--alpha",
-            "ILC step size; 0 = the safe default 2 / (G(1)^2 + ||G||inf^2) (default 0)", allow_equal=True),
+    Setting("iterations", int, ILC_ITERATIONS, "--iterations", OPTIONS["--iterations"].help,
+            sweepable=False, allow_equal=True, metavar=OPTIONS["--iterations"].metavar),
+    # 0 in a sweep file (and on the command line) stands for the default step
+    Setting("alpha", float, 0.0, "--alpha", OPTIONS["--alpha"].help, allow_equal=True,
+            metavar=OPTIONS["--alpha"].metavar),
     _quantity(TRIAL_BY_NAME["tail_s"]),
     _quantity(TRIAL_BY_NAME["hold_after_rest_s"]),
 )
