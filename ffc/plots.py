@@ -12,6 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line"]
@@ -125,7 +126,7 @@ def time_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: 
 
 def semilogy_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: Sequence[str],
                     xlabel: str, logy: Sequence[bool] | None = None, hlines: Sequence[float | None] = ()) -> Path:
-    """Stacked panels against an iteration or trial axis, optional log y."""
+    """Stacked panels against an iteration or trial axis (whole-number ticks), optional log y."""
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.0, 2.4 + 2.2 * len(panels)), sharex=True, squeeze=False)
     logy = logy or [True] * len(panels)
     hl = list(hlines) + [None] * (len(panels) - len(hlines))
@@ -138,6 +139,7 @@ def semilogy_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabe
         ax.grid(True, which="both", alpha=0.3)
         if any(ln.label for ln in lines):
             ax.legend(loc="best", fontsize=8)
+    axes[-1, 0].xaxis.set_major_locator(MaxNLocator(integer=True))  # trials and iterations are whole numbers
     axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title(title)
     return save_figure(fig, path)

@@ -96,7 +96,16 @@ def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
     assert (out / "summary.csv").exists() and (out / "figures" / "convergence.png").exists()
     summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
     assert summary.shape == (2, 4) and summary[1, 0] == 1
+    # continued into the same folder: learning goes on from trial 2, and the summary covers every trial there
+    again = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "StagePlant.fmu"),
+                            "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "1", "--out", str(out),
+                            "--quiet"], capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    both = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
+    assert both[:, 0].tolist() == [0.0, 1.0, 2.0]
+    np.testing.assert_array_equal(both[:2], summary)   # trials 0 and 1 read back from their CSVs: same metrics
     bad = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "AcmeServo.fmu"),
                           "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "has no variable 'command_m'" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (tmp_path / "b").exists()   # a failed run leaves no empty output folder

@@ -55,15 +55,38 @@ def run(args) -> int:
         write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR],
                       [rec.time, rec.command, rec.position, rec.tracking_error])
 
-    records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial)
+    records = folder_trials(out, run_trials(setup, args.trials, progress=progress, on_trial=save_trial))
     with StagedOutput(out) as stage:
         nan = float("nan")
         write_columns(stage.file("summary.csv"), ["trial", "settle_s", "max_abs_error_m", "rms_error_m"],
                       [[r.trial for r in records], [nan if r.settle_s is None else r.settle_s for r in records],
                        [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
         trial_figures(records, stage)
-    progress(f"wrote {len(records)} trials, summary.csv and figures to {out}")
+    progress(f"wrote trial {records[-1].trial}, summary.csv and figures of trials {records[0].trial}-"
+             f"{records[-1].trial} to {out}")
     return 0
+
+
+def folder_trials(out: Path, records: list) -> list:
+    """Every trial of the session in `out`: this run's `records`, and the trials before them read back from
+    their trial_NNN.csv (a run continued into the same folder). The summary and the figures cover them all."""
+    from ..cosim import TrialRecord
+    from ..csvio import read_columns
+
+    mine = {r.trial: r for r in records}
+    last = records[-1]
+    every = []
+    for k in range(last.trial + 1):   # later numbers are not this session's (it has not played them)
+        if k in mine:
+            every.append(mine[k])
+            continue
+        path = out / f"trial_{k:03d}.csv"
+        if not path.exists():
+            continue
+        c = read_columns(path, ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR])
+        every.append(TrialRecord.from_signals(k, c["time_s"], c[PLANT_INPUT], c[PLANT_OUTPUT], c[CONTROLLER_ERROR],
+                                              target_m=last.target_m, epsilon_m=last.epsilon_m))
+    return every
 
 
 def trial_figures(records, stage) -> list[str]:

@@ -47,6 +47,24 @@ class TrialRecord:
     max_abs_error_m: float
     rms_error_m: float
     loop_seconds: float = float("nan")   # wall time of the stepping loop alone [s]
+    target_m: float = float("nan")       # the move's final position y_d [m]
+    epsilon_m: float = float("nan")      # the settling band [m]
+
+    @classmethod
+    def from_signals(cls, trial: int, time, command, position, tracking_error, *, target_m: float, epsilon_m: float,
+                     loop_seconds: float = float("nan")) -> "TrialRecord":
+        """A trial's record and metrics from its signals (the master's, or a trial_NNN.csv read back).
+
+        Settling counted from the first applied command sample (the one rule of :mod:`ffcore.metrics`);
+        max and RMS of the controller's tracking error y - y*.
+        """
+        u, y, e = (np.asarray(a, dtype=float) for a in (command, position, tracking_error))
+        t = np.asarray(time, dtype=float)
+        h = float(t[1] - t[0]) if t.size > 1 else 1.0
+        st = settling(y, target_m, epsilon_m, h, start=first_applied(u))
+        return cls(trial=int(trial), time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
+                   max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))),
+                   loop_seconds=loop_seconds, target_m=float(target_m), epsilon_m=float(epsilon_m))
 
 
 @dataclass
@@ -113,10 +131,7 @@ def run_trial(setup: CosimSetup, *, progress=None) -> TrialRecord:
             t_loop = time.perf_counter() - t_loop
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
-    st = settling(y, target, eps, h, start=first_applied(u))
-    return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
-                       max_abs_error_m=float(np.max(np.abs(e))), rms_error_m=float(np.sqrt(np.mean(e * e))),
-                       loop_seconds=t_loop)
+    return TrialRecord.from_signals(trial, t, u, y, e, target_m=target, epsilon_m=eps, loop_seconds=t_loop)
 
 
 def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None) -> list[TrialRecord]:
