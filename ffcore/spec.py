@@ -42,8 +42,9 @@ __all__ = [
     "J_MAX_M_S3", "TAIL_S", "HOLD_AFTER_REST_S", "ILC_ITERATIONS", "STANDARD_GRAVITY",
     "PLANT_PARAMETERS", "PLANT_INPUT", "PLANT_OUTPUT", "PLANT_VELOCITY", "PLANT_VARIABLES",
     "CONTROLLER_INPUT", "CONTROLLER_OUTPUT", "CONTROLLER_ERROR", "CONTROLLER_VARIABLES", "unit_text",
-    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "PLANT_LINEAR_PARAMETERS", "Option", "OPTIONS",
-    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "PLANT_LINEAR_SWITCH", "PLANT_MEASUREMENT_PARAMETERS", "HANKEL_SIZE", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
+    "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "CONTROLLER_UPDATE_LAWS", "ILC_WEIGHT", "PLANT_LINEAR_PARAMETERS",
+    "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "NATIVE_CONTROLLER_FMU", "fmu_file_name", "HANKEL_SIZE",
+    "Option", "OPTIONS", "PLANT_LINEAR_SWITCH", "PLANT_MEASUREMENT_PARAMETERS", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -77,6 +78,11 @@ MAX_MOVE_SAMPLES = 100_000
 HANKEL_SIZE = 400
 #: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1 and the faster ones
 UPDATE_LAWS = ("gradient", "norm-optimal", "gauss-newton", "cg")
+#: the laws a learning session (and so the controller FMUs) runs between trials: those without memory
+#: across trials, whose state is the command alone
+CONTROLLER_UPDATE_LAWS = UPDATE_LAWS[:2]
+#: norm-optimal weight w on ||du||^2 (``ffc learn --weight``, the controller's ``ilc_weight``) [1]
+ILC_WEIGHT = 0.01
 #: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
 PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with
@@ -252,6 +258,16 @@ PLANT_LINEAR_PARAMETERS = ("mode_frequency_shift", "mode_damping_scale", "dc_gai
 PLANT_FMU = "StagePlant"
 CONTROLLER_FMU = "ILCController"
 NATIVE_PLANT_FMU = "StagePlantNative"
+NATIVE_CONTROLLER_FMU = "ILCControllerNative"
+
+
+def fmu_file_name(name: str, fmi_version: int = 2) -> str:
+    """The file an FMU build is written to: ``<name>.fmu``, or ``<name>_fmi3.fmu`` for FMI 3.0.
+
+    >>> fmu_file_name(NATIVE_CONTROLLER_FMU, 3)
+    'ILCControllerNative_fmi3.fmu'
+    """
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}_fmi3.fmu"
 
 _MODEL_FILE = "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources"
 
@@ -317,6 +333,10 @@ CONTROLLER_VARIABLES = (
     _spec_parameter(TRIAL_BY_NAME["hold_after_rest_s"]),
     Variable("learning_state_file", "String", "parameter", None,
              "Learning-state file (ffcore.learning/1 JSON), created on the first trial; empty: none", ""),
+    Variable("update_law", "String", "parameter", None,
+             "Learning update between trials: gradient (Algorithm 1) or norm-optimal", CONTROLLER_UPDATE_LAWS[0]),
+    Variable("ilc_weight", "Real", "parameter", "1",
+             "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", ILC_WEIGHT),
 )
 
 
@@ -338,13 +358,15 @@ OPTIONS = {o.flag: o for o in (
     Option("--model", "FILE", "model file (ffcore.model/1 JSON); default: the paper's stage, Table I"),
     Option("--iterations", "N", f"learning trials after the initial one (default {ILC_ITERATIONS})"),
     Option("--alpha", "ALPHA", "ILC step size (default: 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)"),
+    Option("--weight", "W", f"norm-optimal weight w on ||du||^2 (default {ILC_WEIGHT:g}; larger is slower and more "
+                            "cautious)"),
     Option("--profile", None, "motion profile (default trapezoid)"),
     Option("--reference", None, "learning reference: model (y* = G u*), shifted (y_des delayed) or auto (model "
                                 "with a design, shifted from zero; default)"),
     Option("--linear", None, "the built-in stage is the identified model itself: no friction, no mismatch, no "
                              f"input delay (--plant-param still applies on top; the plant FMU's "
                              f"{PLANT_LINEAR_SWITCH}=true)"),
-    Option("--controller", "CONTROLLER.fmu", f"{CONTROLLER_FMU} FMU (ffc build-fmus)"),
+    Option("--controller", "CONTROLLER.fmu", f"{CONTROLLER_FMU} FMU (ffc build-fmus), either build"),
     Option("--plant-input", "NAME", f"the plant FMU's command input (default {PLANT_INPUT})"),
     Option("--plant-output", "NAME", f"the plant FMU's position output (default {PLANT_OUTPUT})"),
 )}

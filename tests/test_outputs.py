@@ -13,6 +13,7 @@ MINIMAL = {
     "reproduce": [], "design": [], "optimal": [], "learn": [], "identify": ["plant.fmu"],
     "cosim": ["--plant", "p.fmu", "--controller", "c.fmu"], "sweep": ["--param", "coulomb_n=0:1:2"],
     "build-fmus": [], "export-fmu": ["model.json"], "export-modelica": [], "import-modelica": ["servo.mo"],
+    "export-ssp": ["--plant", "p.fmu", "--controller", "c.fmu"],
 }
 
 
@@ -51,14 +52,14 @@ def test_something_in_the_way_is_one_clear_line(command, kind, tmp_path, capsys,
     monkeypatch.chdir(tmp_path)
     args = [command, *MINIMAL.get(command, [])]
     # a file where the folder should be, or a folder where the file should be
-    blocker = tmp_path / ("blocker.txt" if kind == FOLDER else "blocker.csv")
+    blocker = tmp_path / ("blocker.txt" if kind == FOLDER else "blocker.ssp" if command == "export-ssp" else "blocker.csv")
     blocker.mkdir() if kind == FILE else blocker.write_text("keep")
     code, err = run(capsys, *args, "--out", blocker)
     assert code == 2 and len(err.splitlines()) == 1, err
     assert (f"is a {'file' if kind == FOLDER else 'folder'}") in err and "blocker" in err
     # a folder under a file: cannot be created
     (tmp_path / "plain").write_text("keep")
-    code, err = run(capsys, *args, "--out", tmp_path / "plain" / "sub" / ("x.csv" if kind == FILE else "d"))
+    code, err = run(capsys, *args, "--out", tmp_path / "plain" / "sub" / ("x.ssp" if kind == FILE else "d"))
     assert code == 2 and len(err.splitlines()) == 1 and "cannot be written" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([blocker.name, "plain"])
 
@@ -70,7 +71,7 @@ def test_read_only_folder_is_one_clear_line(command, kind, tmp_path, capsys):
     ro.mkdir()
     ro.chmod(0o555)
     try:
-        code, err = run(capsys, command, *MINIMAL.get(command, []), "--out", ro / ("x.csv" if kind == FILE else "d"))
+        code, err = run(capsys, command, *MINIMAL.get(command, []), "--out", ro / ("x.ssp" if kind == FILE else "d"))
     finally:
         ro.chmod(0o755)
     assert code == 2 and len(err.splitlines()) == 1 and "cannot be written" in err, err

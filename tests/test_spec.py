@@ -42,7 +42,8 @@ def test_every_command_says_the_same_about_the_spec_and_quiet():
                 seen.add((name, q.name))
             if "--quiet" in a.option_strings:
                 assert a.help == "no progress lines", name
-        if name not in ("export-modelica", "import-modelica", "export-fmu", "build-fmus", "cosim", "identify"):
+        if name not in ("export-modelica", "import-modelica", "export-fmu", "build-fmus", "cosim", "export-ssp",
+                        "identify"):
             assert (name, "a_max_m_s2") in seen, name
     assert ("sweep", "a_max_m_s2") in seen and ("sweep", "tail_s") in seen
     assert "300 g = 2941.995" in spec.SPEC_BY_NAME["a_max_m_s2"].help
@@ -87,7 +88,8 @@ OWN_MEANING = {
     "--name": "a model name, an FMU identifier or a Modelica class",
     "--json": "what is printed",
     "--horizon": "design: simulated after the move; optimal: the LP's rest horizon",
-    "--method": "design: a feedforward design; learn: an update law",
+    "--method": "design: a feedforward design; learn: an update law; export-fmu: the controller FMU's laws",
+    "--controller": "cosim, sweep, export-ssp: the controller FMU; export-fmu: export the controller, not the plant",
     "--step": "identify: Fig. 4's step height; cosim: the communication step",
     "--seed": "identify: the bootstrap's; sweep: the Latin hypercube's",
     "--plant-param": "the built-in stage's parameters, or an FMU's",
@@ -106,6 +108,8 @@ def test_a_shared_flag_reads_the_same_everywhere():
     assert set(differing) - set(OWN_MEANING) == set(), {f: differing[f] for f in set(differing) - set(OWN_MEANING)}
     for flag, o in spec.OPTIONS.items():   # the shared ones come from the table
         for (metavar, help_, _), names in seen[flag].items():
+            if flag in OWN_MEANING and help_ != o.help:
+                continue
             assert help_ == o.help and (o.metavar is None or metavar == o.metavar), (flag, names)
     # the sweep's defaults are everyone's: 10 iterations, the paper's a_max
     assert "(default 10)" in spec.OPTIONS["--iterations"].help

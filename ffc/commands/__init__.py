@@ -6,6 +6,7 @@ from . import (
     design,
     export_fmu,
     export_modelica,
+    export_ssp,
     identify,
     import_modelica,
     learn,
@@ -14,5 +15,5 @@ from . import (
     sweep,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, build_fmus, export_fmu, export_modelica,
-            import_modelica)
+COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, build_fmus, export_fmu, export_ssp,
+            export_modelica, import_modelica)
