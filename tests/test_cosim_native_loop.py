@@ -82,5 +82,6 @@ def test_a_failing_call_reports_the_same_error_in_both_loops(fmu_dir, tmp_path):
             run_trial(setup, stepping=stepping)
         messages[stepping] = str(exc.value)
     assert messages["python"] == messages["c"]
-    assert f"controller FMU 'ILCControllerNative.fmu': fmi2DoStep(t={1083 * 1e-5!r}, h=1e-05) failed" in messages["c"]
+    last = 1083 - 1   # the default trial: 1083 samples (move and 10 ms tail from the first applied sample)
+    assert f"controller FMU 'ILCControllerNative.fmu': fmi2DoStep(t={last * 1e-5!r}, h=1e-05) failed" in messages["c"]
     assert "could not be completed: learning-state file '/proc/self/ffc-ls.json'" in messages["c"]

@@ -49,7 +49,7 @@ from ffcore.spec import NATIVE_CONTROLLER_FMU, fmu_file_name  # noqa: E402
 
 HOSTS = Path(__file__).resolve().parent / "native_hosts"
 T = DEFAULT_PARAMETERS["sample_period_s"]
-N = 1084                       # samples of the default trial (its move and 10 ms tail at 100 kHz)
+N = 1083                       # samples of the default trial (its move and 10 ms tail at 100 kHz, from the design's first applied sample)
 TOL_M = 1e-12                  # the bound between the native and the Python controller
 VERSIONS = [pytest.param(2, id="fmi2"), pytest.param(3, id="fmi3")]
 LAWS = ["gradient", "norm-optimal"]
@@ -507,8 +507,8 @@ def _corrupt(text: str, how: str) -> str:
 @pytest.mark.parametrize("how, expected", [
     ("truncated", "is corrupt: truncated: the text ends at byte"),
     ("not-json", "is corrupt: invalid JSON at byte"),
-    ("nan", "is corrupt: command_m[5] is nan, expected (1084,) finite values"),
-    ("short", "is corrupt: command has shape (10,), expected (1084,) finite values"),
+    ("nan", "is corrupt: command_m[5] is nan, expected (1083,) finite values"),
+    ("short", "is corrupt: command has shape (10,), expected (1083,) finite values"),
     ("schema", "is not a ffcore.learning/1 file"),
     ("history", "is corrupt: history[0] has no 'rms_error_m'"),
 ])
