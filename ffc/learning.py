@@ -16,13 +16,14 @@ import numpy as np
 from ffcore import ModelData
 from ffcore.ilc import ILCOptions, ILCResult, learn
 from ffcore.ilc_methods import LearningLaw, learn_with
+from ffcore.metrics import first_applied, settling
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
 from .text import ms
 
-__all__ = ["LearningRun", "run_learning", "session_config", "first_within", "learning_figures"]
+__all__ = ["LearningRun", "run_learning", "session_config", "first_within", "learning_figures", "trial_error_panel"]
 
 
 @dataclass
@@ -35,6 +36,13 @@ class LearningRun:
     result: ILCResult
     model_output: np.ndarray   # G u0 on the model
     dt: float
+    model_settle_s: float | None = None   # settling of G u0 on the model (the one rule of ffcore.metrics)
+    target_m: float = float("nan")        # the move's final position [m]
+    epsilon_m: float = float("nan")       # the band [m]
+
+    def start_s(self, command) -> float:
+        """Time of a trial command's first applied sample on the trial grid [s] (where settling is counted from)."""
+        return first_applied(command) * self.dt
 
     def json(self, alpha: float | None) -> dict:
         return {
@@ -79,9 +87,12 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     else:
         res = learn_with(trial, session.dmodel, session.initial_command, session.reference, target=spec.length_m,
                          epsilon=spec.epsilon_m, law=law, options=opts, progress=report)
+    y_model = session.dmodel.simulate(session.initial_command)
+    model_settle = settling(y_model, spec.length_m, spec.epsilon_m, dt, start=first_applied(session.initial_command))
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt)
+                       result=res, model_output=y_model, dt=dt, model_settle_s=model_settle.time_s,
+                       target_m=spec.length_m, epsilon_m=spec.epsilon_m)
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,
@@ -103,6 +114,23 @@ def first_within(run: LearningRun, epsilon: float) -> int | None:
     return None
 
 
+def trial_error_panel(r: LearningRun, iterations, *, styles=("-",), colors=None):
+    """The error panel of some trials of a run: y - y_d zoomed on the band, each trial's settling instant marked."""
+    from . import plots  # matplotlib (the cli extra): only when figures are asked for
+
+    um, ms_ = 1e6, 1e3
+    t = np.arange(r.result.reference.size) * r.dt * ms_
+    lines, marks = [], []
+    for i, it in enumerate(iterations):
+        color = f"C{i}" if colors is None else colors[i]
+        lines.append(plots.Line(t, (it.output - r.target_m) * um, f"trial {it.iteration}", styles[i % len(styles)],
+                                color=color))
+        at = None if it.settle_s is None else (r.start_s(it.command) + it.settle_s) * ms_
+        marks.append(plots.Settle(at, f"trial {it.iteration}" + ("" if at is None else f" settles {ms(it.settle_s)}"),
+                                  color))
+    return plots.ErrorPanel(lines, epsilon=r.epsilon_m * um, settles=marks)
+
+
 def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = None) -> list[str]:
     """Output, input and convergence figures of one learning run (``ffc learn``)."""
     from . import plots  # matplotlib (the cli extra): only when figures are asked for
@@ -118,8 +146,9 @@ def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = N
                           [[plots.Line(t, r.result.reference * um, "reference y*", "--"),
                             plots.Line(t, its[0].output * um, "trial 0", ":"),
                             plots.Line(t, itk.output * um, f"trial {k}")],
+                           trial_error_panel(r, [its[0], itk], styles=[":", "-"]),
                            [plots.Line(t, (itk.output - r.result.reference) * um, f"y - y*, trial {k}")]],
-                          title="ILC: output", ylabels=["position [um]", "error [um]"], xlim=win),
+                          title="ILC: output", ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"], xlim=win),
         plots.time_series(stage.file("figures/input.png"),
                           [[plots.Line(t, its[0].command * um, "initial input", "--"),
                             plots.Line(t, itk.command * um, f"trial {k}")]],

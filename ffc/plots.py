@@ -1,23 +1,35 @@
 """Figures in the style of the paper's (PNG, headless).
 
 Signals arrive in SI units; axes show micrometres, milliseconds and kHz.
+
+Speed (``ffc reproduce`` draws 17 figures; docs/benchmarks.md): figures get fixed
+margins instead of a tight bounding box (which draws every figure twice),
+curves are cut to the shown time window before they are drawn, and
+:func:`render` draws a list of figures on the available cores (forked worker
+processes that inherit the loaded matplotlib and the data; serial where fork
+is not available).
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import LogLocator, MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line"]
+__all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line", "ErrorPanel", "Settle", "ERROR_ZOOM",
+           "save_figure", "render", "log_grid"]
 
-_DPI = 130
+_DPI = 100
+#: margins [in] of every figure: left (tick labels and the axis label), right, top (the title), bottom
+_MARGINS_IN = (0.95, 0.2, 0.45, 0.6)
 
 
 class Line:
@@ -27,13 +39,119 @@ class Line:
         self.x, self.y, self.label, self.style, self.kw = np.asarray(x), np.asarray(y), label, style, kw
 
 
-def save_figure(fig, path: Path) -> Path:
-    """Write `fig` as a PNG at `path` (folders created) and close it."""
+#: an error panel shows y - y_d within +- this many epsilon (the band itself is a fifth of its height)
+ERROR_ZOOM = 5.0
+
+
+class Settle:
+    """A settling instant to mark on an error panel: time (the panel's x unit), label, colour."""
+
+    def __init__(self, t, label: str, color: str | None = None):
+        self.t, self.label, self.color = t, label, color
+
+
+class ErrorPanel:
+    """An error panel zoomed on the settling band, as the paper's Figs. 7, 9, 11 and 13 draw it.
+
+    `lines` are y - y_d in the figure's unit; `epsilon` in the same unit. The panel shows
+    +-`zoom` epsilon, the +-epsilon band shaded and edged, and each :class:`Settle` instant as a
+    vertical line (a curve that does not settle is said so in the legend, no line).
+    """
+
+    def __init__(self, lines: Sequence[Line], *, epsilon: float, settles: Sequence[Settle] = (),
+                 zoom: float = ERROR_ZOOM):
+        self.lines, self.epsilon, self.settles, self.zoom = list(lines), float(epsilon), list(settles), float(zoom)
+
+    def draw(self, ax, xlim=None) -> None:
+        eps = self.epsilon
+        ax.axhspan(-eps, eps, color="tab:green", alpha=0.12, lw=0)
+        for edge in (-eps, eps):
+            ax.axhline(edge, color="tab:green", lw=0.8, ls="--")
+        for ln in self.lines:
+            ax.plot(*_shown(ln, xlim), ln.style, label=ln.label, **ln.kw)
+        for st in self.settles:
+            if st.t is None:
+                ax.plot([], [], " ", label=f"{st.label}: not settled")
+            else:
+                ax.axvline(st.t, color=st.color or "0.3", lw=1.0, ls=":", label=st.label)
+        ax.set_ylim(-self.zoom * eps, self.zoom * eps)
+
+
+def save_figure(fig, path: Path, *, tight: bool = False, margins: tuple[float, float, float, float] | None = None) -> Path:
+    """Write `fig` as a PNG at `path` (folders created) and close it.
+
+    Fixed margins [in] (left, right, top, bottom; default :data:`_MARGINS_IN`) unless `tight` (a
+    bounding box fitted to the content: one more draw, for layouts margins do not suit, such as
+    colour bars).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI, bbox_inches="tight")
+    if tight:
+        fig.savefig(path, dpi=_DPI, bbox_inches="tight")
+    else:
+        w, h = fig.get_size_inches()
+        left, right, top, bottom = _MARGINS_IN if margins is None else margins
+        fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h)
+        fig.savefig(path, dpi=_DPI)
     plt.close(fig)
     return path
+
+
+def log_grid(ax, *, x: bool = False, y: bool = False) -> None:
+    """Major and minor grid on log axes, the minor ticks at 2 and 5 of each decade only (each tick
+    is a costly object: the default 8 per decade made the Bode plots' ticks half their drawing time)."""
+    for on, axis in ((x, ax.xaxis), (y, ax.yaxis)):
+        if on:
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def _shown(ln: Line, xlim) -> tuple[np.ndarray, np.ndarray]:
+    """The part of a curve inside the x window (one sample beyond each edge, so it runs to the frame)."""
+    if xlim is None or ln.x.ndim != 1 or ln.x.size != ln.y.size or ln.x.size < 2:
+        return ln.x, ln.y
+    inside = np.flatnonzero((ln.x >= xlim[0]) & (ln.x <= xlim[1]))
+    if inside.size == 0:
+        return ln.x, ln.y
+    lo, hi = max(int(inside[0]) - 1, 0), min(int(inside[-1]) + 2, ln.x.size)
+    return ln.x[lo:hi], ln.y[lo:hi]
+
+
+_JOBS: Sequence[Callable[[], Path]] = ()
+
+
+def _run_job(i: int) -> str:
+    return str(_JOBS[i]())
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def render(jobs: Sequence[Callable[[], Path]], *, workers: int | None = None, first: Sequence[int] = ()) -> list[Path]:
+    """Draw figures: each job draws one and returns its path; the paths come back in the jobs' order.
+
+    On the available cores (`workers`, default all of them, at most one per job) in forked
+    processes, which inherit the data the jobs close over: nothing is pickled but the paths. Where
+    fork is not available, or for one worker, in this process. `first`: indices of jobs to start
+    before the others (the expensive ones, so that the cores finish together).
+    """
+    global _JOBS
+    n = min(len(jobs), _cores() if workers is None else int(workers))
+    if n <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return [Path(job()) for job in jobs]
+    order = [i for i in first if 0 <= i < len(jobs)]
+    order += [i for i in range(len(jobs)) if i not in order]
+    _JOBS = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(n) as pool:
+            done = dict(zip(order, pool.map(_run_job, order, chunksize=1)))
+    finally:
+        _JOBS = ()
+    return [Path(done[i]) for i in range(len(jobs))]
 
 
 def bode(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], *, title: str,
@@ -55,7 +173,7 @@ def bode(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], *, title: str,
     ax2.set_xlabel("frequency [Hz]")
     ax1.set_title(title)
     for ax in (ax1, ax2):
-        ax.grid(True, which="both", alpha=0.3)
+        log_grid(ax, x=True)
     ax1.legend(loc="best", fontsize=8)
     return save_figure(fig, path)
 
@@ -94,25 +212,29 @@ def bode_coherence(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], cohe
     ax3.set_xlabel("frequency [Hz]")
     ax1.set_title(title)
     for ax in (ax1, ax2, ax4, ax3):
-        ax.grid(True, which="both", alpha=0.3)
+        log_grid(ax, x=True, y=ax is ax4)
     ax1.legend(loc="best", fontsize=8)
     return save_figure(fig, path)
 
 
-def time_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: Sequence[str],
+def time_series(path, panels: Sequence[Sequence[Line] | ErrorPanel], *, title: str, ylabels: Sequence[str],
                 xlabel: str = "time [ms]", band: tuple[float, float] | None = None,
                 xlim: tuple[float, float] | None = None) -> Path:
     """One or more stacked panels of curves sharing the time axis.
 
-    `band` = (centre, half-width) draws the settling band on the first panel.
+    A panel is a list of :class:`Line` or an :class:`ErrorPanel` (zoomed on the band, settling
+    instants marked). `band` = (centre, half-width) draws the settling band on the first panel.
     """
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 2.6 + 2.2 * len(panels)), sharex=True, squeeze=False)
-    for ax, lines, ylabel in zip(axes[:, 0], panels, ylabels):
-        for ln in lines:
-            ax.plot(ln.x, ln.y, ln.style, label=ln.label, **ln.kw)
+    for ax, panel, ylabel in zip(axes[:, 0], panels, ylabels):
+        if isinstance(panel, ErrorPanel):
+            panel.draw(ax, xlim)
+        else:
+            for ln in panel:
+                ax.plot(*_shown(ln, xlim), ln.style, label=ln.label, **ln.kw)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        if any(ln.label for ln in lines):
+        if ax.get_legend_handles_labels()[1]:
             ax.legend(loc="best", fontsize=8)
     if band is not None:
         c, w = band
@@ -136,7 +258,7 @@ def semilogy_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabe
         if h is not None:
             ax.axhline(h, color="0.4", ls="--", lw=0.8)
         ax.set_ylabel(ylabel)
-        ax.grid(True, which="both", alpha=0.3)
+        log_grid(ax, y=lg)
         if any(ln.label for ln in lines):
             ax.legend(loc="best", fontsize=8)
     axes[-1, 0].xaxis.set_major_locator(MaxNLocator(integer=True))  # trials and iterations are whole numbers

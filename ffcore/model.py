@@ -137,16 +137,34 @@ class ContinuousModel:
         return k * num / np.prod(s[:, None] - ps[None, :], axis=1) * np.exp(-s * self.time_scale * self.delay_s)
 
     def step(self, t_s, amplitude: float = 1.0) -> np.ndarray:
-        """Exact step response y(t) for t >= 0 [s] (matrix exponential per instant); 0 before the delay."""
+        """Exact step response y(t) for t >= 0 [s]; 0 before the delay.
+
+        The state of the step, exp(M t) e (M the system augmented with the constant input), by
+        one matrix exponential per instant -- or, on a uniform grid, by one for the first instant
+        and one for the spacing, applied instant after instant (same values to round-off).
+        """
         t = np.atleast_1d(np.asarray(t_s, dtype=float)) - self.delay_s
         n = self.order
         M = np.zeros((n + 1, n + 1))
         M[:n, :n] = self.A
         M[:n, n] = self.B
-        out = np.empty(t.size)
-        for i, ti in enumerate(t):
-            E = sla.expm(M * (ti * self.time_scale))
-            out[i] = self.C @ E[:n, n] + self.D if ti >= 0 else 0.0
+        out = np.zeros(t.size)
+        on = np.flatnonzero(t >= 0)
+        if on.size == 0:
+            return out
+        ts = t[on] * self.time_scale
+        steps = np.diff(ts)
+        if on.size > 2 and np.all(np.abs(steps - steps[0]) <= 1e-9 * abs(steps[0])) and steps[0] > 0:
+            z = sla.expm(M * ts[0])[:, n]
+            E = sla.expm(M * steps[0])
+            states = np.empty((on.size, n + 1))
+            for i in range(on.size):
+                states[i] = z
+                z = E @ z
+            out[on] = states[:, :n] @ self.C + self.D
+        else:
+            for i, ti in zip(on, ts):
+                out[i] = self.C @ sla.expm(M * ti)[:n, n] + self.D
         return amplitude * out
 
 

@@ -60,3 +60,17 @@ def test_realisation_gain_with_sections_without_zeros():
     ss_dc = float(-m.C @ np.linalg.solve(m.A, m.B) + m.D)
     assert ss_dc == pytest.approx(3 * -5e4 / (100 * 1.3e7), rel=1e-12)
     assert m.step([0.3])[0] == pytest.approx(ss_dc, rel=1e-9)  # settled: 30 time constants of the slow pole
+
+
+def test_step_on_a_uniform_grid_equals_one_exponential_per_instant(paper_model):
+    # oracle: the step's state exp(M t) e by scipy's expm at every instant, written here
+    import scipy.linalg as sla
+
+    m = paper_model
+    n = m.order
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n] = m.A, m.B
+    t = np.arange(400) * 1e-5
+    ref = np.array([m.C @ sla.expm(M * ti * m.time_scale)[:n, n] + m.D for ti in t])
+    np.testing.assert_allclose(m.step(t), ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(m.step(t[::-7]), ref[::-7], rtol=0, atol=1e-13)   # not uniform ascending: per instant

@@ -85,19 +85,35 @@ def folder_trials(out: Path, records: list) -> list:
 def trial_figures(records, stage) -> list[str]:
     import numpy as np
 
+    from ffcore.metrics import first_applied
+
     from .. import plots
+    from ..text import ms as fmt_ms
 
     um, ms = 1e6, 1e3
     last = records[-1]
     t = last.time * ms
     end = t[-1]
     shown = [r for r in records if r is records[0] or r is last or r.trial % max(1, math.ceil(len(records) / 4)) == 0]
+    colors = {r.trial: f"C{i % 10}" for i, r in enumerate(shown)}
+    marks = [plots.Settle(None if r.settle_s is None else (first_applied(r.command) * (r.time[1] - r.time[0])
+                                                             + r.settle_s) * ms,
+                          f"trial {r.trial}" + ("" if r.settle_s is None else f" settles {fmt_ms(r.settle_s)}"),
+                          colors[r.trial]) for r in shown]
+    settled = [m.t for m in marks if m.t is not None]   # show the settling, else the command's activity
+    window = 1.5 * max(settled) if settled else 3 * _move_end(last) * ms
+    errors = plots.ErrorPanel([plots.Line(r.time * ms, (r.position - r.target_m) * um, f"trial {r.trial}",
+                                          color=colors[r.trial]) for r in shown],
+                              epsilon=last.epsilon_m * um, settles=marks)
     paths = [
         plots.time_series(stage.file("figures/trials_output.png"),
-                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}") for r in shown],
-                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}") for r in shown]],
-                          title="Co-simulation: plant output per trial", ylabels=["position [um]", "y - y* [um]"],
-                          xlim=(0, min(end, 3 * _move_end(last) * ms))),
+                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}", color=colors[r.trial])
+                            for r in shown],
+                           errors,
+                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}", color=colors[r.trial])
+                            for r in shown]],
+                          title="Co-simulation: plant output per trial",
+                          ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"], xlim=(0, min(end, window))),
         plots.time_series(stage.file("figures/trials_command.png"),
                           [[plots.Line(r.time * ms, r.command * um, f"trial {r.trial}") for r in shown]],
                           title="Co-simulation: command per trial", ylabels=["command [um]"],

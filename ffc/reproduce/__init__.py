@@ -25,6 +25,7 @@ from ffcore.model import ContinuousModel
 from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
+from .. import plots
 from ..outdir import StagedOutput
 from . import figures, learning_comparison, optimal, report, section2, section3
 
@@ -82,10 +83,9 @@ def write(study: Study, out, *, progress) -> list[str]:
 
     with StagedOutput(out) as stage:
         progress("drawing figures")
-        figs = (figures.section2(study.s2, stage) + figures.optimal(study.optimal, study.s2, stage)
-                + figures.section3(study.runs, study.s2.spec, stage))
-        if study.comparison is not None:
-            figs += figures.learning_comparison(study.comparison, stage)
+        jobs = figures.jobs(study.s2, study.optimal, study.runs, study.s2.spec, study.comparison, stage)
+        # the learning comparison (its 2 x 4 panels) is the most expensive: started first
+        figs = [str(p.relative_to(stage.path)) for p in plots.render(jobs, first=[len(jobs) - 1])]
         results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                             "elapsed_s": round(progress.elapsed, 2)}}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")

@@ -1,12 +1,19 @@
 """The figures of ``ffc reproduce``: the paper's Fig. 3-15 and ours beyond it.
 
-Every function draws results computed before it (:mod:`ffc.reproduce.section2`,
+Every figure draws results computed before it (:mod:`ffc.reproduce.section2`,
 :mod:`~ffc.reproduce.section3`, :mod:`~ffc.reproduce.optimal`,
-:mod:`~ffc.reproduce.learning_comparison`) into the staging folder and returns
-the figures' paths relative to it; none computes a result.
+:mod:`~ffc.reproduce.learning_comparison`) into the staging folder; none
+computes a result. :func:`jobs` lists them as zero-argument jobs, one figure
+each, which :func:`ffc.plots.render` draws on the available cores. Every figure
+that shows a settling result has an error panel zoomed on the +-epsilon band
+with the settling instants marked (:class:`ffc.plots.ErrorPanel`), as the
+paper's Figs. 7, 9, 11 and 13.
 """
 
 from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
 
 import numpy as np
 
@@ -15,107 +22,153 @@ from ffcore.hinf import target_filter
 from ffcore.spec import Spec
 
 from .. import plots
-from ..learning import LearningRun
+from ..learning import LearningRun, trial_error_panel
 from ..text import ms as fmt_ms
 from .learning_comparison import Comparison
 from .optimal import OptimalSection
 from .section2 import Section2
 
-__all__ = ["section2", "section3", "optimal", "learning_comparison"]
+__all__ = ["jobs", "section2", "section3", "optimal", "learning_comparison"]
 
 
-def section2(s2: Section2, stage) -> list[str]:
-    """Draw the Section II figures into the staging folder; returns their relative paths."""
-    d, m = s2.dmodel, s2.model
-    out = []
-    um, ms = 1e6, 1e3
-    f = np.logspace(1, np.log10(0.5 / d.dt), 1500)
-    modes = np.abs(m.poles[m.poles.imag > 0]) / (2 * np.pi)
+def jobs(s2: Section2, opt: OptimalSection, runs: dict[str, LearningRun], spec: Spec, comparison: Comparison | None,
+         stage) -> list:
+    """Every figure of the report as a job (``job() -> path``), in the report's order."""
+    out = section2(s2, stage) + optimal(opt, s2, stage) + section3(runs, spec, stage)
+    return out + (learning_comparison(comparison, stage) if comparison is not None else [])
 
-    out.append(_rel(plots.bode(stage.file("figures/fig03_model_bode.png"), f,
-                               [("continuous model (Table I)", m.freqresp(f)),
-                                (f"ZOH at {d.sample_rate_hz / 1e3:g} kHz", d.freqresp(f))],
-                               title="Fig. 3: identified stage model", marks_hz=modes), stage))
-    t = np.arange(int(3e-3 / d.dt)) * d.dt
-    step = 27e-6
-    out.append(_rel(plots.time_series(
-        stage.file("figures/fig04_step_27um.png"),
-        [[plots.Line(t * ms, m.step(t, step) * um, "continuous model"),
-          plots.Line(t * ms, d.simulate(np.full(t.size, step)) * um, "ZOH model", "--")]],
-        title="Fig. 4: 27 um step response of the model", ylabels=["position [um]"]), stage))
 
+def section2(s2: Section2, stage) -> list:
+    """The Section II figures (Fig. 3-10 and all designs) as jobs."""
+    out = [partial(_fig03, s2, stage), partial(_fig04, s2, stage)]
     if "aci" in s2.designs:
-        ff = s2.designs["aci"]
-        gf = d.as_filter().then(ff.filter).freqresp(f, d.dt)
-        out.append(_rel(plots.bode(stage.file("figures/fig05_aci_bode.png"), f, [("G F (approximate causal inverse)", gf)],
-                                   title="Fig. 5: overall transfer function, approximate causal inverse"), stage))
-        out += _command_output(s2, "aci", stage, "fig06_aci_command.png", "fig07_aci_output.png",
-                               "Fig. 6: command input, approximate causal inverse",
-                               "Fig. 7: output response, approximate causal inverse")
+        out += [partial(_fig05, s2, stage),
+                partial(_command, s2, "aci", stage, "fig06_aci_command.png",
+                        "Fig. 6: command input, approximate causal inverse"),
+                partial(_output, s2, "aci", stage, "fig07_aci_output.png",
+                        "Fig. 7: output response, approximate causal inverse")]
     if "hinf" in s2.designs:
-        ff = s2.designs["hinf"]
-        mm_w = model_matching_target(d, f)
-        gf = d.as_filter().then(ff.filter).freqresp(f, d.dt)
-        gfw = d.as_filter().then(s2.designs["hinf_fw"].filter).freqresp(f, d.dt)
-        out.append(_rel(plots.bode(stage.file("figures/fig08_hinf_bode.png"), f,
-                                   [("G F", gf), ("W, eq. (7)", mm_w), ("G F W^-1", gfw)],
-                                   title="Fig. 8: model matching, G F against W"), stage))
-        out += _hinf_shift_figures(s2, stage)
-    out.append(_rel(_all_methods(s2, stage), stage))
-    return out
+        out += [partial(_fig08, s2, stage), partial(_fig09, s2, stage), partial(_fig10, s2, stage)]
+    return out + [partial(_all_methods, s2, stage)]
+
+
+def _freqs(s2: Section2) -> np.ndarray:
+    return np.logspace(1, np.log10(0.5 / s2.dmodel.dt), 1500)
+
+
+def _fig03(s2: Section2, stage) -> Path:
+    d, m = s2.dmodel, s2.model
+    f = _freqs(s2)
+    modes = np.abs(m.poles[m.poles.imag > 0]) / (2 * np.pi)
+    return plots.bode(stage.file("figures/fig03_model_bode.png"), f,
+                      [("continuous model (Table I)", m.freqresp(f)),
+                       (f"ZOH at {d.sample_rate_hz / 1e3:g} kHz", d.freqresp(f))],
+                      title="Fig. 3: identified stage model", marks_hz=modes)
+
+
+def _fig04(s2: Section2, stage) -> Path:
+    um, ms = 1e6, 1e3
+    t, y_cont, y_zoh = s2.extra["step"]
+    return plots.time_series(
+        stage.file("figures/fig04_step_27um.png"),
+        [[plots.Line(t * ms, y_cont * um, "continuous model"), plots.Line(t * ms, y_zoh * um, "ZOH model", "--")]],
+        title="Fig. 4: 27 um step response of the model", ylabels=["position [um]"])
+
+
+def _fig05(s2: Section2, stage) -> Path:
+    d, f = s2.dmodel, _freqs(s2)
+    gf = d.as_filter().then(s2.designs["aci"].filter).freqresp(f, d.dt)
+    return plots.bode(stage.file("figures/fig05_aci_bode.png"), f, [("G F (approximate causal inverse)", gf)],
+                      title="Fig. 5: overall transfer function, approximate causal inverse")
+
+
+def _fig08(s2: Section2, stage) -> Path:
+    d, f = s2.dmodel, _freqs(s2)
+    gf = d.as_filter().then(s2.designs["hinf"].filter).freqresp(f, d.dt)
+    gfw = d.as_filter().then(s2.designs["hinf_fw"].filter).freqresp(f, d.dt)
+    return plots.bode(stage.file("figures/fig08_hinf_bode.png"), f,
+                      [("G F", gf), ("W, eq. (7)", model_matching_target(d, f)), ("G F W^-1", gfw)],
+                      title="Fig. 8: model matching, G F against W")
+
+
+def _settle_at(start_s: float, settle_s: float | None, label: str, color: str):
+    """A settling instant on a figure's ms axis: `settle_s` counted from `start_s` (the first applied sample)."""
+    at = None if settle_s is None else (start_s + settle_s) * 1e3
+    return plots.Settle(at, label + ("" if at is None else f" settles {fmt_ms(settle_s)}"), color)
+
+
+def design_settle(ff, ev, label: str, color: str):
+    """A design's settling instant on its command's time axis (0 = the reference's first sample)."""
+    return _settle_at(float(ff.time[0]), ev.settling.time_s, label, color)
 
 
 def model_matching_target(d: DiscreteModel, f) -> np.ndarray:
     return target_filter(d.dt)[0].freqresp(f, d.dt)
 
 
-def _rel(path, stage) -> str:
-    return str(path.relative_to(stage.path))
-
-
-def _window(s2: Section2):
+def _window(s2: Section2, shown=None):
+    """The time window [ms]: the move and its settling, and the settling instant of a shown (design, evaluation)."""
     end = 1.8 * max(s2.profile.duration_s, 0.5e-3)
+    if shown is not None:
+        ff, ev = shown
+        if ev.settling.time_s is not None:
+            end = max(end, 1.15 * (float(ff.time[0]) + ev.settling.time_s))
     return (-0.1 * end * 1e3, end * 1e3)
 
 
-def _command_output(s2, method, stage, cmd_name, out_name, cmd_title, out_title):
+def _command(s2, method, stage, name, title) -> Path:
+    ff = s2.designs[method]
+    um, ms = 1e6, 1e3
+    return plots.time_series(stage.file(f"figures/{name}"),
+                             [[plots.Line(ff.time * ms, ff.command * um, "command u*"),
+                               plots.Line(ff.time * ms, ff.reference_on_grid() * um, "y_des", "--")]],
+                             title=title, ylabels=["[um]"], xlim=_window(s2))
+
+
+def _output(s2, method, stage, name, title) -> Path:
     ff, ev = s2.designs[method], s2.evaluations[method]
     um, ms = 1e6, 1e3
     t = ff.time
-    y_des = ff.reference_on_grid()
-    p1 = plots.time_series(stage.file(f"figures/{cmd_name}"),
-                           [[plots.Line(t * ms, ff.command * um, "command u*"),
-                             plots.Line(t * ms, y_des * um, "y_des", "--")]],
-                           title=cmd_title, ylabels=["[um]"], xlim=_window(s2))
-    p2 = plots.time_series(stage.file(f"figures/{out_name}"),
-                           [[plots.Line(t * ms, ev.output * um, "output y = G u*"),
-                             plots.Line(t * ms, y_des * um, "y_des", "--")],
-                            [plots.Line(t * ms, (ev.output - s2.spec.length_m) * um, "y - target")]],
-                           title=out_title, ylabels=["position [um]", "error [um]"],
-                           band=None, xlim=_window(s2))
-    return [_rel(p1, stage), _rel(p2, stage)]
+    return plots.time_series(stage.file(f"figures/{name}"),
+                             [[plots.Line(t * ms, ev.output * um, "output y = G u*"),
+                               plots.Line(t * ms, ff.reference_on_grid() * um, "y_des", "--")],
+                              plots.ErrorPanel([plots.Line(t * ms, (ev.output - s2.spec.length_m) * um, "y - y_d")],
+                                               epsilon=s2.spec.epsilon_m * um,
+                                               settles=[design_settle(ff, ev, method, "C0")])],
+                             title=title, ylabels=["position [um]", "y - y_d [um]"], xlim=_window(s2, [ff, ev]))
 
 
-def _hinf_shift_figures(s2, stage):
-    """Fig. 9-10: the model-matching command and its shifted version, outputs against y_des."""
+def _fig09(s2, stage) -> Path:
+    """Fig. 9: the model-matching command and its version shifted by the paper's time shift."""
+    ff = s2.designs["hinf"]
+    um, ms = 1e6, 1e3
+    shift = s2.extra["hinf_shift_samples"]
+    t = ff.time
+    return plots.time_series(stage.file("figures/fig09_hinf_command.png"),
+                             [[plots.Line(t * ms, ff.command * um, "command (F y_des)"),
+                               plots.Line((t - shift * ff.dt) * ms, ff.command * um,
+                                          f"shifted by {shift * ff.dt * 1e6:.0f} us", "--")]],
+                             title="Fig. 9: command input comparison, model matching", ylabels=["[um]"],
+                             xlim=_window(s2))
+
+
+def _fig10(s2, stage) -> Path:
+    """Fig. 10: the model-matching output, shifted and not, against y_des; its error zoomed on the band."""
     ff, ev = s2.designs["hinf"], s2.evaluations["hinf"]
     um, ms = 1e6, 1e3
-    y_des = ff.reference_on_grid()
     shift = s2.extra["hinf_shift_samples"]
     t = ff.time
     ts = t - shift * ff.dt
-    p1 = plots.time_series(stage.file("figures/fig09_hinf_command.png"),
-                           [[plots.Line(t * ms, ff.command * um, "command (F y_des)"),
-                             plots.Line(ts * ms, ff.command * um, f"shifted by {shift * ff.dt * 1e6:.0f} us", "--")]],
-                           title="Fig. 9: command input comparison, model matching", ylabels=["[um]"],
-                           xlim=_window(s2))
-    p2 = plots.time_series(stage.file("figures/fig10_hinf_output.png"),
-                           [[plots.Line(t * ms, ev.output * um, "simulated output"),
-                             plots.Line(ts * ms, ev.output * um, "shifted output", "--"),
-                             plots.Line(t * ms, y_des * um, "y_des", ":")]],
-                           title="Fig. 10: output comparison, model matching", ylabels=["position [um]"],
-                           xlim=_window(s2))
-    return [_rel(p1, stage), _rel(p2, stage)]
+    return plots.time_series(stage.file("figures/fig10_hinf_output.png"),
+                             [[plots.Line(t * ms, ev.output * um, "simulated output"),
+                               plots.Line(ts * ms, ev.output * um, "shifted output", "--"),
+                               plots.Line(t * ms, ff.reference_on_grid() * um, "y_des", ":")],
+                              plots.ErrorPanel([plots.Line(t * ms, (ev.output - s2.spec.length_m) * um, "y - y_d",
+                                                           color="C0")],
+                                               epsilon=s2.spec.epsilon_m * um,
+                                               settles=[design_settle(ff, ev, "hinf", "C0")])],
+                             title="Fig. 10: output comparison, model matching",
+                             ylabels=["position [um]", "y - y_d [um]"], xlim=_window(s2, [ff, ev]))
 
 
 def _all_methods(s2: Section2, stage):
@@ -125,7 +178,7 @@ def _all_methods(s2: Section2, stage):
         if m not in s2.evaluations:
             continue
         ev = s2.evaluations[m]
-        panels.append([plots.Line(ff.time * ms, ev.output * um, f"{m}: output"),
+        panels.append([plots.Line(ff.time * ms, ev.output * um, f"{m}: output (settles {fmt_ms(ev.settling.time_s)})"),
                        plots.Line(ff.time * ms, ff.command * um, f"{m}: command", "-", alpha=0.5)])
         labels.append(f"{m} [um]")
     for panel in panels:
@@ -139,80 +192,126 @@ def _all_methods(s2: Section2, stage):
                              xlim=_window(s2))
 
 
-def section3(runs: dict[str, LearningRun], spec: Spec, stage, *, shown: int = 7) -> list[str]:
-    out = []
-    um, ms = 1e6, 1e3
+def section3(runs: dict[str, LearningRun], spec: Spec, stage, *, shown: int = 7) -> list:
+    """The Section III figures (Fig. 11-15 and the convergence) as jobs."""
     a, b = runs["from_inverse"], runs["zero_init_halfsine"]
-
-    def t(r):
-        return np.arange(r.result.reference.size) * r.dt * ms
-
-    def window(r):
-        return (0, max(1.6 * r.profile_duration_s, 1.2e-3) * ms)
-
-    it0 = a.result.iterations[0]
-    out.append(plots.time_series(
-        stage.file("figures/fig11_model_vs_plant.png"),
-        [[plots.Line(t(a), a.model_output * um, "model G u*"), plots.Line(t(a), it0.output * um, "plant", "--")],
-         [plots.Line(t(a), (a.model_output - spec.length_m) * um, "model - target"),
-          plots.Line(t(a), (it0.output - spec.length_m) * um, "plant - target", "--")]],
-        title="Fig. 11: approximate causal inverse, model against the physical stage",
-        ylabels=["position [um]", "error [um]"], xlim=window(a)))
+    out = [partial(_fig11, a, spec, stage)]
     for r, fig_out, fig_in, tag in ((a, "fig12_ilc_output.png", "fig13_ilc_input.png", "from the inverse"),
                                     (b, "fig14_zero_init_output.png", "fig15_zero_init_input.png",
                                      "from zero input, half-sine")):
         k = min(shown, len(r.result.iterations) - 1)
-        itk = r.result.iterations[k]
-        out.append(plots.time_series(
-            stage.file(f"figures/{fig_out}"),
-            [[plots.Line(t(r), r.result.reference * um, "reference y*", "--"),
-              plots.Line(t(r), r.result.iterations[0].output * um, "trial 0", ":"),
-              plots.Line(t(r), itk.output * um, f"after {k} iterations")],
-             [plots.Line(t(r), (itk.output - r.result.reference) * um, f"y - y* after {k} iterations")]],
-            title=f"ILC {tag}: output", ylabels=["position [um]", "error [um]"], xlim=window(r)))
-        out.append(plots.time_series(
-            stage.file(f"figures/{fig_in}"),
-            [[plots.Line(t(r), r.result.iterations[0].command * um, "initial input", "--"),
-              plots.Line(t(r), itk.command * um, f"after {k} iterations")]],
-            title=f"ILC {tag}: input", ylabels=["command [um]"], xlim=window(r)))
+        out += [partial(_ilc_output, r, k, stage, fig_out, tag), partial(_ilc_input, r, k, stage, fig_in, tag)]
+    return out + [partial(_ilc_convergence, (a, b), spec, stage)]
+
+
+def _t_ms(r: LearningRun) -> np.ndarray:
+    return np.arange(r.result.reference.size) * r.dt * 1e3
+
+
+def _trial_window(r: LearningRun, settles=()) -> tuple[float, float]:
+    """The trial's window [ms]: the move and its settling, and every marked settling instant."""
+    end = max(1.6 * r.profile_duration_s, 1.2e-3) * 1e3
+    marks = [m.t for m in settles if m.t is not None]
+    return (0.0, max([end] + [1.15 * m for m in marks]))
+
+
+def _fig11(a: LearningRun, spec: Spec, stage) -> Path:
+    """Fig. 11: the inverse's command on the model and on the stage; the errors zoomed on the band."""
+    um = 1e6
+    it0 = a.result.iterations[0]
+    start = a.start_s(it0.command)
+    t = _t_ms(a)
+    marks = [_settle_at(start, a.model_settle_s, "model", "C0"), _settle_at(start, it0.settle_s, "plant", "C1")]
+    return plots.time_series(
+        stage.file("figures/fig11_model_vs_plant.png"),
+        [[plots.Line(t, a.model_output * um, "model G u*"), plots.Line(t, it0.output * um, "plant", "--")],
+         plots.ErrorPanel([plots.Line(t, (a.model_output - spec.length_m) * um, "model", color="C0"),
+                           plots.Line(t, (it0.output - spec.length_m) * um, "plant", "--", color="C1")],
+                          epsilon=spec.epsilon_m * um, settles=marks)],
+        title="Fig. 11: approximate causal inverse, model against the physical stage",
+        ylabels=["position [um]", "y - y_d [um]"], xlim=_trial_window(a, marks))
+
+
+def _ilc_output(r: LearningRun, k: int, stage, name: str, tag: str) -> Path:
+    """Fig. 12 / 14: reference, trial 0 and trial k; y - y_d zoomed on the band with the settling instants; y - y*."""
+    um = 1e6
+    t = _t_ms(r)
+    it0, itk = r.result.iterations[0], r.result.iterations[k]
+    errors = trial_error_panel(r, [it0, itk], styles=[":", "-"], colors=["C1", "C2"])
+    return plots.time_series(
+        stage.file(f"figures/{name}"),
+        [[plots.Line(t, r.result.reference * um, "reference y*", "--", color="C0"),
+          plots.Line(t, it0.output * um, "trial 0", ":", color="C1"),
+          plots.Line(t, itk.output * um, f"after {k} iterations", color="C2")],
+         errors,
+         [plots.Line(t, (itk.output - r.result.reference) * um, f"y - y* after {k} iterations", color="C2")]],
+        title=f"ILC {tag}: output", ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"],
+        xlim=_trial_window(r, errors.settles))
+
+
+def _ilc_input(r: LearningRun, k: int, stage, name: str, tag: str) -> Path:
+    um = 1e6
+    t = _t_ms(r)
+    return plots.time_series(
+        stage.file(f"figures/{name}"),
+        [[plots.Line(t, r.result.iterations[0].command * um, "initial input", "--"),
+          plots.Line(t, r.result.iterations[k].command * um, f"after {k} iterations")]],
+        title=f"ILC {tag}: input", ylabels=["command [um]"], xlim=_trial_window(r))
+
+
+def _ilc_convergence(runs, spec: Spec, stage) -> Path:
+    um, ms = 1e6, 1e3
     panels = [[], []]
-    for r in (a, b):
+    for r in runs:
         its = r.result.iterations
         x = [i.iteration for i in its]
         panels[0].append(plots.Line(x, [i.max_abs_error_m * um for i in its], f"{r.name}: max |y - y*|", "o-"))
         panels[0].append(plots.Line(x, [i.rms_error_m * um for i in its], f"{r.name}: rms", "s--"))
         panels[1].append(plots.Line(x, [np.nan if i.settle_s is None else i.settle_s * ms for i in its],
                                     f"{r.name}", "o-"))
-    out.append(plots.semilogy_series(stage.file("figures/ilc_convergence.png"), panels,
-                                     title="ILC on the physical stage: error and settling time per iteration",
-                                     ylabels=["error [um]", "settling [ms]"], xlabel="iteration",
-                                     logy=[True, False], hlines=[spec.epsilon_m * um, None]))
-    return [str(p.relative_to(stage.path)) for p in out]
+    return plots.semilogy_series(stage.file("figures/ilc_convergence.png"), panels,
+                                 title="ILC on the physical stage: error and settling time per iteration",
+                                 ylabels=["error [um]", "settling [ms]"], xlabel="iteration",
+                                 logy=[True, False], hlines=[spec.epsilon_m * um, None])
 
 
-def optimal(sec: OptimalSection, s2: Section2, stage) -> list[str]:
-    """The optimal command and output beside the approximate causal inverse's."""
+def optimal(sec: OptimalSection, s2: Section2, stage) -> list:
+    """The optimal command and output beside the approximate causal inverse's, as a job."""
+    return [partial(_optimal, sec, s2, stage)]
+
+
+def _optimal(sec: OptimalSection, s2: Section2, stage) -> Path:
     um, ms = 1e6, 1e3
     r = sec.result
     t = np.arange(r.command.size) * r.dt * ms
     aci, ev = s2.designs["aci"], s2.evaluations["aci"]
+    ta = (aci.time - aci.time[0]) * ms   # both commands from their first applied sample: settling instants compare
     end = 2.0 * sec.exact_stop_s * ms
     p = plots.time_series(
         stage.file("figures/optimal_command_output.png"),
         [[plots.Line(t, r.output * um, f"minimum settling output ({fmt_ms(r.settle_s)})"),
-          plots.Line(aci.time * ms, ev.output * um, f"approximate causal inverse ({fmt_ms(ev.settling.time_s)})", "--")],
-         [plots.Line(t, (r.output - sec.spec.length_m) * um, "minimum settling: y - y_d"),
-          plots.Line(aci.time * ms, (ev.output - sec.spec.length_m) * um, "aci: y - y_d", "--")],
+          plots.Line(ta, ev.output * um, f"approximate causal inverse ({fmt_ms(ev.settling.time_s)})", "--")],
+         plots.ErrorPanel([plots.Line(t, (r.output - sec.spec.length_m) * um, "minimum settling", color="C0"),
+                           plots.Line(ta, (ev.output - sec.spec.length_m) * um, "aci", "--", color="C1")],
+                          epsilon=sec.spec.epsilon_m * um,
+                          settles=[_settle_at(0.0, r.settle_s, "minimum settling", "C0"),
+                                   _settle_at(0.0, ev.settling.time_s, "aci", "C1")]),
          [plots.Line(t, r.command * um, "minimum settling command"),
-          plots.Line(aci.time * ms, aci.command * um, "aci command", "--")]],
+          plots.Line(ta, aci.command * um, "aci command", "--")]],
         title="Beyond the paper: the provably fastest command on the model",
-        ylabels=["position [um]", "error [um]", "command [um]"], xlim=(0, end))
-    return [str(p.relative_to(stage.path))]
+        ylabels=["position [um]", "y - y_d [um]", "command [um]"], xlim=(0, end))
+    return p
 
 
-def learning_comparison(comp: Comparison, stage) -> list[str]:
+def learning_comparison(comp: Comparison, stage) -> list:
+    """The learning comparison's figure as a job."""
+    return [partial(_learning_comparison, comp, stage)]
+
+
+def _learning_comparison(comp: Comparison, stage) -> Path:
     """Error 2-norm per trial, one panel per start and plant: ``figures/learning_comparison.png``."""
     import matplotlib.pyplot as plt  # ffc.plots has set the Agg backend
+    from matplotlib.ticker import MaxNLocator
     starts = list(dict.fromkeys(r.start for r in comp.rows))
     plants = list(dict.fromkeys(r.plant for r in comp.rows))
     methods = list(dict.fromkeys(r.method for r in comp.rows))
@@ -229,13 +328,14 @@ def learning_comparison(comp: Comparison, stage) -> list[str]:
                     ax.semilogy(range(len(r.error_norms_m)), np.array(r.error_norms_m) * 1e6,
                                 styles[k % len(styles)], ms=3, lw=1, label=m)
             ax.set_title(f"{pname}, from {start}", fontsize=9)
-            ax.grid(True, which="both", alpha=0.3)
+            plots.log_grid(ax, y=True)
             if i == len(starts) - 1:
                 ax.set_xlabel("trial")
             if j == 0:
                 ax.set_ylabel("||y - y*||_2 [um]")
-    axes[0, 0].legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    axes[0, 0].legend(fontsize=7, loc="lower left")
     fig.suptitle("Learning toward the LP optimum: error norm per trial", fontsize=10)
     fig.subplots_adjust(hspace=0.35)
-    path = plots.save_figure(fig, stage.file("figures/learning_comparison.png"))
-    return [str(path.relative_to(stage.path))]
+    return plots.save_figure(fig, stage.file("figures/learning_comparison.png"), margins=(0.75, 0.15, 0.7, 0.5))

@@ -59,6 +59,10 @@ class Section2:
         return out
 
 
+#: Fig. 4: the paper's step height [m] and how long it is shown [s]
+STEP_M, STEP_FIGURE_S = 27e-6, 3e-3
+
+
 def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=print,
         methods: tuple[str, ...] | None = None) -> Section2:
     """Every registered design (or `methods`) on the model; the H-infinity extras when hinf is among them."""
@@ -72,6 +76,8 @@ def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=p
         s2.notes[m] = design_note(ff, ev, dmodel, v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2)
         progress(f"  {m}: settle {ms(ev.settling.time_s)}, "
                  f"preview {preview(ff.preview_s)}, max |u| {ev.max_abs_command_m:.3g} m")
+    t = np.arange(int(round(STEP_FIGURE_S / dmodel.dt))) * dmodel.dt   # Fig. 4: the paper's 27 um step
+    s2.extra["step"] = (t, model.step(t, STEP_M), dmodel.simulate(np.full(t.size, STEP_M)))
     if "hinf" in s2.designs:
         fw = design("hinf", dmodel, profile, epsilon=spec.epsilon_m, options={"variant": "F/W"})
         ev = evaluate(fw, dmodel, epsilon=spec.epsilon_m)

@@ -112,7 +112,7 @@ def _histogram(path, stats: Statistics, dt: float) -> Path:
     ax.set_xlabel("settling time of the last trial [ms]")
     ax.set_ylabel("cases")
     ax.grid(True, alpha=0.3)
-    return save_figure(fig, path)
+    return save_figure(fig, path, tight=True)
 
 
 def _heatmap(path, rows, axes, grid_sampling: bool) -> Path:
@@ -160,7 +160,7 @@ def _heatmap(path, rows, axes, grid_sampling: bool) -> Path:
     ax.set_ylabel(yn)
     ax.set_title(f"Settling time over {xn} and {yn} (grey: no case of the cell settled)" if grid_sampling
                  else f"Settling time over {xn} and {yn}", fontsize=9)
-    return save_figure(fig, path)
+    return save_figure(fig, path, tight=True)
 
 
 def _envelope(path, stats: Statistics, epsilon_m: float) -> Path:
@@ -188,7 +188,7 @@ def _envelope(path, stats: Statistics, epsilon_m: float) -> Path:
     ax2.set_xlabel("trial (0 = feedforward alone)")
     ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax2.grid(True, alpha=0.3)
-    return save_figure(fig, path)
+    return save_figure(fig, path, tight=True)
 
 
 def _ms(x: float) -> str:
