@@ -26,7 +26,7 @@ def test_error_panel_shows_the_band_and_the_settling_instants():
 
     band = [p for p in ax.patches if np.allclose(y_extent(p), [-1.0, 1.0])]
     assert band, "the +-epsilon band is drawn"
-    vlines = [ln for ln in ax.lines if np.all(np.asarray(ln.get_xdata()) == 1.25)]
+    vlines = [ln for ln in ax.lines if len(ln.get_xdata()) and np.all(np.asarray(ln.get_xdata()) == 1.25)]
     assert len(vlines) == 1 and vlines[0].get_label() == "settles 1.250 ms"
     labels = [ln.get_label() for ln in ax.lines]
     assert "plant: not settled" in labels and "y - y_d" in labels
