@@ -13,7 +13,6 @@ is not available).
 from __future__ import annotations
 
 import multiprocessing
-import os
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
@@ -23,6 +22,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import LogLocator, MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
+
+from .parallel import can_fork, cores  # noqa: E402
 
 __all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line", "ErrorPanel", "Settle", "ERROR_ZOOM",
            "save_figure", "render", "log_grid"]
@@ -124,13 +125,6 @@ def _run_job(i: int) -> str:
     return str(_JOBS[i]())
 
 
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
 def render(jobs: Sequence[Callable[[], Path]], *, workers: int | None = None, first: Sequence[int] = ()) -> list[Path]:
     """Draw figures: each job draws one and returns its path; the paths come back in the jobs' order.
 
@@ -140,8 +134,8 @@ def render(jobs: Sequence[Callable[[], Path]], *, workers: int | None = None, fi
     before the others (the expensive ones, so that the cores finish together).
     """
     global _JOBS
-    n = min(len(jobs), _cores() if workers is None else int(workers))
-    if n <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+    n = min(len(jobs), cores() if workers is None else int(workers))
+    if n <= 1 or not can_fork():
         return [Path(job()) for job in jobs]
     order = [i for i in first if 0 <= i < len(jobs)]
     order += [i for i in range(len(jobs)) if i not in order]

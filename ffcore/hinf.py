@@ -36,6 +36,7 @@ How it is solved here, and why:
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -157,9 +158,18 @@ def _sb10ad():
     return sb10ad
 
 
+#: model -> {options: result}: the synthesis (three SLICOT calls, about 0.5 s) depends on the model and the
+#: options only, so a second design on the same model object (another a_max, the F/W variant) reuses it;
+#: entries go with their model (weak keys)
+_SYNTHESES: "weakref.WeakKeyDictionary[DiscreteModel, dict]" = weakref.WeakKeyDictionary()
+
+
 def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: int = 4, rho: float = 1e-3,
                    suboptimality: float = 1.1, n_grid: int = 20001) -> MatchingResult:
     """Solve eq. (6) for the discrete model; see the module docstring.
+
+    The result is computed once per model object and options (a deterministic function of them) and
+    returned again for the same ones.
 
     Parameters
     ----------
@@ -184,6 +194,16 @@ def model_matching(model: DiscreteModel, *, cutoff_hz: float = 7000.0, order: in
         raise DesignError(f"rho must be a positive finite number, got {rho!r}")
     if not (suboptimality >= 1.0 and math.isfinite(suboptimality)):
         raise DesignError(f"suboptimality must be >= 1, got {suboptimality!r}")
+    key = (cutoff_hz, order, rho, suboptimality, n_grid)
+    done = _SYNTHESES.setdefault(model, {})
+    if key not in done:
+        done[key] = _model_matching(model, cutoff_hz=cutoff_hz, order=order, rho=rho, suboptimality=suboptimality,
+                                    n_grid=n_grid)
+    return done[key]
+
+
+def _model_matching(model: DiscreteModel, *, cutoff_hz: float, order: int, rho: float, suboptimality: float,
+                    n_grid: int) -> MatchingResult:
     Wf, Wss = target_filter(model.dt, cutoff_hz, order)
     Gss = (model.Ad, model.Bd[:, None], model.Cd[None, :], np.array([[model.Dd]]))
     A, B, C, D = _matching_plant(bilinear_d2w(*Gss), bilinear_d2w(*Wss), rho)

@@ -217,7 +217,7 @@ def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> Discret
 def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
                      horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
                      margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
-                     progress=None) -> OptimalResult:
+                     progress=None, guess_s: float | None = None) -> OptimalResult:
     """Command with the smallest settling time on `model`, by a sparse LP search.
 
     Implements the paper's problem (eq. (1)) exactly on the sample grid; the
@@ -252,6 +252,10 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         HiGHS time limit per LP [s].
     progress : callable(str), optional
         Told about every LP solved (long horizons take seconds per LP).
+    guess_s : float, optional
+        A guess of the minimum settling time [s] (the optimum at another sample
+        rate, or with another band): the answer does not depend on it (the
+        search tries it first); a close guess saves LPs.
 
     Returns
     -------
@@ -314,8 +318,9 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
     solver = Solver(spec, float(time_limit_s), float(margin), progress=progress)
     plant = Plant.of(model)
     failure = None
+    guess = None if guess_s is None else int(round(guess_s / dt))
     for N in horizons:
-        found = _search(plant, N, solver, dt)
+        found = _search(plant, N, solver, dt, guess)
         if found.feasible:
             return _finish(model, plant, found, solver, float(epsilon), float(length_m), float(v_max),
                            float(a_max), t0)
@@ -344,8 +349,8 @@ class _Found:
     message: str = ""
 
 
-def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
-    """Smallest K feasible (tightened limits) within horizon N, or why there is none."""
+def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None = None) -> _Found:
+    """Smallest K feasible (tightened limits) within horizon N, or why there is none (`guess`: see _smallest)."""
     cert = solver.verdict(Layout.build(None, N, terminal=True), N, relaxed=True, kinematic=True)
     if cert.infeasible:
         return _Found(False, N, None, None, None, cert,
@@ -357,7 +362,7 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
     n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
     K, N_used, cert = None, N, None
     if n1 < N:
-        K = _smallest(Layout.build(plant, n1, terminal=True), k_kin, None, solver)
+        K = _smallest(Layout.build(plant, n1, terminal=True), k_kin, None, solver, guess)
         if K is not None:
             N_used = n1
             if K > 0:
@@ -365,7 +370,7 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
                 if not cert.infeasible:  # the short horizon was not enough: search the full one
                     K, N_used, cert = _smallest(full, k_kin, K, solver), N, None
     if K is None and (n1 == N or not solver.verdict(full, N, relaxed=False).infeasible):
-        K = _smallest(full, k_kin, None, solver)
+        K = _smallest(full, k_kin, None, solver, guess)
     if K is None:  # not even K = N is feasible (feasibility is monotone in K)
         cert = solver.verdict(full, N, relaxed=True)
         boundary = "" if cert.infeasible else (" (with the limits relaxed by the margin it is feasible: the "
@@ -409,15 +414,30 @@ def _certify(plant: Plant, K: int, n1: int, N: int, solver: Solver) -> Certifica
     return solver.verdict(Layout.build(plant, N, terminal=True), K - 1, relaxed=True)
 
 
-def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver) -> int | None:
+def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver, guess: int | None = None) -> int | None:
     """Smallest K in [k_min, N] feasible for `lp` (tightened), given K < k_min is infeasible.
 
     `k_feasible`, when given, is known feasible. Galloping then bisection;
-    None when even K = N is infeasible.
+    None when even K = N is infeasible. A `guess` (feasibility is monotone in K)
+    is tried first and the galloping starts from it, downwards when it is
+    feasible: the same K, in fewer LPs when the guess is close.
     """
     lo, hi = k_min - 1, k_feasible
+    if hi is None and guess is not None and k_min <= guess <= lp.N:
+        if solver.verdict(lp, guess, relaxed=False).infeasible:
+            lo = guess
+        else:
+            hi, step = guess, 1
+            while hi - lo > 1:
+                cand = max(hi - step, lo + 1)
+                if solver.verdict(lp, cand, relaxed=False).infeasible:
+                    lo = cand
+                    break
+                hi, step = cand, step * 2
     if hi is None:
-        cand, step = k_min, 1
+        if lo == lp.N:
+            return None
+        cand, step = lo + 1, 1
         while True:
             if not solver.verdict(lp, cand, relaxed=False).infeasible:
                 hi = cand

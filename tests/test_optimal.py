@@ -234,3 +234,12 @@ def test_optimal_module_is_pure():
             "print(sorted(m for m in ('fmpy', 'pythonfmu', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("guess_s", [0.84e-3, 0.80e-3, 0.95e-3])   # right, too early, too late
+def test_a_guess_changes_nothing_but_the_lp_count(short100, d100, guess_s):
+    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3, guess_s=guess_s)
+    assert (r.settle_index, r.infeasible_below_s) == (short100.settle_index, short100.infeasible_below_s)
+    np.testing.assert_array_equal(r.command, short100.command)
+    if guess_s == 0.84e-3:
+        assert r.n_lp_solves < short100.n_lp_solves

@@ -27,6 +27,7 @@ from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
 from .. import plots
 from ..outdir import StagedOutput
+from ..parallel import Background
 from . import figures, learning_comparison, optimal, report, section2, section3
 
 __all__ = ["Study", "compute", "write"]
@@ -55,10 +56,12 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=designs.names())
-    opt = optimal.run(spec, cont, progress=progress)
-    runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
-    comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params, optimal=opt.result,
-                                                                progress=progress)
+    with Background() as bg:   # the second rate's LP on the other core while Section III and the comparison run
+        pending = optimal.start(spec, cont, bg, progress=progress)
+        runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
+        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
+                                                                    optimal=pending.result, progress=progress)
+        opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),
         "optimal": opt.entry(),

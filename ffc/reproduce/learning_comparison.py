@@ -165,7 +165,9 @@ def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: f
     """
     kw = dict(v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2)
     opt = optimal or minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, **kw)
-    ref_lp = minimum_settling(dmodel, spec.length_m, epsilon=reference_fraction * spec.epsilon_m, **kw)
+    # the narrower band settles no earlier: the epsilon optimum is a close guess (same answer, fewer LPs)
+    ref_lp = minimum_settling(dmodel, spec.length_m, epsilon=reference_fraction * spec.epsilon_m, **kw,
+                              guess_s=opt.settle_s if opt.feasible else None)
     if not (opt.feasible and ref_lp.feasible):
         raise DesignError(f"no optimum to learn toward: {opt.message if not opt.feasible else ref_lp.message}")
     dt = dmodel.dt

@@ -13,8 +13,9 @@ from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.spec import Spec
 
 from ..optimum import band_bound_s, optimal_entry
+from ..parallel import Background
 
-__all__ = ["OptimalSection", "run"]
+__all__ = ["OptimalSection", "Pending", "run", "start", "other_rate"]
 
 
 @dataclass
@@ -40,18 +41,50 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float) -> tuple[OptimalResult, float | None]:
+def _solve(spec: Spec, model: ContinuousModel, rate: float, guess_s: float | None = None
+           ) -> tuple[OptimalResult, float | None]:
     r = minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                         a_max=spec.a_max_m_s2)
+                         a_max=spec.a_max_m_s2, guess_s=guess_s)
     return r, band_bound_s(spec, rate)
 
 
-def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
+def other_rate(spec: Spec) -> float:
+    """The second sample rate of the section: 200 kHz, or 100 kHz when the spec's is 200 kHz."""
+    return 200e3 if spec.sample_rate_hz != 200e3 else 100e3
+
+
+@dataclass
+class Pending:
+    """The optimum at the spec's rate (:attr:`result`), the other rate's on its way (:meth:`section`)."""
+
+    spec: Spec
+    result: OptimalResult
+    band_bound_s: float | None
+    other_rate_hz: float
+    _other: object   # a Future of (OptimalResult, band bound)
+
+    def section(self) -> OptimalSection:
+        """Wait for the other rate and assemble the section."""
+        o, o_band = self._other.result()
+        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=self.band_bound_s,
+                              exact_stop_s=self.spec.profile("trapezoid").duration_s,
+                              other_rate_hz=self.other_rate_hz, other=o, other_band_bound_s=o_band)
+
+
+def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
+    """The optimum at the spec's rate now; at :func:`other_rate` in `background` (the other core)."""
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz")
     r, band = _solve(spec, model, spec.sample_rate_hz)
-    other_rate = 200e3 if spec.sample_rate_hz != 200e3 else 100e3
+    rate = other_rate(spec)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
-             f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s); again at {other_rate / 1e3:g} kHz")
-    o, o_band = _solve(replace(spec, sample_rate_hz=other_rate), model, other_rate)
-    return OptimalSection(spec=spec, result=r, band_bound_s=band, exact_stop_s=spec.profile("trapezoid").duration_s,
-                          other_rate_hz=other_rate, other=o, other_band_bound_s=o_band)
+             f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s); again at {rate / 1e3:g} kHz"
+             + (" on the other core" if background.enabled else ""))
+    # the optimum at one rate is a close guess at the other: the same answer in fewer LPs
+    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, guess_s=r.settle_s)
+    return Pending(spec=spec, result=r, band_bound_s=band, other_rate_hz=rate, _other=other)
+
+
+def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
+    """Both rates, one after the other in this process."""
+    with Background(enabled=False) as bg:
+        return start(spec, model, bg, progress=progress).section()
