@@ -220,7 +220,7 @@ def test_command_bound_is_respected(d100, opt100):
 @pytest.mark.parametrize("kwargs, word", [
     ({"epsilon": 0.0}, "epsilon"), ({"a_max": -1.0}, "a_max"), ({"v_max": float("nan")}, "v_max"),
     ({"horizon_s": 1e-6}, "horizon_s"), ({"margin": 0.5}, "margin"), ({"u_max": 0.0}, "u_max"),
-    ({"v_max": 1e-9}, "50000 samples"),   # 250 s of kinematics at 100 kHz: refused, not tried
+    ({"horizon_s": 10.0}, "50000 samples"),   # 1e6 samples at 100 kHz: refused, not tried
 ])
 def test_bad_arguments_raise_design_error(d100, kwargs, word):
     args = {"epsilon": EPS, "v_max": V, "a_max": A_300G, **kwargs}
@@ -243,3 +243,11 @@ def test_a_guess_changes_nothing_but_the_lp_count(short100, d100, guess_s):
     np.testing.assert_array_equal(r.command, short100.command)
     if guess_s == 0.84e-3:
         assert r.n_lp_solves < short100.n_lp_solves
+
+
+def test_a_move_far_too_slow_for_the_rate_is_refused(d100):
+    # 250 s of kinematics at 100 kHz: 2.5e7 samples on the move (ffcore.spec.MAX_MOVE_SAMPLES)
+    from ffcore.errors import ProfileError
+
+    with pytest.raises(ProfileError, match="samples on the"):
+        minimum_settling(d100, L, epsilon=EPS, v_max=1e-9, a_max=A_300G)
