@@ -144,7 +144,7 @@ def check_sampling(duration_s: float, sample_rate_hz: float) -> None:
     if not MIN_MOVE_SAMPLES <= n <= MAX_MOVE_SAMPLES:
         raise ProfileError(
             f"sample rate {sample_rate_hz:g} Hz puts {n:.3g} samples on the {duration_s * 1e3:.4g} ms move; expected "
-            f"at least {MIN_MOVE_SAMPLES} (a sample rate >= {MIN_MOVE_SAMPLES / duration_s:.0f} Hz) and at most "
+            f"at least {MIN_MOVE_SAMPLES} (a sample rate >= {MIN_MOVE_SAMPLES / duration_s:.5g} Hz) and at most "
             f"{MAX_MOVE_SAMPLES}")
 
 
