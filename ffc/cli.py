@@ -33,6 +33,8 @@ from .text import plain  # noqa: E402
 __all__ = ["main", "build_parser", "Parser", "NEGATIVE_NUMBER"]
 
 EXIT_ERROR = 2
+#: a run whose output pipe closed (`| head`) stopped there: 128 + SIGPIPE, as a shell reports a killed writer
+EXIT_BROKEN_PIPE = 141
 
 
 class Parser(argparse.ArgumentParser):
@@ -78,9 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ffc {args.command}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # output piped into head & co.
-        sys.stderr.close()
-        return 0
+    except BrokenPipeError:  # output piped into head & co.: the run was cut short, as SIGPIPE would cut it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error when Python flushes at exit
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -289,3 +289,25 @@ def ecos_trace(ssp: Path, *, step: float, steps: int, names: list[str], paramete
         raise FFCoreError(f"Ecos (ecospy) failed on {ssp} with exit status {rc}: {err.strip()[-500:]}")
     rows = np.array(json.loads(out.strip().splitlines()[-1]), dtype=float)
     return {n: rows[:, j] for j, n in enumerate(names)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ffc.hosts ecos|fmusim|fmucheck ARGS...``: run a host as found here, with its environment.
+
+    The README's way to run Ecos on an SSP package without finding its binary and libtbb by hand.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    hosts = {"ecos": ecos, "fmusim": lambda: (fmusim(), clean_env()), "fmucheck": lambda: (fmucheck(), clean_env())}
+    if not argv or argv[0] not in hosts:
+        print(f"usage: python -m ffc.hosts {{{','.join(hosts)}}} ARGS...", file=sys.stderr)
+        return 2
+    try:
+        binary, env = hosts[argv[0]]()
+    except HostUnavailable as exc:
+        print(f"ffc.hosts: {exc}", file=sys.stderr)
+        return 2
+    return subprocess.run([str(binary), *argv[1:]], env=env).returncode
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -8,6 +8,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import pathlib  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
@@ -58,6 +59,45 @@ def engine_cache(tmp_path_factory):
     if not os.environ.get("FFCORE_CACHE_DIR"):
         os.environ["FFCORE_CACHE_DIR"] = str(tmp_path_factory.mktemp("ffcore-cache"))
     return pathlib.Path(os.environ["FFCORE_CACHE_DIR"])
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-slow", action="store_true", default=bool(os.environ.get("FFC_RUN_SLOW")),
+                     help="also run the tests marked slow (tens of seconds each; also FFC_RUN_SLOW=1)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--run-slow"):
+        return
+    skip = pytest.mark.skip(reason="slow (tens of seconds on 2 cores): run with --run-slow or FFC_RUN_SLOW=1")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+@dataclass(frozen=True)
+class ReproduceRun:
+    """The README's main command's ``ffc reproduce --out report``, run once per session."""
+
+    out: pathlib.Path
+    stderr: str
+    wall_s: float
+
+
+@pytest.fixture(scope="session")
+def reproduce_report(tmp_path_factory, engine_cache):
+    """``ffc reproduce --out report`` exactly as the README's main command runs it, in a fresh process, once
+    for every test that reads a report (tests/test_reproduce.py, test_modelica.py, test_readme.py)."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path_factory.mktemp("main-command") / "report"
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "ffc", "reproduce", "--out", str(out)], capture_output=True,
+                       text=True, timeout=1200, env=dict(os.environ, FFCORE_CACHE_DIR=str(engine_cache)))
+    assert r.returncode == 0, r.stderr[-3000:]
+    return ReproduceRun(out, r.stderr, time.perf_counter() - t0)
 
 
 @pytest.fixture(scope="session")

@@ -290,9 +290,8 @@ def test_friction_block_is_named_nonlinear_on_import(tmp_path, exported):
         import_model(mo, class_name="StageWithFriction")
 
 
-def test_reproduce_writes_the_stage_as_modelica(tmp_path, paper):
-    out = tmp_path / "rep"
-    assert main(["reproduce", "--iterations", "1", "--out", str(out), "--quiet"]) == 0
+def test_reproduce_writes_the_stage_as_modelica(reproduce_report, paper):
+    out = reproduce_report.out   # the session's one run of the README's main command
     r = import_model(out / "Stage.mo", class_name="Stage")
     assert nearest_rel_error(r.model.poles, paper.poles) < 1e-9
     assert (out / "report.md").exists()

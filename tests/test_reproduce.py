@@ -1,24 +1,20 @@
 """ffc reproduce: its files and the results.json keys other tools read (issues 2, 3, 7)."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 from ffcore.plant import PlantParams
+from ffcore.spec import ILC_ITERATIONS
 
 FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    r = subprocess.run([sys.executable, "-m", "ffc", "reproduce", "--out", str(out), "--iterations", "2"],
-                       capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
-    assert "[" in r.stderr and " s]" in r.stderr  # progress lines with the elapsed time
-    return out
+def report(reproduce_report):
+    """The session's one run of the README's main command (conftest.reproduce_report)."""
+    assert "[" in reproduce_report.stderr and " s]" in reproduce_report.stderr  # progress lines with the time
+    return reproduce_report.out
 
 
 def test_files(report):
@@ -40,7 +36,7 @@ def test_results_json_contract(report):
     assert set(r["feedforward"]) == {"noncausal", "zpetc", "aci", "hinf"}
     for entry in r["feedforward"].values():
         assert set(entry) == FF_KEYS and isinstance(entry["note"], str) and entry["note"]
-    assert 0.85e-3 <= r["feedforward"]["aci"]["settle_s"] <= 0.88e-3
+    assert r["feedforward"]["aci"]["settle_s"] == pytest.approx(0.86e-3, abs=5e-6)   # the paper's 0.86 ms
     assert set(r["optimal"]) == {"settle_s", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
                                  "peak_accel_m_s2", "max_abs_command_m"}
     assert r["optimal"]["settle_s"] <= r["feedforward"]["aci"]["settle_s"]
@@ -48,7 +44,7 @@ def test_results_json_contract(report):
     for run in ("from_inverse", "zero_init_halfsine"):
         block = r["ilc"][run]
         assert {"initial", "alpha", "iterations"} <= set(block)
-        assert [it["iteration"] for it in block["iterations"]] == [0, 1, 2]
+        assert [it["iteration"] for it in block["iterations"]] == list(range(ILC_ITERATIONS + 1))
         for it in block["iterations"]:
             assert set(it) == {"iteration", "settle_s", "max_abs_error_m", "rms_error_m"}
     assert r["ilc"]["from_inverse"]["initial"] == "aci" and r["ilc"]["zero_init_halfsine"]["initial"] == "zero"
