@@ -9,9 +9,11 @@ runs and the co-simulation master compute exactly the same thing:
   :meth:`~SessionConfig.fingerprint` is stored in the file, and a file with
   another fingerprint (another model, profile, design, step...) is refused.
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
-  just played, records its metrics and computes the next command by the
-  session's update law: Algorithm 1, eq. (8) (``"gradient"``), or norm-optimal
-  ILC (``"norm-optimal"``, :func:`ffcore.ilc_methods.norm_optimal_update`).
+  just played, records its metrics (with whether its settling holds) and
+  computes the next command by the session's update law: Algorithm 1, eq. (8)
+  (``"gradient"``), or norm-optimal ILC (``"norm-optimal"``), its final value
+  fixed where the target is reached and the drive's limits enforced
+  (:class:`ffcore.trial_update.CommandUpdate`).
 * :meth:`SessionConfig.from_fmu_parameters` maps the controller FMU's
   parameters (the pythonfmu ``ILCController`` and the native C
   ``ILCControllerNative``) onto a configuration, so both compute the same
@@ -40,9 +42,11 @@ from .atomic import write_text_atomic
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from .feedforward import design
-from .ilc import gradient_update, safe_step
-from .ilc_methods import norm_optimal_update
+from .holds import modal_tail
+from .ilc import safe_step
+from .ilc_methods import LearningLaw
 from .inverse import inverse_group_delay
+from .limits import DriveLimits
 from .metrics import first_applied, settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
@@ -52,6 +56,7 @@ from .spec import (
     CONTROLLER_VARIABLES,
     EPSILON_M,
     HOLD_AFTER_REST_S,
+    HOLD_FRACTION,
     ILC_WEIGHT,
     LENGTH_M,
     SAMPLE_RATE_HZ,
@@ -59,8 +64,10 @@ from .spec import (
     V_MAX_M_S,
 )
 from .trajectory import check_sampling, make_profile
+from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
-__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS"]
+__all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
+           "model_hash"]
 
 SCHEMA = "ffcore.learning/1"
 
@@ -103,6 +110,12 @@ class SessionConfig:
         on the model (matrix-free conjugate gradients).
     weight : float
         w of the norm-optimal law [1] (m^2 of input change per m^2 of error).
+    u_max_m, du_max_m_s, d2u_max_m_s2 : float or None
+        The drive's limits (:class:`ffcore.limits.DriveLimits`; None: none).
+    limits : {"refuse", "project"}
+        What a design or an update beyond them does.
+    final_value : {"record", "model", "free"}
+        Where the learned command's final value comes from (:mod:`ffcore.trial_update`).
     """
 
     model: ModelData
@@ -121,6 +134,11 @@ class SessionConfig:
     hold_after_rest_s: float = HOLD_AFTER_REST_S
     update_law: str = CONTROLLER_UPDATE_LAWS[0]
     weight: float = ILC_WEIGHT
+    u_max_m: float | None = None
+    du_max_m_s: float | None = None
+    d2u_max_m_s2: float | None = None
+    limits: str = "refuse"
+    final_value: str = "record"
 
     def __post_init__(self):
         if self.initial not in (*designs.names(), "zero"):
@@ -140,6 +158,19 @@ class SessionConfig:
             raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {CONTROLLER_UPDATE_LAWS}")
         if not (self.weight > 0 and math.isfinite(self.weight)):
             raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+        if self.final_value not in FINAL_VALUE_MODES:
+            raise LearningError(f"final_value {self.final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
+        self.drive_limits  # checks the limits
+
+    @property
+    def drive_limits(self) -> DriveLimits:
+        """The drive's limits (:class:`ffcore.limits.DriveLimits`)."""
+        return DriveLimits(self.u_max_m, self.du_max_m_s, self.d2u_max_m_s2, self.limits)
+
+    @property
+    def law(self) -> LearningLaw:
+        """The update law (:class:`ffcore.ilc_methods.LearningLaw`)."""
+        return LearningLaw(method=self.update_law, weight=self.weight, alpha=self.alpha)
 
     @classmethod
     def from_fmu_parameters(cls, model: ModelData, values: Mapping[str, Any]) -> "SessionConfig":
@@ -153,7 +184,9 @@ class SessionConfig:
             units): ``sample_period_s`` [s] (the sample rate is its inverse),
             ``j_max_m_s3`` 0 = none, ``reference_shift`` -1 = the model's group
             delay, ``ilc_alpha`` 0 = :func:`ffcore.ilc.safe_step`, ``design``
-            the initial design, ``ilc_weight`` the norm-optimal weight.
+            the initial design, ``ilc_weight`` the norm-optimal weight, the
+            drive's limits ``u_max_m``, ``du_max_m_s``, ``d2u_max_m_s2`` (0 =
+            none) and ``limits``, ``final_value``.
 
         Raises
         ------
@@ -176,26 +209,53 @@ class SessionConfig:
                    reference_shift=None if shift < 0 else shift,
                    alpha=float(v["ilc_alpha"]) or None, sample_rate_hz=1.0 / period, tail_s=float(v["tail_s"]),
                    hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
-                   weight=float(v["ilc_weight"]))
+                   weight=float(v["ilc_weight"]), u_max_m=float(v["u_max_m"]) or None,
+                   du_max_m_s=float(v["du_max_m_s"]) or None, d2u_max_m_s2=float(v["d2u_max_m_s2"]) or None,
+                   limits=str(v["limits"]), final_value=str(v["final_value"]))
 
     def fingerprint(self) -> dict:
-        """What identifies the session: a hash of the model and the settings."""
-        model_text = json.dumps({k: v for k, v in self.model.to_json().items()
-                                 if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")}, sort_keys=True)
+        """What identifies the session: a hash of the model and the settings.
+
+        The drive's limits when none is set, and ``final_value`` when "free"
+        (the learning before it existed), are left out: a file written before
+        they existed still opens as the session it was.
+        """
         d = asdict(self)
-        d["model"] = hashlib.sha256(model_text.encode()).hexdigest()[:16]
+        d["model"] = model_hash(self.model)
         d["model_name"] = self.model.name
+        for name in ("u_max_m", "du_max_m_s", "d2u_max_m_s2"):
+            if d[name] is None:
+                del d[name]
+        if not self.drive_limits.active:
+            del d["limits"]
+        if self.final_value == "free":  # what every session was before the final value was fixed
+            del d["final_value"]
         return d
+
+
+def model_hash(model: ModelData) -> str:
+    """What a session's fingerprint knows of its model: a hash of the poles, zeros and gain."""
+    text = json.dumps({k: v for k, v in model.to_json().items() if k in ("poles_rad_s", "zeros_rad_s", "gain_rad_s")},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
 class TrialSummary:
+    """One finished trial (a ``history`` entry of the state file; SI units).
+
+    ``holds`` and ``needed_tail_s`` (:mod:`ffcore.holds`) are None in files
+    written before the hold rule.
+    """
+
     trial: int
     settle_s: float | None
     max_abs_error_m: float
     rms_error_m: float
     error_norm_m: float
     update_max_m: float
+    holds: bool | None = None
+    needed_tail_s: float | None = None
 
 
 class LearningSession:
@@ -235,10 +295,14 @@ class LearningSession:
         check_sampling(profile.duration_s, c.sample_rate_hz)
         self.profile = profile
         n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
+        self.warnings: list[str] = []
         if c.initial == "zero":
             u0 = np.zeros(n)
         else:
-            u0 = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s).command
+            ff = design(c.initial, self.dmodel, profile, epsilon=c.epsilon_m, horizon_s=c.tail_s,
+                        limits=c.drive_limits)
+            u0 = ff.command
+            self.warnings.extend(ff.warnings)
             n = u0.size
         if c.reference == "model":
             ref, self.reference_shift = self.dmodel.simulate(u0), 0
@@ -248,15 +312,26 @@ class LearningSession:
                 raise LearningError(f"reference_shift = {shift} samples must be in 0..{n - 1}")
             ref = np.concatenate([np.zeros(shift), profile.sample(dt, n).position])[:n]
             self.reference_shift = shift
-        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > 1e-3 * c.epsilon_m)[-1]) + 1
+        # the reference rests once it stays within a tenth of epsilon of its end (the hold rule's level)
+        rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > HOLD_FRACTION * c.epsilon_m)[-1]) + 1
         hold = rest + int(math.ceil(c.hold_after_rest_s / dt))
         self.hold_from = hold if hold < n else None
+        if self.hold_from is None:
+            need = modal_tail(self.dmodel, u0).samples_below(HOLD_FRACTION * c.epsilon_m) * dt
+            self.warnings.append(
+                f"the reference y* does not come to rest within the trial (tail_s = {c.tail_s:g} s): the model's "
+                f"slowest modes need about {need:.3g} s after the command rests, plus hold_after_rest_s; with a "
+                f"tail of {need + c.hold_after_rest_s:.3g} s or more the final value is fixed and the settling judged")
         self.reference = ref
         self.initial_command = u0
         self.alpha = safe_step(self.dmodel) if c.alpha is None else float(c.alpha)
         self.trial = 0
         self.command = u0.copy()
         self.history: list[TrialSummary] = []
+        law = c.law if c.update_law != "gradient" else LearningLaw(method="gradient", alpha=self.alpha)
+        self.updater = CommandUpdate(self.dmodel, ref, hold_from=self.hold_from, target=c.length_m,
+                                     epsilon=c.epsilon_m, law=law, limits=c.drive_limits, final_value=c.final_value)
+        self.last_update = None
 
     @property
     def samples(self) -> int:
@@ -266,27 +341,37 @@ class LearningSession:
     def dt(self) -> float:
         return self.dmodel.dt
 
-    def finish_trial(self, output) -> TrialSummary:
-        """Record the trial just played (its measured output) and prepare the next command."""
+    def finish_trial(self, output, *, explicit_hold_samples: int = 0) -> TrialSummary:
+        """Record the trial just played (its measured output) and prepare the next command.
+
+        `output` covers the trial (:attr:`samples` samples) or more: a longer
+        record is the final command played on (an explicit hold check of its
+        last `explicit_hold_samples` samples, or simply a longer trial); the
+        settling time and the hold check use all of it, the law the trial's
+        samples. The outcome (warnings, the hold check) is :attr:`last_update`.
+        """
         y = np.asarray(output, dtype=float)
-        if y.shape != self.reference.shape:
-            raise LearningError(f"trial output has {y.size} samples; expected {self.samples}")
-        tr = tracking(y, self.reference)
+        if y.ndim != 1 or y.size < self.samples:
+            raise LearningError(f"trial output has {y.size} samples; expected at least {self.samples}")
+        window = y[:self.samples]
+        tr = tracking(window, self.reference)
         st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt, start=first_applied(self.command))
-        du = self.update(y - self.reference)
+        out = self.updater(self.command, y, explicit_hold_samples=explicit_hold_samples,
+                           what=f"the trial {self.trial + 1} command")
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
-                               float(np.linalg.norm(y - self.reference)), float(np.max(np.abs(du))))
+                               float(np.linalg.norm(window - self.reference)), float(np.max(np.abs(out.du))),
+                               holds=bool(out.hold.holds and st.time_s is not None),
+                               needed_tail_s=out.hold.needed_tail_s)
         self.history.append(summary)
-        self.command = self.command + du
+        self.command = out.command
+        self.last_update = out
         self.trial += 1
         return summary
 
     def update(self, error) -> np.ndarray:
-        """The correction du [m] the session's update law computes from the error y - y* of a trial."""
-        if self.config.update_law == "gradient":
-            du, _ = gradient_update(self.dmodel, error, self.alpha, hold_from=self.hold_from)
-            return du
-        return norm_optimal_update(self.dmodel, error, weight=self.config.weight, hold_from=self.hold_from).du
+        """The correction du [m] the session's law computes from the error y - y* of a trial (the tail fixed
+        or held as the session's final value says; the final-value change itself is :attr:`updater`'s)."""
+        return np.asarray(self.updater._raw(np.asarray(error, dtype=float))[0], dtype=float)
 
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict:

@@ -13,7 +13,6 @@ from dataclasses import dataclass  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 
 VENDOR = pathlib.Path(__file__).resolve().parent / "vendor"
-
 # Table I of Wen & Potsaid, in 1e4 rad/s (the zeros' imaginary parts with the
 # exponent restored; see docs/design/model.md). Tests use these literals as their
 # independent reference, not the model file.
@@ -123,6 +122,7 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
+    build_script(VENDOR / "twomass_servo_slave.py", out, name="KestrelTwoMass")
     if native_available():  # build_fmus.py --native
         from ffc.native import build_native_controllers, build_native_plant
 

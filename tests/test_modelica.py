@@ -7,9 +7,8 @@ equations, never through the exporter's own numbers.
 """
 
 import json
+import os
 import re
-from pathlib import Path
-from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -18,6 +17,8 @@ import scipy.linalg as sla
 from ffc.cli import main
 from ffc.modelica import (
     ClassNotFoundError,
+    LibraryVersionError,
+    ModelicaError,
     MissingValueError,
     ModelicaSyntaxError,
     NonlinearModelError,
@@ -25,9 +26,11 @@ from ffc.modelica import (
     UnsupportedConstructError,
     export_package,
     import_model,
+    library_path,
     parse_text,
 )
 from ffc.modelica.evaluate import linear_system
+from ffc.modelica.library import check_uses
 from ffc.modelica.flatten import find_class, flatten
 from ffc.modelica.realize import step_response
 from ffc.modelica.simulate import ExplicitModel
@@ -36,7 +39,6 @@ from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams
 
 from conftest import TABLE_I_DC, table_i_roots
 
-DATA = Path(__file__).parent / "data"
 
 
 def nearest_rel_error(got, want):
@@ -117,42 +119,6 @@ def test_export_is_a_cascade_of_well_scaled_sections(exported):
     assert "Table I" in exported and "J. T. Wen and B. Potsaid" in exported  # the documentation names the source
 
 
-def test_hand_written_transfer_function_imports_to_the_model_it_states():
-    r = import_model(DATA / "servo_tf.mo")
-    wn, zeta, p, z, K = 2 * np.pi * 2300, 0.35, 4.0e4, 9.0e4, 0.98
-    pole = complex(-zeta * wn, wn * np.sqrt(1 - zeta**2))
-    assert nearest_rel_error(r.model.poles, [pole, pole.conjugate(), -p]) < 1e-12
-    assert nearest_rel_error(r.model.zeros, [z]) < 1e-12
-    assert r.model.dc_gain == pytest.approx(K, rel=1e-12)
-    assert r.model.gain == pytest.approx(-K * wn**2 * p / z, rel=1e-12)
-    assert r.class_name == "ServoTF" and r.model.output_unit == "m"
-
-
-def test_paper_model_as_raw_transfer_function_in_rad_s():
-    # exact integer polynomial coefficients (Table I values are integers in rad/s), written as doubles:
-    # the denominator spans 1.6e45; the importer scales time before forming a companion matrix
-    poles, zeros = table_i_roots()
-
-    def poly(roots):
-        c = [1]
-        for r in roots:
-            if r.imag > 0:
-                c = list(np.convolve(np.array(c, dtype=object),
-                                     np.array([1, -2 * int(r.real), int(r.real) ** 2 + int(r.imag) ** 2], dtype=object)))
-            elif r.imag == 0:
-                c = list(np.convolve(np.array(c, dtype=object), np.array([1, -int(r.real)], dtype=object)))
-        return c
-
-    k = Fraction(load_model().gain)
-    b = "{" + ", ".join(repr(float(k * x)) for x in poly(zeros)) + "}"
-    a = "{" + ", ".join(repr(float(x)) for x in poly(poles)) + "}"
-    text = (f"model PaperTF\n  Modelica.Blocks.Continuous.TransferFunction G(b = {b}, a = {a});\nend PaperTF;\n")
-    r = import_model(text=text)
-    assert nearest_rel_error(r.model.poles, poles) < 1e-12
-    assert nearest_rel_error(r.model.zeros, zeros) < 1e-12
-    assert r.model.dc_gain == pytest.approx(TABLE_I_DC, rel=1e-12)
-
-
 MODELS = """
 model Plain "plain der(x) equations with parameters"
   parameter Real a = 3;
@@ -165,42 +131,132 @@ equation
   der(x[2]) = -a*x[1] - 2*x[2] + u;
   y = c*x;
 end Plain;
-model SS "MSL StateSpace, its connectors used directly"
-  Modelica.Blocks.Continuous.StateSpace plant(A = [0, 1; -4, -1], B = [0; 1], C = [1, 0], D = [0]);
-end SS;
 package Blocks
-  block Casc "block diagram: feedback around first- and second-order blocks"
+  block Lag "first-order lag written in the file"
+    parameter Real T;
     Modelica.Blocks.Interfaces.RealInput u;
     Modelica.Blocks.Interfaces.RealOutput y;
-    Modelica.Blocks.Continuous.FirstOrder f(k = 2, T = 1e-3);
-    Modelica.Blocks.Continuous.SecondOrder s(w = 1e4, D = 0.1);
-    Modelica.Blocks.Math.Feedback fb;
-    Modelica.Blocks.Math.Gain g(k = 0.5);
   equation
-    connect(u, fb.u1);
-    connect(fb.y, f.u);
-    connect(f.y, s.u);
-    connect(s.y, y);
-    connect(s.y, g.u);
-    connect(g.y, fb.u2);
+    T*der(y) = u - y;
+  end Lag;
+  block Casc "block diagram of the file's own blocks: feedback around two lags"
+    extends Modelica.Blocks.Interfaces.SISO;
+    Lag a(T = 1e-3);
+    Lag b(T = 1e-2);
+    Real e;
+  equation
+    e = u - 0.5*b.y;
+    connect(a.u, e);
+    connect(a.y, b.u);
+    y = 2*b.y;
   end Casc;
+  block One "one component and nothing else: its connectors are the model's"
+    Lag only(T = 0.25);
+  end One;
 end Blocks;
 """
 
 
-def test_state_space_block_diagram_and_plain_equations():
+def test_plain_equations_and_block_diagrams_of_the_files_own_classes():
     plain = import_model(text=MODELS, class_name="Plain").model
     assert nearest_rel_error(plain.poles, [complex(-1, 2**0.5), complex(-1, -(2**0.5))]) < 1e-12
     assert nearest_rel_error(plain.zeros, [-2.0]) < 1e-12          # (0.5 s + 1)/(s^2 + 2 s + 3)
     assert plain.dc_gain == pytest.approx(1 / 3, rel=1e-12)
-    ss = import_model(text=MODELS, class_name="SS").model
-    assert nearest_rel_error(ss.poles, [complex(-0.5, 15**0.5 / 2), complex(-0.5, -(15**0.5) / 2)]) < 1e-12
-    assert ss.zeros.size == 0 and ss.dc_gain == pytest.approx(0.25, rel=1e-12)
     casc = import_model(text=MODELS, class_name="Blocks.Casc").model
-    # closed loop: L = 2/(1e-3 s + 1) * 1e8/(s^2 + 2e3 s + 1e8), y/u = L / (1 + 0.5 L)
-    den = np.polyadd(np.polymul([1e-3, 1], [1, 2e3, 1e8]), [1e8])
-    assert nearest_rel_error(casc.poles, np.roots(den)) < 1e-10
-    assert casc.dc_gain == pytest.approx(1.0, rel=1e-12)
+    # y = 2 b, b = L_b L_a (u - 0.5 b): y/u = 2 L / (1 + 0.5 L), L = 1/((1e-3 s + 1)(1e-2 s + 1))
+    den = np.polyadd(np.polymul([1e-3, 1], [1e-2, 1]), [0.5])
+    assert nearest_rel_error(casc.poles, np.roots(den)) < 1e-12
+    assert casc.zeros.size == 0 and casc.dc_gain == pytest.approx(2 / 1.5, rel=1e-12)
+    one = import_model(text=MODELS, class_name="Blocks.One")
+    assert nearest_rel_error(one.model.poles, [-4.0]) < 1e-12 and one.model.dc_gain == pytest.approx(1.0, rel=1e-12)
+    assert any("only component only" in n for n in one.notes)
+
+
+def test_a_model_built_from_library_blocks_needs_the_library(tmp_path):
+    # without a library, ffcore knows only the MSL interfaces: the class and where libraries were looked for
+    text = "model M\n  Modelica.Blocks.Continuous.PI pi(k = 2, T = 0.1);\nend M;\n"
+    with pytest.raises(ClassNotFoundError) as info:
+        import_model(text=text, environ={})
+    msg = str(info.value)
+    assert msg.startswith("<text>:2:33: class 'Modelica.Blocks.Continuous.PI' is not defined")
+    assert "no library path was given (neither --library DIR nor the environment variable MODELICAPATH)" in msg
+    # a library path without the library: named, with every directory searched
+    empty = tmp_path / "libs"
+    empty.mkdir()
+    with pytest.raises(ClassNotFoundError) as info:
+        import_model(text=text, environ={"MODELICAPATH": str(empty)})
+    assert "no library 'Modelica' is on the library path" in str(info.value)
+    assert f"searched {empty} (MODELICAPATH)" in str(info.value)
+
+
+TWO_MASS = """
+model TwoMass "PD position loop on two masses and a spring-damper, as Modelica.Mechanics.Translational writes them"
+  parameter Real m1 = 0.5, m2 = 0.1, c = 4e4, d = 20, kp = 2e3, kd = 40;
+  input Real r "position command";
+  output Real y "position of mass 1";
+  Real f, s1(start = 0), v1, s2, v2, s_rel, v_rel, f_c, f_d, fs, lossPower, w, k;
+equation
+  f = kp*(r - s1) - kd*v1;
+  v1 = der(s1);
+  m1*der(v1) = f + fs;
+  v2 = der(s2);
+  m2*der(v2) = -fs;
+  s_rel = s2 - s1;       // the spring's elongation is differentiated too: a higher-index DAE
+  v_rel = der(s_rel);
+  w = 2*d;               // a constant computed by an equation ...
+  k = w/2;               // ... and another from it, used in a product below
+  f_c = c*s_rel;
+  f_d = k*v_rel;
+  fs = f_c + f_d;
+  lossPower = f_d*v_rel; // nonlinear, but the output does not depend on it
+  y = s1;
+end TwoMass;
+"""
+
+
+def test_higher_index_mechanics_with_an_unused_nonlinear_equation():
+    # hand-derived: P = N/D, N = m2 s^2 + d s + c, D = s^2 (m1 m2 s^2 + (m1 + m2)(d s + c));
+    # y/r = kp N / (D + (kp + kd s) N)
+    r = import_model(text=TWO_MASS, environ={})
+    m1, m2, c, d, kp, kd = 0.5, 0.1, 4e4, 20.0, 2e3, 40.0
+    N = np.array([m2, d, c])
+    D = np.polymul([1.0, 0.0, 0.0], [m1 * m2, (m1 + m2) * d, (m1 + m2) * c])
+    den = np.polyadd(D, np.polymul([kd, kp], N))
+    assert nearest_rel_error(r.model.poles, np.roots(den)) < 1e-12
+    assert nearest_rel_error(r.model.zeros, np.roots(N)) < 1e-12
+    assert r.model.dc_gain == pytest.approx(1.0, rel=1e-12)
+    assert r.model.gain == pytest.approx(kp * m2 / (m1 * m2), rel=1e-12)
+    assert any("higher-index" in n for n in r.notes)
+    assert any("left out" in n and "f_d*v_rel" in n for n in r.notes)
+
+
+def test_library_path_versions_and_uses_annotations(tmp_path):
+    # --library first, then MODELICAPATH; a library's own folder searches its parent; versioned folders
+    a, b = tmp_path / "a", tmp_path / "b"
+    (a / "Lib").mkdir(parents=True)
+    (a / "Lib" / "package.mo").write_text('package Lib\n  annotation(version = "2.1.0", conversion(noneFromVersion = '
+                                          '"2.0.0", from(version = {"1.0"}, script = "x.mos")));\nend Lib;\n')
+    (b / "Old 1.0").mkdir(parents=True)
+    (b / "Old 1.0" / "package.mo").write_text('package Old\n  annotation(version = "1.0");\nend Old;\n')
+    path = library_path([a / "Lib"], environ={"MODELICAPATH": os.pathsep.join([str(b), str(tmp_path / "none")])})
+    assert path.roots == (a.resolve(), b.resolve()) and path.origins == ("--library", "MODELICAPATH")
+    lib, old = path.find("Lib"), path.find("Old")
+    assert (lib.version, lib.none_from, lib.converts_from) == ("2.1.0", ("2.0.0",), ("1.0",))
+    assert old.version == "1.0" and old.path == b.resolve() / "Old 1.0"
+    assert path.find("Nope") is None
+
+    def uses(version):
+        return parse_text(f'model M\n  annotation(uses(Lib(version = "{version}")));\nend M;\n', filename="m.mo")
+
+    assert check_uses(uses("2.1.0"), path) == []
+    assert "reads 2.0.0 models unchanged" in check_uses(uses("2.0.0"), path)[0]
+    with pytest.raises(LibraryVersionError, match=r"m.mo:2:\d+: M uses Lib version 1.0, but the library on the path is "
+                                                  r"version 2.1.0 .*only through a conversion script"):
+        check_uses(uses("1.0"), path)
+    with pytest.raises(ClassNotFoundError, match="uses the library Nope 3, which is not on the library path"):
+        check_uses(parse_text('model M\n  annotation(uses(Nope(version = "3")));\nend M;\n'), path)
+    with pytest.raises(ModelicaError, match="not a directory"):
+        library_path([tmp_path / "missing"], environ={})
 
 
 # ------------------------------------------------------------------ the friction block
@@ -249,8 +305,9 @@ BAD = {
                  ClassNotFoundError, "'Nope' does not exist"),
     "when": ("model M\n  input Real u; output Real y;\nequation\n  der(y) = u - y;\n  when y > 1 then\n  end when;\n"
              "end M;\n", None, UnsupportedConstructError, ":5:"),
-    "msl param": ("model M\n  Modelica.Blocks.Continuous.FirstOrder f(k = 2);\nend M;\n", None, MissingValueError,
-                  "'f.T' has no value"),
+    "own param": ("block L\n  parameter Real T;\n  Modelica.Blocks.Interfaces.RealInput u;\n"
+                  "  Modelica.Blocks.Interfaces.RealOutput y;\nequation\n  T*der(y) = u - y;\nend L;\n"
+                  "model M\n  L f;\nend M;\n", "M", MissingValueError, "'f.T' has no value"),
 }
 
 
@@ -258,7 +315,7 @@ BAD = {
 def test_bad_input_is_a_clear_error(case):
     text, cls, error, message = BAD[case]
     with pytest.raises(error, match=message.replace("[", r"\[").replace("*", r"\*")):
-        import_model(text=text, class_name=cls)
+        import_model(text=text, class_name=cls, environ={})
 
 
 @pytest.mark.parametrize("case", ["syntax", "nonlinear", "multi-input", "no value", "no class"])
@@ -288,13 +345,6 @@ def test_friction_block_is_named_nonlinear_on_import(tmp_path, exported):
     mo.write_text(exported)
     with pytest.raises(NonlinearModelError, match=r"StageWithFriction is not a linear model.*delay.*"):
         import_model(mo, class_name="StageWithFriction")
-
-
-def test_reproduce_writes_the_stage_as_modelica(reproduce_report, paper):
-    out = reproduce_report.out   # the session's one run of the README's main command
-    r = import_model(out / "Stage.mo", class_name="Stage")
-    assert nearest_rel_error(r.model.poles, paper.poles) < 1e-9
-    assert (out / "report.md").exists()
 
 
 @pytest.mark.parametrize("poles, zeros", [

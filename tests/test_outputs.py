@@ -13,14 +13,20 @@ MINIMAL = {
     "reproduce": [], "design": [], "optimal": [], "learn": [], "identify": ["plant.fmu"],
     "cosim": ["--plant", "p.fmu", "--controller", "c.fmu"], "sweep": ["--param", "coulomb_n=0:1:2"],
     "build-fmus": [], "export-fmu": ["model.json"], "export-modelica": [], "import-modelica": ["servo.mo"],
-    "export-ssp": ["--plant", "p.fmu", "--controller", "c.fmu"],
+    "export-ssp": ["--plant", "p.fmu", "--controller", "c.fmu"], "trial init": [],
 }
 
 
-def subparsers():
-    parser = build_parser()
-    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return action.choices
+def subparsers(parser=None, prefix=""):
+    """name -> parser of every subcommand, nested ones as "trial init"."""
+    parser = parser or build_parser()
+    out = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out[prefix + name] = sub
+                out.update(subparsers(sub, f"{prefix}{name} "))
+    return out
 
 
 def declared():
@@ -50,7 +56,7 @@ def run(capsys, *argv):
 @pytest.mark.parametrize("command, kind", declared())
 def test_something_in_the_way_is_one_clear_line(command, kind, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    args = [command, *MINIMAL.get(command, [])]
+    args = [*command.split(), *MINIMAL.get(command, [])]
     # a file where the folder should be, or a folder where the file should be
     blocker = tmp_path / ("blocker.txt" if kind == FOLDER else "blocker.ssp" if command == "export-ssp" else "blocker.csv")
     blocker.mkdir() if kind == FILE else blocker.write_text("keep")
@@ -71,7 +77,8 @@ def test_read_only_folder_is_one_clear_line(command, kind, tmp_path, capsys):
     ro.mkdir()
     ro.chmod(0o555)
     try:
-        code, err = run(capsys, command, *MINIMAL.get(command, []), "--out", ro / ("x.ssp" if kind == FILE else "d"))
+        code, err = run(capsys, *command.split(), *MINIMAL.get(command, []), "--out",
+                        ro / ("x.ssp" if kind == FILE else "d"))
     finally:
         ro.chmod(0o755)
     assert code == 2 and len(err.splitlines()) == 1 and "cannot be written" in err, err
@@ -87,6 +94,7 @@ def test_failed_runs_leave_no_empty_folders(tmp_path, capsys):
     runs = {
         "rep_bad": ["reproduce", "--model", unstable, "--quiet"],
         "learn_bad": ["learn", "--model", unstable, "--quiet"],
+        "trial_bad": ["trial", "init", "--model", unstable],
         "id_bad/deeper": ["identify", "--data", bad_csv, "--quiet"],
         "cosim_bad": ["cosim", "--plant", tmp_path / "missing.fmu", "--controller", tmp_path / "c.fmu", "--quiet"],
         "sweep_bad": ["sweep", "--param", "coulomb_n=0:1:2", "--scheduler", "tcp://127.0.0.1:9",

@@ -2,12 +2,15 @@
 
 import json
 
+import numpy as np
 import pytest
 
+from ffc.modelica import import_model
+from ffcore import load_model
 from ffcore.plant import PlantParams
 from ffcore.spec import ILC_ITERATIONS
 
-FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
+FF_KEYS = {"settle_s", "holds", "max_command_slew_m_s", "max_command_accel_m_s2", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +40,9 @@ def test_results_json_contract(report):
     for entry in r["feedforward"].values():
         assert set(entry) == FF_KEYS and isinstance(entry["note"], str) and entry["note"]
     assert r["feedforward"]["aci"]["settle_s"] == pytest.approx(0.86e-3, abs=5e-6)   # the paper's 0.86 ms
-    assert set(r["optimal"]) == {"settle_s", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
+    assert set(r["optimal"]) == {"settle_s", "holds", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
                                  "peak_accel_m_s2", "max_abs_command_m"}
+    assert r["feedforward"]["aci"]["holds"] is True and r["optimal"]["holds"] is True
     assert r["optimal"]["settle_s"] <= r["feedforward"]["aci"]["settle_s"]
     assert set(r["plant"]) == set(PlantParams.names())
     for run in ("from_inverse", "zero_init_halfsine"):
@@ -46,7 +50,8 @@ def test_results_json_contract(report):
         assert {"initial", "alpha", "iterations"} <= set(block)
         assert [it["iteration"] for it in block["iterations"]] == list(range(ILC_ITERATIONS + 1))
         for it in block["iterations"]:
-            assert set(it) == {"iteration", "settle_s", "max_abs_error_m", "rms_error_m"}
+            assert set(it) == {"iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m"}
+            assert it["holds"] in (True, False)
     assert r["ilc"]["from_inverse"]["initial"] == "aci" and r["ilc"]["zero_init_halfsine"]["initial"] == "zero"
 
 
@@ -59,3 +64,13 @@ def test_learning_comparison_rows(report):
                 "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)
     assert r["learning_comparison_setup"]["optimal_settle_s"] == r["optimal"]["settle_s"]
     assert "Learning toward the optimum" in (report / "report.md").read_text()
+
+
+def test_stage_mo_reads_back_to_the_model(report):
+    # the Modelica package beside the report (one reproduce run serves both checks: it costs a minute)
+    got = import_model(report / "Stage.mo", class_name="Stage", environ={}).model
+    want = load_model()
+    assert got.name == want.name
+    for g, w in zip(np.sort_complex(got.poles), np.sort_complex(want.poles)):
+        assert abs(g - w) < 1e-9 * abs(w)
+

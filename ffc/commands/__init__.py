@@ -13,7 +13,8 @@ from . import (
     optimal,
     reproduce,
     sweep,
+    trial,
 )
 
-COMMANDS = (reproduce, design, optimal, learn, identify, cosim, sweep, build_fmus, export_fmu, export_ssp,
+COMMANDS = (reproduce, design, optimal, learn, trial, identify, cosim, sweep, build_fmus, export_fmu, export_ssp,
             export_modelica, import_modelica)

@@ -5,22 +5,24 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ffcore.spec import ILC_ITERATIONS, ILC_WEIGHT, PLANT_INPUT, UPDATE_LAWS
+from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
 
 from ..common import (
-    add_design_option,
+    add_learning_options,
     add_model_options,
     add_option,
     add_plant_options,
     add_profile_options,
     add_quiet_option,
-    add_reference_options,
     add_spec_options,
+    command_lines,
     int_at_least,
+    limits_from_args,
     load_discrete,
     plant_params_from_args,
     positive_float,
     spec_from_args,
+    warn,
 )
 from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
@@ -36,14 +38,8 @@ def register(sub) -> None:
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
-    add_design_option(p, "--initial", zero=True, help="initial command: a feedforward design or zero")
-    add_reference_options(p)
-    add_option(p, "--alpha", type=positive_float, default=None)
+    add_learning_options(p, laws=UPDATE_LAWS)
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
-    p.add_argument("--method", choices=UPDATE_LAWS, default="gradient",
-                   help="update law: gradient (Algorithm 1, default), norm-optimal (min ||e+||^2 + w ||du||^2), "
-                        "gauss-newton (truncated CG least squares), cg (conjugate gradients across trials)")
-    add_option(p, "--weight", type=positive_float, default=ILC_WEIGHT)
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
@@ -77,20 +73,34 @@ def run(args) -> int:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
         law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
+    limits = limits_from_args(args)
     r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
                               initial=args.initial, reference=reference, options=opts,
-                              reference_shift=args.reference_shift, j_max=args.j_max, law=law, progress=progress)
+                              reference_shift=args.reference_shift, j_max=args.j_max, law=law, limits=limits,
+                              final_value=args.final_value, progress=progress)
     its = r.result.iterations
     best = r.result.best_iteration
+    holds = [r.holds[i.iteration].holds and i.settle_s is not None for i in its]
     progress(f"stopped: {r.result.stopped}")
     progress(f"best iteration {best.iteration}: max |y - y*| {best.max_abs_error_m * 1e6:.3f} um, settle "
-             f"{ms(best.settle_s)}")
+             f"{ms(best.settle_s)}"
+             f"{'' if best.settle_s is None else (', holds' if holds[best.iteration] else ', does not hold')}")
+    from ffcore.limits import command_peaks, move_warning
+
+    peaks = command_peaks(best.command, r.dt)
+    for line in command_lines(peaks, limits):
+        progress(line)
+    for w in dict.fromkeys([*r.warnings, move_warning(peaks, spec.length_m, what="the best command")]):
+        if w:
+            warn("learn", w)
     if args.out:
         with StagedOutput(args.out) as stage:
             nan = float("nan")
             write_columns(stage.file("iterations.csv"),
-                          ["iteration", "settle_s", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha", "update_max_m"],
+                          ["iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m", "error_norm_m", "alpha",
+                           "update_max_m"],
                           [[i.iteration for i in its], [nan if i.settle_s is None else i.settle_s for i in its],
+                           [float(h) for h in holds],
                            [i.max_abs_error_m for i in its], [i.rms_error_m for i in its],
                            [i.error_norm for i in its], [i.alpha for i in its], [i.update_norm for i in its]])
             t = [k * r.dt for k in range(best.command.size)]

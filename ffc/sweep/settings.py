@@ -13,7 +13,17 @@ from typing import Any, Callable
 
 from ffcore import designs
 from ffcore.errors import FFCoreError
-from ffcore.spec import ILC_ITERATIONS, MOVE_PROFILES, OPTIONS, SPEC_BY_NAME, TRIAL_BY_NAME, Quantity
+from ffcore.spec import (
+    FINAL_VALUE_MODES,
+    ILC_ITERATIONS,
+    LIMIT_MODES,
+    LIMITS,
+    MOVE_PROFILES,
+    OPTIONS,
+    SPEC_BY_NAME,
+    TRIAL_BY_NAME,
+    Quantity,
+)
 
 __all__ = ["SweepError", "Setting", "SETTINGS", "SETTING_NAMES", "SETTING_BY_NAME"]
 
@@ -98,6 +108,10 @@ SETTINGS = (
             metavar=OPTIONS["--alpha"].metavar),
     _quantity(TRIAL_BY_NAME["tail_s"]),
     _quantity(TRIAL_BY_NAME["hold_after_rest_s"]),
+    # 0 in a sweep file (and on the command line) stands for no limit
+    *(Setting(q.name, float, 0.0, q.flag, q.help, allow_equal=True, metavar=q.metavar) for q in LIMITS),
+    Setting("limits", str, "refuse", "--limits", OPTIONS["--limits"].help, choices=LIMIT_MODES),
+    Setting("final_value", str, "record", "--final-value", OPTIONS["--final-value"].help, choices=FINAL_VALUE_MODES),
 )
 SETTING_NAMES = tuple(s.name for s in SETTINGS)
 SETTING_BY_NAME = {s.name: s for s in SETTINGS}
