@@ -44,13 +44,10 @@ from .holds import HoldCheck, final_command, hold_check, modal_tail, steady_valu
 from .ilc import ILCOptions, ILCResult, learn
 from .ilc_methods import LearningLaw, make_update
 from .limits import NO_LIMITS, CommandPeaks, DriveLimits, enforce
-from .metrics import settling
-from .spec import HOLD_FRACTION
+from .metrics import first_applied, settling
+from .spec import FINAL_VALUE_MODES, HOLD_FRACTION
 
 __all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES", "PlantRun", "learn_on_plant", "extended"]
-
-#: where the learned command's final value comes from
-FINAL_VALUE_MODES = ("record", "model", "free")
 
 
 @dataclass(frozen=True, eq=False)
@@ -274,7 +271,7 @@ def learn_on_plant(simulate: Callable[[np.ndarray, int], np.ndarray], model: Dis
 
     def trial(u, k):
         y = np.asarray(simulate(extended(model, u, epsilon), k), dtype=float)
-        st = settling(y, target, epsilon, model.dt)
+        st = settling(y, target, epsilon, model.dt, start=first_applied(u))  # the one rule of ffcore.metrics
         hc = hold_check(model, u, y, target=target, epsilon=epsilon)
         played.append((u.copy(), y, st.time_s))
         holds.append(hc)

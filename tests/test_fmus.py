@@ -248,3 +248,16 @@ def test_plant_reference_csv_is_the_stage_by_an_independent_integration(fmu_dir,
     y, v = stage_ivp(inp["command_m"], dt, params)
     np.testing.assert_allclose(ref["position_m"], y, rtol=0, atol=1e-12)
     np.testing.assert_allclose(ref["velocity_m_s"], v, rtol=0, atol=1e-9)
+
+
+def test_linear_switch_is_the_identified_model_itself(fmu_dir, paper_model):
+    # linear=true: friction, mismatch and delay off whatever their parameters say; the measurement kept.
+    # Reference: the in-process plant with LINEAR (ffc learn --linear) and the same measurement.
+    from ffcore.plant import LINEAR, PhysicalPlant
+
+    with _plant(fmu_dir, linear=True, coulomb_n=9.0, input_delay_s=5e-6, noise_std_m=1e-8, noise_seed=4) as p:
+        y_fmu = _run(p, U)
+    plant = PhysicalPlant(paper_model, LINEAR.with_values(noise_std_m=1e-8, noise_seed=4))
+    np.testing.assert_array_equal(y_fmu, plant.simulate(U, 1e-5).position)
+    with _plant(fmu_dir, linear=False) as p:   # the default: the hardware-like stage
+        assert np.max(np.abs(_run(p, U) - PhysicalPlant(paper_model, LINEAR).simulate(U, 1e-5).position)) > 1e-8

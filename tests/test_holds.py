@@ -87,9 +87,16 @@ def test_optimal_takes_the_command_acceleration_limit_as_a_constraint(d100):
     assert np.max(np.abs(np.diff(np.r_[0.0, 0.0, free.command], 2))) / d100.dt**2 > 2e5   # the limit bites
 
 
-def test_design_refuses_or_projects_onto_the_limits(tmp_path, capsys):
+def test_design_refuses_or_projects_onto_the_limits(tmp_path, capsys, d100):
+    from ffcore import design
+    from ffcore.spec import SPEC_BY_NAME, Spec
+
     assert main(["design", "--du-max", "3"]) == 2
-    assert "sample 43: slew = 5.34967 m/s exceeds du_max_m_s = 3 m/s" in capsys.readouterr().err
+    # the first sample beyond 3 m/s of slew and the largest slew, from the design's command by numpy
+    u = design("aci", d100, Spec().profile("trapezoid"), epsilon=SPEC_BY_NAME["epsilon_m"].default).command
+    slew = np.abs(np.diff(np.r_[0.0, u])) / d100.dt
+    k = int(np.argmax(slew > 3.0))
+    assert f"sample {k}: slew = {slew[k]:.6g} m/s exceeds du_max_m_s = 3 m/s" in capsys.readouterr().err
     out = tmp_path / "u.csv"
     assert main(["design", "--du-max", "3", "--d2u-max", "3e5", "--limits", "project", "--out", str(out)]) == 0
     text = capsys.readouterr()

@@ -84,6 +84,8 @@ def test_command_settles_exactly_at_k_within_the_limits(opt100, d100):
     y = d100.simulate(u)
     st = settling(y, L, EPS, d100.dt)
     assert st.settled and st.index == opt100.settle_index
+    # the one settling rule: the LP's first sample is applied (non-zero), so K counts from sample 0
+    assert abs(u[0]) > 1e-9 * np.max(np.abs(u))
     v, a = peak_rates(y, d100.dt)
     assert v <= V * (1 + 1e-9) and a <= A_300G * (1 + 1e-9)
     assert (v, a) == pytest.approx((opt100.peak_velocity_m_s, opt100.peak_accel_m_s2))
@@ -220,6 +222,7 @@ def test_command_bound_is_respected(d100, opt100):
 @pytest.mark.parametrize("kwargs, word", [
     ({"epsilon": 0.0}, "epsilon"), ({"a_max": -1.0}, "a_max"), ({"v_max": float("nan")}, "v_max"),
     ({"horizon_s": 1e-6}, "horizon_s"), ({"margin": 0.5}, "margin"), ({"u_max": 0.0}, "u_max"),
+    ({"horizon_s": 10.0}, "50000 samples"),   # 1e6 samples at 100 kHz: refused, not tried
 ])
 def test_bad_arguments_raise_design_error(d100, kwargs, word):
     args = {"epsilon": EPS, "v_max": V, "a_max": A_300G, **kwargs}
@@ -233,3 +236,20 @@ def test_optimal_module_is_pure():
             "print(sorted(m for m in ('fmpy', 'pythonfmu', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("guess_s", [0.84e-3, 0.80e-3, 0.95e-3])   # right, too early, too late
+def test_a_guess_changes_nothing_but_the_lp_count(short100, d100, guess_s):
+    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=1e-3, guess_s=guess_s)
+    assert (r.settle_index, r.infeasible_below_s) == (short100.settle_index, short100.infeasible_below_s)
+    np.testing.assert_array_equal(r.command, short100.command)
+    if guess_s == 0.84e-3:
+        assert r.n_lp_solves < short100.n_lp_solves
+
+
+def test_a_move_far_too_slow_for_the_rate_is_refused(d100):
+    # 250 s of kinematics at 100 kHz: 2.5e7 samples on the move (ffcore.spec.MAX_MOVE_SAMPLES)
+    from ffcore.errors import ProfileError
+
+    with pytest.raises(ProfileError, match="samples on the"):
+        minimum_settling(d100, L, epsilon=EPS, v_max=1e-9, a_max=A_300G)

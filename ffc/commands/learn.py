@@ -11,6 +11,7 @@ from ffcore.spec import BASIS_DEFAULT, ILC_ITERATIONS, LMS_STEP, PLANT_INPUT, UP
 from ..common import (
     add_learning_options,
     add_model_options,
+    add_option,
     add_plant_options,
     add_profile_options,
     add_quiet_option,
@@ -25,7 +26,7 @@ from ..common import (
     spec_from_args,
     warn,
 )
-from ..outdir import StagedOutput, check_writable
+from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
 from ..text import ms
 
@@ -49,14 +50,13 @@ def register(sub) -> None:
                         "model error above it; e.g. 4000)")
     p.add_argument("--lms-step", type=positive_float, default=LMS_STEP, metavar="S",
                    help=f"normalised LMS step of --method lms, below the stability bound 2 (default {LMS_STEP:g})")
-    p.add_argument("--iterations", type=int_at_least(0), default=ILC_ITERATIONS,
-                   help=f"learning trials after the initial one (default {ILC_ITERATIONS})")
+    add_option(p, "--iterations", type=int_at_least(0), default=ILC_ITERATIONS)
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="write iterations.csv, command.csv, figures and (basis, lms) basis_filter.json here")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -71,10 +71,9 @@ def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
-    if args.out:
-        check_writable(args.out)
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
-    reference = args.reference or ("shifted" if args.initial == "zero" else "model")
+    reference = args.reference if args.reference not in (None, "auto") else ("shifted" if args.initial == "zero"
+                                                                             else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
                       tol_error=args.tol_error or 0.0)
     weight, basis_weight = learning_weights(args)

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ffcore.metrics import settling
+from ffcore.metrics import first_applied, settling
 from ffcore.spec import CONTROLLER_ERROR, CONTROLLER_INPUT, CONTROLLER_OUTPUT, PLANT_INPUT, PLANT_OUTPUT
 
 from .fmu import FMUError, FMUInfo, Slave, inspect_fmu
@@ -56,9 +56,30 @@ class TrialRecord:
     max_abs_error_m: float
     rms_error_m: float
     loop_seconds: float = float("nan")   # wall time of the stepping loop alone [s]
+    target_m: float = float("nan")       # the move's final position y_d [m]
+    epsilon_m: float = float("nan")      # the settling band [m]
     trial_samples: int = 0               # samples of the trial itself (the rest is a hold check)
     holds: bool | None = None            # the settling time holds (ffcore.holds), when judged
     hold_note: str = ""                  # why not, or what the record needed
+
+    @classmethod
+    def from_signals(cls, trial: int, time, command, position, tracking_error, *, target_m: float, epsilon_m: float,
+                     trial_samples: int = 0, loop_seconds: float = float("nan")) -> "TrialRecord":
+        """A trial's record and metrics from its signals (the master's, or a trial_NNN.csv read back).
+
+        Settling counted from the first applied command sample (the one rule of :mod:`ffcore.metrics`)
+        over the whole record (a hold check included); max and RMS of the controller's tracking error
+        y - y* over the trial's first `trial_samples` samples (0: all of them).
+        """
+        u, y, e = (np.asarray(a, dtype=float) for a in (command, position, tracking_error))
+        t = np.asarray(time, dtype=float)
+        h = float(t[1] - t[0]) if t.size > 1 else 1.0
+        st = settling(y, target_m, epsilon_m, h, start=first_applied(u))
+        w = e[:trial_samples or e.size]
+        return cls(trial=int(trial), time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
+                   max_abs_error_m=float(np.max(np.abs(w))), rms_error_m=float(np.sqrt(np.mean(w * w))),
+                   loop_seconds=loop_seconds, target_m=float(target_m), epsilon_m=float(epsilon_m),
+                   trial_samples=int(trial_samples))
 
 
 @dataclass
@@ -162,11 +183,8 @@ def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto", hold_
             t_loop = time.perf_counter() - t_loop
             if n < n_trial:
                 ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
-    st = settling(y, target, eps, h)
-    w = e[:min(n, n_trial)]
-    return TrialRecord(trial=trial, time=t, command=u, position=y, tracking_error=e, settle_s=st.time_s,
-                       max_abs_error_m=float(np.max(np.abs(w))), rms_error_m=float(np.sqrt(np.mean(w * w))),
-                       loop_seconds=t_loop, trial_samples=n_trial)
+    return TrialRecord.from_signals(trial, t, u, y, e, target_m=target, epsilon_m=eps, trial_samples=min(n, n_trial),
+                                    loop_seconds=t_loop)
 
 
 def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None, stepping: str = "auto",
@@ -304,7 +322,7 @@ class _OpenLoop:
         self.y = np.empty(self.u.size)
 
     def diverged(self, k: int) -> FMUError:
-        return FMUError(f"{self.plant.name}: output {self.output!r} is {self.y[k]!r} at t = {k * self.step!r} s "
+        return FMUError(f"{self.plant.name}: output {self.output!r} is {float(self.y[k])!r} at t = {k * self.step!r} s "
                         f"(the plant diverged under the experiment)")
 
     def interrupted(self, k: int):

@@ -27,7 +27,9 @@ from ffcore.model import ContinuousModel
 from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
+from .. import plots
 from ..outdir import StagedOutput
+from ..parallel import Background
 from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
 
 __all__ = ["Study", "compute", "write"]
@@ -57,14 +59,16 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=designs.names())
-    opt = optimal.run(spec, cont, progress=progress)
-    runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
-    comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params, optimal=opt.result,
-                                                                progress=progress)
-    progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
-    carried = carry_over.run(spec, data, cont, params, progress=progress)
-    progress("adaptation within a move: the filtered-reference LMS")
-    adapted = adaptation.run(spec, data, cont, params, progress=progress)
+    with Background() as bg:   # the second rate's LP on the other core while Section III and the comparison run
+        pending = optimal.start(spec, cont, bg, progress=progress)
+        runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
+        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
+                                                                    optimal=pending.result, progress=progress)
+        progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
+        carried = carry_over.run(spec, data, cont, params, progress=progress)
+        progress("adaptation within a move: the filtered-reference LMS")
+        adapted = adaptation.run(spec, data, cont, params, progress=progress)
+        opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),
         "optimal": opt.entry(),
@@ -91,11 +95,10 @@ def write(study: Study, out, *, progress) -> list[str]:
 
     with StagedOutput(out) as stage:
         progress("drawing figures")
-        figs = (figures.section2(study.s2, stage) + figures.optimal(study.optimal, study.s2, stage)
-                + figures.section3(study.runs, study.s2.spec, stage))
-        if study.comparison is not None:
-            figs += figures.learning_comparison(study.comparison, stage)
-        figs += figures.carry_over(study.carried, stage)
+        jobs = figures.jobs(study.s2, study.optimal, study.runs, study.s2.spec, study.comparison, stage,
+                            carried=study.carried)
+        # the learning comparison (its 2 x 4 panels) is the most expensive: started first
+        figs = [str(p.relative_to(stage.path)) for p in plots.render(jobs, first=[len(jobs) - 1])]
         results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                             "elapsed_s": round(progress.elapsed, 2)}}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")

@@ -25,7 +25,7 @@ from ffcore.designs import design_note
 from ffcore.feedforward import design
 from ffcore.spec import Spec
 
-from ..text import ms
+from ..text import ms, preview
 
 __all__ = ["Section2", "run", "hinf_shift", "results"]
 
@@ -64,6 +64,10 @@ class Section2:
         return out
 
 
+#: Fig. 4: the paper's step height [m] and how long it is shown [s]
+STEP_M, STEP_FIGURE_S = 27e-6, 3e-3
+
+
 def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=print,
         methods: tuple[str, ...] | None = None) -> Section2:
     """Every registered design (or `methods`) on the model; the H-infinity extras when hinf is among them."""
@@ -76,7 +80,9 @@ def run(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, progress=p
         s2.designs[m], s2.evaluations[m] = ff, ev
         s2.notes[m] = design_note(ff, ev, dmodel, v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2)
         progress(f"  {m}: settle {ms(ev.settling.time_s)}, "
-                 f"preview {ff.preview_s * 1e6:.0f} us, max |u| {ev.max_abs_command_m:.3g} m")
+                 f"preview {preview(ff.preview_s)}, max |u| {ev.max_abs_command_m:.3g} m")
+    t = np.arange(int(round(STEP_FIGURE_S / dmodel.dt))) * dmodel.dt   # Fig. 4: the paper's 27 um step
+    s2.extra["step"] = (t, model.step(t, STEP_M), dmodel.simulate(np.full(t.size, STEP_M)))
     if "hinf" in s2.designs:
         fw = design("hinf", dmodel, profile, epsilon=spec.epsilon_m, options={"variant": "F/W"})
         ev = evaluate(fw, dmodel, epsilon=spec.epsilon_m)
