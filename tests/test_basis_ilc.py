@@ -136,7 +136,7 @@ def test_a_redundant_basis_is_refused_naming_the_functions(session):
                          basis="command-fir")
     with pytest.raises(LearningError, match=r"command-fir\[\+1\], command-fir\[\+0\], command-fir\[-1\] are zero"):
         LearningSession(zero)
-    with pytest.raises(LearningError, match="taps = 2000 is more than the 1084 samples"):
+    with pytest.raises(LearningError, match="taps = 2000 is more than the 1083 samples"):
         LearningSession(SessionConfig(model=load_model(), update_law="basis", basis="fir", basis_taps=2000))
 
 

@@ -59,7 +59,7 @@ def test_lms_plays_moves_and_writes_the_filter(tmp_path):
      "the basis is rank-deficient on this trial's data: fir[+1] is redundant, its model response is within"),
     (["--method", "basis", "--basis", "derivatives,fir"], "a combination of position, velocity, acceleration"),
     (["--method", "basis", "--basis", "fir", "--taps", "5000"],
-     "taps = 5000 is more than the 1084 samples of the trial; at most 1084"),
+     "taps = 5000 is more than the 1083 samples of the trial; at most 1083"),
     (["--method", "lms", "--lms-step", "3"], "LMS step 3.0 is not below the stability bound 2 (mu < 2 / max_k"),
     (["--method", "basis", "--initial", "zero", "--basis", "command-fir"], "are zero (no model response"),
     (["--method", "basis", "--basis", "splines"], "expected comma-separated families of derivatives, fir"),
@@ -155,7 +155,7 @@ def test_trial_learns_with_the_basis_law_and_starts_from_a_filter(learned, tmp_p
 
 @pytest.mark.parametrize("args, message", [
     (["--method", "basis", "--basis", "derivatives,fir"], "fir[+1] is redundant"),
-    (["--method", "basis", "--basis", "fir", "--taps", "5000"], "taps = 5000 is more than the 1084 samples"),
+    (["--method", "basis", "--basis", "fir", "--taps", "5000"], "taps = 5000 is more than the 1083 samples"),
     (["--filter", "x.json"], "--filter belong to --method basis or lms, not gradient"),
     (["--method", "basis", "--limits", "project", "--u-max", "1e-3"], "a projected command leaves the basis law's"),
 ])

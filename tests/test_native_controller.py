@@ -530,7 +530,7 @@ def _init_error(fmu, **params) -> str:
     ({"basis_taps": 0}, "basis_taps = 0 is invalid"),
     ({"basis_estimator": "ml"}, "basis_estimator = 'ml' is unknown"),
     ({"basis_weight": -1.0}, "basis_weight = -1 is invalid"),
-    ({"update_law": "basis", "basis": "fir", "basis_taps": 2000}, "taps = 2000 is more than the 1084 samples"),
+    ({"update_law": "basis", "basis": "fir", "basis_taps": 2000}, "taps = 2000 is more than the 1083 samples"),
     ({"update_law": "basis", "basis": "derivatives,fir"},
      "rank-deficient on this trial's data: fir[+1] is redundant, its model response is within"),
     ({"update_law": "basis", "basis": "fir,command-fir", "basis_taps": 40},

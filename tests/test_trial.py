@@ -215,7 +215,7 @@ def _rewrite(record, dst, fn):
     ("late", lambda d: d[d[:, 0] > 1e-3], [], "after the move has begun"),
     ("slow", lambda d: d[::10], [], "needed \\(3\\.2e\\+04 Hz or faster\\)|at least 16 are needed"),
     ("nan", lambda d: np.where(np.arange(d.shape[0])[:, None] == 300, np.nan, d), [], "is nan in row 300"),
-    ("header", lambda d: d[:0], [], "has a header \\(time_s,counts\\) but no data rows"),
+    ("header", lambda d: d[:0], [], "has a header \\(time_s, counts\\) but no data rows"),
     ("repeat", lambda d: np.insert(d, 5, d[4], axis=0), [], "time does not increase at row 5 \\(-0\\.00012"),
     ("scale", lambda d: d, ["--position-scale", "1e-9"], "never approaches the target: it moves hardly"),
     ("sign", lambda d: d, ["--position-scale=-1e-8"], "never approaches the target: it moves the other way"),
