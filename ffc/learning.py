@@ -21,6 +21,7 @@ from ffcore.ilc import ILCIteration, ILCOptions, ILCResult
 from ffcore.ilc_methods import LearningLaw
 from ffcore.limits import NO_LIMITS, DriveLimits
 from ffcore.lms import adapt
+from ffcore.metrics import first_applied, settling
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
@@ -29,7 +30,7 @@ from ffcore.trial_update import learn_on_plant
 from .text import ms
 
 __all__ = ["LearningRun", "run_learning", "run_lms", "session_config", "first_within", "learning_figures",
-           "filter_for"]
+           "filter_for", "trial_error_panel"]
 
 
 @dataclass
@@ -43,8 +44,15 @@ class LearningRun:
     model_output: np.ndarray   # G u0 on the model
     dt: float
     filter: BasisFilter | None = None   # the corrective filter learned (basis law, LMS)
+    model_settle_s: float | None = None   # settling of G u0 on the model (the one rule of ffcore.metrics)
+    target_m: float = float("nan")        # the move's final position [m]
+    epsilon_m: float = float("nan")       # the band [m]
     holds: list = field(default_factory=list)      # HoldCheck per iteration
     warnings: list = field(default_factory=list)   # what the limits and the hold check said, per update
+
+    def start_s(self, command) -> float:
+        """Time of a trial command's first applied sample on the trial grid [s] (where settling is counted from)."""
+        return first_applied(command) * self.dt
 
     def json(self, alpha: float | None) -> dict:
         return {
@@ -113,10 +121,19 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
         best = run.result.best
         learned = run.basis.filter(best, learned_on=_learned_on(spec, profile_kind, initial, reference, law.label,
                                                                 best))
+    y_model, model_settle = _model_run(session, spec)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=run.result, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
-                       holds=run.holds, warnings=[*session.warnings, *run.warnings], filter=learned)
+                       result=run.result, model_output=y_model, dt=dt, model_settle_s=model_settle,
+                       target_m=spec.length_m, epsilon_m=spec.epsilon_m, holds=run.holds,
+                       warnings=[*session.warnings, *run.warnings], filter=learned)
+
+
+def _model_run(session: LearningSession, spec: Spec) -> tuple[np.ndarray, float | None]:
+    """G u0 on the model and its settling time (the one rule of :mod:`ffcore.metrics`)."""
+    y_model = session.dmodel.simulate(session.initial_command)
+    st = settling(y_model, spec.length_m, spec.epsilon_m, session.dt, start=first_applied(session.initial_command))
+    return y_model, st.time_s
 
 
 def _learned_on(spec: Spec, profile_kind: str, initial: str, reference: str, law: str, trials: int) -> dict:
@@ -180,10 +197,11 @@ def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, pro
     learned = BasisFilter(spec=law.basis, names=basis.names, theta=tuple(out.theta), sample_rate_hz=1.0 / dt,
                           learned_on=_learned_on(spec, profile_kind, initial, reference, f"lms (step {step:g})",
                                                  moves))
+    y_model, model_settle = _model_run(session, spec)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=res, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
-                       filter=learned, holds=holds)
+                       result=res, model_output=y_model, dt=dt, model_settle_s=model_settle, target_m=spec.length_m,
+                       epsilon_m=spec.epsilon_m, filter=learned, holds=holds)
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,
@@ -208,6 +226,23 @@ def first_within(run: LearningRun, epsilon: float) -> int | None:
     return None
 
 
+def trial_error_panel(r: LearningRun, iterations, *, styles=("-",), colors=None):
+    """The error panel of some trials of a run: y - y_d zoomed on the band, each trial's settling instant marked."""
+    from . import plots  # matplotlib (the cli extra): only when figures are asked for
+
+    um, ms_ = 1e6, 1e3
+    t = np.arange(r.result.reference.size) * r.dt * ms_
+    lines, marks = [], []
+    for i, it in enumerate(iterations):
+        color = f"C{i}" if colors is None else colors[i]
+        lines.append(plots.Line(t, (it.output - r.target_m) * um, f"trial {it.iteration}", styles[i % len(styles)],
+                                color=color))
+        at = None if it.settle_s is None else (r.start_s(it.command) + it.settle_s) * ms_
+        marks.append(plots.Settle(at, f"trial {it.iteration}" + ("" if at is None else f" settles {ms(it.settle_s)}"),
+                                  color))
+    return plots.ErrorPanel(lines, epsilon=r.epsilon_m * um, settles=marks)
+
+
 def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = None) -> list[str]:
     """Output, input and convergence figures of one learning run (``ffc learn``)."""
     from . import plots  # matplotlib (the cli extra): only when figures are asked for
@@ -223,8 +258,9 @@ def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = N
                           [[plots.Line(t, r.result.reference * um, "reference y*", "--"),
                             plots.Line(t, its[0].output * um, "trial 0", ":"),
                             plots.Line(t, itk.output * um, f"trial {k}")],
+                           trial_error_panel(r, [its[0], itk], styles=[":", "-"]),
                            [plots.Line(t, (itk.output - r.result.reference) * um, f"y - y*, trial {k}")]],
-                          title="ILC: output", ylabels=["position [um]", "error [um]"], xlim=win),
+                          title="ILC: output", ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"], xlim=win),
         plots.time_series(stage.file("figures/input.png"),
                           [[plots.Line(t, its[0].command * um, "initial input", "--"),
                             plots.Line(t, itk.command * um, f"trial {k}")]],

@@ -54,7 +54,7 @@ from .ilc import safe_step
 from .ilc_methods import LearningLaw
 from .inverse import inverse_group_delay
 from .limits import DriveLimits
-from .metrics import settling, tracking
+from .metrics import first_applied, settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
 from .spec import (
@@ -74,7 +74,7 @@ from .spec import (
     TAIL_S,
     V_MAX_M_S,
 )
-from .trajectory import make_profile
+from .trajectory import check_sampling, make_profile
 from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
@@ -328,7 +328,7 @@ class LearningSession:
     >>> from ffcore import load_model
     >>> s = LearningSession(SessionConfig(model=load_model()))   # the controller FMU's defaults
     >>> s.samples, s.trial, round(s.alpha, 4)
-    (1084, 0, 0.8174)
+    (1083, 0, 0.8174)
     >>> summary = s.finish_trial(s.dmodel.simulate(s.command))    # the model itself plays the trial
     >>> summary.max_abs_error_m, s.trial
     (0.0, 1)
@@ -339,6 +339,7 @@ class LearningSession:
         self.dmodel = zoh(ContinuousModel.from_data(c.model), c.sample_rate_hz)
         dt = self.dmodel.dt
         profile = make_profile(c.profile_kind, c.length_m, c.v_max_m_s, c.a_max_m_s2, j_max=c.j_max_m_s3)
+        check_sampling(profile.duration_s, c.sample_rate_hz)
         self.profile = profile
         n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
         self.warnings: list[str] = []
@@ -424,7 +425,7 @@ class LearningSession:
             raise LearningError(f"trial output has {y.size} samples; expected at least {self.samples}")
         window = y[:self.samples]
         tr = tracking(window, self.reference)
-        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
+        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt, start=first_applied(self.command))
         out = self.updater(self.command, y, explicit_hold_samples=explicit_hold_samples,
                            what=f"the trial {self.trial + 1} command")
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,

@@ -18,6 +18,8 @@ read these tables instead of repeating the numbers and strings.
   built-in stage (:class:`ffcore.plant.PlantParams`, same names).
 * :data:`PLANT_VARIABLES` and :data:`CONTROLLER_VARIABLES`: the FMI variables
   of the plant FMUs and of the controller FMU.
+* :data:`OPTIONS`: the command-line options several commands share (``--quiet``,
+  ``--iterations``, ``--linear``, ...): one flag, one placeholder, one help text.
 
 This module imports nothing heavy (no numpy): the command line builds its help
 from it without loading the numerics.
@@ -47,7 +49,8 @@ __all__ = [
     "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "NATIVE_CONTROLLER_FMU", "fmu_file_name", "HANKEL_SIZE",
     "BASIS_FAMILIES", "BASIS_DEFAULT", "BASIS_TAPS", "BASIS_WEIGHT", "BASIS_ESTIMATORS", "BASIS_MAX_FUNCTIONS", "BASIS_RANK_RTOL",
     "COULOMB_BAND_M_S", "COULOMB_TIME_CONSTANTS_S", "LMS_STEP", "CARRY_OVER_MOVES",
-    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
+    "Option", "OPTIONS", "PLANT_LINEAR_SWITCH", "PLANT_MEASUREMENT_PARAMETERS", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
+    "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "FINAL_VALUE_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -72,6 +75,11 @@ TAIL_S = 10e-3
 HOLD_AFTER_REST_S = 3e-3
 #: learning trials after the initial one (``ffc learn``, ``ffc reproduce``)
 ILC_ITERATIONS = 10
+#: a move must span at least this many controller samples (its time-optimal duration times the sample
+#: rate): fewer cannot represent the profile, and the settling time is then resolved to more than 10 %
+MIN_MOVE_SAMPLES = 10
+#: ... and at most this many (a 1 ms move at 100 MHz, 1000 x the paper's): beyond, trials take minutes to hours
+MAX_MOVE_SAMPLES = 100_000
 #: identification: Hankel rows = columns of ERA at most (:func:`ffcore.sysid.identify`)
 HANKEL_SIZE = 400
 #: learning update laws (:mod:`ffcore.ilc_methods`): Algorithm 1, the faster ones, and the corrective
@@ -118,6 +126,8 @@ MOVE_PROFILES = PROFILE_KINDS[:3]
 #: what a design or an update does with a command beyond the drive's limits: refuse it (an error naming
 #: the sample, the value and the limit) or project it onto the limits (with a warning)
 LIMIT_MODES = ("refuse", "project")
+#: where a learned command's final value comes from (ffcore.trial_update)
+FINAL_VALUE_MODES = ("record", "model", "free")
 #: a move "holds" when the slowest mode left in the record has decayed below this fraction of epsilon
 HOLD_FRACTION = 0.1
 #: every command warns when its peak |u| exceeds this many times the move
@@ -224,6 +234,20 @@ class Spec:
         """The ``spec`` block of ``results.json`` (keys: :data:`SPEC` names)."""
         return {q.name: getattr(self, q.name) for q in SPEC}
 
+    def check_sampling(self) -> None:
+        """Refuse a sample rate that puts fewer than :data:`MIN_MOVE_SAMPLES` (or more than
+        :data:`MAX_MOVE_SAMPLES`) samples on the time-optimal move (a 1 Hz controller for a 1 ms move).
+
+        >>> Spec(sample_rate_hz=1.0).check_sampling()
+        Traceback (most recent call last):
+        ...
+        ffcore.errors.ProfileError: sample rate 1 Hz puts 0.000825 samples on the 0.8245 ms move; expected at \
+least 10 (a sample rate >= 12128 Hz) and at most 100000
+        """
+        from .trajectory import check_sampling  # numpy and scipy: loaded when a profile is made
+
+        check_sampling(self.profile("trapezoid").duration_s, self.sample_rate_hz)
+
     def profile(self, kind: str = "trapezoid", *, j_max: float | None = None):
         """The time-optimal profile of this move (:func:`ffcore.trajectory.make_profile`)."""
         from .trajectory import (
@@ -243,7 +267,7 @@ class Variable:
     Attributes
     ----------
     name : str
-    type : {"Real", "Integer", "String"}
+    type : {"Real", "Integer", "String", "Boolean"}
     causality : {"input", "output", "parameter"}
     unit : str or None
         A key of :data:`ffcore.units.BASE_UNITS` (Reals only).
@@ -302,6 +326,11 @@ def fmu_file_name(name: str, fmi_version: int = 2) -> str:
 
 _MODEL_FILE = "Model file (ffcore.model/1 JSON); empty: the paper's stage shipped in resources"
 
+#: the pythonfmu plant FMU's switch for "the identified model itself" (``ffc learn --linear`` in process)
+PLANT_LINEAR_SWITCH = "linear"
+#: the parameters that describe the measurement, not the stage: ``linear`` keeps them
+PLANT_MEASUREMENT_PARAMETERS = ("quantization_m", "noise_std_m", "noise_seed")
+
 #: the plant's command input and measured position output (StagePlant, StagePlantNative)
 PLANT_INPUT = "command_m"
 PLANT_OUTPUT = "position_m"
@@ -314,6 +343,9 @@ PLANT_VARIABLES = (
     Variable(PLANT_VELOCITY, "Real", "output", "m/s", "Stage velocity [m/s]"),
     Variable("model_file", "String", "parameter", None, _MODEL_FILE, ""),
     Variable("trial", "Integer", "parameter", None, "Trial number (selects the measurement noise draw) [1]", 0),
+    Variable(PLANT_LINEAR_SWITCH, "Boolean", "parameter", None,
+             "The identified model itself: friction, mismatch and input delay off whatever their parameters say "
+             "(quantization and noise still apply) [1]", False),
 )
 
 #: the controller's measured position input, command output and tracking error output
@@ -382,3 +414,50 @@ CONTROLLER_VARIABLES = (
              "Weight on the FIR families' scaled coefficient change against ||e||^2, 0 = plain least squares [1]",
              BASIS_WEIGHT),
 )
+
+
+# ---------------------------------------------------------------------------- shared command-line options
+
+
+@dataclass(frozen=True)
+class Option:
+    """A command-line option several commands share: its flag, placeholder and help, once."""
+
+    flag: str
+    metavar: str | None
+    help: str
+
+
+#: flag -> Option; the commands and the sweep's case settings take their text from here
+OPTIONS = {o.flag: o for o in (
+    Option("--quiet", None, "no progress lines"),
+    Option("--model", "FILE", "model file (ffcore.model/1 JSON); default: the paper's stage, Table I"),
+    Option("--iterations", "N", f"learning trials after the initial one (default {ILC_ITERATIONS})"),
+    Option("--alpha", "ALPHA", "ILC step size (default: 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)"),
+    Option("--weight", "W", f"norm-optimal weight w on ||du||^2 (default {ILC_WEIGHT:g}; larger is slower and more "
+                            "cautious)"),
+    Option("--basis", "FAMILIES", f"the basis law's families, comma-separated, of {', '.join(BASIS_FAMILIES)} "
+                                  f"(default {','.join(BASIS_DEFAULT)}: position to snap and Coulomb friction terms "
+                                  "of y*)"),
+    Option("--taps", "N", f"taps of each FIR family of the basis (default {BASIS_TAPS})"),
+    Option("--preview", "P", "taps on future samples of each FIR family of the basis (default (taps - 1) / 2)"),
+    Option("--estimator", None, "how the basis law learns theta: ls, least squares through the model (default); "
+                                "iv, instrumental variables (the data's Jacobian, unbiased under measurement noise)"),
+    Option("--basis-weight", "W", f"the basis law's weight on the FIR families' scaled coefficient change (default "
+                                  f"{BASIS_WEIGHT:g}: plain least squares)"),
+    Option("--profile", None, "motion profile (default trapezoid)"),
+    Option("--reference", None, "learning reference: model (y* = G u*), shifted (y_des delayed) or auto (model "
+                                "with a design, shifted from zero; default)"),
+    Option("--linear", None, "the built-in stage is the identified model itself: no friction, no mismatch, no "
+                             f"input delay (--plant-param still applies on top; the plant FMU's "
+                             f"{PLANT_LINEAR_SWITCH}=true)"),
+    Option("--controller", "CONTROLLER.fmu", f"{CONTROLLER_FMU} FMU (ffc build-fmus), either build"),
+    Option("--plant-input", "NAME", f"the plant FMU's command input (default {PLANT_INPUT})"),
+    Option("--plant-output", "NAME", f"the plant FMU's position output (default {PLANT_OUTPUT})"),
+    Option("--limits", None, "a command beyond the drive's limits: refuse it (an error naming the sample, the value "
+                             "and the limit; default) or project it onto them (with a warning; learning updates are "
+                             "projected every trial)"),
+    Option("--final-value", None, "the learned command's final value: where a steady record's end says (else where "
+                                  "the model's DC gain puts the target; default record), always the model's, or free "
+                                  "(learned like every other sample; the stage may creep after the trial)"),
+)}

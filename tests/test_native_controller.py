@@ -49,7 +49,7 @@ from ffcore.spec import NATIVE_CONTROLLER_FMU, fmu_file_name  # noqa: E402
 
 HOSTS = Path(__file__).resolve().parent / "native_hosts"
 T = DEFAULT_PARAMETERS["sample_period_s"]
-N = 1084                       # samples of the default trial (its move and 10 ms tail at 100 kHz)
+N = 1083                       # samples of the default trial (its move and 10 ms tail at 100 kHz, from the design's first applied sample)
 TOL_M = 1e-12                  # the bound between the native and the Python controller
 VERSIONS = [pytest.param(2, id="fmi2"), pytest.param(3, id="fmi3")]
 LAWS = ["gradient", "norm-optimal", "basis"]
@@ -530,7 +530,7 @@ def _init_error(fmu, **params) -> str:
     ({"basis_taps": 0}, "basis_taps = 0 is invalid"),
     ({"basis_estimator": "ml"}, "basis_estimator = 'ml' is unknown"),
     ({"basis_weight": -1.0}, "basis_weight = -1 is invalid"),
-    ({"update_law": "basis", "basis": "fir", "basis_taps": 2000}, "taps = 2000 is more than the 1084 samples"),
+    ({"update_law": "basis", "basis": "fir", "basis_taps": 2000}, "taps = 2000 is more than the 1083 samples"),
     ({"update_law": "basis", "basis": "derivatives,fir"},
      "rank-deficient on this trial's data: fir[+1] is redundant, its model response is within"),
     ({"update_law": "basis", "basis": "fir,command-fir", "basis_taps": 40},
@@ -598,8 +598,8 @@ def _corrupt(text: str, how: str) -> str:
 @pytest.mark.parametrize("how, expected", [
     ("truncated", "is corrupt: truncated: the text ends at byte"),
     ("not-json", "is corrupt: invalid JSON at byte"),
-    ("nan", "is corrupt: command_m[5] is nan, expected (1084,) finite values"),
-    ("short", "is corrupt: command has shape (10,), expected (1084,) finite values"),
+    ("nan", "is corrupt: command_m[5] is nan, expected (1083,) finite values"),
+    ("short", "is corrupt: command has shape (10,), expected (1083,) finite values"),
     ("schema", "is not a ffcore.learning/1 file"),
     ("history", "is corrupt: history[0] has no 'rms_error_m'"),
 ])

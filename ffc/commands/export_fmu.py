@@ -20,6 +20,7 @@ from ffcore.spec import (
 from ffcore.spec import PLANT_LINEAR_PARAMETERS as BAKED
 
 from ..common import (
+    add_option,
     add_plant_options,
     add_quantity,
     add_quiet_option,
@@ -31,6 +32,7 @@ from ..common import (
     plant_params_from_args,
     positive_float,
 )
+from ..outdir import FILE
 
 CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 _START = {v.name: v.start for v in CONTROLLER_VARIABLES}
@@ -49,7 +51,7 @@ def register(sub) -> None:
                     "the learning reference are computed now and fixed in the FMU, the learning update runs in C.")
     p.add_argument("model", metavar="MODEL.json", nargs="?", default=None,
                    help="model file (ffcore.model/1 JSON; or --model); default: the paper's stage, Table I")
-    p.add_argument("--model", dest="model_option", metavar="MODEL.json", default=None, help="model file")
+    add_option(p, "--model", dest="model_option", default=None)
     p.add_argument("--out", metavar="FILE.fmu", default=None,
                    help=f"the FMU to write (default {NATIVE_PLANT_FMU}.fmu; with --controller {CONTROLLER_NAME}.fmu, "
                         f"or {fmu_file_name(CONTROLLER_NAME, 3)} for FMI 3.0)")
@@ -63,32 +65,25 @@ def register(sub) -> None:
     g.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     for q in SPEC:
         add_quantity(g, q, default=None, type=finite_float if q.name == "length_m" else positive_float)
-    g.add_argument("--profile", choices=MOVE_PROFILES, default=None, help="motion profile (default trapezoid)")
+    add_option(g, "--profile", choices=MOVE_PROFILES, default=None)
     add_quantity(g, TRIAL_BY_NAME["j_max_m_s3"], dest="j_max", default=None)
     g.add_argument("--initial", choices=(*designs.names(), "zero"), default=None,
                    help="initial command: a feedforward design or zero (default aci)")
     add_reference_options(g)
-    g.add_argument("--alpha", type=positive_float, default=None,
-                   help="Algorithm 1's step (default 2 / (G(1)^2 + ||G||inf^2)); the FMU parameter ilc_alpha")
+    add_option(g, "--alpha", type=positive_float, default=None)   # the FMU parameter ilc_alpha
     g.add_argument("--method", choices=CONTROLLER_UPDATE_LAWS, default=None,
                    help="the FMU's default update_law (gradient = Algorithm 1, norm-optimal, or basis); a parameter")
-    g.add_argument("--weight", type=positive_float, default=None, metavar="W",
-                   help=f"norm-optimal weight w (default {_START['ilc_weight']}); the parameter ilc_weight")
-    g.add_argument("--basis", type=basis_families, default=None, metavar="FAMILIES",
-                   help=f"the basis law's families (default {_START['basis']}); the parameter basis")
-    g.add_argument("--taps", type=int_at_least(1), default=None,
-                   help=f"taps of each FIR family (default {_START['basis_taps']}); the parameter basis_taps")
-    g.add_argument("--preview", type=int_at_least(0), default=None,
-                   help="taps on future samples (default (taps - 1) / 2); the parameter basis_preview")
-    g.add_argument("--estimator", choices=BASIS_ESTIMATORS, default=None,
-                   help=f"ls or iv (default {_START['basis_estimator']}); the parameter basis_estimator")
-    g.add_argument("--basis-weight", type=nonnegative_float, default=None, metavar="W",
-                   help=f"the basis law's weight on the FIR taps (default {_START['basis_weight']:g}); the parameter "
-                        "basis_weight")
+    add_option(g, "--weight", type=positive_float, default=None)   # the FMU parameter ilc_weight
+    # the basis law's parameters basis, basis_taps, basis_preview, basis_estimator, basis_weight
+    add_option(g, "--basis", type=basis_families, default=None)
+    add_option(g, "--taps", type=int_at_least(1), default=None)
+    add_option(g, "--preview", type=int_at_least(0), default=None)
+    add_option(g, "--estimator", choices=BASIS_ESTIMATORS, default=None)
+    add_option(g, "--basis-weight", type=nonnegative_float, default=None)
     for name in ("tail_s", "hold_after_rest_s"):
         add_quantity(g, TRIAL_BY_NAME[name], default=None)
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 #: argparse destination -> option, of the options that only --controller reads
@@ -114,7 +109,8 @@ def controller_parameters_from_args(args) -> dict:
         raise argparse.ArgumentTypeError("--length must be non-zero")
     params = {
         "profile_kind": profile, "design": initial,
-        "reference": args.reference or ("shifted" if initial == "zero" else d["reference"]),
+        "reference": (args.reference if args.reference not in (None, "auto")
+                      else ("shifted" if initial == "zero" else d["reference"])),
         "reference_shift": d["reference_shift"] if args.reference_shift is None else args.reference_shift,
         "j_max_m_s3": (args.j_max or TRIAL_BY_NAME["j_max_m_s3"].default) if profile == "scurve" else 0.0,
         "sample_period_s": d["sample_period_s"] if args.sample_rate_hz is None else 1.0 / args.sample_rate_hz,

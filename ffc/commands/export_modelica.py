@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from ..common import (
@@ -10,7 +11,7 @@ from ..common import (
     plant_params_from_args,
     positive_float,
 )
-from ..outdir import check_writable
+from ..outdir import FILE
 from ..progress import Progress
 
 #: the exported source must reproduce the model at least this well, or nothing is written
@@ -29,14 +30,13 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="FILE.mo", required=True, help="the Modelica file to write")
     p.add_argument("--package", metavar="NAME", default=None,
                    help="Modelica package name (default: from the model name)")
-    p.add_argument("--friction", choices=("hardware-like", "none"), default="hardware-like",
-                   help="parameter defaults of StageWithFriction: the hardware-like stage (default) or no "
-                        "friction and no mismatch; adjust single values with --plant-param")
+    # --friction none is the older spelling of --linear: still accepted, no longer listed (one vocabulary)
+    p.add_argument("--friction", choices=("hardware-like", "none"), default="hardware-like", help=argparse.SUPPRESS)
     p.add_argument("--mode-hz", type=positive_float, default=6944.0, metavar="HZ",
                    help="the mode that mode_frequency_shift moves [Hz] (default 6944, the paper's 7 kHz mode)")
     add_plant_options(p)
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def run(args) -> int:
@@ -60,7 +60,6 @@ def run(args) -> int:
             f"the exported source does not reproduce the model (poles {check.pole_rel_error:.3g}, zeros "
             f"{check.zero_rel_error:.3g}, gain {check.gain_rel_error:.3g} relative; step {check.step_max_error:.3g}); "
             f"nothing written to {str(out)!r}")
-    check_writable(out.parent)
     write_text_atomic(out, text)
     unused = [n for n in ("quantization_m", "noise_std_m") if getattr(params, n)]
     if unused:

@@ -11,6 +11,7 @@ from ffcore.spec import ILC_ITERATIONS
 
 from ..common import (
     add_model_options,
+    add_option,
     add_plant_options,
     add_quiet_option,
     add_spec_options,
@@ -19,7 +20,7 @@ from ..common import (
     plant_params_from_args,
     spec_from_args,
 )
-from ..outdir import check_writable
+from ..outdir import FOLDER
 from ..progress import Progress
 
 
@@ -30,11 +31,10 @@ def register(sub) -> None:
     add_model_options(p)
     add_spec_options(p)
     add_plant_options(p)
-    p.add_argument("--iterations", type=int_at_least(1), default=ILC_ITERATIONS,
-                   help=f"ILC iterations per Section III run (default {ILC_ITERATIONS})")
+    add_option(p, "--iterations", type=int_at_least(1), default=ILC_ITERATIONS)  # per Section III run
     p.add_argument("--out", metavar="DIR", default="report", help="output folder (default ./report)")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -43,7 +43,6 @@ def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
-    check_writable(args.out)  # fail before computing, not after
     progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
     study = reproduce.compute(spec, data, cont, dmodel, params, iterations=args.iterations, model_file=args.model,

@@ -19,6 +19,7 @@ from ..common import (
     spec_from_args,
     warn,
 )
+from ..outdir import FOLDER
 from ..progress import Progress
 
 
@@ -41,7 +42,7 @@ def register(sub) -> None:
     add_quantity(i, TRIAL_BY_NAME["tail_s"], dest="tail_s")
     add_quantity(i, TRIAL_BY_NAME["hold_after_rest_s"], dest="hold_after_rest_s")
     i.add_argument("--out", required=True, metavar="DIR", help="the trial folder")
-    i.set_defaults(func=run_init)
+    i.set_defaults(func=run_init, outputs=(("out", FOLDER),))
 
     u = tsub.add_parser("update", help="learn from the record of the command just played; write the next one",
                         description="Read the drive's record of DIR/command_k.csv, align it to the command grid "
@@ -169,6 +170,8 @@ def trial_figures(camp, k: int, al, played, hold) -> list[str]:
     """Trial k's figures: the command (played and next), the output against y*, the error with the band."""
     import numpy as np
 
+    from ffcore.metrics import first_applied
+
     from .. import plots
 
     s = camp.session
@@ -181,7 +184,9 @@ def trial_figures(camp, k: int, al, played, hold) -> list[str]:
     summary = s.history[-1]
     window = (0.0, min(t[-1], max(3.0 * s.profile.duration_s * ms, (summary.settle_s or 0) * ms * 1.5, 2.0)))
     fig = camp.folder / "figures"
-    marks = [] if summary.settle_s is None else [(summary.settle_s * ms, f"settled {summary.settle_s * ms:.3f} ms"
+    start = first_applied(played) * s.dt   # settling is counted from the first applied sample (ffcore.metrics)
+    marks = [] if summary.settle_s is None else [((start + summary.settle_s) * ms,
+                                                  f"settled {summary.settle_s * ms:.3f} ms"
                                                   + ("" if summary.holds else ", does not hold"))]
     paths = [
         plots.time_series(fig / f"trial_{k:03d}_command.png",

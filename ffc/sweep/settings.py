@@ -13,7 +13,17 @@ from typing import Any, Callable
 
 from ffcore import designs
 from ffcore.errors import FFCoreError
-from ffcore.spec import LIMIT_MODES, LIMITS, MOVE_PROFILES, SPEC_BY_NAME, TRIAL_BY_NAME, Quantity
+from ffcore.spec import (
+    FINAL_VALUE_MODES,
+    ILC_ITERATIONS,
+    LIMIT_MODES,
+    LIMITS,
+    MOVE_PROFILES,
+    OPTIONS,
+    SPEC_BY_NAME,
+    TRIAL_BY_NAME,
+    Quantity,
+)
 
 __all__ = ["SweepError", "Setting", "SETTINGS", "SETTING_NAMES", "SETTING_BY_NAME"]
 
@@ -83,28 +93,25 @@ def _designs() -> tuple[str, ...]:
 SETTINGS = (
     Setting("design", str, "aci", "--design", "initial command: a feedforward design or zero (default aci)",
             choices=_designs),
-    Setting("reference", str, "auto", "--reference",
-            "learning reference: model (y* = G u*), shifted (y_des delayed) or auto (model with a design, "
-            "shifted from zero; default)", choices=("auto", "model", "shifted")),
-    Setting("profile", str, "trapezoid", "--profile", "motion profile (default trapezoid)", choices=MOVE_PROFILES),
+    Setting("reference", str, "auto", "--reference", OPTIONS["--reference"].help, choices=("auto", "model", "shifted")),
+    Setting("profile", str, "trapezoid", "--profile", OPTIONS["--profile"].help, choices=MOVE_PROFILES),
     _quantity(TRIAL_BY_NAME["j_max_m_s3"]),
     _quantity(SPEC_BY_NAME["length_m"], minimum=None),
     _quantity(SPEC_BY_NAME["epsilon_m"]),
     _quantity(SPEC_BY_NAME["v_max_m_s"]),
     _quantity(SPEC_BY_NAME["a_max_m_s2"]),
     _quantity(SPEC_BY_NAME["sample_rate_hz"]),
-    Setting("iterations", int, 7, "--iterations", "learning trials after the feedforward trial (default 7)",
-            sweepable=False, allow_equal=True, metavar="N"),
-    Setting("alpha", float, 0.0, "--alpha",
-            "ILC step size; 0 = the safe default 2 / (G(1)^2 + ||G||inf^2) (default 0)", allow_equal=True),
+    Setting("iterations", int, ILC_ITERATIONS, "--iterations", OPTIONS["--iterations"].help,
+            sweepable=False, allow_equal=True, metavar=OPTIONS["--iterations"].metavar),
+    # 0 in a sweep file (and on the command line) stands for the default step
+    Setting("alpha", float, 0.0, "--alpha", OPTIONS["--alpha"].help, allow_equal=True,
+            metavar=OPTIONS["--alpha"].metavar),
     _quantity(TRIAL_BY_NAME["tail_s"]),
     _quantity(TRIAL_BY_NAME["hold_after_rest_s"]),
-    *(Setting(q.name, float, 0.0, q.flag, q.help.replace("(default none)", "(default 0 = none)"),
-              allow_equal=True, metavar=q.metavar) for q in LIMITS),
-    Setting("limits", str, "refuse", "--limits", "a command beyond the drive's limits: refuse (the case fails) or "
-            "project onto them (default refuse)", choices=LIMIT_MODES),
-    Setting("final_value", str, "record", "--final-value", "the learned command's final value: record, model or "
-            "free (default record)", choices=("record", "model", "free")),
+    # 0 in a sweep file (and on the command line) stands for no limit
+    *(Setting(q.name, float, 0.0, q.flag, q.help, allow_equal=True, metavar=q.metavar) for q in LIMITS),
+    Setting("limits", str, "refuse", "--limits", OPTIONS["--limits"].help, choices=LIMIT_MODES),
+    Setting("final_value", str, "record", "--final-value", OPTIONS["--final-value"].help, choices=FINAL_VALUE_MODES),
 )
 SETTING_NAMES = tuple(s.name for s in SETTINGS)
 SETTING_BY_NAME = {s.name: s for s in SETTINGS}
