@@ -40,6 +40,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import lfilter
 
 from .discretize import DiscreteModel
 from .errors import SimulationError
@@ -148,20 +149,22 @@ def rest_index(u, *, rtol: float = 1e-12) -> int:
 def modal_tail(model: DiscreteModel, command) -> ModalTail:
     """The model's state at the command's rest, as modal amplitudes about the final equilibrium.
 
-    The state is advanced by the state-space recursion up to the rest sample
-    only (O(r n^2)); the rest is closed form.
+    The state at the rest sample r, in modal coordinates z = V^-1 x, is
+    z_r = sum_k lam^(r-1-k) (V^-1 Bd) u_k: one first-order recursion per mode
+    (``scipy.signal.lfilter``, O(r n), no Python loop over samples); the rest
+    is closed form.
     """
     u = np.asarray(command, dtype=float)
     r = rest_index(u)
     Ad, Bd, Cd = model.Ad, model.Bd, model.Cd
     n = Ad.shape[0]
-    x = np.zeros(n)
-    for k in range(r):
-        x = Ad @ x + Bd * u[k]
     uf = float(u[-1])
     x_inf = np.linalg.solve(np.eye(n) - Ad, Bd * uf)
     lam, V = np.linalg.eig(Ad)
-    a = np.abs((Cd @ V) * np.linalg.solve(V, (x - x_inf).astype(complex)))
+    # s_i = sum_k lam_i^(r-1-k) u_k: the last output of y_k = lam_i y_(k-1) + u_k
+    s = np.array([lfilter([1.0], [1.0, -li], u[:r])[-1] if r else 0.0 for li in lam], dtype=complex)
+    z = np.linalg.solve(V, Bd.astype(complex)) * s
+    a = np.abs((Cd @ V) * (z - np.linalg.solve(V, x_inf.astype(complex))))
     return ModalTail(rest=r, final_command_m=uf, final_output_m=float(Cd @ x_inf + model.Dd * uf),
                      amplitudes_m=a, radii=np.abs(lam))
 

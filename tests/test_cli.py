@@ -26,6 +26,13 @@ def test_design_json_and_csv(tmp_path, capsys):
     assert data[0, 0] == 0.0 and data[-1, 1] == pytest.approx(500e-6 / 0.9665, rel=1e-6)
 
 
+def test_version():
+    import ffcore
+
+    r = run_ffc("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"ffc (ffcore) {ffcore.__version__}"
+
+
 @pytest.mark.parametrize("args, message", [
     (["design", "--method", "magic"], "invalid choice: 'magic'"),
     (["design", "--a-max", "-3"], "'-3' must be positive"),

@@ -74,3 +74,14 @@ def test_stage_mo_reads_back_to_the_model(report):
     for g, w in zip(np.sort_complex(got.poles), np.sort_complex(want.poles)):
         assert abs(g - w) < 1e-9 * abs(w)
 
+
+
+def test_report_gives_each_hinf_dc_gain_to_its_controller(report):
+    # issue 16: report.md gave the optimum the DC gain of the 1.1 x gamma_opt controller actually used
+    r = json.loads((report / "results.json").read_text())
+    h = r["details"]["hinf"]
+    assert h["gamma"] == pytest.approx(1.1 * h["gamma_opt"], rel=1e-9)        # the controller used: 1.1 gamma_opt
+    assert abs(h["dc_at_optimum"] - h["dc_before_correction"]) > 0.05          # two different controllers
+    text = (report / "report.md").read_text()
+    assert (f"the optimum (gamma {h['gamma_opt']:.3f}) has G F(1) = {h['dc_at_optimum']:.3f}, the controller used "
+            f"(gamma {h['gamma']:.3f}) {h['dc_before_correction']:.3f}") in text
