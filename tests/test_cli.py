@@ -48,7 +48,31 @@ def test_bad_input_exits_nonzero_with_one_clear_line(args, message):
     r = run_ffc(*args)
     assert r.returncode != 0
     assert message in r.stderr
-    assert "Traceback" not in r.stderr
+    assert "Traceback" not in r.stderr and "np." not in r.stderr
+
+
+def test_a_complex_pole_is_named_without_numpy_text(tmp_path):
+    # issue 16: the message read "np.float64(11840.0)+8844.0j"
+    bad = tmp_path / "m.json"
+    bad.write_text('{"schema": "ffcore.model/1", "name": "x", "poles_rad_s": [{"re": 11840.0, "im": 8844.0}, '
+                   '{"re": 11840.0, "im": -8844.0}], "zeros_rad_s": [], "dc_gain": 1}')
+    r = run_ffc("design", "--model", str(bad))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "= 11840.0+8844.0j is not in the open left half plane" in r.stderr and "np." not in r.stderr
+
+
+def test_a_closed_output_pipe_exits_141():
+    # `ffc design | head -0`: the reader is gone before ffc writes; ffc exits as a shell's SIGPIPE (128 + 13)
+    # instead of 0 with its output cut short
+    import os
+
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        r = subprocess.run([sys.executable, "-m", "ffc", "design"], stdout=write, stderr=subprocess.PIPE, text=True)
+    finally:
+        os.close(write)
+    assert r.returncode == 141 and "Traceback" not in r.stderr, r.stderr
 
 
 def test_bad_model_file(tmp_path):

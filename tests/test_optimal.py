@@ -146,6 +146,17 @@ def test_sparse_formulation_agrees_with_dense_markov_oracle(d100, short100):
 # --------------------------------------------------------------------------- kinematic bounds
 
 
+def test_the_log_says_which_lp_each_verdict_is(d100):
+    # issue 16: "K = 78 ... feasible" then "K = 78 ... infeasible" with no word of why: the kinematic LP
+    # (no model) and the model's LP are named, and whether the limits were relaxed or tightened
+    lines = []
+    minimum_settling(d100, 100e-6, epsilon=EPS, v_max=V, a_max=A_300G, progress=lines.append)
+    kin = [s for s in lines if "output kinematics alone" in s]
+    model = [s for s in lines if "model, state at rest at the horizon's end" in s]
+    assert kin and model and all("limits relaxed by" in s for s in kin)
+    assert any("limits tightened by" in s for s in model)
+
+
 def test_double_integrator_gives_the_band_bound():
     di = double_integrator(100e3)
     r = minimum_settling(di, L, epsilon=EPS, v_max=V, a_max=A_300G)
