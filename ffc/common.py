@@ -16,6 +16,10 @@ import math
 
 from ffcore import designs
 from ffcore.spec import (
+    BASIS_ESTIMATORS,
+    BASIS_FAMILIES,
+    BASIS_TAPS,
+    BASIS_WEIGHT,
     FINAL_VALUE_MODES,
     ILC_WEIGHT,
     LIMIT_MODES,
@@ -34,8 +38,9 @@ from ffcore.spec import (
 __all__ = ["Spec", "add_loop_options", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
            "add_design_option", "add_reference_options", "add_quiet_option", "add_option", "spec_from_args",
            "load_discrete", "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float",
-           "finite_float", "int_at_least", "add_limit_options", "limits_from_args", "command_lines", "warn",
-           "add_final_value_option", "add_learning_options"]
+           "finite_float", "nonnegative_float", "basis_families", "int_at_least", "add_limit_options",
+           "limits_from_args", "command_lines", "warn", "add_final_value_option", "add_learning_options",
+           "learning_weights"]
 
 
 def finite_float(text: str) -> float:
@@ -55,6 +60,26 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
     return value
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def basis_families(text: str) -> tuple[str, ...]:
+    """An argparse type: comma-separated basis families (:data:`ffcore.spec.BASIS_FAMILIES`)."""
+    fams = tuple(f.strip() for f in text.split(",") if f.strip())
+    bad = [f for f in fams if f not in BASIS_FAMILIES]
+    if not fams or bad:
+        raise argparse.ArgumentTypeError(f"basis {text!r}: expected comma-separated families of "
+                                         f"{', '.join(BASIS_FAMILIES)}")
+    if len(set(fams)) != len(fams):
+        raise argparse.ArgumentTypeError(f"basis {text!r} names a family twice")
+    return fams
 
 
 def int_at_least(minimum: int):
@@ -113,12 +138,16 @@ def limits_from_args(args: argparse.Namespace):
 
 
 _LAW_HELP = {"gradient": "gradient (Algorithm 1, default)", "norm-optimal": "norm-optimal (min ||e+||^2 + w ||du||^2)",
-             "gauss-newton": "gauss-newton (truncated CG least squares)", "cg": "cg (conjugate gradients across trials)"}
+             "gauss-newton": "gauss-newton (truncated CG least squares)", "cg": "cg (conjugate gradients across trials)",
+             "basis": "basis (theta of a corrective filter u* + Phi theta by least squares through the model; it "
+                      "carries over to other moves)",
+             "lms": "lms (theta adapted at every sample; the iterations are moves played one after the other)"}
 
 
 def add_learning_options(parser, *, laws) -> None:
     """The learning session's flags shared by ``ffc learn`` and ``ffc trial init``: the initial command, the
-    reference, the update law and its step or weight, the drive's limits, the final value."""
+    reference, the update law and its step or weight, the basis law's functions, the drive's limits, the final
+    value."""
     add_limit_options(parser)
     add_final_value_option(parser)
     add_design_option(parser, "--initial", zero=True, help="initial command: a feedforward design or zero")
@@ -126,7 +155,36 @@ def add_learning_options(parser, *, laws) -> None:
     add_option(parser, "--alpha", type=positive_float, default=None)
     parser.add_argument("--method", choices=laws, default="gradient",
                         help="update law: " + ", ".join(_LAW_HELP[k] for k in laws))
-    add_option(parser, "--weight", type=positive_float, default=ILC_WEIGHT)
+    add_option(parser, "--weight", type=nonnegative_float, default=None)
+    b = parser.add_argument_group("corrective filter (--method basis" + (", lms)" if "lms" in laws else ")"))
+    add_option(b, "--basis", type=basis_families, default=None)
+    add_option(b, "--taps", type=int_at_least(1), default=BASIS_TAPS)
+    add_option(b, "--preview", type=int_at_least(0), default=None)
+    add_option(b, "--estimator", choices=BASIS_ESTIMATORS, default=BASIS_ESTIMATORS[0])
+    add_option(b, "--basis-weight", type=nonnegative_float, default=None)
+    b.add_argument("--filter", metavar="FILE", default=None,
+                   help="start from this learned filter (basis_filter.json of an earlier run: the carry-over to "
+                        "this move)")
+
+
+def learning_weights(args) -> tuple[float, float]:
+    """(norm-optimal weight, basis weight) from ``--weight``, ``--basis-weight`` and ``--method``; the flags of
+    another law are refused by name."""
+    basis_law = args.method in ("basis", "lms")
+    if not basis_law:
+        given = [flag for flag, value in (("--basis", args.basis), ("--preview", args.preview),
+                                          ("--filter", args.filter), ("--basis-weight", args.basis_weight))
+                 if value is not None]
+        if given:
+            raise argparse.ArgumentTypeError(f"{', '.join(given)} belong to --method basis or lms, not "
+                                             f"{args.method}")
+        if args.weight is not None and args.weight <= 0:
+            raise argparse.ArgumentTypeError(f"--weight {args.weight!r} must be positive for --method {args.method}")
+        return (ILC_WEIGHT if args.weight is None else args.weight), BASIS_WEIGHT
+    if args.weight is not None:
+        raise argparse.ArgumentTypeError(f"--weight is the norm-optimal law's; the weight of --method {args.method} "
+                                         "is --basis-weight")
+    return ILC_WEIGHT, (BASIS_WEIGHT if args.basis_weight is None else args.basis_weight)
 
 
 def add_final_value_option(parser) -> None:

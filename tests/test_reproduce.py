@@ -7,8 +7,9 @@ import pytest
 
 from ffc.modelica import import_model
 from ffcore import load_model
+from ffc.reproduce import adaptation, carry_over
 from ffcore.plant import PlantParams
-from ffcore.spec import ILC_ITERATIONS
+from ffcore.spec import CARRY_OVER_MOVES, ILC_ITERATIONS
 
 FF_KEYS = {"settle_s", "holds", "max_command_slew_m_s", "max_command_accel_m_s2", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
@@ -26,7 +27,7 @@ def test_files(report):
     for name in ("fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
                  "fig07_aci_output.png", "fig08_hinf_bode.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
                  "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
-                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png"):
+                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png", "carry_over.png"):
         assert name in figs
     assert not list(report.glob(".staging-*"))
 
@@ -64,6 +65,24 @@ def test_learning_comparison_rows(report):
                 "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)
     assert r["learning_comparison_setup"]["optimal_settle_s"] == r["optimal"]["settle_s"]
     assert "Learning toward the optimum" in (report / "report.md").read_text()
+
+
+def test_carry_over_rows(report):
+    """The carry-over section (ffc.reproduce.carry_over): every unseen move x command x stage, trials to learn."""
+    entry = json.loads((report / "results.json").read_text())["carry_over"]
+    methods = {carry_over.PLAIN, carry_over.REPLAYED, *carry_over.BASES}
+    assert len(entry["moves"]) == len(CARRY_OVER_MOVES) * len(methods) * 4
+    for row in entry["moves"]:
+        assert row["method"] in methods and set(row) >= {"length_m", "profile", "model_settle_s",
+                                                          "max_error_after_m", "settle_s", "target_met", "why"}
+        assert (row["why"] == "") == row["target_met"]
+        assert (row["hold_why"] == "") == row["holds"]      # held on after the trial (what ffc learn plays)
+    assert len(entry["learning"]) == (len(carry_over.BASES) + len(carry_over.ILC_LAWS)) * 4
+    assert "## Carry-over" in (report / "report.md").read_text()
+    lms = json.loads((report / "results.json").read_text())["adaptation"]
+    assert set(lms["runs"]) == set(adaptation.BASES) and lms["step"] < 2
+    assert all(len(run["moves"]) == adaptation.MOVES for run in lms["runs"].values())
+    assert "## Adaptation within a move" in (report / "report.md").read_text()
 
 
 def test_stage_mo_reads_back_to_the_model(report):

@@ -1,11 +1,12 @@
-"""``ffc learn``: iterative learning control on the built-in physical stage (Algorithm 1 or a faster law)."""
+"""``ffc learn``: iterative learning control on the built-in physical stage (Algorithm 1, a faster law, a
+corrective filter learned on a basis, or its sample-by-sample LMS adaptation)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from ffcore.spec import ILC_ITERATIONS, PLANT_INPUT, UPDATE_LAWS
+from ffcore.spec import BASIS_DEFAULT, ILC_ITERATIONS, LMS_STEP, PLANT_INPUT, UPDATE_LAWS
 
 from ..common import (
     add_learning_options,
@@ -17,6 +18,7 @@ from ..common import (
     add_spec_options,
     command_lines,
     int_at_least,
+    learning_weights,
     limits_from_args,
     load_discrete,
     plant_params_from_args,
@@ -33,25 +35,33 @@ def register(sub) -> None:
     p = sub.add_parser("learn", help="iterative learning control on the built-in physical stage",
                        description="Iterative learning control on the built-in stage with any model file, "
                                    "profile, initial design and plant parameters: Algorithm 1 (du = -alpha "
-                                   "G*(y - y*)) or a faster update law (--method).")
+                                   "G*(y - y*)), a faster update law, a corrective filter u = u* + Phi theta "
+                                   "learned on a basis of functions of the reference (--method basis; it carries "
+                                   "over to other moves: --filter), or that filter adapted sample by sample "
+                                   "within each move (--method lms).")
     add_model_options(p)
     add_spec_options(p)
     add_profile_options(p)
     add_plant_options(p)
-    add_learning_options(p, laws=UPDATE_LAWS)
+    add_learning_options(p, laws=(*UPDATE_LAWS, "lms"))
     p.add_argument("--line-search", action="store_true", help="choose each step by exact line search on the model")
     p.add_argument("--q-filter", type=positive_float, default=None, metavar="HZ",
                    help="zero-phase low-pass on the learned correction with this cutoff [Hz] (robustness to "
                         "model error above it; e.g. 4000)")
+    p.add_argument("--lms-step", type=positive_float, default=LMS_STEP, metavar="S",
+                   help=f"normalised LMS step of --method lms, below the stability bound 2 (default {LMS_STEP:g})")
     add_option(p, "--iterations", type=int_at_least(0), default=ILC_ITERATIONS)
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
-    p.add_argument("--out", metavar="DIR", default=None, help="write iterations.csv, command.csv and figures here")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="write iterations.csv, command.csv, figures and (basis, lms) basis_filter.json here")
     add_quiet_option(p)
     p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
+    from ffcore.basis import BasisSpec
+    from ffcore.basis_ilc import BasisFilter
     from ffcore.ilc import ILCOptions
     from ffcore.ilc_methods import LearningLaw
     from ffcore.plant import PhysicalPlant
@@ -66,19 +76,29 @@ def run(args) -> int:
                                                                              else "model")
     opts = ILCOptions(alpha=args.alpha, line_search=args.line_search, max_iterations=args.iterations,
                       tol_error=args.tol_error or 0.0)
+    weight, basis_weight = learning_weights(args)
+    basis_law = args.method in ("basis", "lms")
     law = None
     if args.method != "gradient" or args.q_filter is not None:
         if args.line_search:
             raise argparse.ArgumentTypeError("--line-search is Algorithm 1's; it cannot be combined with "
                                              f"--method {args.method} or --q-filter")
-        law = LearningLaw(method=args.method, weight=args.weight, alpha=args.alpha, q_cutoff_hz=args.q_filter)
+        law = LearningLaw(method="basis" if basis_law else args.method, weight=basis_weight if basis_law else weight,
+                          alpha=args.alpha, q_cutoff_hz=args.q_filter, estimator=args.estimator,
+                          basis=BasisSpec(families=args.basis or BASIS_DEFAULT, taps=args.taps, preview=args.preview))
+    start = BasisFilter.load(args.filter) if args.filter else None
     limits = limits_from_args(args)
+    common = dict(profile_kind=args.profile, initial=args.initial, reference=reference,
+                  reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
     done = []   # the trials finished so far: kept when the run is interrupted (Ctrl-C)
     try:
-        r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), profile_kind=args.profile,
-                                  initial=args.initial, reference=reference, options=opts,
-                                  reference_shift=args.reference_shift, j_max=args.j_max, law=law, limits=limits,
-                                  final_value=args.final_value, progress=progress, on_iteration=done.append)
+        if args.method == "lms":
+            r = learning.run_lms("learn", spec, data, PhysicalPlant(cont, params), law=law, step=args.lms_step,
+                                 moves=args.iterations + 1, start_filter=start, on_iteration=done.append, **common)
+        else:
+            r = learning.run_learning("learn", spec, data, PhysicalPlant(cont, params), options=opts, law=law,
+                                      limits=limits, final_value=args.final_value, start_filter=start,
+                                      on_iteration=done.append, **common)
     except KeyboardInterrupt:
         if args.out and done:
             best = min(done, key=lambda i: i.error_norm)
@@ -106,7 +126,12 @@ def run(args) -> int:
         with StagedOutput(args.out) as stage:
             _write_iterations(stage, its, best, r.dt, holds=holds)
             learning.learning_figures(r, spec, stage)
-        progress(f"wrote {args.out}/iterations.csv, command.csv and figures")
+            if r.filter is not None:
+                r.filter.save(stage.file("basis_filter.json"))
+        extra = " and basis_filter.json" if r.filter is not None else ""
+        progress(f"wrote {args.out}/iterations.csv, command.csv, figures{extra}")
+    if r.filter is not None:
+        progress("learned filter: " + ", ".join(f"{n} {t:.4g}" for n, t in zip(r.filter.names, r.filter.theta)))
     stopped = r.result.stopped
     if stopped.startswith(("diverging", "trial")):  # the divergence guard or a failed trial ended the run
         kept = f" (its command: {args.out}/command.csv)" if args.out else ""

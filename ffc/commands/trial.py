@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ffcore.spec import CONTROLLER_UPDATE_LAWS, PLANT_OUTPUT, SPEC, TRIAL_BY_NAME, unit_text
+from ffcore.spec import BASIS_DEFAULT, CONTROLLER_UPDATE_LAWS, PLANT_OUTPUT, SPEC, TRIAL_BY_NAME, unit_text
 
 from ..common import (
     add_learning_options,
@@ -13,6 +13,7 @@ from ..common import (
     add_spec_options,
     command_lines,
     finite_float,
+    learning_weights,
     limits_from_args,
     positive_float,
     spec_from_args,
@@ -78,13 +79,16 @@ def _config(args):
 
     spec = spec_from_args(args)
     limits = limits_from_args(args)
+    weight, basis_weight = learning_weights(args)
     reference = args.reference or ("shifted" if args.initial == "zero" else "model")
     return SessionConfig(model=load_model(args.model), profile_kind=args.profile, length_m=spec.length_m,
                          v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2,
                          j_max_m_s3=args.j_max if args.profile == "scurve" else None, epsilon_m=spec.epsilon_m,
                          initial=args.initial, reference=reference, reference_shift=args.reference_shift,
                          alpha=args.alpha, sample_rate_hz=spec.sample_rate_hz, tail_s=args.tail_s,
-                         hold_after_rest_s=args.hold_after_rest_s, update_law=args.method, weight=args.weight,
+                         hold_after_rest_s=args.hold_after_rest_s, update_law=args.method, weight=weight,
+                         basis=",".join(args.basis or BASIS_DEFAULT), basis_taps=args.taps, basis_preview=args.preview,
+                         basis_estimator=args.estimator, basis_weight=basis_weight,
                          u_max_m=limits.u_max_m, du_max_m_s=limits.du_max_m_s, d2u_max_m_s2=limits.d2u_max_m_s2,
                          limits=limits.mode, final_value=args.final_value)
 
@@ -94,7 +98,12 @@ def run_init(args) -> int:
 
     from ..trial import command_path, init_campaign
 
-    camp, warnings = init_campaign(args.out, _config(args))
+    config, start = _config(args), None
+    if args.filter:
+        from ffcore.basis_ilc import BasisFilter
+
+        start = BasisFilter.load(args.filter)
+    camp, warnings = init_campaign(args.out, config, start_filter=start)
     s = camp.session
     st = s.config
     print(f"campaign     {args.out}: {st.length_m * 1e6:g} um move within +-{st.epsilon_m * 1e6:g} um, "
