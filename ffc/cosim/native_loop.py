@@ -4,9 +4,10 @@ Through fmpy every FMI call costs a few microseconds of Python and ctypes, and o
 :func:`ffc.cosim.run_trial` makes seven of them: the master cannot step two C FMUs at 100 kHz in
 real time that way. ``ffc/native/c/cosim_loop.c`` makes exactly the same calls in the same order
 from C, with the FMUs' own function pointers and instances as fmpy loaded them, so the records are
-identical bit for bit (tests/test_cosim_native_loop.py compares both loops). It is compiled once
-per process, against the official FMI headers, when first needed; without a C compiler the Python
-loop runs instead.
+identical bit for bit (tests/test_cosim_native_loop.py compares both loops). It is compiled against
+the official FMI headers when first needed, once per machine (ffcore's cache folder, keyed by the
+sources and the compiler, as the plant engine: a compile cost 0.3-0.7 s of every ``ffc identify``);
+without a C compiler the Python loop runs instead.
 
 * :func:`native_loop`: the closed loop of :func:`ffc.cosim.run_trial`, for native FMUs only
   (pythonfmu FMUs take the Python loop there).
@@ -19,18 +20,17 @@ loop runs instead.
 
 from __future__ import annotations
 
-import atexit
 import ctypes
 import functools
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from ..native.compiler import compile_shared
+from ffcore.engine.build import cached_library
+from ffcore.errors import CompilerError
+
 from ..native.errors import NativeBuildError
 from ..native.fmi_headers import header_dir
 from .fmu import Slave
@@ -66,17 +66,16 @@ _REASON: list[str] = []
 
 @functools.lru_cache(maxsize=1)
 def _library():
-    """The compiled loop (once per process), or None with the reason in :func:`loop_unavailable_reason`."""
+    """The compiled loop (loaded once per process, compiled once per machine into ffcore's cache folder,
+    as the plant engine is), or None with the reason in :func:`loop_unavailable_reason`."""
     src = Path(__file__).resolve().parent.parent / "native" / "c" / "cosim_loop.c"
-    folder = Path(tempfile.mkdtemp(prefix="ffc-cosim-loop-"))
-    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    sources = {src.name: src.read_text(encoding="utf-8")}
     try:
-        shutil.copy2(src, folder / src.name)
         for h in ("fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"):
-            shutil.copy2(header_dir() / h, folder / h)
-        result = compile_shared(folder, [src.name], folder / "ffc_cosim_loop.so")
-        lib = ctypes.CDLL(str(result.output))
-    except (NativeBuildError, OSError) as exc:
+            sources[h] = (header_dir() / h).read_text(encoding="utf-8")
+        path = cached_library("ffc_cosim_loop", sources, (src.name,), label="the co-simulation loop")
+        lib = ctypes.CDLL(str(path))
+    except (CompilerError, NativeBuildError, OSError) as exc:
         _REASON.append(str(exc))
         return None
     lib.ffc_cosim_loop.restype = _LoopResult

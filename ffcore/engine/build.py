@@ -13,6 +13,8 @@ onto the final name only when the compile succeeded: no half-built library is
 ever left there, and two processes compiling at once each rename a complete
 file (the second replaces the first with identical content).
 
+:func:`cached_library` is that cache for any C source (ffc's co-simulation loop uses it too).
+
 ``FFCORE_ENGINE`` chooses: ``auto`` (default: compiled, else pure Python with one
 warning saying why and how to get a compiler), ``c`` (compiled or an error),
 ``python`` (pure Python, no compiler looked for).
@@ -35,8 +37,8 @@ from ..errors import CompilerError, EngineWarning
 from .binding import declare
 from .cgen import ENGINE_SOURCE, engine_sources
 
-__all__ = ["ENGINE_ENV", "CACHE_ENV", "DEFINES", "cache_dir", "library_path", "build_library", "load_engine",
-           "engine_choice"]
+__all__ = ["ENGINE_ENV", "CACHE_ENV", "DEFINES", "cache_dir", "library_path", "cached_library", "build_library",
+           "load_engine", "engine_choice"]
 
 ENGINE_ENV = "FFCORE_ENGINE"
 CACHE_ENV = "FFCORE_CACHE_DIR"
@@ -69,14 +71,53 @@ def _compiler_identity(cc: list[str]) -> str:
         return f"{cc!r} {real}"
 
 
-def library_path(cc: list[str], sources: dict[str, str], folder: Path | None = None) -> Path:
-    """The cached library's path for this compiler and these sources."""
+def library_path(cc: list[str], sources: dict[str, str], folder: Path | None = None, *, stem: str = "plant_engine",
+                 defines: tuple[str, ...] = DEFINES) -> Path:
+    """The cached library's path for this compiler, these sources and macros (`stem` names it)."""
     h = hashlib.sha256()
-    for part in (_compiler_identity(cc), " ".join((*CFLAGS, *DEFINES, *LIBS)), platform.machine(), sys.platform,
+    for part in (_compiler_identity(cc), " ".join((*CFLAGS, *defines, *LIBS)), platform.machine(), sys.platform,
                  *(f"{name}\n{sources[name]}" for name in sorted(sources))):
         h.update(part.encode("utf-8"))
         h.update(b"\0")
-    return (folder or cache_dir()) / f"plant_engine-{h.hexdigest()[:20]}{_suffix()}"
+    return (folder or cache_dir()) / f"{stem}-{h.hexdigest()[:20]}{_suffix()}"
+
+
+def cached_library(stem: str, sources: dict[str, str], main: tuple[str, ...], *, defines: tuple[str, ...] = (),
+                   label: str, folder: Path | None = None) -> Path:
+    """A shared library compiled from `sources` (file name -> text; `main` the files given to the
+    compiler, the others headers) into the cache folder, or the one already there.
+
+    Keyed as :func:`library_path` says; the compile goes to a temporary file in the cache folder that
+    is renamed onto the final name only when it succeeded. `label` names what is compiled in messages.
+
+    Raises
+    ------
+    CompilerError
+        No compiler, a failed compile (the message starts with the compiler's first error), or a
+        cache folder that cannot be written.
+    """
+    cc = find_c_compiler()
+    target = library_path(cc, sources, folder, stem=stem, defines=defines)
+    if target.is_file():
+        return target
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, partial = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}-", suffix=".partial")
+        os.close(fd)
+    except OSError as exc:
+        raise CompilerError(f"ffcore's cache folder {str(target.parent)!r} cannot be written for {label} "
+                            f"({exc.strerror}); set {CACHE_ENV} to a writable folder") from None
+    try:
+        with tempfile.TemporaryDirectory(prefix=f"ffcore-{stem}-") as src:
+            for name, text in sources.items():
+                Path(src, name).write_text(text, encoding="utf-8")
+            compile_shared(src, list(main), partial, compiler=cc, defines=defines, label=label)
+        os.chmod(partial, 0o755)
+        os.replace(partial, target)
+    finally:
+        if os.path.exists(partial):
+            os.unlink(partial)
+    return target
 
 
 def build_library(*, folder: Path | None = None) -> Path:
@@ -88,30 +129,8 @@ def build_library(*, folder: Path | None = None) -> Path:
         No compiler, a failed compile (the message starts with the compiler's first error), or a
         cache folder that cannot be written.
     """
-    cc = find_c_compiler()
-    sources = engine_sources()
-    target = library_path(cc, sources, folder)
-    if target.is_file():
-        return target
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, partial = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}-", suffix=".partial")
-        os.close(fd)
-    except OSError as exc:
-        raise CompilerError(f"the plant engine's cache folder {str(target.parent)!r} cannot be written "
-                            f"({exc.strerror}); set {CACHE_ENV} to a writable folder") from None
-    try:
-        with tempfile.TemporaryDirectory(prefix="ffcore-engine-") as src:
-            for name, text in sources.items():
-                Path(src, name).write_text(text, encoding="utf-8")
-            compile_shared(src, [ENGINE_SOURCE], partial, compiler=cc, defines=DEFINES,
-                           label="ffcore's plant engine")
-        os.chmod(partial, 0o755)
-        os.replace(partial, target)
-    finally:
-        if os.path.exists(partial):
-            os.unlink(partial)
-    return target
+    return cached_library("plant_engine", engine_sources(), (ENGINE_SOURCE,), defines=DEFINES,
+                          label="ffcore's plant engine", folder=folder)
 
 
 def engine_choice() -> str:

@@ -1,8 +1,8 @@
 /*
  * cosim_loop.c -- the stepping loop of ffc.cosim.run_trial in C, for FMUs whose FMI functions are native code.
  *
- * ffc.cosim compiles this file once per process (ffc/cosim/native_loop.py) and hands it the FMUs'
- * own function pointers and instances, as fmpy loaded them. Per sample k (t_k = k h), exactly the
+ * ffc.cosim compiles this file once per machine, into ffcore's cache folder (ffc/cosim/native_loop.py),
+ * and hands it the FMUs' own function pointers and instances, as fmpy loaded them. Per sample k (t_k = k h), exactly the
  * calls of the Python loop, in its order:
  *
  *   y_k = plant output;  controller input <- y_k;  u_k = controller output;  plant input <- u_k;
