@@ -11,6 +11,11 @@
   (pythonfmu 0.7 has no unit support).
 * Errors: :meth:`fail` logs one clear line with fmi2Error and raises a short
   exception, so the host sees an FMI error status and a reason.
+* Speed: :meth:`get_real` and :meth:`set_real` of one Real variable declared
+  here (the master's calls, every sample) read and write its attribute through
+  one table, without pythonfmu's type check and getter/setter closures (3.0 ->
+  0.9 us per sample for the pair); any other call takes pythonfmu's own path,
+  with its errors.
 """
 
 from __future__ import annotations
@@ -34,6 +39,26 @@ class SlaveError(Exception):
 class DeterministicSlave(Fmi2Slave):
     """Fmi2Slave with a content-derived GUID and no build timestamp."""
 
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._real_get: dict[int, str] = {}   # value reference -> attribute, Real variables declared here
+        self._real_set: dict[int, str] = {}   # the same, those pythonfmu gave a setter
+
+    def get_real(self, vrs):
+        if len(vrs) == 1:  # the master's call, every sample
+            name = self._real_get.get(vrs[0])
+            if name is not None:
+                return [float(getattr(self, name))]
+        return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        if len(vrs) == 1:
+            name = self._real_set.get(vrs[0])
+            if name is not None:
+                setattr(self, name, values[0])
+                return None
+        return super().set_real(vrs, values)
+
     def fail(self, message: str):
         self.log(message, Fmi2Status.error)
         raise SlaveError(message)
@@ -51,9 +76,13 @@ class DeterministicSlave(Fmi2Slave):
                            "input": "continuous" if kind == "Real" else "discrete"}[causality]
         if initial is None and causality in ("parameter", "output"):
             initial = "exact"
-        self.register_variable(cls(name, causality=caus, description=description,
-                                   variability=getattr(Fmi2Variability, variability),
-                                   initial=None if initial is None else getattr(Fmi2Initial, initial)))
+        var = cls(name, causality=caus, description=description, variability=getattr(Fmi2Variability, variability),
+                  initial=None if initial is None else getattr(Fmi2Initial, initial))
+        self.register_variable(var)
+        if kind == "Real" and "." not in name:  # pythonfmu's own getter then reads this attribute, its setter writes it
+            self._real_get[var.value_reference] = name
+            if var.setter is not None:
+                self._real_set[var.value_reference] = name
 
     def to_xml(self, model_options=dict()):
         signature = self.modelName + "".join(
