@@ -212,3 +212,38 @@ def test_measurement_noise_and_quantization_equal_the_in_process_plant(fmu_dir, 
         y_fmu = _run(p, U)
     plant = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(noise_std_m=2e-8, noise_seed=11, quantization_m=5e-9))
     np.testing.assert_array_equal(y_fmu, plant.simulate(U, 1e-5, trial=3).position)
+
+
+def test_one_variable_get_and_set_real_equal_pythonfmus_own(monkeypatch):
+    """DeterministicSlave's table path for one Real variable (the master's call every sample) reads and
+    writes what pythonfmu's Fmi2Slave.get_real/set_real do; several variables, other types and unknown
+    references take pythonfmu's path with its errors."""
+    from pathlib import Path
+
+    from pythonfmu import Fmi2Slave
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "ffc" / "fmu_src"))
+    from ffcore_stage_plant import StagePlant
+
+    s = StagePlant(instance_name="t", resources=".")
+    reals = [vr for vr, v in s.vars.items() if type(v).__name__ == "Real"]
+    others = [vr for vr, v in s.vars.items() if type(v).__name__ != "Real"]
+    assert len(reals) > 10 and others
+    assert set(s._real_get) == set(reals)  # every Real variable takes the table path
+    for i, vr in enumerate(reals):  # distinct values, so a wrong table entry shows
+        setattr(s, s.vars[vr].name, 1.0 + i / 7.0)
+    for vr in reals:
+        assert s.get_real([vr]) == Fmi2Slave.get_real(s, [vr]) == [getattr(s, s.vars[vr].name)]
+    assert s.get_real(reals[:3]) == Fmi2Slave.get_real(s, reals[:3])
+    for i, vr in enumerate(reals):
+        s.set_real([vr], [-2.0 - i])
+        assert getattr(s, s.vars[vr].name) == -2.0 - i
+        Fmi2Slave.set_real(s, [vr], [-3.0 - i])
+        assert s.get_real([vr]) == [-3.0 - i]
+    s.set_real(reals[:2], [5.0, 6.0])
+    assert s.get_real(reals[:2]) == [5.0, 6.0]
+    for call in (lambda: s.get_real([others[0]]), lambda: s.set_real([others[0]], [1.0])):
+        with pytest.raises(TypeError, match=f"valueReference={others[0]} is not of type Real"):
+            call()
+    with pytest.raises(KeyError):
+        s.get_real([10_000])
