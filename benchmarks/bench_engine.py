@@ -115,8 +115,9 @@ def tree_of(rev: str, into: Path) -> Path:
     return into
 
 
-def run(tree: Path, args: list[str], cwd: Path, engine: str | None) -> tuple[float, float]:
-    """(wall, CPU of the process tree) of ``python -m ffc ARGS`` on the sources of `tree`."""
+def run(tree: Path, args: list[str], cwd: Path, engine: str | None, *, stdout: list | None = None) -> tuple[float, float]:
+    """(wall, CPU of the process tree) of ``python -m ffc ARGS`` on the sources of `tree`; its standard
+    output appended to `stdout` if given."""
     env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     if engine is not None:
         env["FFCORE_ENGINE"] = engine
@@ -127,6 +128,8 @@ def run(tree: Path, args: list[str], cwd: Path, engine: str | None) -> tuple[flo
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode != 0:
         raise RuntimeError(f"ffc {' '.join(args)} failed ({r.returncode}):\n{r.stderr[-2000:]}")
+    if stdout is not None:
+        stdout.append(r.stdout)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
