@@ -58,7 +58,7 @@ class LearningRun:
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
                  j_max: float | None = None, law: LearningLaw | None = None, limits: DriveLimits = NO_LIMITS,
-                 final_value: str = "record", progress=print) -> LearningRun:
+                 final_value: str = "record", progress=print, on_iteration=None) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
@@ -69,7 +69,9 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     final value, the drive's `limits`), as in the session. The built-in plant
     plays each command for as long as its settling needs to be known to hold
     (:mod:`ffcore.holds`): the law learns from the trial's samples, the
-    settling time and the hold check read the whole record.
+    settling time and the hold check read the whole record. `on_iteration(it)`
+    receives each trial's :class:`~ffcore.ilc.ILCIteration` as it finishes
+    (``ffc learn`` keeps them when interrupted).
     """
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
@@ -79,6 +81,8 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     hold_from = options.hold_from if options.hold_from is not None else session.hold_from
 
     def report(it, hold):
+        if on_iteration is not None:
+            on_iteration(it)
         st = ms(it.settle_s)
         if it.settle_s is not None and not hold.holds:
             st += " (does not hold)"
