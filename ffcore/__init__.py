@@ -15,7 +15,7 @@ Performance Motion Control System".
 9.80665
 """
 
-from importlib import import_module
+from .lazy import package_exports
 
 __version__ = "0.1.0"
 
@@ -34,14 +34,4 @@ _EXPORTS = {
 __all__ = list(_EXPORTS)
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ffcore' has no attribute {name!r}")
-    value = getattr(import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = package_exports(__name__, _EXPORTS)

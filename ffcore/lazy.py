@@ -1,4 +1,5 @@
-"""Modules imported on first use: :data:`signal` stands for ``scipy.signal``, :data:`fft` for ``scipy.fft``.
+"""Modules imported on first use: :data:`signal` stands for ``scipy.signal``, :data:`fft` for ``scipy.fft``;
+:func:`package_exports` loads a package's names from their submodules on first use (PEP 562).
 
 ``import scipy.signal`` loads scipy.stats, scipy.interpolate, scipy.optimize and scipy.spatial with
 it: about a second of CPU, as much as numpy, scipy.linalg and scipy.fft together. Most commands
@@ -18,8 +19,9 @@ section identify_speed.
 from __future__ import annotations
 
 import importlib
+import sys
 
-__all__ = ["LazyModule", "signal", "fft"]
+__all__ = ["LazyModule", "signal", "fft", "package_exports"]
 
 
 class LazyModule:
@@ -39,3 +41,24 @@ class LazyModule:
 signal = LazyModule("scipy.signal")
 #: ``scipy.fft``, imported when first used
 fft = LazyModule("scipy.fft")
+
+
+def package_exports(package: str, exports: dict[str, str]):
+    """The ``__getattr__`` and ``__dir__`` of a package whose names live in its submodules (PEP 562).
+
+    `exports` maps each name to its submodule (relative to `package`); the submodule is imported the
+    first time the name is looked up, and the name is then kept in the package's namespace.
+    Use as ``__getattr__, __dir__ = package_exports(__name__, _EXPORTS)``.
+    """
+    def __getattr__(name: str):
+        module = exports.get(name)
+        if module is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f".{module}", package), name)
+        setattr(sys.modules[package], name, value)
+        return value
+
+    def __dir__():
+        return sorted(set(vars(sys.modules[package])) | set(exports))
+
+    return __getattr__, __dir__

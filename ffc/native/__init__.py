@@ -18,7 +18,7 @@ Entry points: :func:`build_native_plant` and :func:`build_native_controllers` (`
 ``ffc export-fmu --controller``), :func:`generate_native_sources`, :func:`generate_controller_sources`.
 """
 
-from importlib import import_module
+from ffcore.lazy import package_exports
 
 #: public name -> the submodule that defines it, loaded on first use (PEP 562): the master's C loops
 #: (ffc.cosim.native_loop) need only .compiler and .fmi_headers, not the controller's session and
@@ -37,14 +37,4 @@ __all__ = ["DEFAULT_NAME", "NativeSources", "NativeBuildError", "build_native_pl
            "generate_controller_sources"]
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ffc.native' has no attribute {name!r}")
-    value = getattr(import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = package_exports(__name__, _EXPORTS)
