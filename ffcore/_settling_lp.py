@@ -197,6 +197,14 @@ class Layout:
     oa: int = 0
     na: int = 0
 
+    def describe(self) -> str:
+        """What this LP is, for the progress log: kinematics alone, or the model with or without rest at N."""
+        if self.n == 0:
+            return "output kinematics alone (no model: a lower bound for every model)"
+        if self.terminal:
+            return "model, state at rest at the horizon's end"
+        return "model, no terminal condition (covers commands of any length)"
+
     @classmethod
     def build(cls, plant: Plant | None, N: int, *, terminal: bool, accel: bool = False) -> "Layout":
         n = 0 if plant is None else plant.n
@@ -328,8 +336,9 @@ class Solver:
         c = np.zeros(lp.nvar)
         if objective:
             c[lp.op:lp.oa] = 1.0
+        limits = f"limits {'relaxed' if relaxed else 'tightened'} by {self.margin:g}"
         res, method = self._linprog(c, lp.A, lp.bounds(K, self.spec, factor), None, None,
-                                    f"settling index K = {K} on a horizon of {lp.N} samples")
+                                    f"K = {K}, horizon {lp.N} samples, {lp.describe()}, {limits}")
         cert = Certificate(settle_index=int(K), horizon_samples=lp.N, terminal=lp.terminal,
                            kinematic=kinematic, relaxed_by=self.margin if relaxed else 0.0, method=method,
                            status=int(res.status), message=str(res.message),

@@ -17,7 +17,12 @@ in-process learning loop (``ffc learn``, the sweep), the learning session
    behaviour before the hold rule; it can leave the stage creeping).
 3. **The law** (:func:`ffcore.ilc_methods.make_update`) learns the samples
    before the hold from the error the model predicts after the final-value
-   change: e' = e + G du_tail.
+   change: e' = e + G du_tail. The basis law (:mod:`ffcore.basis_ilc`) is
+   the exception: its command is u* + Phi theta whole, so its final value is
+   theta's (the derivative terms vanish at rest, the FIR families add their
+   DC gain): nothing is fixed apart from theta, ``final_value`` does not apply
+   (``final_source`` "basis"), and limits can be checked ("refuse") but not
+   projected (a projected command leaves u* + Phi theta).
 4. **Limits** (:func:`ffcore.limits.enforce`): the new command is refused or
    projected onto the drive's limits, the fixed tail kept.
 """
@@ -32,19 +37,17 @@ import math
 from dataclasses import replace
 from typing import Callable
 
+from .basis import BasisError
 from .discretize import DiscreteModel
-from .errors import LearningError
+from .errors import FFCoreError, LearningError
 from .holds import HoldCheck, final_command, hold_check, modal_tail, steady_value
 from .ilc import ILCOptions, ILCResult, learn
 from .ilc_methods import LearningLaw, make_update
 from .limits import NO_LIMITS, CommandPeaks, DriveLimits, enforce
-from .metrics import settling
-from .spec import HOLD_FRACTION
+from .metrics import first_applied, settling
+from .spec import FINAL_VALUE_MODES, HOLD_FRACTION
 
 __all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES", "PlantRun", "learn_on_plant", "extended"]
-
-#: where the learned command's final value comes from
-FINAL_VALUE_MODES = ("record", "model", "free")
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,7 +66,7 @@ class UpdateOutcome:
         Of the record just played.
     final_value_m : float
         The next command's final value [m].
-    final_source : {"record", "model", "free"}
+    final_source : {"record", "model", "free", "basis"}
         Where it came from.
     peaks : CommandPeaks
         Of the next command.
@@ -98,11 +101,16 @@ class CommandUpdate:
         Algorithm 1's step when `law` is None (None: :func:`ffcore.ilc.safe_step`).
     limits : DriveLimits
     final_value : {"record", "model", "free"}
+        Not used by the basis law (see the module docstring).
+    command : ndarray, optional
+        u*, the basis law's base command (its functions' input; required by it).
+    theta : ndarray, optional
+        The basis law's starting coefficients (default zeros): the first command is :attr:`start`.
     """
 
     def __init__(self, model: DiscreteModel, reference, *, hold_from: int | None, target: float, epsilon: float,
                  law: LearningLaw | None = None, alpha: float | None = None, limits: DriveLimits = NO_LIMITS,
-                 final_value: str = "record"):
+                 final_value: str = "record", command=None, theta=None):
         if final_value not in FINAL_VALUE_MODES:
             raise LearningError(f"final_value {final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
         self.model = model
@@ -113,10 +121,23 @@ class CommandUpdate:
         self.law = law if law is not None else LearningLaw(method="gradient", alpha=alpha)
         self.limits = limits
         self.final_value = final_value
-        self.fixed = final_value != "free" and self.hold_from is not None
+        basis = self.law.method == "basis"
+        self.fixed = final_value != "free" and self.hold_from is not None and not basis
         end = float(self.reference[-1])
         self.shape = self.reference / end if end != 0.0 else np.ones(n)
-        self._raw = make_update(model, self.law, samples=n, hold_from=self.hold_from, fixed_tail=self.fixed)
+        if basis and limits.active and limits.mode != "refuse":
+            raise LearningError(f"limits {limits.mode!r}: a projected command leaves the basis law's u* + Phi theta; "
+                                "use limits refuse with the basis law")
+        self._raw = make_update(model, self.law, samples=n, hold_from=self.hold_from, fixed_tail=self.fixed,
+                                reference=self.reference, command=command, theta=theta)
+        #: the basis law's update (its theta and functions), None for the other laws
+        self.basis_law = self._raw if basis else None
+        self.base = None if command is None else np.asarray(command, dtype=float)
+
+    @property
+    def start(self) -> np.ndarray | None:
+        """The basis law's first command u* + Phi theta (None for the other laws)."""
+        return None if self.basis_law is None else self.base + self.basis_law.basis.correction(self.basis_law.theta)
 
     @property
     def samples(self) -> int:
@@ -163,6 +184,13 @@ class CommandUpdate:
             predicted = e + self.model.as_filter().apply_causal(du_tail)
             du_free, step = self._raw(predicted)
             du = np.asarray(du_free, dtype=float) + du_tail
+        elif self.basis_law is not None:   # u* + Phi theta exactly, not a sum of corrections
+            try:
+                _, step = self._raw(e, y[:n])
+            except BasisError as exc:
+                raise LearningError(str(exc)) from None
+            du = self.start - u
+            c, source = float(u[-1] + du[-1]), "basis"
         else:
             du, step = self._raw(e)
             du = np.asarray(du, dtype=float)
@@ -170,8 +198,14 @@ class CommandUpdate:
         if du.shape != (n,) or not np.all(np.isfinite(du)):
             raise LearningError(f"the update law returned shape {du.shape} or non-finite values; expected ({n},) "
                                 "finite values")
-        enf = enforce(u + du, dt, self.limits, what=what, fixed_from=self.hold_from if self.fixed else None,
-                      fixed_value=c)
+        try:
+            enf = enforce(u + du, dt, self.limits, what=what, fixed_from=self.hold_from if self.fixed else None,
+                          fixed_value=c)
+        except FFCoreError:
+            if self.basis_law is not None:   # the refused update leaves theta as it was
+                self.basis_law.history.pop()
+                self.basis_law.theta = self.basis_law.history[-1].copy()
+            raise
         if enf.warning:
             warnings.append(enf.warning)
         return UpdateOutcome(command=enf.command, du=enf.command - u, step=float(step), hold=hold, final_value_m=c,
@@ -191,11 +225,14 @@ class PlantRun:
         One per iteration.
     warnings : list of str
         What the limits and the hold checks said, in order.
+    basis : BasisUpdate or None
+        The basis law's update (theta per trial: its ``history``); None for the other laws.
     """
 
     result: ILCResult
     holds: list
     warnings: list
+    basis: object = None
 
 
 def extended(model: DiscreteModel, u: np.ndarray, epsilon: float) -> np.ndarray:
@@ -211,25 +248,30 @@ def extended(model: DiscreteModel, u: np.ndarray, epsilon: float) -> np.ndarray:
 def learn_on_plant(simulate: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, u0, reference, *,
                    hold_from: int | None, target: float, epsilon: float, options: ILCOptions = ILCOptions(),
                    law: LearningLaw | None = None, alpha: float | None = None, limits: DriveLimits = NO_LIMITS,
-                   final_value: str = "record", progress=None) -> PlantRun:
+                   final_value: str = "record", theta=None, progress=None) -> PlantRun:
     """:func:`ffcore.ilc.learn` with every update through :class:`CommandUpdate`, on a simulated plant.
 
     `simulate(command, trial)` plays a command (held at its last value when
     longer than the trial: :func:`extended` makes every record long enough for
     the hold rule) and returns the measured output. The loop, the stopping
     rules and the divergence guard are :func:`ffcore.ilc.learn`'s;
-    `progress(iteration, hold_check)` is told about every trial.
+    `progress(iteration, hold_check)` is told about every trial. With the
+    basis law `u0` is u* and the first command u* + Phi `theta` (default zeros).
     """
     ref = np.asarray(reference, dtype=float)
     updater = CommandUpdate(model, ref, hold_from=hold_from, target=target, epsilon=epsilon, law=law, alpha=alpha,
-                            limits=limits, final_value=final_value)
+                            limits=limits, final_value=final_value, command=u0, theta=theta)
+    if updater.basis_law is not None:
+        u0 = updater.start
+    elif theta is not None:
+        raise LearningError("theta belongs to the basis law")
     played: list[tuple[np.ndarray, np.ndarray, float | None]] = []
     holds: list[HoldCheck] = []
     warnings: list[str] = []
 
     def trial(u, k):
         y = np.asarray(simulate(extended(model, u, epsilon), k), dtype=float)
-        st = settling(y, target, epsilon, model.dt)
+        st = settling(y, target, epsilon, model.dt, start=first_applied(u))  # the one rule of ffcore.metrics
         hc = hold_check(model, u, y, target=target, epsilon=epsilon)
         played.append((u.copy(), y, st.time_s))
         holds.append(hc)
@@ -248,4 +290,5 @@ def learn_on_plant(simulate: Callable[[np.ndarray, int], np.ndarray], model: Dis
     res = learn(trial, model, u0, ref, target=target, epsilon=epsilon, options=replace(options, hold_from=hold_from),
                 progress=report, update=update)
     its = [replace(it, settle_s=played[it.iteration][2]) for it in res.iterations]
-    return PlantRun(result=replace(res, iterations=its), holds=holds[:len(its)], warnings=warnings)
+    return PlantRun(result=replace(res, iterations=its), holds=holds[:len(its)], warnings=warnings,
+                    basis=updater.basis_law)

@@ -23,9 +23,8 @@ from ffc.csvio import read_columns
 from ffcore import ContinuousModel, load_model
 from ffcore.excitation import multisine
 
-#: the built-in plant with friction and every mismatch off: exactly Table I
-LINEAR = ["coulomb_n=0", "stribeck_n=0", "mode_frequency_shift=0", "mode_damping_scale=1", "dc_gain_error=0",
-          "input_delay_s=0"]
+#: the built-in plant as the identified model itself (the FMU's switch): exactly Table I
+LINEAR = ["linear=true"]
 WEAK_MODES_HZ = (6943.6, 11458.0)  # Table I: zeta 1.82 % and 0.35 %
 
 
@@ -93,7 +92,7 @@ def test_linear_plant_fmu_recovers_table_i(fmu_dir, tmp_path, capsys):
     assert record["input"] == "command_m" and record["output"] == "position_m"
     assert record["excitation"]["amplitude"] == 500e-6 and record["excitation"]["band_hz"] == [0.0, 50e3]
     assert record["report_band_hz"] == [100.0, 15000.0] and record["order"] == 10
-    assert record["plant_params"]["coulomb_n"] == 0.0 and len(record["hankel_singular_values"]) >= 20
+    assert record["plant_params"]["linear"] == "true" and len(record["hankel_singular_values"]) >= 20
     assert record["model_fit_error_max"] < 1e-6  # the saved model, re-sampled, against the measurement
 
     frf = read_columns(tmp_path / "stage_frf.csv", ["f_hz", "magnitude", "phase_deg", "coherence", "real", "imag"])
@@ -244,7 +243,7 @@ def _bad_csv(tmp_path):
 @pytest.mark.parametrize("case, expected", [
     ("band", ["--band 100:60000", "upper edge 60000.0 Hz is above the Nyquist frequency 50000.0 Hz"]),
     ("order", ["--order 10 needs", "at least 21 impulse-response samples", "--period-samples 16"]),
-    ("nan", ["column 'output' has a non-finite value nan at data row 42", "time_s = 0.00041"]),
+    ("nan", ["column 'output' has a non-finite value nan at line 43", "time_s = 0.00041"]),
     ("neither", ["give either PLANT.fmu or --data"]),
 ])
 def test_bad_input_is_one_clear_line(case, expected, fmu_dir, tmp_path, capsys):
@@ -287,3 +286,23 @@ assert main(["identify", "--data", {str(tmp_path / 'r.csv')!r}, "--out", {str(tm
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert load_model(tmp_path / "r.json").dc_gain == pytest.approx(1.0, rel=0.02)
+
+
+def test_automatic_order_after_the_sweep_gives_a_model(paper_model, tmp_path, capsys):
+    # what `ffc identify PLANT.fmu` (no --order) meets after its sweep of the hardware-like stage with Coulomb
+    # friction off, and what its interruption hint (`--data MODEL_partial.csv`) meets: the fractional 2 us delay
+    # puts the largest Hankel gap at 11, which has no continuous model; the automatic order is 10, not an error.
+    # The record is the in-process stage (the StagePlant FMU runs the same ffcore.plant), in the partial format.
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+
+    exc = multisine((0.0, 50e3), amplitude=500e-6, sample_rate_hz=100e3, period_samples=2048, n_periods=4,
+                    settle_periods=1)
+    y = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(coulomb_n=0.0)).simulate(exc.u, 1e-5).position
+    rec = tmp_path / "stage_partial.csv"
+    rec.write_text("# period_samples: 2048\n# settle_periods: 1\ntime_s,input,output\n"
+                   + "\n".join(f"{k * 1e-5!r},{a!r},{b!r}" for k, (a, b) in enumerate(zip(exc.u.tolist(), y.tolist()))))
+    assert identify("--data", rec, "--band", "100:15000", "--bootstrap", 0, "--out", tmp_path / "s.json") == 0
+    out = capsys.readouterr().out
+    assert "ERA order 10 (largest singular-value gap suggests 11; order 11 has no usable model" in out
+    m = load_model(tmp_path / "s.json")
+    assert m.poles.size == 10 and m.identification["order"] == 10 and m.identification["suggested_order"] == 11

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 
 from ..common import add_loop_options, add_quiet_option, parse_assignments
-from ..outdir import OutputError, check_writable
+from ..outdir import FILE, OutputError
 from ..progress import Progress
 
 
@@ -18,7 +17,7 @@ def register(sub) -> None:
     add_loop_options(p)  # parameters go into the package's parameter set
     p.add_argument("--out", required=True, metavar="SYSTEM.ssp", help="the package to write")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def run(args) -> int:
@@ -28,7 +27,6 @@ def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     if not args.out.lower().endswith(".ssp"):
         raise OutputError(f"--out {args.out!r} must end in .ssp")
-    check_writable(Path(args.out).resolve().parent)
     setup = CosimSetup.load(args.plant, args.controller, plant_input=args.plant_input, plant_output=args.plant_output,
                             plant_params=parse_assignments(args.plant_param, "--plant-param"),
                             controller_params=parse_assignments(args.controller_param, "--controller-param"))

@@ -24,9 +24,11 @@ from typing import Sequence
 import numpy as np
 
 import ffcore
+from ffcore.basis import BasisSpec, coulomb_name, lowpass_coefficients
 from ffcore.holds import final_command
 from ffcore.ilc import safe_step
-from ffcore.session import LearningSession
+from ffcore.session import THETA_RTOL, LearningSession
+from ffcore.spec import BASIS_MAX_FUNCTIONS, BASIS_RANK_RTOL
 
 from .codegen import template_text
 from .controller_variables import ControllerVariable
@@ -44,7 +46,8 @@ INNER_RTOL = 1e-10
 #: the final-value modes the C update implements (ffcore.trial_update): "record" needs the hold check at run time
 NATIVE_FINAL_VALUES = ("model", "free")
 #: fingerprint entries the C writes from its run-time parameters
-RUNTIME_FINGERPRINT_KEYS = ("alpha", "update_law", "weight")
+RUNTIME_FINGERPRINT_KEYS = ("alpha", "update_law", "weight", "basis", "basis_taps", "basis_preview", "basis_estimator",
+                            "basis_weight")
 
 
 def _hex(x: float) -> str:
@@ -146,6 +149,8 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
     vr_defines, table = _variable_rows(variables)
     ascii_name = c.model.name.encode("ascii", "replace").decode().replace("\n", " ")
     period = next(float(v.start) for v in variables if v.name == "sample_period_s")
+    coulomb = BasisSpec()               # the Coulomb terms' band and time constants (the session's defaults)
+    lowpass = [lowpass_coefficients(t, session.dt) for t in coulomb.coulomb_time_constants_s]
     return Template(template_text("controller_data.h.in")).substitute(
         ffcore_version=ffcore.__version__,
         model_name=ascii_name.replace("*/", "* /"),
@@ -162,7 +167,8 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
         target=_hex(c.length_m),
         epsilon=_hex(c.epsilon_m),
         hold_from=-1 if session.hold_from is None else int(session.hold_from),
-        final_fixed=int(session.updater.fixed),
+        # whatever the start law (update_law may change at run time; the C leaves the basis law's tail to theta)
+        final_fixed=int(c.final_value != "free" and session.hold_from is not None),
         final_value=_hex(final_command(session.dmodel, c.length_m)),
         safe_alpha=_hex(safe_step(session.dmodel)),
         inner_rtol=_hex(INNER_RTOL),
@@ -177,6 +183,15 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
         model_file_size=len(model_bytes),
         model_file_size_alloc=max(len(model_bytes), 1),
         model_file_bytes="\n".join("    " + ", ".join(model_hex[i:i + 16]) + "," for i in range(0, len(model_hex), 16)),
+        max_basis=BASIS_MAX_FUNCTIONS,
+        basis_rtol=_hex(BASIS_RANK_RTOL),
+        theta_rtol=_hex(THETA_RTOL),
+        coulomb_band=_hex(coulomb.coulomb_band_m_s),
+        n_lowpass=len(lowpass),
+        n_lowpass_alloc=max(len(lowpass), 1),
+        lowpass_b0=", ".join(_hex(b) for b, _ in lowpass) or "0.0",
+        lowpass_a=", ".join(_hex(a) for _, a in lowpass) or "0.0",
+        lowpass_names=", ".join(c_string_literal(coulomb_name(t)) for t in coulomb.coulomb_time_constants_s) or '""',
         n_variables=len(variables),
         vr_defines=vr_defines,
         variable_table=table,

@@ -9,6 +9,8 @@ figures need); :func:`write` then draws the figures and writes ``report.md``,
 * :mod:`.section3`: gradient ILC on the built-in stage, the paper's two runs (Section III).
 * :mod:`.optimal`: the minimum settling time of the problem as posed (beyond the paper).
 * :mod:`.learning_comparison`: learning toward that optimum, the update laws on mismatched stages.
+* :mod:`.carry_over`: a corrective filter learned on one move, applied to unseen moves (issue 19).
+* :mod:`.adaptation`: that filter adapted within each move by a filtered-reference LMS (Section IV's proposal).
 * :mod:`.figures` and :mod:`.report`: the figures and all the report's text.
 """
 
@@ -25,8 +27,10 @@ from ffcore.model import ContinuousModel
 from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
+from .. import plots
 from ..outdir import StagedOutput
-from . import figures, learning_comparison, optimal, report, section2, section3
+from ..parallel import Background
+from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
 
 __all__ = ["Study", "compute", "write"]
 
@@ -44,6 +48,7 @@ class Study:
     optimal: optimal.OptimalSection
     runs: dict
     comparison: learning_comparison.Comparison | None
+    carried: carry_over.CarryOver       # the carry-over's records (its figure)
 
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
@@ -54,16 +59,24 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=designs.names())
-    opt = optimal.run(spec, cont, progress=progress)
-    runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
-    comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params, optimal=opt.result,
-                                                                progress=progress)
+    with Background() as bg:   # the second rate's LP on the other core while Section III and the comparison run
+        pending = optimal.start(spec, cont, bg, progress=progress)
+        runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
+        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
+                                                                    optimal=pending.result, progress=progress)
+        progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
+        carried = carry_over.run(spec, data, cont, params, progress=progress)
+        progress("adaptation within a move: the filtered-reference LMS")
+        adapted = adaptation.run(spec, data, cont, params, progress=progress)
+        opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),
         "optimal": opt.entry(),
         "plant": params.to_json(),
         "learning_comparison": rows,
         "learning_comparison_setup": setup,
+        "carry_over": carried.to_json(),
+        "adaptation": adapted.to_json(),
         "ilc": section3.run_json(runs, safe_step(dmodel)),
         "model": {"name": data.name, "file": model_file, "dc_gain": data.dc_gain,
                   "discrete_zeros": int(dmodel.zeros.size), "unstable_discrete_zeros": int(dmodel.unstable_zeros().size)},
@@ -73,7 +86,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
                     "hinf_shift_s": s2.extra["hinf_shift_s"]},
     }
     return Study(results=results, data=data, params=params, model_file=model_file, s2=s2, s2_alt=s2_alt,
-                 optimal=opt, runs=runs, comparison=comparison)
+                 optimal=opt, runs=runs, comparison=comparison, carried=carried)
 
 
 def write(study: Study, out, *, progress) -> list[str]:
@@ -82,10 +95,10 @@ def write(study: Study, out, *, progress) -> list[str]:
 
     with StagedOutput(out) as stage:
         progress("drawing figures")
-        figs = (figures.section2(study.s2, stage) + figures.optimal(study.optimal, study.s2, stage)
-                + figures.section3(study.runs, study.s2.spec, stage))
-        if study.comparison is not None:
-            figs += figures.learning_comparison(study.comparison, stage)
+        jobs = figures.jobs(study.s2, study.optimal, study.runs, study.s2.spec, study.comparison, stage,
+                            carried=study.carried)
+        # the learning comparison (its 2 x 4 panels) is the most expensive: started first
+        figs = [str(p.relative_to(stage.path)) for p in plots.render(jobs, first=[len(jobs) - 1])]
         results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                             "elapsed_s": round(progress.elapsed, 2)}}
         write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
