@@ -126,6 +126,10 @@ def test_paper_move_settles_within_five_trials_and_holds_for_50_ms(tmp_path, cap
     assert (folder / "figures" / "trial_004_error.png").stat().st_size > 10_000
     state = json.loads((folder / "state.json").read_text())
     assert state["schema"] == "ffcore.learning/1" and state["trial"] == 5
+    assert main(["trial", "status", str(folder)]) == 0
+    status = capsys.readouterr().out.splitlines()
+    assert status[1].split() == ["next", "trial", "5:", "play", "command_005.csv"] and len(status) == 2 + 5
+    assert all(f"trial   {k}  settle" in status[2 + k] for k in range(5)) and "(holds)" in status[-1]
 
 
 def test_state_json_is_what_the_controller_fmu_reads(campaign0):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from ffcore.spec import CONTROLLER_UPDATE_LAWS, PLANT_OUTPUT, SPEC, TRIAL_BY_NAME, unit_text
 
 from ..common import (
@@ -143,7 +145,7 @@ def run_update(args) -> int:
     print(f"next         play {command_path(camp.folder, res.next_trial)} (figures: "
           f"{', '.join(res.figures) or 'none'})")
     if res.diverging:
-        print(f"ffc trial: {res.diverging}", file=__import__("sys").stderr)
+        print(f"ffc trial: {res.diverging}", file=sys.stderr)
         return 1
     return 0
 
