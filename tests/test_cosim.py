@@ -123,3 +123,6 @@ def test_cli_cosim_hold_plays_the_final_command_and_checks_the_band(fmu_dir, tmp
     summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
     assert summary[1, 2] == 1 and np.max(np.abs(y - 500e-6)) < 1e-6   # holds: in the band throughout the hold
     assert "trial 1 (2/2)" in r.stderr and "holds" in r.stderr
+    # the played command's peaks, as every command reports them (issue 13 item 3): the aci command's 544 um
+    peak = float(re.search(r"trial 1 max \|u\| +([\d.]+) um\n", r.stderr).group(1)) * 1e-6
+    assert peak == pytest.approx(np.max(np.abs(rec[:n, 1])), rel=1e-3) and "trial 1 max slew" in r.stderr

@@ -11,6 +11,7 @@ from ..common import (
     add_limit_options,
     add_loop_options,
     add_quiet_option,
+    command_lines,
     int_at_least,
     parse_assignments,
     positive_float,
@@ -78,10 +79,13 @@ def run(args) -> int:
                        [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
         trial_figures(records, stage)
     progress(f"wrote {len(records)} trials, summary.csv and figures to {out}")
-    from ffcore.limits import command_peaks, move_warning
+    from ffcore.limits import DriveLimits, command_peaks, move_warning
 
     last = records[-1]
     peaks = command_peaks(last.command[:last.trial_samples or None], float(last.time[1] - last.time[0]))
+    limits = DriveLimits(**{q.name: controller_value(setup, cparams, q.name) or None for q in LIMITS})
+    for line in command_lines(peaks, limits):   # every command reports its peaks (issue 13 item 3)
+        progress(f"trial {last.trial} {line}")
     length = controller_value(setup, cparams, "length_m")
     for w in (move_warning(peaks, length, what=f"the trial {last.trial} command"),
               *(f"trial {r.trial}: the record is too short to tell whether the move holds: {r.hold_note}"
