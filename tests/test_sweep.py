@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 from ffc.common import Spec
@@ -17,6 +18,7 @@ from ffcore import load_model
 from ffcore.ilc import ILCOptions
 from ffcore.limits import DriveLimits, violation
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+from ffcore.session import LearningSession, SessionConfig
 
 from conftest import A_300G
 
@@ -134,7 +136,11 @@ def test_a_case_honours_the_drive_limits(paper_model):
     rows = {c.values["limits"]: run_case(c) for c in spec.cases()}
     refused = rows["refuse"]
     assert refused["outcome"] == "failed" and refused["error_type"] == "LimitError"
-    assert "slew = 5.34967 m/s exceeds du_max_m_s = 3 m/s" in refused["error"]   # what `ffc design --du-max 3` says
+    # the refusal names the unlimited aci command's steepest sample (its finite differences from rest, here)
+    u = LearningSession(SessionConfig(model=load_model())).initial_command
+    slew = np.abs(np.diff(np.r_[0.0, u])) / 1e-5
+    k = int(np.argmax(slew))
+    assert f"sample {k}: slew = {slew[k]:.6g} m/s exceeds du_max_m_s = 3 m/s" in refused["error"]
     limits = DriveLimits(du_max_m_s=3.0, mode="project")
     ref = run_learning("ref", Spec(500e-6, 1e-6, 2.0, A_300G, 100e3), load_model(),
                        PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="trapezoid", initial="aci",
