@@ -14,9 +14,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ffcore import ModelData
-from ffcore.ilc import ILCOptions, ILCResult
+from ffcore.basis import BasisError
+from ffcore.basis_ilc import BasisFilter
+from ffcore.holds import hold_check
+from ffcore.ilc import ILCIteration, ILCOptions, ILCResult
 from ffcore.ilc_methods import LearningLaw
 from ffcore.limits import NO_LIMITS, DriveLimits
+from ffcore.lms import adapt
+from ffcore.metrics import first_applied, settling
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
@@ -24,7 +29,8 @@ from ffcore.trial_update import learn_on_plant
 
 from .text import ms
 
-__all__ = ["LearningRun", "run_learning", "session_config", "first_within", "learning_figures"]
+__all__ = ["LearningRun", "run_learning", "run_lms", "session_config", "first_within", "learning_figures",
+           "filter_for", "trial_error_panel"]
 
 
 @dataclass
@@ -37,8 +43,16 @@ class LearningRun:
     result: ILCResult
     model_output: np.ndarray   # G u0 on the model
     dt: float
+    filter: BasisFilter | None = None   # the corrective filter learned (basis law, LMS)
+    model_settle_s: float | None = None   # settling of G u0 on the model (the one rule of ffcore.metrics)
+    target_m: float = float("nan")        # the move's final position [m]
+    epsilon_m: float = float("nan")       # the band [m]
     holds: list = field(default_factory=list)      # HoldCheck per iteration
     warnings: list = field(default_factory=list)   # what the limits and the hold check said, per update
+
+    def start_s(self, command) -> float:
+        """Time of a trial command's first applied sample on the trial grid [s] (where settling is counted from)."""
+        return first_applied(command) * self.dt
 
     def json(self, alpha: float | None) -> dict:
         return {
@@ -58,7 +72,8 @@ class LearningRun:
 def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
                  initial: str, reference: str, options: ILCOptions, reference_shift: int | None = None,
                  j_max: float | None = None, law: LearningLaw | None = None, limits: DriveLimits = NO_LIMITS,
-                 final_value: str = "record", progress=print, on_iteration=None) -> LearningRun:
+                 final_value: str = "record", start_filter: BasisFilter | None = None,
+                 progress=print, on_iteration=None) -> LearningRun:
     """One learning run on the plant, set up exactly as the controller FMU sets up its session.
 
     `initial` is a design method ("aci", ...) or "zero"; `reference` is
@@ -69,10 +84,14 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     final value, the drive's `limits`), as in the session. The built-in plant
     plays each command for as long as its settling needs to be known to hold
     (:mod:`ffcore.holds`): the law learns from the trial's samples, the
-    settling time and the hold check read the whole record. `on_iteration(it)`
+    settling time and the hold check read the whole record. With the basis
+    law, `start_filter` (a filter learned on another move) gives the first
+    trial's theta: u* + Phi theta, the carry-over. `on_iteration(it)`
     receives each trial's :class:`~ffcore.ilc.ILCIteration` as it finishes
     (``ffc learn`` keeps them when interrupted).
     """
+    if start_filter is not None and (law is None or law.method != "basis"):
+        raise BasisError("a starting filter belongs to the basis law (--method basis)")
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift,
                                              alpha=options.alpha, j_max=j_max, limits=limits,
@@ -89,15 +108,100 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
         progress(f"  {name} trial {it.iteration}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
                  f"rms {it.rms_error_m * 1e6:7.3f} um, settle {st}")
 
+    theta = None
+    if start_filter is not None:
+        theta = filter_for(start_filter, session, law).theta
     run = learn_on_plant(lambda u, k: plant.simulate(u, dt, trial=k).position, session.dmodel,
                          session.initial_command, session.reference, hold_from=hold_from, target=spec.length_m,
                          epsilon=spec.epsilon_m, options=options,
                          law=law or LearningLaw(method="gradient", alpha=session.alpha), limits=limits,
-                         final_value=final_value, progress=report)
+                         final_value=final_value, theta=theta, progress=report)
+    learned = None
+    if run.basis is not None:
+        best = run.result.best
+        learned = run.basis.filter(best, learned_on=_learned_on(spec, profile_kind, initial, reference, law.label,
+                                                                best))
+    y_model, model_settle = _model_run(session, spec)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
-                       result=run.result, model_output=session.dmodel.simulate(session.initial_command), dt=dt,
-                       holds=run.holds, warnings=[*session.warnings, *run.warnings])
+                       result=run.result, model_output=y_model, dt=dt, model_settle_s=model_settle,
+                       target_m=spec.length_m, epsilon_m=spec.epsilon_m, holds=run.holds,
+                       warnings=[*session.warnings, *run.warnings], filter=learned)
+
+
+def _model_run(session: LearningSession, spec: Spec) -> tuple[np.ndarray, float | None]:
+    """G u0 on the model and its settling time (the one rule of :mod:`ffcore.metrics`)."""
+    y_model = session.dmodel.simulate(session.initial_command)
+    st = settling(y_model, spec.length_m, spec.epsilon_m, session.dt, start=first_applied(session.initial_command))
+    return y_model, st.time_s
+
+
+def _learned_on(spec: Spec, profile_kind: str, initial: str, reference: str, law: str, trials: int) -> dict:
+    return {"length_m": spec.length_m, "profile": profile_kind, "initial": initial, "reference": reference,
+            "law": law, "trials": trials}
+
+
+def filter_for(f: BasisFilter, session: LearningSession, law: LearningLaw) -> BasisFilter:
+    """`f` checked for use on `session`'s move: the same basis, sample rate, initial design and reference.
+
+    The functions act on y* and u*, which the initial design and the reference kind define: a filter
+    learned with another design would meet other signals. Raises BasisError naming the difference.
+    """
+    if f.spec != law.basis:
+        raise BasisError(f"the filter's basis is {f.spec.text} with {f.spec.taps} taps (preview {f.spec.lead}); "
+                         f"this run's is {law.basis.text} with {law.basis.taps} (preview {law.basis.lead}): give the "
+                         "same --basis, --taps and --preview")
+    if abs(f.sample_rate_hz - 1.0 / session.dt) > 1e-9 * f.sample_rate_hz:
+        raise BasisError(f"the filter was learned at {f.sample_rate_hz:g} Hz; this run is at {1.0 / session.dt:g} Hz")
+    c = session.config
+    for key, mine in (("initial", c.initial), ("reference", c.reference)):
+        theirs = f.learned_on.get(key)
+        if theirs is not None and theirs != mine:
+            raise BasisError(f"the filter was learned with {key} {theirs!r}; this run uses {mine!r} (its functions "
+                             "act on y* and u*, which depend on it)")
+    return f
+
+
+def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str, initial: str,
+            reference: str, law: LearningLaw, step: float, moves: int, reference_shift: int | None = None,
+            j_max: float | None = None, start_filter: BasisFilter | None = None, progress=print,
+            on_iteration=None) -> LearningRun:
+    """Moves played one after the other with the filtered-reference LMS adapting theta at every sample.
+
+    The moves are reported as iterations (iteration k = move k; ``alpha`` is the normalised step);
+    the filter after the last move is the run's ``filter``.
+    """
+    session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
+                                             reference=reference, reference_shift=reference_shift, j_max=j_max))
+    dt = session.dt
+    basis = law.basis.build(session.reference, dt, command=session.initial_command)
+    theta = None if start_filter is None else filter_for(start_filter, session, law).theta
+    its: list[ILCIteration] = []
+    holds = []
+
+    def report(m):
+        e = m.output - session.reference
+        it = ILCIteration(m.move, m.command, m.output, float(np.linalg.norm(e)), m.max_abs_error_m, m.rms_error_m,
+                          float(np.max(np.abs(m.command - session.initial_command))), step, m.settle_s)
+        its.append(it)
+        holds.append(hold_check(session.dmodel, m.command, m.output, target=spec.length_m, epsilon=spec.epsilon_m))
+        if on_iteration is not None:
+            on_iteration(it)
+        progress(f"  {name} move {m.move}: max|e| {m.max_abs_error_m * 1e6:8.3f} um, rms {m.rms_error_m * 1e6:7.3f} "
+                 f"um, settle {ms(m.settle_s)}")
+
+    out = adapt(plant, session.dmodel, basis, initial_command=session.initial_command, reference=session.reference,
+                target=spec.length_m, epsilon=spec.epsilon_m, moves=moves, step=step, theta=theta, progress=report)
+    best = min(range(len(its)), key=lambda i: its[i].error_norm)
+    res = ILCResult(iterations=its, best=best, stopped=f"played {moves} moves", reference=session.reference)
+    learned = BasisFilter(spec=law.basis, names=basis.names, theta=tuple(out.theta), sample_rate_hz=1.0 / dt,
+                          learned_on=_learned_on(spec, profile_kind, initial, reference, f"lms (step {step:g})",
+                                                 moves))
+    y_model, model_settle = _model_run(session, spec)
+    return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
+                       profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
+                       result=res, model_output=y_model, dt=dt, model_settle_s=model_settle, target_m=spec.length_m,
+                       epsilon_m=spec.epsilon_m, filter=learned, holds=holds)
 
 
 def session_config(spec: Spec, data: ModelData, *, profile_kind: str, initial: str, reference: str,
@@ -122,6 +226,23 @@ def first_within(run: LearningRun, epsilon: float) -> int | None:
     return None
 
 
+def trial_error_panel(r: LearningRun, iterations, *, styles=("-",), colors=None):
+    """The error panel of some trials of a run: y - y_d zoomed on the band, each trial's settling instant marked."""
+    from . import plots  # matplotlib (the cli extra): only when figures are asked for
+
+    um, ms_ = 1e6, 1e3
+    t = np.arange(r.result.reference.size) * r.dt * ms_
+    lines, marks = [], []
+    for i, it in enumerate(iterations):
+        color = f"C{i}" if colors is None else colors[i]
+        lines.append(plots.Line(t, (it.output - r.target_m) * um, f"trial {it.iteration}", styles[i % len(styles)],
+                                color=color))
+        at = None if it.settle_s is None else (r.start_s(it.command) + it.settle_s) * ms_
+        marks.append(plots.Settle(at, f"trial {it.iteration}" + ("" if at is None else f" settles {ms(it.settle_s)}"),
+                                  color))
+    return plots.ErrorPanel(lines, epsilon=r.epsilon_m * um, settles=marks)
+
+
 def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = None) -> list[str]:
     """Output, input and convergence figures of one learning run (``ffc learn``)."""
     from . import plots  # matplotlib (the cli extra): only when figures are asked for
@@ -137,8 +258,9 @@ def learning_figures(r: LearningRun, spec: Spec, stage, *, shown: int | None = N
                           [[plots.Line(t, r.result.reference * um, "reference y*", "--"),
                             plots.Line(t, its[0].output * um, "trial 0", ":"),
                             plots.Line(t, itk.output * um, f"trial {k}")],
+                           trial_error_panel(r, [its[0], itk], styles=[":", "-"]),
                            [plots.Line(t, (itk.output - r.result.reference) * um, f"y - y*, trial {k}")]],
-                          title="ILC: output", ylabels=["position [um]", "error [um]"], xlim=win),
+                          title="ILC: output", ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"], xlim=win),
         plots.time_series(stage.file("figures/input.png"),
                           [[plots.Line(t, its[0].command * um, "initial input", "--"),
                             plots.Line(t, itk.command * um, f"trial {k}")]],

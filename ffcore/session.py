@@ -11,9 +11,11 @@ runs and the co-simulation master compute exactly the same thing:
 * :meth:`LearningSession.finish_trial` takes the measured output of the trial
   just played, records its metrics (with whether its settling holds) and
   computes the next command by the session's update law: Algorithm 1, eq. (8)
-  (``"gradient"``), or norm-optimal ILC (``"norm-optimal"``), its final value
-  fixed where the target is reached and the drive's limits enforced
-  (:class:`ffcore.trial_update.CommandUpdate`).
+  (``"gradient"``), norm-optimal ILC (``"norm-optimal"``), or the corrective
+  filter u = u* + Phi theta on a basis of functions of the reference
+  (``"basis"``, :mod:`ffcore.basis_ilc`), its final value fixed where the
+  target is reached (not the basis law's: its tail is theta's) and the
+  drive's limits enforced (:class:`ffcore.trial_update.CommandUpdate`).
 * :meth:`SessionConfig.from_fmu_parameters` maps the controller FMU's
   parameters (the pythonfmu ``ILCController`` and the native C
   ``ILCControllerNative``) onto a configuration, so both compute the same
@@ -22,7 +24,10 @@ runs and the co-simulation master compute exactly the same thing:
 
 File format ``ffcore.learning/1`` (JSON): ``schema``, ``fingerprint``,
 ``trial`` (the trial to be played next), ``command_m`` (its command),
-``history`` (one summary per finished trial).
+``history`` (one summary per finished trial), and with the basis law
+``theta`` (the coefficients of that command: command = u* + Phi theta, checked
+when the file is read), so that the Python and the native controller can
+take a campaign over from each other at any trial.
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ import numpy as np
 
 from . import designs
 from .atomic import write_text_atomic
+from .basis import BasisError, BasisSpec
+from .basis_ilc import BasisUpdate
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
 from .feedforward import design
@@ -47,11 +54,15 @@ from .ilc import safe_step
 from .ilc_methods import LearningLaw
 from .inverse import inverse_group_delay
 from .limits import DriveLimits
-from .metrics import settling, tracking
+from .metrics import first_applied, settling, tracking
 from .model import ContinuousModel
 from .modelfile import ModelData
 from .spec import (
     A_MAX_M_S2,
+    BASIS_DEFAULT,
+    BASIS_ESTIMATORS,
+    BASIS_TAPS,
+    BASIS_WEIGHT,
     CONTROLLER_UPDATE_LAWS,
     CONTROLLER_VARIABLES,
     EPSILON_M,
@@ -63,11 +74,11 @@ from .spec import (
     TAIL_S,
     V_MAX_M_S,
 )
-from .trajectory import make_profile
+from .trajectory import check_sampling, make_profile
 from .trial_update import FINAL_VALUE_MODES, CommandUpdate
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
-           "model_hash"]
+           "THETA_RTOL", "model_hash"]
 
 SCHEMA = "ffcore.learning/1"
 
@@ -105,17 +116,29 @@ class SessionConfig:
     hold_after_rest_s : float
         The correction is held constant from this long after the reference
         comes to rest (see :class:`ffcore.ilc.ILCOptions`).
-    update_law : {"gradient", "norm-optimal"}
-        Algorithm 1 (du = -alpha G* e), or du = argmin ||e + G du||^2 + w ||du||^2
-        on the model (matrix-free conjugate gradients).
+    update_law : {"gradient", "norm-optimal", "basis"}
+        Algorithm 1 (du = -alpha G* e), du = argmin ||e + G du||^2 + w ||du||^2
+        on the model (matrix-free conjugate gradients), or the corrective filter
+        u = u* + Phi theta learned on a basis (:mod:`ffcore.basis_ilc`).
     weight : float
         w of the norm-optimal law [1] (m^2 of input change per m^2 of error).
+    basis : str
+        The basis law's families, comma-separated (:class:`ffcore.basis.BasisSpec`).
+    basis_taps : int
+        Taps of each FIR family.
+    basis_preview : int or None
+        Taps on future samples of each FIR family (None: (taps - 1) // 2).
+    basis_estimator : {"ls", "iv"}
+        Least squares through the model, or instrumental variables.
+    basis_weight : float
+        Weight on the FIR families' scaled coefficient change [1], >= 0.
     u_max_m, du_max_m_s, d2u_max_m_s2 : float or None
         The drive's limits (:class:`ffcore.limits.DriveLimits`; None: none).
     limits : {"refuse", "project"}
-        What a design or an update beyond them does.
+        What a design or an update beyond them does (the basis law: refuse only).
     final_value : {"record", "model", "free"}
-        Where the learned command's final value comes from (:mod:`ffcore.trial_update`).
+        Where the learned command's final value comes from (:mod:`ffcore.trial_update`; not
+        used by the basis law, whose final value is theta's).
     """
 
     model: ModelData
@@ -134,6 +157,11 @@ class SessionConfig:
     hold_after_rest_s: float = HOLD_AFTER_REST_S
     update_law: str = CONTROLLER_UPDATE_LAWS[0]
     weight: float = ILC_WEIGHT
+    basis: str = ",".join(BASIS_DEFAULT)
+    basis_taps: int = BASIS_TAPS
+    basis_preview: int | None = None
+    basis_estimator: str = BASIS_ESTIMATORS[0]
+    basis_weight: float = BASIS_WEIGHT
     u_max_m: float | None = None
     du_max_m_s: float | None = None
     d2u_max_m_s2: float | None = None
@@ -158,6 +186,16 @@ class SessionConfig:
             raise LearningError(f"update_law {self.update_law!r} is unknown; expected one of {CONTROLLER_UPDATE_LAWS}")
         if not (self.weight > 0 and math.isfinite(self.weight)):
             raise LearningError(f"weight must be a positive finite number, got {self.weight!r}")
+        self.basis_spec()           # the basis options are checked whatever the law
+        if self.basis_estimator not in BASIS_ESTIMATORS:
+            raise LearningError(f"basis_estimator {self.basis_estimator!r} is unknown; expected one of "
+                                f"{BASIS_ESTIMATORS}")
+        if not (self.basis_weight >= 0 and math.isfinite(self.basis_weight)):
+            raise LearningError(f"basis_weight must be a finite number >= 0, got {self.basis_weight!r}")
+
+    def basis_spec(self) -> BasisSpec:
+        """The basis of the ``"basis"`` law."""
+        return BasisSpec.parse(self.basis, taps=self.basis_taps, preview=self.basis_preview)
         if self.final_value not in FINAL_VALUE_MODES:
             raise LearningError(f"final_value {self.final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
         self.drive_limits  # checks the limits
@@ -170,6 +208,9 @@ class SessionConfig:
     @property
     def law(self) -> LearningLaw:
         """The update law (:class:`ffcore.ilc_methods.LearningLaw`)."""
+        if self.update_law == "basis":
+            return LearningLaw(method="basis", weight=self.basis_weight, basis=self.basis_spec(),
+                               estimator=self.basis_estimator)
         return LearningLaw(method=self.update_law, weight=self.weight, alpha=self.alpha)
 
     @classmethod
@@ -184,9 +225,10 @@ class SessionConfig:
             units): ``sample_period_s`` [s] (the sample rate is its inverse),
             ``j_max_m_s3`` 0 = none, ``reference_shift`` -1 = the model's group
             delay, ``ilc_alpha`` 0 = :func:`ffcore.ilc.safe_step`, ``design``
-            the initial design, ``ilc_weight`` the norm-optimal weight, the
-            drive's limits ``u_max_m``, ``du_max_m_s``, ``d2u_max_m_s2`` (0 =
-            none) and ``limits``, ``final_value``.
+            the initial design, ``ilc_weight`` the norm-optimal weight, ``basis``,
+            ``basis_taps``, ``basis_preview`` (-1 = centred), ``basis_estimator`` and
+            ``basis_weight`` the basis law's, the drive's limits ``u_max_m``,
+            ``du_max_m_s``, ``d2u_max_m_s2`` (0 = none) and ``limits``, ``final_value``.
 
         Raises
         ------
@@ -202,6 +244,7 @@ class SessionConfig:
         if not (period > 0 and math.isfinite(period)):
             raise LearningError(f"sample_period_s = {period!r} must be a positive number [s]")
         shift = int(v["reference_shift"])
+        preview = int(v["basis_preview"])
         return cls(model=model, profile_kind=str(v["profile_kind"]), length_m=float(v["length_m"]),
                    v_max_m_s=float(v["v_max_m_s"]), a_max_m_s2=float(v["a_max_m_s2"]),
                    j_max_m_s3=float(v["j_max_m_s3"]) or None, epsilon_m=float(v["epsilon_m"]),
@@ -209,7 +252,9 @@ class SessionConfig:
                    reference_shift=None if shift < 0 else shift,
                    alpha=float(v["ilc_alpha"]) or None, sample_rate_hz=1.0 / period, tail_s=float(v["tail_s"]),
                    hold_after_rest_s=float(v["hold_after_rest_s"]), update_law=str(v["update_law"]),
-                   weight=float(v["ilc_weight"]), u_max_m=float(v["u_max_m"]) or None,
+                   weight=float(v["ilc_weight"]), basis=str(v["basis"]), basis_taps=int(v["basis_taps"]),
+                   basis_preview=None if preview < 0 else preview, basis_estimator=str(v["basis_estimator"]),
+                   basis_weight=float(v["basis_weight"]), u_max_m=float(v["u_max_m"]) or None,
                    du_max_m_s=float(v["du_max_m_s"]) or None, d2u_max_m_s2=float(v["d2u_max_m_s2"]) or None,
                    limits=str(v["limits"]), final_value=str(v["final_value"]))
 
@@ -259,7 +304,7 @@ class TrialSummary:
 
 
 class LearningSession:
-    """Algorithm 1 (or norm-optimal ILC, :attr:`SessionConfig.update_law`), one trial at a time.
+    """Algorithm 1 (or another law of :attr:`SessionConfig.update_law`), one trial at a time.
 
     Attributes
     ----------
@@ -275,13 +320,15 @@ class LearningSession:
     command : ndarray
         Its command.
     history : list of TrialSummary
+    basis_law : BasisUpdate or None
+        The basis law's state (its basis, solver and theta), when the law is ``"basis"``.
 
     Examples
     --------
     >>> from ffcore import load_model
     >>> s = LearningSession(SessionConfig(model=load_model()))   # the controller FMU's defaults
     >>> s.samples, s.trial, round(s.alpha, 4)
-    (1084, 0, 0.8174)
+    (1083, 0, 0.8174)
     >>> summary = s.finish_trial(s.dmodel.simulate(s.command))    # the model itself plays the trial
     >>> summary.max_abs_error_m, s.trial
     (0.0, 1)
@@ -292,6 +339,7 @@ class LearningSession:
         self.dmodel = zoh(ContinuousModel.from_data(c.model), c.sample_rate_hz)
         dt = self.dmodel.dt
         profile = make_profile(c.profile_kind, c.length_m, c.v_max_m_s, c.a_max_m_s2, j_max=c.j_max_m_s3)
+        check_sampling(profile.duration_s, c.sample_rate_hz)
         self.profile = profile
         n = profile.samples_to_rest(dt) + 1 + int(math.ceil(c.tail_s / dt))
         self.warnings: list[str] = []
@@ -328,9 +376,32 @@ class LearningSession:
         self.command = u0.copy()
         self.history: list[TrialSummary] = []
         law = c.law if c.update_law != "gradient" else LearningLaw(method="gradient", alpha=self.alpha)
-        self.updater = CommandUpdate(self.dmodel, ref, hold_from=self.hold_from, target=c.length_m,
-                                     epsilon=c.epsilon_m, law=law, limits=c.drive_limits, final_value=c.final_value)
+        try:
+            self.updater = CommandUpdate(self.dmodel, ref, hold_from=self.hold_from, target=c.length_m,
+                                         epsilon=c.epsilon_m, law=law, limits=c.drive_limits,
+                                         final_value=c.final_value, command=u0)
+        except BasisError as exc:
+            raise LearningError(str(exc)) from None
         self.last_update = None
+        #: the basis law's update (theta and its functions; None for the other laws)
+        self.basis_law: BasisUpdate | None = self.updater.basis_law
+
+    @property
+    def theta(self) -> np.ndarray | None:
+        """The basis law's coefficients of :attr:`command` (None for the other laws)."""
+        return None if self.basis_law is None else self.basis_law.theta
+
+    def set_theta(self, theta) -> None:
+        """Set the basis law's coefficients and the command they give (u* + Phi theta)."""
+        if self.basis_law is None:
+            raise LearningError(f"theta belongs to the basis law; this session's law is {self.config.update_law!r}")
+        th = np.asarray(theta, dtype=float)
+        if th.shape != self.basis_law.theta.shape or not np.all(np.isfinite(th)):
+            raise LearningError(f"theta has shape {th.shape}; expected {self.basis_law.theta.shape} finite values "
+                                f"(the functions {self.basis_law.basis.names})")
+        self.basis_law.theta = th.copy()
+        self.basis_law.history = [th.copy()]
+        self.command = self.initial_command + self.basis_law.basis.correction(th)
 
     @property
     def samples(self) -> int:
@@ -354,7 +425,7 @@ class LearningSession:
             raise LearningError(f"trial output has {y.size} samples; expected at least {self.samples}")
         window = y[:self.samples]
         tr = tracking(window, self.reference)
-        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt)
+        st = settling(y, self.config.length_m, self.config.epsilon_m, self.dt, start=first_applied(self.command))
         out = self.updater(self.command, y, explicit_hold_samples=explicit_hold_samples,
                            what=f"the trial {self.trial + 1} command")
         summary = TrialSummary(self.trial, st.time_s, tr.max_abs_error_m, tr.rms_error_m,
@@ -367,15 +438,28 @@ class LearningSession:
         self.trial += 1
         return summary
 
-    def update(self, error) -> np.ndarray:
+    def update(self, error, *, output=None) -> np.ndarray:
         """The correction du [m] the session's law computes from the error y - y* of a trial (the tail fixed
-        or held as the session's final value says; the final-value change itself is :attr:`updater`'s)."""
-        return np.asarray(self.updater._raw(np.asarray(error, dtype=float))[0], dtype=float)
+        or held as the session's final value says; the final-value change itself is :attr:`updater`'s).
+
+        The basis law also advances its theta (it is the law's state); its instrumental-variable
+        estimator uses the measured `output` y (default y* + error).
+        """
+        e = np.asarray(error, dtype=float)
+        if self.basis_law is not None:
+            try:
+                return self.basis_law(e, output)[0]
+            except BasisError as exc:
+                raise LearningError(str(exc)) from None
+        return np.asarray(self.updater._raw(e)[0], dtype=float)
 
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict:
-        return {"schema": SCHEMA, "fingerprint": self.config.fingerprint(), "trial": self.trial,
-                "command_m": self.command.tolist(), "history": [asdict(h) for h in self.history]}
+        out = {"schema": SCHEMA, "fingerprint": self.config.fingerprint(), "trial": self.trial,
+               "command_m": self.command.tolist(), "history": [asdict(h) for h in self.history]}
+        if self.basis_law is not None:
+            out["theta"] = self.basis_law.theta.tolist()
+        return out
 
     def save(self, path) -> Path:
         return write_text_atomic(path, json.dumps(self.to_json()) + "\n")
@@ -409,5 +493,32 @@ class LearningSession:
         if command.shape != session.command.shape or not np.all(np.isfinite(command)):
             raise LearningStateError(f"learning-state file {str(path)!r} is corrupt: command has shape "
                                      f"{command.shape}, expected {session.command.shape} finite values")
+        if session.basis_law is not None:
+            _restore_theta(session, raw, command, str(path))
         session.command, session.trial, session.history = command, trial, history
         return session
+
+
+#: how far the file's command may be from u* + Phi theta, relative to its largest sample (rounding of
+#: another implementation's products, e.g. the native controller's)
+THETA_RTOL = 1e-9
+
+
+def _restore_theta(session: LearningSession, raw: dict, command: np.ndarray, path: str) -> None:
+    """theta from the file, checked against its command (which must be u* + Phi theta)."""
+    if "theta" not in raw:
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: the basis law's file has no 'theta'")
+    try:
+        theta = np.asarray(raw["theta"], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: theta: {exc}") from None
+    names = session.basis_law.basis.names
+    if theta.shape != (len(names),) or not np.all(np.isfinite(theta)):
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: theta has shape {theta.shape}, expected "
+                                 f"({len(names)},) finite values (the functions {names})")
+    expected = session.initial_command + session.basis_law.basis.correction(theta)
+    gap = float(np.max(np.abs(command - expected)))
+    if gap > THETA_RTOL * max(float(np.max(np.abs(expected))), 1e-12):
+        raise LearningStateError(f"learning-state file {path!r} is corrupt: its command is {gap:.3g} m from "
+                                 "u* + Phi theta of its theta")
+    session.basis_law.theta = theta

@@ -17,7 +17,7 @@ from ..common import (
     positive_float,
     warn,
 )
-from ..outdir import StagedOutput, check_writable
+from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
 
 
@@ -40,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -48,7 +48,7 @@ def run(args) -> int:
     from ..csvio import write_columns
 
     progress = Progress(quiet=args.quiet)
-    out = check_writable(args.out)
+    out = Path(args.out)  # checked by ffc.cli before the run (ffc.outdir.claimed)
     cparams = parse_assignments(args.controller_param, "--controller-param")
     cparams.setdefault("learning_state_file", str(Path(out) / "learning_state.json"))
     from ffcore.spec import LIMITS
@@ -69,8 +69,8 @@ def run(args) -> int:
                       [rec.time, rec.command, rec.position, rec.tracking_error])
 
     judge = hold_judge(setup, cparams)
-    records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial, hold_s=args.hold or 0.0,
-                         judge=judge)
+    records = folder_trials(out, run_trials(setup, args.trials, progress=progress, on_trial=save_trial,
+                                            hold_s=args.hold or 0.0, judge=judge), judge)
     with StagedOutput(out) as stage:
         nan = float("nan")
         write_columns(stage.file("summary.csv"), ["trial", "settle_s", "holds", "max_abs_error_m", "rms_error_m"],
@@ -78,7 +78,8 @@ def run(args) -> int:
                        [float(bool(r.holds)) for r in records],
                        [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
         trial_figures(records, stage)
-    progress(f"wrote {len(records)} trials, summary.csv and figures to {out}")
+    progress(f"wrote trial {records[-1].trial}, summary.csv and figures of trials {records[0].trial}-"
+             f"{records[-1].trial} to {out}")
     from ffcore.limits import DriveLimits, command_peaks, move_warning
 
     last = records[-1]
@@ -127,22 +128,68 @@ def hold_judge(setup, cparams: dict):
     return judge
 
 
+def folder_trials(out: Path, records: list, judge=None) -> list:
+    """Every trial of the session in `out`: this run's `records`, and the trials before them read back from
+    their trial_NNN.csv (a run continued into the same folder; judged by `judge` as run_trials judges its
+    own). The summary and the figures cover them all."""
+    from dataclasses import replace
+
+    from ..cosim import TrialRecord
+    from ..csvio import read_columns
+
+    mine = {r.trial: r for r in records}
+    last = records[-1]
+    every = []
+    for k in range(last.trial + 1):   # later numbers are not this session's (it has not played them)
+        if k in mine:
+            every.append(mine[k])
+            continue
+        path = out / f"trial_{k:03d}.csv"
+        if not path.exists():
+            continue
+        c = read_columns(path, ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR])
+        rec = TrialRecord.from_signals(k, c["time_s"], c[PLANT_INPUT], c[PLANT_OUTPUT], c[CONTROLLER_ERROR],
+                                       target_m=last.target_m, epsilon_m=last.epsilon_m,
+                                       trial_samples=min(last.trial_samples, c["time_s"].size))
+        if judge is not None:
+            holds, note = judge(rec)
+            rec = replace(rec, holds=holds, hold_note=note)
+        every.append(rec)
+    return every
+
+
 def trial_figures(records, stage) -> list[str]:
     import numpy as np
 
+    from ffcore.metrics import first_applied
+
     from .. import plots
+    from ..text import ms as fmt_ms
 
     um, ms = 1e6, 1e3
     last = records[-1]
     t = last.time * ms
     end = t[-1]
     shown = [r for r in records if r is records[0] or r is last or r.trial % max(1, math.ceil(len(records) / 4)) == 0]
+    colors = {r.trial: f"C{i % 10}" for i, r in enumerate(shown)}
+    marks = [plots.Settle(None if r.settle_s is None else (first_applied(r.command) * (r.time[1] - r.time[0])
+                                                             + r.settle_s) * ms,
+                          f"trial {r.trial}" + ("" if r.settle_s is None else f" settles {fmt_ms(r.settle_s)}"),
+                          colors[r.trial]) for r in shown]
+    settled = [m.t for m in marks if m.t is not None]   # show the settling, else the command's activity
+    window = 1.5 * max(settled) if settled else 3 * _move_end(last) * ms
+    errors = plots.ErrorPanel([plots.Line(r.time * ms, (r.position - r.target_m) * um, f"trial {r.trial}",
+                                          color=colors[r.trial]) for r in shown],
+                              epsilon=last.epsilon_m * um, settles=marks)
     paths = [
         plots.time_series(stage.file("figures/trials_output.png"),
-                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}") for r in shown],
-                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}") for r in shown]],
-                          title="Co-simulation: plant output per trial", ylabels=["position [um]", "y - y* [um]"],
-                          xlim=(0, min(end, 3 * _move_end(last) * ms))),
+                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}", color=colors[r.trial])
+                            for r in shown],
+                           errors,
+                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}", color=colors[r.trial])
+                            for r in shown]],
+                          title="Co-simulation: plant output per trial",
+                          ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"], xlim=(0, min(end, window))),
         plots.time_series(stage.file("figures/trials_command.png"),
                           [[plots.Line(r.time * ms, r.command * um, f"trial {r.trial}") for r in shown]],
                           title="Co-simulation: command per trial", ylabels=["command [um]"],

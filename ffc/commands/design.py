@@ -19,7 +19,8 @@ from ..common import (
     spec_from_args,
     warn,
 )
-from ..text import ms
+from ..text import ms, preview
+from ..outdir import FILE
 
 
 def register(sub) -> None:
@@ -42,7 +43,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON (results.json keys)")
     p.add_argument("--out", metavar="FILE.csv", default=None,
                    help="write the command as CSV time_s,command_m (time 0 = first applied sample)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 def method_options(args) -> dict:
@@ -100,7 +101,7 @@ def run(args) -> int:
         print(f"settling     {ms(st.time_s)} "
               f"(band +-{spec.epsilon_m * 1e6:g} um, from the first applied sample)")
         print(f"holds        {'yes' if entry['holds'] else 'no'} ({hold.reason or 'the record outlasts the model tail'})")
-        print(f"preview      {ff.preview_s * 1e6:.1f} us")
+        print(f"preview      {preview(ff.preview_s, digits=1)}")
         for line in command_lines(peaks, limits):
             print(line)
         print(f"peak vel.    {ev.peak_velocity_m_s:.4g} m/s (limit {spec.v_max_m_s:g})")

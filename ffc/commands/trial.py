@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ffcore.spec import CONTROLLER_UPDATE_LAWS, PLANT_OUTPUT, SPEC, TRIAL_BY_NAME, unit_text
+from ffcore.spec import BASIS_DEFAULT, CONTROLLER_UPDATE_LAWS, PLANT_OUTPUT, SPEC, TRIAL_BY_NAME, unit_text
 
 from ..common import (
     add_learning_options,
@@ -15,11 +15,13 @@ from ..common import (
     add_spec_options,
     command_lines,
     finite_float,
+    learning_weights,
     limits_from_args,
     positive_float,
     spec_from_args,
     warn,
 )
+from ..outdir import FOLDER
 from ..progress import Progress
 
 
@@ -42,7 +44,7 @@ def register(sub) -> None:
     add_quantity(i, TRIAL_BY_NAME["tail_s"], dest="tail_s")
     add_quantity(i, TRIAL_BY_NAME["hold_after_rest_s"], dest="hold_after_rest_s")
     i.add_argument("--out", required=True, metavar="DIR", help="the trial folder")
-    i.set_defaults(func=run_init)
+    i.set_defaults(func=run_init, outputs=(("out", FOLDER),))
 
     u = tsub.add_parser("update", help="learn from the record of the command just played; write the next one",
                         description="Read the drive's record of DIR/command_k.csv, align it to the command grid "
@@ -79,13 +81,16 @@ def _config(args):
 
     spec = spec_from_args(args)
     limits = limits_from_args(args)
+    weight, basis_weight = learning_weights(args)
     reference = args.reference or ("shifted" if args.initial == "zero" else "model")
     return SessionConfig(model=load_model(args.model), profile_kind=args.profile, length_m=spec.length_m,
                          v_max_m_s=spec.v_max_m_s, a_max_m_s2=spec.a_max_m_s2,
                          j_max_m_s3=args.j_max if args.profile == "scurve" else None, epsilon_m=spec.epsilon_m,
                          initial=args.initial, reference=reference, reference_shift=args.reference_shift,
                          alpha=args.alpha, sample_rate_hz=spec.sample_rate_hz, tail_s=args.tail_s,
-                         hold_after_rest_s=args.hold_after_rest_s, update_law=args.method, weight=args.weight,
+                         hold_after_rest_s=args.hold_after_rest_s, update_law=args.method, weight=weight,
+                         basis=",".join(args.basis or BASIS_DEFAULT), basis_taps=args.taps, basis_preview=args.preview,
+                         basis_estimator=args.estimator, basis_weight=basis_weight,
                          u_max_m=limits.u_max_m, du_max_m_s=limits.du_max_m_s, d2u_max_m_s2=limits.d2u_max_m_s2,
                          limits=limits.mode, final_value=args.final_value)
 
@@ -95,7 +100,12 @@ def run_init(args) -> int:
 
     from ..trial import command_path, init_campaign
 
-    camp, warnings = init_campaign(args.out, _config(args))
+    config, start = _config(args), None
+    if args.filter:
+        from ffcore.basis_ilc import BasisFilter
+
+        start = BasisFilter.load(args.filter)
+    camp, warnings = init_campaign(args.out, config, start_filter=start)
     s = camp.session
     st = s.config
     print(f"campaign     {args.out}: {st.length_m * 1e6:g} um move within +-{st.epsilon_m * 1e6:g} um, "
@@ -162,6 +172,8 @@ def trial_figures(camp, k: int, al, played, hold) -> list[str]:
     """Trial k's figures: the command (played and next), the output against y*, the error with the band."""
     import numpy as np
 
+    from ffcore.metrics import first_applied
+
     from .. import plots
 
     s = camp.session
@@ -174,7 +186,9 @@ def trial_figures(camp, k: int, al, played, hold) -> list[str]:
     summary = s.history[-1]
     window = (0.0, min(t[-1], max(3.0 * s.profile.duration_s * ms, (summary.settle_s or 0) * ms * 1.5, 2.0)))
     fig = camp.folder / "figures"
-    marks = [] if summary.settle_s is None else [(summary.settle_s * ms, f"settled {summary.settle_s * ms:.3f} ms"
+    start = first_applied(played) * s.dt   # settling is counted from the first applied sample (ffcore.metrics)
+    marks = [] if summary.settle_s is None else [((start + summary.settle_s) * ms,
+                                                  f"settled {summary.settle_s * ms:.3f} ms"
                                                   + ("" if summary.holds else ", does not hold"))]
     paths = [
         plots.time_series(fig / f"trial_{k:03d}_command.png",
