@@ -20,6 +20,8 @@ by its module's run).
 from __future__ import annotations
 
 import argparse
+import ast
+import difflib
 import hashlib
 import json
 import os
@@ -112,9 +114,22 @@ def _env(work: Path, target: Target) -> dict:
 
 
 # ----------------------------------------------------------------------------------------- results
-def _diff(work: Path, name: str, env: dict) -> list[str]:
-    out = subprocess.run(["mutmut", "show", name], cwd=work, capture_output=True, text=True, env=env).stdout
-    return [ln for ln in out.splitlines() if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+def _functions(mutated: Path) -> dict[str, str]:
+    """Source of every function of mutmut's trampolined module, by name (methods too)."""
+    text = mutated.read_text(encoding="utf-8")
+    return {node.name: ast.get_source_segment(text, node) or "" for node in ast.walk(ast.parse(text))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
+
+
+def _diff(functions: dict[str, str], name: str) -> list[str]:
+    """The lines a mutant changes: its variant of the function against the original (what ``mutmut show``
+    prints, without a process per mutant)."""
+    fname = name.rsplit(".", 1)[-1]
+    orig = functions.get(re.sub(r"__mutmut_\d+$", "__mutmut_orig", fname), "")
+    mutant = functions.get(fname, "")
+    strip = lambda src: [ln for ln in src.splitlines()[1:]]   # noqa: E731 - the def lines differ by name
+    return [ln for ln in difflib.unified_diff(strip(orig), strip(mutant), lineterm="", n=0)
+            if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
 
 
 def key_of(target: Target, name: str, diff: list[str]) -> str:
@@ -164,13 +179,14 @@ def run_python(target: Target, *, children: int, keep: bool, fmu_dir: Path | Non
             tail = (work / "mutmut.log").read_text(errors="replace")[-3000:]
             raise SystemExit(f"mutmut failed on {target.path} (exit {r.returncode}); kept {work}\n{tail}")
         codes = json.loads(meta.read_text())["exit_code_by_key"]
+        functions = _functions(work / "mutants" / target.path)
         counts: dict[str, int] = {}
         survivors = []
         for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
             status = STATUS.get(code, "not checked" if code is None else "suspicious")
             counts[status] = counts.get(status, 0) + 1
             if status in ("survived", "no tests", "suspicious", "not checked"):
-                diff = _diff(work, name, env)
+                diff = _diff(functions, name)
                 survivors.append((key_of(target, name, diff), name, diff, status))
         return Outcome(target, counts, survivors, seconds, len(codes))
     finally:

@@ -118,6 +118,16 @@ def d200(paper_model):
     return zoh(paper_model, 200e3)
 
 
+@pytest.fixture(scope="session")
+def lp_scenario(d100):
+    """Learning toward the LP optimum at the paper's spec (ffc.reproduce.learning_comparison): two LP solves,
+    shared by the tests that need them."""
+    from ffc.reproduce import learning_comparison as lc
+    from ffcore.spec import Spec
+
+    return lc.optimal_scenario(Spec(500e-6, 1e-6, 2.0, A_300G, 100e3), d100)
+
+
 def build_test_fmus(out: pathlib.Path) -> pathlib.Path:
     """Every FMU the project ships (build_fmus.py's set, --native where a C compiler is found) plus the test
     vendor servo, into `out`."""

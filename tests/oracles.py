@@ -20,7 +20,8 @@ from scipy.integrate import solve_ivp
 from conftest import TABLE_I_DC, table_i_roots
 
 __all__ = ["table_i_zoh", "table_i_dlsim", "table_i_lifted", "table_i_hinf_norm", "settle_index",
-           "first_applied_index", "dense_algorithm_1", "OracleTrial"]
+           "hold_map", "dense_algorithm_1", "dense_norm_optimal", "OracleTrial", "stage_ivp",
+           "stage_linear_part", "stage_friction_force"]
 
 _W0 = 1e4   # time scale [rad/s]
 
@@ -62,21 +63,17 @@ def table_i_hinf_norm(dt: float, n_grid: int = 200_000) -> float:
     return float(np.max(np.abs(h)))
 
 
-def first_applied_index(u) -> int:
-    """The first sample of command `u` that is not zero (0 for an all-zero command)."""
-    nz = np.flatnonzero(np.asarray(u, dtype=float) != 0.0)
-    return int(nz[0]) if nz.size else 0
-
-
-def settle_index(y, target: float, epsilon: float, *, start: int = 0) -> int | None:
-    """Samples from `start` to the first sample after which |y - target| < epsilon holds to the end;
-    None when the last sample is outside the band."""
+def settle_index(y, target: float, epsilon: float) -> int | None:
+    """Samples to the first sample after which |y - target| < epsilon holds to the end;
+    None when the last sample is outside the band. The one counting rule: sample 0 is the record's first
+    sample (the first preview sample of a non-causal design, else the reference's start), whatever the
+    command's value there (an exact zero at sample 0 is a sample of the move: the ACI command starts so)."""
     outside = np.flatnonzero(np.abs(np.asarray(y, dtype=float) - target) >= epsilon)
     if outside.size == 0:
         return 0
     if outside[-1] == len(y) - 1:
         return None
-    return max(int(outside[-1]) + 1, start) - start
+    return int(outside[-1]) + 1
 
 
 class OracleTrial:
@@ -90,22 +87,44 @@ class OracleTrial:
         self.error_norm = float(np.linalg.norm(self.error))
 
 
+def hold_map(n: int, hold_from: int | None) -> np.ndarray:
+    """P = [I, 1/sqrt(m)]: orthonormal columns; a correction P v is held constant from `hold_from` on."""
+    if hold_from is None:
+        return np.eye(n)
+    P = np.zeros((n, hold_from + 1))
+    P[:hold_from, :hold_from] = np.eye(hold_from)
+    P[hold_from:, hold_from] = 1.0 / np.sqrt(n - hold_from)
+    return P
+
+
 def dense_algorithm_1(plant, T: np.ndarray, u0, reference, *, alpha: float, hold_from: int | None,
                       trials: int) -> list[OracleTrial]:
     """Trials 0..`trials` of eq. (8) with the dense lifted matrix `T`: u+ = u - alpha P P^T T^T (y - y*),
-    P = [I, 1/sqrt(m)] the orthonormal hold map (the correction's samples from `hold_from` on replaced by
-    their mean). `plant(u, trial)` plays one trial."""
-    n = len(u0)
-    P = np.eye(n) if hold_from is None else np.zeros((n, hold_from + 1))
-    if hold_from is not None:
-        P[:hold_from, :hold_from] = np.eye(hold_from)
-        P[hold_from:, hold_from] = 1.0 / np.sqrt(n - hold_from)
+    P the hold map (the correction's samples from `hold_from` on replaced by their mean).
+    `plant(u, trial)` plays one trial."""
+    P = hold_map(len(u0), hold_from)
     u = np.array(u0, dtype=float)
     out = []
     for j in range(trials + 1):
         rec = OracleTrial(u.copy(), np.asarray(plant(u, j), dtype=float), reference)
         out.append(rec)
         u = u - alpha * (P @ (P.T @ (T.T @ rec.error)))
+    return out
+
+
+def dense_norm_optimal(plant, T: np.ndarray, u0, reference, *, weight: float, hold_from: int | None,
+                       trials: int) -> list[OracleTrial]:
+    """Trials 0..`trials` of norm-optimal ILC by a dense solve: u+ = u + P v,
+    v = argmin ||e + T P v||^2 + w ||v||^2 = -(P^T T^T T P + w I)^-1 P^T T^T e."""
+    P = hold_map(len(u0), hold_from)
+    A = T @ P
+    M = A.T @ A + weight * np.eye(P.shape[1])
+    u = np.array(u0, dtype=float)
+    out = []
+    for j in range(trials + 1):
+        rec = OracleTrial(u.copy(), np.asarray(plant(u, j), dtype=float), reference)
+        out.append(rec)
+        u = u + P @ np.linalg.solve(M, -(A.T @ rec.error))
     return out
 
 

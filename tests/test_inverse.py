@@ -6,6 +6,7 @@ from ffcore.hinf import model_matching
 from ffcore.inverse import aci_filter, noncausal_filter, zpetc_filter
 
 from conftest import A_300G, biproper_dlsim, table_i_roots
+from oracles import settle_index, table_i_dlsim
 
 F_GRID = np.linspace(0.0, 49e3, 2000)
 
@@ -54,17 +55,20 @@ def test_model_matching_respects_its_bound(d100):
 
 
 def test_paper_settling_times(d100):
-    # Section II-C: the approximate causal inverse settles at 0.86 ms (paper); one
-    # sample later here (0.87 ms): the profile ends at 0.8245 ms at 300 g.
+    """Every design's settling time to the sample, both bounds: the sample after the last one outside the band of
+    scipy's dlsim of its command on Table I (tests/oracles.py, the counting rule written out there). The ACI's is
+    within a sample of the paper's 0.86 ms (Section II-C); none settles before the output's band entry at 300 g (0.79 ms, closed
+    form: test_optimal.py)."""
     p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
-    ev = evaluate(design("aci", d100, p, epsilon=1e-6), d100, epsilon=1e-6)
-    assert ev.settling.settled and 0.85e-3 <= ev.settling.time_s <= 0.88e-3
-    for method in ("noncausal", "zpetc", "hinf"):
+    for method in ("aci", "noncausal", "zpetc", "hinf"):
         ff = design(method, d100, p, epsilon=1e-6)
         ev = evaluate(ff, d100, epsilon=1e-6)
-        assert ev.settling.settled and ev.settling.final_error_m < 1e-9
-        # no design settles before the kinematic optimum's band entry
-        assert ev.settling.time_s >= 0.79e-3
+        k = settle_index(table_i_dlsim(ff.command, d100.dt), 500e-6, 1e-6)
+        assert k is not None and ev.settling.settled and ev.settling.index == k, method
+        assert ev.settling.time_s == pytest.approx(k * d100.dt, abs=1e-15)
+        assert ev.settling.final_error_m < 1e-9 and ev.settling.time_s >= 0.79e-3
+        if method == "aci":     # Section II-C: 0.86 ms; here 0.87 ms (the profile ends at 0.8245 ms at 300 g)
+            assert abs(k * d100.dt - 0.86e-3) <= d100.dt + 1e-15
 
 
 def test_every_inverse_on_a_biproper_model(biproper):

@@ -23,7 +23,7 @@ from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 from ffcore.session import LearningSession
 
 from conftest import A_300G, TABLE_I_DC, lifted
-from oracles import (dense_algorithm_1, first_applied_index, settle_index, table_i_dlsim, table_i_hinf_norm,
+from oracles import (dense_algorithm_1, settle_index, table_i_dlsim, table_i_hinf_norm,
                      table_i_lifted)
 from regression_values import ALGORITHM_1_HALFSINE_TRIALS_TO_1UM, LP_OPTIMUM_SETTLE_S
 
@@ -45,8 +45,8 @@ def aci_case(d100):
 
 
 @pytest.fixture(scope="module")
-def scenario(d100):
-    return lc.optimal_scenario(SPEC, d100)
+def scenario(lp_scenario):
+    return lp_scenario
 
 
 @pytest.fixture(scope="module")
@@ -168,7 +168,7 @@ def test_reference_lp_settles_within_the_allowance(scenario, d100):
     assert scenario.optimal_settle_s == pytest.approx(LP_OPTIMUM_SETTLE_S.value, abs=1e-12)
     y = table_i_dlsim(scenario.command, d100.dt)
     np.testing.assert_allclose(scenario.reference, y, rtol=0, atol=1e-13)          # y* = G u_LP
-    k = settle_index(y, SPEC.length_m, SPEC.epsilon_m, start=first_applied_index(scenario.command))
+    k = settle_index(y, SPEC.length_m, SPEC.epsilon_m)
     assert k is not None and k * d100.dt == pytest.approx(scenario.reference_settle_s, abs=1e-12)
     assert scenario.reference_settle_s <= scenario.target_settle_s + 1e-12
     assert scenario.target_settle_s == pytest.approx(scenario.optimal_settle_s + 10e-6, abs=1e-12)

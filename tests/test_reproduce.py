@@ -7,9 +7,17 @@ import sys
 import numpy as np
 import pytest
 
+from ffc.learning import session_config
 from ffc.modelica import import_model
 from ffcore import load_model
 from ffcore.plant import PlantParams
+from ffcore.session import LearningSession
+from ffcore.spec import Spec
+
+from conftest import TABLE_I_DC
+from oracles import (dense_algorithm_1, dense_norm_optimal, settle_index, table_i_dlsim,
+                     table_i_hinf_norm, table_i_lifted)
+from regression_values import LP_OPTIMUM_SETTLE_S
 
 FF_KEYS = {"settle_s", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
@@ -76,3 +84,89 @@ def test_stage_mo_reads_back_to_the_model(report):
     for g, w in zip(np.sort_complex(got.poles), np.sort_complex(want.poles)):
         assert abs(g - w) < 1e-9 * abs(w)
 
+
+
+# ------------------------------------------------------------------ the numbers, against independent computations
+def _stage(r, paper_model):
+    from ffcore.plant import PhysicalPlant
+
+    return PhysicalPlant(paper_model, PlantParams(**r["plant"]))
+
+
+@pytest.mark.parametrize("run, profile, initial, reference", [
+    ("from_inverse", "trapezoid", "aci", "model"), ("zero_init_halfsine", "halfsine", "zero", "shifted")])
+def test_section_iii_trials_are_algorithm_1_by_a_dense_computation(report, paper_model, run, profile, initial,
+                                                                   reference):
+    """Every trial of results.json's Section III runs: Algorithm 1 with the dense lifted matrix of scipy's dlsim
+    (tests/oracles.py) on the stage results.json names, from the session's grid, initial command, reference
+    and hold; settling counted by the rule written out there."""
+    r = json.loads((report / "results.json").read_text())
+    block = r["ilc"][run]
+    spec = Spec(**{k: r["spec"][k] for k in ("length_m", "epsilon_m", "v_max_m_s", "a_max_m_s2", "sample_rate_hz")})
+    s = LearningSession(session_config(spec, load_model(), profile_kind=profile, initial=initial, reference=reference))
+    stage = _stage(r, paper_model)
+    assert block["alpha"] == pytest.approx(2.0 / (TABLE_I_DC**2 + table_i_hinf_norm(s.dt) ** 2), rel=1e-6)
+    oracle = dense_algorithm_1(lambda u, j: stage.simulate(u, s.dt, trial=j).position,
+                               table_i_lifted(s.samples, s.dt), s.initial_command, s.reference, alpha=s.alpha,
+                               hold_from=s.hold_from, trials=len(block["iterations"]) - 1)
+    for it, o in zip(block["iterations"], oracle, strict=True):
+        assert it["max_abs_error_m"] == pytest.approx(o.max_abs_error_m, rel=1e-9)
+        assert it["rms_error_m"] == pytest.approx(o.error_norm / np.sqrt(s.samples), rel=1e-9)
+        k = settle_index(o.output, spec.length_m, spec.epsilon_m)
+        assert it["settle_s"] == (None if k is None else pytest.approx(k * s.dt, abs=1e-12))
+
+
+def test_feedforward_settling_times_by_an_independent_simulation(report, d100):
+    """Each design's settling time in results.json equals the settling (rule of tests/oracles.py) of scipy's dlsim
+    of its command on Table I; the ACI one is within a sample of the paper's 0.86 ms; the LP optimum is the regression value the
+    dense LP of test_optimal.py holds."""
+    from ffcore import design
+    from ffcore.spec import Spec as CoreSpec
+
+    r = json.loads((report / "results.json").read_text())
+    prof = CoreSpec().profile("trapezoid")
+    for method, entry in r["feedforward"].items():
+        ff = design(method, d100, prof, epsilon=1e-6)
+        y = table_i_dlsim(ff.command, d100.dt)
+        k = settle_index(y, 500e-6, 1e-6)
+        assert k is not None and entry["settle_s"] == pytest.approx(k * d100.dt, abs=1e-12), method
+    assert abs(r["feedforward"]["aci"]["settle_s"] - 0.86e-3) <= d100.dt + 1e-15     # Section II-C: 0.86 ms
+    assert r["optimal"]["settle_s"] == pytest.approx(LP_OPTIMUM_SETTLE_S.value, abs=1e-12)
+    assert r["optimal"]["infeasible_below_s"] == pytest.approx(LP_OPTIMUM_SETTLE_S.value - d100.dt, abs=1e-12)
+    assert r["kinematic"]["settle_s"] == pytest.approx(2 * np.sqrt(500e-6 / (300 * 9.80665)), rel=1e-12)
+
+
+@pytest.mark.parametrize("method, start", [("gradient (Algorithm 1)", "LP command"),
+                                           ("norm-optimal, w = 0.01", "LP command"),
+                                           ("gradient (Algorithm 1)", "zero input")])
+def test_learning_comparison_rows_by_dense_computations(report, paper_model, lp_scenario, method, start):
+    """Rows of the comparison on the default stage: the error norms of every trial from dense computations of
+    the update law (the lifted matrix of scipy's dlsim: Algorithm 1, or the normal equations of norm-optimal
+    ILC solved directly) from the same LP scenario, and the trials-to-1 um count that follows from them."""
+    from ffc.reproduce.learning_comparison import TRIALS
+
+    r = json.loads((report / "results.json").read_text())
+    row = next(x for x in r["learning_comparison"] if x["method"] == method and x["start"] == start
+               and x["plant"] == "default")
+    sc = lp_scenario
+    assert r["learning_comparison_setup"]["optimal_settle_s"] == pytest.approx(sc.optimal_settle_s, abs=1e-15)
+    stage = _stage(r, paper_model)
+    n, dt = sc.reference.size, sc.dt
+    T = table_i_lifted(n, dt)
+    u0 = sc.command if start == "LP command" else np.zeros(n)
+
+    def plant(u, j):
+        return stage.simulate(u, dt, trial=j).position
+
+    if method.startswith("gradient"):
+        alpha = 2.0 / (TABLE_I_DC**2 + table_i_hinf_norm(dt) ** 2)
+        oracle = dense_algorithm_1(plant, T, u0, sc.reference, alpha=alpha, hold_from=sc.hold_from,
+                                   trials=TRIALS[start])
+        rel = 1e-6              # the steps differ by the two peak-gain grids (2e-8 relative)
+    else:
+        oracle = dense_norm_optimal(plant, T, u0, sc.reference, weight=0.01, hold_from=sc.hold_from,
+                                    trials=TRIALS[start])
+        rel = 1e-6              # LSQR stops at a 1e-10 relative residual
+    np.testing.assert_allclose(row["error_norms_m"], [o.error_norm for o in oracle], rtol=rel)
+    to_1um = next((j for j, o in enumerate(oracle) if o.max_abs_error_m < 1e-6), None)
+    assert row["trials_to_1um"] == to_1um
