@@ -17,6 +17,9 @@ import math
 from ffcore import designs
 from ffcore.spec import (
     CONTROLLER_FMU,
+    ILC_WEIGHT,
+    LIMIT_MODES,
+    LIMITS,
     MOVE_PROFILES,
     PLANT_INPUT,
     PLANT_OUTPUT,
@@ -30,7 +33,8 @@ from ffcore.spec import (
 __all__ = ["Spec", "add_loop_options", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
            "add_design_option", "add_reference_options", "add_quiet_option", "spec_from_args", "load_discrete",
            "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float", "finite_float",
-           "int_at_least"]
+           "int_at_least", "add_limit_options", "limits_from_args", "command_lines", "warn", "add_final_value_option",
+           "add_learning_options"]
 
 
 def finite_float(text: str) -> float:
@@ -82,6 +86,71 @@ def add_spec_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("specification (SI units)")
     for q in SPEC:
         add_quantity(group, q, type=finite_float if q.name == "length_m" else positive_float)
+
+
+def add_limit_options(parser: argparse.ArgumentParser, *, modes: bool = True) -> None:
+    """The drive's limits (:data:`ffcore.spec.LIMITS`) and, with `modes`, ``--limits refuse|project``."""
+    group = parser.add_argument_group("drive limits on the command (SI units; default none)")
+    for q in LIMITS:
+        add_quantity(group, q)
+    if modes:
+        group.add_argument("--limits", choices=LIMIT_MODES, default="refuse",
+                           help="a command beyond the limits: refuse it (an error naming the sample, the value and "
+                                "the limit; default) or project it onto them (with a warning; learning updates are "
+                                "projected every trial)")
+
+
+def limits_from_args(args: argparse.Namespace):
+    """The :class:`ffcore.limits.DriveLimits` of ``--u-max --du-max --d2u-max --limits``."""
+    from ffcore.limits import DriveLimits
+
+    return DriveLimits(*(getattr(args, q.name) for q in LIMITS), getattr(args, "limits", "refuse"))
+
+
+_LAW_HELP = {"gradient": "gradient (Algorithm 1, default)", "norm-optimal": "norm-optimal (min ||e+||^2 + w ||du||^2)",
+             "gauss-newton": "gauss-newton (truncated CG least squares)", "cg": "cg (conjugate gradients across trials)"}
+
+
+def add_learning_options(parser, *, laws) -> None:
+    """The learning session's flags shared by ``ffc learn`` and ``ffc trial init``: the initial command, the
+    reference, the update law and its step or weight, the drive's limits, the final value."""
+    add_limit_options(parser)
+    add_final_value_option(parser)
+    add_design_option(parser, "--initial", zero=True, help="initial command: a feedforward design or zero")
+    add_reference_options(parser)
+    parser.add_argument("--alpha", type=positive_float, default=None,
+                        help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    parser.add_argument("--method", choices=laws, default="gradient",
+                        help="update law: " + ", ".join(_LAW_HELP[k] for k in laws))
+    parser.add_argument("--weight", type=positive_float, default=ILC_WEIGHT, metavar="W",
+                        help=f"norm-optimal weight w on ||du||^2 (default {ILC_WEIGHT:g}; larger is slower and more "
+                             "cautious)")
+
+
+def add_final_value_option(parser) -> None:
+    """Where the learned command's final value comes from (:mod:`ffcore.trial_update`)."""
+    parser.add_argument("--final-value", choices=("record", "model", "free"), default="record",
+                        help="the learned command's final value: where a steady record's end says (else where the "
+                             "model's DC gain puts the target; default record), always the model's, or free "
+                             "(learned like every other sample; the stage may creep after the trial)")
+
+
+def warn(command: str, text: str) -> None:
+    """One warning line on stderr: ``ffc COMMAND: warning: TEXT``."""
+    import sys
+
+    print(f"ffc {command}: warning: {text}", file=sys.stderr)
+
+
+def command_lines(peaks, limits=None) -> list[str]:
+    """The peak |u|, slew and acceleration of a command (and its limits), as printed lines."""
+    def lim(name, scale=1.0, unit=""):
+        v = None if limits is None else getattr(limits, name)
+        return "" if v is None else f" (limit {v * scale:.4g}{unit})"
+
+    return [f"max |u|      {peaks.max_abs_m * 1e6:.4g} um{lim('u_max_m', 1e6, ' um')}",
+            f"max slew     {peaks.max_slew_m_s:.4g} m/s{lim('du_max_m_s')}",
+            f"max u accel. {peaks.max_accel_m_s2:.4g} m/s^2{lim('d2u_max_m_s2')}"]
 
 
 def add_profile_options(parser: argparse.ArgumentParser, default: str = "trapezoid") -> None:

@@ -164,32 +164,42 @@ class HoldMap:
         Record length N.
     hold_from : int or None
         First held sample k (None, or k >= N: no hold, P = I).
+    fixed : bool
+        The held tail is fixed (not learned): P = [I_k; 0], k coordinates
+        (the final value is set by :func:`ffcore.holds.final_command` instead).
     """
 
-    def __init__(self, samples: int, hold_from: int | None):
+    def __init__(self, samples: int, hold_from: int | None, *, fixed: bool = False):
         self.samples = int(samples)
         self.k = None if hold_from is None or hold_from >= samples else int(hold_from)
+        self.fixed = bool(fixed) and self.k is not None
         self._s = None if self.k is None else math.sqrt(self.samples - self.k)
 
     @property
     def size(self) -> int:
         """Number of free coordinates."""
-        return self.samples if self.k is None else self.k + 1
+        if self.k is None:
+            return self.samples
+        return self.k if self.fixed else self.k + 1
 
     def restrict(self, x: np.ndarray) -> np.ndarray:
         """P^T x."""
         if self.k is None:
             return np.array(x, dtype=float)
+        if self.fixed:
+            return np.array(x[:self.k], dtype=float)
         return np.concatenate([x[:self.k], [x[self.k:].sum() / self._s]])
 
     def expand(self, v: np.ndarray) -> np.ndarray:
         """P v."""
         if self.k is None:
             return np.array(v, dtype=float)
+        if self.fixed:
+            return np.concatenate([v[:self.k], np.zeros(self.samples - self.k)])
         return np.concatenate([v[:self.k], np.full(self.samples - self.k, v[self.k] / self._s)])
 
     def project(self, x: np.ndarray) -> np.ndarray:
-        """P P^T x: the tail from k replaced by its mean."""
+        """P P^T x: the tail from k replaced by its mean (by zero when fixed)."""
         return self.expand(self.restrict(x))
 
 
@@ -245,7 +255,7 @@ def _check_error(error) -> np.ndarray:
 
 
 def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from: int | None, rtol: float,
-                   maxiter: int | None) -> InnerSolve:
+                   maxiter: int | None, fixed_tail: bool = False) -> InnerSolve:
     """min ||e + G P v||^2 + w ||v||^2 by LSQR on the operator G P (matrix-free), du = P v.
 
     LSQR (Paige and Saunders 1982) after k steps from v = 0 is CGLS after k
@@ -255,7 +265,7 @@ def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from
     of unknowns), whichever comes first.
     """
     G = model.as_filter()
-    P = HoldMap(e.size, hold_from)
+    P = HoldMap(e.size, hold_from, fixed=fixed_tail)
     A = LinearOperator((e.size, P.size), matvec=lambda v: G.apply_causal(P.expand(v)),
                        rmatvec=lambda r: P.restrict(G.adjoint(r)), dtype=float)
     b = P.restrict(G.adjoint(e))          # -A^T(-e): the normal equations' right-hand side is -b
@@ -271,7 +281,7 @@ def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from
 
 
 def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from: int | None = None,
-                        rtol: float = 1e-10, maxiter: int | None = None) -> InnerSolve:
+                        rtol: float = 1e-10, maxiter: int | None = None, fixed_tail: bool = False) -> InnerSolve:
     """du = argmin ||e + G du||^2 + w ||du||^2 (du held from `hold_from`), matrix-free.
 
     Parameters
@@ -286,6 +296,8 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
         See :class:`ffcore.ilc.ILCOptions`.
     rtol : float
         Relative residual of the normal equations at which CG stops.
+    fixed_tail : bool
+        The tail from `hold_from` is not learned (du = 0 there; :class:`HoldMap`).
     maxiter : int, optional
         Cap on CG iterations (default: the number of unknowns).
 
@@ -300,11 +312,11 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
     """
     if not (weight > 0 and math.isfinite(weight)):
         raise LearningError(f"weight must be a positive finite number, got {weight!r}")
-    return _least_squares(model, _check_error(error), float(weight), hold_from, rtol, maxiter)
+    return _least_squares(model, _check_error(error), float(weight), hold_from, rtol, maxiter, fixed_tail)
 
 
 def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, hold_from: int | None = None,
-                        rtol: float = 1e-10) -> InnerSolve:
+                        rtol: float = 1e-10, fixed_tail: bool = False) -> InnerSolve:
     """du = argmin ||e + G du||^2, the least-squares solve truncated at `iterations` (LSQR, i.e. CGLS).
 
     Truncated CGLS on G^T G from du = 0 minimises the model's predicted
@@ -313,7 +325,7 @@ def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, ho
     step bounded.
     """
     integer_at_least("iterations", iterations, 1, LearningError)
-    return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations)
+    return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations, fixed_tail)
 
 
 # --------------------------------------------------------------------------- trial-to-trial laws
@@ -343,29 +355,33 @@ class _CGAcrossTrials:
         return step * d, step
 
 
-def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int,
-                hold_from: int | None = None) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
+def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_from: int | None = None,
+                fixed_tail: bool = False) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
     """The update function of `law` for :func:`ffcore.ilc.learn` (``update=``).
 
     It maps the error of the trial just played to (du, step). ``"cg"`` and the
     Q-filter keep memory across calls (the previous direction, the learned
     correction), so build a new one for every learning run. The step is the
     gradient's alpha, the CG line-search step, or 1 for the least-squares laws.
+    With `fixed_tail` the tail from `hold_from` is not learned (du = 0 there).
     """
-    hold = HoldMap(samples, hold_from)
+    hold = HoldMap(samples, hold_from, fixed=fixed_tail)
     if law.method == "gradient":
         alpha = safe_step(model) if law.alpha is None else law.alpha
+        G = model.as_filter()
 
         def raw(e):
-            return gradient_update(model, _check_error(e), alpha, hold_from=hold.k)
+            if not hold.fixed:
+                return gradient_update(model, _check_error(e), alpha, hold_from=hold.k)
+            return -alpha * hold.project(G.adjoint(_check_error(e))), float(alpha)
     elif law.method == "norm-optimal":
         def raw(e):
             return norm_optimal_update(model, e, weight=law.weight, hold_from=hold.k, rtol=law.inner_tol,
-                                       maxiter=law.inner_iterations).du, 1.0
+                                       maxiter=law.inner_iterations, fixed_tail=hold.fixed).du, 1.0
     elif law.method == "gauss-newton":
         def raw(e):
             return gauss_newton_update(model, e, iterations=law.inner_iterations or 10, hold_from=hold.k,
-                                       rtol=law.inner_tol).du, 1.0
+                                       rtol=law.inner_tol, fixed_tail=hold.fixed).du, 1.0
     else:
         raw = _CGAcrossTrials(model, hold)
     if law.q_cutoff_hz is None:

@@ -135,6 +135,7 @@ def build_test_fmus(out: pathlib.Path) -> pathlib.Path:
 
     build_all(out, progress=lambda _m: None)
     build_script(VENDOR / "acme_servo_slave.py", out, name="AcmeServo")
+    build_script(VENDOR / "twomass_servo_slave.py", out, name="KestrelTwoMass")
     if native_available():  # build_fmus.py --native
         from ffc.native import build_native_controllers, build_native_plant
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["RegressionValue", "LP_OPTIMUM_SETTLE_S", "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM"]
+__all__ = ["RegressionValue", "LP_OPTIMUM_SETTLE_S", "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM",
+           "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,11 @@ LP_OPTIMUM_SETTLE_S = RegressionValue(
 #: ffc learn --initial zero --profile halfsine (Algorithm 1 on the built-in stage, the paper's Fig. 14 run):
 #: the first trial within 1 um that settles (the paper: about 7)
 ALGORITHM_1_HALFSINE_TRIALS_TO_1UM = RegressionValue(
-    6, "trials", "ffc learn --initial zero --profile halfsine --iterations 6",
+    6, "trials", "ffc learn --initial zero --profile halfsine --iterations 6 --final-value free",
     "tests/test_learning_methods.py::test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal "
     "(Algorithm 1 with the dense lifted matrix of scipy's dlsim on the same stage)")
+
+#: the same run with the final value fixed where the target is reached (the default, --final-value record)
+ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED = RegressionValue(
+    4, "trials", "ffc learn --initial zero --profile halfsine --iterations 6",
+    "")

@@ -25,7 +25,8 @@ from ffcore.session import LearningSession
 from conftest import A_300G, TABLE_I_DC, lifted
 from oracles import (dense_algorithm_1, settle_index, table_i_dlsim, table_i_hinf_norm,
                      table_i_lifted)
-from regression_values import ALGORITHM_1_HALFSINE_TRIALS_TO_1UM, LP_OPTIMUM_SETTLE_S
+from regression_values import (ALGORITHM_1_HALFSINE_TRIALS_TO_1UM, ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED,
+                               LP_OPTIMUM_SETTLE_S)
 
 SPEC = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
 
@@ -205,14 +206,17 @@ def test_faster_than_algorithm_1_and_the_papers_7_from_zero_input(scenario, d100
 def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model, stage):
     """The paper's Fig. 14 run (zero input, half-sine, y* = shifted y_des): about 7 iterations there.
 
-    Oracle for Algorithm 1's trials: eq. (8) with the dense lifted matrix of scipy's dlsim (tests/oracles.py)
-    on the same stage and the session's grid, reference and hold; its step 2 / (G(1)^2 + ||G||^2) from
-    Table I's DC gain and a fine-grid peak gain. The count is also a regression value (6)."""
+    Oracle for Algorithm 1's trials (the paper's update, the final value free: ``final_value="free"``):
+    eq. (8) with the dense lifted matrix of scipy's dlsim (tests/oracles.py) on the same stage and the
+    session's grid, reference and hold; its step 2 / (G(1)^2 + ||G||^2) from Table I's DC gain and a
+    fine-grid peak gain. The counts are regression values: 6 free, 4 with the default final value fixed
+    where the target is reached (ffcore.trial_update, docs/design/holds.md)."""
     k, runs = {}, {}
-    for name, law in (("gradient", None), ("norm-optimal", LearningLaw(method="norm-optimal", weight=0.01))):
+    for name, law, fv in (("gradient", None, "free"), ("fixed", None, "record"),
+                          ("norm-optimal", LearningLaw(method="norm-optimal", weight=0.01), "record")):
         runs[name] = run_learning(name, SPEC, load_model(), stage, profile_kind="halfsine", initial="zero",
                                   reference="shifted", options=ILCOptions(max_iterations=6), law=law,
-                                  progress=lambda _m: None)
+                                  final_value=fv, progress=lambda _m: None)
         k[name] = first_within(runs[name], 1e-6)
     s = LearningSession(session_config(SPEC, load_model(), profile_kind="halfsine", initial="zero",
                                        reference="shifted"))
@@ -232,6 +236,7 @@ def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model
                     if o.max_abs_error_m < SPEC.epsilon_m and settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)
                     is not None)
     assert k["gradient"] == k_oracle == ALGORITHM_1_HALFSINE_TRIALS_TO_1UM.value <= 7    # the paper: about 7
+    assert k["fixed"] == ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED.value < k["gradient"]
     assert k["norm-optimal"] is not None and k["norm-optimal"] <= 3
 
 
