@@ -1,5 +1,6 @@
 """The co-simulation master (issue 4, parts 3-5)."""
 
+import json
 import re
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import pytest
 
 from ffc.common import Spec
 from ffc.cosim import CosimSetup, FMUError, inspect_fmu, run_trials
+from ffc.csvio import read_columns
 from ffc.learning import run_learning
 from ffcore import load_model
 from ffcore.ilc import ILCOptions
@@ -103,6 +105,22 @@ def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
     assert (out / "summary.csv").exists() and (out / "figures" / "convergence.png").exists()
     summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
     assert summary.shape == (2, 5) and summary[1, 0] == 1
+    again = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "StagePlant.fmu"),
+                            "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "2", "--out", str(out)],
+                           capture_output=True, text=True)
+    assert again.returncode == 0 and "Traceback" not in again.stderr, again.stderr
+    assert "summary.csv and figures cover 4 trials" in again.stderr
+    # the second run into the same folder continues (trials 2 and 3, learned from trial 1) ...
+    assert sorted(p.name for p in out.glob("trial_*.csv")) == [f"trial_{k:03d}.csv" for k in range(4)]
+    assert json.loads((out / "learning_state.json").read_text())["trial"] == 4
+    # ... and its summary covers all four trials: the first run's rows kept, each row that of its trial file
+    both = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
+    assert both.shape == (4, 5) and both[:, 0].tolist() == [0, 1, 2, 3]
+    np.testing.assert_array_equal(both[:2], summary)
+    for row in both:
+        e = read_columns(out / f"trial_{int(row[0]):03d}.csv", ["tracking_error_m"])["tracking_error_m"]
+        assert row[3] == np.max(np.abs(e)) and row[4] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
+    assert both[3, 3] < both[0, 3]                        # learning went on from the first run's state
     bad = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "AcmeServo.fmu"),
                           "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
                          capture_output=True, text=True)

@@ -81,12 +81,14 @@ def test_ctrl_c_to_ffc_cosim_keeps_whole_trials_and_the_next_run_continues(fmu_d
         assert c["time_s"].size == n and all(np.all(np.isfinite(v)) for v in c.values())
     state = json.loads((out / "learning_state.json").read_text())
     assert state["trial"] == m == len(state["history"])   # the learning state is that of the files
+    assert read_columns(out / "summary.csv")["trial"].tolist() == list(range(m))   # a row per finished trial
     _no_leftovers(out)
     r = subprocess.run([sys.executable, "-m", "ffc", *args, "--trials", "2", "--quiet"], capture_output=True,
                        text=True, env=_env())
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.glob("trial_*.csv"))[-2:] == [f"trial_{m:03d}.csv", f"trial_{m + 1:03d}.csv"]
     assert json.loads((out / "learning_state.json").read_text())["trial"] == m + 2
+    assert read_columns(out / "summary.csv")["trial"].tolist() == list(range(m + 2))   # both runs' trials
     _no_leftovers(out)
 
 

@@ -37,7 +37,8 @@ def register(sub) -> None:
                         "stays in the band (the settling time then holds only if it does)")
     add_limit_options(p)
     p.add_argument("--out", required=True, metavar="DIR",
-                   help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
+                   help="output folder: trial_NNN.csv per trial, summary.csv (a row per trial, every run in the "
+                        "folder), figures/, learning_state.json; a folder with a learning state is continued")
     add_quiet_option(p)
     p.set_defaults(func=run)
 
@@ -63,21 +64,30 @@ def run(args) -> int:
     progress(f"plant {setup.plant.path.name} (FMI {setup.plant.md.fmiVersion}), controller "
              f"{setup.controller.path.name}; learning state {cparams['learning_state_file']}")
 
+    earlier = summary_rows(out)
+    rows: list[tuple] = []
+
     def save_trial(rec):
         write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR],
                       [rec.time, rec.command, rec.position, rec.tracking_error])
+        if not rows:      # a run continuing in this folder: the earlier runs' rows first
+            rows.extend(earlier[k] for k in sorted(earlier) if k < rec.trial)
+        rows.append((rec.trial, math.nan if rec.settle_s is None else rec.settle_s, float(bool(rec.holds)),
+                     rec.max_abs_error_m, rec.rms_error_m))
+        write_columns(out / SUMMARY, SUMMARY_COLUMNS, list(zip(*rows)))   # every finished trial, a Ctrl-C too
 
     judge = hold_judge(setup, cparams)
     records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial, hold_s=args.hold or 0.0,
                          judge=judge)
+    shown = [*earlier_records(out, rows, records[0].trial), *records]
     with StagedOutput(out) as stage:
-        nan = float("nan")
-        write_columns(stage.file("summary.csv"), ["trial", "settle_s", "holds", "max_abs_error_m", "rms_error_m"],
-                      [[r.trial for r in records], [nan if r.settle_s is None else r.settle_s for r in records],
-                       [float(bool(r.holds)) for r in records],
-                       [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
-        trial_figures(records, stage)
-    progress(f"wrote {len(records)} trials, summary.csv and figures to {out}")
+        trial_figures(shown, stage)
+    missing = sorted(set(range(records[0].trial)) - {int(r[0]) for r in rows})
+    if missing:
+        warn("cosim", f"{SUMMARY} has no row for the earlier trial(s) {missing} (written before summaries were "
+                      f"kept per trial); it covers {len(rows)} of {records[-1].trial + 1} trials")
+    progress(f"wrote trials {records[0].trial}..{records[-1].trial}; {SUMMARY} and figures cover {len(rows)} "
+             f"trials, to {out}")
     from ffcore.limits import command_peaks, move_warning
 
     last = records[-1]
@@ -89,6 +99,39 @@ def run(args) -> int:
         if w:
             warn("cosim", w)
     return 0
+
+
+SUMMARY = "summary.csv"
+SUMMARY_COLUMNS = ["trial", "settle_s", "holds", "max_abs_error_m", "rms_error_m"]
+
+
+def summary_rows(out: Path) -> dict[int, tuple]:
+    """The rows of the summary an earlier run left in `out`, by trial ({} when there is none); a summary written
+    before the ``holds`` column gets 0 there."""
+    import numpy as np
+
+    from ..csvio import read_columns
+
+    if not (out / SUMMARY).is_file():
+        return {}
+    c = read_columns(out / SUMMARY, [n for n in SUMMARY_COLUMNS if n != "holds"])
+    c.setdefault("holds", np.zeros_like(c["trial"]))
+    return {int(row[0]): tuple(float(v) for v in row) for row in zip(*(c[n] for n in SUMMARY_COLUMNS))}
+
+
+def earlier_records(out: Path, rows: list[tuple], first: int) -> list:
+    """The trials before `first` as records for the figures: their trial files with their summary rows."""
+    from ..cosim import TrialRecord
+    from ..csvio import read_columns
+
+    recs = []
+    for trial, settle, holds, max_abs, rms in (r for r in rows if r[0] < first):
+        path = out / f"trial_{int(trial):03d}.csv"
+        if path.is_file():
+            c = read_columns(path, ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR])
+            recs.append(TrialRecord(int(trial), c["time_s"], c[PLANT_INPUT], c[PLANT_OUTPUT], c[CONTROLLER_ERROR],
+                                    None if math.isnan(settle) else settle, max_abs, rms, holds=bool(holds)))
+    return recs
 
 
 def controller_value(setup, cparams: dict, name: str) -> float:
