@@ -21,6 +21,7 @@ from ffcore import (ContinuousModel, DesignError, FFCoreError, design, evaluate,
 from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
 
 from conftest import A_300G
+from oracles import settle_index, table_i_dlsim
 from regression_values import LP_OPTIMUM_SETTLE_S
 
 L, EPS, V = 500e-6, 1e-6, 2.0
@@ -88,6 +89,8 @@ def test_command_settles_exactly_at_k_within_the_limits(opt100, d100):
     assert v <= V * (1 + 1e-9) and a <= A_300G * (1 + 1e-9)
     assert (v, a) == pytest.approx((opt100.peak_velocity_m_s, opt100.peak_accel_m_s2))
     np.testing.assert_allclose(d100.simulate_ss(u), y, rtol=0, atol=1e-12)  # independent of the SOS path
+    # to the sample on scipy's own ZOH of Table I (tests/oracles.py): the band entered at K and kept to the end
+    assert settle_index(table_i_dlsim(u, d100.dt), L, EPS) == opt100.settle_index
     assert np.all(u[opt100.active_samples:] == opt100.terminal_command_m)  # held after the horizon
     assert opt100.max_abs_command_m == pytest.approx(np.max(np.abs(u)))
     assert opt100.n_lp_solves > 0 and opt100.solve_time_s > 0

@@ -113,7 +113,9 @@ def test_latin_hypercube_population_is_reproducible():
 
 # ---------------------------------------------------------------------- one case
 def test_a_case_is_the_same_learning_run_as_ffc_learn(paper_model):
-    """Independent route: ffc.learning.run_learning (what `ffc learn` runs) on the same stage and settings."""
+    """Consistency, not an oracle: a sweep case equals ffc.learning.run_learning (what `ffc learn` runs) on the
+    same stage and settings (both reach the same ffcore loop; the numbers themselves are held against dense
+    Algorithm 1 in test_learning_methods.py and test_reproduce.py)."""
     spec = load_spec(None, Overrides(settings={"iterations": 2}))
     row = run_case(spec.cases()[0])
     ref = run_learning("ref", Spec(500e-6, 1e-6, 2.0, A_300G, 100e3), load_model(),
