@@ -85,3 +85,44 @@ def test_zoh_of_a_biproper_model_keeps_its_feedthrough(biproper):
     _, s_c = sig.step((*biproper_tf(),), T=t)
     assert s_c[0] == pytest.approx(BIPROPER_K, rel=1e-12)
     np.testing.assert_allclose(d.simulate(np.ones(200)), s_c, rtol=0, atol=1e-9 * BIPROPER_K)
+
+
+def test_peak_gain_against_scipy(d100):
+    """hinf_norm against independent peaks: Table I's by tests/oracles.py (scipy's ZOH, a 2e6-point grid), and a
+    0.05 %-damped mode at 11.4567 kHz (peak about 1000, half-power width 11 Hz: the 2.5 Hz grid alone misses
+    it by percent, the grid refined at the poles' frequencies finds it) by scipy's ZOH of the tf in kHz, freqz
+    on a fine grid and a bounded scalar search around its best point."""
+    from scipy.optimize import minimize_scalar
+
+    from ffcore import ContinuousModel
+    from oracles import table_i_hinf_norm
+
+    assert d100.hinf_norm() == pytest.approx(table_i_hinf_norm(d100.dt, 2_000_000), rel=1e-7)
+    zeta, f0 = 5e-4, 11456.7
+    wn = 2 * np.pi * f0
+    pole = -zeta * wn + 1j * wn * np.sqrt(1 - zeta**2)
+    d = zoh(ContinuousModel.from_zpk([pole, np.conj(pole)], [], wn**2), 100e3)
+    s = 1e-3                                     # the tf in krad/s: coefficients of order 1e3, not 1e9
+    numd, dend, _ = sig.cont2discrete(([(wn * s) ** 2], [1, 2 * zeta * wn * s, (wn * s) ** 2]), d.dt / s, "zoh")
+
+    def gain(f):
+        return np.abs(sig.freqz(numd.ravel(), dend, worN=np.atleast_1d(f), fs=1 / d.dt)[1])
+
+    grid = np.linspace(f0 - 200, f0 + 200, 40_001)
+    best = grid[np.argmax(gain(grid))]
+    peak = -minimize_scalar(lambda f: -gain(f)[0], bounds=(best - 0.01, best + 0.01), method="bounded",
+                            options={"xatol": 1e-7}).fun
+    assert 900 < peak < 1100
+    assert d.hinf_norm() == pytest.approx(peak, rel=1e-6)
+    assert np.max(np.abs(d.freqresp(np.linspace(0.0, 0.5 / d.dt, 20000)))) < peak * 0.99   # the grid alone
+
+
+def test_state_space_recursion_from_an_initial_state(d100):
+    """simulate_ss from x0: scipy's dlsim of the same (Ad, Bd, Cd, Dd) from the same state (its own recursion)."""
+    rng = np.random.default_rng(7)
+    u, x0 = rng.standard_normal(300) * 1e-6, rng.standard_normal(d100.order) * 1e-6
+    _, y, _ = sig.dlsim((d100.Ad, d100.Bd.reshape(-1, 1), d100.Cd.reshape(1, -1), np.array([[d100.Dd]]), d100.dt), u,
+                        x0=x0)
+    got = d100.simulate_ss(u, x0)
+    np.testing.assert_allclose(got, y.ravel(), rtol=0, atol=1e-12 * np.max(np.abs(y)))
+    assert np.max(np.abs(got - d100.simulate_ss(u))) > 1e-3 * np.max(np.abs(y))     # x0 is not ignored
