@@ -73,7 +73,28 @@ C_SECOND = ("tests/test_native_fmu.py", "tests/test_friction.py")
 DISABLED = ["string.upper", "string.lower", "string.wrap"]
 
 #: why a surviving mutant is equivalent (or cannot be told apart by any test), by its key in docs/mutation.md
-NOTES: dict[str, str] = {}
+NOTES: dict[str, str] = {
+    # ffcore/discretize.py (run of 17 Dec 2026)
+    '8171444c63': 'equivalent: Ad is square (n x n)',
+    '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
+    '0b02596019': 'killed now by tests/test_discretize.py::test_zoh_refuses_a_bad_sample_rate_naming_it',
+    'f1a378cf8b': 'equivalent: the frequencies are multiplied by floats next; an int array becomes float there',
+    'abb06409f3': 'equivalent: the frequencies are multiplied by floats next; an int array becomes float there',
+    '622c5a2e8b': 'equivalent: the product over an empty axis is 1, what ones_like gives',
+    '0cad51689e': 'equivalent: a model without zeros then has the scalar numerator 1, which broadcasts as ones_like(z) does',
+    'a8f1429373': 'equivalent: the default grid one point denser (20001; the def line is not shown in the diff)',
+    '5fd82c6fc2': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 9.9 % off)",
+    '06503ba575': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 2.1 % off)",
+    'c48f8e7e9a': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 3.9 % off)",
+    '472c44312e': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 6.5e-7 off, the test allows 1e-7)",
+    'b71ae9fdad': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 9.9 % off)",
+    '0733b70136': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (the 0.05 %-damped mode's peak 1.9 % off)",
+    '8abc5b52ff': 'killed now by tests/test_discretize.py::test_state_space_recursion_from_an_initial_state',
+    'abcfa3c1d5': 'equivalent: x0 is converted by the matrix products that follow (a float x0 unchanged)',
+    'a72c0d12e7': 'killed now by tests/test_discretize.py::test_state_space_recursion_from_an_initial_state',
+    '493cdaf33a': 'equivalent: x0 is converted by the matrix products that follow (a float x0 unchanged)',
+    '9cc4f5b6cf': 'differs only for a zero exactly on |z| = radius, which no computed zero hits; left as the boundary convention',
+}
 
 
 # ----------------------------------------------------------------------------------------- the copy

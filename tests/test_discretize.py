@@ -126,3 +126,11 @@ def test_state_space_recursion_from_an_initial_state(d100):
     got = d100.simulate_ss(u, x0)
     np.testing.assert_allclose(got, y.ravel(), rtol=0, atol=1e-12 * np.max(np.abs(y)))
     assert np.max(np.abs(got - d100.simulate_ss(u))) > 1e-3 * np.max(np.abs(y))     # x0 is not ignored
+
+
+@pytest.mark.parametrize("rate", [0.0, -1e5, float("nan"), float("inf"), "fast", True])
+def test_zoh_refuses_a_bad_sample_rate_naming_it(paper_model, rate):
+    from ffcore import ModelError
+
+    with pytest.raises(ModelError, match=r"sample_rate_hz must be a positive finite number, got "):
+        zoh(paper_model, rate)
