@@ -16,11 +16,16 @@ import math
 
 from ffcore import designs
 from ffcore.spec import (
-    CONTROLLER_FMU,
+    BASIS_ESTIMATORS,
+    BASIS_FAMILIES,
+    BASIS_TAPS,
+    BASIS_WEIGHT,
+    FINAL_VALUE_MODES,
     ILC_WEIGHT,
     LIMIT_MODES,
     LIMITS,
     MOVE_PROFILES,
+    OPTIONS,
     PLANT_INPUT,
     PLANT_OUTPUT,
     PLANT_PARAMETERS,
@@ -31,10 +36,11 @@ from ffcore.spec import (
 )
 
 __all__ = ["Spec", "add_loop_options", "add_model_options", "add_spec_options", "add_profile_options", "add_quantity",
-           "add_design_option", "add_reference_options", "add_quiet_option", "spec_from_args", "load_discrete",
-           "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float", "finite_float",
-           "int_at_least", "add_limit_options", "limits_from_args", "command_lines", "warn", "add_final_value_option",
-           "add_learning_options"]
+           "add_design_option", "add_reference_options", "add_quiet_option", "add_option", "spec_from_args",
+           "load_discrete", "add_plant_options", "plant_params_from_args", "parse_assignments", "positive_float",
+           "finite_float", "nonnegative_float", "basis_families", "int_at_least", "add_limit_options",
+           "limits_from_args", "command_lines", "warn", "add_final_value_option", "add_learning_options",
+           "learning_weights"]
 
 
 def finite_float(text: str) -> float:
@@ -54,6 +60,26 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
     return value
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def basis_families(text: str) -> tuple[str, ...]:
+    """An argparse type: comma-separated basis families (:data:`ffcore.spec.BASIS_FAMILIES`)."""
+    fams = tuple(f.strip() for f in text.split(",") if f.strip())
+    bad = [f for f in fams if f not in BASIS_FAMILIES]
+    if not fams or bad:
+        raise argparse.ArgumentTypeError(f"basis {text!r}: expected comma-separated families of "
+                                         f"{', '.join(BASIS_FAMILIES)}")
+    if len(set(fams)) != len(fams):
+        raise argparse.ArgumentTypeError(f"basis {text!r} names a family twice")
+    return fams
 
 
 def int_at_least(minimum: int):
@@ -77,9 +103,16 @@ def add_quantity(group, q: Quantity, *, dest: str | None = None, default=..., ty
                        default=q.default if default is ... else default, metavar=q.metavar, help=q.help)
 
 
+def add_option(group, flag: str, **kwargs) -> None:
+    """A shared option (:data:`ffcore.spec.OPTIONS`): its placeholder and help from the table."""
+    o = OPTIONS[flag]
+    if o.metavar is not None and kwargs.get("action") is None:
+        kwargs.setdefault("metavar", o.metavar)
+    group.add_argument(flag, help=o.help, **kwargs)
+
+
 def add_model_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", metavar="FILE", default=None,
-                        help="model file (ffcore.model/1 JSON); default: the paper's stage, Table I")
+    add_option(parser, "--model", default=None)
 
 
 def add_spec_options(parser: argparse.ArgumentParser) -> None:
@@ -94,10 +127,7 @@ def add_limit_options(parser: argparse.ArgumentParser, *, modes: bool = True) ->
     for q in LIMITS:
         add_quantity(group, q)
     if modes:
-        group.add_argument("--limits", choices=LIMIT_MODES, default="refuse",
-                           help="a command beyond the limits: refuse it (an error naming the sample, the value and "
-                                "the limit; default) or project it onto them (with a warning; learning updates are "
-                                "projected every trial)")
+        add_option(group, "--limits", choices=LIMIT_MODES, default="refuse")
 
 
 def limits_from_args(args: argparse.Namespace):
@@ -108,31 +138,58 @@ def limits_from_args(args: argparse.Namespace):
 
 
 _LAW_HELP = {"gradient": "gradient (Algorithm 1, default)", "norm-optimal": "norm-optimal (min ||e+||^2 + w ||du||^2)",
-             "gauss-newton": "gauss-newton (truncated CG least squares)", "cg": "cg (conjugate gradients across trials)"}
+             "gauss-newton": "gauss-newton (truncated CG least squares)", "cg": "cg (conjugate gradients across trials)",
+             "basis": "basis (theta of a corrective filter u* + Phi theta by least squares through the model; it "
+                      "carries over to other moves)",
+             "lms": "lms (theta adapted at every sample; the iterations are moves played one after the other)"}
 
 
 def add_learning_options(parser, *, laws) -> None:
     """The learning session's flags shared by ``ffc learn`` and ``ffc trial init``: the initial command, the
-    reference, the update law and its step or weight, the drive's limits, the final value."""
+    reference, the update law and its step or weight, the basis law's functions, the drive's limits, the final
+    value."""
     add_limit_options(parser)
     add_final_value_option(parser)
     add_design_option(parser, "--initial", zero=True, help="initial command: a feedforward design or zero")
     add_reference_options(parser)
-    parser.add_argument("--alpha", type=positive_float, default=None,
-                        help="step size (default 2 / (G(1)^2 + ||G||inf^2), monotone on the exact model)")
+    add_option(parser, "--alpha", type=positive_float, default=None)
     parser.add_argument("--method", choices=laws, default="gradient",
                         help="update law: " + ", ".join(_LAW_HELP[k] for k in laws))
-    parser.add_argument("--weight", type=positive_float, default=ILC_WEIGHT, metavar="W",
-                        help=f"norm-optimal weight w on ||du||^2 (default {ILC_WEIGHT:g}; larger is slower and more "
-                             "cautious)")
+    add_option(parser, "--weight", type=nonnegative_float, default=None)
+    b = parser.add_argument_group("corrective filter (--method basis" + (", lms)" if "lms" in laws else ")"))
+    add_option(b, "--basis", type=basis_families, default=None)
+    add_option(b, "--taps", type=int_at_least(1), default=BASIS_TAPS)
+    add_option(b, "--preview", type=int_at_least(0), default=None)
+    add_option(b, "--estimator", choices=BASIS_ESTIMATORS, default=BASIS_ESTIMATORS[0])
+    add_option(b, "--basis-weight", type=nonnegative_float, default=None)
+    b.add_argument("--filter", metavar="FILE", default=None,
+                   help="start from this learned filter (basis_filter.json of an earlier run: the carry-over to "
+                        "this move)")
+
+
+def learning_weights(args) -> tuple[float, float]:
+    """(norm-optimal weight, basis weight) from ``--weight``, ``--basis-weight`` and ``--method``; the flags of
+    another law are refused by name."""
+    basis_law = args.method in ("basis", "lms")
+    if not basis_law:
+        given = [flag for flag, value in (("--basis", args.basis), ("--preview", args.preview),
+                                          ("--filter", args.filter), ("--basis-weight", args.basis_weight))
+                 if value is not None]
+        if given:
+            raise argparse.ArgumentTypeError(f"{', '.join(given)} belong to --method basis or lms, not "
+                                             f"{args.method}")
+        if args.weight is not None and args.weight <= 0:
+            raise argparse.ArgumentTypeError(f"--weight {args.weight!r} must be positive for --method {args.method}")
+        return (ILC_WEIGHT if args.weight is None else args.weight), BASIS_WEIGHT
+    if args.weight is not None:
+        raise argparse.ArgumentTypeError(f"--weight is the norm-optimal law's; the weight of --method {args.method} "
+                                         "is --basis-weight")
+    return ILC_WEIGHT, (BASIS_WEIGHT if args.basis_weight is None else args.basis_weight)
 
 
 def add_final_value_option(parser) -> None:
     """Where the learned command's final value comes from (:mod:`ffcore.trial_update`)."""
-    parser.add_argument("--final-value", choices=("record", "model", "free"), default="record",
-                        help="the learned command's final value: where a steady record's end says (else where the "
-                             "model's DC gain puts the target; default record), always the model's, or free "
-                             "(learned like every other sample; the stage may creep after the trial)")
+    add_option(parser, "--final-value", choices=FINAL_VALUE_MODES, default="record")
 
 
 def warn(command: str, text: str) -> None:
@@ -154,8 +211,9 @@ def command_lines(peaks, limits=None) -> list[str]:
 
 
 def add_profile_options(parser: argparse.ArgumentParser, default: str = "trapezoid") -> None:
-    parser.add_argument("--profile", choices=MOVE_PROFILES, default=default,
-                        help=f"motion profile (default {default})")
+    if default != "trapezoid":
+        raise ValueError(f"the shared --profile help says default trapezoid, got {default!r}")
+    add_option(parser, "--profile", choices=MOVE_PROFILES, default=default)
     add_quantity(parser, TRIAL_BY_NAME["j_max_m_s3"], dest="j_max")
 
 
@@ -167,20 +225,21 @@ def add_design_option(parser, flag: str, *, zero: bool, help: str) -> None:
 
 def add_reference_options(parser) -> None:
     """``--reference`` and ``--reference-shift``: the learning reference y* (ffc learn, export-fmu --controller)."""
-    parser.add_argument("--reference", choices=("model", "shifted"), default=None,
-                        help="y* = G u* (model; default with a design) or y_des delayed (shifted; default with zero)")
+    add_option(parser, "--reference", choices=("auto", "model", "shifted"), default=None)  # None: auto
     parser.add_argument("--reference-shift", type=int, default=None, metavar="SAMPLES",
                         help="delay of y_des for --reference shifted (default: the model's low-frequency group delay)")
 
 
 def add_quiet_option(parser) -> None:
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_option(parser, "--quiet", action="store_true")
 
 
 def spec_from_args(args: argparse.Namespace) -> Spec:
     if args.length_m == 0.0:
         raise argparse.ArgumentTypeError("--length must be non-zero")
-    return Spec(**{q.name: getattr(args, q.name) for q in SPEC})
+    spec = Spec(**{q.name: getattr(args, q.name) for q in SPEC})
+    spec.check_sampling()  # a 1 Hz controller for a 1 ms move is refused before anything runs
+    return spec
 
 
 def load_discrete(path: str | None, sample_rate_hz: float):
@@ -206,12 +265,9 @@ def parse_assignments(items: list[str] | None, what: str) -> dict[str, str]:
 def add_loop_options(parser: argparse.ArgumentParser) -> None:
     """The plant FMU, the controller FMU, how they are wired and their parameters (ffc cosim, ffc export-ssp)."""
     parser.add_argument("--plant", required=True, metavar="PLANT.fmu", help="plant FMU")
-    parser.add_argument("--controller", required=True, metavar="CONTROLLER.fmu",
-                        help=f"{CONTROLLER_FMU} FMU (ffc build-fmus), either build")
-    parser.add_argument("--plant-input", default=PLANT_INPUT, metavar="NAME",
-                        help=f"plant input (default {PLANT_INPUT})")
-    parser.add_argument("--plant-output", default=PLANT_OUTPUT, metavar="NAME",
-                        help=f"plant output (default {PLANT_OUTPUT})")
+    add_option(parser, "--controller", required=True)
+    add_option(parser, "--plant-input", default=PLANT_INPUT)
+    add_option(parser, "--plant-output", default=PLANT_OUTPUT)
     parser.add_argument("--plant-param", action="append", default=[], metavar="NAME=VALUE",
                         help="set a plant FMU parameter (repeatable)")
     parser.add_argument("--controller-param", action="append", default=[], metavar="NAME=VALUE",
@@ -220,8 +276,7 @@ def add_loop_options(parser: argparse.ArgumentParser) -> None:
 
 def add_plant_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("built-in physical stage")
-    group.add_argument("--linear", action="store_true",
-                       help="no friction, no mismatch: the plant is the identified model itself")
+    add_option(group, "--linear", action="store_true")
     group.add_argument("--plant-param", action="append", metavar="NAME=VALUE", default=[],
                        help=f"set a plant parameter (SI units; repeatable). Names: {', '.join(PLANT_PARAMETERS)}")
 

@@ -37,7 +37,7 @@ import numpy as np
 from ffcore.alignment import DEFAULT_MAX_DELAY_S, Alignment, Record, RecordError, align
 from ffcore.atomic import write_text_atomic
 from ffcore.errors import FFCoreError
-from ffcore.limits import command_peaks, move_warning
+from ffcore.limits import command_peaks, enforce, move_warning
 from ffcore.modelfile import parse_model
 from ffcore.session import SCHEMA, LearningSession, LearningStateError, SessionConfig, TrialSummary
 from ffcore.spec import PLANT_INPUT, PLANT_OUTPUT
@@ -124,8 +124,12 @@ def _read_command(path: Path) -> np.ndarray:
     return cols[PLANT_INPUT]
 
 
-def init_campaign(folder, config: SessionConfig) -> tuple[Campaign, list[str]]:
-    """A new campaign in `folder` at trial 0; refuses a folder that already holds one. Returns it and its warnings."""
+def init_campaign(folder, config: SessionConfig, *, start_filter=None) -> tuple[Campaign, list[str]]:
+    """A new campaign in `folder` at trial 0; refuses a folder that already holds one. Returns it and its warnings.
+
+    `start_filter` (:class:`ffcore.basis_ilc.BasisFilter`, the basis law's, learned on another move) gives
+    the first command u* + Phi theta (checked against the drive's limits): the carry-over on a real stage.
+    """
     folder = Path(folder)
     state = folder / "state.json"
     if state.exists():
@@ -142,6 +146,11 @@ def init_campaign(folder, config: SessionConfig) -> tuple[Campaign, list[str]]:
         raise TrialFolderError(f"{str(folder)!r} holds a campaign from another spec or model ({k} is "
                                f"{(theirs or {}).get(k)!r} there but {mine.get(k)!r} here); choose another --out")
     session = LearningSession(config)
+    if start_filter is not None:
+        from .learning import filter_for
+
+        session.set_theta(filter_for(start_filter, session, config.law).theta)
+        enforce(session.command, session.dt, config.drive_limits, what="command_000 (u* + Phi theta of the filter)")
     camp = Campaign(folder, session)
     try:
         folder.mkdir(parents=True, exist_ok=True)

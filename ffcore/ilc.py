@@ -33,7 +33,7 @@ import numpy as np
 
 from .discretize import DiscreteModel
 from .errors import FFCoreError, LearningError
-from .metrics import settling, tracking
+from .metrics import first_applied, settling, tracking
 
 __all__ = ["ILCOptions", "ILCIteration", "ILCResult", "safe_step", "gradient_update", "learn"]
 
@@ -103,7 +103,7 @@ class ILCIteration:
     rms_error_m: float
     update_norm: float         # max |du| that produced this trial's command [m] (0 for iteration 0)
     alpha: float               # step that produced it (0 for iteration 0)
-    settle_s: float | None     # settling into the target band, from sample 0
+    settle_s: float | None     # settling into the target band, from the first applied command sample
 
 
 @dataclass(frozen=True)
@@ -239,7 +239,7 @@ def learn(plant: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, 
             stopped = f"trial {it} failed: {what}; kept the best iterate ({best})"
             break
         e = y - ref
-        st = settling(y, target, epsilon, model.dt)
+        st = settling(y, target, epsilon, model.dt, start=first_applied(u))
         rec = ILCIteration(it, u.copy(), y, float(np.linalg.norm(e)), tr.max_abs_error_m, tr.rms_error_m,
                            du_norm, step, st.time_s)
         records.append(rec)

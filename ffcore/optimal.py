@@ -67,8 +67,8 @@ import numpy as np
 from ._settling_lp import Certificate, Layout, OptimalSolverError, Plant, Solver, Spec
 from .discretize import DEFAULT_SAMPLE_RATE_HZ, DiscreteModel
 from .errors import DesignError
-from .metrics import peak_rates, settling
-from .trajectory import make_profile
+from .metrics import first_applied, peak_rates, settling
+from .trajectory import check_sampling, make_profile
 
 __all__ = [
     "OptimalResult",
@@ -78,10 +78,13 @@ __all__ = [
     "double_integrator",
     "DEFAULT_TAILS_S",
     "DEFAULT_MARGIN",
+    "MAX_HORIZON_SAMPLES",
 ]
 
 #: Horizons tried when none is given: the rest-to-rest kinematic time plus each tail [s].
 DEFAULT_TAILS_S = (2e-3, 10e-3)
+#: Longest horizon [samples] a search accepts (an LP with 10 states takes about 1 s per 1000 samples here).
+MAX_HORIZON_SAMPLES = 50_000
 #: Relative tightening (search) and relaxation (certificates) of the band and the limits.
 DEFAULT_MARGIN = 1e-6
 #: The search runs first on a horizon this much longer than the kinematic bound [s].
@@ -216,7 +219,7 @@ def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> Discret
 def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
                      horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
                      d2u_max: float | None = None, margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
-                     progress=None) -> OptimalResult:
+                     progress=None, guess_s: float | None = None) -> OptimalResult:
     """Command with the smallest settling time on `model`, by a sparse LP search.
 
     Implements the paper's problem (eq. (1)) exactly on the sample grid; the
@@ -254,6 +257,10 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         HiGHS time limit per LP [s].
     progress : callable(str), optional
         Told about every LP solved (long horizons take seconds per LP).
+    guess_s : float, optional
+        A guess of the minimum settling time [s] (the optimum at another sample
+        rate, or with another band): the answer does not depend on it (the
+        search tries it first); a close guess saves LPs.
 
     Returns
     -------
@@ -294,8 +301,9 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         raise DesignError(f"margin must be a number in (0, 0.01), got {margin!r}")
 
     dt = model.dt
+    t_kin = make_profile("trapezoid", abs(float(length_m)), float(v_max), float(a_max)).duration_s
+    check_sampling(t_kin, 1.0 / dt)
     if horizon_s is None:
-        t_kin = make_profile("trapezoid", abs(float(length_m)), float(v_max), float(a_max)).duration_s
         horizons = [int(math.ceil((t_kin + tail) / dt - 1e-9)) for tail in DEFAULT_TAILS_S]
     else:
         horizons = [int(math.ceil(horizon_s / dt - 1e-9))]
@@ -303,6 +311,12 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
             raise DesignError(f"horizon_s = {horizon_s!r} s is shorter than 2 samples of {dt!r} s; "
                               "expected at least 2 * dt")
 
+    if max(horizons) > MAX_HORIZON_SAMPLES:
+        raise DesignError(
+            f"the horizon of {max(horizons)} samples ({max(horizons) * dt:.6g} s at {1 / dt:g} Hz) is beyond the "
+            f"{MAX_HORIZON_SAMPLES} samples one LP search can take here; expected a move whose kinematic time "
+            f"(v_max = {float(v_max)!r} m/s, a_max = {float(a_max)!r} m/s^2) and horizon_s fit that: check the "
+            "limits and the sample rate, or give a shorter horizon_s")
     spec = Spec(target=float(length_m) / epsilon, w=v_max * dt / epsilon, s=a_max * dt * dt / epsilon,
                  u=math.inf if u_max is None else u_max / epsilon,
                  du=math.inf if du_max is None else du_max * dt / epsilon,
@@ -310,8 +324,9 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
     solver = Solver(spec, float(time_limit_s), float(margin), progress=progress)
     plant = Plant.of(model)
     failure = None
+    guess = None if guess_s is None else int(round(guess_s / dt))
     for N in horizons:
-        found = _search(plant, N, solver, dt)
+        found = _search(plant, N, solver, dt, guess)
         if found.feasible:
             return _finish(model, plant, found, solver, float(epsilon), float(length_m), float(v_max),
                            float(a_max), t0)
@@ -340,8 +355,8 @@ class _Found:
     message: str = ""
 
 
-def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
-    """Smallest K feasible (tightened limits) within horizon N, or why there is none."""
+def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None = None) -> _Found:
+    """Smallest K feasible (tightened limits) within horizon N, or why there is none (`guess`: see _smallest)."""
     cert = solver.verdict(Layout.build(None, N, terminal=True), N, relaxed=True, kinematic=True)
     if cert.infeasible:
         return _Found(False, N, None, None, None, cert,
@@ -353,7 +368,7 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
     n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
     K, N_used, cert = None, N, None
     if n1 < N:
-        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_kin, None, solver)
+        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_kin, None, solver, guess)
         if K is not None:
             N_used = n1
             if K > 0:
@@ -361,7 +376,7 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float) -> _Found:
                 if not cert.infeasible:  # the short horizon was not enough: search the full one
                     K, N_used, cert = _smallest(full, k_kin, K, solver), N, None
     if K is None and (n1 == N or not solver.verdict(full, N, relaxed=False).infeasible):
-        K = _smallest(full, k_kin, None, solver)
+        K = _smallest(full, k_kin, None, solver, guess)
     if K is None:  # not even K = N is feasible (feasibility is monotone in K)
         cert = solver.verdict(full, N, relaxed=True)
         boundary = "" if cert.infeasible else (" (with the limits relaxed by the margin it is feasible: the "
@@ -405,15 +420,30 @@ def _certify(plant: Plant, K: int, n1: int, N: int, solver: Solver) -> Certifica
     return solver.verdict(Layout.build(plant, N, terminal=True, accel=solver.accel), K - 1, relaxed=True)
 
 
-def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver) -> int | None:
+def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver, guess: int | None = None) -> int | None:
     """Smallest K in [k_min, N] feasible for `lp` (tightened), given K < k_min is infeasible.
 
     `k_feasible`, when given, is known feasible. Galloping then bisection;
-    None when even K = N is infeasible.
+    None when even K = N is infeasible. A `guess` (feasibility is monotone in K)
+    is tried first and the galloping starts from it, downwards when it is
+    feasible: the same K, in fewer LPs when the guess is close.
     """
     lo, hi = k_min - 1, k_feasible
+    if hi is None and guess is not None and k_min <= guess <= lp.N:
+        if solver.verdict(lp, guess, relaxed=False).infeasible:
+            lo = guess
+        else:
+            hi, step = guess, 1
+            while hi - lo > 1:
+                cand = max(hi - step, lo + 1)
+                if solver.verdict(lp, cand, relaxed=False).infeasible:
+                    lo = cand
+                    break
+                hi, step = cand, step * 2
     if hi is None:
-        cand, step = k_min, 1
+        if lo == lp.N:
+            return None
+        cand, step = lo + 1, 1
         while True:
             if not solver.verdict(lp, cand, relaxed=False).infeasible:
                 hi = cand
@@ -457,11 +487,12 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
     tail = (N - n1) + int(math.ceil(_VERIFY_TAIL_S / dt))
     command = np.concatenate([u[:n1], np.full(tail, u[n1])])
     output = _simulate(model, command)
-    st = settling(output, length_m, epsilon, dt)
+    st = settling(output, length_m, epsilon, dt, start=first_applied(command))
     vpk, apk = peak_rates(output, dt)
-    if st.index != K:
-        raise OptimalSolverError(f"the LP's command settles at sample {st.index} on simulation; expected the "
-                                 f"LP's K = {K} (is the margin {solver.margin!r} below the solver tolerance?)")
+    if st.index != K or st.time_s != K * dt:
+        raise OptimalSolverError(f"the LP's command settles at sample {st.index} ({st.time_s!r} s from its first "
+                                 f"applied sample) on simulation; expected the LP's K = {K} (is the margin "
+                                 f"{solver.margin!r} below the solver tolerance?)")
     if vpk > v_max or apk > a_max:
         raise OptimalSolverError(f"the LP's command gives peak |v| = {vpk!r} m/s, |a| = {apk!r} m/s^2 on "
                                  f"simulation; expected at most v_max = {v_max!r}, a_max = {a_max!r}")
@@ -507,7 +538,7 @@ def _check_model(model) -> None:
         raise DesignError(f"model state space has shapes Ad {model.Ad.shape}, Bd {model.Bd.shape}, "
                           f"Cd {model.Cd.shape}; expected ({n}, {n}), ({n},), ({n},)")
     if np.max(np.abs(model.poles)) > 1.0 + 1e-12:
-        raise DesignError(f"model has a pole of modulus {np.max(np.abs(model.poles))!r} > 1: an unstable model "
+        raise DesignError(f"model has a pole of modulus {float(np.max(np.abs(model.poles)))!r} > 1: an unstable model "
                           "has no equilibrium to settle at")
 
 

@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 
 from conftest import TABLE_I_DC, table_i_roots
 
-__all__ = ["table_i_zoh", "table_i_dlsim", "table_i_lifted", "table_i_hinf_norm", "settle_index",
+__all__ = ["table_i_zoh", "table_i_dlsim", "table_i_lifted", "table_i_hinf_norm", "first_applied_index", "settle_index",
            "hold_map", "dense_algorithm_1", "dense_norm_optimal", "OracleTrial", "stage_ivp",
            "stage_linear_part", "stage_friction_force"]
 
@@ -63,17 +63,23 @@ def table_i_hinf_norm(dt: float, n_grid: int = 200_000) -> float:
     return float(np.max(np.abs(h)))
 
 
-def settle_index(y, target: float, epsilon: float) -> int | None:
-    """Samples to the first sample after which |y - target| < epsilon holds to the end;
-    None when the last sample is outside the band. The one counting rule: sample 0 is the record's first
-    sample (the first preview sample of a non-causal design, else the reference's start), whatever the
-    command's value there (an exact zero at sample 0 is a sample of the move: the ACI command starts so)."""
+def first_applied_index(u) -> int:
+    """The first sample of command `u` that is applied: |u_k| > 1e-15 max|u| (0 for an all-zero command)."""
+    u = np.abs(np.asarray(u, dtype=float))
+    nz = np.flatnonzero(u > 1e-15 * u.max()) if u.size and u.max() > 0 else []
+    return int(nz[0]) if len(nz) else 0
+
+
+def settle_index(y, target: float, epsilon: float, *, start: int = 0) -> int | None:
+    """Samples from `start` (the command's first applied sample: :func:`first_applied_index`) to the first sample
+    after which |y - target| < epsilon holds to the end of the record `y` (at rest before sample 0); None when
+    the last sample is outside the band."""
     outside = np.flatnonzero(np.abs(np.asarray(y, dtype=float) - target) >= epsilon)
     if outside.size == 0:
         return 0
     if outside[-1] == len(y) - 1:
         return None
-    return int(outside[-1]) + 1
+    return max(int(outside[-1]) + 1, start) - start
 
 
 class OracleTrial:

@@ -38,7 +38,7 @@ def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_m
     assert [t.trial for t in trials] == list(range(8))
     for k, rec in enumerate(trials):
         assert np.max(np.abs(rec.position - ref.result.iterations[k].output)) <= 1e-9
-    assert trials[-1].settle_s <= 0.87e-3 + 1e-12 and trials[-1].max_abs_error_m < 1e-6
+    assert trials[-1].settle_s <= 0.86e-3 + 1e-12 and trials[-1].max_abs_error_m < 1e-6
 
 
 def test_vendor_servo_learns_to_settle(fmu_dir, tmp_path):
@@ -105,26 +105,25 @@ def test_cli_cosim_writes_every_trial(fmu_dir, tmp_path):
     assert (out / "summary.csv").exists() and (out / "figures" / "convergence.png").exists()
     summary = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
     assert summary.shape == (2, 5) and summary[1, 0] == 1
+    # continued into the same folder: learning goes on from trial 2, and the summary covers every trial there
     again = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "StagePlant.fmu"),
-                            "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "2", "--out", str(out)],
-                           capture_output=True, text=True)
-    assert again.returncode == 0 and "Traceback" not in again.stderr, again.stderr
-    assert "summary.csv and figures cover 4 trials" in again.stderr
-    # the second run into the same folder continues (trials 2 and 3, learned from trial 1) ...
-    assert sorted(p.name for p in out.glob("trial_*.csv")) == [f"trial_{k:03d}.csv" for k in range(4)]
-    assert json.loads((out / "learning_state.json").read_text())["trial"] == 4
-    # ... and its summary covers all four trials: the first run's rows kept, each row that of its trial file
+                            "--controller", str(fmu_dir / "ILCController.fmu"), "--trials", "1", "--out", str(out),
+                            "--quiet"], capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
     both = np.loadtxt(out / "summary.csv", delimiter=",", skiprows=1)
-    assert both.shape == (4, 5) and both[:, 0].tolist() == [0, 1, 2, 3]
-    np.testing.assert_array_equal(both[:2], summary)
-    for row in both:
+    assert both[:, 0].tolist() == [0.0, 1.0, 2.0]
+    np.testing.assert_array_equal(both[:2], summary)   # trials 0 and 1 read back from their CSVs: same metrics
+    assert sorted(p.name for p in out.glob("trial_*.csv")) == [f"trial_{k:03d}.csv" for k in range(3)]
+    assert json.loads((out / "learning_state.json").read_text())["trial"] == 3
+    for row in both:                                   # each row that of its trial file
         e = read_columns(out / f"trial_{int(row[0]):03d}.csv", ["tracking_error_m"])["tracking_error_m"]
         assert row[3] == np.max(np.abs(e)) and row[4] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
-    assert both[3, 3] < both[0, 3]                        # learning went on from the first run's state
+    assert both[2, 3] < both[0, 3]                     # learning went on from the first run's state
     bad = subprocess.run([sys.executable, "-m", "ffc", "cosim", "--plant", str(fmu_dir / "AcmeServo.fmu"),
                           "--controller", str(fmu_dir / "ILCController.fmu"), "--out", str(tmp_path / "b")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "has no variable 'command_m'" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (tmp_path / "b").exists()   # a failed run leaves no empty output folder
 
 
 def test_cli_cosim_hold_plays_the_final_command_and_checks_the_band(fmu_dir, tmp_path):
@@ -136,7 +135,7 @@ def test_cli_cosim_hold_plays_the_final_command_and_checks_the_band(fmu_dir, tmp
     assert r.returncode == 0, r.stderr
     rec = np.loadtxt(out / "trial_001.csv", delimiter=",", skiprows=1)
     n = rec.shape[0] - 2000                      # 20 ms at 100 kHz after the trial
-    assert n == 1084
+    assert n == 1083                             # the default trial (tests/test_native_controller.py: N)
     u, y, e = rec[n:, 1], rec[n:, 2], rec[n:, 3]
     assert np.all(u == rec[n - 1, 1])            # the played command's final value, held
     assert np.max(np.abs(e - (y - y[-1] + e[-1]))) < 1e-15 and np.ptp(e) > 0   # y - y*_end, moving with y

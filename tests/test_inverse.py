@@ -6,7 +6,7 @@ from ffcore.hinf import model_matching
 from ffcore.inverse import aci_filter, noncausal_filter, zpetc_filter
 
 from conftest import A_300G, biproper_dlsim, table_i_roots
-from oracles import settle_index, table_i_dlsim
+from oracles import first_applied_index, settle_index, table_i_dlsim
 
 F_GRID = np.linspace(0.0, 49e3, 2000)
 
@@ -55,20 +55,20 @@ def test_model_matching_respects_its_bound(d100):
 
 
 def test_paper_settling_times(d100):
-    """Every design's settling time to the sample, both bounds: the sample after the last one outside the band of
-    scipy's dlsim of its command on Table I (tests/oracles.py, the counting rule written out there). The ACI's is
-    within a sample of the paper's 0.86 ms (Section II-C); none settles before the output's band entry at 300 g (0.79 ms, closed
-    form: test_optimal.py)."""
+    """Every design's settling time to the sample, both bounds: counted from its first applied sample, the sample
+    after the last one outside the band of scipy's dlsim of its command on Table I (tests/oracles.py, the counting
+    rule written out there). The ACI's is the paper's 0.86 ms (Section II-C); none settles before the output's
+    band entry at 300 g (0.79 ms, closed form: test_optimal.py)."""
     p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
+    ev = evaluate(design("aci", d100, p, epsilon=1e-6), d100, epsilon=1e-6)
+    assert ev.settling.settled and ev.settling.time_s == pytest.approx(0.86e-3, abs=0.5 * d100.dt)
     for method in ("aci", "noncausal", "zpetc", "hinf"):
         ff = design(method, d100, p, epsilon=1e-6)
         ev = evaluate(ff, d100, epsilon=1e-6)
-        k = settle_index(table_i_dlsim(ff.command, d100.dt), 500e-6, 1e-6)
+        k = settle_index(table_i_dlsim(ff.command, d100.dt), 500e-6, 1e-6, start=first_applied_index(ff.command))
         assert k is not None and ev.settling.settled and ev.settling.index == k, method
         assert ev.settling.time_s == pytest.approx(k * d100.dt, abs=1e-15)
         assert ev.settling.final_error_m < 1e-9 and ev.settling.time_s >= 0.79e-3
-        if method == "aci":     # Section II-C: 0.86 ms; here 0.87 ms (the profile ends at 0.8245 ms at 300 g)
-            assert abs(k * d100.dt - 0.86e-3) <= d100.dt + 1e-15
 
 
 def test_every_inverse_on_a_biproper_model(biproper):
@@ -91,3 +91,24 @@ def test_every_inverse_on_a_biproper_model(biproper):
     y, _ = biproper_dlsim(out.output, d.dt)
     np.testing.assert_allclose(y[out.start:], yd, rtol=0, atol=1e-11)
     assert np.max(np.abs(y[: out.start])) < 1e-11
+
+
+def test_every_design_counts_from_its_first_applied_sample(d100):
+    # one settling rule (docs/design/settling.md): a command starts with its first non-zero sample, and the
+    # settling time is counted from it. Independent check: y_des(0) = 0 and a causal F without feedthrough
+    # of it gives F y_des = 0 at k = 0, so that sample is dropped (preview -1) -- the settling time then
+    # equals the index of band entry minus the applied start, recomputed here on the model's output.
+    from ffcore import designs
+
+    p = make_profile("trapezoid", 500e-6, 2.0, A_300G)
+    for method in designs.names():
+        ff = design(method, d100, p, epsilon=1e-6)
+        assert ff.command[0] != 0.0, method
+        y = d100.simulate(ff.command)
+        outside = np.flatnonzero(np.abs(y - 500e-6) >= 1e-6)
+        ev = evaluate(ff, d100, epsilon=1e-6)
+        assert ev.settling.time_s == pytest.approx((outside[-1] + 1) * d100.dt, abs=1e-15), method
+        if method in ("aci", "hinf"):
+            full = ff.filter.apply(ff.reference, pre=0).output
+            assert full[0] == 0.0 and ff.preview == -1, method
+            np.testing.assert_array_equal(ff.command, full[1:])

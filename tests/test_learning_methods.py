@@ -23,7 +23,7 @@ from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 from ffcore.session import LearningSession
 
 from conftest import A_300G, TABLE_I_DC, lifted
-from oracles import (dense_algorithm_1, settle_index, table_i_dlsim, table_i_hinf_norm,
+from oracles import (dense_algorithm_1, first_applied_index, settle_index, table_i_dlsim, table_i_hinf_norm,
                      table_i_lifted)
 from regression_values import (ALGORITHM_1_HALFSINE_TRIALS_TO_1UM, ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED,
                                LP_OPTIMUM_SETTLE_S)
@@ -109,7 +109,7 @@ def test_zero_phase_lowpass_keeps_rest_and_hold():
     np.testing.assert_allclose(yp[140:150], yp[151:161][::-1], atol=1e-12)
 
 
-@pytest.mark.parametrize("method", LAWS)
+@pytest.mark.parametrize("method", [m for m in LAWS if m != "basis"])   # the basis law: tests/test_basis_ilc.py
 def test_every_law_converges_monotonically_on_the_exact_model(d100, aci_case, method):
     u, ref, hold = aci_case
     res = learn_with(lambda c, k: d100.simulate(c), d100, 0.8 * u, ref, target=500e-6, epsilon=1e-6,
@@ -169,7 +169,7 @@ def test_reference_lp_settles_within_the_allowance(scenario, d100):
     assert scenario.optimal_settle_s == pytest.approx(LP_OPTIMUM_SETTLE_S.value, abs=1e-12)
     y = table_i_dlsim(scenario.command, d100.dt)
     np.testing.assert_allclose(scenario.reference, y, rtol=0, atol=1e-13)          # y* = G u_LP
-    k = settle_index(y, SPEC.length_m, SPEC.epsilon_m)
+    k = settle_index(y, SPEC.length_m, SPEC.epsilon_m, start=first_applied_index(scenario.command))
     assert k is not None and k * d100.dt == pytest.approx(scenario.reference_settle_s, abs=1e-12)
     assert scenario.reference_settle_s <= scenario.target_settle_s + 1e-12
     assert scenario.target_settle_s == pytest.approx(scenario.optimal_settle_s + 10e-6, abs=1e-12)
@@ -230,7 +230,7 @@ def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model
     for it, o in zip(its, oracle):
         np.testing.assert_allclose(it.output, o.output, rtol=0, atol=1e-13)
         assert it.max_abs_error_m == pytest.approx(o.max_abs_error_m, rel=1e-9, abs=1e-15)
-        ks = settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)
+        ks = settle_index(o.output, SPEC.length_m, SPEC.epsilon_m, start=first_applied_index(o.command))
         assert it.settle_s == (None if ks is None else pytest.approx(ks * dt, abs=1e-12))
     k_oracle = next(o_k for o_k, o in enumerate(oracle)
                     if o.max_abs_error_m < SPEC.epsilon_m and settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)

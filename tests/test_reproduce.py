@@ -1,8 +1,6 @@
 """ffc reproduce: its files and the results.json keys other tools read (issues 2, 3, 7)."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -10,26 +8,24 @@ import pytest
 from ffc.learning import session_config
 from ffc.modelica import import_model
 from ffcore import load_model
+from ffc.reproduce import adaptation, carry_over
 from ffcore.plant import PlantParams
 from ffcore.session import LearningSession
-from ffcore.spec import Spec
+from ffcore.spec import CARRY_OVER_MOVES, ILC_ITERATIONS, Spec
 
 from conftest import TABLE_I_DC
-from oracles import (dense_algorithm_1, dense_norm_optimal, settle_index, table_i_dlsim, table_i_hinf_norm,
-                     table_i_lifted)
+from oracles import (dense_algorithm_1, dense_norm_optimal, first_applied_index, settle_index, table_i_dlsim,
+                     table_i_hinf_norm, table_i_lifted)
 from regression_values import LP_OPTIMUM_SETTLE_S
 
 FF_KEYS = {"settle_s", "holds", "max_command_slew_m_s", "max_command_accel_m_s2", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    r = subprocess.run([sys.executable, "-m", "ffc", "reproduce", "--out", str(out), "--iterations", "2"],
-                       capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
-    assert "[" in r.stderr and " s]" in r.stderr  # progress lines with the elapsed time
-    return out
+def report(reproduce_report):
+    """The session's one run of the README's main command (conftest.reproduce_report)."""
+    assert "[" in reproduce_report.stderr and " s]" in reproduce_report.stderr  # progress lines with the time
+    return reproduce_report.out
 
 
 def test_files(report):
@@ -38,7 +34,7 @@ def test_files(report):
     for name in ("fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
                  "fig07_aci_output.png", "fig08_hinf_bode.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
                  "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
-                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png"):
+                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png", "carry_over.png"):
         assert name in figs
     assert not list(report.glob(".staging-*"))
 
@@ -51,7 +47,7 @@ def test_results_json_contract(report):
     assert set(r["feedforward"]) == {"noncausal", "zpetc", "aci", "hinf"}
     for entry in r["feedforward"].values():
         assert set(entry) == FF_KEYS and isinstance(entry["note"], str) and entry["note"]
-    assert 0.85e-3 <= r["feedforward"]["aci"]["settle_s"] <= 0.88e-3
+    assert r["feedforward"]["aci"]["settle_s"] == pytest.approx(0.86e-3, abs=5e-6)   # the paper's 0.86 ms
     assert set(r["optimal"]) == {"settle_s", "holds", "infeasible_below_s", "solve_time_s", "peak_velocity_m_s",
                                  "peak_accel_m_s2", "max_abs_command_m"}
     assert r["feedforward"]["aci"]["holds"] is True and r["optimal"]["holds"] is True
@@ -60,7 +56,7 @@ def test_results_json_contract(report):
     for run in ("from_inverse", "zero_init_halfsine"):
         block = r["ilc"][run]
         assert {"initial", "alpha", "iterations"} <= set(block)
-        assert [it["iteration"] for it in block["iterations"]] == [0, 1, 2]
+        assert [it["iteration"] for it in block["iterations"]] == list(range(ILC_ITERATIONS + 1))
         for it in block["iterations"]:
             assert set(it) == {"iteration", "settle_s", "holds", "max_abs_error_m", "rms_error_m"}
             assert it["holds"] in (True, False)
@@ -76,6 +72,24 @@ def test_learning_comparison_rows(report):
                 "final_settle_s", "monotonic", "monotonic_move", "error_norms_m"} <= set(row)
     assert r["learning_comparison_setup"]["optimal_settle_s"] == r["optimal"]["settle_s"]
     assert "Learning toward the optimum" in (report / "report.md").read_text()
+
+
+def test_carry_over_rows(report):
+    """The carry-over section (ffc.reproduce.carry_over): every unseen move x command x stage, trials to learn."""
+    entry = json.loads((report / "results.json").read_text())["carry_over"]
+    methods = {carry_over.PLAIN, carry_over.REPLAYED, *carry_over.BASES}
+    assert len(entry["moves"]) == len(CARRY_OVER_MOVES) * len(methods) * 4
+    for row in entry["moves"]:
+        assert row["method"] in methods and set(row) >= {"length_m", "profile", "model_settle_s",
+                                                          "max_error_after_m", "settle_s", "target_met", "why"}
+        assert (row["why"] == "") == row["target_met"]
+        assert (row["hold_why"] == "") == row["holds"]      # held on after the trial (what ffc learn plays)
+    assert len(entry["learning"]) == (len(carry_over.BASES) + len(carry_over.ILC_LAWS)) * 4
+    assert "## Carry-over" in (report / "report.md").read_text()
+    lms = json.loads((report / "results.json").read_text())["adaptation"]
+    assert set(lms["runs"]) == set(adaptation.BASES) and lms["step"] < 2
+    assert all(len(run["moves"]) == adaptation.MOVES for run in lms["runs"].values())
+    assert "## Adaptation within a move" in (report / "report.md").read_text()
 
 
 def test_stage_mo_reads_back_to_the_model(report):
@@ -117,7 +131,7 @@ def test_section_iii_first_trials_by_an_independent_computation(report, paper_mo
     first = block["iterations"][0]
     assert first["max_abs_error_m"] == pytest.approx(np.max(np.abs(e)), rel=1e-9)
     assert first["rms_error_m"] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-9)
-    k = settle_index(y, spec.length_m, spec.epsilon_m)
+    k = settle_index(y, spec.length_m, spec.epsilon_m, start=first_applied_index(u0))
     if first["holds"]:        # a settling time is reported only where it holds (ffcore.holds)
         assert k is not None and first["settle_s"] == pytest.approx(k * s.dt, abs=1e-12)
     else:
@@ -128,7 +142,7 @@ def test_section_iii_first_trials_by_an_independent_computation(report, paper_mo
 
 def test_feedforward_settling_times_by_an_independent_simulation(report, d100):
     """Each design's settling time in results.json equals the settling (rule of tests/oracles.py) of scipy's dlsim
-    of its command on Table I; the ACI one is within a sample of the paper's 0.86 ms; the LP optimum is the regression value the
+    of its command on Table I; the ACI one is the paper's 0.86 ms; the LP optimum is the regression value the
     dense LP of test_optimal.py holds."""
     from ffcore import design
     from ffcore.spec import Spec as CoreSpec
@@ -138,9 +152,9 @@ def test_feedforward_settling_times_by_an_independent_simulation(report, d100):
     for method, entry in r["feedforward"].items():
         ff = design(method, d100, prof, epsilon=1e-6)
         y = table_i_dlsim(ff.command, d100.dt)
-        k = settle_index(y, 500e-6, 1e-6)
+        k = settle_index(y, 500e-6, 1e-6, start=first_applied_index(ff.command))
         assert k is not None and entry["settle_s"] == pytest.approx(k * d100.dt, abs=1e-12), method
-    assert abs(r["feedforward"]["aci"]["settle_s"] - 0.86e-3) <= d100.dt + 1e-15     # Section II-C: 0.86 ms
+    assert r["feedforward"]["aci"]["settle_s"] == pytest.approx(0.86e-3, abs=0.5 * d100.dt)     # Section II-C
     assert r["optimal"]["settle_s"] == pytest.approx(LP_OPTIMUM_SETTLE_S.value, abs=1e-12)
     assert r["optimal"]["infeasible_below_s"] == pytest.approx(LP_OPTIMUM_SETTLE_S.value - d100.dt, abs=1e-12)
     assert r["kinematic"]["settle_s"] == pytest.approx(2 * np.sqrt(500e-6 / (300 * 9.80665)), rel=1e-12)

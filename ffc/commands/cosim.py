@@ -16,7 +16,7 @@ from ..common import (
     positive_float,
     warn,
 )
-from ..outdir import StagedOutput, check_writable
+from ..outdir import FOLDER, StagedOutput
 from ..progress import Progress
 
 
@@ -37,10 +37,9 @@ def register(sub) -> None:
                         "stays in the band (the settling time then holds only if it does)")
     add_limit_options(p)
     p.add_argument("--out", required=True, metavar="DIR",
-                   help="output folder: trial_NNN.csv per trial, summary.csv (a row per trial, every run in the "
-                        "folder), figures/, learning_state.json; a folder with a learning state is continued")
+                   help="output folder: trial_NNN.csv per trial, summary.csv, figures/, learning_state.json")
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FOLDER),))
 
 
 def run(args) -> int:
@@ -48,7 +47,7 @@ def run(args) -> int:
     from ..csvio import write_columns
 
     progress = Progress(quiet=args.quiet)
-    out = check_writable(args.out)
+    out = Path(args.out)  # checked by ffc.cli before the run (ffc.outdir.claimed)
     cparams = parse_assignments(args.controller_param, "--controller-param")
     cparams.setdefault("learning_state_file", str(Path(out) / "learning_state.json"))
     from ffcore.spec import LIMITS
@@ -64,30 +63,22 @@ def run(args) -> int:
     progress(f"plant {setup.plant.path.name} (FMI {setup.plant.md.fmiVersion}), controller "
              f"{setup.controller.path.name}; learning state {cparams['learning_state_file']}")
 
-    earlier = summary_rows(out)
-    rows: list[tuple] = []
-
     def save_trial(rec):
         write_columns(out / f"trial_{rec.trial:03d}.csv", ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR],
                       [rec.time, rec.command, rec.position, rec.tracking_error])
-        if not rows:      # a run continuing in this folder: the earlier runs' rows first
-            rows.extend(earlier[k] for k in sorted(earlier) if k < rec.trial)
-        rows.append((rec.trial, math.nan if rec.settle_s is None else rec.settle_s, float(bool(rec.holds)),
-                     rec.max_abs_error_m, rec.rms_error_m))
-        write_columns(out / SUMMARY, SUMMARY_COLUMNS, list(zip(*rows)))   # every finished trial, a Ctrl-C too
 
     judge = hold_judge(setup, cparams)
-    records = run_trials(setup, args.trials, progress=progress, on_trial=save_trial, hold_s=args.hold or 0.0,
-                         judge=judge)
-    shown = [*earlier_records(out, rows, records[0].trial), *records]
+    records = folder_trials(out, run_trials(setup, args.trials, progress=progress, on_trial=save_trial,
+                                            hold_s=args.hold or 0.0, judge=judge), judge)
     with StagedOutput(out) as stage:
-        trial_figures(shown, stage)
-    missing = sorted(set(range(records[0].trial)) - {int(r[0]) for r in rows})
-    if missing:
-        warn("cosim", f"{SUMMARY} has no row for the earlier trial(s) {missing} (written before summaries were "
-                      f"kept per trial); it covers {len(rows)} of {records[-1].trial + 1} trials")
-    progress(f"wrote trials {records[0].trial}..{records[-1].trial}; {SUMMARY} and figures cover {len(rows)} "
-             f"trials, to {out}")
+        nan = float("nan")
+        write_columns(stage.file("summary.csv"), ["trial", "settle_s", "holds", "max_abs_error_m", "rms_error_m"],
+                      [[r.trial for r in records], [nan if r.settle_s is None else r.settle_s for r in records],
+                       [float(bool(r.holds)) for r in records],
+                       [r.max_abs_error_m for r in records], [r.rms_error_m for r in records]])
+        trial_figures(records, stage)
+    progress(f"wrote trial {records[-1].trial}, summary.csv and figures of trials {records[0].trial}-"
+             f"{records[-1].trial} to {out}")
     from ffcore.limits import command_peaks, move_warning
 
     last = records[-1]
@@ -99,39 +90,6 @@ def run(args) -> int:
         if w:
             warn("cosim", w)
     return 0
-
-
-SUMMARY = "summary.csv"
-SUMMARY_COLUMNS = ["trial", "settle_s", "holds", "max_abs_error_m", "rms_error_m"]
-
-
-def summary_rows(out: Path) -> dict[int, tuple]:
-    """The rows of the summary an earlier run left in `out`, by trial ({} when there is none); a summary written
-    before the ``holds`` column gets 0 there."""
-    import numpy as np
-
-    from ..csvio import read_columns
-
-    if not (out / SUMMARY).is_file():
-        return {}
-    c = read_columns(out / SUMMARY, [n for n in SUMMARY_COLUMNS if n != "holds"])
-    c.setdefault("holds", np.zeros_like(c["trial"]))
-    return {int(row[0]): tuple(float(v) for v in row) for row in zip(*(c[n] for n in SUMMARY_COLUMNS))}
-
-
-def earlier_records(out: Path, rows: list[tuple], first: int) -> list:
-    """The trials before `first` as records for the figures: their trial files with their summary rows."""
-    from ..cosim import TrialRecord
-    from ..csvio import read_columns
-
-    recs = []
-    for trial, settle, holds, max_abs, rms in (r for r in rows if r[0] < first):
-        path = out / f"trial_{int(trial):03d}.csv"
-        if path.is_file():
-            c = read_columns(path, ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR])
-            recs.append(TrialRecord(int(trial), c["time_s"], c[PLANT_INPUT], c[PLANT_OUTPUT], c[CONTROLLER_ERROR],
-                                    None if math.isnan(settle) else settle, max_abs, rms, holds=bool(holds)))
-    return recs
 
 
 def controller_value(setup, cparams: dict, name: str) -> float:
@@ -166,22 +124,68 @@ def hold_judge(setup, cparams: dict):
     return judge
 
 
+def folder_trials(out: Path, records: list, judge=None) -> list:
+    """Every trial of the session in `out`: this run's `records`, and the trials before them read back from
+    their trial_NNN.csv (a run continued into the same folder; judged by `judge` as run_trials judges its
+    own). The summary and the figures cover them all."""
+    from dataclasses import replace
+
+    from ..cosim import TrialRecord
+    from ..csvio import read_columns
+
+    mine = {r.trial: r for r in records}
+    last = records[-1]
+    every = []
+    for k in range(last.trial + 1):   # later numbers are not this session's (it has not played them)
+        if k in mine:
+            every.append(mine[k])
+            continue
+        path = out / f"trial_{k:03d}.csv"
+        if not path.exists():
+            continue
+        c = read_columns(path, ["time_s", PLANT_INPUT, PLANT_OUTPUT, CONTROLLER_ERROR])
+        rec = TrialRecord.from_signals(k, c["time_s"], c[PLANT_INPUT], c[PLANT_OUTPUT], c[CONTROLLER_ERROR],
+                                       target_m=last.target_m, epsilon_m=last.epsilon_m,
+                                       trial_samples=min(last.trial_samples, c["time_s"].size))
+        if judge is not None:
+            holds, note = judge(rec)
+            rec = replace(rec, holds=holds, hold_note=note)
+        every.append(rec)
+    return every
+
+
 def trial_figures(records, stage) -> list[str]:
     import numpy as np
 
+    from ffcore.metrics import first_applied
+
     from .. import plots
+    from ..text import ms as fmt_ms
 
     um, ms = 1e6, 1e3
     last = records[-1]
     t = last.time * ms
     end = t[-1]
     shown = [r for r in records if r is records[0] or r is last or r.trial % max(1, math.ceil(len(records) / 4)) == 0]
+    colors = {r.trial: f"C{i % 10}" for i, r in enumerate(shown)}
+    marks = [plots.Settle(None if r.settle_s is None else (first_applied(r.command) * (r.time[1] - r.time[0])
+                                                             + r.settle_s) * ms,
+                          f"trial {r.trial}" + ("" if r.settle_s is None else f" settles {fmt_ms(r.settle_s)}"),
+                          colors[r.trial]) for r in shown]
+    settled = [m.t for m in marks if m.t is not None]   # show the settling, else the command's activity
+    window = 1.5 * max(settled) if settled else 3 * _move_end(last) * ms
+    errors = plots.ErrorPanel([plots.Line(r.time * ms, (r.position - r.target_m) * um, f"trial {r.trial}",
+                                          color=colors[r.trial]) for r in shown],
+                              epsilon=last.epsilon_m * um, settles=marks)
     paths = [
         plots.time_series(stage.file("figures/trials_output.png"),
-                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}") for r in shown],
-                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}") for r in shown]],
-                          title="Co-simulation: plant output per trial", ylabels=["position [um]", "y - y* [um]"],
-                          xlim=(0, min(end, 3 * _move_end(last) * ms))),
+                          [[plots.Line(r.time * ms, r.position * um, f"trial {r.trial}", color=colors[r.trial])
+                            for r in shown],
+                           errors,
+                           [plots.Line(r.time * ms, r.tracking_error * um, f"trial {r.trial}", color=colors[r.trial])
+                            for r in shown]],
+                          title="Co-simulation: plant output per trial",
+                          ylabels=["position [um]", "y - y_d [um]", "y - y* [um]"], xlim=(0, min(end, window))),
         plots.time_series(stage.file("figures/trials_command.png"),
                           [[plots.Line(r.time * ms, r.command * um, f"trial {r.trial}") for r in shown]],
                           title="Co-simulation: command per trial", ylabels=["command [um]"],

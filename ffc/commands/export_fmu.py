@@ -7,6 +7,7 @@ import argparse
 
 from ffcore import designs
 from ffcore.spec import (
+    BASIS_ESTIMATORS,
     CONTROLLER_UPDATE_LAWS,
     CONTROLLER_VARIABLES,
     MOVE_PROFILES,
@@ -19,14 +20,19 @@ from ffcore.spec import (
 from ffcore.spec import PLANT_LINEAR_PARAMETERS as BAKED
 
 from ..common import (
+    add_option,
     add_plant_options,
     add_quantity,
     add_quiet_option,
     add_reference_options,
+    basis_families,
     finite_float,
+    int_at_least,
+    nonnegative_float,
     plant_params_from_args,
     positive_float,
 )
+from ..outdir import FILE
 
 CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 _START = {v.name: v.start for v in CONTROLLER_VARIABLES}
@@ -45,7 +51,7 @@ def register(sub) -> None:
                     "the learning reference are computed now and fixed in the FMU, the learning update runs in C.")
     p.add_argument("model", metavar="MODEL.json", nargs="?", default=None,
                    help="model file (ffcore.model/1 JSON; or --model); default: the paper's stage, Table I")
-    p.add_argument("--model", dest="model_option", metavar="MODEL.json", default=None, help="model file")
+    add_option(p, "--model", dest="model_option", default=None)
     p.add_argument("--out", metavar="FILE.fmu", default=None,
                    help=f"the FMU to write (default {NATIVE_PLANT_FMU}.fmu; with --controller {CONTROLLER_NAME}.fmu, "
                         f"or {fmu_file_name(CONTROLLER_NAME, 3)} for FMI 3.0)")
@@ -59,28 +65,33 @@ def register(sub) -> None:
     g.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     for q in SPEC:
         add_quantity(g, q, default=None, type=finite_float if q.name == "length_m" else positive_float)
-    g.add_argument("--profile", choices=MOVE_PROFILES, default=None, help="motion profile (default trapezoid)")
+    add_option(g, "--profile", choices=MOVE_PROFILES, default=None)
     add_quantity(g, TRIAL_BY_NAME["j_max_m_s3"], dest="j_max", default=None)
     g.add_argument("--initial", choices=(*designs.names(), "zero"), default=None,
                    help="initial command: a feedforward design or zero (default aci)")
     add_reference_options(g)
-    g.add_argument("--alpha", type=positive_float, default=None,
-                   help="Algorithm 1's step (default 2 / (G(1)^2 + ||G||inf^2)); the FMU parameter ilc_alpha")
+    add_option(g, "--alpha", type=positive_float, default=None)   # the FMU parameter ilc_alpha
     g.add_argument("--method", choices=CONTROLLER_UPDATE_LAWS, default=None,
-                   help="the FMU's default update_law (gradient = Algorithm 1, or norm-optimal); a parameter")
-    g.add_argument("--weight", type=positive_float, default=None, metavar="W",
-                   help=f"norm-optimal weight w (default {_START['ilc_weight']}); the parameter ilc_weight")
+                   help="the FMU's default update_law (gradient = Algorithm 1, norm-optimal, or basis); a parameter")
+    add_option(g, "--weight", type=positive_float, default=None)   # the FMU parameter ilc_weight
+    # the basis law's parameters basis, basis_taps, basis_preview, basis_estimator, basis_weight
+    add_option(g, "--basis", type=basis_families, default=None)
+    add_option(g, "--taps", type=int_at_least(1), default=None)
+    add_option(g, "--preview", type=int_at_least(0), default=None)
+    add_option(g, "--estimator", choices=BASIS_ESTIMATORS, default=None)
+    add_option(g, "--basis-weight", type=nonnegative_float, default=None)
     for name in ("tail_s", "hold_after_rest_s"):
         add_quantity(g, TRIAL_BY_NAME[name], default=None)
     add_quiet_option(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=(("out", FILE),))
 
 
 #: argparse destination -> option, of the options that only --controller reads
 _CONTROLLER_ONLY = {**{q.name: q.flag for q in SPEC}, "profile": "--profile", "j_max": "--j-max",
                     "initial": "--initial", "reference": "--reference", "reference_shift": "--reference-shift",
                     "alpha": "--alpha", "method": "--method", "weight": "--weight", "tail_s": "--tail",
-                    "hold_after_rest_s": "--hold-after-rest"}
+                    "hold_after_rest_s": "--hold-after-rest", "basis": "--basis", "taps": "--taps",
+                    "preview": "--preview", "estimator": "--estimator", "basis_weight": "--basis-weight"}
 
 
 def _model(args) -> str | None:
@@ -98,12 +109,18 @@ def controller_parameters_from_args(args) -> dict:
         raise argparse.ArgumentTypeError("--length must be non-zero")
     params = {
         "profile_kind": profile, "design": initial,
-        "reference": args.reference or ("shifted" if initial == "zero" else d["reference"]),
+        "reference": (args.reference if args.reference not in (None, "auto")
+                      else ("shifted" if initial == "zero" else d["reference"])),
         "reference_shift": d["reference_shift"] if args.reference_shift is None else args.reference_shift,
         "j_max_m_s3": (args.j_max or TRIAL_BY_NAME["j_max_m_s3"].default) if profile == "scurve" else 0.0,
         "sample_period_s": d["sample_period_s"] if args.sample_rate_hz is None else 1.0 / args.sample_rate_hz,
         "ilc_alpha": args.alpha or d["ilc_alpha"], "update_law": args.method or d["update_law"],
         "ilc_weight": args.weight or d["ilc_weight"],
+        "basis": ",".join(args.basis) if args.basis else d["basis"],
+        "basis_taps": d["basis_taps"] if args.taps is None else args.taps,
+        "basis_preview": d["basis_preview"] if args.preview is None else args.preview,
+        "basis_estimator": args.estimator or d["basis_estimator"],
+        "basis_weight": d["basis_weight"] if args.basis_weight is None else args.basis_weight,
     }
     for name in ("length_m", "epsilon_m", "v_max_m_s", "a_max_m_s2", "tail_s", "hold_after_rest_s"):
         params[name] = d[name] if getattr(args, name) is None else getattr(args, name)

@@ -13,10 +13,11 @@ from ffcore import designs
 from ffcore.spec import STANDARD_GRAVITY
 
 from ..learning import first_within
-from ..text import ms, trial
+from ..text import ms, preview, trial
+from . import carry_over
 
 __all__ = ["render", "section2_lines", "optimal_lines", "learning_comparison_section", "comparison_lines",
-           "comparison_tables", "comparison_summary", "PAPER_KINEMATIC"]
+           "comparison_tables", "comparison_summary", "carry_over_lines", "adaptation_lines", "PAPER_KINEMATIC"]
 
 #: the paper's kinematic optimum (Section II); each design's result is its registry entry's paper_result
 PAPER_KINEMATIC = "0.80 ms"
@@ -70,8 +71,9 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
         "- *ZPETC.* Its zero-phase G F is far from unity gain at high frequency for this plant (zeros close to "
         "z = 1 in N_u(1)); the command is metres for a 500 um move, as the paper anticipated.",
         f"- *Model matching.* Every stable F leaves |G F - W| >= max|W(z_i)| = {det['hinf']['bound']:.3f} at the "
-        f"unstable zeros; the optimum ({det['hinf']['gamma_opt']:.3f}) has G F(1) = "
-        f"{det['hinf']['dc_before_correction']:.3f}, so F is DC corrected. The paper's time shift "
+        f"unstable zeros; the optimum (gamma {det['hinf']['gamma_opt']:.3f}) has G F(1) = {_dc_opt(det['hinf'])}, "
+        f"the controller used (gamma {det['hinf']['gamma']:.3f}) {det['hinf']['dc_before_correction']:.3f}, so F "
+        "is DC corrected. The paper's time shift "
         f"({(det.get('hinf_shift_s') or 0) * 1e6:.0f} us here) moves the output onto y_des but moves the "
         "command's start by the same amount: counted from the first applied sample, the settling time is "
         "unchanged.",
@@ -80,6 +82,8 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
     lines += optimal_lines(results)
     lines += _section3(results, runs)
     lines += learning_comparison_section(results)
+    lines += carry_over_lines(results.get("carry_over", {}))
+    lines += adaptation_lines(results.get("adaptation", {}))
     lines += [
         "## Figures",
         "",
@@ -89,6 +93,11 @@ def render(results: dict, runs: dict, figures: list[str]) -> str:
         lines.append("")
     lines += [f"Run time: {results['run']['elapsed_s']:.1f} s ({results['run']['date']}).", ""]
     return "\n".join(lines)
+
+
+def _dc_opt(hinf: dict) -> str:
+    v = hinf.get("dc_at_optimum")
+    return "(not formed by SLICOT at the optimum)" if v is None else f"{v:.3f}"
 
 
 def section2_lines(results: dict) -> list[str]:
@@ -106,7 +115,7 @@ def section2_lines(results: dict) -> list[str]:
     for m, entry in results["feedforward"].items():
         lines.append(
             f"| {designs.get(m).title} | {designs.get(m).paper_result or 'not in the paper'} | {ms(entry['settle_s'])} | "
-            f"{ms(alt['feedforward'][m]['settle_s'])} | {entry['preview_s'] * 1e6:.0f} us | "
+            f"{ms(alt['feedforward'][m]['settle_s'])} | {preview(entry['preview_s'])} | "
             f"{_length(entry['max_abs_command_m'])} | {entry['peak_accel_m_s2']:.4g} m/s^2 |")
     return lines
 
@@ -297,3 +306,103 @@ def comparison_summary(rows: list[dict]) -> list[str]:
 def _worst(values) -> str:
     values = list(values)
     return "never" if any(v is None for v in values) else str(max(values))
+
+
+def _carry_cell(r: dict) -> str:
+    mark = "" if r["target_met"] else " (miss)"
+    return f"{r['max_error_after_m'] * 1e6:.2f} um / {ms(r['settle_s'])}{mark}"
+
+
+def carry_over_lines(entry: dict) -> list[str]:
+    """The report section from ``results.json``'s ``carry_over`` entry."""
+    if not entry or "moves" not in entry:
+        return []
+    setup = entry["setup"]
+    methods = [carry_over.PLAIN, carry_over.REPLAYED, *setup["bases"]]
+    lines = [
+        "## Carry-over: a corrective filter learned on one move, applied to others (issue 19)",
+        "",
+        f"The basis law learns u = u* + Phi(y*, u*) theta on the paper's {setup['learned_on_m'] * 1e6:g} um trapezoid "
+        f"({setup['trials']} trials, "
+        "least squares through the model); the filter is then applied, without further trials, to moves it has "
+        "never seen. Beside it: the plain feedforward of each move (u* alone) and plain ILC learned on the same "
+        f"move ({setup['replayed']}) replayed scaled by the length ratio. Each cell: the first trial's largest "
+        "|y - y*| after the move (from the planned profile's rest) / its settling time. Target: settled within "
+        f"epsilon by {setup['target_factor']:g} x the move's model-based settling time (y* = G u* on the model); "
+        "\"(miss)\" marks a cell that does not reach it, and the list under each table says why, measured.",
+        "",
+        "Bases: *derivatives* is position, velocity, acceleration, jerk and snap of y* and Coulomb friction "
+        "terms (the sign of y*'s velocity, and through 0.1, 0.3, 1 and 3 ms low-passes: a friction force acts inside "
+        "the servo loop, so its effect on position is the sign filtered by the loop's disturbance response); "
+        "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command.",
+        "",
+        "Trials to learn the learning move (within epsilon of y* and settled by the target), per stage:",
+        "",
+    ]
+    learn_rows = entry["learning"]
+    plants = list(dict.fromkeys(r["plant"] for r in learn_rows))
+    lmethods = list(dict.fromkeys(r["method"] for r in learn_rows))
+    lines += ["| stage | " + " | ".join(lmethods) + " |", "|---" * (len(lmethods) + 1) + "|"]
+    for p in plants:
+        cells = []
+        for m in lmethods:
+            r = next(x for x in learn_rows if x["plant"] == p and x["method"] == m)
+            t = "never" if r["trials_to_learn"] is None else str(r["trials_to_learn"])
+            cells.append(f"{t} ({r['final_max_abs_error_m'] * 1e6:.2f} um, {ms(r['final_settle_s'])} last)")
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    lines.append("")
+    rows = entry["moves"]
+    for p in plants:
+        mine = [r for r in rows if r["plant"] == p]
+        moves = list(dict.fromkeys((r["length_m"], r["profile"]) for r in mine))
+        lines += [f"### Stage: {p}", "", "| move | model-based settling | " + " | ".join(methods) + " |",
+                  "|---" * (len(methods) + 2) + "|"]
+        misses = []
+        for L, prof in moves:
+            cells = [next(r for r in mine if (r["length_m"], r["profile"]) == (L, prof) and r["method"] == m)
+                     for m in methods]
+            lines.append(f"| {L * 1e6:g} um {prof} | {ms(cells[0]['model_settle_s'])} | "
+                         + " | ".join(_carry_cell(c) for c in cells) + " |")
+            misses += [f"- {L * 1e6:g} um {prof}, {c['method']}: {c['why']}" for c in cells[2:] if not c["target_met"]]
+        counts = []
+        for m in methods:
+            rows_m = [r for r in mine if r["method"] == m]
+            counts.append(f"{m} {sum(r['target_met'] for r in rows_m)} of {len(rows_m)}")
+        lines += ["", "Moves reaching the target: " + "; ".join(counts) + "."]
+        if misses:
+            lines += ["", "Misses of the learned filters:", "", *misses]
+        if all("holds" in r for r in mine):
+            held = [f"{m} {sum(r['target_met'] and r['holds'] for r in mine if r['method'] == m)}" for m in methods]
+            lines += ["", "Reaching the target and holding when the command is held on after the trial (what "
+                      "`ffc learn` plays): " + "; ".join(held) + " of 6."]
+            lines += [f"- {r['length_m'] * 1e6:g} um {r['profile']}, {r['method']}: {r['hold_why']}"
+                      for r in mine if r["target_met"] and not r["holds"]]
+        lines.append("")
+    return lines
+
+
+
+def adaptation_lines(entry: dict) -> list[str]:
+    """The LMS section from ``results.json``'s ``adaptation`` entry (:mod:`ffc.reproduce.adaptation`)."""
+    if not entry or "runs" not in entry:
+        return []
+    lines = [
+        "## Adaptation within a move: the paper's adaptive corrective filter",
+        "",
+        "Section IV proposes \"an FIR filter with adaptive coefficients to generate the corrective input (similar to "
+        "the adaptive least mean square filter)\". Here the coefficients of the corrective filter adapt at every "
+        f"sample by a filtered-reference LMS (normalised step {entry['step']:g}; the proven stability bound is 2, "
+        f"docs/design/lms.md), over {entry['moves']} consecutive 500 um moves with no batch update between them. "
+        f"The plain feedforward: max |y - y*| {entry['plain_max_abs_error_m'] * 1e6:.2f} um, settling "
+        f"{ms(entry['plain_settle_s'])}.",
+        "",
+        "| basis | " + " | ".join(f"move {k}" for k in range(entry["moves"])) + " |",
+        "|---" * (entry["moves"] + 1) + "|",
+    ]
+    for name, run in entry["runs"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{m['max_abs_error_m'] * 1e6:.2f} um, {ms(m['settle_s'])}"
+                                                 for m in run["moves"]) + " |")
+    lines += ["", "Each cell: max |y - y*| over the move's trial, settling time. FIR taps on a smooth y* are nearly "
+              "collinear, so the adaptation moves little more than their sum (a gain), which cannot express the "
+              "friction lag; the derivative family's Coulomb terms can.", ""]
+    return lines
