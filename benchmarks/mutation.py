@@ -20,6 +20,8 @@ by its module's run).
 from __future__ import annotations
 
 import argparse
+import ast
+import difflib
 import hashlib
 import json
 import os
@@ -71,7 +73,28 @@ C_SECOND = ("tests/test_native_fmu.py", "tests/test_friction.py")
 DISABLED = ["string.upper", "string.lower", "string.wrap"]
 
 #: why a surviving mutant is equivalent (or cannot be told apart by any test), by its key in docs/mutation.md
-NOTES: dict[str, str] = {}
+NOTES: dict[str, str] = {
+    # ffcore/discretize.py (run of 17 Dec 2026)
+    '8171444c63': 'equivalent: Ad is square (n x n)',
+    '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
+    '0b02596019': 'killed now by tests/test_discretize.py::test_zoh_refuses_a_bad_sample_rate_naming_it',
+    'f1a378cf8b': 'equivalent: the frequencies are multiplied by floats next; an int array becomes float there',
+    'abb06409f3': 'equivalent: the frequencies are multiplied by floats next; an int array becomes float there',
+    '622c5a2e8b': 'equivalent: the product over an empty axis is 1, what ones_like gives',
+    '0cad51689e': 'equivalent: a model without zeros then has the scalar numerator 1, which broadcasts as ones_like(z) does',
+    'a8f1429373': 'equivalent: the default grid one point denser (20001; the def line is not shown in the diff)',
+    '5fd82c6fc2': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 9.9 % off)",
+    '06503ba575': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 2.1 % off)",
+    'c48f8e7e9a': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 3.9 % off)",
+    '472c44312e': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 6.5e-7 off, the test allows 1e-7)",
+    'b71ae9fdad': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (Table I's peak 9.9 % off)",
+    '0733b70136': "killed now by tests/test_discretize.py::test_peak_gain_against_scipy (the 0.05 %-damped mode's peak 1.9 % off)",
+    '8abc5b52ff': 'killed now by tests/test_discretize.py::test_state_space_recursion_from_an_initial_state',
+    'abcfa3c1d5': 'equivalent: x0 is converted by the matrix products that follow (a float x0 unchanged)',
+    'a72c0d12e7': 'killed now by tests/test_discretize.py::test_state_space_recursion_from_an_initial_state',
+    '493cdaf33a': 'equivalent: x0 is converted by the matrix products that follow (a float x0 unchanged)',
+    '9cc4f5b6cf': 'differs only for a zero exactly on |z| = radius, which no computed zero hits; left as the boundary convention',
+}
 
 
 # ----------------------------------------------------------------------------------------- the copy
@@ -112,9 +135,22 @@ def _env(work: Path, target: Target) -> dict:
 
 
 # ----------------------------------------------------------------------------------------- results
-def _diff(work: Path, name: str, env: dict) -> list[str]:
-    out = subprocess.run(["mutmut", "show", name], cwd=work, capture_output=True, text=True, env=env).stdout
-    return [ln for ln in out.splitlines() if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+def _functions(mutated: Path) -> dict[str, str]:
+    """Source of every function of mutmut's trampolined module, by name (methods too)."""
+    text = mutated.read_text(encoding="utf-8")
+    return {node.name: ast.get_source_segment(text, node) or "" for node in ast.walk(ast.parse(text))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
+
+
+def _diff(functions: dict[str, str], name: str) -> list[str]:
+    """The lines a mutant changes: its variant of the function against the original (what ``mutmut show``
+    prints, without a process per mutant)."""
+    fname = name.rsplit(".", 1)[-1]
+    orig = functions.get(re.sub(r"__mutmut_\d+$", "__mutmut_orig", fname), "")
+    mutant = functions.get(fname, "")
+    strip = lambda src: [ln for ln in src.splitlines()[1:]]   # noqa: E731 - the def lines differ by name
+    return [ln for ln in difflib.unified_diff(strip(orig), strip(mutant), lineterm="", n=0)
+            if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
 
 
 def key_of(target: Target, name: str, diff: list[str]) -> str:
@@ -164,13 +200,14 @@ def run_python(target: Target, *, children: int, keep: bool, fmu_dir: Path | Non
             tail = (work / "mutmut.log").read_text(errors="replace")[-3000:]
             raise SystemExit(f"mutmut failed on {target.path} (exit {r.returncode}); kept {work}\n{tail}")
         codes = json.loads(meta.read_text())["exit_code_by_key"]
+        functions = _functions(work / "mutants" / target.path)
         counts: dict[str, int] = {}
         survivors = []
         for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
             status = STATUS.get(code, "not checked" if code is None else "suspicious")
             counts[status] = counts.get(status, 0) + 1
             if status in ("survived", "no tests", "suspicious", "not checked"):
-                diff = _diff(work, name, env)
+                diff = _diff(functions, name)
                 survivors.append((key_of(target, name, diff), name, diff, status))
         return Outcome(target, counts, survivors, seconds, len(codes))
     finally:

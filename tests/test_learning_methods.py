@@ -46,8 +46,8 @@ def aci_case(d100):
 
 
 @pytest.fixture(scope="module")
-def scenario(d100):
-    return lc.optimal_scenario(SPEC, d100)
+def scenario(lp_scenario):
+    return lp_scenario
 
 
 @pytest.fixture(scope="module")
@@ -230,7 +230,7 @@ def test_papers_halfsine_from_zero_in_fewer_trials_with_norm_optimal(paper_model
     for it, o in zip(its, oracle):
         np.testing.assert_allclose(it.output, o.output, rtol=0, atol=1e-13)
         assert it.max_abs_error_m == pytest.approx(o.max_abs_error_m, rel=1e-9, abs=1e-15)
-        ks = settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)
+        ks = settle_index(o.output, SPEC.length_m, SPEC.epsilon_m, start=first_applied_index(o.command))
         assert it.settle_s == (None if ks is None else pytest.approx(ks * dt, abs=1e-12))
     k_oracle = next(o_k for o_k, o in enumerate(oracle)
                     if o.max_abs_error_m < SPEC.epsilon_m and settle_index(o.output, SPEC.length_m, SPEC.epsilon_m)

@@ -5,11 +5,18 @@ import json
 import numpy as np
 import pytest
 
+from ffc.learning import session_config
 from ffc.modelica import import_model
 from ffcore import load_model
 from ffc.reproduce import adaptation, carry_over
 from ffcore.plant import PlantParams
-from ffcore.spec import CARRY_OVER_MOVES, ILC_ITERATIONS
+from ffcore.session import LearningSession
+from ffcore.spec import CARRY_OVER_MOVES, ILC_ITERATIONS, Spec
+
+from conftest import TABLE_I_DC
+from oracles import (dense_algorithm_1, dense_norm_optimal, first_applied_index, settle_index, table_i_dlsim,
+                     table_i_hinf_norm, table_i_lifted)
+from regression_values import LP_OPTIMUM_SETTLE_S
 
 FF_KEYS = {"settle_s", "holds", "max_command_slew_m_s", "max_command_accel_m_s2", "preview_s", "max_abs_command_m", "peak_velocity_m_s", "peak_accel_m_s2", "note"}
 
@@ -104,3 +111,97 @@ def test_report_gives_each_hinf_dc_gain_to_its_controller(report):
     text = (report / "report.md").read_text()
     assert (f"the optimum (gamma {h['gamma_opt']:.3f}) has G F(1) = {h['dc_at_optimum']:.3f}, the controller used "
             f"(gamma {h['gamma']:.3f}) {h['dc_before_correction']:.3f}") in text
+
+
+# ------------------------------------------------------------------ the numbers, against independent computations
+def _stage(r, paper_model):
+    from ffcore.plant import PhysicalPlant
+
+    return PhysicalPlant(paper_model, PlantParams(**r["plant"]))
+
+
+@pytest.mark.parametrize("run, profile, initial, reference", [
+    ("from_inverse", "trapezoid", "aci", "model"), ("zero_init_halfsine", "halfsine", "zero", "shifted")])
+def test_section_iii_first_trials_by_an_independent_computation(report, paper_model, run, profile, initial,
+                                                                reference):
+    """Trial 0 of results.json's Section III runs (the one every update law shares): its error from the session's
+    initial command and reference played on the stage results.json names, the error's norms, and the settling
+    time (the rule of tests/oracles.py) of the command held on for three trial lengths; the step 2 / (G(1)^2 +
+    ||G||^2) from Table I's DC gain and a fine-grid peak gain. The later trials follow the fixed final value
+    (ffcore.trial_update); Algorithm 1's free-final-value trials are held against dense Algorithm 1 in
+    test_learning_methods.py."""
+    r = json.loads((report / "results.json").read_text())
+    block = r["ilc"][run]
+    spec = Spec(**{k: r["spec"][k] for k in ("length_m", "epsilon_m", "v_max_m_s", "a_max_m_s2", "sample_rate_hz")})
+    s = LearningSession(session_config(spec, load_model(), profile_kind=profile, initial=initial, reference=reference))
+    stage = _stage(r, paper_model)
+    assert block["alpha"] == pytest.approx(2.0 / (TABLE_I_DC**2 + table_i_hinf_norm(s.dt) ** 2), rel=1e-6)
+    u0 = s.initial_command
+    y = stage.simulate(np.concatenate([u0, np.full(3 * u0.size, u0[-1])]), s.dt, trial=0).position
+    e = y[:s.samples] - s.reference
+    first = block["iterations"][0]
+    assert first["max_abs_error_m"] == pytest.approx(np.max(np.abs(e)), rel=1e-9)
+    assert first["rms_error_m"] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-9)
+    k = settle_index(y, spec.length_m, spec.epsilon_m, start=first_applied_index(u0))
+    if first["holds"]:        # a settling time is reported only where it holds (ffcore.holds)
+        assert k is not None and first["settle_s"] == pytest.approx(k * s.dt, abs=1e-12)
+    else:
+        assert first["settle_s"] is None
+    if initial == "zero":     # nothing moves: the output never enters the band
+        assert k is None and first["settle_s"] is None
+
+
+def test_feedforward_settling_times_by_an_independent_simulation(report, d100):
+    """Each design's settling time in results.json equals the settling (rule of tests/oracles.py) of scipy's dlsim
+    of its command on Table I; the ACI one is the paper's 0.86 ms; the LP optimum is the regression value the
+    dense LP of test_optimal.py holds."""
+    from ffcore import design
+    from ffcore.spec import Spec as CoreSpec
+
+    r = json.loads((report / "results.json").read_text())
+    prof = CoreSpec().profile("trapezoid")
+    for method, entry in r["feedforward"].items():
+        ff = design(method, d100, prof, epsilon=1e-6)
+        y = table_i_dlsim(ff.command, d100.dt)
+        k = settle_index(y, 500e-6, 1e-6, start=first_applied_index(ff.command))
+        assert k is not None and entry["settle_s"] == pytest.approx(k * d100.dt, abs=1e-12), method
+    assert r["feedforward"]["aci"]["settle_s"] == pytest.approx(0.86e-3, abs=0.5 * d100.dt)     # Section II-C
+    assert r["optimal"]["settle_s"] == pytest.approx(LP_OPTIMUM_SETTLE_S.value, abs=1e-12)
+    assert r["optimal"]["infeasible_below_s"] == pytest.approx(LP_OPTIMUM_SETTLE_S.value - d100.dt, abs=1e-12)
+    assert r["kinematic"]["settle_s"] == pytest.approx(2 * np.sqrt(500e-6 / (300 * 9.80665)), rel=1e-12)
+
+
+@pytest.mark.parametrize("method, start", [("gradient (Algorithm 1)", "LP command"),
+                                           ("norm-optimal, w = 0.01", "LP command"),
+                                           ("gradient (Algorithm 1)", "zero input")])
+def test_learning_comparison_rows_by_dense_computations(report, paper_model, lp_scenario, method, start):
+    """Rows of the comparison on the default stage: the error norms of every trial from dense computations of
+    the update law (the lifted matrix of scipy's dlsim: Algorithm 1, or the normal equations of norm-optimal
+    ILC solved directly) from the same LP scenario, and the trials-to-1 um count that follows from them."""
+    from ffc.reproduce.learning_comparison import TRIALS
+
+    r = json.loads((report / "results.json").read_text())
+    row = next(x for x in r["learning_comparison"] if x["method"] == method and x["start"] == start
+               and x["plant"] == "default")
+    sc = lp_scenario
+    assert r["learning_comparison_setup"]["optimal_settle_s"] == pytest.approx(sc.optimal_settle_s, abs=1e-15)
+    stage = _stage(r, paper_model)
+    n, dt = sc.reference.size, sc.dt
+    T = table_i_lifted(n, dt)
+    u0 = sc.command if start == "LP command" else np.zeros(n)
+
+    def plant(u, j):
+        return stage.simulate(u, dt, trial=j).position
+
+    if method.startswith("gradient"):
+        alpha = 2.0 / (TABLE_I_DC**2 + table_i_hinf_norm(dt) ** 2)
+        oracle = dense_algorithm_1(plant, T, u0, sc.reference, alpha=alpha, hold_from=sc.hold_from,
+                                   trials=TRIALS[start])
+        rel = 1e-6              # the steps differ by the two peak-gain grids (2e-8 relative)
+    else:
+        oracle = dense_norm_optimal(plant, T, u0, sc.reference, weight=0.01, hold_from=sc.hold_from,
+                                    trials=TRIALS[start])
+        rel = 1e-6              # LSQR stops at a 1e-10 relative residual
+    np.testing.assert_allclose(row["error_norms_m"], [o.error_norm for o in oracle], rtol=rel)
+    to_1um = next((j for j, o in enumerate(oracle) if o.max_abs_error_m < 1e-6), None)
+    assert row["trials_to_1um"] == to_1um
