@@ -89,14 +89,21 @@ def test_the_data_driven_columns_are_the_plants_response_by_commutation(paper_mo
     """For y = G_p u* (a linear stage with a DC-gain error, a moved mode and a delay) and y* = G u*, the
     measured column G phi(y) of each LTI function equals G_p phi(y*), computed here by simulating the
     stage on phi(y*) itself: linear systems commute. Only the last samples differ, where the stencils meet
-    the record's end (held there; y* still rings by a few 1e-12 m). The Coulomb terms keep the model's column."""
+    the record's end (held there; y* still rings by a few 1e-12 m). The Coulomb terms keep the model's column.
+
+    Commutation needs the records at rest as far before their first sample as the stencils reach (2
+    samples): the session's command starts at its first applied sample (the one settling rule), where
+    y*[1] = CB u*[0] is not zero, so the jerk stencil at k = -1 would see it; the command is padded here
+    with the two zero samples that make both sides start from rest (unpadded the jerk column is 7e-3 off)."""
     s = LearningSession(SessionConfig(model=load_model()))
     stage = PhysicalPlant(ContinuousModel.from_data(load_model()),
                           LINEAR.with_values(dc_gain_error=0.02, mode_frequency_shift=0.03, input_delay_s=3e-6))
-    b = BasisSpec(families=("derivatives", "command-fir")).build(s.reference, s.dt, command=s.initial_command)
+    u = np.concatenate([np.zeros(2), s.initial_command])
+    y_star = s.dmodel.simulate(u)
+    b = BasisSpec(families=("derivatives", "command-fir")).build(y_star, s.dt, command=u)
     G = s.dmodel.as_filter()
     Z = b.filtered(G)
-    y = stage.simulate(s.initial_command, s.dt).position
+    y = stage.simulate(u, s.dt).position
     X = b.measured_response(y, G, Z)
     for i, (name, kind) in enumerate(zip(b.names, b.kinds)):
         if kind == "nonlinear":

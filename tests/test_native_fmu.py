@@ -42,6 +42,7 @@ from ffc.native.noise import native_measure  # noqa: E402
 from ffcore import ContinuousModel, design, load_model, make_profile  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams  # noqa: E402
+from ffcore.spec import PLANT_LINEAR_SWITCH  # noqa: E402
 
 from conftest import A_300G, native_available  # noqa: E402
 from ffc.cosim import CosimSetup, inspect_fmu, run_trials  # noqa: E402
@@ -536,13 +537,19 @@ def test_native_matches_the_pythonfmu_plant_fmu(native_fmu, fmu_dir, aci_command
 
 
 def test_variables_match_the_pythonfmu_plant_fmu(native_fmu, fmu_dir):
-    """Names, causality, variability, units and descriptions: one contract for both plant FMUs."""
+    """Names, causality, variability, units and descriptions: one contract for both plant FMUs.
+
+    Except the pythonfmu plant's run-time switch ``linear`` (the identified model itself): the native plant
+    bakes its linear part (with its mismatch) when it is generated, so its linear stage is generated as
+    such (``ffc export-fmu M.json --linear``) rather than switched at run time."""
     def table(path):
         md = read_model_description(str(path))
         units = {v.name: v.unit for v in md.modelVariables}
         return {v.name: (v.type, v.causality, v.variability, units[v.name] if v.type == "Real" else None, v.description)
                 for v in md.modelVariables if v.name != "model_file"}
-    assert table(native_fmu) == table(fmu_dir / "StagePlant.fmu")
+    python = table(fmu_dir / "StagePlant.fmu")
+    assert python.pop(PLANT_LINEAR_SWITCH)[:2] == ("Boolean", "parameter")
+    assert table(native_fmu) == python
 
 
 def test_controller_learns_on_the_native_plant_through_cosim(native_fmu, fmu_dir, tmp_path):

@@ -71,14 +71,20 @@ def test_inverse_designs_of_a_static_gain(K, m):
     nc = design("noncausal", d, prof, epsilon=1e-6, horizon_s=2e-3, options={"pre": m})
     # exact inverse: u[k] = y_des[k + m] / K, its whole preview m samples early
     assert nc.info["full_preview_samples"] == m
-    np.testing.assert_allclose(nc.command[: nc.reference.size], nc.reference / K, rtol=0, atol=1e-18)
+    # on the command's own grid (k = i - preview): y_des[0] = 0 makes u[-m] = 0, which is not applied (the one
+    # settling rule counts from the first applied sample), so the command starts one sample later
+    assert nc.preview == m - 1
+    k = np.arange(nc.command.size) - nc.preview
+    inside = k + m < nc.reference.size
+    np.testing.assert_allclose(nc.command[inside], nc.reference[(k + m)[inside]] / K, rtol=0, atol=1e-18)
     for method in ("noncausal", "zpetc", "aci"):
         opts = {"pre": m} if method == "noncausal" else None
         ff = design(method, d, prof, epsilon=1e-6, horizon_s=2e-3, options=opts)
         ev = evaluate(ff, d, epsilon=1e-6)
-        y_des_delayed = np.concatenate([np.zeros(m), ff.reference])[: ev.output.size]
-        ref = ff.reference_on_grid() if method != "aci" else y_des_delayed
-        assert np.max(np.abs(ev.output - ref)) <= 1e-18, method  # G F = 1 (aci: z^-m)
+        # G F = 1 (aci: z^-m), on the command's grid k = i - preview: y[k] = y_des[k] (aci: y_des[k - m])
+        j = np.arange(ev.output.size) - ff.preview - (m if method == "aci" else 0)
+        ref = np.where(j < 0, 0.0, ff.reference[np.clip(j, 0, ff.reference.size - 1)])
+        assert np.max(np.abs(ev.output - ref)) <= 1e-18, method
 
 
 @pytest.mark.parametrize("K, m", [(2.0, 0), (1.0, 1), (0.5, 3)])
