@@ -6,7 +6,7 @@ Measured in one run on the machine as it is (the load average is printed beside 
    pure-Python twin (``FFCORE_ENGINE=c`` / ``python``): wall time, CPU time of the process and its
    children (the forked LP worker and figure workers), and the phases read off its progress lines
    (Section II, the LP optimum, Section III and the learning comparison, the figures);
-2. the 17 figures alone, from a study computed once in this process: :func:`ffc.plots.render` on
+2. the report's figures alone, from a study computed once in this process: :func:`ffc.plots.render` on
    one core and on every core (forked workers), best of ``--repeat``.
 
 Prints a Markdown report and writes it as the ``reproduce`` section of docs/benchmarks.md. Run from
@@ -87,7 +87,8 @@ def figures(repeat: int) -> tuple[list[tuple], int]:
         best = (float("inf"), float("nan"), float("nan"))
         for _ in range(repeat):
             with tempfile.TemporaryDirectory(prefix="ffc-bench-figs-") as tmp, StagedOutput(tmp) as stage:
-                jobs = figs.jobs(study.s2, study.optimal, study.runs, spec, study.comparison, stage)
+                jobs = figs.jobs(study.s2, study.optimal, study.runs, spec, study.comparison, stage,
+                                 carried=study.carried)
                 n = len(jobs)
                 load = os.getloadavg()[0]
                 c0, k0, t0 = time.process_time(), children_cpu(), time.perf_counter()
