@@ -80,3 +80,54 @@ def test_filter_of_a_biproper_model_against_scipy(biproper):
     # is a one-sample advance
     assert DigitalFilter.from_zpk([0.5, 0.2], [0.1, 0.3], 2.0).shift == 0
     assert DigitalFilter.from_zpk([0.5, 0.2], [0.1], 2.0).shift == -1
+
+
+# ------------------------------------------------------------------ survivors of the mutation run (docs/mutation.md)
+def _mixed_filter():
+    """Causal and anticausal sections (a complex pair in each), a gain and an advance: every part of freqresp."""
+    return DigitalFilter.from_factors(zeros=[0.3, -0.8], poles=[0.6 * np.exp(0.7j), 0.6 * np.exp(-0.7j)],
+                                      anti_zeros=[0.2], anti_poles=[0.5 * np.exp(1.1j), 0.5 * np.exp(-1.1j)],
+                                      gain=0.7, shift=-2)
+
+
+def test_frequency_response_is_the_dtft_of_the_impulse_response():
+    """Oracle: the filter's own impulse response (apply to a unit impulse, whole preview, zero tail) summed as a
+    DTFT, sum_k h[k] exp(-j w k) over k = -start.. (both parts decay below 1e-30 within the record); the DC
+    gain is the sum of h. Independent of freqresp's polynomial evaluation."""
+    F = _mixed_filter()
+    n = 400
+    x = np.zeros(n)
+    x[0] = 1.0
+    out = F.apply(x, pre=F.preview(1e-30), tail="zero")
+    k = np.arange(out.output.size) - out.start
+    f = np.array([0.0, 0.013, 0.11, 0.25, 0.41, 0.5])          # [Hz] with dt = 1 s: up to Nyquist
+    dtft = np.exp(-2j * np.pi * np.outer(f, k)) @ out.output
+    np.testing.assert_allclose(F.freqresp(f, 1.0), dtft, rtol=1e-12, atol=1e-14)
+    assert F.dc_gain() == pytest.approx(out.output.sum(), rel=1e-12)
+    np.testing.assert_allclose(F.freqresp(f / 1e-5, 1e-5), dtft, rtol=1e-12, atol=1e-14)   # f dt is what counts
+
+
+def test_a_pole_on_the_unit_circle_is_refused_and_named():
+    for kw, name in (({"poles": [1.0]}, "poles"), ({"anti_poles": [0.5, -1.0]}, "anti_poles")):
+        with pytest.raises(ValueError, match=rf"^{name}: \|\(-?1\+?-?0j\)\| >= 1 would make the filter unstable$"):
+            DigitalFilter.from_factors(**kw)
+    DigitalFilter.from_factors(poles=[1.0 - 1e-12])             # just inside: accepted
+
+
+@pytest.mark.parametrize("x, kw, message", [
+    (np.ones((3, 2)), {}, "x must be a non-empty 1-D array, got shape (3, 2)"),
+    (np.ones(0), {}, "x must be a non-empty 1-D array, got shape (0,)"),
+    (np.ones(4), {"tail": "wrap"}, "tail must be 'hold' or 'zero', got 'wrap'"),
+    (np.ones(4), {"pre": -1}, "pre must be >= 0, got -1"),
+])
+def test_apply_refuses_bad_input_by_name(x, kw, message):
+    with pytest.raises(ValueError) as exc:
+        DigitalFilter.from_factors(poles=[0.5]).apply(x, **kw)
+    assert str(exc.value) == message
+
+
+def test_apply_to_one_sample_and_to_integers():
+    F = DigitalFilter.from_zpk([], [0.5], 0.5)                   # 0.5 / (z - 0.5)
+    np.testing.assert_array_equal(F.apply(np.array([2.0])).output, [0.0])
+    np.testing.assert_array_equal(F.apply([1, 1, 1, 1]).output, [0.0, 0.5, 0.75, 0.875])   # ints read as floats
+    np.testing.assert_array_equal(F.adjoint([1, 0, 0, 0]), F.adjoint(np.array([1.0, 0, 0, 0])))
