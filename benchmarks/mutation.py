@@ -74,6 +74,24 @@ DISABLED = ["string.upper", "string.lower", "string.wrap"]
 
 #: why a surviving mutant is equivalent (or cannot be told apart by any test), by its key in docs/mutation.md
 NOTES: dict[str, str] = {
+    # ffcore/filters.py (run of 17 Dec 2026)
+    '7d1278392b': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
+    'aaf25b5295': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
+    '86978df63b': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
+    '1993acb016': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
+    'dfbf415449': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
+    'd3c151d4db': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
+    'eeac74d56f': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'be8c68086b': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    '35238d05b2': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'a791b776df': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'c0250b905c': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'b2d5007a7f': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'b32c5b1c58': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'b7681be258': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'aa2c67e70c': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    '7efaa60da2': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    'b843ac218e': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
     # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',

@@ -112,3 +112,57 @@ def test_every_design_counts_from_its_first_applied_sample(d100):
             full = ff.filter.apply(ff.reference, pre=0).output
             assert full[0] == 0.0 and ff.preview == -1, method
             np.testing.assert_array_equal(ff.command, full[1:])
+
+
+# ------------------------------------------------------------------ survivors of the mutation run (docs/mutation.md)
+@pytest.mark.parametrize("epsilon", [1e-6, 1e-8])
+def test_best_truncation_is_the_exhaustive_minimum(d100, epsilon):
+    """Oracle: every pre-actuation length P from 0 up to the best total found (a longer P cannot do better: the
+    settling time counted from -P is at least P), each truncated command played on Table I by scipy's dlsim and
+    counted by the rule of tests/oracles.py. best_truncation's choice reaches that minimum."""
+    from ffcore.inverse import best_truncation
+
+    yd = make_profile("trapezoid", 500e-6, 2.0, A_300G).sample(d100.dt, 300).position
+    out = noncausal_filter(d100).apply(yd)
+
+    def total(P):
+        u = out.output[out.start - P:]
+        k = settle_index(table_i_dlsim(u, d100.dt), 500e-6, epsilon, start=first_applied_index(u))
+        return np.inf if k is None else k
+
+    best = best_truncation(out.output, out.start, d100, 500e-6, epsilon)
+    bound = total(best)
+    assert np.isfinite(bound) and 0 <= best <= out.start
+    exhaustive = min(total(P) for P in range(0, int(bound) + 1))
+    assert bound == exhaustive, (best, bound, exhaustive)
+
+
+def test_inverse_group_delay_is_the_first_moment_of_the_impulse_response(d100):
+    """Oracle: the low-frequency group delay of G F (ACI) is sum k h[k] / sum h[k] of its impulse response, played
+    through the two filters by sosfilt (apply on a unit impulse); 6.83 samples for Table I at 100 kHz."""
+    from ffcore.inverse import inverse_group_delay
+
+    GF = d100.as_filter().then(aci_filter(d100))
+    x = np.zeros(20000)
+    x[0] = 1.0
+    h = GF.apply(x, pre=0, tail="zero").output
+    k = np.arange(h.size)
+    moment = float(np.sum(k * h) / np.sum(h))
+    # inverse_group_delay differences the phase at 1e-4 of the sample rate: an O(f^2) error, 3.6e-5 measured
+    assert inverse_group_delay(d100) == pytest.approx(moment, rel=1e-4)
+    assert 6.8 < moment < 6.9
+
+
+@pytest.mark.parametrize("radius, ok", [(0.0, False), (-0.5, False), (1.0 + 1e-9, False), (2.0, False), (1e-9, True),
+                                        (1.0, True), (1.0 + 5e-13, True)])
+def test_split_zeros_radius_must_be_in_0_1(d100, radius, ok):
+    from ffcore.inverse import split_zeros
+
+    if ok:
+        zs, zu = split_zeros(d100, radius)
+        assert zs.size + zu.size == d100.zeros.size
+        assert np.all(np.abs(zs) < radius) and np.all(np.abs(zu) >= radius - 1e-12)
+    else:
+        with pytest.raises(ValueError) as exc:
+            split_zeros(d100, radius)
+        assert str(exc.value) == f"radius must be in (0, 1], got {radius!r}"
