@@ -39,6 +39,17 @@ def split_zeros(model: DiscreteModel, radius: float = 1.0) -> tuple[np.ndarray, 
     return model.stable_zeros(radius), model.unstable_zeros(radius)
 
 
+def _refuse_inner_zeros(zu: np.ndarray, radius: float, design: str) -> None:
+    """The non-causal inverse and the ACI map each "unstable" zero z_u to 1/z_u: a zero counted as unstable
+    only because it lies beyond `radius` < 1, inside the unit circle, would become an unstable pole."""
+    inner = zu[np.abs(zu) < 1.0]
+    if inner.size:
+        mags = ", ".join(f"{m:.6g}" for m in sorted({round(float(abs(z)), 12) for z in inner}))
+        raise DesignError(f"radius = {radius!r} counts {inner.size} zeros inside the unit circle (|z| = {mags}) as "
+                          f"unstable; the {design} maps each to 1/z, outside the circle, which would make it "
+                          f"unstable: give a radius above {max(abs(inner)):.6g} (at most 1), or use zpetc")
+
+
 def noncausal_filter(model: DiscreteModel, *, radius: float = 1.0) -> DigitalFilter:
     """Exact stable inverse G_d^-1, noncausal.
 
@@ -47,6 +58,7 @@ def noncausal_filter(model: DiscreteModel, *, radius: float = 1.0) -> DigitalFil
     one sample of advance; the relative degree brings d more.
     """
     zs, zu = split_zeros(model, radius)
+    _refuse_inner_zeros(zu, radius, "non-causal inverse")
     a = 1.0 / zu
     gain = float(np.real(np.prod(-a))) / model.gain
     return DigitalFilter.from_factors(zeros=model.poles, poles=zs, anti_poles=a, gain=gain,
@@ -84,6 +96,7 @@ def aci_filter(model: DiscreteModel, *, radius: float = 1.0, literal_delay: bool
     1.0
     """
     zs, zu = split_zeros(model, radius)
+    _refuse_inner_zeros(zu, radius, "approximate causal inverse")
     mirrored = 1.0 / zu
     gain = 1.0 / (model.gain * float(np.real(np.prod(-zu))))
     shift = zu.size if literal_delay else 0

@@ -166,3 +166,21 @@ def test_split_zeros_radius_must_be_in_0_1(d100, radius, ok):
         with pytest.raises(ValueError) as exc:
             split_zeros(d100, radius)
         assert str(exc.value) == f"radius must be in (0, 1], got {radius!r}"
+
+
+@pytest.mark.parametrize("build, name", [(noncausal_filter, "non-causal inverse"), (aci_filter, "approximate causal inverse")])
+def test_a_radius_that_makes_inner_zeros_unstable_is_refused_by_name(d100, build, name):
+    """Table I's ZOH has a zero pair at |z| = 0.9997 (the 8.3 kHz antiresonance): radius 0.9995 counts it as
+    unstable; mapped to 1/z it would be an unstable pole. The message names the radius, the zeros and the way
+    out; ZPETC takes them (its anticausal part is N_u(z) itself)."""
+    inner = np.abs(d100.zeros)[np.abs(d100.zeros) < 1.0]
+    assert inner.size == 2 and np.all(inner > 0.9995)
+    with pytest.raises(ValueError) as exc:
+        build(d100, radius=0.9995)
+    assert str(exc.value) == (f"radius = 0.9995 counts 2 zeros inside the unit circle (|z| = {inner[0]:.6g}) as "
+                              f"unstable; the {name} maps each to 1/z, outside the circle, which would make it "
+                              f"unstable: give a radius above {inner.max():.6g} (at most 1), or use zpetc")
+    build(d100, radius=0.9999)                     # above the pair: the same split as radius 1
+    GF = d100.as_filter().then(zpetc_filter(d100, radius=0.9995))
+    h = GF.freqresp(F_GRID, d100.dt)
+    assert np.max(np.abs(h.imag)) < 1e-9 * np.max(np.abs(h.real))    # still zero phase
