@@ -23,7 +23,7 @@ import ffcore
 
 from .variables import UNITS, Variable
 
-__all__ = ["DefaultExperiment", "model_description_xml", "add_units_categories_experiment", "build_description_xml",
+__all__ = ["DefaultExperiment", "model_description_xml", "add_units_categories_experiment", "variable_attributes", "build_description_xml",
            "content_guid", "PLACEHOLDER_GUID", "LOG_CATEGORIES"]
 
 #: the GUID written while the content hash is taken
@@ -56,6 +56,16 @@ def content_guid(texts: Iterable[str]) -> str:
 
 def _num(x: float | int) -> str:
     return str(x) if isinstance(x, int) else repr(float(x))
+
+
+def variable_attributes(v) -> dict[str, str]:
+    """A model variable's XML attributes, the same in FMI 2.0 and 3.0: name, value reference, description,
+    causality, variability and, where set, initial."""
+    attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
+             "causality": v.causality, "variability": v.variability}
+    if v.initial:
+        attrs["initial"] = v.initial
+    return attrs
 
 
 def add_units_categories_experiment(root: ET.Element, variables: Sequence, experiment: DefaultExperiment) -> None:
@@ -110,10 +120,7 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
     add_units_categories_experiment(root, variables, experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
-        attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
-        if v.initial:
-            attrs["initial"] = v.initial
+        attrs = variable_attributes(v)
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         if v.type == "String":
             t = {"start": str(v.start)}

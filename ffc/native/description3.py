@@ -14,7 +14,7 @@ from typing import Sequence
 
 import ffcore
 
-from .description import DefaultExperiment, add_units_categories_experiment
+from .description import DefaultExperiment, add_units_categories_experiment, variable_attributes
 
 __all__ = ["FMI3_TYPES", "instantiation_token", "model_description3_xml"]
 
@@ -57,10 +57,7 @@ def model_description3_xml(variables: Sequence, *, model_identifier: str, guid: 
     add_units_categories_experiment(root, variables, experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
-        attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
-        if v.initial:
-            attrs["initial"] = v.initial
+        attrs = variable_attributes(v)
         if v.type == "String":
             el = ET.SubElement(mv, "String", attrs)
             ET.SubElement(el, "Start", {"value": str(v.start)})
