@@ -12,9 +12,11 @@ passes; the score is killed / (killed + survived + not covered). Every survivor 
 docs/mutation.md with the reason from :data:`NOTES` (why it is equivalent), keyed by its diff.
 
 Not for CI: it takes long (hours for all modules on 2 shared cores) and runs at ``nice -n 10`` with
-one worker. Run:  python benchmarks/mutation.py [MODULE ...] [--list] [--children N] [--keep]
+one worker. Run:  python benchmarks/mutation.py [MODULE ...] [--list] [--children N] [--keep] [--survivors]
 e.g.  python benchmarks/mutation.py metrics discretize   (each section of docs/mutation.md is replaced
-by its module's run).
+by its module's run). ``--survivors`` runs again only the mutants a module's section lists (found by
+their keys, so a renumbering by edits elsewhere in the module does not matter) and keeps the earlier
+run's other results: the quick check that new tests kill what they were written for.
 """
 
 from __future__ import annotations
@@ -74,6 +76,26 @@ DISABLED = ["string.upper", "string.lower", "string.wrap"]
 
 #: why a surviving mutant is equivalent (or cannot be told apart by any test), by its key in docs/mutation.md
 NOTES: dict[str, str] = {
+    # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
+    'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
+                  'on_chunk (every 100 000 or 100 001 samples); the record is the same',
+    '3e5fc2f322': "equivalent: fmpy names an instance given None after the model identifier; the instance name is "
+                  "only what the FMU logs under",
+    '0f17e6c3b9': 'not observable: an FMU told no stop time (or a later one) only loses the right to refuse a step past '
+                  'it, and drive never steps past u.size * step (the Kestrel servo refuses such steps: a shorter stop '
+                  'time is caught)',
+    'cb7ffa54a8': 'not observable: an FMU told no stop time (or a later one) only loses the right to refuse a step past '
+                  'it, and drive never steps past u.size * step (the Kestrel servo refuses such steps: a shorter stop '
+                  'time is caught)',
+    '12210eeb6f': 'not observable: an FMU told no stop time (or a later one) only loses the right to refuse a step past '
+                  'it, and drive never steps past u.size * step (the Kestrel servo refuses such steps: a shorter stop '
+                  'time is caught)',
+    'dd2bca2556': 'not observable in a record: the piece length only bounds how soon the C loop looks for Ctrl-C when '
+                  'chunk is longer than 4096 samples (the records and the interrupt sample at a chunk boundary agree)',
+    '576a9f3e3a': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
+                  'untested; the branch is: a divergence is not reported as a termination)',
+    '5c512c5b20': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
+                  'untested; the branch is: a divergence is not reported as a termination)',
     # ffcore/filters.py (run of 17 Dec 2026)
     '7d1278392b': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
     'aaf25b5295': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
@@ -140,6 +162,9 @@ def _config(target: Target) -> str:
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x", "-o", "addopts="]',
         f"disable_mutation_types = {json.dumps(DISABLED)}",
         "timeout_multiplier = 5.0",
+        # the CPU allowance per mutant is (its tests' time + this) * 5 * 2 s; mutmut's per-test times leave out the
+        # session fixtures (compiling the test FMUs, the engine), which took killed mutants over a 1 s allowance
+        "timeout_constant = 10.0",
         "",
     ])
 
@@ -156,8 +181,9 @@ def _env(work: Path, target: Target) -> dict:
 def _functions(mutated: Path) -> dict[str, str]:
     """Source of every function of mutmut's trampolined module, by name (methods too)."""
     text = mutated.read_text(encoding="utf-8")
-    return {node.name: ast.get_source_segment(text, node) or "" for node in ast.walk(ast.parse(text))
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
+    lines = text.splitlines(keepends=True)   # sliced by line numbers: ast.get_source_segment rescans the whole
+    return {node.name: "".join(lines[node.lineno - 1:node.end_lineno])   # text per call (minutes on 600 mutants)
+            for node in ast.walk(ast.parse(text)) if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
 
 
 def _diff(functions: dict[str, str], name: str) -> list[str]:
@@ -189,6 +215,7 @@ class Outcome:
     survivors: list             # (key, name, diff)
     seconds: float
     mutants: int
+    note: str = ""              # how the figures were made, when not by one full run
 
     @property
     def caught(self) -> int:
@@ -199,7 +226,9 @@ class Outcome:
         return self.caught / max(self.mutants - self.counts.get("skipped", 0), 1)
 
 
-def run_python(target: Target, *, children: int, keep: bool, fmu_dir: Path | None) -> Outcome:
+def run_python(target: Target, *, children: int, keep: bool, fmu_dir: Path | None,
+               only: "Listed | None" = None) -> Outcome:
+    """Mutate `target` and run its tests on every mutant (or, with `only`, on the mutants listed there)."""
     work = Path(tempfile.mkdtemp(prefix=f"ffc-mutation-{target.name}-"))
     try:
         _copy_repository(work)
@@ -209,30 +238,97 @@ def run_python(target: Target, *, children: int, keep: bool, fmu_dir: Path | Non
         if fmu_dir is not None:
             env["FFC_TEST_FMU_DIR"] = str(fmu_dir)
         t0 = time.monotonic()
-        with open(work / "mutmut.log", "w") as log:
-            r = subprocess.run(["nice", "-n", "10", "mutmut", "run", "--max-children", str(children)], cwd=work,
-                               env=env, stdout=log, stderr=subprocess.STDOUT)
-        seconds = time.monotonic() - t0
+        _mutmut(work, env, children, [f"*.{name}" for name in only.names] if only else [])
         meta = work / "mutants" / (target.path + ".meta")
-        if r.returncode != 0 or not meta.is_file():
-            tail = (work / "mutmut.log").read_text(errors="replace")[-3000:]
-            raise SystemExit(f"mutmut failed on {target.path} (exit {r.returncode}); kept {work}\n{tail}")
-        codes = json.loads(meta.read_text())["exit_code_by_key"]
         functions = _functions(work / "mutants" / target.path)
-        counts: dict[str, int] = {}
-        survivors = []
-        for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
-            status = STATUS.get(code, "not checked" if code is None else "suspicious")
-            counts[status] = counts.get(status, 0) + 1
-            if status in ("survived", "no tests", "suspicious", "not checked"):
-                diff = _diff(functions, name)
-                survivors.append((key_of(target, name, diff), name, diff, status))
-        return Outcome(target, counts, survivors, seconds, len(codes))
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        keys = {name: key_of(target, name, _diff(functions, name)) for name in codes}
+        if only is None:
+            return _outcome(target, codes, keys, functions, time.monotonic() - t0)
+        wanted = {name for name, key in keys.items() if key in only.keys}
+        missing = sorted(wanted - {n for n in codes if codes[n] is not None and n.rsplit(".", 1)[-1] in only.names})
+        if missing:                                   # renumbered since the listing: run them by their new names
+            _mutmut(work, env, children, missing)
+            codes = json.loads(meta.read_text())["exit_code_by_key"]
+        return _rerun_outcome(target, only, {n: codes[n] for n in wanted}, keys, functions,
+                              time.monotonic() - t0)
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
         else:
             print(f"  kept {work}", flush=True)
+
+
+def _mutmut(work: Path, env: dict, children: int, names: list[str]) -> None:
+    with open(work / "mutmut.log", "a") as log:
+        r = subprocess.run(["nice", "-n", "10", "mutmut", "run", "--max-children", str(children), *names], cwd=work,
+                           env=env, stdout=log, stderr=subprocess.STDOUT)
+    if r.returncode != 0 or not any((work / "mutants").rglob("*.meta")):
+        tail = (work / "mutmut.log").read_text(errors="replace")[-3000:]
+        raise SystemExit(f"mutmut failed in {work} (exit {r.returncode}); kept {work}\n{tail}")
+
+
+def _status(code) -> str:
+    return STATUS.get(code, "not checked" if code is None else "suspicious")
+
+
+def _outcome(target: Target, codes: dict, keys: dict, functions: dict, seconds: float) -> Outcome:
+    counts: dict[str, int] = {}
+    survivors = []
+    for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
+        status = _status(code)
+        counts[status] = counts.get(status, 0) + 1
+        if status in ("survived", "no tests", "suspicious", "not checked"):
+            survivors.append((keys[name], name, _diff(functions, name), status))
+    return Outcome(target, counts, survivors, seconds, len(codes))
+
+
+@dataclass(frozen=True)
+class Listed:
+    """A module's section of docs/mutation.md: its counts and the mutants it lists (not caught)."""
+
+    counts: dict
+    mutants: int
+    keys: frozenset
+    names: tuple
+    run: str                    # when and how the counts were measured ("28.3 min at load 8.9 ...")
+
+
+COUNTS = re.compile(r"caught: (\d+) mutants, (\d+) killed, (\d+) timed out, (\d+) survived, (\d+) not covered"
+                    r"(?:, (\d+) suspicious)?; (.*?)\.?$", re.M)
+
+
+def listed(name: str) -> Listed:
+    """What docs/mutation.md says of module `name` (for --survivors)."""
+    text = DOC.read_text(encoding="utf-8") if DOC.exists() else ""
+    m = re.search(f"<!-- mutation:{re.escape(name)} -->(.*?)<!-- /mutation:{re.escape(name)} -->", text, re.S)
+    c = COUNTS.search(m.group(1)) if m else None
+    if c is None:
+        raise SystemExit(f"docs/mutation.md has no full run of {name!r} to take the survivors from; run it whole first")
+    rows = re.findall(r"^\| `([0-9a-f]{10})` \| (\S+) \|", m.group(1), re.M)
+    counts = dict(zip(("killed", "timeout", "survived", "no tests", "suspicious"),
+                      (int(c.group(i) or 0) for i in (2, 3, 4, 5, 6))))
+    return Listed(counts, int(c.group(1)), frozenset(k for k, _ in rows), tuple(n for _, n in rows), c.group(7))
+
+
+def _rerun_outcome(target: Target, only: Listed, codes: dict, keys: dict, functions: dict,
+                   seconds: float) -> Outcome:
+    """The earlier run's counts with its listed mutants replaced by their new results."""
+    counts = dict(only.counts)
+    for status in ("survived", "no tests", "suspicious"):
+        counts[status] = 0                              # every one of them was listed, and is run again
+    survivors = []
+    for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
+        status = _status(code)
+        counts[status] = counts.get(status, 0) + 1
+        if status in ("survived", "no tests", "suspicious", "not checked"):
+            survivors.append((keys[name], name, _diff(functions, name), status))
+    gone = len(only.keys - set(keys.values()))          # listed mutants the edited module no longer has
+    caught = sum(1 for c in codes.values() if _status(c) in ("killed", "timeout", "segfault"))
+    note = (f"{only.run}; its {len(only.keys)} listed mutants run again on {time.strftime('%d %b %Y')}: {caught} "
+            f"caught now" + (f", {gone} no longer in the module" if gone else "")
+            + f" ({seconds / 60:.1f} min at load {_load()})")
+    return Outcome(target, counts, survivors, seconds, only.mutants - gone, note=note)
 
 
 def _natural(name: str):
@@ -312,14 +408,16 @@ def run_c(*, keep: bool, limit: int | None = None) -> Outcome:
 
 
 # ----------------------------------------------------------------------------------------- the report
-def section(o: Outcome, load: str) -> str:
+def section(o: Outcome, load: str, workers: int = 1) -> str:
     c = o.counts
     lines = [f"### {o.target.path}", "",
              f"<!-- score {o.target.name} {o.caught} {o.mutants} -->",
              f"**{100 * o.score:.1f} %** caught: {o.mutants} mutants, {c.get('killed', 0)} killed, "
              f"{c.get('timeout', 0)} timed out, {c.get('survived', 0)} survived, {c.get('no tests', 0)} not covered"
              + (f", {c.get('suspicious', 0)} suspicious" if c.get("suspicious") else "")
-             + f"; {o.seconds / 60:.1f} min at load {load} (nice -n 10, one worker).", "",
+             + (f"; {o.note}." if o.note else f"; {o.seconds / 60:.1f} min at load {load} (nice -n 10, "
+                                               f"{'one worker' if workers == 1 else f'{workers} workers'})."),
+             "",
              "Tests: " + ", ".join(f"`{t}`" for t in o.target.tests) + (f" ({o.target.why_tests})"
                                                                        if o.target.why_tests else "") + ".", ""]
     if o.survivors:
@@ -375,6 +473,8 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the working copies (for mutmut browse)")
     ap.add_argument("--list", action="store_true", help="list the targets and exit")
     ap.add_argument("--c-limit", type=int, default=None, help="only the first N C mutants (a quick look)")
+    ap.add_argument("--survivors", action="store_true",
+                    help="run again only the mutants docs/mutation.md lists for each module (Python modules)")
     args = ap.parse_args(argv)
     by_name = {t.name: t for t in TARGETS}
     if args.list:
@@ -386,20 +486,23 @@ def main(argv=None) -> int:
     if unknown:
         ap.error(f"unknown module(s) {unknown}; expected some of {[*by_name, C_TARGET.name]}")
     fmu_dir = None
-    for name in names:
-        load = _load()
-        print(f"{name}: mutating (load {load}) ...", flush=True)
-        if name == C_TARGET.name:
-            o = run_c(keep=args.keep, limit=args.c_limit)
-        else:
-            if name == "master" and fmu_dir is None:
-                fmu_dir = _fmu_dir()
-            o = run_python(by_name[name], children=args.children, keep=args.keep, fmu_dir=fmu_dir)
-        update_doc(name, section(o, load))
-        print(f"{name}: {100 * o.score:.1f} % of {o.mutants} caught, {len(o.survivors)} left "
-              f"({o.seconds / 60:.1f} min); docs/mutation.md updated", flush=True)
-    if fmu_dir is not None:
-        shutil.rmtree(fmu_dir, ignore_errors=True)
+    try:
+        for name in names:
+            load = _load()
+            print(f"{name}: mutating (load {load}) ...", flush=True)
+            if name == C_TARGET.name:
+                o = run_c(keep=args.keep, limit=args.c_limit)
+            else:
+                only = listed(name) if args.survivors else None
+                if name == "master" and fmu_dir is None:
+                    fmu_dir = _fmu_dir()
+                o = run_python(by_name[name], children=args.children, keep=args.keep, fmu_dir=fmu_dir, only=only)
+            update_doc(name, section(o, load, 1 if name == C_TARGET.name else args.children))
+            print(f"{name}: {100 * o.score:.1f} % of {o.mutants} caught, {len(o.survivors)} left "
+                  f"({o.seconds / 60:.1f} min); docs/mutation.md updated", flush=True)
+    finally:
+        if fmu_dir is not None:
+            shutil.rmtree(fmu_dir, ignore_errors=True)
     return 0
 
 

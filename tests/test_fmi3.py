@@ -118,15 +118,17 @@ def test_inspect_fmu_accepts_it_and_refuses_it_without_binary(kestrel, tmp_path)
 
 
 # ---------------------------------------------------------------------- (3) drive: step response
+@pytest.mark.parametrize("stepping", ["c", "python"])
 @pytest.mark.parametrize("h", [T_LOOP, T_LOOP / 4, 15e-6], ids=["loop-period", "quarter-period", "15us"])
-def test_step_response_is_the_sampled_closed_form(kestrel, h):
-    """Without friction and quantisation the drive is the exact second-order loop, sampled at its ticks.
+def test_step_response_is_the_sampled_closed_form(kestrel, h, stepping):
+    """Without friction and quantisation the drive is the exact second-order loop, sampled at its ticks, through
+    the C loop and through fmpy's Python calls alike (the servo checks every communication point it is given).
 
     The master's step need not divide the loop period: with 15 us steps ticks fall inside steps."""
     info = inspect_fmu(kestrel, role="plant", inputs=["setpoint"], outputs=["encoder"])
     n = int(round(8e-3 / h))
     y = drive(info, np.full(n, 100e-6), h, plant_input="setpoint", plant_output="encoder",
-              plant_params={"friction_m_s2": 0.0, "encoder_nm": 0})
+              plant_params={"friction_m_s2": 0.0, "encoder_nm": 0}, stepping=stepping)
     t = np.arange(n) * h
     assert np.max(np.abs(y - step_response(latest_tick(t), 100e-6))) < 1e-15
 
