@@ -96,6 +96,46 @@ NOTES: dict[str, str] = {
                   'untested; the branch is: a divergence is not reported as a termination)',
     '5c512c5b20': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
                   'untested; the branch is: a divergence is not reported as a termination)',
+    # ffcore/plant.py (run of 17 Dec 2026)
+    '8d3c3d1d35': 'equivalent: a zero noise_std_m draws zeros, and adding them changes no reading',
+    'ec05869401': 'differs only for a damping ratio exactly 1.0 after scaling, which no float product hits '
+                  '(left as the boundary convention; 1.09 is refused by tests/test_plant.py)',
+    '77aea31ea8': 'equivalent for every mode above 1/(2 pi) Hz (the imaginary parts are in rad/s; the stage\'s lowest is '
+                  '8844 rad/s)',
+    'ca6f7a1747': "equivalent: PhysicalPlant._quanta checks the duration again with the same message",
+    '549ac37623': "equivalent: PhysicalPlant._quanta checks the duration again with the same message",
+    '764c819011': 'equivalent: the quanta of a repeated duration are computed again (the cache only saves that work)',
+    '7efc18ef36': 'equivalent: _d is read only after a duration equal to _duration, which starts as None',
+    'b9f922fe22': 'equivalent: restore returns OK or MEMORY, whose error uses neither n nor quantum',
+    'b4659ee330': 'equivalent: restore returns OK or MEMORY, whose error uses neither n nor quantum',
+    '9bbc47389f': 'equivalent: the clock starts at 0; starting the range check at 1 quantum differs only for a record '
+                  'within one quantum (1e-17 s) of the 5368.7 s range',
+    'ffc1eb9bed': 'equivalent: with the clock at 0 a delay of 1 tick cannot pass the range (n > MAX_QUANTA - 1 is false)',
+    'fee6e4e143': 'equivalent: the name of the intermediate model (only its DC gain is used)',
+    '079a48260c': 'equivalent: the name of the intermediate model (only its DC gain is used)',
+    '90db5c4f8e': "equivalent: the mismatched model's name is a label for reports, no result",
+    '696af32eb4': "equivalent: the mismatched model's name is a label for reports, no result",
+    '82fc6124b2': 'equivalent: a default mode_hz of 6945 Hz picks the same mode (the nearest pole pair, 6944 Hz)',
+    '945b1f260d': 'equivalent: V is complex, so solve gives the complex b from a real B too',
+    '7bb75e046b': 'not observable in a result: the compiled and the Python engine give the same doubles '
+                  '(tests/test_engine.py); which one runs is not exposed',
+    'a52c2416ff': 'not observable in a result: the compiled and the Python engine give the same doubles '
+                  '(tests/test_engine.py); which one runs is not exposed',
+    '059d5b7d86': 'not observable in a result: the compiled and the Python engine give the same doubles '
+                  '(tests/test_engine.py); which one runs is not exposed',
+    'aee382db93': 'not observable in a result: the compiled and the Python engine give the same doubles '
+                  '(tests/test_engine.py); which one runs is not exposed',
+    'ad39ac4b8b': 'differs only at a Courant number of exactly 1.0 (left as the boundary convention; 0.9 taken and 1.5 '
+                  'refused by tests/test_plant.py)',
+    '03d82c8392': "not tested: the message of a non-rational model's refusal names 'the built-in physical plant'",
+    '95226ddc3c': 'not tested: PhysicalPlant.model is kept for callers; nothing in the tested paths reads it',
+    '5f2b89f78b': 'equivalent: np.array copies by default',
+    '5b7ea0e2a0': 'equivalent: both engines take the command as float64 themselves (a float32 command gives the same '
+                  'record: tests/test_plant.py)',
+    '8ff06c4c1a': 'equivalent: both engines take the command as float64 themselves (a float32 command gives the same '
+                  'record: tests/test_plant.py)',
+    'ec1512bac4': 'equivalent: a zero noise_std_m draws zeros, and adding them changes no reading',
+    '731457c7c5': 'equivalent: a zero noise_std_m draws zeros, and adding them changes no reading',
     # ffcore/filters.py (run of 17 Dec 2026)
     '7d1278392b': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
     'aaf25b5295': 'equivalent: an int or float record becomes float in the products and sosfilt that follow',
