@@ -111,17 +111,20 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
     theta = None
     if start_filter is not None:
         theta = filter_for(start_filter, session, law).theta
+    basis = law is not None and law.method == "basis"
+    u0 = session.basis_base if basis else session.initial_command   # the basis law's base rests at the end
     run = learn_on_plant(lambda u, k: plant.simulate(u, dt, trial=k).position, session.dmodel,
-                         session.initial_command, session.reference, hold_from=hold_from, target=spec.length_m,
+                         u0, session.reference, hold_from=hold_from, target=spec.length_m,
                          epsilon=spec.epsilon_m, options=options,
                          law=law or LearningLaw(method="gradient", alpha=session.alpha), limits=limits,
-                         final_value=final_value, theta=theta, progress=report)
+                         final_value=final_value, theta=theta,
+                         basis_window=session.basis_window if basis else None, progress=report)
     learned = None
     if run.basis is not None:
         best = run.result.best
         learned = run.basis.filter(best, learned_on=_learned_on(spec, profile_kind, initial, reference, law.label,
                                                                 best))
-    y_model, model_settle = _model_run(session, spec)
+    y_model, model_settle = _model_run(session, spec, u0)
     return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
                        profile_duration_s=session.profile.duration_s, reference_shift=session.reference_shift,
                        result=run.result, model_output=y_model, dt=dt, model_settle_s=model_settle,
@@ -129,10 +132,11 @@ def run_learning(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *
                        warnings=[*session.warnings, *run.warnings], filter=learned)
 
 
-def _model_run(session: LearningSession, spec: Spec) -> tuple[np.ndarray, float | None]:
-    """G u0 on the model and its settling time (the one rule of :mod:`ffcore.metrics`)."""
-    y_model = session.dmodel.simulate(session.initial_command)
-    st = settling(y_model, spec.length_m, spec.epsilon_m, session.dt, start=first_applied(session.initial_command))
+def _model_run(session: LearningSession, spec: Spec, u0=None) -> tuple[np.ndarray, float | None]:
+    """G u0 on the model (default the session's initial command) and its settling time (ffcore.metrics' rule)."""
+    u0 = session.initial_command if u0 is None else u0
+    y_model = session.dmodel.simulate(u0)
+    st = settling(y_model, spec.length_m, spec.epsilon_m, session.dt, start=first_applied(u0))
     return y_model, st.time_s
 
 

@@ -51,6 +51,19 @@ delayed y_des for "shifted") or from the feedforward command u*. Families
 The functions of the derivatives family come first, then the FIR families
 (which the learning law may weigh): the order of :attr:`Basis.names`.
 
+**Rest window** (``window``, :func:`rest_window`): the functions of y* come to
+rest with the move. From the hold sample on, the derivatives and the Coulomb
+terms are zero (the derivatives of a resting reference, the sign of a zero
+velocity) and the position and the taps on y* are y*'s end value; between the
+reference's rest and the hold each such column is blended to that rest value by
+a raised cosine. Why: y* = G u* is at rest only to the design's residue (on the
+paper's stage 0.03 um peak to peak after the move, the approximate causal
+inverse's ringing through the model), which the snap stencil amplifies to
++-1 um and whose velocity flips the Coulomb sign; without the window
+u* + Phi theta still moved 2 um per sample at the trial's end and the stage,
+the command held on, left the band after the trial. The taps on u* need none
+when u* itself rests (:func:`ffcore.trial_update.held_command`).
+
 Examples
 --------
 >>> import numpy as np
@@ -80,7 +93,7 @@ from .spec import (
 )
 
 __all__ = ["BasisError", "BasisSpec", "Basis", "DERIVATIVES", "coulomb_name", "tap_name", "shifted",
-           "central_differences", "lowpass_coefficients"]
+           "central_differences", "lowpass_coefficients", "rest_window"]
 
 #: the linear terms of the derivatives family, with the unit of their coefficient
 DERIVATIVES = (("position", "1"), ("velocity", "s"), ("acceleration", "s^2"), ("jerk", "s^3"), ("snap", "s^4"))
@@ -127,6 +140,37 @@ def lowpass_coefficients(tau_s: float, dt: float) -> tuple[float, float]:
     """(b0, a) of y[k] = b0 x[k] + a y[k-1], the first-order low-pass of time constant `tau_s` (unit DC gain)."""
     a = math.exp(-dt / tau_s)
     return 1.0 - a, a
+
+
+def rest_window(samples: int, *, rest: int, hold: int) -> np.ndarray:
+    """1 before `rest`, a raised cosine from `rest` down to 0 at `hold`, 0 from `hold` on (the module docstring).
+
+    w[k] = (1 + cos(pi (k - rest + 1/2) / (hold - rest))) / 2 for rest <= k < hold.
+
+    >>> rest_window(6, rest=2, hold=4).round(3).tolist()
+    [1.0, 1.0, 0.854, 0.146, 0.0, 0.0]
+    """
+    if not 0 <= rest <= hold <= samples:
+        raise BasisError(f"the rest window needs 0 <= rest <= hold <= samples; got rest {rest}, hold {hold}, "
+                         f"samples {samples}")
+    w = np.ones(samples)
+    m = hold - rest
+    if m:
+        w[rest:hold] = 0.5 * (1.0 + np.cos(np.pi * (np.arange(m) + 0.5) / m))
+    w[hold:] = 0.0
+    return w
+
+
+def _rest_value(name: str, reference: np.ndarray) -> float:
+    """What a function of y* is once the move rests: y*'s end for position and its taps, else 0."""
+    return float(reference[-1]) if name == "position" or name.startswith("fir[") else 0.0
+
+
+def _windowed(cols: list, names, kinds, window: np.ndarray | None, reference: np.ndarray) -> list:
+    if window is None:
+        return cols
+    return [c if kind == "command" else window * c + (1.0 - window) * _rest_value(name, reference)
+            for c, name, kind in zip(cols, names, kinds)]
 
 
 @dataclass(frozen=True)
@@ -228,7 +272,7 @@ class BasisSpec:
         except (KeyError, TypeError, ValueError) as exc:
             raise BasisError(f"basis specification {d!r} is malformed: {exc}") from None
 
-    def build(self, reference, dt: float, *, command=None) -> "Basis":
+    def build(self, reference, dt: float, *, command=None, window=None) -> "Basis":
         """The functions on the trial grid of `reference` (y* [m], sample period `dt` [s]).
 
         Parameters
@@ -239,6 +283,8 @@ class BasisSpec:
             Sample period [s].
         command : ndarray, optional
             u* on the same grid [m]; needed by ``"command-fir"``.
+        window : ndarray, optional
+            The rest window (:func:`rest_window`) on the same grid; None: the functions as they are.
 
         Raises
         ------
@@ -276,9 +322,14 @@ class BasisSpec:
                 cols += [shifted(x, j) for j in self.lags]
                 kinds += [kind] * self.taps
         names = self.names
+        if window is not None:
+            window = _record("window", window)
+            if window.shape != r.shape or np.any((window < 0) | (window > 1)):
+                raise BasisError(f"window must be {n} values in [0, 1], got shape {window.shape}")
+        cols = _windowed(cols, names, kinds, window, r)
         penalised = np.array([n_.startswith(("fir[", "command-fir[")) for n_ in names])
         return Basis(spec=self, names=names, matrix=np.column_stack(cols), kinds=tuple(kinds),
-                     penalised=penalised, dt=float(dt))
+                     penalised=penalised, dt=float(dt), window=window, reference_end=float(r[-1]))
 
 
 def _record(name: str, x) -> np.ndarray:
@@ -308,6 +359,10 @@ class Basis:
         The FIR families' functions (the ones the learning law's weight acts on).
     dt : float
         Sample period [s].
+    window : ndarray or None
+        The rest window the functions of y* were blended with (None: none).
+    reference_end : float
+        y*'s last sample [m] (the rest value of position and the taps on y*).
     """
 
     spec: BasisSpec
@@ -316,6 +371,8 @@ class Basis:
     kinds: tuple[str, ...]
     penalised: np.ndarray = field(repr=False)
     dt: float
+    window: np.ndarray | None = field(default=None, repr=False)
+    reference_end: float = 0.0
 
     @property
     def size(self) -> int:
@@ -366,9 +423,11 @@ class Basis:
         for j in spec.lags:
             cols[tap_name("fir", j)] = shifted(y, j)
             cols[tap_name("command-fir", j)] = cols[tap_name("fir", j)]
+        w = self.window
         for i, (name, kind) in enumerate(zip(self.names, self.kinds)):
             if kind == "reference":
-                X[:, i] = model_filter.apply_causal(cols[name])
+                c = cols[name] if w is None else w * cols[name] + (1.0 - w) * _rest_value(name, y)
+                X[:, i] = model_filter.apply_causal(c)
             elif kind == "command":
                 X[:, i] = cols[name]
         return X

@@ -197,6 +197,8 @@ class BasisUpdate:
         See :class:`BasisSolver`.
     theta : array_like, optional
         Starting coefficients (a filter learned before); default zeros.
+    window : ndarray, optional
+        The rest window of the functions of y* (:func:`ffcore.basis.rest_window`).
 
     Attributes
     ----------
@@ -209,9 +211,9 @@ class BasisUpdate:
     """
 
     def __init__(self, model: DiscreteModel, spec: BasisSpec, *, reference, command, weight: float,
-                 estimator: str = "ls", theta=None):
+                 estimator: str = "ls", theta=None, window=None):
         self.reference = np.asarray(reference, dtype=float)
-        self.basis = spec.build(self.reference, model.dt, command=command)
+        self.basis = spec.build(self.reference, model.dt, command=command, window=window)
         self.solver = BasisSolver(model, self.basis, weight=weight, estimator=estimator)
         self.theta = np.zeros(self.basis.size) if theta is None else np.array(theta, dtype=float)
         if self.theta.shape != (self.basis.size,):
@@ -269,8 +271,8 @@ class BasisFilter:
         object.__setattr__(self, "theta", th)
         object.__setattr__(self, "names", tuple(self.names))
 
-    def correction(self, reference, dt: float, *, command=None) -> np.ndarray:
-        """du = Phi(y*, u*) theta on another move's trial grid [m].
+    def correction(self, reference, dt: float, *, command=None, window=None) -> np.ndarray:
+        """du = Phi(y*, u*) theta on another move's trial grid [m] (with that move's rest `window`, if any).
 
         Raises
         ------
@@ -280,7 +282,7 @@ class BasisFilter:
         if abs(1.0 / dt - self.sample_rate_hz) > 1e-9 * self.sample_rate_hz:
             raise BasisError(f"the filter was learned at {self.sample_rate_hz:g} Hz; this trial runs at "
                              f"{1.0 / dt:g} Hz (its FIR taps are per sample)")
-        return self.spec.build(reference, dt, command=command).correction(np.asarray(self.theta))
+        return self.spec.build(reference, dt, command=command, window=window).correction(np.asarray(self.theta))
 
     def to_json(self) -> dict:
         return {"schema": FILTER_SCHEMA, "basis": self.spec.to_json(), "names": list(self.names),
@@ -314,7 +316,7 @@ class BasisFilter:
 
 def learn_basis(plant, model: DiscreteModel, initial_command, reference, *, target: float, epsilon: float,
                 spec: BasisSpec = BasisSpec(), weight: float = 0.0, estimator: str = "ls", theta=None,
-                options=None, progress=None):
+                window=None, options=None, progress=None):
     """Trials with the basis law from u* + Phi theta: (:class:`ffcore.ilc.ILCResult`, :class:`BasisUpdate`).
 
     The loop, the stopping rules and the divergence guard are :func:`ffcore.ilc.learn`'s
@@ -323,7 +325,7 @@ def learn_basis(plant, model: DiscreteModel, initial_command, reference, *, targ
     """
     u_star = np.asarray(initial_command, dtype=float)
     upd = BasisUpdate(model, spec, reference=reference, command=u_star, weight=weight, estimator=estimator,
-                      theta=theta)
+                      theta=theta, window=window)
     start = u_star + upd.basis.correction(upd.theta)
     res = learn(plant, model, start, reference, target=target, epsilon=epsilon,
                 options=options if options is not None else ILCOptions(), progress=progress, update=upd)

@@ -382,7 +382,7 @@ class _CGAcrossTrials:
 
 
 def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_from: int | None = None,
-                reference=None, command=None, theta=None,
+                reference=None, command=None, theta=None, basis_window=None,
                 fixed_tail: bool = False) -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
     """The update function of `law` for :func:`ffcore.ilc.learn` (``update=``).
 
@@ -392,7 +392,7 @@ def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_fr
     The step is the gradient's alpha, the CG line-search step, or 1 for the
     least-squares laws. With `fixed_tail` the tail from `hold_from` is not
     learned (du = 0 there). ``"basis"`` needs the `reference` y* and the
-    `command` u* of the run (its functions' inputs) and may start from `theta`;
+    `command` u* of the run (its functions' inputs, with the rest window `basis_window`) and may start from `theta`;
     it returns a :class:`ffcore.basis_ilc.BasisUpdate` (attribute ``theta``).
     Its correction is a function of y* and u*, which rest at the end of the
     trial: it needs no hold, and its tail is theta's (never fixed).
@@ -405,7 +405,7 @@ def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_fr
             raise LearningError("the basis law's command is u* + Phi theta: its tail cannot be fixed apart from "
                                 "theta (final_value free)")
         upd = BasisUpdate(model, law.basis, reference=reference, command=command, weight=law.weight,
-                          estimator=law.estimator, theta=theta)
+                          estimator=law.estimator, theta=theta, window=basis_window)
         if upd.basis.samples != samples:
             raise LearningError(f"reference has {upd.basis.samples} samples; expected {samples}")
         if law.q_cutoff_hz is not None:

@@ -44,7 +44,7 @@ import numpy as np
 
 from . import designs
 from .atomic import write_text_atomic
-from .basis import BasisError, BasisSpec
+from .basis import BasisError, BasisSpec, rest_window
 from .basis_ilc import BasisUpdate
 from .discretize import zoh
 from .errors import FFCoreError, LearningError
@@ -75,7 +75,7 @@ from .spec import (
     V_MAX_M_S,
 )
 from .trajectory import check_sampling, make_profile
-from .trial_update import FINAL_VALUE_MODES, CommandUpdate
+from .trial_update import FINAL_VALUE_MODES, CommandUpdate, held_command
 
 __all__ = ["SessionConfig", "LearningSession", "LearningStateError", "TrialSummary", "SCHEMA", "FMU_PARAMETERS",
            "THETA_RTOL", "model_hash"]
@@ -312,7 +312,10 @@ class LearningSession:
     dmodel : DiscreteModel
     reference : ndarray
         y* on the trial grid.
+    design_command : ndarray
+        The initial design's command (y* = G of it for the reference "model").
     initial_command : ndarray
+        The first trial's command: the design's, or with the basis law :attr:`basis_base`.
     hold_from : int or None
     alpha : float
     trial : int
@@ -361,6 +364,8 @@ class LearningSession:
             self.reference_shift = shift
         # the reference rests once it stays within a tenth of epsilon of its end (the hold rule's level)
         rest = int(np.flatnonzero(np.abs(ref - ref[-1]) > HOLD_FRACTION * c.epsilon_m)[-1]) + 1
+        #: the first sample from which y* stays within a tenth of epsilon of its end
+        self.rest = rest
         hold = rest + int(math.ceil(c.hold_after_rest_s / dt))
         self.hold_from = hold if hold < n else None
         if self.hold_from is None:
@@ -370,21 +375,52 @@ class LearningSession:
                 f"slowest modes need about {need:.3g} s after the command rests, plus hold_after_rest_s; with a "
                 f"tail of {need + c.hold_after_rest_s:.3g} s or more the final value is fixed and the settling judged")
         self.reference = ref
-        self.initial_command = u0
+        #: the design's command u* (y* = G u* for the reference "model")
+        self.design_command = u0
+        self._basis_base = None
+        #: the first trial's command: the design's, or with the basis law its held base (:attr:`basis_base`)
+        self.initial_command = self.basis_base if c.update_law == "basis" else u0
         self.alpha = safe_step(self.dmodel) if c.alpha is None else float(c.alpha)
         self.trial = 0
-        self.command = u0.copy()
+        self.command = self.initial_command.copy()
         self.history: list[TrialSummary] = []
         law = c.law if c.update_law != "gradient" else LearningLaw(method="gradient", alpha=self.alpha)
         try:
             self.updater = CommandUpdate(self.dmodel, ref, hold_from=self.hold_from, target=c.length_m,
                                          epsilon=c.epsilon_m, law=law, limits=c.drive_limits,
-                                         final_value=c.final_value, command=u0)
+                                         final_value=c.final_value, command=self.initial_command,
+                                         basis_window=self.basis_window if c.update_law == "basis" else None)
         except BasisError as exc:
             raise LearningError(str(exc)) from None
         self.last_update = None
         #: the basis law's update (theta and its functions; None for the other laws)
         self.basis_law: BasisUpdate | None = self.updater.basis_law
+
+    @property
+    def basis_held(self) -> bool:
+        """Whether the basis law's command is made to rest at the trial's end (:attr:`basis_base`,
+        :attr:`basis_window`): not when ``final_value`` is "free", the trial has no hold or there is no design
+        (zero input rests already)."""
+        c = self.config
+        return c.final_value != "free" and self.hold_from is not None and c.initial != "zero"
+
+    @property
+    def basis_window(self) -> np.ndarray | None:
+        """The basis law's rest window (:func:`ffcore.basis.rest_window`) from y*'s rest to the hold; None when not
+        :attr:`basis_held`."""
+        return rest_window(self.samples, rest=self.rest, hold=self.hold_from) if self.basis_held else None
+
+    @property
+    def basis_base(self) -> np.ndarray:
+        """The basis law's base command u* [m]: the design's with the model's final value from the hold
+        (:func:`ffcore.trial_update.held_command`), so that u* + Phi theta rests at the trial's end; the design's
+        itself when not :attr:`basis_held`. Computed whatever the law (the native controller's law may change at
+        run time), once."""
+        if self._basis_base is None:
+            self._basis_base = self.design_command if not self.basis_held else held_command(
+                self.dmodel, self.design_command, self.reference, hold_from=self.hold_from,
+                target=self.config.length_m).command
+        return self._basis_base
 
     @property
     def theta(self) -> np.ndarray | None:

@@ -51,6 +51,7 @@ __all__ = [
     "COULOMB_BAND_M_S", "COULOMB_TIME_CONSTANTS_S", "LMS_STEP", "CARRY_OVER_MOVES",
     "Option", "OPTIONS", "PLANT_LINEAR_SWITCH", "PLANT_MEASUREMENT_PARAMETERS", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
     "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "FINAL_VALUE_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
+    "HELD_COMMAND_WEIGHT",
 ]
 
 # ---------------------------------------------------------------------------- the paper's numbers
@@ -130,6 +131,10 @@ LIMIT_MODES = ("refuse", "project")
 FINAL_VALUE_MODES = ("record", "model", "free")
 #: a move "holds" when the slowest mode left in the record has decayed below this fraction of epsilon
 HOLD_FRACTION = 0.1
+#: weight on the command change when the basis law's base command is given its held tail
+#: (:func:`ffcore.trial_update.held_command`) [1]: small against the output change it keeps (the solve is
+#: nearly exact), > 0 so that it is well posed
+HELD_COMMAND_WEIGHT = 1e-6
 #: every command warns when its peak |u| exceeds this many times the move
 MOVE_WARNING_FACTOR = 2.0
 

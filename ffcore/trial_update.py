@@ -20,9 +20,11 @@ in-process learning loop (``ffc learn``, the sweep), the learning session
    change: e' = e + G du_tail. The basis law (:mod:`ffcore.basis_ilc`) is
    the exception: its command is u* + Phi theta whole, so its final value is
    theta's (the derivative terms vanish at rest, the FIR families add their
-   DC gain): nothing is fixed apart from theta, ``final_value`` does not apply
-   (``final_source`` "basis"), and limits can be checked ("refuse") but not
-   projected (a projected command leaves u* + Phi theta).
+   DC gain): nothing is fixed apart from theta (``final_source`` "basis"), and
+   limits can be checked ("refuse") but not projected (a projected command
+   leaves u* + Phi theta). Its base command u* is given the model's final value
+   once, before the first trial (:func:`held_command`), unless ``final_value``
+   is "free": every command it plays then rests at the trial's end.
 4. **Limits** (:func:`ffcore.limits.enforce`): the new command is refused or
    projected onto the drive's limits, the fixed tail kept.
 """
@@ -42,12 +44,13 @@ from .discretize import DiscreteModel
 from .errors import FFCoreError, LearningError
 from .holds import HoldCheck, final_command, hold_check, modal_tail, steady_value
 from .ilc import ILCOptions, ILCResult, learn
-from .ilc_methods import LearningLaw, make_update
+from .ilc_methods import LearningLaw, make_update, norm_optimal_update
 from .limits import NO_LIMITS, CommandPeaks, DriveLimits, enforce
 from .metrics import first_applied, settling
-from .spec import FINAL_VALUE_MODES, HOLD_FRACTION
+from .spec import FINAL_VALUE_MODES, HELD_COMMAND_WEIGHT, HOLD_FRACTION
 
-__all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES", "PlantRun", "learn_on_plant", "extended"]
+__all__ = ["CommandUpdate", "UpdateOutcome", "FINAL_VALUE_MODES", "PlantRun", "learn_on_plant", "extended",
+           "tail_change", "HeldCommand", "held_command"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +86,82 @@ class UpdateOutcome:
     warnings: tuple = ()
 
 
+def tail_change(command, shape, hold_from: int, final_value: float) -> np.ndarray:
+    """The change that sets `command`'s tail from `hold_from` to `final_value` [m] (step 2 of the module docstring).
+
+    The samples before the hold move by the same amount as the tail's mean, times `shape` (the reference over
+    its end value: 0 at the start, 1 at rest, the move rescaled), so that no edge is left for a law to fight.
+    """
+    u = np.asarray(command, dtype=float)
+    du = (final_value - float(np.mean(u[hold_from:]))) * np.asarray(shape, dtype=float)
+    du[hold_from:] = final_value - u[hold_from:]
+    return du
+
+
+@dataclass(frozen=True, eq=False)
+class HeldCommand:
+    """A feedforward command given its held tail (:func:`held_command`).
+
+    Attributes
+    ----------
+    command : ndarray
+        The command, constant at `final_value_m` from the hold sample [m].
+    final_value_m : float
+        target / G(1) [m] (:func:`ffcore.holds.final_command`, the model's rule).
+    output_change_m : float
+        max |G (command - the design's command)| on the model: what the change costs the model's output [m].
+    """
+
+    command: np.ndarray
+    final_value_m: float
+    output_change_m: float
+
+
+def held_command(model: DiscreteModel, command, reference, *, hold_from: int, target: float,
+                 weight: float = HELD_COMMAND_WEIGHT) -> HeldCommand:
+    """The design's command with the model's final value from `hold_from` on, its output kept on the model.
+
+    What the other laws' first update does to a trial's command (:func:`tail_change` to the model's final
+    value, then the law on the model's predicted error), done once on the model itself, before any trial:
+    the change d = tail_change(u*) + dv, dv = argmin ||G (tail_change(u*) + dv)||^2 + w ||dv||^2 with dv = 0
+    from the hold (:func:`ffcore.ilc_methods.norm_optimal_update`). Why the second part: a design that inverts
+    lightly damped zeros (the approximate causal inverse on the paper's stage: 14 um peak to peak at 11.42 kHz
+    after the move) rings in its command while its output rests; cutting the ringing at the hold excites the
+    model's neighbouring pole pair (0.98 um on the paper's move), which the samples before the hold cancel
+    (0.027 um left with w = 1e-6; 0.22 um with the norm-optimal law's w = 0.01). The basis law's command
+    u* + Phi theta is built on this command, so that it rests at the trial's end and holds after it.
+
+    Parameters
+    ----------
+    model : DiscreteModel
+    command : ndarray
+        The design's command u* on the trial grid [m].
+    reference : ndarray
+        y* [m] (its shape rescales the samples before the hold; :func:`tail_change`).
+    hold_from : int
+        First sample of the held tail, 0 < hold_from < N.
+    target : float
+        The move's end [m].
+    weight : float
+        w [1], > 0.
+    """
+    u = np.asarray(command, dtype=float)
+    ref = np.asarray(reference, dtype=float)
+    n = u.size
+    if ref.shape != u.shape:
+        raise LearningError(f"reference has shape {ref.shape}; expected {u.shape}, the command's")
+    if not 0 < hold_from < n:
+        raise LearningError(f"hold_from = {hold_from} must be in 1..{n - 1} to give a command a held tail")
+    c = final_command(model, target)
+    end = float(ref[-1])
+    d = tail_change(u, ref / end if end != 0.0 else np.ones(n), hold_from, c)
+    G = model.as_filter()
+    d = d + norm_optimal_update(model, G.apply_causal(d), weight=weight, hold_from=hold_from, fixed_tail=True).du
+    out = u + d
+    out[hold_from:] = c
+    return HeldCommand(command=out, final_value_m=c, output_change_m=float(np.max(np.abs(G.apply_causal(out - u)))))
+
+
 class CommandUpdate:
     """The update pipeline of the module docstring, for one learning run.
 
@@ -106,11 +185,13 @@ class CommandUpdate:
         u*, the basis law's base command (its functions' input; required by it).
     theta : ndarray, optional
         The basis law's starting coefficients (default zeros): the first command is :attr:`start`.
+    basis_window : ndarray, optional
+        The basis law's rest window (:func:`ffcore.basis.rest_window`).
     """
 
     def __init__(self, model: DiscreteModel, reference, *, hold_from: int | None, target: float, epsilon: float,
                  law: LearningLaw | None = None, alpha: float | None = None, limits: DriveLimits = NO_LIMITS,
-                 final_value: str = "record", command=None, theta=None):
+                 final_value: str = "record", command=None, theta=None, basis_window=None):
         if final_value not in FINAL_VALUE_MODES:
             raise LearningError(f"final_value {final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
         self.model = model
@@ -129,7 +210,7 @@ class CommandUpdate:
             raise LearningError(f"limits {limits.mode!r}: a projected command leaves the basis law's u* + Phi theta; "
                                 "use limits refuse with the basis law")
         self._raw = make_update(model, self.law, samples=n, hold_from=self.hold_from, fixed_tail=self.fixed,
-                                reference=self.reference, command=command, theta=theta)
+                                reference=self.reference, command=command, theta=theta, basis_window=basis_window)
         #: the basis law's update (its theta and functions), None for the other laws
         self.basis_law = self._raw if basis else None
         self.base = None if command is None else np.asarray(command, dtype=float)
@@ -177,10 +258,7 @@ class CommandUpdate:
                     "record"
             else:
                 c, source = final_command(self.model, self.target), "model"
-            # the tail is set to c; the samples before it move by the same change shaped like the reference
-            # (0 at the start, 1 at rest: the move rescaled), so that no edge is left for the law to fight
-            du_tail = (c - float(np.mean(u[k:]))) * self.shape
-            du_tail[k:] = c - u[k:]
+            du_tail = tail_change(u, self.shape, k, c)
             predicted = e + self.model.as_filter().apply_causal(du_tail)
             du_free, step = self._raw(predicted)
             du = np.asarray(du_free, dtype=float) + du_tail
@@ -248,7 +326,7 @@ def extended(model: DiscreteModel, u: np.ndarray, epsilon: float) -> np.ndarray:
 def learn_on_plant(simulate: Callable[[np.ndarray, int], np.ndarray], model: DiscreteModel, u0, reference, *,
                    hold_from: int | None, target: float, epsilon: float, options: ILCOptions = ILCOptions(),
                    law: LearningLaw | None = None, alpha: float | None = None, limits: DriveLimits = NO_LIMITS,
-                   final_value: str = "record", theta=None, progress=None) -> PlantRun:
+                   final_value: str = "record", theta=None, basis_window=None, progress=None) -> PlantRun:
     """:func:`ffcore.ilc.learn` with every update through :class:`CommandUpdate`, on a simulated plant.
 
     `simulate(command, trial)` plays a command (held at its last value when
@@ -256,11 +334,11 @@ def learn_on_plant(simulate: Callable[[np.ndarray, int], np.ndarray], model: Dis
     the hold rule) and returns the measured output. The loop, the stopping
     rules and the divergence guard are :func:`ffcore.ilc.learn`'s;
     `progress(iteration, hold_check)` is told about every trial. With the
-    basis law `u0` is u* and the first command u* + Phi `theta` (default zeros).
+    basis law `u0` is u* and the first command u* + Phi `theta` (default zeros), Phi with `basis_window`.
     """
     ref = np.asarray(reference, dtype=float)
     updater = CommandUpdate(model, ref, hold_from=hold_from, target=target, epsilon=epsilon, law=law, alpha=alpha,
-                            limits=limits, final_value=final_value, command=u0, theta=theta)
+                            limits=limits, final_value=final_value, command=u0, theta=theta, basis_window=basis_window)
     if updater.basis_law is not None:
         u0 = updater.start
     elif theta is not None:

@@ -67,13 +67,16 @@ def test_least_squares_step_equals_the_dense_solve(session, dense, stage, weight
                                atol=1e-9 * np.max(np.abs(Z.T @ e)))
 
 
-def test_instrumental_variable_step_equals_the_dense_solve(session, dense, stage):
+@pytest.mark.parametrize("windowed", [False, True])
+def test_instrumental_variable_step_equals_the_dense_solve(session, dense, stage, windowed):
+    """With the rest window, the functions of the measured output are windowed alike (rest value y's end)."""
     s = session
-    b = BOTH.build(s.reference, s.dt, command=s.initial_command)
+    w = LearningSession(SessionConfig(model=load_model(), update_law="basis")).basis_window if windowed else None
+    b = BOTH.build(s.reference, s.dt, command=s.initial_command, window=w)
     y, e = _trial(stage, s)
     got = BasisSolver(s.dmodel, b, weight=0.0, estimator="iv").step(e, output=y)
     Z = dense @ b.matrix
-    Phi_y = BOTH.build(y, s.dt, command=y).matrix           # the functions of the measured output
+    Phi_y = BOTH.build(y, s.dt, command=y, window=w).matrix           # the functions of the measured output
     kinds = np.array(b.kinds)
     X = np.where(kinds == "reference", dense @ Phi_y, Phi_y)    # G phi(y) for functions of y*, phi(y) of u*
     X[:, kinds == "nonlinear"] = Z[:, kinds == "nonlinear"]
@@ -177,7 +180,7 @@ def test_the_update_pipeline_keeps_the_basis_command_whole(dense, stage, final_v
     config = SessionConfig(model=load_model(), update_law="basis", basis="derivatives", final_value=final_value)
     s = LearningSession(config)
     y = stage.simulate(np.concatenate([s.command, np.full(300, s.command[-1])]), s.dt).position   # held on
-    b = DERIV.build(s.reference, s.dt, command=s.initial_command)
+    b = DERIV.build(s.reference, s.dt, command=s.initial_command, window=s.basis_window)   # the session's basis
     Z = dense @ b.matrix
     scale = np.linalg.norm(Z, axis=0)
     want = np.linalg.lstsq(Z / scale, -(y[:s.samples] - s.reference), rcond=None)[0] / scale   # SVD, not QR

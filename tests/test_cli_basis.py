@@ -46,6 +46,40 @@ def test_learn_writes_the_filter_and_it_carries_over(learned, capsys):
     assert carried[0] < 0.5 * plain[0] and carried[1] < plain[1]     # the learned filter, no trial on 250 um
 
 
+def test_the_learned_command_rests_and_settles_held_on(learned):
+    """ffc learn --method basis: the command rests from the session's hold sample (u* given the model's final
+    value, the functions of y* windowed to rest: ffcore.trial_update.held_command, ffcore.basis.rest_window),
+    so every trial holds, and the settling time iterations.csv reports for the best trial (read on the record
+    held on past the trial) is the one of a 30 ms record of that command held on the built-in stage, counted by
+    the oracles' rule (tests/oracles.settle_index: in the band to the record's end). By the linear model
+    (scipy dlsim of Table I, not ffcore's filters) the held command's final value is within 0.9 epsilon of the
+    target (the hold rule's condition), where the design's own command held on ends 1.35 um off (the defect
+    the base command's held tail removes)."""
+    from oracles import first_applied_index, settle_index, table_i_dlsim
+
+    from ffcore import ContinuousModel, load_model
+    from ffcore.holds import rest_index
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+    from ffcore.session import LearningSession, SessionConfig
+
+    rows = np.genfromtxt(learned / "iterations.csv", delimiter=",", names=True)
+    u = np.genfromtxt(learned / "command.csv", delimiter=",", names=True)["command_m"]
+    s = LearningSession(SessionConfig(model=load_model(), update_law="basis"))
+    assert u.size == s.samples and rest_index(u) <= s.hold_from < s.samples - 100
+    assert np.all(rows["holds"] == 1)
+    best = int(np.argmin(rows["error_norm_m"]))
+    dt, target, eps = s.dt, 500e-6, 1e-6
+    held = np.concatenate([u, np.full(round(30e-3 / dt) - u.size, u[-1])])
+    y = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE).simulate(held, dt, trial=best).position
+    k = settle_index(y, target, eps, start=first_applied_index(u))
+    assert k is not None and rows["settle_s"][best] == pytest.approx(k * dt, abs=1e-3 * dt)
+    assert rows["settle_s"][best] < 0.9e-3                   # the paper's 0.86 ms, measured
+    tail = np.full(round(50e-3 / dt), 1.0)
+    assert abs(table_i_dlsim(np.concatenate([u, u[-1] * tail]), dt)[-1] - target) < 0.9 * eps
+    design = s.design_command
+    assert abs(table_i_dlsim(np.concatenate([design, design[-1] * tail]), dt)[-1] - target) > eps
+
+
 def test_lms_plays_moves_and_writes_the_filter(tmp_path):
     out = tmp_path / "lms"
     assert main(["learn", "--method", "lms", "--iterations", "2", "--quiet", "--out", str(out)]) == 0

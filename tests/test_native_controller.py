@@ -317,23 +317,27 @@ def test_basis_update_equals_the_dense_lifted_solution(fmus, tmp_path, basis, we
 @pytest.mark.parametrize("basis, weight", [("derivatives", 0.0), ("derivatives,command-fir", 0.0),
                                            ("fir,command-fir", 0.01)])
 @pytest.mark.parametrize("estimator", ["ls", "iv"])
-def test_c_basis_law_is_ffcores(tmp_path, basis, weight, estimator):
+@pytest.mark.parametrize("held", [False, True])
+def test_c_basis_law_is_ffcores(tmp_path, basis, weight, estimator, held):
     """ilc_basis.c through ctypes against ffcore.basis and ffcore.basis_ilc: the functions to the last bit but
-    tanh's (libm against numpy), the correction Phi dtheta to 1e-12 m (measured: 1e-21 .. 3e-13 m)."""
+    tanh's (libm against numpy), the correction Phi dtheta to 1e-12 m (measured: 1e-21 .. 3e-13 m); `held`:
+    the basis law's session, on its held base command with the rest window (LearningSession.basis_window)."""
     from ffcore.basis import BasisSpec
     from ffcore.basis_ilc import BasisSolver
     from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
     from ffcore.spec import BASIS_RANK_RTOL
 
     core = load_core(tmp_path)
-    s = LearningSession(SessionConfig(model=load_model()))
+    s = LearningSession(SessionConfig(model=load_model(), update_law="basis" if held else "gradient"))
+    w = s.basis_window if held else None
+    assert held == (w is not None)
     y = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE).simulate(s.command, s.dt).position
     e = y - s.reference
     spec = BasisSpec.parse(basis, taps=5)
-    b = spec.build(s.reference, s.dt, command=s.initial_command)
+    b = spec.build(s.reference, s.dt, command=s.initial_command, window=w)
     want = BasisSolver(s.dmodel, b, weight=weight, estimator=estimator).step(e, output=y)
     got = core.basis_step(s.dmodel.as_filter(), spec, s.reference, s.initial_command, e, y, dt=s.dt, weight=weight,
-                          estimator=estimator, rtol=BASIS_RANK_RTOL)
+                          estimator=estimator, rtol=BASIS_RANK_RTOL, window=w)
     assert (got.factor_status, got.step_status) == (0, 0)
     linear = np.array([k != "nonlinear" for k in b.kinds])
     np.testing.assert_array_equal(got.phi[:, linear], b.matrix[:, linear])

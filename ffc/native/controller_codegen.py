@@ -95,7 +95,7 @@ def check_realisable(session: LearningSession, *, model_label: str) -> None:
     if g.sos.size and not np.all(g.sos[:, 3] == 1.0):
         raise NativeBuildError(f"{what}: its sections are not normalised (a0 = {g.sos[:, 3].tolist()})")
     for name, values in (("second-order sections", g.sos), ("gain", [g.gain]), ("reference y*", session.reference),
-                         ("initial command", session.initial_command)):
+                         ("initial command", session.design_command), ("basis command", session.basis_base)):
         bad = np.flatnonzero(~np.isfinite(np.asarray(values, dtype=float).ravel()))
         if bad.size:
             raise NativeBuildError(f"{what}: its {name} has the non-finite value "
@@ -178,7 +178,10 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
         shift=int(g.shift),
         sos=sos_rows,
         reference_values=_hex_array(session.reference),
-        initial_command=_hex_array(session.initial_command),
+        initial_command=_hex_array(session.design_command),
+        basis_held=int(session.basis_held),
+        basis_command=_hex_array(session.basis_base),
+        basis_window=_hex_array(session.basis_window if session.basis_held else np.ones(session.samples)),
         fingerprint=c_string_literal(json.dumps(fingerprint)),
         model_file_size=len(model_bytes),
         model_file_size_alloc=max(len(model_bytes), 1),

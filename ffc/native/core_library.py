@@ -42,7 +42,7 @@ class _Solve(ctypes.Structure):
 class _BasisSpec(ctypes.Structure):
     _fields_ = [("families", ctypes.c_uint), ("taps", ctypes.c_int), ("preview", ctypes.c_int),
                 ("band", ctypes.c_double), ("n_lowpass", ctypes.c_size_t), ("lp_b0", ctypes.c_void_p),
-                ("lp_a", ctypes.c_void_p)]
+                ("lp_a", ctypes.c_void_p), ("window", ctypes.c_void_p)]
 
 
 class _BasisSolver(ctypes.Structure):
@@ -129,15 +129,17 @@ class CoreLibrary:
         return CoreSolve(du, r.iterations, r.relative_residual)
 
     def basis_step(self, digital_filter, spec, reference, command, error, output, *, dt: float, weight: float,
-                   estimator: str, rtol: float) -> CoreBasisStep:
-        """The basis law's functions, factorization and one step in C (ilc_basis.c), for a BasisSpec `spec`."""
+                   estimator: str, rtol: float, window=None) -> CoreBasisStep:
+        """The basis law's functions (with the rest `window`, if any), factorization and one step in C
+        (ilc_basis.c), for a BasisSpec `spec`."""
         ref, cmd, e, y = _array(reference), _array(command), _array(error), _array(output)
+        win = None if window is None else _array(window)
         n = ref.size
         lp = [lowpass_coefficients(t, dt) for t in spec.coulomb_time_constants_s]
         b0 = np.ascontiguousarray([c[0] for c in lp] or [0.0])
         a = np.ascontiguousarray([c[1] for c in lp] or [0.0])
         bs = _BasisSpec(sum(FAMILY_BITS[f] for f in spec.families), spec.taps, spec.preview, spec.coulomb_band_m_s,
-                        len(lp), b0.ctypes.data, a.ctypes.data)
+                        len(lp), b0.ctypes.data, a.ctypes.data, None if win is None else win.ctypes.data)
         p = self._lib.ilc_basis_size(ctypes.byref(bs))
         phi = np.zeros(n * p)
         kinds = np.zeros(p, dtype=np.intc)

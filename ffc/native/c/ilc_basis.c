@@ -64,6 +64,25 @@ static void taps(const double *x, size_t n, int count, int preview, double *phi,
     }
 }
 
+/* what function j of x is once the move rests (ffcore.basis._rest_value): x's last sample for position and
+ * the taps on y*, else 0 */
+static double rest_value(const IlcBasisSpec *s, size_t j, int kind, const double *x, size_t n)
+{
+    if (kind == ILC_KIND_REFERENCE && !((s->families & ILC_BASIS_DERIVATIVES) && j >= 1 && j < 5)) {
+        return x[n - 1];
+    }
+    return 0.0;
+}
+
+/* x = w x + (1 - w) rest, the operations of ffcore.basis._windowed */
+static void windowed(const double *w, double rest, double *x, size_t n)
+{
+    size_t k;
+    for (k = 0; k < n; k++) {
+        x[k] = w[k] * x[k] + (1.0 - w[k]) * rest;
+    }
+}
+
 void ilc_basis_build(const IlcBasisSpec *s, const double *ref, const double *cmd, size_t n, double dt, double *phi,
                      int *kinds, int *penalised)
 {
@@ -102,6 +121,13 @@ void ilc_basis_build(const IlcBasisSpec *s, const double *ref, const double *cmd
     }
     if (s->families & ILC_BASIS_COMMAND_FIR) {
         taps(cmd, n, s->taps, s->preview, phi, ILC_KIND_COMMAND, kinds, penalised, &col);
+    }
+    if (s->window != NULL) {
+        for (j = 0; j < col; j++) {
+            if (kinds[j] != ILC_KIND_COMMAND) {
+                windowed(s->window, rest_value(s, j, kinds[j], ref, n), phi + j * n, n);
+            }
+        }
     }
 }
 
@@ -250,6 +276,9 @@ static void measured_column(const IlcBasisSolver *s, const IlcBasisSpec *spec, c
         }
     }
     if (kind == ILC_KIND_REFERENCE) {
+        if (spec->window != NULL) {
+            windowed(spec->window, rest_value(spec, j, kind, y, n), tmp, n);
+        }
         ilc_filter_apply(g, tmp, out, n);
     } else {
         memcpy(out, tmp, n * sizeof *out);

@@ -6,7 +6,9 @@
  *
  *   functions   position, velocity, acceleration, jerk, snap of y* (central differences, the record held
  *               at its ends), the Coulomb terms tanh(v / band) and its first-order low-passes
- *               y = z + b0 x, z = a y (scipy.signal.lfilter's recursion), FIR taps on y* and on u*
+ *               y = z + b0 x, z = a y (scipy.signal.lfilter's recursion), FIR taps on y* and on u*;
+ *               with a rest window w (ffcore.basis.rest_window), every function but the taps on u* is
+ *               w phi + (1 - w) rest, rest = y*'s last sample for position and the taps on y*, else 0
  *   scaling     each column of Z = G Phi to unit 2-norm
  *   solve       Householder QR of A = [Z S^-1; sqrt(w) E_F] (LAPACK's dgeqr2 reflections); a function is
  *               redundant when |R_jj| < rtol; "ls": R d = -Q^T [e; 0]; "iv": (Q^T X_a) d = -Q^T [e; 0]
@@ -33,6 +35,7 @@ typedef struct {
     size_t n_lowpass;       /* low-passed Coulomb terms */
     const double *lp_b0;    /* y[k] = b0 x[k] + a y[k-1] */
     const double *lp_a;
+    const double *window;   /* n: the rest window, or NULL for none */
 } IlcBasisSpec;
 
 /* number of functions p */

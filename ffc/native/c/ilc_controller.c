@@ -527,7 +527,8 @@ static int build_basis(Controller *c)
         basis_release(c);
         return -1;
     }
-    ilc_basis_build(&c->basis, CTL_REFERENCE, CTL_INITIAL_COMMAND, n, CTL_DT, c->phi, c->kinds, c->penalised);
+    c->basis.window = CTL_BASIS_HELD ? CTL_BASIS_WINDOW : NULL;
+    ilc_basis_build(&c->basis, CTL_REFERENCE, CTL_BASIS_COMMAND, n, CTL_DT, c->phi, c->kinds, c->penalised);
     basis_names(c);
     c->solver.n = n;
     c->solver.m = m;
@@ -642,7 +643,7 @@ static void basis_command(const Controller *c, const double *theta, double *comm
         for (j = 0; j < c->solver.p; j++) {
             du += c->phi[j * n + i] * theta[j];
         }
-        command[i] = CTL_INITIAL_COMMAND[i] + du;
+        command[i] = CTL_BASIS_COMMAND[i] + du;
     }
 }
 
@@ -686,7 +687,7 @@ int ctl_initialize(Controller *c, double start_time)
     }
     c->v.history = NULL;
     c->v.n_history = c->v.cap_history = 0;
-    memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+    memcpy(c->v.command, c->law == LAW_BASIS ? CTL_BASIS_COMMAND : CTL_INITIAL_COMMAND, sizeof c->v.command);
     c->v.trial = 0;
     c->v.n_theta = c->law == LAW_BASIS ? c->solver.p : 0;
     memset(c->v.theta, 0, sizeof c->v.theta);
@@ -699,7 +700,7 @@ int ctl_initialize(Controller *c, double start_time)
             r = -2;
         }
         if (r < 0) {
-            memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+            memcpy(c->v.command, c->law == LAW_BASIS ? CTL_BASIS_COMMAND : CTL_INITIAL_COMMAND, sizeof c->v.command);
             memset(c->v.theta, 0, sizeof c->v.theta);
             if (r == -1) {
                 ERROR(c, "%s", msg);
