@@ -15,7 +15,12 @@ the mismatched stages of the learning comparison
    first trial only: the plain feedforward u* of that move; plain ILC's
    correction learned on 500 um replayed scaled by the length ratio (the
    plain-ILC answer to a new move; index-aligned from the first sample, its
-   held tail continued); u* + Phi theta with each learned filter.
+   held tail continued); u* + Phi theta with each learned filter. Every move's
+   u* is its design's command given the model's final value from the hold
+   (:attr:`ffcore.session.LearningSession.basis_base`, what the basis law plays),
+   and the filters' functions are windowed to rest (``basis_window``), so every
+   command rests at the trial's end; plain ILC's correction is taken against
+   the 500 um move's same base.
 
 Per move: the largest |y - y*| after the move (from the first sample at which
 the planned profile rests), the settling time, the model-based settling time
@@ -132,9 +137,11 @@ class CarryOver:
 
 
 def _session(spec: Spec, data: ModelData, length_m: float, profile: str) -> LearningSession:
+    """The move's learning session with the basis law's held base (:attr:`LearningSession.basis_base`)."""
     s = replace(spec, length_m=length_m)
-    return LearningSession(session_config(s, data, profile_kind=profile, initial="aci", reference="model",
-                                          j_max=J_MAX_M_S3 if profile == "scurve" else None))
+    return LearningSession(replace(session_config(s, data, profile_kind=profile, initial="aci", reference="model",
+                                                  j_max=J_MAX_M_S3 if profile == "scurve" else None),
+                                   update_law="basis"))
 
 
 def _target(settle_s, model_settle_s, dt) -> bool:
@@ -182,18 +189,18 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
         thetas, corrections = {}, {}
         results = {}
         for name, bspec in BASES.items():
-            res, upd = learn_basis(trial, learned.dmodel, learned.initial_command, learned.reference, spec=bspec,
-                                   options=opts, **kw)
+            res, upd = learn_basis(trial, learned.dmodel, learned.basis_base, learned.reference, spec=bspec,
+                                   window=learned.basis_window, options=opts, **kw)
             thetas[name] = upd.history[res.best]
             filters[(pname, name)] = [float(t) for t in thetas[name]]
             results[name] = res
         for name, law in ILC_LAWS.items():
             if law is None:
-                res = learn(trial, learned.dmodel, learned.initial_command, learned.reference, options=opts, **kw)
+                res = learn(trial, learned.dmodel, learned.design_command, learned.reference, options=opts, **kw)
             else:
-                res = learn_with(trial, learned.dmodel, learned.initial_command, learned.reference, law=law,
+                res = learn_with(trial, learned.dmodel, learned.design_command, learned.reference, law=law,
                                  options=opts, **kw)
-            corrections[name] = res.best_iteration.command - learned.initial_command
+            corrections[name] = res.best_iteration.command - learned.basis_base
             results[name] = res
         for name, res in results.items():
             to = next((it.iteration for it in res.iterations if it.max_abs_error_m < eps
@@ -211,9 +218,10 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
             rest = s.profile.samples_to_rest(dt)
             model_settle = settling(ref, L, eps, dt).time_s
             held = np.concatenate([replay, np.full(max(0, n - replay.size), replay[-1])])[:n]
-            commands = {PLAIN: s.initial_command, REPLAYED: s.initial_command + (L / spec.length_m) * held}
+            base = s.basis_base
+            commands = {PLAIN: base, REPLAYED: base + (L / spec.length_m) * held}
             for name, bspec in BASES.items():
-                commands[name] = s.initial_command + bspec.build(ref, dt, command=s.initial_command).correction(
+                commands[name] = base + bspec.build(ref, dt, command=base, window=s.basis_window).correction(
                     thetas[name])
             rests[(L, prof)] = rest
             for method, u in commands.items():
