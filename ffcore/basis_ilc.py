@@ -24,7 +24,19 @@ trial, with its error e_k = y_k - y*:
     (X^T X holds the noise's energy: the gains shrink, jerk and snap the most,
     whose stencils amplify white noise by 1/dt^3 and 1/dt^4); the instruments
     Z are uncorrelated with the noise, so the estimate stays unbiased
-    (``tests/test_basis_ilc.py`` shows both over seeded noise).
+    (``tests/test_basis_ilc.py`` shows both over seeded noise). The taps on u*
+    (``command-fir``) keep the model's column in X_k, as the Coulomb terms do:
+    adjacent shifts of u* are nearly the same function (their scaled model
+    responses have condition 2.4e4 on the paper's move; 9.5e4 with the
+    derivative terms, against 54 for the derivative terms alone), and the
+    data's columns, off the model's by the stage's mismatch in that nearly
+    singular direction, halve the system's smallest singular value: the
+    Newton step overshot there and the campaign grew trial after trial
+    (measured over 8 trials, error norm: 1-sample delay stage 71 um -> 1.3e5 um,
+    friction x2 up and down between 2 and 12 um, 1.98 -> 4.10 um at trial 7). With the model's
+    columns for the taps the campaigns fall like least squares'
+    (``tests/test_basis_ilc.py``); the derivative and FIR-on-y* gains keep the
+    data's Jacobian.
 
 Numerics: the columns are scaled to unit model response (s_i = ||Z_i||, so
 the coefficients are well conditioned whatever their units); the stacked
@@ -98,7 +110,10 @@ class BasisSolver:
     ----------
     model : DiscreteModel
         G, applied as its SOS filter.
-    basis : Basis
+    basis : Basis, or a sequence of Basis
+        The functions on the trial grid; several (the same functions on several moves' grids, played in the
+        same campaign): Z stacks each one's model response (G applied to each move from rest), and the
+        error and output of a step are the moves' records concatenated in the same order.
     weight : float
         w >= 0 on the FIR families' scaled coefficients (against ||e||^2 [m^2]).
     estimator : {"ls", "iv"}
@@ -118,10 +133,14 @@ class BasisSolver:
             raise BasisError(f"estimator {estimator!r} is unknown; expected one of {BASIS_ESTIMATORS}")
         if not (weight >= 0 and math.isfinite(weight)):
             raise BasisError(f"weight must be a finite number >= 0, got {weight!r}")
+        self.bases = tuple(basis) if isinstance(basis, (list, tuple)) else (basis,)
+        if not self.bases or any(b.names != self.bases[0].names for b in self.bases):
+            raise BasisError("the bases of a stacked solve must be the same functions on each move's grid")
+        basis = self.bases[0]
         self.model, self.basis = model, basis
         self.weight, self.estimator = float(weight), estimator
         self.G = model.as_filter()
-        self.Z = basis.filtered(self.G)
+        self.Z = np.vstack([b.filtered(self.G) for b in self.bases])
         self.scale = np.sqrt(np.sum(self.Z * self.Z, axis=0))
         zero = [basis.names[i] for i in range(basis.size) if not self.scale[i] > 0]
         if zero:
@@ -129,6 +148,9 @@ class BasisSolver:
                              f"{'is' if len(zero) == 1 else 'are'} zero (no model response on this trial); remove "
                              "them (command-fir needs a non-zero initial command)")
         self.penalty_rows = np.flatnonzero(basis.penalised) if self.weight > 0 else np.zeros(0, int)
+        #: the functions whose column the "iv" regressor takes from the model, not the data: the taps on u*
+        #: (see the module docstring)
+        self.model_columns = np.array([k == "command" for k in basis.kinds], dtype=bool)
         A = self._stack(self.Z)
         self.Q, self.R = np.linalg.qr(A, mode="reduced")
         why = redundancy_message(basis.names, self.R, rtol)
@@ -137,7 +159,8 @@ class BasisSolver:
 
     @property
     def samples(self) -> int:
-        return self.basis.samples
+        """Samples of the stacked records (one move's trial grid unless several bases were given)."""
+        return sum(b.samples for b in self.bases)
 
     def _stack(self, M: np.ndarray) -> np.ndarray:
         """[M S^-1; sqrt(w) E_F]."""
@@ -162,7 +185,13 @@ class BasisSolver:
         else:
             if output is None:
                 raise BasisError("the iv estimator needs the trial's measured output")
-            X = self.basis.measured_response(output, self.G, self.Z)
+            y = np.asarray(output, dtype=float)
+            if y.shape != (self.samples,):
+                raise BasisError(f"the output has shape {y.shape}; expected ({self.samples},)")
+            cut = np.cumsum([0] + [b.samples for b in self.bases])
+            X = np.vstack([b.measured_response(y[i:j], self.G, self.Z[i:j])
+                           for b, i, j in zip(self.bases, cut[:-1], cut[1:])])
+            X[:, self.model_columns] = self.Z[:, self.model_columns]     # the taps on u*: the model's columns
             M = self.Q.T @ self._stack(X)
             try:
                 lu = sla.lu_factor(M, check_finite=True)

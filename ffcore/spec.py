@@ -48,7 +48,7 @@ __all__ = [
     "PROFILE_KINDS", "MOVE_PROFILES", "UPDATE_LAWS", "CONTROLLER_UPDATE_LAWS", "ILC_WEIGHT", "PLANT_LINEAR_PARAMETERS",
     "PLANT_FMU", "CONTROLLER_FMU", "NATIVE_PLANT_FMU", "NATIVE_CONTROLLER_FMU", "fmu_file_name", "HANKEL_SIZE",
     "BASIS_FAMILIES", "BASIS_DEFAULT", "BASIS_TAPS", "BASIS_WEIGHT", "BASIS_ESTIMATORS", "BASIS_MAX_FUNCTIONS", "BASIS_RANK_RTOL",
-    "COULOMB_BAND_M_S", "COULOMB_TIME_CONSTANTS_S", "LMS_STEP", "CARRY_OVER_MOVES",
+    "COULOMB_BAND_M_S", "COULOMB_TIME_CONSTANTS_S", "LMS_STEP", "CARRY_OVER_MOVES", "CARRY_OVER_TRAINING",
     "Option", "OPTIONS", "PLANT_LINEAR_SWITCH", "PLANT_MEASUREMENT_PARAMETERS", "MIN_MOVE_SAMPLES", "MAX_MOVE_SAMPLES",
     "LIMITS", "LIMITS_BY_NAME", "LIMIT_MODES", "FINAL_VALUE_MODES", "HOLD_FRACTION", "MOVE_WARNING_FACTOR",
     "HELD_COMMAND_WEIGHT",
@@ -119,6 +119,9 @@ LMS_STEP = 0.1
 #: the unseen moves of the carry-over experiment: (length [m], profile)
 CARRY_OVER_MOVES = ((100e-6, "trapezoid"), (250e-6, "trapezoid"), (750e-6, "trapezoid"), (1000e-6, "trapezoid"),
                     (500e-6, "halfsine"), (500e-6, "scurve"))
+#: the training moves of the carry-over's filters learned on several moves: the paper's 500 um trapezoid and two
+#: lengths spread over the unseen moves' range (100-1000 um), none of them an unseen move (ffcore.basis_campaign)
+CARRY_OVER_TRAINING = ((200e-6, "trapezoid"), (500e-6, "trapezoid"), (800e-6, "trapezoid"))
 #: motion profile kinds (:func:`ffcore.trajectory.make_profile`); "custom" wraps a sampled record
 PROFILE_KINDS = ("trapezoid", "halfsine", "scurve", "custom")
 #: the time-optimal profiles a move can be planned with

@@ -78,8 +78,8 @@ def test_instrumental_variable_step_equals_the_dense_solve(session, dense, stage
     Z = dense @ b.matrix
     Phi_y = BOTH.build(y, s.dt, command=y, window=w).matrix           # the functions of the measured output
     kinds = np.array(b.kinds)
-    X = np.where(kinds == "reference", dense @ Phi_y, Phi_y)    # G phi(y) for functions of y*, phi(y) of u*
-    X[:, kinds == "nonlinear"] = Z[:, kinds == "nonlinear"]
+    X = dense @ Phi_y                                         # G phi(y) for functions of y*
+    X[:, kinds != "reference"] = Z[:, kinds != "reference"]   # the model's columns: Coulomb terms, taps on u*
     want = np.linalg.solve(Z.T @ X, -Z.T @ e)                # the normal form: a few digits lost to conditioning
     np.testing.assert_allclose(got, want, rtol=1e-4)
 
@@ -236,3 +236,44 @@ def test_carry_over_on_short_moves(paper_model):
     assert set(learnt) == {*carry_over.BASES, *carry_over.ILC_LAWS}
     text = "\n".join(carry_over_lines(res.to_json()))
     assert "### Stage: default" in text and "| 100 um trapezoid |" in text
+
+
+def _campaign(plant, s, basis, step, trials=8):
+    """Error norms [m] of `trials` updates from theta = 0 on the session's base command (its first trial too)."""
+    th, norms = np.zeros(basis.size), []
+    for k in range(trials + 1):
+        y = plant.simulate(s.initial_command + basis.matrix @ th, s.dt, trial=k).position
+        norms.append(float(np.linalg.norm(y - s.reference)))
+        th = th + step(y - s.reference, y)
+    return np.array(norms)
+
+
+@pytest.mark.parametrize("stage_name", ["friction x2", "1-sample delay"])
+def test_instrumental_variables_with_command_taps_fall_like_least_squares(stage_name, paper_model):
+    """IV with derivatives + command taps on the friction x2 and the one-sample-delay stages, 8 trials: the
+    error norm never grows by more than 5 % from a trial to the next and ends within 10 % of least squares'.
+    The reference: the same campaign with the data's columns for the taps too (phi(y), the IV regressor before
+    the taps took the model's columns), solved here by numpy (Z^T X d = -Z^T e, Z = G Phi by ffcore's
+    filter, the data's X by the commutation of test_basis.py): it grows by more than 1.5x at some trial on both
+    stages (measured, 1083-sample trial: friction x2 1.98 -> 4.10 um at trial 7; the delay stage 71 um -> 1.3e5
+    um). With the model's columns (measured): friction x2 62.3 -> 3.38 um, at most +1.1 % once; the delay stage
+    71.4 -> 3.12 um, at most +2.7 % once; least squares 3.36 and 3.37 um."""
+    from ffc.reproduce.learning_comparison import mismatched_plants
+
+    s = LearningSession(SessionConfig(model=load_model(), update_law="basis", basis="derivatives,command-fir"))
+    plant = PhysicalPlant(paper_model, mismatched_plants(HARDWARE_LIKE, dt=s.dt)[stage_name])
+    b = s.basis_law.basis
+    iv = BasisSolver(s.dmodel, b, weight=0.0, estimator="iv")
+    ls = BasisSolver(s.dmodel, b, weight=0.0, estimator="ls")
+    got = _campaign(plant, s, b, lambda e, y: iv.step(e, output=y))
+    want = _campaign(plant, s, b, lambda e, y: ls.step(e))
+    assert np.all(got[1:] <= 1.05 * got[:-1]), got
+    assert got[-1] <= 1.1 * want[-1] and got[-1] < 0.1 * got[0], (got, want)
+    Z = iv.Z
+
+    def data_jacobian(e, y):
+        X = b.measured_response(y, iv.G, Z)            # phi(y) for the taps on u*: the plant's data
+        return np.linalg.solve(Z.T @ X, -Z.T @ e)
+
+    old = _campaign(plant, s, b, data_jacobian)
+    assert np.max(old[1:] / old[:-1]) > 1.5, old

@@ -46,33 +46,43 @@ import numpy as np
 
 from ffcore import ContinuousModel, ModelData
 from ffcore.basis import BasisSpec
-from ffcore.basis_ilc import learn_basis
+from ffcore.basis_campaign import TrainingMove, learn_on_moves
 from ffcore.ilc import ILCOptions, learn
 from ffcore.ilc_methods import LearningLaw, learn_with
 from ffcore.metrics import settling
 from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.session import LearningSession
-from ffcore.spec import CARRY_OVER_MOVES, ILC_WEIGHT, J_MAX_M_S3, Spec
+from ffcore.spec import CARRY_OVER_MOVES, CARRY_OVER_TRAINING, ILC_WEIGHT, J_MAX_M_S3, Spec
 from ffcore.trial_update import extended
 
 from ..learning import session_config
 from ..text import ms as _ms
 from .learning_comparison import mismatched_plants
 
-__all__ = ["BASES", "ILC_LAWS", "TRIALS", "TARGET_FACTOR", "LearnRow", "MoveRow", "CarryOver", "run", "PLAIN",
-           "REPLAYED"]
+__all__ = ["BASES", "FILTERS", "ILC_LAWS", "TRIALS", "TARGET_FACTOR", "LearnRow", "MoveRow", "CarryOver", "run",
+           "PLAIN", "REPLAYED"]
 
-#: the bases learned and carried over, by table name
-BASES: dict[str, BasisSpec] = {
-    "basis: derivatives": BasisSpec(families=("derivatives",)),
-    "basis: derivatives + command FIR": BasisSpec(families=("derivatives", "command-fir")),
+#: the bases learned and carried over
+_DERIVATIVES = BasisSpec(families=("derivatives",))
+_COMMAND_FIR = BasisSpec(families=("derivatives", "command-fir"))
+_LEARNED_ON = (None,)     # the run's own move (the paper's 500 um trapezoid by default)
+#: the filters learned and carried over, by table name: (basis, training moves: (length [m], profile), None for
+#: the run's move). The first two learn on the paper's move alone; the last two on the training moves of
+#: ffcore.spec.CARRY_OVER_TRAINING, every round playing each once (ffcore.basis_campaign)
+FILTERS: dict[str, tuple[BasisSpec, tuple]] = {
+    "basis: derivatives": (_DERIVATIVES, _LEARNED_ON),
+    "basis: derivatives + command FIR": (_COMMAND_FIR, _LEARNED_ON),
+    "basis: derivatives, 3 lengths": (_DERIVATIVES, CARRY_OVER_TRAINING),
+    "basis: derivatives + command FIR, 3 lengths": (_COMMAND_FIR, CARRY_OVER_TRAINING),
 }
+#: the bases by table name
+BASES: dict[str, BasisSpec] = {name: b for name, (b, _) in FILTERS.items()}
 #: plain ILC learned for comparison; the first one's correction is the one replayed on unseen moves
 ILC_LAWS: dict[str, LearningLaw | None] = {
     f"norm-optimal ILC, w = {ILC_WEIGHT:g}": LearningLaw(method="norm-optimal", weight=ILC_WEIGHT),
     "gradient ILC (Algorithm 1)": None,
 }
-#: learning trials on the 500 um move after the initial one
+#: learning trials on the 500 um move after the initial one (rounds of the filters learned on several moves)
 TRIALS = 5
 #: the target: settled by this factor times the move's model-based settling time
 TARGET_FACTOR = 1.05
@@ -87,10 +97,11 @@ class LearnRow:
 
     plant: str
     method: str
-    trials_to_learn: int | None      # first trial within epsilon and settled within TARGET_FACTOR
+    trials_to_learn: int | None      # first trial (round) within epsilon and settled within TARGET_FACTOR
     final_max_abs_error_m: float
     final_settle_s: float | None
     model_settle_s: float | None
+    moves_per_round: int = 1         # training moves played per round (1: a round is a trial)
 
     def to_json(self) -> dict:
         return dict(self.__dict__)
@@ -131,6 +142,8 @@ class CarryOver:
         return {"setup": {"trials": TRIALS, "target_factor": TARGET_FACTOR, "learned_on_m": self.learned_on_m,
                           "moves": [{"length_m": L, "profile": p} for L, p in CARRY_OVER_MOVES],
                           "bases": {k: v.to_json() for k, v in BASES.items()},
+                          "training": {k: [None if m is None else {"length_m": m[0], "profile": m[1]} for m in t]
+                                       for k, (_, t) in FILTERS.items()},
                           "replayed": next(iter(ILC_LAWS))},
                 "learning": [r.to_json() for r in self.learning], "moves": [r.to_json() for r in self.moves],
                 "filters": [{"plant": p, "basis": b, "theta": t} for (p, b), t in self.filters.items()]}
@@ -149,6 +162,20 @@ def _target(settle_s, model_settle_s, dt) -> bool:
         settle_s <= TARGET_FACTOR * model_settle_s + 1e-3 * dt
 
 
+def _training_move(s: LearningSession, move) -> TrainingMove:
+    L, prof = move
+    return TrainingMove(label=f"{L * 1e6:g} um {prof}", command=s.basis_base, reference=s.reference, target_m=L,
+                        window=s.basis_window)
+
+
+def _learned(progress, plant: str, row: LearnRow) -> None:
+    to, per = row.trials_to_learn, row.moves_per_round
+    what = "trial" if per == 1 else f"round ({per} moves each)"
+    progress(f"  carry-over {plant}: {row.method} learns the 500 um move in {'no' if to is None else to} "
+             f"{what}{'s' if to != 1 and per == 1 else ''} (last max|e| {row.final_max_abs_error_m * 1e6:.3f} um, "
+             f"settle {_ms(row.final_settle_s)})")
+
+
 def _why(y, ref, target, epsilon, dt, settle_s, model_settle_s) -> str:
     """The measured reason a move misses the target (the last exit from the band)."""
     if settle_s is None:
@@ -159,12 +186,16 @@ def _why(y, ref, target, epsilon, dt, settle_s, model_settle_s) -> str:
             f"y - y* = {(y[k] - ref[k]) * 1e6:+.2f} um there, where y* is {edge * 1e6:.2f} um inside the band")
 
 
-def _hold_why(u, y, n, target, epsilon, dt, held_settle_s) -> str:
+def _hold_why(u, y, n, target, epsilon, dt, held_settle_s, dc_gain) -> str:
     """Why a command held on after the trial leaves the band (measured on the whole record)."""
     where = "never settles" if held_settle_s is None else f"settles only at {held_settle_s * 1e3:.3f} ms"
-    return (f"held on after the trial it {where} (|y - target| = {abs(y[-1] - target) * 1e6:.2f} um at the "
-            f"record's end, {y.size * dt * 1e3:.3g} ms); the command still moves {abs(u[n - 1] - u[n - 2]) * 1e9:.0f} "
-            "nm per sample at the trial's last sample")
+    head = (f"held on after the trial it {where} (|y - target| = {abs(y[-1] - target) * 1e6:.2f} um at the "
+            f"record's end, {y.size * dt * 1e3:.3g} ms); ")
+    step = abs(u[n - 1] - u[n - 2])
+    if step > 0:
+        return head + f"the command still moves {step * 1e9:.0f} nm per sample at the trial's last sample"
+    return head + (f"the command rests at the trial's end, where the model puts the output "
+                   f"{(dc_gain * u[n - 1] - target) * 1e6:+.2f} um off the target")
 
 
 def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *, progress=print,
@@ -174,6 +205,10 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
     dt = learned.dt
     plants = mismatched_plants(base, dt=dt) if plants is None else plants
     unseen = [(L, p, _session(spec, data, L, p)) for L, p in moves]
+    own = (spec.length_m, "trapezoid")
+    training = {name: [own if m is None else m for m in ts] for name, (_, ts) in FILTERS.items()}
+    training_sessions = {m: _training_move(learned if m == own else _session(spec, data, *m), m)
+                         for m in dict.fromkeys(m for ts in training.values() for m in ts)}
     learning_rows, move_rows, filters, errors, rests = [], [], {}, {}, {}
     first_plant = next(iter(plants))
     eps = spec.epsilon_m
@@ -188,12 +223,21 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
         opts = ILCOptions(max_iterations=TRIALS, hold_from=learned.hold_from)
         thetas, corrections = {}, {}
         results = {}
-        for name, bspec in BASES.items():
-            res, upd = learn_basis(trial, learned.dmodel, learned.basis_base, learned.reference, spec=bspec,
-                                   window=learned.basis_window, options=opts, **kw)
-            thetas[name] = upd.history[res.best]
-            filters[(pname, name)] = [float(t) for t in thetas[name]]
-            results[name] = res
+        for name, (bspec, _) in FILTERS.items():
+            camp = learn_on_moves(lambda u, k, i, _plant=plant: _plant.simulate(u, dt, trial=k).position,
+                                  learned.dmodel, [training_sessions[m] for m in training[name]], epsilon=eps,
+                                  spec=bspec, rounds=TRIALS)
+            thetas[name] = camp.theta
+            filters[(pname, name)] = [float(t) for t in camp.theta]
+            at = training[name].index(own) if own in training[name] else 0
+            mine = [r[at] for r in camp.rounds]                     # the run's own move's trials
+            to = next((t.round for t in mine if t.max_abs_error_m < eps and _target(t.settle_s, model_settle0, dt)),
+                      None)
+            learning_rows.append(LearnRow(plant=pname, method=name, trials_to_learn=to,
+                                          final_max_abs_error_m=mine[-1].max_abs_error_m,
+                                          final_settle_s=mine[-1].settle_s, model_settle_s=model_settle0,
+                                          moves_per_round=len(training[name])))
+            _learned(progress, pname, learning_rows[-1])
         for name, law in ILC_LAWS.items():
             if law is None:
                 res = learn(trial, learned.dmodel, learned.design_command, learned.reference, options=opts, **kw)
@@ -205,13 +249,10 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
         for name, res in results.items():
             to = next((it.iteration for it in res.iterations if it.max_abs_error_m < eps
                        and _target(it.settle_s, model_settle0, dt)), None)
-            row = LearnRow(plant=pname, method=name, trials_to_learn=to,
-                           final_max_abs_error_m=res.final.max_abs_error_m, final_settle_s=res.final.settle_s,
-                           model_settle_s=model_settle0)
-            learning_rows.append(row)
-            progress(f"  carry-over {pname}: {name} learns the 500 um move in "
-                     f"{'no' if to is None else to} trial{'s' if to != 1 else ''} "
-                     f"(last max|e| {row.final_max_abs_error_m * 1e6:.3f} um, settle {_ms(row.final_settle_s)})")
+            learning_rows.append(LearnRow(plant=pname, method=name, trials_to_learn=to,
+                                          final_max_abs_error_m=res.final.max_abs_error_m,
+                                          final_settle_s=res.final.settle_s, model_settle_s=model_settle0))
+            _learned(progress, pname, learning_rows[-1])
         replay = corrections[next(iter(ILC_LAWS))]
         for L, prof, s in unseen:
             n, ref = s.samples, s.reference
@@ -238,7 +279,8 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
                                          model_settle_s=model_settle,
                                          max_error_after_m=float(np.max(np.abs(y[rest:] - ref[rest:]))),
                                          settle_s=st, target_met=ok, why=why, holds=holds,
-                                         hold_why="" if holds else _hold_why(u, held, n, L, eps, dt, held_st)))
+                                         hold_why="" if holds else _hold_why(u, held, n, L, eps, dt, held_st,
+                                                                                  s.dmodel.dc_gain)))
             progress(f"  carry-over {pname}: {L * 1e6:g} um {prof}: " + ", ".join(
                 f"{r.method} {_ms(r.settle_s)}" for r in move_rows[-len(commands):]) + f" (model {_ms(model_settle)})")
     return CarryOver(learning=learning_rows, moves=move_rows, filters=filters, learned_on_m=spec.length_m,

@@ -308,6 +308,12 @@ def _worst(values) -> str:
     return "never" if any(v is None for v in values) else str(max(values))
 
 
+def _training_text(setup: dict) -> str:
+    several = next((t for t in setup.get("training", {}).values() if len(t) > 1), [])
+    moves = [f"{m['length_m'] * 1e6:g} um" if m else f"{setup['learned_on_m'] * 1e6:g} um" for m in several]
+    return (", ".join(moves[:-1]) + " and " + moves[-1] + " trapezoids") if moves else "several moves"
+
+
 def _carry_cell(r: dict) -> str:
     mark = "" if r["target_met"] else " (miss)"
     return f"{r['max_error_after_m'] * 1e6:.2f} um / {ms(r['settle_s'])}{mark}"
@@ -325,8 +331,13 @@ def carry_over_lines(entry: dict) -> list[str]:
         f"The basis law learns u = u* + Phi(y*, u*) theta on the paper's {setup['learned_on_m'] * 1e6:g} um trapezoid "
         f"({setup['trials']} trials, "
         "least squares through the model); the filter is then applied, without further trials, to moves it has "
-        "never seen. Beside it: the plain feedforward of each move (u* alone) and plain ILC learned on the same "
-        f"move ({setup['replayed']}) replayed scaled by the length ratio. Each cell: the first trial's largest "
+        "never seen. The filters marked *3 lengths* are learned in one campaign on "
+        f"{_training_text(setup)} ({setup['trials']} rounds, each playing every training move once, one least-squares "
+        "step on all their errors: a user plays the training moves they choose; none is an unseen move). Beside "
+        "them: the plain feedforward of each move (u* alone) and plain ILC learned on the same "
+        f"move ({setup['replayed']}) replayed scaled by the length ratio. Every move's u* is its design's command "
+        "given the model's final value from the hold (what the basis law plays: it rests at the trial's end). Each "
+        "cell: the first trial's largest "
         "|y - y*| after the move (from the planned profile's rest) / its settling time. Target: settled within "
         f"epsilon by {setup['target_factor']:g} x the move's model-based settling time (y* = G u* on the model); "
         "\"(miss)\" marks a cell that does not reach it, and the list under each table says why, measured.",
@@ -336,7 +347,8 @@ def carry_over_lines(entry: dict) -> list[str]:
         "the servo loop, so its effect on position is the sign filtered by the loop's disturbance response); "
         "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command.",
         "",
-        "Trials to learn the learning move (within epsilon of y* and settled by the target), per stage:",
+        "Trials to learn the learning move (within epsilon of y* and settled by the target), per stage (the "
+        "*3 lengths* filters: rounds, each of as many trials as training moves):",
         "",
     ]
     learn_rows = entry["learning"]

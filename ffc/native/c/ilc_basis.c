@@ -242,14 +242,15 @@ void ilc_basis_redundancy(const IlcBasisSolver *s, size_t j, double *c)
 }
 
 /* ------------------------------------------------------------------ one trial's step */
-/* X: the plant's response to each function estimated from the measured output (Basis.measured_response):
- * G phi(y) for functions of y*, phi(y) for functions of u*, the model's column for the nonlinear ones */
+/* X: the "iv" regressor (BasisSolver.step): the plant's response to each function of y* estimated from the
+ * measured output, G phi(y) (Basis.measured_response); the model's column for the nonlinear ones and for the
+ * taps on u* (ffcore.basis_ilc's module docstring: nearly collinear, the data's Jacobian diverged there) */
 static void measured_column(const IlcBasisSolver *s, const IlcBasisSpec *spec, const IlcFilter *g, const double *y,
                             double dt, size_t j, double *tmp, double *out)
 {
     size_t k, n = s->n;
     int kind = s->kinds[j];
-    if (kind == ILC_KIND_NONLINEAR) {
+    if (kind == ILC_KIND_NONLINEAR || kind == ILC_KIND_COMMAND) {
         memcpy(out, s->z + j * n, n * sizeof *out);
         return;
     }
