@@ -9,12 +9,14 @@ the figures of one run (:func:`learning_figures`, ``ffc learn --out``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ffcore import ModelData
+
 from ffcore.basis import BasisError
+from ffcore.basis_campaign import TrainingMove, learn_on_moves
 from ffcore.basis_ilc import BasisFilter
 from ffcore.holds import hold_check
 from ffcore.ilc import ILCIteration, ILCOptions, ILCResult
@@ -25,11 +27,11 @@ from ffcore.metrics import first_applied, settling
 from ffcore.plant import PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
-from ffcore.trial_update import learn_on_plant
+from ffcore.trial_update import extended, learn_on_plant
 
 from .text import ms
 
-__all__ = ["LearningRun", "run_learning", "run_lms", "session_config", "first_within", "learning_figures",
+__all__ = ["LearningRun", "run_learning", "run_lms", "run_basis_campaign", "session_config", "first_within", "learning_figures",
            "filter_for", "trial_error_panel"]
 
 
@@ -143,6 +145,75 @@ def _model_run(session: LearningSession, spec: Spec, u0=None) -> tuple[np.ndarra
 def _learned_on(spec: Spec, profile_kind: str, initial: str, reference: str, law: str, trials: int) -> dict:
     return {"length_m": spec.length_m, "profile": profile_kind, "initial": initial, "reference": reference,
             "law": law, "trials": trials}
+
+
+def run_basis_campaign(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, profile_kind: str,
+                       initial: str, reference: str, law: LearningLaw, rounds: int, train_lengths,
+                       reference_shift: int | None = None, j_max: float | None = None, final_value: str = "record",
+                       start_filter: BasisFilter | None = None, progress=print, on_iteration=None) -> LearningRun:
+    """The basis law learned on the run's move and on `train_lengths` [m] (the same profile) in one campaign.
+
+    Every round plays each training move once, then one least-squares step on all their errors
+    (:func:`ffcore.basis_campaign.learn_on_moves`). Each command is played as :func:`run_learning` plays it (held
+    on until the model's tail has decayed: the settling times and hold checks read the whole record). The run's
+    iterations are the run's own move's trials, one per round; its filter applies to any move.
+    """
+    lengths = [float(x) for x in train_lengths]
+    if not lengths:
+        raise BasisError("a campaign on several moves needs at least one other training length")
+    if any(abs(x - spec.length_m) <= 1e-12 for x in lengths) or len(set(lengths)) != len(lengths):
+        raise BasisError(f"training lengths {lengths} must differ from each other and from the move itself "
+                         f"({spec.length_m:g} m)")
+    sessions = [LearningSession(session_config(replace(spec, length_m=L), data, profile_kind=profile_kind,
+                                               initial=initial, reference=reference,
+                                               reference_shift=reference_shift, j_max=j_max,
+                                               final_value=final_value))
+                for L in [spec.length_m, *lengths]]
+    own, dt = sessions[0], sessions[0].dt
+    moves = [TrainingMove(label=f"{s.config.length_m * 1e6:g} um {profile_kind}", command=s.basis_base,
+                          reference=s.reference, target_m=s.config.length_m, window=s.basis_window)
+             for s in sessions]
+    theta = None if start_filter is None else filter_for(start_filter, own, law).theta
+    records = {}
+
+    def play(u, k, i):
+        y = plant.simulate(extended(sessions[i].dmodel, u, spec.epsilon_m), dt, trial=k).position
+        records[k, i] = (u.copy(), y)
+        return y[:u.size]
+
+    its, holds = [], []
+
+    def report(t):
+        if t.move != moves[0].label:
+            progress(f"  {name} round {t.round} {t.move}: max|e| {t.max_abs_error_m * 1e6:8.3f} um")
+            return
+        u, y = records[t.round, 0]
+        n = u.size
+        e = y[:n] - own.reference
+        st = settling(y, spec.length_m, spec.epsilon_m, dt, start=first_applied(u)).time_s
+        hc = hold_check(own.dmodel, u, y, target=spec.length_m, epsilon=spec.epsilon_m)
+        it = ILCIteration(t.round, u, y[:n], float(np.linalg.norm(e)), float(np.max(np.abs(e))),
+                          float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(u - own.basis_base))),
+                          0.0 if t.round == 0 else 1.0, st)
+        its.append(it)
+        holds.append(hc)
+        if on_iteration is not None:
+            on_iteration(it)
+        flag = " (does not hold)" if st is not None and not hc.holds else ""
+        progress(f"  {name} round {t.round} {t.move}: max|e| {it.max_abs_error_m * 1e6:8.3f} um, "
+                 f"rms {it.rms_error_m * 1e6:7.3f} um, settle {ms(st)}{flag}")
+
+    camp = learn_on_moves(play, own.dmodel, moves, epsilon=spec.epsilon_m, spec=law.basis, rounds=rounds,
+                          weight=law.weight, estimator=law.estimator, theta=theta, progress=report)
+    res = ILCResult(iterations=its, best=camp.best, stopped=camp.stopped, reference=own.reference)
+    learned_on = _learned_on(spec, profile_kind, initial, reference, law.label, camp.best)
+    learned_on["training_lengths_m"] = [spec.length_m, *lengths]
+    y_model, model_settle = _model_run(own, spec, own.basis_base)
+    return LearningRun(name=name, initial=initial, profile_kind=profile_kind,
+                       profile_duration_s=own.profile.duration_s, reference_shift=own.reference_shift, result=res,
+                       model_output=y_model, dt=dt, model_settle_s=model_settle, target_m=spec.length_m,
+                       epsilon_m=spec.epsilon_m, holds=holds, warnings=[w for s in sessions for w in s.warnings],
+                       filter=camp.filter(law.basis, dt, learned_on=learned_on))
 
 
 def filter_for(f: BasisFilter, session: LearningSession, law: LearningLaw) -> BasisFilter:

@@ -4,9 +4,9 @@ The basis law (:mod:`ffcore.basis_ilc`) learns theta from the trials of one
 move. What a filter learned on one move leaves on another is mostly the
 friction's effect at that other move's timing (measured on the built-in stage,
 issue 19: where the 250 um move last leaves the band after a filter learned on
-500 um alone, friction moves the stage by -1.5 um, the filter's Coulomb terms
+500 um alone, friction moves the stage by -1.5 um, the filter's correction
 +1.4 um and the linear mismatch +0.2 um; the 0.1 um left is what puts it out
-of a band y* is only 0.05 um inside of there). Theta fitted on one
+of a band y* is only 0.06 um inside of there). Theta fitted on one
 deceleration fits that one; a machine's user can play the training moves they
 choose, and a fit over several lengths is the fit the unseen lengths need.
 

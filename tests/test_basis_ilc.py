@@ -277,3 +277,37 @@ def test_instrumental_variables_with_command_taps_fall_like_least_squares(stage_
 
     old = _campaign(plant, s, b, data_jacobian)
     assert np.max(old[1:] / old[:-1]) > 1.5, old
+
+
+def test_a_campaign_on_two_moves_steps_by_the_stacked_dense_solve(paper_model):
+    """ffcore.basis_campaign on the 500 um and 200 um trapezoids (the basis law's held bases and windows) on the
+    linear mismatched stage: round 1's theta is argmin ||[e_500; e_200] + [T_500 Phi_500; T_200 Phi_200] theta||
+    with each T the lifted lower-triangular matrix of the model's Markov parameters (conftest.lifted, not the
+    solver's sections), solved by numpy's SVD least squares; with one move it is the basis law's own step."""
+    from ffcore.basis_campaign import TrainingMove, learn_on_moves
+
+    plant = PhysicalPlant(paper_model, MISMATCH)
+    sessions = [LearningSession(SessionConfig(model=load_model(), update_law="basis", length_m=L))
+                for L in (500e-6, 200e-6)]
+    moves = [TrainingMove(label=f"{s.config.length_m:g}", command=s.basis_base, reference=s.reference,
+                          target_m=s.config.length_m, window=s.basis_window) for s in sessions]
+    out = learn_on_moves(lambda u, k, i: plant.simulate(u, 1e-5, trial=k).position, sessions[0].dmodel, moves,
+                         epsilon=1e-6, spec=DERIV, rounds=1)
+    assert [len(r) for r in out.rounds] == [2, 2] and not np.any(out.thetas[0])
+    Z, e = [], []
+    for s in sessions:
+        b = DERIV.build(s.reference, s.dt, command=s.basis_base, window=s.basis_window)
+        Z.append(lifted(s.dmodel, s.samples) @ b.matrix)
+        e.append(plant.simulate(s.basis_base, s.dt).position - s.reference)
+    Z = np.vstack(Z)
+    scale = np.linalg.norm(Z, axis=0)
+    want = np.linalg.lstsq(Z / scale, -np.concatenate(e), rcond=None)[0] / scale
+    np.testing.assert_allclose(out.thetas[1], want, rtol=1e-7)
+    one = learn_on_moves(lambda u, k, i: plant.simulate(u, 1e-5, trial=k).position, sessions[0].dmodel, moves[:1],
+                         epsilon=1e-6, spec=DERIV, rounds=1)
+    s = sessions[0]
+    solo = BasisSolver(s.dmodel, DERIV.build(s.reference, s.dt, command=s.basis_base, window=s.basis_window),
+                       weight=0.0).step(e[0])
+    np.testing.assert_allclose(one.thetas[1], solo, rtol=1e-12)
+    with pytest.raises(LearningError, match="at least one training move"):
+        learn_on_moves(lambda u, k, i: u, s.dmodel, [], epsilon=1e-6, rounds=1)

@@ -80,6 +80,41 @@ def test_the_learned_command_rests_and_settles_held_on(learned):
     assert abs(table_i_dlsim(np.concatenate([design, design[-1] * tail]), dt)[-1] - target) > eps
 
 
+def test_a_filter_learned_on_three_lengths_carries_over_to_750_um(tmp_path, capsys):
+    """--train-length: one campaign on 200, 500 and 800 um (2 rounds, derivatives + command taps); its filter's
+    first trial on the unseen 750 um move settles by 1.05 x that move's model-based settling time and holds.
+    The model-based time: y* = G u* of the 750 um design by scipy dlsim of Table I, counted by the oracles'
+    rule (tests/oracles.py). The same basis learned on 500 um alone (2 trials) does not (measured: 5.3 ms)."""
+    from oracles import first_applied_index, settle_index, table_i_dlsim
+
+    from ffcore import load_model
+    from ffcore.session import LearningSession, SessionConfig
+
+    both = ["--method", "basis", "--basis", "derivatives,command-fir"]
+    camp, single = tmp_path / "camp", tmp_path / "single"
+    assert main(["learn", *both, "--train-length", "200e-6", "--train-length", "800e-6", "--iterations", "2",
+                 "--quiet", "--out", str(camp)]) == 0
+    assert main(["learn", *both, "--iterations", "2", "--quiet", "--out", str(single)]) == 0
+    f = json.loads((camp / "basis_filter.json").read_text())
+    assert f["learned_on"]["training_lengths_m"] == [500e-6, 200e-6, 800e-6]
+    assert len(np.genfromtxt(camp / "iterations.csv", delimiter=",", names=True)) == 3   # the 500 um move's rounds
+    design = LearningSession(SessionConfig(model=load_model(), length_m=750e-6)).design_command
+    k = settle_index(table_i_dlsim(design, 1e-5), 750e-6, 1e-6, start=first_applied_index(design))
+    target_s = 1.05 * k * 1e-5
+    capsys.readouterr()
+
+    def first_trial(folder):
+        assert main(["learn", *both, "--iterations", "0", "--length", "750e-6", "--filter",
+                     str(folder / "basis_filter.json")]) == 0
+        line = next(x for x in capsys.readouterr().err.splitlines() if "best iteration 0" in x)
+        m = re.search(r"settle ([0-9.]+) ms, (holds|does not hold)", line)
+        return float(m.group(1)) * 1e-3, m.group(2)
+
+    settle, holds = first_trial(camp)
+    assert settle <= target_s + 1e-9 and holds == "holds", (settle, target_s)
+    assert first_trial(single)[0] > target_s
+
+
 def test_lms_plays_moves_and_writes_the_filter(tmp_path):
     out = tmp_path / "lms"
     assert main(["learn", "--method", "lms", "--iterations", "2", "--quiet", "--out", str(out)]) == 0
@@ -100,6 +135,9 @@ def test_lms_plays_moves_and_writes_the_filter(tmp_path):
     (["--method", "basis", "--preview", "5"], "preview must be an integer in 0..2"),
     (["--basis", "fir"], "--basis belong to --method basis or lms, not gradient"),
     (["--method", "norm-optimal", "--weight", "0"], "--weight 0.0 must be positive for --method norm-optimal"),
+    (["--train-length", "200e-6"], "--train-length belongs to --method basis, not gradient"),
+    (["--method", "basis", "--train-length", "500e-6"], "must differ from each other and from the move itself"),
+    (["--method", "basis", "--train-length", "200e-6", "--u-max", "1e-3"], "--train-length takes no drive limits"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "out"

@@ -50,6 +50,10 @@ def register(sub) -> None:
                         "model error above it; e.g. 4000)")
     p.add_argument("--lms-step", type=positive_float, default=LMS_STEP, metavar="S",
                    help=f"normalised LMS step of --method lms, below the stability bound 2 (default {LMS_STEP:g})")
+    p.add_argument("--train-length", type=positive_float, action="append", default=None, metavar="M",
+                   help="with --method basis: also learn on a move of this length [m] (same profile; repeatable): "
+                        "every iteration plays each training move once and takes one least-squares step on all "
+                        "their errors, for a filter that carries over to other lengths")
     add_option(p, "--iterations", type=int_at_least(0), default=ILC_ITERATIONS)
     p.add_argument("--tol-error", type=positive_float, default=None, metavar="M",
                    help="stop when max |y - y*| is below this [m]")
@@ -92,7 +96,17 @@ def run(args) -> int:
                   reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
     done = []   # the trials finished so far: kept when the run is interrupted (Ctrl-C)
     try:
-        if args.method == "lms":
+        if args.train_length and args.method != "basis":
+            raise argparse.ArgumentTypeError(f"--train-length belongs to --method basis, not {args.method}")
+        if args.train_length:
+            if limits.active:
+                raise argparse.ArgumentTypeError("--train-length takes no drive limits (--u-max, --du-max, "
+                                                 "--d2u-max): the campaign on several moves does not check them")
+            r = learning.run_basis_campaign("learn", spec, data, PhysicalPlant(cont, params), law=law,
+                                            rounds=args.iterations, train_lengths=args.train_length,
+                                            final_value=args.final_value, start_filter=start,
+                                            on_iteration=done.append, **common)
+        elif args.method == "lms":
             r = learning.run_lms("learn", spec, data, PhysicalPlant(cont, params), law=law, step=args.lms_step,
                                  moves=args.iterations + 1, start_filter=start, on_iteration=done.append, **common)
         else:
