@@ -96,16 +96,8 @@ def run(args) -> int:
                   reference_shift=args.reference_shift, j_max=args.j_max, progress=progress)
     done = []   # the trials finished so far: kept when the run is interrupted (Ctrl-C)
     try:
-        if args.train_length and args.method != "basis":
-            raise argparse.ArgumentTypeError(f"--train-length belongs to --method basis, not {args.method}")
         if args.train_length:
-            if limits.active:
-                raise argparse.ArgumentTypeError("--train-length takes no drive limits (--u-max, --du-max, "
-                                                 "--d2u-max): the campaign on several moves does not check them")
-            r = learning.run_basis_campaign("learn", spec, data, PhysicalPlant(cont, params), law=law,
-                                            rounds=args.iterations, train_lengths=args.train_length,
-                                            final_value=args.final_value, start_filter=start,
-                                            on_iteration=done.append, **common)
+            r = _campaign(args, spec, data, PhysicalPlant(cont, params), law, limits, start, done, common)
         elif args.method == "lms":
             r = learning.run_lms("learn", spec, data, PhysicalPlant(cont, params), law=law, step=args.lms_step,
                                  moves=args.iterations + 1, start_filter=start, on_iteration=done.append, **common)
@@ -152,6 +144,20 @@ def run(args) -> int:
         print(f"ffc learn: {stopped}{kept}", file=sys.stderr)
         return 1
     return 0
+
+
+def _campaign(args, spec, data, plant, law, limits, start, done: list, common: dict):
+    """``--train-length``: the basis law on several lengths in one campaign (ffc.learning.run_basis_campaign)."""
+    from .. import learning
+
+    if args.method != "basis":
+        raise argparse.ArgumentTypeError(f"--train-length belongs to --method basis, not {args.method}")
+    if limits.active:
+        raise argparse.ArgumentTypeError("--train-length takes no drive limits (--u-max, --du-max, --d2u-max): the "
+                                         "campaign on several moves does not check them")
+    return learning.run_basis_campaign("learn", spec, data, plant, law=law, rounds=args.iterations,
+                                       train_lengths=args.train_length, final_value=args.final_value,
+                                       start_filter=start, on_iteration=done.append, **common)
 
 
 def _write_iterations(stage, its, best, dt: float, holds: list[bool] | None) -> None:
