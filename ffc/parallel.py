@@ -56,6 +56,25 @@ class Background:
             done.set_exception(exc)
         return done
 
+    def shutdown(self, *, kill: bool = False) -> None:
+        """Cancel what has not started; wait for what has, or with `kill` stop the worker first.
+
+        After it returns the worker is gone, so nothing writes files any more (``kill`` is for failures
+        and interrupts: the caller then discards what the worker was making). The executor has no public
+        way to stop a running task before Python 3.14 (``terminate_workers``); its process table is used.
+        """
+        if self._pool is None:
+            return
+        if kill:
+            terminate = getattr(self._pool, "terminate_workers", None)
+            if terminate is not None:
+                terminate()
+            else:
+                for proc in list((getattr(self._pool, "_processes", None) or {}).values()):
+                    proc.terminate()
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = None
+
     def __exit__(self, exc_type, exc, tb) -> bool:
         if self._pool is not None:
             self._pool.shutdown(wait=exc_type is None, cancel_futures=True)

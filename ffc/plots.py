@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from .parallel import can_fork, cores  # noqa: E402
 
 __all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line", "ErrorPanel", "Settle", "ERROR_ZOOM",
-           "save_figure", "render", "log_grid"]
+           "save_figure", "draw", "render", "log_grid"]
 
 _DPI = 100
 #: margins [in] of every figure: left (tick labels and the axis label), right, top (the title), bottom
@@ -125,6 +125,11 @@ def _run_job(i: int) -> str:
     return str(_JOBS[i]())
 
 
+def draw(jobs: Sequence[Callable[[], Path]]) -> list[Path]:
+    """Draw figures one after the other in this process; their paths, in the jobs' order."""
+    return [Path(job()) for job in jobs]
+
+
 def render(jobs: Sequence[Callable[[], Path]], *, workers: int | None = None, first: Sequence[int] = ()) -> list[Path]:
     """Draw figures: each job draws one and returns its path; the paths come back in the jobs' order.
 
@@ -136,7 +141,7 @@ def render(jobs: Sequence[Callable[[], Path]], *, workers: int | None = None, fi
     global _JOBS
     n = min(len(jobs), cores() if workers is None else int(workers))
     if n <= 1 or not can_fork():
-        return [Path(job()) for job in jobs]
+        return draw(jobs)
     order = [i for i in first if 0 <= i < len(jobs)]
     order += [i for i in range(len(jobs)) if i not in order]
     _JOBS = jobs

@@ -205,3 +205,26 @@ def test_learning_comparison_rows_by_dense_computations(report, paper_model, lp_
     np.testing.assert_allclose(row["error_norms_m"], [o.error_norm for o in oracle], rtol=rel)
     to_1um = next((j for j, o in enumerate(oracle) if o.max_abs_error_m < 1e-6), None)
     assert row["trials_to_1um"] == to_1um
+
+
+def test_a_failure_while_figures_are_drawn_leaves_nothing(tmp_path, monkeypatch):
+    """ffc reproduce draws Sections II and III on the other core while it computes the rest: a failure after
+    that drawing started stops the worker, removes the staging folder and leaves the output folder empty."""
+    from ffc import reproduce
+    from ffc.common import load_discrete
+    from ffcore.plant import HARDWARE_LIKE
+
+    started = []
+
+    def fail(*_a, **_k):
+        started.append(True)
+        raise RuntimeError("the learning comparison failed (test)")
+
+    monkeypatch.setattr(reproduce.learning_comparison, "for_reproduce", fail)
+    spec = Spec()
+    data, cont, dmodel = load_discrete(None, spec.sample_rate_hz)
+    out = tmp_path / "rep"
+    with pytest.raises(RuntimeError, match="learning comparison failed"):
+        reproduce.run(spec, data, cont, dmodel, HARDWARE_LIKE, iterations=2, out=out, progress=lambda _m: None)
+    assert started == [True]
+    assert out.is_dir() and list(out.iterdir()) == []

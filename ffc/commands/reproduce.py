@@ -1,8 +1,8 @@
 """``ffc reproduce``: the paper's study on the built-in default, as a report (:mod:`ffc.reproduce`).
 
 Writes ``DIR/report.md``, ``DIR/figures/*.png``, ``DIR/results.json`` and
-``DIR/Stage.mo``. Everything is computed before anything is written; the files
-then land together (see :mod:`ffc.outdir`).
+``DIR/Stage.mo``. They are staged while the study runs and land together when
+everything is done; a failure leaves nothing (see :mod:`ffc.outdir`).
 """
 
 from __future__ import annotations
@@ -45,8 +45,7 @@ def run(args) -> int:
     params = plant_params_from_args(args)
     progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
     data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
-    study = reproduce.compute(spec, data, cont, dmodel, params, iterations=args.iterations, model_file=args.model,
-                              progress=progress)
-    figs = reproduce.write(study, args.out, progress=progress)
+    figs = reproduce.run(spec, data, cont, dmodel, params, iterations=args.iterations, out=args.out,
+                         model_file=args.model, progress=progress)
     progress(f"wrote {args.out}/report.md, results.json, Stage.mo and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from ffcore import DiscreteModel, ModelData, designs
 from ffcore.atomic import write_text_atomic
@@ -32,7 +34,7 @@ from ..outdir import StagedOutput
 from ..parallel import Background
 from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
 
-__all__ = ["Study", "compute", "write"]
+__all__ = ["Study", "compute", "write", "run"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,19 +51,31 @@ class Study:
     runs: dict
     comparison: learning_comparison.Comparison | None
     carried: carry_over.CarryOver       # the carry-over's records (its figure)
+    early: list = ()                    # Futures of figure paths already being drawn (see compute's `stage`)
 
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
-            iterations: int, model_file: str | None = None, progress=print) -> Study:
-    """Run the whole study on the model and the built-in stage with `params`."""
+            iterations: int, model_file: str | None = None, progress=print, background: Background | None = None,
+            stage: StagedOutput | None = None) -> Study:
+    """Run the whole study on the model and the built-in stage with `params`.
+
+    With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP runs there
+    (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
+    as soon as their data exist, into `stage` (the Study's ``early`` futures give their paths).
+    """
     s2 = section2.run(spec, cont, dmodel, progress=progress)
     alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
     progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
     s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
                           methods=designs.names())
-    with Background() as bg:   # the second rate's LP on the other core while Section III and the comparison run
+    early = []
+    with Background() if background is None else _entered(background) as bg:
+        # the second rate's LP on the other core while Section III and the comparison run
         pending = optimal.start(spec, cont, bg, progress=progress)
         runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
+        if stage is not None:   # drawn on the other core once its LP is done, while this one goes on
+            early = [bg.submit(plots.draw, figures.section2(s2, stage)),
+                     bg.submit(plots.draw, figures.section3(runs, spec, stage))]
         comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
                                                                     optimal=pending.result, progress=progress)
         progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
@@ -86,23 +100,74 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
                     "hinf_shift_s": s2.extra["hinf_shift_s"]},
     }
     return Study(results=results, data=data, params=params, model_file=model_file, s2=s2, s2_alt=s2_alt,
-                 optimal=opt, runs=runs, comparison=comparison, carried=carried)
+                 optimal=opt, runs=runs, comparison=comparison, carried=carried, early=early)
+
+
+class _entered:
+    """An already entered context, for ``with``: the caller exits it."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __enter__(self):
+        return self.value
+
+    def __exit__(self, *exc) -> bool:
+        return False
+
+
+def _done(value) -> Future:
+    f: Future = Future()
+    f.set_result(value)
+    return f
 
 
 def write(study: Study, out, *, progress) -> list[str]:
     """Figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, all or nothing; the figure paths."""
+    with StagedOutput(out) as stage:
+        return _write(study, stage, progress=progress)
+
+
+def _write(study: Study, stage: StagedOutput, *, progress, background: Background | None = None) -> list[str]:
     from ..modelica import export_package
 
+    progress("drawing figures")
+    if study.early:   # Sections II and III are being drawn: the rest shared between the other core and this one
+        opt, carried = figures.optimal(study.optimal, study.s2, stage), figures.carry_over(study.carried, stage)
+        last = figures.learning_comparison(study.comparison, stage) if study.comparison is not None else []
+        if background is not None:
+            opt, carried = background.submit(plots.draw, opt), background.submit(plots.draw, carried)
+            last = plots.draw(last)
+        else:
+            opt, carried, last = _done(plots.draw(opt)), _done(plots.draw(carried)), plots.draw(last)
+        s2_figs, s3_figs = study.early
+        paths = s2_figs.result() + opt.result() + s3_figs.result() + carried.result() + last   # the report's order
+    figs = [str(Path(p).relative_to(stage.path)) for p in paths]
+    results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                                        "elapsed_s": round(progress.elapsed, 2)}}
+    write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
+    write_text_atomic(stage.file("report.md"), report.render(results, study.runs, figs))
+    write_text_atomic(stage.file("Stage.mo"), export_package(study.data, study.params,
+                                                             source_file=study.model_file))
+    return figs
+
+
+def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
+        iterations: int, out, model_file: str | None = None, progress=print) -> list[str]:
+    """:func:`compute` and :func:`write` into `out` with both cores busy throughout; the figure paths.
+
+    The output folder is checked first; the files land together when everything is done, and a failure
+    (or an interrupt) leaves nothing in it: the other core's worker is stopped before the staging
+    folder is removed.
+    """
     with StagedOutput(out) as stage:
-        progress("drawing figures")
-        jobs = figures.jobs(study.s2, study.optimal, study.runs, study.s2.spec, study.comparison, stage,
-                            carried=study.carried)
-        # the learning comparison (its 2 x 4 panels) is the most expensive: started first
-        figs = [str(p.relative_to(stage.path)) for p in plots.render(jobs, first=[len(jobs) - 1])]
-        results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                                            "elapsed_s": round(progress.elapsed, 2)}}
-        write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
-        write_text_atomic(stage.file("report.md"), report.render(results, study.runs, figs))
-        write_text_atomic(stage.file("Stage.mo"), export_package(study.data, study.params,
-                                                                 source_file=study.model_file))
+        bg = Background().__enter__()
+        try:
+            study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
+                            progress=progress, background=bg, stage=stage)
+            figs = _write(study, stage, progress=progress, background=bg)
+        except BaseException:   # the worker stopped before the stage is removed: nothing writes into it after
+            bg.shutdown(kill=True)
+            raise
+        bg.shutdown()
     return figs
