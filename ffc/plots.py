@@ -19,6 +19,9 @@ from typing import Callable, Iterable, Sequence
 import matplotlib
 
 matplotlib.use("Agg")
+# titles at the top of their axes, not placed by measuring every tick label above it (7 % of the drawing
+# time, measured on the report's figures); nothing of ours draws above an axes' top edge
+matplotlib.rcParams["axes.titley"] = 1.0
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import LogLocator, MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402

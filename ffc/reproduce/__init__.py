@@ -51,7 +51,7 @@ class Study:
     runs: dict
     comparison: learning_comparison.Comparison | None
     carried: carry_over.CarryOver       # the carry-over's records (its figure)
-    early: list = ()                    # Futures of figure paths already being drawn (see compute's `stage`)
+    early: list = ()                    # (job, Future) of figures queued on the other core (see compute's `stage`)
 
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
@@ -61,7 +61,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
 
     With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP runs there
     (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
-    as soon as their data exist, into `stage` (the Study's ``early`` futures give their paths).
+    as soon as their data exist, into `stage` (the Study's ``early`` jobs and futures).
     """
     s2 = section2.run(spec, cont, dmodel, progress=progress)
     alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
@@ -74,8 +74,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         pending = optimal.start(spec, cont, bg, progress=progress)
         runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
         if stage is not None:   # drawn on the other core once its LP is done, while this one goes on
-            early = [bg.submit(plots.draw, figures.section2(s2, stage)),
-                     bg.submit(plots.draw, figures.section3(runs, spec, stage))]
+            early = _queue(bg, figures.section2(s2, stage) + figures.section3(runs, spec, stage))
         comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
                                                                     optimal=pending.result, progress=progress)
         progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
@@ -116,6 +115,25 @@ class _entered:
         return False
 
 
+def _queue(background: Background | None, jobs: list) -> list:
+    """Each figure job as its own task on the other core (drawn at once here without one)."""
+    if background is None:
+        return [(job, _done(plots.draw([job]))) for job in jobs]
+    return [(job, background.submit(plots.draw, [job])) for job in jobs]
+
+
+def _drain(queued: list) -> list[Path]:
+    """Wait for the queued figures, drawing here, from the back of the queue, those the other core has not
+    begun: both cores draw until the queue is empty. Their paths, in the queue's order."""
+    results = [future for _job, future in queued]
+    for i in range(len(queued) - 1, -1, -1):
+        job, future = queued[i]
+        if not future.cancel():    # running or done: so is everything before it (the worker takes them in order)
+            break
+        results[i] = _done(plots.draw([job]))
+    return [p for f in results for p in f.result()]
+
+
 def _done(value) -> Future:
     f: Future = Future()
     f.set_result(value)
@@ -132,16 +150,15 @@ def _write(study: Study, stage: StagedOutput, *, progress, background: Backgroun
     from ..modelica import export_package
 
     progress("drawing figures")
-    if study.early:   # Sections II and III are being drawn: the rest shared between the other core and this one
-        opt, carried = figures.optimal(study.optimal, study.s2, stage), figures.carry_over(study.carried, stage)
+    if study.early:   # Sections II and III are queued on the other core: the rest queued behind them
+        opt = figures.optimal(study.optimal, study.s2, stage)
+        carried = figures.carry_over(study.carried, stage)
+        queued = list(study.early) + _queue(background, opt + carried)
         last = figures.learning_comparison(study.comparison, stage) if study.comparison is not None else []
-        if background is not None:
-            opt, carried = background.submit(plots.draw, opt), background.submit(plots.draw, carried)
-            last = plots.draw(last)
-        else:
-            opt, carried, last = _done(plots.draw(opt)), _done(plots.draw(carried)), plots.draw(last)
-        s2_figs, s3_figs = study.early
-        paths = s2_figs.result() + opt.result() + s3_figs.result() + carried.result() + last   # the report's order
+        drawn = plots.draw(last)                       # the most expensive figure here first
+        n2, n3 = len(figures.section2(study.s2, stage)), len(study.early)
+        got = _drain(queued)                           # Sections II, III, then the optimum and the carry-over
+        paths = got[:n2] + got[n3:n3 + len(opt)] + got[n2:n3] + got[n3 + len(opt):] + drawn   # the report's order
     figs = [str(Path(p).relative_to(stage.path)) for p in paths]
     results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                         "elapsed_s": round(progress.elapsed, 2)}}
