@@ -36,10 +36,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _docs import machine, update_section  # noqa: E402
 
 #: progress line -> phase it starts
-PHASES = (("section II: designing", "Section II (both a_max)"),
-          ("beyond the paper: minimum settling", "LP optimum (spec rate)"),
-          ("section III:", "Section III + learning comparison (+ 2nd rate's LP beside)"),
-          ("drawing figures", "figures"),
+PHASES = (("beyond the paper: minimum settling", "LP optimum (spec rate; then the 2nd rate's on the other core)"),
+          ("section II: designing", "Section II (both a_max)"),
+          ("section III:", "Section III, carry-over, adaptation"),
+          ("learning toward the optimum", "learning comparison"),
+          ("drawing figures", "last figures (the rest drawn meanwhile on the other core)"),
           ("wrote ", None))
 
 

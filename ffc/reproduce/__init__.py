@@ -63,24 +63,25 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
     as soon as their data exist, into `stage` (the Study's ``early`` jobs and futures).
     """
-    s2 = section2.run(spec, cont, dmodel, progress=progress)
-    alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
-    progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
-    s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
-                          methods=designs.names())
     early = []
     with Background() if background is None else _entered(background) as bg:
-        # the second rate's LP on the other core while Section III and the comparison run
+        # first the LP at the spec's rate, so that the other rate's (its guess) starts early on the other core,
+        # which then draws the figures queued behind it while this one computes the rest
         pending = optimal.start(spec, cont, bg, progress=progress)
+        s2 = section2.run(spec, cont, dmodel, progress=progress)
+        alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
+        progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
+        s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
+                              methods=designs.names())
         runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
-        if stage is not None:   # drawn on the other core once its LP is done, while this one goes on
+        if stage is not None:
             early = _queue(bg, figures.section2(s2, stage) + figures.section3(runs, spec, stage))
-        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
-                                                                    optimal=pending.result, progress=progress)
         progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
         carried = carry_over.run(spec, data, cont, params, progress=progress)
         progress("adaptation within a move: the filtered-reference LMS")
         adapted = adaptation.run(spec, data, cont, params, progress=progress)
+        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
+                                                                    optimal=pending.result, progress=progress)
         opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),

@@ -41,11 +41,11 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float, guess_s: float | None = None
+def _solve(spec: Spec, model: ContinuousModel, rate: float, guess_s: float | None = None, *, band: bool = True
            ) -> tuple[OptimalResult, float | None]:
     r = minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
                          a_max=spec.a_max_m_s2, guess_s=guess_s)
-    return r, band_bound_s(spec, rate)
+    return r, (band_bound_s(spec, rate) if band else None)
 
 
 def other_rate(spec: Spec) -> float:
@@ -74,13 +74,14 @@ class Pending:
 def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
     """The optimum at the spec's rate now; at :func:`other_rate` in `background` (the other core)."""
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz")
-    r, band = _solve(spec, model, spec.sample_rate_hz)
+    r, _ = _solve(spec, model, spec.sample_rate_hz, band=False)
     rate = other_rate(spec)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
              f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s); again at {rate / 1e3:g} kHz"
              + (" on the other core" if background.enabled else ""))
     # the optimum at one rate is a close guess at the other: the same answer in fewer LPs
     other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, guess_s=r.settle_s)
+    band = band_bound_s(spec, spec.sample_rate_hz)   # after the submission: off the other rate's path
     return Pending(spec=spec, result=r, band_bound_s=band, other_rate_hz=rate, _other=other)
 
 
