@@ -311,3 +311,27 @@ def test_a_campaign_on_two_moves_steps_by_the_stacked_dense_solve(paper_model):
     np.testing.assert_allclose(one.thetas[1], solo, rtol=1e-12)
     with pytest.raises(LearningError, match="at least one training move"):
         learn_on_moves(lambda u, k, i: u, s.dmodel, [], epsilon=1e-6, rounds=1)
+
+
+def test_the_held_base_command_is_the_dense_least_squares_change(session, dense):
+    """ffcore.trial_update.held_command on the paper's move: the tail from the hold is target / G(1) exactly, and
+    the change before it is the dense solution of min ||T (d0 + P v)||^2 + w ||v||^2 (T the lifted model matrix,
+    conftest.lifted; P the samples before the hold; d0 the tail change rescaling the move), by numpy's normal
+    equations: the model's output of the two changes agree to 1e-3 of the naive tail change's (0.98 um), and
+    what is left on the model's output is below 0.05 um (measured: 0.027 um)."""
+    from ffcore.spec import HELD_COMMAND_WEIGHT
+    from ffcore.trial_update import held_command, tail_change
+
+    s, T = session, dense
+    k, u, ref = s.hold_from, s.design_command, s.reference
+    c = 500e-6 / s.dmodel.dc_gain
+    got = held_command(s.dmodel, u, ref, hold_from=k, target=500e-6)
+    assert np.all(got.command[k:] == c) and got.final_value_m == c
+    d0 = tail_change(u, ref / ref[-1], k, c)
+    A = T[:, :k]
+    v = np.linalg.solve(A.T @ A + HELD_COMMAND_WEIGHT * np.eye(k), -A.T @ (T @ d0))
+    want = T @ (d0 + np.r_[v, np.zeros(u.size - k)])
+    naive = np.max(np.abs(T @ d0))
+    assert naive > 0.9e-6                                                    # why the samples before move
+    assert np.max(np.abs(T @ (got.command - u) - want)) < 1e-3 * naive
+    assert got.output_change_m < 0.05e-6 and abs(got.output_change_m - np.max(np.abs(want))) < 1e-3 * naive

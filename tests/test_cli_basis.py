@@ -213,7 +213,7 @@ def test_trial_learns_with_the_basis_law_and_starts_from_a_filter(learned, tmp_p
                                emu.read_command(learn_out / "command.csv"), rtol=0, atol=1e-15)
     first_carried, first_plain = _played(carried, 0, tmp_path), _played(plain, 0, tmp_path)
     # through the drive (its delay, 50 kHz log, counts) the filter still settles the unseen move sooner, and it
-    # holds (measured: 0.74 ms against 1.62 ms); its max error during the move is not smaller there (2.6 um
+    # holds (measured: 0.91 ms against 1.61 ms); its max error during the move is not smaller there (2.6 um
     # against 1.3 um: the drive is not the stage the filter was learned on)
     assert first_carried["holds"] == 1 and first_carried["settle_s"] < first_plain["settle_s"]
     # the plain campaign learns theta from its record: a new theta, its command u* + Phi theta (checked by the
