@@ -16,9 +16,10 @@ works on v.
     du minimises ||e + G du||^2 + w ||du||^2, the model's prediction of the
     next trial's error plus a weight on the input change (Amann, Owens and
     Rogers, "Iterative learning control for discrete-time systems with
-    exponential rate of convergence", IEE Proc. D 143, 1996). The normal
-    equations (P^T G^T G P + w I) v = -P^T G^T e are solved by conjugate
-    gradients, matrix-free. On the exact model the error contracts by
+    exponential rate of convergence", IEE Proc. D 143, 1996), solved exactly
+    as the finite-horizon LQ problem it is (:mod:`ffcore.norm_optimal`: a
+    Riccati recursion once per model, weight, length and hold, then one
+    backward and one forward pass per update, O(N n)). On the exact model the error contracts by
     w / (sigma^2 + w) along each singular direction: monotone for any w > 0,
     and w trades speed against robustness.
 ``"gauss-newton"``
@@ -67,6 +68,7 @@ from .checks import integer_at_least
 from .discretize import DiscreteModel
 from .errors import LearningError
 from .ilc import ILCOptions, ILCResult, gradient_update, learn, safe_step
+from .norm_optimal import norm_optimal_gains
 from .spec import BASIS_ESTIMATORS, UPDATE_LAWS
 
 __all__ = ["LAWS", "LearningLaw", "InnerSolve", "ZeroPhaseLowpass", "HoldMap", "norm_optimal_update",
@@ -97,11 +99,10 @@ class LearningLaw:
     alpha : float or None
         Step of ``"gradient"``; None = :func:`ffcore.ilc.safe_step`.
     inner_tol : float
-        Relative residual at which the inner conjugate-gradient solve stops.
+        Relative residual at which the inner LSQR solve of ``"gauss-newton"`` stops.
     inner_iterations : int or None
-        Inner iterations: the cap of ``"norm-optimal"`` (None = the number of
-        unknowns, enough for an exact solve) and the truncation of
-        ``"gauss-newton"`` (None = 10).
+        The truncation of ``"gauss-newton"``'s inner LSQR (None = 10).
+        ``"norm-optimal"`` is solved exactly and takes neither.
     q_cutoff_hz : float or None
         Q-filter cutoff [Hz] (None = no Q-filter); see the module docstring.
     q_order : int
@@ -161,14 +162,16 @@ class LearningLaw:
 
 @dataclass(frozen=True)
 class InnerSolve:
-    """Result of an inner conjugate-gradient solve.
+    """Result of an inner least-squares solve.
 
     Attributes
     ----------
     du : ndarray
         The correction [m], held from `hold_from` when one was given.
     iterations : int
-        Inner (LSQR) iterations taken.
+        Inner LSQR iterations taken (``"gauss-newton"``); 1 for the exact
+        norm-optimal solve (one backward and one forward pass); 0 when the
+        right-hand side P^T G^T e was zero (du = 0, nothing solved).
     relative_residual : float
         Of the normal equations, ||b - A v|| / ||b||, at the end (0 when b = 0).
     predicted_error_norm : float
@@ -280,52 +283,35 @@ def _check_error(error) -> np.ndarray:
     return e
 
 
-def _least_squares(model: DiscreteModel, e: np.ndarray, weight: float, hold_from: int | None, rtol: float,
-                   maxiter: int | None, fixed_tail: bool = False) -> InnerSolve:
-    """min ||e + G P v||^2 + w ||v||^2 by LSQR on the operator G P (matrix-free), du = P v.
-
-    LSQR (Paige and Saunders 1982) after k steps from v = 0 is CGLS after k
-    steps in exact arithmetic: the minimiser over the Krylov space
-    K_k(A^T A + w I, A^T b), A = G P, b = -e. It stops at `rtol` or after
-    `maxiter` steps (the truncation of ``"gauss-newton"``; default the number
-    of unknowns), whichever comes first.
-    """
-    G = model.as_filter()
-    P = HoldMap(e.size, hold_from, fixed=fixed_tail)
-    A = LinearOperator((e.size, P.size), matvec=lambda v: G.apply_causal(P.expand(v)),
-                       rmatvec=lambda r: P.restrict(G.adjoint(r)), dtype=float)
-    b = P.restrict(G.adjoint(e))          # -A^T(-e): the normal equations' right-hand side is -b
-    bnorm = float(np.linalg.norm(b))
-    if bnorm == 0.0:
-        return InnerSolve(np.zeros_like(e), 0, 0.0, float(np.linalg.norm(e)))
-    v, _, its, *_ = lsqr(A, -e, damp=math.sqrt(weight), atol=rtol, btol=rtol, conlim=0.0,
-                         iter_lim=P.size if maxiter is None else maxiter)
-    du = P.expand(v)
-    Gdu = G.apply_causal(du)
-    residual = float(np.linalg.norm(P.restrict(G.adjoint(e + Gdu)) + weight * v)) / bnorm
-    return InnerSolve(du, int(its), residual, float(np.linalg.norm(e + Gdu)))
+def _normal_residual(G, P: HoldMap, e: np.ndarray, du: np.ndarray, weight: float, bnorm: float) -> float:
+    """||P^T G^T (e + G du) + w P^T du|| / ||P^T G^T e||: the normal equations' relative residual, by filtering."""
+    r = P.restrict(G.adjoint(e + G.apply_causal(du))) + weight * P.restrict(du)
+    return float(np.linalg.norm(r)) / bnorm
 
 
 def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from: int | None = None,
-                        rtol: float = 1e-10, maxiter: int | None = None, fixed_tail: bool = False) -> InnerSolve:
-    """du = argmin ||e + G du||^2 + w ||du||^2 (du held from `hold_from`), matrix-free.
+                        fixed_tail: bool = False) -> InnerSolve:
+    """du = argmin ||e + G du||^2 + w ||du||^2 (du held from `hold_from`), exactly, in O(N n).
+
+    The gains of the finite-horizon LQ problem (:func:`ffcore.norm_optimal.norm_optimal_gains`)
+    are computed once per model, weight, length, hold and tail and cached; the
+    update is one backward pass for the costate and one forward pass for du. The
+    result's ``relative_residual`` is computed independently of that solve, from
+    the normal equations (P^T G^T G P + w I) v = -P^T G^T e with G applied as its
+    SOS filter and adjoint (three more passes): a check, about 1e-13 here.
 
     Parameters
     ----------
     model : DiscreteModel
-        G, applied as its SOS filter and adjoint (O(N) per inner iteration).
+        G.
     error : ndarray
         e = y - y* of the trial just played [m].
     weight : float
         w > 0 [dimensionless: m^2 of input change per m^2 of error].
     hold_from : int, optional
         See :class:`ffcore.ilc.ILCOptions`.
-    rtol : float
-        Relative residual of the normal equations at which CG stops.
     fixed_tail : bool
         The tail from `hold_from` is not learned (du = 0 there; :class:`HoldMap`).
-    maxiter : int, optional
-        Cap on CG iterations (default: the number of unknowns).
 
     Examples
     --------
@@ -333,12 +319,21 @@ def norm_optimal_update(model: DiscreteModel, error, *, weight: float, hold_from
     >>> g = zoh(ContinuousModel.from_data(load_model()), 100e3)
     >>> e = np.r_[np.zeros(50), np.full(150, 1e-6)]
     >>> s = norm_optimal_update(g, e, weight=0.02)
-    >>> bool(s.predicted_error_norm < 0.1 * np.linalg.norm(e))
-    True
+    >>> bool(s.predicted_error_norm < 0.1 * np.linalg.norm(e)), s.iterations, bool(s.relative_residual < 1e-10)
+    (True, 1, True)
     """
     if not (weight > 0 and math.isfinite(weight)):
         raise LearningError(f"weight must be a positive finite number, got {weight!r}")
-    return _least_squares(model, _check_error(error), float(weight), hold_from, rtol, maxiter, fixed_tail)
+    e = _check_error(error)
+    G = model.as_filter()
+    P = HoldMap(e.size, hold_from, fixed=fixed_tail)
+    bnorm = float(np.linalg.norm(P.restrict(G.adjoint(e))))
+    if bnorm == 0.0:
+        return InnerSolve(np.zeros_like(e), 0, 0.0, float(np.linalg.norm(e)))
+    gains = norm_optimal_gains(model, float(weight), e.size, P.k, tail="fixed" if P.fixed else "held")
+    du = gains.solve(e)
+    residual = _normal_residual(G, P, e, du, float(weight), bnorm)
+    return InnerSolve(du, 1, residual, float(np.linalg.norm(e + G.apply_causal(du))))
 
 
 def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, hold_from: int | None = None,
@@ -348,10 +343,25 @@ def gauss_newton_update(model: DiscreteModel, error, *, iterations: int = 10, ho
     Truncated CGLS on G^T G from du = 0 minimises the model's predicted
     error over the Krylov space of G^T G and G^T e; it reaches the small
     singular values (the non-minimum-phase directions) last, which keeps the
-    step bounded.
+    step bounded. LSQR (Paige and Saunders 1982) after k steps from v = 0 is
+    CGLS after k steps in exact arithmetic: the minimiser over the Krylov
+    space K_k(A^T A, A^T b), A = G P (matrix-free: G by filtering, G^T by time
+    reversal), b = -e. It stops at `rtol` or after `iterations` steps,
+    whichever comes first.
     """
     integer_at_least("iterations", iterations, 1, LearningError)
-    return _least_squares(model, _check_error(error), 0.0, hold_from, rtol, iterations, fixed_tail)
+    e = _check_error(error)
+    G = model.as_filter()
+    P = HoldMap(e.size, hold_from, fixed=fixed_tail)
+    A = LinearOperator((e.size, P.size), matvec=lambda v: G.apply_causal(P.expand(v)),
+                       rmatvec=lambda r: P.restrict(G.adjoint(r)), dtype=float)
+    bnorm = float(np.linalg.norm(P.restrict(G.adjoint(e))))
+    if bnorm == 0.0:
+        return InnerSolve(np.zeros_like(e), 0, 0.0, float(np.linalg.norm(e)))
+    v, _, its, *_ = lsqr(A, -e, atol=rtol, btol=rtol, conlim=0.0, iter_lim=iterations)
+    du = P.expand(v)
+    return InnerSolve(du, int(its), _normal_residual(G, P, e, du, 0.0, bnorm),
+                      float(np.linalg.norm(e + G.apply_causal(du))))
 
 
 # --------------------------------------------------------------------------- trial-to-trial laws
@@ -421,8 +431,7 @@ def make_update(model: DiscreteModel, law: LearningLaw, *, samples: int, hold_fr
             return -alpha * hold.project(G.adjoint(_check_error(e))), float(alpha)
     elif law.method == "norm-optimal":
         def raw(e):
-            return norm_optimal_update(model, e, weight=law.weight, hold_from=hold.k, rtol=law.inner_tol,
-                                       maxiter=law.inner_iterations, fixed_tail=hold.fixed).du, 1.0
+            return norm_optimal_update(model, e, weight=law.weight, hold_from=hold.k, fixed_tail=hold.fixed).du, 1.0
     elif law.method == "gauss-newton":
         def raw(e):
             return gauss_newton_update(model, e, iterations=law.inner_iterations or 10, hold_from=hold.k,

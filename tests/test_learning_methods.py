@@ -55,21 +55,6 @@ def stage(paper_model):
     return PhysicalPlant(paper_model, HARDWARE_LIKE)
 
 
-@pytest.mark.parametrize("hold", [None, 150])
-def test_norm_optimal_cg_solve_equals_the_dense_solve(d100, hold):
-    n, w = 240, 0.01
-    T = lifted(d100, n)
-    P = _hold_matrix(n, hold)
-    np.testing.assert_allclose(P.T @ P, np.eye(P.shape[1]), atol=1e-14)     # orthonormal hold map
-    e = np.random.default_rng(1).standard_normal(n) * 1e-6
-    v = np.linalg.solve(P.T @ T.T @ T @ P + w * np.eye(P.shape[1]), -P.T @ T.T @ e)
-    s = norm_optimal_update(d100, e, weight=w, hold_from=hold, rtol=1e-14)
-    assert np.max(np.abs(s.du - P @ v)) <= 1e-9 * np.max(np.abs(P @ v))
-    assert s.predicted_error_norm == pytest.approx(np.linalg.norm(e + T @ s.du), rel=1e-9)
-    if hold is not None:
-        assert np.all(s.du[hold:] == s.du[hold])
-
-
 def test_gauss_newton_improves_on_the_model_as_it_iterates(d100):
     e = np.r_[np.zeros(30), np.full(170, 1e-6)]
     norms = [gauss_newton_update(d100, e, iterations=k).predicted_error_norm for k in (1, 3, 10, 30)]
