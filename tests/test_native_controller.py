@@ -43,6 +43,7 @@ from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.errors import LearningError  # noqa: E402
 from ffcore.ilc import gradient_update, safe_step  # noqa: E402
 from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
+from ffcore.norm_optimal import lq_realisation, norm_optimal_gains  # noqa: E402
 from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.session import FMU_PARAMETERS, LearningSession, SessionConfig  # noqa: E402
 from ffcore.spec import NATIVE_CONTROLLER_FMU, fmu_file_name  # noqa: E402
@@ -341,24 +342,33 @@ def test_c_basis_law_is_ffcores(tmp_path, basis, weight, estimator):
     assert np.max(np.abs(b.matrix @ (got.dtheta - want))) < TOL_M
 
 
-@pytest.mark.parametrize("hold_from", [None, 300, 700])
-def test_c_core_is_ffcores_update_law_with_the_hold(d100, tmp_path, hold_from):
+@pytest.mark.parametrize("hold_from, fixed", [(None, False), (300, False), (700, False), (700, True)])
+def test_c_core_is_ffcores_update_law_with_the_hold(d100, tmp_path, hold_from, fixed):
     """ilc_core.c through ctypes: Algorithm 1 bit for bit as ffcore.ilc (the same sosfilt order and numpy's
-    pairwise sums), norm-optimal to rounding as ffcore.ilc_methods, both with the correction held."""
+    pairwise sums); norm-optimal, the same Riccati recursion and passes as ffcore.norm_optimal (summed in
+    another order: numpy's products and the blocked passes), to rounding, with the correction held or fixed."""
     core = load_core(tmp_path)
     e = np.random.default_rng(3).standard_normal(1000) * 1e-6
     alpha = safe_step(d100)
-    du = core.gradient_update(d100.as_filter(), e, alpha, hold_from=hold_from)
-    np.testing.assert_array_equal(du, gradient_update(d100, e, alpha, hold_from=hold_from)[0])
-    solve = core.norm_optimal_update(d100.as_filter(), e, 0.01, hold_from=hold_from)
-    ref = norm_optimal_update(d100, e, weight=0.01, hold_from=hold_from)
-    # the same LSQR recurrences: rounding may move the stop by an iteration, and LSQR stops at relative tests
-    # of 1e-10, so the two agree to 1e-10 times the condition number (1 + ||G||inf^2 / w, about 230 here)
-    assert abs(solve.iterations - ref.iterations) <= 1
-    assert solve.relative_residual == pytest.approx(ref.relative_residual, rel=1.0)
-    np.testing.assert_allclose(solve.du, ref.du, rtol=0, atol=1e-7 * np.max(np.abs(ref.du)))
+    if not fixed:
+        du = core.gradient_update(d100.as_filter(), e, alpha, hold_from=hold_from)
+        np.testing.assert_array_equal(du, gradient_update(d100, e, alpha, hold_from=hold_from)[0])
+        if hold_from is not None:
+            assert np.ptp(du[hold_from:]) == 0.0
+    gains = core.norm_optimal_gains(lq_realisation(d100), e.size, 0.01, hold_from=hold_from, fixed_tail=fixed)
+    ref_gains = norm_optimal_gains(d100, 0.01, e.size, hold_from, tail="fixed" if fixed else "held")
+    assert gains.status == 0
+    np.testing.assert_allclose(gains.r_inverse, ref_gains.r_inverse, rtol=1e-13)
+    np.testing.assert_allclose(gains.K, ref_gains.K, rtol=0, atol=1e-12 * np.max(np.abs(ref_gains.K)))
+    solve = core.norm_optimal_update(gains, e)
+    ref = norm_optimal_update(d100, e, weight=0.01, hold_from=hold_from, fixed_tail=fixed)
+    # both are exact solves to rounding; their gains differ in the last bits (another summation order), which
+    # the problem's condition number (1 + ||G||inf^2 / w, about 230 here) turns into about 1e-13 of du
+    np.testing.assert_allclose(solve, ref.du, rtol=0, atol=2e-13 * np.max(np.abs(ref.du)))
+    residual = core.norm_optimal_residual(d100.as_filter(), gains, e, solve)
+    assert residual < 1e-12 and residual == pytest.approx(ref.relative_residual, rel=0.5)
     if hold_from is not None:
-        assert np.ptp(solve.du[hold_from:]) == 0.0 and np.ptp(du[hold_from:]) == 0.0
+        assert np.ptp(solve[hold_from:]) == 0.0 and (not fixed or not np.any(solve[hold_from:]))
 
 
 def test_c_sums_are_numpys_pairwise_sums(tmp_path):

@@ -3,7 +3,10 @@
 Everything comes from one :class:`ffcore.session.LearningSession`, the one the Python controller
 builds from the same parameters (:meth:`ffcore.session.SessionConfig.from_fmu_parameters`):
 
-* the model G as its SOS filter (``DiscreteModel.as_filter()``: scipy's sections, gain, delay),
+* the model G as its SOS filter (``DiscreteModel.as_filter()``: scipy's sections, gain, delay), and
+  as the sparse state space the norm-optimal law's Riccati recursion runs on
+  (:func:`ffcore.norm_optimal.lq_realisation`; the C computes the gains at initialization, when the
+  weight is known),
 * y* and the initial command on the trial grid, the hold-from sample, Algorithm 1's safe step,
 * the session's fingerprint as JSON (alpha, update_law and weight are filled in by the C at run
   time, from the parameters it reads then),
@@ -27,6 +30,7 @@ import ffcore
 from ffcore.basis import BasisSpec, coulomb_name, lowpass_coefficients
 from ffcore.holds import final_command
 from ffcore.ilc import safe_step
+from ffcore.norm_optimal import lq_realisation
 from ffcore.session import THETA_RTOL, LearningSession
 from ffcore.spec import BASIS_MAX_FUNCTIONS, BASIS_RANK_RTOL
 
@@ -34,15 +38,13 @@ from .codegen import template_text
 from .controller_variables import ControllerVariable
 from .errors import NativeBuildError
 
-__all__ = ["NATIVE_FINAL_VALUES", "MAX_SAMPLES", "MAX_SECTIONS", "INNER_RTOL", "RUNTIME_FINGERPRINT_KEYS", "check_realisable",
+__all__ = ["NATIVE_FINAL_VALUES", "MAX_SAMPLES", "MAX_SECTIONS", "RUNTIME_FINGERPRINT_KEYS", "check_realisable",
            "render_controller_data", "c_string_literal"]
 
 #: longest trial the generator writes (the header holds two doubles per sample)
 MAX_SAMPLES = 2_000_000
 #: sections the C filter's scratch holds (ILC_MAX_SECTIONS in ilc_core.h)
 MAX_SECTIONS = 64
-#: LSQR's stopping tolerance of the norm-optimal solve (ffcore.ilc_methods.norm_optimal_update's default rtol)
-INNER_RTOL = 1e-10
 #: the final-value modes the C update implements (ffcore.trial_update): "record" needs the hold check at run time
 NATIVE_FINAL_VALUES = ("model", "free")
 #: fingerprint entries the C writes from its run-time parameters
@@ -116,6 +118,17 @@ def check_realisable(session: LearningSession, *, model_label: str) -> None:
                                f"({session.samples} samples)")
 
 
+def _lq_fields(session: LearningSession) -> dict:
+    """The template's CTL_LQ_* fields: ffcore.norm_optimal.lq_realisation of the session's model."""
+    q = lq_realisation(session.dmodel)
+    rows, cols, values = q.nonzeros()
+    return dict(lq_nx=q.states, lq_nx_alloc=max(q.states, 1), lq_nnz=rows.size, lq_nnz_alloc=max(rows.size, 1),
+                lq_d=_hex(q.D), lq_rows=", ".join(str(int(r)) for r in rows) or "0",
+                lq_cols=", ".join(str(int(c)) for c in cols) or "0",
+                lq_values=_hex_array(values) if rows.size else "    0.0,",
+                lq_b=_hex_array(q.B) if q.states else "    0.0,", lq_c=_hex_array(q.C) if q.states else "    0.0,")
+
+
 def _variable_rows(variables: Sequence[ControllerVariable]) -> tuple[str, str]:
     kinds = {"Real": "CTL_REAL", "Integer": "CTL_INTEGER", "String": "CTL_STRING"}
     causality = {"input": "CTL_INPUT", "output": "CTL_OUTPUT", "parameter": "CTL_PARAMETER"}
@@ -171,7 +184,7 @@ def render_controller_data(*, session: LearningSession, variables: Sequence[Cont
         final_fixed=int(c.final_value != "free" and session.hold_from is not None),
         final_value=_hex(final_command(session.dmodel, c.length_m)),
         safe_alpha=_hex(safe_step(session.dmodel)),
-        inner_rtol=_hex(INNER_RTOL),
+        **_lq_fields(session),
         n_sections=n_sections,
         n_sections_alloc=max(n_sections, 1),
         gain=_hex(g.gain),

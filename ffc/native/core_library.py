@@ -21,7 +21,7 @@ from ffcore.basis import lowpass_coefficients
 
 from .compiler import compile_shared
 
-__all__ = ["CoreLibrary", "CoreSolve", "CoreBasisStep", "FAMILY_BITS", "load_core"]
+__all__ = ["CoreLibrary", "CoreGains", "CoreBasisStep", "FAMILY_BITS", "load_core"]
 
 _D = ctypes.POINTER(ctypes.c_double)
 
@@ -32,11 +32,13 @@ class _Filter(ctypes.Structure):
 
 
 class _Hold(ctypes.Structure):
-    _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("s", ctypes.c_double)]
+    _fields_ = [("n", ctypes.c_size_t), ("k", ctypes.c_size_t), ("active", ctypes.c_int), ("fixed", ctypes.c_int),
+                ("s", ctypes.c_double)]
 
 
-class _Solve(ctypes.Structure):
-    _fields_ = [("iterations", ctypes.c_int), ("relative_residual", ctypes.c_double)]
+class _LqModel(ctypes.Structure):
+    _fields_ = [("nx", ctypes.c_size_t), ("nnz", ctypes.c_size_t), ("rows", ctypes.c_void_p), ("cols", ctypes.c_void_p),
+                ("values", ctypes.c_void_p), ("b", ctypes.c_void_p), ("c", ctypes.c_void_p), ("d", ctypes.c_double)]
 
 
 class _BasisSpec(ctypes.Structure):
@@ -65,13 +67,34 @@ class CoreBasisStep:
     phi: np.ndarray
 
 
-@dataclass(frozen=True)
-class CoreSolve:
-    """A norm-optimal update: the correction [m], LSQR iterations, the normal equations' relative residual."""
+class CoreGains:
+    """The norm-optimal law's Riccati gains computed in C (ilc_norm_optimal_gains) for one model, w, N, hold.
 
-    du: np.ndarray
-    iterations: int
-    relative_residual: float
+    Attributes
+    ----------
+    status : int
+        0, or t + 1 where the recursion's R_t >= w check failed.
+    K, r_inverse : ndarray
+        The gains (steps x nx) and 1 / R_t.
+    """
+
+    def __init__(self, lib, realisation, n: int, weight: float, hold_from: int | None, fixed_tail: bool):
+        rows, cols, values = realisation.nonzeros()
+        self._keep = [np.ascontiguousarray(rows, dtype=np.intc), np.ascontiguousarray(cols, dtype=np.intc),
+                      _array(values), _array(realisation.B), _array(realisation.C)]
+        r, c, v, b, cc = self._keep
+        self.model = _LqModel(realisation.states, rows.size, r.ctypes.data, c.ctypes.data, v.ctypes.data,
+                              b.ctypes.data, cc.ctypes.data, float(realisation.D))
+        make = lib.ilc_hold_fixed if fixed_tail else lib.ilc_hold
+        self.hold = make(n, -1 if hold_from is None else int(hold_from))
+        steps = lib.ilc_norm_optimal_steps(ctypes.byref(self.hold))
+        self.K = np.zeros((steps, realisation.states))
+        self.r_inverse = np.zeros(steps)
+        self.work = np.zeros(max(lib.ilc_norm_optimal_gains_work(realisation.states), 2 * realisation.states, 1))
+        self.status = lib.ilc_norm_optimal_gains(ctypes.byref(self.model), ctypes.byref(self.hold), float(weight),
+                                                 self.K.ctypes.data_as(_D), self.r_inverse.ctypes.data_as(_D),
+                                                 self.work.ctypes.data_as(_D))
+        self.weight, self.samples = float(weight), int(n)
 
 
 def _array(x) -> np.ndarray:
@@ -84,11 +107,19 @@ class CoreLibrary:
     def __init__(self, lib: ctypes.CDLL):
         self._lib = lib
         lib.ilc_hold.restype, lib.ilc_hold.argtypes = _Hold, [ctypes.c_size_t, ctypes.c_long]
+        lib.ilc_hold_fixed.restype, lib.ilc_hold_fixed.argtypes = _Hold, [ctypes.c_size_t, ctypes.c_long]
+        lib.ilc_norm_optimal_steps.restype, lib.ilc_norm_optimal_steps.argtypes = ctypes.c_size_t, [ctypes.c_void_p]
+        lib.ilc_norm_optimal_gains_work.restype = ctypes.c_size_t
+        lib.ilc_norm_optimal_gains_work.argtypes = [ctypes.c_size_t]
+        lib.ilc_norm_optimal_gains.restype = ctypes.c_size_t
+        lib.ilc_norm_optimal_gains.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, _D, _D, _D]
+        lib.ilc_norm_optimal_update.restype = None
+        lib.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, _D, _D, _D, _D, _D]
+        lib.ilc_norm_optimal_residual.restype = ctypes.c_double
+        lib.ilc_norm_optimal_residual.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, _D, _D,
+                                                  ctypes.c_size_t, _D]
         lib.ilc_gradient_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, _D, _D,
                                             ctypes.c_size_t]
-        lib.ilc_norm_optimal_update.restype = _Solve
-        lib.ilc_norm_optimal_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                                ctypes.c_size_t, _D, _D, ctypes.c_size_t, _D]
         lib.ilc_sum.restype, lib.ilc_sum.argtypes = ctypes.c_double, [_D, ctypes.c_size_t]
         lib.ilc_basis_size.restype, lib.ilc_basis_size.argtypes = ctypes.c_size_t, [ctypes.c_void_p]
         lib.ilc_basis_build.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_size_t, ctypes.c_double, _D,
@@ -116,17 +147,30 @@ class CoreLibrary:
                                       du.ctypes.data_as(_D), e.size)
         return du
 
-    def norm_optimal_update(self, digital_filter, error, weight: float, *, hold_from: int | None = None,
-                            rtol: float = 1e-10, maxiter: int | None = None, bound=None) -> CoreSolve:
-        """Norm-optimal ILC in C: argmin ||e + G du||^2 + w ||du||^2 by LSQR (at most maxiter steps, default n)."""
+    def norm_optimal_gains(self, realisation, n: int, weight: float, *, hold_from: int | None = None,
+                           fixed_tail: bool = False) -> CoreGains:
+        """The Riccati gains in C for `realisation` (:func:`ffcore.norm_optimal.lq_realisation`)."""
+        return CoreGains(self._lib, realisation, n, weight, hold_from, fixed_tail)
+
+    def norm_optimal_update(self, gains: CoreGains, error) -> np.ndarray:
+        """Norm-optimal ILC in C with `gains`: the backward and the forward pass [m]."""
         e = _array(error)
-        filt, hold, _keep = bound or self.bind(digital_filter, e.size, hold_from)
+        if e.size != gains.samples:
+            raise ValueError(f"error has {e.size} samples; the gains are for {gains.samples}")
         du = np.empty_like(e)
-        work = np.empty(6 * e.size)
-        r = self._lib.ilc_norm_optimal_update(ctypes.byref(filt), ctypes.byref(hold), float(weight), float(rtol),
-                                              e.size if maxiter is None else int(maxiter), e.ctypes.data_as(_D),
-                                              du.ctypes.data_as(_D), e.size, work.ctypes.data_as(_D))
-        return CoreSolve(du, r.iterations, r.relative_residual)
+        self._lib.ilc_norm_optimal_update(ctypes.byref(gains.model), ctypes.byref(gains.hold),
+                                          gains.K.ctypes.data_as(_D), gains.r_inverse.ctypes.data_as(_D),
+                                          e.ctypes.data_as(_D), du.ctypes.data_as(_D), gains.work.ctypes.data_as(_D))
+        return du
+
+    def norm_optimal_residual(self, digital_filter, gains: CoreGains, error, du) -> float:
+        """The normal equations' relative residual of `du`, in C (ilc_norm_optimal_residual)."""
+        e, d = _array(error), _array(du)
+        filt, _hold, _keep = self.bind(digital_filter, e.size, None)
+        work = np.empty(3 * e.size)
+        return self._lib.ilc_norm_optimal_residual(ctypes.byref(filt), ctypes.byref(gains.hold), gains.weight,
+                                                   e.ctypes.data_as(_D), d.ctypes.data_as(_D), e.size,
+                                                   work.ctypes.data_as(_D))
 
     def basis_step(self, digital_filter, spec, reference, command, error, output, *, dt: float, weight: float,
                    estimator: str, rtol: float) -> CoreBasisStep:

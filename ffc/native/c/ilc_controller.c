@@ -72,7 +72,11 @@ struct Controller {
     size_t ipiv[CTL_MAX_BASIS];
     char names[CTL_MAX_BASIS][NAME_LEN];
     /* work space of the trial's end */
-    double e[CTL_N], du[CTL_N], next[CTL_N], cg[6 * CTL_N];
+    double e[CTL_N], du[CTL_N], next[CTL_N], lq_work[2 * CTL_LQ_NX_ALLOC];
+    /* the norm-optimal law's Riccati gains (ilc_norm_optimal_gains), for the weight lq_weight (0: none yet) */
+    IlcLqModel lq;
+    double lq_weight, lq_k[CTL_N * CTL_LQ_NX_ALLOC], lq_rinv[CTL_N];
+    double lq_scratch[6 * (CTL_LQ_NX + 1) * (CTL_LQ_NX + 1) + 4 * (CTL_LQ_NX + 1)];
     double dtail[CTL_N], gtail[CTL_N]; /* the final-value change and its predicted effect G dtail */
 };
 
@@ -249,6 +253,15 @@ Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
     c->filter.gain = CTL_GAIN;
     c->filter.shift = CTL_SHIFT;
     c->hold = CTL_FINAL_FIXED ? ilc_hold_fixed(CTL_N, CTL_HOLD_FROM) : ilc_hold(CTL_N, CTL_HOLD_FROM);
+    c->lq.nx = CTL_LQ_NX;
+    c->lq.nnz = CTL_LQ_NNZ;
+    c->lq.rows = CTL_LQ_ROWS;
+    c->lq.cols = CTL_LQ_COLS;
+    c->lq.values = CTL_LQ_VALUES;
+    c->lq.b = CTL_LQ_B;
+    c->lq.c = CTL_LQ_C;
+    c->lq.d = CTL_LQ_D;
+    c->lq_weight = 0.0;
     return c;
 }
 
@@ -587,6 +600,7 @@ static int build_basis(Controller *c)
 /* the update law, its step and weight, and the fingerprint they enter; -1 when refused or out of memory */
 static int configure(Controller *c)
 {
+    char xs[JSON_NUM_LEN];
     double alpha = c->v.real[CTL_VR_ilc_alpha];
     int preview = c->v.integer[CTL_VR_basis_preview];
     const char *law = ctl_get_string(c, CTL_VR_update_law);
@@ -630,6 +644,17 @@ static int configure(Controller *c)
         return build_basis(c);
     }
     basis_release(c);
+    if (c->law == LAW_NORM_OPTIMAL && c->lq_weight != c->weight) { /* the gains depend on the weight only */
+        size_t bad = ilc_norm_optimal_gains(&c->lq, &c->hold, c->weight, c->lq_k, c->lq_rinv, c->lq_scratch);
+        if (bad != 0) {
+            fmt(c->weight, xs);
+            ERROR(c, "ilc_weight = %s: the norm-optimal law's Riccati recursion lost definiteness at sample %lu "
+                     "(R < weight or not finite); the model cannot be used with it", xs, (unsigned long)(bad - 1));
+            c->lq_weight = 0.0;
+            return -1;
+        }
+        c->lq_weight = c->weight;
+    }
     return 0;
 }
 
@@ -768,8 +793,7 @@ static int finish_trial(Controller *c)
     if (c->law == LAW_GRADIENT) {
         ilc_gradient_update(&c->filter, &c->hold, c->alpha, c->e, c->du, CTL_N);
     } else if (c->law == LAW_NORM_OPTIMAL) {
-        ilc_norm_optimal_update(&c->filter, &c->hold, c->weight, CTL_INNER_RTOL, ilc_hold_size(&c->hold), c->e,
-                                c->du, CTL_N, c->cg);
+        ilc_norm_optimal_update(&c->lq, &c->hold, c->lq_k, c->lq_rinv, c->e, c->du, c->lq_work);
     } else {
         size_t j, n = CTL_N;
         int st = ilc_basis_step(&c->solver, c->estimator, c->e, c->v.y, &c->filter, &c->basis, CTL_DT, CTL_BASIS_RTOL,

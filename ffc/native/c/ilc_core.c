@@ -187,18 +187,180 @@ void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, con
     }
 }
 
-/* out = A v = G P v (n samples); x: n doubles of scratch */
-static void op_forward(const IlcFilter *g, const IlcHold *h, const double *v, double *out, double *x)
+/* ------------------------------------------------------------------ norm-optimal: the exact LQ solve */
+/* out = A^T s (sparse A); out and s may not overlap */
+static void lq_at(const IlcLqModel *q, const double *s, double *out)
 {
-    ilc_hold_expand(h, v, x);
-    ilc_filter_apply(g, x, out, h->n);
+    size_t j;
+    memset(out, 0, q->nx * sizeof *out);
+    for (j = 0; j < q->nnz; j++) {
+        out[q->cols[j]] += q->values[j] * s[q->rows[j]];
+    }
 }
 
-/* out = A^T u = P^T G^T u (hold-size values); x: n doubles of scratch */
-static void op_adjoint(const IlcFilter *g, const IlcHold *h, const double *u, double *out, double *x)
+/* out = A x (sparse A) */
+static void lq_a(const IlcLqModel *q, const double *x, double *out)
 {
-    ilc_filter_adjoint(g, u, x, h->n);
-    ilc_hold_restrict(h, x, out);
+    size_t j;
+    memset(out, 0, q->nx * sizeof *out);
+    for (j = 0; j < q->nnz; j++) {
+        out[q->rows[j]] += q->values[j] * x[q->cols[j]];
+    }
+}
+
+size_t ilc_norm_optimal_steps(const IlcHold *h)
+{
+    return h->active ? (h->fixed ? h->k : h->k + 1) : h->n;
+}
+
+size_t ilc_norm_optimal_gains_work(size_t nx)
+{
+    size_t m = nx + 1;
+    return 6 * m * m + 4 * m;
+}
+
+/* One step back of the Riccati recursion (ffcore.norm_optimal._riccati), dense, Joseph form:
+ * from P (m x m), the transition Ah (m x no, row-major), the input column Bh (m; NULL: no input), the
+ * output row Ch (no) and D, to Pn (no x no) = Acl^T P Acl + Ccl Ccl^T + w K K^T (+ wlast on the last
+ * diagonal entry), Acl = Ah - Bh K, Ccl = Ch - D K, symmetrised; K (no) and R returned when Bh is given.
+ * scratch: acl and t (m x no), pb (m). Returns R (0 without input). */
+static double riccati_step(const double *P, size_t m, const double *Ah, const double *Bh, const double *Ch, double D,
+                           double w, double wlast, size_t no, double *Pn, double *K, double *acl, double *t,
+                           double *pb)
+{
+    size_t i, j, l;
+    double R = 0.0;
+    if (Bh != NULL) {
+        for (i = 0; i < m; i++) {
+            double acc = 0.0;
+            for (j = 0; j < m; j++) acc += P[i * m + j] * Bh[j];
+            pb[i] = acc;
+        }
+        R = w + D * D;
+        for (i = 0; i < m; i++) R += Bh[i] * pb[i];
+        for (j = 0; j < no; j++) {
+            double acc = 0.0;
+            for (i = 0; i < m; i++) acc += pb[i] * Ah[i * no + j];
+            K[j] = (acc + D * Ch[j]) / R;
+        }
+    }
+    for (i = 0; i < m; i++) {
+        for (j = 0; j < no; j++) {
+            acl[i * no + j] = Bh != NULL ? Ah[i * no + j] - Bh[i] * K[j] : Ah[i * no + j];
+        }
+    }
+    for (i = 0; i < m; i++) { /* t = P Acl */
+        for (j = 0; j < no; j++) {
+            double acc = 0.0;
+            for (l = 0; l < m; l++) acc += P[i * m + l] * acl[l * no + j];
+            t[i * no + j] = acc;
+        }
+    }
+    for (i = 0; i < no; i++) {
+        double ci = Bh != NULL ? Ch[i] - D * K[i] : Ch[i];
+        for (j = 0; j < no; j++) {
+            double acc = 0.0, cj = Bh != NULL ? Ch[j] - D * K[j] : Ch[j];
+            for (l = 0; l < m; l++) acc += acl[l * no + i] * t[l * no + j];
+            acc += ci * cj;
+            if (Bh != NULL) acc += w * K[i] * K[j];
+            Pn[i * no + j] = acc;
+        }
+    }
+    if (wlast != 0.0) Pn[no * no - 1] += wlast;
+    for (i = 0; i < no; i++) {
+        for (j = i + 1; j < no; j++) {
+            double avg = 0.5 * (Pn[i * no + j] + Pn[j * no + i]);
+            Pn[i * no + j] = Pn[j * no + i] = avg;
+        }
+    }
+    return R;
+}
+
+size_t ilc_norm_optimal_gains(const IlcLqModel *q, const IlcHold *h, double weight, double *K, double *rinv,
+                              double *work)
+{
+    size_t nx = q->nx, m = nx + 1, n = h->n, steps = ilc_norm_optimal_steps(h), i, j, t;
+    int held = h->active && !h->fixed;
+    double *P = work, *Pn = P + m * m, *Ah = Pn + m * m, *acl = Ah + m * m, *tt = acl + m * m, *A = tt + m * m;
+    double *Bh = A + m * m, *Ch = Bh + m, *pb = Ch + m, *unused = pb + m;
+    (void)unused;
+    memset(A, 0, nx * nx * sizeof *A);
+    for (j = 0; j < q->nnz; j++) {
+        A[q->rows[j] * nx + q->cols[j]] = q->values[j];
+    }
+    if (held) { /* the augmented tail (x, c): Aa = [[A, B], [0, 1]], Ca = [C, D], stage cost + w c^2 */
+        memset(Ah, 0, m * m * sizeof *Ah);
+        for (i = 0; i < nx; i++) {
+            for (j = 0; j < nx; j++) Ah[i * m + j] = A[i * nx + j];
+            Ah[i * m + nx] = q->b[i];
+            Ch[i] = q->c[i];
+        }
+        Ah[nx * m + nx] = 1.0;
+        Ch[nx] = q->d;
+        memset(P, 0, m * m * sizeof *P);
+        for (t = n; t-- > steps;) {
+            riccati_step(P, m, Ah, NULL, Ch, 0.0, weight, weight, m, Pn, NULL, acl, tt, pb);
+            memcpy(P, Pn, m * m * sizeof *P);
+        }
+    } else { /* the fixed tail: no input */
+        memset(P, 0, nx * nx * sizeof *P);
+        for (t = n; t-- > steps;) {
+            riccati_step(P, nx, A, NULL, q->c, 0.0, weight, 0.0, nx, Pn, NULL, acl, tt, pb);
+            memcpy(P, Pn, nx * nx * sizeof *P);
+        }
+    }
+    for (t = steps; t-- > 0;) {
+        double R;
+        if (held && t == h->k) { /* c chosen here: A_k = [A; 0], B_k = [B; 1] on the augmented P */
+            memset(Ah, 0, m * nx * sizeof *Ah);
+            memcpy(Ah, A, nx * nx * sizeof *Ah);
+            memcpy(Bh, q->b, nx * sizeof *Bh);
+            Bh[nx] = 1.0;
+            R = riccati_step(P, m, Ah, Bh, q->c, q->d, weight, 0.0, nx, Pn, K + t * nx, acl, tt, pb);
+        } else {
+            R = riccati_step(P, nx, A, q->b, q->c, q->d, weight, 0.0, nx, Pn, K + t * nx, acl, tt, pb);
+        }
+        if (!(R >= weight && isfinite(R))) {
+            return t + 1;
+        }
+        rinv[t] = 1.0 / R;
+        memcpy(P, Pn, nx * nx * sizeof *P);
+    }
+    return 0;
+}
+
+void ilc_norm_optimal_update(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
+                             const double *e, double *du, double *work)
+{
+    size_t nx = q->nx, n = h->n, steps = ilc_norm_optimal_steps(h), i, t;
+    int held = h->active && !h->fixed;
+    double *s = work, *tmp = work + nx, sc = 0.0;
+    memset(s, 0, nx * sizeof *s);
+    for (t = n; t-- > steps;) { /* the tail: no input; the held value's costate sums beta */
+        sc += ilc_dot(q->b, s, nx) + q->d * e[t];
+        lq_at(q, s, tmp);
+        for (i = 0; i < nx; i++) s[i] = tmp[i] + q->c[i] * e[t];
+    }
+    for (t = steps; t-- > 0;) { /* beta_t is kept in du[t] until the forward pass reads it */
+        const double *k = K + t * nx;
+        double b = ilc_dot(q->b, s, nx) + q->d * e[t];
+        if (held && t == h->k) {
+            b += sc;
+        }
+        du[t] = b;
+        lq_at(q, s, tmp);
+        for (i = 0; i < nx; i++) s[i] = tmp[i] + (q->c[i] * e[t] - k[i] * b);
+    }
+    memset(s, 0, nx * sizeof *s); /* now x */
+    for (t = 0; t < steps; t++) {
+        double u = -ilc_dot(K + t * nx, s, nx) - du[t] * rinv[t];
+        du[t] = u;
+        lq_a(q, s, tmp);
+        for (i = 0; i < nx; i++) s[i] = tmp[i] + q->b[i] * u;
+    }
+    for (t = steps; t < n; t++) {
+        du[t] = held ? du[h->k] : 0.0;
+    }
 }
 
 static double norm2(const double *x, size_t n)
@@ -206,162 +368,24 @@ static double norm2(const double *x, size_t n)
     return sqrt(ilc_dot(x, x, n));
 }
 
-static double sign(double x)
-{
-    return x > 0 ? 1.0 : x < 0 ? -1.0 : 0.0;
-}
-
-/* Givens rotation (c, s, r) of scipy's lsqr._sym_ortho (S.-C. Choi's SymOrtho) */
-static void sym_ortho(double a, double b, double *c, double *s, double *r)
-{
-    double tau;
-    if (b == 0) {
-        *c = sign(a), *s = 0.0, *r = fabs(a);
-    } else if (a == 0) {
-        *c = 0.0, *s = sign(b), *r = fabs(b);
-    } else if (fabs(b) > fabs(a)) {
-        tau = a / b;
-        *s = sign(b) / sqrt(1 + tau * tau);
-        *c = *s * tau;
-        *r = b / *s;
-    } else {
-        tau = b / a;
-        *c = sign(a) / sqrt(1 + tau * tau);
-        *s = *c * tau;
-        *r = a / *c;
-    }
-}
-
-/* LSQR (Paige and Saunders, ACM TOMS 8, 1982) for min ||A v - b||^2 + damp^2 ||v||^2, A = G P, b = -e,
- * from v = 0, as scipy.sparse.linalg.lsqr computes it (same recurrences and stopping tests, atol = btol =
- * rtol, no condition limit, at most maxiter steps), which is what ffcore.ilc_methods.norm_optimal_update
- * calls. Returns the steps taken; v: hold-size values. */
-static int lsqr(const IlcFilter *g, const IlcHold *h, double damp, double rtol, size_t maxiter, const double *e,
-                double *v, double *work)
-{
-    const double eps = 2.220446049250313e-16; /* numpy.finfo(float64).eps */
-    size_t i, n = h->n, m = ilc_hold_size(h);
-    double *u = work, *vv = work + n, *w = work + 2 * n, *t = work + 3 * n, *x = work + 4 * n;
-    double anorm = 0.0, acond = 0.0, dampsq = damp * damp, ddnorm = 0.0, res2 = 0.0, xnorm = 0.0, xxnorm = 0.0;
-    double z = 0.0, cs2 = -1.0, sn2 = 0.0, bnorm, beta, alfa = 0.0, rhobar, phibar, rnorm, arnorm;
-    int itn = 0;
-    for (i = 0; i < n; i++) u[i] = -e[i];
-    for (i = 0; i < m; i++) v[i] = 0.0;
-    bnorm = norm2(u, n);
-    beta = bnorm;
-    if (beta > 0) {
-        for (i = 0; i < n; i++) u[i] = (1 / beta) * u[i];
-        op_adjoint(g, h, u, vv, x);
-        alfa = norm2(vv, m);
-    } else {
-        for (i = 0; i < m; i++) vv[i] = 0.0;
-    }
-    if (alfa > 0) {
-        for (i = 0; i < m; i++) vv[i] = (1 / alfa) * vv[i];
-    }
-    memcpy(w, vv, m * sizeof *w);
-    rhobar = alfa;
-    phibar = beta;
-    rnorm = beta;
-    arnorm = alfa * beta;
-    if (arnorm == 0) {
-        return 0;
-    }
-    while ((size_t)itn < maxiter) {
-        double rhobar1, psi, cs, sn, rho, theta, phi, tau, t1, t2, dk2 = 0.0, delta, gambar, rhs, zbar, gamma;
-        double res1, test1, test2, test3, rtol_k;
-        int stop = 0;
-        itn++;
-        op_forward(g, h, vv, t, x);
-        for (i = 0; i < n; i++) u[i] = t[i] - alfa * u[i];
-        beta = norm2(u, n);
-        if (beta > 0) {
-            for (i = 0; i < n; i++) u[i] = (1 / beta) * u[i];
-            anorm = sqrt(anorm * anorm + alfa * alfa + beta * beta + dampsq);
-            op_adjoint(g, h, u, t, x);
-            for (i = 0; i < m; i++) vv[i] = t[i] - beta * vv[i];
-            alfa = norm2(vv, m);
-            if (alfa > 0) {
-                for (i = 0; i < m; i++) vv[i] = (1 / alfa) * vv[i];
-            }
-        }
-        if (damp > 0) {
-            double cs1, sn1;
-            rhobar1 = sqrt(rhobar * rhobar + dampsq);
-            cs1 = rhobar / rhobar1;
-            sn1 = damp / rhobar1;
-            psi = sn1 * phibar;
-            phibar = cs1 * phibar;
-        } else {
-            rhobar1 = rhobar;
-            psi = 0.0;
-        }
-        sym_ortho(rhobar1, beta, &cs, &sn, &rho);
-        theta = sn * alfa;
-        rhobar = -cs * alfa;
-        phi = cs * phibar;
-        phibar = sn * phibar;
-        tau = sn * phi;
-        t1 = phi / rho;
-        t2 = -theta / rho;
-        for (i = 0; i < m; i++) {
-            double dk = (1 / rho) * w[i];
-            dk2 += dk * dk;
-            v[i] = v[i] + t1 * w[i];
-            w[i] = vv[i] + t2 * w[i];
-        }
-        dk2 = sqrt(dk2);
-        ddnorm = ddnorm + dk2 * dk2;
-        delta = sn2 * rho;
-        gambar = -cs2 * rho;
-        rhs = phi - delta * z;
-        zbar = rhs / gambar;
-        xnorm = sqrt(xxnorm + zbar * zbar);
-        gamma = sqrt(gambar * gambar + theta * theta);
-        cs2 = gambar / gamma;
-        sn2 = theta / gamma;
-        z = rhs / gamma;
-        xxnorm = xxnorm + z * z;
-        acond = anorm * sqrt(ddnorm);
-        res1 = phibar * phibar;
-        res2 = res2 + psi * psi;
-        rnorm = sqrt(res1 + res2);
-        arnorm = alfa * fabs(tau);
-        test1 = rnorm / bnorm;
-        test2 = arnorm / (anorm * rnorm + eps);
-        test3 = 1 / (acond + eps);
-        t1 = test1 / (1 + anorm * xnorm / bnorm);
-        rtol_k = rtol + rtol * anorm * xnorm / bnorm;
-        stop = 1 + test3 <= 1 || 1 + test2 <= 1 || 1 + t1 <= 1 || test2 <= rtol || test1 <= rtol_k;
-        if (stop) {
-            break;
-        }
-    }
-    return itn;
-}
-
-IlcSolve ilc_norm_optimal_update(const IlcFilter *g, const IlcHold *h, double weight, double rtol, size_t maxiter,
-                                 const double *e, double *du, size_t n, double *work)
+double ilc_norm_optimal_residual(const IlcFilter *g, const IlcHold *h, double weight, const double *e,
+                                 const double *du, size_t n, double *work)
 {
     size_t i, m = ilc_hold_size(h);
-    double *v = work + 5 * n, *x = work, *y = work + n, *r = work + 2 * n, bnorm;
-    IlcSolve out = {0, 0.0};
-    /* b = P^T G^T e: nothing to correct when it is zero (as _least_squares returns) */
-    op_adjoint(g, h, e, r, x);
+    double *x = work, *y = work + n, *r = work + 2 * n, bnorm;
+    ilc_filter_adjoint(g, e, x, n);
+    ilc_hold_restrict(h, x, r);
     bnorm = norm2(r, m);
     if (bnorm == 0.0) {
-        memset(du, 0, n * sizeof *du);
-        return out;
+        return 0.0;
     }
-    out.iterations = lsqr(g, h, sqrt(weight), rtol, maxiter, e, v, work);
-    ilc_hold_expand(h, v, du);
-    /* the normal equations' relative residual ||P^T G^T (e + G du) + w v|| / ||P^T G^T e|| */
     ilc_filter_apply(g, du, y, n);
     for (i = 0; i < n; i++) y[i] = e[i] + y[i];
-    op_adjoint(g, h, y, r, x);
-    for (i = 0; i < m; i++) r[i] = r[i] + weight * v[i];
-    out.relative_residual = norm2(r, m) / bnorm;
-    return out;
+    ilc_filter_adjoint(g, y, x, n);
+    ilc_hold_restrict(h, x, r);
+    ilc_hold_restrict(h, du, y); /* v = P^T du */
+    for (i = 0; i < m; i++) r[i] = r[i] + weight * y[i];
+    return norm2(r, m) / bnorm;
 }
 
 /* ------------------------------------------------------------------ metrics */

@@ -12,9 +12,13 @@
  *   hold     the correction held constant from sample k (ILCOptions.hold_from): Algorithm 1 replaces
  *            the tail of G^T e by its mean; norm-optimal works on v with du = P v,
  *            P = [I_k, 1/sqrt(n-k) 1] (HoldMap)
+ *   norm-optimal  the exact finite-horizon LQ solve of ffcore/norm_optimal.py: the Riccati gains once
+ *            (ilc_norm_optimal_gains, O(n nx^3), at initialization), then per update one backward pass
+ *            for the costate and one forward pass for du (ilc_norm_optimal_update, O(n nx) with A
+ *            sparse: the model's real modal realisation, ffcore.norm_optimal.LQRealisation)
  *
- * Cost: one filter pass is O(n * sections); Algorithm 1 is one adjoint pass; norm-optimal is one
- * adjoint pass plus two passes per LSQR iteration (and two to report its residual).
+ * Cost: one filter pass is O(n * sections); Algorithm 1 is one adjoint pass; norm-optimal is the two
+ * passes of the LQ recursion (about 10 nx flops per sample).
  */
 #ifndef FFC_ILC_CORE_H
 #define FFC_ILC_CORE_H
@@ -40,11 +44,15 @@ typedef struct {
     double s;  /* sqrt(n - k) */
 } IlcHold;
 
+/* G as x[t+1] = A x[t] + B u[t], y[t] = C x[t] + D u[t], x[0] = 0, with A given by its nonzeros
+ * (ffcore.norm_optimal.LQRealisation: real 2x2 modal blocks, the input delay's shift register) */
 typedef struct {
-    int iterations;           /* LSQR iterations taken */
-    double relative_residual; /* of the normal equations: ||P^T G^T (e + G du) + w v|| / ||P^T G^T e|| (0 when
-                                 the right-hand side is 0) */
-} IlcSolve;
+    size_t nx, nnz;
+    const int *rows, *cols; /* A[rows[j]][cols[j]] = values[j] */
+    const double *values;
+    const double *b, *c;
+    double d;
+} IlcLqModel;
 
 typedef struct {
     double max_abs_error_m, rms_error_m, error_norm_m; /* of e = y - y* */
@@ -70,11 +78,22 @@ void ilc_hold_expand(const IlcHold *h, const double *v, double *x);   /* x = P v
 void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, const double *e, double *du,
                          size_t n);
 
-/* du = P v, v = argmin ||e + G P v||^2 + weight ||v||^2, by LSQR on the operator G P with damping
- * sqrt(weight), from v = 0 (ffcore.ilc_methods.norm_optimal_update: scipy.sparse.linalg.lsqr with
- * atol = btol = rtol, no condition limit), at most maxiter iterations. work: 6 n doubles. */
-IlcSolve ilc_norm_optimal_update(const IlcFilter *g, const IlcHold *h, double weight, double rtol, size_t maxiter,
-                                 const double *e, double *du, size_t n, double *work);
+/* samples with an input of their own: k + 1 (held tail), k (fixed tail), n (no hold) */
+size_t ilc_norm_optimal_steps(const IlcHold *h);
+/* doubles of scratch ilc_norm_optimal_gains needs for a model of nx states */
+size_t ilc_norm_optimal_gains_work(size_t nx);
+/* The Riccati gains of du = argmin ||e + G du||^2 + weight ||du||^2 with du held (or fixed) from h->k
+ * (ffcore.norm_optimal.norm_optimal_gains): K (steps x nx, row t = K_t) and rinv (steps, 1 / R_t).
+ * Returns 0, or t + 1 where R_t >= weight failed (an overflow: the recursion lost definiteness). */
+size_t ilc_norm_optimal_gains(const IlcLqModel *q, const IlcHold *h, double weight, double *K, double *rinv,
+                              double *work);
+/* du from e with those gains: one backward (costate) and one forward pass, no allocation. work: 2 nx doubles. */
+void ilc_norm_optimal_update(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
+                             const double *e, double *du, double *work);
+/* the normal equations' relative residual ||P^T G^T (e + G du) + w P^T du|| / ||P^T G^T e|| (0 when
+ * P^T G^T e = 0), by filtering with G: the check ffcore.ilc_methods.norm_optimal_update reports. work: 3 n */
+double ilc_norm_optimal_residual(const IlcFilter *g, const IlcHold *h, double weight, const double *e,
+                                 const double *du, size_t n, double *work);
 
 /* max |e|, rms(e), ||e||_2 of e = y - ref (written to e), and the settling of y into |y - target| < epsilon */
 IlcTrialMetrics ilc_trial_metrics(const double *y, const double *ref, double *e, size_t n, double target,
