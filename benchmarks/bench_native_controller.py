@@ -16,8 +16,9 @@ Measured, each over whole trials (1084 steps, the default move) with the control
     at the trial's length and longer.
 
 Friction on = the plant's HARDWARE_LIKE defaults (8 friction sub-steps per 10 us step); off =
-coulomb_n = stribeck_n = 0. Writes its section of docs/benchmarks.md. Run:
-``python benchmarks/bench_native_controller.py [--trials 8]`` (about a minute on 2 cores).
+coulomb_n = stribeck_n = 0. Writes its two sections of docs/benchmarks.md (the FMUs; (d) apart). Run:
+``python benchmarks/bench_native_controller.py [--trials 8]`` (a few minutes on 2 cores), or
+``--updates-only`` for (d) alone.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from ffc.native.fmi_headers import header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.ilc import gradient_update, safe_step  # noqa: E402
 from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
+from ffcore.norm_optimal import lq_realisation, norm_optimal_gains  # noqa: E402
 
 FRICTION_OFF = {"coulomb_n": 0.0, "stribeck_n": 0.0}
 T = 1e-5
@@ -139,7 +141,7 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
     alpha = safe_step(model)
     rows = []
     for n in sizes:
-        # a trial-like error: a decaying oscillation plus noise (LSQR iterations depend on its spectrum)
+        # a trial-like error: a decaying oscillation plus noise
         k = np.arange(n)
         e = 1e-6 * np.exp(-k / max(n / 5, 50)) * np.sin(2 * np.pi * 6.9e3 * k / 100e3)
         e += 1e-8 * np.random.default_rng(0).standard_normal(n)
@@ -148,25 +150,65 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
         t_sos = best(lambda: sig.sosfilt(sos, e), reps)
         t_c = best(lambda: core.gradient_update(g, e, alpha, bound=bound), reps)
         t_py = best(lambda: gradient_update(model, e, alpha), reps)
-        rows.append({"law": "gradient", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3, "py_ms": t_py * 1e3,
-                     "iterations": 0})
+        rows.append({"law": "gradient", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3, "py_ms": t_py * 1e3})
         if n <= 100_000:
-            reps_cg = max(1, min(reps, int(2e4 // n)))
-            solve = core.norm_optimal_update(g, e, 0.01, bound=bound)
-            t_c = best(lambda: core.norm_optimal_update(g, e, 0.01, bound=bound), reps_cg)
-            t_py = best(lambda: norm_optimal_update(model, e, weight=0.01), reps_cg)
+            hold = n - 300              # the held tail of a trial
+            t0 = time.perf_counter()
+            gains = core.norm_optimal_gains(lq_realisation(model), n, 0.01, hold_from=hold)
+            t_gc = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            norm_optimal_gains(model, 0.01, n, hold)
+            norm_optimal_update(model, e, weight=0.01, hold_from=hold)   # the first call builds the blocked passes
+            t_gpy = time.perf_counter() - t0
+            t_c = best(lambda: core.norm_optimal_update(gains, e), reps)
+            t_py = best(lambda: norm_optimal_update(model, e, weight=0.01, hold_from=hold), max(3, reps // 10))
             rows.append({"law": "norm-optimal", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3,
-                         "py_ms": t_py * 1e3, "iterations": solve.iterations})
+                         "py_ms": t_py * 1e3, "c_gains_ms": t_gc * 1e3, "py_gains_ms": t_gpy * 1e3})
         progress(f"update costs at n = {n}: done")
     return rows
+
+
+def update_table(updates: list[dict], load_before: float) -> str:
+    lines = [
+        "### The learning update against one sosfilt pass (`benchmarks/bench_native_controller.py`)",
+        "",
+        f"Machine: {machine()}; load average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after (shared: "
+        "about 2x spread between runs). C core through ctypes (about 1 us of call overhead included), one "
+        "`scipy.signal.sosfilt` pass of the model's 5 sections over the same record, ffcore's Python update "
+        "(norm-optimal: with its residual check, three more SOS passes); best of several runs. Norm-optimal "
+        "with w = 0.01 and the tail held from N - 300; its gains (the Riccati recursion, once per model, w, N "
+        "and hold) timed apart.",
+        "",
+        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | "
+        "gains once, C / Python [ms] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in updates:
+        once = f"{r['c_gains_ms']:.1f} / {r['py_gains_ms']:.0f}" if "c_gains_ms" in r else ""
+        lines.append(f"| {r['law']} | {r['n']:,} | {r['sosfilt_ms']:.3f} | {r['c_ms']:.3f} | "
+                     f"{r['c_ms'] / r['sosfilt_ms']:.2f} | {r['py_ms']:.3f} | {once} |")
+    lines += ["", "Algorithm 1 in C is one adjoint pass (time-reversed sections) plus the step. Norm-optimal is "
+                  "the exact finite-horizon LQ solve (ffcore/norm_optimal.py, docs/design/learning.md): one backward "
+                  "pass for the costate and one forward pass, about 10 nx flops per sample (nx = 10 states, A "
+                  "sparse: 20 nonzeros), against the 5 sections' 45 of sosfilt. Target for both: at most 3x one "
+                  "sosfilt pass."]
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- main
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=8, help="trials per measured campaign (default 8)")
+    ap.add_argument("--updates-only", action="store_true",
+                    help="measure only the learning update against one sosfilt pass (its own section)")
     args = ap.parse_args()
     load_before = os.getloadavg()[0]
+    if args.updates_only:
+        with tempfile.TemporaryDirectory(prefix="ffc-bench-ctl-") as tmp:
+            text = update_table(update_costs(pathlib.Path(tmp), (1084, 10_000, 100_000, 1_000_000)), load_before)
+        print(text)
+        print(f"\nwrote {update_section('native_controller_update', text)}")
+        return
     with tempfile.TemporaryDirectory(prefix="ffc-bench-ctl-") as tmp:
         tmp = pathlib.Path(tmp)
         progress("building the native plant and controllers, and the pythonfmu pair")
@@ -232,23 +274,13 @@ def main() -> None:
         "through ffc cosim (real time); the friction sub-steps of the plant (about 1 us per step) dominate "
         "the C host's step: the controller's own step is the difference between the friction-on and -off rows "
         "and the plant's figures in the section above.",
-        "",
-        "### The learning update against one sosfilt pass",
-        "",
-        "C core through ctypes (about 1 us of call overhead included), one `scipy.signal.sosfilt` pass of the "
-        "model's 5 sections over the same record, ffcore's Python update; best of several runs.",
-        "",
-        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | LSQR iterations |",
-        "|---|---|---|---|---|---|---|",
     ]
-    for r in updates:
-        lines.append(f"| {r['law']} | {r['n']:,} | {r['sosfilt_ms']:.3f} | {r['c_ms']:.3f} | "
-                     f"{r['c_ms'] / r['sosfilt_ms']:.2f} | {r['py_ms']:.3f} | {r['iterations'] or ''} |")
-    lines += ["", "Algorithm 1 in C is one adjoint pass (time-reversed sections) plus the step: the target is at "
-                  "most 3x one sosfilt pass. Norm-optimal is two passes per LSQR iteration (and two to report its residual)."]
     text = "\n".join(lines)
     print(text)
     print(f"\nwrote {update_section('native_controller', text)}")
+    text = update_table(updates, load_before)
+    print(text)
+    print(f"\nwrote {update_section('native_controller_update', text)}")
 
 
 if __name__ == "__main__":

@@ -101,10 +101,21 @@ class LQRealisation:
     def states(self) -> int:
         return self.B.size
 
-    def nonzeros(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rows, columns, values) of A's nonzero entries, row-major: what the C controller stores."""
-        r, c = np.nonzero(self.A)
-        return r, c, self.A[r, c]
+    def bands(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """A as the C controller stores it: (diagonal, upper, lower, (rows, columns, values) of the rest).
+
+        The modal blocks are tridiagonal (A[i, i], A[i, i+1], A[i+1, i]); the rest
+        (the delay's register and coupling column; all of a dense A) are row-major nonzeros.
+        """
+        A = self.A
+        n = A.shape[0]
+        rest = A.copy()
+        i = np.arange(n)
+        rest[i, i] = 0.0
+        rest[i[:-1], i[:-1] + 1] = 0.0
+        rest[i[:-1] + 1, i[:-1]] = 0.0
+        r, c = np.nonzero(rest)
+        return np.diag(A).copy(), np.diag(A, 1).copy(), np.diag(A, -1).copy(), (r, c, A[r, c])
 
     def markov(self, n: int) -> np.ndarray:
         """h[0..n-1] of this realisation (h[0] = D)."""

@@ -110,11 +110,14 @@ def test_realisation_is_sparse_modal_and_the_models_impulse_response(models):
         h = _impulse(g, 200)
         assert q.modal and q.D == g.Dd
         np.testing.assert_allclose(q.markov(200), h, rtol=0, atol=1e-13 * np.max(np.abs(h)))
-        # 2x2 blocks per pole pair (4 entries), the delay's register and its coupling column
-        rows, cols, _ = q.nonzeros()
+        # 2x2 blocks per pole pair (tridiagonal), the delay's register and its coupling column apart
+        diag, upper, lower, (rows, cols, values) = q.bands()
+        rebuilt = np.diag(diag) + np.diag(upper, 1) + np.diag(lower, -1)
+        rebuilt[rows, cols] = values
+        np.testing.assert_array_equal(rebuilt, q.A)
         m = DELAY if case == "delayed" else 0
         r = q.states - m
-        assert rows.size <= 2 * r + (r + m - 1 if m else 0), case
+        assert np.count_nonzero(q.A[:r, :r]) <= 2 * r and rows.size <= (r + m - 1 if m else 0), case
         assert lq_realisation(g) is q
 
 

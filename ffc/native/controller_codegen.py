@@ -121,12 +121,17 @@ def check_realisable(session: LearningSession, *, model_label: str) -> None:
 def _lq_fields(session: LearningSession) -> dict:
     """The template's CTL_LQ_* fields: ffcore.norm_optimal.lq_realisation of the session's model."""
     q = lq_realisation(session.dmodel)
-    rows, cols, values = q.nonzeros()
-    return dict(lq_nx=q.states, lq_nx_alloc=max(q.states, 1), lq_nnz=rows.size, lq_nnz_alloc=max(rows.size, 1),
-                lq_d=_hex(q.D), lq_rows=", ".join(str(int(r)) for r in rows) or "0",
+    diag, upper, lower, (rows, cols, values) = q.bands()
+
+    def doubles(x):
+        return _hex_array(x) if np.size(x) else "    0.0,"
+
+    return dict(lq_nx=q.states, lq_nx_alloc=max(q.states, 1), lq_band_alloc=max(q.states - 1, 1),
+                lq_nnz=rows.size, lq_nnz_alloc=max(rows.size, 1), lq_d=_hex(q.D),
+                lq_diag=doubles(diag), lq_upper=doubles(upper), lq_lower=doubles(lower),
+                lq_rows=", ".join(str(int(r)) for r in rows) or "0",
                 lq_cols=", ".join(str(int(c)) for c in cols) or "0",
-                lq_values=_hex_array(values) if rows.size else "    0.0,",
-                lq_b=_hex_array(q.B) if q.states else "    0.0,", lq_c=_hex_array(q.C) if q.states else "    0.0,")
+                lq_values=doubles(values), lq_b=doubles(q.B), lq_c=doubles(q.C))
 
 
 def _variable_rows(variables: Sequence[ControllerVariable]) -> tuple[str, str]:

@@ -37,8 +37,10 @@ class _Hold(ctypes.Structure):
 
 
 class _LqModel(ctypes.Structure):
-    _fields_ = [("nx", ctypes.c_size_t), ("nnz", ctypes.c_size_t), ("rows", ctypes.c_void_p), ("cols", ctypes.c_void_p),
-                ("values", ctypes.c_void_p), ("b", ctypes.c_void_p), ("c", ctypes.c_void_p), ("d", ctypes.c_double)]
+    _fields_ = [("nx", ctypes.c_size_t), ("diag", ctypes.c_void_p), ("upper", ctypes.c_void_p),
+                ("lower", ctypes.c_void_p), ("nnz", ctypes.c_size_t), ("rows", ctypes.c_void_p),
+                ("cols", ctypes.c_void_p), ("values", ctypes.c_void_p), ("b", ctypes.c_void_p), ("c", ctypes.c_void_p),
+                ("d", ctypes.c_double)]
 
 
 class _BasisSpec(ctypes.Structure):
@@ -79,12 +81,14 @@ class CoreGains:
     """
 
     def __init__(self, lib, realisation, n: int, weight: float, hold_from: int | None, fixed_tail: bool):
-        rows, cols, values = realisation.nonzeros()
-        self._keep = [np.ascontiguousarray(rows, dtype=np.intc), np.ascontiguousarray(cols, dtype=np.intc),
-                      _array(values), _array(realisation.B), _array(realisation.C)]
-        r, c, v, b, cc = self._keep
-        self.model = _LqModel(realisation.states, rows.size, r.ctypes.data, c.ctypes.data, v.ctypes.data,
-                              b.ctypes.data, cc.ctypes.data, float(realisation.D))
+        diag, upper, lower, (rows, cols, values) = realisation.bands()
+        self._keep = [_array(diag), _array(upper), _array(lower), np.ascontiguousarray(rows, dtype=np.intc),
+                      np.ascontiguousarray(cols, dtype=np.intc), _array(values), _array(realisation.B),
+                      _array(realisation.C)]
+        dg, up, lo, r, c, v, b, cc = self._keep
+        self.model = _LqModel(realisation.states, dg.ctypes.data, up.ctypes.data, lo.ctypes.data, rows.size,
+                              r.ctypes.data, c.ctypes.data, v.ctypes.data, b.ctypes.data, cc.ctypes.data,
+                              float(realisation.D))
         make = lib.ilc_hold_fixed if fixed_tail else lib.ilc_hold
         self.hold = make(n, -1 if hold_from is None else int(hold_from))
         steps = lib.ilc_norm_optimal_steps(ctypes.byref(self.hold))

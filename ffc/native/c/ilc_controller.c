@@ -254,6 +254,9 @@ Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
     c->filter.shift = CTL_SHIFT;
     c->hold = CTL_FINAL_FIXED ? ilc_hold_fixed(CTL_N, CTL_HOLD_FROM) : ilc_hold(CTL_N, CTL_HOLD_FROM);
     c->lq.nx = CTL_LQ_NX;
+    c->lq.diag = CTL_LQ_DIAG;
+    c->lq.upper = CTL_LQ_UPPER;
+    c->lq.lower = CTL_LQ_LOWER;
     c->lq.nnz = CTL_LQ_NNZ;
     c->lq.rows = CTL_LQ_ROWS;
     c->lq.cols = CTL_LQ_COLS;

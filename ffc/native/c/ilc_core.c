@@ -188,23 +188,31 @@ void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, con
 }
 
 /* ------------------------------------------------------------------ norm-optimal: the exact LQ solve */
-/* out = A^T s (sparse A); out and s may not overlap */
-static void lq_at(const IlcLqModel *q, const double *s, double *out)
+/* out = the tridiagonal matrix (diag, upper, lower) times x; out and x may not overlap */
+static void band(const double *restrict diag, const double *restrict upper, const double *restrict lower,
+                 const double *restrict x, double *restrict out, size_t nx)
 {
-    size_t j;
-    memset(out, 0, q->nx * sizeof *out);
-    for (j = 0; j < q->nnz; j++) {
-        out[q->cols[j]] += q->values[j] * s[q->rows[j]];
+    size_t i;
+    if (nx < 2) {
+        if (nx == 1) out[0] = diag[0] * x[0];
+        return;
     }
+    out[0] = diag[0] * x[0] + upper[0] * x[1];
+    for (i = 1; i + 1 < nx; i++) {
+        out[i] = lower[i - 1] * x[i - 1] + diag[i] * x[i] + upper[i] * x[i + 1];
+    }
+    out[nx - 1] = lower[nx - 2] * x[nx - 2] + diag[nx - 1] * x[nx - 1];
 }
 
-/* out = A x (sparse A) */
-static void lq_a(const IlcLqModel *q, const double *x, double *out)
+/* out = A x, or A^T x when `transposed` (out and x may not overlap) */
+static void lq_a(const IlcLqModel *q, const double *restrict x, double *restrict out, int transposed)
 {
-    size_t j;
-    memset(out, 0, q->nx * sizeof *out);
-    for (j = 0; j < q->nnz; j++) {
-        out[q->rows[j]] += q->values[j] * x[q->cols[j]];
+    size_t j, nnz = q->nnz;
+    const int *restrict rows = transposed ? q->cols : q->rows, *restrict cols = transposed ? q->rows : q->cols;
+    const double *restrict values = q->values;
+    band(q->diag, transposed ? q->lower : q->upper, transposed ? q->upper : q->lower, x, out, q->nx);
+    for (j = 0; j < nnz; j++) {
+        out[rows[j]] += values[j] * x[cols[j]];
     }
 }
 
@@ -285,6 +293,13 @@ size_t ilc_norm_optimal_gains(const IlcLqModel *q, const IlcHold *h, double weig
     double *Bh = A + m * m, *Ch = Bh + m, *pb = Ch + m, *unused = pb + m;
     (void)unused;
     memset(A, 0, nx * nx * sizeof *A);
+    for (i = 0; i < nx; i++) {
+        A[i * nx + i] = q->diag[i];
+        if (i + 1 < nx) {
+            A[i * nx + i + 1] = q->upper[i];
+            A[(i + 1) * nx + i] = q->lower[i];
+        }
+    }
     for (j = 0; j < q->nnz; j++) {
         A[q->rows[j] * nx + q->cols[j]] = q->values[j];
     }
@@ -329,34 +344,52 @@ size_t ilc_norm_optimal_gains(const IlcLqModel *q, const IlcHold *h, double weig
     return 0;
 }
 
+/* a . b with four partial sums (the passes' critical path is this reduction) */
+static double dot4(const double *a, const double *b, size_t n)
+{
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+    }
+    for (; i < n; i++) {
+        s0 += a[i] * b[i];
+    }
+    return (s0 + s1) + (s2 + s3);
+}
+
 void ilc_norm_optimal_update(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
                              const double *e, double *du, double *work)
 {
     size_t nx = q->nx, n = h->n, steps = ilc_norm_optimal_steps(h), i, t;
     int held = h->active && !h->fixed;
-    double *s = work, *tmp = work + nx, sc = 0.0;
+    const double *restrict B = q->b, *restrict C = q->c;
+    double *restrict s = work, *restrict tmp = work + nx, sc = 0.0, D = q->d;
     memset(s, 0, nx * sizeof *s);
     for (t = n; t-- > steps;) { /* the tail: no input; the held value's costate sums beta */
-        sc += ilc_dot(q->b, s, nx) + q->d * e[t];
-        lq_at(q, s, tmp);
-        for (i = 0; i < nx; i++) s[i] = tmp[i] + q->c[i] * e[t];
+        sc += dot4(B, s, nx) + D * e[t];
+        lq_a(q, s, tmp, 1);
+        for (i = 0; i < nx; i++) s[i] = tmp[i] + C[i] * e[t];
     }
     for (t = steps; t-- > 0;) { /* beta_t is kept in du[t] until the forward pass reads it */
-        const double *k = K + t * nx;
-        double b = ilc_dot(q->b, s, nx) + q->d * e[t];
+        const double *restrict k = K + t * nx;
+        double b = dot4(B, s, nx) + D * e[t], et = e[t];
         if (held && t == h->k) {
             b += sc;
         }
         du[t] = b;
-        lq_at(q, s, tmp);
-        for (i = 0; i < nx; i++) s[i] = tmp[i] + (q->c[i] * e[t] - k[i] * b);
+        lq_a(q, s, tmp, 1);
+        for (i = 0; i < nx; i++) s[i] = tmp[i] + (C[i] * et - k[i] * b);
     }
     memset(s, 0, nx * sizeof *s); /* now x */
     for (t = 0; t < steps; t++) {
-        double u = -ilc_dot(K + t * nx, s, nx) - du[t] * rinv[t];
+        double u = -dot4(K + t * nx, s, nx) - du[t] * rinv[t];
         du[t] = u;
-        lq_a(q, s, tmp);
-        for (i = 0; i < nx; i++) s[i] = tmp[i] + q->b[i] * u;
+        lq_a(q, s, tmp, 0);
+        for (i = 0; i < nx; i++) s[i] = tmp[i] + B[i] * u;
     }
     for (t = steps; t < n; t++) {
         du[t] = held ? du[h->k] : 0.0;

@@ -44,11 +44,14 @@ typedef struct {
     double s;  /* sqrt(n - k) */
 } IlcHold;
 
-/* G as x[t+1] = A x[t] + B u[t], y[t] = C x[t] + D u[t], x[0] = 0, with A given by its nonzeros
- * (ffcore.norm_optimal.LQRealisation: real 2x2 modal blocks, the input delay's shift register) */
+/* G as x[t+1] = A x[t] + B u[t], y[t] = C x[t] + D u[t], x[0] = 0, with A as three bands and the other
+ * nonzeros (ffcore.norm_optimal.LQRealisation.bands: the real 2x2 modal blocks are tridiagonal; the input
+ * delay's shift register and its coupling column are the rest) */
 typedef struct {
-    size_t nx, nnz;
-    const int *rows, *cols; /* A[rows[j]][cols[j]] = values[j] */
+    size_t nx;
+    const double *diag, *upper, *lower; /* A[i][i] (nx), A[i][i+1] and A[i+1][i] (nx - 1 each) */
+    size_t nnz;
+    const int *rows, *cols; /* and A[rows[j]][cols[j]] = values[j] */
     const double *values;
     const double *b, *c;
     double d;
