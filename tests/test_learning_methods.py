@@ -17,7 +17,6 @@ from ffcore.ilc_methods import (
     ZeroPhaseLowpass,
     gauss_newton_update,
     learn_with,
-    norm_optimal_update,
 )
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 from ffcore.session import LearningSession
