@@ -117,16 +117,6 @@ class LQRealisation:
         r, c = np.nonzero(rest)
         return np.diag(A).copy(), np.diag(A, 1).copy(), np.diag(A, -1).copy(), (r, c, A[r, c])
 
-    def markov(self, n: int) -> np.ndarray:
-        """h[0..n-1] of this realisation (h[0] = D)."""
-        h = np.empty(n)
-        h[0] = self.D
-        v = self.B.copy()
-        for k in range(1, n):
-            h[k] = self.C @ v
-            v = self.A @ v
-        return h
-
 
 def _modal_block(Ar: np.ndarray):
     """(T, blocks) with T^-1 Ar T block diagonal, or None where the eigenvectors are ill-conditioned."""

@@ -27,9 +27,13 @@ RATES = {"paper": 100e3, "biproper": 50e3, "delayed": 100e3}
 
 def _impulse(g: DiscreteModel, n: int) -> np.ndarray:
     """h[0..n-1] by scipy.signal.dlsim on (Ad, Bd, Cd, Dd)."""
+    return _dlsim_impulse(g.Ad, g.Bd, g.Cd, g.Dd, g.dt, n)
+
+
+def _dlsim_impulse(A, B, C, D, dt, n):
     u = np.zeros(n)
     u[0] = 1.0
-    _, y, _ = sig.dlsim((g.Ad, g.Bd[:, None], g.Cd[None, :], np.array([[g.Dd]]), g.dt), u)
+    _, y, _ = sig.dlsim((A, B[:, None], C[None, :], np.array([[D]]), dt), u)
     return y.ravel()
 
 
@@ -109,7 +113,8 @@ def test_realisation_is_sparse_modal_and_the_models_impulse_response(models):
         q = lq_realisation(g)
         h = _impulse(g, 200)
         assert q.modal and q.D == g.Dd
-        np.testing.assert_allclose(q.markov(200), h, rtol=0, atol=1e-13 * np.max(np.abs(h)))
+        np.testing.assert_allclose(_dlsim_impulse(q.A, q.B, q.C, q.D, g.dt, 200), h, rtol=0,
+                                   atol=1e-13 * np.max(np.abs(h)))
         # 2x2 blocks per pole pair (tridiagonal), the delay's register and its coupling column apart
         diag, upper, lower, (rows, cols, values) = q.bands()
         rebuilt = np.diag(diag) + np.diag(upper, 1) + np.diag(lower, -1)
