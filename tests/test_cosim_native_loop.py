@@ -5,6 +5,7 @@ through fmpy; the two must give identical records, learning-state files and erro
 """
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -70,8 +71,29 @@ def test_pythonfmu_fmus_take_the_python_loop(fmu_dir, tmp_path):
         run_trial(setup, stepping="fast")
 
 
-def test_a_failing_call_reports_the_same_error_in_both_loops(fmu_dir, tmp_path):
-    """The controller's last fmi2DoStep fails (its state file cannot be written): the same FMUError either way."""
+def test_a_failing_step_reports_the_same_error_in_both_loops(fmu_dir, tmp_path):
+    """The plant's first fmi2DoStep fails (a learning-state file whose command, 1e308 m, overflows the plant's
+    state): the same FMUError either way."""
+    state = tmp_path / "ls.json"
+    plant, ctl = fmu_dir / "StagePlantNative.fmu", fmu_dir / "ILCControllerNative.fmu"
+    run_trial(CosimSetup.load(plant, ctl, controller_params={"learning_state_file": str(state)}))
+    saved = json.loads(state.read_text())
+    saved["command_m"] = [1e308] * len(saved["command_m"])
+    state.write_text(json.dumps(saved))
+    messages = {}
+    for stepping in ("python", "c"):
+        with pytest.raises(FMUError) as exc:
+            run_trial(CosimSetup.load(plant, ctl, controller_params={"learning_state_file": str(state)}),
+                      stepping=stepping)
+        messages[stepping] = str(exc.value)
+    assert messages["python"] == messages["c"]
+    assert "plant FMU 'StagePlantNative.fmu': fmi2DoStep(t=0.0, h=1e-05) failed" in messages["c"]
+    assert "the plant state became non-finite" in messages["c"]
+
+
+def test_a_state_file_that_cannot_be_written_is_the_same_error_in_both_loops(fmu_dir, tmp_path):
+    """The controller's learning-state file cannot be written: its writer thread fails after the trial's last
+    step, and fmi2Terminate (which waits for it) fails, the same FMUError either way."""
     if not Path("/proc/self").is_dir():
         pytest.skip("needs /proc to make the write fail")
     messages = {}
@@ -80,8 +102,7 @@ def test_a_failing_call_reports_the_same_error_in_both_loops(fmu_dir, tmp_path):
                                 controller_params={"learning_state_file": "/proc/self/ffc-ls.json"})
         with pytest.raises(FMUError) as exc:
             run_trial(setup, stepping=stepping)
-        messages[stepping] = str(exc.value)
+        messages[stepping] = re.sub(r"json\.[0-9a-f-]+\.tmp", "json.X.tmp", str(exc.value))  # the temporary file's name
     assert messages["python"] == messages["c"]
-    last = 1083 - 1   # the default trial: 1083 samples (move and 10 ms tail from the first applied sample)
-    assert f"controller FMU 'ILCControllerNative.fmu': fmi2DoStep(t={last * 1e-5!r}, h=1e-05) failed" in messages["c"]
-    assert "could not be completed: learning-state file '/proc/self/ffc-ls.json'" in messages["c"]
+    assert "controller FMU 'ILCControllerNative.fmu': fmi2Terminate failed" in messages["c"]
+    assert "trial 0 could not be completed: learning-state file '/proc/self/ffc-ls.json'" in messages["c"]

@@ -18,6 +18,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -373,7 +374,9 @@ def test_c_sums_are_numpys_pairwise_sums(tmp_path):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_fmu_state_and_its_serialization_replay_the_trial_end(fmus, tmp_path, version):
     """A state taken mid-trial, restored (directly and through bytes) after the trial has ended, replays the rest
-    and the update bit for bit: the learning done at the end is taken back with it (trial 1, one history entry)."""
+    and the update bit for bit: the learning done at the end is taken back with it (trial 1, one history entry).
+    The file is written by the controller's writer thread after the last step; setting an FMU state waits for
+    that write (ilc_writer.h), so the file is read after each restore."""
     state_file = tmp_path / "ls.json"
     y = reference_positions(fmus[version])[:N]
     with standalone(fmus[version], learning_state_file=str(state_file), update_law="norm-optimal") as s:
@@ -381,13 +384,13 @@ def test_fmu_state_and_its_serialization_replay_the_trial_end(fmus, tmp_path, ve
         snap = s.fmu.getFMUState()
         blob = s.fmu.serializeFMUState(snap)
         a = drive(s, y[600:], start=600)
-        first = state_file.read_bytes()
         s.fmu.setFMUState(snap)
+        first = state_file.read_bytes()
         state_file.unlink()
         b = drive(s, y[600:], start=600)
-        assert state_file.read_bytes() == first
         restored = s.fmu.deserializeFMUState(blob)
         s.fmu.setFMUState(restored)
+        assert state_file.read_bytes() == first
         c = drive(s, y[600:], start=600)
         for st in (snap, restored):
             s.fmu.freeFMUState(st)
@@ -438,17 +441,36 @@ def run_counting_host(host, fmu, tmp_path, state_file):
 
 
 def test_do_step_allocates_nothing_and_touches_no_file(counting_host, fmus, tmp_path):
-    """A C host counts, with an LD_PRELOAD shim and its own memory callbacks, every heap and file call during
-    each fmi2DoStep: none but at the trial's end, which writes the learning-state file."""
+    """A C host counts, with an LD_PRELOAD shim and its own memory callbacks, every heap and file call of its
+    thread during each fmi2DoStep: none, the trial's last step included (it hands the learning-state file to
+    the controller's writer thread); the writer thread's own calls (counted apart) create and rename the file
+    before fmi2FreeInstance returns, and the file is then whole."""
     state = tmp_path / "ls.json"
     with_file = run_counting_host(counting_host, fmus[2], tmp_path, str(state))
-    assert with_file["python"] == "no"
-    assert (with_file["heap"], with_file["files"], with_file["callbacks"]) == ("0", "0", "0")
-    assert int(with_file["last_files"]) >= 2 and int(with_file["last_heap"]) > 0   # the shim sees the file write
+    assert with_file["python"] == "no" and with_file["terminate"] == "OK"
+    calls = ("heap", "files", "callbacks", "last_heap", "last_files", "last_callbacks")
+    assert {k: with_file[k] for k in calls} == dict.fromkeys(calls, "0")
+    assert int(with_file["other_files"]) >= 2 and int(with_file["other_heap"]) > 0  # open + rename, stdio's buffer
     assert json.loads(state.read_text())["trial"] == 1
     without = run_counting_host(counting_host, fmus[2], tmp_path / "b", "")
-    assert {k: without[k] for k in ("heap", "files", "callbacks", "last_heap", "last_files", "last_callbacks")} == \
-        dict.fromkeys(("heap", "files", "callbacks", "last_heap", "last_files", "last_callbacks"), "0")
+    assert {k: without[k] for k in (*calls, "other_heap", "other_files")} == \
+        dict.fromkeys((*calls, "other_heap", "other_files"), "0")
+
+
+def test_the_state_file_is_whole_when_a_c_host_exits_right_after_free_instance(counting_host, fmus, python_controller,
+                                                                              tmp_path):
+    """ctl_host returns from main right after fmi2FreeInstance (which waits for the writer thread): the file is
+    complete and equals the one the Python controller (pythonfmu ILCController) writes after the same trial."""
+    native, python = tmp_path / "native.json", tmp_path / "python.json"
+    run_counting_host(counting_host, fmus[2], tmp_path, str(native))
+    with standalone(python_controller, learning_state_file=str(python), final_value="model") as s:
+        drive(s, reference_positions(fmus[2])[:N])
+    a, b = json.loads(native.read_text()), json.loads(python.read_text())
+    assert a["schema"] == b["schema"] and a["fingerprint"] == b["fingerprint"] and a["trial"] == b["trial"] == 1
+    np.testing.assert_allclose(a["command_m"], b["command_m"], rtol=0, atol=TOL_M)
+    assert len(a["command_m"]) == N and [h["trial"] for h in a["history"]] == [h["trial"] for h in b["history"]] == [0]
+    for key in ("max_abs_error_m", "rms_error_m", "error_norm_m", "update_max_m"):
+        assert a["history"][0][key] == pytest.approx(b["history"][0][key], rel=1e-9, abs=TOL_M), key
 
 
 # --------------------------------------------------------------------------- (6) third-party importers
@@ -636,7 +658,7 @@ def test_a_state_file_of_another_spec_or_model_names_the_field(plant, python_con
 
 
 def test_a_failed_trial_never_overwrites_the_learning_state(fmus, played_state, tmp_path):
-    """A non-finite position, or a file that cannot be written: fmi2Error at the trial's end, the old file kept."""
+    """A non-finite position: fmi2Error at the trial's end, the old file kept."""
     state = tmp_path / "ls.json"
     state.write_bytes(played_state)
     y = reference_positions(fmus[2])[:N].copy()
@@ -646,12 +668,35 @@ def test_a_failed_trial_never_overwrites_the_learning_state(fmus, played_state, 
         with standalone(fmus[2], learning_state_file=str(state)) as s:
             drive(s, y)
     assert state.read_bytes() == played_state and sorted(p.name for p in tmp_path.iterdir()) == ["ls.json"]
-    if not Path("/proc/self").is_dir():
-        pytest.skip("needs /proc to make a write fail (even for root)")
-    unwritable = "/proc/self/ffc-ls.json"           # absent (a fresh session), and no file can be created there
-    with pytest.raises(FMUError, match=r"could not be completed: learning-state file '/proc/self/ffc-ls.json'"):
-        with standalone(fmus[2], learning_state_file=unwritable) as s:
+
+
+UNWRITABLE = "/proc/self/ffc-ls.json"   # absent (a fresh session), and no file can be created there, even by root
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc to make a write fail (even for root)")
+@pytest.mark.parametrize("version", VERSIONS)
+def test_a_state_file_that_cannot_be_written_is_an_error_at_terminate(fmus, version):
+    """The trial's last step hands the file to the writer thread and returns fmi2OK; the failed write is an
+    error of fmi2Terminate / fmi3Terminate (which waits for the write), naming the file and the reason."""
+    name = "fmi3Terminate" if version == 3 else "fmi2Terminate"
+    with pytest.raises(FMUError, match=rf"{name} failed .*trial 0 could not be completed: learning-state file "
+                                       rf"'{UNWRITABLE}': the temporary file '/proc/self/\.ffc-ls\.json\..*' cannot be "
+                                       r"created: No such file or directory"):
+        with standalone(fmus[version], learning_state_file=UNWRITABLE) as s:
+            drive(s, reference_positions(fmus[version])[:N])     # every step succeeds, the last included
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc to make a write fail (even for root)")
+def test_a_failed_write_is_an_error_of_the_next_step_that_sees_it(fmus):
+    """A step after the trial's end reports a write that has failed meanwhile (polled, without waiting)."""
+    with pytest.raises(FMUError, match=rf"fmi2DoStep.* failed .*trial 0 could not be completed: learning-state "
+                                       rf"file '{UNWRITABLE}'"):
+        with standalone(fmus[2], learning_state_file=UNWRITABLE) as s:
             drive(s, reference_positions(fmus[2])[:N])
+            for k in range(N, N + 500):               # the writer fails within microseconds; 5 s at most
+                s.set_real([s.vr("position_m")], [0.0])
+                s.do_step(k * T, T)
+                time.sleep(0.01)
 
 
 # --------------------------------------------------------------------------- (8) generation: CLI and refusals

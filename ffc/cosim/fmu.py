@@ -187,8 +187,12 @@ class Slave:
             raise
         return self
 
-    def __exit__(self, *exc) -> bool:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        try:
+            self.close()
+        except FMUError:
+            if exc_type is None:  # a failed fmi2Terminate (the native controller: its state file) is the error
+                raise
         return False
 
     def close(self) -> None:
@@ -202,7 +206,7 @@ class Slave:
                     # FMI 2.0/3.0: after an Error status only Reset or FreeInstance may follow; an FMU that
                     # refuses Terminate there would hide the error that closed it
                     if self._initialized and not getattr(self, "_failed", False):
-                        self.fmu.terminate()
+                        self._call("fmi3Terminate" if self.info.fmi3 else "fmi2Terminate", self.fmu.terminate)
                 finally:
                     self.fmu.freeInstance()
                     self._instantiated = False

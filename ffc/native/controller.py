@@ -55,7 +55,8 @@ from .codegen import template_text
 from .compiler import CFLAGS, compile_shared, find_c_compiler, platform_binary
 from .controller_codegen import MAX_SAMPLES, check_realisable, render_controller_data
 from .controller_variables import controller_variables, time_variable
-from .description import PLACEHOLDER_GUID, DefaultExperiment, build_description_xml, content_guid, model_description_xml
+from .description import (MATH_LIBRARY, PLACEHOLDER_GUID, DefaultExperiment, build_description_xml, content_guid,
+                          model_description_xml)
 from .description3 import model_description3_xml
 from .errors import NativeBuildError
 from .fmi_headers import header_files
@@ -74,8 +75,12 @@ DEFAULT_PARAMETERS = {**{v.name: v.start for v in CONTROLLER_VARIABLES if v.caus
                       "final_value": "model"}
 
 #: the C files of every build, compiled in this order; the FMI layer (ilc_fmi2.c or ilc_fmi3.c) follows
-CORE_SOURCES = ("ilc_core.c", "ilc_basis.c", "ilc_json.c", "ilc_state.c", "ilc_controller.c")
-_HEADERS = ("ilc_core.h", "ilc_basis.h", "ilc_json.h", "ilc_state.h", "ilc_controller.h")
+CORE_SOURCES = ("ilc_core.c", "ilc_basis.c", "ilc_json.c", "ilc_state.c", "ilc_writer.c", "ilc_controller.c")
+_HEADERS = ("ilc_core.h", "ilc_basis.h", "ilc_json.h", "ilc_state.h", "ilc_writer.h", "ilc_controller.h")
+#: the learning-state file is written by a POSIX thread (c/ilc_writer.h; Windows builds write it in the calling
+#: thread): linked with -pthread (part of the C library on glibc >= 2.34 and macOS)
+THREAD_LIBRARY = ("pthread", "POSIX threads: the thread that writes the learning-state file (ilc_writer.c)")
+_LINK = () if platform.system() == "Windows" else ("-pthread",)
 
 #: the plant of the reference run (<stem>_in.csv): the built-in stage's friction, DC-gain error and delay
 #: on the generated model (no mode mismatch, which needs a complex pole pair)
@@ -181,7 +186,8 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
         else:
             xml = model_description3_xml([*variables, time_variable(len(variables))], model_identifier=name,
                                          guid=guid, description=description, experiment=experiment)
-        build = build_description_xml(model_identifier=name, source_files=compiled, compiler_options=options)
+        build = build_description_xml(model_identifier=name, source_files=compiled, compiler_options=options,
+                                      libraries=(MATH_LIBRARY, THREAD_LIBRARY))
         return files, xml, build
 
     files, xml, build = render(PLACEHOLDER_GUID)
@@ -218,7 +224,7 @@ def export_native_controller(fmu_path: str | os.PathLike, *, model_file: str | o
         src.mkdir()
         for fname, text in gen.files.items():
             (src / fname).write_text(text, encoding="utf-8")
-        result = compile_shared(src, gen.compiled, Path(tmp) / Path(binary_name).name, compiler=compiler)
+        result = compile_shared(src, gen.compiled, Path(tmp) / Path(binary_name).name, compiler=compiler, libs=_LINK)
         binary = result.output.read_bytes()
     members = {
         "modelDescription.xml": gen.model_description.encode("utf-8"),

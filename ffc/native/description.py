@@ -24,7 +24,7 @@ import ffcore
 from .variables import UNITS, Variable
 
 __all__ = ["DefaultExperiment", "model_description_xml", "add_units_categories_experiment", "variable_attributes", "build_description_xml",
-           "content_guid", "PLACEHOLDER_GUID", "LOG_CATEGORIES"]
+           "content_guid", "PLACEHOLDER_GUID", "LOG_CATEGORIES", "MATH_LIBRARY"]
 
 #: the GUID written while the content hash is taken
 PLACEHOLDER_GUID = "00000000-0000-0000-0000-000000000000"
@@ -142,8 +142,16 @@ def model_description_xml(variables: Sequence[Variable], *, model_identifier: st
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def build_description_xml(*, model_identifier: str, source_files: Sequence[str], compiler_options: str) -> str:
-    """sources/buildDescription.xml (the FMI 3.0 format, which FMI 2.0.4 allows in FMI 2.0 FMUs)."""
+#: libraries every native FMU links: (name, description)
+MATH_LIBRARY = ("m", "the C math library (libm)")
+
+
+def build_description_xml(*, model_identifier: str, source_files: Sequence[str], compiler_options: str,
+                          libraries: Sequence[tuple[str, str]] = (MATH_LIBRARY,)) -> str:
+    """sources/buildDescription.xml (the FMI 3.0 format, which FMI 2.0.4 allows in FMI 2.0 FMUs).
+
+    `libraries`: the external libraries to link, (name, description) each.
+    """
     root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
     bc = ET.SubElement(root, "BuildConfiguration", {
         "modelIdentifier": model_identifier,
@@ -151,6 +159,7 @@ def build_description_xml(*, model_identifier: str, source_files: Sequence[str],
     sfs = ET.SubElement(bc, "SourceFileSet", {"language": "C99", "compilerOptions": compiler_options})
     for name in source_files:
         ET.SubElement(sfs, "SourceFile", {"name": name})
-    ET.SubElement(bc, "Library", {"name": "m", "external": "true", "description": "the C math library (libm)"})
+    for lib, text in libraries:
+        ET.SubElement(bc, "Library", {"name": lib, "external": "true", "description": text})
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -5,7 +5,9 @@
  * that open, create or rename files (open, open64, openat, openat64, creat, fopen, fopen64,
  * freopen, rename, mkdir). The heap calls forward to glibc's __libc_* entry points (no dlsym, so
  * no recursion through calloc); the file calls forward to the next definition (dlsym RTLD_NEXT).
- * A host arms and reads the counters through shim_arm() and shim_counts(), found with dlsym.
+ * A host arms and reads the counters through shim_arm() and shim_counts(), found with dlsym: they
+ * count the calls of the thread that armed them only. shim_watch() and shim_other_counts() count, while
+ * watching, the calls of every other thread (those the FMU starts), apart.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -22,14 +24,31 @@ extern void *__libc_realloc(void *, size_t);
 extern void __libc_free(void *);
 extern void *__libc_memalign(size_t, size_t);
 
-static volatile int armed;
-static volatile long heap_calls, file_calls;
+/* initial-exec: a preloaded library's thread-local variables live in static TLS, so reading them calls
+ * nothing (no __tls_get_addr, which may allocate) */
+#define LOCAL __thread __attribute__((tls_model("initial-exec")))
+static LOCAL int armed; /* this thread counts its calls */
+static LOCAL int host;  /* this thread is the host's (it called shim_arm) */
+static volatile int watching;
+static long heap_calls, file_calls;   /* the armed thread's */
+static long other_heap, other_files;  /* the other threads', while watching */
 
-void shim_arm(int on) { armed = on; }
+void shim_arm(int on) { armed = on; host = 1; }
 void shim_counts(long *heap, long *files) { *heap = heap_calls; *files = file_calls; }
+void shim_watch(int on) { watching = on; }
+void shim_other_counts(long *heap, long *files)
+{
+    *heap = __atomic_load_n(&other_heap, __ATOMIC_SEQ_CST);
+    *files = __atomic_load_n(&other_files, __ATOMIC_SEQ_CST);
+}
 
-#define HEAP() do { if (armed) heap_calls++; } while (0)
-#define FILES() do { if (armed) file_calls++; } while (0)
+#define COUNT(mine, others)                                                   \
+    do {                                                                      \
+        if (armed) mine++;                                                    \
+        else if (watching && !host) __atomic_add_fetch(&others, 1, __ATOMIC_SEQ_CST); \
+    } while (0)
+#define HEAP() COUNT(heap_calls, other_heap)
+#define FILES() COUNT(file_calls, other_files)
 
 void *malloc(size_t n) { HEAP(); return __libc_malloc(n); }
 void *calloc(size_t a, size_t b) { HEAP(); return __libc_calloc(a, b); }

@@ -6,8 +6,11 @@
  * Run under LD_PRELOAD=count_shim.so. The positions (IN.csv: time,position_m) are read first; then
  * every step is fmi2SetReal(position), fmi2DoStep, fmi2GetReal(command) with the shim's counters
  * armed, and the host's own allocateMemory/freeMemory callbacks count too. Prints one line:
- *   steps N heap H files F callbacks C last_heap h last_files f last_callbacks c python no|yes
- * (H, F, C: calls during steps 0 .. N-2; h, f, c: during the last step).
+ *   steps N heap H files F callbacks C last_heap h last_files f last_callbacks c other_heap oh other_files of
+ *   terminate OK|error python no|yes
+ * (H, F, C: calls of the host's thread during steps 0 .. N-2; h, f, c: during the last step; oh, of: calls of
+ * the FMU's own threads from the last step until fmi2FreeInstance has returned; terminate: fmi2Terminate's
+ * status).
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
@@ -43,23 +46,25 @@ int main(int argc, char **argv)
 {
     fmi2CallbackFunctions cb = {logger, count_alloc, count_free, NULL, NULL};
     void (*arm)(int);
-    void (*counts)(long *, long *);
+    void (*counts)(long *, long *), (*watch)(int), (*other_counts)(long *, long *);
     void *lib;
     fmi2Component c;
     fmi2ValueReference vr_y, vr_u, vr_file;
     fmi2String state_file;
     double dt, *y, u, t;
-    long n, k, heap = 0, files = 0, cbs = 0, h0, f0, h1, f1, last_h = 0, last_f = 0, last_c = 0;
+    long n, k, heap = 0, files = 0, cbs = 0, h0, f0, h1, f1, last_h = 0, last_f = 0, last_c = 0, oh, of;
     char line[512];
     FILE *in, *maps;
-    int python = 0;
+    int python = 0, terminated;
     if (argc != 10) {
         fprintf(stderr, "usage: ctl_host LIB GUID IN.csv STATE_FILE STEPS DT VR_POSITION VR_COMMAND VR_STATE_FILE\n");
         return 1;
     }
     arm = (void (*)(int))dlsym(RTLD_DEFAULT, "shim_arm");
     counts = (void (*)(long *, long *))dlsym(RTLD_DEFAULT, "shim_counts");
-    if (!arm || !counts) {
+    watch = (void (*)(int))dlsym(RTLD_DEFAULT, "shim_watch");
+    other_counts = (void (*)(long *, long *))dlsym(RTLD_DEFAULT, "shim_other_counts");
+    if (!arm || !counts || !watch || !other_counts) {
         fprintf(stderr, "run me with LD_PRELOAD=count_shim.so\n");
         return 2;
     }
@@ -102,6 +107,7 @@ int main(int argc, char **argv)
         for (k = 0; k < n; k++) {
             long before = callbacks;
             fmi2Status st;
+            if (k == n - 1) watch(1);
             counts(&h0, &f0);
             counting = 1;
             arm(1);
@@ -121,16 +127,19 @@ int main(int argc, char **argv)
                 last_h = h1 - h0, last_f = f1 - f0, last_c = callbacks - before;
             }
         }
-        OK(fmi2Terminate(c))
+        terminated = fmi2Terminate(c) == fmi2OK;
         fmi2FreeInstance(c);
+        watch(0);
+        other_counts(&oh, &of);
     }
     maps = fopen("/proc/self/maps", "r");
     while (maps && fgets(line, sizeof line, maps)) {
         if (strstr(line, "python")) python = 1;
     }
     if (maps) fclose(maps);
-    printf("steps %ld heap %ld files %ld callbacks %ld last_heap %ld last_files %ld last_callbacks %ld python %s\n", n,
-           heap, files, cbs, last_h, last_f, last_c, python ? "yes" : "no");
+    printf("steps %ld heap %ld files %ld callbacks %ld last_heap %ld last_files %ld last_callbacks %ld other_heap %ld "
+           "other_files %ld terminate %s python %s\n", n, heap, files, cbs, last_h, last_f, last_c, oh, of,
+           terminated ? "OK" : "error", python ? "yes" : "no");
     free(y);
     return 0;
 }

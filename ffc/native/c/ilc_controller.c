@@ -19,6 +19,7 @@
 #include "ilc_basis.h"
 #include "ilc_core.h"
 #include "ilc_state.h"
+#include "ilc_writer.h"
 
 #define SNAPSHOT_MAGIC 0x46464349u /* "FFCI" */
 static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'I', 'L', 'C', '0', '1'};
@@ -57,6 +58,8 @@ struct Controller {
     CtlLog log;
     void *env;
     Values v;
+    CtlWriter *writer;      /* writes the learning-state file off the calling thread (ilc_writer.h) */
+    long long written_trial; /* the trial whose end the writer's last state is (for its error message) */
     /* derived from the parameters at initialization */
     JsonValue fingerprint;
     int law;
@@ -197,7 +200,9 @@ void ctl_set_integer(Controller *c, size_t vr, int x) { c->v.integer[vr] = x; }
 
 int ctl_set_string(Controller *c, size_t vr, const char *s)
 {
-    char *copy = copy_string(&c->alloc, s ? s : "");
+    char *copy;
+    ctl_writer_wait(c->writer); /* the writer borrows the path */
+    copy = copy_string(&c->alloc, s ? s : "");
     if (copy == NULL) {
         return -1;
     }
@@ -227,6 +232,19 @@ static void basis_release(Controller *c)
     c->solver.p = 0;
 }
 
+/* ------------------------------------------------------------------ the state file's writer */
+/* Report a failed write of the learning-state file (block: wait for a write in flight first): -1 (logged)
+ * when one failed, else 0. */
+static int collect_write(Controller *c, int block)
+{
+    char msg[CTL_WRITER_MSG];
+    if (ctl_writer_collect(c->writer, block, msg, sizeof msg) == 0) {
+        return 0;
+    }
+    ERROR(c, "trial %lld could not be completed: %s", c->written_trial, msg);
+    return -1;
+}
+
 /* ------------------------------------------------------------------ life cycle */
 Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
 {
@@ -239,7 +257,7 @@ Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
     c->log = log;
     c->env = env;
     if (json_parse(CTL_FINGERPRINT_JSON, sizeof CTL_FINGERPRINT_JSON - 1, a, &c->fingerprint, msg, sizeof msg) != 0 ||
-        load_start_values(c) != 0) {
+        load_start_values(c) != 0 || (c->writer = ctl_writer_create(a, CTL_N, CTL_MAX_BASIS)) == NULL) {
         ERROR(c, "out of memory at instantiation");
         ctl_destroy(c);
         return NULL;
@@ -259,17 +277,24 @@ void ctl_destroy(Controller *c)
         return;
     }
     release = c->alloc.release;
+    if (c->writer != NULL) {
+        collect_write(c, 1); /* a host that exits after fmi2FreeInstance keeps the file */
+        ctl_writer_destroy(c->writer);
+    }
     basis_release(c);
     values_release(&c->alloc, &c->v);
     json_free(&c->fingerprint, &c->alloc);
     release(c);
 }
 
-void ctl_reset(Controller *c)
+int ctl_reset(Controller *c)
 {
+    int rc = collect_write(c, 1);
     if (load_start_values(c) != 0) {
         ERROR(c, "out of memory resetting the instance");
+        rc = -1;
     }
+    return rc;
 }
 
 /* ------------------------------------------------------------------ parameters */
@@ -678,7 +703,7 @@ int ctl_initialize(Controller *c, double start_time)
 {
     char msg[MSG_LEN];
     const char *path = ctl_get_string(c, CTL_VR_learning_state_file);
-    if (check_parameters(c) > 0 || configure(c) != 0) {
+    if (collect_write(c, 1) != 0 || check_parameters(c) > 0 || configure(c) != 0) { /* the file is read below */
         return -1;
     }
     if (c->v.history != NULL) {
@@ -720,6 +745,10 @@ int ctl_initialize(Controller *c, double start_time)
             return -1;
         }
         c->v.cap_history = 1;
+    }
+    if (ctl_writer_reserve(c->writer, c->v.n_history + 1) != 0) {
+        ERROR(c, "out of memory");
+        return -1;
     }
     c->v.start_time = start_time;
     c->v.k = 0;
@@ -817,10 +846,17 @@ static int finish_trial(Controller *c)
     s->rms_error_m = m.rms_error_m;
     s->error_norm_m = m.error_norm_m;
     s->update_max_m = update_max;
-    if (path[0] != '\0' && ctl_state_write(path, &c->fingerprint, c->v.trial + 1, c->next, CTL_N, c->v.history,
-                                           c->v.n_history + 1, next_theta, c->v.n_theta, msg, sizeof msg) != 0) {
-        ERROR(c, "trial %lld could not be completed: %s", c->v.trial, msg);
-        return -1;
+    /* handed to the writer thread: the file is written after this step returns (collect_write reports a failure) */
+    if (path[0] != '\0') {
+        if (collect_write(c, 1) != 0) { /* an earlier write failed (after a rewind): this trial's is not tried */
+            return -1;
+        }
+        c->written_trial = c->v.trial;
+        if (ctl_writer_submit(c->writer, path, &c->fingerprint, c->v.trial + 1, c->next, c->v.history,
+                              c->v.n_history + 1, next_theta, c->v.n_theta, msg, sizeof msg) != 0) {
+            ERROR(c, "trial %lld could not be completed: %s", c->v.trial, msg);
+            return -1;
+        }
     }
     memcpy(c->v.command, c->next, sizeof c->v.command);
     if (c->v.n_theta > 0) {
@@ -866,15 +902,16 @@ int ctl_step(Controller *c, double current_time, double step_size)
         c->v.done = 1;
         return finish_trial(c);
     }
-    return 0;
+    return c->v.done ? collect_write(c, 0) : 0; /* a write in flight only after the trial's end */
 }
 
-void ctl_terminate(Controller *c)
+int ctl_terminate(Controller *c, int in_step)
 {
-    if (c->v.initialized && !c->v.done) {
+    if (in_step && c->v.initialized && !c->v.done) {
         say(c, 1, "terminated after %lld of %d samples; the trial is incomplete and the command was not updated",
             c->v.k, CTL_N);
     }
+    return collect_write(c, 1);
 }
 
 /* ------------------------------------------------------------------ FMU states */
@@ -900,7 +937,8 @@ CtlSnapshot *ctl_snapshot_take(Controller *c, CtlSnapshot *reuse, int phase)
 
 int ctl_snapshot_restore(Controller *c, const CtlSnapshot *s, int *phase)
 {
-    if (values_copy(&c->alloc, &c->v, &s->v) != 0) {
+    ctl_writer_wait(c->writer); /* the writer borrows the path and the fingerprint */
+    if (values_copy(&c->alloc, &c->v, &s->v) != 0 || ctl_writer_reserve(c->writer, c->v.n_history + 1) != 0) {
         ERROR(c, "out of memory restoring an FMU state");
         return -1;
     }

@@ -10,9 +10,15 @@
  * state machine.
  *
  * Memory and files: everything the controller needs is allocated once by ctl_create (through the
- * host's allocator); ctl_initialize reads the learning-state file and sizes the history; ctl_step
- * allocates nothing and touches no file, except at the trial's last sample, where the state file is
- * written (stdio). FMU states (snapshots) are allocated when the host asks for one.
+ * host's allocator), which also starts the thread that writes the learning-state file (ilc_writer.h);
+ * ctl_initialize reads the learning-state file and sizes the history; ctl_step allocates nothing and
+ * touches no file: at the trial's last sample it computes the update and hands the next trial's state
+ * to the writer thread, which writes the file atomically after the step has returned. A failed write
+ * is reported (an error naming the file and the system's reason, and -1) by the first of: a ctl_step
+ * after the trial's end that finds it failed, ctl_terminate, ctl_reset, ctl_initialize, and
+ * ctl_destroy (logged only); ctl_terminate, ctl_reset, ctl_initialize and ctl_destroy wait for the
+ * write, so the file is on disk when they return. FMU states (snapshots) are allocated when the host
+ * asks for one.
  */
 #ifndef FFC_ILC_CONTROLLER_H
 #define FFC_ILC_CONTROLLER_H
@@ -52,8 +58,8 @@ double ctl_sample_period(void);             /* [s] */
 /* NULL when out of memory */
 Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env);
 void ctl_destroy(Controller *c);
-/* back to the start values, uninitialized */
-void ctl_reset(Controller *c);
+/* back to the start values, uninitialized (after the state file being written, if any: -1 when that failed, logged) */
+int ctl_reset(Controller *c);
 
 double ctl_get_real(const Controller *c, size_t vr);
 int ctl_get_integer(const Controller *c, size_t vr);
@@ -68,8 +74,9 @@ int ctl_set_string(Controller *c, size_t vr, const char *s); /* -1: out of memor
 int ctl_initialize(Controller *c, double start_time);
 /* One sample: 0, or -1 with the reason logged (a step off the sample grid, a failed trial end). */
 int ctl_step(Controller *c, double current_time, double step_size);
-/* log a warning when the trial is incomplete (called at termination) */
-void ctl_terminate(Controller *c);
+/* At termination: waits for the state file being written; 0, or -1 when writing it failed (logged).
+ * in_step: log a warning when the trial is incomplete. */
+int ctl_terminate(Controller *c, int in_step);
 /* time of the next sample [s] */
 double ctl_time(const Controller *c);
 

@@ -238,8 +238,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     CHECK(c, "fmi2Terminate", IN(PHASE_STEP) | IN(PHASE_ERROR))
-    if (in->phase == PHASE_STEP) {
-        ctl_terminate(in->ctl);
+    if (ctl_terminate(in->ctl, in->phase == PHASE_STEP) != 0) { /* the learning-state file was not written */
+        in->phase = PHASE_ERROR;
+        return fmi2Error;
     }
     in->phase = PHASE_TERMINATED;
     return fmi2OK;
@@ -248,8 +249,11 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 {
     CHECK(c, "fmi2Reset", ANY_PHASE)
-    ctl_reset(in->ctl);
     in->start_time = 0.0;
+    if (ctl_reset(in->ctl) != 0) { /* reset, but the last trial's state file was not written */
+        in->phase = PHASE_ERROR;
+        return fmi2Error;
+    }
     in->phase = PHASE_INSTANTIATED;
     return fmi2OK;
 }

@@ -310,7 +310,10 @@ fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     CHECK("fmi3Terminate", IN(EVENT) | IN(STEP))
-    ctl_terminate(in->ctl);
+    if (ctl_terminate(in->ctl, 1) != 0) { /* the learning-state file was not written */
+        in->mode = FAILED;
+        return fmi3Error;
+    }
     in->mode = TERMINATED;
     return fmi3OK;
 }
@@ -318,8 +321,11 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
     CHECK("fmi3Reset", ANY_MODE)
-    ctl_reset(in->ctl);
     in->start_time = 0.0;
+    if (ctl_reset(in->ctl) != 0) { /* reset, but the last trial's state file was not written */
+        in->mode = FAILED;
+        return fmi3Error;
+    }
     in->mode = INSTANTIATED;
     return fmi3OK;
 }
