@@ -3,7 +3,7 @@
 One lookup for everything ffcore compiles: the plant engine (:mod:`ffcore.engine.build`,
 at first use) and the native FMUs (:mod:`ffc.native`). The compiler is ``$CC`` when
 set, else ``cc``, else ``gcc`` (found with :func:`shutil.which`). Flags: ``-shared
--fPIC -O2 -std=c99 -ffp-contract=off -fvisibility=hidden`` and ``-lm``.
+-fPIC -O3 -std=c99 -ffp-contract=off -fvisibility=hidden`` and ``-lm``.
 ``-ffp-contract=off`` forbids fused multiply-adds, which some targets (aarch64, or
 x86-64 with -march=native) would otherwise use and which change rounding; the C
 plant then does the same operations as ffcore's Python one in the same order.
@@ -24,7 +24,7 @@ from .errors import CompilerError
 
 __all__ = ["CFLAGS", "LIBS", "find_c_compiler", "compile_shared", "CompileResult", "first_error"]
 
-CFLAGS = ("-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra")
+CFLAGS = ("-shared", "-fPIC", "-O3", "-std=c99", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra")
 LIBS = ("-lm",)
 
 

@@ -33,8 +33,9 @@ from .units import BASE_UNITS
 
 __all__ = ["FrictionLaw", "FRICTION_LAW", "FUNCTIONS"]
 
-#: the functions a law may call: name -> (C text, Modelica text); ``sq`` is written out as a product
-FUNCTIONS = {"exp": ("exp", "exp"), "tanh": ("tanh", "tanh"), "sq": (None, None)}
+#: the functions a law may call: name -> (C text, Modelica text); ``sq`` is written out as a product. The C
+#: names are plant_physics.h's inline forms of libm's exp and tanh (ffcore.engine.cgen: the same doubles)
+FUNCTIONS = {"exp": ("plant_exp", "exp"), "tanh": ("plant_tanh", "tanh"), "sq": (None, None)}
 _PY_FUNCTIONS = {"exp": math.exp, "tanh": math.tanh}
 _OPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2}  # Modelica's, for the fewest parentheses

@@ -58,6 +58,21 @@ typedef struct {{
 #define PLANT_REAL_PARAMETERS(X) {reals}
 #define PLANT_INTEGER_PARAMETERS(X) {integers}
 
+/* libm's exp and tanh with their saturated ranges written out, the same doubles sooner: exp(x) is +0 for
+ * x <= -1024 (the exact value is below 2^-1477, far under half the least subnormal 2^-1075; glibc's exp
+ * returns +0 there through a slow path that also sets errno), tanh(x) is +-1 for |x| >= 22 (1 - tanh(22)
+ * is below 2^-62, far under half an ulp of 1; fdlibm and glibc return +-1 by this very test). NaN goes
+ * to libm. The friction law saturates so whenever the stage moves faster than about 2 mm/s. */
+static inline double plant_exp(double x)
+{{
+    return x <= -1024.0 ? 0.0 : exp(x);
+}}
+
+static inline double plant_tanh(double x)
+{{
+    return x >= 22.0 ? 1.0 : x <= -22.0 ? -1.0 : tanh(x);
+}}
+
 /* Friction force [N] at the stage velocity v [m/s]:
  *   F = {_comment(law.modelica_expression())} */
 static inline double plant_friction_force(const PlantParameters *p, double v)

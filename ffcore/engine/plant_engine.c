@@ -561,11 +561,45 @@ static int state_finite(const PlantState *st)
     return ok;
 }
 
+/* The modal step z <- e z + gamma u over every mode. With `rate` non-NULL it also returns Re(cl . z) of the
+ * new z, the friction law's velocity term at the instant the step ends: the same products summed in the
+ * same order as re_dot, computed in the same pass (no second walk over the modes, and the dependent sum
+ * overlaps the step's independent products). */
+static void modal_step(const PlantModel *m, PlantState *st, const double *tr, double un, double *rate)
+{
+    const int n = m->n;
+    const double *e_re = tr, *e_im = tr + n, *g_re = tr + 2 * n, *g_im = tr + 3 * n;
+    const double *cl_re = m->cl_re, *cl_im = m->cl_im;
+    double *z_re = st->z_re, *z_im = st->z_im;
+    double acc = 0.0;
+    int i;
+    if (rate == NULL) {
+        for (i = 0; i < n; i++) {
+            double zr = z_re[i], zi = z_im[i];
+            z_re[i] = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
+            z_im[i] = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
+        }
+        return;
+    }
+    for (i = 0; i < n; i++) {
+        double zr = z_re[i], zi = z_im[i];
+        double nr = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
+        double ni = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
+        double term = cl_re[i] * nr - cl_im[i] * ni;
+        z_re[i] = nr;
+        z_im[i] = ni;
+        acc = i == 0 ? term : acc + term;
+    }
+    *rate = acc;
+}
+
 PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d)
 {
     PlantScalars *s = &st->s;
     long long n_end;
-    int i, n = m->n, friction = m->friction;
+    int n = m->n, friction = m->friction;
+    int have_rate = 0; /* `rate` holds Re(cl . z) of the current z (the last modal step returned it) */
+    double rate = 0.0, x0, x1, force; /* s->xf and s->force, kept in registers over the loop */
     if (d < 1 || s->n > PLANT_MAX_QUANTA - d || (m->delay_ticks > 0 && s->n > PLANT_MAX_QUANTA - m->delay_ticks)) {
         return PLANT_RANGE;
     }
@@ -586,17 +620,21 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
         s->has_last_u = 1;
     }
     n_end = s->n + d;
+    x0 = s->xf[0];
+    x1 = s->xf[1];
+    force = s->force;
     for (;;) {
         long long grid = 0, n_next;
-        const double *tr;
+        int on_grid;
         while (s->n_pending > 0 && st->pend_at[st->pend_head] <= s->n) {
             s->u_now = st->pend_u[st->pend_head];
             st->pend_head = (st->pend_head + 1) % st->pend_cap;
             s->n_pending--;
         }
         if (friction && s->update_due) {
-            /* at a grid instant, with the input in force just after it */
-            s->force = plant_friction_force(&m->p, lin_rate(m, st, s->u_now) + s->xf[1]);
+            /* at a grid instant, with the input in force just after it: lin_rate(m, st, u_now) + xf[1] */
+            double dot = have_rate ? rate : re_dot(n, m->cl_re, m->cl_im, st->z_re, st->z_im);
+            force = plant_friction_force(&m->p, (dot + m->cb * s->u_now) + x1);
             s->update_due = 0;
         }
         n_next = n_end;
@@ -609,24 +647,21 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
         if (s->n_pending > 0 && st->pend_at[st->pend_head] < n_next) {
             n_next = st->pend_at[st->pend_head];
         }
-        tr = step_for(m, cache, n_next - s->n);
+        on_grid = friction && n_next == grid;
         {
-            const double *e_re = tr, *e_im = tr + n, *g_re = tr + 2 * n, *g_im = tr + 3 * n;
-            double un = s->u_now;
-            for (i = 0; i < n; i++) {
-                double zr = st->z_re[i], zi = st->z_im[i];
-                st->z_re[i] = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
-                st->z_im[i] = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
+            const double *tr = step_for(m, cache, n_next - s->n);
+            /* the rate is needed when this step ends on the grid before the call's end (the next force) */
+            modal_step(m, st, tr, s->u_now, on_grid && n_next < n_end ? &rate : NULL);
+            have_rate = on_grid && n_next < n_end;
+            if (friction) {
+                const double *fr = tr + 4 * n;
+                double y0 = (fr[0] * x0 + fr[1] * x1) + fr[4] * force;
+                x1 = (fr[2] * x0 + fr[3] * x1) + fr[5] * force;
+                x0 = y0;
             }
         }
-        if (friction) {
-            const double *fr = tr + 4 * n;
-            double x0 = s->xf[0], x1 = s->xf[1], f = s->force;
-            s->xf[0] = (fr[0] * x0 + fr[1] * x1) + fr[4] * f;
-            s->xf[1] = (fr[2] * x0 + fr[3] * x1) + fr[5] * f;
-        }
         s->n = n_next;
-        if (friction && n_next == grid) {
+        if (on_grid) {
             s->j++;
             s->update_due = 1;
         }
@@ -634,6 +669,9 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
             break;
         }
     }
+    s->xf[0] = x0;
+    s->xf[1] = x1;
+    s->force = force;
     return state_finite(st) ? PLANT_OK : PLANT_NONFINITE;
 }
 
