@@ -7,7 +7,8 @@ Measured, each over whole trials (1084 steps, the default move) with the control
     learning update, freeing); the median and worst step from a copy of that loop with each step
     timed (the same seven FMI calls through ``ffc.cosim.Slave``);
 (b) in a C loop calling the FMI functions (``benchmarks/native_bench_host.c pair``): every step
-    timed with CLOCK_MONOTONIC; the trial's last step (learning update + state file) apart;
+    timed with CLOCK_MONOTONIC; the trial's last step (learning update + hand-over of the state file to
+    the controller's writer thread) apart, and fmi2Terminate + fmi2FreeInstance (which wait for the file);
 (c) the pythonfmu pair (StagePlant.fmu + ILCController.fmu) through ``ffc cosim`` (a C host cannot
     load pythonfmu FMUs without libpython preloaded; issue 12, item 2);
 (d) the learning update alone: the C core (``ilc_core.c`` through ffc.native.core_library's
@@ -114,11 +115,14 @@ def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, fricti
             str(vc["command_m"]), str(vc["learning_state_file"])]
     out = subprocess.run(args, capture_output=True, text=True, check=True).stdout
     rows = [dict(zip(line.split()[0::2], map(float, line.split()[1::2]))) for line in out.splitlines()]
-    return {"steps_per_s": n / min(r["loop_s"] for r in rows),
-            "stepping_steps_per_s": max((n - 1) / (r["loop_s"] - r["last_ns"] * 1e-9) for r in rows),
+    whole = [n / r["loop_s"] for r in rows]
+    stepping = [(n - 1) / (r["loop_s"] - r["last_ns"] * 1e-9) for r in rows]
+    return {"steps_per_s": max(whole), "median_steps_per_s": float(np.median(whole)),
+            "stepping_steps_per_s": max(stepping), "median_stepping_steps_per_s": float(np.median(stepping)),
             "median_us": float(np.median([r["median_ns"] for r in rows])) * 1e-3,
             "worst_before_last_us": max(r["worst_before_last_ns"] for r in rows) * 1e-3,
-            "last_us": float(np.median([r["last_ns"] for r in rows])) * 1e-3}
+            "last_us": float(np.median([r["last_ns"] for r in rows])) * 1e-3,
+            "end_us": float(np.median([r["end_ns"] for r in rows])) * 1e-3}
 
 
 # --------------------------------------------------------------------------- (d) the learning update
@@ -206,23 +210,27 @@ def main() -> None:
         "friction. Step = the master's exchange: plant output to the controller, command to the plant, both "
         "fmi2DoStep. Real time is 1e5 steps/s.",
         "",
-        "Steps/s: over the whole trial, the last step included (it runs the learning update and writes the "
-        "state file with fsync, a few ms on this machine's disk); *stepping*: the steps before it. ffc cosim "
-        "steps two native FMUs in C (ffc/cosim/native_loop.py); its Python loop through fmpy is shown beside "
-        "it. Median and worst step: steps before the trial's last.",
+        "Steps/s: over the whole trial, the last step included (it runs the learning update and hands the "
+        "state file to the controller's writer thread, ffc/native/c/ilc_writer.c); *stepping*: the steps before "
+        "it. The file (fsync: a few ms on this machine's disk) is written while fmi2Terminate and "
+        "fmi2FreeInstance wait for it: *end*, their time, is outside the loop (and inside ffc cosim's "
+        "with-instantiation figure). ffc cosim steps two native FMUs in C (ffc/cosim/native_loop.py); its "
+        "Python loop through fmpy is shown beside it. Median and worst step: steps before the trial's last. "
+        "C host steps/s: the best and the median trial of the campaign.",
         "",
         "| friction | update law | ffc cosim steps/s: whole trial / stepping / with instantiation | ffc cosim "
-        "median / worst step [us] | ffc cosim, Python loop: steps/s | C host steps/s: whole trial / stepping | "
-        "C host median / worst step [us] | last step (update + file) [ms] | pythonfmu pair, ffc cosim: "
-        "steps/s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "median / worst step [us] | ffc cosim, Python loop: steps/s | C host steps/s, best (median): whole trial "
+        "/ stepping | C host median / worst step [us] | last step (update + hand-over) [ms] | end: terminate + "
+        "free (the file) [ms] | pythonfmu pair, ffc cosim: steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, law, a, a_py, b, c in rows:
         lines.append(f"| {label} | {law} | {a['loop_steps_per_s']:,.0f} / {a['stepping_steps_per_s']:,.0f} / "
                      f"{a['trial_steps_per_s']:,.0f} | {a['median_us']:.2f} / {a['worst_before_last_us']:.1f} | "
-                     f"{a_py['loop_steps_per_s']:,.0f} | {b['steps_per_s']:,.0f} / {b['stepping_steps_per_s']:,.0f} "
-                     f"| {b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us'] * 1e-3:.2f} | "
-                     f"{c['loop_steps_per_s']:,.0f} |")
+                     f"{a_py['loop_steps_per_s']:,.0f} | {b['steps_per_s']:,.0f} ({b['median_steps_per_s']:,.0f}) / "
+                     f"{b['stepping_steps_per_s']:,.0f} ({b['median_stepping_steps_per_s']:,.0f}) "
+                     f"| {b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us'] * 1e-3:.3f} | "
+                     f"{b['end_us'] * 1e-3:.2f} | {c['loop_steps_per_s']:,.0f} |")
     lines += [
         "",
         f"Without a learning-state file (C host, friction off, gradient): {nostate['steps_per_s']:,.0f} steps/s "

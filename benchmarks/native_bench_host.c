@@ -14,8 +14,9 @@
  * u = controller command; plant command <- u; fmi2DoStep on the plant, then on the controller (the
  * order of ffc.cosim.run_trial), each step timed with CLOCK_MONOTONIC; then terminates and frees both.
  * Prints one line per trial:
- *   trial K steps N loop_s S median_ns M worst_ns W worst_before_last_ns V last_ns L
- * (the last step ends the trial: the controller's learning update and state-file write).
+ *   trial K steps N loop_s S median_ns M worst_ns W worst_before_last_ns V last_ns L end_ns E
+ * (the last step ends the trial: the controller's learning update, and the hand-over of the state file to
+ * its writer thread; E: fmi2Terminate + fmi2FreeInstance of both FMUs, which wait for that file).
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
@@ -184,15 +185,20 @@ static int pair(int argc, char **argv)
             if (k < steps - 1 && ns[k] > worst_before_last) worst_before_last = ns[k];
         }
         t_loop = now_ns() - t_loop;
-        p.terminate(plant);
-        q.terminate(ctl);
+        t0 = now_ns();
+        if (p.terminate(plant) != fmi2OK || q.terminate(ctl) != fmi2OK) {
+            fprintf(stderr, "fmi2Terminate failed in trial %ld\n", trial);
+            return 4;
+        }
         p.free_instance(plant);
         q.free_instance(ctl);
+        t0 = now_ns() - t0;
         {
             double last = ns[steps - 1];
             qsort(ns, (size_t)steps, sizeof *ns, cmp_double);
             printf("trial %ld steps %ld loop_s %.9f median_ns %.1f worst_ns %.1f worst_before_last_ns %.1f "
-                   "last_ns %.1f\n", trial, steps, t_loop * 1e-9, ns[steps / 2], worst, worst_before_last, last);
+                   "last_ns %.1f end_ns %.1f\n", trial, steps, t_loop * 1e-9, ns[steps / 2], worst, worst_before_last,
+                   last, t0);
         }
     }
     free(ns);

@@ -561,11 +561,11 @@ static int state_finite(const PlantState *st)
     return ok;
 }
 
-/* The modal step z <- e z + gamma u over every mode. With `rate` non-NULL it also returns Re(cl . z) of the
- * new z, the friction law's velocity term at the instant the step ends: the same products summed in the
- * same order as re_dot, computed in the same pass (no second walk over the modes, and the dependent sum
- * overlaps the step's independent products). */
-static void modal_step(const PlantModel *m, PlantState *st, const double *tr, double un, double *rate)
+/* The modal step z <- e z + gamma u over every mode that also returns Re(cl . z) of the new z, the friction
+ * law's velocity term at the grid instant the step ends on: the same products summed in the same order as
+ * re_dot, in the same pass (no second walk over the modes; the dependent sum overlaps the step's
+ * independent products). */
+static double modal_step_rate(const PlantModel *m, PlantState *st, const double *tr, double un)
 {
     const int n = m->n;
     const double *e_re = tr, *e_im = tr + n, *g_re = tr + 2 * n, *g_im = tr + 3 * n;
@@ -573,14 +573,6 @@ static void modal_step(const PlantModel *m, PlantState *st, const double *tr, do
     double *z_re = st->z_re, *z_im = st->z_im;
     double acc = 0.0;
     int i;
-    if (rate == NULL) {
-        for (i = 0; i < n; i++) {
-            double zr = z_re[i], zi = z_im[i];
-            z_re[i] = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
-            z_im[i] = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
-        }
-        return;
-    }
     for (i = 0; i < n; i++) {
         double zr = z_re[i], zi = z_im[i];
         double nr = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
@@ -590,7 +582,7 @@ static void modal_step(const PlantModel *m, PlantState *st, const double *tr, do
         z_im[i] = ni;
         acc = i == 0 ? term : acc + term;
     }
-    *rate = acc;
+    return acc;
 }
 
 PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d)
@@ -651,8 +643,19 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
         {
             const double *tr = step_for(m, cache, n_next - s->n);
             /* the rate is needed when this step ends on the grid before the call's end (the next force) */
-            modal_step(m, st, tr, s->u_now, on_grid && n_next < n_end ? &rate : NULL);
             have_rate = on_grid && n_next < n_end;
+            if (have_rate) {
+                rate = modal_step_rate(m, st, tr, s->u_now);
+            } else {
+                const double *e_re = tr, *e_im = tr + n, *g_re = tr + 2 * n, *g_im = tr + 3 * n;
+                double un = s->u_now;
+                int i;
+                for (i = 0; i < n; i++) {
+                    double zr = st->z_re[i], zi = st->z_im[i];
+                    st->z_re[i] = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
+                    st->z_im[i] = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
+                }
+            }
             if (friction) {
                 const double *fr = tr + 4 * n;
                 double y0 = (fr[0] * x0 + fr[1] * x1) + fr[4] * force;
