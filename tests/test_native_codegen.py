@@ -15,7 +15,7 @@ import pytest
 from ffc.cli import main
 from ffc.native import NativeBuildError, build_native_plant, generate_native_sources, native_noise
 from ffc.native.codegen import C_HEADERS, C_SOURCES
-from ffc.native.controller import CORE_SOURCES
+from ffc.native.controller import CORE_SOURCES, fmi_layer
 from ffc.native.variables import plant_variables
 from ffcore.errors import ModelError
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PlantParams
@@ -35,7 +35,7 @@ def test_c_templates_are_package_data():
     shipped = {p.name for pattern in data["ffc.native"] for p in (ROOT / "ffc" / "native").glob(pattern)}
     engine = {p.name for pattern in data["ffcore.engine"] for p in (ROOT / "ffcore" / "engine").glob(pattern)}
     assert {"model_data.h.in", "stage_fmi2.c"} <= shipped
-    assert {"controller_data.h.in", *CORE_SOURCES, "ilc_fmi2.c", "ilc_fmi3.c"} <= shipped
+    assert {"controller_data.h.in", *CORE_SOURCES, *fmi_layer(2), *fmi_layer(3), "fmi2_common.h"} <= shipped
     assert {"plant_engine.c", "plant_engine.h"} <= engine and set(C_SOURCES) <= shipped | engine
 
 

@@ -37,7 +37,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from ffc.cli import main  # noqa: E402
 from ffc.cosim import CosimSetup, FMUError, Slave, inspect_fmu, run_trial, run_trials  # noqa: E402
 from ffc.native import NativeBuildError, find_c_compiler  # noqa: E402
-from ffc.native.controller import CORE_SOURCES, DEFAULT_PARAMETERS  # noqa: E402
+from ffc.native.controller import CORE_SOURCES, DEFAULT_PARAMETERS, fmi_layer  # noqa: E402
 from ffc.native.core_library import load_core  # noqa: E402
 from ffc.native.fmi_headers import fmi2_cosimulation_functions, header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
@@ -156,7 +156,7 @@ def test_sources_compile_standalone_without_warnings_and_export_exactly_fmi(fmus
         zf.extractall(tmp_path, members=names)
     (config,) = fmpy_model.read_build_description(str(fmus[version]))
     files = config.sourceFileSets[0].sourceFiles
-    assert files == [*CORE_SOURCES, f"ilc_fmi{version}.c"]
+    assert files == [*CORE_SOURCES, *fmi_layer(version)] and files[-1] == f"ilc_fmi{version}.c"
     headers = {f"fmi{version}Functions.h", f"fmi{version}FunctionTypes.h",
                f"fmi{version}PlatformTypes.h" if version == 3 else "fmi2TypesPlatform.h"}
     assert headers <= {Path(n).name for n in names}
@@ -187,7 +187,7 @@ def test_no_global_mutable_state(fmus, tmp_path):
     with zipfile.ZipFile(fmus[2]) as zf:
         zf.extractall(tmp_path, members=[n for n in zf.namelist() if n.startswith("sources/")])
     src = tmp_path / "sources"
-    for c in (*CORE_SOURCES, "ilc_fmi2.c"):
+    for c in (*CORE_SOURCES, *fmi_layer(2)):
         subprocess.run([*find_c_compiler(), "-c", "-fPIC", "-O2", "-std=c99", "-o", "x.o", c], cwd=src, check=True)
         heads = subprocess.run([objdump, "-h", str(src / "x.o")], capture_output=True, text=True, check=True).stdout
         for line in heads.splitlines():

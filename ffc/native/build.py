@@ -216,9 +216,10 @@ This FMU accepts only the values below for them; for others, regenerate it:
 <p><b>Noise.</b> The measurement noise is a documented counter-based generator (SplitMix64 and Box-Muller,
 see ffc/native/noise.py), deterministic in (noise_seed, trial, sample): the same distribution as ffcore's
 numpy draws, not the same numbers.</p>
-<p><b>Building on another platform.</b> Compile <code>sources/plant_engine.c</code> and
-<code>sources/stage_fmi2.c</code> as a shared library named {gen.model_identifier} with a C99 compiler and
-the math library, without fused multiply-add (gcc/clang: <code>-O2 -ffp-contract=off</code>), and place it in
+<p><b>Building on another platform.</b> Compile <code>sources/plant_engine.c</code>,
+<code>sources/fmi2_common.c</code> and <code>sources/stage_fmi2.c</code> as a shared library named
+{gen.model_identifier} with a C99 compiler and the math library, without fused multiply-add (gcc/clang:
+<code>-O3 -ffp-contract=off</code>), and place it in
 <code>binaries/&lt;platform&gt;/</code>.</p>
 <h2>Default parameters</h2>
 <table>{rows}</table>

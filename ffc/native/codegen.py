@@ -32,13 +32,15 @@ from ffcore.plant import ModalForm, PlantParams
 from .fmi_headers import FMI2_HEADERS, header_files
 from .variables import Variable
 
-__all__ = ["C_SOURCES", "C_HEADERS", "SourceSet", "render_model_data", "c_sources", "template_text"]
+__all__ = ["FMI2_COMMON", "C_SOURCES", "C_HEADERS", "SourceSet", "render_model_data", "c_sources", "template_text"]
 
+#: what every FMI 2.0 FMU of ffc.native compiles (the states and logging: c/fmi2_common.h); the controller too
+FMI2_COMMON = ("fmi2_common.c", "fmi2_common.h")
 #: compiled, in this order (the first is ffcore's plant engine)
-C_SOURCES = (ENGINE_SOURCE, "stage_fmi2.c")
+C_SOURCES = (ENGINE_SOURCE, FMI2_COMMON[0], "stage_fmi2.c")
 #: included by them (plant_physics.h and model_data.h are generated; the fmi2*.h are the official FMI 2.0
 #: headers, ffc.native.fmi_headers)
-C_HEADERS = (*FMI2_HEADERS, ENGINE_HEADER, PHYSICS_HEADER, "model_data.h")
+C_HEADERS = (*FMI2_HEADERS, FMI2_COMMON[1], ENGINE_HEADER, PHYSICS_HEADER, "model_data.h")
 
 
 @dataclass(frozen=True)
@@ -116,7 +118,8 @@ def c_sources(model_data: str) -> SourceSet:
     """The complete ``sources/`` folder: the engine, the FMI layer, the official FMI 2.0 headers and the
     generated ``model_data.h``."""
     files = engine_sources()
-    files["stage_fmi2.c"] = template_text("stage_fmi2.c")
+    for name in (*FMI2_COMMON, "stage_fmi2.c"):
+        files[name] = template_text(name)
     files.update(header_files(2))
     files["model_data.h"] = model_data
     return SourceSet(files=files)

@@ -51,7 +51,7 @@ from ffcore.spec import (
 
 from ..csvio import write_columns
 from .build import _check_identifier
-from .codegen import template_text
+from .codegen import FMI2_COMMON, template_text
 from .compiler import CFLAGS, compile_shared, find_c_compiler, platform_binary
 from .controller_codegen import MAX_SAMPLES, check_realisable, render_controller_data
 from .controller_variables import controller_variables, time_variable
@@ -62,7 +62,7 @@ from .errors import NativeBuildError
 from .fmi_headers import header_files
 from .packing import deterministic_zip
 
-__all__ = ["DEFAULT_CONTROLLER_NAME", "DEFAULT_PARAMETERS", "CORE_SOURCES", "ControllerSources",
+__all__ = ["DEFAULT_CONTROLLER_NAME", "DEFAULT_PARAMETERS", "CORE_SOURCES", "fmi_layer", "ControllerSources",
            "controller_parameters", "generate_controller_sources", "export_native_controller",
            "build_native_controllers", "REFERENCE_PLANT"]
 
@@ -74,9 +74,16 @@ DEFAULT_CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 DEFAULT_PARAMETERS = {**{v.name: v.start for v in CONTROLLER_VARIABLES if v.causality == "parameter"},
                       "final_value": "model"}
 
-#: the C files of every build, compiled in this order; the FMI layer (ilc_fmi2.c or ilc_fmi3.c) follows
+#: the C files of every build, compiled in this order; the FMI layer (fmi_layer: ilc_fmi2.c or ilc_fmi3.c) follows
 CORE_SOURCES = ("ilc_core.c", "ilc_basis.c", "ilc_json.c", "ilc_state.c", "ilc_writer.c", "ilc_controller.c")
 _HEADERS = ("ilc_core.h", "ilc_basis.h", "ilc_json.h", "ilc_state.h", "ilc_writer.h", "ilc_controller.h")
+
+
+def fmi_layer(fmi_version: int) -> tuple[str, ...]:
+    """The C files after :data:`CORE_SOURCES`: the FMI layer (FMI 2.0: with fmi2_common.c, shared with the plant)."""
+    return (FMI2_COMMON[0], "ilc_fmi2.c") if fmi_version == 2 else ("ilc_fmi3.c",)
+
+
 #: the learning-state file is written by a POSIX thread (c/ilc_writer.h; Windows builds write it in the calling
 #: thread): linked with -pthread (part of the C library on glibc >= 2.34 and macOS)
 THREAD_LIBRARY = ("pthread", "POSIX threads: the thread that writes the learning-state file (ilc_writer.c)")
@@ -171,12 +178,12 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
                    f"model '{data.name}', {c.profile_kind} move of {c.length_m!r} m at {c.sample_rate_hz:g} Hz, "
                    f"{session.samples} samples per trial; update law gradient (Algorithm 1), norm-optimal or basis "
                    "(a corrective filter learned on a basis of functions of the reference)")
-    compiled = (*CORE_SOURCES, "ilc_fmi2.c" if fmi_version == 2 else "ilc_fmi3.c")
+    compiled = (*CORE_SOURCES, *fmi_layer(fmi_version))
     headers = header_files(fmi_version)
     options = " ".join(f for f in CFLAGS if f not in ("-shared", "-fPIC", "-Wall", "-Wextra"))
 
     def render(guid: str) -> tuple[dict[str, str], str, str]:
-        files = {n: template_text(n) for n in (*_HEADERS, *compiled)}
+        files = {n: template_text(n) for n in (*_HEADERS, *compiled, *(FMI2_COMMON[1:] if fmi_version == 2 else ()))}
         files.update(headers)
         files["controller_data.h"] = render_controller_data(session=session, variables=variables,
                                                             model_bytes=model_bytes, model_identifier=name, guid=guid)

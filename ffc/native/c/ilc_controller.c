@@ -213,6 +213,35 @@ int ctl_set_string(Controller *c, size_t vr, const char *s)
     return 0;
 }
 
+void ctl_get_values(const Controller *c, CtlType type, const unsigned int vr[], size_t n, void *values)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (type == CTL_REAL) {
+            ((double *)values)[i] = ctl_get_real(c, vr[i]);
+        } else if (type == CTL_INTEGER) {
+            ((int *)values)[i] = ctl_get_integer(c, vr[i]);
+        } else {
+            ((const char **)values)[i] = ctl_get_string(c, vr[i]);
+        }
+    }
+}
+
+int ctl_set_values(Controller *c, CtlType type, const unsigned int vr[], size_t n, const void *values)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (type == CTL_REAL) {
+            ctl_set_real(c, vr[i], ((const double *)values)[i]);
+        } else if (type == CTL_INTEGER) {
+            ctl_set_integer(c, vr[i], ((const int *)values)[i]);
+        } else if (ctl_set_string(c, vr[i], ((const char *const *)values)[i]) != 0) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
 double ctl_time(const Controller *c)
 {
     return c->v.start_time + (double)c->v.k * CTL_SAMPLE_PERIOD;

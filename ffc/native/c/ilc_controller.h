@@ -68,6 +68,11 @@ const char *ctl_get_string(const Controller *c, size_t vr);
 void ctl_set_real(Controller *c, size_t vr, double x);
 void ctl_set_integer(Controller *c, size_t vr, int x);
 int ctl_set_string(Controller *c, size_t vr, const char *s); /* -1: out of memory */
+/* The same for n variables of one type, values an array of double, int or const char * as `type` says
+ * (what both FMI layers' get and set functions of every type do). Set: 0, or -1 out of memory (a string;
+ * the ones before it are set). */
+void ctl_get_values(const Controller *c, CtlType type, const unsigned int vr[], size_t n, void *values);
+int ctl_set_values(Controller *c, CtlType type, const unsigned int vr[], size_t n, const void *values);
 
 /* Check the parameters (every problem is logged) and read the learning-state file: 0, or -1 (logged).
  * start_time [s] is the time of sample 0. */

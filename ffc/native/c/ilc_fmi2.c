@@ -16,28 +16,15 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
+#include "fmi2_common.h"
 #include "ilc_controller.h"
 
-typedef enum { PHASE_INSTANTIATED = 0, PHASE_INITIALIZATION, PHASE_STEP, PHASE_TERMINATED, PHASE_ERROR } Phase;
-
-static const char *const PHASE_NAME[] = {"the instantiated state", "initialization mode", "step mode",
-                                         "the terminated state", "the error state"};
-#define IN(p) (1u << (p))
-#define ANY_PHASE (IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | \
-                   IN(PHASE_ERROR))
 #define SET_PHASES (IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) | IN(PHASE_STEP))
 
-static const char *const CATEGORY[] = {"logStatusError", "logStatusWarning", "logAll"};
-enum { CAT_ERROR = 0, CAT_WARNING = 1, CAT_ALL = 2, N_CATEGORIES = 3 };
-
 typedef struct {
-    fmi2CallbackLogger logger;
+    Fmu2Log log; /* the host's logger, the instance name, the categories on */
     fmi2CallbackAllocateMemory allocate;
     fmi2CallbackFreeMemory release;
-    fmi2ComponentEnvironment environment;
-    char *name;
-    int log_on[N_CATEGORIES];
     Phase phase;
     double start_time;
     Controller *ctl;
@@ -46,19 +33,7 @@ typedef struct {
 /* ------------------------------------------------------------------ logging */
 static void emit(const Instance *in, fmi2Status status, int category, const char *message)
 {
-    char buf[4096];
-    size_t i, j;
-    if (in->logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
-        return;
-    }
-    for (i = 0, j = 0; message[i] != '\0' && j + 2 < sizeof buf; i++) { /* the logger reads a printf format */
-        buf[j++] = message[i];
-        if (message[i] == '%') {
-            buf[j++] = '%';
-        }
-    }
-    buf[j] = '\0';
-    in->logger(in->environment, in->name, status, CATEGORY[category], buf);
+    fmu2_emit(&in->log, status, category, message);
 }
 
 /* the controller's messages: 0 information, 1 warning, 3 error */
@@ -85,24 +60,13 @@ static fmi2Status refuse(Instance *in, const char *fmt, ...)
     return fmi2Error;
 }
 
-static int allowed(Instance *in, const char *function, unsigned phases)
-{
-    char msg[256];
-    if (phases & IN(in->phase)) {
-        return 1;
-    }
-    snprintf(msg, sizeof msg, "%s is not allowed in %s", function, PHASE_NAME[in->phase]);
-    emit(in, fmi2Error, CAT_ERROR, msg);
-    return 0;
-}
-
-#define CHECK(c, function, phases)         \
-    Instance *in = (Instance *)(c);        \
-    if (in == NULL) {                      \
-        return fmi2Error;                  \
-    }                                      \
-    if (!allowed(in, function, phases)) {  \
-        return fmi2Error;                  \
+#define CHECK(c, function, phases)                              \
+    Instance *in = (Instance *)(c);                             \
+    if (in == NULL) {                                           \
+        return fmi2Error;                                       \
+    }                                                           \
+    if (!fmu2_allowed(&in->log, in->phase, function, phases)) { \
+        return fmi2Error;                                       \
     }
 
 /* ------------------------------------------------------------------ inquiry */
@@ -112,37 +76,11 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    size_t i;
-    int k;
     CHECK(c, "fmi2SetDebugLogging", ANY_PHASE)
-    if (nCategories == 0) {
-        for (k = 0; k < N_CATEGORIES; k++) in->log_on[k] = loggingOn != fmi2False;
-        return fmi2OK;
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < N_CATEGORIES; k++) {
-            if (categories[i] != NULL && strcmp(categories[i], CATEGORY[k]) == 0) {
-                in->log_on[k] = loggingOn != fmi2False;
-                found = 1;
-            }
-        }
-        if (!found) {
-            return refuse(in, "fmi2SetDebugLogging: unknown log category '%s'; expected logStatusError, "
-                              "logStatusWarning or logAll", categories[i] ? categories[i] : "(null)");
-        }
-    }
-    return fmi2OK;
+    return fmu2_set_debug_logging(&in->log, loggingOn, nCategories, categories);
 }
 
 /* ------------------------------------------------------------------ life cycle */
-static void early_error(const fmi2CallbackFunctions *f, const char *name, const char *msg)
-{
-    if (f != NULL && f->logger != NULL) {
-        f->logger(f->componentEnvironment, name, fmi2Error, CATEGORY[CAT_ERROR], msg);
-    }
-}
-
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
@@ -158,11 +96,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     if (fmuType != fmi2CoSimulation) {
-        early_error(functions, name, "fmi2Instantiate: this FMU is co-simulation only");
+        fmu2_early_error(functions, name, "fmi2Instantiate: this FMU is co-simulation only");
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, ctl_guid()) != 0) {
-        early_error(functions, name, "fmi2Instantiate: the GUID does not match this binary's; the binary and "
+        fmu2_early_error(functions, name, "fmi2Instantiate: the GUID does not match this binary's; the binary and "
                                      "modelDescription.xml come from different builds");
         return NULL;
     }
@@ -170,23 +108,23 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     alloc.release = functions->freeMemory ? functions->freeMemory : free;
     in = (Instance *)alloc.allocate(1, sizeof(Instance));
     if (in == NULL) {
-        early_error(functions, name, "fmi2Instantiate: out of memory");
+        fmu2_early_error(functions, name, "fmi2Instantiate: out of memory");
         return NULL;
     }
-    in->logger = functions->logger;
+    in->log.logger = functions->logger;
     in->allocate = alloc.allocate;
     in->release = alloc.release;
-    in->environment = functions->componentEnvironment;
-    for (k = 0; k < N_CATEGORIES; k++) in->log_on[k] = loggingOn != fmi2False;
+    in->log.environment = functions->componentEnvironment;
+    for (k = 0; k < N_CATEGORIES; k++) in->log.on[k] = loggingOn != fmi2False;
     len = strlen(name);
-    in->name = (char *)alloc.allocate(len + 1, 1);
-    if (in->name != NULL) {
-        memcpy(in->name, name, len + 1);
+    in->log.name = (char *)alloc.allocate(len + 1, 1);
+    if (in->log.name != NULL) {
+        memcpy(in->log.name, name, len + 1);
         in->ctl = ctl_create(&alloc, controller_log, in);
     }
-    if (in->name == NULL || in->ctl == NULL) {
-        early_error(functions, name, "fmi2Instantiate: out of memory");
-        if (in->name) alloc.release(in->name);
+    if (in->log.name == NULL || in->ctl == NULL) {
+        fmu2_early_error(functions, name, "fmi2Instantiate: out of memory");
+        if (in->log.name) alloc.release(in->log.name);
         alloc.release(in);
         return NULL;
     }
@@ -201,7 +139,7 @@ void fmi2FreeInstance(fmi2Component c)
         return;
     }
     ctl_destroy(in->ctl);
-    in->release(in->name);
+    in->release(in->log.name);
     in->release(in);
 }
 
@@ -299,40 +237,43 @@ static int check_call(Instance *in, const char *fn, const fmi2ValueReference vr[
     return 1;
 }
 
+/* the Get and Set functions of every type */
+static fmi2Status get_values(fmi2Component c, const char *fn, CtlType type, const fmi2ValueReference vr[], size_t nvr,
+                             void *values)
+{
+    CHECK(c, fn, ANY_PHASE)
+    if (!check_call(in, fn, vr, nvr, type, 0)) return fmi2Error;
+    ctl_get_values(in->ctl, type, vr, nvr, values);
+    return fmi2OK;
+}
+
+static fmi2Status set_values(fmi2Component c, const char *fn, CtlType type, const fmi2ValueReference vr[], size_t nvr,
+                             const void *values)
+{
+    CHECK(c, fn, SET_PHASES)
+    if (!check_call(in, fn, vr, nvr, type, 1)) return fmi2Error; /* the whole call, before any change */
+    if (ctl_set_values(in->ctl, type, vr, nvr, values) != 0) return refuse(in, "%s: out of memory", fn);
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    size_t i;
-    CHECK(c, "fmi2GetReal", ANY_PHASE)
-    if (!check_call(in, "fmi2GetReal", vr, nvr, CTL_REAL, 0)) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = ctl_get_real(in->ctl, vr[i]);
-    return fmi2OK;
+    return get_values(c, "fmi2GetReal", CTL_REAL, vr, nvr, value);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    size_t i;
-    CHECK(c, "fmi2SetReal", SET_PHASES)
-    if (!check_call(in, "fmi2SetReal", vr, nvr, CTL_REAL, 1)) return fmi2Error; /* the whole call, before any change */
-    for (i = 0; i < nvr; i++) ctl_set_real(in->ctl, vr[i], value[i]);
-    return fmi2OK;
+    return set_values(c, "fmi2SetReal", CTL_REAL, vr, nvr, value);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    size_t i;
-    CHECK(c, "fmi2GetInteger", ANY_PHASE)
-    if (!check_call(in, "fmi2GetInteger", vr, nvr, CTL_INTEGER, 0)) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = ctl_get_integer(in->ctl, vr[i]);
-    return fmi2OK;
+    return get_values(c, "fmi2GetInteger", CTL_INTEGER, vr, nvr, value);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    size_t i;
-    CHECK(c, "fmi2SetInteger", SET_PHASES)
-    if (!check_call(in, "fmi2SetInteger", vr, nvr, CTL_INTEGER, 1)) return fmi2Error; /* all, before any change */
-    for (i = 0; i < nvr; i++) ctl_set_integer(in->ctl, vr[i], value[i]);
-    return fmi2OK;
+    return set_values(c, "fmi2SetInteger", CTL_INTEGER, vr, nvr, value);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
@@ -353,24 +294,12 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    size_t i;
-    CHECK(c, "fmi2GetString", ANY_PHASE)
-    if (!check_call(in, "fmi2GetString", vr, nvr, CTL_STRING, 0)) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = ctl_get_string(in->ctl, vr[i]);
-    return fmi2OK;
+    return get_values(c, "fmi2GetString", CTL_STRING, vr, nvr, (void *)value);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    size_t i;
-    CHECK(c, "fmi2SetString", SET_PHASES)
-    if (!check_call(in, "fmi2SetString", vr, nvr, CTL_STRING, 1)) return fmi2Error; /* the whole call first */
-    for (i = 0; i < nvr; i++) {
-        if (ctl_set_string(in->ctl, vr[i], value[i]) != 0) {
-            return refuse(in, "fmi2SetString: out of memory");
-        }
-    }
-    return fmi2OK;
+    return set_values(c, "fmi2SetString", CTL_STRING, vr, nvr, value);
 }
 
 /* ------------------------------------------------------------------ FMU state */

@@ -406,64 +406,56 @@ fmi3Status fmi3GetFloat64(VR_ARGS, fmi3Float64 values[], size_t nValues)
     return fmi3OK;
 }
 
-fmi3Status fmi3SetFloat64(VR_ARGS, const fmi3Float64 values[], size_t nValues)
+/* the Get and Set functions of every type but Float64's get (which serves time too) */
+static fmi3Status get_values(fmi3Instance instance, const char *fn, CtlType type, const fmi3ValueReference vrs[],
+                             size_t nvr, void *values, size_t nvalues)
 {
-    size_t i;
-    CHECK("fmi3SetFloat64", INPUT_MODES)
-    /* the whole call is checked before anything changes */
-    if (!check_call(in, "fmi3SetFloat64", valueReferences, nValueReferences, values, nValues, CTL_REAL, 1)) {
+    CHECK(fn, ANY_MODE)
+    if (!check_call(in, fn, vrs, nvr, values, nvalues, type, 0)) {
         return fmi3Error;
     }
-    for (i = 0; i < nValueReferences; i++) ctl_set_real(in->ctl, valueReferences[i], values[i]);
+    ctl_get_values(in->ctl, type, vrs, nvr, values);
     return fmi3OK;
+}
+
+static fmi3Status set_values(fmi3Instance instance, const char *fn, CtlType type, const fmi3ValueReference vrs[],
+                             size_t nvr, const void *values, size_t nvalues)
+{
+    CHECK(fn, INPUT_MODES)
+    /* the whole call is checked before anything changes */
+    if (!check_call(in, fn, vrs, nvr, values, nvalues, type, 1)) {
+        return fmi3Error;
+    }
+    if (ctl_set_values(in->ctl, type, vrs, nvr, values) != 0) {
+        return fail(in, "%s: out of memory", fn);
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(VR_ARGS, const fmi3Float64 values[], size_t nValues)
+{
+    return set_values(instance, "fmi3SetFloat64", CTL_REAL, valueReferences, nValueReferences, values, nValues);
 }
 
 fmi3Status fmi3GetInt32(VR_ARGS, fmi3Int32 values[], size_t nValues)
 {
-    size_t i;
-    CHECK("fmi3GetInt32", ANY_MODE)
-    if (!check_call(in, "fmi3GetInt32", valueReferences, nValueReferences, values, nValues, CTL_INTEGER, 0)) {
-        return fmi3Error;
-    }
-    for (i = 0; i < nValueReferences; i++) values[i] = ctl_get_integer(in->ctl, valueReferences[i]);
-    return fmi3OK;
+    return get_values(instance, "fmi3GetInt32", CTL_INTEGER, valueReferences, nValueReferences, values, nValues);
 }
 
 fmi3Status fmi3SetInt32(VR_ARGS, const fmi3Int32 values[], size_t nValues)
 {
-    size_t i;
-    CHECK("fmi3SetInt32", INPUT_MODES)
-    if (!check_call(in, "fmi3SetInt32", valueReferences, nValueReferences, values, nValues, CTL_INTEGER, 1)) {
-        return fmi3Error;
-    }
-    for (i = 0; i < nValueReferences; i++) ctl_set_integer(in->ctl, valueReferences[i], values[i]);
-    return fmi3OK;
+    return set_values(instance, "fmi3SetInt32", CTL_INTEGER, valueReferences, nValueReferences, values, nValues);
 }
 
 fmi3Status fmi3GetString(VR_ARGS, fmi3String values[], size_t nValues)
 {
-    size_t i;
-    CHECK("fmi3GetString", ANY_MODE)
-    if (!check_call(in, "fmi3GetString", valueReferences, nValueReferences, values, nValues, CTL_STRING, 0)) {
-        return fmi3Error;
-    }
-    for (i = 0; i < nValueReferences; i++) values[i] = ctl_get_string(in->ctl, valueReferences[i]);
-    return fmi3OK;
+    return get_values(instance, "fmi3GetString", CTL_STRING, valueReferences, nValueReferences, (void *)values,
+                      nValues);
 }
 
 fmi3Status fmi3SetString(VR_ARGS, const fmi3String values[], size_t nValues)
 {
-    size_t i;
-    CHECK("fmi3SetString", INPUT_MODES)
-    if (!check_call(in, "fmi3SetString", valueReferences, nValueReferences, values, nValues, CTL_STRING, 1)) {
-        return fmi3Error;
-    }
-    for (i = 0; i < nValueReferences; i++) {
-        if (ctl_set_string(in->ctl, valueReferences[i], values[i]) != 0) {
-            return fail(in, "fmi3SetString: out of memory");
-        }
-    }
-    return fmi3OK;
+    return set_values(instance, "fmi3SetString", CTL_STRING, valueReferences, nValueReferences, values, nValues);
 }
 
 /* ------------------------------------------------------------------ FMU state */

@@ -352,19 +352,40 @@ static int parse_number(Parser *p, JsonValue *v)
 
 static int parse_value(Parser *p, JsonValue *v, int depth);
 
-static int parse_array(Parser *p, JsonValue *v, int depth)
+/* an array ('[' value, ... ']') or an object ('{' key ':' value, ... '}'): one loop, the object's key in front */
+static int parse_container(Parser *p, JsonValue *v, int depth, int object)
 {
-    size_t cap = 0;
-    v->type = JSON_ARRAY;
+    const char close = object ? '}' : ']';
+    size_t cap = 0, key_cap = 0;
+    v->type = object ? JSON_OBJECT : JSON_ARRAY;
     p->pos++;
     skip_space(p);
-    if (p->pos < p->n && p->s[p->pos] == ']') {
+    if (p->pos < p->n && p->s[p->pos] == close) {
         p->pos++;
         return 0;
     }
     for (;;) {
-        if (grow(p, (void **)&v->items, &cap, v->count + 1, sizeof(JsonValue)) != 0) {
+        if (object) {
+            skip_space(p);
+            if (!(p->pos < p->n && p->s[p->pos] == '"')) {
+                return fail(p, "a '\"' starting an object key");
+            }
+        }
+        if (grow(p, (void **)&v->items, &cap, v->count + 1, sizeof(JsonValue)) != 0 ||
+            (object && grow(p, (void **)&v->keys, &key_cap, v->count + 1, sizeof(char *)) != 0)) {
             return out_of_memory(p);
+        }
+        if (object) {
+            size_t key_len;
+            if (parse_string(p, &v->keys[v->count], &key_len) != 0) {
+                return -1;
+            }
+            skip_space(p);
+            if (!(p->pos < p->n && p->s[p->pos] == ':')) {
+                v->count++;
+                return fail(p, "':' after an object key");
+            }
+            p->pos++;
         }
         if (parse_value(p, &v->items[v->count], depth + 1) != 0) {
             v->count++; /* so that json_free releases what the failed item holds */
@@ -376,58 +397,11 @@ static int parse_array(Parser *p, JsonValue *v, int depth)
             p->pos++;
             continue;
         }
-        if (p->pos < p->n && p->s[p->pos] == ']') {
+        if (p->pos < p->n && p->s[p->pos] == close) {
             p->pos++;
             return 0;
         }
-        return fail(p, "',' or ']'");
-    }
-}
-
-static int parse_object(Parser *p, JsonValue *v, int depth)
-{
-    size_t cap = 0, key_cap = 0;
-    v->type = JSON_OBJECT;
-    p->pos++;
-    skip_space(p);
-    if (p->pos < p->n && p->s[p->pos] == '}') {
-        p->pos++;
-        return 0;
-    }
-    for (;;) {
-        size_t key_len;
-        skip_space(p);
-        if (!(p->pos < p->n && p->s[p->pos] == '"')) {
-            return fail(p, "a '\"' starting an object key");
-        }
-        if (grow(p, (void **)&v->items, &cap, v->count + 1, sizeof(JsonValue)) != 0 ||
-            grow(p, (void **)&v->keys, &key_cap, v->count + 1, sizeof(char *)) != 0) {
-            return out_of_memory(p);
-        }
-        if (parse_string(p, &v->keys[v->count], &key_len) != 0) {
-            return -1;
-        }
-        skip_space(p);
-        if (!(p->pos < p->n && p->s[p->pos] == ':')) {
-            v->count++;
-            return fail(p, "':' after an object key");
-        }
-        p->pos++;
-        if (parse_value(p, &v->items[v->count], depth + 1) != 0) {
-            v->count++;
-            return -1;
-        }
-        v->count++;
-        skip_space(p);
-        if (p->pos < p->n && p->s[p->pos] == ',') {
-            p->pos++;
-            continue;
-        }
-        if (p->pos < p->n && p->s[p->pos] == '}') {
-            p->pos++;
-            return 0;
-        }
-        return fail(p, "',' or '}'");
+        return fail(p, object ? "',' or '}'" : "',' or ']'");
     }
 }
 
@@ -444,8 +418,8 @@ static int parse_value(Parser *p, JsonValue *v, int depth)
         return fail(p, "a value");
     }
     switch (p->s[p->pos]) {
-    case '{': return parse_object(p, v, depth);
-    case '[': return parse_array(p, v, depth);
+    case '{': return parse_container(p, v, depth, 1);
+    case '[': return parse_container(p, v, depth, 0);
     case '"':
         v->type = JSON_STRING;
         return parse_string(p, &v->string, &v->length);

@@ -126,24 +126,9 @@ void ctl_writer_destroy(CtlWriter *w)
     w->alloc.release(w);
 }
 
-void ctl_writer_wait(CtlWriter *w)
+/* take the lock (block: once no write is in flight); no-ops without a thread */
+static void enter(CtlWriter *w, int block)
 {
-#if CTL_WRITER_THREADS
-    if (w->threaded) {
-        pthread_mutex_lock(&w->lock);
-        while (w->pending) {
-            pthread_cond_wait(&w->done, &w->lock);
-        }
-        pthread_mutex_unlock(&w->lock);
-    }
-#else
-    (void)w;
-#endif
-}
-
-int ctl_writer_collect(CtlWriter *w, int block, char *msg, size_t msg_len)
-{
-    int failed;
 #if CTL_WRITER_THREADS
     if (w->threaded) {
         pthread_mutex_lock(&w->lock);
@@ -152,18 +137,37 @@ int ctl_writer_collect(CtlWriter *w, int block, char *msg, size_t msg_len)
         }
     }
 #else
-    (void)block;
+    (void)w, (void)block;
 #endif
+}
+
+static void leave(CtlWriter *w)
+{
+#if CTL_WRITER_THREADS
+    if (w->threaded) {
+        pthread_mutex_unlock(&w->lock);
+    }
+#else
+    (void)w;
+#endif
+}
+
+void ctl_writer_wait(CtlWriter *w)
+{
+    enter(w, 1);
+    leave(w);
+}
+
+int ctl_writer_collect(CtlWriter *w, int block, char *msg, size_t msg_len)
+{
+    int failed;
+    enter(w, block);
     failed = w->failed;
     if (failed) {
         snprintf(msg, msg_len, "%s", w->msg);
         w->failed = 0;
     }
-#if CTL_WRITER_THREADS
-    if (w->threaded) {
-        pthread_mutex_unlock(&w->lock);
-    }
-#endif
+    leave(w);
     return failed ? -1 : 0;
 }
 
@@ -211,10 +215,10 @@ int ctl_writer_submit(CtlWriter *w, const char *path, const JsonValue *fingerpri
     w->n_theta = n_theta;
 #if CTL_WRITER_THREADS
     if (w->threaded) {
-        pthread_mutex_lock(&w->lock);
+        enter(w, 0);
         w->pending = 1;
         pthread_cond_signal(&w->wake);
-        pthread_mutex_unlock(&w->lock);
+        leave(w);
         return 0;
     }
 #endif

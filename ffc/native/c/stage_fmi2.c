@@ -20,24 +20,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h" /* the official FMI 2.0 header (shipped in sources/) */
-#include "model_data.h"    /* the modal data; includes plant_engine.h, the stage's equations */
-
-typedef enum {
-    PHASE_INSTANTIATED = 0,
-    PHASE_INITIALIZATION,
-    PHASE_STEP,
-    PHASE_TERMINATED,
-    PHASE_ERROR
-} Phase;
-
-static const char *const PHASE_NAME[] = {"the instantiated state", "initialization mode", "step mode",
-                                         "the terminated state", "the error state"};
-#define IN(p) (1u << (p))
-#define ANY_PHASE (IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | IN(PHASE_ERROR))
-
-static const char *const CATEGORY[] = {"logStatusError", "logStatusWarning", "logAll"};
-enum { CAT_ERROR = 0, CAT_WARNING = 1, CAT_ALL = 2, N_CATEGORIES = 3 };
+#include "fmi2_common.h" /* the FMI 2.0 states and logging (with the official header, shipped in sources/) */
+#include "model_data.h"   /* the modal data; includes plant_engine.h, the stage's equations */
 
 #define SNAPSHOT_MAGIC 0x46464353u /* "FFCS" */
 static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'S', 'T', 'A', 'T', '2'};
@@ -59,11 +43,8 @@ typedef struct {
 #define SNAPSHOT_HEAD offsetof(Snapshot, st)
 
 typedef struct {
-    fmi2CallbackLogger logger; /* the host's callbacks (the official struct has const members: copied one by one) */
-    fmi2ComponentEnvironment environment;
+    Fmu2Log log; /* the host's logger (the official struct has const members: copied one by one), the name */
     PlantAllocator alloc;
-    char *name;
-    int log_on[N_CATEGORIES];
     Snapshot s;
     PlantModel model;      /* built from s.params when model_ready */
     int model_ready;
@@ -109,43 +90,15 @@ static double fmu_noise(unsigned long long seed, unsigned long long trial, unsig
 }
 
 /* ------------------------------------------------------------------ logging */
-static void log_message(const Instance *in, fmi2Status status, int category, const char *fmt, ...)
-{
-    char buf[1024];
-    va_list ap;
-    char *p;
-    if (in->logger == NULL || !(status >= fmi2Warning || in->log_on[category])) {
-        return;
-    }
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    for (p = buf; *p; p++) { /* the logger reads a printf format: pass no directives */
-        if (*p == '%') {
-            *p = '?';
-        }
-    }
-    in->logger(in->environment, in->name, status, CATEGORY[category], buf);
-}
+#define LOG_ERROR(in, ...) fmu2_logf(&(in)->log, fmi2Error, CAT_ERROR, __VA_ARGS__)
 
-#define LOG_ERROR(in, ...) log_message((in), fmi2Error, CAT_ERROR, __VA_ARGS__)
-
-static int allowed(const Instance *in, const char *function, unsigned phases)
-{
-    if (phases & IN(in->s.phase)) {
-        return 1;
-    }
-    LOG_ERROR(in, "%s is not allowed in %s", function, PHASE_NAME[in->s.phase]);
-    return 0;
-}
-
-#define CHECK(c, function, phases)                         \
-    Instance *in = (Instance *)(c);                        \
-    if (in == NULL) {                                      \
-        return fmi2Error;                                  \
-    }                                                      \
-    if (!allowed(in, function, phases)) {                  \
-        return fmi2Error;                                  \
+#define CHECK(c, function, phases)                                \
+    Instance *in = (Instance *)(c);                               \
+    if (in == NULL) {                                             \
+        return fmi2Error;                                         \
+    }                                                             \
+    if (!fmu2_allowed(&in->log, in->s.phase, function, phases)) { \
+        return fmi2Error;                                         \
     }
 
 /* ------------------------------------------------------------------ values */
@@ -280,30 +233,8 @@ const char *fmi2GetVersion(void)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    size_t i;
-    int k;
     CHECK(c, "fmi2SetDebugLogging", ANY_PHASE)
-    if (nCategories == 0) {
-        for (k = 0; k < N_CATEGORIES; k++) {
-            in->log_on[k] = loggingOn != fmi2False;
-        }
-        return fmi2OK;
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < N_CATEGORIES; k++) {
-            if (categories[i] != NULL && strcmp(categories[i], CATEGORY[k]) == 0) {
-                in->log_on[k] = loggingOn != fmi2False;
-                found = 1;
-            }
-        }
-        if (!found) {
-            LOG_ERROR(in, "fmi2SetDebugLogging: unknown log category '%s'; expected one of logStatusError, "
-                          "logStatusWarning, logAll", categories[i] ? categories[i] : "(null)");
-            return fmi2Error;
-        }
-    }
-    return fmi2OK;
+    return fmu2_set_debug_logging(&in->log, loggingOn, nCategories, categories);
 }
 
 /* ------------------------------------------------------------------ life cycle */
@@ -321,18 +252,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     if (fmuType != fmi2CoSimulation) {
-        if (functions->logger) {
-            functions->logger(functions->componentEnvironment, name, fmi2Error, CATEGORY[CAT_ERROR],
-                              "fmi2Instantiate: " MD_MODEL_IDENTIFIER " is a co-simulation FMU only");
-        }
+        fmu2_early_error(functions, name, "fmi2Instantiate: " MD_MODEL_IDENTIFIER " is a co-simulation FMU only");
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, MD_GUID) != 0) {
-        if (functions->logger) {
-            functions->logger(functions->componentEnvironment, name, fmi2Error, CATEGORY[CAT_ERROR],
-                              "fmi2Instantiate: the GUID does not match this binary's (" MD_GUID
-                              "); the binary and modelDescription.xml come from different builds");
-        }
+        fmu2_early_error(functions, name, "fmi2Instantiate: the GUID does not match this binary's (" MD_GUID
+                                          "); the binary and modelDescription.xml come from different builds");
         return NULL;
     }
     in = functions->allocateMemory ? (Instance *)functions->allocateMemory(1, sizeof(Instance))
@@ -340,28 +265,28 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (in == NULL) {
         return NULL;
     }
-    in->logger = functions->logger;
-    in->environment = functions->componentEnvironment;
+    in->log.logger = functions->logger;
+    in->log.environment = functions->componentEnvironment;
     in->alloc.allocate = functions->allocateMemory ? functions->allocateMemory : calloc;
     in->alloc.release = functions->freeMemory ? functions->freeMemory : free;
     len = strlen(name);
-    in->name = (char *)in->alloc.allocate(len + 1, 1);
-    if (in->name == NULL) {
+    in->log.name = (char *)in->alloc.allocate(len + 1, 1);
+    if (in->log.name == NULL) {
         in->alloc.release(in);
         return NULL;
     }
-    memcpy(in->name, name, len + 1);
+    memcpy(in->log.name, name, len + 1);
     for (k = 0; k < N_CATEGORIES; k++) {
-        in->log_on[k] = loggingOn != fmi2False;
+        in->log.on[k] = loggingOn != fmi2False;
     }
     if (plant_state_init(&in->s.st, PLANT_N, &in->alloc) != PLANT_OK) {
-        in->alloc.release(in->name);
+        in->alloc.release(in->log.name);
         in->alloc.release(in);
         return NULL;
     }
     if (plant_cache_init(&in->cache, PLANT_N, &in->alloc) != PLANT_OK) {
         plant_state_release(&in->s.st);
-        in->alloc.release(in->name);
+        in->alloc.release(in->log.name);
         in->alloc.release(in);
         return NULL;
     }
@@ -380,7 +305,7 @@ void fmi2FreeInstance(fmi2Component c)
     drop_model(in);
     plant_cache_release(&in->cache);
     plant_state_release(&in->s.st);
-    release(in->name);
+    release(in->log.name);
     release(in);
 }
 
@@ -437,7 +362,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     in->s.sample = 0;
     in->s.configured = 1;
     in->s.phase = PHASE_STEP;
-    log_message(in, fmi2OK, CAT_ALL, "initialized at t = %.6g s: friction %s, stage mass %.6g kg, input delay %.6g s",
+    fmu2_logf(&in->log, fmi2OK, CAT_ALL, "initialized at t = %.6g s: friction %s, stage mass %.6g kg, input delay %.6g s",
                 in->s.start_time, in->model.friction ? "on" : "off", in->model.mass_kg, p.input_delay_s);
     return fmi2OK;
 }
