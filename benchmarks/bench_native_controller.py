@@ -100,7 +100,8 @@ def cosim_step_times(plant, controller, folder: pathlib.Path, *, friction: bool,
 
 
 # --------------------------------------------------------------------------- (b) the C loop
-def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, state: bool) -> dict:
+def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, state: bool,
+           law: str = "gradient") -> dict:
     mp, mc = read_model_description(str(plant)), read_model_description(str(controller))
     xp = pathlib.Path(extract(str(plant), str(folder / "p")))
     xc = pathlib.Path(extract(str(controller), str(folder / "c")))
@@ -112,7 +113,7 @@ def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, fricti
             str(xc / "binaries/linux64/ILCControllerNative.so"), mc.guid, str(trials), str(n), repr(h),
             str(int(friction)), str(folder / "ls.json") if state else "-", str(vp["command_m"]),
             str(vp["position_m"]), str(vp["coulomb_n"]), str(vp["stribeck_n"]), str(vc["position_m"]),
-            str(vc["command_m"]), str(vc["learning_state_file"])]
+            str(vc["command_m"]), str(vc["learning_state_file"]), str(vc["update_law"]), law]
     out = subprocess.run(args, capture_output=True, text=True, check=True).stdout
     rows = [dict(zip(line.split()[0::2], map(float, line.split()[1::2]))) for line in out.splitlines()]
     whole = [n / r["loop_s"] for r in rows]
@@ -191,7 +192,7 @@ def main() -> None:
                                    friction=friction, law=law, stepping="python")
                 progress(f"friction {label}, {law}: C host")
                 b = c_pair(host, plant, controller, args.trials, tmp / f"b-{label}-{law}", friction=friction,
-                           state=True)
+                           state=True, law=law)
                 progress(f"friction {label}, {law}: the pythonfmu pair")
                 c = cosim_rates(py_plant, py_ctl, max(2, args.trials // 4), tmp / f"c-{label}-{law}",
                                 friction=friction, law=law)

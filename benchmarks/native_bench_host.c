@@ -9,6 +9,7 @@
  * Plant and controller, whole trials as ffc cosim runs them:
  *   native_bench_host pair PLANT_LIB PLANT_GUID CTL_LIB CTL_GUID TRIALS STEPS DT FRICTION(0|1) STATE_FILE
  *                     VR_P_COMMAND VR_P_POSITION VR_COULOMB VR_STRIBECK VR_C_POSITION VR_C_COMMAND VR_C_STATE_FILE
+ *                     [VR_C_UPDATE_LAW UPDATE_LAW]
  * Every trial instantiates and initializes both FMUs (the controller continuing from STATE_FILE, or
  * without one when STATE_FILE is "-"), then per step: y = plant position; controller position <- y;
  * u = controller command; plant command <- u; fmi2DoStep on the plant, then on the controller (the
@@ -132,14 +133,16 @@ static int pair(int argc, char **argv)
 {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     Api p, q;
-    fmi2ValueReference vr_pu, vr_py, vr_f[2], vr_cy, vr_cu, vr_cfile;
+    fmi2ValueReference vr_pu, vr_py, vr_f[2], vr_cy, vr_cu, vr_cfile, vr_claw = 0;
+    fmi2String law = NULL;
     double dt, zero[2] = {0.0, 0.0}, *ns;
     long trials, steps, trial, k;
     int friction;
     fmi2String state;
-    if (argc != 18) {
+    if (argc != 18 && argc != 20) {
         fprintf(stderr, "usage: pair PLANT_LIB PLANT_GUID CTL_LIB CTL_GUID TRIALS STEPS DT FRICTION STATE_FILE "
-                        "VR_P_COMMAND VR_P_POSITION VR_COULOMB VR_STRIBECK VR_C_POSITION VR_C_COMMAND VR_C_STATE\n");
+                        "VR_P_COMMAND VR_P_POSITION VR_COULOMB VR_STRIBECK VR_C_POSITION VR_C_COMMAND VR_C_STATE "
+                        "[VR_C_UPDATE_LAW UPDATE_LAW]\n");
         return 1;
     }
     trials = atol(argv[6]);
@@ -154,6 +157,10 @@ static int pair(int argc, char **argv)
     vr_cy = (fmi2ValueReference)atoi(argv[15]);
     vr_cu = (fmi2ValueReference)atoi(argv[16]);
     vr_cfile = (fmi2ValueReference)atoi(argv[17]);
+    if (argc == 20) {
+        vr_claw = (fmi2ValueReference)atoi(argv[18]);
+        law = argv[19];
+    }
     ns = (double *)malloc((size_t)steps * sizeof *ns);
     if (!ns || load(argv[2], &p) != 0 || load(argv[4], &q) != 0) return 2;
     for (trial = 0; trial < trials; trial++) {
@@ -165,6 +172,7 @@ static int pair(int argc, char **argv)
         q.setup(ctl, fmi2False, 0.0, 0.0, fmi2False, 0.0);
         if (!friction) p.set_real(plant, vr_f, 2, zero);
         q.set_string(ctl, &vr_cfile, 1, &state);
+        if (law != NULL) q.set_string(ctl, &vr_claw, 1, &law);
         p.enter(plant);
         q.enter(ctl);
         if (p.exit_init(plant) != fmi2OK || q.exit_init(ctl) != fmi2OK) return 3;
