@@ -9,13 +9,15 @@
  * Plant and controller, whole trials as ffc cosim runs them:
  *   native_bench_host pair PLANT_LIB PLANT_GUID CTL_LIB CTL_GUID TRIALS STEPS DT FRICTION(0|1) STATE_FILE
  *                     VR_P_COMMAND VR_P_POSITION VR_COULOMB VR_STRIBECK VR_C_POSITION VR_C_COMMAND VR_C_STATE_FILE
+ *                     [VR_C_UPDATE_LAW UPDATE_LAW]
  * Every trial instantiates and initializes both FMUs (the controller continuing from STATE_FILE, or
  * without one when STATE_FILE is "-"), then per step: y = plant position; controller position <- y;
  * u = controller command; plant command <- u; fmi2DoStep on the plant, then on the controller (the
  * order of ffc.cosim.run_trial), each step timed with CLOCK_MONOTONIC; then terminates and frees both.
  * Prints one line per trial:
- *   trial K steps N loop_s S median_ns M worst_ns W worst_before_last_ns V last_ns L
- * (the last step ends the trial: the controller's learning update and state-file write).
+ *   trial K steps N loop_s S median_ns M worst_ns W worst_before_last_ns V last_ns L end_ns E
+ * (the last step ends the trial: the controller's learning update, and the hand-over of the state file to
+ * its writer thread; E: fmi2Terminate + fmi2FreeInstance of both FMUs, which wait for that file).
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
@@ -131,14 +133,16 @@ static int pair(int argc, char **argv)
 {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     Api p, q;
-    fmi2ValueReference vr_pu, vr_py, vr_f[2], vr_cy, vr_cu, vr_cfile;
+    fmi2ValueReference vr_pu, vr_py, vr_f[2], vr_cy, vr_cu, vr_cfile, vr_claw = 0;
+    fmi2String law = NULL;
     double dt, zero[2] = {0.0, 0.0}, *ns;
     long trials, steps, trial, k;
     int friction;
     fmi2String state;
-    if (argc != 18) {
+    if (argc != 18 && argc != 20) {
         fprintf(stderr, "usage: pair PLANT_LIB PLANT_GUID CTL_LIB CTL_GUID TRIALS STEPS DT FRICTION STATE_FILE "
-                        "VR_P_COMMAND VR_P_POSITION VR_COULOMB VR_STRIBECK VR_C_POSITION VR_C_COMMAND VR_C_STATE\n");
+                        "VR_P_COMMAND VR_P_POSITION VR_COULOMB VR_STRIBECK VR_C_POSITION VR_C_COMMAND VR_C_STATE "
+                        "[VR_C_UPDATE_LAW UPDATE_LAW]\n");
         return 1;
     }
     trials = atol(argv[6]);
@@ -153,6 +157,10 @@ static int pair(int argc, char **argv)
     vr_cy = (fmi2ValueReference)atoi(argv[15]);
     vr_cu = (fmi2ValueReference)atoi(argv[16]);
     vr_cfile = (fmi2ValueReference)atoi(argv[17]);
+    if (argc == 20) {
+        vr_claw = (fmi2ValueReference)atoi(argv[18]);
+        law = argv[19];
+    }
     ns = (double *)malloc((size_t)steps * sizeof *ns);
     if (!ns || load(argv[2], &p) != 0 || load(argv[4], &q) != 0) return 2;
     for (trial = 0; trial < trials; trial++) {
@@ -164,6 +172,7 @@ static int pair(int argc, char **argv)
         q.setup(ctl, fmi2False, 0.0, 0.0, fmi2False, 0.0);
         if (!friction) p.set_real(plant, vr_f, 2, zero);
         q.set_string(ctl, &vr_cfile, 1, &state);
+        if (law != NULL) q.set_string(ctl, &vr_claw, 1, &law);
         p.enter(plant);
         q.enter(ctl);
         if (p.exit_init(plant) != fmi2OK || q.exit_init(ctl) != fmi2OK) return 3;
@@ -184,15 +193,20 @@ static int pair(int argc, char **argv)
             if (k < steps - 1 && ns[k] > worst_before_last) worst_before_last = ns[k];
         }
         t_loop = now_ns() - t_loop;
-        p.terminate(plant);
-        q.terminate(ctl);
+        t0 = now_ns();
+        if (p.terminate(plant) != fmi2OK || q.terminate(ctl) != fmi2OK) {
+            fprintf(stderr, "fmi2Terminate failed in trial %ld\n", trial);
+            return 4;
+        }
         p.free_instance(plant);
         q.free_instance(ctl);
+        t0 = now_ns() - t0;
         {
             double last = ns[steps - 1];
             qsort(ns, (size_t)steps, sizeof *ns, cmp_double);
             printf("trial %ld steps %ld loop_s %.9f median_ns %.1f worst_ns %.1f worst_before_last_ns %.1f "
-                   "last_ns %.1f\n", trial, steps, t_loop * 1e-9, ns[steps / 2], worst, worst_before_last, last);
+                   "last_ns %.1f end_ns %.1f\n", trial, steps, t_loop * 1e-9, ns[steps / 2], worst, worst_before_last,
+                   last, t0);
         }
     }
     free(ns);
