@@ -7,7 +7,8 @@ Measured, each over whole trials (1084 steps, the default move) with the control
     learning update, freeing); the median and worst step from a copy of that loop with each step
     timed (the same seven FMI calls through ``ffc.cosim.Slave``);
 (b) in a C loop calling the FMI functions (``benchmarks/native_bench_host.c pair``): every step
-    timed with CLOCK_MONOTONIC; the trial's last step (learning update + state file) apart;
+    timed with CLOCK_MONOTONIC; the trial's last step (learning update + hand-over of the state file to
+    the controller's writer thread) apart, and fmi2Terminate + fmi2FreeInstance (which wait for the file);
 (c) the pythonfmu pair (StagePlant.fmu + ILCController.fmu) through ``ffc cosim`` (a C host cannot
     load pythonfmu FMUs without libpython preloaded; issue 12, item 2);
 (d) the learning update alone: the C core (``ilc_core.c`` through ffc.native.core_library's
@@ -16,8 +17,9 @@ Measured, each over whole trials (1084 steps, the default move) with the control
     at the trial's length and longer.
 
 Friction on = the plant's HARDWARE_LIKE defaults (8 friction sub-steps per 10 us step); off =
-coulomb_n = stribeck_n = 0. Writes its section of docs/benchmarks.md. Run:
-``python benchmarks/bench_native_controller.py [--trials 8]`` (about a minute on 2 cores).
+coulomb_n = stribeck_n = 0. Writes its two sections of docs/benchmarks.md (the FMUs; (d) apart). Run:
+``python benchmarks/bench_native_controller.py [--trials 8]`` (a few minutes on 2 cores), or
+``--updates-only`` for (d) alone.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from ffc.native.fmi_headers import header_dir  # noqa: E402
 from ffcore import ContinuousModel, load_model, zoh  # noqa: E402
 from ffcore.ilc import gradient_update, safe_step  # noqa: E402
 from ffcore.ilc_methods import norm_optimal_update  # noqa: E402
+from ffcore.norm_optimal import lq_realisation, norm_optimal_gains  # noqa: E402
 
 FRICTION_OFF = {"coulomb_n": 0.0, "stribeck_n": 0.0}
 T = 1e-5
@@ -99,7 +102,8 @@ def cosim_step_times(plant, controller, folder: pathlib.Path, *, friction: bool,
 
 
 # --------------------------------------------------------------------------- (b) the C loop
-def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, state: bool) -> dict:
+def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, friction: bool, state: bool,
+           law: str = "gradient") -> dict:
     mp, mc = read_model_description(str(plant)), read_model_description(str(controller))
     xp = pathlib.Path(extract(str(plant), str(folder / "p")))
     xc = pathlib.Path(extract(str(controller), str(folder / "c")))
@@ -111,14 +115,17 @@ def c_pair(host, plant, controller, trials: int, folder: pathlib.Path, *, fricti
             str(xc / "binaries/linux64/ILCControllerNative.so"), mc.guid, str(trials), str(n), repr(h),
             str(int(friction)), str(folder / "ls.json") if state else "-", str(vp["command_m"]),
             str(vp["position_m"]), str(vp["coulomb_n"]), str(vp["stribeck_n"]), str(vc["position_m"]),
-            str(vc["command_m"]), str(vc["learning_state_file"])]
+            str(vc["command_m"]), str(vc["learning_state_file"]), str(vc["update_law"]), law]
     out = subprocess.run(args, capture_output=True, text=True, check=True).stdout
     rows = [dict(zip(line.split()[0::2], map(float, line.split()[1::2]))) for line in out.splitlines()]
-    return {"steps_per_s": n / min(r["loop_s"] for r in rows),
-            "stepping_steps_per_s": max((n - 1) / (r["loop_s"] - r["last_ns"] * 1e-9) for r in rows),
+    whole = [n / r["loop_s"] for r in rows]
+    stepping = [(n - 1) / (r["loop_s"] - r["last_ns"] * 1e-9) for r in rows]
+    return {"steps_per_s": max(whole), "median_steps_per_s": float(np.median(whole)),
+            "stepping_steps_per_s": max(stepping), "median_stepping_steps_per_s": float(np.median(stepping)),
             "median_us": float(np.median([r["median_ns"] for r in rows])) * 1e-3,
             "worst_before_last_us": max(r["worst_before_last_ns"] for r in rows) * 1e-3,
-            "last_us": float(np.median([r["last_ns"] for r in rows])) * 1e-3}
+            "last_us": float(np.median([r["last_ns"] for r in rows])) * 1e-3,
+            "end_us": float(np.median([r["end_ns"] for r in rows])) * 1e-3}
 
 
 # --------------------------------------------------------------------------- (d) the learning update
@@ -139,7 +146,7 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
     alpha = safe_step(model)
     rows = []
     for n in sizes:
-        # a trial-like error: a decaying oscillation plus noise (LSQR iterations depend on its spectrum)
+        # a trial-like error: a decaying oscillation plus noise
         k = np.arange(n)
         e = 1e-6 * np.exp(-k / max(n / 5, 50)) * np.sin(2 * np.pi * 6.9e3 * k / 100e3)
         e += 1e-8 * np.random.default_rng(0).standard_normal(n)
@@ -148,25 +155,65 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
         t_sos = best(lambda: sig.sosfilt(sos, e), reps)
         t_c = best(lambda: core.gradient_update(g, e, alpha, bound=bound), reps)
         t_py = best(lambda: gradient_update(model, e, alpha), reps)
-        rows.append({"law": "gradient", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3, "py_ms": t_py * 1e3,
-                     "iterations": 0})
+        rows.append({"law": "gradient", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3, "py_ms": t_py * 1e3})
         if n <= 100_000:
-            reps_cg = max(1, min(reps, int(2e4 // n)))
-            solve = core.norm_optimal_update(g, e, 0.01, bound=bound)
-            t_c = best(lambda: core.norm_optimal_update(g, e, 0.01, bound=bound), reps_cg)
-            t_py = best(lambda: norm_optimal_update(model, e, weight=0.01), reps_cg)
+            hold = n - 300              # the held tail of a trial
+            t0 = time.perf_counter()
+            gains = core.norm_optimal_gains(lq_realisation(model), n, 0.01, hold_from=hold)
+            t_gc = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            norm_optimal_gains(model, 0.01, n, hold)
+            norm_optimal_update(model, e, weight=0.01, hold_from=hold)   # the first call builds the blocked passes
+            t_gpy = time.perf_counter() - t0
+            t_c = best(lambda: core.norm_optimal_update(gains, e), reps)
+            t_py = best(lambda: norm_optimal_update(model, e, weight=0.01, hold_from=hold), max(3, reps // 10))
             rows.append({"law": "norm-optimal", "n": n, "sosfilt_ms": t_sos * 1e3, "c_ms": t_c * 1e3,
-                         "py_ms": t_py * 1e3, "iterations": solve.iterations})
+                         "py_ms": t_py * 1e3, "c_gains_ms": t_gc * 1e3, "py_gains_ms": t_gpy * 1e3})
         progress(f"update costs at n = {n}: done")
     return rows
+
+
+def update_table(updates: list[dict], load_before: float) -> str:
+    lines = [
+        "### The learning update against one sosfilt pass (`benchmarks/bench_native_controller.py`)",
+        "",
+        f"Machine: {machine()}; load average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after (shared: "
+        "about 2x spread between runs). C core through ctypes (about 1 us of call overhead included), one "
+        "`scipy.signal.sosfilt` pass of the model's 5 sections over the same record, ffcore's Python update "
+        "(norm-optimal: with its residual check, three more SOS passes); best of several runs. Norm-optimal "
+        "with w = 0.01 and the tail held from N - 300; its gains (the Riccati recursion, once per model, w, N "
+        "and hold) timed apart.",
+        "",
+        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | "
+        "gains once, C / Python [ms] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in updates:
+        once = f"{r['c_gains_ms']:.1f} / {r['py_gains_ms']:.0f}" if "c_gains_ms" in r else ""
+        lines.append(f"| {r['law']} | {r['n']:,} | {r['sosfilt_ms']:.3f} | {r['c_ms']:.3f} | "
+                     f"{r['c_ms'] / r['sosfilt_ms']:.2f} | {r['py_ms']:.3f} | {once} |")
+    lines += ["", "Algorithm 1 in C is one adjoint pass (time-reversed sections) plus the step. Norm-optimal is "
+                  "the exact finite-horizon LQ solve (ffcore/norm_optimal.py, docs/design/learning.md): one backward "
+                  "pass for the costate and one forward pass, about 10 nx flops per sample (nx = 10 states, A "
+                  "sparse: 20 nonzeros), against the 5 sections' 45 of sosfilt. Target for both: at most 3x one "
+                  "sosfilt pass."]
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- main
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=8, help="trials per measured campaign (default 8)")
+    ap.add_argument("--updates-only", action="store_true",
+                    help="measure only the learning update against one sosfilt pass (its own section)")
     args = ap.parse_args()
     load_before = os.getloadavg()[0]
+    if args.updates_only:
+        with tempfile.TemporaryDirectory(prefix="ffc-bench-ctl-") as tmp:
+            text = update_table(update_costs(pathlib.Path(tmp), (1084, 10_000, 100_000, 1_000_000)), load_before)
+        print(text)
+        print(f"\nwrote {update_section('native_controller_update', text)}")
+        return
     with tempfile.TemporaryDirectory(prefix="ffc-bench-ctl-") as tmp:
         tmp = pathlib.Path(tmp)
         progress("building the native plant and controllers, and the pythonfmu pair")
@@ -187,7 +234,7 @@ def main() -> None:
                                    friction=friction, law=law, stepping="python")
                 progress(f"friction {label}, {law}: C host")
                 b = c_pair(host, plant, controller, args.trials, tmp / f"b-{label}-{law}", friction=friction,
-                           state=True)
+                           state=True, law=law)
                 progress(f"friction {label}, {law}: the pythonfmu pair")
                 c = cosim_rates(py_plant, py_ctl, max(2, args.trials // 4), tmp / f"c-{label}-{law}",
                                 friction=friction, law=law)
@@ -206,23 +253,27 @@ def main() -> None:
         "friction. Step = the master's exchange: plant output to the controller, command to the plant, both "
         "fmi2DoStep. Real time is 1e5 steps/s.",
         "",
-        "Steps/s: over the whole trial, the last step included (it runs the learning update and writes the "
-        "state file with fsync, a few ms on this machine's disk); *stepping*: the steps before it. ffc cosim "
-        "steps two native FMUs in C (ffc/cosim/native_loop.py); its Python loop through fmpy is shown beside "
-        "it. Median and worst step: steps before the trial's last.",
+        "Steps/s: over the whole trial, the last step included (it runs the learning update and hands the "
+        "state file to the controller's writer thread, ffc/native/c/ilc_writer.c); *stepping*: the steps before "
+        "it. The file (fsync: a few ms on this machine's disk) is written while fmi2Terminate and "
+        "fmi2FreeInstance wait for it: *end*, their time, is outside the loop (and inside ffc cosim's "
+        "with-instantiation figure). ffc cosim steps two native FMUs in C (ffc/cosim/native_loop.py); its "
+        "Python loop through fmpy is shown beside it. Median and worst step: steps before the trial's last. "
+        "C host steps/s: the best and the median trial of the campaign.",
         "",
         "| friction | update law | ffc cosim steps/s: whole trial / stepping / with instantiation | ffc cosim "
-        "median / worst step [us] | ffc cosim, Python loop: steps/s | C host steps/s: whole trial / stepping | "
-        "C host median / worst step [us] | last step (update + file) [ms] | pythonfmu pair, ffc cosim: "
-        "steps/s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "median / worst step [us] | ffc cosim, Python loop: steps/s | C host steps/s, best (median): whole trial "
+        "/ stepping | C host median / worst step [us] | last step (update + hand-over) [ms] | end: terminate + "
+        "free (the file) [ms] | pythonfmu pair, ffc cosim: steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, law, a, a_py, b, c in rows:
         lines.append(f"| {label} | {law} | {a['loop_steps_per_s']:,.0f} / {a['stepping_steps_per_s']:,.0f} / "
                      f"{a['trial_steps_per_s']:,.0f} | {a['median_us']:.2f} / {a['worst_before_last_us']:.1f} | "
-                     f"{a_py['loop_steps_per_s']:,.0f} | {b['steps_per_s']:,.0f} / {b['stepping_steps_per_s']:,.0f} "
-                     f"| {b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us'] * 1e-3:.2f} | "
-                     f"{c['loop_steps_per_s']:,.0f} |")
+                     f"{a_py['loop_steps_per_s']:,.0f} | {b['steps_per_s']:,.0f} ({b['median_steps_per_s']:,.0f}) / "
+                     f"{b['stepping_steps_per_s']:,.0f} ({b['median_stepping_steps_per_s']:,.0f}) "
+                     f"| {b['median_us']:.3f} / {b['worst_before_last_us']:.1f} | {b['last_us'] * 1e-3:.3f} | "
+                     f"{b['end_us'] * 1e-3:.2f} | {c['loop_steps_per_s']:,.0f} |")
     lines += [
         "",
         f"Without a learning-state file (C host, friction off, gradient): {nostate['steps_per_s']:,.0f} steps/s "
@@ -232,23 +283,13 @@ def main() -> None:
         "through ffc cosim (real time); the friction sub-steps of the plant (about 1 us per step) dominate "
         "the C host's step: the controller's own step is the difference between the friction-on and -off rows "
         "and the plant's figures in the section above.",
-        "",
-        "### The learning update against one sosfilt pass",
-        "",
-        "C core through ctypes (about 1 us of call overhead included), one `scipy.signal.sosfilt` pass of the "
-        "model's 5 sections over the same record, ffcore's Python update; best of several runs.",
-        "",
-        "| update law | N | one sosfilt pass [ms] | C update [ms] | C / sosfilt | Python update [ms] | LSQR iterations |",
-        "|---|---|---|---|---|---|---|",
     ]
-    for r in updates:
-        lines.append(f"| {r['law']} | {r['n']:,} | {r['sosfilt_ms']:.3f} | {r['c_ms']:.3f} | "
-                     f"{r['c_ms'] / r['sosfilt_ms']:.2f} | {r['py_ms']:.3f} | {r['iterations'] or ''} |")
-    lines += ["", "Algorithm 1 in C is one adjoint pass (time-reversed sections) plus the step: the target is at "
-                  "most 3x one sosfilt pass. Norm-optimal is two passes per LSQR iteration (and two to report its residual)."]
     text = "\n".join(lines)
     print(text)
     print(f"\nwrote {update_section('native_controller', text)}")
+    text = update_table(updates, load_before)
+    print(text)
+    print(f"\nwrote {update_section('native_controller_update', text)}")
 
 
 if __name__ == "__main__":

@@ -67,16 +67,19 @@ def test_least_squares_step_equals_the_dense_solve(session, dense, stage, weight
                                atol=1e-9 * np.max(np.abs(Z.T @ e)))
 
 
-def test_instrumental_variable_step_equals_the_dense_solve(session, dense, stage):
+@pytest.mark.parametrize("windowed", [False, True])
+def test_instrumental_variable_step_equals_the_dense_solve(session, dense, stage, windowed):
+    """With the rest window, the functions of the measured output are windowed alike (rest value y's end)."""
     s = session
-    b = BOTH.build(s.reference, s.dt, command=s.initial_command)
+    w = LearningSession(SessionConfig(model=load_model(), update_law="basis")).basis_window if windowed else None
+    b = BOTH.build(s.reference, s.dt, command=s.initial_command, window=w)
     y, e = _trial(stage, s)
     got = BasisSolver(s.dmodel, b, weight=0.0, estimator="iv").step(e, output=y)
     Z = dense @ b.matrix
-    Phi_y = BOTH.build(y, s.dt, command=y).matrix           # the functions of the measured output
+    Phi_y = BOTH.build(y, s.dt, command=y, window=w).matrix           # the functions of the measured output
     kinds = np.array(b.kinds)
-    X = np.where(kinds == "reference", dense @ Phi_y, Phi_y)    # G phi(y) for functions of y*, phi(y) of u*
-    X[:, kinds == "nonlinear"] = Z[:, kinds == "nonlinear"]
+    X = dense @ Phi_y                                         # G phi(y) for functions of y*
+    X[:, kinds != "reference"] = Z[:, kinds != "reference"]   # the model's columns: Coulomb terms, taps on u*
     want = np.linalg.solve(Z.T @ X, -Z.T @ e)                # the normal form: a few digits lost to conditioning
     np.testing.assert_allclose(got, want, rtol=1e-4)
 
@@ -177,7 +180,7 @@ def test_the_update_pipeline_keeps_the_basis_command_whole(dense, stage, final_v
     config = SessionConfig(model=load_model(), update_law="basis", basis="derivatives", final_value=final_value)
     s = LearningSession(config)
     y = stage.simulate(np.concatenate([s.command, np.full(300, s.command[-1])]), s.dt).position   # held on
-    b = DERIV.build(s.reference, s.dt, command=s.initial_command)
+    b = DERIV.build(s.reference, s.dt, command=s.initial_command, window=s.basis_window)   # the session's basis
     Z = dense @ b.matrix
     scale = np.linalg.norm(Z, axis=0)
     want = np.linalg.lstsq(Z / scale, -(y[:s.samples] - s.reference), rcond=None)[0] / scale   # SVD, not QR
@@ -233,3 +236,102 @@ def test_carry_over_on_short_moves(paper_model):
     assert set(learnt) == {*carry_over.BASES, *carry_over.ILC_LAWS}
     text = "\n".join(carry_over_lines(res.to_json()))
     assert "### Stage: default" in text and "| 100 um trapezoid |" in text
+
+
+def _campaign(plant, s, basis, step, trials=8):
+    """Error norms [m] of `trials` updates from theta = 0 on the session's base command (its first trial too)."""
+    th, norms = np.zeros(basis.size), []
+    for k in range(trials + 1):
+        y = plant.simulate(s.initial_command + basis.matrix @ th, s.dt, trial=k).position
+        norms.append(float(np.linalg.norm(y - s.reference)))
+        th = th + step(y - s.reference, y)
+    return np.array(norms)
+
+
+@pytest.mark.parametrize("stage_name", ["friction x2", "1-sample delay"])
+def test_instrumental_variables_with_command_taps_fall_like_least_squares(stage_name, paper_model):
+    """IV with derivatives + command taps on the friction x2 and the one-sample-delay stages, 8 trials: the
+    error norm never grows by more than 5 % from a trial to the next and ends within 10 % of least squares'.
+    The reference: the same campaign with the data's columns for the taps too (phi(y), the IV regressor before
+    the taps took the model's columns), solved here by numpy (Z^T X d = -Z^T e, Z = G Phi by ffcore's
+    filter, the data's X by the commutation of test_basis.py): it grows by more than 1.5x at some trial on both
+    stages (measured, 1083-sample trial: friction x2 1.98 -> 4.10 um at trial 7; the delay stage 71 um -> 1.3e5
+    um). With the model's columns (measured): friction x2 62.3 -> 3.38 um, at most +1.1 % once; the delay stage
+    71.4 -> 3.12 um, at most +2.7 % once; least squares 3.36 and 3.37 um."""
+    from ffc.reproduce.learning_comparison import mismatched_plants
+
+    s = LearningSession(SessionConfig(model=load_model(), update_law="basis", basis="derivatives,command-fir"))
+    plant = PhysicalPlant(paper_model, mismatched_plants(HARDWARE_LIKE, dt=s.dt)[stage_name])
+    b = s.basis_law.basis
+    iv = BasisSolver(s.dmodel, b, weight=0.0, estimator="iv")
+    ls = BasisSolver(s.dmodel, b, weight=0.0, estimator="ls")
+    got = _campaign(plant, s, b, lambda e, y: iv.step(e, output=y))
+    want = _campaign(plant, s, b, lambda e, y: ls.step(e))
+    assert np.all(got[1:] <= 1.05 * got[:-1]), got
+    assert got[-1] <= 1.1 * want[-1] and got[-1] < 0.1 * got[0], (got, want)
+    Z = iv.Z
+
+    def data_jacobian(e, y):
+        X = b.measured_response(y, iv.G, Z)            # phi(y) for the taps on u*: the plant's data
+        return np.linalg.solve(Z.T @ X, -Z.T @ e)
+
+    old = _campaign(plant, s, b, data_jacobian)
+    assert np.max(old[1:] / old[:-1]) > 1.5, old
+
+
+def test_a_campaign_on_two_moves_steps_by_the_stacked_dense_solve(paper_model):
+    """ffcore.basis_campaign on the 500 um and 200 um trapezoids (the basis law's held bases and windows) on the
+    linear mismatched stage: round 1's theta is argmin ||[e_500; e_200] + [T_500 Phi_500; T_200 Phi_200] theta||
+    with each T the lifted lower-triangular matrix of the model's Markov parameters (conftest.lifted, not the
+    solver's sections), solved by numpy's SVD least squares; with one move it is the basis law's own step."""
+    from ffcore.basis_campaign import TrainingMove, learn_on_moves
+
+    plant = PhysicalPlant(paper_model, MISMATCH)
+    sessions = [LearningSession(SessionConfig(model=load_model(), update_law="basis", length_m=L))
+                for L in (500e-6, 200e-6)]
+    moves = [TrainingMove(label=f"{s.config.length_m:g}", command=s.basis_base, reference=s.reference,
+                          target_m=s.config.length_m, window=s.basis_window) for s in sessions]
+    out = learn_on_moves(lambda u, k, i: plant.simulate(u, 1e-5, trial=k).position, sessions[0].dmodel, moves,
+                         epsilon=1e-6, spec=DERIV, rounds=1)
+    assert [len(r) for r in out.rounds] == [2, 2] and not np.any(out.thetas[0])
+    Z, e = [], []
+    for s in sessions:
+        b = DERIV.build(s.reference, s.dt, command=s.basis_base, window=s.basis_window)
+        Z.append(lifted(s.dmodel, s.samples) @ b.matrix)
+        e.append(plant.simulate(s.basis_base, s.dt).position - s.reference)
+    Z = np.vstack(Z)
+    scale = np.linalg.norm(Z, axis=0)
+    want = np.linalg.lstsq(Z / scale, -np.concatenate(e), rcond=None)[0] / scale
+    np.testing.assert_allclose(out.thetas[1], want, rtol=1e-7)
+    one = learn_on_moves(lambda u, k, i: plant.simulate(u, 1e-5, trial=k).position, sessions[0].dmodel, moves[:1],
+                         epsilon=1e-6, spec=DERIV, rounds=1)
+    s = sessions[0]
+    solo = BasisSolver(s.dmodel, DERIV.build(s.reference, s.dt, command=s.basis_base, window=s.basis_window),
+                       weight=0.0).step(e[0])
+    np.testing.assert_allclose(one.thetas[1], solo, rtol=1e-12)
+    with pytest.raises(LearningError, match="at least one training move"):
+        learn_on_moves(lambda u, k, i: u, s.dmodel, [], epsilon=1e-6, rounds=1)
+
+
+def test_the_held_base_command_is_the_dense_least_squares_change(session, dense):
+    """ffcore.trial_update.held_command on the paper's move: the tail from the hold is target / G(1) exactly, and
+    the change before it is the dense solution of min ||T (d0 + P v)||^2 + w ||v||^2 (T the lifted model matrix,
+    conftest.lifted; P the samples before the hold; d0 the tail change rescaling the move), by numpy's normal
+    equations: the model's output of the two changes agree to 1e-3 of the naive tail change's (0.98 um), and
+    what is left on the model's output is below 0.05 um (measured: 0.027 um)."""
+    from ffcore.spec import HELD_COMMAND_WEIGHT
+    from ffcore.trial_update import held_command, tail_change
+
+    s, T = session, dense
+    k, u, ref = s.hold_from, s.design_command, s.reference
+    c = 500e-6 / s.dmodel.dc_gain
+    got = held_command(s.dmodel, u, ref, hold_from=k, target=500e-6)
+    assert np.all(got.command[k:] == c) and got.final_value_m == c
+    d0 = tail_change(u, ref / ref[-1], k, c)
+    A = T[:, :k]
+    v = np.linalg.solve(A.T @ A + HELD_COMMAND_WEIGHT * np.eye(k), -A.T @ (T @ d0))
+    want = T @ (d0 + np.r_[v, np.zeros(u.size - k)])
+    naive = np.max(np.abs(T @ d0))
+    assert naive > 0.9e-6                                                    # why the samples before move
+    assert np.max(np.abs(T @ (got.command - u) - want)) < 1e-3 * naive
+    assert got.output_change_m < 0.05e-6 and abs(got.output_change_m - np.max(np.abs(want))) < 1e-3 * naive

@@ -46,6 +46,75 @@ def test_learn_writes_the_filter_and_it_carries_over(learned, capsys):
     assert carried[0] < 0.5 * plain[0] and carried[1] < plain[1]     # the learned filter, no trial on 250 um
 
 
+def test_the_learned_command_rests_and_settles_held_on(learned):
+    """ffc learn --method basis: the command rests from the session's hold sample (u* given the model's final
+    value, the functions of y* windowed to rest: ffcore.trial_update.held_command, ffcore.basis.rest_window),
+    so every trial holds, and the settling time iterations.csv reports for the best trial (read on the record
+    held on past the trial) is the one of a 30 ms record of that command held on the built-in stage, counted by
+    the oracles' rule (tests/oracles.settle_index: in the band to the record's end). By the linear model
+    (scipy dlsim of Table I, not ffcore's filters) the held command's final value is within 0.9 epsilon of the
+    target (the hold rule's condition), where the design's own command held on ends 1.35 um off (the defect
+    the base command's held tail removes)."""
+    from oracles import first_applied_index, settle_index, table_i_dlsim
+
+    from ffcore import ContinuousModel, load_model
+    from ffcore.holds import rest_index
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+    from ffcore.session import LearningSession, SessionConfig
+
+    rows = np.genfromtxt(learned / "iterations.csv", delimiter=",", names=True)
+    u = np.genfromtxt(learned / "command.csv", delimiter=",", names=True)["command_m"]
+    s = LearningSession(SessionConfig(model=load_model(), update_law="basis"))
+    assert u.size == s.samples and rest_index(u) <= s.hold_from < s.samples - 100
+    assert np.all(rows["holds"] == 1)
+    best = int(np.argmin(rows["error_norm_m"]))
+    dt, target, eps = s.dt, 500e-6, 1e-6
+    held = np.concatenate([u, np.full(round(30e-3 / dt) - u.size, u[-1])])
+    y = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE).simulate(held, dt, trial=best).position
+    k = settle_index(y, target, eps, start=first_applied_index(u))
+    assert k is not None and rows["settle_s"][best] == pytest.approx(k * dt, abs=1e-3 * dt)
+    assert rows["settle_s"][best] < 0.9e-3                   # the paper's 0.86 ms, measured
+    tail = np.full(round(50e-3 / dt), 1.0)
+    assert abs(table_i_dlsim(np.concatenate([u, u[-1] * tail]), dt)[-1] - target) < 0.9 * eps
+    design = s.design_command
+    assert abs(table_i_dlsim(np.concatenate([design, design[-1] * tail]), dt)[-1] - target) > eps
+
+
+def test_a_filter_learned_on_three_lengths_carries_over_to_750_um(tmp_path, capsys):
+    """--train-length: one campaign on 200, 500 and 800 um (2 rounds, derivatives + command taps); its filter's
+    first trial on the unseen 750 um move settles by 1.05 x that move's model-based settling time and holds.
+    The model-based time: y* = G u* of the 750 um design by scipy dlsim of Table I, counted by the oracles'
+    rule (tests/oracles.py). The same basis learned on 500 um alone (2 trials) does not (measured: 5.3 ms)."""
+    from oracles import first_applied_index, settle_index, table_i_dlsim
+
+    from ffcore import load_model
+    from ffcore.session import LearningSession, SessionConfig
+
+    both = ["--method", "basis", "--basis", "derivatives,command-fir"]
+    camp, single = tmp_path / "camp", tmp_path / "single"
+    assert main(["learn", *both, "--train-length", "200e-6", "--train-length", "800e-6", "--iterations", "2",
+                 "--quiet", "--out", str(camp)]) == 0
+    assert main(["learn", *both, "--iterations", "2", "--quiet", "--out", str(single)]) == 0
+    f = json.loads((camp / "basis_filter.json").read_text())
+    assert f["learned_on"]["training_lengths_m"] == [500e-6, 200e-6, 800e-6]
+    assert len(np.genfromtxt(camp / "iterations.csv", delimiter=",", names=True)) == 3   # the 500 um move's rounds
+    design = LearningSession(SessionConfig(model=load_model(), length_m=750e-6)).design_command
+    k = settle_index(table_i_dlsim(design, 1e-5), 750e-6, 1e-6, start=first_applied_index(design))
+    target_s = 1.05 * k * 1e-5
+    capsys.readouterr()
+
+    def first_trial(folder):
+        assert main(["learn", *both, "--iterations", "0", "--length", "750e-6", "--filter",
+                     str(folder / "basis_filter.json")]) == 0
+        line = next(x for x in capsys.readouterr().err.splitlines() if "best iteration 0" in x)
+        m = re.search(r"settle ([0-9.]+) ms, (holds|does not hold)", line)
+        return float(m.group(1)) * 1e-3, m.group(2)
+
+    settle, holds = first_trial(camp)
+    assert settle <= target_s + 1e-9 and holds == "holds", (settle, target_s)
+    assert first_trial(single)[0] > target_s
+
+
 def test_lms_plays_moves_and_writes_the_filter(tmp_path):
     out = tmp_path / "lms"
     assert main(["learn", "--method", "lms", "--iterations", "2", "--quiet", "--out", str(out)]) == 0
@@ -66,6 +135,9 @@ def test_lms_plays_moves_and_writes_the_filter(tmp_path):
     (["--method", "basis", "--preview", "5"], "preview must be an integer in 0..2"),
     (["--basis", "fir"], "--basis belong to --method basis or lms, not gradient"),
     (["--method", "norm-optimal", "--weight", "0"], "--weight 0.0 must be positive for --method norm-optimal"),
+    (["--train-length", "200e-6"], "--train-length belongs to --method basis, not gradient"),
+    (["--method", "basis", "--train-length", "500e-6"], "must differ from each other and from the move itself"),
+    (["--method", "basis", "--train-length", "200e-6", "--u-max", "1e-3"], "--train-length takes no drive limits"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "out"
@@ -141,7 +213,7 @@ def test_trial_learns_with_the_basis_law_and_starts_from_a_filter(learned, tmp_p
                                emu.read_command(learn_out / "command.csv"), rtol=0, atol=1e-15)
     first_carried, first_plain = _played(carried, 0, tmp_path), _played(plain, 0, tmp_path)
     # through the drive (its delay, 50 kHz log, counts) the filter still settles the unseen move sooner, and it
-    # holds (measured: 0.74 ms against 1.62 ms); its max error during the move is not smaller there (2.6 um
+    # holds (measured: 0.91 ms against 1.61 ms); its max error during the move is not smaller there (2.6 um
     # against 1.3 um: the drive is not the stage the filter was learned on)
     assert first_carried["holds"] == 1 and first_carried["settle_s"] < first_plain["settle_s"]
     # the plain campaign learns theta from its record: a new theta, its command u* + Phi theta (checked by the

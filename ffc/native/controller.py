@@ -51,17 +51,18 @@ from ffcore.spec import (
 
 from ..csvio import write_columns
 from .build import _check_identifier
-from .codegen import template_text
+from .codegen import FMI2_COMMON, template_text
 from .compiler import CFLAGS, compile_shared, find_c_compiler, platform_binary
 from .controller_codegen import MAX_SAMPLES, check_realisable, render_controller_data
 from .controller_variables import controller_variables, time_variable
-from .description import PLACEHOLDER_GUID, DefaultExperiment, build_description_xml, content_guid, model_description_xml
+from .description import (MATH_LIBRARY, PLACEHOLDER_GUID, DefaultExperiment, build_description_xml, content_guid,
+                          model_description_xml)
 from .description3 import model_description3_xml
 from .errors import NativeBuildError
 from .fmi_headers import header_files
 from .packing import deterministic_zip
 
-__all__ = ["DEFAULT_CONTROLLER_NAME", "DEFAULT_PARAMETERS", "CORE_SOURCES", "ControllerSources",
+__all__ = ["DEFAULT_CONTROLLER_NAME", "DEFAULT_PARAMETERS", "CORE_SOURCES", "fmi_layer", "ControllerSources",
            "controller_parameters", "generate_controller_sources", "export_native_controller",
            "build_native_controllers", "REFERENCE_PLANT"]
 
@@ -73,9 +74,20 @@ DEFAULT_CONTROLLER_NAME = NATIVE_CONTROLLER_FMU
 DEFAULT_PARAMETERS = {**{v.name: v.start for v in CONTROLLER_VARIABLES if v.causality == "parameter"},
                       "final_value": "model"}
 
-#: the C files of every build, compiled in this order; the FMI layer (ilc_fmi2.c or ilc_fmi3.c) follows
-CORE_SOURCES = ("ilc_core.c", "ilc_basis.c", "ilc_json.c", "ilc_state.c", "ilc_controller.c")
-_HEADERS = ("ilc_core.h", "ilc_basis.h", "ilc_json.h", "ilc_state.h", "ilc_controller.h")
+#: the C files of every build, compiled in this order; the FMI layer (fmi_layer: ilc_fmi2.c or ilc_fmi3.c) follows
+CORE_SOURCES = ("ilc_core.c", "ilc_basis.c", "ilc_json.c", "ilc_state.c", "ilc_writer.c", "ilc_controller.c")
+_HEADERS = ("ilc_core.h", "ilc_basis.h", "ilc_json.h", "ilc_state.h", "ilc_writer.h", "ilc_controller.h")
+
+
+def fmi_layer(fmi_version: int) -> tuple[str, ...]:
+    """The C files after :data:`CORE_SOURCES`: the FMI layer (FMI 2.0: with fmi2_common.c, shared with the plant)."""
+    return (FMI2_COMMON[0], "ilc_fmi2.c") if fmi_version == 2 else ("ilc_fmi3.c",)
+
+
+#: the learning-state file is written by a POSIX thread (c/ilc_writer.h; Windows builds write it in the calling
+#: thread): linked with -pthread (part of the C library on glibc >= 2.34 and macOS)
+THREAD_LIBRARY = ("pthread", "POSIX threads: the thread that writes the learning-state file (ilc_writer.c)")
+_LINK = () if platform.system() == "Windows" else ("-pthread",)
 
 #: the plant of the reference run (<stem>_in.csv): the built-in stage's friction, DC-gain error and delay
 #: on the generated model (no mode mismatch, which needs a complex pole pair)
@@ -166,12 +178,12 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
                    f"model '{data.name}', {c.profile_kind} move of {c.length_m!r} m at {c.sample_rate_hz:g} Hz, "
                    f"{session.samples} samples per trial; update law gradient (Algorithm 1), norm-optimal or basis "
                    "(a corrective filter learned on a basis of functions of the reference)")
-    compiled = (*CORE_SOURCES, "ilc_fmi2.c" if fmi_version == 2 else "ilc_fmi3.c")
+    compiled = (*CORE_SOURCES, *fmi_layer(fmi_version))
     headers = header_files(fmi_version)
     options = " ".join(f for f in CFLAGS if f not in ("-shared", "-fPIC", "-Wall", "-Wextra"))
 
     def render(guid: str) -> tuple[dict[str, str], str, str]:
-        files = {n: template_text(n) for n in (*_HEADERS, *compiled)}
+        files = {n: template_text(n) for n in (*_HEADERS, *compiled, *(FMI2_COMMON[1:] if fmi_version == 2 else ()))}
         files.update(headers)
         files["controller_data.h"] = render_controller_data(session=session, variables=variables,
                                                             model_bytes=model_bytes, model_identifier=name, guid=guid)
@@ -181,7 +193,8 @@ def generate_controller_sources(*, model_file: str | os.PathLike | None = None,
         else:
             xml = model_description3_xml([*variables, time_variable(len(variables))], model_identifier=name,
                                          guid=guid, description=description, experiment=experiment)
-        build = build_description_xml(model_identifier=name, source_files=compiled, compiler_options=options)
+        build = build_description_xml(model_identifier=name, source_files=compiled, compiler_options=options,
+                                      libraries=(MATH_LIBRARY, THREAD_LIBRARY))
         return files, xml, build
 
     files, xml, build = render(PLACEHOLDER_GUID)
@@ -218,7 +231,7 @@ def export_native_controller(fmu_path: str | os.PathLike, *, model_file: str | o
         src.mkdir()
         for fname, text in gen.files.items():
             (src / fname).write_text(text, encoding="utf-8")
-        result = compile_shared(src, gen.compiled, Path(tmp) / Path(binary_name).name, compiler=compiler)
+        result = compile_shared(src, gen.compiled, Path(tmp) / Path(binary_name).name, compiler=compiler, libs=_LINK)
         binary = result.output.read_bytes()
     members = {
         "modelDescription.xml": gen.model_description.encode("utf-8"),

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from ffcore import DiscreteModel, ModelData, designs
 from ffcore.atomic import write_text_atomic
@@ -32,7 +34,7 @@ from ..outdir import StagedOutput
 from ..parallel import Background
 from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
 
-__all__ = ["Study", "compute", "write"]
+__all__ = ["Study", "compute", "write", "run"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,25 +51,37 @@ class Study:
     runs: dict
     comparison: learning_comparison.Comparison | None
     carried: carry_over.CarryOver       # the carry-over's records (its figure)
+    early: list = ()                    # (job, Future) of figures queued on the other core (see compute's `stage`)
 
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
-            iterations: int, model_file: str | None = None, progress=print) -> Study:
-    """Run the whole study on the model and the built-in stage with `params`."""
-    s2 = section2.run(spec, cont, dmodel, progress=progress)
-    alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
-    progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
-    s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
-                          methods=designs.names())
-    with Background() as bg:   # the second rate's LP on the other core while Section III and the comparison run
+            iterations: int, model_file: str | None = None, progress=print, background: Background | None = None,
+            stage: StagedOutput | None = None) -> Study:
+    """Run the whole study on the model and the built-in stage with `params`.
+
+    With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP runs there
+    (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
+    as soon as their data exist, into `stage` (the Study's ``early`` jobs and futures).
+    """
+    early = []
+    with Background() if background is None else _entered(background) as bg:
+        # first the LP at the spec's rate, so that the other rate's (its guess) starts early on the other core,
+        # which then draws the figures queued behind it while this one computes the rest
         pending = optimal.start(spec, cont, bg, progress=progress)
+        s2 = section2.run(spec, cont, dmodel, progress=progress)
+        alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
+        progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
+        s2_alt = section2.run(replace(spec, a_max_m_s2=alt_a), cont, dmodel, progress=lambda _m: None,
+                              methods=designs.names())
         runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
-        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
-                                                                    optimal=pending.result, progress=progress)
+        if stage is not None:
+            early = _queue(bg, figures.section2(s2, stage) + figures.section3(runs, spec, stage))
         progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
         carried = carry_over.run(spec, data, cont, params, progress=progress)
         progress("adaptation within a move: the filtered-reference LMS")
         adapted = adaptation.run(spec, data, cont, params, progress=progress)
+        comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
+                                                                    optimal=pending.result, progress=progress)
         opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),
@@ -86,23 +100,92 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
                     "hinf_shift_s": s2.extra["hinf_shift_s"]},
     }
     return Study(results=results, data=data, params=params, model_file=model_file, s2=s2, s2_alt=s2_alt,
-                 optimal=opt, runs=runs, comparison=comparison, carried=carried)
+                 optimal=opt, runs=runs, comparison=comparison, carried=carried, early=early)
+
+
+class _entered:
+    """An already entered context, for ``with``: the caller exits it."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __enter__(self):
+        return self.value
+
+    def __exit__(self, *exc) -> bool:
+        return False
+
+
+def _queue(background: Background | None, jobs: list) -> list:
+    """Each figure job as its own task on the other core (drawn at once here without one)."""
+    if background is None:
+        return [(job, _done(plots.draw([job]))) for job in jobs]
+    return [(job, background.submit(plots.draw, [job])) for job in jobs]
+
+
+def _drain(queued: list) -> list[Path]:
+    """Wait for the queued figures, drawing here, from the back of the queue, those the other core has not
+    begun: both cores draw until the queue is empty. Their paths, in the queue's order."""
+    results = [future for _job, future in queued]
+    for i in range(len(queued) - 1, -1, -1):
+        job, future = queued[i]
+        if not future.cancel():    # running or done: so is everything before it (the worker takes them in order)
+            break
+        results[i] = _done(plots.draw([job]))
+    return [p for f in results for p in f.result()]
+
+
+def _done(value) -> Future:
+    f: Future = Future()
+    f.set_result(value)
+    return f
 
 
 def write(study: Study, out, *, progress) -> list[str]:
     """Figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, all or nothing; the figure paths."""
+    with StagedOutput(out) as stage:
+        return _write(study, stage, progress=progress)
+
+
+def _write(study: Study, stage: StagedOutput, *, progress, background: Background | None = None) -> list[str]:
     from ..modelica import export_package
 
+    progress("drawing figures")
+    if study.early:   # Sections II and III are queued on the other core: the rest queued behind them
+        opt = figures.optimal(study.optimal, study.s2, stage)
+        carried = figures.carry_over(study.carried, stage)
+        queued = list(study.early) + _queue(background, opt + carried)
+        last = figures.learning_comparison(study.comparison, stage) if study.comparison is not None else []
+        drawn = plots.draw(last)                       # the most expensive figure here first
+        n2, n3 = len(figures.section2(study.s2, stage)), len(study.early)
+        got = _drain(queued)                           # Sections II, III, then the optimum and the carry-over
+        paths = got[:n2] + got[n3:n3 + len(opt)] + got[n2:n3] + got[n3 + len(opt):] + drawn   # the report's order
+    figs = [str(Path(p).relative_to(stage.path)) for p in paths]
+    results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                                        "elapsed_s": round(progress.elapsed, 2)}}
+    write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
+    write_text_atomic(stage.file("report.md"), report.render(results, study.runs, figs))
+    write_text_atomic(stage.file("Stage.mo"), export_package(study.data, study.params,
+                                                             source_file=study.model_file))
+    return figs
+
+
+def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
+        iterations: int, out, model_file: str | None = None, progress=print) -> list[str]:
+    """:func:`compute` and :func:`write` into `out` with both cores busy throughout; the figure paths.
+
+    The output folder is checked first; the files land together when everything is done, and a failure
+    (or an interrupt) leaves nothing in it: the other core's worker is stopped before the staging
+    folder is removed.
+    """
     with StagedOutput(out) as stage:
-        progress("drawing figures")
-        jobs = figures.jobs(study.s2, study.optimal, study.runs, study.s2.spec, study.comparison, stage,
-                            carried=study.carried)
-        # the learning comparison (its 2 x 4 panels) is the most expensive: started first
-        figs = [str(p.relative_to(stage.path)) for p in plots.render(jobs, first=[len(jobs) - 1])]
-        results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                                            "elapsed_s": round(progress.elapsed, 2)}}
-        write_text_atomic(stage.file("results.json"), json.dumps(results, indent=2) + "\n")
-        write_text_atomic(stage.file("report.md"), report.render(results, study.runs, figs))
-        write_text_atomic(stage.file("Stage.mo"), export_package(study.data, study.params,
-                                                                 source_file=study.model_file))
+        bg = Background().__enter__()
+        try:
+            study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
+                            progress=progress, background=bg, stage=stage)
+            figs = _write(study, stage, progress=progress, background=bg)
+        except BaseException:   # the worker stopped before the stage is removed: nothing writes into it after
+            bg.shutdown(kill=True)
+            raise
+        bg.shutdown()
     return figs

@@ -64,6 +64,25 @@ static void taps(const double *x, size_t n, int count, int preview, double *phi,
     }
 }
 
+/* what function j of x is once the move rests (ffcore.basis._rest_value): x's last sample for position and
+ * the taps on y*, else 0 */
+static double rest_value(const IlcBasisSpec *s, size_t j, int kind, const double *x, size_t n)
+{
+    if (kind == ILC_KIND_REFERENCE && !((s->families & ILC_BASIS_DERIVATIVES) && j >= 1 && j < 5)) {
+        return x[n - 1];
+    }
+    return 0.0;
+}
+
+/* x = w x + (1 - w) rest, the operations of ffcore.basis._windowed */
+static void windowed(const double *w, double rest, double *x, size_t n)
+{
+    size_t k;
+    for (k = 0; k < n; k++) {
+        x[k] = w[k] * x[k] + (1.0 - w[k]) * rest;
+    }
+}
+
 void ilc_basis_build(const IlcBasisSpec *s, const double *ref, const double *cmd, size_t n, double dt, double *phi,
                      int *kinds, int *penalised)
 {
@@ -102,6 +121,13 @@ void ilc_basis_build(const IlcBasisSpec *s, const double *ref, const double *cmd
     }
     if (s->families & ILC_BASIS_COMMAND_FIR) {
         taps(cmd, n, s->taps, s->preview, phi, ILC_KIND_COMMAND, kinds, penalised, &col);
+    }
+    if (s->window != NULL) {
+        for (j = 0; j < col; j++) {
+            if (kinds[j] != ILC_KIND_COMMAND) {
+                windowed(s->window, rest_value(s, j, kinds[j], ref, n), phi + j * n, n);
+            }
+        }
     }
 }
 
@@ -216,14 +242,15 @@ void ilc_basis_redundancy(const IlcBasisSolver *s, size_t j, double *c)
 }
 
 /* ------------------------------------------------------------------ one trial's step */
-/* X: the plant's response to each function estimated from the measured output (Basis.measured_response):
- * G phi(y) for functions of y*, phi(y) for functions of u*, the model's column for the nonlinear ones */
+/* X: the "iv" regressor (BasisSolver.step): the plant's response to each function of y* estimated from the
+ * measured output, G phi(y) (Basis.measured_response); the model's column for the nonlinear ones and for the
+ * taps on u* (ffcore.basis_ilc's module docstring: nearly collinear, the data's Jacobian diverged there) */
 static void measured_column(const IlcBasisSolver *s, const IlcBasisSpec *spec, const IlcFilter *g, const double *y,
                             double dt, size_t j, double *tmp, double *out)
 {
     size_t k, n = s->n;
     int kind = s->kinds[j];
-    if (kind == ILC_KIND_NONLINEAR) {
+    if (kind == ILC_KIND_NONLINEAR || kind == ILC_KIND_COMMAND) {
         memcpy(out, s->z + j * n, n * sizeof *out);
         return;
     }
@@ -250,6 +277,9 @@ static void measured_column(const IlcBasisSolver *s, const IlcBasisSpec *spec, c
         }
     }
     if (kind == ILC_KIND_REFERENCE) {
+        if (spec->window != NULL) {
+            windowed(spec->window, rest_value(spec, j, kind, y, n), tmp, n);
+        }
         ilc_filter_apply(g, tmp, out, n);
     } else {
         memcpy(out, tmp, n * sizeof *out);

@@ -19,6 +19,7 @@
 #include "ilc_basis.h"
 #include "ilc_core.h"
 #include "ilc_state.h"
+#include "ilc_writer.h"
 
 #define SNAPSHOT_MAGIC 0x46464349u /* "FFCI" */
 static const char SERIAL_TAG[8] = {'F', 'F', 'C', 'I', 'L', 'C', '0', '1'};
@@ -57,6 +58,8 @@ struct Controller {
     CtlLog log;
     void *env;
     Values v;
+    CtlWriter *writer;      /* writes the learning-state file off the calling thread (ilc_writer.h) */
+    long long written_trial; /* the trial whose end the writer's last state is (for its error message) */
     /* derived from the parameters at initialization */
     JsonValue fingerprint;
     int law;
@@ -72,7 +75,11 @@ struct Controller {
     size_t ipiv[CTL_MAX_BASIS];
     char names[CTL_MAX_BASIS][NAME_LEN];
     /* work space of the trial's end */
-    double e[CTL_N], du[CTL_N], next[CTL_N], cg[6 * CTL_N];
+    double e[CTL_N], du[CTL_N], next[CTL_N], lq_work[2 * CTL_LQ_NX_ALLOC];
+    /* the norm-optimal law's Riccati gains (ilc_norm_optimal_gains), for the weight lq_weight (0: none yet) */
+    IlcLqModel lq;
+    double lq_weight, lq_k[CTL_N * CTL_LQ_NX_ALLOC], lq_rinv[CTL_N];
+    double lq_scratch[6 * (CTL_LQ_NX + 1) * (CTL_LQ_NX + 1) + 4 * (CTL_LQ_NX + 1)];
     double dtail[CTL_N], gtail[CTL_N]; /* the final-value change and its predicted effect G dtail */
 };
 
@@ -197,7 +204,9 @@ void ctl_set_integer(Controller *c, size_t vr, int x) { c->v.integer[vr] = x; }
 
 int ctl_set_string(Controller *c, size_t vr, const char *s)
 {
-    char *copy = copy_string(&c->alloc, s ? s : "");
+    char *copy;
+    ctl_writer_wait(c->writer); /* the writer borrows the path */
+    copy = copy_string(&c->alloc, s ? s : "");
     if (copy == NULL) {
         return -1;
     }
@@ -205,6 +214,35 @@ int ctl_set_string(Controller *c, size_t vr, const char *s)
         c->alloc.release(c->v.string[vr]);
     }
     c->v.string[vr] = copy;
+    return 0;
+}
+
+void ctl_get_values(const Controller *c, CtlType type, const unsigned int vr[], size_t n, void *values)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (type == CTL_REAL) {
+            ((double *)values)[i] = ctl_get_real(c, vr[i]);
+        } else if (type == CTL_INTEGER) {
+            ((int *)values)[i] = ctl_get_integer(c, vr[i]);
+        } else {
+            ((const char **)values)[i] = ctl_get_string(c, vr[i]);
+        }
+    }
+}
+
+int ctl_set_values(Controller *c, CtlType type, const unsigned int vr[], size_t n, const void *values)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (type == CTL_REAL) {
+            ctl_set_real(c, vr[i], ((const double *)values)[i]);
+        } else if (type == CTL_INTEGER) {
+            ctl_set_integer(c, vr[i], ((const int *)values)[i]);
+        } else if (ctl_set_string(c, vr[i], ((const char *const *)values)[i]) != 0) {
+            return -1;
+        }
+    }
     return 0;
 }
 
@@ -227,6 +265,19 @@ static void basis_release(Controller *c)
     c->solver.p = 0;
 }
 
+/* ------------------------------------------------------------------ the state file's writer */
+/* Report a failed write of the learning-state file (block: wait for a write in flight first): -1 (logged)
+ * when one failed, else 0. */
+static int collect_write(Controller *c, int block)
+{
+    char msg[CTL_WRITER_MSG];
+    if (ctl_writer_collect(c->writer, block, msg, sizeof msg) == 0) {
+        return 0;
+    }
+    ERROR(c, "trial %lld could not be completed: %s", c->written_trial, msg);
+    return -1;
+}
+
 /* ------------------------------------------------------------------ life cycle */
 Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
 {
@@ -239,7 +290,7 @@ Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
     c->log = log;
     c->env = env;
     if (json_parse(CTL_FINGERPRINT_JSON, sizeof CTL_FINGERPRINT_JSON - 1, a, &c->fingerprint, msg, sizeof msg) != 0 ||
-        load_start_values(c) != 0) {
+        load_start_values(c) != 0 || (c->writer = ctl_writer_create(a, CTL_N, CTL_MAX_BASIS)) == NULL) {
         ERROR(c, "out of memory at instantiation");
         ctl_destroy(c);
         return NULL;
@@ -249,6 +300,18 @@ Controller *ctl_create(const JsonAllocator *a, CtlLog log, void *env)
     c->filter.gain = CTL_GAIN;
     c->filter.shift = CTL_SHIFT;
     c->hold = CTL_FINAL_FIXED ? ilc_hold_fixed(CTL_N, CTL_HOLD_FROM) : ilc_hold(CTL_N, CTL_HOLD_FROM);
+    c->lq.nx = CTL_LQ_NX;
+    c->lq.diag = CTL_LQ_DIAG;
+    c->lq.upper = CTL_LQ_UPPER;
+    c->lq.lower = CTL_LQ_LOWER;
+    c->lq.nnz = CTL_LQ_NNZ;
+    c->lq.rows = CTL_LQ_ROWS;
+    c->lq.cols = CTL_LQ_COLS;
+    c->lq.values = CTL_LQ_VALUES;
+    c->lq.b = CTL_LQ_B;
+    c->lq.c = CTL_LQ_C;
+    c->lq.d = CTL_LQ_D;
+    c->lq_weight = 0.0;
     return c;
 }
 
@@ -259,17 +322,24 @@ void ctl_destroy(Controller *c)
         return;
     }
     release = c->alloc.release;
+    if (c->writer != NULL) {
+        collect_write(c, 1); /* a host that exits after fmi2FreeInstance keeps the file */
+        ctl_writer_destroy(c->writer);
+    }
     basis_release(c);
     values_release(&c->alloc, &c->v);
     json_free(&c->fingerprint, &c->alloc);
     release(c);
 }
 
-void ctl_reset(Controller *c)
+int ctl_reset(Controller *c)
 {
+    int rc = collect_write(c, 1);
     if (load_start_values(c) != 0) {
         ERROR(c, "out of memory resetting the instance");
+        rc = -1;
     }
+    return rc;
 }
 
 /* ------------------------------------------------------------------ parameters */
@@ -527,7 +597,8 @@ static int build_basis(Controller *c)
         basis_release(c);
         return -1;
     }
-    ilc_basis_build(&c->basis, CTL_REFERENCE, CTL_INITIAL_COMMAND, n, CTL_DT, c->phi, c->kinds, c->penalised);
+    c->basis.window = CTL_BASIS_HELD ? CTL_BASIS_WINDOW : NULL;
+    ilc_basis_build(&c->basis, CTL_REFERENCE, CTL_BASIS_COMMAND, n, CTL_DT, c->phi, c->kinds, c->penalised);
     basis_names(c);
     c->solver.n = n;
     c->solver.m = m;
@@ -587,6 +658,7 @@ static int build_basis(Controller *c)
 /* the update law, its step and weight, and the fingerprint they enter; -1 when refused or out of memory */
 static int configure(Controller *c)
 {
+    char xs[JSON_NUM_LEN];
     double alpha = c->v.real[CTL_VR_ilc_alpha];
     int preview = c->v.integer[CTL_VR_basis_preview];
     const char *law = ctl_get_string(c, CTL_VR_update_law);
@@ -630,6 +702,17 @@ static int configure(Controller *c)
         return build_basis(c);
     }
     basis_release(c);
+    if (c->law == LAW_NORM_OPTIMAL && c->lq_weight != c->weight) { /* the gains depend on the weight only */
+        size_t bad = ilc_norm_optimal_gains(&c->lq, &c->hold, c->weight, c->lq_k, c->lq_rinv, c->lq_scratch);
+        if (bad != 0) {
+            fmt(c->weight, xs);
+            ERROR(c, "ilc_weight = %s: the norm-optimal law's Riccati recursion lost definiteness at sample %lu "
+                     "(R < weight or not finite); the model cannot be used with it", xs, (unsigned long)(bad - 1));
+            c->lq_weight = 0.0;
+            return -1;
+        }
+        c->lq_weight = c->weight;
+    }
     return 0;
 }
 
@@ -642,7 +725,7 @@ static void basis_command(const Controller *c, const double *theta, double *comm
         for (j = 0; j < c->solver.p; j++) {
             du += c->phi[j * n + i] * theta[j];
         }
-        command[i] = CTL_INITIAL_COMMAND[i] + du;
+        command[i] = CTL_BASIS_COMMAND[i] + du;
     }
 }
 
@@ -678,7 +761,7 @@ int ctl_initialize(Controller *c, double start_time)
 {
     char msg[MSG_LEN];
     const char *path = ctl_get_string(c, CTL_VR_learning_state_file);
-    if (check_parameters(c) > 0 || configure(c) != 0) {
+    if (collect_write(c, 1) != 0 || check_parameters(c) > 0 || configure(c) != 0) { /* the file is read below */
         return -1;
     }
     if (c->v.history != NULL) {
@@ -686,7 +769,7 @@ int ctl_initialize(Controller *c, double start_time)
     }
     c->v.history = NULL;
     c->v.n_history = c->v.cap_history = 0;
-    memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+    memcpy(c->v.command, c->law == LAW_BASIS ? CTL_BASIS_COMMAND : CTL_INITIAL_COMMAND, sizeof c->v.command);
     c->v.trial = 0;
     c->v.n_theta = c->law == LAW_BASIS ? c->solver.p : 0;
     memset(c->v.theta, 0, sizeof c->v.theta);
@@ -699,7 +782,7 @@ int ctl_initialize(Controller *c, double start_time)
             r = -2;
         }
         if (r < 0) {
-            memcpy(c->v.command, CTL_INITIAL_COMMAND, sizeof c->v.command);
+            memcpy(c->v.command, c->law == LAW_BASIS ? CTL_BASIS_COMMAND : CTL_INITIAL_COMMAND, sizeof c->v.command);
             memset(c->v.theta, 0, sizeof c->v.theta);
             if (r == -1) {
                 ERROR(c, "%s", msg);
@@ -720,6 +803,10 @@ int ctl_initialize(Controller *c, double start_time)
             return -1;
         }
         c->v.cap_history = 1;
+    }
+    if (ctl_writer_reserve(c->writer, c->v.n_history + 1) != 0) {
+        ERROR(c, "out of memory");
+        return -1;
     }
     c->v.start_time = start_time;
     c->v.k = 0;
@@ -768,8 +855,7 @@ static int finish_trial(Controller *c)
     if (c->law == LAW_GRADIENT) {
         ilc_gradient_update(&c->filter, &c->hold, c->alpha, c->e, c->du, CTL_N);
     } else if (c->law == LAW_NORM_OPTIMAL) {
-        ilc_norm_optimal_update(&c->filter, &c->hold, c->weight, CTL_INNER_RTOL, ilc_hold_size(&c->hold), c->e,
-                                c->du, CTL_N, c->cg);
+        ilc_norm_optimal_update(&c->lq, &c->hold, c->lq_k, c->lq_rinv, c->e, c->du, c->lq_work);
     } else {
         size_t j, n = CTL_N;
         int st = ilc_basis_step(&c->solver, c->estimator, c->e, c->v.y, &c->filter, &c->basis, CTL_DT, CTL_BASIS_RTOL,
@@ -817,10 +903,17 @@ static int finish_trial(Controller *c)
     s->rms_error_m = m.rms_error_m;
     s->error_norm_m = m.error_norm_m;
     s->update_max_m = update_max;
-    if (path[0] != '\0' && ctl_state_write(path, &c->fingerprint, c->v.trial + 1, c->next, CTL_N, c->v.history,
-                                           c->v.n_history + 1, next_theta, c->v.n_theta, msg, sizeof msg) != 0) {
-        ERROR(c, "trial %lld could not be completed: %s", c->v.trial, msg);
-        return -1;
+    /* handed to the writer thread: the file is written after this step returns (collect_write reports a failure) */
+    if (path[0] != '\0') {
+        if (collect_write(c, 1) != 0) { /* an earlier write failed (after a rewind): this trial's is not tried */
+            return -1;
+        }
+        c->written_trial = c->v.trial;
+        if (ctl_writer_submit(c->writer, path, &c->fingerprint, c->v.trial + 1, c->next, c->v.history,
+                              c->v.n_history + 1, next_theta, c->v.n_theta, msg, sizeof msg) != 0) {
+            ERROR(c, "trial %lld could not be completed: %s", c->v.trial, msg);
+            return -1;
+        }
     }
     memcpy(c->v.command, c->next, sizeof c->v.command);
     if (c->v.n_theta > 0) {
@@ -866,15 +959,16 @@ int ctl_step(Controller *c, double current_time, double step_size)
         c->v.done = 1;
         return finish_trial(c);
     }
-    return 0;
+    return c->v.done ? collect_write(c, 0) : 0; /* a write in flight only after the trial's end */
 }
 
-void ctl_terminate(Controller *c)
+int ctl_terminate(Controller *c, int in_step)
 {
-    if (c->v.initialized && !c->v.done) {
+    if (in_step && c->v.initialized && !c->v.done) {
         say(c, 1, "terminated after %lld of %d samples; the trial is incomplete and the command was not updated",
             c->v.k, CTL_N);
     }
+    return collect_write(c, 1);
 }
 
 /* ------------------------------------------------------------------ FMU states */
@@ -900,7 +994,8 @@ CtlSnapshot *ctl_snapshot_take(Controller *c, CtlSnapshot *reuse, int phase)
 
 int ctl_snapshot_restore(Controller *c, const CtlSnapshot *s, int *phase)
 {
-    if (values_copy(&c->alloc, &c->v, &s->v) != 0) {
+    ctl_writer_wait(c->writer); /* the writer borrows the path and the fingerprint */
+    if (values_copy(&c->alloc, &c->v, &s->v) != 0 || ctl_writer_reserve(c->writer, c->v.n_history + 1) != 0) {
         ERROR(c, "out of memory restoring an FMU state");
         return -1;
     }
