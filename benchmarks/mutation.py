@@ -312,14 +312,20 @@ def _status(code) -> str:
     return STATUS.get(code, "not checked" if code is None else "suspicious")
 
 
-def _outcome(target: Target, codes: dict, keys: dict, functions: dict, seconds: float) -> Outcome:
-    counts: dict[str, int] = {}
+def _tally(counts: dict, codes: dict, keys: dict, functions: dict) -> list:
+    """Add `codes` (mutant -> exit code) to `counts` by status; the mutants not caught, as (key, name, diff, status)."""
     survivors = []
     for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
         status = _status(code)
         counts[status] = counts.get(status, 0) + 1
         if status in ("survived", "no tests", "suspicious", "not checked"):
             survivors.append((keys[name], name, _diff(functions, name), status))
+    return survivors
+
+
+def _outcome(target: Target, codes: dict, keys: dict, functions: dict, seconds: float) -> Outcome:
+    counts: dict[str, int] = {}
+    survivors = _tally(counts, codes, keys, functions)
     return Outcome(target, counts, survivors, seconds, len(codes))
 
 
@@ -357,12 +363,7 @@ def _rerun_outcome(target: Target, only: Listed, codes: dict, keys: dict, functi
     counts = dict(only.counts)
     for status in ("survived", "no tests", "suspicious"):
         counts[status] = 0                              # every one of them was listed, and is run again
-    survivors = []
-    for name, code in sorted(codes.items(), key=lambda kv: _natural(kv[0])):
-        status = _status(code)
-        counts[status] = counts.get(status, 0) + 1
-        if status in ("survived", "no tests", "suspicious", "not checked"):
-            survivors.append((keys[name], name, _diff(functions, name), status))
+    survivors = _tally(counts, codes, keys, functions)
     gone = len(only.keys - set(keys.values()))          # listed mutants the edited module no longer has
     caught = sum(1 for c in codes.values() if _status(c) in ("killed", "timeout", "segfault"))
     note = (f"{only.run}; its {len(only.keys)} listed mutants run again on {time.strftime('%d %b %Y')}: {caught} "
