@@ -132,25 +132,16 @@ class PlantParams:
     substep_s: float = 1.25e-6
 
     def __post_init__(self):
-        checks = {
-            "coulomb_n": (self.coulomb_n, ">= 0", self.coulomb_n >= 0),
-            "stribeck_n": (self.stribeck_n, ">= 0", self.stribeck_n >= 0),
-            "stribeck_velocity_m_s": (self.stribeck_velocity_m_s, "> 0", self.stribeck_velocity_m_s > 0),
-            "viscous_n_s_m": (self.viscous_n_s_m, ">= 0", self.viscous_n_s_m >= 0),
-            "stick_velocity_m_s": (self.stick_velocity_m_s, "> 0", self.stick_velocity_m_s > 0),
-            "servo_stiffness_n_m": (self.servo_stiffness_n_m, "> 0", self.servo_stiffness_n_m > 0),
-            "servo_bandwidth_hz": (self.servo_bandwidth_hz, "> 0", self.servo_bandwidth_hz > 0),
-            "servo_damping": (self.servo_damping, "> 0", self.servo_damping > 0),
-            "mode_frequency_shift": (self.mode_frequency_shift, "> -1", self.mode_frequency_shift > -1),
-            "mode_damping_scale": (self.mode_damping_scale, "> 0", self.mode_damping_scale > 0),
-            "dc_gain_error": (self.dc_gain_error, "> -1", self.dc_gain_error > -1),
-            "input_delay_s": (self.input_delay_s, ">= 0", self.input_delay_s >= 0),
-            "quantization_m": (self.quantization_m, ">= 0", self.quantization_m >= 0),
-            "noise_std_m": (self.noise_std_m, ">= 0", self.noise_std_m >= 0),
-            "substep_s": (self.substep_s, "> 0", self.substep_s > 0),
-        }
-        for name, (value, expected, ok) in checks.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok:
+        bounds = (("coulomb_n", ">= 0"), ("stribeck_n", ">= 0"), ("stribeck_velocity_m_s", "> 0"),
+                  ("viscous_n_s_m", ">= 0"), ("stick_velocity_m_s", "> 0"), ("servo_stiffness_n_m", "> 0"),
+                  ("servo_bandwidth_hz", "> 0"), ("servo_damping", "> 0"), ("mode_frequency_shift", "> -1"),
+                  ("mode_damping_scale", "> 0"), ("dc_gain_error", "> -1"), ("input_delay_s", ">= 0"),
+                  ("quantization_m", ">= 0"), ("noise_std_m", ">= 0"), ("substep_s", "> 0"))
+        for name, expected in bounds:   # the type first: a string from a JSON file is named, not compared
+            value = getattr(self, name)
+            op, limit = expected.split()
+            number = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+            if not number or not (value >= float(limit) if op == ">=" else value > float(limit)):
                 raise ModelError(f"plant parameter {name} = {value!r} is invalid; expected a finite number {expected}")
         if not isinstance(self.noise_seed, int) or isinstance(self.noise_seed, bool) or self.noise_seed < 0:
             raise ModelError(f"plant parameter noise_seed = {self.noise_seed!r} is invalid; expected an integer >= 0")

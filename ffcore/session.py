@@ -555,6 +555,9 @@ def _restore_theta(session: LearningSession, raw: dict, command: np.ndarray, pat
     expected = session.initial_command + session.basis_law.basis.correction(theta)
     gap = float(np.max(np.abs(command - expected)))
     if gap > THETA_RTOL * max(float(np.max(np.abs(expected))), 1e-12):
-        raise LearningStateError(f"learning-state file {path!r} is corrupt: its command is {gap:.3g} m from "
-                                 "u* + Phi theta of its theta")
+        raise LearningStateError(f"learning-state file {path!r} does not fit this basis law: its command is "
+                                 f"{gap:.3g} m from u* + Phi theta of its theta; expected that sum to rounding "
+                                 "(the file is corrupt, or was written from another base command u*: another "
+                                 "design, or ffcore before the basis law's u* rested at the trial's end); start "
+                                 "a new campaign with another learning-state file")
     session.basis_law.theta = theta

@@ -159,7 +159,7 @@ def test_session_state_carries_theta_and_refuses_a_file_that_does_not_match(tmp_
                                rtol=0, atol=1e-18)
     bad = dict(raw, theta=[t * 1.01 for t in raw["theta"]])
     path.write_text(json.dumps(bad))
-    with pytest.raises(LearningStateError, match=r"its command is .* m from u\* \+ Phi theta"):
+    with pytest.raises(LearningStateError, match=r"does not fit this basis law: its command is .* m from u\* \+ Phi theta.*start a new campaign"):
         LearningSession.open(config, path)
     path.write_text(json.dumps({k: v for k, v in raw.items() if k != "theta"}))
     with pytest.raises(LearningStateError, match="has no 'theta'"):

@@ -654,6 +654,21 @@ def test_a_corrupt_learning_state_file_is_refused_and_kept(fmus, played_state, t
     assert state.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["ls.json"]
 
 
+def test_a_basis_state_file_whose_command_is_not_u_star_plus_phi_theta_is_refused(fmus, plant, tmp_path):
+    """The basis law's file carries theta; a command that is not u* + Phi theta (a corrupt file, or one written
+    from another base command) is refused naming the gap and the way out, and the file is kept."""
+    state = tmp_path / "ls.json"
+    campaign(plant, fmus[2], tmp_path / "run", 1, law="basis", state=state)
+    raw = json.loads(state.read_text())
+    raw["theta"] = [t * 1.01 for t in raw["theta"]]
+    state.write_text(json.dumps(raw))
+    before = state.read_bytes()
+    msg = _init_error(fmus[2], learning_state_file=str(state), update_law="basis", final_value="model", **BASIS)
+    assert re.search(rf"learning-state file '{re.escape(str(state))}' does not fit this basis law: its command is "
+                     r"\S+ m from u\* \+ Phi theta of its theta.*start a new campaign", msg), msg
+    assert state.read_bytes() == before
+
+
 def test_a_state_file_of_another_spec_or_model_names_the_field(plant, python_controller, fmus, tmp_path):
     """Files the Python controller wrote for another move, and for another model file."""
     spec = tmp_path / "spec.json"

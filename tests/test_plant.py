@@ -117,8 +117,9 @@ def test_values_inside_the_bounds_are_taken(name, value):
     assert getattr(LINEAR.with_values(**{name: value}), name) == value
 
 
-@pytest.mark.parametrize("value", [float("inf"), True])
+@pytest.mark.parametrize("value", [float("inf"), True, "1.0", None])
 def test_a_parameter_must_be_a_finite_number(value):
+    """A string (as from a hand-edited JSON file) or None is named as the other bad values are, not a TypeError."""
     with pytest.raises(ModelError, match=re.escape(f"plant parameter coulomb_n = {value!r} is invalid")):
         LINEAR.with_values(coulomb_n=value)
 

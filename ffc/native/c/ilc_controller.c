@@ -750,8 +750,10 @@ static int check_theta(Controller *c, const char *path)
         big = fabs(c->next[i]) > big ? fabs(c->next[i]) : big;
     }
     if (gap > CTL_THETA_RTOL * (big > 1e-12 ? big : 1e-12)) {
-        ERROR(c, "learning-state file '%s' is corrupt: its command is %.3g m from u* + Phi theta of its theta", path,
-              gap);
+        ERROR(c, "learning-state file '%s' does not fit this basis law: its command is %.3g m from u* + Phi theta "
+              "of its theta; expected that sum to rounding (the file is corrupt, or was written from another base "
+              "command u*: another design, or ffcore before the basis law's u* rested at the trial's end); start a "
+              "new campaign with another learning_state_file", path, gap);
         return -1;
     }
     return 0;
