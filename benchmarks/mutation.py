@@ -76,6 +76,16 @@ DISABLED = ["string.upper", "string.lower", "string.wrap"]
 
 #: why a surviving mutant is equivalent (or cannot be told apart by any test), by its key in docs/mutation.md
 NOTES: dict[str, str] = {
+    # ffcore/engine/oracle.py
+    '65ea0b267c': "killed now by tests/test_engine.py::test_a_biproper_model_keeps_its_feedthrough_in_both_engines "
+                  "(D = 3 against scipy's dlsim: the paper's stage has D = 0)",
+    '9673b2d62e': "equivalent: the step cache holds transition matrices that are a deterministic function of the "
+                  "tick count; never reading it recomputes the same doubles (only slower)",
+    '68b1063091': "equivalent: get(None) never hits (the keys are tick counts), so every step is recomputed: the "
+                  "same doubles, only slower",
+    'fb69f12ba5': "equivalent: storing None makes every later lookup miss and recompute the same doubles",
+    '486ea947ee': "equivalent: the cache's size cap (memory only); one entry more changes no value",
+    '381d2d677b': "equivalent: the cache's size cap (memory only); one entry more changes no value",
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',

@@ -305,3 +305,21 @@ def test_without_a_compiler_the_plant_warns_once_and_runs_in_python(fresh_loader
 
 def test_compiler_error_is_an_ffcore_error():
     assert issubclass(CompilerError, FFCoreError) and issubclass(CompilerError, RuntimeError)
+
+
+@needs_cc
+def test_a_biproper_model_keeps_its_feedthrough_in_both_engines(biproper):
+    """The paper's stage has D = 0: only a biproper model (conftest: D = 3, DC gain -8) tells an engine that
+    drops or flips the feedthrough from one that keeps it. Oracle: scipy's ZOH of the same G(s) and its dlsim
+    (conftest.biproper_dlsim), the linear plant at rest before the first sample. The plant measures at t_k
+    before u[k] acts (PhysicalPlant.simulate), so its feedthrough carries u[k-1]: dlsim's y_k - D (u_k - u_k-1)."""
+    from conftest import BIPROPER_K, biproper_dlsim
+
+    dt = 1e-5
+    u = np.concatenate([np.zeros(5), np.full(40, 1e-6), np.linspace(1e-6, -2e-6, 30)])
+    y, _ = biproper_dlsim(u, dt)
+    expected = y - BIPROPER_K * np.diff(u, prepend=0.0)
+    assert abs(expected[6] - 3e-6) < 1e-6          # the step shows one sample on, at once: the feedthrough
+    c, py = both(biproper, LINEAR, u, dt)
+    assert_same_record(c, py)
+    np.testing.assert_allclose(c.position, expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
