@@ -86,6 +86,11 @@ NOTES: dict[str, str] = {
     'fb69f12ba5': "equivalent: storing None makes every later lookup miss and recompute the same doubles",
     '486ea947ee': "equivalent: the cache's size cap (memory only); one entry more changes no value",
     '381d2d677b': "equivalent: the cache's size cap (memory only); one entry more changes no value",
+    '6ca91b5661': "equivalent: the only caller (OracleModel.run, from PhysicalPlant.simulate) passes noise only when "
+                  "std > 0 and 0.0 otherwise, so with std = 0 the mutant adds 0.0: the same number (-0.0 becomes "
+                  "+0.0, equal)",
+    '89a0b6f8fc': "equivalent: noise is None exactly when std = 0 (PhysicalPlant.simulate), and measure() adds the "
+                  "noise sample only when std > 0: the 1.0 is never added",
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',
