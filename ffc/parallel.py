@@ -76,6 +76,5 @@ class Background:
         self._pool = None
 
     def __exit__(self, exc_type, exc, tb) -> bool:
-        if self._pool is not None:
-            self._pool.shutdown(wait=exc_type is None, cancel_futures=True)
+        self.shutdown(kill=exc_type is not None)   # a failure discards the worker's task: stop it, do not wait
         return False

@@ -2,8 +2,11 @@
 
 Only ``ffc reproduce`` imports this package. :func:`compute` runs everything
 and returns a :class:`Study` (``results.json``'s content and the signals the
-figures need); :func:`write` then draws the figures and writes ``report.md``,
-``results.json`` and ``Stage.mo`` together (:class:`ffc.outdir.StagedOutput`).
+figures need); :func:`run` computes it and writes the figures, ``report.md``,
+``results.json`` and ``Stage.mo``, which land together (:class:`ffc.outdir.StagedOutput`).
+It keeps both cores busy: the second sample rate's LP and then the figures of
+Sections II and III run on the other core while this one computes the rest, and
+both draw the last figures.
 
 * :mod:`.section2`: every registered feedforward design on the model (the paper's Section II).
 * :mod:`.section3`: gradient ILC on the built-in stage, the paper's two runs (Section III).
@@ -19,6 +22,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 from concurrent.futures import Future
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -34,7 +38,7 @@ from ..outdir import StagedOutput
 from ..parallel import Background
 from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
 
-__all__ = ["Study", "compute", "write", "run"]
+__all__ = ["Study", "compute", "run"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,7 +68,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     as soon as their data exist, into `stage` (the Study's ``early`` jobs and futures).
     """
     early = []
-    with Background() if background is None else _entered(background) as bg:
+    with Background() if background is None else nullcontext(background) as bg:
         # first the LP at the spec's rate, so that the other rate's (its guess) starts early on the other core,
         # which then draws the figures queued behind it while this one computes the rest
         pending = optimal.start(spec, cont, bg, progress=progress)
@@ -103,23 +107,8 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
                  optimal=opt, runs=runs, comparison=comparison, carried=carried, early=early)
 
 
-class _entered:
-    """An already entered context, for ``with``: the caller exits it."""
-
-    def __init__(self, value):
-        self.value = value
-
-    def __enter__(self):
-        return self.value
-
-    def __exit__(self, *exc) -> bool:
-        return False
-
-
-def _queue(background: Background | None, jobs: list) -> list:
-    """Each figure job as its own task on the other core (drawn at once here without one)."""
-    if background is None:
-        return [(job, _done(plots.draw([job]))) for job in jobs]
+def _queue(background: Background, jobs: list) -> list:
+    """Each figure job as its own task on the other core (drawn at once here where there is none)."""
     return [(job, background.submit(plots.draw, [job])) for job in jobs]
 
 
@@ -141,25 +130,20 @@ def _done(value) -> Future:
     return f
 
 
-def write(study: Study, out, *, progress) -> list[str]:
-    """Figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, all or nothing; the figure paths."""
-    with StagedOutput(out) as stage:
-        return _write(study, stage, progress=progress)
-
-
-def _write(study: Study, stage: StagedOutput, *, progress, background: Background | None = None) -> list[str]:
+def _write(study: Study, stage: StagedOutput, *, progress, background: Background) -> list[str]:
+    """Figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `stage`; the figure paths."""
     from ..modelica import export_package
 
     progress("drawing figures")
-    if study.early:   # Sections II and III are queued on the other core: the rest queued behind them
-        opt = figures.optimal(study.optimal, study.s2, stage)
-        carried = figures.carry_over(study.carried, stage)
-        queued = list(study.early) + _queue(background, opt + carried)
-        last = figures.learning_comparison(study.comparison, stage) if study.comparison is not None else []
-        drawn = plots.draw(last)                       # the most expensive figure here first
-        n2, n3 = len(figures.section2(study.s2, stage)), len(study.early)
-        got = _drain(queued)                           # Sections II, III, then the optimum and the carry-over
-        paths = got[:n2] + got[n3:n3 + len(opt)] + got[n2:n3] + got[n3 + len(opt):] + drawn   # the report's order
+    # Sections II and III are queued on the other core (compute's): the rest queued behind them
+    opt = figures.optimal(study.optimal, study.s2, stage)
+    carried = figures.carry_over(study.carried, stage)
+    queued = list(study.early) + _queue(background, opt + carried)
+    last = figures.learning_comparison(study.comparison, stage) if study.comparison is not None else []
+    drawn = plots.draw(last)                       # the most expensive figure here first
+    n2, n3 = len(figures.section2(study.s2, stage)), len(study.early)
+    got = _drain(queued)                           # Sections II, III, then the optimum and the carry-over
+    paths = got[:n2] + got[n3:n3 + len(opt)] + got[n2:n3] + got[n3 + len(opt):] + drawn   # the report's order
     figs = [str(Path(p).relative_to(stage.path)) for p in paths]
     results = {**study.results, "run": {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                         "elapsed_s": round(progress.elapsed, 2)}}
@@ -172,20 +156,14 @@ def _write(study: Study, stage: StagedOutput, *, progress, background: Backgroun
 
 def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
         iterations: int, out, model_file: str | None = None, progress=print) -> list[str]:
-    """:func:`compute` and :func:`write` into `out` with both cores busy throughout; the figure paths.
+    """:func:`compute`, then the figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, with
+    both cores busy throughout; the figure paths.
 
     The output folder is checked first; the files land together when everything is done, and a failure
     (or an interrupt) leaves nothing in it: the other core's worker is stopped before the staging
     folder is removed.
     """
-    with StagedOutput(out) as stage:
-        bg = Background().__enter__()
-        try:
-            study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
-                            progress=progress, background=bg, stage=stage)
-            figs = _write(study, stage, progress=progress, background=bg)
-        except BaseException:   # the worker stopped before the stage is removed: nothing writes into it after
-            bg.shutdown(kill=True)
-            raise
-        bg.shutdown()
-    return figs
+    with StagedOutput(out) as stage, Background() as bg:   # on a failure the worker stops before the stage goes
+        study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
+                        progress=progress, background=bg, stage=stage)
+        return _write(study, stage, progress=progress, background=bg)
