@@ -376,6 +376,54 @@ def test_c_core_is_ffcores_update_law_with_the_hold(d100, tmp_path, hold_from, f
         assert np.ptp(solve[hold_from:]) == 0.0 and (not fixed or not np.any(solve[hold_from:]))
 
 
+@pytest.fixture(scope="module")
+def core(tmp_path_factory):
+    return load_core(tmp_path_factory.mktemp("core"))
+
+
+def _dlsim_lifted(model, n):
+    """G (n x n, lower-triangular Toeplitz) from scipy.signal.dlsim's impulse response of (Ad, Bd, Cd, Dd)."""
+    import scipy.signal as sig
+
+    u = np.zeros(n)
+    u[0] = 1.0
+    _, h, _ = sig.dlsim((model.Ad, model.Bd[:, None], model.Cd[None, :], np.array([[model.Dd]]), model.dt), u)
+    h = h.ravel()
+    return np.array([np.r_[h[i::-1], np.zeros(n - 1 - i)] for i in range(n)])
+
+
+@pytest.mark.parametrize("hold_from, fixed", [(None, False), (250, False), (250, True)])
+@pytest.mark.parametrize("case, kernel", [("paper", 5), ("delayed", 0), ("biproper", 1)])
+def test_c_norm_optimal_kernels_solve_the_lifted_problem(core, paper_model, case, kernel, hold_from, fixed):
+    """Both kernels of the C passes (ilc_core.c): the pair kernel (A of 2x2 blocks on the pairs, the state in
+    registers: the paper's model, and the biproper one with its feedthrough) and the band kernel (anything else:
+    here a 3-sample input delay's register and coupling column), against the dense lifted solve
+    du = P argmin ||e + G P v||^2 + w ||v||^2, G from scipy.signal.dlsim's impulse response, P the hold."""
+    from conftest import BIPROPER_K, BIPROPER_POLES, BIPROPER_ZEROS
+
+    models = {"paper": lambda: zoh(paper_model, 100e3),
+              "delayed": lambda: zoh(ContinuousModel.from_zpk(paper_model.poles, paper_model.zeros, paper_model.gain,
+                                                              delay_s=3 / 100e3), 100e3),
+              "biproper": lambda: zoh(ContinuousModel.from_zpk(BIPROPER_POLES, BIPROPER_ZEROS, BIPROPER_K), 50e3)}
+    model, n, w = models[case](), 400, 0.01
+    e = np.random.default_rng(11).standard_normal(n) * 1e-6
+    gains = core.norm_optimal_gains(lq_realisation(model), n, w, hold_from=hold_from, fixed_tail=fixed)
+    assert gains.status == 0 and gains.kernel == kernel
+    du = core.norm_optimal_update(gains, e)
+    if hold_from is None:
+        P = np.eye(n)
+    else:
+        tail = np.zeros((n, 0 if fixed else 1))
+        if not fixed:
+            tail[hold_from:, 0] = 1.0 / np.sqrt(n - hold_from)
+        P = np.column_stack([np.eye(n)[:, :hold_from], tail])
+    A = _dlsim_lifted(model, n) @ P
+    want = P @ np.linalg.solve(A.T @ A + w * np.eye(P.shape[1]), -A.T @ e)
+    np.testing.assert_allclose(du, want, rtol=0, atol=1e-12 * np.max(np.abs(want)))
+    ref = norm_optimal_update(model, e, weight=w, hold_from=hold_from, fixed_tail=fixed).du
+    np.testing.assert_allclose(du, ref, rtol=0, atol=2e-13 * np.max(np.abs(ref)))
+
+
 def test_c_sums_are_numpys_pairwise_sums(tmp_path):
     core = load_core(tmp_path)
     rng = np.random.default_rng(5)

@@ -78,6 +78,9 @@ class CoreGains:
         0, or t + 1 where the recursion's R_t >= w check failed.
     K, r_inverse : ndarray
         The gains (steps x nx) and 1 / R_t.
+    kernel : int
+        The passes' kernel (ilc_norm_optimal_kernel): the number of 2x2 pairs of A (the pair kernel), or 0
+        (the band kernel: other nonzeros, or blocks off the pairs).
     """
 
     def __init__(self, lib, realisation, n: int, weight: float, hold_from: int | None, fixed_tail: bool):
@@ -94,7 +97,9 @@ class CoreGains:
         steps = lib.ilc_norm_optimal_steps(ctypes.byref(self.hold))
         self.K = np.zeros((steps, realisation.states))
         self.r_inverse = np.zeros(steps)
-        self.work = np.zeros(max(lib.ilc_norm_optimal_gains_work(realisation.states), 2 * realisation.states, 1))
+        self.work = np.zeros(max(lib.ilc_norm_optimal_gains_work(realisation.states),
+                                 lib.ilc_norm_optimal_update_work(realisation.states), 1))
+        self.kernel = lib.ilc_norm_optimal_kernel(ctypes.byref(self.model))
         self.status = lib.ilc_norm_optimal_gains(ctypes.byref(self.model), ctypes.byref(self.hold), float(weight),
                                                  self.K.ctypes.data_as(_D), self.r_inverse.ctypes.data_as(_D),
                                                  self.work.ctypes.data_as(_D))
@@ -115,6 +120,10 @@ class CoreLibrary:
         lib.ilc_norm_optimal_steps.restype, lib.ilc_norm_optimal_steps.argtypes = ctypes.c_size_t, [ctypes.c_void_p]
         lib.ilc_norm_optimal_gains_work.restype = ctypes.c_size_t
         lib.ilc_norm_optimal_gains_work.argtypes = [ctypes.c_size_t]
+        lib.ilc_norm_optimal_update_work.restype = ctypes.c_size_t
+        lib.ilc_norm_optimal_update_work.argtypes = [ctypes.c_size_t]
+        lib.ilc_norm_optimal_kernel.restype = ctypes.c_size_t
+        lib.ilc_norm_optimal_kernel.argtypes = [ctypes.c_void_p]
         lib.ilc_norm_optimal_gains.restype = ctypes.c_size_t
         lib.ilc_norm_optimal_gains.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, _D, _D, _D]
         lib.ilc_norm_optimal_update.restype = None

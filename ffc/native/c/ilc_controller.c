@@ -75,7 +75,7 @@ struct Controller {
     size_t ipiv[CTL_MAX_BASIS];
     char names[CTL_MAX_BASIS][NAME_LEN];
     /* work space of the trial's end */
-    double e[CTL_N], du[CTL_N], next[CTL_N], lq_work[2 * CTL_LQ_NX_ALLOC];
+    double e[CTL_N], du[CTL_N], next[CTL_N], lq_work[ILC_NORM_OPTIMAL_UPDATE_WORK(CTL_LQ_NX_ALLOC)];
     /* the norm-optimal law's Riccati gains (ilc_norm_optimal_gains), for the weight lq_weight (0: none yet) */
     IlcLqModel lq;
     double lq_weight, lq_k[CTL_N * CTL_LQ_NX_ALLOC], lq_rinv[CTL_N];

@@ -188,34 +188,6 @@ void ilc_gradient_update(const IlcFilter *g, const IlcHold *h, double alpha, con
 }
 
 /* ------------------------------------------------------------------ norm-optimal: the exact LQ solve */
-/* out = the tridiagonal matrix (diag, upper, lower) times x; out and x may not overlap */
-static void band(const double *restrict diag, const double *restrict upper, const double *restrict lower,
-                 const double *restrict x, double *restrict out, size_t nx)
-{
-    size_t i;
-    if (nx < 2) {
-        if (nx == 1) out[0] = diag[0] * x[0];
-        return;
-    }
-    out[0] = diag[0] * x[0] + upper[0] * x[1];
-    for (i = 1; i + 1 < nx; i++) {
-        out[i] = lower[i - 1] * x[i - 1] + diag[i] * x[i] + upper[i] * x[i + 1];
-    }
-    out[nx - 1] = lower[nx - 2] * x[nx - 2] + diag[nx - 1] * x[nx - 1];
-}
-
-/* out = A x, or A^T x when `transposed` (out and x may not overlap) */
-static void lq_a(const IlcLqModel *q, const double *restrict x, double *restrict out, int transposed)
-{
-    size_t j, nnz = q->nnz;
-    const int *restrict rows = transposed ? q->cols : q->rows, *restrict cols = transposed ? q->rows : q->cols;
-    const double *restrict values = q->values;
-    band(q->diag, transposed ? q->lower : q->upper, transposed ? q->upper : q->lower, x, out, q->nx);
-    for (j = 0; j < nnz; j++) {
-        out[rows[j]] += values[j] * x[cols[j]];
-    }
-}
-
 size_t ilc_norm_optimal_steps(const IlcHold *h)
 {
     return h->active ? (h->fixed ? h->k : h->k + 1) : h->n;
@@ -361,38 +333,249 @@ static double dot4(const double *a, const double *b, size_t n)
     return (s0 + s1) + (s2 + s3);
 }
 
-void ilc_norm_optimal_update(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
-                             const double *e, double *du, double *work)
+/* The passes' two kernels. Both compute, per sample, the costate step s <- A^T s + C e - k b (b = B . s + D e)
+ * backwards, then the state step x <- A x + B u (u = -K x - beta / R) forwards, A's products summed in the
+ * order of the bands (lower, diagonal, upper), the dot products in their own orders (rounding apart from
+ * ffcore's numpy products, as before).
+ *
+ * The pair kernel: A of 2x2 blocks on the pairs (2j, 2j + 1) and nothing else (every modal realisation of
+ * complex poles: the paper's model), nx even, at most 2 ILC_LQ_PAIRS_MAX states. On pair j, A x is
+ * P_j x_j + Q_j swap(x_j), the band's two nonzero products; a kernel per number of pairs (inlined with it as
+ * a constant) keeps the state in registers across samples, which is what makes it fast: a sample's step
+ * is then limited by the dependency chain b -> s -> b (no store and reload of the state between samples).
+ * The pairs are written as two doubles that compilers place in one SSE2/NEON register.
+ *
+ * The band kernel: anything else (the input delay's register and coupling column, real poles off the
+ * pairs, dense A): A in three zero-padded bands (one elementwise loop per sample) plus the other nonzeros. */
+#define ILC_LQ_PAIRS_MAX 8
+
+typedef struct {
+    double l0, l1;
+} IlcPair;
+
+static inline IlcPair pair_load(const double *p)
 {
-    size_t nx = q->nx, n = h->n, steps = ilc_norm_optimal_steps(h), i, t;
-    int held = h->active && !h->fixed;
-    const double *restrict B = q->b, *restrict C = q->c;
-    double *restrict s = work, *restrict tmp = work + nx, sc = 0.0, D = q->d;
-    memset(s, 0, nx * sizeof *s);
-    for (t = n; t-- > steps;) { /* the tail: no input; the held value's costate sums beta */
-        sc += dot4(B, s, nx) + D * e[t];
-        lq_a(q, s, tmp, 1);
-        for (i = 0; i < nx; i++) s[i] = tmp[i] + C[i] * e[t];
+    IlcPair v;
+    v.l0 = p[0], v.l1 = p[1];
+    return v;
+}
+
+static inline IlcPair pair_splat(double x)
+{
+    IlcPair v;
+    v.l0 = v.l1 = x;
+    return v;
+}
+
+static inline IlcPair pair_fma2(IlcPair p, IlcPair x, IlcPair q) /* p x + q swap(x) */
+{
+    IlcPair v;
+    v.l0 = p.l0 * x.l0 + q.l0 * x.l1;
+    v.l1 = p.l1 * x.l1 + q.l1 * x.l0;
+    return v;
+}
+
+static inline IlcPair pair_axpy(IlcPair y, IlcPair a, IlcPair x) /* y + a x */
+{
+    IlcPair v;
+    v.l0 = y.l0 + a.l0 * x.l0, v.l1 = y.l1 + a.l1 * x.l1;
+    return v;
+}
+
+static inline IlcPair pair_axmy(IlcPair y, IlcPair a, IlcPair x) /* y - a x */
+{
+    IlcPair v;
+    v.l0 = y.l0 - a.l0 * x.l0, v.l1 = y.l1 - a.l1 * x.l1;
+    return v;
+}
+
+#if defined(__GNUC__)
+#define ILC_PREFETCH(p) __builtin_prefetch(p) /* the gains ahead of the passes (an N of 1e5: 8 MB, read twice) */
+#else
+#define ILC_PREFETCH(p) ((void)0)
+#endif
+#define ILC_PREFETCH_AHEAD 16 /* samples */
+
+/* A in the pair kernel's form? Then PQ = [P, Q of A^T (the costate pass), P, Q of A (the state pass)] */
+static int pair_blocks(const IlcLqModel *q, double *PQ)
+{
+    size_t i, nx = q->nx;
+    double *pb = PQ, *qb = PQ + nx, *pf = PQ + 2 * nx, *qf = PQ + 3 * nx;
+    if (q->nnz != 0 || nx % 2 != 0 || nx == 0 || nx > 2 * ILC_LQ_PAIRS_MAX) {
+        return 0;
     }
-    for (t = steps; t-- > 0;) { /* beta_t is kept in du[t] until the forward pass reads it */
-        const double *restrict k = K + t * nx;
-        double b = dot4(B, s, nx) + D * e[t], et = e[t];
+    for (i = 1; i + 1 < nx; i += 2) {
+        if (q->upper[i] != 0.0 || q->lower[i] != 0.0) {
+            return 0;
+        }
+    }
+    for (i = 0; i < nx; i += 2) { /* the block [[a, b], [c, d]]: a, d on the diagonal, b upper, c lower */
+        pb[i] = pf[i] = q->diag[i];
+        pb[i + 1] = pf[i + 1] = q->diag[i + 1];
+        qf[i] = q->upper[i], qf[i + 1] = q->lower[i]; /* A x = (a x0 + b x1, d x1 + c x0) */
+        qb[i] = q->lower[i], qb[i + 1] = q->upper[i]; /* A^T s = (a s0 + c s1, d s1 + b s0) */
+    }
+    return 1;
+}
+
+/* the two passes with `pairs` pairs (a constant where it is inlined); a dot product over the pairs sums the
+ * even pairs and the odd pairs apart, then the two, then the lanes */
+static inline void pair_passes(size_t pairs, const IlcLqModel *q, const IlcHold *h, const double *K,
+                               const double *rinv, const double *e, double *du, const double *PQ)
+{
+    size_t nx = 2 * pairs, n = h->n, steps = ilc_norm_optimal_steps(h), j, t;
+    int held = h->active && !h->fixed;
+    const double *B = q->b, *C = q->c, *P = PQ, *Q = PQ + nx;
+    double dot = 0.0, sc = 0.0, D = q->d;
+    IlcPair x[ILC_LQ_PAIRS_MAX], zero = pair_splat(0.0);
+    for (j = 0; j < pairs; j++) x[j] = zero; /* the costate s */
+    for (t = n; t-- > steps;) {              /* the tail: no input; the held value's costate sums beta */
+        IlcPair et = pair_splat(e[t]), acc[2];
+        sc += dot + D * e[t];
+        acc[0] = acc[1] = zero;
+#pragma GCC unroll 8
+        for (j = 0; j < pairs; j++) {
+            x[j] = pair_axpy(pair_fma2(pair_load(P + 2 * j), x[j], pair_load(Q + 2 * j)), pair_load(C + 2 * j), et);
+            acc[j % 2] = pair_axpy(acc[j % 2], pair_load(B + 2 * j), x[j]);
+        }
+        dot = (acc[0].l0 + acc[1].l0) + (acc[0].l1 + acc[1].l1);
+    }
+    for (t = steps; t-- > 0;) { /* beta_t is kept in du[t] until the state pass reads it */
+        const double *k = K + t * nx;
+        double b = dot + D * e[t];
+        IlcPair et = pair_splat(e[t]), bt, acc[2];
         if (held && t == h->k) {
             b += sc;
         }
         du[t] = b;
-        lq_a(q, s, tmp, 1);
-        for (i = 0; i < nx; i++) s[i] = tmp[i] + (C[i] * et - k[i] * b);
+        bt = pair_splat(b);
+        acc[0] = acc[1] = zero;
+        ILC_PREFETCH(K + (t > ILC_PREFETCH_AHEAD ? t - ILC_PREFETCH_AHEAD : 0) * nx);
+#pragma GCC unroll 8
+        for (j = 0; j < pairs; j++) {
+            IlcPair v = pair_axpy(pair_fma2(pair_load(P + 2 * j), x[j], pair_load(Q + 2 * j)), pair_load(C + 2 * j), et);
+            x[j] = pair_axmy(v, pair_load(k + 2 * j), bt);
+            acc[j % 2] = pair_axpy(acc[j % 2], pair_load(B + 2 * j), x[j]);
+        }
+        dot = (acc[0].l0 + acc[1].l0) + (acc[0].l1 + acc[1].l1);
     }
-    memset(s, 0, nx * sizeof *s); /* now x */
+    P = PQ + 2 * nx, Q = PQ + 3 * nx;
+    for (j = 0; j < pairs; j++) x[j] = zero; /* now the state x */
+    dot = 0.0;                               /* K_t . x_t */
+    for (t = 0; t < steps; t++) {
+        const double *k = K + (t + 1 < steps ? t + 1 : t) * nx; /* the next sample's gains */
+        double u = -dot - du[t] * rinv[t];
+        IlcPair ut = pair_splat(u), acc[2];
+        du[t] = u;
+        acc[0] = acc[1] = zero;
+        ILC_PREFETCH(K + (t + ILC_PREFETCH_AHEAD < steps ? t + ILC_PREFETCH_AHEAD : t) * nx);
+#pragma GCC unroll 8
+        for (j = 0; j < pairs; j++) {
+            x[j] = pair_axpy(pair_fma2(pair_load(P + 2 * j), x[j], pair_load(Q + 2 * j)), pair_load(B + 2 * j), ut);
+            acc[j % 2] = pair_axpy(acc[j % 2], pair_load(k + 2 * j), x[j]);
+        }
+        dot = (acc[0].l0 + acc[1].l0) + (acc[0].l1 + acc[1].l1);
+    }
+}
+
+/* The band kernel's A (or A^T): out[i] = lo[i] x[i - 1] + di[i] x[i] + up[i] x[i + 1] with x[-1] = x[nx] = 0 */
+static void padded_bands(const IlcLqModel *q, int transposed, double *lo, double *di, double *up)
+{
+    size_t i, nx = q->nx;
+    const double *u = transposed ? q->lower : q->upper, *l = transposed ? q->upper : q->lower;
+    for (i = 0; i < nx; i++) {
+        lo[i] = i > 0 ? l[i - 1] : 0.0;
+        di[i] = q->diag[i];
+        up[i] = i + 1 < nx ? u[i] : 0.0;
+    }
+}
+
+/* out = A x + (f g - k h), or A x + f g when k is NULL; x and out padded (x[-1] = x[nx] = 0) */
+static void band_step(const IlcLqModel *q, int transposed, const double *restrict lo, const double *restrict di,
+                      const double *restrict up, const double *restrict x, const double *restrict f, double g,
+                      const double *restrict k, double hv, double *restrict out)
+{
+    size_t i, j, nx = q->nx;
+    const int *rows = transposed ? q->cols : q->rows, *cols = transposed ? q->rows : q->cols;
+    for (i = 0; i < nx; i++) {
+        out[i] = (lo[i] * x[i - 1] + di[i] * x[i]) + up[i] * x[i + 1];
+    }
+    for (j = 0; j < q->nnz; j++) {
+        out[rows[j]] += q->values[j] * x[cols[j]];
+    }
+    if (k != NULL) {
+        for (i = 0; i < nx; i++) out[i] = out[i] + (f[i] * g - k[i] * hv);
+    } else {
+        for (i = 0; i < nx; i++) out[i] = out[i] + f[i] * g;
+    }
+}
+
+static void band_passes(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
+                        const double *e, double *du, double *work)
+{
+    size_t nx = q->nx, n = h->n, steps = ilc_norm_optimal_steps(h), t;
+    int held = h->active && !h->fixed;
+    const double *B = q->b, *C = q->c;
+    double *lo = work, *di = lo + nx, *up = di + nx, *pa = up + nx, *pb = pa + nx + 2;
+    double *s = pa + 1, *sn = pb + 1, *sw, sc = 0.0, D = q->d;
+    padded_bands(q, 1, lo, di, up);
+    memset(pa, 0, 2 * (nx + 2) * sizeof *pa);
+    for (t = n; t-- > steps;) {
+        sc += dot4(B, s, nx) + D * e[t];
+        band_step(q, 1, lo, di, up, s, C, e[t], NULL, 0.0, sn);
+        sw = s, s = sn, sn = sw;
+    }
+    for (t = steps; t-- > 0;) {
+        double b = dot4(B, s, nx) + D * e[t];
+        if (held && t == h->k) {
+            b += sc;
+        }
+        du[t] = b;
+        band_step(q, 1, lo, di, up, s, C, e[t], K + t * nx, b, sn);
+        sw = s, s = sn, sn = sw;
+    }
+    padded_bands(q, 0, lo, di, up);
+    memset(pa, 0, 2 * (nx + 2) * sizeof *pa); /* now x */
+    s = pa + 1, sn = pb + 1;
     for (t = 0; t < steps; t++) {
         double u = -dot4(K + t * nx, s, nx) - du[t] * rinv[t];
         du[t] = u;
-        lq_a(q, s, tmp, 0);
-        for (i = 0; i < nx; i++) s[i] = tmp[i] + B[i] * u;
+        band_step(q, 0, lo, di, up, s, B, u, NULL, 0.0, sn);
+        sw = s, s = sn, sn = sw;
+    }
+}
+
+size_t ilc_norm_optimal_update_work(size_t nx)
+{
+    return ILC_NORM_OPTIMAL_UPDATE_WORK(nx);
+}
+
+size_t ilc_norm_optimal_kernel(const IlcLqModel *q)
+{
+    double PQ[8 * ILC_LQ_PAIRS_MAX];
+    return q->nx <= 2 * ILC_LQ_PAIRS_MAX && pair_blocks(q, PQ) ? q->nx / 2 : 0;
+}
+
+void ilc_norm_optimal_update(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
+                             const double *e, double *du, double *work)
+{
+    size_t n = h->n, steps = ilc_norm_optimal_steps(h), t;
+    if (pair_blocks(q, work)) {
+        switch (q->nx / 2) {
+        case 1: pair_passes(1, q, h, K, rinv, e, du, work); break;
+        case 2: pair_passes(2, q, h, K, rinv, e, du, work); break;
+        case 3: pair_passes(3, q, h, K, rinv, e, du, work); break;
+        case 4: pair_passes(4, q, h, K, rinv, e, du, work); break;
+        case 5: pair_passes(5, q, h, K, rinv, e, du, work); break;
+        case 6: pair_passes(6, q, h, K, rinv, e, du, work); break;
+        case 7: pair_passes(7, q, h, K, rinv, e, du, work); break;
+        default: pair_passes(ILC_LQ_PAIRS_MAX, q, h, K, rinv, e, du, work); break;
+        }
+    } else {
+        band_passes(q, h, K, rinv, e, du, work);
     }
     for (t = steps; t < n; t++) {
-        du[t] = held ? du[h->k] : 0.0;
+        du[t] = h->active && !h->fixed ? du[h->k] : 0.0;
     }
 }
 

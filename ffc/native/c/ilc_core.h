@@ -90,7 +90,12 @@ size_t ilc_norm_optimal_gains_work(size_t nx);
  * Returns 0, or t + 1 where R_t >= weight failed (an overflow: the recursion lost definiteness). */
 size_t ilc_norm_optimal_gains(const IlcLqModel *q, const IlcHold *h, double weight, double *K, double *rinv,
                               double *work);
-/* du from e with those gains: one backward (costate) and one forward pass, no allocation. work: 2 nx doubles. */
+/* du from e with those gains: one backward (costate) and one forward pass, no allocation. work:
+ * ILC_NORM_OPTIMAL_UPDATE_WORK(nx) doubles (a macro for array sizes; also the function below). */
+#define ILC_NORM_OPTIMAL_UPDATE_WORK(nx) (5 * (nx) + 4)
+size_t ilc_norm_optimal_update_work(size_t nx);
+/* the passes' kernel for q: its number of pairs (the pair kernel, with the state in registers), 0 (the band kernel) */
+size_t ilc_norm_optimal_kernel(const IlcLqModel *q);
 void ilc_norm_optimal_update(const IlcLqModel *q, const IlcHold *h, const double *K, const double *rinv,
                              const double *e, double *du, double *work);
 /* the normal equations' relative residual ||P^T G^T (e + G du) + w P^T du|| / ||P^T G^T e|| (0 when
