@@ -13,7 +13,8 @@
  * Every trial instantiates and initializes both FMUs (the controller continuing from STATE_FILE, or
  * without one when STATE_FILE is "-"), then per step: y = plant position; controller position <- y;
  * u = controller command; plant command <- u; fmi2DoStep on the plant, then on the controller (the
- * order of ffc.cosim.run_trial), each step timed with CLOCK_MONOTONIC; then terminates and frees both.
+ * order of ffc.cosim.run_trial), each step timed with CLOCK_MONOTONIC (one clock read per step, its end the next
+ * step's start, the loop's bookkeeping included); then terminates and frees both.
  * Prints one line per trial:
  *   trial K steps N loop_s S median_ns M worst_ns W worst_before_last_ns V last_ns L end_ns E
  * (the last step ends the trial: the controller's learning update, and the hand-over of the state file to
@@ -176,10 +177,9 @@ static int pair(int argc, char **argv)
         p.enter(plant);
         q.enter(ctl);
         if (p.exit_init(plant) != fmi2OK || q.exit_init(ctl) != fmi2OK) return 3;
-        t_loop = now_ns();
+        t_loop = t0 = now_ns();
         for (k = 0; k < steps; k++) {
-            double tk = k * dt;
-            t0 = now_ns();
+            double tk = k * dt, t1;
             p.get_real(plant, &vr_py, 1, &y);
             q.set_real(ctl, &vr_cy, 1, &y);
             q.get_real(ctl, &vr_cu, 1, &u);
@@ -188,11 +188,13 @@ static int pair(int argc, char **argv)
                 fprintf(stderr, "a step failed at sample %ld of trial %ld\n", k, trial);
                 return 4;
             }
-            ns[k] = now_ns() - t0;
+            t1 = now_ns(); /* one clock read per step: this step's end is the next one's start */
+            ns[k] = t1 - t0;
+            t0 = t1;
             if (ns[k] > worst) worst = ns[k];
             if (k < steps - 1 && ns[k] > worst_before_last) worst_before_last = ns[k];
         }
-        t_loop = now_ns() - t_loop;
+        t_loop = t0 - t_loop;
         t0 = now_ns();
         if (p.terminate(plant) != fmi2OK || q.terminate(ctl) != fmi2OK) {
             fprintf(stderr, "fmi2Terminate failed in trial %ld\n", trial);

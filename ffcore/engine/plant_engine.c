@@ -58,17 +58,41 @@ PLANT_API double plant_friction(const PlantParameters *p, double v)
 }
 
 /* ------------------------------------------------------------------ model */
-/* sum over the modes of Re(x_i y_i), from the first term on */
-static double re_dot(int n, const double *xr, const double *xi, const double *yr, const double *yi)
+/* The modes' loops in two parts: the per-mode products in a loop of independent lanes (which the compiler
+ * vectorises: SSE2/NEON round each lane as the scalar operation does, so the doubles do not change), the
+ * sums over the modes after it, from the first term on, in the modes' order (a chunk of terms at a time). */
+#define PLANT_CHUNK 16
+
+/* acc + t[0] + ... + t[len - 1], or t[0] + ... + t[len - 1] when `first` (from the sum's first term on) */
+static inline double sum_terms(double acc, const double *t, int len, int first)
 {
-    double acc;
     int i;
+    if (first) {
+        acc = t[0];
+    } else {
+        acc = acc + t[0];
+    }
+    for (i = 1; i < len; i++) {
+        acc = acc + t[i];
+    }
+    return acc;
+}
+
+/* sum over the modes of Re(x_i y_i), from the first term on */
+static double re_dot(int n, const double *restrict xr, const double *restrict xi, const double *restrict yr,
+                     const double *restrict yi)
+{
+    double t[PLANT_CHUNK], acc = 0.0;
+    int i0, i;
     if (n == 0) {
         return 0.0;
     }
-    acc = xr[0] * yr[0] - xi[0] * yi[0];
-    for (i = 1; i < n; i++) {
-        acc = acc + (xr[i] * yr[i] - xi[i] * yi[i]);
+    for (i0 = 0; i0 < n; i0 += PLANT_CHUNK) {
+        int len = n - i0 < PLANT_CHUNK ? n - i0 : PLANT_CHUNK;
+        for (i = 0; i < len; i++) {
+            t[i] = xr[i0 + i] * yr[i0 + i] - xi[i0 + i] * yi[i0 + i];
+        }
+        acc = sum_terms(acc, t, len, i0 == 0);
     }
     return acc;
 }
@@ -561,26 +585,48 @@ static int state_finite(const PlantState *st)
     return ok;
 }
 
-/* The modal step z <- e z + gamma u over every mode that also returns Re(cl . z) of the new z, the friction
- * law's velocity term at the grid instant the step ends on: the same products summed in the same order as
- * re_dot, in the same pass (no second walk over the modes; the dependent sum overlaps the step's
- * independent products). */
-static double modal_step_rate(const PlantModel *m, PlantState *st, const double *tr, double un)
+/* The modal step z <- e z + gamma u over every mode (e, gamma of the transition tr). */
+static void modal_step(int n, const double *tr, double *restrict z_re, double *restrict z_im, double un)
 {
-    const int n = m->n;
-    const double *e_re = tr, *e_im = tr + n, *g_re = tr + 2 * n, *g_im = tr + 3 * n;
-    const double *cl_re = m->cl_re, *cl_im = m->cl_im;
-    double *z_re = st->z_re, *z_im = st->z_im;
-    double acc = 0.0;
+    const double *restrict e_re = tr, *restrict e_im = tr + n, *restrict g_re = tr + 2 * n, *restrict g_im = tr + 3 * n;
     int i;
     for (i = 0; i < n; i++) {
         double zr = z_re[i], zi = z_im[i];
+        z_re[i] = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
+        z_im[i] = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
+    }
+}
+
+/* modes [0, len) of modal_step_rate's chunk: the step, and the rate's terms into t */
+static inline void modal_chunk(int len, const double *restrict e_re, const double *restrict e_im,
+                        const double *restrict g_re, const double *restrict g_im, const double *restrict cl_re,
+                        const double *restrict cl_im, double *restrict z_re, double *restrict z_im, double un,
+                        double *restrict t)
+{
+    int i;
+    for (i = 0; i < len; i++) {
+        double zr = z_re[i], zi = z_im[i];
         double nr = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
         double ni = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
-        double term = cl_re[i] * nr - cl_im[i] * ni;
         z_re[i] = nr;
         z_im[i] = ni;
-        acc = i == 0 ? term : acc + term;
+        t[i] = cl_re[i] * nr - cl_im[i] * ni;
+    }
+}
+
+/* The modal step that also returns Re(cl . z) of the new z, the friction law's velocity term at the grid
+ * instant the step ends on: the same products as re_dot's, summed in its order, each chunk's terms
+ * computed in the step's own (vectorised) loop. */
+static double modal_step_rate(const PlantModel *m, PlantState *st, const double *tr, double un)
+{
+    const int n = m->n;
+    double t[PLANT_CHUNK], acc = 0.0;
+    int i0;
+    for (i0 = 0; i0 < n; i0 += PLANT_CHUNK) {
+        int len = n - i0 < PLANT_CHUNK ? n - i0 : PLANT_CHUNK;
+        modal_chunk(len, tr + i0, tr + n + i0, tr + 2 * n + i0, tr + 3 * n + i0, m->cl_re + i0, m->cl_im + i0,
+                    st->z_re + i0, st->z_im + i0, un, t);
+        acc = sum_terms(acc, t, len, i0 == 0);
     }
     return acc;
 }
@@ -588,10 +634,11 @@ static double modal_step_rate(const PlantModel *m, PlantState *st, const double 
 PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d)
 {
     PlantScalars *s = &st->s;
-    long long n_end;
-    int n = m->n, friction = m->friction;
+    long long n_end, now, j; /* s->n, s->j, s->update_due, s->u_now, s->xf and s->force: in registers over the loop */
+    int n = m->n, friction = m->friction, due;
     int have_rate = 0; /* `rate` holds Re(cl . z) of the current z (the last modal step returned it) */
-    double rate = 0.0, x0, x1, force; /* s->xf and s->force, kept in registers over the loop */
+    double rate = 0.0, x0, x1, force, un;
+    const double *full = NULL; /* the whole sub-step's transition */
     if (d < 1 || s->n > PLANT_MAX_QUANTA - d || (m->delay_ticks > 0 && s->n > PLANT_MAX_QUANTA - m->delay_ticks)) {
         return PLANT_RANGE;
     }
@@ -615,23 +662,28 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
     x0 = s->xf[0];
     x1 = s->xf[1];
     force = s->force;
+    now = s->n;
+    j = s->j;
+    due = s->update_due;
+    un = s->u_now;
     for (;;) {
-        long long grid = 0, n_next;
+        long long grid = 0, n_next, ticks;
         int on_grid;
-        while (s->n_pending > 0 && st->pend_at[st->pend_head] <= s->n) {
-            s->u_now = st->pend_u[st->pend_head];
+        const double *tr;
+        while (s->n_pending > 0 && st->pend_at[st->pend_head] <= now) {
+            un = st->pend_u[st->pend_head];
             st->pend_head = (st->pend_head + 1) % st->pend_cap;
             s->n_pending--;
         }
-        if (friction && s->update_due) {
+        if (friction && due) {
             /* at a grid instant, with the input in force just after it: lin_rate(m, st, u_now) + xf[1] */
             double dot = have_rate ? rate : re_dot(n, m->cl_re, m->cl_im, st->z_re, st->z_im);
-            force = plant_friction_force(&m->p, (dot + m->cb * s->u_now) + x1);
-            s->update_due = 0;
+            force = plant_friction_force(&m->p, (dot + m->cb * un) + x1);
+            due = 0;
         }
         n_next = n_end;
         if (friction) {
-            grid = (s->j + 1) * PLANT_TICKS;
+            grid = (j + 1) * PLANT_TICKS;
             if (!(n_end < grid)) {
                 n_next = grid;
             }
@@ -640,38 +692,41 @@ PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache 
             n_next = st->pend_at[st->pend_head];
         }
         on_grid = friction && n_next == grid;
-        {
-            const double *tr = step_for(m, cache, n_next - s->n);
-            /* the rate is needed when this step ends on the grid before the call's end (the next force) */
-            have_rate = on_grid && n_next < n_end;
-            if (have_rate) {
-                rate = modal_step_rate(m, st, tr, s->u_now);
-            } else {
-                const double *e_re = tr, *e_im = tr + n, *g_re = tr + 2 * n, *g_im = tr + 3 * n;
-                double un = s->u_now;
-                int i;
-                for (i = 0; i < n; i++) {
-                    double zr = st->z_re[i], zi = st->z_im[i];
-                    st->z_re[i] = (e_re[i] * zr - e_im[i] * zi) + g_re[i] * un;
-                    st->z_im[i] = (e_re[i] * zi + e_im[i] * zr) + g_im[i] * un;
-                }
-            }
-            if (friction) {
-                const double *fr = tr + 4 * n;
-                double y0 = (fr[0] * x0 + fr[1] * x1) + fr[4] * force;
-                x1 = (fr[2] * x0 + fr[3] * x1) + fr[5] * force;
-                x0 = y0;
+        ticks = n_next - now;
+        if (ticks == PLANT_TICKS && full != NULL) { /* a whole sub-step: its transition looked up once per call */
+            tr = full;
+        } else {
+            tr = step_for(m, cache, ticks);
+            if (ticks == PLANT_TICKS && tr != cache->scratch) {
+                full = tr;
             }
         }
-        s->n = n_next;
+        /* the rate is needed when this step ends on the grid before the call's end (the next force) */
+        have_rate = on_grid && n_next < n_end;
+        if (have_rate) {
+            rate = modal_step_rate(m, st, tr, un);
+        } else {
+            modal_step(n, tr, st->z_re, st->z_im, un);
+        }
+        if (friction) {
+            const double *fr = tr + 4 * n;
+            double y0 = (fr[0] * x0 + fr[1] * x1) + fr[4] * force;
+            x1 = (fr[2] * x0 + fr[3] * x1) + fr[5] * force;
+            x0 = y0;
+        }
+        now = n_next;
         if (on_grid) {
-            s->j++;
-            s->update_due = 1;
+            j++;
+            due = 1;
         }
-        if (s->n >= n_end) {
+        if (now >= n_end) {
             break;
         }
     }
+    s->n = now;
+    s->j = j;
+    s->update_due = due;
+    s->u_now = un;
     s->xf[0] = x0;
     s->xf[1] = x1;
     s->force = force;
