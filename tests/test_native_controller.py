@@ -424,6 +424,19 @@ def test_c_norm_optimal_kernels_solve_the_lifted_problem(core, paper_model, case
     np.testing.assert_allclose(du, ref, rtol=0, atol=2e-13 * np.max(np.abs(ref)))
 
 
+@pytest.mark.parametrize("pairs", [1, 8, 9])
+def test_c_gradient_is_ffcores_for_any_number_of_sections(core, pairs):
+    """ilc_core.c's cascade keeps up to 8 sections' states in registers (a kernel per count) and loops over any
+    more: both bit for bit as ffcore.ilc's Algorithm 1 (scipy.signal.sosfilt), the hold on."""
+    poles = [2 * np.pi * 1e3 * (k + 1) * complex(-0.2, s) for k in range(pairs) for s in (1, -1)]
+    model = zoh(ContinuousModel.from_zpk(poles, [], float(np.prod(np.abs(poles)))), 100e3)
+    assert model.as_filter().sos.shape[0] == pairs
+    e = np.random.default_rng(7).standard_normal(700) * 1e-6
+    alpha = safe_step(model)
+    du = core.gradient_update(model.as_filter(), e, alpha, hold_from=600)
+    np.testing.assert_array_equal(du, gradient_update(model, e, alpha, hold_from=600)[0])
+
+
 def test_c_sums_are_numpys_pairwise_sums(tmp_path):
     core = load_core(tmp_path)
     rng = np.random.default_rng(5)

@@ -27,30 +27,68 @@ static double cascade(const IlcFilter *g, double *zi, double x)
     return x_cur;
 }
 
-void ilc_filter_apply(const IlcFilter *g, const double *x, double *y, size_t n)
+/* The cascade over a record with `ns` sections (a constant where it is inlined: their states in registers
+ * across samples), sample j of the input x[j * stride], of the output y[j * stride] (stride -1: reversed) */
+#define ILC_CASCADE_REGISTERS 8
+static inline void cascade_run(size_t ns, const IlcFilter *g, const double *x, double *y, size_t count,
+                               ptrdiff_t stride)
+{
+    double z0[ILC_CASCADE_REGISTERS], z1[ILC_CASCADE_REGISTERS], gain = g->gain;
+    size_t j, s;
+    for (s = 0; s < ns; s++) z0[s] = z1[s] = 0.0;
+    for (j = 0; j < count; j++) {
+        double x_cur = x[(ptrdiff_t)j * stride];
+#pragma GCC unroll 8
+        for (s = 0; s < ns; s++) {
+            const double *c = g->sos[s];
+            double x_new = c[0] * x_cur + z0[s];
+            z0[s] = c[1] * x_cur - c[4] * x_new + z1[s];
+            z1[s] = c[2] * x_cur - c[5] * x_new;
+            x_cur = x_new;
+        }
+        y[(ptrdiff_t)j * stride] = gain * x_cur;
+    }
+}
+
+/* the cascade over count samples from x to y, each stride apart */
+static void cascade_record(const IlcFilter *g, const double *x, double *y, size_t count, ptrdiff_t stride)
 {
     double zi[2 * ILC_MAX_SECTIONS];
-    size_t j, shift = g->shift < n ? g->shift : n;
+    size_t j;
+    switch (g->n_sections) {
+    case 1: cascade_run(1, g, x, y, count, stride); return;
+    case 2: cascade_run(2, g, x, y, count, stride); return;
+    case 3: cascade_run(3, g, x, y, count, stride); return;
+    case 4: cascade_run(4, g, x, y, count, stride); return;
+    case 5: cascade_run(5, g, x, y, count, stride); return;
+    case 6: cascade_run(6, g, x, y, count, stride); return;
+    case 7: cascade_run(7, g, x, y, count, stride); return;
+    case 8: cascade_run(8, g, x, y, count, stride); return;
+    default: break;
+    }
     memset(zi, 0, sizeof zi);
+    for (j = 0; j < count; j++) {
+        y[(ptrdiff_t)j * stride] = g->gain * cascade(g, zi, x[(ptrdiff_t)j * stride]);
+    }
+}
+
+void ilc_filter_apply(const IlcFilter *g, const double *x, double *y, size_t n)
+{
+    size_t j, shift = g->shift < n ? g->shift : n;
     for (j = 0; j < shift; j++) {
         y[j] = 0.0;
     }
-    for (j = 0; j + shift < n; j++) {
-        y[j + shift] = g->gain * cascade(g, zi, x[j]);
-    }
+    if (shift < n) cascade_record(g, x, y + shift, n - shift, 1);
 }
 
 void ilc_filter_adjoint(const IlcFilter *g, const double *e, double *y, size_t n)
 {
-    double zi[2 * ILC_MAX_SECTIONS];
     size_t j, shift = g->shift < n ? g->shift : n;
-    memset(zi, 0, sizeof zi);
     for (j = 0; j < shift; j++) {
         y[n - 1 - j] = 0.0;
     }
-    for (j = 0; j + shift < n; j++) { /* sample j of the reversed record is e[n-1-j] */
-        y[n - 1 - j - shift] = g->gain * cascade(g, zi, e[n - 1 - j]);
-    }
+    /* sample j of the reversed record is e[n-1-j], its output goes to y[n-1-j-shift] */
+    if (shift < n) cascade_record(g, e + n - 1, y + n - 1 - shift, n - shift, -1);
 }
 
 /* ------------------------------------------------------------------ sums */
