@@ -151,7 +151,7 @@ def update_costs(folder: pathlib.Path, sizes) -> list[dict]:
         e = 1e-6 * np.exp(-k / max(n / 5, 50)) * np.sin(2 * np.pi * 6.9e3 * k / 100e3)
         e += 1e-8 * np.random.default_rng(0).standard_normal(n)
         bound = core.bind(g, n, None)
-        reps = max(3, int(2e5 // n))
+        reps = max(10, int(2e5 // n))  # best of at least 10: the shared machine spreads single runs 2x
         t_sos = best(lambda: sig.sosfilt(sos, e), reps)
         t_c = best(lambda: core.gradient_update(g, e, alpha, bound=bound), reps)
         t_py = best(lambda: gradient_update(model, e, alpha), reps)
