@@ -48,8 +48,20 @@ delayed y_des for "shifted") or from the feedforward command u*. Families
     taps on a smooth y* cannot express (u* = G^-1 y* carries the inverse's
     lightly damped dynamics); taps on u* can. Needs an initial design.
 
-The functions of the derivatives family come first, then the FIR families
-(which the learning law may weigh): the order of :attr:`Basis.names`.
+``"modes"``
+    The command that corrects the model's modes: for each pole pair of the
+    model, D_i(s) = s^2 + 2 zeta_i w_i s + w_i^2, the functions
+    ``mode_<f>kHz_w`` = (w_i^2 / D_i) u* and ``mode_<f>kHz_z`` = (2 w_i s / D_i) u*
+    (zero-order hold, exact on the piecewise-constant u*). Why: a stage whose
+    mode i has D_i + dD instead of D_i is G_p = G D_i / (D_i + dD), and the
+    command that makes it follow G u* is, to first order in dD,
+    u* + (dD / D_i) u*; dD = d(w_i^2) + 2 d(zeta_i w_i) s is spanned by these two
+    functions, whatever the move. theta in [1]: d(w_i^2) / w_i^2 and
+    d(zeta_i w_i) / w_i. Every pole pair of the model gets its two (no choice:
+    :func:`model_modes`); needs an initial design, like ``command-fir``.
+
+The functions of the derivatives family come first, then the modes, then the FIR
+families (which the learning law may weigh): the order of :attr:`Basis.names`.
 
 **Rest window** (``window``, :func:`rest_window`): the functions of y* come to
 rest with the move. From the hold sample on, the derivatives and the Coulomb
@@ -62,7 +74,9 @@ inverse's ringing through the model), which the snap stencil amplifies to
 +-1 um and whose velocity flips the Coulomb sign; without the window
 u* + Phi theta still moved 2 um per sample at the trial's end and the stage,
 the command held on, left the band after the trial. The taps on u* need none
-when u* itself rests (:func:`ffcore.trial_update.held_command`).
+when u* itself rests (:func:`ffcore.trial_update.held_command`); the modes'
+functions do (their lightly damped poles ring on after u* rests: the 11.46 kHz
+pair for 4 ms), blended to their rest values (u*'s end for ``_w``, 0 for ``_z``).
 
 Examples
 --------
@@ -78,7 +92,7 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.signal as sig
@@ -92,8 +106,8 @@ from .spec import (
     COULOMB_TIME_CONSTANTS_S,
 )
 
-__all__ = ["BasisError", "BasisSpec", "Basis", "DERIVATIVES", "coulomb_name", "tap_name", "shifted",
-           "central_differences", "lowpass_coefficients", "rest_window"]
+__all__ = ["BasisError", "BasisSpec", "Basis", "DERIVATIVES", "coulomb_name", "tap_name", "mode_names", "shifted",
+           "central_differences", "lowpass_coefficients", "rest_window", "model_modes", "mode_responses"]
 
 #: the linear terms of the derivatives family, with the unit of their coefficient
 DERIVATIVES = (("position", "1"), ("velocity", "s"), ("acceleration", "s^2"), ("jerk", "s^3"), ("snap", "s^4"))
@@ -112,6 +126,43 @@ def coulomb_name(tau_s: float | None) -> str:
 def tap_name(family: str, lag: int) -> str:
     """``"fir[+1]"``: the tap on the sample `lag` samples ahead (negative: behind)."""
     return f"{family}[{lag:+d}]"
+
+
+def mode_names(frequency_hz: float) -> tuple[str, str]:
+    """``("mode_6.94kHz_w", "mode_6.94kHz_z")``: the two functions of the pole pair at `frequency_hz` [Hz]."""
+    stem = f"mode_{frequency_hz / 1e3:.3g}kHz"
+    return stem + "_w", stem + "_z"
+
+
+def model_modes(poles) -> tuple[tuple[float, float], ...]:
+    """(natural frequency [Hz], damping ratio) of every stable pole pair of continuous `poles` [rad/s].
+
+    Real poles have no mode (their shift is a gain and lag that the derivative terms express).
+
+    >>> [(round(f, 1), round(z, 4)) for f, z in model_modes([-1e3 + 1e4j, -1e3 - 1e4j, -5.0])]
+    [(1599.5, 0.0995)]
+    """
+    p = np.asarray(poles, dtype=complex).ravel()
+    out = []
+    for z in sorted((z for z in p if z.imag > 0 and z.real < 0), key=abs):
+        w = abs(z)
+        out.append((float(w / (2 * math.pi)), float(-z.real / w)))
+    return tuple(out)
+
+
+def mode_responses(command: np.ndarray, dt: float, frequency_hz: float, damping: float) -> tuple[np.ndarray, ...]:
+    """(w^2 / D) u and (2 w s / D) u, D = s^2 + 2 zeta w s + w^2, by zero-order hold [m] (the module docstring).
+
+    Discretised in the time scale s' = s / w (the unit-frequency section at dt' = w dt), which keeps the
+    coefficients of order one at any frequency.
+    """
+    w = 2.0 * math.pi * frequency_hz
+    den = [1.0, 2.0 * damping, 1.0]
+    out = []
+    for num in ([1.0], [2.0, 0.0]):
+        b, a, _ = sig.cont2discrete((num, den), w * dt, method="zoh")
+        out.append(sig.lfilter(np.ravel(b), a, command))
+    return tuple(out)
 
 
 def shifted(x: np.ndarray, lag: int) -> np.ndarray:
@@ -161,15 +212,19 @@ def rest_window(samples: int, *, rest: int, hold: int) -> np.ndarray:
     return w
 
 
-def _rest_value(name: str, reference: np.ndarray) -> float:
-    """What a function of y* is once the move rests: y*'s end for position and its taps, else 0."""
+def _rest_value(name: str, reference: np.ndarray, command: np.ndarray | None = None) -> float:
+    """What a function is once the move rests: y*'s end for position and its taps, u*'s for a mode's ``_w``,
+    else 0."""
+    if name.startswith("mode_"):
+        return float(command[-1]) if name.endswith("_w") else 0.0
     return float(reference[-1]) if name == "position" or name.startswith("fir[") else 0.0
 
 
-def _windowed(cols: list, names, kinds, window: np.ndarray | None, reference: np.ndarray) -> list:
+def _windowed(cols: list, names, kinds, window: np.ndarray | None, reference: np.ndarray,
+              command: np.ndarray | None = None) -> list:
     if window is None:
         return cols
-    return [c if kind == "command" else window * c + (1.0 - window) * _rest_value(name, reference)
+    return [c if kind == "command" else window * c + (1.0 - window) * _rest_value(name, reference, command)
             for c, name, kind in zip(cols, names, kinds)]
 
 
@@ -191,6 +246,9 @@ class BasisSpec:
         Velocity band of the Coulomb terms' tanh [m/s], > 0.
     coulomb_time_constants_s : tuple of float
         Time constants of the low-passed Coulomb terms [s], each > 0.
+    modes : tuple of (float, float)
+        The model's pole pairs as (natural frequency [Hz], damping ratio) for the ``"modes"`` family
+        (:meth:`for_model` fills them from the model; empty without that family).
     """
 
     families: tuple[str, ...] = BASIS_DEFAULT
@@ -198,6 +256,7 @@ class BasisSpec:
     preview: int | None = None
     coulomb_band_m_s: float = COULOMB_BAND_M_S
     coulomb_time_constants_s: tuple[float, ...] = COULOMB_TIME_CONSTANTS_S
+    modes: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self):
         fams = tuple(self.families) if not isinstance(self.families, str) else (self.families,)
@@ -224,6 +283,23 @@ class BasisSpec:
         if any(not (t > 0 and math.isfinite(t)) for t in taus):
             raise BasisError(f"coulomb_time_constants_s must be positive finite times [s], got {taus!r}")
         object.__setattr__(self, "coulomb_time_constants_s", taus)
+        try:
+            modes = tuple((float(f), float(z)) for f, z in self.modes)
+        except (TypeError, ValueError):
+            raise BasisError(f"modes must be (frequency [Hz], damping ratio) pairs, got {self.modes!r}") from None
+        if any(not (f > 0 and math.isfinite(f) and 0 < z < 1) for f, z in modes):
+            raise BasisError(f"modes must be positive finite frequencies [Hz] with damping ratios in (0, 1), "
+                             f"got {modes!r}")
+        if modes and "modes" not in fams:
+            raise BasisError(f"modes {modes!r} are given but the basis has no 'modes' family ({fams})")
+        object.__setattr__(self, "modes", modes)
+
+    def for_model(self, poles) -> "BasisSpec":
+        """This basis with the ``"modes"`` family's pole pairs taken from continuous `poles` [rad/s]
+        (:func:`model_modes`); unchanged without that family or with modes already given."""
+        if "modes" not in self.families or self.modes:
+            return self
+        return replace(self, modes=model_modes(poles))
 
     @classmethod
     def parse(cls, text: str, **options) -> "BasisSpec":
@@ -253,6 +329,8 @@ class BasisSpec:
         if "derivatives" in self.families:
             out += [n for n, _ in DERIVATIVES]
             out += [coulomb_name(None)] + [coulomb_name(t) for t in self.coulomb_time_constants_s]
+        if "modes" in self.families:
+            out += [n for f, _ in self.modes for n in mode_names(f)]
         for fam in ("fir", "command-fir"):
             if fam in self.families:
                 out += [tap_name(fam, j) for j in self.lags]
@@ -261,14 +339,16 @@ class BasisSpec:
     def to_json(self) -> dict:
         return {"families": list(self.families), "taps": self.taps, "preview": self.lead,
                 "coulomb_band_m_s": self.coulomb_band_m_s,
-                "coulomb_time_constants_s": list(self.coulomb_time_constants_s)}
+                "coulomb_time_constants_s": list(self.coulomb_time_constants_s),
+                **({"modes": [list(m) for m in self.modes]} if self.modes else {})}
 
     @classmethod
     def from_json(cls, d: dict) -> "BasisSpec":
         try:
             return cls(families=tuple(d["families"]), taps=int(d["taps"]), preview=int(d["preview"]),
                        coulomb_band_m_s=float(d["coulomb_band_m_s"]),
-                       coulomb_time_constants_s=tuple(float(t) for t in d["coulomb_time_constants_s"]))
+                       coulomb_time_constants_s=tuple(float(t) for t in d["coulomb_time_constants_s"]),
+                       modes=tuple((float(f), float(z)) for f, z in d.get("modes", ())))
         except (KeyError, TypeError, ValueError) as exc:
             raise BasisError(f"basis specification {d!r} is malformed: {exc}") from None
 
@@ -299,9 +379,12 @@ class BasisSpec:
         if any(f != "derivatives" for f in self.families) and self.taps > n:
             raise BasisError(f"taps = {self.taps} is more than the {n} samples of the trial; at most {n}")
         u = None
-        if "command-fir" in self.families:
+        if "modes" in self.families and not self.modes:
+            raise BasisError("the modes family needs the model's pole pairs: BasisSpec.for_model(poles)")
+        if "command-fir" in self.families or "modes" in self.families:
             if command is None:
-                raise BasisError("the command-fir family needs the feedforward command u* (an initial design)")
+                fam = "command-fir" if "command-fir" in self.families else "modes"
+                raise BasisError(f"the {fam} family needs the feedforward command u* (an initial design)")
             u = _record("command", command)
             if u.shape != r.shape:
                 raise BasisError(f"command has {u.size} samples and the reference {n}; expected equal lengths")
@@ -317,6 +400,10 @@ class BasisSpec:
                 b0, a = lowpass_coefficients(tau, dt)
                 cols.append(sig.lfilter([b0], [1.0, -a], sign))
             kinds += ["nonlinear"] * (1 + len(self.coulomb_time_constants_s))
+        if "modes" in self.families:
+            for f, z in self.modes:
+                cols += list(mode_responses(u, dt, f, z))
+                kinds += ["mode", "mode"]
         for fam, x, kind in (("fir", r, "reference"), ("command-fir", u, "command")):
             if fam in self.families:
                 cols += [shifted(x, j) for j in self.lags]
@@ -326,7 +413,7 @@ class BasisSpec:
             window = _record("window", window)
             if window.shape != r.shape or np.any((window < 0) | (window > 1)):
                 raise BasisError(f"window must be {n} values in [0, 1], got shape {window.shape}")
-        cols = _windowed(cols, names, kinds, window, r)
+        cols = _windowed(cols, names, kinds, window, r, u)
         penalised = np.array([n_.startswith(("fir[", "command-fir[")) for n_ in names])
         return Basis(spec=self, names=names, matrix=np.column_stack(cols), kinds=tuple(kinds),
                      penalised=penalised, dt=float(dt), window=window, reference_end=float(r[-1]))
@@ -354,7 +441,8 @@ class Basis:
         Phi: column i is phi_i on the trial grid; du = Phi theta [m].
     kinds : tuple of str
         Per function: ``"reference"`` (a linear filter of y*), ``"command"``
-        (a linear filter of u*) or ``"nonlinear"`` (the Coulomb terms).
+        (a linear filter of u*, the taps), ``"mode"`` (a linear filter of u*,
+        windowed to rest) or ``"nonlinear"`` (the Coulomb terms).
     penalised : ndarray of bool
         The FIR families' functions (the ones the learning law's weight acts on).
     dt : float

@@ -195,7 +195,7 @@ class SessionConfig:
 
     def basis_spec(self) -> BasisSpec:
         """The basis of the ``"basis"`` law."""
-        return BasisSpec.parse(self.basis, taps=self.basis_taps, preview=self.basis_preview)
+        return BasisSpec.parse(self.basis, taps=self.basis_taps, preview=self.basis_preview).for_model(self.model.poles)
         if self.final_value not in FINAL_VALUE_MODES:
             raise LearningError(f"final_value {self.final_value!r} is unknown; expected one of {FINAL_VALUE_MODES}")
         self.drive_limits  # checks the limits

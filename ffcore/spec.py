@@ -93,8 +93,9 @@ CONTROLLER_UPDATE_LAWS = ("gradient", "norm-optimal", "basis")
 ILC_WEIGHT = 0.01
 #: families of basis functions of the learned corrective filter du = sum_i theta_i phi_i (:mod:`ffcore.basis`):
 #: "derivatives" (position, velocity, acceleration, jerk and snap of y*, and Coulomb friction terms in the
-#: sign of its velocity), "fir" (taps on y*), "command-fir" (taps on the feedforward command u*)
-BASIS_FAMILIES = ("derivatives", "fir", "command-fir")
+#: sign of its velocity), "fir" (taps on y*), "command-fir" (taps on the feedforward command u*), "modes" (u*
+#: through each of the model's pole pairs: the command that corrects a shift of that mode's frequency or damping)
+BASIS_FAMILIES = ("derivatives", "fir", "command-fir", "modes")
 #: the basis ``--method basis`` learns on by default
 BASIS_DEFAULT = ("derivatives",)
 #: taps of each FIR family (``--taps``); the preview (taps on future samples) defaults to (taps - 1) // 2

@@ -89,7 +89,8 @@ def run(args) -> int:
                                              f"--method {args.method} or --q-filter")
         law = LearningLaw(method="basis" if basis_law else args.method, weight=basis_weight if basis_law else weight,
                           alpha=args.alpha, q_cutoff_hz=args.q_filter, estimator=args.estimator,
-                          basis=BasisSpec(families=args.basis or BASIS_DEFAULT, taps=args.taps, preview=args.preview))
+                          basis=BasisSpec(families=args.basis or BASIS_DEFAULT, taps=args.taps,
+                                          preview=args.preview).for_model(data.poles))
     start = BasisFilter.load(args.filter) if args.filter else None
     limits = limits_from_args(args)
     common = dict(profile_kind=args.profile, initial=args.initial, reference=reference,

@@ -106,6 +106,9 @@ def check_realisable(session: LearningSession, *, model_label: str) -> None:
         raise NativeBuildError(f"{what}: a trial of {session.samples} samples; at most {MAX_SAMPLES} "
                                "(shorten tail_s or lower the sample rate)")
     c = session.config
+    if "modes" in c.basis_spec().families:
+        raise NativeBuildError(f"{what}: basis = {c.basis!r}: the native controller implements the basis families "
+                               "derivatives, fir and command-fir, not modes (the Python controller FMU runs it)")
     if c.final_value not in NATIVE_FINAL_VALUES:
         raise NativeBuildError(f"{what}: final_value = {c.final_value!r} needs the hold check on each record, which "
                                f"only the Python controller (ILCController.fmu) runs; expected one of "

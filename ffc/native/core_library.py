@@ -180,6 +180,9 @@ class CoreLibrary:
                    estimator: str, rtol: float, window=None) -> CoreBasisStep:
         """The basis law's functions (with the rest `window`, if any), factorization and one step in C
         (ilc_basis.c), for a BasisSpec `spec`."""
+        if "modes" in spec.families:
+            raise ValueError(f"basis {spec.text!r}: ilc_basis.c implements derivatives, fir and command-fir, "
+                             "not modes")
         ref, cmd, e, y = _array(reference), _array(command), _array(error), _array(output)
         win = None if window is None else _array(window)
         n = ref.size

@@ -65,13 +65,17 @@ __all__ = ["BASES", "FILTERS", "ILC_LAWS", "TRIALS", "TARGET_FACTOR", "LearnRow"
 #: the bases learned and carried over
 _DERIVATIVES = BasisSpec(families=("derivatives",))
 _COMMAND_FIR = BasisSpec(families=("derivatives", "command-fir"))
+#: the model's modes beside them (ffcore.basis, "modes": the command that corrects each pole pair's frequency and
+#: damping; its pole pairs are the model's, filled in by run)
+_MODES = BasisSpec(families=("derivatives", "command-fir", "modes"))
 _LEARNED_ON = (None,)     # the run's own move (the paper's 500 um trapezoid by default)
 #: the filters learned and carried over, by table name: (basis, training moves: (length [m], profile), None for
-#: the run's move). The first two learn on the paper's move alone; the last two on the training moves of
+#: the run's move). The first three learn on the paper's move alone; the last two on the training moves of
 #: ffcore.spec.CARRY_OVER_TRAINING, every round playing each once (ffcore.basis_campaign)
 FILTERS: dict[str, tuple[BasisSpec, tuple]] = {
     "basis: derivatives": (_DERIVATIVES, _LEARNED_ON),
     "basis: derivatives + command FIR": (_COMMAND_FIR, _LEARNED_ON),
+    "basis: derivatives + command FIR + modes": (_MODES, _LEARNED_ON),
     "basis: derivatives, 3 lengths": (_DERIVATIVES, CARRY_OVER_TRAINING),
     "basis: derivatives + command FIR, 3 lengths": (_COMMAND_FIR, CARRY_OVER_TRAINING),
 }
@@ -203,6 +207,7 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
     """The experiment of the module docstring on every stage of `plants` (default: the learning comparison's)."""
     learned = _session(spec, data, spec.length_m, "trapezoid")
     dt = learned.dt
+    bases = {name: b.for_model(data.poles) for name, b in BASES.items()}
     plants = mismatched_plants(base, dt=dt) if plants is None else plants
     unseen = [(L, p, _session(spec, data, L, p)) for L, p in moves]
     own = (spec.length_m, "trapezoid")
@@ -223,7 +228,7 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
         opts = ILCOptions(max_iterations=TRIALS, hold_from=learned.hold_from)
         thetas, corrections = {}, {}
         results = {}
-        for name, (bspec, _) in FILTERS.items():
+        for name, bspec in bases.items():
             camp = learn_on_moves(lambda u, k, i, _plant=plant: _plant.simulate(u, dt, trial=k).position,
                                   learned.dmodel, [training_sessions[m] for m in training[name]], epsilon=eps,
                                   spec=bspec, rounds=TRIALS)
@@ -261,7 +266,7 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
             held = np.concatenate([replay, np.full(max(0, n - replay.size), replay[-1])])[:n]
             base = s.basis_base
             commands = {PLAIN: base, REPLAYED: base + (L / spec.length_m) * held}
-            for name, bspec in BASES.items():
+            for name, bspec in bases.items():
                 commands[name] = base + bspec.build(ref, dt, command=base, window=s.basis_window).correction(
                     thetas[name])
             rests[(L, prof)] = rest
