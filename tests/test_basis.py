@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from ffcore import ContinuousModel, load_model
-from ffcore.basis import BasisError, BasisSpec, central_differences, shifted
+from ffcore.basis import BasisError, BasisSpec, central_differences, mode_names, mode_responses, model_modes, shifted
+from ffcore.basis_ilc import BasisSolver
 from ffcore.plant import LINEAR, PhysicalPlant
 from ffcore.session import LearningSession, SessionConfig
 from ffcore.spec import COULOMB_TIME_CONSTANTS_S
@@ -121,3 +122,69 @@ def test_shifted_holds_the_record_at_its_ends():
     x = np.arange(5.0)
     np.testing.assert_array_equal(shifted(x, 2), [2, 3, 4, 4, 4])
     np.testing.assert_array_equal(shifted(x, -1), [0, 0, 1, 2, 3])
+
+
+def test_mode_functions_are_the_pole_pairs_filters_by_zero_order_hold():
+    """(w^2 / D) u and (2 w s / D) u, D = s^2 + 2 zeta w s + w^2, against scipy.signal.lsim of the continuous
+    transfer functions with the input held over each sample (interp=False: the zero-order hold, exact)."""
+    from scipy.signal import lsim
+    rng = np.random.default_rng(3)
+    u = np.repeat(rng.standard_normal(40), 5)
+    f, z = 6943.6, 0.0182
+    w = 2 * np.pi * f
+    t = DT * np.arange(u.size)
+    got = mode_responses(u, DT, f, z)
+    for num, col in (([w * w], got[0]), ([2 * w, 0.0], got[1])):
+        _, want, _ = lsim((num, [1.0, 2 * z * w, w * w]), u, t, interp=False)
+        np.testing.assert_allclose(col, want, rtol=0, atol=1e-10 * np.max(np.abs(want)))
+
+
+def test_mode_functions_express_a_shifted_mode_to_first_order(paper_model):
+    """A linear stage whose 6.9 kHz pole pair has w' = w (1 + r) (its damping ratio kept, the gain set so that the
+    DC gain is the model's: ffcore.plant) is G_p = G D / (D + dD) (1 + d), dD = d w^2 + 2 zeta w r s, d = (1 + r)^2 - 1.
+    The command with G_p u = G u* is (1 + dD / D) / (1 + d) u* = (u* + d (w^2 / D) u* + zeta r (2 w s / D) u*) / (1 + d)
+    (closed form). One least-squares step through the model on u* and that pair's two functions finds the
+    coefficients of u* and (w^2 / D) u*, -d / (1 + d) and d / (1 + d), to within 6 % at r = 0.3 % (measured 4 %:
+    the functions are ZOH discretisations of continuous filters, whose product with the discrete model is not
+    the discrete product, a phase of order w dt / 2 at 6.9 kHz; the same makes the (2 w s / D) coefficient
+    not comparable to zeta r), and the corrected command leaves a residual of second order in r (measured: 1.5 %
+    of the uncorrected error at r = 0.3 %, 4.7 % at 1 %), where the taps on u* alone leave most of it."""
+    data = load_model()
+    s = LearningSession(SessionConfig(model=data))
+    u = s.initial_command
+    y_star = s.dmodel.simulate(u)
+    pair = min(model_modes(data.poles), key=lambda m: abs(m[0] - 6944.0))
+    wname, _ = mode_names(pair[0])
+    ratios = {}
+    for r in (0.003, 0.01):
+        stage = PhysicalPlant(paper_model, LINEAR.with_values(mode_frequency_shift=r))
+        e = stage.simulate(u, s.dt).position - y_star
+        d = (1 + r) ** 2 - 1
+        for fams, modes in ((("command-fir", "modes"), (pair,)), (("command-fir",), ())):
+            b = BasisSpec(families=fams, taps=1 if modes else 3, preview=0 if modes else 1,
+                          modes=modes).build(y_star, s.dt, command=u)
+            theta = BasisSolver(s.dmodel, b, weight=0.0).step(e)
+            y = stage.simulate(u + b.correction(theta), s.dt).position
+            ratios[r, bool(modes)] = np.max(np.abs(y - y_star)) / np.max(np.abs(e))
+            if modes and r == 0.003:
+                got = dict(zip(b.names, theta))
+                assert got["command-fir[+0]"] == pytest.approx(-d / (1 + d), rel=0.06)
+                assert got[wname] == pytest.approx(d / (1 + d), rel=0.06)
+    assert ratios[0.003, True] < 0.03 and ratios[0.01, True] < 0.1
+    assert ratios[0.01, True] / ratios[0.003, True] > 2.0        # second order: the residual falls with r
+    assert ratios[0.003, False] > 0.3 and ratios[0.01, False] > 0.3
+
+
+def test_modes_need_the_model_and_a_command():
+    r = np.r_[np.zeros(10), np.linspace(0, 1e-6, 30), np.full(20, 1e-6)]
+    with pytest.raises(BasisError, match="pole pairs"):
+        BasisSpec(families=("modes",)).build(r, DT, command=r)
+    spec = BasisSpec(families=("modes",)).for_model([-1e3 + 3e4j, -1e3 - 3e4j, -50.0])
+    assert spec.names == ("mode_4.78kHz_w", "mode_4.78kHz_z")
+    with pytest.raises(BasisError, match="needs the feedforward command"):
+        spec.build(r, DT)
+    with pytest.raises(BasisError, match="no 'modes' family"):
+        BasisSpec(families=("derivatives",), modes=((1e3, 0.1),))
+    with pytest.raises(BasisError, match="damping ratios in"):
+        BasisSpec(families=("modes",), modes=((1e3, 1.5),))
+    assert BasisSpec.from_json(spec.to_json()) == spec
