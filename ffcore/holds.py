@@ -15,12 +15,15 @@ it has fallen below :data:`~ffcore.spec.HOLD_FRACTION` epsilon (a tenth) by
 the record's end.
 
 **The rule** (:func:`hold_check`): a settling time *holds* when the record
-settled, the model's final value G(1) u_f is inside the band with the
-remaining bound, and either the record is long enough (above), or an
-explicit hold check passed (the final command played on for a given time,
+settled, the final value is inside the band with the remaining bound, and
+either the record is long enough (above), or an explicit hold check passed (the final command played on for a given time,
 ``ffc cosim --hold T``, the built-in plant's extended trials) with the output
 in the band throughout. Otherwise the result names the tail the record
-needed. The slowest, least damped modes dominate the needed tail: a slow
+needed. The final value is the record's where the record is long enough (the
+mean of its last :data:`STEADY_WINDOW_S`: by the bound, the model has less than
+a tenth of epsilon left to move after it, and the record carries what the model
+lacks, such as a stage's static friction that a learned command's final value
+compensates), else the model's G(1) u_f. The slowest, least damped modes dominate the needed tail: a slow
 real pole near a zero (a PID integrator's dipole) has a small residue but a
 long time constant, and leaves the band only after a short record ends.
 
@@ -120,6 +123,9 @@ class HoldCheck:
         Time after the command's rest the record has [s].
     final_output_m : float
         The model's final value G(1) u_f [m].
+    record_final_m : float or None
+        The record's steady end [m] (:func:`steady_value`), the final value judged when the record is long
+        enough; None otherwise (the model's is judged).
     reason : str
         Why it does not hold ("" when it does).
     """
@@ -132,6 +138,7 @@ class HoldCheck:
     record_tail_s: float
     final_output_m: float
     reason: str = ""
+    record_final_m: float | None = None
 
 
 def rest_index(u, *, rtol: float = 1e-12) -> int:
@@ -202,13 +209,19 @@ def hold_check(model: DiscreteModel, command, output, *, target: float, epsilon:
     long_enough = have >= need
     explicit = explicit_hold_samples > 0
     in_hold = explicit and (outside.size == 0 or int(outside[-1]) < y.size - explicit_hold_samples)
-    final_off = abs(tail.final_output_m - target)
+    record_final = steady_value(y, dt, tail_samples=have) if long_enough and have > 0 else None
+    final = tail.final_output_m if record_final is None else record_final
+    final_off = abs(final - target)
     reason = ""
     if not settled:
         reason = f"the record ends outside the band (|y - target| = {abs(y[-1] - target) * 1e6:.3g} um)"
-    elif final_off + level >= epsilon:
+    elif final_off + level >= epsilon and record_final is None:
         reason = (f"the model puts the final value at {tail.final_output_m * 1e6:.6g} um, "
                   f"{final_off * 1e6:.3g} um from the target: the stage creeps out of the band after the record")
+    elif final_off + level >= epsilon:
+        reason = (f"the record ends steady at {record_final * 1e6:.6g} um, {final_off * 1e6:.3g} um from the "
+                  f"target: too close to the band's edge for what the model says is still to decay "
+                  f"({level * 1e6:.3g} um)")
     elif explicit and not in_hold:
         reason = (f"the output left the band during the {explicit_hold_samples * dt * 1e3:.4g} ms hold check")
     elif not explicit and not long_enough:
@@ -217,7 +230,7 @@ def hold_check(model: DiscreteModel, command, output, *, target: float, epsilon:
     holds = not reason
     return HoldCheck(holds=holds, settled=settled, long_enough=long_enough, explicit=explicit,
                      needed_tail_s=need * dt, record_tail_s=have * dt, final_output_m=tail.final_output_m,
-                     reason=reason)
+                     reason=reason, record_final_m=record_final)
 
 
 def steady_value(output, dt: float, *, window_s: float = STEADY_WINDOW_S, tail_samples: int | None = None) -> float:

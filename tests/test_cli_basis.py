@@ -80,6 +80,40 @@ def test_the_learned_command_rests_and_settles_held_on(learned):
     assert abs(table_i_dlsim(np.concatenate([design, design[-1] * tail]), dt)[-1] - target) > eps
 
 
+def test_friction_x2_holds_by_the_record_the_stage_plays_on(tmp_path):
+    """Friction doubled (coulomb_n 12 N, stribeck_n 4 N): theta's position and tap gains compensate the stage's
+    static friction offset, which the model lacks, so the model's G(1) u_f is up to 1.2 um from the target
+    (before, the hold rule judged that and trials read "does not hold" although the stage stays in the band).
+    The built-in plant plays every command on until the model's tail has decayed: the verdict is the record's
+    (docs/design/holds.md). Checked here independently: every learned trial holds (the plain feedforward of
+    trial 0 does not settle), and the best one stays in the
+    band over a 30 ms record of its command held on the same stage from the settling time iterations.csv
+    reports, counted by the oracles' rule; and the
+    model's final value of the last command (scipy dlsim of Table I) is off the target by more than the hold
+    rule's margin, so the model alone would have refused it."""
+    from oracles import first_applied_index, settle_index, table_i_dlsim
+
+    from ffcore import ContinuousModel, load_model
+    from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
+
+    out = tmp_path / "fx2"
+    assert main(["learn", "--method", "basis", "--basis", "derivatives,command-fir", "--plant-param", "coulomb_n=12",
+                 "--plant-param", "stribeck_n=4", "--iterations", "8", "--quiet", "--out", str(out)]) == 0
+    rows = np.genfromtxt(out / "iterations.csv", delimiter=",", names=True)
+    assert np.isnan(rows["settle_s"][0]) and np.all(rows["holds"][1:] == 1)   # trial 0: the plain feedforward
+    u = np.genfromtxt(out / "command.csv", delimiter=",", names=True)["command_m"]
+    dt, target, eps = 1e-5, 500e-6, 1e-6
+    best = int(np.argmin(rows["error_norm_m"]))
+    held = np.concatenate([u, np.full(round(30e-3 / dt) - u.size, u[-1])])
+    stage = PhysicalPlant(ContinuousModel.from_data(load_model()),
+                          HARDWARE_LIKE.with_values(coulomb_n=12.0, stribeck_n=4.0))
+    y = stage.simulate(held, dt, trial=best).position
+    k = settle_index(y, target, eps, start=first_applied_index(u))
+    assert k is not None and rows["settle_s"][best] == pytest.approx(k * dt, abs=1e-3 * dt)
+    model_final = table_i_dlsim(np.concatenate([u, np.full(round(50e-3 / dt), u[-1])]), dt)[-1]
+    assert abs(model_final - target) > 0.9 * eps          # measured 1.0-1.2 um: the model's verdict was "no"
+
+
 def test_a_filter_learned_on_three_lengths_carries_over_to_750_um(tmp_path, capsys):
     """--train-length: one campaign on 200, 500 and 800 um (2 rounds, derivatives + command taps); its filter's
     first trial on the unseen 750 um move settles by 1.05 x that move's model-based settling time and holds.

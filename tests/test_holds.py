@@ -44,10 +44,20 @@ def test_needed_tail_of_a_first_order_lag_is_the_closed_form():
 
 
 def test_a_final_value_off_target_does_not_hold(d100):
+    """The final value judged is the model's G(1) u_f while the record is too short for the model's tail, the
+    record's own steady end once the record outlasts it (by the bound the model has less than epsilon / 10 left to
+    move; the record carries what the model lacks, e.g. a stage's static friction)."""
     u = np.full(3000, 500e-6)                      # ends where G(1) puts 483 um, not 500
-    y = np.full(3000, 500e-6)                      # a record that happens to sit on the target
+    short = hold_check(d100, u[:300], np.full(300, 500e-6), target=500e-6, epsilon=1e-6)
+    assert not short.long_enough and short.record_final_m is None
+    assert not short.holds and "creeps out of the band" in short.reason
+    y = np.full(3000, 500e-6)                      # a long record that sits on the target: the stage is there
     hc = hold_check(d100, u, y, target=500e-6, epsilon=1e-6)
-    assert not hc.holds and "creeps out of the band" in hc.reason
+    assert hc.long_enough and hc.holds and hc.record_final_m == pytest.approx(500e-6)
+    assert abs(hc.final_output_m - 483.25e-6) < 0.1e-6         # the model's own value, still reported (G(1) 0.9665)
+    off = np.full(3000, 500.95e-6)                 # steady 0.95 um off: inside the band, but not by eps / 10
+    hc = hold_check(d100, u, off, target=500e-6, epsilon=1e-6)
+    assert not hc.holds and "record ends steady at 500.95 um" in hc.reason
 
 
 def test_final_command_from_a_steady_record():
