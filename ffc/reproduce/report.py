@@ -345,7 +345,10 @@ def carry_over_lines(entry: dict) -> list[str]:
         "Bases: *derivatives* is position, velocity, acceleration, jerk and snap of y* and Coulomb friction "
         "terms (the sign of y*'s velocity, and through 0.1, 0.3, 1 and 3 ms low-passes: a friction force acts inside "
         "the servo loop, so its effect on position is the sign filtered by the loop's disturbance response); "
-        "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command.",
+        "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command; "
+        "*modes* adds u* through each of the model's pole pairs, (w^2 / D) u* and (2 w s / D) u* with D = s^2 + "
+        "2 zeta w s + w^2: to first order, the command that corrects a stage whose mode has another frequency or "
+        "damping than the model's, whatever the move.",
         "",
         "Trials to learn the learning move (within epsilon of y* and settled by the target), per stage (the "
         "*3 lengths* filters: rounds, each of as many trials as training moves):",
