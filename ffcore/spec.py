@@ -411,7 +411,8 @@ CONTROLLER_VARIABLES = (
     Variable("ilc_weight", "Real", "parameter", "1",
              "Norm-optimal weight w on ||du||^2 against ||e||^2 (update_law = norm-optimal) [1]", ILC_WEIGHT),
     Variable("basis", "String", "parameter", None,
-             "Basis of update_law = basis: comma-separated families of derivatives, fir, command-fir",
+             "Basis of update_law = basis: comma-separated families of derivatives, fir, command-fir, modes "
+             "(modes: the Python controller only)",
              ",".join(BASIS_DEFAULT)),
     Variable("basis_taps", "Integer", "parameter", None, "Taps of each FIR family of the basis [1]", BASIS_TAPS),
     Variable("basis_preview", "Integer", "parameter", None,

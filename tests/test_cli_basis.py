@@ -213,6 +213,43 @@ def test_export_fmu_sets_the_basis_law_and_refuses_a_redundant_basis(tmp_path, c
     assert main(["export-fmu", "--controller", "--method", "basis", "--basis", "derivatives,fir", "--out",
                  str(bad)]) == 2
     assert "fir[+1] is redundant" in capsys.readouterr().err and not bad.parent.exists()
+    assert main(["export-fmu", "--controller", "--method", "basis", "--basis", "derivatives,modes", "--out",
+                 str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "implements the basis families derivatives, fir and command-fir, not modes" in err
+    assert len(err.strip().splitlines()) == 1 and not bad.parent.exists()
+
+
+def test_the_modes_basis_learns_and_carries_over(tmp_path, capsys):
+    """--basis derivatives,command-fir,modes (ffcore.basis "modes": u* through each of the model's pole pairs):
+    the filter file records the model's pole pairs, and applied without trials to the unseen 250 um move it settles
+    by 1.05 x that move's model-based settling time (its reference y* = G u* on the model, counted here by the
+    oracles' rule), where the plain feedforward does not; a run whose basis lacks the modes refuses the filter."""
+    from oracles import settle_index
+
+    from ffcore import load_model
+    from ffcore.session import LearningSession, SessionConfig
+
+    out = tmp_path / "modes"
+    both = ["--method", "basis", "--basis", "derivatives,command-fir,modes"]
+    assert main(["learn", *both, "--iterations", "3", "--quiet", "--out", str(out)]) == 0
+    f = json.loads((out / "basis_filter.json").read_text())
+    freqs = sorted(m[0] for m in f["basis"]["modes"])
+    assert len(freqs) == 5 and abs(freqs[2] - 6944) < 1 and "mode_6.94kHz_w" in f["names"]
+    capsys.readouterr()
+    s = LearningSession(SessionConfig(model=load_model(), length_m=250e-6, update_law="basis"))
+    target_s = 1.05 * settle_index(s.reference, 250e-6, 1e-6) * s.dt
+
+    def first_trial(*extra):
+        assert main(["learn", "--iterations", "0", "--length", "250e-6", *extra]) == 0
+        line = next(x for x in capsys.readouterr().err.splitlines() if "best iteration 0" in x)
+        return float(re.search(r"settle ([0-9.]+) ms", line).group(1)) * 1e-3
+
+    assert first_trial(*both, "--filter", str(out / "basis_filter.json")) <= target_s + 1e-9
+    assert first_trial() > target_s
+    assert main(["learn", "--method", "basis", "--basis", "derivatives,command-fir", "--iterations", "0", "--length",
+                 "250e-6", "--filter", str(out / "basis_filter.json")]) == 2
+    assert "the filter's basis is derivatives,command-fir,modes" in capsys.readouterr().err
 
 
 def _played(folder, k, tmp_path):
