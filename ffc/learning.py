@@ -249,7 +249,9 @@ def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, pro
     session = LearningSession(session_config(spec, data, profile_kind=profile_kind, initial=initial,
                                              reference=reference, reference_shift=reference_shift, j_max=j_max))
     dt = session.dt
-    basis = law.basis.build(session.reference, dt, command=session.initial_command)
+    # the basis law's held base and rest window, and no adaptation from the hold on: the command rests at the end
+    base = session.basis_base
+    basis = law.basis.build(session.reference, dt, command=base, window=session.basis_window)
     theta = None if start_filter is None else filter_for(start_filter, session, law).theta
     its: list[ILCIteration] = []
     holds = []
@@ -257,7 +259,7 @@ def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, pro
     def report(m):
         e = m.output - session.reference
         it = ILCIteration(m.move, m.command, m.output, float(np.linalg.norm(e)), m.max_abs_error_m, m.rms_error_m,
-                          float(np.max(np.abs(m.command - session.initial_command))), step, m.settle_s)
+                          float(np.max(np.abs(m.command - base))), step, m.settle_s)
         its.append(it)
         holds.append(hold_check(session.dmodel, m.command, m.output, target=spec.length_m, epsilon=spec.epsilon_m))
         if on_iteration is not None:
@@ -265,8 +267,9 @@ def run_lms(name: str, spec: Spec, data: ModelData, plant: PhysicalPlant, *, pro
         progress(f"  {name} move {m.move}: max|e| {m.max_abs_error_m * 1e6:8.3f} um, rms {m.rms_error_m * 1e6:7.3f} "
                  f"um, settle {ms(m.settle_s)}")
 
-    out = adapt(plant, session.dmodel, basis, initial_command=session.initial_command, reference=session.reference,
-                target=spec.length_m, epsilon=spec.epsilon_m, moves=moves, step=step, theta=theta, progress=report)
+    out = adapt(plant, session.dmodel, basis, initial_command=base, reference=session.reference,
+                target=spec.length_m, epsilon=spec.epsilon_m, moves=moves, step=step, theta=theta,
+                hold_from=session.hold_from if session.basis_held else None, progress=report)
     best = min(range(len(its)), key=lambda i: its[i].error_norm)
     res = ILCResult(iterations=its, best=best, stopped=f"played {moves} moves", reference=session.reference)
     learned = BasisFilter(spec=law.basis, names=basis.names, theta=tuple(out.theta), sample_rate_hz=1.0 / dt,

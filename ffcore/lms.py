@@ -192,7 +192,7 @@ class LMSResult:
 
 def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, reference, target: float,
           epsilon: float, moves: int, step: float = LMS_STEP, theta=None, record: bool = False,
-          progress: Callable[[LMSMove], None] | None = None) -> LMSResult:
+          hold_from: int | None = None, progress: Callable[[LMSMove], None] | None = None) -> LMSResult:
     """Play `moves` moves one after the other, adapting the coefficients at every sample.
 
     Parameters
@@ -216,6 +216,12 @@ def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, referen
         Starting coefficients (the functions' units); default zeros.
     record : bool
         Keep every sample's coefficients (:attr:`LMSMove.theta_trace`).
+    hold_from : int, optional
+        From this sample on the coefficients do not adapt (a zero step; they resume at the next move's first
+        sample). With a base command and functions that rest from there (the basis law's held base and rest
+        window, :attr:`ffcore.session.LearningSession.basis_base`), the command then rests at the trial's end:
+        phi_k^T w is constant once phi_k is and w is frozen. The stability argument holds with the step 0 at those
+        samples (docs/design/lms.md). None: every sample adapts.
 
     Raises
     ------
@@ -236,6 +242,9 @@ def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, referen
     if w.shape != (basis.size,) or not np.all(np.isfinite(w)):
         raise LearningError(f"theta must be {basis.size} finite numbers (the functions {basis.names})")
     dt, n = model.dt, basis.samples
+    if hold_from is not None and not (isinstance(hold_from, (int, np.integer)) and 0 <= hold_from <= n):
+        raise LearningError(f"hold_from must be a sample in 0..{n} (the trial's samples), got {hold_from!r}")
+    adapting = n if hold_from is None else int(hold_from)
     records = []
     for m in range(moves):
         rng = plant.noise_generator(m)
@@ -248,8 +257,9 @@ def adapt(plant, model: DiscreteModel, basis: Basis, *, initial_command, referen
         for k in range(n):
             y[k] = float(plant.measure(np.array([state.position]), m, rng=rng)[0])
             zk = Z[k]
-            e_hat = (y[k] - ref[k]) - g.output() + float(zk @ w)
-            w = w - (mu * e_hat) * zk
+            if k < adapting:
+                e_hat = (y[k] - ref[k]) - g.output() + float(zk @ w)
+                w = w - (mu * e_hat) * zk
             if trace is not None:
                 trace[k] = w / s
             du = float(Phi[k] @ w)

@@ -109,3 +109,34 @@ def test_refuses_a_model_with_a_direct_feedthrough(session):
     with pytest.raises(LearningError, match="direct feedthrough"):
         adapt(PhysicalPlant(ContinuousModel.from_data(load_model()), LINEAR), static, b,
               initial_command=s.initial_command, reference=s.reference, target=500e-6, epsilon=1e-6, moves=1)
+
+
+def test_on_the_held_base_the_command_rests_from_the_hold_and_holds(session):
+    """hold_from: on the basis law's held base (the model's final value from the hold, the functions windowed to
+    rest) the coefficients freeze from the hold sample on (the theta trace is constant there) and every move's
+    command is constant from it, so the command played on after the trial keeps the trial's settling time on the
+    built-in stage (counted on the held-on record by the oracles' rule); the design's command with the unwindowed
+    functions (no hold_from) still moves at the trial's last sample. A hold sample outside the trial is refused."""
+    from oracles import settle_index
+
+    from ffcore.trial_update import extended
+
+    s = session
+    plant = PhysicalPlant(ContinuousModel.from_data(load_model()), HARDWARE_LIKE)
+    spec = BasisSpec(families=("derivatives",))
+    b = spec.build(s.reference, s.dt, window=s.basis_window)
+    out = adapt(plant, s.dmodel, b, initial_command=s.basis_base, reference=s.reference, target=500e-6,
+                epsilon=1e-6, moves=3, step=0.1, hold_from=s.hold_from, record=True)
+    for m in out.moves:
+        np.testing.assert_array_equal(m.theta_trace[s.hold_from:], np.broadcast_to(m.theta_end, m.theta_trace[
+            s.hold_from:].shape))
+        assert np.all(m.command[s.hold_from:] == m.command[-1])
+        held = plant.simulate(extended(s.dmodel, m.command, 1e-6), s.dt, trial=m.move).position
+        k = settle_index(held, 500e-6, 1e-6)
+        assert m.settle_s is not None and k is not None and k * s.dt == pytest.approx(m.settle_s, abs=1e-3 * s.dt)
+    free = adapt(plant, s.dmodel, spec.build(s.reference, s.dt), initial_command=s.initial_command,
+                 reference=s.reference, target=500e-6, epsilon=1e-6, moves=2, step=0.1)
+    assert abs(free.moves[-1].command[-1] - free.moves[-1].command[-2]) > 1e-9
+    with pytest.raises(LearningError, match="hold_from must be a sample in 0.."):
+        adapt(plant, s.dmodel, b, initial_command=s.basis_base, reference=s.reference, target=500e-6, epsilon=1e-6,
+              moves=1, hold_from=s.samples + 1)

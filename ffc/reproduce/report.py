@@ -417,7 +417,12 @@ def adaptation_lines(entry: dict) -> list[str]:
     for name, run in entry["runs"].items():
         lines.append(f"| {name} | " + " | ".join(f"{m['max_abs_error_m'] * 1e6:.2f} um, {ms(m['settle_s'])}"
                                                  for m in run["moves"]) + " |")
-    lines += ["", "Each cell: max |y - y*| over the move's trial, settling time. FIR taps on a smooth y* are nearly "
+    held = [f"{name} {sum(bool(m.get('holds')) for m in run['moves'])} of {len(run['moves'])}"
+            for name, run in entry["runs"].items()]
+    lines += ["", "Each cell: max |y - y*| over the move's trial, settling time. The coefficients adapt on the basis "
+              "law's held base (the plain feedforward here) with its rest window and freeze from the hold sample, so "
+              "every move's command rests at the trial's end; moves whose settling holds with the command played "
+              "on after the trial: " + "; ".join(held) + ". FIR taps on a smooth y* are nearly "
               "collinear, so the adaptation moves little more than their sum (a gain), which cannot express the "
               "friction lag; the derivative family's Coulomb terms can.", ""]
     return lines
