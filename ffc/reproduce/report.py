@@ -345,7 +345,10 @@ def carry_over_lines(entry: dict) -> list[str]:
         "Bases: *derivatives* is position, velocity, acceleration, jerk and snap of y* and Coulomb friction "
         "terms (the sign of y*'s velocity, and through 0.1, 0.3, 1 and 3 ms low-passes: a friction force acts inside "
         "the servo loop, so its effect on position is the sign filtered by the loop's disturbance response); "
-        "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command.",
+        "*command FIR* adds three taps on u* (u*[k-1], u*[k], u*[k+1]), which express a shift of the whole command; "
+        "*modes* adds u* through each of the model's pole pairs, (w^2 / D) u* and (2 w s / D) u* with D = s^2 + "
+        "2 zeta w s + w^2: to first order, the command that corrects a stage whose mode has another frequency or "
+        "damping than the model's, whatever the move.",
         "",
         "Trials to learn the learning move (within epsilon of y* and settled by the target), per stage (the "
         "*3 lengths* filters: rounds, each of as many trials as training moves):",
@@ -414,7 +417,12 @@ def adaptation_lines(entry: dict) -> list[str]:
     for name, run in entry["runs"].items():
         lines.append(f"| {name} | " + " | ".join(f"{m['max_abs_error_m'] * 1e6:.2f} um, {ms(m['settle_s'])}"
                                                  for m in run["moves"]) + " |")
-    lines += ["", "Each cell: max |y - y*| over the move's trial, settling time. FIR taps on a smooth y* are nearly "
+    held = [f"{name} {sum(bool(m.get('holds')) for m in run['moves'])} of {len(run['moves'])}"
+            for name, run in entry["runs"].items()]
+    lines += ["", "Each cell: max |y - y*| over the move's trial, settling time. The coefficients adapt on the basis "
+              "law's held base (the plain feedforward here) with its rest window and freeze from the hold sample, so "
+              "every move's command rests at the trial's end; moves whose settling holds with the command played "
+              "on after the trial: " + "; ".join(held) + ". FIR taps on a smooth y* are nearly "
               "collinear, so the adaptation moves little more than their sum (a gain), which cannot express the "
               "friction lag; the derivative family's Coulomb terms can.", ""]
     return lines
