@@ -112,24 +112,31 @@ def inverse_group_delay(model: DiscreteModel, *, radius: float = 1.0) -> float:
     frequency (68 us, 6.8 samples, for the paper's model at 100 kHz). It is
     the natural shift of y_des for a learning reference.
 
+    Exact: the all-pass factor (1 - z_u z^-1) / (1 - a z^-1), a = 1/z_u, has the
+    phase slope Re((1 + a) / (1 - a)) samples at w = 0, so the delay is
+    d + sum Re((1 + a_i) / (1 - a_i)). (A phase difference at a fixed fraction
+    of the sample rate is off by O(f^2): 0.5 % for a 400-sample delay.)
+
     Examples
     --------
     >>> from ffcore import ContinuousModel, load_model, zoh
     >>> round(inverse_group_delay(zoh(ContinuousModel.from_data(load_model()), 100e3)), 2)   # [samples]
     6.83
     """
-    GF = model.as_filter().then(aci_filter(model, radius=radius))
-    f = 1e-4 / model.dt  # far below every pole and zero
-    phase = np.unwrap(np.angle(GF.freqresp(np.array([0.0, f]), model.dt)))
-    return float(-(phase[1] - phase[0]) / (2 * np.pi * f) / model.dt)
+    aci_filter(model, radius=radius)            # refuses what the ACI refuses (a radius, a zero on the circle)
+    a = 1.0 / split_zeros(model, radius)[1]
+    return float(model.delay + np.sum(np.real((1.0 + a) / (1.0 - a))))
 
 
 def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, target: float, epsilon: float) -> int:
-    """Pre-actuation length P that minimises the settling time counted from -P.
+    """Pre-actuation length P that minimises the settling time counted from -P (the smallest such P).
 
-    Truncating the exact inverse's pre-actuation at -P leaves an error that
-    shrinks with P, while the settling time counted from the first applied
-    sample grows by P: a coarse logarithmic scan, then nested linear scans.
+    Truncating the exact inverse's pre-actuation at -P leaves an error that shrinks with P, while the settling
+    time counted from the first applied sample grows by P; the total is not unimodal in P (tight bands have
+    several local minima). Every P from 0 up is tried until P reaches the best total found: counted from -P,
+    the output cannot settle before sample 0 (the reference is at rest outside the band there), so a total is
+    at least P and no longer truncation can do better. The full pre-actuation (exact tracking) is tried first;
+    its total bounds the scan. When even it does not settle within the record, that is `full_pre`.
     """
     G = model.as_filter()
 
@@ -138,19 +145,13 @@ def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, tar
         s = settling(G.apply(u, pre=0).output, target, epsilon, model.dt, start=first_applied(u))
         return math.inf if s.index is None else float(s.index)
 
-    grid = np.unique(np.concatenate([[0], np.round(np.geomspace(1, max(full_pre, 1), 48)).astype(int)]))
-    grid = grid[grid <= full_pre]
-    values = [total(int(P)) for P in grid]
-    i = int(np.argmin(values))
-    lo, hi = int(grid[max(i - 1, 0)]), int(grid[min(i + 1, grid.size - 1)])
-    best_P, best_v = int(grid[i]), values[i]
-    while hi - lo > 2:
-        cand = np.unique(np.linspace(lo, hi, 25).round().astype(int))
-        vals = [total(int(P)) for P in cand]
-        j = int(np.argmin(vals))
-        if vals[j] <= best_v:
-            best_P, best_v = int(cand[j]), vals[j]
-        lo, hi = int(cand[max(j - 1, 0)]), int(cand[min(j + 1, cand.size - 1)])
+    best_P, best_v = full_pre, total(full_pre)
     if not math.isfinite(best_v):
         return full_pre
+    P = 0
+    while P < full_pre and P < best_v:
+        v = total(P)
+        if v < best_v or (v == best_v and P < best_P):
+            best_P, best_v = P, v
+        P += 1
     return best_P

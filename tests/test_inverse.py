@@ -115,42 +115,56 @@ def test_every_design_counts_from_its_first_applied_sample(d100):
 
 
 # ------------------------------------------------------------------ survivors of the mutation run (docs/mutation.md)
-@pytest.mark.parametrize("epsilon", [1e-6, 1e-8])
-def test_best_truncation_is_the_exhaustive_minimum(d100, epsilon):
-    """Oracle: every pre-actuation length P from 0 up to the best total found (a longer P cannot do better: the
-    settling time counted from -P is at least P), each truncated command played on Table I by scipy's dlsim and
-    counted by the rule of tests/oracles.py. best_truncation's choice reaches that minimum."""
+@pytest.mark.parametrize("length_m, epsilon, n", [(500e-6, 1e-6, 300), (500e-6, 1e-8, 300), (500e-6, 1e-8, 600),
+                                                (2e-3, 1e-6, 300)])
+def test_best_truncation_is_the_exhaustive_minimum(d100, length_m, epsilon, n):
+    """Oracle: every pre-actuation length P from 0 up to the smallest total found (a longer P cannot do better: the
+    settling time counted from -P is at least P, the output being at rest outside the band before sample 0), each
+    truncated command played on Table I through the dense lifted matrix of scipy's dlsim impulse response and
+    counted by the rule of tests/oracles.py. best_truncation returns the smallest P that reaches the minimum. The
+    cases: the paper's spec (P = 3); a 10 nm band, with the 3 ms and a 6 ms record (there three lengths, 283, 291
+    and 298, tie at the minimum far out, where a coarse-to-fine scan of P found 40, two samples worse); a 2 mm move,
+    where no pre-actuation at all (P = 0) is best."""
     from ffcore.inverse import best_truncation
+    from oracles import table_i_lifted
 
-    yd = make_profile("trapezoid", 500e-6, 2.0, A_300G).sample(d100.dt, 300).position
+    yd = make_profile("trapezoid", length_m, 2.0, A_300G).sample(d100.dt, n).position
     out = noncausal_filter(d100).apply(yd)
+    T = None
 
     def total(P):
         u = out.output[out.start - P:]
-        k = settle_index(table_i_dlsim(u, d100.dt), 500e-6, epsilon, start=first_applied_index(u))
+        k = settle_index(T[:u.size, :u.size] @ u, length_m, epsilon, start=first_applied_index(u))
         return np.inf if k is None else k
 
-    best = best_truncation(out.output, out.start, d100, 500e-6, epsilon)
-    bound = total(best)
-    assert np.isfinite(bound) and 0 <= best <= out.start
-    exhaustive = min(total(P) for P in range(0, int(bound) + 1))
-    assert bound == exhaustive, (best, bound, exhaustive)
+    best = best_truncation(out.output, out.start, d100, length_m, epsilon)
+    assert 0 <= best < 400
+    T = table_i_lifted(n + 400, d100.dt)
+    totals = []
+    while not totals or len(totals) <= min(totals):
+        totals.append(total(len(totals)))
+    assert np.isfinite(min(totals)) and best == int(np.argmin(totals)), (best, totals[best], min(totals))
 
 
-def test_inverse_group_delay_is_the_first_moment_of_the_impulse_response(d100):
+def test_inverse_group_delay_is_the_first_moment_of_the_impulse_response(d100, biproper):
     """Oracle: the low-frequency group delay of G F (ACI) is sum k h[k] / sum h[k] of its impulse response, played
-    through the two filters by sosfilt (apply on a unit impulse); 6.83 samples for Table I at 100 kHz."""
+    through the two filters by sosfilt (apply on a unit impulse, long enough for h to decay below 1e-25); 6.83
+    samples for Table I at 100 kHz. The biproper model at 1 MHz delays by 400.9 samples: a phase difference at 1e-4
+    of the sample rate (what inverse_group_delay once computed) is 0.5 % off there."""
     from ffcore.inverse import inverse_group_delay
 
-    GF = d100.as_filter().then(aci_filter(d100))
-    x = np.zeros(20000)
-    x[0] = 1.0
-    h = GF.apply(x, pre=0, tail="zero").output
-    k = np.arange(h.size)
-    moment = float(np.sum(k * h) / np.sum(h))
-    # inverse_group_delay differences the phase at 1e-4 of the sample rate: an O(f^2) error, 3.6e-5 measured
-    assert inverse_group_delay(d100) == pytest.approx(moment, rel=1e-4)
-    assert 6.8 < moment < 6.9
+    for model, n in ((d100, 100_000), (zoh(biproper, 1e6), 30_000)):
+        GF = model.as_filter().then(aci_filter(model))
+        x = np.zeros(n)
+        x[0] = 1.0
+        h = GF.apply(x, pre=0, tail="zero").output
+        assert np.max(np.abs(h[-100:])) < 1e-25 * np.max(np.abs(h))
+        k = np.arange(h.size)
+        moment = float(np.sum(k * h) / np.sum(h))
+        assert inverse_group_delay(model) == pytest.approx(moment, rel=1e-9)
+    assert 6.8 < inverse_group_delay(d100) < 6.9 and 400 < moment < 402
+    with pytest.raises(ValueError, match="radius = 0.9995 counts 2 zeros inside the unit circle"):
+        inverse_group_delay(d100, radius=0.9995)      # passed on to the ACI, which refuses it
 
 
 @pytest.mark.parametrize("radius, ok", [(0.0, False), (-0.5, False), (1.0 + 1e-9, False), (2.0, False), (1e-9, True),
@@ -170,8 +184,8 @@ def test_split_zeros_radius_must_be_in_0_1(d100, radius, ok):
 
 @pytest.mark.parametrize("build, name", [(noncausal_filter, "non-causal inverse"), (aci_filter, "approximate causal inverse")])
 def test_a_radius_that_makes_inner_zeros_unstable_is_refused_by_name(d100, build, name):
-    """Table I's ZOH has a zero pair at |z| = 0.9997 (the 8.3 kHz antiresonance): radius 0.9995 counts it as
-    unstable; mapped to 1/z it would be an unstable pole. The message names the radius, the zeros and the way
+    """Table I's ZOH has a zero pair at |z| = 0.9997 (Table I's 11.4 kHz antiresonance, -0.0032 +- 7.1750j 1e4
+    rad/s): radius 0.9995 counts it as unstable; mapped to 1/z it would be an unstable pole. The message names the radius, the zeros and the way
     out; ZPETC takes them (its anticausal part is N_u(z) itself)."""
     inner = np.abs(d100.zeros)[np.abs(d100.zeros) < 1.0]
     assert inner.size == 2 and np.all(inner > 0.9995)
@@ -184,3 +198,79 @@ def test_a_radius_that_makes_inner_zeros_unstable_is_refused_by_name(d100, build
     GF = d100.as_filter().then(zpetc_filter(d100, radius=0.9995))
     h = GF.freqresp(F_GRID, d100.dt)
     assert np.max(np.abs(h.imag)) < 1e-9 * np.max(np.abs(h.real))    # still zero phase
+
+
+def test_split_zeros_by_default_at_the_unit_circle(d100):
+    from ffcore.inverse import split_zeros
+
+    zs, zu = split_zeros(d100)
+    np.testing.assert_array_equal(zs, d100.zeros[np.abs(d100.zeros) < 1.0])
+    np.testing.assert_array_equal(zu, d100.zeros[np.abs(d100.zeros) >= 1.0])
+    assert zu.size == 7
+
+
+def _allpass_closed_form(zu, delay, f, dt):
+    """z^-delay prod (1 - z_u z^-1) / (1 - z^-1 / z_u), normalised to 1 at z = 1: eq. (5)'s G F, from the roots."""
+    zinv = np.exp(-2j * np.pi * f * dt)[:, None]
+    h = zinv[:, 0] ** delay * np.prod((1 - zu * zinv) / (1 - zinv / zu), axis=1)
+    return h / np.real(np.prod((1 - zu) / (1 - 1 / zu)))
+
+
+def test_aci_is_the_all_pass_of_eq_5_with_and_without_the_literal_delay(d100):
+    """Closed form from the model's unstable zeros: G F = z^-d A(z) by default, z^-(d + n_u) A(z) with
+    literal_delay (eq. (5) as printed: 1/N_u(z) carries n_u samples of delay), A the unity-DC all-pass."""
+    zu = d100.unstable_zeros()
+    f = np.linspace(0.0, 49e3, 500)
+    G = d100.freqresp(f)
+    for literal, delay in ((False, d100.delay), (True, d100.delay + zu.size)):
+        F = aci_filter(d100, literal_delay=literal)
+        assert F.is_causal and F.shift == delay - d100.delay
+        np.testing.assert_allclose(G * F.freqresp(f, d100.dt), _allpass_closed_form(zu, delay, f, d100.dt),
+                                   rtol=1e-7, atol=1e-9)
+
+
+def test_zpetc_with_a_smaller_radius_keeps_the_antiresonance(d100):
+    """radius 0.9995 counts the 11.4 kHz zero pair (|z| = 0.9997; Table I's -0.0032 +- 7.1750j, 1e4 rad/s) as
+    unstable: ZPETC then leaves it in G F instead
+    of inverting it. Closed form of eq. (4) from the model's zeros: G F = N_u(z^-1) N_u(z) / N_u(1)^2 with N_u the
+    zeros at or beyond the radius; with the pair in N_u, G F has a notch (|G F| < 1e-3) at the pair's frequency."""
+    f = np.linspace(0.0, 49e3, 4001)
+    w = 2 * np.pi * f * d100.dt
+    G = d100.freqresp(f)
+    for radius in (1.0, 0.9995):
+        zu = d100.zeros[np.abs(d100.zeros) >= radius]
+        closed = np.prod((1 - zu * np.exp(-1j * w)[:, None]) * (1 - zu * np.exp(1j * w)[:, None]), axis=1)
+        closed = closed / np.real(np.prod(1 - zu)) ** 2
+        np.testing.assert_allclose(G * zpetc_filter(d100, radius=radius).freqresp(f, d100.dt), closed,
+                                   rtol=1e-6, atol=1e-9 * np.max(np.abs(closed)))
+    pair = d100.zeros[(np.abs(d100.zeros) > 0.9995) & (np.abs(d100.zeros) < 1.0)]
+    f_pair = abs(np.angle(pair[0])) / (2 * np.pi * d100.dt)
+    gf = G * zpetc_filter(d100, radius=0.9995).freqresp(f, d100.dt)
+    assert f_pair == pytest.approx(7.1750e4 / (2 * np.pi), rel=1e-3)
+    assert np.min(np.abs(gf[np.abs(f - f_pair) < 50])) < 1e-3
+
+
+def test_zpetc_and_noncausal_of_a_minimum_phase_model_are_its_exact_inverse():
+    """G(s) = 3 (s + 40000/3) / ((s + 3000)^2 + 4000^2) at 50 kHz: one zero, at 0.765 (inside), no unstable one.
+    Both designs are then G^-1 with the one-sample advance: G F = 1 at every frequency (closed form); N_u(1) is
+    the empty product 1, no error."""
+    from ffcore import ContinuousModel
+
+    d = zoh(ContinuousModel.from_zpk([complex(-3000, 4000), complex(-3000, -4000)], [-40000.0 / 3.0], 3.0), 50e3)
+    assert d.unstable_zeros().size == 0 and d.delay == 1
+    f = np.linspace(0.0, 24e3, 300)
+    for build in (zpetc_filter, noncausal_filter):
+        F = build(d)
+        assert F.shift == -1 and F.preview() == 1
+        np.testing.assert_allclose(d.freqresp(f) * F.freqresp(f, d.dt), 1.0, rtol=1e-10)
+
+
+def test_zpetc_refuses_an_unstable_zero_at_one_by_name(biproper):
+    """ZPETC divides by N_u(1)^2: a zero at exactly z = 1 (a plant that differentiates) has no ZPETC."""
+    import dataclasses
+
+    d = zoh(biproper, 50e3)
+    at_one = dataclasses.replace(d, zeros=np.array([1.0, d.zeros[np.abs(d.zeros) < 1][0]]))
+    with pytest.raises(ValueError) as exc:
+        zpetc_filter(at_one)
+    assert str(exc.value) == "an unstable zero lies at z = 1: ZPETC's gain N_u(1) is zero"
