@@ -128,7 +128,12 @@ class DigitalFilter:
         return _max_pole_radius(self.sos)
 
     def anticausal_length(self, tol: float = ANTICAUSAL_TOL) -> int:
-        """Samples before which the anticausal impulse response is below `tol` (relative)."""
+        """Samples before which the anticausal impulse response is below `tol` (relative).
+
+        The slowest anticausal pole's r^k falls below `tol` after ceil(log tol / log r) samples; the
+        sections' numerators reach up to z^2 each, 2 samples per section more. Without anticausal poles
+        (an anticausal FIR) that span alone.
+        """
         r = _max_pole_radius(self.anti_sos)
         if r == 0.0:
             return 2 * self.anti_sos.shape[0]

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from ffcore import DigitalFilter, zoh
+from ffcore.inverse import noncausal_filter, zpetc_filter
 
 from conftest import biproper_dlsim, lifted, lifted_from_impulse
 
@@ -83,11 +84,21 @@ def test_filter_of_a_biproper_model_against_scipy(biproper):
 
 
 # ------------------------------------------------------------------ survivors of the mutation run (docs/mutation.md)
+MIXED = dict(zeros=[0.3, -0.8], poles=[0.6 * np.exp(0.7j), 0.6 * np.exp(-0.7j)], anti_zeros=[0.2],
+             anti_poles=[0.5 * np.exp(1.1j), 0.5 * np.exp(-1.1j)], gain=0.7, shift=-2)
+
+
 def _mixed_filter():
     """Causal and anticausal sections (a complex pair in each), a gain and an advance: every part of freqresp."""
-    return DigitalFilter.from_factors(zeros=[0.3, -0.8], poles=[0.6 * np.exp(0.7j), 0.6 * np.exp(-0.7j)],
-                                      anti_zeros=[0.2], anti_poles=[0.5 * np.exp(1.1j), 0.5 * np.exp(-1.1j)],
-                                      gain=0.7, shift=-2)
+    return DigitalFilter.from_factors(**MIXED)
+
+
+def _factor_form(f, dt, *, zeros=(), poles=(), anti_zeros=(), anti_poles=(), gain=1.0, shift=0):
+    """Closed form of the module docstring's H(z), root by root on z = exp(j 2 pi f dt) (no sections)."""
+    zinv = np.exp(-2j * np.pi * np.asarray(f, dtype=float) * dt)[:, None]
+    roots = [np.asarray(r, dtype=complex)[None, :] for r in (zeros, poles, anti_zeros, anti_poles)]
+    return (gain * zinv[:, 0] ** shift * np.prod(1 - roots[0] * zinv, axis=1) / np.prod(1 - roots[1] * zinv, axis=1)
+            * np.prod(1 - roots[2] / zinv, axis=1) / np.prod(1 - roots[3] / zinv, axis=1))
 
 
 def test_frequency_response_is_the_dtft_of_the_impulse_response():
@@ -131,3 +142,68 @@ def test_apply_to_one_sample_and_to_integers():
     np.testing.assert_array_equal(F.apply(np.array([2.0])).output, [0.0])
     np.testing.assert_array_equal(F.apply([1, 1, 1, 1]).output, [0.0, 0.5, 0.75, 0.875])   # ints read as floats
     np.testing.assert_array_equal(F.adjoint([1, 0, 0, 0]), F.adjoint(np.array([1.0, 0, 0, 0])))
+
+
+def test_scaled_and_shifted_keep_every_part():
+    """Oracle: the factor form evaluated root by root (_factor_form). scaled multiplies the gain only, shifted adds
+    delay only; the sections, the other part and the advance are kept."""
+    F = _mixed_filter()
+    f = np.array([0.0, 0.05, 0.17, 0.33, 0.5])               # [Hz] with dt = 1 s
+    np.testing.assert_allclose(F.freqresp(f, 1.0), _factor_form(f, 1.0, **MIXED), rtol=1e-12)
+    np.testing.assert_allclose(F.scaled(-2.5).freqresp(f, 1.0), _factor_form(f, 1.0, **{**MIXED, "gain": -1.75}),
+                               rtol=1e-12)
+    for samples in (5, -3):
+        G = F.shifted(samples)
+        assert G.shift == -2 + samples and G.gain == 0.7
+        np.testing.assert_allclose(G.freqresp(f, 1.0), _factor_form(f, 1.0, **{**MIXED, "shift": -2 + samples}),
+                                   rtol=1e-12)
+    assert F.shifted(-3).preview() == F.preview() + 3 and F.shifted(2).preview() == F.preview() - 2
+    assert F.scaled(2.0).preview() == F.preview()
+
+
+def test_zero_tail_ends_the_input_with_the_record():
+    """tail="zero": nothing after the record, so the anticausal part sees no held end value. Oracle: the impulse
+    response of 1/(1 - 0.5 z), h[-k] = 0.5^k (closed form), summed over the record padded with zeros, or with its
+    last value for tail="hold"; an advance of 3 samples reads zeros past the end."""
+    F = DigitalFilter.from_factors(anti_poles=[0.5])
+    x = np.array([0.0, 1.0, 2.0, 2.0, 3.0])
+    for tail, after in (("zero", 0.0), ("hold", 3.0)):
+        padded = np.concatenate([x, np.full(80, after)])
+        expected = [np.dot(0.5 ** np.arange(padded.size - n), padded[n:]) for n in range(x.size)]
+        np.testing.assert_allclose(F.apply(x, pre=0, tail=tail).output, expected, rtol=1e-14)
+    np.testing.assert_array_equal(DigitalFilter.from_factors(shift=-3).apply(x, tail="zero").output,
+                                  [0, 1, 2, 2, 3, 0, 0, 0])
+
+
+def test_apply_causal_refuses_a_noncausal_filter_by_name():
+    for F in (DigitalFilter.from_factors(shift=-1), DigitalFilter.from_factors(anti_poles=[0.5])):
+        with pytest.raises(ValueError) as exc:
+            F.apply_causal(np.ones(3))
+        assert str(exc.value) == "apply_causal needs a causal filter (no advance, no anticausal part)"
+
+
+def test_preview_is_the_slowest_decay_plus_the_sections_span(d100):
+    """anticausal_length (its docstring): ceil(log tol / log r) samples for the slowest anticausal pole's r^k to fall
+    below tol, plus 2 samples per anticausal section (each numerator reaches z^2); preview adds the advance.
+    Closed forms: one pole at 0.5 (0.5^40 < 1e-12 <= 0.5^39); ZPETC of Table I, whose anticausal part is the FIR
+    N_u(z) of the n_u = 7 unstable zeros: its response starts exactly d + n_u = 8 samples early (everything before
+    is exactly zero), in 4 sections (one padding sample); the non-causal inverse, whose slowest anticausal pole is
+    1 / min |z_u| (the model's zeros), and whose response beyond the preview is below tol."""
+    single = DigitalFilter.from_factors(anti_poles=[0.5])
+    assert single.preview() == 40 + 2 and single.preview(1e-6) == 20 + 2      # 0.5^20 < 1e-6 <= 0.5^19
+    zu = d100.unstable_zeros()
+    n_u, d = zu.size, d100.delay
+    assert n_u == 7 and d == 1
+    x = np.zeros(50)
+    x[0] = 1.0
+    zp = zpetc_filter(d100)
+    out = zp.apply(x, tail="zero")
+    assert out.start == d + n_u + 1 == zp.preview()
+    assert np.all(out.output[:out.start - (d + n_u)] == 0.0) and out.output[out.start - (d + n_u)] != 0.0
+    nc = noncausal_filter(d100)
+    r = 1.0 / np.min(np.abs(zu))
+    decay = int(np.ceil(np.log(1e-12) / np.log(r)))
+    assert nc.preview() == d + n_u + decay + 2 * 4
+    anti = DigitalFilter(sos=np.zeros((0, 6)), anti_sos=nc.anti_sos)
+    h = np.abs(anti.apply(x, pre=anti.preview() + 2000, tail="zero").output)
+    assert np.max(h[:2000]) < 1e-12 * np.max(h)
