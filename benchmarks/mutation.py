@@ -169,6 +169,68 @@ NOTES: dict[str, str] = {
     'aa2c67e70c': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
     '7efaa60da2': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
     'b843ac218e': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    # ffcore/filters.py, the rest of its survivors (17 Dec 2026): killed by tests/test_filters.py, or equivalent
+    'ae676eb5f6': "equivalent: a section without denominator terms (1, 0, 0) has its np.roots at the origin, and |0| "
+                  "never raises the radius above its start 0.0",
+    '1ca26805c8': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span (ZPETC's "
+                  "extra sections of origin roots lengthen its FIR preview d + n_u)",
+    '719c4ad2c9': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span (the "
+                  "non-causal inverse's extra sections lengthen its preview)",
+    'ce4e123ea5': "equivalent: scipy (>= 1.8; the project needs >= 1.11) documents pairing=None as 'nearest' for a "
+                  "digital filter (analog=False)",
+    '662d667d74': "equivalent: scipy (>= 1.8; the project needs >= 1.11) documents the default pairing=None as 'nearest' "
+                  "for a digital filter (analog=False)",
+    '746d221965': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(ZPETC's FIR span d + n_u)",
+    'e91d920952': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(ZPETC's FIR span d + n_u)",
+    'cda3b03ffe': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(one anticausal pole at 0.5: 40 + 2 samples)",
+    '67c952c648': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(one anticausal pole at 0.5: 40 + 2 samples)",
+    '169d6508e5': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(one anticausal pole at 0.5: 40 + 2 samples)",
+    'a4a5dac6c3': "equivalent (to rounding): for shift >= 0 one more held sample follows the record; the causal sections "
+                  "never carry it back, [:n_out] cuts it, and the anticausal part starts from zi = its steady state for "
+                  "end_value, which one more sample of end_value leaves where it is",
+    'ea9f2171fa': "killed now by tests/test_filters.py::test_zero_tail_ends_the_input_with_the_record",
+    '196f259c3a': "equivalent: at shift 0 the else branch takes v[0:n_out], what concatenating no zeros and cutting at "
+                  "n_out gives (v has n_out samples when there is no advance)",
+    'b3ad86d467': "equivalent: shift is an int, so shift >= 1 is shift > 0, and at shift 0 the else branch takes "
+                  "v[0:n_out], the same samples",
+    '13e78194df': "killed now by tests/test_filters.py::test_apply_causal_refuses_a_noncausal_filter_by_name",
+    '028886066c': "equivalent: apply_causal runs only for a causal filter (checked just before), whose preview() is "
+                  "max(0, -shift) = 0 with no anticausal section: pre=None means pre=0",
+    '964b6aad2b': "equivalent: apply_causal runs only for a causal filter (checked just before), whose preview() is "
+                  "max(0, -shift) = 0 with no anticausal section: the default pre is 0",
+    '71e17a10ad': "equivalent (to rounding): 1 Hz at dt = 1 s is a full turn of the unit circle, exp(-2 pi j) = "
+                  "1 + 2.4e-16j; Table I's DC gain and the ACI's are the same doubles",
+    '7e37057993': "equivalent: at f = 0 the angle 2 pi f dt is 0 for any dt",
+    '14ba650a0b': "equivalent: from_zpk reads only poles.size before from_factors converts the roots to complex",
+    'e824925578': "equivalent: anti_sos.shape[1] is 6 for every filter (the layout; the empty one is (0, 6)), so the "
+                  "branch is never taken, and anticausal_length of no section is 2 * 0 = 0: advance + 0",
+    '208dd1756f': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part",
+    'dd7483871f': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part",
+    '05155dc2c3': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '4bcdfee9fc': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    'badb69a5b0': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '205d5fef86': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '8f32fc5877': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    'f868758dfc': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '0cbb492d17': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '86f663655e': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    'd09d1b7d76': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '065cbb729c': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
     # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
