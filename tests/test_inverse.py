@@ -274,3 +274,29 @@ def test_zpetc_refuses_an_unstable_zero_at_one_by_name(biproper):
     with pytest.raises(ValueError) as exc:
         zpetc_filter(at_one)
     assert str(exc.value) == "an unstable zero lies at z = 1: ZPETC's gain N_u(1) is zero"
+
+
+def test_best_truncation_keeps_a_needed_advance_and_the_full_preview_when_nothing_settles(d100):
+    """A minimum-phase model (G(s) = 3 (s + 40000/3) / ((s + 3000)^2 + 4000^2), 50 kHz) tracking a unit step at
+    sample 0: its exact inverse starts one sample early (the relative degree), and only then is y = 1 from sample 0
+    on (total 1, the least possible: y(-1) = 0 is outside the band); dropping that sample leaves y(1) = 1 - g2 u(-1)
+    outside. Oracle: both commands played by scipy's dlsim of the ZOH of the tf (cont2discrete). A band no record
+    holds (1e-20 m) gives the full pre-actuation back."""
+    import scipy.signal as sig
+    from ffcore import ContinuousModel
+    from ffcore.inverse import best_truncation
+
+    d = zoh(ContinuousModel.from_zpk([complex(-3000, 4000), complex(-3000, -4000)], [-40000.0 / 3.0], 3.0), 50e3)
+    out = noncausal_filter(d).apply(np.ones(600))
+    assert out.start == 1
+    numd, dend, _ = sig.cont2discrete((3.0 * np.array([1.0, 40000.0 / 3.0]), [1.0, 6000.0, 25e6]), d.dt)
+    totals = []
+    for P in (0, 1):
+        u = out.output[out.start - P:]
+        _, y = sig.dlsim((np.trim_zeros(numd.ravel(), "f"), dend, d.dt), u)
+        totals.append(settle_index(y.ravel(), 1.0, 1e-6, start=first_applied_index(u)))
+    assert totals[1] == 1 and first_applied_index(out.output) == 0 and totals[0] > totals[1]
+    assert best_truncation(out.output, out.start, d, 1.0, 1e-6) == 1
+    yd = make_profile("trapezoid", 500e-6, 2.0, A_300G).sample(d100.dt, 300).position
+    full = noncausal_filter(d100).apply(yd)
+    assert best_truncation(full.output, full.start, d100, 500e-6, 1e-20) == full.start
