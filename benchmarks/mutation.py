@@ -231,6 +231,35 @@ NOTES: dict[str, str] = {
                   "(shifted had no test)",
     '065cbb729c': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
                   "(shifted had no test)",
+    # ffcore/inverse.py (run of 17 Dec 2026, after best_truncation became an exact scan and inverse_group_delay a
+    # closed form: the coarse-to-fine scan's grid constants and the phase difference's frequency are gone)
+    '5a285a400d': "equivalent: a radius the ACI accepts (aci_filter is called first) leaves no zero in [radius, 1) "
+                  "(_refuse_inner_zeros), so it splits the zeros as the default 1 does",
+    '3a200f015d': "equivalent: total() reads s.index = max(last outside + 1, start); the model's output before the "
+                  "first applied sample is (numerically) zero, outside the band for |target| >= epsilon, so last + 1 "
+                  ">= start there (and for |target| < epsilon nothing before start is outside): start never decides",
+    '3711fc00c1': "equivalent: first_applied(None) is 0 (a NaN scale applies nothing), and start never decides "
+                  "s.index (see 3a200f015d)",
+    '99d5729f52': "equivalent: the model's filter is causal (no advance, no anticausal part): its preview() is 0, "
+                  "what pre=0 asks",
+    'c624d2419c': "equivalent: the model's filter is causal (no advance, no anticausal part): its default preview is "
+                  "0, what pre=0 asks",
+    '06880c732c': "equivalent: one more (zero) output sample before the record adds 1 to every finite total; the "
+                  "order of the totals, the ties and the bound P < best_v (one more P tried, whose total is > P) "
+                  "give the same P",
+    '1e917a76db': "equivalent: trying P = full_pre again gives the total it already has: neither smaller nor a tie "
+                  "with a smaller P",
+    '848767b244': "equivalent: P = best_v could only win as a tie with a smaller P while the best is still the full "
+                  "pre-actuation, whose total would then be below full_pre: settled before sample 0, where the "
+                  "output is at rest outside the band",
+    '0e5c7b61b2': "killed now by tests/test_inverse.py::"
+                  "test_best_truncation_keeps_a_needed_advance_and_the_full_preview_when_nothing_settles (the full "
+                  "pre-actuation is the unique best there)",
+    'a98778878f': "equivalent: P counts up from 0 below full_pre, and best_P is full_pre or a P already passed: "
+                  "P == best_P never happens",
+    '36e3f240f4': "differs only for a radius of exactly 1.0 + 1e-12, the rounding allowance's edge (left as the "
+                  "boundary convention; 1 + 5e-13 taken and 1 + 1e-9 refused by tests/test_inverse.py)",
+    '37fabf7790': "gone: inverse_group_delay is a closed form now",
     # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
