@@ -259,7 +259,6 @@ NOTES: dict[str, str] = {
                   "P == best_P never happens",
     '36e3f240f4': "differs only for a radius of exactly 1.0 + 1e-12, the rounding allowance's edge (left as the "
                   "boundary convention; 1 + 5e-13 taken and 1 + 1e-9 refused by tests/test_inverse.py)",
-    '37fabf7790': "gone: inverse_group_delay is a closed form now",
     # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
