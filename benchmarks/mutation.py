@@ -257,6 +257,11 @@ NOTES: dict[str, str] = {
                   "pre-actuation is the unique best there)",
     'a98778878f': "equivalent: P counts up from 0 below full_pre, and best_P is full_pre or a P already passed: "
                   "P == best_P never happens",
+    'e05f5ac2d7': "killed now by tests/test_inverse.py::"
+                  "test_a_zero_on_the_unit_circle_is_refused_as_an_unstable_pole_not_a_radius",
+    '3ce1cf98e1': "equivalent in the message: the set only merges a conjugate pair's magnitudes, which are the same "
+                  "double; rounding to 13 digits instead of 12 differs only for two zero pairs whose magnitudes "
+                  "agree to 1e-12 but not 1e-13, and both would print as the same 6-digit number",
     '36e3f240f4': "differs only for a radius of exactly 1.0 + 1e-12, the rounding allowance's edge (left as the "
                   "boundary convention; 1 + 5e-13 taken and 1 + 1e-9 refused by tests/test_inverse.py)",
     # ffcore/discretize.py (run of 17 Dec 2026)

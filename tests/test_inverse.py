@@ -300,3 +300,16 @@ def test_best_truncation_keeps_a_needed_advance_and_the_full_preview_when_nothin
     yd = make_profile("trapezoid", 500e-6, 2.0, A_300G).sample(d100.dt, 300).position
     full = noncausal_filter(d100).apply(yd)
     assert best_truncation(full.output, full.start, d100, 500e-6, 1e-20) == full.start
+
+
+@pytest.mark.parametrize("build, part", [(noncausal_filter, "anti_poles"), (aci_filter, "poles")])
+def test_a_zero_on_the_unit_circle_is_refused_as_an_unstable_pole_not_a_radius(biproper, build, part):
+    """A zero at z = -1 exactly (on the circle, so unstable at radius 1) becomes the pole 1/z = -1 of the inverse:
+    refused as an unstable pole; the radius message is for zeros inside the circle only."""
+    import dataclasses
+
+    d = zoh(biproper, 50e3)
+    on_circle = dataclasses.replace(d, zeros=np.array([-1.0, d.zeros[np.abs(d.zeros) < 1][0]]))
+    with pytest.raises(ValueError) as exc:
+        build(on_circle)
+    assert str(exc.value) == f"{part}: |(-1-0j)| >= 1 would make the filter unstable"
