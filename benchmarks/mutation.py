@@ -169,6 +169,101 @@ NOTES: dict[str, str] = {
     'aa2c67e70c': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
     '7efaa60da2': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
     'b843ac218e': 'equivalent: the roots are sorted into conjugate pairs by zpk2sos, which takes real roots as floats or complex alike',
+    # ffcore/filters.py, the rest of its survivors (17 Dec 2026): killed by tests/test_filters.py, or equivalent
+    'ae676eb5f6': "equivalent: a section without denominator terms (1, 0, 0) has its np.roots at the origin, and |0| "
+                  "never raises the radius above its start 0.0",
+    '1ca26805c8': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span (ZPETC's "
+                  "extra sections of origin roots lengthen its FIR preview d + n_u)",
+    '719c4ad2c9': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span (the "
+                  "non-causal inverse's extra sections lengthen its preview)",
+    'ce4e123ea5': "equivalent: scipy (>= 1.8; the project needs >= 1.11) documents pairing=None as 'nearest' for a "
+                  "digital filter (analog=False)",
+    '662d667d74': "equivalent: scipy (>= 1.8; the project needs >= 1.11) documents the default pairing=None as 'nearest' "
+                  "for a digital filter (analog=False)",
+    '746d221965': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(ZPETC's FIR span d + n_u)",
+    'e91d920952': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(ZPETC's FIR span d + n_u)",
+    'cda3b03ffe': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(one anticausal pole at 0.5: 40 + 2 samples)",
+    '67c952c648': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(one anticausal pole at 0.5: 40 + 2 samples)",
+    '169d6508e5': "killed now by tests/test_filters.py::test_preview_is_the_slowest_decay_plus_the_sections_span "
+                  "(one anticausal pole at 0.5: 40 + 2 samples)",
+    'a4a5dac6c3': "equivalent (to rounding): for shift >= 0 one more held sample follows the record; the causal sections "
+                  "never carry it back, [:n_out] cuts it, and the anticausal part starts from zi = its steady state for "
+                  "end_value, which one more sample of end_value leaves where it is",
+    'ea9f2171fa': "killed now by tests/test_filters.py::test_zero_tail_ends_the_input_with_the_record",
+    '196f259c3a': "equivalent: at shift 0 the else branch takes v[0:n_out], what concatenating no zeros and cutting at "
+                  "n_out gives (v has n_out samples when there is no advance)",
+    'b3ad86d467': "equivalent: shift is an int, so shift >= 1 is shift > 0, and at shift 0 the else branch takes "
+                  "v[0:n_out], the same samples",
+    '13e78194df': "killed now by tests/test_filters.py::test_apply_causal_refuses_a_noncausal_filter_by_name",
+    '028886066c': "equivalent: apply_causal runs only for a causal filter (checked just before), whose preview() is "
+                  "max(0, -shift) = 0 with no anticausal section: pre=None means pre=0",
+    '964b6aad2b': "equivalent: apply_causal runs only for a causal filter (checked just before), whose preview() is "
+                  "max(0, -shift) = 0 with no anticausal section: the default pre is 0",
+    '71e17a10ad': "equivalent (to rounding): 1 Hz at dt = 1 s is a full turn of the unit circle, exp(-2 pi j) = "
+                  "1 + 2.4e-16j; Table I's DC gain and the ACI's are the same doubles",
+    '7e37057993': "equivalent: at f = 0 the angle 2 pi f dt is 0 for any dt",
+    '14ba650a0b': "equivalent: from_zpk reads only poles.size before from_factors converts the roots to complex",
+    'e824925578': "equivalent: anti_sos.shape[1] is 6 for every filter (the layout; the empty one is (0, 6)), so the "
+                  "branch is never taken, and anticausal_length of no section is 2 * 0 = 0: advance + 0",
+    '208dd1756f': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part",
+    'dd7483871f': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part",
+    '05155dc2c3': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '4bcdfee9fc': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    'badb69a5b0': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '205d5fef86': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '8f32fc5877': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    'f868758dfc': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '0cbb492d17': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '86f663655e': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    'd09d1b7d76': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    '065cbb729c': "killed now by tests/test_filters.py::test_scaled_and_shifted_keep_every_part "
+                  "(shifted had no test)",
+    # ffcore/inverse.py (run of 17 Dec 2026, after best_truncation became an exact scan and inverse_group_delay a
+    # closed form: the coarse-to-fine scan's grid constants and the phase difference's frequency are gone)
+    '5a285a400d': "equivalent: a radius the ACI accepts (aci_filter is called first) leaves no zero in [radius, 1) "
+                  "(_refuse_inner_zeros), so it splits the zeros as the default 1 does",
+    '3a200f015d': "equivalent: total() reads s.index = max(last outside + 1, start); the model's output before the "
+                  "first applied sample is (numerically) zero, outside the band for |target| >= epsilon, so last + 1 "
+                  ">= start there (and for |target| < epsilon nothing before start is outside): start never decides",
+    '3711fc00c1': "equivalent: first_applied(None) is 0 (a NaN scale applies nothing), and start never decides "
+                  "s.index (see 3a200f015d)",
+    '99d5729f52': "equivalent: the model's filter is causal (no advance, no anticausal part): its preview() is 0, "
+                  "what pre=0 asks",
+    'c624d2419c': "equivalent: the model's filter is causal (no advance, no anticausal part): its default preview is "
+                  "0, what pre=0 asks",
+    '06880c732c': "equivalent: one more (zero) output sample before the record adds 1 to every finite total; the "
+                  "order of the totals, the ties and the bound P < best_v (one more P tried, whose total is > P) "
+                  "give the same P",
+    '1e917a76db': "equivalent: trying P = full_pre again gives the total it already has: neither smaller nor a tie "
+                  "with a smaller P",
+    '848767b244': "equivalent: P = best_v could only win as a tie with a smaller P while the best is still the full "
+                  "pre-actuation, whose total would then be below full_pre: settled before sample 0, where the "
+                  "output is at rest outside the band",
+    '0e5c7b61b2': "killed now by tests/test_inverse.py::"
+                  "test_best_truncation_keeps_a_needed_advance_and_the_full_preview_when_nothing_settles (the full "
+                  "pre-actuation is the unique best there)",
+    'a98778878f': "equivalent: P counts up from 0 below full_pre, and best_P is full_pre or a P already passed: "
+                  "P == best_P never happens",
+    'e05f5ac2d7': "killed now by tests/test_inverse.py::"
+                  "test_a_zero_on_the_unit_circle_is_refused_as_an_unstable_pole_not_a_radius",
+    '3ce1cf98e1': "equivalent in the message: the set only merges a conjugate pair's magnitudes, which are the same "
+                  "double; rounding to 13 digits instead of 12 differs only for two zero pairs whose magnitudes "
+                  "agree to 1e-12 but not 1e-13, and both would print as the same 6-digit number",
+    '36e3f240f4': "differs only for a radius of exactly 1.0 + 1e-12, the rounding allowance's edge (left as the "
+                  "boundary convention; 1 + 5e-13 taken and 1 + 1e-9 refused by tests/test_inverse.py)",
     # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
