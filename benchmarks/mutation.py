@@ -47,6 +47,7 @@ class Target:
     tests: tuple[str, ...]          # the tests that cover it (pytest selection)
     env: dict = field(default_factory=dict)
     why_tests: str = ""
+    deselect: tuple[str, ...] = ()  # tests of those files left out (pytest node ids), with why in why_tests
 
 
 TARGETS = [
@@ -63,7 +64,20 @@ TARGETS = [
     Target("optimal", "ffcore/optimal.py", ("tests/test_optimal.py",)),
     Target("master", "ffc/cosim/master.py", ("tests/test_cosim.py", "tests/test_cosim_master.py",
                                              "tests/test_cosim_native_loop.py", "tests/test_fmi3.py"),
-           why_tests="the FMUs are built once beforehand (FFC_TEST_FMU_DIR) instead of in every mutant's run"),
+           why_tests="the FMUs, the Kestrel servo and its native controller are built once beforehand "
+                     "(FFC_TEST_FMU_DIR) instead of in every mutant's run; left out: the three `ffc cosim` CLI "
+                     "tests (the master runs in a subprocess there, where mutmut sees no call, so it never runs "
+                     "them for a mutant: they only cost its stats run 2 min) and the pythonfmu pair's variants "
+                     "of the in-process and y - y* tests (the same master lines as the native pair's variant "
+                     "through fmpy, 3 to 10 times slower; the pythonfmu pair still runs in the vendor servo, "
+                     "Kestrel, Ctrl-C and python-loop tests)",
+           deselect=("tests/test_cosim.py::test_cli_cosim_writes_every_trial",
+                     "tests/test_cosim.py::test_cli_cosim_hold_plays_the_final_command_and_checks_the_band",
+                     "tests/test_fmi3.py::test_cli_cosim_with_the_fmi3_plant",
+                     "tests/test_cosim.py::test_cosim_trials_equal_the_in_process_iterations"
+                     "[StagePlant-ILCController-python]",
+                     "tests/test_cosim.py::test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample"
+                     "[StagePlant-ILCController-python]")),
 ]
 C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", ("tests/test_engine.py",),
                   why_tests="each mutant compiled; the survivors of test_engine.py run again with "
@@ -213,7 +227,8 @@ def _config(target: Target) -> str:
         'source_paths = ["ffcore", "ffc"]',
         f'only_mutate = ["{target.path}"]',
         'also_copy = ["models", "tests", "build_fmus.py"]',
-        f"pytest_add_cli_args_test_selection = {json.dumps(list(target.tests))}",
+        "pytest_add_cli_args_test_selection = "
+        + json.dumps([*target.tests, *(f"--deselect={t}" for t in target.deselect)]),
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x", "-o", "addopts="]',
         f"disable_mutation_types = {json.dumps(DISABLED)}",
         "timeout_multiplier = 5.0",
@@ -517,7 +532,8 @@ def _fmu_dir() -> Path:
     """The FMUs the master's tests use, built once (the tests' own fixture would build them per mutant)."""
     out = Path(tempfile.mkdtemp(prefix="ffc-mutation-fmus-"))
     code = ("import sys; sys.path.insert(0, 'tests'); from pathlib import Path; import conftest; "
-            f"conftest.build_test_fmus(Path({str(out)!r}))")
+            f"conftest.build_test_fmus(Path({str(out)!r})); "
+            f"conftest.native_available() and conftest.build_kestrel_fmus(Path({str(out)!r}))")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, env=_env(out, TARGETS[0]))
     return out
 

@@ -216,14 +216,54 @@ def shared_dir():
     return find()
 
 
-@pytest.fixture(scope="session")
-def fmi3_servo_fmu(tmp_path_factory):
-    """The Kestrel FMI 3.0 test servo (tests/vendor/fmi3_servo), built once; skips without a C compiler."""
-    if not native_available():
-        pytest.skip("no C compiler to build the FMI 3.0 test servo")
+# the Kestrel servo's test move: a 2 ms triangle (2 sqrt(L / a)) within its 5 ms trial
+KESTREL_MOVE = {"length_m": 200e-6, "a_max_m_s2": 200.0, "tail_s": 5e-3}
+KESTREL_CONTROLLER = "KestrelController.fmu"
+
+
+def export_kestrel_controller(path: pathlib.Path) -> pathlib.Path:
+    """The native FMI 2.0 controller generated for the Kestrel servo's model and KESTREL_MOVE, at `path`."""
+    from ffc.native import export_native_controller
+    from vendor.fmi3_servo.build import MODEL_FILE
+
+    return export_native_controller(path, model_file=MODEL_FILE, parameters=KESTREL_MOVE)
+
+
+def build_kestrel_fmus(out: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
+    """The Kestrel FMI 3.0 test servo (tests/vendor/fmi3_servo) and its native controller, into `out` (both
+    need a C compiler)."""
     from vendor.fmi3_servo.build import build_fmi3_servo
 
-    return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
+    return build_fmi3_servo(out), export_kestrel_controller(out / KESTREL_CONTROLLER)
+
+
+def _prebuilt(name: str) -> pathlib.Path | None:
+    """FMU `name` of the folder ``$FFC_TEST_FMU_DIR`` names, if it is there (benchmarks/mutation.py builds
+    them once for every mutant's run)."""
+    folder = os.environ.get("FFC_TEST_FMU_DIR")
+    path = pathlib.Path(folder) / name if folder else None
+    return path if path is not None and path.is_file() else None
+
+
+@pytest.fixture(scope="session")
+def fmi3_servo_fmu(tmp_path_factory):
+    """The Kestrel FMI 3.0 test servo (tests/vendor/fmi3_servo), built once (or prebuilt in
+    ``$FFC_TEST_FMU_DIR``); skips without a C compiler."""
+    if not native_available():
+        pytest.skip("no C compiler to build the FMI 3.0 test servo")
+    from vendor.fmi3_servo.build import build_fmi3_servo, model_identifier
+
+    return _prebuilt(f"{model_identifier()}.fmu") or build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
+
+
+@pytest.fixture(scope="session")
+def kestrel_controller_fmu(tmp_path_factory):
+    """The native FMI 2.0 controller for the Kestrel servo's model and KESTREL_MOVE, built once (or prebuilt
+    in ``$FFC_TEST_FMU_DIR``); skips without a C compiler."""
+    if not native_available():
+        pytest.skip("no C compiler to build the native controller")
+    return _prebuilt(KESTREL_CONTROLLER) or export_kestrel_controller(
+        tmp_path_factory.mktemp("kestrel-controller") / KESTREL_CONTROLLER)
 
 
 def require_shared(what: str) -> pathlib.Path:

@@ -22,15 +22,24 @@ from conftest import A_300G, VENDOR, native_available
 C_COMPILER = pytest.mark.skipif(not native_available(), reason="no C compiler for the native FMUs and the C loop")
 
 
-def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_model):
-    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m.
+LOOPS = pytest.mark.parametrize("plant, controller, stepping", [
+    ("StagePlant", "ILCController", "python"),
+    pytest.param("StagePlantNative", "ILCControllerNative", "python", marks=C_COMPILER),
+    pytest.param("StagePlantNative", "ILCControllerNative", "c", marks=C_COMPILER),   # the C stepping loop
+])
+
+
+@LOOPS
+def test_cosim_trials_equal_the_in_process_iterations(fmu_dir, tmp_path, paper_model, plant, controller, stepping):
+    """Issue 4 part 4: trial k of the FMUs == in-process ILC iteration k, k = 0..7, to 1e-9 m; the pythonfmu
+    pair, the native pair through fmpy, and the native pair in the C loop.
 
     Both fix the final value by the model (the built-in plant's longer record would otherwise let the
     in-process run correct it from the record's steady end, which the 10 ms FMU trial cannot)."""
-    setup = CosimSetup.load(fmu_dir / "StagePlant.fmu", fmu_dir / "ILCController.fmu",
+    setup = CosimSetup.load(fmu_dir / f"{plant}.fmu", fmu_dir / f"{controller}.fmu",
                             controller_params={"learning_state_file": str(tmp_path / "ls.json"),
                                                "final_value": "model"})
-    trials = run_trials(setup, 8, progress=lambda _m: None)
+    trials = run_trials(setup, 8, progress=lambda _m: None, stepping=stepping)
     spec = Spec(500e-6, 1e-6, 2.0, A_300G, 100e3)
     ref = run_learning("x", spec, load_model(), PhysicalPlant(paper_model, HARDWARE_LIKE), profile_kind="trapezoid",
                        initial="aci", reference="model", options=ILCOptions(max_iterations=7), final_value="model",
@@ -147,11 +156,7 @@ def test_cli_cosim_hold_plays_the_final_command_and_checks_the_band(fmu_dir, tmp
     assert peak == pytest.approx(np.max(np.abs(rec[:n, 1])), rel=1e-3) and "trial 1 max slew" in r.stderr
 
 
-@pytest.mark.parametrize("plant, controller, stepping", [
-    ("StagePlant", "ILCController", "python"),
-    pytest.param("StagePlantNative", "ILCControllerNative", "python", marks=C_COMPILER),
-    pytest.param("StagePlantNative", "ILCControllerNative", "c", marks=C_COMPILER),   # the C stepping loop
-])
+@LOOPS
 def test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample(fmu_dir, tmp_path, d100, plant, controller,
                                                                     stepping):
     """e[k] = y[k] - y*[k] at every sample of every trial, y* = G u* computed here from trial 0's command (the

@@ -14,8 +14,6 @@ from conftest import native_available
 
 pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler for the native FMUs and the C loop")
 
-from vendor.fmi3_servo.build import MODEL_FILE, build_fmi3_servo  # noqa: E402
-
 from ffc.cosim import CosimSetup, FMUError, run_trial, run_trials  # noqa: E402
 
 
@@ -44,17 +42,12 @@ def test_c_loop_gives_the_python_loops_trials(fmu_dir, tmp_path, controller):
     assert json.loads(out["c"][1])["trial"] == 3
 
 
-def test_c_loop_with_an_fmi3_plant_and_an_fmi2_controller(fmu_dir, tmp_path):
+def test_c_loop_with_an_fmi3_plant_and_an_fmi2_controller(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path):
     """The Kestrel servo (FMI 3.0, tests/vendor/fmi3_servo) against the native FMI 2.0 controller generated for
     its model."""
-    from ffc.native import export_native_controller
-
-    kestrel = build_fmi3_servo(tmp_path / "k")
-    move = {"length_m": 200e-6, "a_max_m_s2": 200.0, "tail_s": 5e-3}
-    ctl = export_native_controller(tmp_path / "Kc.fmu", model_file=MODEL_FILE, parameters=move)
     runs = {}
     for stepping in ("python", "c"):
-        setup = CosimSetup.load(kestrel, ctl, plant_input="setpoint", plant_output="encoder",
+        setup = CosimSetup.load(fmi3_servo_fmu, kestrel_controller_fmu, plant_input="setpoint", plant_output="encoder",
                                 controller_params={"learning_state_file": str(tmp_path / f"{stepping}.json")})
         runs[stepping] = _records(setup, 2, stepping)
     _same(runs["python"], runs["c"])

@@ -23,7 +23,7 @@ from fmpy.validation import validate_fmu
 from ffc.cosim import CosimSetup, FMUError, Slave, drive, inspect_fmu, run_trials
 from ffcore import load_model
 
-from conftest import native_available
+from conftest import KESTREL_MOVE, native_available
 from vendor.fmi3_servo.build import MODEL_FILE, build_fmi3_servo, compile_servo, instantiation_token
 
 pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler ($CC, cc, gcc) to build the FMI 3.0 test servo")
@@ -31,12 +31,11 @@ pytestmark = pytest.mark.skipif(not native_available(), reason="no C compiler ($
 T_LOOP = 1 / 25e3           # the drive's loop period (loop_rate_hz default) [s]
 WN = 2 * math.pi * 400.0    # wn_hz default [rad/s]
 ZETA = 0.8
-MOVE = {"length_m": 200e-6, "a_max_m_s2": 200.0, "tail_s": 5e-3}   # a 2 ms triangle (2 sqrt(L / a))
 
 
 @pytest.fixture(scope="module")
-def kestrel(tmp_path_factory):
-    return build_fmi3_servo(tmp_path_factory.mktemp("kestrel"))
+def kestrel(fmi3_servo_fmu):
+    return fmi3_servo_fmu
 
 
 def step_response(t, amplitude):
@@ -238,12 +237,12 @@ def test_servo_learns_to_settle_through_the_master(fmu_dir, kestrel, tmp_path):
     cannot be followed between ticks, and learning does not try to.)"""
     setup = CosimSetup.load(kestrel, fmu_dir / "ILCController.fmu", plant_input="setpoint", plant_output="encoder",
                             controller_params={"learning_state_file": str(tmp_path / "ls.json"),
-                                               "model_file": str(MODEL_FILE), **MOVE})
+                                               "model_file": str(MODEL_FILE), **KESTREL_MOVE})
     trials = run_trials(setup, 4, progress=lambda _m: None)
     assert trials[0].settle_s is None or trials[0].settle_s > 2.5e-3
     for rec in trials[2:]:
         assert rec.settle_s is not None and rec.settle_s < 2.0e-3
-        assert abs(rec.position[-1] - MOVE["length_m"]) < 1e-6
+        assert abs(rec.position[-1] - KESTREL_MOVE["length_m"]) < 1e-6
     rms = [t.rms_error_m for t in trials]
     assert all(b < a for a, b in zip(rms, rms[1:]))
 
@@ -253,7 +252,7 @@ def test_servo_learns_the_friction_at_its_loop_rate(fmu_dir, kestrel, tmp_path):
     trial 0 misses by more than 1 um; from trial 1 on the whole trajectory tracks within 1 um."""
     setup = CosimSetup.load(kestrel, fmu_dir / "ILCController.fmu", plant_input="setpoint", plant_output="encoder",
                             controller_params={"learning_state_file": str(tmp_path / "ls.json"),
-                                               "model_file": str(MODEL_FILE), **MOVE}, step=T_LOOP)
+                                               "model_file": str(MODEL_FILE), **KESTREL_MOVE}, step=T_LOOP)
     trials = run_trials(setup, 3, progress=lambda _m: None)
     assert trials[0].max_abs_error_m > 1e-6 and trials[0].settle_s > 2.5e-3
     for rec in trials[1:]:
@@ -275,7 +274,7 @@ def test_cli_cosim_with_the_fmi3_plant(fmu_dir, kestrel, tmp_path):
                         "--controller", str(fmu_dir / "ILCController.fmu"),
                         "--plant-input", "setpoint", "--plant-output", "encoder", "--plant-param", "encoder_nm=10",
                         "--controller-param", f"model_file={MODEL_FILE}",
-                        *[f"--controller-param={k}={v}" for k, v in MOVE.items()],
+                        *[f"--controller-param={k}={v}" for k, v in KESTREL_MOVE.items()],
                         "--trials", "2", "--out", str(out), "--quiet"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.glob("trial_*.csv")) == ["trial_000.csv", "trial_001.csv"]
@@ -284,7 +283,7 @@ def test_cli_cosim_with_the_fmi3_plant(fmu_dir, kestrel, tmp_path):
     trial = np.loadtxt(out / "trial_001.csv", delimiter=",", skiprows=1)
     counts = trial[:, 2] / 10e-9                                 # position_m in whole 10 nm counts
     assert np.max(np.abs(counts - np.round(counts))) < 1e-6
-    assert abs(trial[-1, 2] - MOVE["length_m"]) < 1e-6
+    assert abs(trial[-1, 2] - KESTREL_MOVE["length_m"]) < 1e-6
 
 
 # ---------------------------------------------------------------------- (6) refusals through the master
