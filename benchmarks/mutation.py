@@ -105,6 +105,22 @@ NOTES: dict[str, str] = {
                   "+0.0, equal)",
     '89a0b6f8fc': "equivalent: noise is None exactly when std = 0 (PhysicalPlant.simulate), and measure() adds the "
                   "noise sample only when std > 0: the 1.0 is never added",
+    # ffcore/ilc.py (run of 17 Dec 2026)
+    '1bcebd2320': "equivalent: an integer error record becomes float in the adjoint's filtering and the products "
+                  "that follow (isfinite takes either)",
+    '974965b855': "equivalent: an integer error record becomes float in the adjoint's filtering and the products "
+                  "that follow (isfinite takes either)",
+    '6d363b9979': 'equivalent: gradient_update takes safe_step(model) itself when given alpha = None',
+    '3c21fdcc20': 'equivalent: options.alpha is None exactly when the else branch would run, and gradient_update '
+                  'then takes safe_step(model) itself (or the line search, which ignores alpha)',
+    'f5013e307c': 'equivalent: the loop always ends at it == max_iterations (the break before the update), so a '
+                  'longer range is never reached',
+    '9c8c0d59a1': "equivalent: u + du is float64 for any real du the law returns (a float32 one converts exactly), and "
+                  "max |du| is the same number",
+    'd8869d3a73': "equivalent: u + du is float64 for any real du the law returns (a float32 one converts exactly), and "
+                  "max |du| is the same number",
+    '2048d8074d': 'equivalent: with tol_error = 0 the second condition, max |e| < 0, is never true',
+    'cc03b40f0a': 'equivalent: with tol_update = 0 the second condition, max |du| < 0, is never true',
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',

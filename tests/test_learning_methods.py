@@ -1,5 +1,7 @@
 """Update laws beside Algorithm 1 (ffcore.ilc_methods) and learning toward the LP optimum (ffc.reproduce.learning_comparison)."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -228,3 +230,163 @@ def test_ffc_learn_method_option(capsys):
     assert main(["learn", "--method", "norm-optimal", "--weight", "0.02", "--q-filter", "8000", "--iterations", "2",
                  "--initial", "zero", "--profile", "halfsine"]) == 0
     assert "trial 2" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- the laws against independent oracles
+# Oracles: Table I's lifted matrix by scipy's dlsim (tests/oracles.py) in dense least-squares solves, the
+# closed-form gain of a digital Butterworth low-pass (bilinear transform), and scipy's sosfiltfilt on the
+# documented extension with a pad ten times longer than the filter's.
+DT = 1e-5
+
+
+def _krylov_cgls(A, b, k):
+    """The k-th CGLS iterate from 0: argmin ||A x - b|| over K_k(A^T A, A^T b), by a dense orthonormal basis."""
+    basis = [A.T @ b]
+    for _ in range(1, k):
+        basis.append(A.T @ (A @ basis[-1]))
+    Q, _ = np.linalg.qr(np.column_stack(basis))
+    c, *_ = np.linalg.lstsq(A @ Q, b, rcond=None)
+    return Q @ c
+
+
+@pytest.mark.parametrize("hold", [None, 120])
+def test_cg_across_trials_is_cgls_on_the_exact_model(d100, hold):
+    """On the exact linear model, conjugate gradients across trials (PR+, exact step) is CGLS: trial k's
+    correction u_k - u_0 is the k-th Krylov least-squares iterate (dense, Table I by dlsim)."""
+    from oracles import table_i_lifted
+
+    n = 160
+    T = table_i_lifted(n, DT)
+    ref = T @ np.r_[np.zeros(10), np.full(n - 10, 1e-6)]
+    u0 = np.zeros(n)
+    res = learn_with(lambda c, k: d100.simulate(c), d100, u0, ref, target=ref[-1], epsilon=1e-6,
+                     law=LearningLaw(method="cg"), options=ILCOptions(max_iterations=4, hold_from=hold, patience=10))
+    P = _hold_matrix(n, hold)
+    A = T @ P
+    e0 = res.iterations[0].output - ref
+    for k, it in enumerate(res.iterations[1:], start=1):
+        x = P @ _krylov_cgls(A, -e0, k)
+        np.testing.assert_allclose(it.command - u0, x, rtol=0, atol=1e-6 * np.max(np.abs(x)))
+
+
+def test_cg_across_trials_restarts_when_its_direction_does_not_descend(d100):
+    """PR+ with the documented restart (d = -g when d . g >= 0), written out densely (Table I by dlsim) on a plant
+    the model does not match (three times its gain): the corrections agree trial by trial, and the oracle did
+    restart (so the restart rule is what is checked)."""
+    from oracles import table_i_lifted
+
+    n = 120
+    T = table_i_lifted(n, DT)
+    ref = T @ np.r_[np.zeros(10), np.full(n - 10, 1e-6)]
+
+    def plant(c, k):
+        return 3.0 * d100.simulate(c)
+
+    res = learn_with(plant, d100, np.zeros(n), ref, target=ref[-1], epsilon=1e-6, law=LearningLaw(method="cg"),
+                     options=ILCOptions(max_iterations=5, patience=100, growth_tolerance=1e9))
+    u, g_prev, d_prev, restarts = np.zeros(n), None, None, 0
+    for k, it in enumerate(res.iterations):
+        np.testing.assert_allclose(it.command, u, rtol=0, atol=1e-6 * max(np.max(np.abs(u)), 1e-12))
+        e = plant(u, k) - ref
+        g = T.T @ e
+        d = -g
+        if g_prev is not None:
+            beta = max(0.0, float(g @ (g - g_prev)) / float(g_prev @ g_prev))
+            d = -g + beta * d_prev
+            if float(d @ g) >= 0.0:
+                d, restarts = -g, restarts + 1
+        g_prev, d_prev = g, d
+        Td = T @ d
+        u = u + (-float(e @ Td) / float(Td @ Td)) * d
+    assert restarts >= 1
+
+
+def test_cg_and_gauss_newton_take_no_step_on_a_zero_error(d100):
+    """A zero error (or one G^T cannot see: only the first sample, which a strictly proper model's input cannot
+    reach) gives du = 0 and the documented zero-work result."""
+    from ffcore.ilc_methods import make_update
+
+    du, step = make_update(d100, LearningLaw(method="cg"), samples=30)(np.zeros(30))
+    assert step == 0.0 and du.shape == (30,) and not np.any(du)
+    e = np.r_[1e-6, np.zeros(29)]
+    s = gauss_newton_update(d100, e)
+    assert (s.iterations, s.relative_residual, s.predicted_error_norm) == (0, 0.0, 1e-6)
+    assert s.du.shape == (30,) and not np.any(s.du)
+
+
+def test_gauss_newton_solves_to_its_tolerance(d100):
+    """Run long enough, the solve reaches the least-squares solution: an inconsistent e (dense min-norm
+    lstsq of Table I's lifted matrix) and a consistent one e = G x (the predicted error then vanishes); the
+    default truncation is 10 steps; fixed_tail keeps du = 0 from hold_from on."""
+    from oracles import table_i_lifted
+
+    n = 40
+    T = table_i_lifted(n, DT)
+    rng = np.random.default_rng(3)
+    e = rng.standard_normal(n) * 1e-6
+    v, *_ = np.linalg.lstsq(T, -e, rcond=1e-12)
+    s = gauss_newton_update(d100, e, iterations=2000, rtol=1e-12)
+    np.testing.assert_allclose(s.du, v, rtol=0, atol=1e-7 * np.max(np.abs(v)))
+    s = gauss_newton_update(d100, e, iterations=5)          # the normal equations' residual, truncated
+    r = T.T @ (e + T @ s.du)
+    assert s.relative_residual == pytest.approx(np.linalg.norm(r) / np.linalg.norm(T.T @ e), rel=1e-6)
+    consistent = T @ (rng.standard_normal(n) * 1e-6)
+    s = gauss_newton_update(d100, consistent, iterations=2000, rtol=1e-12)
+    assert s.predicted_error_norm < 1e-8 * np.linalg.norm(consistent)
+    assert gauss_newton_update(d100, e).iterations == 10
+    fixed = gauss_newton_update(d100, e, iterations=5, hold_from=25, fixed_tail=True)
+    assert not np.any(fixed.du[25:])
+    A = T[:, :25]
+    np.testing.assert_allclose(fixed.du[:25], _krylov_cgls(A, -e, 5), rtol=0,
+                               atol=1e-8 * np.max(np.abs(fixed.du)))
+    with pytest.raises(LearningError, match=r"^iterations must be an integer >= 1, got 0$"):
+        gauss_newton_update(d100, e, iterations=0)
+
+
+def test_zero_phase_lowpass_against_its_closed_form_and_scipy(d100):
+    """|Q(f)| = |B(f)|^2 = 1 / (1 + (tan(pi f dt) / tan(pi fc dt))^(2 N)) (bilinear Butterworth), N = 2 by default;
+    Q x = scipy's sosfiltfilt on x preceded by zeros and followed by its last value for a pad 10 times longer
+    (nothing then reaches the record from the pad's ends); the cutoff must be in (0, Nyquist)."""
+    fc, f = 4000.0, np.array([1000.0, 8000.0, 20000.0])
+    closed = lambda order: 1 / (1 + (np.tan(np.pi * f * DT) / np.tan(np.pi * fc * DT)) ** (2 * order))  # noqa: E731
+    np.testing.assert_allclose(ZeroPhaseLowpass(fc, DT).gain(f), closed(2), rtol=1e-9)
+    np.testing.assert_allclose(ZeroPhaseLowpass(fc, DT, order=4).gain(f), closed(4), rtol=1e-9)
+    import scipy.signal as sig
+
+    for order in (1, 2, 5):
+        q = ZeroPhaseLowpass(fc, DT, order)
+        x = np.r_[np.zeros(20), np.linspace(0.0, 1e-6, 150), 1e-6 + 1e-7 * np.sin(np.arange(30.0))]
+        pad = 10 * q.pad
+        ext = np.r_[np.zeros(pad), x, np.full(pad, x[-1])]
+        want = sig.sosfiltfilt(sig.butter(order, fc, fs=1 / DT, output="sos"), ext, padtype=None)[pad:pad + x.size]
+        np.testing.assert_allclose(q(x), want, rtol=0, atol=1e-13 * 1e-6)
+    ZeroPhaseLowpass(0.5, DT)
+    for bad in (0.0, 50e3, -1.0):
+        with pytest.raises(LearningError, match=re.escape(f"q_cutoff_hz = {bad!r} Hz must be between 0 and Nyquist "
+                                                          "(50000 Hz)")):
+            ZeroPhaseLowpass(bad, DT)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(method="basis", weight=-1.0), "weight must be a finite number >= 0, got -1.0"),
+    (dict(method="basis", weight=float("inf")), "weight must be a finite number >= 0, got inf"),
+    (dict(weight=float("inf")), "weight must be a positive finite number, got inf"),
+    (dict(estimator="ml"), "estimator 'ml' is unknown; expected one of ('ls', 'iv')"),
+    (dict(basis="fir"), "basis must be a BasisSpec, got 'fir'"),
+    (dict(method="gradient", alpha=0.0), "alpha must be a positive finite number, got 0.0"),
+    (dict(method="gradient", alpha=float("inf")), "alpha must be a positive finite number, got inf"),
+    (dict(inner_tol=0.0), "inner_tol must be in (0, 1), got 0.0"),
+    (dict(inner_tol=1.0), "inner_tol must be in (0, 1), got 1.0"),
+])
+def test_every_law_option_is_checked_at_its_bound(kw, message):
+    with pytest.raises(LearningError, match=f"^{re.escape(message)}$"):
+        LearningLaw(**kw)
+
+
+def test_the_basis_law_takes_a_zero_weight_and_learn_with_reports_progress(d100, aci_case):
+    assert LearningLaw(method="basis", weight=0.0).weight == 0.0
+    u, ref, hold = aci_case
+    seen = []
+    res = learn_with(lambda c, k: d100.simulate(c), d100, u, ref, target=500e-6, epsilon=1e-6,
+                     law=LearningLaw(method="basis"), options=ILCOptions(max_iterations=1), progress=seen.append)
+    assert [it.iteration for it in seen] == [0, 1] and seen == res.iterations
