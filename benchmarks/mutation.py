@@ -58,7 +58,7 @@ TARGETS = [
                                             "tests/test_discretize.py", "tests/test_ilc.py")),
     Target("inverse", "ffcore/inverse.py", ("tests/test_inverse.py", "tests/test_designs.py")),
     Target("ilc", "ffcore/ilc.py", ("tests/test_ilc.py", "tests/test_learning_methods.py")),
-    Target("ilc_methods", "ffcore/ilc_methods.py", ("tests/test_learning_methods.py",)),
+    Target("ilc_methods", "ffcore/ilc_methods.py", ("tests/test_learning_methods.py", "tests/test_norm_optimal.py")),
     Target("plant", "ffcore/plant.py", ("tests/test_plant.py", "tests/test_engine.py", "tests/test_friction.py")),
     Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
     Target("optimal", "ffcore/optimal.py", ("tests/test_optimal.py",)),
@@ -121,6 +121,31 @@ NOTES: dict[str, str] = {
                   "max |du| is the same number",
     '2048d8074d': 'equivalent: with tol_error = 0 the second condition, max |e| < 0, is never true',
     'cc03b40f0a': 'equivalent: with tol_update = 0 the second condition, max |du| < 0, is never true',
+    # ffcore/ilc_methods.py (run of 17 Dec 2026)
+    'fa90ffd5e5': "equivalent: a LinearOperator given no dtype finds it from one matvec of zeros (float64 here)",
+    'b5a14019c6': "equivalent: a LinearOperator given no dtype finds it from one matvec of zeros (float64 here)",
+    '83767829d9': "equivalent: learn() converts u0 to float itself, and only the basis law reads the command, whose "
+                  "functions convert it again (ffcore/basis.py)",
+    'a4da5a7880': "equivalent: learn() converts u0 to float itself, and only the basis law reads the command, whose "
+                  "functions convert it again (ffcore/basis.py)",
+    'd2cd40314b': "equivalent: an integer record becomes float when it is concatenated with the float pads",
+    '9ef9e29a42': "equivalent: an integer record becomes float when it is concatenated with the float pads",
+    '68956335e8': "equivalent: a Butterworth low-pass always has a pole off the origin (r > 0: at fs/4, order 1, the "
+                  "pole is 5.6e-17), so the else branch never runs",
+    '42f4d2a0b8': "equivalent: a Butterworth low-pass always has a pole off the origin (r > 0: at fs/4, order 1, the "
+                  "pole is 5.6e-17), so the else branch never runs",
+    '54d634e18f': "equivalent: a Butterworth low-pass always has a pole off the origin (r > 0: at fs/4, order 1, the "
+                  "pole is 5.6e-17), so the else branch never runs",
+    'af2cdf6507': "equivalent: sosfreqz takes an array of frequencies, integer or float, as frequencies (only a "
+                  "scalar int would mean a number of points, and atleast_1d makes an array)",
+    'da7c0fc157': "equivalent: sosfreqz takes an array of frequencies, integer or float, as frequencies (only a "
+                  "scalar int would mean a number of points, and atleast_1d makes an array)",
+    '6247aae4b5': "equivalent: d . g = 0 exactly only for g = 0, where beta = 0 and d = -g = 0 either way",
+    'e97387ccf8': "equivalent: d_prev is read only after g_prev is set, and both are set together",
+    'f619398a2b': "equivalent: every caller passes a float vector (the solvers' iterates); np.array copies it as "
+                  "float64 either way",
+    '4e88792d23': "equivalent: every caller passes a float vector (the solvers' iterates); np.array copies it as "
+                  "float64 either way",
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',

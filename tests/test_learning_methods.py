@@ -390,3 +390,17 @@ def test_the_basis_law_takes_a_zero_weight_and_learn_with_reports_progress(d100,
     res = learn_with(lambda c, k: d100.simulate(c), d100, u, ref, target=500e-6, epsilon=1e-6,
                      law=LearningLaw(method="basis"), options=ILCOptions(max_iterations=1), progress=seen.append)
     assert [it.iteration for it in seen] == [0, 1] and seen == res.iterations
+
+
+def test_norm_optimal_update_refuses_a_bad_weight_and_holds_its_tail_by_default(d100):
+    from ffcore.ilc_methods import norm_optimal_update
+
+    e = np.r_[np.zeros(10), np.full(50, 1e-6)]
+    for bad in (0.0, -0.1, float("inf"), float("nan")):
+        with pytest.raises(LearningError, match=f"^{re.escape(f'weight must be a positive finite number, got {bad!r}')}$"):
+            norm_optimal_update(d100, e, weight=bad)
+    held = norm_optimal_update(d100, e, weight=0.02, hold_from=40).du
+    assert np.ptp(held[40:]) == 0.0 and held[-1] != 0.0          # held (learned), not fixed at zero
+    s = norm_optimal_update(d100, np.r_[1e-6, np.zeros(29)], weight=0.02)   # G^T e = 0: nothing to solve
+    assert (s.iterations, s.relative_residual, s.predicted_error_norm) == (0, 0.0, 1e-6)
+    assert s.du.shape == (30,) and not np.any(s.du)
