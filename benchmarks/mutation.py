@@ -166,6 +166,9 @@ NOTES: dict[str, str] = {
                   'untested; the branch is: a divergence is not reported as a termination)',
     '5c512c5b20': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
                   'untested; the branch is: a divergence is not reported as a termination)',
+    # ffc/cosim/master.py, run_trial (a sample of the closed-loop half, 17 Dec 2026)
+    '0a89eae40b': 'not observable: a plant told no stop time only loses the right to refuse a step past it, and '
+                  'run_trial never steps past n * h (as drive\'s stop-time survivors above)',
     # ffcore/plant.py (run of 17 Dec 2026)
     '8d3c3d1d35': 'equivalent: a zero noise_std_m draws zeros, and adding them changes no reading',
     'ec05869401': 'differs only for a damping ratio exactly 1.0 after scaling, which no float product hits '

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ffc.common import Spec
-from ffc.cosim import CosimSetup, FMUError, inspect_fmu, run_trials
+from ffc.cosim import CosimSetup, FMUError, inspect_fmu, run_trial, run_trials
 from ffc.csvio import read_columns
 from ffc.learning import run_learning
 from ffcore import load_model
@@ -172,3 +172,36 @@ def test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample(fmu_dir, tmp
         np.testing.assert_allclose(rec.tracking_error, rec.position - y_star, rtol=0, atol=1e-18)
         assert rec.max_abs_error_m == np.max(np.abs(rec.position - y_star))
         assert rec.rms_error_m == pytest.approx(np.sqrt(np.mean((rec.position - y_star) ** 2)), rel=1e-12)
+
+
+@C_COMPILER
+def test_run_lengths_and_refusals_of_the_closed_loop(fmu_dir, tmp_path, d100):
+    """run_trials plays 1 trial when asked for 1 and refuses 0 or no learning-state file; a stop time shorter
+    than the trial ends the record there (the trial incomplete: trial_samples counts what ran); hold_s plays
+    ceil(hold_s / h) samples more with the metrics over the trial's own samples; a stop time with no step is
+    refused naming it. The metrics are y - y* against y* = G u* of the played command (the ZOH model)."""
+    plant, ctl = fmu_dir / "StagePlantNative.fmu", fmu_dir / "ILCControllerNative.fmu"
+
+    def setup(name, **kw):
+        return CosimSetup.load(plant, ctl, controller_params={"learning_state_file": str(tmp_path / name)}, **kw)
+
+    one = run_trials(setup("a.json"), 1, progress=lambda _m: None)
+    assert [r.trial for r in one] == [0] and one[0].trial_samples == one[0].time.size
+    n = one[0].time.size
+    with pytest.raises(FMUError, match=r"^trials must be at least 1, got 0$"):
+        run_trials(setup("b.json"), 0)
+    with pytest.raises(FMUError, match="^the controller needs a learning_state_file to carry learning from one "
+                                       "trial to the next$"):
+        run_trials(CosimSetup.load(plant, ctl), 1)
+    short = run_trial(setup("c.json", stop=1e-3))
+    assert short.time.size == 100 and short.trial_samples == 100
+    np.testing.assert_array_equal(short.position, one[0].position[:100])
+    held = run_trial(setup("d.json"), hold_s=1e-4 + 1e-12)
+    assert held.time.size == n + 11 and held.trial_samples == n
+    np.testing.assert_array_equal(held.position[:n], one[0].position)
+    np.testing.assert_allclose(held.time, np.arange(n + 11) * 1e-5, rtol=0, atol=1e-18)
+    e = one[0].position - d100.simulate(one[0].command)
+    assert held.max_abs_error_m == np.max(np.abs(e)) and held.rms_error_m == pytest.approx(np.sqrt(np.mean(e**2)))
+    assert held.target_m == 500e-6 and held.epsilon_m == 1e-6
+    with pytest.raises(FMUError, match=r"^stop time 0\.0 s gives no step at the step size 1e-05 s$"):
+        run_trial(setup("e.json", stop=0.0))
