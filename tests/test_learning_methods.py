@@ -404,3 +404,145 @@ def test_norm_optimal_update_refuses_a_bad_weight_and_holds_its_tail_by_default(
     s = norm_optimal_update(d100, np.r_[1e-6, np.zeros(29)], weight=0.02)   # G^T e = 0: nothing to solve
     assert (s.iterations, s.relative_residual, s.predicted_error_norm) == (0, 0.0, 1e-6)
     assert s.du.shape == (30,) and not np.any(s.du)
+
+
+def _dense_hold(n, k, fixed):
+    """P of a hold from k: [I_k, 1/sqrt(n - k) 1] (tests/oracles.py), or [I_k; 0] when the tail is fixed."""
+    from oracles import hold_map
+
+    if k is None or k >= n:
+        return np.eye(n)
+    return np.eye(n)[:, :k] if fixed else hold_map(n, k)
+
+
+@pytest.mark.parametrize("k, fixed", [(None, False), (30, False), (30, True), (50, True), (80, False)])
+def test_hold_map_restricts_and_expands_as_its_dense_matrix(k, fixed):
+    P = HoldMap(50, k, fixed=fixed)
+    D = _dense_hold(50, k, fixed)
+    x = np.random.default_rng(8).standard_normal(50)
+    assert P.size == D.shape[1] and P.fixed == (fixed and k is not None and k < 50)
+    np.testing.assert_allclose(P.restrict(x), D.T @ x, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(P.expand(D.T @ x), D @ (D.T @ x), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(P.project(x), D @ (D.T @ x), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("method, fixed", [("gradient", False), ("gradient", True), ("norm-optimal", True),
+                                           ("gauss-newton", True)])
+def test_make_update_is_each_laws_dense_step(d100, method, fixed):
+    """make_update's correction for one error against the dense lifted solve (Table I by dlsim): the gradient
+    -alpha P P^T T^T e (alpha the law's, or 2 / (G(1)^2 + ||G||^2)), norm-optimal's regularised least squares
+    and Gauss-Newton's Krylov iterate (inner_iterations), with the tail held or fixed at zero."""
+    from ffcore.ilc_methods import make_update
+    from oracles import table_i_hinf_norm, table_i_lifted
+
+    n, k = 80, 60
+    T = table_i_lifted(n, DT)
+    P = _dense_hold(n, k, fixed)
+    e = np.random.default_rng(9).standard_normal(n) * 1e-6
+    if method == "gradient":
+        for alpha, want_alpha in ((0.3, 0.3), (None, 2.0 / (TABLE_I_DC**2 + table_i_hinf_norm(DT) ** 2))):
+            du, step = make_update(d100, LearningLaw(method=method, alpha=alpha), samples=n, hold_from=k,
+                                   fixed_tail=fixed)(e)
+            assert step == pytest.approx(want_alpha, rel=1e-6)
+            want = -want_alpha * (P @ (P.T @ (T.T @ e)))
+            np.testing.assert_allclose(du, want, rtol=0, atol=1e-6 * np.max(np.abs(want)))
+        return
+    if method == "norm-optimal":
+        A = T @ P
+        want = P @ np.linalg.solve(A.T @ A + 0.05 * np.eye(P.shape[1]), -(A.T @ e))
+        law = LearningLaw(method=method, weight=0.05)
+    else:
+        want = P @ _krylov_cgls(T @ P, -e, 4)
+        law = LearningLaw(method=method, inner_iterations=4, inner_tol=1e-12)
+    du, step = make_update(d100, law, samples=n, hold_from=k, fixed_tail=fixed)(e)
+    assert step == 1.0
+    np.testing.assert_allclose(du, want, rtol=0, atol=1e-6 * np.max(np.abs(want)))
+    if fixed:
+        assert not np.any(du[k:])
+
+
+def test_the_q_filter_keeps_the_filtered_learned_correction(d100):
+    """With a Q-filter the learned correction follows Delta+ = P P^T Q (Delta + du) and the law returns
+    Delta+ - Delta: written out with the dense gradient step and scipy's sosfiltfilt on the documented extension
+    (a pad ten times longer)."""
+    import scipy.signal as sig
+
+    from ffcore.ilc_methods import make_update
+    from oracles import table_i_lifted
+
+    n, k, fc = 90, 70, 6000.0
+    T = table_i_lifted(n, DT)
+    P = _dense_hold(n, k, False)
+    update = make_update(d100, LearningLaw(method="gradient", alpha=0.5, q_cutoff_hz=fc, q_order=3), samples=n,
+                         hold_from=k)
+    sos = sig.butter(3, fc, fs=1 / DT, output="sos")
+    pad = 10 * ZeroPhaseLowpass(fc, DT, 3).pad
+
+    def q(x):
+        ext = np.r_[np.zeros(pad), x, np.full(pad, x[-1])]
+        return sig.sosfiltfilt(sos, ext, padtype=None)[pad:pad + n]
+
+    learned = np.zeros(n)
+    rng = np.random.default_rng(10)
+    for _ in range(3):
+        e = rng.standard_normal(n) * 1e-6
+        du, step = update(e)
+        new = P @ (P.T @ q(learned - 0.5 * (P @ (P.T @ (T.T @ e)))))
+        np.testing.assert_allclose(du, new - learned, rtol=0, atol=1e-6 * np.max(np.abs(new - learned)))
+        assert step == 0.5
+        learned = new
+
+
+def test_make_update_refuses_what_the_basis_law_cannot_do(d100, aci_case):
+    from ffcore.ilc_methods import make_update
+
+    u, ref, _hold = aci_case
+    law = LearningLaw(method="basis")
+    with pytest.raises(LearningError, match=r"^the basis law needs the run's reference y\* and command u\*$"):
+        make_update(d100, law, samples=u.size, reference=ref)
+    with pytest.raises(LearningError, match=r"^the basis law needs the run's reference y\* and command u\*$"):
+        make_update(d100, law, samples=u.size, command=u)
+    with pytest.raises(LearningError, match=r"^the basis law's command is u\* \+ Phi theta: its tail cannot be fixed "
+                                            r"apart from theta \(final_value free\)$"):
+        make_update(d100, law, samples=u.size, reference=ref, command=u, hold_from=10, fixed_tail=True)
+    with pytest.raises(LearningError, match=f"^reference has {u.size} samples; expected {u.size + 1}$"):
+        make_update(d100, law, samples=u.size + 1, reference=ref, command=u)
+    with pytest.raises(LearningError, match=r"^the basis law takes no Q-filter \(its correction is a filter of y\* "
+                                            r"already\)$"):
+        make_update(d100, LearningLaw(method="basis", q_cutoff_hz=4000.0), samples=u.size, reference=ref, command=u)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (np.zeros((2, 3)), "tracking error must be a 1-D record of at least 2 samples, got shape (2, 3)"),
+    (np.zeros(1), "tracking error must be a 1-D record of at least 2 samples, got shape (1,)"),
+    (np.r_[0.0, 0.0, 0.0, np.nan, np.inf], "tracking error has a non-finite value nan at sample 3"),
+    (np.r_[0.0, -np.inf, np.nan], "tracking error has a non-finite value -inf at sample 1"),
+])
+def test_the_laws_refuse_a_bad_error_record_naming_it(d100, bad, message):
+    from ffcore.ilc_methods import norm_optimal_update
+
+    for solve in (lambda e: norm_optimal_update(d100, e, weight=0.1), lambda e: gauss_newton_update(d100, e)):
+        with pytest.raises(LearningError, match=f"^{re.escape(message)}$"):
+            solve(bad)
+    s = norm_optimal_update(d100, np.array([0.0, 1e-6]), weight=0.1)          # 2 samples: the shortest record
+    assert s.du.shape == (2,)
+
+
+@pytest.mark.parametrize("hold, fixed", [(None, False), (40, False), (40, True)])
+def test_the_normal_equations_residual_of_the_exact_solve_is_small(d100, hold, fixed):
+    """norm_optimal_update's relative_residual, computed apart from its solve, is that of the dense normal
+    equations (Table I by dlsim) at its solution: about 1e-13 (the exact solve), far below what any other du
+    leaves."""
+    from ffcore.ilc_methods import norm_optimal_update
+    from oracles import table_i_lifted
+
+    n, w = 60, 0.02
+    T = table_i_lifted(n, DT)
+    P = _dense_hold(n, hold, fixed)
+    e = np.r_[np.zeros(10), np.full(n - 10, 1e-6)]
+    s = norm_optimal_update(d100, e, weight=w, hold_from=hold, fixed_tail=fixed)
+    assert s.relative_residual < 1e-9
+    off = s.du * 1.001
+    r = P.T @ (T.T @ (e + T @ off)) + w * (P.T @ off)
+    assert np.linalg.norm(r) / np.linalg.norm(P.T @ (T.T @ e)) > 1e-5       # the check can tell a wrong du
+    assert s.predicted_error_norm == pytest.approx(np.linalg.norm(e + T @ s.du), rel=1e-6)
