@@ -541,8 +541,32 @@ def test_the_normal_equations_residual_of_the_exact_solve_is_small(d100, hold, f
     P = _dense_hold(n, hold, fixed)
     e = np.r_[np.zeros(10), np.full(n - 10, 1e-6)]
     s = norm_optimal_update(d100, e, weight=w, hold_from=hold, fixed_tail=fixed)
-    assert s.relative_residual < 1e-9
+    assert s.relative_residual < 1e-9 and s.iterations == 1              # one backward and one forward pass
     off = s.du * 1.001
     r = P.T @ (T.T @ (e + T @ off)) + w * (P.T @ off)
     assert np.linalg.norm(r) / np.linalg.norm(P.T @ (T.T @ e)) > 1e-5       # the check can tell a wrong du
     assert s.predicted_error_norm == pytest.approx(np.linalg.norm(e + T @ s.du), rel=1e-6)
+
+
+def test_make_update_hands_the_basis_law_its_start_and_window(d100, aci_case):
+    """The basis law from make_update is BasisUpdate with the law's basis, weight and estimator and the given
+    theta and rest window (each tested against its own oracles in tests/test_basis_ilc.py): the same first
+    correction as one built directly, and a different one without the window."""
+    from ffcore.basis import rest_window
+    from ffcore.basis_ilc import BasisUpdate
+    from ffcore.ilc_methods import make_update
+
+    u, ref, hold = aci_case
+    law = LearningLaw(method="basis", weight=0.1)
+    window = rest_window(u.size, rest=hold - 50, hold=hold)
+    direct = BasisUpdate(d100, law.basis, reference=ref, command=u, weight=0.1, estimator="ls", window=window)
+    theta = np.linspace(-1.0, 1.0, direct.basis.size) * 1e-3
+    direct = BasisUpdate(d100, law.basis, reference=ref, command=u, weight=0.1, estimator="ls", theta=theta,
+                         window=window)
+    upd = make_update(d100, law, samples=u.size, reference=ref, command=u, theta=theta, basis_window=window)
+    np.testing.assert_array_equal(upd.theta, theta)
+    e = d100.simulate(0.9 * u) - ref
+    du, du_direct = upd(e)[0], direct(e)[0]
+    np.testing.assert_allclose(du, du_direct, rtol=0, atol=1e-12 * np.max(np.abs(du_direct)))
+    plain = make_update(d100, law, samples=u.size, reference=ref, command=u, theta=theta)(e)[0]
+    assert np.max(np.abs(plain - du)) > 1e-6 * np.max(np.abs(du))
