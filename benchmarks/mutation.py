@@ -146,6 +146,18 @@ NOTES: dict[str, str] = {
                   "float64 either way",
     '4e88792d23': "equivalent: every caller passes a float vector (the solvers' iterates); np.array copies it as "
                   "float64 either way",
+    'd410e9dad6': "equivalent: an integer error record becomes float in the filtering and sums that follow (only a "
+                  "zero-work result's du would be integer zeros: the same values)",
+    'c61da2b433': "equivalent: an integer error record becomes float in the filtering and sums that follow (only a "
+                  "zero-work result's du would be integer zeros: the same values)",
+    '2902c5c153': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    '658105bdaa': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    '8e74c0cc55': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    'cab55ebee9': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',

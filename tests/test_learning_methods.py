@@ -415,7 +415,8 @@ def _dense_hold(n, k, fixed):
     return np.eye(n)[:, :k] if fixed else hold_map(n, k)
 
 
-@pytest.mark.parametrize("k, fixed", [(None, False), (30, False), (30, True), (50, True), (80, False)])
+@pytest.mark.parametrize("k, fixed", [(None, False), (30, False), (30, True), (49, False), (50, True), (50, False),
+                                      (80, False)])
 def test_hold_map_restricts_and_expands_as_its_dense_matrix(k, fixed):
     P = HoldMap(50, k, fixed=fixed)
     D = _dense_hold(50, k, fixed)
@@ -570,3 +571,18 @@ def test_make_update_hands_the_basis_law_its_start_and_window(d100, aci_case):
     np.testing.assert_allclose(du, du_direct, rtol=0, atol=1e-12 * np.max(np.abs(du_direct)))
     plain = make_update(d100, law, samples=u.size, reference=ref, command=u, theta=theta)(e)[0]
     assert np.max(np.abs(plain - du)) > 1e-6 * np.max(np.abs(du))
+
+
+def test_make_update_hands_gauss_newton_its_truncation_and_tolerance(d100):
+    """The law's inner_iterations (default 10) and inner_tol reach gauss_newton_update (whose iterates are the
+    dense Krylov ones: test_gauss_newton_iterates_are_the_krylov_least_squares_iterates)."""
+    from ffcore.ilc_methods import make_update
+
+    e = np.random.default_rng(11).standard_normal(80) * 1e-6
+    default = make_update(d100, LearningLaw(method="gauss-newton"), samples=80)(e)[0]
+    np.testing.assert_array_equal(default, gauss_newton_update(d100, e, iterations=10).du)
+    assert np.max(np.abs(default - gauss_newton_update(d100, e, iterations=11).du)) > 0
+    loose = make_update(d100, LearningLaw(method="gauss-newton", inner_iterations=500, inner_tol=0.5), samples=80)(e)[0]
+    s = gauss_newton_update(d100, e, iterations=500, rtol=0.5)
+    np.testing.assert_array_equal(loose, s.du)
+    assert s.iterations < 500 and np.max(np.abs(loose - gauss_newton_update(d100, e, iterations=500).du)) > 0
