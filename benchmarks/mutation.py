@@ -158,6 +158,9 @@ NOTES: dict[str, str] = {
                   "copies it as float64 either way",
     'cab55ebee9': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
                   "copies it as float64 either way",
+    'f79a3d841c': "equivalent: the record is already padded by zeros before and its last value after for longer than "
+                  "the filter's memory (its decay to 1e-12); an odd extension of a zero or constant run is that run, "
+                  "and what it reflects from the record lies beyond the pad (below 1e-12 of it reaches the record)",
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',

@@ -269,10 +269,11 @@ def test_cg_across_trials_is_cgls_on_the_exact_model(d100, hold):
         np.testing.assert_allclose(it.command - u0, x, rtol=0, atol=1e-6 * np.max(np.abs(x)))
 
 
-def test_cg_across_trials_restarts_when_its_direction_does_not_descend(d100):
-    """PR+ with the documented restart (d = -g when d . g >= 0), written out densely (Table I by dlsim) on a plant
-    the model does not match (three times its gain): the corrections agree trial by trial, and the oracle did
-    restart (so the restart rule is what is checked)."""
+@pytest.mark.parametrize("mismatch", ["gain", "delay"])
+def test_cg_across_trials_restarts_when_its_direction_does_not_descend(d100, mismatch):
+    """PR+ with the documented restart (d = -g when d . g >= 0), written out densely (Table I by dlsim) on plants
+    the model does not match: three times its gain (the oracle restarts: the restart rule is checked) and a
+    2-sample delay (no restart, and g_k is not orthogonal to g_k-1 there: the beta formula is checked)."""
     from oracles import table_i_lifted
 
     n = 120
@@ -280,7 +281,7 @@ def test_cg_across_trials_restarts_when_its_direction_does_not_descend(d100):
     ref = T @ np.r_[np.zeros(10), np.full(n - 10, 1e-6)]
 
     def plant(c, k):
-        return 3.0 * d100.simulate(c)
+        return 3.0 * d100.simulate(c) if mismatch == "gain" else d100.simulate(np.r_[np.zeros(2), c[:-2]])
 
     res = learn_with(plant, d100, np.zeros(n), ref, target=ref[-1], epsilon=1e-6, law=LearningLaw(method="cg"),
                      options=ILCOptions(max_iterations=5, patience=100, growth_tolerance=1e9))
@@ -298,7 +299,7 @@ def test_cg_across_trials_restarts_when_its_direction_does_not_descend(d100):
         g_prev, d_prev = g, d
         Td = T @ d
         u = u + (-float(e @ Td) / float(Td @ Td)) * d
-    assert restarts >= 1
+    assert (restarts >= 1) == (mismatch == "gain")
 
 
 def test_cg_and_gauss_newton_take_no_step_on_a_zero_error(d100):
@@ -361,7 +362,7 @@ def test_zero_phase_lowpass_against_its_closed_form_and_scipy(d100):
         want = sig.sosfiltfilt(sig.butter(order, fc, fs=1 / DT, output="sos"), ext, padtype=None)[pad:pad + x.size]
         np.testing.assert_allclose(q(x), want, rtol=0, atol=1e-13 * 1e-6)
     ZeroPhaseLowpass(0.5, DT)
-    for bad in (0.0, 50e3, -1.0):
+    for bad in (0.0, 0.5 / DT, 50e3, -1.0):
         with pytest.raises(LearningError, match=re.escape(f"q_cutoff_hz = {bad!r} Hz must be between 0 and Nyquist "
                                                           "(50000 Hz)")):
             ZeroPhaseLowpass(bad, DT)
@@ -377,6 +378,13 @@ def test_zero_phase_lowpass_against_its_closed_form_and_scipy(d100):
     (dict(method="gradient", alpha=float("inf")), "alpha must be a positive finite number, got inf"),
     (dict(inner_tol=0.0), "inner_tol must be in (0, 1), got 0.0"),
     (dict(inner_tol=1.0), "inner_tol must be in (0, 1), got 1.0"),
+    (dict(inner_iterations=0), "inner_iterations must be None or an integer >= 1, got 0"),
+    (dict(inner_iterations=2.5), "inner_iterations must be None or an integer >= 1, got 2.5"),
+    (dict(q_cutoff_hz=0.0), "q_cutoff_hz must be None or a positive finite number [Hz], got 0.0"),
+    (dict(q_cutoff_hz=float("inf")), "q_cutoff_hz must be None or a positive finite number [Hz], got inf"),
+    (dict(q_order=0), "q_order must be an integer in 1..8, got 0"),
+    (dict(q_order=9), "q_order must be an integer in 1..8, got 9"),
+    (dict(q_order=2.0), "q_order must be an integer in 1..8, got 2.0"),
 ])
 def test_every_law_option_is_checked_at_its_bound(kw, message):
     with pytest.raises(LearningError, match=f"^{re.escape(message)}$"):
@@ -385,6 +393,8 @@ def test_every_law_option_is_checked_at_its_bound(kw, message):
 
 def test_the_basis_law_takes_a_zero_weight_and_learn_with_reports_progress(d100, aci_case):
     assert LearningLaw(method="basis", weight=0.0).weight == 0.0
+    edge = LearningLaw(inner_iterations=1, q_cutoff_hz=0.5, q_order=1)          # the smallest valid values
+    assert (edge.inner_iterations, edge.q_cutoff_hz, edge.q_order) == (1, 0.5, 1) and LearningLaw(q_order=8).q_order == 8
     u, ref, hold = aci_case
     seen = []
     res = learn_with(lambda c, k: d100.simulate(c), d100, u, ref, target=500e-6, epsilon=1e-6,
@@ -397,8 +407,11 @@ def test_norm_optimal_update_refuses_a_bad_weight_and_holds_its_tail_by_default(
 
     e = np.r_[np.zeros(10), np.full(50, 1e-6)]
     for bad in (0.0, -0.1, float("inf"), float("nan")):
-        with pytest.raises(LearningError, match=f"^{re.escape(f'weight must be a positive finite number, got {bad!r}')}$"):
+        message = f"^{re.escape(f'weight must be a positive finite number, got {bad!r}')}$"
+        with pytest.raises(LearningError, match=message):
             norm_optimal_update(d100, e, weight=bad)
+        with pytest.raises(LearningError, match=message):                  # also with nothing to solve
+            norm_optimal_update(d100, np.r_[1e-6, np.zeros(29)], weight=bad)
     held = norm_optimal_update(d100, e, weight=0.02, hold_from=40).du
     assert np.ptp(held[40:]) == 0.0 and held[-1] != 0.0          # held (learned), not fixed at zero
     s = norm_optimal_update(d100, np.r_[1e-6, np.zeros(29)], weight=0.02)   # G^T e = 0: nothing to solve
@@ -557,12 +570,15 @@ def test_make_update_hands_the_basis_law_its_start_and_window(d100, aci_case):
     from ffcore.basis_ilc import BasisUpdate
     from ffcore.ilc_methods import make_update
 
+    from ffcore.basis import BasisSpec
+
     u, ref, hold = aci_case
-    law = LearningLaw(method="basis", weight=0.1)
+    law = LearningLaw(method="basis", weight=0.1, estimator="iv", basis=BasisSpec(families=("derivatives",
+                                                                                           "command-fir")))
     window = rest_window(u.size, rest=hold - 50, hold=hold)
-    direct = BasisUpdate(d100, law.basis, reference=ref, command=u, weight=0.1, estimator="ls", window=window)
+    direct = BasisUpdate(d100, law.basis, reference=ref, command=u, weight=0.1, estimator="iv", window=window)
     theta = np.linspace(-1.0, 1.0, direct.basis.size) * 1e-3
-    direct = BasisUpdate(d100, law.basis, reference=ref, command=u, weight=0.1, estimator="ls", theta=theta,
+    direct = BasisUpdate(d100, law.basis, reference=ref, command=u, weight=0.1, estimator="iv", theta=theta,
                          window=window)
     upd = make_update(d100, law, samples=u.size, reference=ref, command=u, theta=theta, basis_window=window)
     np.testing.assert_array_equal(upd.theta, theta)
@@ -571,6 +587,9 @@ def test_make_update_hands_the_basis_law_its_start_and_window(d100, aci_case):
     np.testing.assert_allclose(du, du_direct, rtol=0, atol=1e-12 * np.max(np.abs(du_direct)))
     plain = make_update(d100, law, samples=u.size, reference=ref, command=u, theta=theta)(e)[0]
     assert np.max(np.abs(plain - du)) > 1e-6 * np.max(np.abs(du))
+    ls = make_update(d100, LearningLaw(method="basis", weight=0.1, basis=law.basis), samples=u.size, reference=ref,
+                     command=u, theta=theta, basis_window=window)(e)[0]
+    assert np.max(np.abs(ls - du)) > 1e-6 * np.max(np.abs(du))          # the estimator matters here
 
 
 def test_make_update_hands_gauss_newton_its_truncation_and_tolerance(d100):
