@@ -47,6 +47,7 @@ class Target:
     tests: tuple[str, ...]          # the tests that cover it (pytest selection)
     env: dict = field(default_factory=dict)
     why_tests: str = ""
+    deselect: tuple[str, ...] = ()  # tests of those files left out (pytest node ids), with why in why_tests
 
 
 TARGETS = [
@@ -57,13 +58,26 @@ TARGETS = [
                                             "tests/test_discretize.py", "tests/test_ilc.py")),
     Target("inverse", "ffcore/inverse.py", ("tests/test_inverse.py", "tests/test_designs.py")),
     Target("ilc", "ffcore/ilc.py", ("tests/test_ilc.py", "tests/test_learning_methods.py")),
-    Target("ilc_methods", "ffcore/ilc_methods.py", ("tests/test_learning_methods.py",)),
+    Target("ilc_methods", "ffcore/ilc_methods.py", ("tests/test_learning_methods.py", "tests/test_norm_optimal.py")),
     Target("plant", "ffcore/plant.py", ("tests/test_plant.py", "tests/test_engine.py", "tests/test_friction.py")),
     Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
     Target("optimal", "ffcore/optimal.py", ("tests/test_optimal.py",)),
     Target("master", "ffc/cosim/master.py", ("tests/test_cosim.py", "tests/test_cosim_master.py",
                                              "tests/test_cosim_native_loop.py", "tests/test_fmi3.py"),
-           why_tests="the FMUs are built once beforehand (FFC_TEST_FMU_DIR) instead of in every mutant's run"),
+           why_tests="the FMUs, the Kestrel servo and its native controller are built once beforehand "
+                     "(FFC_TEST_FMU_DIR) instead of in every mutant's run; left out: the three `ffc cosim` CLI "
+                     "tests (the master runs in a subprocess there, where mutmut sees no call, so it never runs "
+                     "them for a mutant: they only cost its stats run 2 min) and the pythonfmu pair's variants "
+                     "of the in-process and y - y* tests (the same master lines as the native pair's variant "
+                     "through fmpy, 3 to 10 times slower; the pythonfmu pair still runs in the vendor servo, "
+                     "Kestrel, Ctrl-C and python-loop tests)",
+           deselect=("tests/test_cosim.py::test_cli_cosim_writes_every_trial",
+                     "tests/test_cosim.py::test_cli_cosim_hold_plays_the_final_command_and_checks_the_band",
+                     "tests/test_fmi3.py::test_cli_cosim_with_the_fmi3_plant",
+                     "tests/test_cosim.py::test_cosim_trials_equal_the_in_process_iterations"
+                     "[StagePlant-ILCController-python]",
+                     "tests/test_cosim.py::test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample"
+                     "[StagePlant-ILCController-python]")),
 ]
 C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", ("tests/test_engine.py",),
                   why_tests="each mutant compiled; the survivors of test_engine.py run again with "
@@ -91,6 +105,62 @@ NOTES: dict[str, str] = {
                   "+0.0, equal)",
     '89a0b6f8fc': "equivalent: noise is None exactly when std = 0 (PhysicalPlant.simulate), and measure() adds the "
                   "noise sample only when std > 0: the 1.0 is never added",
+    # ffcore/ilc.py (run of 17 Dec 2026)
+    '1bcebd2320': "equivalent: an integer error record becomes float in the adjoint's filtering and the products "
+                  "that follow (isfinite takes either)",
+    '974965b855': "equivalent: an integer error record becomes float in the adjoint's filtering and the products "
+                  "that follow (isfinite takes either)",
+    '6d363b9979': 'equivalent: gradient_update takes safe_step(model) itself when given alpha = None',
+    '3c21fdcc20': 'equivalent: options.alpha is None exactly when the else branch would run, and gradient_update '
+                  'then takes safe_step(model) itself (or the line search, which ignores alpha)',
+    'f5013e307c': 'equivalent: the loop always ends at it == max_iterations (the break before the update), so a '
+                  'longer range is never reached',
+    '9c8c0d59a1': "equivalent: u + du is float64 for any real du the law returns (a float32 one converts exactly), and "
+                  "max |du| is the same number",
+    'd8869d3a73': "equivalent: u + du is float64 for any real du the law returns (a float32 one converts exactly), and "
+                  "max |du| is the same number",
+    '2048d8074d': 'equivalent: with tol_error = 0 the second condition, max |e| < 0, is never true',
+    'cc03b40f0a': 'equivalent: with tol_update = 0 the second condition, max |du| < 0, is never true',
+    # ffcore/ilc_methods.py (run of 17 Dec 2026)
+    'fa90ffd5e5': "equivalent: a LinearOperator given no dtype finds it from one matvec of zeros (float64 here)",
+    'b5a14019c6': "equivalent: a LinearOperator given no dtype finds it from one matvec of zeros (float64 here)",
+    '83767829d9': "equivalent: learn() converts u0 to float itself, and only the basis law reads the command, whose "
+                  "functions convert it again (ffcore/basis.py)",
+    'a4da5a7880': "equivalent: learn() converts u0 to float itself, and only the basis law reads the command, whose "
+                  "functions convert it again (ffcore/basis.py)",
+    'd2cd40314b': "equivalent: an integer record becomes float when it is concatenated with the float pads",
+    '9ef9e29a42': "equivalent: an integer record becomes float when it is concatenated with the float pads",
+    '68956335e8': "equivalent: a Butterworth low-pass always has a pole off the origin (r > 0: at fs/4, order 1, the "
+                  "pole is 5.6e-17), so the else branch never runs",
+    '42f4d2a0b8': "equivalent: a Butterworth low-pass always has a pole off the origin (r > 0: at fs/4, order 1, the "
+                  "pole is 5.6e-17), so the else branch never runs",
+    '54d634e18f': "equivalent: a Butterworth low-pass always has a pole off the origin (r > 0: at fs/4, order 1, the "
+                  "pole is 5.6e-17), so the else branch never runs",
+    'af2cdf6507': "equivalent: sosfreqz takes an array of frequencies, integer or float, as frequencies (only a "
+                  "scalar int would mean a number of points, and atleast_1d makes an array)",
+    'da7c0fc157': "equivalent: sosfreqz takes an array of frequencies, integer or float, as frequencies (only a "
+                  "scalar int would mean a number of points, and atleast_1d makes an array)",
+    '6247aae4b5': "equivalent: d . g = 0 exactly only for g = 0, where beta = 0 and d = -g = 0 either way",
+    'e97387ccf8': "equivalent: d_prev is read only after g_prev is set, and both are set together",
+    'f619398a2b': "equivalent: every caller passes a float vector (the solvers' iterates); np.array copies it as "
+                  "float64 either way",
+    '4e88792d23': "equivalent: every caller passes a float vector (the solvers' iterates); np.array copies it as "
+                  "float64 either way",
+    'd410e9dad6': "equivalent: an integer error record becomes float in the filtering and sums that follow (only a "
+                  "zero-work result's du would be integer zeros: the same values)",
+    'c61da2b433': "equivalent: an integer error record becomes float in the filtering and sums that follow (only a "
+                  "zero-work result's du would be integer zeros: the same values)",
+    '2902c5c153': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    '658105bdaa': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    '8e74c0cc55': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    'cab55ebee9': "equivalent: every caller restricts a float record (an adjoint's output, a correction); np.array "
+                  "copies it as float64 either way",
+    'f79a3d841c': "equivalent: the record is already padded by zeros before and its last value after for longer than "
+                  "the filter's memory (its decay to 1e-12); an odd extension of a zero or constant run is that run, "
+                  "and what it reflects from the record lies beyond the pad (below 1e-12 of it reaches the record)",
     # ffc/cosim/master.py, drive() and _OpenLoop (run of 17 Dec 2026)
     'ac43255d6f': 'equivalent: the default chunk only sets how often a long experiment hands its record so far to '
                   'on_chunk (every 100 000 or 100 001 samples); the record is the same',
@@ -111,6 +181,9 @@ NOTES: dict[str, str] = {
                   'untested; the branch is: a divergence is not reported as a termination)',
     '5c512c5b20': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
                   'untested; the branch is: a divergence is not reported as a termination)',
+    # ffc/cosim/master.py, run_trial (a sample of the closed-loop half, 17 Dec 2026)
+    '0a89eae40b': 'not observable: a plant told no stop time only loses the right to refuse a step past it, and '
+                  'run_trial never steps past n * h (as drive\'s stop-time survivors above)',
     # ffcore/plant.py (run of 17 Dec 2026)
     '8d3c3d1d35': 'equivalent: a zero noise_std_m draws zeros, and adding them changes no reading',
     'ec05869401': 'differs only for a damping ratio exactly 1.0 after scaling, which no float product hits '
@@ -308,7 +381,8 @@ def _config(target: Target) -> str:
         'source_paths = ["ffcore", "ffc"]',
         f'only_mutate = ["{target.path}"]',
         'also_copy = ["models", "tests", "build_fmus.py"]',
-        f"pytest_add_cli_args_test_selection = {json.dumps(list(target.tests))}",
+        "pytest_add_cli_args_test_selection = "
+        + json.dumps([*target.tests, *(f"--deselect={t}" for t in target.deselect)]),
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x", "-o", "addopts="]',
         f"disable_mutation_types = {json.dumps(DISABLED)}",
         "timeout_multiplier = 5.0",
@@ -612,7 +686,8 @@ def _fmu_dir() -> Path:
     """The FMUs the master's tests use, built once (the tests' own fixture would build them per mutant)."""
     out = Path(tempfile.mkdtemp(prefix="ffc-mutation-fmus-"))
     code = ("import sys; sys.path.insert(0, 'tests'); from pathlib import Path; import conftest; "
-            f"conftest.build_test_fmus(Path({str(out)!r}))")
+            f"conftest.build_test_fmus(Path({str(out)!r})); "
+            f"conftest.native_available() and conftest.build_kestrel_fmus(Path({str(out)!r}))")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, env=_env(out, TARGETS[0]))
     return out
 
