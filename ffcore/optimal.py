@@ -89,6 +89,8 @@ MAX_HORIZON_SAMPLES = 50_000
 DEFAULT_MARGIN = 1e-6
 #: The search runs first on a horizon this much longer than the kinematic bound [s].
 _SEARCH_TAIL_S = 1e-3
+#: The proposal's LPs (:func:`_propose`) run on a horizon this much longer than where it starts [s].
+_PROPOSAL_TAIL_S = 0.2e-3
 #: Held-command time appended to the returned command for the verification [s].
 _VERIFY_TAIL_S = 5e-3
 
@@ -353,6 +355,7 @@ class _Found:
     k_kin: int | None
     certificate: Certificate | None
     message: str = ""
+    polished: tuple | None = None   # (Certificate, x): the search LP at K with the objective, when solved
 
 
 def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None = None) -> _Found:
@@ -364,19 +367,30 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None =
                       f"cannot cover {abs(solver.spec.target):.6g} epsilon under the velocity and acceleration "
                       f"limits (kinematics alone); a longer horizon_s or looser limits are needed")
     k_kin = _kinematic_bound(N, solver, dt)
-    full = Layout.build(plant, N, terminal=True, accel=solver.accel)
     n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
+    k_lo = k_kin
+    proposed = _propose(plant, n1, k_kin, solver, dt, guess)
+    if proposed is not None:
+        cert = solver.verdict(Layout.build(plant, n1, terminal=False, accel=solver.accel), proposed - 1,
+                              relaxed=True)
+        if cert.infeasible:
+            polished = solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), proposed,
+                                    relaxed=False, objective=True)
+            if not polished[0].infeasible:
+                return _Found(True, N, proposed, n1, k_kin, cert, polished=polished)
+        k_lo = proposed  # the proposal's relaxation: below it nothing settles, on any horizon >= its own
+    full = Layout.build(plant, N, terminal=True, accel=solver.accel)
     K, N_used, cert = None, N, None
     if n1 < N:
-        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_kin, None, solver, guess)
+        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_lo, None, solver, guess)
         if K is not None:
             N_used = n1
             if K > 0:
                 cert = _certify(plant, K, n1, N, solver)
                 if not cert.infeasible:  # the short horizon was not enough: search the full one
-                    K, N_used, cert = _smallest(full, k_kin, K, solver), N, None
+                    K, N_used, cert = _smallest(full, k_lo, K, solver), N, None
     if K is None and (n1 == N or not solver.verdict(full, N, relaxed=False).infeasible):
-        K = _smallest(full, k_kin, None, solver, guess)
+        K = _smallest(full, k_lo, None, solver, guess)
     if K is None:  # not even K = N is feasible (feasibility is monotone in K)
         cert = solver.verdict(full, N, relaxed=True)
         boundary = "" if cert.infeasible else (" (with the limits relaxed by the margin it is feasible: the "
@@ -388,6 +402,59 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None =
                       f"the output into the band and the state to rest under the velocity and acceleration "
                       f"{limits}{boundary}; a longer horizon_s or looser limits may help")
     return _Found(True, N, K, N_used, k_kin, cert)
+
+
+def _propose(plant: Plant, n1: int, k_kin: int, solver: Solver, dt: float, guess: int | None) -> int | None:
+    """A candidate K for the search, from cheap LPs; :func:`_search` verifies it (None: no candidate).
+
+    The smallest K >= k_kin whose certificate LP (no terminal condition,
+    limits relaxed) is feasible on a short horizon n0 (:data:`_PROPOSAL_TAIL_S`
+    past where the search starts: `guess`, else k_kin), by galloping and
+    bisection (feasibility is monotone in K). That LP relaxes the search LPs
+    on every horizon >= n0, so nothing settles below the candidate; it is
+    the optimum when the search LP (terminal condition, tightened) is
+    feasible at it on n1 and the certificate LP on n1 is infeasible one
+    sample earlier -- two LPs the search solves anyway (the command and the
+    certificate). The LPs here are several times cheaper than the search's:
+    the horizon is shorter, and the cost grows faster than the horizon.
+    """
+    if k_kin < 1:
+        return None
+    start = k_kin if guess is None else max(guess, k_kin)
+    lp = Layout.build(plant, min(n1, start + int(math.ceil(_PROPOSAL_TAIL_S / dt))), terminal=False,
+                      accel=solver.accel)
+    top = lp.ny - 1                       # the band covers y_K..y_top; beyond, the LP has no band
+    if start > top:
+        return None
+
+    def feasible(K: int) -> bool:
+        return not solver.verdict(lp, K, relaxed=True).infeasible
+
+    if feasible(start):                   # gallop down to an infeasible K (or k_kin)
+        hi, step = start, 1
+        while True:
+            if hi == k_kin:
+                return k_kin
+            lo = max(hi - step, k_kin)
+            if not feasible(lo):
+                break
+            hi, step = lo, step * 2
+    else:                                 # gallop up to a feasible K
+        lo, step = start, 1
+        while True:
+            if lo == top:
+                return None
+            hi = min(lo + step, top)
+            if feasible(hi):
+                break
+            lo, step = hi, step * 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
@@ -466,7 +533,8 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
             length_m: float, v_max: float, a_max: float, t0: float) -> OptimalResult:
     """Polish the command at the optimal K, certify K - 1, verify by simulation."""
     dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
-    cert, x = solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K, relaxed=False, objective=True)
+    cert, x = found.polished or solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K,
+                                             relaxed=False, objective=True)
     if cert.infeasible:
         raise OptimalSolverError(f"the LP at K = {K} was feasible in the search but HiGHS finds it infeasible "
                                  f"with the total-variation objective: {cert.message}")
