@@ -69,8 +69,8 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     """
     early = []
     with Background() if background is None else nullcontext(background) as bg:
-        # first the LP at the spec's rate, so that the other rate's (its guess) starts early on the other core,
-        # which then draws the figures queued behind it while this one computes the rest
+        # first the LPs: the other rate's on the other core while this one solves the spec's, then this one
+        # computes the rest while the other core draws the figures queued behind its LPs
         pending = optimal.start(spec, cont, bg, progress=progress)
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2

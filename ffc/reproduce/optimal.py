@@ -41,10 +41,9 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float, guess_s: float | None = None, *, band: bool = True
-           ) -> tuple[OptimalResult, float | None]:
+def _solve(spec: Spec, model: ContinuousModel, rate: float, *, band: bool = True) -> tuple[OptimalResult, float | None]:
     r = minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                         a_max=spec.a_max_m_s2, guess_s=guess_s)
+                         a_max=spec.a_max_m_s2)
     return r, (band_bound_s(spec, rate) if band else None)
 
 
@@ -55,34 +54,36 @@ def other_rate(spec: Spec) -> float:
 
 @dataclass
 class Pending:
-    """The optimum at the spec's rate (:attr:`result`), the other rate's on its way (:meth:`section`)."""
+    """The optimum at the spec's rate (:attr:`result`), the other rate's and the bounds on their way
+    (:meth:`section`)."""
 
     spec: Spec
     result: OptimalResult
-    band_bound_s: float | None
     other_rate_hz: float
     _other: object   # a Future of (OptimalResult, band bound)
+    _band: object    # a Future of the band bound at the spec's rate
 
     def section(self) -> OptimalSection:
-        """Wait for the other rate and assemble the section."""
+        """Wait for the other rate and the bound, and assemble the section."""
         o, o_band = self._other.result()
-        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=self.band_bound_s,
+        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=self._band.result(),
                               exact_stop_s=self.spec.profile("trapezoid").duration_s,
                               other_rate_hz=self.other_rate_hz, other=o, other_band_bound_s=o_band)
 
 
 def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
-    """The optimum at the spec's rate now; at :func:`other_rate` in `background` (the other core)."""
-    progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz")
-    r, _ = _solve(spec, model, spec.sample_rate_hz, band=False)
+    """The optimum at the spec's rate here; at :func:`other_rate` and the band bounds in `background`
+    (the other core), at the same time."""
     rate = other_rate(spec)
+    progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
+             + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
+    # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches)
+    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate)
+    band = background.submit(band_bound_s, spec, spec.sample_rate_hz)
+    r, _ = _solve(spec, model, spec.sample_rate_hz, band=False)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
-             f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s); again at {rate / 1e3:g} kHz"
-             + (" on the other core" if background.enabled else ""))
-    # the optimum at one rate is a close guess at the other: the same answer in fewer LPs
-    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, guess_s=r.settle_s)
-    band = band_bound_s(spec, spec.sample_rate_hz)   # after the submission: off the other rate's path
-    return Pending(spec=spec, result=r, band_bound_s=band, other_rate_hz=rate, _other=other)
+             f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s)")
+    return Pending(spec=spec, result=r, other_rate_hz=rate, _other=other, _band=band)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
