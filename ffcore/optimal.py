@@ -463,20 +463,59 @@ def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
     The LP on y alone without the terminal condition, on a horizon
     N_k = min(N, K_up + 1 ms) with K_up the sampled exact-stop trapezoid's
     end: every command of every model that settles at K satisfies it, so
-    its infeasible K are infeasible for the model on every horizon.
+    its infeasible K are infeasible for the model on every horizon. The
+    smallest feasible K in [0, K_up] is found by galloping from
+    :func:`_braking_estimate` and bisection: the estimate saves LPs, the
+    answer does not depend on it.
     """
     spec = solver.spec
     t_up = make_profile("trapezoid", abs(spec.target), spec.w, spec.s).duration_s  # in samples
     k_up = min(N, int(math.ceil(t_up)) + 1)
     kin = Layout.build(None, min(N, k_up + int(math.ceil(_SEARCH_TAIL_S / dt))), terminal=False)
-    lo, hi = -1, min(k_up, kin.N)
+
+    def feasible(K: int) -> bool:
+        return not solver.verdict(kin, K, relaxed=True, kinematic=True).infeasible
+
+    lo, hi = -1, min(k_up, kin.N)         # K = -1 settles nowhere; the trapezoid settles by K_up
+    seed = min(max(int(_braking_estimate(spec)), 0), hi)
+    step = 1
+    if seed < hi and feasible(seed):      # gallop down
+        hi = seed
+        while hi - lo > 1:
+            cand = max(hi - step, lo + 1)
+            if not feasible(cand):
+                lo = cand
+                break
+            hi, step = cand, step * 2
+    elif seed < hi:                       # gallop up
+        lo = seed
+        while hi - lo > 1:
+            cand = min(lo + step, hi)
+            if feasible(cand):
+                hi = cand
+                break
+            lo, step = cand, step * 2
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if solver.verdict(kin, mid, relaxed=True, kinematic=True).infeasible:
-            lo = mid
-        else:
+        if feasible(mid):
             hi = mid
+        else:
+            lo = mid
     return hi
+
+
+def _braking_estimate(spec: Spec) -> float:
+    """Continuous-time estimate of the kinematic settling time [samples]: the fastest output that
+    reaches the near band edge moving just slowly enough to stop (at s) before the far edge."""
+    dist = abs(spec.target) - 1.0
+    if dist <= 0.0:
+        return 0.0
+    v_in = math.sqrt(4.0 * spec.s)                               # stops within the band's width of 2
+    v_peak = min(spec.w, math.sqrt(spec.s * dist + 0.5 * v_in * v_in))
+    v_in = min(v_in, v_peak)
+    ramps = v_peak / spec.s + (v_peak - v_in) / spec.s
+    cruise = max(dist - (v_peak * v_peak - 0.5 * v_in * v_in) / spec.s, 0.0) / spec.w
+    return ramps + cruise
 
 
 def _certify(plant: Plant, K: int, n1: int, N: int, solver: Solver) -> Certificate:

@@ -72,6 +72,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         # first the LPs: the other rate's on the other core while this one solves the spec's, then this one
         # computes the rest while the other core draws the figures queued behind its LPs
         pending = optimal.start(spec, cont, bg, progress=progress)
+        reference = bg.submit(learning_comparison.reference_lp, spec, dmodel)   # y*'s LP, behind them
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
         progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
@@ -85,7 +86,8 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         progress("adaptation within a move: the filtered-reference LMS")
         adapted = adaptation.run(spec, data, cont, params, progress=progress)
         comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
-                                                                    optimal=pending.result, progress=progress)
+                                                                    optimal=pending.result, reference=reference.result,
+                                                                    progress=progress)
         opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),

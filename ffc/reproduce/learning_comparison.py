@@ -44,7 +44,7 @@ from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 from ..text import ms as _ms
 from ..text import trial as _trial
 
-__all__ = ["COMPARED", "Scenario", "Row", "Comparison", "optimal_scenario", "mismatched_plants", "run_law",
+__all__ = ["COMPARED", "Scenario", "Row", "Comparison", "reference_lp", "optimal_scenario", "mismatched_plants", "run_law",
            "row_of", "compare", "for_reproduce", "TRIALS", "REFERENCE_FRACTION"]
 
 #: the laws compared, by table name
@@ -153,21 +153,34 @@ def _law_json(law: LearningLaw) -> dict:
             "inner_iterations": law.inner_iterations, "q_cutoff_hz": law.q_cutoff_hz}
 
 
+def reference_lp(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: float = REFERENCE_FRACTION,
+                 guess_s: float | None = None) -> OptimalResult:
+    """The LP optimum for the band `reference_fraction` * epsilon, whose model output is y*.
+
+    `guess_s` (the epsilon-band optimum, say) only saves LPs (:func:`ffcore.optimal.minimum_settling`).
+    """
+    return minimum_settling(dmodel, spec.length_m, epsilon=reference_fraction * spec.epsilon_m,
+                            v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2, guess_s=guess_s)
+
+
 def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: float = REFERENCE_FRACTION,
-                     optimal: OptimalResult | None = None) -> Scenario:
+                     optimal: OptimalResult | None = None, reference=None) -> Scenario:
     """The LP optimum T*, the reference LP (band `reference_fraction` * epsilon) and the trial grid.
 
     `optimal` may pass an already computed epsilon-band LP (``ffc reproduce``
-    computes it for its own entry). The trial lasts until the reference LP's
+    computes it for its own entry), `reference` a callable returning the
+    reference LP, :func:`reference_lp` for the same `reference_fraction`
+    (``ffc reproduce`` solves it on the other core and passes the future's
+    ``result``). The trial lasts until the reference LP's
     command is held plus :data:`ffcore.spec.TAIL_S`; the correction is
     held from :data:`ffcore.spec.HOLD_AFTER_REST_S` after y* comes to rest,
     as in Section III.
     """
-    kw = dict(v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2)
-    opt = optimal or minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, **kw)
+    opt = optimal or minimum_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
+                                      a_max=spec.a_max_m_s2)
     # the narrower band settles no earlier: the epsilon optimum is a close guess (same answer, fewer LPs)
-    ref_lp = minimum_settling(dmodel, spec.length_m, epsilon=reference_fraction * spec.epsilon_m, **kw,
-                              guess_s=opt.settle_s if opt.feasible else None)
+    ref_lp = reference() if reference is not None else reference_lp(
+        spec, dmodel, reference_fraction=reference_fraction, guess_s=opt.settle_s if opt.feasible else None)
     if not (opt.feasible and ref_lp.feasible):
         raise DesignError(f"no optimum to learn toward: {opt.message if not opt.feasible else ref_lp.message}")
     dt = dmodel.dt
@@ -230,13 +243,14 @@ def row_of(result: ILCResult, scenario: Scenario, spec: Spec, *, start: str, met
 def compare(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, base: PlantParams = HARDWARE_LIKE,
             laws: dict[str, LearningLaw] | None = None, starts: dict[str, int] | None = None,
             plants: dict[str, PlantParams] | None = None, optimal: OptimalResult | None = None,
-            progress=print) -> Comparison:
-    """Every law on every plant from every start (:data:`COMPARED`, :func:`mismatched_plants`, :data:`TRIALS`)."""
+            reference=None, progress=print) -> Comparison:
+    """Every law on every plant from every start (:data:`COMPARED`, :func:`mismatched_plants`, :data:`TRIALS`);
+    `optimal` and `reference` as in :func:`optimal_scenario`."""
     laws = COMPARED if laws is None else laws
     starts = TRIALS if starts is None else starts
     plants = mismatched_plants(base, dt=dmodel.dt) if plants is None else plants
     progress("learning toward the optimum: LP optimum and reference")
-    sc = optimal_scenario(spec, dmodel, optimal=optimal)
+    sc = optimal_scenario(spec, dmodel, optimal=optimal, reference=reference)
     rows, results = [], {}
     for pname, params in plants.items():
         plant = PhysicalPlant(model, params)
@@ -253,14 +267,16 @@ def compare(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, *, base: 
 
 
 def for_reproduce(spec: Spec, model: ContinuousModel, dmodel: DiscreteModel, base: PlantParams, *,
-                  optimal: OptimalResult | None = None, progress=print) -> tuple[Comparison | None, list[dict], dict]:
-    """What ``ffc reproduce`` stores: (comparison, results.json rows, setup).
+                  optimal: OptimalResult | None = None, reference=None, progress=print
+                  ) -> tuple[Comparison | None, list[dict], dict]:
+    """What ``ffc reproduce`` stores: (comparison, results.json rows, setup); `optimal` and `reference` as in
+    :func:`optimal_scenario`.
 
     When the specification has no optimum (or the LP fails) the comparison is
     skipped: rows are empty and the setup says why.
     """
     try:
-        comp = compare(spec, model, dmodel, base=base, optimal=optimal, progress=progress)
+        comp = compare(spec, model, dmodel, base=base, optimal=optimal, reference=reference, progress=progress)
     except FFCoreError as exc:
         progress(f"learning comparison skipped: {exc}")
         return None, [], {"skipped": str(exc)}
