@@ -24,12 +24,23 @@ output stays where it is for ever after. O(N) non-zeros; see
 settles at K + 1) and in N (a command for N extends to N + 1 by holding it).
 A lower bound comes from kinematics alone: the LP on the output only (rate
 limits and band, no model, no terminal condition) relaxes every model's LP
-for every horizon, so K below its optimum is infeasible for the model. From
-there a galloping search (K_kin, K_kin + 1, K_kin + 3, K_kin + 7, ...) and a
-bisection find the smallest feasible K, first on a short horizon
-(K_kin + 1 ms, or N if shorter), which is cheap; the answer holds on the full
-horizon N by monotonicity, and is certified there (the search is repeated on
-N if the short horizon was not enough).
+for every horizon, so K below its optimum is infeasible for the model (its
+smallest feasible K is found by galloping from a continuous-time braking
+estimate, then bisection). The search then works on a short horizon n1
+(K_kin + 1 ms, or N if shorter): the answer holds on the full horizon N by
+monotonicity, and is certified there. A candidate K comes first from cheap
+LPs: the certificate's LP (no terminal condition, limits relaxed) on a
+horizon 0.2 ms past where the search starts, smallest feasible K by
+galloping and bisection, a relaxation of the search LPs (nothing settles
+below it). The candidate is the optimum when, on n1, the search LP (terminal
+condition, limits tightened) is feasible at K -- solved at once with the
+objective below, which gives the returned command -- and the certificate's
+LP at K - 1 is infeasible: the two LPs the search needs anyway. Otherwise
+(the short horizon's relaxation is not tight, the terminal condition binds)
+a galloping search (from the candidate or from a `guess`, steps 1, 2, 4, ...)
+and a bisection on the search LPs find the smallest feasible K on n1, and
+on N if n1 was not enough. The answer, the certificate and the command do
+not depend on the path: only the number of LPs does.
 
 **Rigour at the boundary.** The search solves each LP with the band and every
 limit tightened by the relative `margin`, so the command it returns satisfies

@@ -4,9 +4,10 @@ Only ``ffc reproduce`` imports this package. :func:`compute` runs everything
 and returns a :class:`Study` (``results.json``'s content and the signals the
 figures need); :func:`run` computes it and writes the figures, ``report.md``,
 ``results.json`` and ``Stage.mo``, which land together (:class:`ffc.outdir.StagedOutput`).
-It keeps both cores busy: the second sample rate's LP and then the figures of
-Sections II and III run on the other core while this one computes the rest, and
-both draw the last figures.
+It keeps both cores busy: the second sample rate's LP, the band bounds and the
+learning comparison's reference LP, then the figures of Sections II and III,
+run on the other core while this one solves the spec rate's LP and computes the
+rest, and both draw the last figures.
 
 * :mod:`.section2`: every registered feedforward design on the model (the paper's Section II).
 * :mod:`.section3`: gradient ILC on the built-in stage, the paper's two runs (Section III).
@@ -63,8 +64,8 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
             stage: StagedOutput | None = None) -> Study:
     """Run the whole study on the model and the built-in stage with `params`.
 
-    With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP runs there
-    (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
+    With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP, the band
+    bounds and the reference LP run there (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
     as soon as their data exist, into `stage` (the Study's ``early`` jobs and futures).
     """
     early = []
@@ -72,7 +73,9 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         # first the LPs: the other rate's on the other core while this one solves the spec's, then this one
         # computes the rest while the other core draws the figures queued behind its LPs
         pending = optimal.start(spec, cont, bg, progress=progress)
-        reference = bg.submit(learning_comparison.reference_lp, spec, dmodel)   # y*'s LP, behind them
+        # y*'s LP behind them, with this rate's optimum as its guess (the narrower band settles no earlier)
+        reference = bg.submit(learning_comparison.reference_lp, spec, dmodel,
+                              guess_s=pending.result.settle_s if pending.result.feasible else None)
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
         progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
