@@ -434,38 +434,9 @@ def _propose(plant: Plant, n1: int, k_kin: int, solver: Solver, dt: float, guess
     start = k_kin if guess is None else max(guess, k_kin)
     lp = Layout.build(plant, min(n1, start + int(math.ceil(_PROPOSAL_TAIL_S / dt))), terminal=False,
                       accel=solver.accel)
-    top = lp.ny - 1                       # the band covers y_K..y_top; beyond, the LP has no band
-    if start > top:
-        return None
-
-    def feasible(K: int) -> bool:
-        return not solver.verdict(lp, K, relaxed=True).infeasible
-
-    if feasible(start):                   # gallop down to an infeasible K (or k_kin)
-        hi, step = start, 1
-        while True:
-            if hi == k_kin:
-                return k_kin
-            lo = max(hi - step, k_kin)
-            if not feasible(lo):
-                break
-            hi, step = lo, step * 2
-    else:                                 # gallop up to a feasible K
-        lo, step = start, 1
-        while True:
-            if lo == top:
-                return None
-            hi = min(lo + step, top)
-            if feasible(hi):
-                break
-            lo, step = hi, step * 2
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if feasible(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    # the band covers y_K..y_{ny - 1}; K_kin - 1 is not tried (below the kinematic bound)
+    return _first_feasible(lambda K: not solver.verdict(lp, K, relaxed=True).infeasible, k_kin - 1, lp.ny - 1,
+                           start)
 
 
 def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
@@ -484,35 +455,9 @@ def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
     k_up = min(N, int(math.ceil(t_up)) + 1)
     kin = Layout.build(None, min(N, k_up + int(math.ceil(_SEARCH_TAIL_S / dt))), terminal=False)
 
-    def feasible(K: int) -> bool:
-        return not solver.verdict(kin, K, relaxed=True, kinematic=True).infeasible
-
-    lo, hi = -1, min(k_up, kin.N)         # K = -1 settles nowhere; the trapezoid settles by K_up
-    seed = min(max(int(_braking_estimate(spec)), 0), hi)
-    step = 1
-    if seed < hi and feasible(seed):      # gallop down
-        hi = seed
-        while hi - lo > 1:
-            cand = max(hi - step, lo + 1)
-            if not feasible(cand):
-                lo = cand
-                break
-            hi, step = cand, step * 2
-    elif seed < hi:                       # gallop up
-        lo = seed
-        while hi - lo > 1:
-            cand = min(lo + step, hi)
-            if feasible(cand):
-                hi = cand
-                break
-            lo, step = cand, step * 2
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if feasible(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    # K = -1 settles nowhere; the sampled trapezoid settles by K_up
+    return _first_feasible(lambda K: not solver.verdict(kin, K, relaxed=True, kinematic=True).infeasible, -1,
+                           min(k_up, kin.N), int(_braking_estimate(spec)), hi_feasible=True)
 
 
 def _braking_estimate(spec: Spec) -> float:
@@ -545,37 +490,55 @@ def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver, gu
     is tried first and the galloping starts from it, downwards when it is
     feasible: the same K, in fewer LPs when the guess is close.
     """
-    lo, hi = k_min - 1, k_feasible
-    if hi is None and guess is not None and k_min <= guess <= lp.N:
-        if solver.verdict(lp, guess, relaxed=False).infeasible:
-            lo = guess
-        else:
-            hi, step = guess, 1
-            while hi - lo > 1:
-                cand = max(hi - step, lo + 1)
-                if solver.verdict(lp, cand, relaxed=False).infeasible:
-                    lo = cand
-                    break
-                hi, step = cand, step * 2
-    if hi is None:
-        if lo == lp.N:
-            return None
-        cand, step = lo + 1, 1
+    def feasible(K: int) -> bool:
+        return not solver.verdict(lp, K, relaxed=False).infeasible
+
+    if k_feasible is not None:
+        return _first_feasible(feasible, k_min - 1, k_feasible, k_feasible, hi_feasible=True)
+    seed = guess if guess is not None and k_min <= guess <= lp.N else None
+    return _first_feasible(feasible, k_min - 1, lp.N, seed)
+
+
+def _first_feasible(feasible, lo: int, hi: int, seed: int | None = None, *, hi_feasible: bool = False) -> int | None:
+    """Smallest K in (lo, hi] with ``feasible(K)``, a predicate monotone in K that is False at `lo`.
+
+    Gallops from `seed` (default lo + 1; clipped to (lo, hi]), downwards when it is feasible and
+    upwards otherwise, in steps of 1, 2, 4, ..., then bisects: the answer does not depend on the
+    seed, the number of calls does. `hi_feasible`: `hi` is known feasible (never called there).
+    None when `hi` is infeasible.
+    """
+    if hi <= lo:
+        return None
+    seed = lo + 1 if seed is None else min(max(seed, lo + 1), hi)
+
+    def ok(K: int) -> bool:
+        return (K == hi and hi_feasible) or feasible(K)
+
+    step = 1
+    if ok(seed):
+        hi = seed
+        while hi - lo > 1:
+            cand = max(hi - step, lo + 1)
+            if not ok(cand):
+                lo = cand
+                break
+            hi, step = cand, step * 2
+    else:
+        lo = seed
         while True:
-            if not solver.verdict(lp, cand, relaxed=False).infeasible:
+            if lo == hi:
+                return None
+            cand = min(lo + step, hi)
+            if ok(cand):
                 hi = cand
                 break
-            lo = cand
-            if cand == lp.N:
-                return None
-            cand = min(lo + step, lp.N)
-            step *= 2
+            lo, step = cand, step * 2
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if solver.verdict(lp, mid, relaxed=False).infeasible:
-            lo = mid
-        else:
+        if ok(mid):
             hi = mid
+        else:
+            lo = mid
     return hi
 
 
