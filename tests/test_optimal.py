@@ -267,3 +267,28 @@ def test_a_move_far_too_slow_for_the_rate_is_refused(d100):
 
     with pytest.raises(ProfileError, match="samples on the"):
         minimum_settling(d100, L, epsilon=EPS, v_max=1e-9, a_max=A_300G)
+
+
+@pytest.mark.parametrize("hi_feasible", [False, True])
+def test_the_galloping_search_finds_the_threshold_from_any_seed(hi_feasible):
+    # every search of the module (kinematic bound, proposal, search LPs) is this helper on a monotone
+    # predicate; brute force over thresholds and seeds: the answer never depends on the seed, no K is
+    # asked twice or outside (lo, hi], and a known-feasible hi is never asked
+    from ffcore.optimal import _first_feasible
+
+    lo, hi = -1, 40
+    for threshold in range(lo + 1, hi + 3):
+        if hi_feasible and threshold > hi:
+            continue
+        for seed in (None, *range(lo - 2, hi + 3)):
+            asked = []
+
+            def feasible(K, threshold=threshold, asked=asked):
+                asked.append(K)
+                return K >= threshold
+
+            got = _first_feasible(feasible, lo, hi, seed, hi_feasible=hi_feasible)
+            assert got == (threshold if threshold <= hi else None), (threshold, seed)
+            assert len(asked) == len(set(asked)) and all(lo < K <= hi for K in asked)
+            assert not (hi_feasible and hi in asked)
+            assert len(asked) <= 2 * (hi - lo).bit_length() + 1
