@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _docs import machine, update_section  # noqa: E402
 
 #: progress line -> phase it starts
-PHASES = (("beyond the paper: minimum settling", "LP optimum (spec rate; then the 2nd rate's on the other core)"),
+PHASES = (("beyond the paper: minimum settling", "LP optimum (spec rate; the 2nd rate's meanwhile on the other core)"),
           ("section II: designing", "Section II (both a_max)"),
           ("section III:", "Section III, carry-over, adaptation"),
           ("learning toward the optimum", "learning comparison"),

@@ -65,8 +65,9 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     """Run the whole study on the model and the built-in stage with `params`.
 
     With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP, the band
-    bounds and the reference LP run there (else in a Background of its own); with `stage` too, the figures of Sections II and III are drawn there
-    as soon as their data exist, into `stage` (the Study's ``early`` jobs and futures).
+    bounds and the reference LP run there (else in a Background of its own); with `stage` too, the figures
+    of Sections II and III are drawn there as soon as their data exist, into `stage` (the Study's ``early``
+    jobs and futures).
     """
     early = []
     with Background() if background is None else nullcontext(background) as bg:
@@ -89,8 +90,8 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         progress("adaptation within a move: the filtered-reference LMS")
         adapted = adaptation.run(spec, data, cont, params, progress=progress)
         comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
-                                                                    optimal=pending.result, reference=reference.result,
-                                                                    progress=progress)
+                                                                    optimal=pending.result,
+                                                                    reference=reference.result, progress=progress)
         opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),

@@ -44,8 +44,8 @@ from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 from ..text import ms as _ms
 from ..text import trial as _trial
 
-__all__ = ["COMPARED", "Scenario", "Row", "Comparison", "reference_lp", "optimal_scenario", "mismatched_plants", "run_law",
-           "row_of", "compare", "for_reproduce", "TRIALS", "REFERENCE_FRACTION"]
+__all__ = ["COMPARED", "Scenario", "Row", "Comparison", "reference_lp", "optimal_scenario", "mismatched_plants",
+           "run_law", "row_of", "compare", "for_reproduce", "TRIALS", "REFERENCE_FRACTION"]
 
 #: the laws compared, by table name
 COMPARED: dict[str, LearningLaw] = {
