@@ -24,12 +24,23 @@ output stays where it is for ever after. O(N) non-zeros; see
 settles at K + 1) and in N (a command for N extends to N + 1 by holding it).
 A lower bound comes from kinematics alone: the LP on the output only (rate
 limits and band, no model, no terminal condition) relaxes every model's LP
-for every horizon, so K below its optimum is infeasible for the model. From
-there a galloping search (K_kin, K_kin + 1, K_kin + 3, K_kin + 7, ...) and a
-bisection find the smallest feasible K, first on a short horizon
-(K_kin + 1 ms, or N if shorter), which is cheap; the answer holds on the full
-horizon N by monotonicity, and is certified there (the search is repeated on
-N if the short horizon was not enough).
+for every horizon, so K below its optimum is infeasible for the model (its
+smallest feasible K is found by galloping from a continuous-time braking
+estimate, then bisection). The search then works on a short horizon n1
+(K_kin + 1 ms, or N if shorter): the answer holds on the full horizon N by
+monotonicity, and is certified there. A candidate K comes first from cheap
+LPs: the certificate's LP (no terminal condition, limits relaxed) on a
+horizon 0.2 ms past where the search starts, smallest feasible K by
+galloping and bisection, a relaxation of the search LPs (nothing settles
+below it). The candidate is the optimum when, on n1, the search LP (terminal
+condition, limits tightened) is feasible at K -- solved at once with the
+objective below, which gives the returned command -- and the certificate's
+LP at K - 1 is infeasible: the two LPs the search needs anyway. Otherwise
+(the short horizon's relaxation is not tight, the terminal condition binds)
+a galloping search (from the candidate or from a `guess`, steps 1, 2, 4, ...)
+and a bisection on the search LPs find the smallest feasible K on n1, and
+on N if n1 was not enough. The answer, the certificate and the command do
+not depend on the path: only the number of LPs does.
 
 **Rigour at the boundary.** The search solves each LP with the band and every
 limit tightened by the relative `margin`, so the command it returns satisfies
@@ -89,6 +100,8 @@ MAX_HORIZON_SAMPLES = 50_000
 DEFAULT_MARGIN = 1e-6
 #: The search runs first on a horizon this much longer than the kinematic bound [s].
 _SEARCH_TAIL_S = 1e-3
+#: The proposal's LPs (:func:`_propose`) run on a horizon this much longer than where it starts [s].
+_PROPOSAL_TAIL_S = 0.2e-3
 #: Held-command time appended to the returned command for the verification [s].
 _VERIFY_TAIL_S = 5e-3
 
@@ -353,6 +366,7 @@ class _Found:
     k_kin: int | None
     certificate: Certificate | None
     message: str = ""
+    polished: tuple | None = None   # (Certificate, x): the search LP at K with the objective, when solved
 
 
 def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None = None) -> _Found:
@@ -364,19 +378,30 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None =
                       f"cannot cover {abs(solver.spec.target):.6g} epsilon under the velocity and acceleration "
                       f"limits (kinematics alone); a longer horizon_s or looser limits are needed")
     k_kin = _kinematic_bound(N, solver, dt)
-    full = Layout.build(plant, N, terminal=True, accel=solver.accel)
     n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
+    k_lo = k_kin
+    proposed = _propose(plant, n1, k_kin, solver, dt, guess)
+    if proposed is not None:
+        cert = solver.verdict(Layout.build(plant, n1, terminal=False, accel=solver.accel), proposed - 1,
+                              relaxed=True)
+        if cert.infeasible:
+            polished = solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), proposed,
+                                    relaxed=False, objective=True)
+            if not polished[0].infeasible:
+                return _Found(True, N, proposed, n1, k_kin, cert, polished=polished)
+        k_lo = proposed  # the proposal's relaxation: below it nothing settles, on any horizon >= its own
+    full = Layout.build(plant, N, terminal=True, accel=solver.accel)
     K, N_used, cert = None, N, None
     if n1 < N:
-        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_kin, None, solver, guess)
+        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_lo, None, solver, guess)
         if K is not None:
             N_used = n1
             if K > 0:
                 cert = _certify(plant, K, n1, N, solver)
                 if not cert.infeasible:  # the short horizon was not enough: search the full one
-                    K, N_used, cert = _smallest(full, k_kin, K, solver), N, None
+                    K, N_used, cert = _smallest(full, k_lo, K, solver), N, None
     if K is None and (n1 == N or not solver.verdict(full, N, relaxed=False).infeasible):
-        K = _smallest(full, k_kin, None, solver, guess)
+        K = _smallest(full, k_lo, None, solver, guess)
     if K is None:  # not even K = N is feasible (feasibility is monotone in K)
         cert = solver.verdict(full, N, relaxed=True)
         boundary = "" if cert.infeasible else (" (with the limits relaxed by the margin it is feasible: the "
@@ -390,26 +415,63 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None =
     return _Found(True, N, K, N_used, k_kin, cert)
 
 
+def _propose(plant: Plant, n1: int, k_kin: int, solver: Solver, dt: float, guess: int | None) -> int | None:
+    """A candidate K for the search, from cheap LPs; :func:`_search` verifies it (None: no candidate).
+
+    The smallest K >= k_kin whose certificate LP (no terminal condition,
+    limits relaxed) is feasible on a short horizon n0 (:data:`_PROPOSAL_TAIL_S`
+    past where the search starts: `guess`, else k_kin), by galloping and
+    bisection (feasibility is monotone in K). That LP relaxes the search LPs
+    on every horizon >= n0, so nothing settles below the candidate; it is
+    the optimum when the search LP (terminal condition, tightened) is
+    feasible at it on n1 and the certificate LP on n1 is infeasible one
+    sample earlier -- two LPs the search solves anyway (the command and the
+    certificate). The LPs here are several times cheaper than the search's:
+    the horizon is shorter, and the cost grows faster than the horizon.
+    """
+    if k_kin < 1:
+        return None
+    start = k_kin if guess is None else max(guess, k_kin)
+    lp = Layout.build(plant, min(n1, start + int(math.ceil(_PROPOSAL_TAIL_S / dt))), terminal=False,
+                      accel=solver.accel)
+    # the band covers y_K..y_{ny - 1}; K_kin - 1 is not tried (below the kinematic bound)
+    return _first_feasible(lambda K: not solver.verdict(lp, K, relaxed=True).infeasible, k_kin - 1, lp.ny - 1,
+                           start)
+
+
 def _kinematic_bound(N: int, solver: Solver, dt: float) -> int:
     """K below which the output's kinematics alone (relaxed limits) cannot settle.
 
     The LP on y alone without the terminal condition, on a horizon
     N_k = min(N, K_up + 1 ms) with K_up the sampled exact-stop trapezoid's
     end: every command of every model that settles at K satisfies it, so
-    its infeasible K are infeasible for the model on every horizon.
+    its infeasible K are infeasible for the model on every horizon. The
+    smallest feasible K in [0, K_up] is found by galloping from
+    :func:`_braking_estimate` and bisection: the estimate saves LPs, the
+    answer does not depend on it.
     """
     spec = solver.spec
     t_up = make_profile("trapezoid", abs(spec.target), spec.w, spec.s).duration_s  # in samples
     k_up = min(N, int(math.ceil(t_up)) + 1)
     kin = Layout.build(None, min(N, k_up + int(math.ceil(_SEARCH_TAIL_S / dt))), terminal=False)
-    lo, hi = -1, min(k_up, kin.N)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if solver.verdict(kin, mid, relaxed=True, kinematic=True).infeasible:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+
+    # K = -1 settles nowhere; the sampled trapezoid settles by K_up
+    return _first_feasible(lambda K: not solver.verdict(kin, K, relaxed=True, kinematic=True).infeasible, -1,
+                           min(k_up, kin.N), int(_braking_estimate(spec)), hi_feasible=True)
+
+
+def _braking_estimate(spec: Spec) -> float:
+    """Continuous-time estimate of the kinematic settling time [samples]: the fastest output that
+    reaches the near band edge moving just slowly enough to stop (at s) before the far edge."""
+    dist = abs(spec.target) - 1.0
+    if dist <= 0.0:
+        return 0.0
+    v_in = math.sqrt(4.0 * spec.s)                               # stops within the band's width of 2
+    v_peak = min(spec.w, math.sqrt(spec.s * dist + 0.5 * v_in * v_in))
+    v_in = min(v_in, v_peak)
+    ramps = v_peak / spec.s + (v_peak - v_in) / spec.s
+    cruise = max(dist - (v_peak * v_peak - 0.5 * v_in * v_in) / spec.s, 0.0) / spec.w
+    return ramps + cruise
 
 
 def _certify(plant: Plant, K: int, n1: int, N: int, solver: Solver) -> Certificate:
@@ -428,37 +490,55 @@ def _smallest(lp: Layout, k_min: int, k_feasible: int | None, solver: Solver, gu
     is tried first and the galloping starts from it, downwards when it is
     feasible: the same K, in fewer LPs when the guess is close.
     """
-    lo, hi = k_min - 1, k_feasible
-    if hi is None and guess is not None and k_min <= guess <= lp.N:
-        if solver.verdict(lp, guess, relaxed=False).infeasible:
-            lo = guess
-        else:
-            hi, step = guess, 1
-            while hi - lo > 1:
-                cand = max(hi - step, lo + 1)
-                if solver.verdict(lp, cand, relaxed=False).infeasible:
-                    lo = cand
-                    break
-                hi, step = cand, step * 2
-    if hi is None:
-        if lo == lp.N:
-            return None
-        cand, step = lo + 1, 1
+    def feasible(K: int) -> bool:
+        return not solver.verdict(lp, K, relaxed=False).infeasible
+
+    if k_feasible is not None:
+        return _first_feasible(feasible, k_min - 1, k_feasible, k_feasible, hi_feasible=True)
+    seed = guess if guess is not None and k_min <= guess <= lp.N else None
+    return _first_feasible(feasible, k_min - 1, lp.N, seed)
+
+
+def _first_feasible(feasible, lo: int, hi: int, seed: int | None = None, *, hi_feasible: bool = False) -> int | None:
+    """Smallest K in (lo, hi] with ``feasible(K)``, a predicate monotone in K that is False at `lo`.
+
+    Gallops from `seed` (default lo + 1; clipped to (lo, hi]), downwards when it is feasible and
+    upwards otherwise, in steps of 1, 2, 4, ..., then bisects: the answer does not depend on the
+    seed, the number of calls does. `hi_feasible`: `hi` is known feasible (never called there).
+    None when `hi` is infeasible.
+    """
+    if hi <= lo:
+        return None
+    seed = lo + 1 if seed is None else min(max(seed, lo + 1), hi)
+
+    def ok(K: int) -> bool:
+        return (K == hi and hi_feasible) or feasible(K)
+
+    step = 1
+    if ok(seed):
+        hi = seed
+        while hi - lo > 1:
+            cand = max(hi - step, lo + 1)
+            if not ok(cand):
+                lo = cand
+                break
+            hi, step = cand, step * 2
+    else:
+        lo = seed
         while True:
-            if not solver.verdict(lp, cand, relaxed=False).infeasible:
+            if lo == hi:
+                return None
+            cand = min(lo + step, hi)
+            if ok(cand):
                 hi = cand
                 break
-            lo = cand
-            if cand == lp.N:
-                return None
-            cand = min(lo + step, lp.N)
-            step *= 2
+            lo, step = cand, step * 2
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if solver.verdict(lp, mid, relaxed=False).infeasible:
-            lo = mid
-        else:
+        if ok(mid):
             hi = mid
+        else:
+            lo = mid
     return hi
 
 
@@ -466,7 +546,8 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
             length_m: float, v_max: float, a_max: float, t0: float) -> OptimalResult:
     """Polish the command at the optimal K, certify K - 1, verify by simulation."""
     dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
-    cert, x = solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K, relaxed=False, objective=True)
+    cert, x = found.polished or solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K,
+                                             relaxed=False, objective=True)
     if cert.infeasible:
         raise OptimalSolverError(f"the LP at K = {K} was feasible in the search but HiGHS finds it infeasible "
                                  f"with the total-variation objective: {cert.message}")
