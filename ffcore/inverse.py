@@ -31,6 +31,9 @@ from .metrics import first_applied, settling
 
 __all__ = ["noncausal_filter", "zpetc_filter", "aci_filter", "split_zeros", "inverse_group_delay", "best_truncation"]
 
+#: Pre-actuation lengths [samples] best_truncation tries one by one (beyond: a coarse-to-fine scan).
+EXACT_SCAN_SAMPLES = 2000
+
 
 def split_zeros(model: DiscreteModel, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(stable, unstable) zeros of `model`, split at |z| = `radius`."""
@@ -137,6 +140,12 @@ def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, tar
     the output cannot settle before sample 0 (the reference is at rest outside the band there), so a total is
     at least P and no longer truncation can do better. The full pre-actuation (exact tracking) is tried first;
     its total bounds the scan. When even it does not settle within the record, that is `full_pre`.
+
+    Each try is one pass of the model over the record, so the exact scan is O(P N). It covers P below
+    :data:`EXACT_SCAN_SAMPLES` (every tight band and short move tested); a longer pre-actuation (slow moves,
+    whose totals are tens of thousands of samples) has the P beyond that searched by a coarse logarithmic scan
+    and nested linear scans, which may miss a local minimum there: O(N log P) instead of O(P N) (a 0.5 s move
+    at 100 kHz: seconds instead of minutes).
     """
     G = model.as_filter()
 
@@ -149,9 +158,26 @@ def best_truncation(u_full: np.ndarray, full_pre: int, model: DiscreteModel, tar
     if not math.isfinite(best_v):
         return full_pre
     P = 0
-    while P < full_pre and P < best_v:
+    while P < min(full_pre, EXACT_SCAN_SAMPLES) and P < best_v:
         v = total(P)
         if v < best_v or (v == best_v and P < best_P):
             best_P, best_v = P, v
         P += 1
+    hi = int(min(full_pre, math.ceil(best_v)))      # no P at or beyond the best total can do better
+    if P >= hi:
+        return best_P
+    lo = P
+    grid = np.unique(np.round(np.geomspace(lo, hi, 48)).astype(int))
+    values = [total(int(q)) for q in grid]
+    i = int(np.argmin(values))
+    if values[i] < best_v:
+        best_P, best_v = int(grid[i]), values[i]
+    a, b = int(grid[max(i - 1, 0)]), int(grid[min(i + 1, grid.size - 1)])
+    while b - a > 2:
+        cand = np.unique(np.linspace(a, b, 25).round().astype(int))
+        vals = [total(int(q)) for q in cand]
+        j = int(np.argmin(vals))
+        if vals[j] < best_v or (vals[j] == best_v and int(cand[j]) < best_P):
+            best_P, best_v = int(cand[j]), vals[j]
+        a, b = int(cand[max(j - 1, 0)]), int(cand[min(j + 1, cand.size - 1)])
     return best_P

@@ -93,7 +93,10 @@ def test_ctrl_c_to_ffc_cosim_keeps_whole_trials_and_the_next_run_continues(fmu_d
 
 def test_ctrl_c_to_ffc_learn_writes_the_trials_done_and_the_best_command(tmp_path):
     out = tmp_path / "learn"
-    code, err, _ = interrupted(["learn", "--iterations", "100000", "--out", str(out)], lambda s: "learn trial 6:" in s)
+    # a 0.5 s move (50,000 samples a trial, tens of ms each): the compiled plant runs a default trial in a few ms,
+    # faster than the signal could land before the run ends by itself
+    code, err, _ = interrupted(["learn", "--iterations", "100000", "--v-max", "1e-3", "--out", str(out)],
+                               lambda s: "learn trial 6:" in s)
     assert code == 130 and "ffc learn: interrupted" in err and "Traceback" not in err, err
     its = read_columns(out / "iterations.csv")
     m = its["iteration"].size
@@ -105,8 +108,10 @@ def test_ctrl_c_to_ffc_learn_writes_the_trials_done_and_the_best_command(tmp_pat
     _no_leftovers(out)
 
 
-SWEEP = ["sweep", "--param", "coulomb_n=0:12:4", "--param", "mode_frequency_shift=-0.02,0.02", "--iterations", "2",
-         "--tail", "3e-3", "--hold-after-rest", "1.5e-3", "--workers", "2"]
+# 0.5 s moves and 5 trials a case (about 0.4 s): the default move's cases end in tens of ms, so all 8 could end
+# before the signal lands
+SWEEP = ["sweep", "--param", "coulomb_n=0:12:4", "--param", "mode_frequency_shift=-0.02,0.02", "--iterations", "4",
+         "--v-max", "1e-3", "--tail", "3e-3", "--hold-after-rest", "1.5e-3", "--workers", "2"]
 
 
 def test_ctrl_c_to_ffc_sweep_keeps_whole_rows_and_the_same_command_resumes(tmp_path):

@@ -146,6 +146,28 @@ def test_best_truncation_is_the_exhaustive_minimum(d100, length_m, epsilon, n):
     assert np.isfinite(min(totals)) and best == int(np.argmin(totals)), (best, totals[best], min(totals))
 
 
+def test_best_truncation_beyond_the_exact_scan_is_searched_coarse_to_fine(d100, monkeypatch):
+    """A pre-actuation longer than EXACT_SCAN_SAMPLES (slow moves: tens of thousands of samples, where trying every
+    P is minutes) has the P beyond it searched coarse-to-fine. Oracle: the exhaustive scan of the test above (the
+    dense lifted Table I by dlsim). With the exact scan cut to 2 samples, the paper's spec (P = 3, of a full
+    pre-actuation of 44,055 samples) is still found exactly, by the coarse-to-fine part."""
+    import ffcore.inverse as inv
+    from oracles import table_i_lifted
+
+    monkeypatch.setattr(inv, "EXACT_SCAN_SAMPLES", 2)
+    T = table_i_lifted(700, d100.dt)
+    yd = make_profile("trapezoid", 500e-6, 2.0, A_300G).sample(d100.dt, 300).position
+    out = noncausal_filter(d100).apply(yd)
+
+    def total(P):
+        u = out.output[out.start - P:]
+        k = settle_index(T[:u.size, :u.size] @ u, 500e-6, 1e-6, start=first_applied_index(u))
+        return np.inf if k is None else k
+
+    assert out.start > 2 and total(3) < 100        # so no P >= 100 can do better (the test above)
+    assert inv.best_truncation(out.output, out.start, d100, 500e-6, 1e-6) == 3 == min(range(100), key=total)
+
+
 def test_inverse_group_delay_is_the_first_moment_of_the_impulse_response(d100, biproper):
     """Oracle: the low-frequency group delay of G F (ACI) is sum k h[k] / sum h[k] of its impulse response, played
     through the two filters by sosfilt (apply on a unit impulse, long enough for h to decay below 1e-25); 6.83
