@@ -27,8 +27,11 @@ def _env():
 def interrupted(args, until, *, cwd=None, timeout_s=120.0):
     """Run ``ffc ARGS`` in its own process group, send SIGINT to the group once `until(stderr_so_far)` holds,
     and return (returncode, stderr, process group id)."""
+    # SIGINT as a terminal's Ctrl-C finds it: a harness that started us in the background of a non-interactive
+    # shell passes SIGINT down ignored (POSIX), and Python then installs no handler for it
     proc = subprocess.Popen([sys.executable, "-m", "ffc", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, cwd=cwd, env=_env(), start_new_session=True)
+                            text=True, cwd=cwd, env=_env(), start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = []
     deadline = time.monotonic() + timeout_s
     try:
