@@ -380,20 +380,20 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None =
     k_kin = _kinematic_bound(N, solver, dt)
     n1 = min(N, k_kin + int(math.ceil(_SEARCH_TAIL_S / dt)))
     k_lo = k_kin
+    short = Layout.build(plant, n1, terminal=True, accel=solver.accel)
     proposed = _propose(plant, n1, k_kin, solver, dt, guess)
     if proposed is not None:
         cert = solver.verdict(Layout.build(plant, n1, terminal=False, accel=solver.accel), proposed - 1,
                               relaxed=True)
         if cert.infeasible:
-            polished = solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), proposed,
-                                    relaxed=False, objective=True)
+            polished = solver.solve(short, proposed, relaxed=False, objective=True)
             if not polished[0].infeasible:
                 return _Found(True, N, proposed, n1, k_kin, cert, polished=polished)
         k_lo = proposed  # the proposal's relaxation: below it nothing settles, on any horizon >= its own
-    full = Layout.build(plant, N, terminal=True, accel=solver.accel)
+    full = short if n1 == N else Layout.build(plant, N, terminal=True, accel=solver.accel)
     K, N_used, cert = None, N, None
     if n1 < N:
-        K = _smallest(Layout.build(plant, n1, terminal=True, accel=solver.accel), k_lo, None, solver, guess)
+        K = _smallest(short, k_lo, None, solver, guess)
         if K is not None:
             N_used = n1
             if K > 0:

@@ -41,10 +41,9 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float, *, band: bool = True) -> tuple[OptimalResult, float | None]:
-    r = minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                         a_max=spec.a_max_m_s2)
-    return r, (band_bound_s(spec, rate) if band else None)
+def _solve(spec: Spec, model: ContinuousModel, rate: float) -> OptimalResult:
+    return minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
+                            a_max=spec.a_max_m_s2)
 
 
 def other_rate(spec: Spec) -> float:
@@ -60,15 +59,16 @@ class Pending:
     spec: Spec
     result: OptimalResult
     other_rate_hz: float
-    _other: object   # a Future of (OptimalResult, band bound)
-    _band: object    # a Future of the band bound at the spec's rate
+    _other: object        # a Future of the other rate's OptimalResult
+    _band: object         # a Future of the band bound at the spec's rate
+    _other_band: object   # a Future of the band bound at the other rate
 
     def section(self) -> OptimalSection:
         """Wait for the other rate and the bound, and assemble the section."""
-        o, o_band = self._other.result()
         return OptimalSection(spec=self.spec, result=self.result, band_bound_s=self._band.result(),
                               exact_stop_s=self.spec.profile("trapezoid").duration_s,
-                              other_rate_hz=self.other_rate_hz, other=o, other_band_bound_s=o_band)
+                              other_rate_hz=self.other_rate_hz, other=self._other.result(),
+                              other_band_bound_s=self._other_band.result())
 
 
 def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
@@ -78,12 +78,14 @@ def start(spec: Spec, model: ContinuousModel, background: Background, *, progres
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
              + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
     # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches)
-    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate)
+    other_spec = replace(spec, sample_rate_hz=rate)
+    other = background.submit(_solve, other_spec, model, rate)
+    other_band = background.submit(band_bound_s, other_spec, rate)
     band = background.submit(band_bound_s, spec, spec.sample_rate_hz)
-    r, _ = _solve(spec, model, spec.sample_rate_hz, band=False)
+    r = _solve(spec, model, spec.sample_rate_hz)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
              f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s)")
-    return Pending(spec=spec, result=r, other_rate_hz=rate, _other=other, _band=band)
+    return Pending(spec=spec, result=r, other_rate_hz=rate, _other=other, _band=band, _other_band=other_band)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
