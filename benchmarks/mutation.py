@@ -61,7 +61,12 @@ TARGETS = [
     Target("ilc_methods", "ffcore/ilc_methods.py", ("tests/test_learning_methods.py", "tests/test_norm_optimal.py")),
     Target("plant", "ffcore/plant.py", ("tests/test_plant.py", "tests/test_engine.py", "tests/test_friction.py")),
     Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
-    Target("optimal", "ffcore/optimal.py", ("tests/test_optimal.py",)),
+    Target("optimal", "ffcore/optimal.py", ("tests/test_optimal_small.py",
+                                            "tests/test_optimal.py::test_the_galloping_search_finds_the_threshold_from_any_seed"),
+           why_tests="tests/test_optimal_small.py: 2nd- and 4th-order models and integrators at 10 kHz on horizons "
+                     "of 12 to 121 samples, each result against a dense lifted-matrix LP of scipy's own realization "
+                     "(brute force over K) or a closed form, about 25 s in all; tests/test_optimal.py's searches on "
+                     "the paper's model at 100 kHz take minutes per mutant and check the same code paths"),
     Target("master", "ffc/cosim/master.py", ("tests/test_cosim.py", "tests/test_cosim_master.py",
                                              "tests/test_cosim_native_loop.py", "tests/test_fmi3.py"),
            why_tests="the FMUs, the Kestrel servo and its native controller are built once beforehand "
