@@ -18,8 +18,10 @@ Oracles, none of them ffcore's code:
   :func:`settle_index`, numpy differences).
 """
 
+import dataclasses
 import functools
 import math
+import time
 
 import numpy as np
 import pytest
@@ -58,6 +60,13 @@ MODELS = {
 def model(name):
     p, z, k = MODELS[name]
     return zoh(ContinuousModel.from_zpk(p, z, k), FS)
+
+
+@functools.lru_cache(maxsize=None)
+def free(name):
+    """minimum_settling of MODELS[name] (or "di": the double integrator) on the default spec, once per session."""
+    m = double_integrator(FS) if name == "di" else model(name)
+    return minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
 
 
 def realization(name):
@@ -195,6 +204,9 @@ def check(r, m, real, sp, *, length=L, eps=EPS, v=V, a=A, limits=None):
     assert c.horizon_samples == (N if c.terminal else n1)
     assert r.certified_any_input == (not c.terminal)
     assert not feasible(real, c.horizon_samples, K - 1, sp, relaxed=True, terminal=c.terminal)
+    # the strongest certificate there is: without the terminal condition (any command of any length) whenever
+    # that LP is infeasible at K - 1 on the search horizon, else with it on N
+    assert c.terminal == feasible(real, n1, K - 1, sp, relaxed=True, terminal=False)
     need = dense_lp(real, c.horizon_samples, K - 1, sp, factor=1 + MARGIN, terminal=c.terminal, min_band=True)
     assert need.status == 0 and r.min_epsilon_below_m == pytest.approx(need.fun * eps, rel=1e-5)
     assert r.min_epsilon_below_m > eps * (1 + MARGIN)
@@ -242,7 +254,9 @@ def check(r, m, real, sp, *, length=L, eps=EPS, v=V, a=A, limits=None):
 def test_the_optimum_is_the_brute_force_smallest_k(name):
     m, real, sp = model(name), name, spec()
     lines = []
+    t0 = time.perf_counter()
     r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, progress=lines.append)
+    assert 0 < r.solve_time_s <= time.perf_counter() - t0
     N = r.horizon_samples
     assert N == math.ceil((trapezoid_time(L, V, A) + 2e-3) / DT - 1e-9) == 41   # kinematic time + 2 ms
     K, verdicts = brute_force_k(real, N, sp)
@@ -256,9 +270,7 @@ def test_the_non_minimum_phase_zero_costs_samples_a_minimum_phase_model_does_not
     # the dense oracle's minimum for the models (brute force) against the double integrator's kinematics:
     # the minimum-phase second-order model meets the double integrator, the zero at +8000 rad/s costs samples
     sp = spec()
-    r = {name: minimum_settling(model(name), L, epsilon=EPS, v_max=V, a_max=A).settle_index for name in ("second",
-                                                                                                        "nmp4")}
-    r["di"] = minimum_settling(double_integrator(FS), L, epsilon=EPS, v_max=V, a_max=A).settle_index
+    r = {name: free(name).settle_index for name in ("second", "nmp4", "di")}
     for name, K in r.items():   # each the dense oracle's minimum on the 41-sample default horizon
         assert feasible(name, 41, K, sp, relaxed=False) and not feasible(name, 41, K - 1, sp, relaxed=True)
     assert r["second"] == r["di"] < r["nmp4"]
@@ -266,7 +278,7 @@ def test_the_non_minimum_phase_zero_costs_samples_a_minimum_phase_model_does_not
 
 def test_the_double_integrator_against_the_dense_lp():
     m, real, sp = double_integrator(FS), "di", spec()
-    r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
+    r = free("di")
     assert r.settle_index == brute_force_k(real, r.horizon_samples, sp)[0]
     check(r, m, real, sp)
     np.testing.assert_allclose(m.simulate_ss(r.command), r.output, rtol=0, atol=1e-15)
@@ -277,7 +289,7 @@ def test_a_terminal_certificate_when_the_slow_mode_binds():
     # state to rest within the short search horizon; K - 1 is feasible without the terminal condition and
     # infeasible with it on N (both by the dense oracle)
     m, real, sp = model("creep"), "creep", spec()
-    r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
+    r = free("creep")
     check(r, m, real, sp)
     N, K = r.horizon_samples, r.settle_index
     assert r.certificate.terminal and not r.certified_any_input and r.active_samples == N == 41
@@ -286,13 +298,12 @@ def test_a_terminal_certificate_when_the_slow_mode_binds():
 
 
 def test_the_short_horizons_answer_is_rechecked_on_the_full_one():
-    # -1500/-2000 rad/s: on the short horizon (27 samples) the smallest K is far later than on the full one
-    # (41): the search goes on to the full horizon and its answer is the full horizon's brute-force minimum
+    # -1500/-2000 rad/s: on the short horizon (27 samples) nothing settles before K + 2 of the full horizon's
+    # optimum K (41 samples; dense oracle, monotone in K): the search goes on to the full horizon
     m, real, sp = model("creep_fast"), "creep_fast", spec()
-    r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
-    K27 = brute_force_k(real, 27, sp)[0]
-    K41, _ = brute_force_k(real, 41, sp)
-    assert (K27 is None or K27 > K41 + 1) and r.settle_index == K41 and r.active_samples == 41
+    r = free("creep_fast")
+    K = r.settle_index
+    assert not feasible(real, 27, K + 1, sp, relaxed=True) and r.active_samples == 41
     check(r, m, real, sp)
     assert not r.certificate.terminal and r.certificate.horizon_samples == 41
 
@@ -372,14 +383,13 @@ def test_command_limits_bind_and_hold_sample_by_sample():
     # the NMP model's free optimum uses large, fast commands; a cap on |u|, du/dt and d2u/dt^2 below them
     # costs samples: the brute-force dense LP with the same rows agrees on K, and each bound holds
     m, real = model("nmp4"), "nmp4"
-    free = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
-    u = free.command
+    u = free("nmp4").command
     limits = (1.3e-3, 0.8 * np.max(np.abs(np.diff(u))) / DT, 0.8 * np.max(np.abs(np.diff(u, 2))) / DT ** 2)
     sp = spec(u=limits[0], du=limits[1], d2u=limits[2])
     lines = []
     r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, u_max=limits[0], du_max=limits[1], d2u_max=limits[2],
                          progress=lines.append)
-    assert r.settle_index > free.settle_index
+    assert r.settle_index > free("nmp4").settle_index
     check(r, m, real, sp, limits=limits)   # the dense LP with the same rows: feasible at K, not at K - 1
     assert any("limits tightened by 1e-06" in s for s in lines) and any("relaxed by 1e-06" in s for s in lines)
 
@@ -398,7 +408,7 @@ def test_a_single_command_limit_binds_alone():
 
 def test_a_negative_move_mirrors_the_command():
     m = model("nmp4")
-    r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
+    r = free("nmp4")
     b = minimum_settling(m, -L, epsilon=EPS, v_max=V, a_max=A)
     assert (b.settle_index, b.horizon_samples, b.active_samples) == (r.settle_index, r.horizon_samples,
                                                                      r.active_samples)
@@ -406,20 +416,10 @@ def test_a_negative_move_mirrors_the_command():
     check(b, m, "nmp4", spec(length=-L), length=-L)
 
 
-@pytest.fixture(scope="module")
-def nmp4_free():
-    return minimum_settling(model("nmp4"), L, epsilon=EPS, v_max=V, a_max=A)
-
-
-@pytest.fixture(scope="module")
-def creep_free():
-    return minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A)
-
-
 @pytest.mark.parametrize("guess", [0.0, 1.5e-3, 2.1e-3, 2.3e-3, 3.5e-3, 1.0])
-def test_a_guess_changes_nothing_but_the_lp_count(guess, nmp4_free):
+def test_a_guess_changes_nothing_but_the_lp_count(guess):
     # below the kinematic bound, at the optimum (21 samples: the brute force above), above it, beyond the horizon
-    base = nmp4_free
+    base = free("nmp4")
     r = minimum_settling(model("nmp4"), L, epsilon=EPS, v_max=V, a_max=A, guess_s=guess)
     assert r.settle_index == base.settle_index == 21
     assert (r.active_samples, r.kinematic_lower_index, r.min_epsilon_below_m, r.certificate) == \
@@ -428,8 +428,8 @@ def test_a_guess_changes_nothing_but_the_lp_count(guess, nmp4_free):
 
 
 @pytest.mark.parametrize("guess", [1.5e-3, 2.9e-3, 3.5e-3])
-def test_a_guess_on_the_full_horizon_search_changes_nothing(guess, creep_free):
-    base = creep_free
+def test_a_guess_on_the_full_horizon_search_changes_nothing(guess):
+    base = free("creep")
     r = minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A, guess_s=guess)
     assert (r.settle_index, r.active_samples, r.certificate) == (base.settle_index, base.active_samples,
                                                                  base.certificate)
@@ -444,7 +444,20 @@ def test_a_target_within_the_band_settles_at_zero(length):
     assert r.certificate is None and r.infeasible_below_s is None and r.min_epsilon_below_m is None
     assert not r.certified_any_input
     assert r.message == "settles at sample 0 (0 ms): the target is within the band of the start"
-    assert np.all(np.abs(r.output - length) < EPS)
+    assert np.all(np.abs(r.output - length) < EPS) and np.all(np.abs(r.command) < EPS)
+    assert r.kinematic_lower_index == 0 and r.active_samples == 10   # the search horizon: K_kin + 1 ms
+
+
+def test_a_move_settling_at_sample_one():
+    # 1.1 epsilon at 80 m/s^2 (0.04 epsilon per sample^2): y_0 <= 0.04 and y_1 <= 0.12 epsilon by the
+    # acceleration limit alone, and y >= 0.1 epsilon is the band, so only a model with feedthrough (the lead:
+    # y_0 = 0.5 u_0) can settle at K = 1 (a strictly proper one, y_0 = 0, at K = 2); the dense oracle agrees
+    sp = spec(length=1.1 * EPS, a=80.0)
+    for name, K in (("lead", 1), ("second", 2)):
+        m = model(name)
+        r = minimum_settling(m, 1.1 * EPS, epsilon=EPS, v_max=V, a_max=80.0)
+        assert r.settle_index == K and r.infeasible_below_s == (K - 1) * DT
+        check(r, m, name, sp, length=1.1 * EPS, a=80.0)
 
 
 # --------------------------------------------------------------------------- infeasible requests
@@ -455,10 +468,13 @@ def test_a_horizon_too_short_for_the_kinematics(n):
     # 1 mm at 0.8 m/s and 1000 m/s^2 from rest to rest takes 20.5 samples in continuous time: the output alone,
     # held from N on (the kinematic LP with the terminal condition, dense), cannot settle by N = 12 or 18
     m = model("second")
+    t0 = time.perf_counter()
     r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=n * DT)
+    assert 0 < r.solve_time_s <= time.perf_counter() - t0
     assert not feasible(None, n, n, spec(), relaxed=True)
-    assert not r.feasible and r.horizon_samples == n and r.horizon_s == n * DT
+    assert r.feasible is False and r.horizon_samples == n and r.horizon_s == n * DT and r.dt == DT
     assert r.certificate.infeasible and r.certificate.kinematic and r.certificate.settle_index == n
+    assert r.certificate.relaxed_by == MARGIN and r.certificate.status == 2
     assert r.certificate.horizon_samples == n and r.certificate.terminal
     assert r.kinematic_lower_index is None and r.infeasible_below_s == n * DT
     assert r.message == (f"infeasible within the horizon of {n / 10:g} ms ({n} samples): the output cannot cover 50 "
@@ -476,7 +492,8 @@ def test_a_horizon_the_kinematics_fit_but_the_state_cannot_rest_in():
     assert feasible(None, 22, 22, sp, relaxed=True)
     assert not feasible(real, 22, 22, sp, relaxed=True)
     r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=22 * DT)
-    assert not r.feasible and r.horizon_samples == 22 and r.kinematic_lower_index == kinematic_k(22, sp)
+    assert r.feasible is False and r.horizon_samples == 22 and r.kinematic_lower_index == kinematic_k(22, sp)
+    assert r.dt == DT and r.horizon_s == 22 * DT and r.active_samples is None and r.n_lp_solves > 1
     assert r.certificate.infeasible and r.certificate.terminal and r.certificate.settle_index == 22
     assert r.certificate.horizon_samples == 22 and r.certificate.relaxed_by == MARGIN and not r.certificate.kinematic
     assert r.message == ("infeasible within the horizon of 2.2 ms (22 samples): no command brings the output into "
@@ -550,15 +567,14 @@ def test_a_bad_length_is_refused(length):
 
 
 def test_good_arguments_of_every_accepted_type_pass():
-    # integers and numpy scalars are numbers; the smallest margins and a margin just below 0.01 are accepted
+    # integers and numpy scalars are numbers; a margin just below 0.01 and a small one are accepted
     m = model("second")
-    ref = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=3e-3)
-    for kw in ({"v_max": np.float64(V), "a_max": 1000}, {"time_limit_s": 5}, {"margin": 0.0099},
-               {"margin": 1e-7}, {"u_max": np.int64(1)}, {"horizon_s": np.float64(3e-3)}):
-        r = minimum_settling(m, L, **{"epsilon": EPS, "v_max": V, "a_max": A, "horizon_s": 3e-3, **kw})
-        assert r.feasible and r.settle_index == ref.settle_index, kw
-    r = minimum_settling(m, np.float64(L), epsilon=EPS, v_max=V, a_max=A, horizon_s=3e-3, margin=0.0099)
-    assert r.certificate.relaxed_by == 0.0099
+    ref = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=2.6e-3)
+    for kw in ({"v_max": np.float64(V), "a_max": 1000, "time_limit_s": 5, "margin": 1e-7},
+               {"u_max": np.int64(1), "horizon_s": np.float64(2.6e-3), "length_m": np.float64(L), "margin": 0.0099}):
+        r = minimum_settling(m, **{"length_m": L, "epsilon": EPS, "v_max": V, "a_max": A, "horizon_s": 2.6e-3, **kw})
+        assert r.feasible and r.settle_index == ref.settle_index == 18, kw
+        assert r.certificate.relaxed_by == kw["margin"]
 
 
 def test_the_horizon_limit_is_checked_before_any_lp(monkeypatch):
@@ -580,6 +596,12 @@ def test_the_horizon_limit_is_checked_before_any_lp(monkeypatch):
     seen.clear()
     minimum_settling(model("second"), L, epsilon=EPS, v_max=V, a_max=A)
     assert seen == [41, 121]   # the default horizons: kinematic time + 2 ms, + 10 ms
+    seen.clear()
+    minimum_settling(model("second"), L, epsilon=EPS, v_max=1.0, a_max=A)   # exactly 2 ms of kinematics
+    assert seen == [40, 120]
+    seen.clear()
+    minimum_settling(model("second"), L, epsilon=EPS, v_max=V, a_max=A, horizon_s=12 * DT)
+    assert seen == [12]
     # a default horizon beyond the limit is refused too (at 100 Hz 1 mm at 0.8 m/s has 10 ms tails of 1 sample...)
     with pytest.raises(DesignError, match="beyond the 50000 samples"):
         minimum_settling(model("second"), L, epsilon=EPS, v_max=2e-4, a_max=A)
@@ -625,10 +647,12 @@ def test_double_integrator_is_the_zoh_of_y_dd_equals_a():
     assert m.dt == DT and m.order == 2 and m.Dd == 0.0 and m.gain == 0.5 and m.continuous is None
     np.testing.assert_array_equal(m.poles, [1.0, 1.0])
     np.testing.assert_array_equal(m.zeros, [-1.0])
+    assert m.poles.dtype == complex and m.zeros.dtype == complex   # DiscreteModel: roots are complex arrays
     # G_d(z) = (z + 1) / (2 (z - 1)^2) at z = 2: 3 / 2
     z = 2.0
     assert m.Cd @ np.linalg.solve(z * np.eye(2) - m.Ad, m.Bd) == pytest.approx(1.5, rel=1e-15)
     assert double_integrator(20e3).dt == 1 / 20e3 and double_integrator(5000).dt == 2e-4
+    assert double_integrator(0.5).dt == 2.0 and double_integrator(np.float64(1.0)).dt == 1.0   # any positive rate
 
 
 # --------------------------------------------------------------------------- the verification's guards
@@ -661,5 +685,93 @@ def test_contradictory_verdicts_are_an_error(monkeypatch):
         with pytest.raises(OptimalSolverError, match="^HiGHS reports K - 1 = 17 infeasible but finds it feasible"):
             minimum_settling(model("second"), L, epsilon=EPS, v_max=V, a_max=A)
     monkeypatch.setattr(opt.Solver, "min_band", lambda self, lp, K: 1.0 + 1.01 * MARGIN)
-    r = minimum_settling(model("second"), L, epsilon=EPS, v_max=V, a_max=A)
+    r = minimum_settling(model("second"), L, epsilon=EPS, v_max=V, a_max=A)   # min_band patched: not cached
     assert r.min_epsilon_below_m == EPS * (1.0 + 1.01 * MARGIN)
+
+
+def test_the_returned_command_has_the_least_total_variation():
+    # among the commands that settle at K on the search horizon (state at rest at its end, limits tightened),
+    # the one returned minimises sum_k |u_k - u_{k-1}| from rest: the dense LP with t_k >= |u_k - u_{k-1}|
+    for name, kw in (("nmp4", {}), ("creep", {"d2u_max": 2e3})):
+        r = minimum_settling(model(name), L, epsilon=EPS, v_max=V, a_max=A, **kw) if kw else free(name)
+        n1, K = r.active_samples, r.settle_index
+        sp = spec(d2u=kw.get("d2u_max"))
+        H, E = lifted(name, n1, True)
+        M = n1 + 1
+        D1 = np.eye(M) - np.eye(M, k=-1)
+        W, S = D1 @ H, np.vstack([D1 @ D1 @ H, -(D1 @ H)[-1:]])
+        rows = [W, -W, S, -S, H[K:], -H[K:]]
+        f = 1 - MARGIN
+        rhs = [np.full(M, sp["w"] * f)] * 2 + [np.full(M + 1, sp["s"] * f)] * 2 + \
+            [np.full(M - K, sp["target"] + f), np.full(M - K, -sp["target"] + f)]
+        if "d2u_max" in kw:
+            U2 = np.vstack([D1 @ D1, -D1[-1:]])
+            rows += [U2, -U2]
+            rhs += [np.full(M + 1, sp["d2u"] * f)] * 2
+        A_ub = np.vstack([np.hstack([np.vstack(rows), np.zeros((sum(map(len, rows)), M))]),
+                          np.hstack([D1, -np.eye(M)]), np.hstack([-D1, -np.eye(M)])])
+        b_ub = np.concatenate(rhs + [np.zeros(2 * M)])
+        res = linprog(np.r_[np.zeros(M), np.ones(M)], A_ub=A_ub, b_ub=b_ub, A_eq=np.hstack([E, np.zeros((E.shape[0], M))]),
+                      b_eq=np.zeros(E.shape[0]), bounds=[(None, None)] * (2 * M), method="highs-ipm")
+        assert res.status == 0
+        tv = np.sum(np.abs(np.diff(np.concatenate([[0.0], r.command])))) / EPS
+        assert tv == pytest.approx(res.fun, rel=1e-6), name
+
+
+def test_command_limits_on_the_full_horizon_search():
+    # the creeping model's answer comes from the full horizon (41 samples): the limits hold there too
+    m = model("creep")
+    for kw, sp in (({"d2u_max": 2e3}, spec(d2u=2e3)), ({"du_max": 0.6}, spec(du=0.6))):
+        r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, **kw)
+        assert r.settle_index > 29 and r.active_samples == 41, kw   # the free optimum: 29 samples
+        check(r, m, "creep", sp, limits=(np.inf, kw.get("du_max", np.inf), kw.get("d2u_max", np.inf)))
+
+
+def test_an_exact_guess_saves_lps():
+    # the documented point of guess_s: the same answer from fewer LPs when the guess is the optimum
+    m = model("second")
+    r = free("second")
+    g = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, guess_s=r.settle_s)
+    assert g.settle_index == r.settle_index == 18 and g.n_lp_solves < r.n_lp_solves
+    np.testing.assert_array_equal(g.command, r.command)
+
+
+def test_the_time_limit_is_highs_limit_per_lp(monkeypatch):
+    import ffcore._settling_lp as slp
+
+    limits = []
+    real = slp.linprog
+
+    def spy(*args, **kwargs):
+        limits.append(kwargs["options"]["time_limit"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(slp, "linprog", spy)
+    r = minimum_settling(model("second"), L, epsilon=EPS, v_max=V, a_max=A, time_limit_s=7)
+    assert limits and set(limits) == {7.0} and len(limits) == r.n_lp_solves
+
+
+def test_a_move_too_short_for_the_sample_rate_is_refused():
+    # 1 mm at 8163 m/s^2: a 0.7 ms triangle, 7 samples at 10 kHz (ffcore.spec.MIN_MOVE_SAMPLES = 10)
+    from ffcore.errors import ProfileError
+
+    assert 6.9e-4 < trapezoid_time(L, 10.0, 8163.0) < 7.1e-4
+    with pytest.raises(ProfileError, match="sample rate 10000 Hz puts 7 samples on the 0.7 ms move"):
+        minimum_settling(model("second"), L, epsilon=EPS, v_max=10.0, a_max=8163.0)
+
+
+def test_an_optimum_within_the_margin_of_the_boundary_is_said_to_be(monkeypatch):
+    # when the certificate's LP at K - 1 is feasible with the limits relaxed by the margin (HiGHS could not
+    # separate K - 1 from K), the result says so instead of claiming K - 1 infeasible
+    real = opt._certify
+
+    def feasible_certificate(*args):
+        c = real(*args)
+        return dataclasses.replace(c, infeasible=False, status=0)
+
+    monkeypatch.setattr(opt, "_certify", feasible_certificate)
+    r = minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A)   # certified in _finish
+    assert r.feasible and r.settle_index == 29 and r.min_epsilon_below_m is None
+    assert r.message == ("settles at sample 29 (2.9 ms), but with the limits relaxed by 1e-06 sample 28 is "
+                         "feasible: the optimum lies within the margin of the boundary")
+    assert not r.certified_any_input and r.infeasible_below_s == 28 * DT
