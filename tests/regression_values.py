@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["RegressionValue", "LP_OPTIMUM_SETTLE_S", "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM",
+__all__ = ["RegressionValue", "LP_OPTIMUM_SETTLE_S", "LP_SEARCH_COUNTS", "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM",
            "ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED"]
 
 
@@ -41,3 +41,13 @@ ALGORITHM_1_HALFSINE_TRIALS_TO_1UM = RegressionValue(
 ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED = RegressionValue(
     4, "trials", "ffc learn --initial zero --profile halfsine --iterations 6",
     "")
+
+#: the LP search's cost on tests/test_optimal_small.py's tiny problems (10 kHz, 1 mm, 20 um, 0.8 m/s, 1000 m/s^2):
+#: LPs solved by minimum_settling, per case (the model's name in that file, and the option given). The answers
+#: are checked against the dense oracle there; these counts are only what the search spends (the galloping seeds,
+#: the braking estimate, the proposal, the memo): a deliberate change of the search changes them here
+LP_SEARCH_COUNTS = RegressionValue(
+    {"second": 11, "nmp4": 14, "lead": 7, "creep": 24, "creep_fast": 21, "creep_slow": 21, "di": 11,
+     "second guess_s=1.8e-3": 8, "nmp4 guess_s=0.0": 14, "nmp4 guess_s=2.3e-3": 10, "creep guess_s=2.9e-3": 22,
+     "creep guess_s=3.5e-3": 26, "creep_fast guess_s=1.8e-3": 21, "nmp4 d2u_max=5e3": 14},
+    "LPs", "python -m pytest tests/test_optimal_small.py -k lp_counts (a failure prints the counts found)", "")

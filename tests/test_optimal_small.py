@@ -34,6 +34,7 @@ from ffcore.discretize import DiscreteModel
 from ffcore.optimal import OptimalSolverError, double_integrator, minimum_settling
 
 from oracles import first_applied_index, settle_index
+from regression_values import LP_SEARCH_COUNTS
 
 FS = 10e3
 DT = 1.0 / FS
@@ -775,3 +776,39 @@ def test_an_optimum_within_the_margin_of_the_boundary_is_said_to_be(monkeypatch)
     assert r.message == ("settles at sample 29 (2.9 ms), but with the limits relaxed by 1e-06 sample 28 is "
                          "feasible: the optimum lies within the margin of the boundary")
     assert not r.certified_any_input and r.infeasible_below_s == 28 * DT
+
+
+@pytest.mark.parametrize("lo, hi, seed, threshold, hi_feasible, asked", [
+    # worked by hand from the rule in _first_feasible's docstring: gallop from the seed (default lo + 1, clipped to
+    # (lo, hi]) downwards when it is feasible, upwards otherwise, in steps of 1, 2, 4, ...; then bisect
+    (-1, 40, 14, 10, False, [14, 13, 11, 7, 9, 10]),
+    (-1, 40, 20, 30, False, [20, 21, 23, 27, 35, 31, 29, 30]),
+    (-1, 40, None, 5, False, [0, 1, 3, 7, 5, 4]),
+    (-1, 40, 10, 10, False, [10, 9]),                  # an exact seed: itself and the sample below
+    (-1, 8, 50, 6, True, [7, 5, 6]),                   # clipped to hi, which is known feasible: never asked
+    (-1, 40, -7, 0, False, [0]),                       # clipped to lo + 1, feasible there: the answer at once
+    (3, 40, None, 50, False, [4, 5, 7, 11, 19, 35, 40]),   # never feasible: None after hi
+])
+def test_the_galloping_sequence(lo, hi, seed, threshold, hi_feasible, asked):
+    got = []
+    answer = opt._first_feasible(lambda K: got.append(K) or K >= threshold, lo, hi, seed, hi_feasible=hi_feasible)
+    assert got == asked
+    assert answer == (threshold if threshold <= hi else None)
+
+
+@pytest.mark.parametrize("lo, hi", [(5, 5), (5, 4), (-1, -1)])
+def test_an_empty_range_has_no_feasible_k_and_asks_nothing(lo, hi):
+    got = []
+    assert opt._first_feasible(lambda K: got.append(K) or True, lo, hi, None, hi_feasible=True) is None
+    assert got == []
+
+
+def test_the_searchs_lp_counts_are_the_regression_values():
+    # the search's cost (regression values: tests/regression_values.py), the answers being checked above
+    found = {}
+    for case in LP_SEARCH_COUNTS.value:
+        name, *option = case.split()
+        kw = {k: float(v) for k, v in (o.split("=") for o in option)}
+        r = free(name) if not kw else minimum_settling(model(name), L, epsilon=EPS, v_max=V, a_max=A, **kw)
+        found[case] = r.n_lp_solves
+    assert found == LP_SEARCH_COUNTS.value
