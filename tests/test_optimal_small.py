@@ -809,6 +809,7 @@ def test_the_searchs_lp_counts_are_the_regression_values():
     for case in LP_SEARCH_COUNTS.value:
         name, *option = case.split()
         kw = {k: float(v) for k, v in (o.split("=") for o in option)}
-        r = free(name) if not kw else minimum_settling(model(name), L, epsilon=EPS, v_max=V, a_max=A, **kw)
+        r = free(name) if not kw else minimum_settling(model(name), **{"length_m": L, "epsilon": EPS, "v_max": V,
+                                                                       "a_max": A, **kw})
         found[case] = r.n_lp_solves
     assert found == LP_SEARCH_COUNTS.value
