@@ -63,10 +63,12 @@ TARGETS = [
     Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
     Target("optimal", "ffcore/optimal.py", ("tests/test_optimal_small.py",
                                             "tests/test_optimal.py::test_the_galloping_search_finds_the_threshold_from_any_seed"),
+           env={"PYTEST_PLUGINS": "mutation_order", "PYTHONPATH": "../benchmarks"},   # fastest tests first
            why_tests="tests/test_optimal_small.py: 2nd- and 4th-order models and integrators at 10 kHz on horizons "
                      "of 12 to 121 samples, each result against a dense lifted-matrix LP of scipy's own realization "
-                     "(brute force over K) or a closed form, about 25 s in all; tests/test_optimal.py's searches on "
-                     "the paper's model at 100 kHz take minutes per mutant and check the same code paths"),
+                     "(brute force over K) or a closed form, about 25 s in all, run fastest first (benchmarks/"
+                     "mutation_order.py: a mutant stops at the cheapest test that fails); tests/test_optimal.py's "
+                     "searches on the paper's model at 100 kHz take minutes per mutant and check the same code paths"),
     Target("master", "ffc/cosim/master.py", ("tests/test_cosim.py", "tests/test_cosim_master.py",
                                              "tests/test_cosim_native_loop.py", "tests/test_fmi3.py"),
            why_tests="the FMUs, the Kestrel servo and its native controller are built once beforehand "
@@ -342,6 +344,28 @@ NOTES: dict[str, str] = {
                   "agree to 1e-12 but not 1e-13, and both would print as the same 6-digit number",
     '36e3f240f4': "differs only for a radius of exactly 1.0 + 1e-12, the rounding allowance's edge (left as the "
                   "boundary convention; 1 + 5e-13 taken and 1 + 1e-9 refused by tests/test_inverse.py)",
+    # ffcore/optimal.py (run of 17 Dec 2026, tests/test_optimal_small.py)
+    'e99b4d1245': "equivalent here: the default HiGHS time limit per LP, 120 or 121 s; no LP of the tests (nor of the "
+                  "paper's model: about 1 s per 1000 samples) comes near it",
+    'f7ed9ff943': "equivalent: DiscreteModel's continuous field defaults to None",
+    'ff2de55b35': "equivalent: relaxed=None is falsy, the tightened LP that relaxed=False asks (the same memo key too)",
+    '03efaecd14': "equivalent: relaxed=None is falsy, the tightened LP that relaxed=False asks",
+    '012bffd9e6': "equivalent: this layout only gives the commands' offset lay.ou, which comes before the optional "
+                  "command-acceleration block",
+    '8a774d03ce': "equivalent: this layout only gives the commands' offset lay.ou, which comes before the optional "
+                  "command-acceleration block",
+    '8a9b400cdb': "equivalent: one more variable in the slice (p_0), but only u[:n1] and u[n1] are read",
+    'c04cd519d0': "equivalent: the optimal command's first sample is always applied (first_applied = 0): were u_0 = 0, "
+                  "the command shifted one sample earlier (LTI, from rest, the same limits, at rest by N - 1) would "
+                  "settle at K - 1, below the optimum; so start=0 is the same count",
+    '8c8712d20a': "equivalent: first_applied(None) is 0 (a 0-d NaN array has no applied sample), and the optimal "
+                  "command's first applied sample is 0 (see c04cd519d0)",
+    '62cfabb951': "equivalent: settling() gives time_s = index * dt from start = 0 (see c04cd519d0), so the two "
+                  "conditions are true together",
+    '0926005cf5': "equivalent: when n1 == N the full layout built anew is the short one (the same matrices), and "
+                  "the memo keys on (N, n, terminal, accel, K, relaxed), not the object: the same LPs and count",
+    '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "
+                  "instead of in _finish, the same LPs (memoised), the same certificate and count",
     # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',

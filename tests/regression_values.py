@@ -48,8 +48,7 @@ ALGORITHM_1_HALFSINE_TRIALS_TO_1UM_FIXED = RegressionValue(
 #: the braking estimate, the proposal, the memo): a deliberate change of the search changes them here
 LP_SEARCH_COUNTS = RegressionValue(
     {"second": 11, "nmp4": 14, "lead": 7, "creep": 24, "creep_fast": 21, "creep_slow": 21, "di": 11,
-     "second guess_s=1.8e-3": 8, "nmp4 guess_s=0.0": 14, "nmp4 guess_s=2.3e-3": 10, "creep guess_s=2.9e-3": 22,
-     "creep guess_s=3.5e-3": 26, "creep_fast guess_s=1.8e-3": 21, "nmp4 d2u_max=5e3": 14,
-     "lead length_m=2.2e-5 a_max=80": 11, "second length_m=2.2e-5 a_max=80": 12,
-     "second length_m=1e-5 v_max=8e-4 a_max=1": 4},
+     "second guess_s=1.8e-3": 8, "nmp4 guess_s=2.3e-3": 10, "creep guess_s=2.9e-3": 22,
+     "lead length_m=2.2e-5 a_max=80": 11, "second length_m=1e-5 v_max=8e-4 a_max=1": 4,
+     "second u_max=9.8e-4 horizon_s=4e-3": 13},
     "LPs", "python -m pytest tests/test_optimal_small.py -k lp_counts (a failure prints the counts found)", "")

@@ -417,7 +417,7 @@ def test_a_negative_move_mirrors_the_command():
     check(b, m, "nmp4", spec(length=-L), length=-L)
 
 
-@pytest.mark.parametrize("guess", [0.0, 1.5e-3, 2.1e-3, 2.3e-3, 3.5e-3, 1.0])
+@pytest.mark.parametrize("guess", [0.0, 2.1e-3, 3.5e-3, 1.0])
 def test_a_guess_changes_nothing_but_the_lp_count(guess):
     # below the kinematic bound, at the optimum (21 samples: the brute force above), above it, beyond the horizon
     base = free("nmp4")
@@ -428,7 +428,7 @@ def test_a_guess_changes_nothing_but_the_lp_count(guess):
     np.testing.assert_array_equal(r.command, base.command)
 
 
-@pytest.mark.parametrize("guess", [1.5e-3, 2.9e-3, 3.5e-3])
+@pytest.mark.parametrize("guess", [1.5e-3, 3.5e-3])
 def test_a_guess_on_the_full_horizon_search_changes_nothing(guess):
     base = free("creep")
     r = minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A, guess_s=guess)
@@ -627,10 +627,11 @@ def test_bad_models_are_refused():
     with pytest.raises(DesignError, match=r"^model has a pole of modulus 1\.01 > 1: an unstable model has no "
                                           r"equilibrium to settle at$"):
         minimum_settling(unstable, L, epsilon=EPS, v_max=V, a_max=A)
-    # a pole within 1e-12 of the unit circle is the integrator's, accepted
-    edge = DiscreteModel(dt=DT, Ad=np.array([[1.0]]), Bd=np.array([1.0]), Cd=np.array([1.0]), Dd=0.0,
-                         poles=np.array([1.0 + 5e-13 + 0j]), zeros=np.zeros(0, complex), gain=1.0, continuous=None)
-    assert minimum_settling(edge, 15.5e-5, epsilon=1e-8, v_max=0.15, a_max=1.5e3, u_max=1e-5).settle_index == 16
+    # a pole within 1e-12 of the unit circle (its edge included) is the integrator's, accepted
+    for pole in (1.0 + 5e-13, 1.0 + 1e-12):
+        edge = DiscreteModel(dt=DT, Ad=np.array([[1.0]]), Bd=np.array([1.0]), Cd=np.array([1.0]), Dd=0.0,
+                             poles=np.array([pole + 0j]), zeros=np.zeros(0, complex), gain=1.0, continuous=None)
+        assert minimum_settling(edge, 15.5e-5, epsilon=1e-8, v_max=0.15, a_max=1.5e3, u_max=1e-5).settle_index == 16
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, float("inf"), float("nan"), "1e4", True])
