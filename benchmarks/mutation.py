@@ -63,7 +63,7 @@ TARGETS = [
     Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
     Target("optimal", "ffcore/optimal.py", ("tests/test_optimal_small.py",
                                             "tests/test_optimal.py::test_the_galloping_search_finds_the_threshold_from_any_seed"),
-           env={"PYTEST_PLUGINS": "mutation_order", "PYTHONPATH": "../benchmarks"},   # fastest tests first
+           env={"PYTEST_PLUGINS": "mutation_order", "PYTHONPATH": "{work}/benchmarks"},   # fastest tests first
            why_tests="tests/test_optimal_small.py: 2nd- and 4th-order models and integrators at 10 kHz on horizons "
                      "of 12 to 121 samples, each result against a dense lifted-matrix LP of scipy's own realization "
                      "(brute force over K) or a closed form, about 25 s in all, run fastest first (benchmarks/"
@@ -424,7 +424,7 @@ def _config(target: Target) -> str:
 
 def _env(work: Path, target: Target) -> dict:
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg", "FFCORE_CACHE_DIR": str(work / "cache"),
-           **target.env}
+           **{k: v.format(work=work) for k, v in target.env.items()}}   # "{work}": the working copy
     env.setdefault("FFC_SHARED", str(ROOT.parent / "shared") if (ROOT.parent / "shared").is_dir() else "/work/shared")
     env.pop("FFC_CI", None)
     return env

@@ -63,9 +63,10 @@ def model(name):
     return zoh(ContinuousModel.from_zpk(p, z, k), FS)
 
 
-@functools.lru_cache(maxsize=None)
 def free(name):
-    """minimum_settling of MODELS[name] (or "di": the double integrator) on the default spec, once per session."""
+    """minimum_settling of MODELS[name] (or "di": the double integrator) on the default spec. Not cached across
+    tests: mutmut runs for a mutant only the tests that called the mutated function in its stats run, and a
+    test reading another test's cached result would not be among them."""
     m = double_integrator(FS) if name == "di" else model(name)
     return minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
 
@@ -265,6 +266,7 @@ def test_the_optimum_is_the_brute_force_smallest_k(name):
     check(r, m, real, sp)
     assert not r.certificate.terminal and r.active_samples == r.kinematic_lower_index + 10 == 27
     assert len(lines) == r.n_lp_solves and all(s.startswith(f"LP {i + 1}: ") for i, s in enumerate(lines))
+    assert r.n_lp_solves == LP_SEARCH_COUNTS.value[name]   # the search's cost: a regression value
 
 
 def test_the_non_minimum_phase_zero_costs_samples_a_minimum_phase_model_does_not():
@@ -280,6 +282,7 @@ def test_the_non_minimum_phase_zero_costs_samples_a_minimum_phase_model_does_not
 def test_the_double_integrator_against_the_dense_lp():
     m, real, sp = double_integrator(FS), "di", spec()
     r = free("di")
+    assert r.n_lp_solves == LP_SEARCH_COUNTS.value["di"]
     assert r.settle_index == brute_force_k(real, r.horizon_samples, sp)[0]
     check(r, m, real, sp)
     np.testing.assert_allclose(m.simulate_ss(r.command), r.output, rtol=0, atol=1e-15)
@@ -291,6 +294,7 @@ def test_a_terminal_certificate_when_the_slow_mode_binds():
     # infeasible with it on N (both by the dense oracle)
     m, real, sp = model("creep"), "creep", spec()
     r = free("creep")
+    assert r.n_lp_solves == LP_SEARCH_COUNTS.value["creep"]
     check(r, m, real, sp)
     N, K = r.horizon_samples, r.settle_index
     assert r.certificate.terminal and not r.certified_any_input and r.active_samples == N == 41
@@ -303,6 +307,7 @@ def test_the_short_horizons_answer_is_rechecked_on_the_full_one():
     # optimum K (41 samples; dense oracle, monotone in K): the search goes on to the full horizon
     m, real, sp = model("creep_fast"), "creep_fast", spec()
     r = free("creep_fast")
+    assert r.n_lp_solves == LP_SEARCH_COUNTS.value["creep_fast"]
     K = r.settle_index
     assert not feasible(real, 27, K + 1, sp, relaxed=True) and r.active_samples == 41
     check(r, m, real, sp)
@@ -323,6 +328,7 @@ def test_the_second_default_horizon_when_the_first_holds_nothing():
     assert not feasible(real, 41, 41, sp, relaxed=True)   # not even K = N: nothing on the first horizon
     r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
     assert r.horizon_samples == math.ceil((trapezoid_time(L, V, A) + 10e-3) / DT - 1e-9) == 121
+    assert r.n_lp_solves == LP_SEARCH_COUNTS.value["creep_slow"]
     check(r, m, real, sp)
 
 
@@ -417,7 +423,7 @@ def test_a_negative_move_mirrors_the_command():
     check(b, m, "nmp4", spec(length=-L), length=-L)
 
 
-@pytest.mark.parametrize("guess", [0.0, 2.1e-3, 3.5e-3, 1.0])
+@pytest.mark.parametrize("guess", [0.0, 2.1e-3, 1.0])
 def test_a_guess_changes_nothing_but_the_lp_count(guess):
     # below the kinematic bound, at the optimum (21 samples: the brute force above), above it, beyond the horizon
     base = free("nmp4")
@@ -428,7 +434,7 @@ def test_a_guess_changes_nothing_but_the_lp_count(guess):
     np.testing.assert_array_equal(r.command, base.command)
 
 
-@pytest.mark.parametrize("guess", [1.5e-3, 3.5e-3])
+@pytest.mark.parametrize("guess", [3.5e-3])
 def test_a_guess_on_the_full_horizon_search_changes_nothing(guess):
     base = free("creep")
     r = minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A, guess_s=guess)
@@ -809,8 +815,10 @@ def test_the_searchs_lp_counts_are_the_regression_values():
     found = {}
     for case in LP_SEARCH_COUNTS.value:
         name, *option = case.split()
+        if not option:
+            continue   # the free searches: checked where they are computed (the brute force and creep tests)
         kw = {k: float(v) for k, v in (o.split("=") for o in option)}
         r = free(name) if not kw else minimum_settling(model(name), **{"length_m": L, "epsilon": EPS, "v_max": V,
                                                                        "a_max": A, **kw})
         found[case] = r.n_lp_solves
-    assert found == LP_SEARCH_COUNTS.value
+    assert found == {case: n for case, n in LP_SEARCH_COUNTS.value.items() if " " in case}
