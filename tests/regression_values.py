@@ -50,5 +50,6 @@ LP_SEARCH_COUNTS = RegressionValue(
     {"second": 11, "nmp4": 14, "lead": 7, "creep": 24, "creep_fast": 21, "creep_slow": 21, "di": 11,
      "second guess_s=1.8e-3": 8, "nmp4 guess_s=2.3e-3": 10, "creep guess_s=2.9e-3": 22,
      "lead length_m=2.2e-5 a_max=80": 11, "second length_m=1e-5 v_max=8e-4 a_max=1": 4,
-     "second u_max=9.8e-4 horizon_s=4e-3": 13},
+     "second u_max=9.8e-4 horizon_s=4e-3": 13, "nmp4 guess_s=1.8e-3": 14, "nmp4 guess_s=2.7e-3": 11,
+     "creep guess_s=4.1e-3": 27},
     "LPs", "python -m pytest tests/test_optimal_small.py -k lp_counts (a failure prints the counts found)", "")

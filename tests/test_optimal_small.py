@@ -822,3 +822,21 @@ def test_the_searchs_lp_counts_are_the_regression_values():
                                                                        "a_max": A, **kw})
         found[case] = r.n_lp_solves
     assert found == {case: n for case, n in LP_SEARCH_COUNTS.value.items() if " " in case}
+
+
+def test_an_lp_infeasible_with_the_objective_after_the_search_is_an_error(monkeypatch):
+    # the total-variation LP at the optimal K is the search's feasible LP with an objective: HiGHS finding it
+    # infeasible contradicts the search, and the result is refused with both verdicts named
+    real = opt.Solver.solve
+
+    def solve(self, lp, K, *, relaxed, kinematic=False, objective=False):
+        cert, x = real(self, lp, K, relaxed=relaxed, kinematic=kinematic, objective=objective)
+        if objective:
+            return dataclasses.replace(cert, infeasible=True, status=2, message="The problem is infeasible (test)"), None
+        return cert, x
+
+    monkeypatch.setattr(opt.Solver, "solve", solve)
+    with pytest.raises(OptimalSolverError, match=r"^the LP at K = 29 was feasible in the search but HiGHS finds it "
+                                                 r"infeasible with the total-variation objective: The problem is "
+                                                 r"infeasible \(test\)$"):
+        minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A)
