@@ -364,6 +364,11 @@ NOTES: dict[str, str] = {
                   "conditions are true together",
     '0926005cf5': "equivalent: when n1 == N the full layout built anew is the short one (the same matrices), and "
                   "the memo keys on (N, n, terminal, accel, K, relaxed), not the object: the same LPs and count",
+    '9f0aa51f1b': "killed now by tests/test_optimal_small.py::"
+                  "test_an_lp_infeasible_with_the_objective_after_the_search_is_an_error (checked with the mutant "
+                  "active: the message is matched)",
+    '79f4f467d1': "equivalent: a guess equal to k_min is refused as a seed, and the default seed is lo + 1 = k_min: "
+                  "the same first LP",
     '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "
                   "instead of in _finish, the same LPs (memoised), the same certificate and count",
     # ffcore/discretize.py (run of 17 Dec 2026)

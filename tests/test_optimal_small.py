@@ -16,6 +16,10 @@ Oracles, none of them ffcore's code:
   (bang-bang: A for the first half, -A for the second); the continuous braking estimate of the band.
 * the settling rule and the rate bounds written out sample by sample (tests/oracles.py's
   :func:`settle_index`, numpy differences).
+
+The one set of ffcore's own numbers pinned here is the search's cost, its LP counts: regression values
+(tests/regression_values.py::LP_SEARCH_COUNTS), since a guess ignored or a seed gone wrong changes no answer.
+No result is cached across tests: mutmut runs for a mutant only the tests that called the mutated function.
 """
 
 import dataclasses
