@@ -37,6 +37,7 @@ from ffcore import ContinuousModel, DesignError, FFCoreError, zoh
 from ffcore.discretize import DiscreteModel
 from ffcore.optimal import OptimalSolverError, double_integrator, minimum_settling
 
+from conftest import lifted_from_impulse
 from oracles import first_applied_index, settle_index
 from regression_values import LP_SEARCH_COUNTS
 
@@ -124,10 +125,7 @@ def lifted(name, N, terminal):
     real = di_realization() if name == "di" else realization(name)
     impulse = np.zeros(M)
     impulse[0] = 1.0
-    h = simulate(real, impulse)
-    H = np.zeros((M, M))
-    for j in range(M):
-        H[j:, j] = h[:M - j]
+    H = lifted_from_impulse(simulate(real, impulse))
     if not terminal:
         return H, None
     Ad, Bd = real[0], real[1]
