@@ -367,6 +367,15 @@ NOTES: dict[str, str] = {
     '9f0aa51f1b': "killed now by tests/test_optimal_small.py::"
                   "test_an_lp_infeasible_with_the_objective_after_the_search_is_an_error (checked with the mutant "
                   "active: the message is matched)",
+    '16daaaa33d': "killed now by tests/test_optimal_small.py::test_the_searchs_lp_counts_are_the_regression_values "
+                  "(a guess at the short horizon's end, nmp4 at 2.7 ms, is a seed: 11 LPs, 12 without; checked with "
+                  "the mutant active)",
+    '71a80bf459': "equivalent in results: with k_kin = 1 the proposal is skipped and the search finds the same K from "
+                  "k_kin (the answer never depends on the proposal); the LP count is the same in the K = 1 case "
+                  "tested (11: tests/regression_values.py::LP_SEARCH_COUNTS)",
+    'b6701431a1': "equivalent in results: with k_kin = 1 the proposal is skipped and the search finds the same K from "
+                  "k_kin (the answer never depends on the proposal); the LP count is the same in the K = 1 case "
+                  "tested (11: tests/regression_values.py::LP_SEARCH_COUNTS)",
     '79f4f467d1': "equivalent: a guess equal to k_min is refused as a seed, and the default seed is lo + 1 = k_min: "
                   "the same first LP",
     '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "
