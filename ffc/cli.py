@@ -20,6 +20,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # SLICOT on several OpenBLAS threads is slow
 
 import argparse  # noqa: E402
+import gc  # noqa: E402
 import re  # noqa: E402
 import sys  # noqa: E402
 
@@ -30,7 +31,7 @@ from .commands import COMMANDS  # noqa: E402
 from .outdir import claimed  # noqa: E402
 from .text import plain  # noqa: E402
 
-__all__ = ["main", "build_parser", "Parser", "NEGATIVE_NUMBER"]
+__all__ = ["main", "entry", "build_parser", "Parser", "NEGATIVE_NUMBER"]
 
 EXIT_ERROR = 2
 #: a run whose output pipe closed (`| head`) stopped there: 128 + SIGPIPE, as a shell reports a killed writer
@@ -85,5 +86,16 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
 
 
+def entry() -> int:
+    """The ``ffc`` console script (and ``python -m ffc``): :func:`main`, then the interpreter's exit without a
+    last garbage collection over every object of numpy, scipy and matplotlib. ``gc.freeze`` moves them out of
+    the collector's reach, so the exit takes about 0.05 s instead of 0.45 s after ``ffc reproduce``'s imports
+    (measured; atexit handlers still run, stdout and stderr are flushed, files are closed by then). Tests call
+    :func:`main`, which leaves the collector alone."""
+    code = main()
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(entry())

@@ -20,6 +20,7 @@ def optimal_entry(r: OptimalResult) -> dict:
 
 
 def band_bound_s(spec: Spec, rate: float) -> float | None:
-    """Kinematic bound using the band: the same LP on a ZOH double integrator [s]."""
+    """Kinematic bound using the band: the same LP on a ZOH double integrator [s] (its time alone: the
+    command is not polished)."""
     return minimum_settling(double_integrator(rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                            a_max=spec.a_max_m_s2).settle_s
+                            a_max=spec.a_max_m_s2, polish=False).settle_s

@@ -322,6 +322,7 @@ class Solver:
     n: int = 0
     seen: dict = field(default_factory=dict)
     progress: object = None  # callable(str) told about every solve, or None
+    polish: bool = True      # the command's LP minimises total variation (else objective 0: any feasible point)
 
     def verdict(self, lp: Layout, K: int, *, relaxed: bool, kinematic: bool = False) -> Certificate:
         """Feasibility of settling at K (limits relaxed or tightened by the margin), memoised."""

@@ -64,7 +64,8 @@ for solver tolerances. Then:
 **Objective.** The search solves feasibility problems (objective 0). The
 command returned is re-solved at the optimal K with the objective
 sum_k |u_k - u_{k-1}| (its total variation [m]), which removes the arbitrary
-chatter a feasible point may carry without changing K.
+chatter a feasible point may carry without changing K. With ``polish=False``
+that LP keeps objective 0 (half its cost): for callers that need the time alone.
 """
 
 from __future__ import annotations
@@ -232,7 +233,7 @@ def double_integrator(sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> Discret
 def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
                      horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
                      d2u_max: float | None = None, margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
-                     progress=None, guess_s: float | None = None) -> OptimalResult:
+                     progress=None, guess_s: float | None = None, polish: bool = True) -> OptimalResult:
     """Command with the smallest settling time on `model`, by a sparse LP search.
 
     Implements the paper's problem (eq. (1)) exactly on the sample grid; the
@@ -274,6 +275,14 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
         A guess of the minimum settling time [s] (the optimum at another sample
         rate, or with another band): the answer does not depend on it (the
         search tries it first); a close guess saves LPs.
+    polish : bool
+        True (default): the command returned minimises its total variation at
+        the optimal K (the module's objective). False: it is the search LP's
+        feasible point at K (objective 0), verified by simulation in the same
+        way; K, the certificate and `min_epsilon_below_m` are the same. For
+        callers that need the optimum's time alone: that last LP costs about
+        half as much (measured at 200 kHz on the paper's stage: 0.54 s against
+        1.23 s CPU).
 
     Returns
     -------
@@ -334,7 +343,7 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
                  u=math.inf if u_max is None else u_max / epsilon,
                  du=math.inf if du_max is None else du_max * dt / epsilon,
                  d2u=math.inf if d2u_max is None else d2u_max * dt * dt / epsilon)
-    solver = Solver(spec, float(time_limit_s), float(margin), progress=progress)
+    solver = Solver(spec, float(time_limit_s), float(margin), progress=progress, polish=bool(polish))
     plant = Plant.of(model)
     failure = None
     guess = None if guess_s is None else int(round(guess_s / dt))
@@ -386,7 +395,7 @@ def _search(plant: Plant, N: int, solver: Solver, dt: float, guess: int | None =
         cert = solver.verdict(Layout.build(plant, n1, terminal=False, accel=solver.accel), proposed - 1,
                               relaxed=True)
         if cert.infeasible:
-            polished = solver.solve(short, proposed, relaxed=False, objective=True)
+            polished = solver.solve(short, proposed, relaxed=False, objective=solver.polish)
             if not polished[0].infeasible:
                 return _Found(True, N, proposed, n1, k_kin, cert, polished=polished)
         k_lo = proposed  # the proposal's relaxation: below it nothing settles, on any horizon >= its own
@@ -547,10 +556,11 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
     """Polish the command at the optimal K, certify K - 1, verify by simulation."""
     dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
     cert, x = found.polished or solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K,
-                                             relaxed=False, objective=True)
+                                             relaxed=False, objective=solver.polish)
     if cert.infeasible:
+        objective = "with the total-variation objective" if solver.polish else "when solved again"
         raise OptimalSolverError(f"the LP at K = {K} was feasible in the search but HiGHS finds it infeasible "
-                                 f"with the total-variation objective: {cert.message}")
+                                 f"{objective}: {cert.message}")
     certificate, min_eps = found.certificate, None
     if K > 0:
         if certificate is None:

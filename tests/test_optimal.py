@@ -261,6 +261,29 @@ def test_a_guess_changes_nothing_but_the_lp_count(short100, d100, guess_s):
         assert r.n_lp_solves < short100.n_lp_solves
 
 
+def total_variation(u):
+    """sum |u_k - u_{k-1}| from rest (u_{-1} = 0): the polish LP's objective, on the command itself."""
+    return float(np.sum(np.abs(np.diff(np.concatenate([[0.0], u])))))
+
+
+@pytest.mark.parametrize("horizon_s", [None, 1e-3])   # the default search (the proposal's LP) and a short horizon
+def test_without_polish_the_same_optimum_from_a_feasible_point(opt100, short100, d100, horizon_s):
+    polished = opt100 if horizon_s is None else short100
+    r = minimum_settling(d100, L, epsilon=EPS, v_max=V, a_max=A_300G, horizon_s=horizon_s, polish=False)
+    assert (r.settle_index, r.infeasible_below_s, r.horizon_samples, r.active_samples) == \
+        (polished.settle_index, polished.infeasible_below_s, polished.horizon_samples, polished.active_samples)
+    assert r.certificate == polished.certificate and r.min_epsilon_below_m == polished.min_epsilon_below_m
+    assert r.n_lp_solves == polished.n_lp_solves
+    # a command of its own, settling at K on scipy's ZOH of Table I (tests/oracles.py) within the limits
+    u = r.command
+    assert not np.array_equal(u, polished.command)
+    assert settle_index(table_i_dlsim(u, d100.dt), L, EPS, start=first_applied_index(u)) == r.settle_index
+    v, a = peak_rates(d100.simulate(u), d100.dt)
+    assert v <= V * (1 + 1e-9) and a <= A_300G * (1 + 1e-9)
+    # the polish minimises total variation over the same feasible set: never more than the feasible point's
+    assert total_variation(polished.command) <= total_variation(u) * (1 + 1e-9)
+
+
 def test_a_move_far_too_slow_for_the_rate_is_refused(d100):
     # 250 s of kinematics at 100 kHz: 2.5e7 samples on the move (ffcore.spec.MAX_MOVE_SAMPLES)
     from ffcore.errors import ProfileError

@@ -77,6 +77,7 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         # y*'s LP behind them, with this rate's optimum as its guess (the narrower band settles no earlier)
         reference = bg.submit(learning_comparison.reference_lp, spec, dmodel,
                               guess_s=pending.result.settle_s if pending.result.feasible else None)
+        pending.bounds()   # behind it: nothing waits for them before the end
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
         progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")

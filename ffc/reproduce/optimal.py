@@ -41,9 +41,10 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float) -> OptimalResult:
+def _solve(spec: Spec, model: ContinuousModel, rate: float, *, polish: bool = True) -> OptimalResult:
+    """The optimum at `rate`; ``polish=False`` for its time alone (the other rate's command is not reported)."""
     return minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                            a_max=spec.a_max_m_s2)
+                            a_max=spec.a_max_m_s2, polish=polish)
 
 
 def other_rate(spec: Spec) -> float:
@@ -59,33 +60,41 @@ class Pending:
     spec: Spec
     result: OptimalResult
     other_rate_hz: float
-    _other: object        # a Future of the other rate's OptimalResult
-    _band: object         # a Future of the band bound at the spec's rate
-    _other_band: object   # a Future of the band bound at the other rate
+    _background: Background
+    _other: object               # a Future of the other rate's OptimalResult
+    _bands: tuple | None = None  # Futures of the band bounds at the spec's rate and at the other
+
+    def bounds(self) -> None:
+        """Queue the band bounds in the background (after whatever was queued since :func:`start`: nothing
+        waits for them before :meth:`section`)."""
+        if self._bands is None:
+            self._bands = (self._background.submit(band_bound_s, self.spec, self.spec.sample_rate_hz),
+                           self._background.submit(band_bound_s, replace(self.spec, sample_rate_hz=self.other_rate_hz),
+                                                   self.other_rate_hz))
 
     def section(self) -> OptimalSection:
-        """Wait for the other rate and the bound, and assemble the section."""
-        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=self._band.result(),
+        """Wait for the other rate and the bounds, and assemble the section."""
+        self.bounds()
+        band, other_band = self._bands
+        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=band.result(),
                               exact_stop_s=self.spec.profile("trapezoid").duration_s,
                               other_rate_hz=self.other_rate_hz, other=self._other.result(),
-                              other_band_bound_s=self._other_band.result())
+                              other_band_bound_s=other_band.result())
 
 
 def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
-    """The optimum at the spec's rate here; at :func:`other_rate` and the band bounds in `background`
-    (the other core), at the same time."""
+    """The optimum at the spec's rate here; at :func:`other_rate` in `background` (the other core), at the
+    same time. The band bounds follow there (:meth:`Pending.bounds`)."""
     rate = other_rate(spec)
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
              + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
-    # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches)
-    other_spec = replace(spec, sample_rate_hz=rate)
-    other = background.submit(_solve, other_spec, model, rate)
-    other_band = background.submit(band_bound_s, other_spec, rate)
-    band = background.submit(band_bound_s, spec, spec.sample_rate_hz)
+    # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches);
+    # its command is not reported: its time alone (no total-variation polish)
+    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, polish=False)
     r = _solve(spec, model, spec.sample_rate_hz)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
              f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s)")
-    return Pending(spec=spec, result=r, other_rate_hz=rate, _other=other, _band=band, _other_band=other_band)
+    return Pending(spec=spec, result=r, other_rate_hz=rate, _background=background, _other=other)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
