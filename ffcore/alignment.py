@@ -47,10 +47,10 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-import scipy.signal as sig
 from scipy.optimize import minimize_scalar
 
 from .errors import FFCoreError
+from .lazy import signal as sig
 from .model import ContinuousModel
 
 __all__ = ["Record", "Alignment", "RecordError", "Prediction", "align", "MIN_MOVE_SAMPLES", "AMBIGUITY_SIGMAS",

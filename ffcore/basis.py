@@ -91,13 +91,14 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.signal as sig
 
 from .errors import FFCoreError
+from .lazy import signal as sig
 from .spec import (
     BASIS_DEFAULT,
     BASIS_FAMILIES,
@@ -156,12 +157,23 @@ def mode_responses(command: np.ndarray, dt: float, frequency_hz: float, damping:
     Discretised in the time scale s' = s / w (the unit-frequency section at dt' = w dt), which keeps the
     coefficients of order one at any frequency.
     """
-    w = 2.0 * math.pi * frequency_hz
+    return tuple(sig.lfilter(b, a, command) for b, a in _mode_sections(2.0 * math.pi * frequency_hz * dt, damping))
+
+
+@functools.lru_cache(maxsize=256)
+def _mode_sections(w_dt: float, damping: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """The ZOH (b, a) of 1 / D' and 2 s' / D', D' = s'^2 + 2 zeta s' + 1, at the step `w_dt` [1].
+
+    Once per mode and sample period: a basis is built for every move, law and stage of a campaign on the same
+    modes (``ffc reproduce`` asked 280 times for 10 of them; one ``cont2discrete`` costs milliseconds).
+    """
     den = [1.0, 2.0 * damping, 1.0]
     out = []
     for num in ([1.0], [2.0, 0.0]):
-        b, a, _ = sig.cont2discrete((num, den), w * dt, method="zoh")
-        out.append(sig.lfilter(np.ravel(b), a, command))
+        b, a, _ = sig.cont2discrete((num, den), w_dt, method="zoh")
+        b, a = np.ravel(b), np.asarray(a)
+        b.flags.writeable = a.flags.writeable = False   # shared by every caller
+        out.append((b, a))
     return tuple(out)
 
 

@@ -125,11 +125,18 @@ class DiscreteModel:
         return h
 
     def hinf_norm(self, n_grid: int = 20000) -> float:
-        """Peak gain max_w |G_d(e^jw)| on a dense grid refined near the poles."""
-        f = np.linspace(0.0, 0.5 / self.dt, n_grid)
-        pf = np.abs(np.angle(self.poles)) / (2 * np.pi * self.dt)
-        f = np.unique(np.concatenate([f, pf]))
-        return float(np.max(np.abs(self.freqresp(f))))
+        """Peak gain max_w |G_d(e^jw)| on a dense grid refined near the poles.
+
+        Computed once per grid size (the model does not change): every learning run's step size
+        (:func:`ffcore.ilc.safe_step`) asks for it, 70 times in ``ffc reproduce``.
+        """
+        norms = self.__dict__.setdefault("_hinf_norms", {})   # frozen: the cache lives beside the fields
+        if n_grid not in norms:
+            f = np.linspace(0.0, 0.5 / self.dt, n_grid)
+            pf = np.abs(np.angle(self.poles)) / (2 * np.pi * self.dt)
+            f = np.unique(np.concatenate([f, pf]))
+            norms[n_grid] = float(np.max(np.abs(self.freqresp(f))))
+        return norms[n_grid]
 
 
 def zoh(model: ContinuousModel, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> DiscreteModel:

@@ -43,10 +43,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from .discretize import DiscreteModel
 from .errors import SimulationError
+from .lazy import signal as sig
 from .spec import HOLD_FRACTION
 
 __all__ = ["HoldCheck", "ModalTail", "modal_tail", "hold_check", "rest_index", "final_command", "steady_value",
@@ -169,7 +169,7 @@ def modal_tail(model: DiscreteModel, command) -> ModalTail:
     x_inf = np.linalg.solve(np.eye(n) - Ad, Bd * uf)
     lam, V = np.linalg.eig(Ad)
     # s_i = sum_k lam_i^(r-1-k) u_k: the last output of y_k = lam_i y_(k-1) + u_k
-    s = np.array([lfilter([1.0], [1.0, -li], u[:r])[-1] if r else 0.0 for li in lam], dtype=complex)
+    s = np.array([sig.lfilter([1.0], [1.0, -li], u[:r])[-1] if r else 0.0 for li in lam], dtype=complex)
     z = np.linalg.solve(V, Bd.astype(complex)) * s
     a = np.abs((Cd @ V) * (z - np.linalg.solve(V, x_inf.astype(complex))))
     return ModalTail(rest=r, final_command_m=uf, final_output_m=float(Cd @ x_inf + model.Dd * uf),

@@ -5,7 +5,8 @@
 it: about a second of CPU, as much as numpy, scipy.linalg and scipy.fft together. Most commands
 never call it (``ffc identify`` on an FMU only needs FFTs and linear algebra; the FMUs import the
 plant alone), so the modules that use it (:mod:`ffcore.filters`, :mod:`ffcore.era`,
-:mod:`ffcore.frf`, :mod:`ffcore.excitation`, :mod:`ffcore.ilc_methods`) name it through this proxy,
+:mod:`ffcore.frf`, :mod:`ffcore.excitation`, :mod:`ffcore.ilc_methods`, :mod:`ffcore.basis`,
+:mod:`ffcore.alignment`, :mod:`ffcore.holds`) name it through this proxy,
 which imports it at the first attribute looked up (``sig.sosfilt``) and is then a dictionary
 look-up per use. ``scipy.fft`` (scipy.special with it, a tenth of a second) serves only
 :func:`ffcore.era.impulse_from_records`; numpy's FFTs do the rest. Measured in docs/benchmarks.md,

@@ -27,6 +27,8 @@ from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import scipy.signal  # noqa: F401  (both processes filter: imported once, before the worker forks, not in each)
+
 from ffcore import DiscreteModel, ModelData, designs
 from ffcore.atomic import write_text_atomic
 from ffcore.ilc import safe_step
