@@ -5,10 +5,12 @@ Shared by ``ffc optimal`` and ``ffc reproduce`` (:mod:`ffc.reproduce.optimal`).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
 from ffcore.spec import Spec
 
-__all__ = ["optimal_entry", "band_bound_s"]
+__all__ = ["optimal_entry", "band_bound_s", "other_rate", "start_band_bounds"]
 
 
 def optimal_entry(r: OptimalResult) -> dict:
@@ -24,3 +26,20 @@ def band_bound_s(spec: Spec, rate: float) -> float | None:
     command is not polished)."""
     return minimum_settling(double_integrator(rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
                             a_max=spec.a_max_m_s2, polish=False).settle_s
+
+
+def other_rate(spec: Spec) -> float:
+    """The second sample rate ``ffc reproduce`` reports: 200 kHz, or 100 kHz when the spec's is 200 kHz."""
+    return 200e3 if spec.sample_rate_hz != 200e3 else 100e3
+
+
+def start_band_bounds(spec: Spec, background) -> tuple:
+    """Futures of :func:`band_bound_s` at the spec's rate and at :func:`other_rate`, solved in `background`
+    (an entered :class:`ffc.parallel.Background`).
+
+    LPs on a double integrator alone: they need neither the model nor scipy.signal nor matplotlib, so
+    ``ffc reproduce`` starts them on the other core before it imports those (about 2 s of this core's time).
+    """
+    rate = other_rate(spec)
+    return (background.submit(band_bound_s, spec, spec.sample_rate_hz),
+            background.submit(band_bound_s, replace(spec, sample_rate_hz=rate), rate))

@@ -63,23 +63,23 @@ class Study:
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
             iterations: int, model_file: str | None = None, progress=print, background: Background | None = None,
-            stage: StagedOutput | None = None) -> Study:
+            stage: StagedOutput | None = None, bounds: tuple | None = None) -> Study:
     """Run the whole study on the model and the built-in stage with `params`.
 
     With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP, the band
     bounds and the reference LP run there (else in a Background of its own); with `stage` too, the figures
     of Sections II and III are drawn there as soon as their data exist, into `stage` (the Study's ``early``
-    jobs and futures).
+    jobs and futures). `bounds`: the band bounds already on their way (:func:`.optimal.start_bounds`).
     """
     early = []
     with Background() if background is None else nullcontext(background) as bg:
         # first the LPs: the other rate's on the other core while this one solves the spec's, then this one
         # computes the rest while the other core draws the figures queued behind its LPs
-        pending = optimal.start(spec, cont, bg, progress=progress)
+        pending = optimal.start(spec, cont, bg, progress=progress, bounds=bounds)
         # y*'s LP behind them, with this rate's optimum as its guess (the narrower band settles no earlier)
         reference = bg.submit(learning_comparison.reference_lp, spec, dmodel,
                               guess_s=pending.result.settle_s if pending.result.feasible else None)
-        pending.bounds()   # behind it: nothing waits for them before the end
+        pending.bounds()   # behind it unless on their way: nothing waits for them before the end
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
         progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
@@ -164,9 +164,9 @@ def _write(study: Study, stage: StagedOutput, *, progress, background: Backgroun
 
 
 def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
-        iterations: int, out, model_file: str | None = None, progress=print) -> list[str]:
+        iterations: int, out, model_file: str | None = None, progress=print, bounds: tuple | None = None) -> list[str]:
     """:func:`compute`, then the figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, with
-    both cores busy throughout; the figure paths.
+    both cores busy throughout; the figure paths. `bounds`: as :func:`compute`'s.
 
     The output folder is checked first; the files land together when everything is done, and a failure
     (or an interrupt) leaves nothing in it: the other core's worker is stopped before the staging
@@ -174,5 +174,5 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteMode
     """
     with StagedOutput(out) as stage, Background() as bg:   # on a failure the worker stops before the stage goes
         study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
-                        progress=progress, background=bg, stage=stage)
+                        progress=progress, background=bg, stage=stage, bounds=bounds)
         return _write(study, stage, progress=progress, background=bg)

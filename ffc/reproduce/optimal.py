@@ -12,7 +12,7 @@ from ffcore import ContinuousModel, zoh
 from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.spec import Spec
 
-from ..optimum import band_bound_s, optimal_entry
+from ..optimum import optimal_entry, other_rate, start_band_bounds
 from ..parallel import Background
 
 __all__ = ["OptimalSection", "Pending", "run", "start", "other_rate"]
@@ -47,11 +47,6 @@ def _solve(spec: Spec, model: ContinuousModel, rate: float, *, polish: bool = Tr
                             a_max=spec.a_max_m_s2, polish=polish)
 
 
-def other_rate(spec: Spec) -> float:
-    """The second sample rate of the section: 200 kHz, or 100 kHz when the spec's is 200 kHz."""
-    return 200e3 if spec.sample_rate_hz != 200e3 else 100e3
-
-
 @dataclass
 class Pending:
     """The optimum at the spec's rate (:attr:`result`), the other rate's and the bounds on their way
@@ -66,11 +61,9 @@ class Pending:
 
     def bounds(self) -> None:
         """Queue the band bounds in the background (after whatever was queued since :func:`start`: nothing
-        waits for them before :meth:`section`)."""
+        waits for them before :meth:`section`), unless :func:`start` was given them on their way."""
         if self._bands is None:
-            self._bands = (self._background.submit(band_bound_s, self.spec, self.spec.sample_rate_hz),
-                           self._background.submit(band_bound_s, replace(self.spec, sample_rate_hz=self.other_rate_hz),
-                                                   self.other_rate_hz))
+            self._bands = start_band_bounds(self.spec, self._background)
 
     def section(self) -> OptimalSection:
         """Wait for the other rate and the bounds, and assemble the section."""
@@ -82,9 +75,11 @@ class Pending:
                               other_band_bound_s=other_band.result())
 
 
-def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
+def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print,
+          bounds: tuple | None = None) -> Pending:
     """The optimum at the spec's rate here; at :func:`other_rate` in `background` (the other core), at the
-    same time. The band bounds follow there (:meth:`Pending.bounds`)."""
+    same time. The band bounds: `bounds` (:func:`ffc.optimum.start_band_bounds`'s futures), else they follow in `background`
+    (:meth:`Pending.bounds`)."""
     rate = other_rate(spec)
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
              + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
@@ -94,7 +89,7 @@ def start(spec: Spec, model: ContinuousModel, background: Background, *, progres
     r = _solve(spec, model, spec.sample_rate_hz)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
              f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s)")
-    return Pending(spec=spec, result=r, other_rate_hz=rate, _background=background, _other=other)
+    return Pending(spec=spec, result=r, other_rate_hz=rate, _background=background, _other=other, _bands=bounds)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
