@@ -35,8 +35,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from _docs import machine, update_section  # noqa: E402
 
+#: the phase from the command's start to its first progress line (ffc.commands.reproduce's Progress counts from there)
+START = "imports (the band bounds meanwhile on the other core)"
 #: progress line -> phase it starts
-PHASES = (("beyond the paper: minimum settling", "LP optimum (spec rate; the 2nd rate's meanwhile on the other core)"),
+PHASES = ((None, START),
+          ("beyond the paper: minimum settling", "LP optimum (spec rate; the 2nd rate's meanwhile on the other core)"),
           ("section II: designing", "Section II (both a_max)"),
           ("section III:", "Section III, carry-over, adaptation"),
           ("learning toward the optimum", "learning comparison"),
@@ -59,12 +62,12 @@ def reproduce(engine: str, out: Path) -> dict:
     wall, cpu = time.perf_counter() - t0, children_cpu() - c0
     if r.returncode != 0:
         raise RuntimeError(f"ffc reproduce failed ({r.returncode}):\n{r.stderr[-2000:]}")
-    stamps = []
+    stamps = [(0.0, START)]
     for line in r.stderr.splitlines():
         m = re.match(r"\[\s*([\d.]+) s\] (.*)", line)
         if m:
             for key, phase in PHASES:
-                if m.group(2).startswith(key) and not any(p == phase for _, p in stamps):
+                if key is not None and m.group(2).startswith(key) and not any(p == phase for _, p in stamps):
                     stamps.append((float(m.group(1)), phase))
     phases = {p: stamps[i + 1][0] - t for i, (t, p) in enumerate(stamps[:-1]) if p is not None}
     return {"wall": wall, "cpu": cpu, "phases": phases, "load": load}
