@@ -7,10 +7,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
+from ffcore.optimal import OptimalResult, SettlingSearch, double_integrator, minimum_settling, search_settling
 from ffcore.spec import Spec
 
-__all__ = ["optimal_entry", "band_bound_s", "other_rate", "start_band_bounds"]
+__all__ = ["optimal_entry", "band_bound_s", "other_rate", "start_band_bounds", "search_spec_rate"]
 
 
 def optimal_entry(r: OptimalResult) -> dict:
@@ -43,3 +43,14 @@ def start_band_bounds(spec: Spec, background) -> tuple:
     rate = other_rate(spec)
     return (background.submit(band_bound_s, spec, spec.sample_rate_hz),
             background.submit(band_bound_s, replace(spec, sample_rate_hz=rate), rate))
+
+
+def search_spec_rate(model_file: str | None, spec: Spec) -> SettlingSearch:
+    """The LPs of the optimum at the spec's rate on the model file's ZOH model (default: the paper's), without
+    the verification (:func:`ffcore.optimal.search_settling`): ``ffc reproduce`` runs them beside the band bounds
+    while it imports, and verifies the command when its imports are done."""
+    from .common import load_discrete
+
+    dmodel = load_discrete(model_file, spec.sample_rate_hz)[2]
+    return search_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
+                           a_max=spec.a_max_m_s2)

@@ -84,9 +84,11 @@ from .trajectory import check_sampling, make_profile
 
 __all__ = [
     "OptimalResult",
+    "SettlingSearch",
     "Certificate",
     "OptimalSolverError",
     "minimum_settling",
+    "search_settling",
     "double_integrator",
     "DEFAULT_TAILS_S",
     "DEFAULT_MARGIN",
@@ -310,6 +312,21 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
     >>> r.settle_index, r.certificate.infeasible
     (84, True)
     """
+    return search_settling(model, length_m, epsilon=epsilon, v_max=v_max, a_max=a_max, horizon_s=horizon_s,
+                           u_max=u_max, du_max=du_max, d2u_max=d2u_max, margin=margin, time_limit_s=time_limit_s,
+                           progress=progress, guess_s=guess_s, polish=polish).result()
+
+
+def search_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v_max: float, a_max: float,
+                    horizon_s: float | None = None, u_max: float | None = None, du_max: float | None = None,
+                    d2u_max: float | None = None, margin: float = DEFAULT_MARGIN, time_limit_s: float = 120.0,
+                    progress=None, guess_s: float | None = None, polish: bool = True) -> "SettlingSearch":
+    """The LPs of :func:`minimum_settling` (same parameters and errors), without its verification by simulation.
+
+    ``search_settling(...).result()`` is ``minimum_settling(...)``. The search needs HiGHS alone; the
+    verification filters the command through the model (scipy.signal, whose import costs about a second):
+    ``ffc reproduce`` searches on its other core while this one imports, and verifies here.
+    """
     t0 = time.perf_counter()
     _check_model(model)
     if not (_is_number(length_m) and length_m != 0.0):
@@ -345,22 +362,77 @@ def minimum_settling(model: DiscreteModel, length_m: float, *, epsilon: float, v
                  d2u=math.inf if d2u_max is None else d2u_max * dt * dt / epsilon)
     solver = Solver(spec, float(time_limit_s), float(margin), progress=progress, polish=bool(polish))
     plant = Plant.of(model)
-    failure = None
     guess = None if guess_s is None else int(round(guess_s / dt))
+    found, lp_command, certificate, min_eps = None, None, None, None
     for N in horizons:
         found = _search(plant, N, solver, dt, guess)
         if found.feasible:
-            return _finish(model, plant, found, solver, float(epsilon), float(length_m), float(v_max),
-                           float(a_max), t0)
-        failure = found
-    N = failure.N
-    return OptimalResult(
-        feasible=False, message=failure.message, settle_s=None, settle_index=None,
-        infeasible_below_s=N * dt, certificate=failure.certificate,
-        min_epsilon_below_m=None, command=None, output=None, horizon_samples=N, horizon_s=N * dt,
-        active_samples=None, dt=dt, kinematic_lower_index=failure.k_kin,
-        solve_time_s=time.perf_counter() - t0, n_lp_solves=solver.n, peak_velocity_m_s=None,
-        peak_accel_m_s2=None, max_abs_command_m=None, terminal_command_m=None)
+            lp_command, certificate, min_eps = _command(plant, found, solver, float(epsilon))
+            break
+    return SettlingSearch(model=model, length_m=float(length_m), epsilon=float(epsilon), v_max=float(v_max),
+                          a_max=float(a_max), margin=solver.margin, found=found, lp_command=lp_command,
+                          certificate=found.certificate if lp_command is None else certificate,
+                          min_epsilon_below_m=min_eps, n_lp_solves=solver.n, search_time_s=time.perf_counter() - t0)
+
+
+@dataclass(frozen=True, eq=False)
+class SettlingSearch:
+    """What :func:`search_settling`'s LPs found; :meth:`result` verifies it (:func:`minimum_settling`'s result).
+
+    Attributes
+    ----------
+    model : DiscreteModel
+    length_m, epsilon, v_max, a_max, margin : float
+        The request (SI units; `margin` relative).
+    found : object
+        The search's verdict (private).
+    lp_command : ndarray or None
+        The optimal LP's command u_0..u_n1 [m] (None: nothing settles within the horizons).
+    certificate : Certificate or None
+        The verdict on K - 1 (or on K = N when nothing settles).
+    min_epsilon_below_m : float or None
+        The band the certificate's LP would need [m].
+    n_lp_solves : int
+    search_time_s : float
+        Wall time of the LPs [s].
+    """
+
+    model: DiscreteModel
+    length_m: float
+    epsilon: float
+    v_max: float
+    a_max: float
+    margin: float
+    found: _Found
+    lp_command: np.ndarray | None
+    certificate: Certificate | None
+    min_epsilon_below_m: float | None
+    n_lp_solves: int
+    search_time_s: float
+
+    @property
+    def feasible(self) -> bool:
+        return self.lp_command is not None
+
+    def result(self) -> OptimalResult:
+        """The command simulated on the model and checked (settles exactly at K, within the limits).
+
+        Raises
+        ------
+        OptimalSolverError
+            The command fails the check (the margin below the solver's tolerance).
+        """
+        t0 = time.perf_counter()
+        if self.lp_command is None:
+            f, dt = self.found, self.model.dt
+            return OptimalResult(
+                feasible=False, message=f.message, settle_s=None, settle_index=None,
+                infeasible_below_s=f.N * dt, certificate=f.certificate,
+                min_epsilon_below_m=None, command=None, output=None, horizon_samples=f.N, horizon_s=f.N * dt,
+                active_samples=None, dt=dt, kinematic_lower_index=f.k_kin,
+                solve_time_s=self.search_time_s + time.perf_counter() - t0, n_lp_solves=self.n_lp_solves,
+                peak_velocity_m_s=None, peak_accel_m_s2=None, max_abs_command_m=None, terminal_command_m=None)
+        return _verified(self, t0)
 
 
 # --------------------------------------------------------------------------- search
@@ -551,10 +623,10 @@ def _first_feasible(feasible, lo: int, hi: int, seed: int | None = None, *, hi_f
     return hi
 
 
-def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, epsilon: float,
-            length_m: float, v_max: float, a_max: float, t0: float) -> OptimalResult:
-    """Polish the command at the optimal K, certify K - 1, verify by simulation."""
-    dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
+def _command(plant: Plant, found: _Found, solver: Solver, epsilon: float) -> tuple:
+    """(u_0..u_n1 [m], certificate, min_epsilon_below_m [m]): the command at the optimal K (polished unless
+    ``polish=False``) and K - 1 certified, with the band it would need."""
+    N, K, n1 = found.N, found.K, found.N_used
     cert, x = found.polished or solver.solve(Layout.build(plant, n1, terminal=True, accel=solver.accel), K,
                                              relaxed=False, objective=solver.polish)
     if cert.infeasible:
@@ -574,7 +646,15 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
                                          "verdicts")
 
     lay = Layout.build(plant, n1, terminal=True, accel=solver.accel)
-    u = x[lay.ou:lay.ou + n1 + 1] * epsilon
+    return x[lay.ou:lay.ou + n1 + 1] * epsilon, certificate, min_eps
+
+
+def _verified(search: SettlingSearch, t0: float) -> OptimalResult:
+    """The command held after the horizon, simulated on the model and checked; the result."""
+    model, found, u, certificate, min_eps = (search.model, search.found, search.lp_command, search.certificate,
+                                             search.min_epsilon_below_m)
+    length_m, epsilon, v_max, a_max = search.length_m, search.epsilon, search.v_max, search.a_max
+    dt, N, K, n1 = model.dt, found.N, found.K, found.N_used
     tail = (N - n1) + int(math.ceil(_VERIFY_TAIL_S / dt))
     command = np.concatenate([u[:n1], np.full(tail, u[n1])])
     output = _simulate(model, command)
@@ -583,7 +663,7 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
     if st.index != K or st.time_s != K * dt:
         raise OptimalSolverError(f"the LP's command settles at sample {st.index} ({st.time_s!r} s from its first "
                                  f"applied sample) on simulation; expected the LP's K = {K} (is the margin "
-                                 f"{solver.margin!r} below the solver tolerance?)")
+                                 f"{search.margin!r} below the solver tolerance?)")
     if vpk > v_max or apk > a_max:
         raise OptimalSolverError(f"the LP's command gives peak |v| = {vpk!r} m/s, |a| = {apk!r} m/s^2 on "
                                  f"simulation; expected at most v_max = {v_max!r}, a_max = {a_max!r}")
@@ -599,15 +679,15 @@ def _finish(model: DiscreteModel, plant: Plant, found: _Found, solver: Solver, e
                    f"'{certificate.message.split(' (')[0].rstrip('. ')}', and it would need epsilon >= "
                    f"{min_eps * 1e6:.6g} um")
     else:
-        message = (f"{head}, but with the limits relaxed by {solver.margin!r} sample {K - 1} is feasible: "
+        message = (f"{head}, but with the limits relaxed by {search.margin!r} sample {K - 1} is feasible: "
                    f"the optimum lies within the margin of the boundary")
     return OptimalResult(
         feasible=True, message=message, settle_s=K * dt, settle_index=K,
         infeasible_below_s=(K - 1) * dt if K > 0 else None, certificate=certificate,
         min_epsilon_below_m=min_eps, command=command, output=output,
         horizon_samples=N, horizon_s=N * dt, active_samples=n1, dt=dt, kinematic_lower_index=found.k_kin,
-        solve_time_s=time.perf_counter() - t0, n_lp_solves=solver.n, peak_velocity_m_s=vpk,
-        peak_accel_m_s2=apk, max_abs_command_m=float(np.max(np.abs(command))),
+        solve_time_s=search.search_time_s + time.perf_counter() - t0, n_lp_solves=search.n_lp_solves,
+        peak_velocity_m_s=vpk, peak_accel_m_s2=apk, max_abs_command_m=float(np.max(np.abs(command))),
         terminal_command_m=float(u[n1]))
 
 

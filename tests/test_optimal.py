@@ -284,6 +284,35 @@ def test_without_polish_the_same_optimum_from_a_feasible_point(opt100, short100,
     assert total_variation(polished.command) <= total_variation(u) * (1 + 1e-9)
 
 
+def test_the_search_alone_imports_no_scipy_signal_and_its_result_is_minimum_settling(opt100):
+    """search_settling's promise (ffc reproduce runs it in a worker forked before scipy.signal is imported, and
+    verifies the command in the process that has it): in a fresh process the LPs leave scipy.signal and
+    matplotlib unimported, and the search, carried here by pickle, verifies to minimum_settling's result."""
+    import base64
+    import pickle
+
+    code = ("import base64, pickle, sys\n"
+            "from ffcore import ContinuousModel, load_model, zoh\n"
+            "from ffcore.optimal import search_settling\n"
+            "g = zoh(ContinuousModel.from_data(load_model()), 100e3)\n"
+            f"s = search_settling(g, {L!r}, epsilon={EPS!r}, v_max={V!r}, a_max={A_300G!r})\n"
+            "print(sorted(m for m in ('scipy.signal', 'matplotlib') if m in sys.modules))\n"
+            "print(base64.b64encode(pickle.dumps(s)).decode())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "[]"
+    search = pickle.loads(base64.b64decode(out[1]))
+    assert search.feasible and search.n_lp_solves == opt100.n_lp_solves
+    r = search.result()
+    assert (r.settle_index, r.certificate, r.min_epsilon_below_m, r.message, r.kinematic_lower_index) == \
+        (opt100.settle_index, opt100.certificate, opt100.min_epsilon_below_m, opt100.message,
+         opt100.kinematic_lower_index)
+    np.testing.assert_array_equal(r.command, opt100.command)
+    np.testing.assert_array_equal(r.output, opt100.output)
+    assert (r.peak_velocity_m_s, r.peak_accel_m_s2, r.terminal_command_m) == \
+        (opt100.peak_velocity_m_s, opt100.peak_accel_m_s2, opt100.terminal_command_m)
+    assert r.solve_time_s >= search.search_time_s > 0
+
+
 def test_a_move_far_too_slow_for_the_rate_is_refused(d100):
     # 250 s of kinematics at 100 kHz: 2.5e7 samples on the move (ffcore.spec.MAX_MOVE_SAMPLES)
     from ffcore.errors import ProfileError

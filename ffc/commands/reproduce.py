@@ -41,19 +41,21 @@ def run(args) -> int:
     progress = Progress(quiet=args.quiet)
     spec = spec_from_args(args)
     params = plant_params_from_args(args)
-    # The band bounds are LPs on a double integrator (scipy.optimize alone): a worker forked now solves them
-    # on the other core while this one imports the rest (scipy.signal, matplotlib: about 2 s), which
-    # would otherwise leave it idle. ffc.reproduce's own worker forks after those imports (both use them).
-    from ..optimum import start_band_bounds
+    # The spec rate's LPs and the band bounds need scipy.optimize alone: a worker forked now solves them on
+    # the other core while this one imports the rest (scipy.signal, matplotlib: about 2 s), which would
+    # otherwise leave it idle; the LPs' command is verified here (it is filtered: scipy.signal).
+    # ffc.reproduce's own worker forks after those imports (both processes use them).
+    from ..optimum import search_spec_rate, start_band_bounds
     from ..parallel import Background
 
     with Background() as early:
+        search = early.submit(search_spec_rate, args.model, spec)
         bounds = start_band_bounds(spec, early)
         from .. import reproduce
 
         progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
         data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
         figs = reproduce.run(spec, data, cont, dmodel, params, iterations=args.iterations, out=args.out,
-                             model_file=args.model, progress=progress, bounds=bounds)
+                             model_file=args.model, progress=progress, bounds=bounds, search=search)
     progress(f"wrote {args.out}/report.md, results.json, Stage.mo and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0

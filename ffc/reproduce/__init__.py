@@ -63,23 +63,27 @@ class Study:
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
             iterations: int, model_file: str | None = None, progress=print, background: Background | None = None,
-            stage: StagedOutput | None = None, bounds: tuple | None = None) -> Study:
+            stage: StagedOutput | None = None, bounds: tuple | None = None, search=None) -> Study:
     """Run the whole study on the model and the built-in stage with `params`.
 
     With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP, the band
     bounds and the reference LP run there (else in a Background of its own); with `stage` too, the figures
     of Sections II and III are drawn there as soon as their data exist, into `stage` (the Study's ``early``
-    jobs and futures). `bounds`: the band bounds already on their way (:func:`.optimal.start_bounds`).
+    jobs and futures). `bounds` and `search`: the band bounds and the spec rate's LPs already on their way
+    (:func:`ffc.optimum.start_band_bounds`, :func:`ffc.optimum.search_spec_rate`: ``ffc reproduce`` starts them
+    before its imports); else the bounds are solved in `background`, the LPs here.
     """
     early = []
     with Background() if background is None else nullcontext(background) as bg:
-        # first the LPs: the other rate's on the other core while this one solves the spec's, then this one
-        # computes the rest while the other core draws the figures queued behind its LPs
-        pending = optimal.start(spec, cont, bg, progress=progress, bounds=bounds)
-        # y*'s LP behind them, with this rate's optimum as its guess (the narrower band settles no earlier)
-        reference = bg.submit(learning_comparison.reference_lp, spec, dmodel,
-                              guess_s=pending.result.settle_s if pending.result.feasible else None)
-        pending.bounds()   # behind it unless on their way: nothing waits for them before the end
+        # first the LPs: the other rate's on the other core while this one solves (or verifies) the spec's, then
+        # this one computes the rest while the other core draws the figures queued behind its LPs. y*'s LP, with
+        # this rate's optimum as its guess (the narrower band settles no earlier), is queued as soon as that
+        # exists: before the other rate's when the spec rate's LPs were solved during the imports
+        pending = optimal.start(spec, cont, bg, progress=progress, bounds=bounds, search=search,
+                                first=lambda r: bg.submit(learning_comparison.reference_lp, spec, dmodel,
+                                                          guess_s=r.settle_s if r.feasible else None))
+        reference = pending.first
+        pending.bounds()   # behind them unless on their way: nothing waits for them before the end
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
         progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
@@ -164,9 +168,10 @@ def _write(study: Study, stage: StagedOutput, *, progress, background: Backgroun
 
 
 def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
-        iterations: int, out, model_file: str | None = None, progress=print, bounds: tuple | None = None) -> list[str]:
+        iterations: int, out, model_file: str | None = None, progress=print, bounds: tuple | None = None,
+        search=None) -> list[str]:
     """:func:`compute`, then the figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, with
-    both cores busy throughout; the figure paths. `bounds`: as :func:`compute`'s.
+    both cores busy throughout; the figure paths. `bounds`, `search`: as :func:`compute`'s.
 
     The output folder is checked first; the files land together when everything is done, and a failure
     (or an interrupt) leaves nothing in it: the other core's worker is stopped before the staging
@@ -174,5 +179,5 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteMode
     """
     with StagedOutput(out) as stage, Background() as bg:   # on a failure the worker stops before the stage goes
         study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
-                        progress=progress, background=bg, stage=stage, bounds=bounds)
+                        progress=progress, background=bg, stage=stage, bounds=bounds, search=search)
         return _write(study, stage, progress=progress, background=bg)

@@ -58,6 +58,7 @@ class Pending:
     _background: Background
     _other: object               # a Future of the other rate's OptimalResult
     _bands: tuple | None = None  # Futures of the band bounds at the spec's rate and at the other
+    first: object = None         # what start's `first` returned
 
     def bounds(self) -> None:
         """Queue the band bounds in the background (after whatever was queued since :func:`start`: nothing
@@ -76,20 +77,33 @@ class Pending:
 
 
 def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print,
-          bounds: tuple | None = None) -> Pending:
+          bounds: tuple | None = None, search=None, first=None) -> Pending:
     """The optimum at the spec's rate here; at :func:`other_rate` in `background` (the other core), at the
-    same time. The band bounds: `bounds` (:func:`ffc.optimum.start_band_bounds`'s futures), else they follow in `background`
-    (:meth:`Pending.bounds`)."""
+    same time. The band bounds: `bounds` (:func:`ffc.optimum.start_band_bounds`'s futures), else they follow in
+    `background` (:meth:`Pending.bounds`).
+
+    `search`: a future of the spec rate's LPs already solved elsewhere (:func:`ffc.optimum.search_spec_rate`),
+    verified here. `first`: called with the spec rate's result as soon as it exists (it queues work that
+    needs it: :attr:`Pending.first` is what it returns); with `search`, before the other rate's LP is queued,
+    which this process then does not wait behind.
+    """
     rate = other_rate(spec)
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
              + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
+    then = first or (lambda _r: None)
+    if search is not None:
+        r = search.result().result()
+        queued = then(r)
     # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches);
     # its command is not reported: its time alone (no total-variation polish)
     other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, polish=False)
-    r = _solve(spec, model, spec.sample_rate_hz)
+    if search is None:
+        r = _solve(spec, model, spec.sample_rate_hz)
+        queued = then(r)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
              f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s)")
-    return Pending(spec=spec, result=r, other_rate_hz=rate, _background=background, _other=other, _bands=bounds)
+    return Pending(spec=spec, result=r, other_rate_hz=rate, _background=background, _other=other, _bands=bounds,
+                   first=queued)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
