@@ -41,10 +41,12 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float, *, polish: bool = True) -> OptimalResult:
-    """The optimum at `rate`; ``polish=False`` for its time alone (the other rate's command is not reported)."""
+def _solve(spec: Spec, model: ContinuousModel, rate: float, *, polish: bool = True,
+           guess_s: float | None = None) -> OptimalResult:
+    """The optimum at `rate`; ``polish=False`` for its time alone (the other rate's command is not reported);
+    `guess_s` saves LPs, the answer does not depend on it."""
     return minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                            a_max=spec.a_max_m_s2, polish=polish)
+                            a_max=spec.a_max_m_s2, polish=polish, guess_s=guess_s)
 
 
 @dataclass
@@ -91,12 +93,14 @@ def start(spec: Spec, model: ContinuousModel, background: Background, *, progres
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
              + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
     then = first or (lambda _r: None)
+    guess = None
     if search is not None:
         r = search.result().result()
         queued = then(r)
-    # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches);
-    # its command is not reported: its time alone (no total-variation polish)
-    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, polish=False)
+        guess = r.settle_s if r.feasible else None
+    # this rate's optimum is the other's guess when it is known already (4 of 14 LPs fewer at 200 kHz; not
+    # worth serialising the two searches otherwise); its command is not reported: its time alone (no polish)
+    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, polish=False, guess_s=guess)
     if search is None:
         r = _solve(spec, model, spec.sample_rate_hz)
         queued = then(r)
