@@ -35,7 +35,7 @@ from .discretize import DiscreteModel
 from .errors import LearningError
 from .metrics import first_applied, settling
 
-__all__ = ["TrainingMove", "MoveTrial", "CampaignResult", "learn_on_moves", "DIVERGENCE_FACTOR"]
+__all__ = ["TrainingMove", "MoveTrial", "CampaignResult", "campaign_solver", "learn_on_moves", "DIVERGENCE_FACTOR"]
 
 #: a round whose stacked error norm exceeds this many times the first round's ends the campaign
 DIVERGENCE_FACTOR = 10.0
@@ -112,10 +112,32 @@ class CampaignResult:
                            learned_on=dict(learned_on or {}))
 
 
+def campaign_solver(model: DiscreteModel, moves: Sequence[TrainingMove], *, spec: BasisSpec = BasisSpec(),
+                    weight: float = 0.0, estimator: str = "ls") -> BasisSolver:
+    """The campaign's least squares: `spec`'s functions on every move's grid, their model responses stacked
+    and factored (:class:`~ffcore.basis_ilc.BasisSolver`). It depends on the model and the moves, not on the
+    stage they are played on: a campaign repeated on other stages passes it to :func:`learn_on_moves`.
+
+    Raises
+    ------
+    LearningError
+        No move, or a basis refused on a move's grid (named).
+    """
+    moves = list(moves)
+    if not moves:
+        raise LearningError("a campaign needs at least one training move")
+    try:
+        bases = [spec.build(m.reference, model.dt, command=m.command, window=m.window) for m in moves]
+        return BasisSolver(model, bases, weight=weight, estimator=estimator)
+    except BasisError as exc:
+        raise LearningError(str(exc)) from None
+
+
 def learn_on_moves(plant: Callable[[np.ndarray, int, int], np.ndarray], model: DiscreteModel,
                    moves: Sequence[TrainingMove], *, epsilon: float, spec: BasisSpec = BasisSpec(), rounds: int,
                    weight: float = 0.0, estimator: str = "ls", theta=None,
-                   progress: Callable[[MoveTrial], None] | None = None) -> CampaignResult:
+                   progress: Callable[[MoveTrial], None] | None = None,
+                   solver: BasisSolver | None = None) -> CampaignResult:
     """The campaign of the module docstring: `rounds` updates after round 0.
 
     Parameters
@@ -136,23 +158,28 @@ def learn_on_moves(plant: Callable[[np.ndarray, int, int], np.ndarray], model: D
         Starting coefficients (default zeros).
     progress : callable, optional
         Told about every trial.
+    solver : BasisSolver, optional
+        :func:`campaign_solver` for the same `model` and `moves` (its `spec`, `weight` and `estimator` are
+        then the campaign's); default: built here.
 
     Raises
     ------
     LearningError
-        No move, a negative number of rounds, a basis refused on a move's grid (named), an output of the
-        wrong shape or not finite.
+        No move, a negative number of rounds, a basis refused on a move's grid (named), a `solver` for
+        other moves, an output of the wrong shape or not finite.
     """
     moves = list(moves)
     if not moves:
         raise LearningError("a campaign needs at least one training move")
     if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
         raise LearningError(f"rounds must be an integer >= 0, got {rounds!r}")
-    try:
-        bases = [spec.build(m.reference, model.dt, command=m.command, window=m.window) for m in moves]
-        solver = BasisSolver(model, bases, weight=weight, estimator=estimator)
-    except BasisError as exc:
-        raise LearningError(str(exc)) from None
+    if solver is None:
+        solver = campaign_solver(model, moves, spec=spec, weight=weight, estimator=estimator)
+    elif solver.model is not model or [b.samples for b in solver.bases] != [m.command.size for m in moves]:
+        raise LearningError(f"the solver was prepared for {len(solver.bases)} moves of "
+                            f"{[b.samples for b in solver.bases]} samples on its own model; expected this model "
+                            f"and these {len(moves)} moves of {[m.command.size for m in moves]} samples")
+    bases = list(solver.bases)
     th = np.zeros(bases[0].size) if theta is None else np.array(theta, dtype=float)
     if th.shape != (bases[0].size,):
         raise LearningError(f"theta has shape {th.shape}; expected ({bases[0].size},) for {bases[0].names}")

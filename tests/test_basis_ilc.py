@@ -284,7 +284,7 @@ def test_a_campaign_on_two_moves_steps_by_the_stacked_dense_solve(paper_model):
     linear mismatched stage: round 1's theta is argmin ||[e_500; e_200] + [T_500 Phi_500; T_200 Phi_200] theta||
     with each T the lifted lower-triangular matrix of the model's Markov parameters (conftest.lifted, not the
     solver's sections), solved by numpy's SVD least squares; with one move it is the basis law's own step."""
-    from ffcore.basis_campaign import TrainingMove, learn_on_moves
+    from ffcore.basis_campaign import TrainingMove, campaign_solver, learn_on_moves
 
     plant = PhysicalPlant(paper_model, MISMATCH)
     sessions = [LearningSession(SessionConfig(model=load_model(), update_law="basis", length_m=L))
@@ -311,6 +311,16 @@ def test_a_campaign_on_two_moves_steps_by_the_stacked_dense_solve(paper_model):
     np.testing.assert_allclose(one.thetas[1], solo, rtol=1e-12)
     with pytest.raises(LearningError, match="at least one training move"):
         learn_on_moves(lambda u, k, i: u, s.dmodel, [], epsilon=1e-6, rounds=1)
+    # the least squares prepared once (ffc reproduce plays a campaign on several stages): the same campaign,
+    # refused for other moves
+    prepared = campaign_solver(sessions[0].dmodel, moves, spec=DERIV)
+    again = learn_on_moves(lambda u, k, i: plant.simulate(u, 1e-5, trial=k).position, sessions[0].dmodel, moves,
+                           epsilon=1e-6, spec=DERIV, rounds=1, solver=prepared)
+    for a, b in zip(again.thetas, out.thetas):
+        np.testing.assert_array_equal(a, b)
+    assert again.rounds == out.rounds
+    with pytest.raises(LearningError, match="prepared for 2 moves"):
+        learn_on_moves(lambda u, k, i: u, s.dmodel, moves[:1], epsilon=1e-6, rounds=1, solver=prepared)
 
 
 def test_the_held_base_command_is_the_dense_least_squares_change(session, dense):

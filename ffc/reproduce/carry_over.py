@@ -46,7 +46,7 @@ import numpy as np
 
 from ffcore import ContinuousModel, ModelData
 from ffcore.basis import BasisSpec
-from ffcore.basis_campaign import TrainingMove, learn_on_moves
+from ffcore.basis_campaign import TrainingMove, campaign_solver, learn_on_moves
 from ffcore.ilc import ILCOptions, learn
 from ffcore.ilc_methods import LearningLaw, learn_with
 from ffcore.metrics import settling
@@ -218,6 +218,12 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
     first_plant = next(iter(plants))
     eps = spec.epsilon_m
     model_settle0 = settling(learned.reference, spec.length_m, eps, dt).time_s
+    # the functions of a move and the campaigns' least squares depend on the moves alone: built once for
+    # every stage
+    built = {(L, prof, name): bspec.build(s.reference, dt, command=s.basis_base, window=s.basis_window)
+             for L, prof, s in unseen for name, bspec in bases.items()}
+    solvers = {name: campaign_solver(learned.dmodel, [training_sessions[m] for m in training[name]], spec=bspec)
+               for name, bspec in bases.items()}
     for pname, params in plants.items():
         plant = PhysicalPlant(cont, params)
 
@@ -231,7 +237,7 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
         for name, bspec in bases.items():
             camp = learn_on_moves(lambda u, k, i, _plant=plant: _plant.simulate(u, dt, trial=k).position,
                                   learned.dmodel, [training_sessions[m] for m in training[name]], epsilon=eps,
-                                  spec=bspec, rounds=TRIALS)
+                                  spec=bspec, rounds=TRIALS, solver=solvers[name])
             thetas[name] = camp.theta
             filters[(pname, name)] = [float(t) for t in camp.theta]
             at = training[name].index(own) if own in training[name] else 0
@@ -266,9 +272,8 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, base: PlantParams, *
             held = np.concatenate([replay, np.full(max(0, n - replay.size), replay[-1])])[:n]
             base = s.basis_base
             commands = {PLAIN: base, REPLAYED: base + (L / spec.length_m) * held}
-            for name, bspec in bases.items():
-                commands[name] = base + bspec.build(ref, dt, command=base, window=s.basis_window).correction(
-                    thetas[name])
+            for name in bases:
+                commands[name] = base + built[(L, prof, name)].correction(thetas[name])
             rests[(L, prof)] = rest
             for method, u in commands.items():
                 held = trial(extended(s.dmodel, u, eps), 0)     # causal: its first n samples are the trial's
