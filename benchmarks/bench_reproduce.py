@@ -36,10 +36,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _docs import machine, update_section  # noqa: E402
 
 #: the phase from the command's start to its first progress line (ffc.commands.reproduce's Progress counts from there)
-START = "imports (the band bounds meanwhile on the other core)"
+START = "imports (the spec rate's LPs and the band bounds meanwhile on the other core)"
 #: progress line -> phase it starts
 PHASES = ((None, START),
-          ("beyond the paper: minimum settling", "LP optimum (spec rate; the 2nd rate's meanwhile on the other core)"),
+          ("beyond the paper: minimum settling", "spec rate's LP command verified (the 2nd rate's LP queued there)"),
           ("section II: designing", "Section II (both a_max)"),
           ("section III:", "Section III, carry-over, adaptation"),
           ("learning toward the optimum", "learning comparison"),
