@@ -2,17 +2,24 @@
 
 Signals arrive in SI units; axes show micrometres, milliseconds and kHz.
 
-Speed (``ffc reproduce`` draws 17 figures; docs/benchmarks.md): figures get fixed
-margins instead of a tight bounding box (which draws every figure twice),
-curves are cut to the shown time window before they are drawn, and
-:func:`render` draws a list of figures on the available cores (forked worker
-processes that inherit the loaded matplotlib and the data; serial where fork
-is not available).
+Speed (``ffc reproduce`` draws 18 figures; docs/design/figures.md): a figure's
+cost is matplotlib's objects, not its curves (the report's longest curve has
+1,500 points; matplotlib's own path simplification draws a 200,000-sample record
+in about 40 ms, while a tick is five artists and about 1 ms to make, a text
+about 2 ms to draw). So: fixed margins instead of a tight bounding box (which
+draws every figure twice); curves cut to the shown time window; ticks made only
+where they are shown (:func:`save_figure`); figures made by :func:`subplots` go
+back to a pool when saved, and the next figure of the same layout reuses them
+with their tick objects (:func:`release_figures` empties it); PNGs written at
+zlib level 3; and :func:`render` draws a list of figures on the available cores
+(forked worker processes that inherit the loaded matplotlib and the data;
+serial where fork is not available).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+from collections import OrderedDict
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
@@ -23,17 +30,21 @@ matplotlib.use("Agg")
 # time, measured on the report's figures); nothing of ours draws above an axes' top edge
 matplotlib.rcParams["axes.titley"] = 1.0
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.ticker import LogLocator, MaxNLocator  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import Locator, LogLocator, MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .parallel import can_fork, cores  # noqa: E402
 
 __all__ = ["bode", "bode_coherence", "time_series", "semilogy_series", "Line", "ErrorPanel", "Settle", "ERROR_ZOOM",
-           "save_figure", "draw", "render", "log_grid"]
+           "save_figure", "subplots", "release_figures", "draw", "render", "log_grid"]
 
 _DPI = 100
 #: margins [in] of every figure: left (tick labels and the axis label), right, top (the title), bottom
 _MARGINS_IN = (0.95, 0.2, 0.45, 0.6)
+#: zlib level of the PNGs: 3 writes them in 60 % of level 6's time (PIL's default), 10 % larger (measured on Fig. 12)
+_PNG_COMPRESS_LEVEL = 3
 
 
 class Line:
@@ -82,23 +93,141 @@ class ErrorPanel:
 
 
 def save_figure(fig, path: Path, *, tight: bool = False, margins: tuple[float, float, float, float] | None = None) -> Path:
-    """Write `fig` as a PNG at `path` (folders created) and close it.
+    """Write `fig` as a PNG at `path` (folders created) and close it (a figure from :func:`subplots` goes back
+    to the pool instead).
 
     Fixed margins [in] (left, right, top, bottom; default :data:`_MARGINS_IN`) unless `tight` (a
     bounding box fitted to the content: one more draw, for layouts margins do not suit, such as
-    colour bars).
+    colour bars). With fixed margins, ticks are created only where they are shown (:class:`_ShownTicks`).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    png = {"pil_kwargs": {"compress_level": _PNG_COMPRESS_LEVEL}}
     if tight:
-        fig.savefig(path, dpi=_DPI, bbox_inches="tight")
+        fig.savefig(path, dpi=_DPI, bbox_inches="tight", **png)
     else:
         w, h = fig.get_size_inches()
         left, right, top, bottom = _MARGINS_IN if margins is None else margins
         fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h)
-        fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
+        _shown_ticks(fig)
+        fig.savefig(path, dpi=_DPI, **png)
+    _release(fig)
     return path
+
+
+class _ShownTicks(Locator):
+    """A locator that returns what `base` returns inside the axis' view interval only.
+
+    matplotlib makes a tick object (five artists, about 1 ms) for every location its locator returns and
+    then draws those inside the view; the default locators return one or two beyond each end (a
+    quarter of the report's ticks, half of its minor ones). The kept set is a superset of the drawn one
+    (matplotlib's inclusion test is relative 1e-10 in the axis' scale, this one 1e-6), so the figure is
+    pixel for pixel the same. Limits are still chosen by `base` (``nonsingular``, ``view_limits``).
+    """
+
+    def __init__(self, base: Locator):
+        self.base = base
+
+    def set_axis(self, axis) -> None:
+        super().set_axis(axis)
+        self.base.set_axis(axis)
+
+    def __call__(self):
+        locs = np.asarray(self.base())
+        if locs.size == 0 or self.axis is None:
+            return locs
+        scale = self.axis.get_transform()
+        lo, hi = sorted(scale.transform(np.asarray(self.axis.get_view_interval(), dtype=float)))
+        with np.errstate(all="ignore"):
+            t = np.asarray(scale.transform(locs.astype(float)))
+        tol = 1e-6 * (hi - lo)
+        return locs[(t >= lo - tol) & (t <= hi + tol)]
+
+    def tick_values(self, vmin, vmax):
+        return self.base.tick_values(vmin, vmax)
+
+    def nonsingular(self, v0, v1):
+        return self.base.nonsingular(v0, v1)
+
+    def view_limits(self, vmin, vmax):
+        return self.base.view_limits(vmin, vmax)
+
+    def set_params(self, **kwargs) -> None:
+        self.base.set_params(**kwargs)
+
+
+def _shown_ticks(fig) -> None:
+    """Every axis of `fig` gets its major and minor locators wrapped in :class:`_ShownTicks` (once)."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if not isinstance(axis.get_major_locator(), _ShownTicks):
+                axis.set_major_locator(_ShownTicks(axis.get_major_locator()))
+            if not isinstance(axis.get_minor_locator(), _ShownTicks):
+                axis.set_minor_locator(_ShownTicks(axis.get_minor_locator()))
+
+
+#: saved figures of :func:`subplots` waiting for the next figure of their layout (the key), oldest first
+_FREE: "OrderedDict[tuple, Figure]" = OrderedDict()
+#: layouts kept (each figure holds its pixel buffer, about 3 MB)
+_MAX_FREE = 12
+
+
+def subplots(nrows: int = 1, ncols: int = 1, **kwargs):
+    """``(fig, axes)`` as ``plt.subplots(nrows, ncols, **kwargs)`` returns them (``figsize``, ``sharex``,
+    ``sharey``, ``squeeze``, ``gridspec_kw``), outside pyplot, drawn with Agg.
+
+    A figure of the same layout saved before by :func:`save_figure` is reused where one is free: its
+    axes cleared (``Axes.cla``) but their tick objects kept, which were a third of the figures' drawing
+    time. Drawn after any other figure of its layout, a reused figure is byte for byte the figure a new
+    one gives (tests/test_plots.py). Figures with figure-level artists (``suptitle``, ``fig.text``,
+    figure legends) are not reused.
+    """
+    key = (nrows, ncols, repr(sorted(kwargs.items())))
+    fig = _FREE.pop(key, None)
+    if fig is not None:
+        _clear(fig)
+        return fig, fig._ffc_layout[1]
+    opts = dict(kwargs)
+    fig = Figure(figsize=opts.pop("figsize", None))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, **opts)
+    fig._ffc_layout = (key, axes)
+    return fig, axes
+
+
+def _clear(fig) -> None:
+    """`fig`'s axes as new, their tick objects kept (``cla`` would make new ones)."""
+    for ax in fig.axes:
+        kept = [(axis, axis.majorTicks, axis.minorTicks) for axis in (ax.xaxis, ax.yaxis)]
+        ax.cla()
+        ax.relim()                          # cla keeps the old data limits: a new figure's start empty
+        ax.set_visible(True)
+        for axis, major, minor in kept:
+            axis.majorTicks, axis.minorTicks = major, minor
+            axis.set_clip_path(ax.patch)   # cla made a new background patch; new ticks are clipped to it
+        ax.grid(False, which="both")       # cla turns the grid off for the ticks it would make, not for these
+    fig.subplots_adjust(wspace=matplotlib.rcParams["figure.subplot.wspace"],
+                        hspace=matplotlib.rcParams["figure.subplot.hspace"])
+
+
+def _release(fig) -> None:
+    """A saved figure of :func:`subplots` back to the pool (the one it replaces, and the oldest beyond
+    :data:`_MAX_FREE`, dropped); any other closed."""
+    layout = getattr(fig, "_ffc_layout", None)
+    if layout is None:
+        plt.close(fig)
+        return
+    if fig.texts or fig.legends or fig.lines or fig.patches or fig.images or fig.artists:
+        return                                       # figure-level artists: not reused (nothing to close)
+    _FREE.pop(layout[0], None)
+    _FREE[layout[0]] = fig
+    while len(_FREE) > _MAX_FREE:
+        _FREE.popitem(last=False)
+
+
+def release_figures() -> None:
+    """Empty the pool of :func:`subplots` (the next figures are new ones)."""
+    _FREE.clear()
 
 
 def log_grid(ax, *, x: bool = False, y: bool = False) -> None:
@@ -159,7 +288,7 @@ def render(jobs: Sequence[Callable[[], Path]], *, workers: int | None = None, fi
 def bode(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], *, title: str,
          db: bool = True, unwrap: bool = True, marks_hz: Iterable[float] = ()) -> Path:
     """Magnitude and phase of complex responses against frequency [Hz] (log axis)."""
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(7.5, 6), sharex=True)
     f = np.asarray(f_hz)
     for label, h in responses:
         h = np.asarray(h)
@@ -189,7 +318,7 @@ def bode_coherence(path, f_hz, responses: Sequence[tuple[str, np.ndarray]], cohe
     `band_hz` is shaded (the band the fit is judged in); the coherence panel marks
     `min_coherence`.
     """
-    fig, (ax1, ax2, ax4, ax3) = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True,
+    fig, (ax1, ax2, ax4, ax3) = subplots(4, 1, figsize=(7.5, 9.0), sharex=True,
                                              gridspec_kw={"height_ratios": [3, 3, 1.8, 1.3]})
     f = np.asarray(f_hz)
     meas = np.asarray(responses[0][1])
@@ -230,7 +359,7 @@ def time_series(path, panels: Sequence[Sequence[Line] | ErrorPanel], *, title: s
     edges dashed); `marks` = (x, label) pairs draw labelled vertical lines on every panel (the settling
     instant); `ylim` limits the first panel.
     """
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 2.6 + 2.2 * len(panels)), sharex=True, squeeze=False)
+    fig, axes = subplots(len(panels), 1, figsize=(7.5, 2.6 + 2.2 * len(panels)), sharex=True, squeeze=False)
     for ax, panel, ylabel in zip(axes[:, 0], panels, ylabels):
         if isinstance(panel, ErrorPanel):
             panel.draw(ax, xlim)
@@ -263,7 +392,7 @@ def time_series(path, panels: Sequence[Sequence[Line] | ErrorPanel], *, title: s
 def semilogy_series(path, panels: Sequence[Sequence[Line]], *, title: str, ylabels: Sequence[str],
                     xlabel: str, logy: Sequence[bool] | None = None, hlines: Sequence[float | None] = ()) -> Path:
     """Stacked panels against an iteration or trial axis (whole-number ticks), optional log y."""
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7.0, 2.4 + 2.2 * len(panels)), sharex=True, squeeze=False)
+    fig, axes = subplots(len(panels), 1, figsize=(7.0, 2.4 + 2.2 * len(panels)), sharex=True, squeeze=False)
     logy = logy or [True] * len(panels)
     hl = list(hlines) + [None] * (len(panels) - len(hlines))
     for ax, lines, ylabel, lg, h in zip(axes[:, 0], panels, ylabels, logy, hl):

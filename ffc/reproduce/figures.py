@@ -313,12 +313,11 @@ def learning_comparison(comp: Comparison, stage) -> list:
 
 def _learning_comparison(comp: Comparison, stage) -> Path:
     """Error 2-norm per trial, one panel per start and plant: ``figures/learning_comparison.png``."""
-    import matplotlib.pyplot as plt  # ffc.plots has set the Agg backend
     from matplotlib.ticker import MaxNLocator
     starts = list(dict.fromkeys(r.start for r in comp.rows))
     plants = list(dict.fromkeys(r.plant for r in comp.rows))
     methods = list(dict.fromkeys(r.method for r in comp.rows))
-    fig, axes = plt.subplots(len(starts), len(plants), figsize=(3.2 * len(plants), 2.9 * len(starts)),
+    fig, axes = plots.subplots(len(starts), len(plants), figsize=(3.2 * len(plants), 2.9 * len(starts)),
                              squeeze=False, sharey="row")
     styles = ["o-", "s-", "^-", "v-", "d--", "x-", "+-"]
     by = {(r.start, r.plant, r.method): r for r in comp.rows}
@@ -354,12 +353,11 @@ def carry_over(result: CarryOver, stage) -> list:
 def _carry_over(result: CarryOver, stage) -> Path:
     """y - y* of each unseen move's first trial, from 0.3 ms before the profile rests to 1.5 ms after, on the first
     stage: ``figures/carry_over.png``."""
-    import matplotlib.pyplot as plt  # ffc.plots has set the Agg backend
     moves = list(result.rests)
     methods = list(dict.fromkeys(m for (_, _, m) in result.errors))
     cols = 3
     rows = (len(moves) + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 2.8 * rows), squeeze=False, sharey=True)
+    fig, axes = plots.subplots(rows, cols, figsize=(4.0 * cols, 2.8 * rows), squeeze=False, sharey=True)
     styles = [":", "--", "-", "-."]
     for ax, (L, prof) in zip(axes.ravel(), moves):
         rest = result.rests[(L, prof)]
