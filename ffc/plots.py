@@ -45,6 +45,12 @@ _DPI = 100
 _MARGINS_IN = (0.95, 0.2, 0.45, 0.6)
 #: zlib level of the PNGs: 3 writes them in 60 % of level 6's time (PIL's default), 10 % larger (measured on Fig. 12)
 _PNG_COMPRESS_LEVEL = 3
+#: axis labels [in] from their axes' edge (to the label's near side): clear of tick labels up to 8 digits wide
+#: (y) and of one line of tick labels, superscripts included (x)
+_YLABEL_IN, _XLABEL_IN = 0.6, 0.33
+#: rcParams while a figure is drawn: glyphs without FreeType's hinting (a quarter of the text's drawing
+#: time, which is a fifth of a figure's; the difference is not visible at 100 dpi)
+_DRAW_RC = {"text.hinting": "no_hinting"}
 
 
 class Line:
@@ -98,21 +104,44 @@ def save_figure(fig, path: Path, *, tight: bool = False, margins: tuple[float, f
 
     Fixed margins [in] (left, right, top, bottom; default :data:`_MARGINS_IN`) unless `tight` (a
     bounding box fitted to the content: one more draw, for layouts margins do not suit, such as
-    colour bars). With fixed margins, ticks are created only where they are shown (:class:`_ShownTicks`).
+    colour bars). With fixed margins, ticks are created only where they are shown (:class:`_ShownTicks`)
+    and the axis labels sit at fixed distances from their axes (:func:`_place_labels`). Drawn with
+    :data:`_DRAW_RC`.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     png = {"pil_kwargs": {"compress_level": _PNG_COMPRESS_LEVEL}}
-    if tight:
-        fig.savefig(path, dpi=_DPI, bbox_inches="tight", **png)
-    else:
-        w, h = fig.get_size_inches()
-        left, right, top, bottom = _MARGINS_IN if margins is None else margins
-        fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h)
-        _shown_ticks(fig)
-        fig.savefig(path, dpi=_DPI, **png)
+    with matplotlib.rc_context(_DRAW_RC):
+        if tight:
+            fig.savefig(path, dpi=_DPI, bbox_inches="tight", **png)
+        else:
+            w, h = fig.get_size_inches()
+            left, right, top, bottom = _MARGINS_IN if margins is None else margins
+            fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h)
+            _shown_ticks(fig)
+            _place_labels(fig)
+            fig.savefig(path, dpi=_DPI, **png)
     _release(fig)
     return path
+
+
+def _place_labels(fig) -> None:
+    """Every axes' x and y label at a fixed distance from its edge (:data:`_YLABEL_IN`, :data:`_XLABEL_IN`;
+    the y label nearer where the figure's margin is narrow), so stacked panels' labels align.
+
+    matplotlib otherwise places each label by measuring the tick labels of every axis sharing it,
+    for every axis it draws (a tenth of the report's drawing time, quadratic in stacked panels).
+    Labels moved to the right or top are left to matplotlib.
+    """
+    w, h = fig.get_size_inches()
+    for ax in fig.axes:
+        box = ax.get_position()
+        if ax.yaxis.get_label_position() == "left":
+            label_in = ax.yaxis.label.get_size() / 72.0
+            off = max(min(_YLABEL_IN, box.x0 * w - 1.2 * label_in), 0.0)
+            ax.yaxis.set_label_coords(-off / (box.width * w), 0.5)
+        if ax.xaxis.get_label_position() == "bottom":
+            ax.xaxis.set_label_coords(0.5, -_XLABEL_IN / (box.height * h))
 
 
 class _ShownTicks(Locator):

@@ -379,4 +379,4 @@ def _carry_over(result: CarryOver, stage) -> Path:
     fig.suptitle("Carry-over: first trial of unseen moves, the error around the end of the move (+-1 um lines)",
                  fontsize=10)
     fig.subplots_adjust(hspace=0.45)
-    return plots.save_figure(fig, stage.file("figures/carry_over.png"))
+    return plots.save_figure(fig, stage.file("figures/carry_over.png"), margins=(0.95, 0.2, 0.65, 0.6))  # the suptitle above the panel titles
