@@ -45,9 +45,10 @@ _DPI = 100
 _MARGINS_IN = (0.95, 0.2, 0.45, 0.6)
 #: zlib level of the PNGs: 3 writes them in 60 % of level 6's time (PIL's default), 10 % larger (measured on Fig. 12)
 _PNG_COMPRESS_LEVEL = 3
-#: axis labels [in] from their axes' edge (to the label's near side): clear of tick labels up to 8 digits wide
-#: (y) and of one line of tick labels, superscripts included (x)
-_YLABEL_IN, _XLABEL_IN = 0.6, 0.33
+#: axis labels [in] from their axes' edge (to the label's near side): y at most this far, and never nearer the
+#: figure's edge than a sixth of its height (clear of tick labels as wide as -0.0125 in the default margin);
+#: x clear of one line of tick labels, superscripts included
+_YLABEL_IN, _XLABEL_IN = 0.8, 0.33
 #: rcParams while a figure is drawn: glyphs without FreeType's hinting (a quarter of the text's drawing
 #: time, which is a fifth of a figure's; the difference is not visible at 100 dpi)
 _DRAW_RC = {"text.hinting": "no_hinting"}
@@ -138,7 +139,7 @@ def _place_labels(fig) -> None:
         box = ax.get_position()
         if ax.yaxis.get_label_position() == "left":
             label_in = ax.yaxis.label.get_size() / 72.0
-            off = max(min(_YLABEL_IN, box.x0 * w - 1.2 * label_in), 0.0)
+            off = max(min(_YLABEL_IN, box.x0 * w - 1.15 * label_in), 0.0)
             ax.yaxis.set_label_coords(-off / (box.width * w), 0.5)
         if ax.xaxis.get_label_position() == "bottom":
             ax.xaxis.set_label_coords(0.5, -_XLABEL_IN / (box.height * h))

@@ -137,3 +137,32 @@ def test_pruned_locators_make_fewer_ticks():
     pruned = len(ax2.xaxis.majorTicks) + len(ax2.yaxis.majorTicks) + len(ax2.xaxis.minorTicks)
     assert pruned < plain
     assert len(ax2.xaxis.majorTicks) + len(ax2.yaxis.majorTicks) == len(shown)
+
+
+@pytest.mark.parametrize("layout, margins, scale", [((3, 1), None, 1.0), ((3, 1), None, 12345.6),
+                                                    ((3, 1), None, -0.0123), ((2, 3), (0.75, 0.15, 0.7, 0.5), 3.0)])
+def test_axis_labels_sit_clear_of_the_tick_labels_and_inside_the_figure(tmp_path, layout, margins, scale):
+    """The labels are placed at fixed distances (not measured against the tick labels): checked against the
+    drawn tick labels' boxes, on stacked panels with narrow and wide tick labels (-0.0150: seven characters)
+    and on a grid with the learning comparison's narrower margins."""
+    plots.release_figures()
+    t = np.linspace(0, 3, 50)
+    fig, axes = plots.subplots(*layout, figsize=(3.5 * layout[1], 2.5 * layout[0]), squeeze=False, sharex=True)
+    for ax in axes.ravel():
+        ax.plot(t, scale * np.sin(t) - scale * 0.5)
+        ax.set_ylabel("position [um]")
+        ax.set_xlabel("time [ms]")
+    plots.save_figure(fig, tmp_path / f"labels{layout}.png", margins=margins)
+    r = fig.canvas.get_renderer()
+    width = fig.bbox.width
+    for ax in axes.ravel():
+        ticks_y = [tk.label1.get_window_extent(r) for tk in ax.yaxis.get_major_ticks()
+                   if tk.label1.get_visible() and tk.label1.get_text()]
+        ylab = ax.yaxis.label.get_window_extent(r)
+        assert ticks_y and ylab.x1 < min(b.x0 for b in ticks_y) and ylab.x0 >= 0 and ylab.x1 <= width
+        ticks_x = [tk.label1.get_window_extent(r) for tk in ax.xaxis.get_major_ticks()
+                   if tk.label1.get_visible() and tk.label1.get_text()]
+        if ticks_x:                                # the bottom panels (shared x: the others' are hidden)
+            xlab = ax.xaxis.label.get_window_extent(r)
+            assert xlab.y1 < min(b.y0 for b in ticks_x) and xlab.y0 >= 0
+    plots.release_figures()
