@@ -31,11 +31,14 @@ def report(reproduce_report):
 def test_files(report):
     assert (report / "report.md").exists() and (report / "Stage.mo").exists()
     figs = {p.name for p in (report / "figures").glob("*.png")}
-    for name in ("fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
-                 "fig07_aci_output.png", "fig08_hinf_bode.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
-                 "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
-                 "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png", "carry_over.png"):
-        assert name in figs
+    assert figs == {"fig03_model_bode.png", "fig04_step_27um.png", "fig05_aci_bode.png", "fig06_aci_command.png",
+                    "fig07_aci_output.png", "fig08_hinf_bode.png", "fig09_hinf_command.png", "fig10_hinf_output.png",
+                    "section2_all_methods.png", "fig11_model_vs_plant.png", "fig12_ilc_output.png",
+                    "fig13_ilc_input.png", "fig14_zero_init_output.png", "fig15_zero_init_input.png",
+                    "ilc_convergence.png", "optimal_command_output.png", "learning_comparison.png", "carry_over.png"}
+    md = (report / "report.md").read_text()
+    for name in figs:   # each figure shown in the report, once
+        assert md.count(f"![figures/{name}](figures/{name})") == 1, name
     assert not list(report.glob(".staging-*"))
 
 
