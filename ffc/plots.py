@@ -19,6 +19,7 @@ serial where fork is not available).
 from __future__ import annotations
 
 import multiprocessing
+import sys
 from collections import OrderedDict
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
@@ -29,7 +30,6 @@ matplotlib.use("Agg")
 # titles at the top of their axes, not placed by measuring every tick label above it (7 % of the drawing
 # time, measured on the report's figures); nothing of ours draws above an axes' top edge
 matplotlib.rcParams["axes.titley"] = 1.0
-import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import Locator, LogLocator, MaxNLocator  # noqa: E402
@@ -245,7 +245,9 @@ def _release(fig) -> None:
     :data:`_MAX_FREE`, dropped); any other closed."""
     layout = getattr(fig, "_ffc_layout", None)
     if layout is None:
-        plt.close(fig)
+        pyplot = sys.modules.get("matplotlib.pyplot")   # not imported here: a third of matplotlib's import
+        if pyplot is not None:                          # time, and only pyplot's own figures need closing
+            pyplot.close(fig)
         return
     if fig.texts or fig.legends or fig.lines or fig.patches or fig.images or fig.artists:
         return                                       # figure-level artists: not reused (nothing to close)
