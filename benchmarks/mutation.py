@@ -63,7 +63,8 @@ TARGETS = [
     Target("oracle", "ffcore/engine/oracle.py", ("tests/test_engine.py", "tests/test_plant.py")),
     Target("optimal", "ffcore/optimal.py", ("tests/test_optimal.py",)),
     Target("master", "ffc/cosim/master.py", ("tests/test_cosim.py", "tests/test_cosim_master.py",
-                                             "tests/test_cosim_native_loop.py", "tests/test_fmi3.py"),
+                                             "tests/test_cosim_native_loop.py", "tests/test_fmi3.py",
+                                             "tests/test_cosim_run.py"),
            why_tests="the FMUs, the Kestrel servo and its native controller are built once beforehand "
                      "(FFC_TEST_FMU_DIR) instead of in every mutant's run; left out: the three `ffc cosim` CLI "
                      "tests (the master runs in a subprocess there, where mutmut sees no call, so it never runs "

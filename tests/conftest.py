@@ -216,6 +216,24 @@ def shared_dir():
     return find()
 
 
+def tampered_fmu(src, dst, *, drop=(), add=(), replace=None):
+    """A copy of FMU `src` at `dst` without the members starting with `drop`, with the (name, bytes) of `add`, and
+    with ``replace(text)`` of its modelDescription.xml: a vendor's broken FMU, made from a good one."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            if any(item.filename.startswith(d) for d in drop):
+                continue
+            data = zin.read(item.filename)
+            if replace and item.filename == "modelDescription.xml":
+                data = replace(data.decode()).encode()
+            zout.writestr(item, data)
+        for name, data in add:
+            zout.writestr(name, data)
+    return dst
+
+
 # the Kestrel servo's test move: a 2 ms triangle (2 sqrt(L / a)) within its 5 ms trial
 KESTREL_MOVE = {"length_m": 200e-6, "a_max_m_s2": 200.0, "tail_s": 5e-3}
 KESTREL_CONTROLLER = "KestrelController.fmu"

@@ -4,7 +4,6 @@ import json
 import re
 import subprocess
 import sys
-import zipfile
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ from ffcore import load_model
 from ffcore.ilc import ILCOptions
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant
 
-from conftest import A_300G, VENDOR, native_available
+from conftest import A_300G, VENDOR, native_available, tampered_fmu
 
 C_COMPILER = pytest.mark.skipif(not native_available(), reason="no C compiler for the native FMUs and the C loop")
 
@@ -68,34 +67,20 @@ def test_vendor_servo_learns_to_settle(fmu_dir, tmp_path):
     assert all(b < a for a, b in zip(rms, rms[1:]))
 
 
-def _tampered(src, dst, *, drop=(), add=(), replace=None):
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            if any(item.filename.startswith(d) for d in drop):
-                continue
-            data = zin.read(item.filename)
-            if replace and item.filename == "modelDescription.xml":
-                data = replace(data.decode()).encode()
-            zout.writestr(item, data)
-        for name, data in add:
-            zout.writestr(name, data)
-    return dst
-
-
 def test_bad_vendor_fmus_are_refused_before_they_run(fmu_dir, tmp_path):
     plant = fmu_dir / "StagePlant.fmu"
     with pytest.raises(FMUError, match="has no variable 'pos_ref'"):
         inspect_fmu(plant, role="plant", inputs=["pos_ref"], outputs=["position_m"])
     with pytest.raises(FMUError, match="'position_m' must be a Real input; it is a Real output"):
         inspect_fmu(plant, role="plant", inputs=["position_m"], outputs=["position_m"])
-    me = _tampered(plant, tmp_path / "me.fmu",
+    me = tampered_fmu(plant, tmp_path / "me.fmu",
                    replace=lambda x: re.sub(r"<CoSimulation[^>]*/>", '<ModelExchange modelIdentifier="StagePlant"/>', x))
     with pytest.raises(FMUError, match="does not support co-simulation"):
         inspect_fmu(me, role="plant")
-    nobin = _tampered(plant, tmp_path / "nobin.fmu", drop=["binaries/linux64"])
+    nobin = tampered_fmu(plant, tmp_path / "nobin.fmu", drop=["binaries/linux64"])
     with pytest.raises(FMUError, match="no binary for this platform: 'binaries/linux64/StagePlant.so'"):
         inspect_fmu(nobin, role="plant")
-    slip = _tampered(plant, tmp_path / "slip.fmu", add=[("../evil.txt", b"x")])
+    slip = tampered_fmu(plant, tmp_path / "slip.fmu", add=[("../evil.txt", b"x")])
     with pytest.raises(FMUError, match=r"path '../evil.txt' outside the FMU's folder"):
         inspect_fmu(slip, role="plant")
     notzip = tmp_path / "not.fmu"

@@ -126,7 +126,8 @@ def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto", hold_
     `stepping`: "auto" (the C loop when both FMUs are native code and a C compiler is here, else
     Python), "c" (the C loop or FMUError saying why not) or "python". `hold_s` [s] > 0 plays on for
     that long after the trial (the controller holds the final value of the command it played): an
-    explicit hold check of the settling band.
+    explicit hold check of the settling band. `progress(line)` is told when a stop time ends the run before
+    the trial's last sample (the trial is then incomplete, and the controller does not update its command).
     """
     if stepping not in STEPPING:
         raise FMUError(f"stepping = {stepping!r}; expected one of {STEPPING}")
@@ -134,14 +135,14 @@ def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto", hold_
     if setup.step is not None:
         cparams["sample_period_s"] = setup.step
     with deferred_interrupt() as interrupt, Slave(setup.controller, "controller", start_values=cparams) as ctl:
-        h = float(cparams.get("sample_period_s", ctl.start_value("sample_period_s")))
+        h = float(ctl.start_value("sample_period_s"))
         if not (h > 0 and math.isfinite(h)):
             raise FMUError(f"{setup.controller.name}: sample_period_s = {h!r} must be a positive number of seconds")
         n_trial = int(ctl.get("trial_samples"))
         n = _run_length(setup, n_trial, h, hold_s)
         trial = int(ctl.get("trial"))
-        target = float(cparams.get("length_m", ctl.start_value("length_m")))
-        eps = float(cparams.get("epsilon_m", ctl.start_value("epsilon_m")))
+        target = float(ctl.start_value("length_m"))
+        eps = float(ctl.start_value("epsilon_m"))
         with Slave(setup.plant, "plant", start_values=dict(setup.plant_params or {}), stop_time=n * h) as plant:
             y_vr, u_vr = plant.vr(setup.plant_output), plant.vr(setup.plant_input)
             cy, cu, ce = ctl.vr(CONTROLLER_INPUT), ctl.vr(CONTROLLER_OUTPUT), ctl.vr(CONTROLLER_ERROR)
@@ -181,8 +182,8 @@ def run_trial(setup: CosimSetup, *, progress=None, stepping: str = "auto", hold_
                     if not math.isfinite(y[k]):
                         raise _nonfinite(setup, float(y[k]), tk)
             t_loop = time.perf_counter() - t_loop
-            if n < n_trial:
-                ctl.messages.append((1, "", f"stopped after {n} of {n_trial} samples: the trial is incomplete"))
+    if n < n_trial and progress is not None:
+        progress(f"trial {trial}: stopped after {n} of {n_trial} samples: the trial is incomplete")
     return TrialRecord.from_signals(trial, t, u, y, e, target_m=target, epsilon_m=eps, trial_samples=min(n, n_trial),
                                     loop_seconds=t_loop)
 
@@ -204,7 +205,7 @@ def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None,
     # check, or while on_trial saves it, stops the run after that trial has been handed to on_trial
     with deferred_interrupt() as interrupt:
         for i in range(trials):
-            rec = run_trial(setup, stepping=stepping, hold_s=hold_s)
+            rec = run_trial(setup, progress=progress, stepping=stepping, hold_s=hold_s)
             if judge is not None:
                 holds, note = judge(rec)
                 rec = replace(rec, holds=holds, hold_note=note)

@@ -121,12 +121,15 @@ def _raise_failed(slave: Slave, r: _LoopResult, h: float) -> None:
     slave._call(what, fail)   # raises FMUError, naming the FMU, the call and its last log line
 
 
-def _check_records(*arrays: np.ndarray) -> list:
-    """Pointers to the records' data (contiguous float64 arrays, else ValueError)."""
+def _check_records(k0: int, k1: int, *arrays: np.ndarray) -> list:
+    """Pointers to the records' data (contiguous float64 arrays holding samples k0 .. k1-1, else ValueError:
+    the C loop writes y[k] for every k of the range, and a range past a record's end would write past its memory)."""
     d = ctypes.POINTER(ctypes.c_double)
     for a in arrays:
         if a.dtype != np.float64 or not a.flags.c_contiguous:
             raise ValueError("the loop's records must be contiguous float64 arrays")
+        if not 0 <= k0 <= k1 <= a.size:
+            raise ValueError(f"samples {k0} .. {k1 - 1} are outside a record of {a.size} samples")
     return [a.ctypes.data_as(d) for a in arrays]
 
 
@@ -145,7 +148,7 @@ class NativeLoop:
         A failing FMI call raises :class:`FMUError` exactly as the Python loop's call would (through the
         FMU's :class:`Slave`); a non-finite output or a request to terminate is returned as a :class:`LoopStop`.
         """
-        py, pu, pe, *pns = _check_records(y, u, e, *(() if ns is None else (ns,)))
+        py, pu, pe, *pns = _check_records(k0, k1, y, u, e, *(() if ns is None else (ns,)))
         r = self._lib.ffc_cosim_loop(ctypes.byref(self._fmus[0]), ctypes.byref(self._fmus[1]), plant_input,
                                      plant_output, ctl_input, ctl_output, ctl_error, k0, k1, h, py, pu, pe,
                                      pns[0] if pns else None)
@@ -181,7 +184,7 @@ class DriveLoop:
         :class:`FMUError` exactly as :func:`ffc.cosim.drive`'s Python loop would; a non-finite output
         (y[sample] holds it) or an FMI 3.0 request to terminate is returned as a :class:`LoopStop`.
         """
-        pu, py = _check_records(u, y)
+        pu, py = _check_records(k0, k1, u, y)
         r = self._lib.ffc_drive_loop(ctypes.byref(self._fmu), input, output, k0, k1, h, pu, py)
         if r.code == LOOP_DONE:
             return None
