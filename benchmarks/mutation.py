@@ -178,13 +178,54 @@ NOTES: dict[str, str] = {
                   'time is caught)',
     'dd2bca2556': 'not observable in a record: the piece length only bounds how soon the C loop looks for Ctrl-C when '
                   'chunk is longer than 4096 samples (the records and the interrupt sample at a chunk boundary agree)',
-    '576a9f3e3a': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
-                  'untested; the branch is: a divergence is not reported as a termination)',
-    '5c512c5b20': 'not tested: no FMU here asks fmi3DoStep to terminate the simulation (the message of that stop is '
-                  'untested; the branch is: a divergence is not reported as a termination)',
-    # ffc/cosim/master.py, run_trial (a sample of the closed-loop half, 17 Dec 2026)
+    '576a9f3e3a': "killed now by tests/test_cosim_run.py::test_a_plant_asking_to_terminate_ends_the_drive_at_that_step "
+                  "(the Kestrel servo's travel limit asks fmi3DoStep to terminate)",
+    '5c512c5b20': "killed now by tests/test_cosim_run.py::test_a_plant_asking_to_terminate_ends_the_drive_at_that_step "
+                  "(the Kestrel servo's travel limit asks fmi3DoStep to terminate)",
+    # ffc/cosim/master.py, the closed loop (run_trial, run_trials, TrialRecord, _run_length; 17 Dec 2026)
     '0a89eae40b': 'not observable: a plant told no stop time only loses the right to refuse a step past it, and '
                   'run_trial never steps past n * h (as drive\'s stop-time survivors above)',
+    '2296c180ef': 'not observable: a plant told no stop time only loses the right to refuse a step past it, and '
+                  'run_trial never steps past n * h (as drive\'s stop-time survivors above)',
+    'be41a6bbfe': 'not observable: n / h is a later stop time than n * h for every step below 1 s (the controllers '
+                  'step at 10-40 us), and a later stop time only loses the right to refuse a step past it',
+    'a16046d430': "equivalent: fmpy names an instance given None after the model identifier; the instance name is "
+                  "only what the FMU logs under",
+    'aa40edf3bf': "equivalent: fmpy names an instance given None after the model identifier; the instance name is "
+                  "only what the FMU logs under",
+    '04ddf8a6ed': "equivalent: the branches differ only at hold_s = 0, where the hold adds math.ceil(0 / h - 1e-9) = 0 "
+                  "samples",
+    'a2604670d2': "not tested: only a controller asking fmi3DoStep to terminate tells the plant's name from the "
+                  "controller's there, and no FMI 3.0 controller here asks (the plant's request is tested: "
+                  "tests/test_cosim_run.py::test_a_plant_asking_to_terminate_ends_the_trial_naming_the_plant)",
+    '3520d96a77': "equivalent in effect: the condition differs only after the last trial, where the run stops either "
+                  "way (deferred_interrupt raises KeyboardInterrupt('interrupted') as it ends, the mutant 'interrupted "
+                  "after trial N' one line earlier): the same exception at the same point, after the same on_trial "
+                  "calls, only its words differ",
+    '7ea53bc37e': "equivalent in effect: the condition differs only after the last trial, where the run stops either "
+                  "way (deferred_interrupt raises KeyboardInterrupt('interrupted') as it ends, the mutant 'interrupted "
+                  "after trial N' one line earlier): the same exception at the same point, after the same on_trial "
+                  "calls, only its words differ",
+    '2e68c19eba': "caught, counted suspicious: the mutant raises KeyboardInterrupt after the first of several trials "
+                  "with no Ctrl-C, which ends the pytest session (exit code 2, 'interrupted') in the first "
+                  "multi-trial test; mutmut counts that exit code as suspicious, not killed",
+    'd4669fcdf5': "caught, counted suspicious: every deferred_interrupt then starts as if Ctrl-C had been pressed, and "
+                  "the first run's KeyboardInterrupt ends the pytest session (exit code 2, 'interrupted'), which mutmut "
+                  "counts as suspicious, not killed",
+    '37f33d4114': "equivalent: requested is only tested for truth (`if interrupt.requested`), and None is false as "
+                  "False is",
+    'ad45d7fb50': "equivalent for every caller: the master's records are float64 arrays (np.empty) and a trial CSV "
+                  "read back gives float columns; an integer or float list becomes the same metrics either way (only "
+                  "the stored arrays' dtype would differ for an integer list)",
+    'a9dbe4654f': "equivalent for every caller: the master's records are float64 arrays (np.empty) and a trial CSV "
+                  "read back gives float columns; an integer or float list becomes the same metrics either way (only "
+                  "the stored arrays' dtype would differ for an integer list)",
+    '5ae0ef0029': "equivalent for every caller: the master's clock is float64 (np.arange(n) * h) and a trial CSV's "
+                  "time column is float; the spacing h = float(t[1] - t[0]) is the same number for an integer clock",
+    'd8ebd9ab11': "equivalent for every caller: the master's clock is float64 (np.arange(n) * h) and a trial CSV's "
+                  "time column is float; the spacing h = float(t[1] - t[0]) is the same number for an integer clock",
+    'daeffe2227': "equivalent: a one-sample record is in the band from its sample 0 (settling 0.0 s, ffcore.metrics "
+                  "returns it with no h in it) or not settled at all: the else branch's h is never used",
     # ffcore/plant.py (run of 17 Dec 2026)
     '8d3c3d1d35': 'equivalent: a zero noise_std_m draws zeros, and adding them changes no reading',
     'ec05869401': 'differs only for a damping ratio exactly 1.0 after scaling, which no float product hits '

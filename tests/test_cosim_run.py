@@ -136,6 +136,20 @@ def test_run_trials_judges_each_trial_and_says_so(fmu_dir, tmp_path, d100):
     assert said[-1].endswith(", settle not settled")          # not settled: nothing to hold, no verdict
 
 
+def test_a_trial_millimetres_off_prints_its_errors_in_um_to_the_last_digit(fmu_dir, fmi3_servo_fmu, tmp_path, d100):
+    """A 5 mm move for the paper's stage played on the Kestrel servo slowed to a 10 Hz loop (it hardly moves): y - y*
+    (y* = G u* on the paper's ZOH model) is millimetres, printed in um with 3 decimals, as computed here."""
+    setup = CosimSetup.load(fmi3_servo_fmu, fmu_dir / "ILCController.fmu", plant_input="setpoint",
+                            plant_output="encoder", plant_params={"wn_hz": 10.0},
+                            controller_params={"learning_state_file": str(tmp_path / "ls.json"), "length_m": 5e-3})
+    said = []
+    rec = run_trials(setup, 1, progress=said.append)[0]
+    e = rec.position - d100.simulate(rec.command)
+    assert np.max(np.abs(e)) > 2e-3
+    assert said == [f"trial 0 (1/1): max |y - y*| {np.max(np.abs(e)) * 1e6:.3f} um, "
+                    f"rms {np.sqrt(np.mean(e * e)) * 1e6:.3f} um, settle not settled"]
+
+
 def test_ctrl_c_after_the_first_of_two_trials_ends_the_run_there(fmu_dir, tmp_path):
     """SIGINT while on_trial saves trial 0 of 2: the run stops after it (trial 1 never starts), as it does with 3."""
     saved = []
@@ -163,22 +177,6 @@ def test_ctrl_c_before_the_first_step_names_sample_0_and_keeps_the_learning_stat
 
 
 # ---------------------------------------------------------------------- the closed loop with the Kestrel servo
-def test_plant_parameters_reach_the_plant(fmu_dir, fmi3_servo_fmu, kestrel_controller_fmu, tmp_path):
-    """With friction and the encoder off (plant parameters given to CosimSetup.load) the servo is its exact loop:
-    it samples the setpoint at each 25 kHz tick (every 4th controller step), ZOH over the tick, and holds its
-    output between ticks, which is scipy's dlsim of the ZOH-discretized wn^2 / (s^2 + 2 zeta wn s + wn^2)."""
-    setup = _kestrel(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path / "k.json",
-                     plant_params={"friction_m_s2": 0.0, "encoder_nm": 0})
-    rec = run_trial(setup)
-    a = np.array([[0.0, 1.0], [-WN**2, -2 * ZETA * WN]])
-    sys_d = sps.cont2discrete((a, np.array([[0.0], [WN**2]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))), T_TICK)
-    _, y_ticks, _ = sps.dlsim(sys_d, rec.command[::4])
-    y = np.repeat(y_ticks[:, 0], 4)[:rec.position.size]
-    assert np.max(np.abs(rec.position - y)) < 1e-15
-    default = run_trial(_kestrel(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path / "d.json"))
-    assert np.max(np.abs(default.position - rec.position)) > 1e-7      # the default friction and encoder are felt
-
-
 @BOTH
 def test_a_plant_diverging_in_the_closed_loop_is_named_with_its_time(fmi3_servo_fmu, kestrel_controller_fmu,
                                                                    tmp_path, stepping):
@@ -192,6 +190,61 @@ def test_a_plant_diverging_in_the_closed_loop_is_named_with_its_time(fmi3_servo_
     with pytest.raises(FMUError) as exc:
         run_trial(_kestrel(fmi3_servo_fmu, kestrel_controller_fmu, state), stepping=stepping)
     assert str(exc.value) == f"plant FMU 'KestrelServo.fmu': output 'encoder' is inf at t = {4 * H!r} s"
+
+
+def _kestrel_loop(command):
+    """The servo's exact loop (friction and encoder off), sampled at the controller's steps: dlsim of the
+    ZOH-discretized wn^2 / (s^2 + 2 zeta wn s + wn^2) at its 25 kHz ticks, the setpoint latched at each tick (every
+    4th step), the output held between ticks."""
+    a = np.array([[0.0, 1.0], [-WN**2, -2 * ZETA * WN]])
+    sys_d = sps.cont2discrete((a, np.array([[0.0], [WN**2]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))), T_TICK)
+    _, y_ticks, _ = sps.dlsim(sys_d, command[::4])
+    return np.repeat(y_ticks[:, 0], 4)[:command.size]
+
+
+def test_plant_parameters_reach_the_plant(fmu_dir, fmi3_servo_fmu, kestrel_controller_fmu, tmp_path):
+    """With friction and the encoder off (plant parameters given to CosimSetup.load) the servo is its exact loop
+    (:func:`_kestrel_loop`); with its defaults the friction and the encoder are felt."""
+    setup = _kestrel(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path / "k.json",
+                     plant_params={"friction_m_s2": 0.0, "encoder_nm": 0})
+    rec = run_trial(setup)
+    assert np.max(np.abs(rec.position - _kestrel_loop(rec.command))) < 1e-15
+    default = run_trial(_kestrel(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path / "d.json"))
+    assert np.max(np.abs(default.position - rec.position)) > 1e-7
+
+
+# ---------------------------------------------------------------------- an FMI 3.0 plant asking to terminate
+LINEAR = {"friction_m_s2": 0.0, "encoder_nm": 0}
+
+
+@BOTH
+def test_a_plant_asking_to_terminate_ends_the_drive_at_that_step(fmi3_servo_fmu, stepping):
+    """A 100 um step against a 50 um travel limit: the servo asks to terminate at the end of the step that takes
+    it past the limit; its position there is the closed-form step response of its loop (Ogata eq. 5-10)."""
+    info = inspect_fmu(fmi3_servo_fmu, role="plant", inputs=["setpoint"], outputs=["encoder"])
+    t = np.arange(400) * T_TICK
+    wd = WN * math.sqrt(1 - ZETA**2)
+    y = 100e-6 * (1 - np.exp(-ZETA * WN * t) * (np.cos(wd * t) + ZETA / math.sqrt(1 - ZETA**2) * np.sin(wd * t)))
+    k = int(np.flatnonzero(y > 50e-6)[0])                  # the first sample past the limit: step k - 1 ended there
+    with pytest.raises(FMUError) as exc:
+        drive(info, np.full(400, 100e-6), T_TICK, plant_input="setpoint", plant_output="encoder", stepping=stepping,
+              plant_params={**LINEAR, "travel_limit_m": 50e-6})
+    assert str(exc.value) == (f"plant FMU 'KestrelServo.fmu': fmi3DoStep(t={(k - 1) * T_TICK!r}) asked to terminate "
+                              "the simulation")
+
+
+@BOTH
+def test_a_plant_asking_to_terminate_ends_the_trial_naming_the_plant(fmi3_servo_fmu, kestrel_controller_fmu,
+                                                                     tmp_path, stepping):
+    """The 200 um move against a 100 um travel limit: the trial ends at the end of the step where the loop's exact
+    response (:func:`_kestrel_loop` of the controller's first command) passes 100 um, and names the plant."""
+    free = run_trial(_kestrel(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path / "free.json", plant_params=LINEAR))
+    k = int(np.flatnonzero(np.abs(_kestrel_loop(free.command)) > 100e-6)[0])
+    with pytest.raises(FMUError) as exc:
+        run_trial(_kestrel(fmi3_servo_fmu, kestrel_controller_fmu, tmp_path / "ls.json",
+                           plant_params={**LINEAR, "travel_limit_m": 100e-6}), stepping=stepping)
+    assert str(exc.value) == (f"plant FMU 'KestrelServo.fmu': fmi3DoStep(t={(k - 1) * H!r}) asked to terminate the "
+                              "simulation")
 
 
 # ---------------------------------------------------------------------- refused at load, before anything runs

@@ -153,7 +153,7 @@ def test_default_servo_friction_and_encoder_stay_within_their_bounds(kestrel):
 def test_declared_start_values_are_the_binarys_defaults(kestrel):
     info = inspect_fmu(kestrel, role="plant")
     with Slave(info, "plant") as fmu:
-        for name in ("wn_hz", "zeta", "loop_rate_hz", "friction_m_s2", "friction_v_m_s", "encoder_nm"):
+        for name in ("wn_hz", "zeta", "loop_rate_hz", "friction_m_s2", "friction_v_m_s", "encoder_nm", "travel_limit_m"):
             assert fmu.get(name) == float(info.variable(name).start), name
         assert fmu.get("encoder") == 0.0 and fmu.get("velocity") == 0.0
 
