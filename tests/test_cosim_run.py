@@ -64,7 +64,7 @@ def test_a_record_settles_from_its_first_applied_sample_at_the_clocks_spacing():
     y = [0.0, 0.0, 0.0, 0.0, 0.95, 1.0005, 0.9995, 1.0]
     e = [0.0, -0.1, 0.2, -0.3, 0.05, 0.0005, -0.0005, 0.0]
     rec = TrialRecord.from_signals(4, t, u, y, e, target_m=1.0, epsilon_m=0.01, loop_seconds=0.25)
-    assert rec.settle_s == pytest.approx(2 * h, rel=1e-12) == pytest.approx(_settle_brute_force(y, u, 1.0, 0.01, h))
+    assert rec.settle_s == pytest.approx(2 * h, rel=1e-12) and _settle_brute_force(y, u, 1.0, 0.01, h) == pytest.approx(rec.settle_s)
     assert rec.max_abs_error_m == 0.3 and rec.trial_samples == 0
     assert rec.rms_error_m == pytest.approx(math.sqrt(sum(x * x for x in e) / 8), rel=1e-15)
     assert rec.loop_seconds == 0.25 and rec.trial == 4 and (rec.target_m, rec.epsilon_m) == (1.0, 0.01)
