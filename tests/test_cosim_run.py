@@ -106,7 +106,8 @@ def test_a_stop_of_one_step_and_a_whole_sample_hold(fmu_dir, tmp_path, d100):
 def test_run_trials_judges_each_trial_and_says_so(fmu_dir, tmp_path, d100):
     """run_trials hands every record to the judge and keeps its verdict and note; hold_s reaches every trial; each
     progress line gives the trial, its place in the run, max and RMS of y - y* in um (y* = G u* of trial 0's
-    command on the ZOH model), the settling time in ms (brute force over the record) and the verdict."""
+    command on the ZOH model), the settling time in ms (brute force over the record) and the verdict; a stop time
+    that cuts the trial short is said (0.5 ms: 50 samples of the 100 kHz trial)."""
     said = []
     verdicts = {0: (False, "judged trial 0"), 1: (True, "judged trial 1")}
     try:
@@ -133,6 +134,7 @@ def test_run_trials_judges_each_trial_and_says_so(fmu_dir, tmp_path, d100):
     short = run_trials(_native(fmu_dir, tmp_path, "short.json", stop=0.5e-3), 1, progress=said.append,
                        judge=lambda rec: (False, "too short"))
     assert short[0].settle_s is None and short[0].time.size == 50
+    assert said[0] == f"trial 0: stopped after 50 of {recs[0].trial_samples} samples: the trial is incomplete"
     assert said[-1].endswith(", settle not settled")          # not settled: nothing to hold, no verdict
 
 
