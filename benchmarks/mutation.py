@@ -79,10 +79,50 @@ TARGETS = [
                      "tests/test_cosim.py::test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample"
                      "[StagePlant-ILCController-python]")),
 ]
-C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", ("tests/test_engine.py",),
-                  why_tests="each mutant compiled; the survivors of test_engine.py run again with "
-                            "test_native_fmu.py and test_friction.py (the native FMU compiles the same file)")
+#: the C engine's tests: test_engine.py's tests of the compiled engine, the quick ones that cover the most paths
+#: first (pytest runs them in this order and stops at the first failure): the linear and biproper paths, friction
+#: with the delay step by step, snapshots, the delays, errors, then the long random and split-time ones. Left out,
+#: because no C mutant can change their outcome but by not compiling, which every test kept catches: the loader,
+#: cache-key and fake-compiler tests, the Python-only ones, and two processes compiling at once (3 s; it checks
+#: the cache file, not the engine). A test added to test_engine.py must be added here to count.
+_E = "tests/test_engine.py::"
+C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t for t in (
+    "test_a_biproper_model_keeps_its_feedthrough_in_both_engines",
+    "test_compiled_equals_pure_python_on_the_paper_stage[linear]",
+    "test_step_by_step_equals_the_whole_record",
+    "test_snapshots_are_plain_data_and_restore_across_backends[c-python]",
+    "test_snapshots_are_plain_data_and_restore_across_backends[python-c]",
+    "test_snapshots_are_plain_data_and_restore_across_backends[c-c]",
+    "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[friction]",
+    "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[linear]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[no-delay]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[one-sample-delay]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[noise-quantization]",
+    "test_a_delay_of_one_quantum_is_queued_as_any_other[friction]",
+    "test_a_delay_of_one_quantum_is_queued_as_any_other[linear]",
+    "test_non_finite_state_is_the_same_error_from_both",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_re-friction]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_re-linear]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_im-friction]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_im-linear]",
+    "test_steps_past_the_clock_range_are_refused[c]",
+    "test_a_snapshot_with_another_number_of_modes_is_refused[c]",
+    "test_compiled_equals_pure_python_on_random_parameters_and_models",
+    "test_any_split_of_time_gives_the_same_doubles_on_both",
+    "test_compiled_equals_pure_python_on_the_paper_stage[hardware-like]")),
+                  why_tests="each mutant compiled in its own copy of the repository; test_engine.py's tests of the "
+                            "compiled engine, quick and broad ones first (left out: the loader, cache, fake-compiler "
+                            "and Python-only tests: a C mutant changes them only by not compiling, which every test "
+                            "kept catches); the survivors run again with test_native_fmu.py and test_friction.py "
+                            "(the native FMU compiles the same file; the pythonfmu FMUs it is compared with are "
+                            "built once beforehand from the unmutated tree, FFC_TEST_FMU_DIR)")
 C_SECOND = ("tests/test_native_fmu.py", "tests/test_friction.py")
+C_SECOND_DESELECT: tuple[str, ...] = ()
+#: CPU seconds a mutant's pytest may take (the unmutated test_engine.py selection takes about 8, the second stage
+#: about 25), and a wall-clock backstop for a machine under load
+C_CPU_LIMIT_S = 120
+C_WALL_LIMIT_S = 1800
+C_FMU_DIR: dict[str, str] = {}      # "path": the prebuilt test FMUs (main() builds them before the C run)
 
 #: mutation types left out: the letter case and XX-wrapping of message strings (the error tests check the
 #: value and what was expected in each message, not its typography)
@@ -535,7 +575,7 @@ def listed(name: str) -> Listed:
     c = COUNTS.search(m.group(1)) if m else None
     if c is None:
         raise SystemExit(f"docs/mutation.md has no full run of {name!r} to take the survivors from; run it whole first")
-    rows = re.findall(r"^\| `([0-9a-f]{10})` \| (\S+) \|", m.group(1), re.M)
+    rows = re.findall(r"^\| `([0-9a-f]{10})` \| ([^|]+?) \|", m.group(1), re.M)
     counts = dict(zip(("killed", "timeout", "survived", "no tests", "suspicious"),
                       (int(c.group(i) or 0) for i in (2, 3, 4, 5, 6))))
     return Listed(counts, int(c.group(1)), frozenset(k for k, _ in rows), tuple(n for _, n in rows), c.group(7))
@@ -589,47 +629,129 @@ def c_mutants(source: str) -> list[tuple[int, str, str, str]]:
     return out
 
 
-def run_c(*, keep: bool, limit: int | None = None) -> Outcome:
-    src_path = ROOT / C_TARGET.path
-    source = src_path.read_text(encoding="utf-8")
-    mutants = c_mutants(source)[:limit]
-    work = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-"))
-    counts: dict[str, int] = {}
-    survivors = []
+def _c_tests(tests: tuple[str, ...], deselect: tuple[str, ...]) -> list[str]:
+    return [*tests, *(f"--deselect={t}" for t in deselect)]
+
+
+def _cpu_limit(seconds: int):
+    """preexec_fn: a mutant's pytest may use `seconds` of CPU (a looping mutant is a timeout, on any load)."""
+    def limit():
+        import resource
+        resource.setrlimit(resource.RLIMIT_CPU, (seconds, seconds + 5))
+        os.nice(19 - os.nice(0))                      # nice 19 whatever the script's own niceness
+    return limit
+
+
+_FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)
+
+
+def _run_c_mutant(base: Path, source_lines: list[str], mutant: tuple[int, str, str, str], base_env: dict,
+                  keep: bool) -> dict:
+    """Compile and test one C mutant in its own copy of the repository; its status and the test that caught it."""
+    i, old, new, what = mutant
+    work = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-mutant-"))
     t0 = time.monotonic()
     try:
-        _copy_repository(work)
-        lines = source.splitlines(keepends=True)
-        base_env = _env(work, C_TARGET)
-        base_env["FFCORE_ENGINE"] = "c"
-        base_env["PYTHONPATH"] = str(work)
-        for n, (i, old, new, what) in enumerate(mutants):
-            mutated = lines.copy()
-            mutated[i] = new + ("\n" if old.endswith("\n") or lines[i].endswith("\n") else "")
-            (work / C_TARGET.path).write_text("".join(mutated), encoding="utf-8")
-            env = {**base_env, "FFCORE_CACHE_DIR": str(work / f"cache-{n}")}
-            status = "survived"
-            for tests in (C_TARGET.tests, C_SECOND):
-                try:
-                    r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q", "-p",
-                                        "no:cacheprovider", "-o", "addopts=", *tests], cwd=work, env=env,
-                                       capture_output=True, text=True, timeout=900)
-                    status = "survived" if r.returncode == 0 else "killed"
-                except subprocess.TimeoutExpired:
-                    status = "timeout"
-                if status != "survived":
-                    break
-            shutil.rmtree(work / f"cache-{n}", ignore_errors=True)
-            counts[status] = counts.get(status, 0) + 1
-            if status == "survived":
-                diff = [f"-{old.rstrip()}", f"+{new.rstrip()}"]
-                survivors.append((key_of(C_TARGET, f"line_{i + 1}", diff), f"line {i + 1} ({what})", diff,
-                                  status))
-            print(f"  {n + 1}/{len(mutants)} line {i + 1} {what}: {status}", flush=True)
-        return Outcome(C_TARGET, counts, survivors, time.monotonic() - t0, len(mutants))
+        shutil.copytree(base, work, dirs_exist_ok=True)
+        mutated = source_lines.copy()
+        mutated[i] = new + ("\n" if source_lines[i].endswith("\n") else "")
+        (work / C_TARGET.path).write_text("".join(mutated), encoding="utf-8")
+        env = {**base_env, "FFCORE_CACHE_DIR": str(work / "cache"), "PYTHONPATH": str(work)}
+        status, by = "survived", ""
+        for stage, (tests, deselect) in enumerate(((C_TARGET.tests, ()), (C_SECOND, C_SECOND_DESELECT))):
+            try:
+                r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                                    "-o", "addopts=", *_c_tests(tests, deselect)], cwd=work,
+                                   env=env, capture_output=True, text=True, timeout=C_WALL_LIMIT_S,
+                                   preexec_fn=_cpu_limit(C_CPU_LIMIT_S))
+                if r.returncode == 0:
+                    status = "survived"
+                elif r.returncode < 0:                 # SIGXCPU (-24) or SIGKILL past the hard limit: a loop
+                    status, by = "timeout", f"stage {stage + 1}: signal {-r.returncode}"
+                else:
+                    failed = _FAILED.findall(r.stdout)
+                    status, by = "killed", failed[0] if failed else f"stage {stage + 1}: exit {r.returncode}"
+            except subprocess.TimeoutExpired:
+                status, by = "timeout", f"stage {stage + 1}: wall {C_WALL_LIMIT_S} s"
+            if status != "survived":
+                break
+        diff = [f"-{old.rstrip()}", f"+{new.rstrip()}"]
+        return {"key": key_of(C_TARGET, f"line_{i + 1}", diff), "line": i + 1, "what": what, "diff": diff,
+                "status": status, "by": by, "seconds": round(time.monotonic() - t0, 1)}
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path | None = None,
+          only: "Listed | None" = None) -> Outcome:
+    """Compile and test every C mutant (or, with `only`, those docs/mutation.md lists), `children` at a time.
+
+    Each result is appended to `log` (JSON lines) as it comes; a run given the log of an interrupted one takes
+    the results already there (same key) instead of running those mutants again."""
+    source = (ROOT / C_TARGET.path).read_text(encoding="utf-8")
+    lines = source.splitlines(keepends=True)
+    mutants = c_mutants(source)[:limit]
+    keyed = [(key_of(C_TARGET, f"line_{i + 1}", [f"-{old.rstrip()}", f"+{new.rstrip()}"]), m)
+             for m in mutants for i, old, new, _ in [m]]
+    if only is not None:
+        keyed = [(k, m) for k, m in keyed if k in only.keys]
+    done: dict[str, dict] = {}
+    if log is not None and log.exists():
+        for row in map(json.loads, filter(str.strip, log.read_text().splitlines())):
+            done[row["key"]] = row
+    todo = [(k, m) for k, m in keyed if k not in done]
+    base = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-"))
+    t0 = time.monotonic()
+    try:
+        _copy_repository(base)
+        base_env = _env(base, C_TARGET)
+        base_env["FFCORE_ENGINE"] = "c"
+        if C_FMU_DIR.get("path"):
+            base_env["FFC_TEST_FMU_DIR"] = C_FMU_DIR["path"]
+        print(f"  {len(keyed)} C mutants, {len(keyed) - len(todo)} already in the log, {children} worker(s)",
+              flush=True)
+        if todo:                                       # the unmutated file must pass every stage, or nothing counts
+            clean = _run_c_mutant(base, lines, (0, lines[0], lines[0].rstrip("\n"), "none"), base_env, keep)
+            if clean["status"] != "survived":
+                raise SystemExit(f"the unmutated engine fails its tests ({clean['status']}: {clean['by']}); "
+                                 "no mutant run")
+            print(f"  unmutated: every stage passes ({clean['seconds']:.0f} s, load {_load()})", flush=True)
+        from concurrent.futures import ThreadPoolExecutor, as_completed
+        with ThreadPoolExecutor(max_workers=children) as pool:
+            futures = [pool.submit(_run_c_mutant, base, lines, m, base_env, keep) for _, m in todo]
+            for n, fut in enumerate(as_completed(futures)):
+                row = fut.result()
+                done[row["key"]] = row
+                if log is not None:
+                    with open(log, "a", encoding="utf-8") as fh:
+                        fh.write(json.dumps(row) + "\n")
+                print(f"  {n + 1}/{len(todo)} line {row['line']} {row['what']}: {row['status']} "
+                      f"{row['by']} ({row['seconds']:.0f} s, load {_load()})", flush=True)
+    finally:
+        if not keep:
+            shutil.rmtree(base, ignore_errors=True)
+    rows = sorted((done[k] for k, _ in keyed), key=lambda r: (r["line"], r["what"]))
+    codes = {f"{r['line']}:{r['what']}:{r['key']}": r for r in rows}
+    counts: dict[str, int] = {}
+    survivors = []
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+        if r["status"] == "survived":
+            survivors.append((r["key"], f"line {r['line']} ({r['what']})", r["diff"], "survived"))
+    seconds = time.monotonic() - t0
+    if only is None:
+        return Outcome(C_TARGET, counts, survivors, seconds, len(codes))
+    merged = dict(only.counts)
+    merged["survived"] = 0
+    for status, k in counts.items():
+        merged[status] = merged.get(status, 0) + k
+    gone = len(only.keys - {k for k, _ in keyed})
+    caught = sum(1 for r in rows if r["status"] in ("killed", "timeout"))
+    note = (f"{only.run}; its {len(only.keys)} listed mutants run again on {time.strftime('%d %b %Y')}: {caught} "
+            f"caught now" + (f", {gone} no longer in the file" if gone else "")
+            + f" ({seconds / 60:.1f} min at load {_load()}, {children} worker(s))")
+    return Outcome(C_TARGET, merged, survivors, seconds, only.mutants - gone, note=note)
 
 
 # ----------------------------------------------------------------------------------------- the report
@@ -640,7 +762,7 @@ def section(o: Outcome, load: str, workers: int = 1) -> str:
              f"**{100 * o.score:.1f} %** caught: {o.mutants} mutants, {c.get('killed', 0)} killed, "
              f"{c.get('timeout', 0)} timed out, {c.get('survived', 0)} survived, {c.get('no tests', 0)} not covered"
              + (f", {c.get('suspicious', 0)} suspicious" if c.get("suspicious") else "")
-             + (f"; {o.note}." if o.note else f"; {o.seconds / 60:.1f} min at load {load} (nice -n 10, "
+             + (f"; {o.note}." if o.note else f"; {o.seconds / 60:.1f} min at load {load} (nice -n {19 if o.target is C_TARGET else 10}, "
                                                f"{'one worker' if workers == 1 else f'{workers} workers'})."),
              "",
              "Tests: " + ", ".join(f"`{t}`" for t in o.target.tests) + (f" ({o.target.why_tests})"
@@ -650,7 +772,8 @@ def section(o: Outcome, load: str, workers: int = 1) -> str:
         for key, name, diff, status in o.survivors:
             change = " / ".join(d.replace("|", "\\|").strip() for d in diff)[:300]
             why = NOTES.get(key, "**not yet explained**" if status == "survived" else f"**{status}**")
-            lines.append(f"| `{key}` | {name.rsplit('.', 1)[-1]} | `{change}` | {why} |")
+            shown = name if o.target is C_TARGET else name.rsplit(".", 1)[-1]
+            lines.append(f"| `{key}` | {shown} | `{change}` | {why} |")
     else:
         lines.append("Every mutant was caught.")
     return "\n".join(lines) + "\n"
@@ -699,8 +822,11 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the working copies (for mutmut browse)")
     ap.add_argument("--list", action="store_true", help="list the targets and exit")
     ap.add_argument("--c-limit", type=int, default=None, help="only the first N C mutants (a quick look)")
+    ap.add_argument("--c-log", type=Path, default=None,
+                    help="JSON lines of the C mutants' results, appended as they come; a run given the log of an "
+                         "interrupted one keeps the results there and runs the rest")
     ap.add_argument("--survivors", action="store_true",
-                    help="run again only the mutants docs/mutation.md lists for each module (Python modules)")
+                    help="run again only the mutants docs/mutation.md lists for each module")
     args = ap.parse_args(argv)
     by_name = {t.name: t for t in TARGETS}
     if args.list:
@@ -717,13 +843,17 @@ def main(argv=None) -> int:
             load = _load()
             print(f"{name}: mutating (load {load}) ...", flush=True)
             if name == C_TARGET.name:
-                o = run_c(keep=args.keep, limit=args.c_limit)
+                if fmu_dir is None:
+                    fmu_dir = _fmu_dir()
+                C_FMU_DIR["path"] = str(fmu_dir)
+                o = run_c(keep=args.keep, limit=args.c_limit, children=args.children, log=args.c_log,
+                          only=listed(name) if args.survivors else None)
             else:
                 only = listed(name) if args.survivors else None
                 if name == "master" and fmu_dir is None:
                     fmu_dir = _fmu_dir()
                 o = run_python(by_name[name], children=args.children, keep=args.keep, fmu_dir=fmu_dir, only=only)
-            update_doc(name, section(o, load, 1 if name == C_TARGET.name else args.children))
+            update_doc(name, section(o, load, args.children))
             print(f"{name}: {100 * o.score:.1f} % of {o.mutants} caught, {len(o.survivors)} left "
                   f"({o.seconds / 60:.1f} min); docs/mutation.md updated", flush=True)
     finally:

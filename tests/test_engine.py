@@ -203,6 +203,20 @@ def test_non_finite_state_is_the_same_error_from_both():
     assert messages[0] == messages[1]
 
 
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+@pytest.mark.parametrize("part", ["z_re", "z_im"])
+def test_a_non_finite_mode_is_the_same_error_from_both(paper_model, params, part):
+    """A mode made NaN (through restore): without friction the friction stage stays at (0, 0), so only the
+    modes tell; the next step reports it on both engines."""
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, params, engine=engine).start()
+        snap = st.snapshot()
+        st.restore({**snap, part: [float("nan")] + snap[part][1:]})
+        with pytest.raises(SimulationError, match=r"non-finite at t = 1e-05 s"):
+            st.advance(0.0, 1e-5)
+
+
 @pytest.mark.parametrize("engine", ["c", "python"])
 def test_steps_past_the_clock_range_are_refused(paper_model, engine):
     if engine == "c" and not HAVE_CC:
@@ -323,3 +337,101 @@ def test_a_biproper_model_keeps_its_feedthrough_in_both_engines(biproper):
     c, py = both(biproper, LINEAR, u, dt)
     assert_same_record(c, py)
     np.testing.assert_allclose(c.position, expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
+
+
+# --------------------------------------------------------------------------- survivors of the mutation run (docs/mutation.md)
+def test_re_dot_is_the_real_part_of_the_complex_dot():
+    """Oracle: numpy's complex dot product; the empty sum is 0."""
+    from ffcore.engine.oracle import re_dot
+
+    rng = np.random.default_rng(11)
+    x, y = rng.normal(size=7) + 1j * rng.normal(size=7), rng.normal(size=7) + 1j * rng.normal(size=7)
+    assert re_dot(x.real, x.imag, y.real, y.imag) == pytest.approx(float(np.dot(x, y).real), rel=1e-15, abs=1e-15)
+    assert re_dot([], [], [], []) == 0.0
+
+
+def test_a_real_pole_is_stepped_without_warnings_and_as_scipy_does():
+    """A real pole has lam_im = 0, where Smith's division's unused branch divides by zero: silently. Oracle:
+    scipy's ZOH (cont2discrete) of SMALL's transfer function (order 3) and its dlsim; the plant measures at
+    t_k before u[k] acts, which is dlsim's y_k of a strictly proper model."""
+    import warnings
+
+    import scipy.signal as sig
+
+    dt = 1e-5
+    u = np.r_[np.zeros(3), np.full(60, 1e-6), np.zeros(20)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        y = PhysicalPlant(SMALL, LINEAR, engine="python").simulate(u, dt).position
+    # in time scaled by 1e4 (s' = s / 1e4: coefficients of order 1), gain k (1e4)^(zeros - poles); the ZOH of
+    # its controllable canonical state space (the transfer function's own ZOH loses digits to cancellation)
+    num = 1e-8 * np.poly([4.0])
+    den = np.real(np.poly([complex(-0.3, 2.0), complex(-0.3, -2.0), -1.5]))
+    discrete = sig.cont2discrete(sig.tf2ss(num, den), dt * 1e4, method="zoh")
+    _, ref, _ = sig.dlsim(discrete, u)
+    np.testing.assert_allclose(y, ref.ravel(), rtol=0, atol=1e-12 * np.max(np.abs(ref)))  # measured 1.6e-15
+
+
+AT_REST = {"n": 0, "j": 0, "xf": [0.0, 0.0], "u_now": 0.0, "pending": [], "force": 0.0, "last_u": None,
+           "update_due": True}
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both(paper_model, params):
+    """At rest (the documented start: t = 0, every state zero, no command yet, the first force still to be
+    decided) and after a step that ends inside a friction sub-step: both engines give the same plain data, of
+    the same types; a snapshot at rest restores into either engine and runs on as a fresh state does."""
+    snaps = {}
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, params, engine=engine).start()
+        at_rest = st.snapshot()
+        assert at_rest == {**AT_REST, "z_re": [0.0] * 10, "z_im": [0.0] * 10}
+        assert at_rest["last_u"] is None and at_rest["update_due"] is True
+        st.advance(1e-6, 0.3 * params.substep_s)       # ends inside the first sub-step
+        st.advance(2e-6, 4.1 * params.substep_s)
+        snaps[engine] = st.snapshot()
+        assert type(snaps[engine]["update_due"]) is bool and type(snaps[engine]["force"]) is float
+    assert snaps["c"] == snaps["python"]
+    assert snaps["c"]["update_due"] is False or not PhysicalPlant(paper_model, params, engine="python").has_friction
+    for first, second in (("c", "python"), ("python", "c"), ("python", "python")):
+        fresh = PhysicalPlant(paper_model, params, engine=first).start()
+        again = PhysicalPlant(paper_model, params, engine=second).start()
+        again.advance(5e-6, 1e-5)
+        again.restore(fresh.snapshot())
+        for k in range(6):
+            fresh.advance(1e-6 * k, 1e-5)
+            again.advance(1e-6 * k, 1e-5)
+            assert (again.position, again.velocity) == (fresh.position, fresh.velocity)
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_a_snapshot_with_another_number_of_modes_is_refused(paper_model, engine):
+    if engine == "c" and not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    st = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine).start()
+    snap = st.snapshot()
+    for name in ("z_re", "z_im"):
+        with pytest.raises(ValueError, match=r"size 9 into shape \(10,\)"):
+            st.restore({**snap, name: snap[name][:9]})
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_a_delay_of_one_quantum_is_queued_as_any_other(paper_model, d100, aci_command, params):
+    """input_delay_s of one quantum (substep_s / 2^30): the command waits in the queue for that quantum, on
+    both engines (the same doubles); without friction the record is the undelayed one to rounding (1.2e-15 s
+    of delay; with friction the force decided at t = 0 sees the command not yet in force)."""
+    delayed = params.with_values(input_delay_s=params.substep_s / TICKS)
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, delayed, engine=engine).start()
+        st.advance(1e-6, params.substep_s / TICKS)     # one quantum: the command is due at its end
+        assert st.snapshot()["pending"] == [[1, 1e-6]] and st.snapshot()["u_now"] == 0.0
+        st.advance(1e-6, 1e-5)
+        assert st.snapshot()["pending"] == [] and st.snapshot()["u_now"] == 1e-6
+    u = aci_command[:150]
+    c, py = both(paper_model, delayed, u, d100.dt)
+    assert_same_record(c, py)
+    if params is LINEAR:
+        ref = PhysicalPlant(paper_model, params, engine="python").simulate(u, d100.dt)
+        np.testing.assert_allclose(py.true_position, ref.true_position, rtol=0, atol=1e-12)
