@@ -666,8 +666,10 @@ def _run_c_mutant(base: Path, source_lines: list[str], mutant: tuple[int, str, s
                                    preexec_fn=_cpu_limit(C_CPU_LIMIT_S))
                 if r.returncode == 0:
                     status = "survived"
-                elif r.returncode < 0:                 # SIGXCPU (-24) or SIGKILL past the hard limit: a loop
-                    status, by = "timeout", f"stage {stage + 1}: signal {-r.returncode}"
+                elif r.returncode in (-24, -9):        # SIGXCPU, or SIGKILL past the hard limit: a loop
+                    status, by = "timeout", f"stage {stage + 1}: CPU limit (signal {-r.returncode})"
+                elif r.returncode < 0:                 # a crash (SIGSEGV...) fails the tests as any error does
+                    status, by = "killed", f"stage {stage + 1}: crashed (signal {-r.returncode})"
                 else:
                     failed = _FAILED.findall(r.stdout)
                     status, by = "killed", failed[0] if failed else f"stage {stage + 1}: exit {r.returncode}"
