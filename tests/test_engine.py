@@ -9,6 +9,7 @@ modal poles), a different method.
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -205,10 +206,11 @@ def test_non_finite_state_is_the_same_error_from_both():
 
 @needs_cc
 @pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
-@pytest.mark.parametrize("part", ["z_re", "z_im"])
+@pytest.mark.parametrize("part", ["z_re", "z_im", "xf"])
 def test_a_non_finite_mode_is_the_same_error_from_both(paper_model, params, part):
-    """A mode made NaN (through restore): without friction the friction stage stays at (0, 0), so only the
-    modes tell; the next step reports it on both engines."""
+    """A mode or the friction stage's position made NaN (through restore): without friction the friction stage
+    keeps what it holds (no step mixes its position into its velocity), so each part must be checked itself;
+    the next step reports it on both engines."""
     for engine in ("c", "python"):
         st = PhysicalPlant(paper_model, params, engine=engine).start()
         snap = st.snapshot()
@@ -435,3 +437,24 @@ def test_a_delay_of_one_quantum_is_queued_as_any_other(paper_model, d100, aci_co
     if params is LINEAR:
         ref = PhysicalPlant(paper_model, params, engine="python").simulate(u, d100.dt)
         np.testing.assert_allclose(py.true_position, ref.true_position, rtol=0, atol=1e-12)
+
+
+@needs_cc
+def test_the_friction_transition_at_expm3s_scaling_boundary(paper_model, d100, aci_command):
+    """A servo bandwidth that makes the sub-step's friction matrix [[0, tau, 0], [-wn^2 tau, ...], 0] of 1-norm
+    exactly 4 = 0.5 * 2^3 (wn^2 tau dominates): the scaling stops at 0.5 exactly (3 squarings; one more rounds
+    every entry differently). Both engines give the same doubles there, and the transition is scipy's expm."""
+    tau = HARDWARE_LIKE.substep_s
+    params = HARDWARE_LIKE.with_values(servo_bandwidth_hz=math.sqrt(4.0 / tau) / (2 * math.pi))
+    wn = 2 * math.pi * params.servo_bandwidth_hz
+    assert abs(-(wn * wn) * tau) == 4.0                 # the engines' own products (plant_model_init)
+    c, py = both(paper_model, params, aci_command[:120], d100.dt)
+    assert_same_record(c, py)
+    om = PhysicalPlant(paper_model, params, engine="python")._oracle
+    _, _, _, _, phi, gam = om.step(TICKS)
+    M = np.zeros((3, 3))
+    M[:2, :2] = np.array(om.af) * tau
+    M[:2, 2] = np.array(om.bf) * tau
+    E = sla.expm(M)
+    np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
