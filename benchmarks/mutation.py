@@ -110,9 +110,11 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
     "test_the_friction_transition_at_expm3s_scaling_boundary",
     "test_steps_past_the_clock_range_are_refused[c]",
     "test_a_snapshot_with_another_number_of_modes_is_refused[c]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[linear]",
     "test_compiled_equals_pure_python_on_random_parameters_and_models",
     "test_any_split_of_time_gives_the_same_doubles_on_both",
-    "test_compiled_equals_pure_python_on_the_paper_stage[hardware-like]")),
+    "test_compiled_equals_pure_python_on_the_paper_stage[hardware-like]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[friction]")),
                   why_tests="each mutant compiled in its own copy of the repository; test_engine.py's tests of the "
                             "compiled engine, quick and broad ones first (left out: the loader, cache, fake-compiler "
                             "and Python-only tests: a C mutant changes them only by not compiling, which every test "
@@ -681,8 +683,9 @@ _FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)
 
 
 def _run_c_mutant(base: Path, source_lines: list[str], mutant: tuple[int, str, str, str], base_env: dict,
-                  keep: bool) -> dict:
-    """Compile and test one C mutant in its own copy of the repository; its status and the test that caught it."""
+                  keep: bool, stage: int) -> dict:
+    """Compile and test one C mutant in its own copy of the repository with the tests of `stage` (1:
+    C_TARGET.tests, 2: C_SECOND); its status and the test that caught it."""
     i, old, new, what = mutant
     work = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-mutant-"))
     t0 = time.monotonic()
@@ -692,40 +695,42 @@ def _run_c_mutant(base: Path, source_lines: list[str], mutant: tuple[int, str, s
         mutated[i] = new + ("\n" if source_lines[i].endswith("\n") else "")
         (work / C_TARGET.path).write_text("".join(mutated), encoding="utf-8")
         env = {**base_env, "FFCORE_CACHE_DIR": str(work / "cache"), "PYTHONPATH": str(work)}
-        status, by = "survived", ""
-        for stage, (tests, deselect) in enumerate(((C_TARGET.tests, ()), (C_SECOND, C_SECOND_DESELECT))):
-            try:
-                r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-                                    "-o", "addopts=", *_c_tests(tests, deselect)], cwd=work,
-                                   env=env, capture_output=True, text=True, timeout=C_WALL_LIMIT_S,
-                                   preexec_fn=_cpu_limit(C_CPU_LIMIT_S))
-                if r.returncode == 0:
-                    status = "survived"
-                elif r.returncode in (-24, -9):        # SIGXCPU, or SIGKILL past the hard limit: a loop
-                    status, by = "timeout", f"stage {stage + 1}: CPU limit (signal {-r.returncode})"
-                elif r.returncode < 0:                 # a crash (SIGSEGV...) fails the tests as any error does
-                    status, by = "killed", f"stage {stage + 1}: crashed (signal {-r.returncode})"
-                else:
-                    failed = _FAILED.findall(r.stdout)
-                    status, by = "killed", failed[0] if failed else f"stage {stage + 1}: exit {r.returncode}"
-            except subprocess.TimeoutExpired:
-                status, by = "timeout", f"stage {stage + 1}: wall {C_WALL_LIMIT_S} s"
-            if status != "survived":
-                break
+        tests = C_TARGET.tests if stage == 1 else _c_tests(C_SECOND, C_SECOND_DESELECT)
+        try:
+            r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-o", "addopts=",
+                                *tests], cwd=work, env=env, capture_output=True, text=True, timeout=C_WALL_LIMIT_S,
+                               preexec_fn=_cpu_limit(C_CPU_LIMIT_S))
+            if r.returncode == 0:
+                status, by = "survived", ""
+            elif r.returncode in (-24, -9):            # SIGXCPU, or SIGKILL past the hard limit: a loop
+                status, by = "timeout", f"stage {stage}: CPU limit (signal {-r.returncode})"
+            elif r.returncode < 0:                     # a crash (SIGSEGV...) fails the tests as any error does
+                status, by = "killed", f"stage {stage}: crashed (signal {-r.returncode})"
+            else:
+                failed = _FAILED.findall(r.stdout)
+                status, by = "killed", failed[0] if failed else f"stage {stage}: exit {r.returncode}"
+        except subprocess.TimeoutExpired:
+            status, by = "timeout", f"stage {stage}: wall {C_WALL_LIMIT_S} s"
         diff = [f"-{old.rstrip()}", f"+{new.rstrip()}"]
         return {"key": key_of(C_TARGET, f"line_{i + 1}", diff), "line": i + 1, "what": what, "diff": diff,
-                "status": status, "by": by, "seconds": round(time.monotonic() - t0, 1)}
+                "status": status, "by": by, "stage": stage, "seconds": round(time.monotonic() - t0, 1)}
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
 
 
+def _final(row: dict | None) -> bool:
+    """A mutant's result is final when a stage caught it or it survived both."""
+    return row is not None and (row["status"] != "survived" or row["stage"] == 2)
+
+
 def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path | None = None,
           only: "Listed | None" = None) -> Outcome:
-    """Compile and test every C mutant (or, with `only`, those docs/mutation.md lists), `children` at a time.
+    """Compile and test every C mutant (or, with `only`, those docs/mutation.md lists), `children` at a time:
+    first every mutant with test_engine.py's selection, then the survivors with the second stage.
 
     Each result is appended to `log` (JSON lines) as it comes; a run given the log of an interrupted one takes
-    the results already there (same key) instead of running those mutants again."""
+    the results already there (same key) instead of running those stages again."""
     source = (ROOT / C_TARGET.path).read_text(encoding="utf-8")
     lines = source.splitlines(keepends=True)
     mutants = c_mutants(source)[:limit]
@@ -736,8 +741,7 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
     done: dict[str, dict] = {}
     if log is not None and log.exists():
         for row in map(json.loads, filter(str.strip, log.read_text().splitlines())):
-            done[row["key"]] = row
-    todo = [(k, m) for k, m in keyed if k not in done]
+            done[row["key"]] = row                      # the later stage's row replaces the earlier one's
     base = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-"))
     t0 = time.monotonic()
     try:
@@ -746,30 +750,36 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
         base_env["FFCORE_ENGINE"] = "c"
         if C_FMU_DIR.get("path"):
             base_env["FFC_TEST_FMU_DIR"] = C_FMU_DIR["path"]
-        print(f"  {len(keyed)} C mutants, {len(keyed) - len(todo)} already in the log, {children} worker(s)",
+        todo = [(k, m) for k, m in keyed if not _final(done.get(k))]
+        print(f"  {len(keyed)} C mutants, {len(keyed) - len(todo)} done already in the log, {children} worker(s)",
               flush=True)
         if todo:                                       # the unmutated file must pass every stage, or nothing counts
-            clean = _run_c_mutant(base, lines, (0, lines[0], lines[0].rstrip("\n"), "none"), base_env, keep)
-            if clean["status"] != "survived":
-                raise SystemExit(f"the unmutated engine fails its tests ({clean['status']}: {clean['by']}); "
-                                 "no mutant run")
-            print(f"  unmutated: every stage passes ({clean['seconds']:.0f} s, load {_load()})", flush=True)
+            for stage in (1, 2):
+                clean = _run_c_mutant(base, lines, (0, lines[0], lines[0].rstrip("\n"), "none"), base_env, keep,
+                                      stage)
+                if clean["status"] != "survived":
+                    raise SystemExit(f"the unmutated engine fails its tests ({clean['status']}: {clean['by']}); "
+                                     "no mutant run")
+                print(f"  unmutated: stage {stage} passes ({clean['seconds']:.0f} s, load {_load()})", flush=True)
         from concurrent.futures import ThreadPoolExecutor, as_completed
-        with ThreadPoolExecutor(max_workers=children) as pool:
-            futures = [pool.submit(_run_c_mutant, base, lines, m, base_env, keep) for _, m in todo]
-            for n, fut in enumerate(as_completed(futures)):
-                row = fut.result()
-                done[row["key"]] = row
-                if log is not None:
-                    with open(log, "a", encoding="utf-8") as fh:
-                        fh.write(json.dumps(row) + "\n")
-                print(f"  {n + 1}/{len(todo)} line {row['line']} {row['what']}: {row['status']} "
-                      f"{row['by']} ({row['seconds']:.0f} s, load {_load()})", flush=True)
+        for stage in (1, 2):
+            batch = [(k, m) for k, m in keyed
+                     if (stage == 1 and k not in done) or (stage == 2 and not _final(done.get(k)))]
+            print(f"  stage {stage}: {len(batch)} mutants", flush=True)
+            with ThreadPoolExecutor(max_workers=children) as pool:
+                futures = [pool.submit(_run_c_mutant, base, lines, m, base_env, keep, stage) for _, m in batch]
+                for n, fut in enumerate(as_completed(futures)):
+                    row = fut.result()
+                    done[row["key"]] = row
+                    if log is not None:
+                        with open(log, "a", encoding="utf-8") as fh:
+                            fh.write(json.dumps(row) + "\n")
+                    print(f"  stage {stage} {n + 1}/{len(batch)} line {row['line']} {row['what']}: {row['status']} "
+                          f"{row['by']} ({row['seconds']:.0f} s, load {_load()})", flush=True)
     finally:
         if not keep:
             shutil.rmtree(base, ignore_errors=True)
     rows = sorted((done[k] for k, _ in keyed), key=lambda r: (r["line"], r["what"]))
-    codes = {f"{r['line']}:{r['what']}:{r['key']}": r for r in rows}
     counts: dict[str, int] = {}
     survivors = []
     for r in rows:
@@ -778,7 +788,7 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
             survivors.append((r["key"], f"line {r['line']} ({r['what']})", r["diff"], "survived"))
     seconds = time.monotonic() - t0
     if only is None:
-        return Outcome(C_TARGET, counts, survivors, seconds, len(codes))
+        return Outcome(C_TARGET, counts, survivors, seconds, len(rows))
     merged = dict(only.counts)
     merged["survived"] = 0
     for status, k in counts.items():
