@@ -89,6 +89,7 @@ _E = "tests/test_engine.py::"
 C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t for t in (
     "test_a_biproper_model_keeps_its_feedthrough_in_both_engines",
     "test_compiled_equals_pure_python_on_the_paper_stage[linear]",
+    "test_the_engine_allocates_through_the_callers_allocator_and_releases_everything",
     "test_step_by_step_equals_the_whole_record",
     "test_snapshots_are_plain_data_and_restore_across_backends[c-python]",
     "test_snapshots_are_plain_data_and_restore_across_backends[python-c]",
@@ -111,6 +112,7 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
     "test_steps_past_the_clock_range_are_refused[c]",
     "test_a_snapshot_with_another_number_of_modes_is_refused[c]",
     "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[linear]",
+    "test_a_failed_allocation_is_reported_and_leaks_nothing",
     "test_compiled_equals_pure_python_on_random_parameters_and_models",
     "test_any_split_of_time_gives_the_same_doubles_on_both",
     "test_compiled_equals_pure_python_on_the_paper_stage[hardware-like]",
@@ -779,21 +781,25 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
     finally:
         if not keep:
             shutil.rmtree(base, ignore_errors=True)
-    rows = sorted((done[k] for k, _ in keyed), key=lambda r: (r["line"], r["what"]))
+    return _c_outcome([done[k] for k, _ in keyed], {k for k, _ in keyed}, only, time.monotonic() - t0, children)
+
+
+def _c_outcome(rows: list[dict], keys: set, only: "Listed | None", seconds: float, children: int) -> Outcome:
+    """The C run's counts and survivors (with `only`, the earlier run's counts with its listed mutants' new results)."""
+    rows = sorted(rows, key=lambda r: (r["line"], r["what"]))
     counts: dict[str, int] = {}
     survivors = []
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
         if r["status"] == "survived":
             survivors.append((r["key"], f"line {r['line']} ({r['what']})", r["diff"], "survived"))
-    seconds = time.monotonic() - t0
     if only is None:
         return Outcome(C_TARGET, counts, survivors, seconds, len(rows))
     merged = dict(only.counts)
     merged["survived"] = 0
     for status, k in counts.items():
         merged[status] = merged.get(status, 0) + k
-    gone = len(only.keys - {k for k, _ in keyed})
+    gone = len(only.keys - keys)
     caught = sum(1 for r in rows if r["status"] in ("killed", "timeout"))
     note = (f"{only.run}; its {len(only.keys)} listed mutants run again on {time.strftime('%d %b %Y')}: {caught} "
             f"caught now" + (f", {gone} no longer in the file" if gone else "")

@@ -482,3 +482,63 @@ def test_more_modes_than_a_chunk_give_the_same_doubles_on_both(params):
     assert_same_record(c, py)
     assert model.dc_gain == pytest.approx(1.0, rel=1e-9)     # k = prod(-p) / prod(-z)
     assert np.count_nonzero(c.true_position) > 20          # the modes moved (relative degree 33: slowly)
+
+
+# --------------------------------------------------------------------------- the engine's memory (a C host)
+HOSTS = ROOT / "tests" / "native_hosts"
+
+
+@pytest.fixture(scope="module")
+def engine_alloc(tmp_path_factory):
+    """tests/native_hosts/engine_alloc.c compiled with the engine's sources (the package's, as the library's)."""
+    if not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    folder = tmp_path_factory.mktemp("engine_alloc")
+    for name, text in engine_sources().items():
+        (folder / name).write_text(text)
+    exe = folder / "engine_alloc"
+    subprocess.run([*find_c_compiler(), "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-I", str(folder),
+                    "-o", str(exe), str(HOSTS / "engine_alloc.c"), str(folder / "plant_engine.c"), "-lm"],
+                   check=True, capture_output=True, text=True)
+    def run(fail_at: int) -> dict:
+        r = subprocess.run([str(exe), str(fail_at)], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        words = r.stdout.split()
+        return {k: float(v) if k.endswith("position") else int(v) for k, v in zip(words[0::2], words[1::2])}
+    return run
+
+
+def _alloc_scenario_oracle() -> float:
+    """engine_alloc.c's run on the Python twin (the same modal data, parameters and commands)."""
+    from ffcore.engine.oracle import OracleModel
+
+    params = LINEAR.with_values(coulomb_n=1.0, stribeck_n=0.5, stribeck_velocity_m_s=2e-3, input_delay_s=2.5e-5)
+    m = OracleModel([complex(-1000, 5000), complex(-1000, -5000)], [complex(0.5, -0.1), complex(0.5, 0.1)],
+                    [complex(2000, 300), complex(2000, -300)], 0.0, params)
+    st, d = m.new_state(), round(1e-6 / m.quantum)
+    for k in range(30):
+        st.advance(1e-6 * (k + 1), d)
+    for k in range(40):
+        st.advance(-2e-6 * k, d)
+    return st.position()
+
+
+def test_the_engine_allocates_through_the_callers_allocator_and_releases_everything(engine_alloc):
+    """Oracle: a counting allocator in the C host (every block allocated through it is released once, and only
+    those), the heap versions' run with the default allocator and the Python twin for the position."""
+    r = engine_alloc(0)
+    assert r["allocations"] >= 8            # model, 3 states, cache, the delay queue grown twice (8 -> 16 -> 32)
+    assert (r["releases"], r["outstanding"], r["foreign"], r["memory"], r["other"]) == (r["allocations"], 0, 0, 0, 0)
+    assert r["same"] == 1                   # the copied and the set state step as the original
+    assert r["position"] == r["heap_position"] == _alloc_scenario_oracle() != 0.0
+
+
+def test_a_failed_allocation_is_reported_and_leaks_nothing(engine_alloc):
+    """Each allocation in turn fails: the call that made it returns PLANT_MEMORY, and every block allocated is
+    still released once when the host releases what it initialised."""
+    total = engine_alloc(0)["allocations"]
+    for k in range(1, total + 1):
+        r = engine_alloc(k)
+        assert r["memory"] >= 1 and r["other"] == 0, (k, r)
+        assert (r["outstanding"], r["foreign"]) == (0, 0), (k, r)
+        assert r["releases"] == r["allocations"] - 1, (k, r)
