@@ -29,6 +29,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -80,27 +81,20 @@ TARGETS = [
                      "[StagePlant-ILCController-python]")),
 ]
 #: the C engine's tests: test_engine.py's tests of the compiled engine, the quick ones that cover the most paths
-#: first (pytest runs them in this order and stops at the first failure): the linear and biproper paths, friction
-#: with the delay step by step, snapshots, the delays, errors, then the long random and split-time ones. Left out,
+#: first, those that need no feedforward design (the ACI command, 1.5 s) before those that do (pytest runs them
+#: in this order and stops at the first failure): the biproper linear path, the memory host (friction, delay queue,
+#: copies), more modes than a chunk, snapshots, errors, then the paper's stage with the ACI command, the delays,
+#: and the long random and split-time ones. Left out,
 #: because no C mutant can change their outcome but by not compiling, which every test kept catches: the loader,
 #: cache-key and fake-compiler tests, the Python-only ones, and two processes compiling at once (3 s; it checks
 #: the cache file, not the engine). A test added to test_engine.py must be added here to count.
 _E = "tests/test_engine.py::"
 C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t for t in (
     "test_a_biproper_model_keeps_its_feedthrough_in_both_engines",
-    "test_compiled_equals_pure_python_on_the_paper_stage[linear]",
     "test_the_engine_allocates_through_the_callers_allocator_and_releases_everything",
-    "test_step_by_step_equals_the_whole_record",
-    "test_snapshots_are_plain_data_and_restore_across_backends[c-python]",
-    "test_snapshots_are_plain_data_and_restore_across_backends[python-c]",
-    "test_snapshots_are_plain_data_and_restore_across_backends[c-c]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[linear]",
     "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[friction]",
     "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[linear]",
-    "test_compiled_equals_pure_python_on_the_paper_stage[no-delay]",
-    "test_compiled_equals_pure_python_on_the_paper_stage[one-sample-delay]",
-    "test_compiled_equals_pure_python_on_the_paper_stage[noise-quantization]",
-    "test_a_delay_of_one_quantum_is_queued_as_any_other[friction]",
-    "test_a_delay_of_one_quantum_is_queued_as_any_other[linear]",
     "test_non_finite_state_is_the_same_error_from_both",
     "test_a_non_finite_mode_is_the_same_error_from_both[z_re-friction]",
     "test_a_non_finite_mode_is_the_same_error_from_both[z_re-linear]",
@@ -108,10 +102,19 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
     "test_a_non_finite_mode_is_the_same_error_from_both[z_im-linear]",
     "test_a_non_finite_mode_is_the_same_error_from_both[xf-friction]",
     "test_a_non_finite_mode_is_the_same_error_from_both[xf-linear]",
-    "test_the_friction_transition_at_expm3s_scaling_boundary",
     "test_steps_past_the_clock_range_are_refused[c]",
     "test_a_snapshot_with_another_number_of_modes_is_refused[c]",
-    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[linear]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[linear]",
+    "test_step_by_step_equals_the_whole_record",
+    "test_snapshots_are_plain_data_and_restore_across_backends[c-python]",
+    "test_snapshots_are_plain_data_and_restore_across_backends[python-c]",
+    "test_snapshots_are_plain_data_and_restore_across_backends[c-c]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[no-delay]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[one-sample-delay]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[noise-quantization]",
+    "test_a_delay_of_one_quantum_is_queued_as_any_other[friction]",
+    "test_a_delay_of_one_quantum_is_queued_as_any_other[linear]",
+    "test_the_friction_transition_at_expm3s_scaling_boundary",
     "test_a_failed_allocation_is_reported_and_leaks_nothing",
     "test_compiled_equals_pure_python_on_random_parameters_and_models",
     "test_any_split_of_time_gives_the_same_doubles_on_both",
@@ -881,6 +884,7 @@ def main(argv=None) -> int:
     ap.add_argument("--survivors", action="store_true",
                     help="run again only the mutants docs/mutation.md lists for each module")
     args = ap.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # kill PID: the working copies are removed
     by_name = {t.name: t for t in TARGETS}
     if args.list:
         for t in [*TARGETS, C_TARGET]:
