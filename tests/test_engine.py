@@ -488,24 +488,28 @@ def test_more_modes_than_a_chunk_give_the_same_doubles_on_both(params):
 HOSTS = ROOT / "tests" / "native_hosts"
 
 
-@pytest.fixture(scope="module")
-def engine_alloc(tmp_path_factory):
+def _build_engine_alloc(folder: Path, flags: tuple[str, ...]):
     """tests/native_hosts/engine_alloc.c compiled with the engine's sources (the package's, as the library's)."""
-    if not HAVE_CC:
-        pytest.skip("needs a C compiler")
-    folder = tmp_path_factory.mktemp("engine_alloc")
     for name, text in engine_sources().items():
         (folder / name).write_text(text)
     exe = folder / "engine_alloc"
-    subprocess.run([*find_c_compiler(), "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-I", str(folder),
+    subprocess.run([*find_c_compiler(), "-std=c99", *flags, "-ffp-contract=off", "-Wall", "-Wextra", "-I", str(folder),
                     "-o", str(exe), str(HOSTS / "engine_alloc.c"), str(folder / "plant_engine.c"), "-lm"],
                    check=True, capture_output=True, text=True)
+
     def run(fail_at: int) -> dict:
         r = subprocess.run([str(exe), str(fail_at)], capture_output=True, text=True, timeout=60)
-        assert r.returncode == 0, r.stderr
+        assert r.returncode == 0, r.stderr[-3000:]
         words = r.stdout.split()
         return {k: float(v) if k.endswith("position") else int(v) for k, v in zip(words[0::2], words[1::2])}
     return run
+
+
+@pytest.fixture(scope="module")
+def engine_alloc(tmp_path_factory):
+    if not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    return _build_engine_alloc(tmp_path_factory.mktemp("engine_alloc"), ("-O2",))
 
 
 def _alloc_scenario_oracle() -> float:
@@ -542,3 +546,42 @@ def test_a_failed_allocation_is_reported_and_leaks_nothing(engine_alloc):
         assert r["memory"] >= 1 and r["other"] == 0, (k, r)
         assert (r["outstanding"], r["foreign"]) == (0, 0), (k, r)
         assert r["releases"] == r["allocations"] - 1, (k, r)
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+@pytest.mark.parametrize("params", [LINEAR, HARDWARE_LIKE], ids=["no-delay", "delay"])
+def test_the_clock_range_ends_exactly_at_2_to_the_62_quanta(paper_model, engine, params):
+    """A step may end exactly at MAX_QUANTA = 2^62 quanta (plant_engine.h), and with an input delay its command
+    must arrive by then too: the last quantum is taken, one more is refused (the state restored near the end)."""
+    from ffcore.engine.common import MAX_QUANTA
+
+    if engine == "c" and not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    pl = PhysicalPlant(paper_model, params, engine=engine)
+    delay = pl._oracle.delay_ticks
+    d = pl._quanta(1e-7)
+    assert 0 < d < delay or delay == 0
+    last = MAX_QUANTA - max(d, delay)                   # the latest clock from which a step of d is taken
+    st = pl.start()
+    snap = st.snapshot()
+    for n, ok in ((last, True), (last + 1, False)):
+        st.restore({**snap, "n": n, "j": n // TICKS})
+        if ok:
+            st.advance(1e-6, 1e-7)
+            assert st.snapshot()["n"] == n + d
+        else:
+            with pytest.raises(SimulationError, match="past its range"):
+                st.advance(1e-6, 1e-7)
+            assert st.snapshot()["n"] == n                # the refused step changed nothing
+
+
+@needs_cc
+def test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers(tmp_path, engine_alloc):
+    """The memory host's runs (every allocation failing in turn too) built with -fsanitize=address,undefined
+    (gcc's and clang's AddressSanitizer, LeakSanitizer and UBSan): no access outside a block, no leak (the heap
+    versions' plant_*_free too), no undefined arithmetic; and the same numbers as the plain build."""
+    run = _build_engine_alloc(tmp_path, ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                                         "-fno-omit-frame-pointer"))
+    total = engine_alloc(0)["allocations"]
+    for k in range(total + 1):
+        assert run(k) == engine_alloc(k), k
