@@ -127,15 +127,25 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
                             "compiled engine, quick and broad ones first (left out: the loader, cache, fake-compiler "
                             "and Python-only tests: a C mutant changes them only by not compiling, which every test "
                             "kept catches); the survivors run again with test_native_fmu.py and test_friction.py "
-                            "(the native FMU compiles the same file; the pythonfmu FMUs it is compared with are "
-                            "built once beforehand from the unmutated tree, FFC_TEST_FMU_DIR)")
+                            "(the native FMU compiles the same file; the tests of other hosts, builds and the "
+                            "model description left out, see C_SECOND_DESELECT)")
 C_SECOND = ("tests/test_native_fmu.py", "tests/test_friction.py")
-C_SECOND_DESELECT: tuple[str, ...] = ()
-#: CPU seconds a mutant's pytest may take (the unmutated test_engine.py selection takes about 8, the second stage
-#: about 25), and a wall-clock backstop for a machine under load
-C_CPU_LIMIT_S = 120
+#: left out of the second stage (it runs for every survivor of the first, 25 s of CPU whole): the tests that build
+#: another FMU or host around the same engine (the linear FMU and a model file through the CLI, the C host and the
+#: sources alone), read the model description or the binary's symbols, or run the pythonfmu plant and the
+#: controller beside the native plant; the native plant's own runs through fmpy are kept (friction, linear part,
+#: irregular steps, noise, the reference CSV, get/set/serialized state, two instances, reset, refusals)
+_N = "tests/test_native_fmu.py::"
+C_SECOND_DESELECT: tuple[str, ...] = tuple(_N + t for t in (
+    "test_linear_fmu_is_the_model", "test_any_model_file_through_the_cli", "test_fmpy_validate_finds_no_problems",
+    "test_model_description_keeps_the_contract", "test_c_host_without_python_reproduces_the_reference",
+    "test_sources_alone_compile_to_the_same_plant", "test_binary_exports_exactly_the_fmi2_functions",
+    "test_native_matches_the_pythonfmu_plant_fmu", "test_variables_match_the_pythonfmu_plant_fmu",
+    "test_controller_learns_on_the_native_plant_through_cosim"))
+#: CPU seconds a mutant's pytest may take (the unmutated test_engine.py selection takes about 12, the second stage
+#: about 10), and a wall-clock backstop for a machine under load
+C_CPU_LIMIT_S = 60
 C_WALL_LIMIT_S = 1800
-C_FMU_DIR: dict[str, str] = {}      # "path": the prebuilt test FMUs (main() builds them before the C run)
 
 #: mutation types left out: the letter case and XX-wrapping of message strings (the error tests check the
 #: value and what was expected in each message, not its typography)
@@ -756,8 +766,6 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
         _copy_repository(base)
         base_env = _env(base, C_TARGET)
         base_env["FFCORE_ENGINE"] = "c"
-        if C_FMU_DIR.get("path"):
-            base_env["FFC_TEST_FMU_DIR"] = C_FMU_DIR["path"]
         todo = [(k, m) for k, m in keyed if not _final(done.get(k))]
         print(f"  {len(keyed)} C mutants, {len(keyed) - len(todo)} done already in the log, {children} worker(s)",
               flush=True)
@@ -903,9 +911,6 @@ def main(argv=None) -> int:
             load = _load()
             print(f"{name}: mutating (load {load}) ...", flush=True)
             if name == C_TARGET.name:
-                if fmu_dir is None:
-                    fmu_dir = _fmu_dir()
-                C_FMU_DIR["path"] = str(fmu_dir)
                 o = run_c(keep=args.keep, limit=args.c_limit, children=args.children, log=args.c_log,
                           only=listed(name) if args.survivors else None)
             else:
