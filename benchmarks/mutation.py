@@ -782,7 +782,8 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
             batch = [(k, m) for k, m in keyed
                      if (stage == 1 and k not in done) or (stage == 2 and not _final(done.get(k)))]
             print(f"  stage {stage}: {len(batch)} mutants", flush=True)
-            with ThreadPoolExecutor(max_workers=children) as pool:
+            pool = ThreadPoolExecutor(max_workers=children)
+            try:                                       # interrupted: the mutants not started yet are dropped
                 futures = [pool.submit(_run_c_mutant, base, lines, m, base_env, keep, stage) for _, m in batch]
                 for n, fut in enumerate(as_completed(futures)):
                     row = fut.result()
@@ -792,6 +793,8 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
                             fh.write(json.dumps(row) + "\n")
                     print(f"  stage {stage} {n + 1}/{len(batch)} line {row['line']} {row['what']}: {row['status']} "
                           f"{row['by']} ({row['seconds']:.0f} s, load {_load()})", flush=True)
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
     finally:
         if not keep:
             shutil.rmtree(base, ignore_errors=True)
