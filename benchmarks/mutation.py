@@ -92,7 +92,8 @@ _E = "tests/test_engine.py::"
 C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t for t in (
     "test_a_biproper_model_keeps_its_feedthrough_in_both_engines",
     "test_the_engine_allocates_through_the_callers_allocator_and_releases_everything",
-    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[linear]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[37-linear]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[32-linear]",
     "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[friction]",
     "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[linear]",
     "test_non_finite_state_is_the_same_error_from_both",
@@ -122,7 +123,8 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
     "test_compiled_equals_pure_python_on_random_parameters_and_models",
     "test_any_split_of_time_gives_the_same_doubles_on_both",
     "test_compiled_equals_pure_python_on_the_paper_stage[hardware-like]",
-    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[friction]")),
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[37-friction]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[32-friction]")),
                   why_tests="each mutant compiled in its own copy of the repository; test_engine.py's tests of the "
                             "compiled engine, quick and broad ones first (left out: the loader, cache, fake-compiler "
                             "and Python-only tests: a C mutant changes them only by not compiling, which every test "

@@ -460,28 +460,29 @@ def test_the_friction_transition_at_expm3s_scaling_boundary(paper_model, d100, a
     np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
 
 
-def _many_modes():
-    """37 poles (18 lightly to well damped pairs from 2e3 to 8e4 rad/s and a real one), 4 zeros, DC gain 1:
-    more modes than one of the C engine's chunks of 16 (plant_engine.c: PLANT_CHUNK), so its sums and steps run
-    over three chunks, the last one short."""
-    wn = np.geomspace(2e3, 8e4, 18)
-    zeta = np.linspace(0.02, 0.5, 18)
-    pairs = -zeta * wn + 1j * wn * np.sqrt(1 - zeta**2)
-    poles = np.r_[pairs, pairs.conj(), -5e3]
+def _many_modes(pairs: int, real: bool):
+    """`pairs` lightly to well damped pole pairs from 2e3 to 8e4 rad/s (and a real pole), 4 zeros, DC gain 1:
+    more modes than one of the C engine's chunks of 16 (plant_engine.c: PLANT_CHUNK), so that its sums and steps
+    run over several chunks: 37 modes end on a short chunk, 32 on two whole ones."""
+    wn = np.geomspace(2e3, 8e4, pairs)
+    zeta = np.linspace(0.02, 0.5, pairs)
+    poles = -zeta * wn + 1j * wn * np.sqrt(1 - zeta**2)
+    poles = np.r_[poles, poles.conj(), [-5e3] if real else []]
     zeros = np.array([-3e4, -6e4, complex(-2e4, 5e4), complex(-2e4, -5e4)])
     k = np.real(np.prod(-poles) / np.prod(-zeros))
-    return ContinuousModel.from_zpk(poles, zeros, k, name="37 modes")
+    return ContinuousModel.from_zpk(poles, zeros, k, name=f"{poles.size} modes")
 
 
 @needs_cc
 @pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
-def test_more_modes_than_a_chunk_give_the_same_doubles_on_both(params):
-    model = _many_modes()
+@pytest.mark.parametrize("pairs, real", [(18, True), (16, False)], ids=["37", "32"])
+def test_more_modes_than_a_chunk_give_the_same_doubles_on_both(params, pairs, real):
+    model = _many_modes(pairs, real)
     u = np.r_[np.zeros(3), np.linspace(0, 2e-4, 20), np.full(10, 2e-4)]
     c, py = both(model, params.with_values(mode_frequency_shift=0.0, mode_damping_scale=1.0), u, 1e-5)
     assert_same_record(c, py)
     assert model.dc_gain == pytest.approx(1.0, rel=1e-9)     # k = prod(-p) / prod(-z)
-    assert np.count_nonzero(c.true_position) > 20          # the modes moved (relative degree 33: slowly)
+    assert np.count_nonzero(c.true_position) > 20          # the modes moved (relative degree >= 28: slowly)
 
 
 # --------------------------------------------------------------------------- the engine's memory (a C host)
