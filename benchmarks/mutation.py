@@ -118,6 +118,7 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
     "test_a_delay_of_one_quantum_is_queued_as_any_other[friction]",
     "test_a_delay_of_one_quantum_is_queued_as_any_other[linear]",
     "test_the_friction_transition_at_expm3s_scaling_boundary",
+    "test_a_full_step_cache_gives_the_same_doubles_on_both",
     "test_a_failed_allocation_is_reported_and_leaks_nothing",
     "test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers",
     "test_compiled_equals_pure_python_on_random_parameters_and_models",

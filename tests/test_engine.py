@@ -535,6 +535,7 @@ def test_the_engine_allocates_through_the_callers_allocator_and_releases_everyth
     assert r["allocations"] >= 8            # model, 3 states, cache, the delay queue grown twice (8 -> 16 -> 32)
     assert (r["releases"], r["outstanding"], r["foreign"], r["memory"], r["other"]) == (r["allocations"], 0, 0, 0, 0)
     assert r["same"] == 1                   # the copied and the set state step as the original
+    assert r["run_same"] == 1               # plant_run's record is the stepped one
     assert r["position"] == r["heap_position"] == _alloc_scenario_oracle() != 0.0
 
 
@@ -586,3 +587,22 @@ def test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitiz
     total = engine_alloc(0)["allocations"]
     for k in range(total + 1):
         assert run(k) == engine_alloc(k), k
+
+
+@needs_cc
+def test_a_full_step_cache_gives_the_same_doubles_on_both(paper_model):
+    """The C engine caches 32 step durations (PLANT_CACHE_SLOTS) and computes any other into a scratch block:
+    40 distinct short steps first fill it, then whole sub-steps and the pieces a delayed command cuts come from
+    the scratch block in one call (a delay of 3.4 sub-steps: whole sub-steps come before the cut). The Python
+    twin (a dict of 4096) gives the same doubles."""
+    out = {}
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(input_delay_s=4.3e-6), engine=engine)
+        st, y = pl.start(), []
+        for k in range(1, 41):
+            st.advance(0.0, k * pl._quantum)
+        for k in range(30):
+            st.advance(1e-6 * (k % 4), 1e-5)
+            y.append((st.position, st.velocity))
+        out[engine] = y
+    assert out["c"] == out["python"]

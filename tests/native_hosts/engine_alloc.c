@@ -7,13 +7,15 @@
  * Builds a 2-mode stage with friction and an input delay through plant_model_init, plant_state_init and
  * plant_cache_init with a counting allocator, gives it a new command every microsecond for 30 us (25 of
  * them waiting in the delay queue at once: the queue grows from 8 to 32 entries), copies the state,
- * sets a third state from plant_state_get's arrays, steps all three on, and releases everything. The
+ * sets a third state from plant_state_get's arrays, steps all three on, runs a whole record with plant_run
+ * against the same record stepped (the step cache cleared between), and releases everything. The
  * same run through the heap versions (plant_model_new ..., the default allocator) gives the reference
  * position. Prints one line of "name value" pairs:
  *   allocations A releases R outstanding O foreign F memory M other X position P heap_position H same S
  * (outstanding: allocated and never released; foreign: released but never allocated here, or twice;
  * memory: calls that returned PLANT_MEMORY; other: calls that returned another code than OK or MEMORY;
- * same: the three states' positions agree with each other).
+ * same: the three states' positions agree with each other; run_same: plant_run's record of a whole command, into
+ * arrays of exactly its length, is the record stepped with plant_advance after plant_cache_clear).
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -86,6 +88,35 @@ static int note(int rc)
     return rc;
 }
 
+/* plant_run over a whole record from rest, into arrays of exactly its length, against the same record stepped
+ * with plant_advance (a forgotten cache, plant_cache_clear, in between): 1 when every sample agrees */
+static int whole_run(const PlantModel *m, PlantState *a, PlantState *b, PlantStepCache *cache)
+{
+    enum { COUNT = 60 };
+    double *u = malloc(COUNT * sizeof(double)), *y = malloc(COUNT * sizeof(double));
+    double *v = malloc(COUNT * sizeof(double)), *ym = malloc(COUNT * sizeof(double));
+    long long k, done = -1, d = plant_quanta(m, 1e-5);
+    int same;
+    for (k = 0; k < COUNT; k++) {
+        u[k] = k < 5 ? 0.0 : 1e-6 * (double)(k % 7);
+    }
+    plant_state_reset(a);
+    plant_state_reset(b);
+    same = note(plant_run(m, a, cache, u, COUNT, d, NULL, y, v, ym, &done)) == PLANT_OK && done == COUNT;
+    plant_cache_clear(cache);
+    for (k = 0; k < COUNT; k++) {
+        same = same && y[k] == plant_position(m, b) && v[k] == plant_velocity(m, b)
+               && ym[k] == plant_measure(m, y[k], 0.0);
+        note(plant_advance(m, b, cache, u[k], d));
+    }
+    same = same && plant_position(m, a) == plant_position(m, b);
+    free(u);
+    free(y);
+    free(v);
+    free(ym);
+    return same;
+}
+
 int main(int argc, char **argv)
 {
     PlantAllocator alloc = {counting_allocate, counting_release};
@@ -97,7 +128,7 @@ int main(int argc, char **argv)
     PlantScalars s;
     double z_re[2], z_im[2], pend_u[64], pos = 0.0, heap_pos = 0.0;
     long long pend_at[64], d;
-    int k, ok_m, ok_s, ok_s2, ok_s3, ok_c, same = 1;
+    int k, ok_m, ok_s, ok_s2, ok_s3, ok_c, same = 1, run_same = 0;
     PlantModel *hm;
     PlantState *hs;
     PlantStepCache *hc;
@@ -130,6 +161,7 @@ int main(int argc, char **argv)
                 pos = plant_position(&m, &st);
             }
         }
+        run_same = whole_run(&m, &st2, &st3, &cache);
     }
     if (ok_c) {
         plant_cache_release(&cache);
@@ -168,7 +200,7 @@ int main(int argc, char **argv)
     plant_model_free(hm);
 
     printf("allocations %d releases %d outstanding %d foreign %d memory %d other %d position %.17g "
-           "heap_position %.17g same %d\n", n_alloc, n_release, n_live, n_foreign, n_memory, n_other, pos, heap_pos,
-           same);
+           "heap_position %.17g same %d run_same %d\n", n_alloc, n_release, n_live, n_foreign, n_memory, n_other, pos,
+           heap_pos, same, run_same);
     return 0;
 }
