@@ -109,12 +109,14 @@ def test_compiled_equals_pure_python_on_random_parameters_and_models(paper_model
 
 
 @needs_cc
-def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci_command):
-    """Random cuts inside every sample: both backends agree exactly, and with the unsplit record to rounding."""
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci_command, params):
+    """Random cuts inside every sample: both backends agree exactly, and with the unsplit record to rounding
+    (without friction too: each cut is a step duration of its own, hundreds of them in the step cache)."""
     u = aci_command[:250]
     out = {}
     for engine in ("c", "python"):
-        pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine)
+        pl = PhysicalPlant(paper_model, params, engine=engine)
         st, y, rng = pl.start(), [], np.random.default_rng(3)
         for uk in u:
             y.append(st.position)
@@ -124,7 +126,7 @@ def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci
                     st.advance(float(uk), float(b - a))
         out[engine] = np.array(y)
     np.testing.assert_array_equal(out["c"], out["python"])
-    whole = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python").simulate(u, d100.dt).true_position
+    whole = PhysicalPlant(paper_model, params, engine="python").simulate(u, d100.dt).true_position
     assert np.max(np.abs(out["c"] - whole)) < 1e-13  # other steps, other roundings (measured 6e-15 m)
 
 
@@ -603,6 +605,22 @@ def test_a_full_step_cache_gives_the_same_doubles_on_both(paper_model):
             st.advance(0.0, k * pl._quantum)
         for k in range(30):
             st.advance(1e-6 * (k % 4), 1e-5)
+            y.append((st.position, st.velocity))
+        out[engine] = y
+    assert out["c"] == out["python"]
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_twenty_step_durations_in_turn_give_the_same_doubles_on_both(paper_model, params):
+    """20 durations taken in turn, four times: each one's transition is computed once into its cache slot and
+    read back three times, beside 19 others (the C engine's slots are contiguous blocks)."""
+    out = {}
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, params, engine=engine).start()
+        y = []
+        for k in range(80):
+            st.advance(1e-6 * (k % 3), 1e-6 * (k % 20 + 1) / 7)
             y.append((st.position, st.velocity))
         out[engine] = y
     assert out["c"] == out["python"]
