@@ -206,6 +206,36 @@ NOTES: dict[str, str] = {
     'f2005e6252': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
     'b02e90dbeb': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
     'e7c00cc109': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    # ffcore/engine/plant_engine.c (its own operator mutants, 17 Dec 2026)
+    'a9cc1c56e1': "equivalent: acc is set from the first chunk's first term (sum_terms with first = 1) before it is read",
+    '09e42658e3': "equivalent: acc is set from the first chunk's first term (sum_terms with first = 1) before it is read",
+    '90bc7f724b': "equivalent: no engine has 0 modes (PhysicalPlant refuses a model without poles: 'needs a model with poles'; the native plant is generated from its modal form)",
+    '8fb860d788': 'equivalent: at n - i0 == PLANT_CHUNK both branches give len = PLANT_CHUNK',
+    'b059db930c': 'equivalent: at n - i0 == PLANT_CHUNK both branches give len = PLANT_CHUNK',
+    '079b0a9f24': 'equivalent: n >= 1 (no engine without modes, see 90bc7f724b), where n > 0 and n >= 0 size the block alike',
+    '3267f8421f': 'equivalent: n_modes >= 1 (no engine without modes, see 90bc7f724b), where n_modes > 0 and n_modes >= 0 size the block alike',
+    '0ed7ccb7ef': "equivalent: a queue that has exactly the room asked for is reallocated at the same size and copied (the same entries in the same order): an allocation more, balanced (the memory host's tests count them)",
+    '837eeec2bc': 'equivalent: the queue doubles once more when the room asked for is a power of two: more room, the same entries',
+    '58ae720764': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are equal",
+    '7c920e2578': "equivalent: the branches differ only for |br| = |bi|, where bi/br and br/bi are both the same +-1 and each branch's products and sums are the other's up to exact sign changes (as the oracle's 99101da3d3)",
+    'b433e9a315': "equivalent: the norm is the largest column sum; taking a tie's equal sum again gives the same value",
+    'c98f779501': 'equivalent: the series converges long before its 40th term (at most 7 terms on 1200 transitions of 200 random parameter sets; about 16 for any matrix of norm 0.5): the 40th is never reached',
+    '8136a1dedc': "equivalent: '<' never holds for an entry whose term and sum are both 0 (the matrix's zero last row), so the series runs to its 40th term; past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)",
+    '2c4a9be28c': 'equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)',
+    'def2741b83': 'equivalent: without friction phi and gam (fr) are never read (plant_advance uses them only when friction is on)',
+    '30b0fff8de': "equivalent (speed only): every duration hashes to slot 0 and probes from there; the cache still returns each duration's own transition (or the scratch block's, computed afresh)",
+    '1e1e9a5598': 'equivalent: probe 32 is slot h again, already found neither free nor a match; the scratch block follows as before',
+    'ff46abb8da': "equivalent (speed only): the probes run down from h instead of up (unsigned arithmetic: 2^64 is a multiple of 32); the cache still returns each duration's own transition",
+    'e3c528b3a0': 'equivalent (speed only): no slot is ever filled (only a taken slot would be), so every transition is computed afresh into the scratch block and used at once, and `full` is never set (tr is the scratch block)',
+    'a13841b932': 'equivalent: the noise sample is 0.0 when noise_std_m = 0 (plant_run passes none: 0.0), and y + 0.0 is y (-0.0 becomes +0.0, equal)',
+    '3e71452f74': 'equivalent: rate is read only when have_rate is set, which happens only with rate',
+    '7236d27a4a': 'equivalent: with delay_ticks = 0 the added condition is n > PLANT_MAX_QUANTA, which the clock never reaches (every step is refused before it)',
+    '5ab0dc9960': "equivalent: a zero delay's queue entry is due at once (at s->n) and is taken off before the first step, setting u_now = u as the else branch does (the oracle's 50b9f0ed7a)",
+    '445f1b1a86': 'equivalent: at n_end == grid both choices make n_next the same number',
+    '5b017d0721': 'equivalent: a command due exactly at n_next makes n_next the same number',
+    '45861a6aeb': 'equivalent: the rate of a last step ending on the grid is computed but never read (the next call starts with have_rate = 0 and takes re_dot); modal_step_rate steps z as modal_step does',
+    'ba6964cba0': 'equivalent: rate then holds Re(cl . z) of the z just stepped after more steps, and it is read only at a grid instant, after the step that ended there computed it in both',
+    '71267e6fb4': 'equivalent: plant_run is given no noise only when noise_std_m = 0 (PhysicalPlant.simulate), and plant_measure adds the sample only when noise_std_m > 0: the 1.0 is never added',
     # ffcore/ilc.py (run of 17 Dec 2026)
     '1bcebd2320': "equivalent: an integer error record becomes float in the adjoint's filtering and the products "
                   "that follow (isfinite takes either)",
@@ -807,6 +837,24 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
     return _c_outcome([done[k] for k, _ in keyed], {k for k, _ in keyed}, only, time.monotonic() - t0, children)
 
 
+def report_c(log: Path) -> Outcome:
+    """The C run as far as `log` has it (an unfinished run): the counts of the mutants run, the survivors of the
+    first stage that the second has not run yet marked as such; nothing is counted for a mutant not run."""
+    source = (ROOT / C_TARGET.path).read_text(encoding="utf-8")
+    keys = {key_of(C_TARGET, f"line_{i + 1}", [f"-{old.rstrip()}", f"+{new.rstrip()}"])
+            for i, old, new, _ in c_mutants(source)}
+    done: dict[str, dict] = {}
+    for row in map(json.loads, filter(str.strip, log.read_text().splitlines())):
+        if row["key"] in keys:
+            done[row["key"]] = row
+    rows = list(done.values())
+    o = _c_outcome(rows, keys, None, sum(r["seconds"] for r in rows), 0)
+    first_only = sum(1 for r in rows if not _final(r))
+    note = (f"not finished: {len(rows)} of the {len(keys)} mutants run (stopped on {time.strftime('%d %b %Y')}), "
+            f"{first_only} survivors of the first stage not yet through the second; the score is of the mutants run")
+    return Outcome(C_TARGET, o.counts, o.survivors, o.seconds, o.mutants, note=note)
+
+
 def _c_outcome(rows: list[dict], keys: set, only: "Listed | None", seconds: float, children: int) -> Outcome:
     """The C run's counts and survivors (with `only`, the earlier run's counts with its listed mutants' new results)."""
     rows = sorted(rows, key=lambda r: (r["line"], r["what"]))
@@ -815,7 +863,8 @@ def _c_outcome(rows: list[dict], keys: set, only: "Listed | None", seconds: floa
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
         if r["status"] == "survived":
-            survivors.append((r["key"], f"line {r['line']} ({r['what']})", r["diff"], "survived"))
+            survivors.append((r["key"], f"line {r['line']} ({r['what']})", r["diff"],
+                              "survived" if _final(r) else "survived the first stage; the second not run yet"))
     if only is None:
         return Outcome(C_TARGET, counts, survivors, seconds, len(rows))
     merged = dict(only.counts)
@@ -841,8 +890,10 @@ def section(o: Outcome, load: str, workers: int = 1) -> str:
              + (f"; {o.note}." if o.note else f"; {o.seconds / 60:.1f} min at load {load} (nice -n {19 if o.target is C_TARGET else 10}, "
                                                f"{'one worker' if workers == 1 else f'{workers} workers'})."),
              "",
-             "Tests: " + ", ".join(f"`{t}`" for t in o.target.tests) + (f" ({o.target.why_tests})"
-                                                                       if o.target.why_tests else "") + ".", ""]
+             "Tests: " + (", ".join(f"`{t}`" for t in o.target.tests) if o.target is not C_TARGET else
+                          f"the {len(o.target.tests)} tests of `tests/test_engine.py` listed in C_TARGET "
+                          "(benchmarks/mutation.py)") + (f" ({o.target.why_tests})" if o.target.why_tests else "") + ".",
+             ""]
     if o.survivors:
         lines += ["| key | mutant | change | why it survives |", "|---|---|---|---|"]
         for key, name, diff, status in o.survivors:
@@ -898,6 +949,8 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the working copies (for mutmut browse)")
     ap.add_argument("--list", action="store_true", help="list the targets and exit")
     ap.add_argument("--c-limit", type=int, default=None, help="only the first N C mutants (a quick look)")
+    ap.add_argument("--c-report", type=Path, default=None, metavar="LOG",
+                    help="write the C section from an unfinished run's log (the mutants run only) and exit")
     ap.add_argument("--c-log", type=Path, default=None,
                     help="JSON lines of the C mutants' results, appended as they come; a run given the log of an "
                          "interrupted one keeps the results there and runs the rest")
@@ -909,6 +962,11 @@ def main(argv=None) -> int:
     if args.list:
         for t in [*TARGETS, C_TARGET]:
             print(f"{t.name:15s} {t.path:28s} {' '.join(t.tests)}")
+        return 0
+    if args.c_report is not None:
+        o = report_c(args.c_report)
+        update_doc(C_TARGET.name, section(o, _load(), args.children))
+        print(f"{C_TARGET.name}: {100 * o.score:.1f} % of the {o.mutants} run caught; docs/mutation.md updated")
         return 0
     names = args.modules or [*by_name, C_TARGET.name]
     unknown = [n for n in names if n not in by_name and n != C_TARGET.name]
