@@ -27,6 +27,7 @@ import difflib
 import hashlib
 import json
 import os
+import random
 import re
 import shutil
 import signal
@@ -817,6 +818,7 @@ def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path 
         for stage in (1, 2):
             batch = [(k, m) for k, m in keyed
                      if (stage == 1 and k not in done) or (stage == 2 and not _final(done.get(k)))]
+            random.Random(stage).shuffle(batch)        # an interrupted run has run a random sample of the file
             print(f"  stage {stage}: {len(batch)} mutants", flush=True)
             pool = ThreadPoolExecutor(max_workers=children)
             try:                                       # interrupted: the mutants not started yet are dropped
