@@ -168,6 +168,16 @@ def test_snapshots_are_plain_data_and_restore_across_backends(paper_model, d100,
     assert ya == yb
 
 
+def assert_friction_transition_is_scipys(om, tau, phi, gam):
+    """phi, gam of the friction path over tau against scipy's expm of the augmented matrix [[af, bf], 0] tau."""
+    M = np.zeros((3, 3))
+    M[:2, :2] = np.array(om.af) * tau
+    M[:2, 2] = np.array(om.bf) * tau
+    E = sla.expm(M)
+    np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
+
+
 def test_transitions_match_scipy(paper_model):
     """The engine's exact steps (Taylor expm, exp(lam tau)) against scipy's expm and numpy's exp."""
     pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python")
@@ -180,12 +190,7 @@ def test_transitions_match_scipy(paper_model):
         g_ref = (np.exp(lam * tau) - 1) / lam * b
         np.testing.assert_allclose(np.array(g_re) + 1j * np.array(g_im), g_ref, rtol=1e-12,
                                    atol=1e-16 * np.abs(b).max() * tau)
-        M = np.zeros((3, 3))
-        M[:2, :2] = np.array(om.af) * tau
-        M[:2, 2] = np.array(om.bf) * tau
-        E = sla.expm(M)
-        np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
-        np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
+        assert_friction_transition_is_scipys(om, tau, phi, gam)
 
 
 # --------------------------------------------------------------------------- bad input
@@ -454,12 +459,7 @@ def test_the_friction_transition_at_expm3s_scaling_boundary(paper_model, d100, a
     assert_same_record(c, py)
     om = PhysicalPlant(paper_model, params, engine="python")._oracle
     _, _, _, _, phi, gam = om.step(TICKS)
-    M = np.zeros((3, 3))
-    M[:2, :2] = np.array(om.af) * tau
-    M[:2, 2] = np.array(om.bf) * tau
-    E = sla.expm(M)
-    np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
-    np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
+    assert_friction_transition_is_scipys(om, tau, phi, gam)
 
 
 def _many_modes(pairs: int, real: bool):
