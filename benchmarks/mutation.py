@@ -4,8 +4,15 @@ Python modules: mutmut 3 (PyPI; ``pip install -e ".[mutation]"``), one module at
 that cover it, in a throw-away copy of the repository (nothing is written into the checkout but
 docs/mutation.md). The C plant engine (``ffcore/engine/plant_engine.c``): no maintained tool mutates C
 here, so :func:`c_mutants` writes operator mutants of its code lines (arithmetic, comparison, logical
-and increment operators, the constants 0.0/1.0/0.5, dropped ``break``) and each is compiled and run
-against tests/test_engine.py, which checks the C engine bit for bit against its Python twin.
+and increment operators, the constants 0.0/1.0/0.5, dropped ``break``) and each is compiled and run, in its
+own copy of the repository, against tests/test_engine.py's tests of the compiled engine (:data:`C_TARGET`,
+quick and broad ones first; they check the C engine bit for bit against its Python twin, and its memory
+through a counting allocator and the sanitizers), then its survivors against the native FMU's runs
+(:data:`C_SECOND`). ``--children N`` runs N mutants at once (threads, each driving one pytest process under
+a CPU limit), the first stage for every mutant before the second; ``--c-log FILE`` appends each result to
+FILE as it comes and takes the results already there (an interrupted run resumes), and ``--c-report FILE``
+writes the section of an unfinished run from its log: the mutants run, in a seeded random order, are a
+random sample of the file, and nothing is counted for those not run.
 
 A mutant is *killed* when a test fails (or times out) with it, *survived* when every selected test
 passes; the score is killed / (killed + survived + not covered). Every survivor is listed in
