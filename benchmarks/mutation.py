@@ -115,6 +115,8 @@ C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t
     "test_the_clock_range_ends_exactly_at_2_to_the_62_quanta[no-delay-c]",
     "test_the_clock_range_ends_exactly_at_2_to_the_62_quanta[delay-c]",
     "test_a_snapshot_with_another_number_of_modes_is_refused[c]",
+    "test_the_courant_number_is_the_closed_form_on_both[hardware-like]",
+    "test_the_courant_number_is_the_closed_form_on_both[viscous]",
     "test_compiled_equals_pure_python_on_the_paper_stage[linear]",
     "test_step_by_step_equals_the_whole_record",
     "test_snapshots_are_plain_data_and_restore_across_backends[c-python]",

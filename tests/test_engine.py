@@ -624,3 +624,16 @@ def test_twenty_step_durations_in_turn_give_the_same_doubles_on_both(paper_model
             y.append((st.position, st.velocity))
         out[engine] = y
     assert out["c"] == out["python"]
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, HARDWARE_LIKE.with_values(viscous_n_s_m=120.0, substep_s=1e-6)],
+                         ids=["hardware-like", "viscous"])
+def test_the_courant_number_is_the_closed_form_on_both(paper_model, params):
+    """substep_s * slope / mass with the law's largest slope (F_c + F_s) / v_c + b (docs/plant.md) and the servo's
+    mass k / (2 pi f)^2: what the native FMU refuses above 1 (plant_courant)."""
+    p = params
+    slope = (p.coulomb_n + p.stribeck_n) / p.stick_velocity_m_s + p.viscous_n_s_m
+    mass = p.servo_stiffness_n_m / (2 * math.pi * p.servo_bandwidth_hz) ** 2
+    pl = PhysicalPlant(paper_model, params, engine="c")
+    assert pl._engine.courant == pl._oracle.courant == pytest.approx(slope * p.substep_s / mass, rel=1e-14)
