@@ -232,6 +232,12 @@ NOTES: dict[str, str] = {
     'c98f779501': 'equivalent: the series converges long before its 40th term (at most 7 terms on 1200 transitions of 200 random parameter sets; about 16 for any matrix of norm 0.5): the 40th is never reached',
     '8136a1dedc': "equivalent: '<' never holds for an entry whose term and sum are both 0 (the matrix's zero last row), so the series runs to its 40th term; past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)",
     '2c4a9be28c': 'equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)',
+    '7c8fa9673c': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are "
+                  "equal: i < src->n_modes decides",
+    '52d17d7f48': "not told apart (the same doubles on every parameter set tested): the rule 'term <= 1e-18 / |sum|' is "
+                  "looser than 1e-18 |sum| only for entries below 1 in magnitude, and the friction matrix is nearly "
+                  "nilpotent (its terms shrink by |a01 a10 tau^2| ~ 2e-8 every two orders): the terms the looser rule "
+                  "leaves out are below half an ulp of their entries",
     'def2741b83': 'equivalent: without friction phi and gam (fr) are never read (plant_advance uses them only when friction is on)',
     '30b0fff8de': "equivalent (speed only): every duration hashes to slot 0 and probes from there; the cache still returns each duration's own transition (or the scratch block's, computed afresh)",
     '1e1e9a5598': 'equivalent: probe 32 is slot h again, already found neither free nor a match; the scratch block follows as before',
