@@ -232,6 +232,10 @@ NOTES: dict[str, str] = {
     'c98f779501': 'equivalent: the series converges long before its 40th term (at most 7 terms on 1200 transitions of 200 random parameter sets; about 16 for any matrix of norm 0.5): the 40th is never reached',
     '8136a1dedc': "equivalent: '<' never holds for an entry whose term and sum are both 0 (the matrix's zero last row), so the series runs to its 40th term; past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)",
     '2c4a9be28c': 'equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)',
+    '5b465aae44': "killed now by tests/test_engine.py::"
+                  "test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers (the memory host "
+                  "copies a queue of 16 into a fresh state, whose 16 entries it then fills exactly: the 17th written "
+                  "is past the block; checked by hand on the mutant)",
     '7c8fa9673c': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are "
                   "equal: i < src->n_modes decides",
     '52d17d7f48': "not told apart (the same doubles on every parameter set tested): the rule 'term <= 1e-18 / |sum|' is "

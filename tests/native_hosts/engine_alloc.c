@@ -6,7 +6,8 @@
  *
  * Builds a 2-mode stage with friction and an input delay through plant_model_init, plant_state_init and
  * plant_cache_init with a counting allocator, gives it a new command every microsecond for 30 us (25 of
- * them waiting in the delay queue at once: the queue grows from 8 to 32 entries), copies the state,
+ * them waiting in the delay queue at once: the queue grows from 8 to 32 entries), copies the state (once
+ * with 16 commands waiting, into a fresh state whose queue the copy fills exactly),
  * sets a third state from plant_state_get's arrays, steps all three on, runs a whole record with plant_run
  * against the same record stepped (the step cache cleared between), and releases everything. The
  * same run through the heap versions (plant_model_new ..., the default allocator) gives the reference
@@ -123,12 +124,12 @@ int main(int argc, char **argv)
     PlantModal modal = {2, LAM_RE, LAM_IM, B_RE, B_IM, C_RE, C_IM, 0.0};
     PlantParameters p = parameters();
     PlantModel m;
-    PlantState st, st2, st3;
+    PlantState st, st2, st3, st4;
     PlantStepCache cache;
     PlantScalars s;
     double z_re[2], z_im[2], pend_u[64], pos = 0.0, heap_pos = 0.0;
     long long pend_at[64], d;
-    int k, ok_m, ok_s, ok_s2, ok_s3, ok_c, same = 1, run_same = 0;
+    int k, ok_m, ok_s, ok_s2, ok_s3, ok_s4, ok_c, same = 1, run_same = 0;
     PlantModel *hm;
     PlantState *hs;
     PlantStepCache *hc;
@@ -142,11 +143,16 @@ int main(int argc, char **argv)
     ok_s = note(plant_state_init(&st, 2, &alloc)) == PLANT_OK;
     ok_s2 = note(plant_state_init(&st2, 2, &alloc)) == PLANT_OK;
     ok_s3 = note(plant_state_init(&st3, 2, &alloc)) == PLANT_OK;
+    ok_s4 = note(plant_state_init(&st4, 2, &alloc)) == PLANT_OK;
     ok_c = note(plant_cache_init(&cache, 2, &alloc)) == PLANT_OK;
-    if (ok_m && ok_s && ok_s2 && ok_s3 && ok_c) {
+    if (ok_m && ok_s && ok_s2 && ok_s3 && ok_c) { /* st4 is optional: its failure is one more MEMORY */
         d = plant_quanta(&m, 1e-6);
         for (k = 0; k < 30; k++) {
             note(plant_advance(&m, &st, &cache, 1e-6 * (k + 1), d));
+            if (k == 15 && ok_s4 && note(plant_state_copy(&st4, &st)) == PLANT_OK) {
+                /* 16 commands waiting: the copy's queue is exactly full (16 of 16) */
+                same = same && st4.s.n_pending == 16 && plant_position(&m, &st4) == plant_position(&m, &st);
+            }
         }
         if (note(plant_state_copy(&st2, &st)) == PLANT_OK && st.s.n_pending <= 64) {
             plant_state_get(&st, &s, z_re, z_im, pend_at, pend_u);
@@ -165,6 +171,9 @@ int main(int argc, char **argv)
     }
     if (ok_c) {
         plant_cache_release(&cache);
+    }
+    if (ok_s4) {
+        plant_state_release(&st4);
     }
     if (ok_s3) {
         plant_state_release(&st3);
