@@ -236,6 +236,8 @@ NOTES: dict[str, str] = {
                   "test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers (the memory host "
                   "copies a queue of 16 into a fresh state, whose 16 entries it then fills exactly: the 17th written "
                   "is past the block; checked by hand on the mutant)",
+    '218f0659e1': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are "
+                  "equal: i < dst->n_modes decides",
     '7c8fa9673c': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are "
                   "equal: i < src->n_modes decides",
     '52d17d7f48': "not told apart (the same doubles on every parameter set tested): the rule 'term <= 1e-18 / |sum|' is "
