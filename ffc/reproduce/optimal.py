@@ -12,7 +12,7 @@ from ffcore import ContinuousModel, zoh
 from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.spec import Spec
 
-from ..optimum import band_bound_s, optimal_entry
+from ..optimum import optimal_entry, other_rate, start_band_bounds
 from ..parallel import Background
 
 __all__ = ["OptimalSection", "Pending", "run", "start", "other_rate"]
@@ -41,14 +41,12 @@ class OptimalSection:
                                "solve_time_s": self.other.solve_time_s}}
 
 
-def _solve(spec: Spec, model: ContinuousModel, rate: float) -> OptimalResult:
+def _solve(spec: Spec, model: ContinuousModel, rate: float, *, polish: bool = True,
+           guess_s: float | None = None) -> OptimalResult:
+    """The optimum at `rate`; ``polish=False`` for its time alone (the other rate's command is not reported);
+    `guess_s` saves LPs, the answer does not depend on it."""
     return minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                            a_max=spec.a_max_m_s2)
-
-
-def other_rate(spec: Spec) -> float:
-    """The second sample rate of the section: 200 kHz, or 100 kHz when the spec's is 200 kHz."""
-    return 200e3 if spec.sample_rate_hz != 200e3 else 100e3
+                            a_max=spec.a_max_m_s2, polish=polish, guess_s=guess_s)
 
 
 @dataclass
@@ -59,33 +57,57 @@ class Pending:
     spec: Spec
     result: OptimalResult
     other_rate_hz: float
-    _other: object        # a Future of the other rate's OptimalResult
-    _band: object         # a Future of the band bound at the spec's rate
-    _other_band: object   # a Future of the band bound at the other rate
+    _background: Background
+    _other: object               # a Future of the other rate's OptimalResult
+    _bands: tuple | None = None  # Futures of the band bounds at the spec's rate and at the other
+    first: object = None         # what start's `first` returned
+
+    def bounds(self) -> None:
+        """Queue the band bounds in the background (after whatever was queued since :func:`start`: nothing
+        waits for them before :meth:`section`), unless :func:`start` was given them on their way."""
+        if self._bands is None:
+            self._bands = start_band_bounds(self.spec, self._background)
 
     def section(self) -> OptimalSection:
-        """Wait for the other rate and the bound, and assemble the section."""
-        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=self._band.result(),
+        """Wait for the other rate and the bounds, and assemble the section."""
+        self.bounds()
+        band, other_band = self._bands
+        return OptimalSection(spec=self.spec, result=self.result, band_bound_s=band.result(),
                               exact_stop_s=self.spec.profile("trapezoid").duration_s,
                               other_rate_hz=self.other_rate_hz, other=self._other.result(),
-                              other_band_bound_s=self._other_band.result())
+                              other_band_bound_s=other_band.result())
 
 
-def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print) -> Pending:
-    """The optimum at the spec's rate here; at :func:`other_rate` and the band bounds in `background`
-    (the other core), at the same time."""
+def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print,
+          bounds: tuple | None = None, search=None, first=None) -> Pending:
+    """The optimum at the spec's rate here; at :func:`other_rate` in `background` (the other core), at the
+    same time. The band bounds: `bounds` (:func:`ffc.optimum.start_band_bounds`'s futures), else they follow in
+    `background` (:meth:`Pending.bounds`).
+
+    `search`: a future of the spec rate's LPs already solved elsewhere (:func:`ffc.optimum.search_spec_rate`),
+    verified here. `first`: called with the spec rate's result as soon as it exists (it queues work that
+    needs it: :attr:`Pending.first` is what it returns); with `search`, before the other rate's LP is queued,
+    which this process then does not wait behind.
+    """
     rate = other_rate(spec)
     progress(f"beyond the paper: minimum settling time by LP at {spec.sample_rate_hz / 1e3:g} kHz"
              + (f" (and at {rate / 1e3:g} kHz on the other core)" if background.enabled else ""))
-    # no guess from this rate's optimum for the other (it would save LPs there, but serialise the two searches)
-    other_spec = replace(spec, sample_rate_hz=rate)
-    other = background.submit(_solve, other_spec, model, rate)
-    other_band = background.submit(band_bound_s, other_spec, rate)
-    band = background.submit(band_bound_s, spec, spec.sample_rate_hz)
-    r = _solve(spec, model, spec.sample_rate_hz)
+    then = first or (lambda _r: None)
+    guess = None
+    if search is not None:
+        r = search.result().result()
+        queued = then(r)
+        guess = r.settle_s if r.feasible else None
+    # this rate's optimum is the other's guess when it is known already (4 of 14 LPs fewer at 200 kHz; not
+    # worth serialising the two searches otherwise); its command is not reported: its time alone (no polish)
+    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, polish=False, guess_s=guess)
+    if search is None:
+        r = _solve(spec, model, spec.sample_rate_hz)
+        queued = then(r)
     progress(f"  settle {r.settle_s * 1e3:.3f} ms, {r.infeasible_below_s * 1e3:.3f} ms certified infeasible "
              f"({r.n_lp_solves} LPs, {r.solve_time_s:.1f} s)")
-    return Pending(spec=spec, result=r, other_rate_hz=rate, _other=other, _band=band, _other_band=other_band)
+    return Pending(spec=spec, result=r, other_rate_hz=rate, _background=background, _other=other, _bands=bounds,
+                   first=queued)
 
 
 def run(spec: Spec, model: ContinuousModel, *, progress=print) -> OptimalSection:
