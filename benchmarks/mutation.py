@@ -4,8 +4,15 @@ Python modules: mutmut 3 (PyPI; ``pip install -e ".[mutation]"``), one module at
 that cover it, in a throw-away copy of the repository (nothing is written into the checkout but
 docs/mutation.md). The C plant engine (``ffcore/engine/plant_engine.c``): no maintained tool mutates C
 here, so :func:`c_mutants` writes operator mutants of its code lines (arithmetic, comparison, logical
-and increment operators, the constants 0.0/1.0/0.5, dropped ``break``) and each is compiled and run
-against tests/test_engine.py, which checks the C engine bit for bit against its Python twin.
+and increment operators, the constants 0.0/1.0/0.5, dropped ``break``) and each is compiled and run, in its
+own copy of the repository, against tests/test_engine.py's tests of the compiled engine (:data:`C_TARGET`,
+quick and broad ones first; they check the C engine bit for bit against its Python twin, and its memory
+through a counting allocator and the sanitizers), then its survivors against the native FMU's runs
+(:data:`C_SECOND`). ``--children N`` runs N mutants at once (threads, each driving one pytest process under
+a CPU limit), the first stage for every mutant before the second; ``--c-log FILE`` appends each result to
+FILE as it comes and takes the results already there (an interrupted run resumes), and ``--c-report FILE``
+writes the section of an unfinished run from its log: the mutants run, in a seeded random order, are a
+random sample of the file, and nothing is counted for those not run.
 
 A mutant is *killed* when a test fails (or times out) with it, *survived* when every selected test
 passes; the score is killed / (killed + survived + not covered). Every survivor is listed in
@@ -27,8 +34,10 @@ import difflib
 import hashlib
 import json
 import os
+import random
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -87,10 +96,80 @@ TARGETS = [
                      "tests/test_cosim.py::test_recorded_tracking_error_is_y_minus_y_star_sample_by_sample"
                      "[StagePlant-ILCController-python]")),
 ]
-C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", ("tests/test_engine.py",),
-                  why_tests="each mutant compiled; the survivors of test_engine.py run again with "
-                            "test_native_fmu.py and test_friction.py (the native FMU compiles the same file)")
+#: the C engine's tests: test_engine.py's tests of the compiled engine, the quick ones that cover the most paths
+#: first, those that need no feedforward design (the ACI command, 1.5 s) before those that do (pytest runs them
+#: in this order and stops at the first failure): the biproper linear path, the memory host (friction, delay queue,
+#: copies), more modes than a chunk, snapshots, errors, then the paper's stage with the ACI command, the delays,
+#: and the long random and split-time ones. Left out,
+#: because no C mutant can change their outcome but by not compiling, which every test kept catches: the loader,
+#: cache-key and fake-compiler tests, the Python-only ones, and two processes compiling at once (3 s; it checks
+#: the cache file, not the engine). A test added to test_engine.py must be added here to count.
+_E = "tests/test_engine.py::"
+C_TARGET = Target("plant_engine.c", "ffcore/engine/plant_engine.c", tuple(_E + t for t in (
+    "test_a_biproper_model_keeps_its_feedthrough_in_both_engines",
+    "test_the_engine_allocates_through_the_callers_allocator_and_releases_everything",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[37-linear]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[32-linear]",
+    "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[friction]",
+    "test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both[linear]",
+    "test_non_finite_state_is_the_same_error_from_both",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_re-friction]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_re-linear]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_im-friction]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[z_im-linear]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[xf-friction]",
+    "test_a_non_finite_mode_is_the_same_error_from_both[xf-linear]",
+    "test_steps_past_the_clock_range_are_refused[c]",
+    "test_the_clock_range_ends_exactly_at_2_to_the_62_quanta[no-delay-c]",
+    "test_the_clock_range_ends_exactly_at_2_to_the_62_quanta[delay-c]",
+    "test_a_snapshot_with_another_number_of_modes_is_refused[c]",
+    "test_the_courant_number_is_the_closed_form_on_both[hardware-like]",
+    "test_the_courant_number_is_the_closed_form_on_both[viscous]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[linear]",
+    "test_step_by_step_equals_the_whole_record",
+    "test_snapshots_are_plain_data_and_restore_across_backends[c-python]",
+    "test_snapshots_are_plain_data_and_restore_across_backends[python-c]",
+    "test_snapshots_are_plain_data_and_restore_across_backends[c-c]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[no-delay]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[one-sample-delay]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[noise-quantization]",
+    "test_a_delay_of_one_quantum_is_queued_as_any_other[friction]",
+    "test_a_delay_of_one_quantum_is_queued_as_any_other[linear]",
+    "test_the_friction_transition_at_expm3s_scaling_boundary",
+    "test_a_full_step_cache_gives_the_same_doubles_on_both",
+    "test_twenty_step_durations_in_turn_give_the_same_doubles_on_both[friction]",
+    "test_twenty_step_durations_in_turn_give_the_same_doubles_on_both[linear]",
+    "test_a_failed_allocation_is_reported_and_leaks_nothing",
+    "test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers",
+    "test_compiled_equals_pure_python_on_random_parameters_and_models",
+    "test_any_split_of_time_gives_the_same_doubles_on_both[friction]",
+    "test_any_split_of_time_gives_the_same_doubles_on_both[linear]",
+    "test_compiled_equals_pure_python_on_the_paper_stage[hardware-like]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[37-friction]",
+    "test_more_modes_than_a_chunk_give_the_same_doubles_on_both[32-friction]")),
+                  why_tests="each mutant compiled in its own copy of the repository; test_engine.py's tests of the "
+                            "compiled engine, quick and broad ones first (left out: the loader, cache, fake-compiler "
+                            "and Python-only tests: a C mutant changes them only by not compiling, which every test "
+                            "kept catches); the survivors run again with test_native_fmu.py and test_friction.py "
+                            "(the native FMU compiles the same file; the tests of other hosts, builds and the "
+                            "model description left out, see C_SECOND_DESELECT)")
 C_SECOND = ("tests/test_native_fmu.py", "tests/test_friction.py")
+#: left out of the second stage (it runs for every survivor of the first, 25 s of CPU whole): the tests that build
+#: another FMU or host around the same engine (the linear FMU and a model file through the CLI, the C host and the
+#: sources alone), read the model description or the binary's symbols, or run the pythonfmu plant and the
+#: controller beside the native plant; the native plant's own runs through fmpy are kept (friction, linear part,
+#: irregular steps, noise, the reference CSV, get/set/serialized state, two instances, reset, refusals)
+_N = "tests/test_native_fmu.py::"
+C_SECOND_DESELECT: tuple[str, ...] = tuple(_N + t for t in (
+    "test_linear_fmu_is_the_model", "test_any_model_file_through_the_cli", "test_fmpy_validate_finds_no_problems",
+    "test_model_description_keeps_the_contract", "test_c_host_without_python_reproduces_the_reference",
+    "test_sources_alone_compile_to_the_same_plant", "test_binary_exports_exactly_the_fmi2_functions",
+    "test_native_matches_the_pythonfmu_plant_fmu", "test_variables_match_the_pythonfmu_plant_fmu",
+    "test_controller_learns_on_the_native_plant_through_cosim"))
+#: CPU seconds a mutant's pytest may take (the unmutated test_engine.py selection takes about 12, the second stage
+#: about 10), and a wall-clock backstop for a machine under load
+C_CPU_LIMIT_S = 60
+C_WALL_LIMIT_S = 1800
 
 #: mutation types left out: the letter case and XX-wrapping of message strings (the error tests check the
 #: value and what was expected in each message, not its typography)
@@ -113,6 +192,80 @@ NOTES: dict[str, str] = {
                   "+0.0, equal)",
     '89a0b6f8fc': "equivalent: noise is None exactly when std = 0 (PhysicalPlant.simulate), and measure() adds the "
                   "noise sample only when std > 0: the 1.0 is never added",
+    # ffcore/engine/oracle.py, the rest of its survivors (17 Dec 2026)
+    '99101da3d3': "equivalent: the branches differ only for |br| = |bi|, where bi/br and br/bi are both the same +-1 and each branch's products and sums are the other's up to exact sign changes: the same doubles",
+    '2db3809c0b': "equivalent: the norm is the largest column sum; taking a tie's equal sum again gives the same value",
+    '7d1a7c70e3': 'equivalent: matmul overwrites every entry of its output before returning it',
+    '57d8cb18b5': "equivalent: the product's rows get a fourth entry that nothing reads (every loop runs over range(3))",
+    '7888e688df': 'equivalent: the product gets a fourth row that nothing reads (every loop runs over range(3))',
+    '355d804f5b': "equivalent: the identity's rows get a fourth entry that nothing reads (every loop runs over range(3))",
+    '7733b842ba': 'equivalent: the identity gets a fourth row of zeros that nothing reads (every loop runs over range(3))',
+    'f751ea4be2': "equivalent: the series converges long before its 40th term (at most 7 terms on 1200 transitions of 200 random parameter sets of tests/test_engine.py's generator, the friction matrix being nearly nilpotent; about 16 for any matrix of norm 0.5): a 41st term is never reached",
+    '7c793ff191': "equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16), so summing on to the 40th term leaves every double of the sum as it is (the C engine breaks at convergence: tests/test_engine.py's bit-for-bit records agree)",
+    '5f5f58a066': "equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16), so summing on to the 40th term leaves every double of the sum as it is (the C engine breaks at convergence: tests/test_engine.py's bit-for-bit records agree)",
+    'b58ba63106': "equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16), so summing on to the 40th term leaves every double of the sum as it is (the C engine breaks at convergence: tests/test_engine.py's bit-for-bit records agree)",
+    '9af884e934': "equivalent: '<' never holds for an entry whose term and sum are both 0 (the matrix's zero last row), so the series runs to its 40th term; past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16), so summing on to the 40th term leaves every double of the sum as it is (the C engine breaks at convergence: tests/test_engine.py's bit-for-bit records agree)",
+    'ff0f400f45': "equivalent: the plant passes numpy's eig results, float or complex; .real and .imag of a float array are its values and zeros, the same lists",
+    'b3bfb760e1': "equivalent: the plant passes numpy's eig results, float or complex; .real and .imag of a float array are its values and zeros, the same lists",
+    '122b18ee21': 'equivalent: run is called only for a record of at least one sample (PhysicalPlant.simulate returns an empty record itself), whose first step sets the code',
+    'a8e140fba1': 'equivalent: af[0][0] is 0.0, and 0.0 / tau = 0.0 * tau = 0.0',
+    '0e5c63c3af': 'equivalent: bf[0] is 0.0, and 0.0 / tau = 0.0 * tau = 0.0',
+    '50b9f0ed7a': "equivalent: a zero delay's queue entry is due at once (at self.n) and is taken off before the first step, setting u_now = u as the else branch does; the queue is empty again when advance returns",
+    '4544b09c68': "equivalent: grid is read only when friction is on (on_grid's and the test), and then set first",
+    '737692794f': 'equivalent: at n_end == grid both choices make n_next the same number',
+    'fe5396b0de': 'equivalent: a command due exactly at n_next makes n_next the same number',
+    '663da19d59': "equivalent: a snapshot's numbers (floats, or ints from a hand-written file) give the same values: an int becomes float in the first product with it (and 0 == 0.0 in the snapshot's comparison)",
+    'e9628c5067': "equivalent: a snapshot's numbers (floats, or ints from a hand-written file) give the same values: an int becomes float in the first product with it (and 0 == 0.0 in the snapshot's comparison)",
+    'dd76de3372': "equivalent: a snapshot's numbers (floats, or ints from a hand-written file) give the same values: an int becomes float in the first product with it (and 0 == 0.0 in the snapshot's comparison)",
+    '05c5a0bd73': "equivalent: a snapshot's numbers (floats, or ints from a hand-written file) give the same values: an int becomes float in the first product with it (and 0 == 0.0 in the snapshot's comparison)",
+    '0bde902abf': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    'c91b64118c': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    '1e41ef15ca': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    'f2005e6252': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    'b02e90dbeb': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    'e7c00cc109': 'equivalent: without friction phi and gam are never read (advance uses them only when friction is on), and the step is not exposed',
+    # ffcore/engine/plant_engine.c (its own operator mutants, 17 Dec 2026)
+    'a9cc1c56e1': "equivalent: acc is set from the first chunk's first term (sum_terms with first = 1) before it is read",
+    '09e42658e3': "equivalent: acc is set from the first chunk's first term (sum_terms with first = 1) before it is read",
+    '90bc7f724b': "equivalent: no engine has 0 modes (PhysicalPlant refuses a model without poles: 'needs a model with poles'; the native plant is generated from its modal form)",
+    '8fb860d788': 'equivalent: at n - i0 == PLANT_CHUNK both branches give len = PLANT_CHUNK',
+    'b059db930c': 'equivalent: at n - i0 == PLANT_CHUNK both branches give len = PLANT_CHUNK',
+    '079b0a9f24': 'equivalent: n >= 1 (no engine without modes, see 90bc7f724b), where n > 0 and n >= 0 size the block alike',
+    '3267f8421f': 'equivalent: n_modes >= 1 (no engine without modes, see 90bc7f724b), where n_modes > 0 and n_modes >= 0 size the block alike',
+    '0ed7ccb7ef': "equivalent: a queue that has exactly the room asked for is reallocated at the same size and copied (the same entries in the same order): an allocation more, balanced (the memory host's tests count them)",
+    '837eeec2bc': 'equivalent: the queue doubles once more when the room asked for is a power of two: more room, the same entries',
+    '58ae720764': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are equal",
+    '7c920e2578': "equivalent: the branches differ only for |br| = |bi|, where bi/br and br/bi are both the same +-1 and each branch's products and sums are the other's up to exact sign changes (as the oracle's 99101da3d3)",
+    'b433e9a315': "equivalent: the norm is the largest column sum; taking a tie's equal sum again gives the same value",
+    'c98f779501': 'equivalent: the series converges long before its 40th term (at most 7 terms on 1200 transitions of 200 random parameter sets; about 16 for any matrix of norm 0.5): the 40th is never reached',
+    '8136a1dedc': "equivalent: '<' never holds for an entry whose term and sum are both 0 (the matrix's zero last row), so the series runs to its 40th term; past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)",
+    '2c4a9be28c': 'equivalent: past convergence every further term of the series is below 1e-18 of its entry, far under half an ulp (1.1e-16): summing on to the 40th term leaves every double of the sum as it is (the Python twin breaks at convergence: the bit-for-bit records agree)',
+    '5b465aae44': "killed now by tests/test_engine.py::"
+                  "test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers (the memory host "
+                  "copies a queue of 16 into a fresh state, whose 16 entries it then fills exactly: the 17th written "
+                  "is past the block; checked by hand on the mutant)",
+    '218f0659e1': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are "
+                  "equal: i < dst->n_modes decides",
+    '7c8fa9673c': "equivalent: a copy is between two states of one model (the FMU's get/set state), whose n_modes are "
+                  "equal: i < src->n_modes decides",
+    '52d17d7f48': "not told apart (the same doubles on every parameter set tested): the rule 'term <= 1e-18 / |sum|' is "
+                  "looser than 1e-18 |sum| only for entries below 1 in magnitude, and the friction matrix is nearly "
+                  "nilpotent (its terms shrink by |a01 a10 tau^2| ~ 2e-8 every two orders): the terms the looser rule "
+                  "leaves out are below half an ulp of their entries",
+    'def2741b83': 'equivalent: without friction phi and gam (fr) are never read (plant_advance uses them only when friction is on)',
+    '30b0fff8de': "equivalent (speed only): every duration hashes to slot 0 and probes from there; the cache still returns each duration's own transition (or the scratch block's, computed afresh)",
+    '1e1e9a5598': 'equivalent: probe 32 is slot h again, already found neither free nor a match; the scratch block follows as before',
+    'ff46abb8da': "equivalent (speed only): the probes run down from h instead of up (unsigned arithmetic: 2^64 is a multiple of 32); the cache still returns each duration's own transition",
+    'e3c528b3a0': 'equivalent (speed only): no slot is ever filled (only a taken slot would be), so every transition is computed afresh into the scratch block and used at once, and `full` is never set (tr is the scratch block)',
+    'a13841b932': 'equivalent: the noise sample is 0.0 when noise_std_m = 0 (plant_run passes none: 0.0), and y + 0.0 is y (-0.0 becomes +0.0, equal)',
+    '3e71452f74': 'equivalent: rate is read only when have_rate is set, which happens only with rate',
+    '7236d27a4a': 'equivalent: with delay_ticks = 0 the added condition is n > PLANT_MAX_QUANTA, which the clock never reaches (every step is refused before it)',
+    '5ab0dc9960': "equivalent: a zero delay's queue entry is due at once (at s->n) and is taken off before the first step, setting u_now = u as the else branch does (the oracle's 50b9f0ed7a)",
+    '445f1b1a86': 'equivalent: at n_end == grid both choices make n_next the same number',
+    '5b017d0721': 'equivalent: a command due exactly at n_next makes n_next the same number',
+    '45861a6aeb': 'equivalent: the rate of a last step ending on the grid is computed but never read (the next call starts with have_rate = 0 and takes re_dot); modal_step_rate steps z as modal_step does',
+    'ba6964cba0': 'equivalent: rate then holds Re(cl . z) of the z just stepped after more steps, and it is read only at a grid instant, after the step that ended there computed it in both',
+    '71267e6fb4': 'equivalent: plant_run is given no noise only when noise_std_m = 0 (PhysicalPlant.simulate), and plant_measure adds the sample only when noise_std_m > 0: the 1.0 is never added',
     # ffcore/ilc.py (run of 17 Dec 2026)
     '1bcebd2320': "equivalent: an integer error record becomes float in the adjoint's filtering and the products "
                   "that follow (isfinite takes either)",
@@ -620,7 +773,7 @@ def listed(name: str) -> Listed:
     c = COUNTS.search(m.group(1)) if m else None
     if c is None:
         raise SystemExit(f"docs/mutation.md has no full run of {name!r} to take the survivors from; run it whole first")
-    rows = re.findall(r"^\| `([0-9a-f]{10})` \| (\S+) \|", m.group(1), re.M)
+    rows = re.findall(r"^\| `([0-9a-f]{10})` \| ([^|]+?) \|", m.group(1), re.M)
     counts = dict(zip(("killed", "timeout", "survived", "no tests", "suspicious"),
                       (int(c.group(i) or 0) for i in (2, 3, 4, 5, 6))))
     return Listed(counts, int(c.group(1)), frozenset(k for k, _ in rows), tuple(n for _, n in rows), c.group(7))
@@ -674,47 +827,164 @@ def c_mutants(source: str) -> list[tuple[int, str, str, str]]:
     return out
 
 
-def run_c(*, keep: bool, limit: int | None = None) -> Outcome:
-    src_path = ROOT / C_TARGET.path
-    source = src_path.read_text(encoding="utf-8")
-    mutants = c_mutants(source)[:limit]
-    work = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-"))
-    counts: dict[str, int] = {}
-    survivors = []
+def _c_tests(tests: tuple[str, ...], deselect: tuple[str, ...]) -> list[str]:
+    return [*tests, *(f"--deselect={t}" for t in deselect)]
+
+
+def _cpu_limit(seconds: int):
+    """preexec_fn: a mutant's pytest may use `seconds` of CPU (a looping mutant is a timeout, on any load)."""
+    def limit():
+        import resource
+        resource.setrlimit(resource.RLIMIT_CPU, (seconds, seconds + 5))
+        os.nice(19 - os.nice(0))                      # nice 19 whatever the script's own niceness
+    return limit
+
+
+_FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)
+
+
+def _run_c_mutant(base: Path, source_lines: list[str], mutant: tuple[int, str, str, str], base_env: dict,
+                  keep: bool, stage: int) -> dict:
+    """Compile and test one C mutant in its own copy of the repository with the tests of `stage` (1:
+    C_TARGET.tests, 2: C_SECOND); its status and the test that caught it."""
+    i, old, new, what = mutant
+    work = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-mutant-"))
     t0 = time.monotonic()
     try:
-        _copy_repository(work)
-        lines = source.splitlines(keepends=True)
-        base_env = _env(work, C_TARGET)
-        base_env["FFCORE_ENGINE"] = "c"
-        base_env["PYTHONPATH"] = str(work)
-        for n, (i, old, new, what) in enumerate(mutants):
-            mutated = lines.copy()
-            mutated[i] = new + ("\n" if old.endswith("\n") or lines[i].endswith("\n") else "")
-            (work / C_TARGET.path).write_text("".join(mutated), encoding="utf-8")
-            env = {**base_env, "FFCORE_CACHE_DIR": str(work / f"cache-{n}")}
-            status = "survived"
-            for tests in (C_TARGET.tests, C_SECOND):
-                try:
-                    r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q", "-p",
-                                        "no:cacheprovider", "-o", "addopts=", *tests], cwd=work, env=env,
-                                       capture_output=True, text=True, timeout=900)
-                    status = "survived" if r.returncode == 0 else "killed"
-                except subprocess.TimeoutExpired:
-                    status = "timeout"
-                if status != "survived":
-                    break
-            shutil.rmtree(work / f"cache-{n}", ignore_errors=True)
-            counts[status] = counts.get(status, 0) + 1
-            if status == "survived":
-                diff = [f"-{old.rstrip()}", f"+{new.rstrip()}"]
-                survivors.append((key_of(C_TARGET, f"line_{i + 1}", diff), f"line {i + 1} ({what})", diff,
-                                  status))
-            print(f"  {n + 1}/{len(mutants)} line {i + 1} {what}: {status}", flush=True)
-        return Outcome(C_TARGET, counts, survivors, time.monotonic() - t0, len(mutants))
+        shutil.copytree(base, work, dirs_exist_ok=True)
+        mutated = source_lines.copy()
+        mutated[i] = new + ("\n" if source_lines[i].endswith("\n") else "")
+        (work / C_TARGET.path).write_text("".join(mutated), encoding="utf-8")
+        env = {**base_env, "FFCORE_CACHE_DIR": str(work / "cache"), "PYTHONPATH": str(work)}
+        tests = C_TARGET.tests if stage == 1 else _c_tests(C_SECOND, C_SECOND_DESELECT)
+        try:
+            r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-o", "addopts=",
+                                *tests], cwd=work, env=env, capture_output=True, text=True, timeout=C_WALL_LIMIT_S,
+                               preexec_fn=_cpu_limit(C_CPU_LIMIT_S))
+            if r.returncode == 0:
+                status, by = "survived", ""
+            elif r.returncode in (-24, -9):            # SIGXCPU, or SIGKILL past the hard limit: a loop
+                status, by = "timeout", f"stage {stage}: CPU limit (signal {-r.returncode})"
+            elif r.returncode < 0:                     # a crash (SIGSEGV...) fails the tests as any error does
+                status, by = "killed", f"stage {stage}: crashed (signal {-r.returncode})"
+            else:
+                failed = _FAILED.findall(r.stdout)
+                status, by = "killed", failed[0] if failed else f"stage {stage}: exit {r.returncode}"
+        except subprocess.TimeoutExpired:
+            status, by = "timeout", f"stage {stage}: wall {C_WALL_LIMIT_S} s"
+        diff = [f"-{old.rstrip()}", f"+{new.rstrip()}"]
+        return {"key": key_of(C_TARGET, f"line_{i + 1}", diff), "line": i + 1, "what": what, "diff": diff,
+                "status": status, "by": by, "stage": stage, "seconds": round(time.monotonic() - t0, 1)}
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def _final(row: dict | None) -> bool:
+    """A mutant's result is final when a stage caught it or it survived both."""
+    return row is not None and (row["status"] != "survived" or row["stage"] == 2)
+
+
+def run_c(*, keep: bool, limit: int | None = None, children: int = 1, log: Path | None = None,
+          only: "Listed | None" = None) -> Outcome:
+    """Compile and test every C mutant (or, with `only`, those docs/mutation.md lists), `children` at a time:
+    first every mutant with test_engine.py's selection, then the survivors with the second stage.
+
+    Each result is appended to `log` (JSON lines) as it comes; a run given the log of an interrupted one takes
+    the results already there (same key) instead of running those stages again."""
+    source = (ROOT / C_TARGET.path).read_text(encoding="utf-8")
+    lines = source.splitlines(keepends=True)
+    mutants = c_mutants(source)[:limit]
+    keyed = [(key_of(C_TARGET, f"line_{i + 1}", [f"-{old.rstrip()}", f"+{new.rstrip()}"]), m)
+             for m in mutants for i, old, new, _ in [m]]
+    if only is not None:
+        keyed = [(k, m) for k, m in keyed if k in only.keys]
+    done: dict[str, dict] = {}
+    if log is not None and log.exists():
+        for row in map(json.loads, filter(str.strip, log.read_text().splitlines())):
+            done[row["key"]] = row                      # the later stage's row replaces the earlier one's
+    base = Path(tempfile.mkdtemp(prefix="ffc-mutation-c-"))
+    t0 = time.monotonic()
+    try:
+        _copy_repository(base)
+        base_env = _env(base, C_TARGET)
+        base_env["FFCORE_ENGINE"] = "c"
+        todo = [(k, m) for k, m in keyed if not _final(done.get(k))]
+        print(f"  {len(keyed)} C mutants, {len(keyed) - len(todo)} done already in the log, {children} worker(s)",
+              flush=True)
+        if todo:                                       # the unmutated file must pass every stage, or nothing counts
+            for stage in (1, 2):
+                clean = _run_c_mutant(base, lines, (0, lines[0], lines[0].rstrip("\n"), "none"), base_env, keep,
+                                      stage)
+                if clean["status"] != "survived":
+                    raise SystemExit(f"the unmutated engine fails its tests ({clean['status']}: {clean['by']}); "
+                                     "no mutant run")
+                print(f"  unmutated: stage {stage} passes ({clean['seconds']:.0f} s, load {_load()})", flush=True)
+        from concurrent.futures import ThreadPoolExecutor, as_completed
+        for stage in (1, 2):
+            batch = [(k, m) for k, m in keyed
+                     if (stage == 1 and k not in done) or (stage == 2 and not _final(done.get(k)))]
+            random.Random(stage).shuffle(batch)        # an interrupted run has run a random sample of the file
+            print(f"  stage {stage}: {len(batch)} mutants", flush=True)
+            pool = ThreadPoolExecutor(max_workers=children)
+            try:                                       # interrupted: the mutants not started yet are dropped
+                futures = [pool.submit(_run_c_mutant, base, lines, m, base_env, keep, stage) for _, m in batch]
+                for n, fut in enumerate(as_completed(futures)):
+                    row = fut.result()
+                    done[row["key"]] = row
+                    if log is not None:
+                        with open(log, "a", encoding="utf-8") as fh:
+                            fh.write(json.dumps(row) + "\n")
+                    print(f"  stage {stage} {n + 1}/{len(batch)} line {row['line']} {row['what']}: {row['status']} "
+                          f"{row['by']} ({row['seconds']:.0f} s, load {_load()})", flush=True)
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
+    finally:
+        if not keep:
+            shutil.rmtree(base, ignore_errors=True)
+    return _c_outcome([done[k] for k, _ in keyed], {k for k, _ in keyed}, only, time.monotonic() - t0, children)
+
+
+def report_c(log: Path) -> Outcome:
+    """The C run as far as `log` has it (an unfinished run): the counts of the mutants run, the survivors of the
+    first stage that the second has not run yet marked as such; nothing is counted for a mutant not run."""
+    source = (ROOT / C_TARGET.path).read_text(encoding="utf-8")
+    keys = {key_of(C_TARGET, f"line_{i + 1}", [f"-{old.rstrip()}", f"+{new.rstrip()}"])
+            for i, old, new, _ in c_mutants(source)}
+    done: dict[str, dict] = {}
+    for row in map(json.loads, filter(str.strip, log.read_text().splitlines())):
+        if row["key"] in keys:
+            done[row["key"]] = row
+    rows = list(done.values())
+    o = _c_outcome(rows, keys, None, sum(r["seconds"] for r in rows), 0)
+    first_only = sum(1 for r in rows if not _final(r))
+    note = (f"not finished: {len(rows)} of the {len(keys)} mutants run (stopped on {time.strftime('%d %b %Y')}), "
+            f"{first_only} survivors of the first stage not yet through the second; the score is of the mutants run")
+    return Outcome(C_TARGET, o.counts, o.survivors, o.seconds, o.mutants, note=note)
+
+
+def _c_outcome(rows: list[dict], keys: set, only: "Listed | None", seconds: float, children: int) -> Outcome:
+    """The C run's counts and survivors (with `only`, the earlier run's counts with its listed mutants' new results)."""
+    rows = sorted(rows, key=lambda r: (r["line"], r["what"]))
+    counts: dict[str, int] = {}
+    survivors = []
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+        if r["status"] == "survived":
+            survivors.append((r["key"], f"line {r['line']} ({r['what']})", r["diff"],
+                              "survived" if _final(r) else "survived the first stage; the second not run yet"))
+    if only is None:
+        return Outcome(C_TARGET, counts, survivors, seconds, len(rows))
+    merged = dict(only.counts)
+    merged["survived"] = 0
+    for status, k in counts.items():
+        merged[status] = merged.get(status, 0) + k
+    gone = len(only.keys - keys)
+    caught = sum(1 for r in rows if r["status"] in ("killed", "timeout"))
+    note = (f"{only.run}; its {len(only.keys)} listed mutants run again on {time.strftime('%d %b %Y')}: {caught} "
+            f"caught now" + (f", {gone} no longer in the file" if gone else "")
+            + f" ({seconds / 60:.1f} min at load {_load()}, {children} worker(s))")
+    return Outcome(C_TARGET, merged, survivors, seconds, only.mutants - gone, note=note)
 
 
 # ----------------------------------------------------------------------------------------- the report
@@ -725,17 +995,20 @@ def section(o: Outcome, load: str, workers: int = 1) -> str:
              f"**{100 * o.score:.1f} %** caught: {o.mutants} mutants, {c.get('killed', 0)} killed, "
              f"{c.get('timeout', 0)} timed out, {c.get('survived', 0)} survived, {c.get('no tests', 0)} not covered"
              + (f", {c.get('suspicious', 0)} suspicious" if c.get("suspicious") else "")
-             + (f"; {o.note}." if o.note else f"; {o.seconds / 60:.1f} min at load {load} (nice -n 10, "
+             + (f"; {o.note}." if o.note else f"; {o.seconds / 60:.1f} min at load {load} (nice -n {19 if o.target is C_TARGET else 10}, "
                                                f"{'one worker' if workers == 1 else f'{workers} workers'})."),
              "",
-             "Tests: " + ", ".join(f"`{t}`" for t in o.target.tests) + (f" ({o.target.why_tests})"
-                                                                       if o.target.why_tests else "") + ".", ""]
+             "Tests: " + (", ".join(f"`{t}`" for t in o.target.tests) if o.target is not C_TARGET else
+                          f"the {len(o.target.tests)} tests of `tests/test_engine.py` listed in C_TARGET "
+                          "(benchmarks/mutation.py)") + (f" ({o.target.why_tests})" if o.target.why_tests else "") + ".",
+             ""]
     if o.survivors:
         lines += ["| key | mutant | change | why it survives |", "|---|---|---|---|"]
         for key, name, diff, status in o.survivors:
             change = " / ".join(d.replace("|", "\\|").strip() for d in diff)[:300]
             why = NOTES.get(key, "**not yet explained**" if status == "survived" else f"**{status}**")
-            lines.append(f"| `{key}` | {name.rsplit('.', 1)[-1]} | `{change}` | {why} |")
+            shown = name if o.target is C_TARGET else name.rsplit(".", 1)[-1]
+            lines.append(f"| `{key}` | {shown} | `{change}` | {why} |")
     else:
         lines.append("Every mutant was caught.")
     return "\n".join(lines) + "\n"
@@ -784,13 +1057,24 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the working copies (for mutmut browse)")
     ap.add_argument("--list", action="store_true", help="list the targets and exit")
     ap.add_argument("--c-limit", type=int, default=None, help="only the first N C mutants (a quick look)")
+    ap.add_argument("--c-report", type=Path, default=None, metavar="LOG",
+                    help="write the C section from an unfinished run's log (the mutants run only) and exit")
+    ap.add_argument("--c-log", type=Path, default=None,
+                    help="JSON lines of the C mutants' results, appended as they come; a run given the log of an "
+                         "interrupted one keeps the results there and runs the rest")
     ap.add_argument("--survivors", action="store_true",
-                    help="run again only the mutants docs/mutation.md lists for each module (Python modules)")
+                    help="run again only the mutants docs/mutation.md lists for each module")
     args = ap.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # kill PID: the working copies are removed
     by_name = {t.name: t for t in TARGETS}
     if args.list:
         for t in [*TARGETS, C_TARGET]:
             print(f"{t.name:15s} {t.path:28s} {' '.join(t.tests)}")
+        return 0
+    if args.c_report is not None:
+        o = report_c(args.c_report)
+        update_doc(C_TARGET.name, section(o, _load(), args.children))
+        print(f"{C_TARGET.name}: {100 * o.score:.1f} % of the {o.mutants} run caught; docs/mutation.md updated")
         return 0
     names = args.modules or [*by_name, C_TARGET.name]
     unknown = [n for n in names if n not in by_name and n != C_TARGET.name]
@@ -802,13 +1086,14 @@ def main(argv=None) -> int:
             load = _load()
             print(f"{name}: mutating (load {load}) ...", flush=True)
             if name == C_TARGET.name:
-                o = run_c(keep=args.keep, limit=args.c_limit)
+                o = run_c(keep=args.keep, limit=args.c_limit, children=args.children, log=args.c_log,
+                          only=listed(name) if args.survivors else None)
             else:
                 only = listed(name) if args.survivors else None
                 if name == "master" and fmu_dir is None:
                     fmu_dir = _fmu_dir()
                 o = run_python(by_name[name], children=args.children, keep=args.keep, fmu_dir=fmu_dir, only=only)
-            update_doc(name, section(o, load, 1 if name == C_TARGET.name else args.children))
+            update_doc(name, section(o, load, args.children))
             print(f"{name}: {100 * o.score:.1f} % of {o.mutants} caught, {len(o.survivors)} left "
                   f"({o.seconds / 60:.1f} min); docs/mutation.md updated", flush=True)
     finally:

@@ -9,6 +9,7 @@ modal poles), a different method.
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -108,12 +109,14 @@ def test_compiled_equals_pure_python_on_random_parameters_and_models(paper_model
 
 
 @needs_cc
-def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci_command):
-    """Random cuts inside every sample: both backends agree exactly, and with the unsplit record to rounding."""
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci_command, params):
+    """Random cuts inside every sample: both backends agree exactly, and with the unsplit record to rounding
+    (without friction too: each cut is a step duration of its own, hundreds of them in the step cache)."""
     u = aci_command[:250]
     out = {}
     for engine in ("c", "python"):
-        pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine)
+        pl = PhysicalPlant(paper_model, params, engine=engine)
         st, y, rng = pl.start(), [], np.random.default_rng(3)
         for uk in u:
             y.append(st.position)
@@ -123,7 +126,7 @@ def test_any_split_of_time_gives_the_same_doubles_on_both(paper_model, d100, aci
                     st.advance(float(uk), float(b - a))
         out[engine] = np.array(y)
     np.testing.assert_array_equal(out["c"], out["python"])
-    whole = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python").simulate(u, d100.dt).true_position
+    whole = PhysicalPlant(paper_model, params, engine="python").simulate(u, d100.dt).true_position
     assert np.max(np.abs(out["c"] - whole)) < 1e-13  # other steps, other roundings (measured 6e-15 m)
 
 
@@ -165,6 +168,16 @@ def test_snapshots_are_plain_data_and_restore_across_backends(paper_model, d100,
     assert ya == yb
 
 
+def assert_friction_transition_is_scipys(om, tau, phi, gam):
+    """phi, gam of the friction path over tau against scipy's expm of the augmented matrix [[af, bf], 0] tau."""
+    M = np.zeros((3, 3))
+    M[:2, :2] = np.array(om.af) * tau
+    M[:2, 2] = np.array(om.bf) * tau
+    E = sla.expm(M)
+    np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
+
+
 def test_transitions_match_scipy(paper_model):
     """The engine's exact steps (Taylor expm, exp(lam tau)) against scipy's expm and numpy's exp."""
     pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine="python")
@@ -177,12 +190,7 @@ def test_transitions_match_scipy(paper_model):
         g_ref = (np.exp(lam * tau) - 1) / lam * b
         np.testing.assert_allclose(np.array(g_re) + 1j * np.array(g_im), g_ref, rtol=1e-12,
                                    atol=1e-16 * np.abs(b).max() * tau)
-        M = np.zeros((3, 3))
-        M[:2, :2] = np.array(om.af) * tau
-        M[:2, 2] = np.array(om.bf) * tau
-        E = sla.expm(M)
-        np.testing.assert_allclose(phi, E[:2, :2].ravel(), rtol=1e-13, atol=1e-16)
-        np.testing.assert_allclose(gam, E[:2, 2], rtol=1e-12, atol=0)
+        assert_friction_transition_is_scipys(om, tau, phi, gam)
 
 
 # --------------------------------------------------------------------------- bad input
@@ -201,6 +209,21 @@ def test_non_finite_state_is_the_same_error_from_both():
             for k in range(5):
                 st.advance(1e300 if k > 1 else 0.0, 1e-5)
     assert messages[0] == messages[1]
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+@pytest.mark.parametrize("part", ["z_re", "z_im", "xf"])
+def test_a_non_finite_mode_is_the_same_error_from_both(paper_model, params, part):
+    """A mode or the friction stage's position made NaN (through restore): without friction the friction stage
+    keeps what it holds (no step mixes its position into its velocity), so each part must be checked itself;
+    the next step reports it on both engines."""
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, params, engine=engine).start()
+        snap = st.snapshot()
+        st.restore({**snap, part: [float("nan")] + snap[part][1:]})
+        with pytest.raises(SimulationError, match=r"non-finite at t = 1e-05 s"):
+            st.advance(0.0, 1e-5)
 
 
 @pytest.mark.parametrize("engine", ["c", "python"])
@@ -323,3 +346,294 @@ def test_a_biproper_model_keeps_its_feedthrough_in_both_engines(biproper):
     c, py = both(biproper, LINEAR, u, dt)
     assert_same_record(c, py)
     np.testing.assert_allclose(c.position, expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
+
+
+# --------------------------------------------------------------------------- survivors of the mutation run (docs/mutation.md)
+def test_re_dot_is_the_real_part_of_the_complex_dot():
+    """Oracle: numpy's complex dot product; the empty sum is 0."""
+    from ffcore.engine.oracle import re_dot
+
+    rng = np.random.default_rng(11)
+    x, y = rng.normal(size=7) + 1j * rng.normal(size=7), rng.normal(size=7) + 1j * rng.normal(size=7)
+    assert re_dot(x.real, x.imag, y.real, y.imag) == pytest.approx(float(np.dot(x, y).real), rel=1e-15, abs=1e-15)
+    assert re_dot([], [], [], []) == 0.0
+
+
+def test_a_real_pole_is_stepped_without_warnings_and_as_scipy_does():
+    """A real pole has lam_im = 0, where Smith's division's unused branch divides by zero: silently. Oracle:
+    scipy's ZOH (cont2discrete) of SMALL's transfer function (order 3) and its dlsim; the plant measures at
+    t_k before u[k] acts, which is dlsim's y_k of a strictly proper model."""
+    import warnings
+
+    import scipy.signal as sig
+
+    dt = 1e-5
+    u = np.r_[np.zeros(3), np.full(60, 1e-6), np.zeros(20)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        y = PhysicalPlant(SMALL, LINEAR, engine="python").simulate(u, dt).position
+    # in time scaled by 1e4 (s' = s / 1e4: coefficients of order 1), gain k (1e4)^(zeros - poles); the ZOH of
+    # its controllable canonical state space (the transfer function's own ZOH loses digits to cancellation)
+    num = 1e-8 * np.poly([4.0])
+    den = np.real(np.poly([complex(-0.3, 2.0), complex(-0.3, -2.0), -1.5]))
+    discrete = sig.cont2discrete(sig.tf2ss(num, den), dt * 1e4, method="zoh")
+    _, ref, _ = sig.dlsim(discrete, u)
+    np.testing.assert_allclose(y, ref.ravel(), rtol=0, atol=1e-12 * np.max(np.abs(ref)))  # measured 1.6e-15
+
+
+AT_REST = {"n": 0, "j": 0, "xf": [0.0, 0.0], "u_now": 0.0, "pending": [], "force": 0.0, "last_u": None,
+           "update_due": True}
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_snapshots_at_rest_and_off_the_grid_are_the_same_data_from_both(paper_model, params):
+    """At rest (the documented start: t = 0, every state zero, no command yet, the first force still to be
+    decided) and after a step that ends inside a friction sub-step: both engines give the same plain data, of
+    the same types; a snapshot at rest restores into either engine and runs on as a fresh state does."""
+    snaps = {}
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, params, engine=engine).start()
+        at_rest = st.snapshot()
+        assert at_rest == {**AT_REST, "z_re": [0.0] * 10, "z_im": [0.0] * 10}
+        assert at_rest["last_u"] is None and at_rest["update_due"] is True
+        st.advance(1e-6, 0.3 * params.substep_s)       # ends inside the first sub-step
+        st.advance(2e-6, 4.1 * params.substep_s)
+        snaps[engine] = st.snapshot()
+        assert type(snaps[engine]["update_due"]) is bool and type(snaps[engine]["force"]) is float
+    assert snaps["c"] == snaps["python"]
+    assert snaps["c"]["update_due"] is False or not PhysicalPlant(paper_model, params, engine="python").has_friction
+    for first, second in (("c", "python"), ("python", "c"), ("python", "python")):
+        fresh = PhysicalPlant(paper_model, params, engine=first).start()
+        again = PhysicalPlant(paper_model, params, engine=second).start()
+        again.advance(5e-6, 1e-5)
+        again.restore(fresh.snapshot())
+        for k in range(6):
+            fresh.advance(1e-6 * k, 1e-5)
+            again.advance(1e-6 * k, 1e-5)
+            assert (again.position, again.velocity) == (fresh.position, fresh.velocity)
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_a_snapshot_with_another_number_of_modes_is_refused(paper_model, engine):
+    if engine == "c" and not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    st = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine).start()
+    snap = st.snapshot()
+    for name in ("z_re", "z_im"):
+        with pytest.raises(ValueError, match=r"size 9 into shape \(10,\)"):
+            st.restore({**snap, name: snap[name][:9]})
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_a_delay_of_one_quantum_is_queued_as_any_other(paper_model, d100, aci_command, params):
+    """input_delay_s of one quantum (substep_s / 2^30): the command waits in the queue for that quantum, on
+    both engines (the same doubles); without friction the record is the undelayed one to rounding (1.2e-15 s
+    of delay; with friction the force decided at t = 0 sees the command not yet in force)."""
+    delayed = params.with_values(input_delay_s=params.substep_s / TICKS)
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, delayed, engine=engine).start()
+        st.advance(1e-6, params.substep_s / TICKS)     # one quantum: the command is due at its end
+        assert st.snapshot()["pending"] == [[1, 1e-6]] and st.snapshot()["u_now"] == 0.0
+        st.advance(1e-6, 1e-5)
+        assert st.snapshot()["pending"] == [] and st.snapshot()["u_now"] == 1e-6
+    u = aci_command[:150]
+    c, py = both(paper_model, delayed, u, d100.dt)
+    assert_same_record(c, py)
+    if params is LINEAR:
+        ref = PhysicalPlant(paper_model, params, engine="python").simulate(u, d100.dt)
+        np.testing.assert_allclose(py.true_position, ref.true_position, rtol=0, atol=1e-12)
+
+
+@needs_cc
+def test_the_friction_transition_at_expm3s_scaling_boundary(paper_model, d100, aci_command):
+    """A servo bandwidth that makes the sub-step's friction matrix [[0, tau, 0], [-wn^2 tau, ...], 0] of 1-norm
+    exactly 4 = 0.5 * 2^3 (wn^2 tau dominates): the scaling stops at 0.5 exactly (3 squarings; one more rounds
+    every entry differently). Both engines give the same doubles there, and the transition is scipy's expm."""
+    tau = HARDWARE_LIKE.substep_s
+    params = HARDWARE_LIKE.with_values(servo_bandwidth_hz=math.sqrt(4.0 / tau) / (2 * math.pi))
+    wn = 2 * math.pi * params.servo_bandwidth_hz
+    assert abs(-(wn * wn) * tau) == 4.0                 # the engines' own products (plant_model_init)
+    c, py = both(paper_model, params, aci_command[:120], d100.dt)
+    assert_same_record(c, py)
+    om = PhysicalPlant(paper_model, params, engine="python")._oracle
+    _, _, _, _, phi, gam = om.step(TICKS)
+    assert_friction_transition_is_scipys(om, tau, phi, gam)
+
+
+def _many_modes(pairs: int, real: bool):
+    """`pairs` lightly to well damped pole pairs from 2e3 to 8e4 rad/s (and a real pole), 4 zeros, DC gain 1:
+    more modes than one of the C engine's chunks of 16 (plant_engine.c: PLANT_CHUNK), so that its sums and steps
+    run over several chunks: 37 modes end on a short chunk, 32 on two whole ones."""
+    wn = np.geomspace(2e3, 8e4, pairs)
+    zeta = np.linspace(0.02, 0.5, pairs)
+    poles = -zeta * wn + 1j * wn * np.sqrt(1 - zeta**2)
+    poles = np.r_[poles, poles.conj(), [-5e3] if real else []]
+    zeros = np.array([-3e4, -6e4, complex(-2e4, 5e4), complex(-2e4, -5e4)])
+    k = np.real(np.prod(-poles) / np.prod(-zeros))
+    return ContinuousModel.from_zpk(poles, zeros, k, name=f"{poles.size} modes")
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+@pytest.mark.parametrize("pairs, real", [(18, True), (16, False)], ids=["37", "32"])
+def test_more_modes_than_a_chunk_give_the_same_doubles_on_both(params, pairs, real):
+    model = _many_modes(pairs, real)
+    u = np.r_[np.zeros(3), np.linspace(0, 2e-4, 20), np.full(10, 2e-4)]
+    c, py = both(model, params.with_values(mode_frequency_shift=0.0, mode_damping_scale=1.0), u, 1e-5)
+    assert_same_record(c, py)
+    assert model.dc_gain == pytest.approx(1.0, rel=1e-9)     # k = prod(-p) / prod(-z)
+    assert np.count_nonzero(c.true_position) > 20          # the modes moved (relative degree >= 28: slowly)
+
+
+# --------------------------------------------------------------------------- the engine's memory (a C host)
+HOSTS = ROOT / "tests" / "native_hosts"
+
+
+def _build_engine_alloc(folder: Path, flags: tuple[str, ...]):
+    """tests/native_hosts/engine_alloc.c compiled with the engine's sources (the package's, as the library's)."""
+    for name, text in engine_sources().items():
+        (folder / name).write_text(text)
+    exe = folder / "engine_alloc"
+    subprocess.run([*find_c_compiler(), "-std=c99", *flags, "-ffp-contract=off", "-Wall", "-Wextra", "-I", str(folder),
+                    "-o", str(exe), str(HOSTS / "engine_alloc.c"), str(folder / "plant_engine.c"), "-lm"],
+                   check=True, capture_output=True, text=True)
+
+    def run(fail_at: int) -> dict:
+        r = subprocess.run([str(exe), str(fail_at)], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr[-3000:]
+        words = r.stdout.split()
+        return {k: float(v) if k.endswith("position") else int(v) for k, v in zip(words[0::2], words[1::2])}
+    return run
+
+
+@pytest.fixture(scope="module")
+def engine_alloc(tmp_path_factory):
+    if not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    return _build_engine_alloc(tmp_path_factory.mktemp("engine_alloc"), ("-O2",))
+
+
+def _alloc_scenario_oracle() -> float:
+    """engine_alloc.c's run on the Python twin (the same modal data, parameters and commands)."""
+    from ffcore.engine.oracle import OracleModel
+
+    params = LINEAR.with_values(coulomb_n=1.0, stribeck_n=0.5, stribeck_velocity_m_s=2e-3, input_delay_s=2.5e-5)
+    m = OracleModel([complex(-1000, 5000), complex(-1000, -5000)], [complex(0.5, -0.1), complex(0.5, 0.1)],
+                    [complex(2000, 300), complex(2000, -300)], 0.0, params)
+    st, d = m.new_state(), round(1e-6 / m.quantum)
+    for k in range(30):
+        st.advance(1e-6 * (k + 1), d)
+    for k in range(40):
+        st.advance(-2e-6 * k, d)
+    return st.position()
+
+
+def test_the_engine_allocates_through_the_callers_allocator_and_releases_everything(engine_alloc):
+    """Oracle: a counting allocator in the C host (every block allocated through it is released once, and only
+    those), the heap versions' run with the default allocator and the Python twin for the position."""
+    r = engine_alloc(0)
+    assert r["allocations"] >= 8            # model, 3 states, cache, the delay queue grown twice (8 -> 16 -> 32)
+    assert (r["releases"], r["outstanding"], r["foreign"], r["memory"], r["other"]) == (r["allocations"], 0, 0, 0, 0)
+    assert r["same"] == 1                   # the copied and the set state step as the original
+    assert r["run_same"] == 1               # plant_run's record is the stepped one
+    assert r["position"] == r["heap_position"] == _alloc_scenario_oracle() != 0.0
+
+
+def test_a_failed_allocation_is_reported_and_leaks_nothing(engine_alloc):
+    """Each allocation in turn fails: the call that made it returns PLANT_MEMORY, and every block allocated is
+    still released once when the host releases what it initialised."""
+    total = engine_alloc(0)["allocations"]
+    for k in range(1, total + 1):
+        r = engine_alloc(k)
+        assert r["memory"] >= 1 and r["other"] == 0, (k, r)
+        assert (r["outstanding"], r["foreign"]) == (0, 0), (k, r)
+        assert r["releases"] == r["allocations"] - 1, (k, r)
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+@pytest.mark.parametrize("params", [LINEAR, HARDWARE_LIKE], ids=["no-delay", "delay"])
+def test_the_clock_range_ends_exactly_at_2_to_the_62_quanta(paper_model, engine, params):
+    """A step may end exactly at MAX_QUANTA = 2^62 quanta (plant_engine.h), and with an input delay its command
+    must arrive by then too: the last quantum is taken, one more is refused (the state restored near the end)."""
+    from ffcore.engine.common import MAX_QUANTA
+
+    if engine == "c" and not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    pl = PhysicalPlant(paper_model, params, engine=engine)
+    delay = pl._oracle.delay_ticks
+    d = pl._quanta(1e-7)
+    assert 0 < d < delay or delay == 0
+    last = MAX_QUANTA - max(d, delay)                   # the latest clock from which a step of d is taken
+    st = pl.start()
+    snap = st.snapshot()
+    for n, ok in ((last, True), (last + 1, False)):
+        st.restore({**snap, "n": n, "j": n // TICKS})
+        if ok:
+            st.advance(1e-6, 1e-7)
+            assert st.snapshot()["n"] == n + d
+        else:
+            with pytest.raises(SimulationError, match="past its range"):
+                st.advance(1e-6, 1e-7)
+            assert st.snapshot()["n"] == n                # the refused step changed nothing
+
+
+@needs_cc
+def test_the_engine_runs_clean_under_the_address_and_undefined_behaviour_sanitizers(tmp_path, engine_alloc):
+    """The memory host's runs (every allocation failing in turn too) built with -fsanitize=address,undefined
+    (gcc's and clang's AddressSanitizer, LeakSanitizer and UBSan): no access outside a block, no leak (the heap
+    versions' plant_*_free too), no undefined arithmetic; and the same numbers as the plain build."""
+    run = _build_engine_alloc(tmp_path, ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                                         "-fno-omit-frame-pointer"))
+    total = engine_alloc(0)["allocations"]
+    for k in range(total + 1):
+        assert run(k) == engine_alloc(k), k
+
+
+@needs_cc
+def test_a_full_step_cache_gives_the_same_doubles_on_both(paper_model):
+    """The C engine caches 32 step durations (PLANT_CACHE_SLOTS) and computes any other into a scratch block:
+    40 distinct short steps first fill it, then whole sub-steps and the pieces a delayed command cuts come from
+    the scratch block in one call (a delay of 3.4 sub-steps: whole sub-steps come before the cut). The Python
+    twin (a dict of 4096) gives the same doubles."""
+    out = {}
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(paper_model, HARDWARE_LIKE.with_values(input_delay_s=4.3e-6), engine=engine)
+        st, y = pl.start(), []
+        for k in range(1, 41):
+            st.advance(0.0, k * pl._quantum)
+        for k in range(30):
+            st.advance(1e-6 * (k % 4), 1e-5)
+            y.append((st.position, st.velocity))
+        out[engine] = y
+    assert out["c"] == out["python"]
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
+def test_twenty_step_durations_in_turn_give_the_same_doubles_on_both(paper_model, params):
+    """20 durations taken in turn, four times: each one's transition is computed once into its cache slot and
+    read back three times, beside 19 others (the C engine's slots are contiguous blocks)."""
+    out = {}
+    for engine in ("c", "python"):
+        st = PhysicalPlant(paper_model, params, engine=engine).start()
+        y = []
+        for k in range(80):
+            st.advance(1e-6 * (k % 3), 1e-6 * (k % 20 + 1) / 7)
+            y.append((st.position, st.velocity))
+        out[engine] = y
+    assert out["c"] == out["python"]
+
+
+@needs_cc
+@pytest.mark.parametrize("params", [HARDWARE_LIKE, HARDWARE_LIKE.with_values(viscous_n_s_m=120.0, substep_s=1e-6)],
+                         ids=["hardware-like", "viscous"])
+def test_the_courant_number_is_the_closed_form_on_both(paper_model, params):
+    """substep_s * slope / mass with the law's largest slope (F_c + F_s) / v_c + b (docs/plant.md) and the servo's
+    mass k / (2 pi f)^2: what the native FMU refuses above 1 (plant_courant)."""
+    p = params
+    slope = (p.coulomb_n + p.stribeck_n) / p.stick_velocity_m_s + p.viscous_n_s_m
+    mass = p.servo_stiffness_n_m / (2 * math.pi * p.servo_bandwidth_hz) ** 2
+    pl = PhysicalPlant(paper_model, params, engine="c")
+    assert pl._engine.courant == pl._oracle.courant == pytest.approx(slope * p.substep_s / mass, rel=1e-14)
