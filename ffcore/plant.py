@@ -300,6 +300,13 @@ class PhysicalPlant:
         else:
             n = 0
         raise_for(code, n=n, quantum=self._quantum)
+        bad = ~(np.isfinite(y) & np.isfinite(v))   # a finite state can still give an output past the float range
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise SimulationError(f"the plant's output became non-finite (position {float(y[k])!r}, velocity "
+                                  f"{float(v[k])!r}) at t = {k * dt!r} s (sample {k}) while its state stayed finite: "
+                                  f"a command of up to {float(np.max(np.abs(u))):.3g} m is beyond what this model's "
+                                  f"output can represent")
         return PlantRecord(position=ym, true_position=y, velocity=v)
 
     def noise_generator(self, trial: int = 0) -> np.random.Generator:

@@ -212,6 +212,24 @@ def test_non_finite_state_is_the_same_error_from_both():
 
 
 @needs_cc
+def test_a_non_finite_output_from_a_finite_state_is_an_error_from_both():
+    # gain 1e20 times a 1e300 m command: the state stays finite (it is the command's integral, about 1e300), but
+    # the position C x is past the float range (1.8e308) from the first sample u[0] acts on, t_1 = 1e-5 s;
+    # the first sample (t = 0, before any command) is 0
+    loud = ContinuousModel.from_zpk([complex(-3000, 20000), complex(-3000, -20000)], [], 1e20)
+    messages = []
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(loud, LINEAR, engine=engine)
+        with pytest.raises(SimulationError, match=r"output became non-finite .* at t = 1e-05 s \(sample 1\)"
+                                                   r".* up to 1e\+300 m") as exc:
+            pl.simulate(np.full(50, 1e300), 1e-5)
+        messages.append(str(exc.value))
+        # a command 1e100 times smaller: finite everywhere, no error
+        assert np.isfinite(pl.simulate(np.full(50, 1e200), 1e-5).position).all()
+    assert messages[0] == messages[1]
+
+
+@needs_cc
 @pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
 @pytest.mark.parametrize("part", ["z_re", "z_im", "xf"])
 def test_a_non_finite_mode_is_the_same_error_from_both(paper_model, params, part):
