@@ -728,6 +728,43 @@ def test_the_returned_command_has_the_least_total_variation():
         assert tv == pytest.approx(res.fun, rel=1e-6), name
 
 
+@pytest.mark.parametrize("name", ["nmp4", "creep"])   # a search-horizon certificate and a terminal one
+def test_without_polish_a_feasible_point_with_the_same_verdicts(name):
+    # polish=False returns the search LP's own feasible point at K: the same K, certificate, horizons and LP
+    # count (the dense oracle's verdicts through check()), a command of its own that settles at K by dlsim,
+    # whose total variation is never below the polished one's
+    m, sp = model(name), spec()
+    polished = free(name)
+    r = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, polish=False)
+    check(r, m, name, sp)
+    assert (r.settle_index, r.horizon_samples, r.active_samples, r.n_lp_solves, r.certificate) == \
+        (polished.settle_index, polished.horizon_samples, polished.active_samples, polished.n_lp_solves,
+         polished.certificate)
+    assert not np.array_equal(r.command, polished.command)
+
+    def tv(u):
+        return float(np.sum(np.abs(np.diff(np.concatenate([[0.0], u])))))
+
+    assert tv(polished.command) <= tv(r.command) * (1 + 1e-9)
+
+
+def test_the_search_alone_verifies_to_minimum_settling():
+    # search_settling is minimum_settling without the simulation: its result() is the same result, and an
+    # infeasible search (a horizon the kinematics do not fit) has no command and the same message
+    m = model("second")
+    s = opt.search_settling(m, L, epsilon=EPS, v_max=V, a_max=A)
+    r = free("second")
+    assert s.feasible and s.n_lp_solves == r.n_lp_solves and s.certificate == r.certificate
+    assert s.lp_command.size == r.active_samples + 1 and 0 < s.search_time_s
+    v = s.result()
+    assert (v.settle_index, v.message, v.min_epsilon_below_m) == (r.settle_index, r.message, r.min_epsilon_below_m)
+    np.testing.assert_array_equal(v.command, r.command)
+    np.testing.assert_allclose(v.output, simulate(realization("second"), v.command), rtol=0, atol=1e-9 * L)
+    short = opt.search_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=12 * DT)
+    assert not short.feasible and short.lp_command is None
+    assert short.result().message == minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=12 * DT).message
+
+
 def test_command_limits_on_the_full_horizon_search():
     # the creeping model's answer comes from the full horizon (41 samples): the limits hold there too
     m = model("creep")
