@@ -7,10 +7,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from ffcore import ContinuousModel, DiscreteModel, zoh
 from ffcore.optimal import OptimalResult, SettlingSearch, double_integrator, minimum_settling, search_settling
 from ffcore.spec import Spec
 
-__all__ = ["optimal_entry", "band_bound_s", "other_rate", "start_band_bounds", "search_spec_rate"]
+__all__ = ["optimal_entry", "band_bound_s", "other_rate", "start_band_bounds", "search_spec_rate", "search_lps",
+           "search_at_rate"]
 
 
 def optimal_entry(r: OptimalResult) -> dict:
@@ -51,6 +53,20 @@ def search_spec_rate(model_file: str | None, spec: Spec) -> SettlingSearch:
     while it imports, and verifies the command when its imports are done."""
     from .common import load_discrete
 
-    dmodel = load_discrete(model_file, spec.sample_rate_hz)[2]
-    return search_settling(dmodel, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                           a_max=spec.a_max_m_s2)
+    return search_lps(load_discrete(model_file, spec.sample_rate_hz)[2], spec)
+
+
+def search_lps(model: DiscreteModel, spec: Spec, *, polish: bool = True,
+               guess_s: float | None = None) -> SettlingSearch:
+    """The LPs of the optimum of `spec`'s move and band on `model` (:func:`ffcore.optimal.search_settling`: its
+    ``result()`` verifies the command by simulation). They need scipy.optimize alone: this module imports neither
+    scipy.signal nor matplotlib, so ``ffc reproduce``'s worker forked before those imports runs them as they are.
+    `guess_s` only saves LPs; ``polish=False`` for the time alone."""
+    return search_settling(model, spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
+                           a_max=spec.a_max_m_s2, polish=polish, guess_s=guess_s)
+
+
+def search_at_rate(model: ContinuousModel, spec: Spec, rate: float, *, polish: bool = True,
+                   guess_s: float | None = None) -> SettlingSearch:
+    """:func:`search_lps` on the ZOH model of `model` at `rate` [Hz]."""
+    return search_lps(zoh(model, rate), replace(spec, sample_rate_hz=rate), polish=polish, guess_s=guess_s)

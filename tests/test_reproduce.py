@@ -231,3 +231,35 @@ def test_a_failure_while_figures_are_drawn_leaves_nothing(tmp_path, monkeypatch)
         reproduce.run(spec, data, cont, dmodel, HARDWARE_LIKE, iterations=2, out=out, progress=lambda _m: None)
     assert started == [True]
     assert out.is_dir() and list(out.iterdir()) == []
+
+
+def test_the_lp_worker_functions_import_neither_scipy_signal_nor_the_study():
+    """ffc reproduce solves its LPs in a worker forked before scipy.signal, matplotlib and ffc.reproduce are
+    imported (ffc.commands.reproduce): a task whose function lived in a module importing them would import them
+    there first (seconds of CPU, the worker idle meanwhile). In a fresh process ffc.optimum's functions leave all
+    three unimported, and the search they return, carried here by pickle, verifies to minimum_settling's result
+    (the one-call path, an independent run of the same LPs)."""
+    import base64
+    import pickle
+    import subprocess
+    import sys
+
+    from ffc.optimum import band_bound_s
+    from ffcore.optimal import double_integrator, minimum_settling
+
+    code = ("import base64, pickle, sys\n"
+            "from ffc.optimum import band_bound_s, search_at_rate, search_lps, search_spec_rate\n"
+            "from ffcore.optimal import double_integrator\n"
+            "from ffcore.spec import Spec\n"
+            "s = search_lps(double_integrator(100e3), Spec(), polish=False)\n"
+            "print(sorted(m for m in ('scipy.signal', 'matplotlib', 'ffc.reproduce') if m in sys.modules))\n"
+            "print(base64.b64encode(pickle.dumps(s)).decode())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "[]"
+    spec = Spec()
+    r = pickle.loads(base64.b64decode(out[1])).result()
+    oracle = minimum_settling(double_integrator(100e3), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
+                              a_max=spec.a_max_m_s2, polish=False)
+    assert r.feasible and (r.settle_index, r.message) == (oracle.settle_index, oracle.message)
+    np.testing.assert_array_equal(r.command, oracle.command)
+    assert band_bound_s(spec, 100e3) == oracle.settle_s

@@ -43,8 +43,9 @@ def run(args) -> int:
     params = plant_params_from_args(args)
     # The spec rate's LPs and the band bounds need scipy.optimize alone: a worker forked now solves them on
     # the other core while this one imports the rest (scipy.signal, matplotlib: about 2 s), which would
-    # otherwise leave it idle; the LPs' command is verified here (it is filtered: scipy.signal).
-    # ffc.reproduce's own worker forks after those imports (both processes use them).
+    # otherwise leave it idle; the LPs' command is verified here (it is filtered: scipy.signal). The study's
+    # other LPs (the reference LP, the other rate's) follow there; ffc.reproduce's own worker forks after
+    # those imports (both processes use them) and takes the carry-over and figures.
     from ..optimum import search_spec_rate, start_band_bounds
     from ..parallel import Background
 
@@ -56,6 +57,7 @@ def run(args) -> int:
         progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
         data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
         figs = reproduce.run(spec, data, cont, dmodel, params, iterations=args.iterations, out=args.out,
-                             model_file=args.model, progress=progress, bounds=bounds, search=search)
+                             model_file=args.model, progress=progress, bounds=bounds, search=search,
+                             lps=early)
     progress(f"wrote {args.out}/report.md, results.json, Stage.mo and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0

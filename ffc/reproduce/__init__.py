@@ -37,6 +37,7 @@ from ffcore.plant import PhysicalPlant, PlantParams
 from ffcore.spec import A_MAX_M_S2, PAPER_PRINTED_A_MAX_M_S2, Spec
 
 from .. import plots
+from ..optimum import search_lps
 from ..outdir import StagedOutput
 from ..parallel import Background
 from . import adaptation, carry_over, figures, learning_comparison, optimal, report, section2, section3
@@ -63,27 +64,33 @@ class Study:
 
 def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
             iterations: int, model_file: str | None = None, progress=print, background: Background | None = None,
-            stage: StagedOutput | None = None, bounds: tuple | None = None, search=None) -> Study:
+            stage: StagedOutput | None = None, bounds: tuple | None = None, search=None,
+            lps: Background | None = None) -> Study:
     """Run the whole study on the model and the built-in stage with `params`.
 
-    With `background` (an entered :class:`ffc.parallel.Background`), the second sample rate's LP, the band
-    bounds and the reference LP run there (else in a Background of its own); with `stage` too, the figures
-    of Sections II and III are drawn there as soon as their data exist, into `stage` (the Study's ``early``
-    jobs and futures). `bounds` and `search`: the band bounds and the spec rate's LPs already on their way
+    With `background` (an entered :class:`ffc.parallel.Background`), the carry-over is computed there (else in
+    a Background of its own); with `stage` too, the figures of Sections II and III are drawn there as soon as
+    their data exist, into `stage` (the Study's ``early`` jobs and futures). The LPs (the second sample rate's,
+    the reference LP's, the band bounds) are solved in `lps` (default: `background`) and verified here.
+    `bounds` and `search`: the band bounds and the spec rate's LPs already on their way
     (:func:`ffc.optimum.start_band_bounds`, :func:`ffc.optimum.search_spec_rate`: ``ffc reproduce`` starts them
-    before its imports); else the bounds are solved in `background`, the LPs here.
+    before its imports, in the worker it then passes as `lps`); else the bounds are solved in `lps`, the LPs here.
     """
     early = []
     with Background() if background is None else nullcontext(background) as bg:
-        # first the LPs: the other rate's on the other core while this one solves (or verifies) the spec's, then
-        # this one computes the rest while the other core draws the figures queued behind its LPs. y*'s LP, with
-        # this rate's optimum as its guess (the narrower band settles no earlier), is queued as soon as that
-        # exists: before the other rate's when the spec rate's LPs were solved during the imports
-        pending = optimal.start(spec, cont, bg, progress=progress, bounds=bounds, search=search,
-                                first=lambda r: bg.submit(learning_comparison.reference_lp, spec, dmodel,
+        lp = bg if lps is None else lps
+        # the LPs on the other core (the worker forked during the imports, which has solved the spec rate's and
+        # the band bounds meanwhile): y*'s LP first, with this rate's optimum as its guess (the narrower band
+        # settles no earlier), then the other rate's. The carry-over, which needs nothing computed here, goes to
+        # the main worker, and the figures of Sections II and III behind it as their data exist
+        pending = optimal.start(spec, cont, lp, progress=progress, bounds=bounds, search=search,
+                                first=lambda r: lp.submit(search_lps, dmodel, learning_comparison.reference_spec(spec),
                                                           guess_s=r.settle_s if r.feasible else None))
         reference = pending.first
         pending.bounds()   # behind them unless on their way: nothing waits for them before the end
+        progress("carry-over: a corrective filter learned on one move, applied to unseen moves"
+                 + (" (on the other core)" if bg.enabled else ""))
+        carrying = bg.submit(_collected, carry_over.run, spec, data, cont, params)
         s2 = section2.run(spec, cont, dmodel, progress=progress)
         alt_a = PAPER_PRINTED_A_MAX_M_S2 if abs(spec.a_max_m_s2 - PAPER_PRINTED_A_MAX_M_S2) > 1e-9 else A_MAX_M_S2
         progress(f"section II again at a_max = {alt_a:g} m/s^2 for the comparison with the paper")
@@ -92,13 +99,15 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
         runs = section3.run(spec, data, PhysicalPlant(cont, params), iterations=iterations, progress=progress)
         if stage is not None:
             early = _queue(bg, figures.section2(s2, stage) + figures.section3(runs, spec, stage))
-        progress("carry-over: a corrective filter learned on one move, applied to unseen moves")
-        carried = carry_over.run(spec, data, cont, params, progress=progress)
         progress("adaptation within a move: the filtered-reference LMS")
         adapted = adaptation.run(spec, data, cont, params, progress=progress)
         comparison, rows, setup = learning_comparison.for_reproduce(spec, cont, dmodel, params,
                                                                     optimal=pending.result,
-                                                                    reference=reference.result, progress=progress)
+                                                                    reference=lambda: reference.result().result(),
+                                                                    progress=progress)
+        carried, lines = carrying.result()
+        for line in lines:
+            progress(line)
         opt = pending.section()
     results = {
         **section2.results(s2, s2_alt),
@@ -118,6 +127,13 @@ def compute(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: Discrete
     }
     return Study(results=results, data=data, params=params, model_file=model_file, s2=s2, s2_alt=s2_alt,
                  optimal=opt, runs=runs, comparison=comparison, carried=carried, early=early)
+
+
+def _collected(fn, *args):
+    """``fn(*args, progress=...)`` and the progress lines it printed, kept to be printed by the caller (a worker's
+    lines would interleave with this process's)."""
+    lines: list[str] = []
+    return fn(*args, progress=lines.append), lines
 
 
 def _queue(background: Background, jobs: list) -> list:
@@ -169,9 +185,9 @@ def _write(study: Study, stage: StagedOutput, *, progress, background: Backgroun
 
 def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteModel, params: PlantParams, *,
         iterations: int, out, model_file: str | None = None, progress=print, bounds: tuple | None = None,
-        search=None) -> list[str]:
+        search=None, lps: Background | None = None) -> list[str]:
     """:func:`compute`, then the figures, ``results.json``, ``report.md`` and ``Stage.mo`` into `out`, with
-    both cores busy throughout; the figure paths. `bounds`, `search`: as :func:`compute`'s.
+    both cores busy throughout; the figure paths. `bounds`, `search`, `lps`: as :func:`compute`'s.
 
     The output folder is checked first; the files land together when everything is done, and a failure
     (or an interrupt) leaves nothing in it: the other core's worker is stopped before the staging
@@ -179,5 +195,5 @@ def run(spec: Spec, data: ModelData, cont: ContinuousModel, dmodel: DiscreteMode
     """
     with StagedOutput(out) as stage, Background() as bg:   # on a failure the worker stops before the stage goes
         study = compute(spec, data, cont, dmodel, params, iterations=iterations, model_file=model_file,
-                        progress=progress, background=bg, stage=stage, bounds=bounds, search=search)
+                        progress=progress, background=bg, stage=stage, bounds=bounds, search=search, lps=lps)
         return _write(study, stage, progress=progress, background=bg)

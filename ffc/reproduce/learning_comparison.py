@@ -28,7 +28,7 @@ settling, and whether the error 2-norm fell at every trial.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -41,10 +41,11 @@ from ffcore.optimal import OptimalResult, minimum_settling
 from ffcore.plant import HARDWARE_LIKE, PhysicalPlant, PlantParams
 from ffcore.spec import HOLD_AFTER_REST_S, TAIL_S, Spec
 
+from ..optimum import search_lps
 from ..text import ms as _ms
 from ..text import trial as _trial
 
-__all__ = ["COMPARED", "Scenario", "Row", "Comparison", "reference_lp", "optimal_scenario", "mismatched_plants",
+__all__ = ["COMPARED", "Scenario", "Row", "Comparison", "reference_lp", "reference_spec", "optimal_scenario", "mismatched_plants",
            "run_law", "row_of", "compare", "for_reproduce", "TRIALS", "REFERENCE_FRACTION"]
 
 #: the laws compared, by table name
@@ -159,8 +160,14 @@ def reference_lp(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: float
 
     `guess_s` (the epsilon-band optimum, say) only saves LPs (:func:`ffcore.optimal.minimum_settling`).
     """
-    return minimum_settling(dmodel, spec.length_m, epsilon=reference_fraction * spec.epsilon_m,
-                            v_max=spec.v_max_m_s, a_max=spec.a_max_m_s2, guess_s=guess_s)
+    return search_lps(dmodel, reference_spec(spec, reference_fraction), guess_s=guess_s).result()
+
+
+def reference_spec(spec: Spec, reference_fraction: float = REFERENCE_FRACTION) -> Spec:
+    """`spec` with the reference LP's band, `reference_fraction` * epsilon: :func:`reference_lp` is
+    ``ffc.optimum.search_lps(dmodel, reference_spec(spec), ...).result()`` (``ffc reproduce`` solves its LPs on
+    the worker that imports neither scipy.signal nor this package, and verifies them here)."""
+    return replace(spec, epsilon_m=reference_fraction * spec.epsilon_m)
 
 
 def optimal_scenario(spec: Spec, dmodel: DiscreteModel, *, reference_fraction: float = REFERENCE_FRACTION,

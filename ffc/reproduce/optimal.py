@@ -6,13 +6,13 @@ with the kinematic bounds beside it (:mod:`ffc.optimum`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-from ffcore import ContinuousModel, zoh
-from ffcore.optimal import OptimalResult, minimum_settling
+from ffcore import ContinuousModel
+from ffcore.optimal import OptimalResult
 from ffcore.spec import Spec
 
-from ..optimum import optimal_entry, other_rate, start_band_bounds
+from ..optimum import optimal_entry, other_rate, search_at_rate, start_band_bounds
 from ..parallel import Background
 
 __all__ = ["OptimalSection", "Pending", "run", "start", "other_rate"]
@@ -45,8 +45,7 @@ def _solve(spec: Spec, model: ContinuousModel, rate: float, *, polish: bool = Tr
            guess_s: float | None = None) -> OptimalResult:
     """The optimum at `rate`; ``polish=False`` for its time alone (the other rate's command is not reported);
     `guess_s` saves LPs, the answer does not depend on it."""
-    return minimum_settling(zoh(model, rate), spec.length_m, epsilon=spec.epsilon_m, v_max=spec.v_max_m_s,
-                            a_max=spec.a_max_m_s2, polish=polish, guess_s=guess_s)
+    return search_at_rate(model, spec, rate, polish=polish, guess_s=guess_s).result()
 
 
 @dataclass
@@ -58,7 +57,7 @@ class Pending:
     result: OptimalResult
     other_rate_hz: float
     _background: Background
-    _other: object               # a Future of the other rate's OptimalResult
+    _other: object               # a Future of the other rate's SettlingSearch (verified by section())
     _bands: tuple | None = None  # Futures of the band bounds at the spec's rate and at the other
     first: object = None         # what start's `first` returned
 
@@ -74,14 +73,14 @@ class Pending:
         band, other_band = self._bands
         return OptimalSection(spec=self.spec, result=self.result, band_bound_s=band.result(),
                               exact_stop_s=self.spec.profile("trapezoid").duration_s,
-                              other_rate_hz=self.other_rate_hz, other=self._other.result(),
+                              other_rate_hz=self.other_rate_hz, other=self._other.result().result(),
                               other_band_bound_s=other_band.result())
 
 
 def start(spec: Spec, model: ContinuousModel, background: Background, *, progress=print,
           bounds: tuple | None = None, search=None, first=None) -> Pending:
     """The optimum at the spec's rate here; at :func:`other_rate` in `background` (the other core), at the
-    same time. The band bounds: `bounds` (:func:`ffc.optimum.start_band_bounds`'s futures), else they follow in
+    same time (its LPs there, their command verified here by :meth:`Pending.section`). The band bounds: `bounds` (:func:`ffc.optimum.start_band_bounds`'s futures), else they follow in
     `background` (:meth:`Pending.bounds`).
 
     `search`: a future of the spec rate's LPs already solved elsewhere (:func:`ffc.optimum.search_spec_rate`),
@@ -100,7 +99,7 @@ def start(spec: Spec, model: ContinuousModel, background: Background, *, progres
         guess = r.settle_s if r.feasible else None
     # this rate's optimum is the other's guess when it is known already (4 of 14 LPs fewer at 200 kHz; not
     # worth serialising the two searches otherwise); its command is not reported: its time alone (no polish)
-    other = background.submit(_solve, replace(spec, sample_rate_hz=rate), model, rate, polish=False, guess_s=guess)
+    other = background.submit(search_at_rate, model, spec, rate, polish=False, guess_s=guess)
     if search is None:
         r = _solve(spec, model, spec.sample_rate_hz)
         queued = then(r)
