@@ -21,9 +21,10 @@ Every name under ``Modelica.Units.SI``, ``Modelica.SIunits`` (MSL 3) and
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
-from . import syntax as S
-from .parse import parse_text
+if TYPE_CHECKING:   # the parser is imported where the stub is parsed: the export needs MSL_VERSION alone
+    from . import syntax as S
 
 __all__ = ["MSL_VERSION", "msl_root", "REAL_TYPE_PACKAGES"]
 
@@ -117,4 +118,6 @@ end Modelica;
 @functools.lru_cache(maxsize=1)
 def msl_root() -> S.ClassDef:
     """The ``Modelica`` package of interface classes (parsed once)."""
+    from .parse import parse_text
+
     return parse_text(_STUB, filename="<MSL interfaces>").classes[0]
