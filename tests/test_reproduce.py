@@ -263,3 +263,29 @@ def test_the_lp_worker_functions_import_neither_scipy_signal_nor_the_study():
     assert r.feasible and (r.settle_index, r.message) == (oracle.settle_index, oracle.message)
     np.testing.assert_array_equal(r.command, oracle.command)
     assert band_bound_s(spec, 100e3) == oracle.settle_s
+
+
+def test_the_command_tunes_the_garbage_collector_for_the_study_and_restores_it(tmp_path, monkeypatch):
+    """ffc reproduce freezes the imported modules out of the collector's generations before its workers fork and
+    collects the youngest generation less often while the study runs (ffc.commands.reproduce); a caller's process
+    gets the collector back as it was: its thresholds and nothing left frozen."""
+    import gc
+
+    from ffc import optimum, reproduce
+    from ffc.cli import main
+    from ffc.commands.reproduce import GC_YOUNG_THRESHOLD
+
+    seen = {}
+
+    def study(*_a, **_k):
+        seen.update(threshold=gc.get_threshold(), frozen=gc.get_freeze_count())
+        return []
+
+    monkeypatch.setattr(reproduce, "run", study)
+    monkeypatch.setattr(optimum, "search_spec_rate", lambda *_a: None)    # no LPs: the study is not run
+    monkeypatch.setattr(optimum, "start_band_bounds", lambda *_a: ())
+    before = gc.get_threshold()
+    assert gc.get_freeze_count() == 0
+    assert main(["reproduce", "--quiet", "--out", str(tmp_path / "r")]) == 0
+    assert seen["threshold"] == (GC_YOUNG_THRESHOLD, *before[1:]) and seen["frozen"] > 10_000
+    assert gc.get_threshold() == before and gc.get_freeze_count() == 0

@@ -7,6 +7,8 @@ everything is done; a failure leaves nothing (see :mod:`ffc.outdir`).
 
 from __future__ import annotations
 
+import gc
+
 from ffcore.spec import ILC_ITERATIONS
 
 from ..common import (
@@ -22,6 +24,9 @@ from ..common import (
 )
 from ..outdir import FOLDER
 from ..progress import Progress
+
+#: allocations between two collections of the garbage collector's youngest generation during the study (Python: 700)
+GC_YOUNG_THRESHOLD = 20_000
 
 
 def register(sub) -> None:
@@ -46,18 +51,32 @@ def run(args) -> int:
     # otherwise leave it idle; the LPs' command is verified here (it is filtered: scipy.signal). The study's
     # other LPs (the reference LP, the other rate's) follow there; ffc.reproduce's own worker forks after
     # those imports (both processes use them) and takes the carry-over and figures.
+    # The modules are long-lived: frozen out of the garbage collector's generations before each fork, its full
+    # collections no longer walk numpy's, scipy's and matplotlib's objects (one took 0.47 s while the figures were
+    # drawn, at load 4) in this process nor in the workers, which would also copy the pages they touch; and the
+    # youngest generation is collected every GC_YOUNG_THRESHOLD allocations instead of 700, so that fewer young
+    # objects reach the older generations (this process's collections: 1.2 s at load 4 as Python sets them, 0.73 s
+    # frozen, 0.35 s frozen with this threshold). Both are undone when the command returns.
     from ..optimum import search_spec_rate, start_band_bounds
     from ..parallel import Background
 
-    with Background() as early:
-        search = early.submit(search_spec_rate, args.model, spec)
-        bounds = start_band_bounds(spec, early)
-        from .. import reproduce
+    threshold = gc.get_threshold()
+    gc.freeze()
+    gc.set_threshold(GC_YOUNG_THRESHOLD, *threshold[1:])
+    try:
+        with Background() as early:
+            search = early.submit(search_spec_rate, args.model, spec)
+            bounds = start_band_bounds(spec, early)
+            from .. import reproduce
 
-        progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
-        data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
-        figs = reproduce.run(spec, data, cont, dmodel, params, iterations=args.iterations, out=args.out,
-                             model_file=args.model, progress=progress, bounds=bounds, search=search,
-                             lps=early)
+            progress(f"model {args.model or 'paper (Table I)'}, ZOH at {spec.sample_rate_hz / 1e3:g} kHz")
+            data, cont, dmodel = load_discrete(args.model, spec.sample_rate_hz)
+            gc.freeze()
+            figs = reproduce.run(spec, data, cont, dmodel, params, iterations=args.iterations, out=args.out,
+                                 model_file=args.model, progress=progress, bounds=bounds, search=search,
+                                 lps=early)
+    finally:
+        gc.set_threshold(*threshold)
+        gc.unfreeze()   # back in the oldest generation (a caller's process, a test's, collects them as before)
     progress(f"wrote {args.out}/report.md, results.json, Stage.mo and {len(figs)} figures in {progress.elapsed:.1f} s")
     return 0
