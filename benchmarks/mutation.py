@@ -571,6 +571,69 @@ NOTES: dict[str, str] = {
     'b6701431a1': "equivalent in results: with k_kin = 1 the proposal is skipped and the search finds the same K from "
                   "k_kin (the answer never depends on the proposal); the LP count is the same in the K = 1 case "
                   "tested (11: tests/regression_values.py::LP_SEARCH_COUNTS)",
+    # ffcore/optimal.py (full run of 18 Dec 2026)
+    '652a9342f7': "killed now by tests/test_optimal_small.py::test_the_braking_estimate_is_the_continuous_band_time "
+                  "(compared in samples: 1 / w more without a cruise; in seconds it hid under pytest.approx's 1e-12 "
+                  "absolute tolerance)",
+    '66f4fd389d': "killed now by tests/test_optimal_small.py::"
+                  "test_without_polish_an_lp_infeasible_when_solved_again_is_an_error (the message is matched)",
+    '3500463589': "equivalent: relaxed=None is falsy, the tightened LP that relaxed=False asks",
+    '4bf408b3d0': "equivalent: relaxed=None is falsy, the tightened LP that relaxed=False asks",
+    'ad5eebf28a': "equivalent: this layout only gives the commands' offset lay.ou (= nx n), which comes before the "
+                  "optional command-acceleration block",
+    'b71358b68d': "equivalent: this layout only gives the commands' offset lay.ou (= nx n), which comes before the "
+                  "optional command-acceleration block",
+    'b5debb7024': "killed now by tests/test_optimal_small.py::test_the_searchs_lp_counts_are_the_regression_values "
+                  "(the velocity-bound move of 0.98 mm: 16 LPs, 15 with the bracket's end one sample lower; its K_kin "
+                  "= 11 is below either end, so the bound is the same)",
+    '33fb8f1233': "equivalent in results: K_up + 1 is feasible like K_up (the sampled trapezoid settles by K_up, "
+                  "feasibility is monotone in K); the galloping from the braking estimate never reaches the bracket's "
+                  "end in any case tried (33 cases; in the slowest, the estimate is 20 samples and K_up 42), so the "
+                  "LP count is the same",
+    'd61a29a7aa': "equivalent: terminal=None is falsy, the layout without the terminal condition",
+    '2441b7d559': "equivalent in every case tried (33, accelerations down to 5 m/s^2, where braking in the band takes "
+                  "40 samples): the kinematic optimum enters the band at the speed that stops within it and is at "
+                  "rest by the sampled trapezoid's end K_up, so the samples past K_up + 1 add no binding band row; "
+                  "a horizon of K_up + 1 instead of K_up + 1 ms gives the same K_kin",
+    '6f56c58d51': "equivalent in every case tried (33, see 2441b7d559): the kinematic optimum is at rest by K_up, "
+                  "1 ms before this layout's end, so the rest condition at its end does not bind",
+    '1690aab8a1': "equivalent in results: K_up is feasible (the sampled trapezoid), so HiGHS asked there gives the "
+                  "verdict hi_feasible assumes; the galloping from the braking estimate never reaches K_up in any "
+                  "case tried (see 33fb8f1233), so the LP count is the same",
+    '9dfce7a530': "equivalent in results: see 1690aab8a1 (hi_feasible left at its default False)",
+    '2eaf869496': "equivalent in results: see 1690aab8a1 (hi_feasible=False)",
+    '104d38fb86': "killed now by tests/test_optimal_small.py::test_the_kinematic_bound_on_the_velocity_limit_exactly "
+                  "(relaxed=None is the tightened LP: K_kin 12 on the boundary where the closed form and the dense "
+                  "oracle give 11)",
+    'f86af6594c': "killed now by tests/test_optimal_small.py::test_the_kinematic_bound_on_the_velocity_limit_exactly "
+                  "(K_kin 12 on the boundary where the closed form and the dense oracle give 11)",
+    '700b14c422': "equivalent: the kinematic flag only labels the Certificate, and the kinematic bound's certificates "
+                  "never leave the search (the memo keys on the layout's shape: a plant-less layout without the "
+                  "terminal condition is asked nowhere else)",
+    'e97c4e2fff': "equivalent: see 700b14c422 (kinematic left at its default False)",
+    '8b8c163b0a': "equivalent: see 700b14c422 (kinematic=False)",
+    '1834eb129a': "killed now by tests/test_optimal_small.py::test_the_searchs_lp_counts_are_the_regression_values "
+                  "(the proposal LP without the d2u rows is a relaxation: the same K, but nmp4 with d2u_max = 5e3 at "
+                  "4 ms takes 16 LPs instead of 14, creep with d2u_max = 2e3 24 instead of 25)",
+    '6df6654c3a': "killed now by tests/test_optimal_small.py::test_the_searchs_lp_counts_are_the_regression_values "
+                  "(see 1834eb129a)",
+    '094c87e4a3': "equivalent: with no certificate _command certifies K - 1 again, and _certify's first LP is this "
+                  "one (the same layout, K - 1, relaxed): the memo returns the same verdict, no LP solved",
+    'e5df79bcc0': "killed now by tests/test_optimal_small.py::test_the_searchs_lp_counts_are_the_regression_values "
+                  "(creep_fast with guess_s = 2.5 ms, where the proposal fails and the short horizon is searched: 18 "
+                  "LPs with the guess, 22 without)",
+    '710e3ec36f': "equivalent: feasible=None is falsy, and only its truth is read (SettlingSearch.result builds "
+                  "feasible=False itself)",
+    '307ba55962': "equivalent in every case tried (4 with d2u_max binding): the certificate LP without the d2u rows "
+                  "is a relaxation of the one with them, so its 'infeasible' is a stronger, still true, certificate; "
+                  "the two differ only where the d2u rows alone make K - 1 infeasible on the search horizon, and "
+                  "then the search goes on to the full horizon and finds the same K",
+    '3e5c8f0430': "equivalent in every case tried: see 307ba55962 (accel left at its default False)",
+    '290c28825d': "equivalent: settling()'s start defaults to 0, the optimal command's first applied sample "
+                  "(see c04cd519d0)",
+    'd88edf84c0': "equivalent: first_applied(None) is 0, the optimal command's first applied sample (see 8c8712d20a)",
+    '50a98af519': "equivalent: settling() gives time_s = index * dt from start = 0 (see c04cd519d0), so the two "
+                  "conditions are true together",
     '79f4f467d1': "equivalent: a guess equal to k_min is refused as a seed, and the default seed is lo + 1 = k_min: "
                   "the same first LP",
     '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "

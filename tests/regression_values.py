@@ -51,5 +51,7 @@ LP_SEARCH_COUNTS = RegressionValue(
      "second guess_s=1.8e-3": 8, "nmp4 guess_s=2.3e-3": 10, "creep guess_s=2.9e-3": 22,
      "lead length_m=2.2e-5 a_max=80": 11, "second length_m=1e-5 v_max=8e-4 a_max=1": 4,
      "second u_max=9.8e-4 horizon_s=4e-3": 13, "nmp4 guess_s=1.8e-3": 14, "nmp4 guess_s=2.7e-3": 11,
-     "creep guess_s=4.1e-3": 27},
+     "creep guess_s=4.1e-3": 27,
+     "second length_m=9.8e-4 a_max=1e9": 16, "creep_fast guess_s=2.5e-3": 18,
+     "nmp4 d2u_max=5e3 horizon_s=4e-3": 14, "creep d2u_max=2e3": 25},
     "LPs", "python -m pytest tests/test_optimal_small.py -k lp_counts (a failure prints the counts found)", "")

@@ -376,13 +376,31 @@ def test_the_braking_estimate_is_the_continuous_band_time():
     s = opt.Spec(target=L / EPS, w=1e9, s=A * DT * DT / EPS, u=math.inf, du=math.inf)
     ve = math.sqrt(4.0 * A * EPS)
     vp = math.sqrt(A * (L - EPS) + ve * ve / 2.0)
-    assert opt._braking_estimate(s) * DT == pytest.approx((2 * vp - ve) / A, rel=1e-12)
+    assert opt._braking_estimate(s) == pytest.approx((2 * vp - ve) / A / DT, rel=1e-12)   # in samples: no cruise
     # with v binding: accelerate to v, cruise, brake to v_e: ramps v / a + (v - v_e) / a, cruise the rest at v
     s = opt.Spec(target=L / EPS, w=V * DT / EPS, s=A * DT * DT / EPS, u=math.inf, du=math.inf)
     cruise = (L - EPS - V * V / (2 * A) - (V * V - ve * ve) / (2 * A)) / V
-    assert opt._braking_estimate(s) * DT == pytest.approx(V / A + (V - ve) / A + cruise, rel=1e-12)
+    assert opt._braking_estimate(s) == pytest.approx((V / A + (V - ve) / A + cruise) / DT, rel=1e-12)
     for target in (1.0, 0.5, -1.0):        # the target within the band's near edge: nothing to cover
         assert opt._braking_estimate(opt.Spec(target=target, w=1.0, s=1.0, u=math.inf, du=math.inf)) == 0.0
+
+
+def test_the_kinematic_bound_on_the_velocity_limit_exactly():
+    # a_max so large that the output's speed can jump (and stop) within a sample: the output alone, from rest
+    # (y_-1 = 0), is first in the band at K when (K + 1) v dt >= L - eps. L = eps + 12 v dt puts that exactly on
+    # the boundary: K_kin = 11, which the bound's LP (limits relaxed by the margin) accepts and the tightened
+    # LP would not (it gives 12). The model's optimum lies on a boundary too (the dense oracle: K = 13 feasible
+    # tightened, 12 feasible only relaxed), and the result says so
+    length, a = 0.98e-3, 1e9
+    assert (length - EPS) / (V * DT) == pytest.approx(12.0, rel=1e-12)
+    sp = spec(length=length, a=a)
+    r = minimum_settling(model("second"), length, epsilon=EPS, v_max=V, a_max=a)
+    N = r.horizon_samples
+    assert r.kinematic_lower_index == 11 == kinematic_k(N, sp)
+    assert not feasible(None, N, 11, sp, relaxed=False, terminal=False)
+    assert r.settle_index == 13 and feasible("second", N, 13, sp, relaxed=False)
+    assert feasible("second", N, 12, sp, relaxed=True) and not feasible("second", N, 12, sp, relaxed=False)
+    assert not r.certificate.infeasible and "the optimum lies within the margin of the boundary" in r.message
 
 
 # --------------------------------------------------------------------------- command limits
@@ -861,6 +879,23 @@ def test_the_searchs_lp_counts_are_the_regression_values():
                                                                        "a_max": A, **kw})
         found[case] = r.n_lp_solves
     assert found == {case: n for case, n in LP_SEARCH_COUNTS.value.items() if " " in case}
+
+
+def test_without_polish_an_lp_infeasible_when_solved_again_is_an_error(monkeypatch):
+    # polish=False solves the search's LP at the optimal K again for its point (creep's optimum comes from the
+    # full-horizon search, whose verdicts keep no point): HiGHS finding it infeasible then is refused, named
+    real = opt.Solver.solve
+
+    def solve(self, lp, K, *, relaxed, kinematic=False, objective=False):
+        cert, x = real(self, lp, K, relaxed=relaxed, kinematic=kinematic, objective=objective)
+        if (lp.N, lp.n, lp.terminal, lp.na, int(K), relaxed) in self.seen:   # the search has its verdict already
+            return dataclasses.replace(cert, infeasible=True, status=2, message="The problem is infeasible (test)"), None
+        return cert, x
+
+    monkeypatch.setattr(opt.Solver, "solve", solve)
+    with pytest.raises(OptimalSolverError, match=r"^the LP at K = 29 was feasible in the search but HiGHS finds it "
+                                                 r"infeasible when solved again: The problem is infeasible \(test\)$"):
+        minimum_settling(model("creep"), L, epsilon=EPS, v_max=V, a_max=A, polish=False)
 
 
 def test_an_lp_infeasible_with_the_objective_after_the_search_is_an_error(monkeypatch):
