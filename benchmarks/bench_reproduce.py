@@ -39,9 +39,10 @@ from _docs import machine, update_section  # noqa: E402
 START = "imports (the spec rate's LPs and the band bounds meanwhile on the other core)"
 #: progress line -> phase it starts
 PHASES = ((None, START),
-          ("beyond the paper: minimum settling", "spec rate's LP command verified (the 2nd rate's LP queued there)"),
+          ("beyond the paper: minimum settling", "spec rate's LP command verified (the reference LP and the 2nd "
+                                                 "rate's queued there, the carry-over on the other worker)"),
           ("section II: designing", "Section II (both a_max)"),
-          ("section III:", "Section III, carry-over, adaptation"),
+          ("section III:", "Section III, adaptation"),
           ("learning toward the optimum", "learning comparison"),
           ("drawing figures", "last figures (the rest drawn meanwhile on the other core)"),
           ("wrote ", None))

@@ -4,10 +4,11 @@ Only ``ffc reproduce`` imports this package. :func:`compute` runs everything
 and returns a :class:`Study` (``results.json``'s content and the signals the
 figures need); :func:`run` computes it and writes the figures, ``report.md``,
 ``results.json`` and ``Stage.mo``, which land together (:class:`ffc.outdir.StagedOutput`).
-It keeps both cores busy: the second sample rate's LP, the band bounds and the
-learning comparison's reference LP, then the figures of Sections II and III,
-run on the other core while this one solves the spec rate's LP and computes the
-rest, and both draw the last figures.
+It keeps both cores busy: the LPs (the other sample rate's, the band bounds, the
+learning comparison's reference LP) on a worker of their own (or, by default,
+the one below), the carry-over and then the figures of Sections II and III on
+another, while this process verifies the LPs' commands and computes the rest;
+both draw the last figures (docs/design/architecture.md, "Using both cores").
 
 * :mod:`.section2`: every registered feedforward design on the model (the paper's Section II).
 * :mod:`.section3`: gradient ILC on the built-in stage, the paper's two runs (Section III).
