@@ -303,10 +303,8 @@ class PhysicalPlant:
         bad = ~(np.isfinite(y) & np.isfinite(v))   # a finite state can still give an output past the float range
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
-            raise SimulationError(f"the plant's output became non-finite (position {float(y[k])!r}, velocity "
-                                  f"{float(v[k])!r}) at t = {k * dt!r} s (sample {k}) while its state stayed finite: "
-                                  f"a command of up to {float(np.max(np.abs(u))):.3g} m is beyond what this model's "
-                                  f"output can represent")
+            raise _output_error(float(y[k]), float(v[k]), f"{k * dt!r} s (sample {k})",
+                               f"a command of up to {float(np.max(np.abs(u))):.3g} m")
         return PlantRecord(position=ym, true_position=y, velocity=v)
 
     def noise_generator(self, trial: int = 0) -> np.random.Generator:
@@ -420,6 +418,9 @@ class PlantState:
         code = impl.advance(float(u), d)  # the engine checks the clock's range too
         if code:
             raise_for(code, n=impl.n, quantum=pl._quantum)
+        y, v = impl.outputs()  # the engine checks the state; its outputs can still be past the float range
+        if not (math.isfinite(y) and math.isfinite(v)):
+            raise _output_error(y, v, f"{impl.n * pl._quantum!r} s", f"the command {float(u)!r} m")
 
     def snapshot(self) -> dict:
         """Everything that determines the future, as plain Python data."""
@@ -427,6 +428,15 @@ class PlantState:
 
     def restore(self, snap: dict) -> None:
         raise_for(self._impl.restore(snap), n=self._impl.n, quantum=self.plant._quantum)
+
+
+def _output_error(y: float, v: float, when: str, command: str) -> SimulationError:
+    """The error of a finite state whose output is not (position `y` [m] or velocity `v` [m/s] past the float
+    range) at `when` (the time, in words) under `command` (in words): one message for
+    :meth:`PhysicalPlant.simulate` and :meth:`PlantState.advance` on both engines (the native FMU's
+    ``fmi2DoStep`` logs the same words)."""
+    return SimulationError(f"the plant's output became non-finite (position {y!r}, velocity {v!r}) at t = {when} "
+                           f"while its state stayed finite: {command} is beyond what this model's output can represent")
 
 
 def _mismatched_model(model: ContinuousModel, p: PlantParams, mode_hz: float) -> ContinuousModel:

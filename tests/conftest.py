@@ -284,6 +284,30 @@ def kestrel_controller_fmu(tmp_path_factory):
         tmp_path_factory.mktemp("kestrel-controller") / KESTREL_CONTROLLER)
 
 
+@pytest.fixture(scope="session")
+def loud_model_file(tmp_path_factory):
+    """tests/oracles.py's LOUD_MODEL (an output past the float range from a finite state) as a model file."""
+    import json
+
+    from oracles import LOUD_MODEL
+
+    path = tmp_path_factory.mktemp("loud") / "loud.json"
+    path.write_text(json.dumps(LOUD_MODEL))
+    return path
+
+
+@pytest.fixture(scope="session")
+def loud_native_fmu(loud_model_file):
+    """The native plant FMU of the loud stage, friction, mismatch and delay off (LINEAR), built once; skips
+    without a C compiler."""
+    if not native_available():
+        pytest.skip("no C compiler to build the native plant FMU")
+    from ffc.native import build_native_plant
+    from ffcore.plant import LINEAR
+
+    return build_native_plant(loud_model_file.parent, model_file=loud_model_file, params=LINEAR, name="LoudStage")
+
+
 def require_shared(what: str) -> pathlib.Path:
     """The shared resources folder, or pytest.skip saying it is absent (an allowed skip in CI:
     tests/allowed_skips.txt); `what` names what the test needed from it."""

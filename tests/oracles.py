@@ -7,6 +7,9 @@
 * :func:`settle_index`: the settling rule written out: the first sample after which
   |y - target| < epsilon for every later sample, counted from the command's first applied
   (non-zero) sample.
+* :data:`LOUD_MODEL`, :func:`loud_step`, :func:`loud_dlsim`: a stage whose output leaves the float range while
+  its state does not (gain 1e20 on two poles): the unit-step response in closed form, and the response to
+  any command by scipy's dlsim of a realisation written out here (companion form, coefficients up to 4e8).
 * :func:`dense_algorithm_1`: Algorithm 1 (du = -alpha G^T e, the correction held from `hold_from`) with
   the dense lifted matrix of the dlsim impulse response instead of ffcore's time-reversed SOS filter.
 """
@@ -21,7 +24,8 @@ from conftest import TABLE_I_DC, table_i_roots
 
 __all__ = ["table_i_zoh", "table_i_dlsim", "table_i_lifted", "table_i_hinf_norm", "first_applied_index", "settle_index",
            "hold_map", "dense_algorithm_1", "dense_norm_optimal", "OracleTrial", "stage_ivp",
-           "stage_linear_part", "stage_friction_force"]
+           "stage_linear_part", "stage_friction_force", "LOUD_POLES", "LOUD_GAIN", "LOUD_MODEL", "loud_step",
+           "loud_dlsim"]
 
 _W0 = 1e4   # time scale [rad/s]
 
@@ -218,3 +222,35 @@ def stage_ivp(u, dt: float, p, *, rtol: float = 1e-12) -> tuple[np.ndarray, np.n
         sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=rtol, atol=1e-14 * max(np.max(np.abs(u)), 1e-300))
         x = sol.y[:, -1]
     return y, v
+
+
+# ---------------------------------------------------------------------------------------------- a loud stage
+#: k / ((s + a)^2 + w^2) with a = 3000, w = 20000 [rad/s] and k = 1e20 [1/s^2]: DC gain k / (a^2 + w^2) = 2.4e11
+LOUD_POLES = (complex(-3000.0, 20000.0), complex(-3000.0, -20000.0))
+LOUD_GAIN = 1e20
+#: the same as an ffcore model file
+LOUD_MODEL = {"schema": "ffcore.model/1", "name": "loud-stage", "zeros_rad_s": [],
+              "poles_rad_s": [{"re": p.real, "im": p.imag} for p in LOUD_POLES],
+              "dc_gain": LOUD_GAIN / abs(LOUD_POLES[0]) ** 2}
+
+
+def loud_step(t) -> np.ndarray:
+    """Unit-step response of the loud stage at times `t` [s], in closed form:
+    k / (a^2 + w^2) (1 - exp(-a t) (cos w t + a / w sin w t))."""
+    a, w = -LOUD_POLES[0].real, LOUD_POLES[0].imag
+    t = np.asarray(t, dtype=float)
+    return LOUD_GAIN / (a * a + w * w) * (1 - np.exp(-a * t) * (np.cos(w * t) + a / w * np.sin(w * t)))
+
+
+def loud_dlsim(u, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(position, velocity) at t_k = k dt of the loud stage for the command `u` held over each period (at rest
+    before u[0]), by scipy's dlsim of the ZOH of x' = A x + B u, y = C x in companion form; the velocity is
+    C x' = C A x (C B = 0: two poles, no zero)."""
+    a, w = -LOUD_POLES[0].real, LOUD_POLES[0].imag
+    A = np.array([[0.0, 1.0], [-(a * a + w * w), -2 * a]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[LOUD_GAIN, 0.0]])
+    Cv = np.vstack([C, C @ A])
+    Ad, Bd, Cd, Dd, _ = sig.cont2discrete((A, B, Cv, np.zeros((2, 1))), dt, method="zoh")
+    _, y, _ = sig.dlsim((Ad, Bd, Cd, Dd, dt), np.asarray(u, dtype=float))
+    return y[:, 0], y[:, 1]

@@ -11,6 +11,7 @@ modal poles), a different method.
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,7 @@ from ffcore.errors import CompilerError, FFCoreError, SimulationError
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant
 
 from conftest import A_300G
+from oracles import LOUD_GAIN, LOUD_POLES, loud_dlsim, loud_step
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -226,6 +228,50 @@ def test_a_non_finite_output_from_a_finite_state_is_an_error_from_both():
         messages.append(str(exc.value))
         # a command 1e100 times smaller: finite everywhere, no error
         assert np.isfinite(pl.simulate(np.full(50, 1e200), 1e-5).position).all()
+    assert messages[0] == messages[1]
+
+
+def loud_premises(pl, u_big, u_fine, dt, n):
+    """Why the loud stage (tests/oracles.py) is the case wanted: under a held command `u_big` its true output at
+    t_1 = dt is not a double (the closed-form step response times u_big is past 1.8e308, so C x rounds to inf
+    or nan whatever the summation order), while every modal coordinate stays finite for all time
+    (|z_i(t)| <= |b_i| u / |Re lam_i|: exp(lam t) decays); under a held `u_fine` the outputs, u_fine times the
+    unit-step response (dlsim), stay far inside the range over n samples."""
+    mf = pl.modal_form
+    assert loud_step(dt) > sys.float_info.max / u_big
+    assert np.max(np.abs(mf.b) * u_big / np.abs(mf.lam.real)) < sys.float_info.max / 10
+    y1, v1 = loud_dlsim(np.full(n, 1.0), dt)
+    assert u_fine * max(np.abs(y1).max(), np.abs(v1).max()) < sys.float_info.max / 1e6
+
+
+@needs_cc
+def test_a_non_finite_output_from_a_finite_state_is_an_error_from_advance_on_both():
+    """PlantState.advance (what an FMI master drives) refuses a finite state's non-finite output as simulate
+    does, with the time, the command and the values, the same words from both engines; the state it stepped
+    into is finite. A command 1e100 times smaller steps on, its outputs those of scipy's dlsim (tests/oracles.py)."""
+    loud = ContinuousModel.from_zpk(list(LOUD_POLES), [], LOUD_GAIN)
+    dt, n = 1e-5, 60
+    messages = []
+    for engine in ("c", "python"):
+        pl = PhysicalPlant(loud, LINEAR, engine=engine)
+        loud_premises(pl, 1e300, 1e200, dt, n)
+        st = pl.start()
+        with pytest.raises(SimulationError) as exc:
+            st.advance(1e300, dt)
+        messages.append(str(exc.value))
+        assert re.fullmatch(r"the plant's output became non-finite \(position (nan|-?inf), velocity (nan|-?inf)\) "
+                            r"at t = 1e-05 s while its state stayed finite: the command 1e\+300 m is beyond what "
+                            r"this model's output can represent", messages[-1]), messages[-1]
+        snap = st.snapshot()
+        assert np.isfinite(snap["z_re"] + snap["z_im"] + snap["xf"]).all()
+        st = pl.start()
+        y, v = np.empty(n), np.empty(n)
+        for k in range(n):
+            y[k], v[k] = st.outputs()
+            st.advance(1e200, dt)
+        y_ref, v_ref = loud_dlsim(np.full(n, 1e200), dt)
+        np.testing.assert_allclose(y, y_ref, rtol=0, atol=1e-9 * np.abs(y_ref).max())
+        np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-9 * np.abs(v_ref).max())
     assert messages[0] == messages[1]
 
 

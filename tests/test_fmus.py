@@ -263,6 +263,40 @@ def test_linear_switch_is_the_identified_model_itself(fmu_dir, paper_model):
         assert np.max(np.abs(_run(p, U) - PhysicalPlant(paper_model, LINEAR).simulate(U, 1e-5).position)) > 1e-8
 
 
+def test_a_non_finite_output_is_refused_and_no_step_follows(fmu_dir, loud_model_file):
+    """The loud stage (tests/oracles.py; test_engine.loud_premises says why a 1e300 m command makes its output,
+    not its state, leave the float range): doStep logs PlantState.advance's SimulationError with fmi2Error
+    and fails (pythonfmu's status for a False do_step is fmi2Discard); the outputs keep their last finite
+    values and every later doStep is refused until a state saved before the failure is restored. A 1e200 m
+    command steps on, the positions those of scipy's dlsim."""
+    from ffcore import ContinuousModel, load_model
+    from ffcore.errors import SimulationError
+    from ffcore.plant import LINEAR, PhysicalPlant
+    from oracles import loud_dlsim
+
+    st = PhysicalPlant(ContinuousModel.from_data(load_model(loud_model_file)), LINEAR).start()
+    with pytest.raises(SimulationError) as exc:
+        st.advance(1e300, 1e-5)
+    expected = f"StagePlant at t = 0.0 s: {exc.value}"   # the FMU's words: the in-process plant's
+    with _plant(fmu_dir, model_file=str(loud_model_file), linear=True) as p:
+        vr_u, vr_y = p.vr("command_m"), p.vr("position_m")
+        saved = p.fmu.getFMUstate()
+        p.set_real([vr_u], [1e300])
+        with pytest.raises(FMUError, match=r"fmi2DoStep\(t=0\.0, h=1e-05\) failed \(.*status 2 \(discard\)") as fail:
+            p.do_step(0.0, 1e-5)
+        assert str(fail.value).endswith("the FMU logged: " + expected)
+        assert (3, "logStatusError", expected) in p.messages
+        assert p.get_real([vr_y]) == [0.0]
+        p.set_real([vr_u], [0.0])
+        with pytest.raises(FMUError, match=r"refused, an earlier step failed \(at t = 0\.0 s\); restore a state"):
+            p.do_step(1e-5, 1e-5)
+        p.fmu.setFMUstate(saved)
+        p.fmu.freeFMUstate(saved)
+        y = _run(p, np.full(40, 1e200))
+    y_ref, _ = loud_dlsim(np.full(40, 1e200), 1e-5)
+    np.testing.assert_allclose(y, y_ref, rtol=0, atol=1e-9 * np.abs(y_ref).max())
+
+
 def test_one_variable_get_and_set_real_equal_pythonfmus_own(monkeypatch):
     """DeterministicSlave's table path for one Real variable (the master's call every sample) reads and
     writes what pythonfmu's Fmi2Slave.get_real/set_real do; several variables, other types and unknown

@@ -29,6 +29,7 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Error,
 )
 from fmpy.model_description import read_build_description  # noqa: E402
 from fmpy.util import read_csv  # noqa: E402
@@ -44,7 +45,8 @@ from ffcore.modelfile import default_model_path  # noqa: E402
 from ffcore.plant import HARDWARE_LIKE, LINEAR, PhysicalPlant, PlantParams  # noqa: E402
 from ffcore.spec import PLANT_LINEAR_SWITCH  # noqa: E402
 
-from conftest import A_300G, native_available  # noqa: E402
+from conftest import A_300G, native_available, shared_tool  # noqa: E402
+from oracles import loud_dlsim  # noqa: E402
 from ffc.cosim import CosimSetup, inspect_fmu, run_trials  # noqa: E402
 from ffc.cosim import drive as ffc_drive  # noqa: E402
 
@@ -369,6 +371,71 @@ def test_misuse_is_refused_with_a_reason(native):
                 call()
             assert expected in log.messages[-1][2]
         s.doStep(0.0, DT)  # nothing was changed by the refused calls
+
+
+# --------------------------------------------------------------------------- an output past the float range
+def _loud_error(loud_model_file) -> str:
+    """What PlantState.advance says of the loud stage (tests/oracles.py) under a 1e300 m command from rest: the
+    words the FMU must log. test_engine.loud_premises says why its output, not its state, leaves the range."""
+    from ffcore.errors import SimulationError
+
+    st = PhysicalPlant(ContinuousModel.from_data(load_model(loud_model_file)), LINEAR).start()
+    with pytest.raises(SimulationError) as exc:
+        st.advance(1e300, DT)
+    return str(exc.value)
+
+
+def test_a_non_finite_output_is_fmi2error_and_the_error_state(loud_native_fmu, loud_model_file, tmp_path):
+    """fmi2DoStep refuses an output past the float range from a finite state with fmi2Error, logs the
+    in-process plant's words after its own "fmi2DoStep at t = ... s: ", and stays in the error state (FMI 2.0,
+    2.1.3): the next doStep is refused, fmi2Reset starts over. A 1e200 m command steps on: positions and
+    velocities those of scipy's dlsim."""
+    md = read_model_description(str(loud_native_fmu))
+    nat = (extract(str(loud_native_fmu), str(tmp_path / "x")), md, {v.name: v.valueReference for v in md.modelVariables})
+    vr = nat[2]
+    log = LogCapture()
+    with plant_fmu(nat, callbacks=log.callbacks) as s:
+        s.setReal([vr["command_m"]], [1e300])
+        with pytest.raises(FMICallException) as exc:
+            s.doStep(0.0, DT)
+        assert exc.value.status == fmi2Error
+        assert log.messages[-1] == (fmi2Error, "logStatusError", "fmi2DoStep at t = 0 s: " + _loud_error(loud_model_file))
+        with pytest.raises(FMICallException):
+            s.doStep(DT, DT)
+        assert "fmi2DoStep is not allowed in the error state" in log.messages[-1][2]
+        s.reset()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        y, v = run(s, vr, np.full(60, 1e200))
+    y_ref, v_ref = loud_dlsim(np.full(60, 1e200), DT)
+    np.testing.assert_allclose(y, y_ref, rtol=0, atol=1e-9 * np.abs(y_ref).max())
+    np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-9 * np.abs(v_ref).max())
+
+
+def test_fmusim_stops_at_a_non_finite_output_with_the_reason(loud_native_fmu, loud_model_file, tmp_path):
+    """The Reference FMUs' fmusim (../shared/tools): the 1e300 m command ends the run with fmi2Error (exit
+    status 3, the FMU's line as its [Error]) after the first row; the 1e200 m one runs clean, its CSV that of
+    scipy's dlsim."""
+    from ffc import hosts
+
+    shared_tool("fmusim")
+    n = 20
+    for command in ("1e300", "1e200"):
+        (tmp_path / f"in{command}.csv").write_text("time,command_m\n" + "".join(f"{k * DT!r},{command}\n"
+                                                                                for k in range(n + 1)))
+    bad = hosts.run_fmusim(loud_native_fmu, stop=n * DT, step=DT, output=tmp_path / "bad.csv",
+                           input_csv=tmp_path / "in1e300.csv")
+    assert bad.returncode == 3 and bad.errors == ["[Error] fmi2DoStep at t = 0 s: " + _loud_error(loud_model_file)], \
+        bad.describe()
+    assert read_csv(str(tmp_path / "bad.csv"))["time"].tolist() == [0.0]
+    good = hosts.run_fmusim(loud_native_fmu, stop=n * DT, step=DT, output=tmp_path / "good.csv",
+                            input_csv=tmp_path / "in1e200.csv")
+    assert good.clean, good.describe()
+    out = read_csv(str(tmp_path / "good.csv"))
+    y_ref, v_ref = loud_dlsim(np.full(n + 1, 1e200), DT)
+    np.testing.assert_allclose(out["position_m"], y_ref, rtol=0, atol=1e-9 * np.abs(y_ref).max())
+    np.testing.assert_allclose(out["velocity_m_s"], v_ref, rtol=0, atol=1e-9 * np.abs(v_ref).max())
 
 
 # --------------------------------------------------------------------------- no Python in the host

@@ -13,6 +13,7 @@ parameters say (quantization and noise kept; PlantParams.identified_model). Exac
 
 from __future__ import annotations
 
+import math
 import os
 
 from pythonfmu.enums import Fmi2Status
@@ -42,6 +43,7 @@ class StagePlant(DeterministicSlave):
         self._state = None
         self._plant = None
         self._rng = None
+        self._failed = None  # where a step failed after the state had moved (do_step refuses to go on)
 
     # ------------------------------------------------------------------ lifecycle
     def exit_initialization_mode(self):
@@ -58,16 +60,23 @@ class StagePlant(DeterministicSlave):
         except FFCoreError as exc:
             self.fail(f"StagePlant: {exc}")
         self._state = self._plant.start()
+        self._failed = None
         self._rng = self._plant.noise_generator(int(self.trial))
         self._measured = params.noise_std_m > 0 or params.quantization_m > 0
         self._publish()
 
     def do_step(self, current_time, step_size):
+        if self._failed is not None:  # the plant stepped into the failure: no step from there
+            self.log(f"StagePlant at t = {current_time!r} s: refused, an earlier step failed ({self._failed}); "
+                     "restore a state saved before it", Fmi2Status.error)
+            return False
         try:
             self._state.advance(getattr(self, PLANT_INPUT), step_size)
-        except FFCoreError as exc:
+        except FFCoreError as exc:  # a non-finite state or output, a step past the clock's range
             self.log(f"StagePlant at t = {current_time!r} s: {exc}", Fmi2Status.error)
-            return False
+            if not all(map(math.isfinite, self._state.outputs())):  # it stepped (a refused step changes nothing)
+                self._failed = f"at t = {current_time!r} s"
+            return False  # pythonfmu returns fmi2Discard (it has no fmi2Error but an exception's fmi2Fatal)
         self._publish()
         return True
 
@@ -91,5 +100,6 @@ class StagePlant(DeterministicSlave):
             if self._plant is None:
                 self.exit_initialization_mode()
             self._state.restore(snap)
+            self._failed = None
         if rng is not None:
             self._rng.bit_generator.state = rng

@@ -57,6 +57,10 @@ typedef struct {
 static void format_double(double x, char buf[NUM_LEN])
 {
     int prec;
+    if (isnan(x)) { /* printf may write "-nan" (the sign of inf - inf); Python's repr and strtod say "nan" */
+        snprintf(buf, NUM_LEN, "nan");
+        return;
+    }
     for (prec = 15; prec <= 17; prec++) {
         snprintf(buf, NUM_LEN, "%.*g", prec, x);
         if (strtod(buf, NULL) == x) {
@@ -812,7 +816,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     char a[NUM_LEN], b[NUM_LEN];
-    double now, tol, quanta;
+    double now, tol, quanta, out[2];
     long long d;
     int rc;
     CHECK(c, "fmi2DoStep", IN(PHASE_STEP))
@@ -854,6 +858,22 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         } else {
             LOG_ERROR(in, "fmi2DoStep at t = %s s: out of memory for the input delay queue", a);
         }
+        in->s.phase = PHASE_ERROR;
+        return fmi2Error;
+    }
+    /* The engine checks the state; a finite state can still give outputs past the float range (a large
+     * gain times a large command): refused here, where the outputs leave, with PlantState.advance's words. */
+    plant_outputs(&in->model, &in->s.st, out);
+    if (!isfinite(out[0]) || !isfinite(out[1])) {
+        char y[NUM_LEN], v[NUM_LEN], u[NUM_LEN];
+        format_double(currentCommunicationPoint, a);
+        format_double((double)in->s.st.s.n * in->model.quantum, b);
+        format_double(out[0], y);
+        format_double(out[1], v);
+        format_double(in->s.real[MD_VR_command_m], u);
+        LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant's output became non-finite (position %s, velocity %s) "
+                      "at t = %s s while its state stayed finite: the command %s m is beyond what this model's "
+                      "output can represent", a, y, v, b, u);
         in->s.phase = PHASE_ERROR;
         return fmi2Error;
     }
