@@ -84,6 +84,46 @@ def test_a_failing_step_reports_the_same_error_in_both_loops(fmu_dir, tmp_path):
     assert "the plant state became non-finite" in messages["c"]
 
 
+def test_a_plant_output_past_the_float_range_ends_the_trial_with_the_plants_reason(fmu_dir, loud_native_fmu,
+                                                                                  loud_model_file, tmp_path, capsys):
+    """A learning-state file whose command (1e300 m) drives the loud stage (tests/oracles.py: its output, not its
+    state, leaves the float range) from the first step: the plant's first fmi2DoStep fails (the native FMU with
+    fmi2Error, the pythonfmu StagePlant with fmi2Discard) and the master ends the trial with one FMUError naming
+    the plant, the call and the plant's own reason, the same from both loops; ffc cosim exits 2 with that line
+    and writes nothing, the learning state untouched."""
+    from ffc.cli import main
+
+    state = tmp_path / "ls.json"
+    ctl = fmu_dir / "ILCControllerNative.fmu"
+    run_trial(CosimSetup.load(fmu_dir / "StagePlantNative.fmu", ctl, controller_params={"learning_state_file": str(state)}))
+    saved = json.loads(state.read_text())
+    saved["command_m"] = [1e300] * len(saved["command_m"])
+    state.write_text(json.dumps(saved))
+    before = state.read_bytes()
+    reason = ("the plant's output became non-finite (position nan, velocity inf) at t = 1e-05 s while its state "
+              "stayed finite: the command 1e+300 m is beyond what this model's output can represent")
+    cparams = {"learning_state_file": str(state)}
+    messages = {}
+    for stepping in ("python", "c"):
+        with pytest.raises(FMUError) as exc:
+            run_trial(CosimSetup.load(loud_native_fmu, ctl, controller_params=cparams), stepping=stepping)
+        messages[stepping] = str(exc.value)
+    assert messages["python"] == messages["c"] == (
+        "plant FMU 'LoudStage.fmu': fmi2DoStep(t=0.0, h=1e-05) failed (fmi2DoStep failed with status 3 (error).); "
+        "the FMU logged: fmi2DoStep at t = 0 s: " + reason)
+    with pytest.raises(FMUError) as exc:
+        run_trial(CosimSetup.load(fmu_dir / "StagePlant.fmu", ctl, controller_params=cparams,
+                                  plant_params={"model_file": str(loud_model_file), "linear": True}))
+    assert str(exc.value) == ("plant FMU 'StagePlant.fmu': fmi2DoStep(t=0.0, h=1e-05) failed (fmi2DoStep failed with "
+                              "status 2 (discard).); the FMU logged: StagePlant at t = 0.0 s: " + reason)
+    capsys.readouterr()
+    out = tmp_path / "cosim"
+    assert main(["cosim", "--plant", str(loud_native_fmu), "--controller", str(ctl), "--controller-param",
+                 f"learning_state_file={state}", "--trials", "2", "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == f"ffc cosim: error: {messages['c']}\n"
+    assert not out.exists() and state.read_bytes() == before
+
+
 def test_a_state_file_that_cannot_be_written_is_the_same_error_in_both_loops(fmu_dir, tmp_path):
     """The controller's learning-state file cannot be written: its writer thread fails after the trial's last
     step, and fmi2Terminate (which waits for it) fails, the same FMUError either way."""
