@@ -109,13 +109,13 @@ def test_run_trials_judges_each_trial_and_says_so(fmu_dir, tmp_path, d100):
     command on the ZOH model), the settling time in ms (brute force over the record) and the verdict; a stop time
     that cuts the trial short is said (0.5 ms: 50 samples of the 100 kHz trial)."""
     said = []
-    verdicts = {0: (False, "judged trial 0"), 1: (True, "judged trial 1")}
+    verdicts = {0: (False, "judged trial 0", True), 1: (True, "judged trial 1", False)}
     try:
         recs = run_trials(_native(fmu_dir, tmp_path), 2, progress=said.append, hold_s=10 * H, stepping="c",
                           judge=lambda rec: verdicts[rec.trial])
     except KeyboardInterrupt as exc:   # no Ctrl-C was sent: the run must end on its own
         pytest.fail(f"run_trials raised {exc!r} without a Ctrl-C")
-    assert [(r.holds, r.hold_note) for r in recs] == [verdicts[0], verdicts[1]]
+    assert [(r.holds, r.hold_note, r.hold_too_short) for r in recs] == [verdicts[0], verdicts[1]]
     y_star = d100.simulate(recs[0].command)
     assert len(said) == 2
     for i, (rec, line) in enumerate(zip(recs, said)):
@@ -132,7 +132,7 @@ def test_run_trials_judges_each_trial_and_says_so(fmu_dir, tmp_path, d100):
     assert plain[0].holds is None and said[0].endswith(f", settle {settle * 1e3:.3f} ms")   # not judged: no verdict
     said.clear()
     short = run_trials(_native(fmu_dir, tmp_path, "short.json", stop=0.5e-3), 1, progress=said.append,
-                       judge=lambda rec: (False, "too short"))
+                       judge=lambda rec: (False, "too short", True))
     assert short[0].settle_s is None and short[0].time.size == 50
     assert said[0] == f"trial 0: stopped after 50 of {recs[0].trial_samples} samples: the trial is incomplete"
     assert said[-1].endswith(", settle not settled")          # not settled: nothing to hold, no verdict
@@ -176,6 +176,41 @@ def test_ctrl_c_before_the_first_step_names_sample_0_and_keeps_the_learning_stat
             run_trial(_native(fmu_dir, tmp_path), stepping=stepping)
     assert str(stop.value) == f"trial 0 interrupted at sample 0 of {n}"
     assert run_trial(_native(fmu_dir, tmp_path), stepping=stepping).trial == 0
+
+
+def test_too_short_is_the_hold_checks_verdict_not_its_wording(fmu_dir, d100):
+    """ffc cosim warns that a settled trial's record is too short to tell whether it holds from the judge's
+    structured verdict (HoldCheck.long_enough, no explicit hold), not from words in its note. The records: a
+    500 um / G(1) step on the paper's ZOH model (a closed form of the settling rule's input: the output is
+    exactly G u), 3 ms after the step (settled at 1.78 ms, but the slowest modes need 3.67 ms to decay below
+    0.1 um) and 5 ms (long enough: it holds). Then the same short verdict with its note reworded, and a record
+    that does not hold for another reason whose note happens to say "need": the warning follows the verdict."""
+    from dataclasses import replace
+
+    from ffc.commands.cosim import hold_judge, too_short_warnings
+
+    setup = CosimSetup.load(fmu_dir / "StagePlantNative.fmu", fmu_dir / "ILCControllerNative.fmu")
+    judge = hold_judge(setup, {})
+    verdicts = {}
+    for n in (300, 500):
+        u = np.r_[0.0, np.full(n, 500e-6 / d100.dc_gain)]
+        y = d100.simulate(u)
+        rec = TrialRecord.from_signals(0, np.arange(u.size) * H, u, y, np.zeros(u.size), target_m=500e-6,
+                                       epsilon_m=1e-6)
+        assert rec.settle_s == pytest.approx(1.78e-3)
+        holds, note, too_short = judge(rec)
+        verdicts[n] = replace(rec, holds=holds, hold_note=note, hold_too_short=too_short)
+    short, long = verdicts[300], verdicts[500]
+    assert (short.holds, short.hold_too_short) == (False, True) and (long.holds, long.hold_too_short) == (True, False)
+    assert too_short_warnings([short]) == [f"trial 0: the record is too short to tell whether the move holds: "
+                                           f"{short.hold_note}"] and too_short_warnings([long]) == []
+    reworded = replace(short, hold_note="the record ends 3 ms after the command rests; the model's slowest modes "
+                                        "take 3.67 ms to decay below 0.1 um")
+    assert too_short_warnings([reworded]) == [f"trial 0: the record is too short to tell whether the move holds: "
+                                              f"{reworded.hold_note}"]
+    other = replace(long, holds=False, hold_note="the output left the band during the hold check: a longer hold "
+                                                 "would be needed to see it settle", hold_too_short=False)
+    assert too_short_warnings([other]) == []
 
 
 # ---------------------------------------------------------------------- the closed loop with the Kestrel servo

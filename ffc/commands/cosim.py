@@ -88,12 +88,17 @@ def run(args) -> int:
     for line in command_lines(peaks, limits):   # every command reports its peaks (issue 13 item 3)
         progress(f"trial {last.trial} {line}")
     length = controller_value(setup, cparams, "length_m")
-    for w in (move_warning(peaks, length, what=f"the trial {last.trial} command"),
-              *(f"trial {r.trial}: the record is too short to tell whether the move holds: {r.hold_note}"
-                for r in records[-1:] if r.settle_s is not None and r.holds is False and "need" in r.hold_note)):
+    for w in (move_warning(peaks, length, what=f"the trial {last.trial} command"), *too_short_warnings(records[-1:])):
         if w:
             warn("cosim", w)
     return 0
+
+
+def too_short_warnings(records) -> list[str]:
+    """One line per record that settled but was judged on too short a record to tell whether it holds (the
+    judge's structured ``hold_too_short``, from :class:`ffcore.holds.HoldCheck`, not the wording of its note)."""
+    return [f"trial {r.trial}: the record is too short to tell whether the move holds: {r.hold_note}"
+            for r in records if r.settle_s is not None and r.holds is False and r.hold_too_short]
 
 
 def controller_value(setup, cparams: dict, name: str) -> float:
@@ -109,7 +114,8 @@ def controller_value(setup, cparams: dict, name: str) -> float:
 
 
 def hold_judge(setup, cparams: dict):
-    """judge(record) -> (holds, note) by :func:`ffcore.holds.hold_check` with the controller's model and move."""
+    """judge(record) -> (holds, note, too_short) by :func:`ffcore.holds.hold_check` with the controller's model and
+    move; too_short: the record ends before the model's tail has decayed and no explicit hold check was played."""
     from ffcore import ContinuousModel, load_model, zoh
     from ffcore.holds import hold_check
 
@@ -123,7 +129,7 @@ def hold_judge(setup, cparams: dict):
         n = rec.trial_samples or rec.position.size
         hc = hold_check(dmodel, rec.command, rec.position, target=target, epsilon=eps,
                         explicit_hold_samples=max(0, rec.position.size - n))
-        return hc.holds and rec.settle_s is not None, hc.reason
+        return hc.holds and rec.settle_s is not None, hc.reason, not (hc.long_enough or hc.explicit)
 
     return judge
 
@@ -152,8 +158,8 @@ def folder_trials(out: Path, records: list, judge=None) -> list:
                                        target_m=last.target_m, epsilon_m=last.epsilon_m,
                                        trial_samples=min(last.trial_samples, c["time_s"].size))
         if judge is not None:
-            holds, note = judge(rec)
-            rec = replace(rec, holds=holds, hold_note=note)
+            holds, note, too_short = judge(rec)
+            rec = replace(rec, holds=holds, hold_note=note, hold_too_short=too_short)
         every.append(rec)
     return every
 

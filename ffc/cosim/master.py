@@ -61,6 +61,8 @@ class TrialRecord:
     trial_samples: int = 0               # samples of the trial itself (the rest is a hold check)
     holds: bool | None = None            # the settling time holds (ffcore.holds), when judged
     hold_note: str = ""                  # why not, or what the record needed
+    hold_too_short: bool = False         # judged on a record that ends before the model's tail has decayed
+                                         # (HoldCheck.long_enough false, no explicit hold check)
 
     @classmethod
     def from_signals(cls, trial: int, time, command, position, tracking_error, *, target_m: float, epsilon_m: float,
@@ -192,8 +194,9 @@ def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None,
                hold_s: float = 0.0, judge=None) -> list[TrialRecord]:
     """`trials` runs in a row, each continuing from the controller's learning-state file (`stepping`: see run_trial).
 
-    `judge(record) -> (holds, note)` decides whether each trial's settling time holds
-    (:mod:`ffcore.holds`); `hold_s` is the explicit hold check of :func:`run_trial`.
+    `judge(record) -> (holds, note, too_short)` decides whether each trial's settling time holds
+    (:mod:`ffcore.holds`) and whether the record was too short to tell (the record's ``holds``, ``hold_note``
+    and ``hold_too_short``); `hold_s` is the explicit hold check of :func:`run_trial`.
     """
     if trials < 1:
         raise FMUError(f"trials must be at least 1, got {trials!r}")
@@ -207,8 +210,8 @@ def run_trials(setup: CosimSetup, trials: int, *, progress=print, on_trial=None,
         for i in range(trials):
             rec = run_trial(setup, progress=progress, stepping=stepping, hold_s=hold_s)
             if judge is not None:
-                holds, note = judge(rec)
-                rec = replace(rec, holds=holds, hold_note=note)
+                holds, note, too_short = judge(rec)
+                rec = replace(rec, holds=holds, hold_note=note, hold_too_short=too_short)
             records.append(rec)
             if on_trial is not None:
                 on_trial(rec)

@@ -119,7 +119,7 @@ def run_fmu_case(case: Case, assets: dict, result) -> None:
         result.stopped = f"reached max_iterations = {s['iterations']}"
         for k in range(s["iterations"] + 1):
             rec = run_trial(setup)
-            holds, _ = judge(rec)
+            holds = judge(rec)[0]
             result.trials.append(TrialMetrics(rec.settle_s, rec.max_abs_error_m, rec.rms_error_m, bool(holds)))
             norm = float(np.linalg.norm(rec.tracking_error))
             fell = len(result.trials) > 1 and rec.max_abs_error_m < result.trials[-2].max_abs_error_m
