@@ -58,7 +58,7 @@ import numpy as np
 
 from .engine.binding import CompiledModel
 from .engine.build import load_engine
-from .engine.common import TICKS, check_range, raise_for
+from .engine.common import OUTPUT, TICKS, check_range, raise_for
 from .engine.oracle import OracleModel
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
@@ -400,7 +400,16 @@ class PlantState:
         return self._impl.outputs()
 
     def advance(self, u: float, duration: float) -> None:
-        """Hold command `u` for `duration` seconds (any positive duration)."""
+        """Hold command `u` for `duration` seconds (any positive duration).
+
+        Raises
+        ------
+        SimulationError
+            A non-finite command or duration, a duration shorter than one quantum or past the clock's range
+            (refused, nothing changes); a state that became non-finite, or a finite state whose position or
+            velocity is not (a large gain times a large command), naming the time, the command and the values
+            (the state has moved: restore a snapshot taken before).
+        """
         pl = self.plant
         if duration == self._duration:
             d = self._d
@@ -415,12 +424,12 @@ class PlantState:
             d = pl._quanta(duration)
             raise_for(check_range(impl.n, d, pl._oracle.delay_ticks), n=impl.n, quantum=pl._quantum)
             self._duration, self._d = duration, d
-        code = impl.advance(float(u), d)  # the engine checks the clock's range too
+        code = impl.step(float(u), d)  # the engine checks the clock's range, the state and the outputs
         if code:
+            if code == OUTPUT:  # a finite state whose output is past the float range
+                y, v = impl.outputs()
+                raise _output_error(y, v, f"{impl.n * pl._quantum!r} s", f"the command {float(u)!r} m")
             raise_for(code, n=impl.n, quantum=pl._quantum)
-        y, v = impl.outputs()  # the engine checks the state; its outputs can still be past the float range
-        if not (math.isfinite(y) and math.isfinite(v)):
-            raise _output_error(y, v, f"{impl.n * pl._quantum!r} s", f"the command {float(u)!r} m")
 
     def snapshot(self) -> dict:
         """Everything that determines the future, as plain Python data."""

@@ -275,6 +275,30 @@ def test_a_non_finite_output_from_a_finite_state_is_an_error_from_advance_on_bot
     assert messages[0] == messages[1]
 
 
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_outputs_read_right_after_a_restore_are_the_restored_states(paper_model, aci_command, engine):
+    """Both backends keep the outputs of their last step (plant_step computes them): a restore or a refused
+    step must not leave the old ones. Reference: the same plant stepped to the snapshot's time without the detour."""
+    if engine == "c" and not HAVE_CC:
+        pytest.skip("needs a C compiler")
+    pl = PhysicalPlant(paper_model, HARDWARE_LIKE, engine=engine)
+    a, b = pl.start(), pl.start()
+    for uk in aci_command[:30]:
+        a.advance(float(uk), 1e-5)
+        b.advance(float(uk), 1e-5)
+    snap, expected = a.snapshot(), a.outputs()
+    for uk in aci_command[30:40]:
+        b.advance(float(uk), 1e-5)
+    assert b.outputs() != expected
+    b.restore(snap)
+    assert b.outputs() == expected and (b.position, b.velocity) == expected
+    with pytest.raises(SimulationError, match="shorter than the plant's time quantum"):
+        b.advance(1.0, 1e-18)
+    assert b.outputs() == expected
+    b.restore(pl.start().snapshot())
+    assert b.outputs() == (0.0, 0.0)
+
+
 @needs_cc
 @pytest.mark.parametrize("params", [HARDWARE_LIKE, LINEAR], ids=["friction", "linear"])
 @pytest.mark.parametrize("part", ["z_re", "z_im", "xf"])

@@ -152,7 +152,8 @@ class CompiledState:
     def n(self) -> int:
         return self._s.n
 
-    def advance(self, u: float, d: int) -> int:
+    def step(self, u: float, d: int) -> int:
+        """``plant_step``: hold `u` for `d` quanta, then the outputs (OUTPUT where one is not finite)."""
         return self._step(self.model.ptr, self.ptr, self.cache, u, d, self._out)
 
     def outputs(self) -> tuple[float, float]:

@@ -12,15 +12,16 @@ from __future__ import annotations
 
 from ..errors import SimulationError
 
-__all__ = ["TICKS", "MAX_QUANTA", "OK", "NONFINITE", "MEMORY", "RANGE", "raise_for", "check_range"]
+__all__ = ["TICKS", "MAX_QUANTA", "OK", "NONFINITE", "MEMORY", "RANGE", "OUTPUT", "raise_for", "check_range"]
 
 #: quanta per friction sub-step (PLANT_TICKS in plant_engine.h)
 TICKS = 1 << 30
 #: the clock's range [quanta] (PLANT_MAX_QUANTA)
 MAX_QUANTA = 1 << 62
 
-#: return codes of the engine's functions (plant_engine.h)
-OK, NONFINITE, MEMORY, RANGE = 0, 1, 2, 3
+#: return codes of the engine's functions (plant_engine.h); OUTPUT (a finite state, a non-finite output) comes
+#: from a step only and is raised by its caller, who knows the command (ffcore.plant.PlantState.advance)
+OK, NONFINITE, MEMORY, RANGE, OUTPUT = 0, 1, 2, 3, 4
 
 
 def check_range(n: int, d: int, delay_ticks: int) -> int:

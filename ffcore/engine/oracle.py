@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..friction import FRICTION_LAW
-from .common import NONFINITE, OK, TICKS, check_range
+from .common import NONFINITE, OK, OUTPUT, TICKS, check_range
 
 __all__ = ["OracleModel", "OracleState", "re_dot", "expm3", "measure"]
 
@@ -204,6 +204,7 @@ class OracleState:
         self.last_u: float | None = None
         self.update_due = True
         self.pending: list[tuple[int, float]] = []
+        self._out: tuple[float, float] | None = None  # the outputs, once computed for this state
 
     def position(self) -> float:
         m = self.m
@@ -258,12 +259,25 @@ class OracleState:
                 self.update_due = True
             if self.n >= n_end:
                 break
+        self._out = None
         finite = (math.isfinite(self.xf[0]) and math.isfinite(self.xf[1]) and all(map(math.isfinite, self.z_re))
                   and all(map(math.isfinite, self.z_im)))
         return OK if finite else NONFINITE
 
+    def step(self, u: float, d: int) -> int:
+        """``plant_step``: :meth:`advance`, then the outputs; OUTPUT where the step succeeded but one is not
+        finite."""
+        code = self.advance(u, d)
+        y, v = self.outputs()
+        if code == OK and not (math.isfinite(y) and math.isfinite(v)):
+            code = OUTPUT
+        return code
+
     def outputs(self) -> tuple[float, float]:
-        return self.position(), self.velocity()
+        out = self._out
+        if out is None:
+            out = self._out = (self.position(), self.velocity())
+        return out
 
     def snapshot(self) -> dict:
         return {"n": self.n, "j": self.j, "z_re": list(self.z_re), "z_im": list(self.z_im),
@@ -280,5 +294,6 @@ class OracleState:
         self.force = float(snap["force"])
         self.last_u = None if snap["last_u"] is None else float(snap["last_u"])
         self.update_due = bool(snap["update_due"])
+        self._out = None
         return OK
 

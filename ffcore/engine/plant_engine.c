@@ -738,6 +738,9 @@ PLANT_API int plant_step(const PlantModel *m, PlantState *st, PlantStepCache *ca
 {
     int rc = plant_advance(m, st, cache, u, d);
     plant_outputs(m, st, out);
+    if (rc == PLANT_OK && !(isfinite(out[0]) && isfinite(out[1]))) {
+        rc = PLANT_OUTPUT; /* a large gain times a large command: C z past the float range */
+    }
     return rc;
 }
 

@@ -38,7 +38,8 @@ enum {
     PLANT_OK = 0,
     PLANT_NONFINITE = 1, /* the state became non-finite during the step just taken */
     PLANT_MEMORY = 2,    /* the allocator returned NULL */
-    PLANT_RANGE = 3      /* the step would take the clock past PLANT_MAX_QUANTA, or d < 1 */
+    PLANT_RANGE = 3,     /* the step would take the clock past PLANT_MAX_QUANTA, or d < 1 */
+    PLANT_OUTPUT = 4     /* plant_step only: the state is finite, an output is not (past the float range) */
 };
 
 /* Memory comes from the host: calloc/free in process, allocateMemory/freeMemory in the FMU. */
@@ -139,7 +140,8 @@ PLANT_API long long plant_quanta(const PlantModel *m, double duration);
 /* ------------------------------------------------------------------ dynamics */
 /* Hold command u for d quanta (d >= 1). */
 PLANT_API int plant_advance(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d);
-/* plant_advance, then the outputs after it (position, velocity) into out: one call per master step. */
+/* plant_advance, then the outputs after it (position, velocity) into out: one call per master step.
+ * PLANT_OUTPUT where the step succeeded but an output is not finite. */
 PLANT_API int plant_step(const PlantModel *m, PlantState *st, PlantStepCache *cache, double u, long long d,
                          double out[2]);
 /* A whole record from the state st: for k < count, y[k] and v[k] are the true position and velocity

@@ -49,6 +49,8 @@ typedef struct {
     PlantModel model;      /* built from s.params when model_ready */
     int model_ready;
     PlantStepCache cache;  /* the model's exact steps; cleared whenever the model is rebuilt */
+    double out[2];         /* position, velocity after the last doStep (plant_step computes them) */
+    int out_valid;         /* out is the current state's: cleared where st or the model change otherwise */
 } Instance;
 
 /* ------------------------------------------------------------------ numbers in messages */
@@ -155,7 +157,7 @@ static double real_value(const Instance *in, unsigned vr)
     int live = in->s.configured && in->model_ready && in->s.phase != PHASE_INSTANTIATED &&
                in->s.phase != PHASE_INITIALIZATION;
     if (vr == MD_VR_position_m) {
-        double noise = 0.0;
+        double noise = 0.0, y;
         if (!live) {
             return MD_REAL[vr].start;
         }
@@ -163,10 +165,14 @@ static double real_value(const Instance *in, unsigned vr)
             noise = in->s.params.noise_std_m *
                     fmu_noise(in->s.params.noise_seed, in->s.trial, (unsigned long long)in->s.sample);
         }
-        return plant_measure(&in->model, plant_position(&in->model, &in->s.st), noise);
+        y = in->out_valid ? in->out[0] : plant_position(&in->model, &in->s.st);
+        return plant_measure(&in->model, y, noise);
     }
     if (vr == MD_VR_velocity_m_s) {
-        return live ? plant_velocity(&in->model, &in->s.st) : MD_REAL[vr].start;
+        if (!live) {
+            return MD_REAL[vr].start;
+        }
+        return in->out_valid ? in->out[1] : plant_velocity(&in->model, &in->s.st);
     }
     return in->s.real[vr];
 }
@@ -363,6 +369,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
         return fmi2Error;
     }
     plant_state_reset(&in->s.st);
+    in->out_valid = 0;
     in->s.sample = 0;
     in->s.configured = 1;
     in->s.phase = PHASE_STEP;
@@ -581,6 +588,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     if (snap == NULL) {
         return fmi2Error;
     }
+    in->out_valid = 0;
     if (snapshot_copy(&in->s, snap) != 0 || (in->s.configured && ensure_model(in) != 0)) {
         LOG_ERROR(in, "fmi2SetFMUstate: out of memory");
         return fmi2Error;
@@ -816,7 +824,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     char a[NUM_LEN], b[NUM_LEN];
-    double now, tol, quanta, out[2];
+    double now, tol, quanta;
     long long d;
     int rc;
     CHECK(c, "fmi2DoStep", IN(PHASE_STEP))
@@ -845,12 +853,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       "(substep_s / 2^30)", a, b);
         return fmi2Error;
     }
-    rc = d > 0 ? plant_advance(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m], d) : PLANT_RANGE;
+    rc = PLANT_RANGE;
+    if (d > 0) { /* plant_step leaves the outputs of the state it leaves, whatever it returns */
+        rc = plant_step(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m], d, in->out);
+        in->out_valid = 1;
+    }
     if (rc != PLANT_OK) {
         format_double(currentCommunicationPoint, a);
         format_double((double)in->s.st.s.n * in->model.quantum, b);
         if (rc == PLANT_NONFINITE) {
             LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant state became non-finite at t = %s s", a, b);
+        } else if (rc == PLANT_OUTPUT) { /* PlantState.advance's words */
+            char y[NUM_LEN], v[NUM_LEN], u[NUM_LEN];
+            format_double(in->out[0], y);
+            format_double(in->out[1], v);
+            format_double(in->s.real[MD_VR_command_m], u);
+            LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant's output became non-finite (position %s, velocity %s) "
+                          "at t = %s s while its state stayed finite: the command %s m is beyond what this model's "
+                          "output can represent", a, y, v, b, u);
         } else if (rc == PLANT_RANGE) { /* refused before anything changed: no error state */
             LOG_ERROR(in, "fmi2DoStep at t = %s s: the step would take the plant's clock past its range "
                           "(2^62 quanta of substep_s / 2^30); split the run or lengthen substep_s", a);
@@ -858,22 +878,6 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         } else {
             LOG_ERROR(in, "fmi2DoStep at t = %s s: out of memory for the input delay queue", a);
         }
-        in->s.phase = PHASE_ERROR;
-        return fmi2Error;
-    }
-    /* The engine checks the state; a finite state can still give outputs past the float range (a large
-     * gain times a large command): refused here, where the outputs leave, with PlantState.advance's words. */
-    plant_outputs(&in->model, &in->s.st, out);
-    if (!isfinite(out[0]) || !isfinite(out[1])) {
-        char y[NUM_LEN], v[NUM_LEN], u[NUM_LEN];
-        format_double(currentCommunicationPoint, a);
-        format_double((double)in->s.st.s.n * in->model.quantum, b);
-        format_double(out[0], y);
-        format_double(out[1], v);
-        format_double(in->s.real[MD_VR_command_m], u);
-        LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant's output became non-finite (position %s, velocity %s) "
-                      "at t = %s s while its state stayed finite: the command %s m is beyond what this model's "
-                      "output can represent", a, y, v, b, u);
         in->s.phase = PHASE_ERROR;
         return fmi2Error;
     }
