@@ -634,6 +634,21 @@ NOTES: dict[str, str] = {
     'd88edf84c0': "equivalent: first_applied(None) is 0, the optimal command's first applied sample (see 8c8712d20a)",
     '50a98af519': "equivalent: settling() gives time_s = index * dt from start = 0 (see c04cd519d0), so the two "
                   "conditions are true together",
+    '33cf142c87': "equivalent: with hi - lo = 2 the galloping step asks max(hi - step, lo + 1) = lo + 1 (step >= 1), "
+                  "the bisection's midpoint: the same call and the same (lo, hi) after it",
+    '0116076219': "killed now by tests/test_optimal_small.py::test_the_searchs_lp_counts_are_the_regression_values "
+                  "(see e5df79bcc0: the guess dropped from the short horizon's search)",
+    'd80d8978de': "not killed, equivalent in every case tried: for K = 1 from the short horizon it skips certifying "
+                  "K - 1 = 0 there, which _command then does with the same LPs (_certify); it would differ only if "
+                  "K = 0 were infeasible on the short horizon and feasible on the full one (a feedthrough model "
+                  "whose slow mode cannot come to rest within the short one), a case not constructed",
+    '3e33bcb618': "equivalent: feasible=None is falsy, and only its truth is read (see 710e3ec36f)",
+    '07eb9aab26': "equivalent: with no certificate _command certifies K - 1 with _certify on the same horizons "
+                  "(n1 = N_used, N), whose verdicts the memo returns: the same certificate, no LP solved",
+    '588f2ef7ff': "equivalent here: the default HiGHS time limit per LP, 120 or 121 s; no LP of the tests (nor of the "
+                  "paper's model: about 1 s per 1000 samples) comes near it",
+    '3cbc142d98': "killed now by tests/test_optimal_small.py::test_the_search_alone_verifies_to_minimum_settling (an "
+                  "infeasible search's certificate, the verdict on K = N, is kept)",
     '79f4f467d1': "equivalent: a guess equal to k_min is refused as a seed, and the default seed is lo + 1 = k_min: "
                   "the same first LP",
     '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "

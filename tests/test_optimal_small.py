@@ -780,7 +780,9 @@ def test_the_search_alone_verifies_to_minimum_settling():
     np.testing.assert_allclose(v.output, simulate(realization("second"), v.command), rtol=0, atol=1e-9 * L)
     short = opt.search_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=12 * DT)
     assert not short.feasible and short.lp_command is None
-    assert short.result().message == minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=12 * DT).message
+    direct = minimum_settling(m, L, epsilon=EPS, v_max=V, a_max=A, horizon_s=12 * DT)
+    assert short.result().message == direct.message
+    assert short.certificate is not None and short.certificate == direct.certificate   # the verdict on K = N
 
 
 def test_command_limits_on_the_full_horizon_search():
