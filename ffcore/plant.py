@@ -58,7 +58,7 @@ import numpy as np
 
 from .engine.binding import CompiledModel
 from .engine.build import load_engine
-from .engine.common import TICKS, check_range, raise_for
+from .engine.common import OUTPUT, TICKS, check_range, raise_for
 from .engine.oracle import OracleModel
 from .errors import ModelError, SimulationError
 from .model import ContinuousModel
@@ -303,10 +303,8 @@ class PhysicalPlant:
         bad = ~(np.isfinite(y) & np.isfinite(v))   # a finite state can still give an output past the float range
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
-            raise SimulationError(f"the plant's output became non-finite (position {float(y[k])!r}, velocity "
-                                  f"{float(v[k])!r}) at t = {k * dt!r} s (sample {k}) while its state stayed finite: "
-                                  f"a command of up to {float(np.max(np.abs(u))):.3g} m is beyond what this model's "
-                                  f"output can represent")
+            raise _output_error(float(y[k]), float(v[k]), f"{k * dt!r} s (sample {k})",
+                               f"a command of up to {float(np.max(np.abs(u))):.3g} m")
         return PlantRecord(position=ym, true_position=y, velocity=v)
 
     def noise_generator(self, trial: int = 0) -> np.random.Generator:
@@ -402,7 +400,16 @@ class PlantState:
         return self._impl.outputs()
 
     def advance(self, u: float, duration: float) -> None:
-        """Hold command `u` for `duration` seconds (any positive duration)."""
+        """Hold command `u` for `duration` seconds (any positive duration).
+
+        Raises
+        ------
+        SimulationError
+            A non-finite command or duration, a duration shorter than one quantum or past the clock's range
+            (refused, nothing changes); a state that became non-finite, or a finite state whose position or
+            velocity is not (a large gain times a large command), naming the time, the command and the values
+            (the state has moved: restore a snapshot taken before).
+        """
         pl = self.plant
         if duration == self._duration:
             d = self._d
@@ -417,8 +424,11 @@ class PlantState:
             d = pl._quanta(duration)
             raise_for(check_range(impl.n, d, pl._oracle.delay_ticks), n=impl.n, quantum=pl._quantum)
             self._duration, self._d = duration, d
-        code = impl.advance(float(u), d)  # the engine checks the clock's range too
+        code = impl.step(float(u), d)  # the engine checks the clock's range, the state and the outputs
         if code:
+            if code == OUTPUT:  # a finite state whose output is past the float range
+                y, v = impl.outputs()
+                raise _output_error(y, v, f"{impl.n * pl._quantum!r} s", f"the command {float(u)!r} m")
             raise_for(code, n=impl.n, quantum=pl._quantum)
 
     def snapshot(self) -> dict:
@@ -427,6 +437,15 @@ class PlantState:
 
     def restore(self, snap: dict) -> None:
         raise_for(self._impl.restore(snap), n=self._impl.n, quantum=self.plant._quantum)
+
+
+def _output_error(y: float, v: float, when: str, command: str) -> SimulationError:
+    """The error of a finite state whose output is not (position `y` [m] or velocity `v` [m/s] past the float
+    range) at `when` (the time, in words) under `command` (in words): one message for
+    :meth:`PhysicalPlant.simulate` and :meth:`PlantState.advance` on both engines (the native FMU's
+    ``fmi2DoStep`` logs the same words)."""
+    return SimulationError(f"the plant's output became non-finite (position {y!r}, velocity {v!r}) at t = {when} "
+                           f"while its state stayed finite: {command} is beyond what this model's output can represent")
 
 
 def _mismatched_model(model: ContinuousModel, p: PlantParams, mode_hz: float) -> ContinuousModel:

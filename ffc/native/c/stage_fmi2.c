@@ -49,6 +49,8 @@ typedef struct {
     PlantModel model;      /* built from s.params when model_ready */
     int model_ready;
     PlantStepCache cache;  /* the model's exact steps; cleared whenever the model is rebuilt */
+    double out[2];         /* position, velocity after the last doStep (plant_step computes them) */
+    int out_valid;         /* out is the current state's: cleared where st or the model change otherwise */
 } Instance;
 
 /* ------------------------------------------------------------------ numbers in messages */
@@ -57,6 +59,10 @@ typedef struct {
 static void format_double(double x, char buf[NUM_LEN])
 {
     int prec;
+    if (isnan(x)) { /* printf may write "-nan" (the sign of inf - inf); Python's repr and strtod say "nan" */
+        snprintf(buf, NUM_LEN, "nan");
+        return;
+    }
     for (prec = 15; prec <= 17; prec++) {
         snprintf(buf, NUM_LEN, "%.*g", prec, x);
         if (strtod(buf, NULL) == x) {
@@ -151,7 +157,7 @@ static double real_value(const Instance *in, unsigned vr)
     int live = in->s.configured && in->model_ready && in->s.phase != PHASE_INSTANTIATED &&
                in->s.phase != PHASE_INITIALIZATION;
     if (vr == MD_VR_position_m) {
-        double noise = 0.0;
+        double noise = 0.0, y;
         if (!live) {
             return MD_REAL[vr].start;
         }
@@ -159,10 +165,14 @@ static double real_value(const Instance *in, unsigned vr)
             noise = in->s.params.noise_std_m *
                     fmu_noise(in->s.params.noise_seed, in->s.trial, (unsigned long long)in->s.sample);
         }
-        return plant_measure(&in->model, plant_position(&in->model, &in->s.st), noise);
+        y = in->out_valid ? in->out[0] : plant_position(&in->model, &in->s.st);
+        return plant_measure(&in->model, y, noise);
     }
     if (vr == MD_VR_velocity_m_s) {
-        return live ? plant_velocity(&in->model, &in->s.st) : MD_REAL[vr].start;
+        if (!live) {
+            return MD_REAL[vr].start;
+        }
+        return in->out_valid ? in->out[1] : plant_velocity(&in->model, &in->s.st);
     }
     return in->s.real[vr];
 }
@@ -359,6 +369,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
         return fmi2Error;
     }
     plant_state_reset(&in->s.st);
+    in->out_valid = 0;
     in->s.sample = 0;
     in->s.configured = 1;
     in->s.phase = PHASE_STEP;
@@ -577,6 +588,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     if (snap == NULL) {
         return fmi2Error;
     }
+    in->out_valid = 0;
     if (snapshot_copy(&in->s, snap) != 0 || (in->s.configured && ensure_model(in) != 0)) {
         LOG_ERROR(in, "fmi2SetFMUstate: out of memory");
         return fmi2Error;
@@ -841,12 +853,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       "(substep_s / 2^30)", a, b);
         return fmi2Error;
     }
-    rc = d > 0 ? plant_advance(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m], d) : PLANT_RANGE;
+    rc = PLANT_RANGE;
+    if (d > 0) { /* plant_step leaves the outputs of the state it leaves, whatever it returns */
+        rc = plant_step(&in->model, &in->s.st, &in->cache, in->s.real[MD_VR_command_m], d, in->out);
+        in->out_valid = 1;
+    }
     if (rc != PLANT_OK) {
         format_double(currentCommunicationPoint, a);
         format_double((double)in->s.st.s.n * in->model.quantum, b);
         if (rc == PLANT_NONFINITE) {
             LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant state became non-finite at t = %s s", a, b);
+        } else if (rc == PLANT_OUTPUT) { /* PlantState.advance's words */
+            char y[NUM_LEN], v[NUM_LEN], u[NUM_LEN];
+            format_double(in->out[0], y);
+            format_double(in->out[1], v);
+            format_double(in->s.real[MD_VR_command_m], u);
+            LOG_ERROR(in, "fmi2DoStep at t = %s s: the plant's output became non-finite (position %s, velocity %s) "
+                          "at t = %s s while its state stayed finite: the command %s m is beyond what this model's "
+                          "output can represent", a, y, v, b, u);
         } else if (rc == PLANT_RANGE) { /* refused before anything changed: no error state */
             LOG_ERROR(in, "fmi2DoStep at t = %s s: the step would take the plant's clock past its range "
                           "(2^62 quanta of substep_s / 2^30); split the run or lengthen substep_s", a);
