@@ -654,6 +654,30 @@ NOTES: dict[str, str] = {
     '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "
                   "instead of in _finish, the same LPs (memoised), the same certificate and count",
     # ffcore/discretize.py (run of 17 Dec 2026)
+    # ffcore/discretize.py (run of 18 Dec 2026, quiet: no timeouts)
+    'f37b296002': "equivalent: Ad is square (n x n)",
+    'a2f18e0930': "equivalent: with n = 0 numpy solves the 0 x 0 system to an empty vector, whose product with the "
+                  "empty Cd is 0.0: Dd either way (tests/test_static_delay.py runs the static gains)",
+    '3826731bea': "differs only for a delay exactly 1e-6 of a sample off a whole number, the tolerance's edge (left as "
+                  "the boundary convention)",
+    '03deb37fdd': "killed now by tests/test_static_delay.py::test_static_gain_with_delay_is_k_z_to_the_minus_m (the "
+                  "documented complex dtype of an empty zeros array)",
+    '66aebd5e1b': "killed now by tests/test_static_delay.py::test_static_gain_with_delay_is_k_z_to_the_minus_m (see "
+                  "03deb37fdd)",
+    '63a49e725c': "equivalent: the delay's poles at 0 are concatenated with exp(p dt), which is complex (the "
+                  "continuous poles are complex even when empty), so the result is complex either way",
+    '625b10de61': "equivalent: see 63a49e725c",
+    '5da5d3608c': "killed now by tests/test_discretize.py::test_zoh_refuses_a_zero_at_the_origin_naming_it",
+    '90b721a4b8': "killed now by tests/test_discretize.py::test_zoh_keeps_the_continuous_model_it_came_from",
+    'f1a6ded9e1': "killed now by tests/test_discretize.py::test_zoh_keeps_the_continuous_model_it_came_from",
+    'ec28d7aba1': "equivalent: the cache's key in the instance dict (None instead of '_hinf_norms'); nothing else "
+                  "reads it",
+    '1deecadb80': "equivalent in value: |G(e^{j 2 pi f dt})| is periodic in f with period 1/dt and even, so a grid "
+                  "on [0, 1.5/dt] samples the same curve, 3 times coarser, and the peak is set by the points at "
+                  "the poles' frequencies that both grids hold (Table I's peak still within 1e-7 of scipy's in "
+                  "test_peak_gain_against_scipy)",
+    'e38265013a': "equivalent: u is read sample by sample into float products (Dd * uk, Bd * uk)",
+    '2856d44235': "equivalent: see e38265013a",
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
     '0b02596019': 'killed now by tests/test_discretize.py::test_zoh_refuses_a_bad_sample_rate_naming_it',

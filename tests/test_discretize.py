@@ -134,3 +134,22 @@ def test_zoh_refuses_a_bad_sample_rate_naming_it(paper_model, rate):
 
     with pytest.raises(ModelError, match=r"sample_rate_hz must be a positive finite number, got "):
         zoh(paper_model, rate)
+
+
+def test_zoh_refuses_a_zero_at_the_origin_naming_it():
+    # G(s) = 1e3 s / ((s + 1000)(s + 2000)): the ZOH of a zero at s = 0 has DC gain 0, a zero at z = 1 (scipy's
+    # cont2discrete of the same transfer function: its numerator vanishes at z = 1), so no gain can match it
+    from ffcore import ContinuousModel, ModelError
+
+    c = ContinuousModel.from_zpk([-1000.0, -2000.0], [0.0], 1e3)
+    num, den, _ = sig.cont2discrete(([1e3, 0.0], np.polymul([1, 1000.0], [1, 2000.0])), 1e-4, method="zoh")
+    assert abs(np.polyval(np.ravel(num), 1.0)) < 1e-12 * np.max(np.abs(num)) and abs(np.polyval(den, 1.0)) > 0.01
+    with pytest.raises(ModelError, match=r"^the discrete model has a zero at z = 1; its gain cannot be fixed by "
+                                         r"the DC gain$"):
+        zoh(c, 1e4)
+
+
+def test_zoh_keeps_the_continuous_model_it_came_from(paper_model):
+    # DiscreteModel.continuous: what norm-optimal learning reads the input delay from, and alignment the poles
+    d = zoh(paper_model, 100e3)
+    assert d.continuous is paper_model

@@ -38,6 +38,7 @@ def test_static_gain_with_delay_is_k_z_to_the_minus_m(K, m):
     u = RNG.normal(size=50)
     expect = K * np.concatenate([np.zeros(m), u[: u.size - m]])
     assert d.order == m and d.delay == m and d.zeros.size == 0
+    assert d.zeros.dtype == complex and d.poles.dtype == complex   # the documented types, empty or not
     np.testing.assert_array_equal(d.markov(m + 3), np.eye(m + 3)[m] * K)
     np.testing.assert_allclose(d.simulate(u), expect, rtol=0, atol=1e-15)
     np.testing.assert_allclose(d.simulate_ss(u), expect, rtol=0, atol=1e-15)
