@@ -652,8 +652,7 @@ NOTES: dict[str, str] = {
     '79f4f467d1': "equivalent: a guess equal to k_min is refused as a seed, and the default seed is lo + 1 = k_min: "
                   "the same first LP",
     '2e006da647': "equivalent: with n1 == N the short search is the full one; the mutant certifies K in the search "
-                  "instead of in _finish, the same LPs (memoised), the same certificate and count",
-    # ffcore/discretize.py (run of 17 Dec 2026)
+                  "instead of in _command, the same LPs (memoised), the same certificate and count",
     # ffcore/discretize.py (run of 18 Dec 2026, quiet: no timeouts)
     'f37b296002': "equivalent: Ad is square (n x n)",
     'a2f18e0930': "equivalent: with n = 0 numpy solves the 0 x 0 system to an empty vector, whose product with the "
@@ -672,12 +671,13 @@ NOTES: dict[str, str] = {
     'f1a6ded9e1': "killed now by tests/test_discretize.py::test_zoh_keeps_the_continuous_model_it_came_from",
     'ec28d7aba1': "equivalent: the cache's key in the instance dict (None instead of '_hinf_norms'); nothing else "
                   "reads it",
-    '1deecadb80': "equivalent in value: |G(e^{j 2 pi f dt})| is periodic in f with period 1/dt and even, so a grid "
+    '1deecadb80': "equivalent in value: the gain of G(e^{j 2 pi f dt}) is periodic in f with period 1/dt and even, so a grid "
                   "on [0, 1.5/dt] samples the same curve, 3 times coarser, and the peak is set by the points at "
                   "the poles' frequencies that both grids hold (Table I's peak still within 1e-7 of scipy's in "
                   "test_peak_gain_against_scipy)",
     'e38265013a': "equivalent: u is read sample by sample into float products (Dd * uk, Bd * uk)",
     '2856d44235': "equivalent: see e38265013a",
+    # ffcore/discretize.py (run of 17 Dec 2026)
     '8171444c63': 'equivalent: Ad is square (n x n)',
     '6624059b03': 'equivalent: _delayed runs only for m >= 1 delay samples, and C[n + m - 1] is then one of the appended zeros',
     '0b02596019': 'killed now by tests/test_discretize.py::test_zoh_refuses_a_bad_sample_rate_naming_it',
@@ -1108,7 +1108,7 @@ def section(o: Outcome, load: str, workers: int = 1) -> str:
         lines += ["| key | mutant | change | why it survives |", "|---|---|---|---|"]
         for key, name, diff, status in o.survivors:
             change = " / ".join(d.replace("|", "\\|").strip() for d in diff)[:300]
-            why = NOTES.get(key, "**not yet explained**" if status == "survived" else f"**{status}**")
+            why = NOTES.get(key, "**not yet explained**" if status == "survived" else f"**{status}**").replace("|", "\\|")
             shown = name if o.target is C_TARGET else name.rsplit(".", 1)[-1]
             lines.append(f"| `{key}` | {shown} | `{change}` | {why} |")
     else:
