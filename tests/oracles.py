@@ -23,6 +23,7 @@ from scipy.integrate import solve_ivp
 from conftest import TABLE_I_DC, table_i_roots
 
 __all__ = ["table_i_zoh", "table_i_dlsim", "table_i_lifted", "table_i_hinf_norm", "first_applied_index", "settle_index",
+           "total_variation",
            "hold_map", "dense_algorithm_1", "dense_norm_optimal", "OracleTrial", "stage_ivp",
            "stage_linear_part", "stage_friction_force", "LOUD_POLES", "LOUD_GAIN", "LOUD_MODEL", "loud_step",
            "loud_dlsim"]
@@ -72,6 +73,11 @@ def first_applied_index(u) -> int:
     u = np.abs(np.asarray(u, dtype=float))
     nz = np.flatnonzero(u > 1e-15 * u.max()) if u.size and u.max() > 0 else []
     return int(nz[0]) if len(nz) else 0
+
+
+def total_variation(u) -> float:
+    """sum |u_k - u_{k-1}| from rest (u_{-1} = 0): the settling LP's polish objective, on the command itself."""
+    return float(np.sum(np.abs(np.diff(np.concatenate([[0.0], np.asarray(u, dtype=float)])))))
 
 
 def settle_index(y, target: float, epsilon: float, *, start: int = 0) -> int | None:

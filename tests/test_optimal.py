@@ -21,7 +21,7 @@ from ffcore import (ContinuousModel, DesignError, FFCoreError, design, evaluate,
 from ffcore.optimal import OptimalResult, double_integrator, minimum_settling
 
 from conftest import A_300G
-from oracles import first_applied_index, settle_index, table_i_dlsim
+from oracles import first_applied_index, settle_index, table_i_dlsim, total_variation
 from regression_values import LP_OPTIMUM_SETTLE_S
 
 L, EPS, V = 500e-6, 1e-6, 2.0
@@ -259,11 +259,6 @@ def test_a_guess_changes_nothing_but_the_lp_count(short100, d100, guess_s):
     np.testing.assert_array_equal(r.command, short100.command)
     if guess_s == 0.84e-3:
         assert r.n_lp_solves < short100.n_lp_solves
-
-
-def total_variation(u):
-    """sum |u_k - u_{k-1}| from rest (u_{-1} = 0): the polish LP's objective, on the command itself."""
-    return float(np.sum(np.abs(np.diff(np.concatenate([[0.0], u])))))
 
 
 @pytest.mark.parametrize("horizon_s", [None, 1e-3])   # the default search (the proposal's LP) and a short horizon

@@ -38,7 +38,7 @@ from ffcore.discretize import DiscreteModel
 from ffcore.optimal import OptimalSolverError, double_integrator, minimum_settling
 
 from conftest import lifted_from_impulse
-from oracles import first_applied_index, settle_index
+from oracles import first_applied_index, settle_index, total_variation
 from regression_values import LP_SEARCH_COUNTS
 
 FS = 10e3
@@ -742,7 +742,7 @@ def test_the_returned_command_has_the_least_total_variation():
         res = linprog(np.r_[np.zeros(M), np.ones(M)], A_ub=A_ub, b_ub=b_ub, A_eq=np.hstack([E, np.zeros((E.shape[0], M))]),
                       b_eq=np.zeros(E.shape[0]), bounds=[(None, None)] * (2 * M), method="highs-ipm")
         assert res.status == 0
-        tv = np.sum(np.abs(np.diff(np.concatenate([[0.0], r.command])))) / EPS
+        tv = total_variation(r.command) / EPS
         assert tv == pytest.approx(res.fun, rel=1e-6), name
 
 
@@ -759,11 +759,7 @@ def test_without_polish_a_feasible_point_with_the_same_verdicts(name):
         (polished.settle_index, polished.horizon_samples, polished.active_samples, polished.n_lp_solves,
          polished.certificate)
     assert not np.array_equal(r.command, polished.command)
-
-    def tv(u):
-        return float(np.sum(np.abs(np.diff(np.concatenate([[0.0], u])))))
-
-    assert tv(polished.command) <= tv(r.command) * (1 + 1e-9)
+    assert total_variation(polished.command) <= total_variation(r.command) * (1 + 1e-9)
 
 
 def test_the_search_alone_verifies_to_minimum_settling():
